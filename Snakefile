@@ -1,0 +1,20 @@
+# Intent recognition in human-robot co-manipulation: the workflow's entry point.
+# Stages in order (DESIGN.md): import → ingest → segment (simulate, train, replay, report follow).
+from snakemake.utils import min_version
+
+min_version("9.2")
+
+
+configfile: "workflow/config.yaml"
+
+
+include: "workflow/rules/common.smk"
+include: "workflow/rules/import.smk"
+include: "workflow/rules/ingest.smk"
+include: "workflow/rules/segment.smk"
+
+
+rule all:
+    input:
+        all_targets(),
+    default_target: True

@@ -1,0 +1,124 @@
+"""``pipeline <verb>``: one verb per stage; Snakemake rules call these and hold no logic.
+
+Bad input ends in one line on stderr (``error: <file>: <field>: <problem>``) and exit code 2;
+a traceback means a bug.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+from . import __version__
+from .config import DatasetConfig, SegmentConfig, load_json_arg
+from .errors import PipelineError
+
+VERBS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], None]]] = {}
+
+
+def verb(name: str, help: str, arguments: Callable[[argparse.ArgumentParser], None]):
+    def register(fn):
+        VERBS[name] = (help, arguments, fn)
+        return fn
+    return register
+
+
+def _dataset(args) -> DatasetConfig:
+    return DatasetConfig.from_dict(args.dataset, load_json_arg(args.dataset_config, "--dataset-config"))
+
+
+def _segment(args) -> SegmentConfig:
+    section = load_json_arg(args.segment_config, "--segment-config")
+    if getattr(args, "window", None):
+        section = {**section, "window": args.window, "stride": section.get("stride", args.window)}
+    return SegmentConfig.from_dict(section, args.seed)
+
+
+def _dataset_args(p):
+    p.add_argument("--dataset", required=True, help="dataset name (key under datasets:)")
+    p.add_argument("--dataset-config", required=True, help="that dataset's config section as JSON")
+
+
+def _segment_args(p):
+    p.add_argument("--segment-config", required=True, help="the segment: config section as JSON")
+    p.add_argument("--seed", type=int, required=True, help="the config seed")
+    p.add_argument("--window", type=int, help="override segment.window (and a default stride)")
+
+
+@verb("inspect", "print a JSON summary of an MCAP trial (topics, types, counts, metadata)",
+      lambda p: p.add_argument("mcap"))
+def _inspect(args):
+    from .mcap_trial import describe
+
+    print(describe(args.mcap))
+
+
+@verb("import-datarecord", "turn a 2016 DataRecord.txt log into one MCAP trial",
+      lambda p: (_dataset_args(p), p.add_argument("--input", required=True), p.add_argument("--output", required=True)))
+def _import_datarecord(args):
+    from .kuka2016 import run_datarecord
+
+    trial = run_datarecord(args.input, args.output, _dataset(args), __version__)
+    skipped = trial.metadata["skipped_lines"]
+    print(f"{args.input}: {len(trial.wrench)} rows kept" + (f"; skipped line(s) {skipped}" if skipped else ""))
+
+
+@verb("import-jahmm", "turn a dataset's Jahmm sequence files into sequences.parquet",
+      lambda p: (_dataset_args(p), _segment_args(p), p.add_argument("--output", required=True)))
+def _import_jahmm(args):
+    from .kuka2016 import run_jahmm
+
+    sequences = run_jahmm(_dataset(args), _segment(args), args.output)
+    print(f"{args.output}: {sequences['seq_id'].n_unique()} sequences")
+
+
+@verb("ingest", "resample MCAP trials onto the 25 Hz grid → frames.parquet",
+      lambda p: (_dataset_args(p), p.add_argument("--inputs", nargs="+", required=True), p.add_argument("--output", required=True)))
+def _ingest(args):
+    from .ingest import run
+
+    frames = run(args.inputs, args.output, _dataset(args))
+    print(f"{args.output}: {frames.height} ticks from {frames['trial_id'].n_unique()} trial(s)")
+
+
+@verb("segment", "cut labelled windows with a per-trial train/test split → sequences.parquet",
+      lambda p: (_segment_args(p), p.add_argument("--inputs", nargs="+", required=True), p.add_argument("--output", required=True)))
+def _segment_verb(args):
+    from .segment import run
+
+    sequences = run(args.inputs, args.output, _segment(args))
+    print(f"{args.output}: {sequences['seq_id'].n_unique()} sequences")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="pipeline", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"pipeline {__version__}")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress (INFO)")
+    sub = parser.add_subparsers(dest="verb", required=True, metavar="VERB")
+    for name, (help, arguments, fn) in VERBS.items():
+        p = sub.add_parser(name, help=help, description=help)
+        arguments(p)
+        p.set_defaults(func=fn)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    try:
+        args.func(args)
+    except PipelineError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except FileNotFoundError as exc:
+        print(f"error: {exc.filename}: file not found", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

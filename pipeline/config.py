@@ -1,0 +1,163 @@
+"""Typed, frozen views of the workflow configuration.
+
+The YAML is validated against ``workflow/schemas/config.schema.yaml`` when Snakemake starts;
+stage code receives these dataclasses (built at the CLI boundary) and never digs in raw dicts.
+Rules pass a dataset's section to a verb as JSON (``--dataset-config``), so values given with
+``snakemake --config`` reach the code and a change of them reruns the rules that use them.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .errors import ConfigError
+from .trial import DEFAULT_TOPICS
+
+AXES = ("fx", "fy", "fz", "tx", "ty", "tz")
+FEATURES = AXES + ("x", "y", "yaw")
+
+# Ty corrections of the 2016 robot programs, piecewise in joint 7 (kuka2016 README).
+TY_CORRECTIONS = ("none", "running2hmms", "running4hmms")
+
+
+def _get(section: dict, key: str, where: str, kind=None, default=...):
+    if key not in section:
+        if default is ...:
+            raise ConfigError("config", f"{where}.{key}", "required key missing")
+        return default
+    value = section[key]
+    if kind is not None and not isinstance(value, kind) or isinstance(value, bool) and kind in (int, float, (int, float)):
+        raise ConfigError("config", f"{where}.{key}", f"expected {getattr(kind, '__name__', kind)}, got {value!r}")
+    return value
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """Offsets added to the raw wrench (N, N·m) and the program's joint-7 Ty correction."""
+
+    offsets: dict[str, float]
+    ty_correction: str = "none"
+    joint7_name: str = "J7"
+
+    @staticmethod
+    def from_dict(d: dict, where: str) -> "Calibration":
+        offsets = _get(d, "offsets", where, dict, {})
+        unknown = set(offsets) - set(AXES)
+        if unknown:
+            raise ConfigError("config", f"{where}.offsets", f"expected keys among {list(AXES)}, got {sorted(unknown)}")
+        for axis, value in offsets.items():
+            if not isinstance(value, (int, float)) or isinstance(value, bool):
+                raise ConfigError("config", f"{where}.offsets.{axis}", f"expected a number, got {value!r}")
+        ty = _get(d, "ty_correction", where, str, "none")
+        if ty not in TY_CORRECTIONS:
+            raise ConfigError("config", f"{where}.ty_correction", f"expected one of {list(TY_CORRECTIONS)}, got {ty!r}")
+        return Calibration({a: float(offsets.get(a, 0.0)) for a in AXES}, ty, _get(d, "joint7_name", where, str, "J7"))
+
+
+@dataclass(frozen=True)
+class DatasetConfig:
+    """One entry of ``datasets:`` as the ingest and importers need it."""
+
+    name: str
+    topics: dict[str, str]
+    calibration: Calibration
+    max_gap_ms: float = 200.0
+    tick_ms: int = 40
+    path: str | None = None
+    sequences: dict[str, str] = field(default_factory=dict)
+    test_sequences: dict[str, str] | None = None
+
+    @staticmethod
+    def from_dict(name: str, d: dict) -> "DatasetConfig":
+        where = f"datasets.{name}"
+        if not isinstance(d, dict):
+            raise ConfigError("config", where, f"expected a mapping, got {d!r}")
+        topics = _get(d, "topics", where, dict, {})
+        unknown = set(topics) - set(DEFAULT_TOPICS)
+        if unknown:
+            raise ConfigError("config", f"{where}.topics", f"expected roles among {sorted(DEFAULT_TOPICS)}, got {sorted(unknown)}")
+        for role, topic in topics.items():
+            if not isinstance(topic, str) or not topic.startswith("/"):
+                raise ConfigError("config", f"{where}.topics.{role}", f"expected a topic name starting with '/', got {topic!r}")
+        max_gap = _get(d, "max_gap_ms", where, (int, float), 200.0)
+        tick = _get(d, "tick_ms", where, int, 40)
+        if max_gap <= 0 or tick <= 0:
+            raise ConfigError("config", f"{where}.max_gap_ms", f"expected positive numbers, got {max_gap!r}, tick {tick!r}")
+        test = d.get("test_sequences")
+        if test is not None and (not isinstance(test, dict) or set(test) != {"rotation", "translation"}):
+            raise ConfigError("config", f"{where}.test_sequences", f"expected {{rotation: <path>, translation: <path>}}, got {test!r}")
+        return DatasetConfig(
+            name=name,
+            topics={**DEFAULT_TOPICS, **topics},
+            calibration=Calibration.from_dict(_get(d, "calibration", where, dict, {}), f"{where}.calibration"),
+            max_gap_ms=float(max_gap),
+            tick_ms=tick,
+            path=_get(d, "path", where, str, None),
+            sequences=dict(_get(d, "sequences", where, dict, {})),
+            test_sequences=dict(test) if test else None,
+        )
+
+
+@dataclass(frozen=True)
+class SegmentConfig:
+    """Windowing of frames into labelled sequences (DESIGN.md stage 4)."""
+
+    window: int = 25
+    features: tuple[str, ...] = ("ty", "tz", "fx")
+    stride: int = 25
+    test_fraction: float = 1 / 3
+    seed: int = 0
+
+    @staticmethod
+    def from_dict(d: dict, seed: int) -> "SegmentConfig":
+        window = _get(d, "window", "segment", int, 25)
+        stride = _get(d, "stride", "segment", int, window)
+        features = tuple(_get(d, "features", "segment", list, ["ty", "tz", "fx"]))
+        fraction = _get(d, "test_fraction", "segment", (int, float), 1 / 3)
+        if window < 2 or stride < 1:
+            raise ConfigError("config", "segment.window", f"expected window >= 2 and stride >= 1, got {window}, {stride}")
+        bad = [f for f in features if f not in FEATURES]
+        if bad or not features:
+            raise ConfigError("config", "segment.features", f"expected names among {list(FEATURES)}, got {list(features)}")
+        if not 0 < fraction < 1:
+            raise ConfigError("config", "segment.test_fraction", f"expected a number in (0, 1), got {fraction!r}")
+        return SegmentConfig(window, features, stride, float(fraction), seed)
+
+
+def config_hash(section: object) -> str:
+    """Short stable hash of a JSON-able config section (recorded in outputs' metadata)."""
+    text = json.dumps(section, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def load_json_arg(text: str, what: str) -> dict:
+    """Parse a JSON config section handed over on the command line."""
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ConfigError("command line", what, f"expected JSON ({exc.msg})") from None
+    if not isinstance(value, dict):
+        raise ConfigError("command line", what, f"expected a JSON object, got {type(value).__name__}")
+    return value
+
+
+def resolve(path: str, base: Path | None = None) -> Path:
+    """A config path relative to the working directory (the project root)."""
+    p = Path(path)
+    return p if p.is_absolute() or base is None else base / p
+
+
+def validate_config(config: dict, schema_path: str | Path) -> None:
+    """Check ``config`` against the workflow's JSON Schema; raise ConfigError naming the first bad key."""
+    import jsonschema
+    import yaml
+
+    schema = yaml.safe_load(Path(schema_path).read_text())
+    validator = jsonschema.Draft202012Validator(schema)
+    error = jsonschema.exceptions.best_match(validator.iter_errors(config))
+    if error is not None:
+        key = ".".join(str(p) for p in error.absolute_path) or "(top level)"
+        raise ConfigError("config", key, error.message)

@@ -1,0 +1,69 @@
+"""Atomic outputs, file hashes and Parquet files with key-value metadata."""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import os
+from collections.abc import Iterator
+from pathlib import Path
+
+import polars as pl
+import pyarrow.parquet as pq
+
+from . import __version__
+from .errors import TrialFormatError
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | Path) -> Iterator[Path]:
+    """Yield a temporary path beside ``path``; rename it over ``path`` only if the block succeeds."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def sha256_file(path: str | Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def write_parquet(frame: pl.DataFrame, path: str | Path, metadata: dict[str, object]) -> None:
+    """Write ``frame`` (zstd) with ``metadata`` JSON-encoded in the file's key-value metadata.
+
+    Written through pyarrow; no timestamps go into the file, so reruns are byte-identical.
+    """
+    table = frame.to_arrow()
+    kv = {key: json.dumps(value, sort_keys=True) if not isinstance(value, str) else value
+          for key, value in metadata.items()}
+    kv["pipeline_version"] = __version__
+    table = table.replace_schema_metadata({**(table.schema.metadata or {}), **{k.encode(): v.encode() for k, v in kv.items()}})
+    with atomic_path(path) as tmp:
+        pq.write_table(table, tmp, compression="zstd")
+
+
+def read_parquet(path: str | Path, required: dict[str, tuple[type, ...]] | None = None) -> tuple[pl.DataFrame, dict[str, str]]:
+    """Read a Parquet file and its key-value metadata; check that ``required`` columns exist with a dtype class."""
+    path = Path(path)
+    try:
+        table = pq.read_table(path)
+    except Exception as exc:
+        raise TrialFormatError(path, "", f"expected a Parquet file ({type(exc).__name__}: {exc})") from None
+    metadata = {k.decode(): v.decode() for k, v in (table.schema.metadata or {}).items() if k != b"ARROW:schema"}
+    frame = pl.from_arrow(table)
+    for column, kinds in (required or {}).items():
+        if column not in frame.columns:
+            raise TrialFormatError(path, column, "required column missing")
+        if kinds and not isinstance(frame.schema[column], kinds):
+            raise TrialFormatError(path, column, f"expected a column of type {[k.__name__ for k in kinds]}, got {frame.schema[column]}")
+    return frame, metadata

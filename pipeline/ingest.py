@@ -1,0 +1,178 @@
+"""Ingest: MCAP trials → ``frames.parquet``, one row per 40 ms tick (DESIGN.md stage 3).
+
+Resampling is causal: each tick takes the latest sample at or before it (a backward as-of
+join), as the online recognizer would have seen it; nothing is interpolated from the future.
+The grid runs from the first to the last wrench sample of each trial, both ends inclusive.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import polars as pl
+
+from .config import AXES, Calibration, DatasetConfig
+from .errors import TrialFormatError
+from .fileio import sha256_file, write_parquet
+from .mcap_trial import read_trial
+from .trial import INTENTS, METADATA_KEYS, MODES, LabelSeries, TrialData
+
+UNKNOWN = "unknown"
+MODE_DTYPE = pl.Enum(list(MODES) + [UNKNOWN])
+INTENT_DTYPE = pl.Enum(list(INTENTS) + [UNKNOWN])
+
+UNITS = {
+    "t_s": "s", "fx": "N", "fy": "N", "fz": "N", "tx": "N·m", "ty": "N·m", "tz": "N·m",
+    "x": "m", "y": "m", "yaw": "rad",
+}
+# Metadata keys that become frame columns; the rest of the record is kept as meta_<key>.
+_METADATA_COLUMNS = tuple(k for k in METADATA_KEYS if k not in ("trial_id", "config_hash", "software_version"))
+
+
+def calibrate(wrench: np.ndarray, calibration: Calibration, joint7: np.ndarray | None = None) -> np.ndarray:
+    """Calibrated wrench, shape (n, 6) [fx fy fz tx ty tz], from the raw one (kuka2016 README).
+
+    ``joint7`` (rad, shape (n,)) is needed by the 2016 programs' Ty corrections.
+    """
+    out = wrench + np.array([calibration.offsets[a] for a in AXES])
+    if calibration.ty_correction == "none":
+        return out
+    if joint7 is None:
+        raise ValueError(f"Ty correction {calibration.ty_correction!r} needs joint {calibration.joint7_name}")
+    j7 = joint7
+    ty = out[:, 4]
+    if calibration.ty_correction == "running2hmms":
+        ty = ty - np.where(j7 > 0, 0.8 * j7, 0.0)
+        ty = ty - np.where((j7 > -1.3) & (j7 < 0), 0.3 * j7, 0.0)
+        ty = ty + np.where(j7 < -1.3, 0.3 * j7 + 0.6, 0.0)
+    else:  # running4hmms: first test differs, and adds to the second for -1.3 < J7 < 0
+        ty = ty - np.where(j7 > -1.3, 0.8 * j7, 0.0)
+        ty = ty - np.where((j7 > -1.3) & (j7 < 0), 0.3 * j7, 0.0)
+        ty = ty + np.where(j7 < -1.3, 0.3 * j7 + 0.6, 0.0)
+    out[:, 4] = ty
+    return out
+
+
+def check_trial(trial: TrialData, source: Path, cfg: DatasetConfig) -> None:
+    """Refuse what the resampler must not see: non-finite wrench, time going backwards, long gaps, bad labels."""
+    topic = cfg.topics["wrench"]
+    t = trial.wrench.t_ns
+    if len(t) < 1:
+        raise TrialFormatError(source, topic, "expected at least one wrench message, got none")
+    values = np.hstack([trial.wrench.force, trial.wrench.torque])
+    bad = ~np.isfinite(values)
+    if bad.any():
+        row, col = np.argwhere(bad)[0]
+        raise TrialFormatError(source, f"{topic} {('force', 'torque')[col // 3]}.{'xyz'[col % 3]}",
+                               f"expected finite values, got {values[row, col]} at message {row} (t={t[row]} ns)")
+    steps = np.diff(t)
+    if (steps <= 0).any():
+        i = int(np.argmax(steps <= 0))
+        raise TrialFormatError(source, topic, f"time goes backwards at message {i + 1} ({t[i]} ns then {t[i + 1]} ns)")
+    limit_ns = cfg.max_gap_ms * 1e6
+    if (steps > limit_ns).any():
+        i = int(np.argmax(steps > limit_ns))
+        raise TrialFormatError(source, topic, f"gap of {steps[i] / 1e6:.1f} ms after message {i} exceeds max_gap_ms={cfg.max_gap_ms:g}")
+    for role, series in (("pose", trial.pose),):
+        if series is not None and (np.diff(series.t_ns) <= 0).any():
+            raise TrialFormatError(source, cfg.topics[role], "time goes backwards")
+        if series is not None and not np.isfinite(series.position).all():
+            raise TrialFormatError(source, cfg.topics[role], "expected finite positions")
+    for role, allowed in (("mode", MODES), ("intent", INTENTS)):
+        series = getattr(trial, role)
+        if series is None:
+            continue
+        if (np.diff(series.t_ns) < 0).any():
+            raise TrialFormatError(source, cfg.topics[role], "time goes backwards")
+        wrong = [v for v in series.values if v not in allowed]
+        if wrong:
+            raise TrialFormatError(source, cfg.topics[role], f"expected one of {list(allowed)}, got {wrong[0]!r}")
+
+
+def _asof(grid_ns: np.ndarray, sample_ns: np.ndarray, columns: dict[str, object]) -> pl.DataFrame:
+    """Backward as-of join of samples onto the tick grid (latest sample at or before each tick)."""
+    left = pl.DataFrame({"t_ns": grid_ns})
+    right = pl.DataFrame({"t_ns": sample_ns, **columns})
+    return left.join_asof(right, on="t_ns", strategy="backward").drop("t_ns")
+
+
+def _labels(grid_ns: np.ndarray, series: LabelSeries | None, name: str, dtype) -> pl.Series:
+    if series is None or len(series) == 0:
+        return pl.Series(name, [UNKNOWN] * len(grid_ns), dtype=dtype)
+    joined = _asof(grid_ns, series.t_ns, {name: list(series.values)})[name]
+    return joined.fill_null(UNKNOWN).cast(dtype)
+
+
+def resample(trial: TrialData, cfg: DatasetConfig, source: Path | str = "<memory>") -> pl.DataFrame:
+    """One trial → frames on the 25 Hz grid (columns of the frames contract, DESIGN.md)."""
+    source = Path(source)
+    check_trial(trial, source, cfg)
+    step = cfg.tick_ms * 1_000_000
+    t0, t_end = int(trial.wrench.t_ns[0]), int(trial.wrench.t_ns[-1])
+    grid = t0 + step * np.arange((t_end - t0) // step + 1, dtype=np.int64)
+
+    raw = np.hstack([trial.wrench.force, trial.wrench.torque])
+    joint7 = None
+    if cfg.calibration.ty_correction != "none":
+        if trial.joints is None or cfg.calibration.joint7_name not in trial.joints.names:
+            raise TrialFormatError(source, cfg.topics["joints"],
+                                   f"calibration needs joint {cfg.calibration.joint7_name!r}, not recorded")
+        j = trial.joints.names.index(cfg.calibration.joint7_name)
+        # The program corrected each sample with the joint angle it read in the same cycle.
+        joint7 = _asof(trial.wrench.t_ns, trial.joints.t_ns, {"j7": trial.joints.position[:, j]})["j7"].to_numpy()
+        if np.isnan(joint7).any():
+            raise TrialFormatError(source, cfg.topics["joints"], "no joint state at or before the first wrench sample")
+    wrench = calibrate(raw, cfg.calibration, joint7)
+    frame = _asof(grid, trial.wrench.t_ns, {a: wrench[:, i] for i, a in enumerate(AXES)})
+    pose = _asof(grid, trial.pose.t_ns, {
+        "x": trial.pose.position[:, 0], "y": trial.pose.position[:, 1], "yaw": trial.pose.yaw()})
+
+    meta = trial.metadata
+    trial_id = meta.get("trial_id") or source.stem
+    columns = [
+        pl.Series("trial_id", [trial_id] * len(grid)),
+        pl.Series("tick", np.arange(len(grid), dtype=np.int32)),
+        pl.Series("t_s", (grid - t0) / 1e9),
+    ]
+    frame = pl.DataFrame(columns).hstack(frame).hstack(pose).with_columns(
+        _labels(grid, trial.mode, "mode", MODE_DTYPE),
+        _labels(grid, trial.intent, "intent", INTENT_DTYPE),
+    )
+    for name, series in sorted(trial.predicted.items()):
+        label = f"predicted_{name}" if name else "predicted"
+        frame = frame.with_columns(_asof(grid, series.t_ns, {label: list(series.values)})[label])
+    extras = {k: v for k, v in meta.items() if k not in METADATA_KEYS}
+    frame = frame.with_columns(
+        *[pl.lit(meta.get(k, ""), dtype=pl.String).alias(k) for k in _METADATA_COLUMNS],
+        *[pl.lit(v, dtype=pl.String).alias(f"meta_{k}") for k, v in sorted(extras.items())],
+    )
+    return frame
+
+
+def ingest(paths: Sequence[Path], cfg: DatasetConfig) -> pl.DataFrame:
+    """Every trial of ``paths`` resampled and stacked (trials in the order given)."""
+    frames = []
+    for path in paths:
+        trial = read_trial(path, cfg.topics, required=("wrench", "pose"))
+        frames.append(resample(trial, cfg, path))
+    if not frames:
+        raise TrialFormatError("ingest", "inputs", "expected at least one MCAP trial, got none")
+    return pl.concat(frames, how="diagonal_relaxed")
+
+
+def run(inputs: Sequence[str | Path], output: str | Path, cfg: DatasetConfig) -> pl.DataFrame:
+    """Read MCAP trials, write ``frames.parquet`` with units, calibration and source hashes."""
+    paths = [Path(p) for p in inputs]
+    frames = ingest(paths, cfg)
+    write_parquet(frames, output, {
+        "contract": "frames",
+        "dataset": cfg.name,
+        "tick_ms": cfg.tick_ms,
+        "units": UNITS,
+        "calibration": {"offsets": cfg.calibration.offsets, "ty_correction": cfg.calibration.ty_correction},
+        "resampling": "causal as-of (latest sample at or before each tick)",
+        "sources": {p.name: sha256_file(p) for p in paths},
+    })
+    return frames

@@ -1,0 +1,413 @@
+"""The MCAP trial contract: one trial per file, ROS 2 profile, CDR messages, ``ros2msg`` schemas.
+
+Layers (like the mcap library): message definitions here → ``write_trial`` / ``read_trial``.
+WrenchStamped and PoseStamped are the bulk of a trial; their CDR payloads have a fixed layout
+after the header's ``frame_id`` string, so they are encoded and decoded in bulk with numpy.
+The few String and JointState messages go through mcap-ros2's own (de)serialiser.
+
+Times: ``log_time`` = ``publish_time`` = header stamp, integer nanoseconds. The reader uses
+``log_time`` for every topic (String messages have no header).
+
+A recording truncated by a crash (no footer, or a chunk cut short) is **rejected** with an error
+naming the file; it is not partially recovered (README, "Damaged recordings").
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import struct
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from mcap.writer import CompressionType, Writer
+from mcap_ros2._dynamic import serialize_dynamic
+from mcap_ros2.decoder import DecoderFactory
+
+from . import __version__
+from .errors import TrialFormatError
+from .trial import (
+    DEFAULT_TOPICS,
+    JointSeries,
+    LabelSeries,
+    PoseSeries,
+    TrialData,
+    WrenchSeries,
+)
+
+_SEP = "=" * 80
+
+_HEADER = """builtin_interfaces/Time stamp
+string frame_id"""
+
+MSGDEFS: dict[str, str] = {
+    "geometry_msgs/msg/WrenchStamped": f"""std_msgs/Header header
+geometry_msgs/Wrench wrench
+{_SEP}
+MSG: std_msgs/Header
+{_HEADER}
+{_SEP}
+MSG: geometry_msgs/Wrench
+geometry_msgs/Vector3 force
+geometry_msgs/Vector3 torque
+{_SEP}
+MSG: geometry_msgs/Vector3
+float64 x
+float64 y
+float64 z
+""",
+    "geometry_msgs/msg/PoseStamped": f"""std_msgs/Header header
+geometry_msgs/Pose pose
+{_SEP}
+MSG: std_msgs/Header
+{_HEADER}
+{_SEP}
+MSG: geometry_msgs/Pose
+geometry_msgs/Point position
+geometry_msgs/Quaternion orientation
+{_SEP}
+MSG: geometry_msgs/Point
+float64 x
+float64 y
+float64 z
+{_SEP}
+MSG: geometry_msgs/Quaternion
+float64 x
+float64 y
+float64 z
+float64 w
+""",
+    "std_msgs/msg/String": "string data\n",
+    "sensor_msgs/msg/JointState": f"""std_msgs/Header header
+string[] name
+float64[] position
+float64[] velocity
+float64[] effort
+{_SEP}
+MSG: std_msgs/Header
+{_HEADER}
+""",
+}
+
+# Role -> message type of the contract (DESIGN.md, "The MCAP trial contract").
+ROLE_TYPES: dict[str, str] = {
+    "wrench": "geometry_msgs/msg/WrenchStamped",
+    "pose": "geometry_msgs/msg/PoseStamped",
+    "mode": "std_msgs/msg/String",
+    "intent": "std_msgs/msg/String",
+    "predicted": "std_msgs/msg/String",
+    "human_wrench": "geometry_msgs/msg/WrenchStamped",
+    "object_pose": "geometry_msgs/msg/PoseStamped",
+    "joints": "sensor_msgs/msg/JointState",
+}
+
+# Required keys of the dict-encoded messages; mcap-ros2 would silently write zeros for missing ones.
+_REQUIRED_FIELDS: dict[str, dict] = {
+    "std_msgs/msg/String": {"data": None},
+    "sensor_msgs/msg/JointState": {
+        "header": {"stamp": {"sec": None, "nanosec": None}, "frame_id": None},
+        "name": None,
+        "position": None,
+        "velocity": None,
+        "effort": None,
+    },
+}
+
+_CDR_LE = b"\x00\x01\x00\x00"
+_N_FLOATS = {"geometry_msgs/msg/WrenchStamped": 6, "geometry_msgs/msg/PoseStamped": 7}
+
+
+def check_fields(msg_type: str, message: dict, required: dict | None = None, path: str = "") -> None:
+    """Raise ValueError naming the first field of ``message`` that the definition needs but is missing."""
+    spec = _REQUIRED_FIELDS[msg_type] if required is None else required
+    if not isinstance(message, dict):
+        raise ValueError(f"{msg_type}: {path or 'message'}: expected a mapping, got {type(message).__name__}")
+    for key, sub in spec.items():
+        if key not in message:
+            raise ValueError(f"{msg_type}: missing field {path}{key}")
+        if sub is not None:
+            check_fields(msg_type, message[key], sub, f"{path}{key}.")
+
+
+def _frame_layout(frame_id: str) -> tuple[bytes, int]:
+    """Header bytes after the stamp (frame_id string) and the offset of the first float64."""
+    raw = frame_id.encode() + b"\x00"
+    string_bytes = struct.pack("<I", len(raw)) + raw
+    end = 8 + len(string_bytes)  # body offset after stamp + string
+    return string_bytes, -(-end // 8) * 8
+
+
+def encode_stamped(t_ns: np.ndarray, frame_id: str, values: np.ndarray) -> np.ndarray:
+    """CDR payloads of WrenchStamped (6 values) or PoseStamped (7 values), one row of bytes per message."""
+    n, width = values.shape
+    string_bytes, float_at = _frame_layout(frame_id)
+    size = 4 + float_at + 8 * width
+    out = np.zeros((n, size), dtype=np.uint8)
+    out[:, :4] = np.frombuffer(_CDR_LE, dtype=np.uint8)
+    sec, nanosec = np.divmod(t_ns, 1_000_000_000)
+    out[:, 4:8] = sec.astype("<i4").view(np.uint8).reshape(n, 4)
+    out[:, 8:12] = nanosec.astype("<u4").view(np.uint8).reshape(n, 4)
+    out[:, 12 : 12 + len(string_bytes)] = np.frombuffer(string_bytes, dtype=np.uint8)
+    out[:, 4 + float_at :] = np.ascontiguousarray(values, dtype="<f8").view(np.uint8).reshape(n, 8 * width)
+    return out
+
+
+def decode_stamped(payloads: list[bytes], width: int, source: str, topic: str) -> np.ndarray:
+    """Float fields of WrenchStamped/PoseStamped payloads, shape (n, width); header stamps are ignored."""
+    out = np.empty((len(payloads), width), dtype=np.float64)
+    lengths = np.fromiter((len(p) for p in payloads), dtype=np.int64, count=len(payloads))
+    for size in np.unique(lengths):
+        rows = np.flatnonzero(lengths == size)
+        block = np.frombuffer(b"".join(payloads[i] for i in rows), dtype=np.uint8).reshape(len(rows), size)
+        if size < 16 or not (block[:, 1] == 1).all() or (block[:, 0] != 0).any():
+            raise TrialFormatError(source, topic, "expected little-endian CDR payloads (encapsulation 00 01)")
+        str_len = block[:, 12:16].copy().view("<u4")[:, 0]
+        float_at = 4 + (-(-(8 + 4 + str_len.astype(np.int64)) // 8) * 8)
+        if not (float_at + 8 * width == size).all():
+            raise TrialFormatError(source, topic, f"payload of {size} bytes does not hold {width} float64 fields")
+        start = int(float_at[0])
+        out[rows] = block[:, start:].copy().view("<f8").reshape(len(rows), width)
+    return out
+
+
+class TrialWriter:
+    """Low-level writer of one trial file; ``write_trial`` is the usual entry point."""
+
+    def __init__(self, stream, topics: dict[str, str], compression: CompressionType = CompressionType.ZSTD):
+        self._writer = Writer(stream, compression=compression, enable_crcs=True)
+        self._writer.start(profile="ros2", library=f"pipeline {__version__}")
+        self._topics = topics
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[str, int] = {}
+        self._encoders = {}
+
+    def _channel(self, topic: str, msg_type: str) -> int:
+        if topic not in self._channels:
+            if msg_type not in self._schemas:
+                self._schemas[msg_type] = self._writer.register_schema(
+                    name=msg_type, encoding="ros2msg", data=MSGDEFS[msg_type].encode()
+                )
+            self._channels[topic] = self._writer.register_channel(
+                topic=topic, message_encoding="cdr", schema_id=self._schemas[msg_type]
+            )
+        return self._channels[topic]
+
+    def write_payloads(self, topic: str, msg_type: str, t_ns: np.ndarray, payloads: np.ndarray) -> None:
+        channel = self._channel(topic, msg_type)
+        add = self._writer.add_message
+        for seq, (t, row) in enumerate(zip(t_ns.tolist(), payloads)):
+            add(channel_id=channel, log_time=t, data=row.tobytes(), publish_time=t, sequence=seq)
+
+    def write_dict(self, topic: str, msg_type: str, t_ns: int, message: dict, sequence: int = 0) -> None:
+        """Write one dict-form message, refusing it if a field of its definition is missing."""
+        check_fields(msg_type, message)
+        if msg_type not in self._encoders:
+            self._encoders[msg_type] = serialize_dynamic(msg_type, MSGDEFS[msg_type])[msg_type]
+        channel = self._channel(topic, msg_type)
+        self._writer.add_message(
+            channel_id=channel, log_time=int(t_ns), data=self._encoders[msg_type](message),
+            publish_time=int(t_ns), sequence=sequence,
+        )
+
+    def write_metadata(self, name: str, data: dict[str, str]) -> None:
+        self._writer.add_metadata(name, data)
+
+    def finish(self) -> None:
+        self._writer.finish()
+
+
+def _labels_topic(topics: dict[str, str], name: str) -> str:
+    return topics["predicted"] + (f"/{name}" if name else "")
+
+
+def write_trial(path: str | Path, trial: TrialData, topics: dict[str, str] | None = None,
+                compression: CompressionType = CompressionType.ZSTD) -> None:
+    """Write ``trial`` to ``path`` atomically (temporary file in the same folder, then rename)."""
+    topics = {**DEFAULT_TOPICS, **(topics or {})}
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        with open(tmp, "wb") as stream:
+            writer = TrialWriter(stream, topics, compression)
+            writer.write_metadata("trial", dict(trial.metadata))
+            _write_stamped(writer, topics["wrench"], ROLE_TYPES["wrench"], trial.wrench)
+            _write_stamped(writer, topics["pose"], ROLE_TYPES["pose"], trial.pose)
+            for role, series in (("human_wrench", trial.human_wrench), ("object_pose", trial.object_pose)):
+                if series is not None:
+                    _write_stamped(writer, topics[role], ROLE_TYPES[role], series)
+            labels = [(topics["mode"], trial.mode), (topics["intent"], trial.intent)]
+            labels += [(_labels_topic(topics, name), s) for name, s in sorted(trial.predicted.items())]
+            for topic, series in labels:
+                if series is not None:
+                    for seq, (t, value) in enumerate(zip(series.t_ns.tolist(), series.values)):
+                        writer.write_dict(topic, "std_msgs/msg/String", t, {"data": value}, seq)
+            if trial.joints is not None:
+                _write_joints(writer, topics["joints"], trial.joints)
+            writer.finish()
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def _write_stamped(writer: TrialWriter, topic: str, msg_type: str, series) -> None:
+    if isinstance(series, WrenchSeries):
+        values = np.hstack([series.force, series.torque])
+    else:
+        values = np.hstack([series.position, series.orientation])
+    writer.write_payloads(topic, msg_type, series.t_ns, encode_stamped(series.t_ns, series.frame_id, values))
+
+
+def _write_joints(writer: TrialWriter, topic: str, joints: JointSeries) -> None:
+    for seq, (t, row) in enumerate(zip(joints.t_ns.tolist(), joints.position.tolist())):
+        sec, nanosec = divmod(t, 1_000_000_000)
+        message = {
+            "header": {"stamp": {"sec": sec, "nanosec": nanosec}, "frame_id": ""},
+            "name": list(joints.names), "position": row, "velocity": [], "effort": [],
+        }
+        writer.write_dict(topic, "sensor_msgs/msg/JointState", t, message, seq)
+
+
+# ----------------------------------------------------------------------------- reading
+
+
+@dataclass(frozen=True)
+class RawTopic:
+    """Messages of one topic in file order: ``log_time`` ns and CDR payloads."""
+
+    msg_type: str
+    t_ns: np.ndarray
+    payloads: list[bytes]
+
+
+def _read_records(path: Path) -> tuple[dict[str, RawTopic], dict[str, dict[str, str]]]:
+    """Every message of a file, grouped by topic, with CRCs checked; damage → TrialFormatError."""
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise TrialFormatError(path, "", f"cannot read: {exc.strerror}") from None
+    if not data:
+        raise TrialFormatError(path, "", "expected an MCAP file, got an empty file")
+    if not data.startswith(b"\x89MCAP0\r\n"):
+        raise TrialFormatError(path, "", "expected an MCAP file (magic bytes), got something else")
+    if not data.endswith(b"\x89MCAP0\r\n") or len(data) < 16:
+        raise TrialFormatError(path, "", "truncated MCAP (no closing magic: the writer did not finish); rejected")
+    groups: dict[str, tuple[str, list[int], list[bytes]]] = {}
+    try:
+        reader = make_reader(io.BytesIO(data), validate_crcs=True)
+        summary = reader.get_summary()
+        if summary is None:
+            raise TrialFormatError(path, "", "MCAP without a summary section; rejected")
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            entry = groups.get(channel.topic)
+            if entry is None:
+                if schema is None or schema.encoding != "ros2msg" or channel.message_encoding != "cdr":
+                    raise TrialFormatError(path, channel.topic, "expected a ros2msg schema with CDR messages")
+                entry = groups[channel.topic] = (schema.name, [], [])
+            entry[1].append(message.log_time)
+            entry[2].append(message.data)
+        metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+    except TrialFormatError:
+        raise
+    except (McapError, struct.error, ValueError, EOFError, KeyError, IndexError) as exc:
+        raise TrialFormatError(path, "", f"damaged MCAP ({type(exc).__name__}: {exc})") from None
+    except Exception as exc:  # zstd/lz4 errors come from other packages' exception trees
+        raise TrialFormatError(path, "", f"damaged MCAP ({type(exc).__name__}: {exc})") from None
+    topics = {t: RawTopic(m, np.asarray(ts, dtype=np.int64), p) for t, (m, ts, p) in groups.items()}
+    return topics, metadata
+
+
+def _typed(source: Path, raw: dict[str, RawTopic], topic: str, role: str, required: bool) -> RawTopic | None:
+    found = raw.get(topic)
+    if found is None:
+        if required:
+            raise TrialFormatError(source, topic, f"required topic missing (expected {ROLE_TYPES[role]})")
+        return None
+    if found.msg_type != ROLE_TYPES[role]:
+        raise TrialFormatError(source, topic, f"expected message type {ROLE_TYPES[role]}, got {found.msg_type}")
+    return found
+
+
+def _decode_strings(source: Path, topic: str, raw: RawTopic) -> LabelSeries:
+    decoder = DecoderFactory().decoder_for("cdr", _schema_stub(raw.msg_type))
+    try:
+        values = tuple(decoder(p).data for p in raw.payloads)
+    except Exception as exc:
+        raise TrialFormatError(source, topic, f"undecodable std_msgs/String ({exc})") from None
+    return LabelSeries(raw.t_ns, values)
+
+
+def _schema_stub(msg_type: str):
+    from mcap.records import Schema
+
+    return Schema(id=1, name=msg_type, encoding="ros2msg", data=MSGDEFS[msg_type].encode())
+
+
+def read_trial(path: str | Path, topics: dict[str, str] | None = None,
+               required: Iterable[str] = ("wrench", "pose")) -> TrialData:
+    """Read one trial file back into a :class:`TrialData`.
+
+    ``topics`` renames roles (a dataset's config); ``required`` lists roles that must be present.
+    The ``trial`` metadata record is required. Values are returned as stored (no validation of
+    finiteness or timing: that is the ingest's job, where the limits are configured).
+    """
+    path = Path(path)
+    topics = {**DEFAULT_TOPICS, **(topics or {})}
+    raw, metadata = _read_records(path)
+    if "trial" not in metadata:
+        raise TrialFormatError(path, "metadata", "expected a Metadata record named 'trial'")
+    required = set(required)
+
+    def stamped(role: str):
+        found = _typed(path, raw, topics[role], role, role in required)
+        if found is None:
+            return None
+        values = decode_stamped(found.payloads, _N_FLOATS[found.msg_type], str(path), topics[role])
+        if role in ("wrench", "human_wrench"):
+            return WrenchSeries(found.t_ns, values[:, :3], values[:, 3:])
+        return PoseSeries(found.t_ns, values[:, :3], values[:, 3:])
+
+    def labels(role: str, topic: str | None = None):
+        topic = topic or topics[role]
+        found = _typed(path, raw, topic, role, role in required)
+        return None if found is None else _decode_strings(path, topic, found)
+
+    prefix = topics["predicted"]
+    predicted = {}
+    for topic in sorted(raw):
+        if topic == prefix or topic.startswith(prefix + "/"):
+            predicted[topic[len(prefix) + 1:]] = labels("predicted", topic)
+
+    joints = None
+    found = _typed(path, raw, topics["joints"], "joints", "joints" in required)
+    if found is not None:
+        decoder = DecoderFactory().decoder_for("cdr", _schema_stub(found.msg_type))
+        decoded = [decoder(p) for p in found.payloads]
+        names = tuple(decoded[0].name) if decoded else ()
+        joints = JointSeries(found.t_ns, names, np.array([list(d.position) for d in decoded]).reshape(len(decoded), len(names)))
+
+    return TrialData(
+        metadata=metadata["trial"],
+        wrench=stamped("wrench"),
+        pose=stamped("pose"),
+        mode=labels("mode"),
+        intent=labels("intent"),
+        predicted=predicted,
+        human_wrench=stamped("human_wrench"),
+        object_pose=stamped("object_pose"),
+        joints=joints,
+    )
+
+
+def describe(path: str | Path) -> str:
+    """A JSON summary of a trial file (topics, types, counts, metadata), for ``pipeline inspect``."""
+    raw, metadata = _read_records(Path(path))
+    topics = {t: {"type": r.msg_type, "messages": len(r.t_ns)} for t, r in sorted(raw.items())}
+    return json.dumps({"file": str(path), "topics": topics, "metadata": metadata}, indent=2, sort_keys=True)

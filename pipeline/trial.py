@@ -1,0 +1,173 @@
+"""In-memory form of one trial, as the MCAP trial contract (DESIGN.md) carries it.
+
+Times are integer nanoseconds (``int64``) on the trial's clock, as on the MCAP wire.
+Every array is validated on construction so that nothing malformed reaches a writer.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+# Role -> default topic. A dataset's config may rename any of them (a real robot's bag).
+DEFAULT_TOPICS: dict[str, str] = {
+    "wrench": "/robot/wrench",
+    "pose": "/robot/pose",
+    "mode": "/robot/mode",
+    "intent": "/intent/truth",
+    "predicted": "/intent/predicted",
+    "human_wrench": "/human/wrench",
+    "object_pose": "/object/pose",
+    "joints": "/robot/joint_states",
+}
+
+MODES = ("impedance", "rotation", "translation")
+INTENTS = ("rotation", "translation", "rest")
+
+# Keys every trial's `trial` metadata record carries (DESIGN.md); values are strings.
+METADATA_KEYS = (
+    "dataset",
+    "trial_id",
+    "task",
+    "condition",
+    "subject",
+    "hand",
+    "direction",
+    "speed",
+    "seed",
+    "config_hash",
+    "software_version",
+)
+
+
+def _times(name: str, t_ns: np.ndarray) -> np.ndarray:
+    t_ns = np.asarray(t_ns)
+    if t_ns.ndim != 1 or not np.issubdtype(t_ns.dtype, np.integer):
+        raise ValueError(f"{name}.t_ns must be a 1-D integer array of nanoseconds (got {t_ns.dtype}, shape {t_ns.shape})")
+    return t_ns.astype(np.int64, copy=False)
+
+
+def _matrix(name: str, values: np.ndarray, n: int, width: int) -> np.ndarray:
+    values = np.asarray(values, dtype=np.float64)
+    if values.shape != (n, width):
+        raise ValueError(f"{name} must have shape ({n}, {width}) (got {values.shape})")
+    return values
+
+
+@dataclass(frozen=True)
+class WrenchSeries:
+    """Wrench samples: ``force`` shape (n, 3) in N, ``torque`` shape (n, 3) in N·m."""
+
+    t_ns: np.ndarray
+    force: np.ndarray
+    torque: np.ndarray
+    frame_id: str = "flange"
+
+    def __post_init__(self):
+        t = _times("wrench", self.t_ns)
+        object.__setattr__(self, "t_ns", t)
+        object.__setattr__(self, "force", _matrix("wrench.force", self.force, len(t), 3))
+        object.__setattr__(self, "torque", _matrix("wrench.torque", self.torque, len(t), 3))
+
+    def __len__(self) -> int:
+        return len(self.t_ns)
+
+
+@dataclass(frozen=True)
+class PoseSeries:
+    """Poses: ``position`` shape (n, 3) in m, ``orientation`` quaternions (x, y, z, w), shape (n, 4)."""
+
+    t_ns: np.ndarray
+    position: np.ndarray
+    orientation: np.ndarray
+    frame_id: str = "base"
+
+    def __post_init__(self):
+        t = _times("pose", self.t_ns)
+        object.__setattr__(self, "t_ns", t)
+        object.__setattr__(self, "position", _matrix("pose.position", self.position, len(t), 3))
+        object.__setattr__(self, "orientation", _matrix("pose.orientation", self.orientation, len(t), 4))
+
+    def __len__(self) -> int:
+        return len(self.t_ns)
+
+    @staticmethod
+    def planar(t_ns, x, y, yaw, z=0.0, frame_id: str = "base") -> "PoseSeries":
+        """Poses in the horizontal plane: yaw (rad) about the base z axis."""
+        x = np.asarray(x, dtype=np.float64)
+        yaw = np.asarray(yaw, dtype=np.float64)
+        position = np.column_stack([x, np.asarray(y, dtype=np.float64), np.broadcast_to(z, x.shape)])
+        zeros = np.zeros_like(yaw)
+        orientation = np.column_stack([zeros, zeros, np.sin(yaw / 2), np.cos(yaw / 2)])
+        return PoseSeries(t_ns, position, orientation, frame_id)
+
+    def yaw(self) -> np.ndarray:
+        """Rotation about the base z axis (rad), from the quaternion."""
+        qx, qy, qz, qw = self.orientation.T
+        return np.arctan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
+
+
+@dataclass(frozen=True, eq=False)
+class LabelSeries:
+    """String labels published at each change (``std_msgs/String``)."""
+
+    t_ns: np.ndarray
+    values: tuple[str, ...]
+
+    def __post_init__(self):
+        t = _times("labels", self.t_ns)
+        object.__setattr__(self, "t_ns", t)
+        values = tuple(self.values)
+        if len(values) != len(t):
+            raise ValueError(f"labels: {len(values)} values for {len(t)} times")
+        if not all(isinstance(v, str) for v in values):
+            raise ValueError("labels: every value must be a string")
+        object.__setattr__(self, "values", values)
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, LabelSeries) and np.array_equal(self.t_ns, other.t_ns) and self.values == other.values
+
+    def __len__(self) -> int:
+        return len(self.t_ns)
+
+
+@dataclass(frozen=True)
+class JointSeries:
+    """Joint angles (rad), shape (n, len(names)) (``sensor_msgs/JointState`` positions)."""
+
+    t_ns: np.ndarray
+    names: tuple[str, ...]
+    position: np.ndarray
+
+    def __post_init__(self):
+        t = _times("joints", self.t_ns)
+        object.__setattr__(self, "t_ns", t)
+        object.__setattr__(self, "names", tuple(self.names))
+        object.__setattr__(self, "position", _matrix("joints.position", self.position, len(t), len(self.names)))
+
+    def __len__(self) -> int:
+        return len(self.t_ns)
+
+
+@dataclass(frozen=True)
+class TrialData:
+    """One trial: what one MCAP file holds.
+
+    ``predicted`` maps a recognizer name to its decisions; the name "" is the plain
+    ``/intent/predicted`` topic, any other name goes to ``/intent/predicted/<name>``.
+    """
+
+    metadata: dict[str, str]
+    wrench: WrenchSeries
+    pose: PoseSeries
+    mode: LabelSeries | None = None
+    intent: LabelSeries | None = None
+    predicted: dict[str, LabelSeries] = field(default_factory=dict)
+    human_wrench: WrenchSeries | None = None
+    object_pose: PoseSeries | None = None
+    joints: JointSeries | None = None
+
+    def __post_init__(self):
+        if not all(isinstance(k, str) and isinstance(v, str) for k, v in self.metadata.items()):
+            raise ValueError("metadata keys and values must be strings")

@@ -1,0 +1,58 @@
+"""Shared fixtures: one seed for random tests (printed on failure), the kuka2016 folder, trial builders."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pipeline.trial import LabelSeries, PoseSeries, TrialData, WrenchSeries
+
+ROOT = Path(__file__).resolve().parents[1]
+KUKA2016 = ROOT.parent / "shared" / "data" / "kuka2016"
+
+
+@pytest.fixture
+def seed(request) -> int:
+    value = int(os.environ.get("TEST_SEED", "20160701"))
+    request.node.user_properties.append(("seed", value))
+    print(f"test seed: {value} (set TEST_SEED to change)")
+    return value
+
+
+@pytest.fixture
+def rng(seed) -> np.random.Generator:
+    return np.random.default_rng(seed)
+
+
+@pytest.fixture
+def kuka2016_dir() -> Path:
+    if not KUKA2016.is_dir():
+        pytest.skip(f"real 2016 recordings not found at {KUKA2016} (a clone without ../shared)")
+    return KUKA2016
+
+
+def make_trial(t_ns, force=None, torque=None, trial_id="t001", intents=(("rest", 0),), modes=(("impedance", 0),),
+               metadata=None, predicted=None) -> TrialData:
+    """A trial with the given wrench sample times; labels as (value, t_ns) pairs."""
+    t_ns = np.asarray(t_ns, dtype=np.int64)
+    n = len(t_ns)
+    force = np.zeros((n, 3)) if force is None else np.asarray(force, dtype=float)
+    torque = np.zeros((n, 3)) if torque is None else np.asarray(torque, dtype=float)
+    meta = {"dataset": "test", "trial_id": trial_id, "task": "ROTATION", "condition": "impedance", "subject": "s1",
+            "hand": "right", "direction": "forward", "speed": "self_selected", "seed": "1",
+            "config_hash": "0", "software_version": "test", **(metadata or {})}
+
+    def labels(pairs):
+        return LabelSeries(np.array([t for _, t in pairs], dtype=np.int64), tuple(v for v, _ in pairs))
+
+    return TrialData(
+        metadata=meta,
+        wrench=WrenchSeries(t_ns, force, torque),
+        pose=PoseSeries.planar(t_ns, np.linspace(0, 1, n), np.zeros(n), np.zeros(n)),
+        mode=labels(modes),
+        intent=labels(intents),
+        predicted=predicted or {},
+    )

@@ -1,0 +1,119 @@
+"""Causal 25 Hz resampling, calibration and the checks the ingest applies."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import polars as pl
+import pytest
+
+from conftest import make_trial
+from pipeline.config import Calibration, DatasetConfig
+from pipeline.errors import TrialFormatError
+from pipeline.ingest import calibrate, resample, run
+from pipeline.mcap_trial import write_trial
+
+MS = 1_000_000
+
+
+def _cfg(**overrides) -> DatasetConfig:
+    return DatasetConfig.from_dict("test", overrides)
+
+
+def test_grid_takes_latest_sample_at_or_before_each_tick(rng):
+    # Irregular sample times, including one exactly on a tick and long-ish gaps.
+    t = np.array([0, 7, 33, 40, 41, 79, 80, 119, 150, 161, 199, 233]) * MS + 5 * MS
+    fx = np.arange(len(t), dtype=float) * 10.0
+    frames = resample(make_trial(t, force=np.column_stack([fx, -fx, fx * 0])), _cfg())
+    # Ticks at 5 + 40k ms from the first sample to the last (233 + 5 ms): k = 0..5.
+    assert frames["tick"].to_list() == [0, 1, 2, 3, 4, 5]
+    assert frames["t_s"].to_list() == pytest.approx([0, 0.04, 0.08, 0.12, 0.16, 0.20])
+    # Expected as-of indices by hand: tick 0 → sample 0 (t=0); 40 → sample 3 (t=40 exactly);
+    # 80 → sample 6; 120 → sample 7 (t=119); 160 → sample 8 (t=150, not 161); 200 → sample 10 (199).
+    assert frames["fx"].to_list() == [0, 30, 60, 70, 80, 100]
+    assert frames["fy"].to_list() == [0, -30, -60, -70, -80, -100]
+
+
+def test_no_future_sample_leaks_into_a_tick(rng):
+    """Every tick's value must come from a sample at or before it: checked against all samples."""
+    t = np.sort(rng.choice(np.arange(0, 5000), size=800, replace=False)) * MS
+    values = rng.normal(size=(len(t), 3))
+    frames = resample(make_trial(t, force=values), _cfg())
+    tick_ns = t[0] + np.arange(frames.height) * 40 * MS
+    source = np.searchsorted(t, tick_ns, side="right") - 1
+    assert (t[source] <= tick_ns).all()
+    np.testing.assert_array_equal(frames["fx"].to_numpy(), values[source, 0])
+    # The value of the first sample after each tick differs (random data), so a leak would show.
+    later = np.minimum(source + 1, len(t) - 1)
+    assert (frames["fx"].to_numpy() != values[later, 0]).sum() > 0.9 * frames.height
+
+
+def test_labels_are_held_between_changes_and_metadata_becomes_columns():
+    t = np.arange(0, 1000, 10) * MS
+    trial = make_trial(t, intents=(("rest", 0), ("rotation", 95 * MS), ("rest", 600 * MS)),
+                       modes=(("impedance", 0), ("rotation", 200 * MS)), metadata={"end_reason": "path_done"})
+    frames = resample(trial, _cfg())
+    intent = frames["intent"].cast(pl.String).to_list()
+    assert intent[:3] == ["rest", "rest", "rest"] and intent[3] == "rotation"  # tick at 120 ms
+    assert intent[14] == "rotation" and intent[15] == "rest"  # 560 ms vs 600 ms
+    assert frames["mode"].cast(pl.String).to_list()[4:6] == ["impedance", "rotation"]
+    assert set(frames["task"].to_list()) == {"ROTATION"} and set(frames["meta_end_reason"]) == {"path_done"}
+
+
+def test_calibration_offsets_and_2016_ty_correction():
+    cal = Calibration.from_dict({"offsets": {"fx": -3.6, "fy": 3.0, "fz": -14.5}, "ty_correction": "running2hmms"}, "c")
+    raw = np.tile([3.6, -3.0, 14.5, 0.0, 1.0, 0.5], (4, 1))
+    j7 = np.array([0.5, -0.5, -1.5, 0.0])
+    out = calibrate(raw, cal, j7)
+    np.testing.assert_allclose(out[:, :4], 0.0, atol=1e-12)
+    np.testing.assert_allclose(out[:, 4], [1 - 0.4, 1 + 0.15, 1 + (-0.45 + 0.6), 1.0])
+    np.testing.assert_allclose(out[:, 5], 0.5)
+    four = Calibration.from_dict({"ty_correction": "running4hmms"}, "c")
+    np.testing.assert_allclose(calibrate(raw, four, j7)[:, 4], [1 - 0.4, 1 + 0.4 + 0.15, 1 + (-0.45 + 0.6), 1.0])
+
+
+@pytest.mark.parametrize("case, match", [
+    ("nan", r"force.x: expected finite values, got nan at message 3"),
+    ("inf", r"torque.z: expected finite values, got inf"),
+    ("backwards", r"time goes backwards at message 3"),
+    ("gap", r"gap of 240.0 ms after message 2 exceeds max_gap_ms=200"),
+    ("label", r"/intent/truth: expected one of \['rotation', 'translation', 'rest'\], got 'spin'"),
+])
+def test_bad_streams_are_refused(case, match):
+    t = np.arange(10) * 10 * MS
+    force, torque = np.zeros((10, 3)), np.zeros((10, 3))
+    intents = (("rest", 0),)
+    if case == "nan":
+        force[3, 0] = np.nan
+    elif case == "inf":
+        torque[5, 2] = np.inf
+    elif case == "backwards":
+        t[3] = t[2] - 1
+    elif case == "gap":
+        t[3:] += 230 * MS
+    elif case == "label":
+        intents = (("spin", 0),)
+    with pytest.raises(TrialFormatError, match=match):
+        resample(make_trial(t, force, torque, intents=intents), _cfg(), "bad.mcap")
+
+
+def test_run_writes_zstd_parquet_with_units_and_source_hashes(tmp_path):
+    t = np.arange(0, 2000, 10) * MS
+    paths = []
+    for i in range(2):
+        paths.append(tmp_path / f"trial{i}.mcap")
+        write_trial(paths[-1], make_trial(t, trial_id=f"trial{i}"))
+    out = tmp_path / "frames.parquet"
+    frames = run(paths, out, _cfg())
+    assert frames.height == 2 * 50
+    import pyarrow.parquet as pq
+
+    meta = pq.read_metadata(out)
+    assert meta.row_group(0).column(0).compression == "ZSTD"
+    kv = {k.decode(): v.decode() for k, v in meta.metadata.items()}
+    assert json.loads(kv["units"])["tz"] == "N·m"
+    assert set(json.loads(kv["sources"])) == {"trial0.mcap", "trial1.mcap"}
+    first = out.read_bytes()
+    run(paths, out, _cfg())
+    assert out.read_bytes() == first, "rerun must give byte-identical Parquet"

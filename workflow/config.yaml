@@ -1,0 +1,31 @@
+# Default configuration of the workflow. Every key is described in schemas/config.schema.yaml,
+# which Snakemake validates at start: a bad value stops the run with a message naming the key.
+# Override any key with `snakemake --config key=value` or a second `--configfile`.
+
+# Seed of every random draw (splits, simulated subjects and trials, HMM restarts).
+# Each draw also depends on a stable hash of the trial id, never on Python's salted hash().
+seed: 2016
+
+# Windowing of the 25 Hz frames into labelled sequences (thesis section 3.3).
+segment:
+  window: 25                 # L, ticks per sequence (25 ticks = 1 s)
+  features: [ty, tz, fx]     # the thesis' observation vector, eq. 20 (N·m, N·m, N)
+  stride: 25                 # ticks between window starts; 25 = non-overlapping windows
+  test_fraction: 0.3333333333333333   # share of trials (per stratum) in the test split (thesis: 1/3)
+
+datasets:
+  # Real recordings of the thesis robot. Skipped, with one message, when `path` is absent.
+  kuka2016:
+    path: ../shared/data/kuka2016        # relative to the project root
+    datarecord: DataRecord.txt           # continuous 5-min log → one MCAP trial
+    sequences:                           # Jahmm files and the intent each one holds
+      rotation: dataTrainRot.txt
+      translation: dataTrainTra.txt
+    # Held-out test split, if you have it: {rotation: <path>, translation: <path>} (Jahmm format).
+    # Without it the training files are split 2:1 per intent, seeded.
+    test_sequences: null
+    max_gap_ms: 600                      # the 2016 logger dropped up to ~0.5 s now and then
+    calibration:                         # what the 2016 program applied online
+      offsets: {fx: -3.6, fy: 3.0, fz: -14.5}
+      ty_correction: running2hmms        # none | running2hmms | running4hmms (README of kuka2016)
+      joint7_name: J7

@@ -1,0 +1,22 @@
+# Frames → labelled fixed-length sequences with a per-trial split (DESIGN.md stage 4).
+# (The kuka2016 sequences come from its Jahmm files, see import.smk.)
+
+
+rule segment_recorded:
+    input:
+        "processed/{dataset}/frames.parquet",
+    output:
+        "processed/{dataset}/sequences.parquet",
+    log:
+        "logs/segment/{dataset}.log",
+    wildcard_constraints:
+        dataset="|".join(recorded_datasets()) or "(?!)",
+    params:
+        segment=lambda w: segment_json(),
+        seed=config["seed"],
+        version=PIPELINE_VERSION,
+    conda:
+        ENV
+    shell:
+        "pipeline segment --segment-config {params.segment:q} --seed {params.seed}"
+        " --inputs {input:q} --output {output:q} > {log:q} 2>&1"

@@ -1,0 +1,91 @@
+$schema: "https://json-schema.org/draft/2020-12/schema"
+description: Configuration of the co-manipulation intent workflow (workflow/config.yaml).
+type: object
+required: [seed, segment, datasets]
+additionalProperties: false
+$defs:
+  topics:
+    type: object
+    description: Role → topic name, for bags recorded with other topic names.
+    additionalProperties: false
+    properties:
+      wrench: {type: string, pattern: "^/", description: "geometry_msgs/msg/WrenchStamped at the grip R, flange frame"}
+      pose: {type: string, pattern: "^/", description: "geometry_msgs/msg/PoseStamped flange pose"}
+      mode: {type: string, pattern: "^/", description: "std_msgs/msg/String admittance mode"}
+      intent: {type: string, pattern: "^/", description: "std_msgs/msg/String intent from the protocol"}
+      predicted: {type: string, pattern: "^/", description: "std_msgs/msg/String prefix of online decisions"}
+      human_wrench: {type: string, pattern: "^/", description: "simulation only: the person's wrench at H"}
+      object_pose: {type: string, pattern: "^/", description: "simulation only: the board pose"}
+      joints: {type: string, pattern: "^/", description: "sensor_msgs/msg/JointState (J7 for the Ty calibration)"}
+  calibration:
+    type: object
+    description: Offsets added to the raw wrench, and the 2016 programs' Ty correction.
+    additionalProperties: false
+    properties:
+      offsets:
+        type: object
+        description: N or N·m added per axis.
+        additionalProperties: false
+        properties:
+          fx: {type: number}
+          fy: {type: number}
+          fz: {type: number}
+          tx: {type: number}
+          ty: {type: number}
+          tz: {type: number}
+      ty_correction: {enum: [none, running2hmms, running4hmms], description: "piecewise J7 correction of Ty"}
+      joint7_name: {type: string, description: "name of joint 7 in the JointState messages"}
+  sequence_files:
+    type: object
+    required: [rotation, translation]
+    additionalProperties: false
+    properties:
+      rotation: {type: string, description: "Jahmm file of rotation sequences"}
+      translation: {type: string, description: "Jahmm file of translation sequences"}
+properties:
+  seed:
+    type: integer
+    minimum: 0
+    description: Seed of every random draw; combined with a stable hash of each trial id.
+  segment:
+    type: object
+    description: Windowing of frames into labelled sequences.
+    additionalProperties: false
+    required: [window, features, stride, test_fraction]
+    properties:
+      window: {type: integer, minimum: 2, description: "L, ticks per sequence"}
+      features:
+        type: array
+        minItems: 1
+        uniqueItems: true
+        items: {enum: [fx, fy, fz, tx, ty, tz, x, y, yaw]}
+        description: Feature columns of each observation, in order.
+      stride: {type: integer, minimum: 1, description: "ticks between window starts"}
+      test_fraction: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, description: "share of trials in the test split"}
+  datasets:
+    type: object
+    description: Datasets by name.
+    properties:
+      kuka2016:
+        type: object
+        description: The 2016 KUKA recordings; skipped when `path` is absent.
+        additionalProperties: false
+        required: [path, datarecord, sequences, calibration, max_gap_ms]
+        properties:
+          path: {type: string, description: "folder of the recordings, relative to the project root"}
+          datarecord: {type: string, description: "DataRecord.txt-format log inside `path`"}
+          sequences: {$ref: "#/$defs/sequence_files"}
+          test_sequences:
+            description: Held-out Jahmm test files (paths relative to the project root), or null for a seeded 2:1 split.
+            oneOf: [{type: "null"}, {$ref: "#/$defs/sequence_files"}]
+          max_gap_ms: {type: number, exclusiveMinimum: 0, description: "longest allowed gap between wrench samples"}
+          topics: {$ref: "#/$defs/topics"}
+          calibration: {$ref: "#/$defs/calibration"}
+    additionalProperties:
+      type: object
+      description: A recorded dataset of MCAP trials dropped in raw/<name>/.
+      additionalProperties: false
+      properties:
+        max_gap_ms: {type: number, exclusiveMinimum: 0}
+        topics: {$ref: "#/$defs/topics"}
+        calibration: {$ref: "#/$defs/calibration"}
