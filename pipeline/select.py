@@ -1,0 +1,752 @@
+"""Model-selection grids (thesis 4.1–4.3, Tables 4, 8, 12): train, score, select, tabulate.
+
+Three steps, each with a thin ``run_*`` edge so a workflow can fan out:
+
+1. :func:`run_cell` (or :func:`run_cells` for a few at once) — one grid cell (a method, a column of the table, a number of states):
+   trains the rotation and the translation model on the ``train`` split of the cell's training
+   conditions and scores the ``test`` split of the same conditions. Accuracy is the share of
+   test sequences whose higher-likelihood model has the right intent (rotation only when
+   ``LL(O|λ_R) > LL(O|λ_T)``, as the recognizers decide). Writes ``cell.json``,
+   ``model_rotation.json`` and ``model_translation.json`` into the cell's folder.
+2. :func:`run_select` — reads the cells of one method, applies the selection rule and copies
+   the chosen model files (validated on the way) to the method's model folder.
+3. :func:`run_table` — the thesis-style table of a set of cells.
+
+Methods and the robot modes their training data comes from (thesis Table 3):
+``2HMMs_OnlyImp`` ← impedance; ``2HMMs_RotTra`` ← rotation and translation pooled (``rottra``
+for the kuka2016 files, which are pooled already); ``4HMMs`` ← one pair per mode, the table's
+columns being the modes.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+from dataclasses import dataclass
+from decimal import ROUND_HALF_UP, Decimal
+from fractions import Fraction
+from pathlib import Path
+from typing import Any, Literal, Mapping, Sequence
+
+import numpy as np
+import polars as pl
+import pyarrow.parquet as pq
+
+from pipeline.errors import ConfigError, PipelineError
+from pipeline.hmm import HmmTrainingConfig, library_versions, train_hmm
+from pipeline.model_file import (
+    INTENTS,
+    HmmModel,
+    canonical_json,
+    model_to_bytes,
+    read_model,
+    write_bytes_atomic,
+)
+from pipeline.scoring import score_sequences
+from pipeline.tables import Table, write_table
+
+log = logging.getLogger(__name__)
+
+METHODS: tuple[str, ...] = ("2HMMs_OnlyImp", "2HMMs_RotTra", "4HMMs")
+SPLITS: tuple[str, ...] = ("train", "test")
+CELL_FORMAT = "pipeline.grid_cell/1"
+SELECTION_FORMAT = "pipeline.selection/1"
+CELL_FILE = "cell.json"
+SelectionRule = Literal["best_accuracy_fewest_states", "same_states_best_mean_accuracy"]
+SELECTION_RULES: tuple[str, ...] = ("best_accuracy_fewest_states", "same_states_best_mean_accuracy")
+
+_SEQUENCE_COLUMNS = ("seq_id", "trial_id", "condition", "intent", "split")
+
+
+def model_file_name(intent: str) -> str:
+    """File name of a cell's model for ``intent``: ``model_<intent>.json``."""
+    return f"model_{intent}.json"
+
+
+def default_conditions(method: str, column: str | None = None, *, pooled_name: str | None = None) -> tuple[str, ...]:
+    """Training conditions of a method (thesis Table 3).
+
+    Parameters
+    ----------
+    method : str
+        One of :data:`METHODS`.
+    column : str, optional
+        For ``4HMMs``, the robot mode of the pair (``"rotation"`` or ``"translation"``).
+    pooled_name : str, optional
+        For ``2HMMs_RotTra`` on a dataset whose files are pooled already (kuka2016: ``"rottra"``).
+    """
+    if method == "2HMMs_OnlyImp":
+        return ("impedance",)
+    if method == "2HMMs_RotTra":
+        return (pooled_name,) if pooled_name else ("rotation", "translation")
+    if method == "4HMMs":
+        if column not in ("rotation", "translation"):
+            raise ConfigError("4HMMs", "column", f"expected the robot mode 'rotation' or 'translation', got {column!r}")
+        return (column,)
+    raise ConfigError("select", "method", f"expected one of {METHODS}, got {method!r}")
+
+
+# --- the sequences contract ---------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class SequenceSet:
+    """Labelled fixed-length windows, as read from ``sequences.parquet``.
+
+    Attributes
+    ----------
+    arrays : ndarray, shape (n_sequences, L, n_features)
+        Feature values (float64; N·m for torques, N for forces), sequences ordered by ``seq_id``.
+    frame : polars.DataFrame
+        One row per sequence, same order: ``seq_id, trial_id, condition, intent, split``.
+    features : tuple of str
+    window : int
+        L, ticks per sequence.
+    split_note : str
+        How the train/test split was made, from the file's metadata (``split_rule``, or
+        ``test_fraction`` and ``seed``); empty if the file does not say.
+    source : Path
+    """
+
+    arrays: np.ndarray
+    frame: pl.DataFrame
+    features: tuple[str, ...]
+    window: int
+    split_note: str
+    source: Path
+
+    def select(self, *, conditions: Sequence[str], split: str, intent: str | None = None) -> np.ndarray:
+        """Sequences of the given conditions, split and (optionally) intent; shape (n, L, F)."""
+        mask = self.frame["condition"].is_in(list(conditions)) & (self.frame["split"] == split)
+        if intent is not None:
+            mask = mask & (self.frame["intent"] == intent)
+        return self.arrays[mask.to_numpy()]
+
+    def intents(self, *, conditions: Sequence[str], split: str) -> np.ndarray:
+        mask = self.frame["condition"].is_in(list(conditions)) & (self.frame["split"] == split)
+        return self.frame.filter(mask)["intent"].to_numpy()
+
+
+def _split_note(metadata: Mapping[bytes, bytes]) -> str:
+    # The importers write "split_rule"; pipeline.segment writes test_fraction and seed.
+    def text(key: bytes) -> str:
+        return metadata[key].decode("utf-8", errors="replace").strip('"') if key in metadata else ""
+
+    if text(b"split_rule"):
+        return text(b"split_rule")
+    if text(b"test_fraction") and text(b"seed"):
+        return f"seeded split by trial, test fraction {float(text(b'test_fraction')):.3f}, seed {text(b'seed')}"
+    return ""
+
+
+def read_sequences(path: Path | str) -> SequenceSet:
+    """Read and validate a ``sequences.parquet`` (long format; DESIGN.md Parquet contracts).
+
+    Expected: columns ``seq_id`` (int64), ``trial_id``, ``condition``, ``intent`` (rotation /
+    translation), ``split`` (train / test) as strings (categorical accepted), ``k`` (int32,
+    0..L-1), then one float64 column per feature in the order of the key-value metadata
+    ``features`` (JSON list); metadata ``window`` = str(L). Each ``seq_id`` has exactly L rows
+    with k = 0..L-1 and one value of every per-sequence column; values are finite.
+
+    Raises
+    ------
+    PipelineError
+        Naming the file and the column or metadata key, on any deviation.
+    """
+    path = Path(path)
+    try:
+        schema = pq.read_schema(path)
+    except (OSError, ValueError) as exc:
+        raise PipelineError(path, "", f"expected a Parquet sequences file, got an unreadable file ({exc})") from None
+    metadata = schema.metadata or {}
+    try:
+        features = json.loads(metadata[b"features"])
+    except KeyError:
+        raise PipelineError(path, "metadata.features", "missing (expected a JSON list of feature names)") from None
+    except ValueError as exc:
+        raise PipelineError(path, "metadata.features", f"expected a JSON list, got unparsable text ({exc})") from None
+    if not isinstance(features, list) or not features or not all(isinstance(f, str) and f for f in features):
+        raise PipelineError(path, "metadata.features", f"expected a non-empty JSON list of names, got {features!r}")
+    if len(set(features)) != len(features):
+        raise PipelineError(path, "metadata.features", f"expected distinct names, got {features!r}")
+    try:
+        window = int(metadata[b"window"].decode("ascii"))
+    except KeyError:
+        raise PipelineError(path, "metadata.window", "missing (expected str(L))") from None
+    except (ValueError, UnicodeDecodeError):
+        raise PipelineError(path, "metadata.window", f"expected an integer, got {metadata[b'window']!r}") from None
+    if window < 1:
+        raise PipelineError(path, "metadata.window", f"expected a positive integer, got {window}")
+    split_note = _split_note(metadata)
+
+    expected = (*_SEQUENCE_COLUMNS, "k", *features)
+    names = tuple(schema.names)
+    for column in expected:
+        if column not in names:
+            raise PipelineError(path, column, f"missing column (expected columns {list(expected)})")
+    if names[: len(expected)] != expected:
+        raise PipelineError(path, "columns", f"expected {list(expected)} in this order, got {list(names)}")
+    try:
+        frame = pl.read_parquet(path, columns=list(expected))
+    except Exception as exc:  # polars raises several types for damaged files
+        raise PipelineError(path, "", f"cannot read Parquet data ({exc.__class__.__name__}: {exc})") from None
+
+    dtypes = dict(zip(frame.columns, frame.dtypes))
+    if dtypes["seq_id"] != pl.Int64:
+        raise PipelineError(path, "seq_id", f"expected int64, got {dtypes['seq_id']}")
+    if dtypes["k"] not in (pl.Int32, pl.Int64):
+        raise PipelineError(path, "k", f"expected int32, got {dtypes['k']}")
+    for column in ("trial_id", "condition", "intent", "split"):
+        if dtypes[column] not in (pl.String, pl.Categorical) and not isinstance(dtypes[column], pl.Enum):
+            raise PipelineError(path, column, f"expected strings, got {dtypes[column]}")
+    for feature in features:
+        if dtypes[feature] != pl.Float64:
+            raise PipelineError(path, feature, f"expected float64, got {dtypes[feature]}")
+    frame = frame.with_columns(pl.col(c).cast(pl.String) for c in ("trial_id", "condition", "intent", "split"))
+    for column in (*_SEQUENCE_COLUMNS, "k", *features):
+        nulls = frame[column].null_count()
+        if nulls:
+            raise PipelineError(path, column, f"expected no nulls, got {nulls}")
+    if frame.height == 0:
+        raise PipelineError(path, "", "expected sequences, got an empty file")
+    for column, allowed in (("intent", INTENTS), ("split", SPLITS)):
+        bad = sorted(set(frame[column].unique().to_list()) - set(allowed))
+        if bad:
+            raise PipelineError(path, column, f"expected one of {list(allowed)}, got {bad[:5]}")
+
+    frame = frame.sort(["seq_id", "k"])
+    n_rows = frame.height
+    if n_rows % window:
+        raise PipelineError(path, "k", f"expected {window} rows per seq_id, got {n_rows} rows in all")
+    n_sequences = n_rows // window
+    seq_ids = frame["seq_id"].to_numpy().reshape(n_sequences, window)
+    ks = frame["k"].to_numpy().reshape(n_sequences, window)
+    if np.any(seq_ids != seq_ids[:, :1]) or np.any(np.diff(seq_ids[:, 0]) <= 0):
+        counts = frame.group_by("seq_id").len().filter(pl.col("len") != window)
+        raise PipelineError(
+            path, "seq_id", f"expected {window} rows per sequence, got e.g. {counts.head(3).rows()} (seq_id, rows)"
+        )
+    if np.any(ks != np.arange(window)):
+        bad_seq = int(seq_ids[np.flatnonzero(np.any(ks != np.arange(window), axis=1))[0], 0])
+        raise PipelineError(path, "k", f"expected 0..{window - 1} in every sequence, got otherwise in seq_id {bad_seq}")
+    per_sequence = frame.select(_SEQUENCE_COLUMNS)
+    firsts = per_sequence.gather_every(window)
+    for column in ("trial_id", "condition", "intent", "split"):
+        values = per_sequence[column].to_numpy().reshape(n_sequences, window)
+        varying = np.any(values != values[:, :1], axis=1)
+        if np.any(varying):
+            bad_seq = int(seq_ids[np.flatnonzero(varying)[0], 0])
+            raise PipelineError(path, column, f"expected one value per sequence, got several in seq_id {bad_seq}")
+    arrays = frame.select(features).to_numpy().astype(np.float64, copy=False).reshape(n_sequences, window, len(features))
+    if not np.all(np.isfinite(arrays)):
+        index = np.argwhere(~np.isfinite(arrays))[0]
+        raise PipelineError(
+            path, features[index[2]], f"expected finite values, got {arrays[tuple(index)]!r} in seq_id {int(seq_ids[index[0], 0])}"
+        )
+    leaking = firsts.group_by("trial_id").agg(pl.col("split").n_unique().alias("n")).filter(pl.col("n") > 1)
+    if leaking.height:
+        raise PipelineError(
+            path, "split", f"expected each trial on one side of the split, got trial {leaking['trial_id'][0]!r} on both"
+        )
+    return SequenceSet(
+        arrays=np.ascontiguousarray(arrays),
+        frame=firsts,
+        features=tuple(features),
+        window=window,
+        split_note=split_note,
+        source=path,
+    )
+
+
+def load_sequences(path: Path | str) -> tuple[np.ndarray, pl.DataFrame]:
+    """``(arrays (n_sequences, L, n_features) float64, per-sequence frame)``; see :func:`read_sequences`."""
+    sequences = read_sequences(path)
+    return sequences.arrays, sequences.frame
+
+
+# --- one grid cell --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class GridCell:
+    """Where a cell sits in its table, and what it trains on.
+
+    Attributes
+    ----------
+    method : str
+        One of :data:`METHODS`.
+    column : str
+        The table column: the window length for Table 4 (``"25"``), the mode for Table 12
+        (``"rotation"``), any fixed key for a one-column table (Table 8: ``"25"``).
+    n_states : int
+    conditions : tuple of str
+        Training (and test) conditions, see :func:`default_conditions`.
+    """
+
+    method: str
+    column: str
+    n_states: int
+    conditions: tuple[str, ...]
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ConfigError("grid cell", "method", f"expected one of {METHODS}, got {self.method!r}")
+        if not self.column:
+            raise ConfigError("grid cell", "column", "expected a non-empty key")
+        if isinstance(self.n_states, bool) or not isinstance(self.n_states, int) or self.n_states < 1:
+            raise ConfigError("grid cell", "n_states", f"expected a positive integer, got {self.n_states!r}")
+        if not self.conditions:
+            raise ConfigError("grid cell", "conditions", "expected at least one condition")
+
+    @property
+    def label(self) -> str:
+        return f"{self.method}/{self.column}/{self.n_states} states"
+
+
+@dataclass(frozen=True, eq=False)
+class CellOutcome:
+    """A trained cell: its result document (``cell.json``) and its two models."""
+
+    result: dict[str, Any]
+    models: dict[str, HmmModel]
+
+
+def train_cell(data: SequenceSet, cell: GridCell, config: HmmTrainingConfig) -> CellOutcome:
+    """Train the intent pair of one cell and measure its test accuracy (pure: no files written).
+
+    Raises
+    ------
+    PipelineError
+        If the cell's conditions have no train or no test sequences of an intent.
+    """
+    for split in SPLITS:
+        for intent in INTENTS:
+            n = len(data.select(conditions=cell.conditions, split=split, intent=intent))
+            if n == 0:
+                present = sorted(set(data.frame["condition"].unique().to_list()))
+                raise PipelineError(
+                    data.source,
+                    "condition",
+                    f"expected {split} sequences of intent {intent!r} in condition(s) {list(cell.conditions)} "
+                    f"for {cell.label}, got none (conditions present: {present})",
+                )
+    versions = library_versions()
+    models: dict[str, HmmModel] = {}
+    for intent in INTENTS:
+        train = data.select(conditions=cell.conditions, split="train", intent=intent)
+        trained = train_hmm(train, cell.n_states, config, label=f"{data.source}: {cell.label}: {intent}")
+        models[intent] = HmmModel(
+            params=trained.params,
+            features=data.features,
+            window=data.window,
+            intent=intent,
+            conditions=cell.conditions,
+            method=cell.method,
+            training=trained.record,
+            library_versions=versions,
+        )
+    test = data.select(conditions=cell.conditions, split="test")
+    truth = data.intents(conditions=cell.conditions, split="test")
+    ll_rotation = score_sequences(models["rotation"].params, test)
+    ll_translation = score_sequences(models["translation"].params, test)
+    # The recognizers' rule (DESIGN.md): rotation only when LL(O|λ_R) > LL(O|λ_T).
+    predicted = np.where(ll_rotation > ll_translation, "rotation", "translation")
+    correct = predicted == truth
+    per_intent = {
+        intent: {
+            "n_test": int(np.sum(truth == intent)),
+            "n_correct": int(np.sum(correct & (truth == intent))),
+            "n_train": int(len(data.select(conditions=cell.conditions, split="train", intent=intent))),
+            "train_log_likelihood": models[intent].training.log_likelihood,
+            "converged": models[intent].training.converged,
+            "n_iter": models[intent].training.n_iter,
+            "restart": models[intent].training.restart,
+            "floor_events": len(models[intent].training.floor_events),
+        }
+        for intent in INTENTS
+    }
+    n_test, n_correct = int(len(truth)), int(np.sum(correct))
+    result = {
+        "format": CELL_FORMAT,
+        "method": cell.method,
+        "column": cell.column,
+        "n_states": cell.n_states,
+        "conditions": list(cell.conditions),
+        "window": data.window,
+        "features": list(data.features),
+        "n_test": n_test,
+        "n_correct": n_correct,
+        "accuracy": n_correct / n_test,
+        "intents": per_intent,
+        "sequences_file": data.source.name,
+        "split": data.split_note or f"split column of {data.source.name}",
+        "config": config.to_json_dict(),
+        "config_sha256": config.sha256(),
+        "library_versions": versions,
+    }
+    return CellOutcome(result=result, models=models)
+
+
+def run_cell(
+    sequences: Path,
+    out_dir: Path,
+    *,
+    method: str,
+    column: str,
+    n_states: int,
+    config: HmmTrainingConfig,
+    conditions: Sequence[str] | None = None,
+) -> Path:
+    """Train and score one grid cell; write ``cell.json`` and the two model files.
+
+    Parameters
+    ----------
+    sequences : Path
+        A ``sequences.parquet`` (for Table 4, the file of this cell's window length).
+    out_dir : Path
+        The cell's folder; receives ``cell.json``, ``model_rotation.json``,
+        ``model_translation.json`` (suggested: ``processed/<dataset>/grid/<method>/<column>/states_<n>``).
+    method, column, n_states
+        See :class:`GridCell`.
+    config : HmmTrainingConfig
+    conditions : sequence of str, optional
+        Training conditions; default :func:`default_conditions` (``column`` is the mode for
+        4HMMs; for 2HMMs_RotTra a file whose only condition is ``rottra`` uses that).
+
+    Returns
+    -------
+    Path
+        ``out_dir / "cell.json"`` (written last, so its presence means the cell is complete).
+    """
+    data = read_sequences(sequences)
+    if conditions is None:
+        present = set(data.frame["condition"].unique().to_list())
+        # Files that are pooled already (kuka2016) name their condition "rottra".
+        pooled = "rottra" if method == "2HMMs_RotTra" and present == {"rottra"} else None
+        conditions = default_conditions(method, column, pooled_name=pooled)
+    cell = GridCell(method=method, column=str(column), n_states=int(n_states), conditions=tuple(conditions))
+    outcome = train_cell(data, cell, config)
+    out_dir = Path(out_dir)
+    for intent, model in outcome.models.items():
+        data = model_to_bytes(model)
+        write_bytes_atomic(out_dir / model_file_name(intent), data)
+    cell_path = out_dir / CELL_FILE
+    write_bytes_atomic(cell_path, canonical_json(outcome.result).encode("utf-8"))
+    log.info("%s: %s: accuracy %d/%d", sequences, cell.label, outcome.result["n_correct"], outcome.result["n_test"])
+    return cell_path
+
+
+def run_cells(
+    sequences: Path,
+    out_root: Path,
+    *,
+    method: str,
+    column: str,
+    states: Sequence[int],
+    config: HmmTrainingConfig,
+    conditions: Sequence[str] | None = None,
+) -> list[Path]:
+    """:func:`run_cell` for several numbers of states of one column (one job for a small group).
+
+    Cell ``n`` goes to ``out_root / f"states_{n}"``; returns the ``cell.json`` paths in ``states`` order.
+    """
+    if not states or len(set(states)) != len(states):
+        raise ConfigError("select", "states", f"expected distinct numbers of states, got {list(states)}")
+    return [
+        run_cell(sequences, Path(out_root) / f"states_{n}", method=method, column=column, n_states=n,
+                 config=config, conditions=conditions)
+        for n in states
+    ]
+
+
+# --- selection ------------------------------------------------------------------------------
+
+
+def read_cell(path: Path | str) -> dict[str, Any]:
+    """Read a ``cell.json`` and check the fields selection and tables rely on."""
+    path = Path(path)
+    try:
+        result = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise PipelineError(path, "", f"expected a grid-cell JSON file, got {exc.__class__.__name__}: {exc}") from None
+    if not isinstance(result, dict) or result.get("format") != CELL_FORMAT:
+        raise PipelineError(path, "format", f"expected {CELL_FORMAT!r}, got {result.get('format') if isinstance(result, dict) else result!r}")
+    for key, kind in (("method", str), ("column", str), ("n_states", int), ("window", int), ("n_test", int), ("n_correct", int)):
+        if not isinstance(result.get(key), kind) or isinstance(result.get(key), bool):
+            raise PipelineError(path, key, f"expected {kind.__name__}, got {result.get(key)!r}")
+    if not 0 < result["n_test"] or not 0 <= result["n_correct"] <= result["n_test"]:
+        raise PipelineError(path, "n_correct", f"expected 0..n_test ({result['n_test']}), got {result['n_correct']}")
+    return result
+
+
+def _accuracy(cell: Mapping[str, Any]) -> Fraction:
+    # Exact, so that equal accuracies from different test-set sizes tie exactly.
+    return Fraction(cell["n_correct"], cell["n_test"])
+
+
+def select_cells(
+    cells: Sequence[Mapping[str, Any]], *, rule: SelectionRule, per_column: bool, column_order: Sequence[str] | None = None
+) -> dict[str | None, Mapping[str, Any]]:
+    """Choose cells by the selection rule (pure).
+
+    Parameters
+    ----------
+    cells : sequence of cell result mappings (``cell.json`` contents), one method
+    rule : {"best_accuracy_fewest_states", "same_states_best_mean_accuracy"}
+        ``best_accuracy_fewest_states`` — the thesis' rule: highest test accuracy; ties go to
+        fewer states, then the shorter window, then the earlier column.
+        ``same_states_best_mean_accuracy`` — one number of states for every column (with
+        ``per_column``): the highest mean accuracy over the columns, ties to fewer states. This
+        is what the thesis did for 4HMMs in the end ("three state models are used for all").
+    per_column : bool
+        Select one cell per column (4HMMs: one pair per robot mode) instead of one overall.
+    column_order : sequence of str, optional
+        Column order for tie-breaking; default: order of first appearance.
+
+    Returns
+    -------
+    dict
+        ``{column: cell}`` when ``per_column``, else ``{None: cell}``.
+    """
+    if rule not in SELECTION_RULES:
+        raise ConfigError("select", "rule", f"expected one of {SELECTION_RULES}, got {rule!r}")
+    if not cells:
+        raise ValueError("cells must not be empty")
+    methods = {cell["method"] for cell in cells}
+    if len(methods) != 1:
+        raise ValueError(f"cells must belong to one method (got {sorted(methods)})")
+    order = list(column_order) if column_order is not None else list(dict.fromkeys(cell["column"] for cell in cells))
+    seen: set[tuple[str, int]] = set()
+    for cell in cells:
+        key = (cell["column"], cell["n_states"])
+        if key in seen:
+            raise ValueError(f"cells must be unique per (column, n_states) (got {key} twice)")
+        seen.add(key)
+
+    def rank(cell: Mapping[str, Any]) -> tuple:
+        return (-_accuracy(cell), cell["n_states"], cell["window"], order.index(cell["column"]))
+
+    groups: dict[str | None, list[Mapping[str, Any]]] = {}
+    for cell in cells:
+        groups.setdefault(cell["column"] if per_column else None, []).append(cell)
+    if rule == "best_accuracy_fewest_states" or not per_column:
+        if rule == "same_states_best_mean_accuracy":
+            raise ConfigError("select", "rule", "same_states_best_mean_accuracy needs per_column selection")
+        return {group: min(members, key=rank) for group, members in sorted(groups.items(), key=lambda g: order.index(g[0]) if g[0] is not None else 0)}
+    states = sorted({cell["n_states"] for cell in cells})
+    complete = [s for s in states if all(any(c["n_states"] == s for c in members) for members in groups.values())]
+    if not complete:
+        raise ValueError("no number of states has a cell in every column")
+    mean = {s: sum(_accuracy(c) for c in cells if c["n_states"] == s) / len(groups) for s in complete}
+    chosen = min(complete, key=lambda s: (-mean[s], s))
+    return {
+        group: next(c for c in members if c["n_states"] == chosen)
+        for group, members in sorted(groups.items(), key=lambda g: order.index(g[0]))
+    }
+
+
+def run_select(
+    cells: Sequence[Path],
+    out_dir: Path,
+    *,
+    rule: SelectionRule = "best_accuracy_fewest_states",
+    per_column: bool = False,
+) -> Path:
+    """Select among a method's grid cells and install the chosen models.
+
+    Parameters
+    ----------
+    cells : sequence of Path
+        ``cell.json`` files of one method (their folders hold the model files).
+    out_dir : Path
+        The method's model folder (``processed/models/<method>/``). Receives ``<intent>.json``
+        for each intent, or ``<column>/<intent>.json`` with ``per_column`` (4HMMs:
+        ``rotation/translation.json`` is λ_T_inR), plus ``selection.json``.
+    rule, per_column
+        See :func:`select_cells`.
+
+    Returns
+    -------
+    Path
+        ``out_dir / "selection.json"`` (written last).
+    """
+    cell_paths = [Path(path) for path in cells]
+    results = [read_cell(path) for path in cell_paths]
+    by_identity = {id(result): path for result, path in zip(results, cell_paths)}
+    chosen = select_cells(results, rule=rule, per_column=per_column)
+    out_dir = Path(out_dir)
+    installed: dict[str, Any] = {}
+    # Validate every chosen model before installing any, so a bad one leaves nothing half-done.
+    pending: list[tuple[Path, bytes]] = []
+    for group, cell in chosen.items():
+        cell_dir = by_identity[id(cell)].parent
+        target_dir = out_dir / group if group is not None else out_dir
+        models: dict[str, str] = {}
+        for intent in INTENTS:
+            source = cell_dir / model_file_name(intent)
+            model = read_model(source)  # refuse to install anything that does not validate
+            if model.n_states != cell["n_states"] or model.intent != intent or model.window != cell["window"]:
+                raise PipelineError(source, "n_states", f"does not match its cell.json ({cell['n_states']} states, {intent})")
+            pending.append((target_dir / f"{intent}.json", source.read_bytes()))
+            models[intent] = str((target_dir / f"{intent}.json").relative_to(out_dir))
+        installed[group if group is not None else "all"] = {
+            "column": cell["column"],
+            "n_states": cell["n_states"],
+            "window": cell["window"],
+            "accuracy": cell["accuracy"],
+            "models": models,
+        }
+    selection = {
+        "format": SELECTION_FORMAT,
+        "method": results[0]["method"],
+        "rule": rule,
+        "per_column": per_column,
+        "selected": installed,
+        "candidates": sorted(
+            ({"column": r["column"], "n_states": r["n_states"], "window": r["window"], "accuracy": r["accuracy"]} for r in results),
+            key=lambda r: (r["column"], r["n_states"]),
+        ),
+    }
+    for target, data in pending:
+        write_bytes_atomic(target, data)
+    path = out_dir / "selection.json"
+    write_bytes_atomic(path, canonical_json(selection).encode("utf-8"))
+    for group, entry in installed.items():
+        log.info("%s %s: selected %d states, length %d (accuracy %.4f)", selection["method"], group,
+                 entry["n_states"], entry["window"], entry["accuracy"])
+    return path
+
+
+# --- tables ---------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class GridTableSpec:
+    """Layout of a selection-grid table.
+
+    Attributes
+    ----------
+    number : int
+        Thesis table number (4, 8, 12).
+    slug : str
+        File-name part (``table_NN_<slug>``).
+    caption : str
+    corner : str
+        Heading of the row-label column (the thesis' corner cell).
+    columns : tuple of (key, heading)
+        Cell ``column`` keys in table order, with their headings.
+    """
+
+    number: int
+    slug: str
+    caption: str
+    corner: str
+    columns: tuple[tuple[str, str], ...]
+
+
+THESIS_GRID_TABLES: dict[int, GridTableSpec] = {
+    4: GridTableSpec(
+        4,
+        "onlyimp_states_lengths",
+        "Accuracy of predictions with different number of states and sequence lengths",
+        "No. of States\\length",
+        tuple((str(length), str(length)) for length in (10, 15, 20, 25, 30, 35)),
+    ),
+    8: GridTableSpec(
+        8,
+        "rottra_states",
+        "Accuracy when using HMMs with different number of states",
+        "Number of states",
+        (("25", "Accuracy (%)"),),
+    ),
+    12: GridTableSpec(
+        12,
+        "4hmms_states",
+        "Accuracy when using HMMs with different number of states",
+        "No. of States\\Cases",
+        (("rotation", "HMMs in Rotation mode"), ("translation", "HMMs in Translation mode")),
+    ),
+}
+
+
+def format_percent(fraction: float | Fraction, decimals: int = 1) -> str:
+    """``77/80 → "96.3"``: percent with ``decimals`` places, rounded half up from the exact value.
+
+    Pass a :class:`fractions.Fraction` (correct / total) to round the exact share, as a person
+    reading the counts would; a float is rounded from its binary value.
+    """
+    if isinstance(fraction, float) and not math.isfinite(fraction):
+        raise ValueError(f"fraction must be finite (got {fraction!r})")
+    exact = Fraction(fraction) * 100
+    quantum = Decimal(1).scaleb(-decimals)
+    value = (Decimal(exact.numerator) / Decimal(exact.denominator)).quantize(quantum, rounding=ROUND_HALF_UP)
+    return f"{value:.{decimals}f}"
+
+
+def grid_table(cells: Sequence[Mapping[str, Any]], spec: GridTableSpec, notes: Sequence[str] = ()) -> Table:
+    """The table of a complete grid: rows = numbers of states, columns = ``spec.columns`` (pure).
+
+    Raises ``ValueError`` if a (states, column) cell is missing, doubled, or not in the spec.
+    """
+    keys = [key for key, _ in spec.columns]
+    grid: dict[tuple[int, str], Mapping[str, Any]] = {}
+    for cell in cells:
+        if cell["column"] not in keys:
+            raise ValueError(f"cell column {cell['column']!r} is not one of the table's columns {keys}")
+        key = (cell["n_states"], cell["column"])
+        if key in grid:
+            raise ValueError(f"two cells for {key[0]} states, column {key[1]!r}")
+        grid[key] = cell
+    states = sorted({n for n, _ in grid})
+    missing = [(n, k) for n in states for k in keys if (n, k) not in grid]
+    if missing:
+        raise ValueError(f"missing cells (states, column): {missing}")
+    rows = tuple((str(n), *(format_percent(_accuracy(grid[(n, k)])) for k in keys)) for n in states)
+    return Table(
+        number=spec.number,
+        slug=spec.slug,
+        caption=spec.caption,
+        header=(spec.corner, *(heading for _, heading in spec.columns)),
+        rows=rows,
+        notes=tuple(notes),
+    )
+
+
+def run_table(
+    cells: Sequence[Path],
+    out_stem: Path,
+    *,
+    spec: GridTableSpec,
+    selection: Path | None = None,
+    notes: Sequence[str] = (),
+) -> tuple[Path, Path, Path]:
+    """Write a grid table as ``<out_stem>.md``, ``.tex`` and ``.csv``.
+
+    Parameters
+    ----------
+    cells : sequence of Path
+        Every ``cell.json`` of the grid.
+    out_stem : Path
+        E.g. ``reports/tables/table_08_rottra_states`` (see :func:`pipeline.tables.table_stem`).
+    spec : GridTableSpec
+        Usually ``THESIS_GRID_TABLES[number]``.
+    selection : Path, optional
+        The method's ``selection.json``; adds a note naming the selected model(s).
+    notes : sequence of str
+        Extra lines (e.g. the data source). A note on the test split used and the test-set
+        sizes is always added.
+    """
+    results = [read_cell(path) for path in cells]
+    splits = sorted({result.get("split", "") for result in results})
+    sizes = sorted({result["n_test"] for result in results})
+    all_notes = list(notes)
+    all_notes.append(f"Test split: {'; '.join(splits)}; {'/'.join(map(str, sizes))} test sequences per cell.")
+    if selection is not None:
+        chosen = json.loads(Path(selection).read_text(encoding="utf-8"))
+        parts = []
+        for group, entry in chosen["selected"].items():
+            prefix = "" if group == "all" else f"{group}: "
+            parts.append(f"{prefix}{entry['n_states']} states, length {entry['window']}")
+        all_notes.append(f"Selected ({chosen['rule'].replace('_', ' ')}): {'; '.join(parts)}.")
+    return write_table(grid_table(results, spec, all_notes), out_stem)
