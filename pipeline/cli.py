@@ -93,6 +93,65 @@ def _segment_verb(args):
     print(f"{args.output}: {sequences['seq_id'].n_unique()} sequences")
 
 
+def _hmm_config(args):
+    from .hmm import HmmTrainingConfig
+
+    section = load_json_arg(args.hmm_config, "--hmm-config")
+    keys = ("n_iter", "tol", "n_restarts", "covariance_floor", "kmeans_iter")
+    return HmmTrainingConfig(seed=args.seed, **{k: section[k] for k in keys if k in section})
+
+
+def _train_grid_args(p):
+    p.add_argument("--sequences", required=True, help="sequences.parquet (for Table 4: the file of this length)")
+    p.add_argument("--out-root", required=True, help="folder receiving states_<n>/cell.json and model files")
+    p.add_argument("--method", required=True, choices=["2HMMs_OnlyImp", "2HMMs_RotTra", "4HMMs"])
+    p.add_argument("--column", required=True, help="grid column: window length (Tables 4, 8) or robot mode (Table 12)")
+    p.add_argument("--states", type=int, nargs="+", required=True, help="numbers of states to train")
+    p.add_argument("--hmm-config", required=True, help="the hmm: config section as JSON")
+    p.add_argument("--seed", type=int, required=True, help="the config seed")
+
+
+@verb("train-grid", "train and score the HMM pairs of one selection-grid column (one cell per number of states)",
+      _train_grid_args)
+def _train_grid(args):
+    from .select import run_cells
+
+    cells = run_cells(Path(args.sequences), Path(args.out_root), method=args.method, column=args.column,
+                      states=args.states, config=_hmm_config(args))
+    print(f"{args.out_root}: {len(cells)} cell(s)")
+
+
+def _select_args(p):
+    p.add_argument("--cells", nargs="+", required=True, help="every cell.json of the method's grid")
+    p.add_argument("--out-dir", required=True, help="processed/models/<method>")
+    p.add_argument("--rule", default="best_accuracy_fewest_states")
+    p.add_argument("--per-column", action="store_true", help="select per column (4HMMs: per robot mode)")
+
+
+@verb("select-models", "pick a method's model(s) from its grid and install them", _select_args)
+def _select_models(args):
+    from .select import run_select
+
+    print(run_select([Path(c) for c in args.cells], Path(args.out_dir), rule=args.rule, per_column=args.per_column))
+
+
+def _grid_table_args(p):
+    p.add_argument("--cells", nargs="+", required=True)
+    p.add_argument("--table", type=int, required=True, choices=[4, 8, 12], help="thesis table number")
+    p.add_argument("--out-stem", required=True, help="reports/tables/table_NN_<slug>[_variant]")
+    p.add_argument("--selection", help="the method's selection.json")
+    p.add_argument("--note", action="append", default=[], help="a note line under the table")
+
+
+@verb("grid-table", "write a model-selection grid as Markdown, LaTeX and CSV", _grid_table_args)
+def _grid_table(args):
+    from .select import THESIS_GRID_TABLES, run_table
+
+    paths = run_table([Path(c) for c in args.cells], Path(args.out_stem), spec=THESIS_GRID_TABLES[args.table],
+                      selection=Path(args.selection) if args.selection else None, notes=args.note)
+    print(" ".join(str(p) for p in paths))
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="pipeline", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"pipeline {__version__}")

@@ -13,6 +13,19 @@ segment:
   stride: 25                 # ticks between window starts; 25 = non-overlapping windows
   test_fraction: 0.3333333333333333   # share of trials (per stratum) in the test split (thesis: 1/3)
 
+# HMM training and model selection (thesis sections 3.3, 4.1-4.3).
+hmm:
+  n_iter: 100                # Baum-Welch iteration cap
+  tol: 0.01                  # convergence: gain in training log-likelihood per iteration (nats)
+  n_restarts: 3              # seeded k-means initialisations; the best training LL is kept
+  covariance_floor: 1.0e-4   # smallest covariance eigenvalue (feature units squared); logged when it acts
+  kmeans_iter: 50            # Lloyd iterations of the k-means initialisation
+  selection_rule: best_accuracy_fewest_states   # the thesis' rule; or same_states_best_mean_accuracy
+  grids:
+    onlyimp: {states: [2, 3, 4, 5], lengths: [10, 15, 20, 25, 30, 35]}   # Table 4
+    rottra: {states: [2, 3, 4, 5, 6, 7]}                                # Table 8 (length = segment.window)
+    fourhmms: {states: [2, 3, 4, 5]}                                    # Table 12
+
 datasets:
   # Real recordings of the thesis robot. Skipped, with one message, when `path` is absent.
   kuka2016:

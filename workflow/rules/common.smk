@@ -67,6 +67,65 @@ def all_targets():
     targets = []
     if kuka2016_enabled():
         targets += ["processed/kuka2016/frames.parquet", "processed/kuka2016/sequences.parquet"]
+        targets += grid_targets("kuka2016", [8])
     for name in recorded_datasets():
         targets += [f"processed/{name}/frames.parquet", f"processed/{name}/sequences.parquet"]
+    return targets
+
+
+# --- model selection grids (Tables 4, 8, 12) -------------------------------------------------
+
+GRID_TABLES = {4: "2HMMs_OnlyImp", 8: "2HMMs_RotTra", 12: "4HMMs"}
+TABLE_SLUGS = {4: "onlyimp_states_lengths", 8: "rottra_states", 12: "4hmms_states"}
+
+
+def hmm_json():
+    return json.dumps({k: v for k, v in config["hmm"].items() if k != "grids"}, sort_keys=True)
+
+
+def grid_columns(dataset, method):
+    """Grid columns of a method: window lengths (Tables 4, 8) or robot modes (Table 12)."""
+    if method == "2HMMs_OnlyImp":
+        return [str(n) for n in config["hmm"]["grids"]["onlyimp"]["lengths"]]
+    if method == "2HMMs_RotTra":
+        return [str(config["segment"]["window"])]
+    return ["rotation", "translation"]
+
+
+def grid_states(method):
+    key = {"2HMMs_OnlyImp": "onlyimp", "2HMMs_RotTra": "rottra", "4HMMs": "fourhmms"}[method]
+    return config["hmm"]["grids"][key]["states"]
+
+
+def grid_cells(dataset, method):
+    return [
+        f"processed/{dataset}/grid/{method}/{column}/states_{n}/cell.json"
+        for column in grid_columns(dataset, method)
+        for n in grid_states(method)
+    ]
+
+
+def grid_sequences(wildcards):
+    """The sequences a grid cell trains on: Table 4 columns are window lengths."""
+    if wildcards.dataset == "sim" and wildcards.method == "2HMMs_OnlyImp":
+        return f"processed/sim/sequences_L{wildcards.column}.parquet"
+    return f"processed/{wildcards.dataset}/sequences.parquet"
+
+
+def models_dir(dataset, method):
+    # The simulated default's models are the ones every later stage uses.
+    return f"processed/models/{method}" if dataset == "sim" else f"processed/{dataset}/models/{method}"
+
+
+def selection_file(dataset, method):
+    return f"{models_dir(dataset, method)}/selection.json"
+
+
+def grid_targets(dataset, tables):
+    suffix = "" if dataset == "sim" else f"_{dataset}"
+    targets = []
+    for number in tables:
+        stem = f"reports/tables/table_{number:02d}_{TABLE_SLUGS[number]}{suffix}"
+        targets += [f"{stem}.md", f"{stem}.tex", f"{stem}.csv"]
+        targets.append(selection_file(dataset, GRID_TABLES[number]))
     return targets

@@ -1,9 +1,15 @@
 $schema: "https://json-schema.org/draft/2020-12/schema"
 description: Configuration of the co-manipulation intent workflow (workflow/config.yaml).
 type: object
-required: [seed, segment, datasets]
+required: [seed, segment, hmm, datasets]
 additionalProperties: false
 $defs:
+  states:
+    type: array
+    minItems: 1
+    uniqueItems: true
+    items: {type: integer, minimum: 1}
+    description: Numbers of hidden states to try.
   topics:
     type: object
     description: Role → topic name, for bags recorded with other topic names.
@@ -62,6 +68,43 @@ properties:
         description: Feature columns of each observation, in order.
       stride: {type: integer, minimum: 1, description: "ticks between window starts"}
       test_fraction: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, description: "share of trials in the test split"}
+  hmm:
+    type: object
+    description: HMM training and model selection.
+    additionalProperties: false
+    required: [n_iter, tol, n_restarts, covariance_floor, kmeans_iter, selection_rule, grids]
+    properties:
+      n_iter: {type: integer, minimum: 1, description: "Baum-Welch iteration cap"}
+      tol: {type: number, exclusiveMinimum: 0, description: "convergence threshold on the training LL gain (nats)"}
+      n_restarts: {type: integer, minimum: 1, description: "seeded initialisations; best training LL kept"}
+      covariance_floor: {type: number, exclusiveMinimum: 0, description: "smallest covariance eigenvalue"}
+      kmeans_iter: {type: integer, minimum: 1, description: "Lloyd iterations of the k-means initialisation"}
+      selection_rule: {enum: [best_accuracy_fewest_states, same_states_best_mean_accuracy], description: "how a grid picks its model"}
+      grids:
+        type: object
+        description: The selection grids of Tables 4, 8 and 12.
+        additionalProperties: false
+        required: [onlyimp, rottra, fourhmms]
+        properties:
+          onlyimp:
+            type: object
+            additionalProperties: false
+            required: [states, lengths]
+            properties:
+              states: {$ref: "#/$defs/states"}
+              lengths: {type: array, minItems: 1, uniqueItems: true, items: {type: integer, minimum: 2}, description: "window lengths L"}
+          rottra:
+            type: object
+            additionalProperties: false
+            required: [states]
+            properties:
+              states: {$ref: "#/$defs/states"}
+          fourhmms:
+            type: object
+            additionalProperties: false
+            required: [states]
+            properties:
+              states: {$ref: "#/$defs/states"}
   datasets:
     type: object
     description: Datasets by name.

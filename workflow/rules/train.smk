@@ -1,0 +1,84 @@
+# HMM training and model selection (DESIGN.md stage 5): one job per grid cell, then selection
+# and the thesis-style table of each grid.
+
+
+rule train_grid_cell:
+    input:
+        grid_sequences,
+    output:
+        "processed/{dataset}/grid/{method}/{column}/states_{n}/cell.json",
+    log:
+        "logs/train/{dataset}/{method}/{column}/states_{n}.log",
+    wildcard_constraints:
+        method="2HMMs_OnlyImp|2HMMs_RotTra|4HMMs",
+        n=r"\d+",
+    params:
+        out_root=lambda w: f"processed/{w.dataset}/grid/{w.method}/{w.column}",
+        hmm=lambda w: hmm_json(),
+        seed=config["seed"],
+        version=PIPELINE_VERSION,
+    conda:
+        ENV
+    shell:
+        "pipeline train-grid --sequences {input:q} --out-root {params.out_root:q} --method {wildcards.method}"
+        " --column {wildcards.column} --states {wildcards.n} --hmm-config {params.hmm:q} --seed {params.seed}"
+        " > {log:q} 2>&1"
+
+
+rule select_models:
+    input:
+        lambda w: grid_cells(w.dataset, w.method),
+    output:
+        "processed/{dataset}/models/{method}/selection.json",
+    log:
+        "logs/select/{dataset}/{method}.log",
+    wildcard_constraints:
+        method="2HMMs_OnlyImp|2HMMs_RotTra|4HMMs",
+    params:
+        out_dir=lambda w: f"processed/{w.dataset}/models/{w.method}",
+        rule=config["hmm"]["selection_rule"],
+        per_column=lambda w: "--per-column" if w.method == "4HMMs" else "",
+        version=PIPELINE_VERSION,
+    conda:
+        ENV
+    shell:
+        "pipeline select-models --cells {input:q} --out-dir {params.out_dir:q} --rule {params.rule}"
+        " {params.per_column} > {log:q} 2>&1"
+
+
+use rule select_models as select_models_sim with:
+    input:
+        lambda w: grid_cells("sim", w.method),
+    output:
+        "processed/models/{method}/selection.json",
+    log:
+        "logs/select/sim/{method}.log",
+    params:
+        out_dir=lambda w: f"processed/models/{w.method}",
+        rule=config["hmm"]["selection_rule"],
+        per_column=lambda w: "--per-column" if w.method == "4HMMs" else "",
+        version=PIPELINE_VERSION,
+
+
+rule grid_table:
+    input:
+        cells=lambda w: grid_cells(w.dataset, GRID_TABLES[int(w.number)]),
+        selection=lambda w: selection_file(w.dataset, GRID_TABLES[int(w.number)]),
+    output:
+        multiext("reports/tables/table_{number}_{slug}_{dataset}", ".md", ".tex", ".csv"),
+    log:
+        "logs/tables/table_{number}_{slug}_{dataset}.log",
+    wildcard_constraints:
+        number="04|08|12",
+        slug="|".join(TABLE_SLUGS.values()),
+        dataset="[a-z0-9]+",
+    params:
+        stem=lambda w: f"reports/tables/table_{w.number}_{w.slug}_{w.dataset}",
+        number=lambda w: int(w.number),
+        note=lambda w: f"Data: {w.dataset} sequences.",
+        version=PIPELINE_VERSION,
+    conda:
+        ENV
+    shell:
+        "pipeline grid-table --cells {input.cells:q} --selection {input.selection:q} --table {params.number}"
+        " --out-stem {params.stem:q} --note {params.note:q} > {log:q} 2>&1"
