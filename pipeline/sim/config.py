@@ -1,0 +1,278 @@
+"""Configuration of the MuJoCo testbed: frozen dataclasses with documented defaults.
+
+Every physical value has a unit in its name's comment. The defaults follow the thesis
+(sections 3.1–3.5, 4.5; Table 2, Table 21) and the kuka2016 README; the servo lag and the
+sensor noise are PROVISIONAL until they are identified from the real log (issue 3, item 6).
+
+``sim_config_from_dict`` turns the ``sim:`` section of ``workflow/config.yaml`` into a
+:class:`SimConfig`; nested mappings mirror the dataclasses (``board``, ``robot``, ``servo``,
+``sensor``, ``person``, ``protocol``, ``output``), and unknown keys are refused.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import typing
+from dataclasses import dataclass, field
+
+from ..config import config_hash
+from ..errors import ConfigError
+
+Range = tuple[float, float]
+
+
+@dataclass(frozen=True)
+class BoardConfig:
+    """The weighted wood board of section 3.5: R at one end (robot), H at the other (person)."""
+
+    length_m: float = 0.571  # grip-to-grip lever L; the board is 571 mm long
+    width_m: float = 0.089
+    thickness_m: float = 0.050
+    mass_kg: float = 2.0
+    height_m: float = 0.625  # height of R above the base (the real log's Z ≈ 625 mm)
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """Admittance law of section 3.2 (Table 2, eqs. 15–19) and the limits of section 3.1."""
+
+    m_x: float = 0.5  # kg
+    b_x: float = 2.0  # kg/s
+    m_y: float = 0.5  # kg
+    b_y: float = 2.0  # kg/s
+    i_z: float = 0.08  # kg·m²
+    c_z: float = 0.5  # kg·m²/s
+    dead_zone_n: float = 3.0  # on calibrated Fx and Fy, none on Tz (Fig. 18)
+    control_hz: float = 100.0  # SmartServo destination updates; the admittance Euler step
+    max_speed_m_s: float = 1.5  # end-effector speed limit (section 3.1)
+    # Calibration the 2016 program applied online before the dead zone (kuka2016 README).
+    calibration_fx: float = -3.6
+    calibration_fy: float = 3.0
+    calibration_fz: float = -14.5
+    # Workspace of R in the base frame around the home pose (m, rad); the destination is clamped.
+    workspace_x: Range = (-0.45, 0.45)
+    workspace_y: Range = (-0.6, 0.6)
+    workspace_yaw: Range = (-3.0, 3.0)
+
+
+@dataclass(frozen=True)
+class ServoConfig:
+    """Position servo that executes the destinations (like the iiwa's SmartServo).
+
+    Every control period the program sets destination = MEASURED pose + admittance velocity × dt
+    (the 2016 program's ``destFrame.setParent(curPose)``); the servo's set-point approaches the
+    destination as a first-order lag with time constant ``lag_s`` (so each step is executed
+    only partly: a fraction 1 − exp(−dt/lag_s) per period), and a stiff PD joint servo tracks
+    that set-point. ``lag_s`` is provisional (≈ 5–6 N at 0.1 m/s as issue 3 quotes from the
+    real log); item 6 identifies it. Below about 0.04 s the loop is unstable: Table 2's virtual
+    mass (0.5 kg) is lighter than the board (2 kg) whose inertia the sensor feels too.
+    """
+
+    lag_s: float = 0.12  # x and y
+    lag_yaw_s: float = 0.12  # yaw (identified separately: the real rotation may lag differently)
+    physics_dt_s: float = 0.001  # MuJoCo timestep (1 kHz)
+    bandwidth_hz: float = 40.0  # PD tracking of the set-point, critically damped
+    flange_mass_kg: float = 1.0  # mass the servo moves besides the board (reflected arm inertia)
+    flange_inertia_kg_m2: float = 0.01
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """The iiwa's external wrench estimate from joint torques, at R in the flange frame.
+
+    ``kind``: ``"model"`` (offsets, noise, drift, Ty bias) or ``"perfect"`` (the true wrench plus
+    the constant offsets only, so that the robot's and the ingest's calibration stay right).
+    Offsets are ADDED by the sensor so that the kuka2016 calibration (Fx − 3.6, Fy + 3, Fz − 14.5)
+    undoes them. The Ty bias is the inverse of the Running2HMMs joint-7 correction, with
+    J7 = j7_at_zero_yaw + j7_per_yaw · yaw (J7 is published on /robot/joint_states).
+    Noise: white (per 100 Hz sample) plus a slow drift (Ornstein–Uhlenbeck, ``drift_tau_s``);
+    axes fx, fy, fz (N), tx, ty, tz (N·m). Provisional until item 6 identifies them.
+    """
+
+    kind: str = "model"
+    offset: tuple[float, float, float, float, float, float] = (3.6, -3.0, 14.5, 0.0, 0.0, 0.0)
+    # Fx/Fy: "without external force these values range about from -3 to 3 N" (section 3.2):
+    # total sd ≈ 1.1 N, so the ±3 N dead zone holds the robot still; Tz is more accurate.
+    white_sd: tuple[float, float, float, float, float, float] = (1.0, 1.0, 1.0, 0.12, 0.12, 0.03)
+    drift_sd: tuple[float, float, float, float, float, float] = (0.5, 0.5, 1.0, 0.10, 0.10, 0.01)
+    drift_tau_s: float = 10.0
+    ty_bias: str = "running2hmms"  # or "none"
+    j7_at_zero_yaw: float = 0.144  # rad (the real log's J7 at its start)
+    j7_per_yaw: float = -1.0  # the real flange's z points down, so a CCW yaw turns J7 negative
+
+
+@dataclass(frozen=True)
+class PersonConfig:
+    """The human partner: ranges from which a subject's parameters are drawn (uniform).
+
+    A subject's parameters come from the seed and the subject id only; each trial then
+    varies them by ``trial_jitter`` (relative sd) and draws its intended speed from Table 21.
+    """
+
+    stiffness_n_m: Range = (200.0, 800.0)  # arm endpoint stiffness
+    damping_n_s_m: Range = (5.0, 30.0)
+    max_force_n: Range = (30.0, 50.0)  # hand force saturation
+    wrist_stiffness_nm_rad: Range = (2.0, 6.0)
+    wrist_damping_nm_s_rad: float = 0.3
+    wrist_max_nm: Range = (1.0, 3.0)  # one-handed grasp: little torque
+    delay_s: Range = (0.10, 0.20)  # visual perception delay
+    tolerance_m: Range = (0.02, 0.04)  # board error the person ignores
+    stall_extra_m: Range = (0.05, 0.10)  # error beyond tolerance at which progress stops
+    # How the person judges the board against the intention, per intent: error = wp · |ΔH| +
+    # wo · L · |Δyaw| (m). The hand feels and sees where the end H is; the angle counts less,
+    # and less when rotating (where the robot's grip drifting sideways tilts the board in a way
+    # the hand cannot wait out) than when translating, where keeping the angle is the task.
+    rotation_error_weights: tuple[float, float] = (1.0, 0.3)  # (wp, wo)
+    translation_error_weights: tuple[float, float] = (1.0, 0.5)
+    patience_s: Range = (2.5, 4.0)  # accumulated waiting before giving up an attempt
+    weight_share: Range = (0.3, 0.6)  # share of the board's weight the hand carries
+    tremor_hz: Range = (8.0, 12.0)
+    tremor_base_n: Range = (0.05, 0.15)
+    tremor_gain: Range = (0.01, 0.03)  # tremor amplitude per newton of hand force
+    left_hand_scale: Range = (0.8, 1.0)  # stiffness/damping of the non-dominant hand
+    speed_factor_sd: float = 0.08  # subject's speed preference around Table 21 (relative)
+    trial_jitter: float = 0.08  # relative sd of stiffness, damping, delay between trials
+
+
+@dataclass(frozen=True)
+class ProtocolConfig:
+    """Paths and campaigns of section 3.5 (speeds of Table 21: mean, sd)."""
+
+    translation_m: float = 0.60
+    rotation_rad: float = 3.141592653589793  # 180°
+    combined_rotation_rad: float = 2.356194490192345  # 135°
+    speed_rotation: Range = (0.34, 0.05)  # rad/s, self-selected
+    speed_translation: Range = (0.1583, 0.0173)  # m/s, self-selected
+    speed_fast_rotation: Range = (0.76, 0.04)  # rad/s
+    speed_slow_translation: Range = (0.0742, 0.0058)  # m/s
+    pause_s: Range = (1.0, 3.0)  # rest between attempts and before/after a trial
+    subjects: tuple[str, ...] = ("s01",)  # one person, as in the thesis
+    eval_trials: int = 10  # per task; half in each direction
+    train_trials_per_intent: int = 8  # per training campaign (robot mode)
+    train_attempts_per_trial: int = 6  # alternating directions
+    done_settle_s: float = 3.0  # after the path's end, wait at most this long for the board
+
+
+@dataclass(frozen=True)
+class OutputConfig:
+    """What a trial file carries; wrench and pose are always at the control rate."""
+
+    aux_rate_hz: float = 25.0  # /human/wrench, /object/pose, /robot/joint_states
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    board: BoardConfig = field(default_factory=BoardConfig)
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    servo: ServoConfig = field(default_factory=ServoConfig)
+    sensor: SensorConfig = field(default_factory=SensorConfig)
+    person: PersonConfig = field(default_factory=PersonConfig)
+    protocol: ProtocolConfig = field(default_factory=ProtocolConfig)
+    output: OutputConfig = field(default_factory=OutputConfig)
+
+    def __post_init__(self):
+        _check(self)
+
+    def to_dict(self) -> dict:
+        """Plain JSON-able form (tuples as lists), the inverse of :func:`sim_config_from_dict`."""
+        return _plain(dataclasses.asdict(self))
+
+    def hash(self) -> str:
+        return config_hash(self.to_dict())
+
+
+def _plain(value):
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
+
+
+def _check(cfg: SimConfig) -> None:
+    def bad(where: str, problem: str):
+        raise ConfigError("config", f"sim.{where}", problem)
+
+    if cfg.sensor.kind not in ("model", "perfect"):
+        bad("sensor.kind", f"expected 'model' or 'perfect', got {cfg.sensor.kind!r}")
+    if cfg.sensor.ty_bias not in ("running2hmms", "none"):
+        bad("sensor.ty_bias", f"expected 'running2hmms' or 'none', got {cfg.sensor.ty_bias!r}")
+    for name in ("offset", "white_sd", "drift_sd"):
+        if len(getattr(cfg.sensor, name)) != 6:
+            bad(f"sensor.{name}", f"expected 6 values (fx fy fz tx ty tz), got {getattr(cfg.sensor, name)!r}")
+    steps = cfg.servo.physics_dt_s * cfg.robot.control_hz
+    if cfg.servo.physics_dt_s <= 0 or abs(1 / steps - round(1 / steps)) > 1e-9:
+        bad("servo.physics_dt_s", f"expected a positive step dividing the control period, got {cfg.servo.physics_dt_s}")
+    if cfg.servo.physics_dt_s > 0.001:
+        bad("servo.physics_dt_s", f"expected 1 kHz physics or finer, got {cfg.servo.physics_dt_s} s")
+    for name in ("lag_s", "lag_yaw_s"):
+        if getattr(cfg.servo, name) < 0:
+            bad(f"servo.{name}", f"expected >= 0 s, got {getattr(cfg.servo, name)}")
+    if round(cfg.robot.control_hz) % 25 != 0:
+        bad("robot.control_hz", f"expected a multiple of the 25 Hz recognizer rate, got {cfg.robot.control_hz}")
+    aux = cfg.output.aux_rate_hz
+    if aux <= 0 or abs(cfg.robot.control_hz / aux - round(cfg.robot.control_hz / aux)) > 1e-9:
+        bad("output.aux_rate_hz", f"expected a divisor of robot.control_hz ({cfg.robot.control_hz}), got {aux}")
+    for name in ("m_x", "b_x", "m_y", "b_y", "i_z", "c_z", "max_speed_m_s"):
+        if getattr(cfg.robot, name) <= 0:
+            bad(f"robot.{name}", f"expected > 0, got {getattr(cfg.robot, name)}")
+    person = cfg.person
+    for f in dataclasses.fields(person):
+        value = getattr(person, f.name)
+        if f.name.endswith("_weights"):
+            if min(value) < 0:
+                bad(f"person.{f.name}", f"expected non-negative weights, got {list(value)}")
+        elif isinstance(value, tuple) and (len(value) != 2 or value[0] > value[1] or value[0] < 0):
+            bad(f"person.{f.name}", f"expected a range [low, high] with 0 <= low <= high, got {list(value)}")
+    if not cfg.protocol.subjects:
+        bad("protocol.subjects", "expected at least one subject id")
+    if cfg.protocol.eval_trials < 2 or cfg.protocol.eval_trials % 2:
+        bad("protocol.eval_trials", f"expected an even number >= 2, got {cfg.protocol.eval_trials}")
+
+
+def _convert(value, kind, where: str):
+    origin = typing.get_origin(kind)
+    if dataclasses.is_dataclass(kind):
+        if not isinstance(value, dict):
+            raise ConfigError("config", where, f"expected a mapping, got {value!r}")
+        return _from_dict(kind, value, where)
+    if origin is tuple:
+        args = typing.get_args(kind)
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError("config", where, f"expected a list, got {value!r}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_convert(v, args[0], f"{where}[{i}]") for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise ConfigError("config", where, f"expected {len(args)} values, got {list(value)}")
+        return tuple(_convert(v, a, f"{where}[{i}]") for i, (v, a) in enumerate(zip(value, args)))
+    if kind is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError("config", where, f"expected a number, got {value!r}")
+        return float(value)
+    if kind is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError("config", where, f"expected an integer, got {value!r}")
+        return value
+    if kind is str:
+        if not isinstance(value, str):
+            raise ConfigError("config", where, f"expected a string, got {value!r}")
+        return value
+    raise TypeError(f"unsupported config type {kind} at {where}")  # a bug, not bad input
+
+
+def _from_dict(cls, d: dict, where: str):
+    hints = typing.get_type_hints(cls, globalns={**globals(), "Range": Range})
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(d) - names)
+    if unknown:
+        raise ConfigError("config", where, f"unknown keys {unknown} (expected among {sorted(names)})")
+    return cls(**{k: _convert(v, hints[k], f"{where}.{k}") for k, v in d.items()})
+
+
+def sim_config_from_dict(d: dict | None) -> SimConfig:
+    """Build a :class:`SimConfig` from the ``sim:`` config section (missing keys take defaults).
+
+    Raises :class:`~pipeline.errors.ConfigError` naming the key ("sim.sensor.white_sd") on a
+    wrong type, a wrong length, an unknown key or an invalid value.
+    """
+    return _from_dict(SimConfig, dict(d or {}), "sim")

@@ -1,0 +1,350 @@
+"""The human partner: a one-handed grasp whose arm pulls the board's end H along an intended path.
+
+A model, not a script of forces (issue 3, item 4):
+- the hand is a spring–damper around an equilibrium point that moves along the intended path
+  with a minimum-jerk profile (Flash & Hogan, 1985); its force is saturated, the wrist adds a
+  small saturated torque towards the intended orientation, and the hand carries a share of
+  the board's weight;
+- the person sees the board with a delay and waits for it: the equilibrium point advances
+  more slowly, then stops, as the perceived board falls behind the intention; the waiting
+  accumulates and an attempt is given up when it exceeds the subject's patience;
+- physiological tremor (8–12 Hz narrow-band noise), growing with the hand force.
+The person never sees labels or the robot's mode: only the board's pose.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.signal import lfilter
+
+from .config import BoardConfig, PersonConfig, ProtocolConfig
+
+GRAVITY = 9.81
+INTENT_PATHS = ("rotation", "translation", "combined")
+
+
+def stable_hash(text: str) -> int:
+    """64-bit hash of ``text`` that is the same in every process (unlike Python's ``hash``)."""
+    return int.from_bytes(hashlib.sha256(text.encode()).digest()[:8], "little")
+
+
+def seed_sequence(seed: int, name: str) -> np.random.SeedSequence:
+    """The random stream of one named thing (a trial, a subject) under the config seed."""
+    return np.random.SeedSequence([int(seed), stable_hash(name)])
+
+
+@dataclass(frozen=True)
+class Subject:
+    """One person's parameters (units as in :class:`~pipeline.sim.config.PersonConfig`)."""
+
+    subject_id: str
+    stiffness: float
+    damping: float
+    max_force: float
+    wrist_stiffness: float
+    wrist_damping: float
+    wrist_max: float
+    delay: float
+    tolerance: float
+    stall_extra: float
+    rotation_error_weights: tuple[float, float]
+    translation_error_weights: tuple[float, float]
+    patience: float
+    weight_share: float
+    tremor_hz: float
+    tremor_base: float
+    tremor_gain: float
+    left_hand_scale: float
+    speed_factor: float
+
+
+def draw_subject(subject_id: str, seed: int, cfg: PersonConfig) -> Subject:
+    """A subject's parameters: from the seed and the subject id only."""
+    rng = np.random.default_rng(seed_sequence(seed, f"subject:{subject_id}"))
+
+    def u(r):
+        return float(rng.uniform(r[0], r[1]))
+
+    return Subject(
+        subject_id=subject_id,
+        stiffness=u(cfg.stiffness_n_m),
+        damping=u(cfg.damping_n_s_m),
+        max_force=u(cfg.max_force_n),
+        wrist_stiffness=u(cfg.wrist_stiffness_nm_rad),
+        wrist_damping=cfg.wrist_damping_nm_s_rad,
+        wrist_max=u(cfg.wrist_max_nm),
+        delay=u(cfg.delay_s),
+        tolerance=u(cfg.tolerance_m),
+        stall_extra=u(cfg.stall_extra_m),
+        rotation_error_weights=cfg.rotation_error_weights,
+        translation_error_weights=cfg.translation_error_weights,
+        patience=u(cfg.patience_s),
+        weight_share=u(cfg.weight_share),
+        tremor_hz=u(cfg.tremor_hz),
+        tremor_base=u(cfg.tremor_base_n),
+        tremor_gain=u(cfg.tremor_gain),
+        left_hand_scale=u(cfg.left_hand_scale),
+        speed_factor=float(max(0.5, rng.normal(1.0, cfg.speed_factor_sd))),
+    )
+
+
+def trial_variant(subject: Subject, rng: np.random.Generator, jitter: float) -> Subject:
+    """The subject on one trial day: stiffness, damping, delay, weight share vary a little."""
+
+    def j():
+        return float(np.clip(rng.normal(1.0, jitter), 1 - 3 * jitter, 1 + 3 * jitter))
+
+    return replace(
+        subject,
+        stiffness=subject.stiffness * j(),
+        damping=subject.damping * j(),
+        delay=subject.delay * j(),
+        weight_share=float(np.clip(subject.weight_share * j(), 0.0, 1.0)),
+    )
+
+
+@dataclass(frozen=True)
+class Attempt:
+    """One movement: ``path`` in INTENT_PATHS, ``direction`` +1 (forward, right hand) or −1 (back, left).
+
+    ``speed``: rad/s for rotation, m/s for translation; a combined path uses ``speed`` for its
+    translation and ``rotation_speed`` for its rotation. ``pause_before_s``: rest before it.
+    """
+
+    path: str
+    direction: int
+    hand: str
+    speed: float
+    pause_before_s: float
+    rotation_speed: float = 0.0
+
+
+def min_jerk(tau: float) -> float:
+    """Normalised minimum-jerk position for normalised time ``tau`` in [0, 1]."""
+    if tau <= 0.0:
+        return 0.0
+    if tau >= 1.0:
+        return 1.0
+    return tau * tau * tau * (10.0 + tau * (-15.0 + 6.0 * tau))
+
+
+class IntendedPath:
+    """Where the person wants H and the board's yaw, as a function of path progress s in [0, 1].
+
+    Segments are translations (along the board's lateral axis at their start) and rotations
+    about R. ``kinds`` name the intent of each segment; lengths are in metres of H travel so
+    that one minimum-jerk profile runs over the whole path without stopping at the joints.
+    """
+
+    def __init__(self, segments: list[tuple[str, float]], r_x: float, r_y: float, yaw: float,
+                 lever: float, duration: float):
+        self.lever = lever
+        self.duration = duration
+        self.pieces = []  # (kind, start arc, length, R x, R y, yaw at start, signed amount)
+        arc = 0.0
+        for kind, amount in segments:
+            length = abs(amount) * (lever if kind == "rotation" else 1.0)
+            self.pieces.append((kind, arc, length, r_x, r_y, yaw, amount))
+            if kind == "translation":
+                r_x -= math.sin(yaw) * amount
+                r_y += math.cos(yaw) * amount
+            else:
+                yaw += amount
+            arc += length
+        self.total = arc
+        self.end = (r_x, r_y, yaw)
+
+    def at(self, s: float) -> tuple[float, float, float, str]:
+        """H x, H y, yaw, segment intent at progress ``s``."""
+        arc = s * self.total
+        pieces = self.pieces
+        piece = pieces[0]
+        if len(pieces) > 1:
+            for piece in pieces:
+                if arc <= piece[1] + piece[2]:
+                    break
+        kind, start, length, r_x, r_y, yaw, amount = piece
+        f = 0.0 if length == 0 else (arc - start) / length
+        f = 0.0 if f < 0.0 else (1.0 if f > 1.0 else f)
+        lever = self.lever
+        if kind == "translation":
+            d = f * amount
+            r_x, r_y = r_x - math.sin(yaw) * d, r_y + math.cos(yaw) * d
+        else:
+            yaw = yaw + f * amount
+        return r_x + lever * math.cos(yaw), r_y + lever * math.sin(yaw), yaw, kind
+
+
+def plan_path(attempt: Attempt, r_x: float, r_y: float, yaw: float, protocol: ProtocolConfig,
+              lever: float, speed_factor: float) -> IntendedPath:
+    """The intended path of ``attempt`` from the board's pose when it starts (section 3.5)."""
+    d = attempt.direction
+    sf = speed_factor
+    if attempt.path == "translation":
+        segments = [("translation", d * protocol.translation_m)]
+        duration = protocol.translation_m / (attempt.speed * sf)
+    elif attempt.path == "rotation":
+        segments = [("rotation", d * protocol.rotation_rad)]
+        duration = protocol.rotation_rad / (attempt.speed * sf)
+    elif attempt.path == "combined":
+        t_part = ("translation", d * protocol.translation_m)
+        r_part = ("rotation", d * protocol.combined_rotation_rad)
+        segments = [t_part, r_part] if d > 0 else [r_part, t_part]  # the way back is the reverse
+        duration = (protocol.translation_m / (attempt.speed * sf)
+                    + protocol.combined_rotation_rad / (attempt.rotation_speed * sf))
+    else:
+        raise ValueError(f"attempt.path must be one of {INTENT_PATHS} (got {attempt.path!r})")
+    return IntendedPath(segments, r_x, r_y, yaw, lever, duration)
+
+
+def _tremor_filter(hz: float, dt: float, bandwidth_hz: float = 2.0):
+    rho = math.exp(-math.pi * bandwidth_hz * dt)
+    a1, a2 = 2 * rho * math.cos(2 * math.pi * hz * dt), -rho * rho
+    var = (1 - a2) / ((1 + a2) * ((1 - a2) ** 2 - a1 * a1))  # stationary variance of the AR(2)
+    return [1.0 / math.sqrt(var)], [1.0, -a1, -a2]
+
+
+class Person:
+    """Steps the person at the control rate; ``step`` returns the hand's action on the board.
+
+    ``attempts`` run in order, each after its pause; the trial ends ``final_pause_s`` after the
+    last one (``finished``). ``end_reasons`` lists "path_done" or "patience" per attempt.
+    """
+
+    def __init__(self, subject: Subject, attempts: list[Attempt], final_pause_s: float,
+                 board: BoardConfig, protocol: ProtocolConfig, rng: np.random.Generator, dt: float):
+        self.subject = subject
+        self.attempts = list(attempts)
+        self.final_pause_s = final_pause_s
+        self.lever = board.length_m
+        self.weight = board.mass_kg * GRAVITY
+        self.protocol = protocol
+        self.dt = dt
+        self._rng = rng
+        # what the person saw delay_steps ago: a ring of board states and intentions
+        self._ring: list[tuple | None] = [None] * max(1, round(subject.delay / dt))
+        self._slot = 0
+        self._weights_rot = subject.rotation_error_weights
+        self._weights_tra = subject.translation_error_weights
+        self._tolerance, self._stall, self._patience = subject.tolerance, subject.stall_extra, subject.patience
+        self._k, self._c, self._fmax = subject.stiffness, subject.damping, subject.max_force
+        self._kw, self._cw, self._tmax = subject.wrist_stiffness, subject.wrist_damping, subject.wrist_max
+        self._tremor_base, self._tremor_gain = subject.tremor_base, subject.tremor_gain
+        self._lift = subject.weight_share * self.weight
+        self._tremor_b, self._tremor_a = _tremor_filter(subject.tremor_hz, dt)
+        self._tremor_zi = np.zeros((2, 3))
+        self._tremor_rows: list[list[float]] = []
+        self._tremor_next = 0
+        self.end_reasons: list[str] = []
+        self.finished = False
+        self.phase = "rest"
+        self._index = -1  # attempt index being rested before / moved
+        self._rest_left = attempts[0].pause_before_s if attempts else final_pause_s
+        self._hold = None  # (H x, H y, yaw) the hand holds during rest
+        self._path: IntendedPath | None = None
+        self._prev_target = None
+
+    # -- helpers -------------------------------------------------------------------------
+    def _refill_tremor(self) -> None:
+        noise = self._rng.standard_normal((1024, 3))
+        rows, self._tremor_zi = lfilter(self._tremor_b, self._tremor_a, noise, axis=0, zi=self._tremor_zi)
+        self._tremor_rows = rows.tolist()
+        self._tremor_next = 0
+
+    def _start_attempt(self, r_x: float, r_y: float, yaw: float) -> None:
+        attempt = self.attempts[self._index]
+        self._path = plan_path(attempt, r_x, r_y, yaw, self.protocol, self.lever, self.subject.speed_factor)
+        scale = self.subject.left_hand_scale if attempt.hand == "left" else 1.0
+        self._k, self._c = self.subject.stiffness * scale, self.subject.damping * scale
+        self._u = 0.0
+        self._waited = 0.0
+        self._settle = 0.0
+        self.phase = "move"
+
+    def _end_attempt(self, reason: str, hold) -> None:
+        self.end_reasons.append(reason)
+        self._hold = hold
+        self.phase = "rest"
+        last = self._index + 1 >= len(self.attempts)
+        self._rest_left = self.final_pause_s if last else self.attempts[self._index + 1].pause_before_s
+
+    def initial_lift(self) -> float:
+        """Vertical force (N) the hand already applies when the recording starts."""
+        return self.subject.weight_share * self.weight
+
+    # -- the step ------------------------------------------------------------------------
+    def step(self, x: float, y: float, yaw: float, vx: float, vy: float, wz: float):
+        """Action for the board state (flange pose R and its velocity, base frame) at this step.
+
+        Returns ``(force, wrist_torque, intent)``: force (fx, fy, fz) in N in the base frame at H,
+        wrist torque in N·m about the vertical, intent "rotation"/"translation"/"rest".
+        """
+        L, dt = self.lever, self.dt
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        hx, hy = x + L * cy, y + L * sy
+        if self._hold is None:
+            self._hold = (hx, hy, yaw)
+        intent = "rest"
+        moving = False
+        if self.phase == "rest":
+            target = self._hold
+            self._rest_left -= dt
+            if self._rest_left <= 0.0:
+                if self._index + 1 >= len(self.attempts):
+                    self.finished = True
+                else:
+                    self._index += 1
+                    self._start_attempt(x, y, yaw)
+                    target = self._path.at(0.0)[:3]
+        else:
+            path = self._path
+            # compare the board as seen now (delayed) with the intention of that moment
+            seen = self._ring[self._slot]
+            rate = 1.0
+            if seen is not None:
+                wp, wo = self._weights_rot if seen[6] == "rotation" else self._weights_tra
+                error = wp * math.hypot(seen[0] - seen[3], seen[1] - seen[4]) + wo * L * abs(seen[2] - seen[5])
+                rate = 1.0 - (error - self._tolerance) / self._stall
+                rate = 0.0 if rate < 0.0 else (1.0 if rate > 1.0 else rate)
+            self._waited += (1.0 - rate) * dt
+            u = self._u + rate * dt
+            done = u >= path.duration
+            if done:
+                u = path.duration
+                self._settle += dt
+            self._u = u
+            tx, ty, tyaw, intent = path.at(min_jerk(u / path.duration))
+            target = (tx, ty, tyaw)
+            moving = True
+            if done and (rate >= 1.0 or self._settle >= self.protocol.done_settle_s):
+                self._end_attempt("path_done", target)
+            elif self._waited >= self._patience:
+                self._end_attempt("patience", (hx, hy, yaw))  # gives up: holds where the board is
+                target, moving = self._hold, False
+        # the equilibrium point's velocity: along the path only (no jump at a phase change)
+        prev = self._prev_target if (moving and self._prev_target is not None) else target
+        self._prev_target = target if moving else None
+        self._ring[self._slot] = (hx, hy, yaw, target[0], target[1], target[2], intent)
+        self._slot = (self._slot + 1) % len(self._ring)
+        inv = 1.0 / dt
+        hvx, hvy = vx - L * sy * wz, vy + L * cy * wz
+        k, c = self._k, self._c
+        fx = k * (target[0] - hx) + c * ((target[0] - prev[0]) * inv - hvx)
+        fy = k * (target[1] - hy) + c * ((target[1] - prev[1]) * inv - hvy)
+        magnitude = math.hypot(fx, fy)
+        fmax = self._fmax
+        if magnitude > fmax:
+            fx, fy, magnitude = fx * fmax / magnitude, fy * fmax / magnitude, fmax
+        tau = self._kw * (target[2] - yaw) + self._cw * ((target[2] - prev[2]) * inv - wz)
+        tmax = self._tmax
+        tau = -tmax if tau < -tmax else (tmax if tau > tmax else tau)
+        if self._tremor_next >= len(self._tremor_rows):
+            self._refill_tremor()
+        tremor = self._tremor_rows[self._tremor_next]
+        self._tremor_next += 1
+        amp = self._tremor_base + self._tremor_gain * magnitude
+        return (fx + amp * tremor[0], fy + amp * tremor[1], self._lift + amp * tremor[2]), tau, intent

@@ -1,0 +1,81 @@
+"""Wrench sensing like the iiwa's estimate from joint torques (DESIGN.md, kuka2016 README).
+
+The true wrench comes from MuJoCo's force/torque sensors at R (what the flange exerts on the
+board); the robot reports the opposite: what the board applies to the robot, in the flange
+frame (x along the board towards the person, z up). The sensor model then adds constant
+offsets (undone by the kuka2016 calibration), white noise, a slow Ornstein–Uhlenbeck drift and
+a Ty bias that depends on joint 7 (the inverse of the Running2HMMs correction).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.signal import lfilter
+
+from .config import SensorConfig
+
+CHUNK = 1024  # samples of noise drawn at a time; draws are in a fixed order, so deterministic
+
+
+def joint7(cfg: SensorConfig, yaw):
+    """Joint-7 angle (rad) for flange yaw (rad); scalar or array."""
+    return cfg.j7_at_zero_yaw + cfg.j7_per_yaw * yaw
+
+
+def ty_bias(j7: float) -> float:
+    """Ty error (N·m) that the Running2HMMs correction removes (kuka2016 README), for J7 (rad).
+
+    The program subtracts 0.8·J7 for J7 > 0, 0.3·J7 for −1.3 < J7 < 0, and adds 0.3·J7 + 0.6
+    for J7 < −1.3; the sensor adds the same so that the correction undoes it.
+    """
+    if j7 > 0:
+        return 0.8 * j7
+    if j7 > -1.3:
+        return 0.3 * j7
+    return -(0.3 * j7 + 0.6)
+
+
+class SensorModel:
+    """Turns true wrenches (MuJoCo convention) into raw robot readings, one control sample at a time."""
+
+    def __init__(self, cfg: SensorConfig, rng: np.random.Generator, sample_dt_s: float):
+        self.cfg = cfg
+        self.perfect = cfg.kind == "perfect"
+        self._rng = rng
+        self._dt = sample_dt_s
+        self._white = np.asarray(cfg.white_sd, dtype=np.float64)
+        # AR(1) form of the OU drift at the sample rate, stationary sd = drift_sd.
+        self._phi = math.exp(-sample_dt_s / cfg.drift_tau_s)
+        self._innov = np.asarray(cfg.drift_sd, dtype=np.float64) * math.sqrt(1 - self._phi**2)
+        self._state = rng.standard_normal(6) * np.asarray(cfg.drift_sd)  # drift starts stationary
+        self._rows: list[list[float]] = []
+        self._next = 0
+        self._offset = tuple(float(v) for v in cfg.offset)
+        self._ty_bias = cfg.ty_bias == "running2hmms"
+        self._j7_zero, self._j7_per_yaw = cfg.j7_at_zero_yaw, cfg.j7_per_yaw
+
+    def _refill(self) -> None:
+        white = self._rng.standard_normal((CHUNK, 6)) * self._white
+        innov = self._rng.standard_normal((CHUNK, 6)) * self._innov
+        drift, zf = lfilter([1.0], [1.0, -self._phi], innov, axis=0, zi=(self._phi * self._state)[None, :])
+        self._state = zf[0]
+        self._rows = (white + drift + np.asarray(self._offset)).tolist()
+        self._next = 0
+
+    def read(self, sensordata, yaw: float) -> list[float]:
+        """Raw reading [fx, fy, fz, tx, ty, tz] (robot convention) from MuJoCo's ``sensordata``."""
+        f0, f1, f2, t0, t1, t2 = sensordata
+        if self.perfect:
+            o = self._offset
+            return [o[0] - f0, o[1] - f1, o[2] - f2, o[3] - t0, o[4] - t1, o[5] - t2]
+        if self._next >= len(self._rows):
+            self._refill()
+        e = self._rows[self._next]
+        self._next += 1
+        bias = 0.0
+        if self._ty_bias:
+            j7 = self._j7_zero + self._j7_per_yaw * yaw
+            bias = ty_bias(j7)
+        return [e[0] - f0, e[1] - f1, e[2] - f2, e[3] - t0, e[4] - t1 + bias, e[5] - t2]
