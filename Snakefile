@@ -1,5 +1,5 @@
 # Intent recognition in human-robot co-manipulation: the workflow's entry point.
-# Stages in order (DESIGN.md): import → ingest → segment (simulate, train, replay, report follow).
+# Stages in order (DESIGN.md): simulate, import → ingest → segment → train/select (replay, report follow).
 from snakemake.utils import min_version
 
 min_version("9.2")
@@ -9,10 +9,12 @@ configfile: "workflow/config.yaml"
 
 
 include: "workflow/rules/common.smk"
+include: "workflow/rules/simulate.smk"
 include: "workflow/rules/import.smk"
 include: "workflow/rules/ingest.smk"
 include: "workflow/rules/segment.smk"
 include: "workflow/rules/train.smk"
+include: "workflow/rules/evaluate.smk"
 
 
 rule all:

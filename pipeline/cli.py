@@ -33,7 +33,10 @@ def _dataset(args) -> DatasetConfig:
 def _segment(args) -> SegmentConfig:
     section = load_json_arg(args.segment_config, "--segment-config")
     if getattr(args, "window", None):
-        section = {**section, "window": args.window, "stride": section.get("stride", args.window)}
+        # Another window length (Table 4's grid) keeps the configured overlap ratio.
+        window = section.get("window", 25)
+        stride = max(1, round(args.window * section.get("stride", window) / window))
+        section = {**section, "window": args.window, "stride": stride}
     return SegmentConfig.from_dict(section, args.seed)
 
 
@@ -75,12 +78,25 @@ def _import_jahmm(args):
     print(f"{args.output}: {sequences['seq_id'].n_unique()} sequences")
 
 
-@verb("ingest", "resample MCAP trials onto the 25 Hz grid → frames.parquet",
-      lambda p: (_dataset_args(p), p.add_argument("--inputs", nargs="+", required=True), p.add_argument("--output", required=True)))
+def _ingest_args(p):
+    _dataset_args(p)
+    source = p.add_mutually_exclusive_group(required=True)
+    source.add_argument("--inputs", nargs="+", help="MCAP trial files")
+    source.add_argument("--input-dir", help="a folder: every *.mcap in it, in name order")
+    p.add_argument("--output", required=True)
+
+
+@verb("ingest", "resample MCAP trials onto the 25 Hz grid → frames.parquet", _ingest_args)
 def _ingest(args):
+    from .errors import TrialFormatError
     from .ingest import run
 
-    frames = run(args.inputs, args.output, _dataset(args))
+    inputs = args.inputs
+    if args.input_dir:
+        inputs = sorted(Path(args.input_dir).glob("*.mcap"))
+        if not inputs:
+            raise TrialFormatError(args.input_dir, "", "expected *.mcap trials in this folder, found none")
+    frames = run(inputs, args.output, _dataset(args))
     print(f"{args.output}: {frames.height} ticks from {frames['trial_id'].n_unique()} trial(s)")
 
 
@@ -91,6 +107,25 @@ def _segment_verb(args):
 
     sequences = run(args.inputs, args.output, _segment(args))
     print(f"{args.output}: {sequences['seq_id'].n_unique()} sequences")
+
+
+def _simulate_args(p):
+    p.add_argument("--campaign", required=True, help="campaign name (pipeline/sim/campaign.py CAMPAIGNS)")
+    p.add_argument("--out-dir", required=True, help="raw/sim/<campaign>")
+    p.add_argument("--sim-config", default="{}", help="the sim: config section as JSON")
+    p.add_argument("--seed", type=int, required=True, help="the config seed")
+
+
+@verb("simulate", "simulate a campaign of the thesis protocol in MuJoCo → one MCAP file per trial", _simulate_args)
+def _simulate(args):
+    from .sim.campaign import CAMPAIGNS, run_campaign
+    from .sim.config import sim_config_from_dict
+
+    if args.campaign not in CAMPAIGNS:
+        raise PipelineError("command line", "--campaign", f"expected one of {sorted(CAMPAIGNS)}, got {args.campaign!r}")
+    cfg = sim_config_from_dict(load_json_arg(args.sim_config, "--sim-config"))
+    paths = run_campaign(args.campaign, Path(args.out_dir), cfg, args.seed)
+    print(f"{args.out_dir}: {len(paths)} trial(s)")
 
 
 def _hmm_config(args):
@@ -150,6 +185,108 @@ def _grid_table(args):
     paths = run_table([Path(c) for c in args.cells], Path(args.out_stem), spec=THESIS_GRID_TABLES[args.table],
                       selection=Path(args.selection) if args.selection else None, notes=args.note)
     print(" ".join(str(p) for p in paths))
+
+
+def _recognizer_args(p, models=True):
+    p.add_argument("--recognizer-config", default="{}", help="the recognizers: config section as JSON")
+    if models:
+        p.add_argument("--models-root", required=True, help="folder holding <method>/ model folders")
+    sf = p.add_mutually_exclusive_group(required=True)
+    sf.add_argument("--switchfunc", help="SwitchFunc parameters (JSON from fit-switchfunc)")
+    sf.add_argument("--switchfunc-thesis", action="store_true", help="the thesis' f0 = 6.47 N, δ = 5.33 N")
+
+
+def _recognizer_setup(args):
+    from .evaluate import THESIS_SWITCHFUNC, RecognizerConfig, read_switchfunc
+
+    cfg = RecognizerConfig.from_dict(load_json_arg(args.recognizer_config, "--recognizer-config"))
+    return cfg, (THESIS_SWITCHFUNC if args.switchfunc_thesis else read_switchfunc(args.switchfunc))
+
+
+@verb("fit-switchfunc", "f0 = μ − σ/2 and δ = σ of the training forces (thesis eqs. 24–26)",
+      lambda p: (p.add_argument("--frames", nargs="+", required=True), p.add_argument("--output", required=True)))
+def _fit_switchfunc(args):
+    from .evaluate import run_fit_switchfunc
+
+    params = run_fit_switchfunc(args.frames, args.output)
+    print(f"{args.output}: mu={params.mu:.3f} N, sigma={params.sigma:.3f} N, f0={params.f0:.3f} N, delta={params.delta:.3f} N")
+
+
+def _closed_loop_args(p):
+    _simulate_args(p)
+    _dataset_args(p)
+    _recognizer_args(p)
+    p.add_argument("--method", required=True, choices=["2HMMs_OnlyImp", "2HMMs_RotTra", "4HMMs", "SwitchFunc"])
+
+
+@verb("closed-loop", "simulate an evaluation campaign with a recognizer deciding the robot's mode", _closed_loop_args)
+def _closed_loop(args):
+    from .evaluate import run_closed_loop
+    from .sim.config import sim_config_from_dict
+
+    rec_cfg, switchfunc = _recognizer_setup(args)
+    paths = run_closed_loop(args.campaign, args.method, args.out_dir, sim_config_from_dict(load_json_arg(args.sim_config, "--sim-config")),
+                            args.seed, _dataset(args), args.models_root, rec_cfg, switchfunc)
+    print(f"{args.out_dir}: {len(paths)} closed-loop trial(s) with {args.method}")
+
+
+def _replay_args(p):
+    p.add_argument("--frames", nargs="+", required=True)
+    p.add_argument("--methods", nargs="+", required=True, choices=["2HMMs_OnlyImp", "2HMMs_RotTra", "4HMMs", "SwitchFunc"])
+    p.add_argument("--output", required=True, help="predictions.parquet")
+    _recognizer_args(p)
+
+
+@verb("replay", "run recognizers offline over frames → per-tick predictions", _replay_args)
+def _replay(args):
+    from .evaluate import recognizers_for, run_replay
+
+    rec_cfg, switchfunc = _recognizer_setup(args)
+    predictions = run_replay(args.frames, args.output, recognizers_for(args.methods, args.models_root, rec_cfg, switchfunc))
+    print(f"{args.output}: {predictions.height} decisions")
+
+
+def _evaluate_args(p):
+    p.add_argument("--predictions", nargs="+", required=True)
+    p.add_argument("--frames", nargs="+", required=True)
+    p.add_argument("--metrics", required=True)
+    p.add_argument("--latencies", required=True)
+    p.add_argument("--tests", required=True)
+    p.add_argument("--hold-s", type=float, default=0.2, help="how long a decision must hold to count as detected (s)")
+    p.add_argument("--alpha", type=float, default=0.05)
+
+
+@verb("evaluate", "per-trial metrics, detection latencies and Welch t-tests of predictions", _evaluate_args)
+def _evaluate(args):
+    from .evaluate import run_evaluate
+
+    metrics = run_evaluate(args.predictions, args.frames, args.metrics, args.latencies, args.tests, args.hold_s, args.alpha)
+    print(f"{args.metrics}: {metrics.height} (method, trial) rows")
+
+
+def _eval_tables_args(p):
+    p.add_argument("--out-dir", required=True)
+    for name in ("closed-metrics", "closed-latencies", "closed-tests", "fixed-metrics", "fixed-tests"):
+        p.add_argument(f"--{name}", required=True)
+    p.add_argument("--speed-frames", nargs="+", required=True, help="frames of the trials whose speeds Table 21 reports")
+
+
+@verb("eval-tables", "write Tables 5–7, 9–11, 13–24, p-values and latencies", _eval_tables_args)
+def _eval_tables(args):
+    from .evaluate import run_tables
+
+    paths = run_tables(args.out_dir, args.closed_metrics, args.closed_latencies, args.closed_tests,
+                       args.fixed_metrics, args.fixed_tests, args.speed_frames)
+    print(f"{args.out_dir}: {len(paths)} files")
+
+
+@verb("replay-table", "table of an open-loop replay: switches, agreement with recorded decisions",
+      lambda p: (p.add_argument("--predictions", required=True), p.add_argument("--out-dir", required=True),
+                 p.add_argument("--dataset", required=True)))
+def _replay_table(args):
+    from .evaluate import run_replay_agreement_table
+
+    print(" ".join(str(p) for p in run_replay_agreement_table(args.predictions, args.out_dir, args.dataset)))
 
 
 def build_parser() -> argparse.ArgumentParser:

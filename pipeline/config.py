@@ -21,6 +21,11 @@ FEATURES = AXES + ("x", "y", "yaw")
 
 # Ty corrections of the 2016 robot programs, piecewise in joint 7 (kuka2016 README).
 TY_CORRECTIONS = ("none", "running2hmms", "running4hmms")
+# Flange frames a recording may use. The contract's is z up; a z-down flange (the 2016 iiwa's
+# tool frame, KUKA C ≈ π) is the contract's turned by π about x: y and z components change sign.
+FRAMES = ("z_up", "z_down")
+FRAME_SIGNS = {"z_up": dict.fromkeys(AXES, 1.0),
+               "z_down": {"fx": 1.0, "fy": -1.0, "fz": -1.0, "tx": 1.0, "ty": -1.0, "tz": -1.0}}
 
 
 def _get(section: dict, key: str, where: str, kind=None, default=...):
@@ -66,6 +71,7 @@ class DatasetConfig:
     calibration: Calibration
     max_gap_ms: float = 200.0
     tick_ms: int = 40
+    frame: str = "z_up"
     path: str | None = None
     sequences: dict[str, str] = field(default_factory=dict)
     test_sequences: dict[str, str] | None = None
@@ -86,6 +92,9 @@ class DatasetConfig:
         tick = _get(d, "tick_ms", where, int, 40)
         if max_gap <= 0 or tick <= 0:
             raise ConfigError("config", f"{where}.max_gap_ms", f"expected positive numbers, got {max_gap!r}, tick {tick!r}")
+        frame = _get(d, "frame", where, str, "z_up")
+        if frame not in FRAMES:
+            raise ConfigError("config", f"{where}.frame", f"expected one of {list(FRAMES)}, got {frame!r}")
         test = d.get("test_sequences")
         if test is not None and (not isinstance(test, dict) or set(test) != {"rotation", "translation"}):
             raise ConfigError("config", f"{where}.test_sequences", f"expected {{rotation: <path>, translation: <path>}}, got {test!r}")
@@ -95,6 +104,7 @@ class DatasetConfig:
             calibration=Calibration.from_dict(_get(d, "calibration", where, dict, {}), f"{where}.calibration"),
             max_gap_ms=float(max_gap),
             tick_ms=tick,
+            frame=frame,
             path=_get(d, "path", where, str, None),
             sequences=dict(_get(d, "sequences", where, dict, {})),
             test_sequences=dict(test) if test else None,

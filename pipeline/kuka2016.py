@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
-from .config import DatasetConfig, SegmentConfig
+from .config import FRAME_SIGNS, DatasetConfig, SegmentConfig
 from .errors import TrialFormatError
 from .fileio import sha256_file, write_parquet
 from .mcap_trial import write_trial
@@ -203,8 +203,12 @@ def run_jahmm(cfg: DatasetConfig, seg: SegmentConfig, output: str | Path, base: 
         strata = pl.DataFrame({"trial_id": [r[0] for r in rows], "stratum": [r[1] for r in rows]})
         split = assign_split(strata, seg.test_fraction, seg.seed)
         rows = [(t, i, split[t], q) for t, i, _, q in rows]
+    # The files hold the program's calibrated values in the recording's frame: turn them into the contract's.
+    signs = np.array([FRAME_SIGNS[cfg.frame].get(f, 1.0) for f in features])
+    rows = [(t, i, s, q * signs) for t, i, s, q in rows]
     sequences = _long(rows, features)
-    metadata = sequence_metadata(seg, sources, {"dataset": cfg.name, "split_rule": split_rule})
+    metadata = sequence_metadata(seg, sources, {"dataset": cfg.name, "split_rule": split_rule,
+                                                "frame": f"flange, z up (recorded {cfg.frame})"})
     metadata["window"] = str(rows[0][3].shape[0])
     write_parquet(sequences, output, metadata)
     return sequences

@@ -43,15 +43,24 @@ def count_switches(decided: np.ndarray) -> int:
     return int((decided[1:] != decided[:-1]).sum())
 
 
-def detection_latencies(decided: np.ndarray, intent: np.ndarray, hold_s: float = 0.2, tick_s: float = TICK_S) -> list[float]:
-    """Latency (s) of every change of intent within the run, onset included (module docstring)."""
-    decided, intent = np.asarray(decided), np.asarray(intent)
+def intent_changes(intent: np.ndarray) -> list[int]:
+    """Ticks where a new non-rest intent begins inside the run (the onset first)."""
+    intent = np.asarray(intent)
     bounds = run_bounds(intent)
     if bounds is None:
         return []
     first, last = bounds
+    return [first] + [i for i in range(first + 1, last + 1) if intent[i] != intent[i - 1] and intent[i] != "rest"]
+
+
+def detection_latencies(decided: np.ndarray, intent: np.ndarray, hold_s: float = 0.2, tick_s: float = TICK_S) -> list[float]:
+    """Latency (s) of every change of intent within the run, onset included (module docstring)."""
+    decided, intent = np.asarray(decided), np.asarray(intent)
+    changes = intent_changes(intent)
+    if not changes:
+        return []
+    last = run_bounds(intent)[1]
     hold = max(1, int(round(hold_s / tick_s)))
-    changes = [first] + [i for i in range(first + 1, last + 1) if intent[i] != intent[i - 1] and intent[i] != "rest"]
     latencies = []
     for start in changes:
         target = intent[start]

@@ -142,9 +142,9 @@ def to_csv(table: Table) -> str:
 def table_stem(directory: Path | str, number: int | None, slug: str, variant: str | None = None) -> Path:
     """``<directory>/table_NN_<slug>[_<variant>]`` (DESIGN.md), without extension.
 
-    An unnumbered table is named ``<slug>[_<variant>]``.
+    An unnumbered table (one the thesis does not have) is named ``table_<slug>[_<variant>]``.
     """
-    name = f"table_{number:02d}_{slug}" if number is not None else slug
+    name = f"table_{number:02d}_{slug}" if number is not None else f"table_{slug}"
     if variant:
         name += f"_{variant}"
     return Path(directory) / name

@@ -254,7 +254,7 @@ def test_training_trial_has_one_labelled_interval_per_attempt(cfg, seed):
 def test_recognizer_hook_is_called_every_tick_with_the_raw_sample(cfg, seed):
     calls = []
 
-    def switching(t_s, wrench_raw, mode):
+    def switching(t_s, wrench_raw, mode, joint7):
         calls.append((t_s, wrench_raw.copy(), mode))
         return "translation" if t_s >= 2.0 else "rotation"
 
@@ -276,7 +276,7 @@ def test_recognizer_hook_is_called_every_tick_with_the_raw_sample(cfg, seed):
     held = simulate_trial(trial_spec("fast_rotation", "fast_rotation_00", cfg, seed), cfg, seed)
     assert held.predicted == {} and held.mode.values == ("rotation",)
 
-    def bad(t_s, wrench_raw, mode):
+    def bad(t_s, wrench_raw, mode, joint7):
         return "sideways"
 
     with pytest.raises(ValueError, match="sideways"):

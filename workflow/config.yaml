@@ -26,7 +26,30 @@ hmm:
     rottra: {states: [2, 3, 4, 5, 6, 7]}                                # Table 8 (length = segment.window)
     fourhmms: {states: [2, 3, 4, 5]}                                    # Table 12
 
+# The four recognizers (thesis Table 3) as they run in the loop and offline.
+recognizers:
+  initial: rotation          # decision before the first vote; the 2016 robot started in rotation (thesis 4.4)
+  warmup: zeros              # zeros: the window starts zero-filled, as the 2016 program did; wait: hold `initial` until L ticks
+
+# Metrics and statistics (thesis section 3.5).
+metrics:
+  hold_s: 0.2                # detection latency: the decision must hold this long (s)
+  alpha: 0.05                # significance level of the Welch t-tests
+
+# The simulated testbed (pipeline/sim/config.py holds every default and documents it).
+# Put overrides here, e.g. `sim: {servo: {lag_s: 0.1}, sensor: {kind: perfect}}`.
+sim: {}
+
 datasets:
+  # The built-in default: simulated by the workflow itself (raw/sim/<campaign>/<trial>.mcap).
+  sim:
+    training_campaigns: [train_impedance, train_rotation, train_translation]
+    max_gap_ms: 200
+    calibration:                         # undoes the simulated sensor's offsets and Ty bias
+      offsets: {fx: -3.6, fy: 3.0, fz: -14.5}
+      ty_correction: running2hmms
+      joint7_name: J7
+
   # Real recordings of the thesis robot. Skipped, with one message, when `path` is absent.
   kuka2016:
     path: ../shared/data/kuka2016        # relative to the project root
@@ -38,6 +61,7 @@ datasets:
     # Without it the training files are split 2:1 per intent, seeded.
     test_sequences: null
     max_gap_ms: 600                      # the 2016 logger dropped up to ~0.5 s now and then
+    frame: z_down                        # the iiwa tool frame points down (KUKA C ≈ π); turned to z up
     calibration:                         # what the 2016 program applied online
       offsets: {fx: -3.6, fy: 3.0, fz: -14.5}
       ty_correction: running2hmms        # none | running2hmms | running4hmms (README of kuka2016)

@@ -3,7 +3,7 @@
 Loop order at every control step k (t = k · 10 ms):
 1. the sensor samples the wrench (MuJoCo's sensors of the last physics substep, i.e. the state
    1 ms before t: a sensor latency of one physics step);
-2. at every 25 Hz tick the recognizer hook sees that raw sample and returns the mode;
+2. at every 25 Hz tick the recognizer hook sees that raw sample (and joint 7) and returns the mode;
 3. the admittance controller sets the servo destination from the measured pose;
 4. the person (or a test actor) sets its hand wrench from the board's pose and velocity;
 5. the physics runs one control period (``mj_step(..., nstep=substeps)``).
@@ -34,7 +34,9 @@ from .sensor import SensorModel, joint7
 
 log = logging.getLogger(__name__)
 
-Hook = Callable[[float, np.ndarray, str], str]
+# hook(t_s, wrench_raw (6,), mode in force, joint-7 angle in rad) -> mode from this tick on.
+# The joint angle is the robot's own encoder reading, which the 2016 Ty calibration needs.
+Hook = Callable[[float, np.ndarray, str, float], str]
 HookFactory = Callable[[str], Hook]
 
 TICK_HZ = 25.0
@@ -57,7 +59,7 @@ def fixed_mode(mode: str) -> Hook:
     if mode not in MODES:
         raise ValueError(f"mode must be one of {MODES} (got {mode!r})")
 
-    def hook(t_s: float, wrench_raw: np.ndarray, current: str) -> str:
+    def hook(t_s: float, wrench_raw: np.ndarray, current: str, joint7: float) -> str:
         return mode
 
     hook.name = f"fixed_{mode}"
@@ -231,7 +233,7 @@ def run_loop(cfg: SimConfig, scene: Scene, start: tuple[float, float, float], ac
         wrench = read(sensordata, yaw)
         t_ns = k * dt_ns
         if k % tick_every == 0:
-            decided = hook(k * dt, np.array(wrench), mode)
+            decided = hook(k * dt, np.array(wrench), mode, float(joint7(cfg.sensor, yaw)))
             if decided not in MODES:
                 raise ValueError(f"recognizer hook returned {decided!r} at t={k * dt:.2f} s (expected one of {MODES})")
             mode = decided

@@ -13,6 +13,14 @@ try:
 except ConfigError as exc:
     sys.exit(f"error: {exc}")
 
+# The simulator's section is checked by its own loader, which names a bad key.
+from pipeline.sim.config import sim_config_from_dict
+
+try:
+    SIM_CONFIG = sim_config_from_dict(config["sim"])
+except ConfigError as exc:
+    sys.exit(f"error: {exc}")
+
 # A change of the package's version reruns every rule that carries it (README, "Reruns").
 PIPELINE_VERSION = pipeline.__version__
 ENV = "../envs/pipeline.yaml"
@@ -63,11 +71,65 @@ def recorded_trials(wildcards):
     return [str(p) for p in found]
 
 
+def sim_json():
+    return json.dumps(config["sim"], sort_keys=True)
+
+
+def sim_training_frames(wildcards=None):
+    return [f"processed/sim/{c}/frames.parquet" for c in config["datasets"]["sim"]["training_campaigns"]]
+
+
+# --- evaluation (Tables 5–24) ----------------------------------------------------------------
+
+METHODS = ["2HMMs_OnlyImp", "2HMMs_RotTra", "4HMMs", "SwitchFunc"]
+EVAL_CAMPAIGNS = ["eval_rotation", "eval_translation", "eval_combined"]
+FIXED_CAMPAIGNS = ["fast_rotation", "slow_translation"]
+SWITCHFUNC_PARAMS = "processed/models/SwitchFunc/params.json"
+
+
+def recognizer_json():
+    return json.dumps(config["recognizers"], sort_keys=True)
+
+
+def method_models(wildcards):
+    """The selected models a method's recognizer loads (SwitchFunc has none: its parameters are separate)."""
+    return [] if wildcards.method == "SwitchFunc" else [selection_file("sim", wildcards.method)]
+
+
+def all_model_inputs(wildcards=None):
+    return [selection_file("sim", m) for m in METHODS if m != "SwitchFunc"]
+
+
+def closed_loop_predictions(wildcards=None):
+    return [f"processed/eval/closed_loop/{c}/{m}.parquet" for c in EVAL_CAMPAIGNS for m in METHODS]
+
+
+def closed_loop_frames(wildcards=None):
+    return [f"processed/sim/{c}/{m}/frames.parquet" for c in EVAL_CAMPAIGNS for m in METHODS]
+
+
+def fixed_frames(wildcards=None):
+    return [f"processed/sim/{c}/frames.parquet" for c in FIXED_CAMPAIGNS]
+
+
+def eval_table_files():
+    from pipeline.eval_tables import PER_TRIAL_TABLES
+
+    stems = [f"table_{n:02d}_{t.lower()}_{m.lower()}" for (m, t), n in PER_TRIAL_TABLES.items()]
+    stems += ["table_19_switches", "table_20_accuracy", "table_21_speeds", "table_22_fast_slow_accuracy",
+              "table_23_fast_rotation", "table_24_slow_translation", "table_welch_tests",
+              "table_welch_tests_fast_slow", "table_detection_latency"]
+    return [f"reports/tables/{stem}{ext}" for stem in stems for ext in (".md", ".tex", ".csv")]
+
+
 def all_targets():
-    targets = []
+    targets = ["processed/sim/sequences.parquet"]
+    targets += grid_targets("sim", [4, 8, 12])
+    targets += eval_table_files()
     if kuka2016_enabled():
         targets += ["processed/kuka2016/frames.parquet", "processed/kuka2016/sequences.parquet"]
         targets += grid_targets("kuka2016", [8])
+        targets += [f"reports/tables/table_replay_agreement_kuka2016{ext}" for ext in (".md", ".tex", ".csv")]
     for name in recorded_datasets():
         targets += [f"processed/{name}/frames.parquet", f"processed/{name}/sequences.parquet"]
     return targets
@@ -107,7 +169,7 @@ def grid_cells(dataset, method):
 
 def grid_sequences(wildcards):
     """The sequences a grid cell trains on: Table 4 columns are window lengths."""
-    if wildcards.dataset == "sim" and wildcards.method == "2HMMs_OnlyImp":
+    if wildcards.dataset == "sim" and wildcards.method == "2HMMs_OnlyImp" and wildcards.column != str(config["segment"]["window"]):
         return f"processed/sim/sequences_L{wildcards.column}.parquet"
     return f"processed/{wildcards.dataset}/sequences.parquet"
 

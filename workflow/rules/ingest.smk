@@ -35,3 +35,22 @@ rule ingest_recorded:
     shell:
         "pipeline ingest --dataset {wildcards.dataset} --dataset-config {params.dataset:q}"
         " --inputs {input:q} --output {output:q} > {log:q} 2>&1"
+
+
+rule ingest_campaign:
+    input:
+        "raw/sim/{campaign}",
+    output:
+        "processed/sim/{campaign}/frames.parquet",
+    log:
+        "logs/ingest/sim_{campaign}.log",
+    wildcard_constraints:
+        campaign="[a-z_]+",
+    params:
+        dataset=lambda w: dataset_json("sim"),
+        version=PIPELINE_VERSION,
+    conda:
+        ENV
+    shell:
+        "pipeline ingest --dataset sim --dataset-config {params.dataset:q}"
+        " --input-dir {input:q} --output {output:q} > {log:q} 2>&1"

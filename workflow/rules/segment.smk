@@ -20,3 +20,41 @@ rule segment_recorded:
     shell:
         "pipeline segment --segment-config {params.segment:q} --seed {params.seed}"
         " --inputs {input:q} --output {output:q} > {log:q} 2>&1"
+
+
+rule segment_sim:
+    input:
+        sim_training_frames,
+    output:
+        "processed/sim/sequences.parquet",
+    log:
+        "logs/segment/sim.log",
+    params:
+        segment=lambda w: segment_json(),
+        seed=config["seed"],
+        version=PIPELINE_VERSION,
+    conda:
+        ENV
+    shell:
+        "pipeline segment --segment-config {params.segment:q} --seed {params.seed}"
+        " --inputs {input:q} --output {output:q} > {log:q} 2>&1"
+
+
+rule segment_sim_length:
+    input:
+        sim_training_frames,
+    output:
+        "processed/sim/sequences_L{length}.parquet",
+    log:
+        "logs/segment/sim_L{length}.log",
+    wildcard_constraints:
+        length=r"\d+",
+    params:
+        segment=lambda w: segment_json(),
+        seed=config["seed"],
+        version=PIPELINE_VERSION,
+    conda:
+        ENV
+    shell:
+        "pipeline segment --segment-config {params.segment:q} --seed {params.seed} --window {wildcards.length}"
+        " --inputs {input:q} --output {output:q} > {log:q} 2>&1"

@@ -82,3 +82,18 @@ rule grid_table:
     shell:
         "pipeline grid-table --cells {input.cells:q} --selection {input.selection:q} --table {params.number}"
         " --out-stem {params.stem:q} --note {params.note:q} > {log:q} 2>&1"
+
+
+use rule grid_table as grid_table_sim with:
+    input:
+        cells=lambda w: grid_cells("sim", GRID_TABLES[int(w.number)]),
+        selection=lambda w: selection_file("sim", GRID_TABLES[int(w.number)]),
+    output:
+        multiext("reports/tables/table_{number}_{slug}", ".md", ".tex", ".csv"),
+    log:
+        "logs/tables/table_{number}_{slug}.log",
+    params:
+        stem=lambda w: f"reports/tables/table_{w.number}_{w.slug}",
+        number=lambda w: int(w.number),
+        note="Data: simulated training campaigns (MuJoCo testbed).",
+        version=PIPELINE_VERSION,

@@ -1,9 +1,12 @@
 $schema: "https://json-schema.org/draft/2020-12/schema"
 description: Configuration of the co-manipulation intent workflow (workflow/config.yaml).
 type: object
-required: [seed, segment, hmm, datasets]
+required: [seed, segment, hmm, recognizers, metrics, sim, datasets]
 additionalProperties: false
 $defs:
+  frame:
+    enum: [z_up, z_down]
+    description: Flange frame of the recording; z_down (y, z components negated) is turned into the contract's z up.
   states:
     type: array
     minItems: 1
@@ -105,10 +108,44 @@ properties:
             required: [states]
             properties:
               states: {$ref: "#/$defs/states"}
+  recognizers:
+    type: object
+    description: How the recognizers start.
+    additionalProperties: false
+    required: [initial, warmup]
+    properties:
+      initial: {enum: [rotation, translation], description: "decision before the first vote"}
+      warmup: {enum: [zeros, wait], description: "zeros: zero-filled window as in 2016; wait: hold the initial decision for L ticks"}
+  metrics:
+    type: object
+    description: Metrics and statistics.
+    additionalProperties: false
+    required: [hold_s, alpha]
+    properties:
+      hold_s: {type: number, exclusiveMinimum: 0, description: "detection latency: how long a matching decision must hold (s)"}
+      alpha: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, description: "significance level"}
+  sim:
+    type: object
+    description: Overrides of the simulator's defaults (pipeline/sim/config.py); unknown keys are refused at start.
   datasets:
     type: object
     description: Datasets by name.
     properties:
+      sim:
+        type: object
+        description: The simulated default dataset.
+        additionalProperties: false
+        required: [training_campaigns, calibration]
+        properties:
+          training_campaigns:
+            type: array
+            minItems: 1
+            items: {enum: [train_impedance, train_rotation, train_translation]}
+            description: Campaigns whose trials are segmented into the training/test sequences.
+          max_gap_ms: {type: number, exclusiveMinimum: 0}
+          frame: {$ref: "#/$defs/frame"}
+          topics: {$ref: "#/$defs/topics"}
+          calibration: {$ref: "#/$defs/calibration"}
       kuka2016:
         type: object
         description: The 2016 KUKA recordings; skipped when `path` is absent.
@@ -122,6 +159,7 @@ properties:
             description: Held-out Jahmm test files (paths relative to the project root), or null for a seeded 2:1 split.
             oneOf: [{type: "null"}, {$ref: "#/$defs/sequence_files"}]
           max_gap_ms: {type: number, exclusiveMinimum: 0, description: "longest allowed gap between wrench samples"}
+          frame: {$ref: "#/$defs/frame"}
           topics: {$ref: "#/$defs/topics"}
           calibration: {$ref: "#/$defs/calibration"}
     additionalProperties:
@@ -130,5 +168,6 @@ properties:
       additionalProperties: false
       properties:
         max_gap_ms: {type: number, exclusiveMinimum: 0}
+        frame: {$ref: "#/$defs/frame"}
         topics: {$ref: "#/$defs/topics"}
         calibration: {$ref: "#/$defs/calibration"}

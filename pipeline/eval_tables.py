@@ -1,0 +1,143 @@
+"""Thesis-style result tables (Tables 5–7, 9–11, 13–24), rounded as the thesis rounds."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import polars as pl
+
+from .stats import OVERALL, summarize
+from .tables import Table, table_stem, write_table
+
+METHOD_ORDER = ("2HMMs_OnlyImp", "2HMMs_RotTra", "4HMMs", "SwitchFunc")
+TASKS = ("ROTATION", "TRANSLATION", "COMBINED")
+# (method, task) → thesis table number
+PER_TRIAL_TABLES = {
+    ("2HMMs_OnlyImp", "ROTATION"): 5, ("2HMMs_OnlyImp", "TRANSLATION"): 6, ("2HMMs_OnlyImp", "COMBINED"): 7,
+    ("2HMMs_RotTra", "ROTATION"): 9, ("2HMMs_RotTra", "TRANSLATION"): 10, ("2HMMs_RotTra", "COMBINED"): 11,
+    ("4HMMs", "ROTATION"): 13, ("4HMMs", "TRANSLATION"): 14, ("4HMMs", "COMBINED"): 15,
+    ("SwitchFunc", "ROTATION"): 16, ("SwitchFunc", "TRANSLATION"): 17, ("SwitchFunc", "COMBINED"): 18,
+}
+SIM_NOTE = "Simulated closed-loop trials (MuJoCo testbed), the recognizer deciding the robot's mode at 25 Hz."
+
+
+def _f(value: float, decimals: int = 2) -> str:
+    return "–" if value is None or not np.isfinite(value) else f"{value:.{decimals}f}"
+
+
+def per_trial_table(metrics: pl.DataFrame, method: str, task: str) -> Table:
+    """Tables 5–7, 9–11, 13–18: one column per trial, then the average."""
+    rows = metrics.filter((pl.col("method") == method) & (pl.col("task") == task)).sort("trial_id")
+    n = rows.height
+    header = ("Evaluation\\Trial", *[str(i + 1) for i in range(n)], "Avg.")
+
+    def line(label, values, decimals, avg_decimals=None):
+        values = list(values)
+        return (label, *[_f(v, decimals) for v in values], _f(float(np.mean(values)) if values else np.nan, avg_decimals or decimals))
+
+    body = (
+        line("No. of switching", rows["n_switches"], 0, 2),
+        line("Run time (second)", rows["run_time_s"], 2),
+        line("Duration of Prediction Error (second)", rows["error_s"], 2),
+        line("Accuracy (%)", rows["accuracy"] * 100, 1),
+    )
+    number = PER_TRIAL_TABLES[(method, task)]
+    trials = ", ".join(rows["trial_id"].to_list())
+    return Table(number, f"{task.lower()}_{method.lower()}", f"Results task {task} using {method}", header, body,
+                 (SIM_NOTE, f"Trials: {trials}."))
+
+
+def summary_table(metrics: pl.DataFrame, value: str, number: int, slug: str, caption: str, scale: float, decimals: int,
+                  tasks=TASKS, group: str = "task", labels: dict[str, str] | None = None, notes=(SIM_NOTE,)) -> Table:
+    """Tables 19, 20, 22: mean and deviation per method, per task and overall."""
+    summary = summarize(metrics, value, group)
+    labels = labels or {}
+    header = ["Methods"]
+    for task in (*tasks, OVERALL):
+        header += [f"{labels.get(task, task)} mean", f"{labels.get(task, task)} deviation"]
+    body = []
+    for method in METHOD_ORDER:
+        row = [method]
+        for task in (*tasks, OVERALL):
+            cell = summary.filter((pl.col("method") == method) & (pl.col(group) == task))
+            mean = cell["mean"][0] * scale if cell.height else np.nan
+            sd = cell["sd"][0] * scale if cell.height else np.nan
+            row += [_f(mean, decimals), _f(sd, decimals)]
+        body.append(tuple(row))
+    return Table(number, slug, caption, tuple(header), tuple(body), tuple(notes))
+
+
+def speeds_table(speeds: pl.DataFrame) -> Table:
+    """Table 21: measured speeds, self-selected vs fast rotation / slow translation.
+
+    ``speeds``: ``setting`` (self_selected/fast/slow), ``task``, ``speed`` (rad/s or m/s).
+    """
+    def cell(task, setting, scale):
+        values = speeds.filter((pl.col("task") == task) & (pl.col("setting") == setting))["speed"].to_numpy() * scale
+        if len(values) < 2:
+            return ("x", "x")
+        return (_f(values.mean()), _f(values.std(ddof=1)))
+
+    body = (
+        ("Rotation (rad/s)", *cell("ROTATION", "self_selected", 1), *cell("ROTATION", "fast", 1), "x", "x"),
+        ("Translation (cm/s)", *cell("TRANSLATION", "self_selected", 100), "x", "x", *cell("TRANSLATION", "slow", 100)),
+    )
+    header = ("Tasks", "Self-selected mean", "Self-selected deviation", "Fast rotation mean", "Fast rotation deviation",
+              "Slow translation mean", "Slow translation deviation")
+    notes = ("Measured from the simulated trials: |Δyaw| or grip displacement over the run (motion onset to rest) / run time. "
+             "Self-selected: closed-loop ROTATION and TRANSLATION trials of all methods; fast/slow: robot held in the matching mode.",)
+    return Table(21, "speeds", "Self-selected speeds and fast rotation/ slow translation speed", header, body, notes)
+
+
+def fast_slow_trials_table(metrics: pl.DataFrame, task: str) -> Table:
+    """Tables 23 and 24: run time and each method's error duration per trial."""
+    number, caption = (23, "Results when fast rotation is required") if task == "ROTATION" else (24, "Results when slow translation is required")
+    subset = metrics.filter(pl.col("task") == task)
+    trial_ids = sorted(subset["trial_id"].unique().to_list())
+    header = ("Evaluation\\Trial", *[str(i + 1) for i in range(len(trial_ids))], "Avg.")
+    run = subset.filter(pl.col("method") == METHOD_ORDER[0]).sort("trial_id")["run_time_s"].to_list()
+    body = [("Run time (second)", *[_f(v) for v in run], _f(float(np.mean(run)) if run else np.nan))]
+    for method in METHOD_ORDER:
+        errors = subset.filter(pl.col("method") == method).sort("trial_id")["error_s"].to_list()
+        body.append((f"Duration of Prediction Error (second): {method}", *[_f(v) for v in errors],
+                     _f(float(np.mean(errors)) if errors else np.nan)))
+    slug = "fast_rotation" if task == "ROTATION" else "slow_translation"
+    note = ("The same simulated trials (robot held in the matching mode) replayed offline through all four methods.",
+            f"Trials: {', '.join(trial_ids)}.")
+    return Table(number, slug, caption, header, tuple(body), note)
+
+
+def welch_table(tests: pl.DataFrame, slug: str, caption: str) -> Table:
+    header = ("Metric", "Task", "Method A", "Method B", "Mean A", "Mean B", "t", "p", "p < 0.05")
+    body = tuple(
+        (r["metric"], r["task"], r["method_a"], r["method_b"], _f(r["mean_a"], 3), _f(r["mean_b"], 3),
+         _f(r["t"], 2), "–" if not np.isfinite(r["p"]) else f"{r['p']:.3g}", "yes" if r["significant"] else "no")
+        for r in tests.iter_rows(named=True))
+    return Table(None, slug, caption, header, body, ("Welch's t-test (unequal variances), two-sided, scipy.stats.ttest_ind.",))
+
+
+def latency_table(latencies: pl.DataFrame) -> Table:
+    """Detection latency (not in the thesis) per method and task: mean, sd, median, share detected."""
+    header = ("Method", "Task", "Changes", "Detected (%)", "Mean (s)", "SD (s)", "Median (s)")
+    body = []
+    for method in METHOD_ORDER:
+        for task in (*TASKS, OVERALL):
+            sub = latencies.filter(pl.col("method") == method)
+            if task != OVERALL:
+                sub = sub.filter(pl.col("task") == task)
+            values = sub["latency_s"].to_numpy()
+            found = values[np.isfinite(values)]
+            body.append((method, task, str(len(values)), _f(100 * len(found) / len(values), 1) if len(values) else "–",
+                         _f(found.mean() if len(found) else np.nan), _f(found.std(ddof=1) if len(found) > 1 else np.nan),
+                         _f(np.median(found) if len(found) else np.nan)))
+    note = ("Time from each change of intent (onset included) to the first decision that matches it and holds for ≥ 0.2 s; "
+            "undetected changes are left out of mean/SD/median.",)
+    return Table(None, "detection_latency", "Detection latency per method and task", header, tuple(body), note)
+
+
+def write_all(tables: list[Table], directory: str | Path, variant: str | None = None) -> list[Path]:
+    written = []
+    for table in tables:
+        written += write_table(table, table_stem(directory, table.number, table.slug, variant))
+    return written

@@ -1,0 +1,264 @@
+"""Evaluation (DESIGN.md stages 6–7): recognizers in the loop and offline, metrics, t-tests.
+
+- ``fit_switchfunc``: f0 = μ − σ/2 and δ = σ of F = sqrt(fx² + fy²) over the labelled
+  (non-rest) ticks of the training campaigns (thesis eqs. 24–26).
+- ``load_recognizer``: a method's recognizer from the selected model files.
+- ``RecognizerHook``: the simulator's hook around a recognizer. It calibrates the raw 25 Hz
+  sample exactly as the ingest does (offsets, Ty correction from joint 7, frame), so the
+  decisions in the loop equal a batch replay of the ingested trial (checked in the workflow:
+  the ``recorded`` column of a closed-loop replay agrees 100 %).
+- ``trial_metrics_table`` / ``latency_table``: the per-trial metrics and detection latencies of
+  predictions, with the trial's task and speed from the frames.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import polars as pl
+
+from .config import AXES, FRAME_SIGNS, DatasetConfig
+from .errors import ConfigError, PipelineError
+from .fileio import atomic_path, read_parquet
+from .ingest import calibrate
+from .metrics import intent_changes, trial_metrics
+from .model_file import read_model
+from .recognizers import FourHMMs, Recognizer, SwitchFunc, SwitchFuncParams, TwoHMMs
+
+# The thesis' own values (section 4.4), used where no training forces exist (the kuka2016 log).
+THESIS_SWITCHFUNC = SwitchFuncParams(f0=6.47, delta=5.33, mu=9.13, sigma=5.33)
+
+
+@dataclass(frozen=True)
+class RecognizerConfig:
+    """``recognizers:`` of the config: initial decision and the window warm-up policy."""
+
+    initial: str = "rotation"
+    warmup: str = "zeros"
+
+    @staticmethod
+    def from_dict(d: dict) -> "RecognizerConfig":
+        cfg = RecognizerConfig(d.get("initial", "rotation"), d.get("warmup", "zeros"))
+        if cfg.initial not in ("rotation", "translation"):
+            raise ConfigError("config", "recognizers.initial", f"expected rotation or translation, got {cfg.initial!r}")
+        if cfg.warmup not in ("zeros", "wait"):
+            raise ConfigError("config", "recognizers.warmup", f"expected zeros or wait, got {cfg.warmup!r}")
+        return cfg
+
+
+def fit_switchfunc(frames: pl.DataFrame) -> SwitchFuncParams:
+    labelled = frames.filter(pl.col("intent").cast(pl.String).is_in(["rotation", "translation"]))
+    if labelled.height < 2:
+        raise PipelineError("switchfunc", "frames", "expected labelled (non-rest) ticks to fit f0 and δ, got none")
+    return SwitchFuncParams.from_forces(labelled["fx"].to_numpy(), labelled["fy"].to_numpy())
+
+
+def write_switchfunc(params: SwitchFuncParams, path: str | Path, source: str) -> None:
+    body = {"f0": params.f0, "delta": params.delta, "mu": params.mu, "sigma": params.sigma, "source": source}
+    with atomic_path(path) as tmp:
+        tmp.write_text(json.dumps(body, indent=1, sort_keys=True) + "\n")
+
+
+def read_switchfunc(path: str | Path) -> SwitchFuncParams:
+    try:
+        body = json.loads(Path(path).read_text())
+        params = SwitchFuncParams(float(body["f0"]), float(body["delta"]), float(body["mu"]), float(body["sigma"]))
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise PipelineError(path, "", f"expected SwitchFunc parameters f0, delta, mu, sigma ({exc})") from None
+    if not (math.isfinite(params.f0) and math.isfinite(params.delta) and params.delta >= 0):
+        raise PipelineError(path, "delta", f"expected finite f0 and delta >= 0, got {params.f0}, {params.delta}")
+    return params
+
+
+def load_recognizer(method: str, models_dir: str | Path | None, cfg: RecognizerConfig,
+                    switchfunc: SwitchFuncParams | None = None) -> Recognizer:
+    """The recognizer of ``method`` from its selected models (``processed/models/<method>``)."""
+    models_dir = Path(models_dir) if models_dir else None
+    if method == "SwitchFunc":
+        if switchfunc is None:
+            raise ConfigError("recognizer", "SwitchFunc", "needs f0 and δ")
+        return SwitchFunc(switchfunc, cfg.initial)
+    if models_dir is None:
+        raise ConfigError("recognizer", method, "needs a models folder")
+    if method in ("2HMMs_OnlyImp", "2HMMs_RotTra"):
+        return TwoHMMs(method, read_model(models_dir / "rotation.json"), read_model(models_dir / "translation.json"),
+                       cfg.initial, cfg.warmup)
+    if method == "4HMMs":
+        pairs = {mode: (read_model(models_dir / mode / "rotation.json"), read_model(models_dir / mode / "translation.json"))
+                 for mode in ("rotation", "translation")}
+        return FourHMMs(pairs, cfg.initial, cfg.warmup)
+    raise ConfigError("recognizer", "method", f"expected one of 2HMMs_OnlyImp, 2HMMs_RotTra, 4HMMs, SwitchFunc, got {method!r}")
+
+
+class RecognizerHook:
+    """The simulator's hook: raw sample → calibrated as by the ingest → recognizer → robot mode."""
+
+    records_prediction = True
+
+    def __init__(self, recognizer: Recognizer, dataset: DatasetConfig):
+        self.recognizer, self.dataset = recognizer, dataset
+        self.name = recognizer.name
+        self._signs = np.array([FRAME_SIGNS[dataset.frame][a] for a in AXES])
+        recognizer.reset()
+
+    def __call__(self, t_s: float, wrench_raw: np.ndarray, mode: str, joint7: float) -> str:
+        sample = calibrate(np.asarray(wrench_raw, dtype=np.float64)[None, :], self.dataset.calibration,
+                           np.array([joint7]))[0] * self._signs
+        return self.recognizer.step(sample).decided
+
+
+def _trial_info(frames: pl.DataFrame) -> pl.DataFrame:
+    columns = [c for c in ("task", "speed") if c in frames.columns]
+    return frames.group_by("trial_id", maintain_order=True).agg(*[pl.col(c).first() for c in columns])
+
+
+def trial_metrics_table(predictions: pl.DataFrame, frames: pl.DataFrame, hold_s: float = 0.2) -> tuple[pl.DataFrame, pl.DataFrame]:
+    """Per (method, trial): ``method, task, speed, trial_id, n_switches, run_time_s, error_s, accuracy``;
+    and the detection latencies ``method, task, trial_id, change, intent, latency_s``."""
+    info = {row["trial_id"]: row for row in _trial_info(frames).iter_rows(named=True)}
+    rows, latencies = [], []
+    for (method, trial_id), group in predictions.sort("method", "trial_id", "tick").group_by(["method", "trial_id"], maintain_order=True):
+        decided = group["predicted"].to_numpy()
+        intent = group["truth"].to_numpy()
+        m = trial_metrics(decided, intent, hold_s)
+        meta = info.get(trial_id, {})
+        rows.append({"method": method, "task": meta.get("task", ""), "speed": meta.get("speed", ""), "trial_id": trial_id,
+                     "n_switches": m.n_switches, "run_time_s": m.run_time_s, "error_s": m.error_s, "accuracy": m.accuracy})
+        for k, (start, latency) in enumerate(zip(intent_changes(intent), m.latencies_s)):
+            latencies.append({"method": method, "task": meta.get("task", ""), "trial_id": trial_id, "change": k,
+                              "intent": str(intent[start]), "latency_s": latency})
+    schema_l = {"method": pl.String, "task": pl.String, "trial_id": pl.String, "change": pl.Int64, "intent": pl.String,
+                "latency_s": pl.Float64}
+    return pl.DataFrame(rows), pl.DataFrame(latencies, schema=schema_l)
+
+
+def read_frames(paths) -> pl.DataFrame:
+    frames = [read_parquet(p, {c: () for c in ("trial_id", "tick", "t_s", *AXES, "intent")})[0] for p in paths]
+    return pl.concat([f.with_columns(pl.col("intent").cast(pl.String), pl.col("mode").cast(pl.String)) for f in frames],
+                     how="diagonal_relaxed")
+
+
+# --- stage entry points (the CLI verbs call these) --------------------------------------------
+
+
+def recognizers_for(methods, models_root: str | Path, cfg: RecognizerConfig, switchfunc: SwitchFuncParams | None) -> list[Recognizer]:
+    return [load_recognizer(m, Path(models_root) / m if m != "SwitchFunc" else None, cfg, switchfunc) for m in methods]
+
+
+def run_fit_switchfunc(frames_paths, output: str | Path) -> SwitchFuncParams:
+    frames = read_frames(frames_paths)
+    params = fit_switchfunc(frames)
+    write_switchfunc(params, output, "labelled ticks of " + ", ".join(Path(p).parent.name for p in frames_paths))
+    return params
+
+
+def run_closed_loop(campaign: str, method: str, out_dir: str | Path, sim_cfg, seed: int, dataset: DatasetConfig,
+                    models_root: str | Path, rec_cfg: RecognizerConfig, switchfunc: SwitchFuncParams | None,
+                    trial_ids: list[str] | None = None) -> list[Path]:
+    """A closed-loop evaluation campaign with ``method`` deciding the robot's mode at 25 Hz.
+
+    Every trial gets a fresh recognizer; the person's draws depend on the trial id only, so all
+    methods face the same people.
+    """
+    from .sim.campaign import run_campaign
+
+    def hook_factory(trial_id: str):
+        (recognizer,) = recognizers_for([method], models_root, rec_cfg, switchfunc)
+        return RecognizerHook(recognizer, dataset)
+
+    return run_campaign(campaign, Path(out_dir), sim_cfg, seed, trial_ids, hook_factory=hook_factory)
+
+
+def run_replay(frames_paths, output: str | Path, recognizers: list[Recognizer]) -> pl.DataFrame:
+    from .fileio import write_parquet
+    from .replay import replay
+
+    frames = read_frames(frames_paths)
+    predictions = replay(frames, recognizers)
+    write_parquet(predictions, output, {"contract": "predictions", "methods": [r.name for r in recognizers],
+                                        "frames": [Path(p).as_posix() for p in frames_paths]})
+    return predictions
+
+
+def run_evaluate(predictions_paths, frames_paths, out_metrics: str | Path, out_latencies: str | Path,
+                 out_tests: str | Path, hold_s: float = 0.2, alpha: float = 0.05, group: str = "task") -> pl.DataFrame:
+    """Per-trial metrics, latencies and Welch tests (accuracy and switches) of predictions files."""
+    from .fileio import write_parquet
+    from .recognizers import METHODS
+    from .stats import pairwise_welch
+
+    predictions = pl.concat([read_parquet(p, {"method": (), "trial_id": (), "tick": (), "predicted": (), "truth": ()})[0]
+                             for p in predictions_paths])
+    frames = read_frames(frames_paths)
+    metrics, latencies = trial_metrics_table(predictions, frames, hold_s)
+    methods = [m for m in METHODS if m in set(metrics["method"])]
+    tests = pl.concat([pairwise_welch(metrics, value, methods, group, alpha) for value in ("accuracy", "n_switches")])
+    meta = {"hold_s": hold_s, "alpha": alpha, "predictions": [Path(p).as_posix() for p in predictions_paths]}
+    write_parquet(metrics, out_metrics, {"contract": "trial_metrics", **meta})
+    write_parquet(latencies, out_latencies, {"contract": "latencies", **meta})
+    write_parquet(tests, out_tests, {"contract": "welch_tests", **meta})
+    return metrics
+
+
+def measured_speeds(frames: pl.DataFrame) -> pl.DataFrame:
+    """Per trial: |Δyaw| (rad) or grip displacement (m) over the run, / run time — Table 21."""
+    rows = []
+    for (trial_id,), trial in frames.sort("trial_id", "tick").group_by("trial_id", maintain_order=True):
+        active = trial.filter(pl.col("intent").is_in(["rotation", "translation"]))
+        if active.height < 2:
+            continue
+        duration = (active["t_s"][-1] - active["t_s"][0]) + 0.04
+        task = trial["task"][0]
+        if task == "ROTATION":
+            speed = abs(active["yaw"][-1] - active["yaw"][0]) / duration
+        else:
+            speed = float(np.hypot(active["x"][-1] - active["x"][0], active["y"][-1] - active["y"][0])) / duration
+        rows.append({"trial_id": trial_id, "task": task, "setting": trial["speed"][0], "speed": speed})
+    return pl.DataFrame(rows, schema={"trial_id": pl.String, "task": pl.String, "setting": pl.String, "speed": pl.Float64})
+
+
+def run_tables(out_dir: str | Path, closed_metrics: str | Path, closed_latencies: str | Path, closed_tests: str | Path,
+               fixed_metrics: str | Path, fixed_tests: str | Path, speed_frames) -> list[Path]:
+    """Tables 5–7, 9–11, 13–24, the p-values and the detection latencies."""
+    from . import eval_tables as et
+
+    closed = read_parquet(closed_metrics)[0]
+    fixed = read_parquet(fixed_metrics)[0]
+    tables = [et.per_trial_table(closed, m, t) for (m, t) in et.PER_TRIAL_TABLES]
+    tables.append(et.summary_table(closed, "n_switches", 19, "switches", "Number of mode switching with different methods", 1, 2))
+    tables.append(et.summary_table(closed, "accuracy", 20, "accuracy", "Accuracy of predictions with different methods", 100, 1))
+    tables.append(et.speeds_table(measured_speeds(read_frames(speed_frames))))
+    fast_slow_note = ("Fast ROTATION (robot held in rotation mode) and slow TRANSLATION (held in translation mode), "
+                      "replayed offline through all four methods.",)
+    tables.append(et.summary_table(fixed, "accuracy", 22, "fast_slow_accuracy", "Accuracies in fast rotation and slow translation tasks",
+                                   100, 1, tasks=("ROTATION", "TRANSLATION"),
+                                   labels={"ROTATION": "Fast rotation", "TRANSLATION": "Slow translation"}, notes=fast_slow_note))
+    tables.append(et.fast_slow_trials_table(fixed, "ROTATION"))
+    tables.append(et.fast_slow_trials_table(fixed, "TRANSLATION"))
+    tables.append(et.welch_table(read_parquet(closed_tests)[0], "welch_tests",
+                                 "Welch's t-tests between methods: accuracy and number of switches, per task and overall"))
+    tables.append(et.welch_table(read_parquet(fixed_tests)[0], "welch_tests_fast_slow",
+                                 "Welch's t-tests between methods in fast rotation and slow translation"))
+    tables.append(et.latency_table(read_parquet(closed_latencies)[0]))
+    return et.write_all(tables, out_dir)
+
+
+def run_replay_agreement_table(predictions_path: str | Path, out_dir: str | Path, dataset: str) -> list[Path]:
+    """Open-loop replay of a recording: switches and agreement with its recorded online decisions."""
+    from .eval_tables import _f, write_all
+    from .replay import agreement
+    from .tables import Table
+
+    summary = agreement(read_parquet(predictions_path)[0]).sort("trial_id", "method")
+    header = ("Trial", "Method", "Ticks", "Switches", "Share rotation (%)", "Recorded ticks", "Agreement with recorded (%)")
+    body = tuple((r["trial_id"], r["method"], str(r["n_ticks"]), str(r["n_switches"]), _f(100 * r["share_rotation"], 1),
+                  str(r["n_recorded"]), _f(100 * r["agreement"], 1) if r["n_recorded"] else "–")
+                 for r in summary.iter_rows(named=True))
+    notes = (f"Every method replayed open loop over the {dataset} recording's 25 Hz frames. The HMM methods are compared "
+             "with the recording's online 2-HMM decisions, SwitchFunc with its online switching-function decisions.",)
+    table = Table(None, "replay_agreement", f"Open-loop replay of the {dataset} recording", header, body, notes)
+    return write_all([table], out_dir, dataset)

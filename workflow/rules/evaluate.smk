@@ -1,0 +1,198 @@
+# Recognizers in the loop and offline, metrics and t-tests (DESIGN.md stages 6–7; Tables 5–24).
+
+
+rule fit_switchfunc:
+    input:
+        sim_training_frames,
+    output:
+        SWITCHFUNC_PARAMS,
+    log:
+        "logs/evaluate/fit_switchfunc.log",
+    params:
+        version=PIPELINE_VERSION,
+    conda:
+        ENV
+    shell:
+        "pipeline fit-switchfunc --frames {input:q} --output {output:q} > {log:q} 2>&1"
+
+
+rule simulate_closed_loop:
+    input:
+        switchfunc=SWITCHFUNC_PARAMS,
+        models=method_models,
+    output:
+        directory("raw/sim/{campaign}/{method}"),
+    log:
+        "logs/simulate/{campaign}_{method}.log",
+    wildcard_constraints:
+        campaign="eval_rotation|eval_translation|eval_combined",
+        method="|".join(METHODS),
+    params:
+        sim=lambda w: sim_json(),
+        dataset=lambda w: dataset_json("sim"),
+        recognizers=lambda w: recognizer_json(),
+        seed=config["seed"],
+        version=PIPELINE_VERSION,
+    conda:
+        ENV
+    shell:
+        "pipeline -v closed-loop --campaign {wildcards.campaign} --method {wildcards.method} --out-dir {output:q}"
+        " --sim-config {params.sim:q} --seed {params.seed} --dataset sim --dataset-config {params.dataset:q}"
+        " --recognizer-config {params.recognizers:q} --models-root processed/models"
+        " --switchfunc {input.switchfunc:q} 2>&1 | tee {log:q}"
+
+
+rule ingest_closed_loop:
+    input:
+        "raw/sim/{campaign}/{method}",
+    output:
+        "processed/sim/{campaign}/{method}/frames.parquet",
+    log:
+        "logs/ingest/sim_{campaign}_{method}.log",
+    wildcard_constraints:
+        campaign="eval_rotation|eval_translation|eval_combined",
+        method="|".join(METHODS),
+    params:
+        dataset=lambda w: dataset_json("sim"),
+        version=PIPELINE_VERSION,
+    conda:
+        ENV
+    shell:
+        "pipeline ingest --dataset sim --dataset-config {params.dataset:q}"
+        " --input-dir {input:q} --output {output:q} > {log:q} 2>&1"
+
+
+rule replay_closed_loop:
+    input:
+        frames="processed/sim/{campaign}/{method}/frames.parquet",
+        switchfunc=SWITCHFUNC_PARAMS,
+        models=method_models,
+    output:
+        "processed/eval/closed_loop/{campaign}/{method}.parquet",
+    log:
+        "logs/replay/closed_loop_{campaign}_{method}.log",
+    wildcard_constraints:
+        method="|".join(METHODS),
+    params:
+        recognizers=lambda w: recognizer_json(),
+        version=PIPELINE_VERSION,
+    conda:
+        ENV
+    shell:
+        "pipeline replay --frames {input.frames:q} --methods {wildcards.method} --output {output:q}"
+        " --recognizer-config {params.recognizers:q} --models-root processed/models"
+        " --switchfunc {input.switchfunc:q} > {log:q} 2>&1"
+
+
+rule replay_fixed:
+    input:
+        frames="processed/sim/{campaign}/frames.parquet",
+        switchfunc=SWITCHFUNC_PARAMS,
+        models=all_model_inputs,
+    output:
+        "processed/eval/fixed/{campaign}.parquet",
+    log:
+        "logs/replay/fixed_{campaign}.log",
+    wildcard_constraints:
+        campaign="fast_rotation|slow_translation",
+    params:
+        methods=" ".join(METHODS),
+        recognizers=lambda w: recognizer_json(),
+        version=PIPELINE_VERSION,
+    conda:
+        ENV
+    shell:
+        "pipeline replay --frames {input.frames:q} --methods {params.methods} --output {output:q}"
+        " --recognizer-config {params.recognizers:q} --models-root processed/models"
+        " --switchfunc {input.switchfunc:q} > {log:q} 2>&1"
+
+
+rule evaluate_closed_loop:
+    input:
+        predictions=closed_loop_predictions,
+        frames=closed_loop_frames,
+    output:
+        metrics="processed/eval/closed_loop_metrics.parquet",
+        latencies="processed/eval/closed_loop_latencies.parquet",
+        tests="processed/eval/closed_loop_tests.parquet",
+    log:
+        "logs/evaluate/closed_loop.log",
+    params:
+        hold=config["metrics"]["hold_s"],
+        alpha=config["metrics"]["alpha"],
+        version=PIPELINE_VERSION,
+    conda:
+        ENV
+    shell:
+        "pipeline evaluate --predictions {input.predictions:q} --frames {input.frames:q} --metrics {output.metrics:q}"
+        " --latencies {output.latencies:q} --tests {output.tests:q} --hold-s {params.hold} --alpha {params.alpha}"
+        " > {log:q} 2>&1"
+
+
+use rule evaluate_closed_loop as evaluate_fixed with:
+    input:
+        predictions=expand("processed/eval/fixed/{campaign}.parquet", campaign=FIXED_CAMPAIGNS),
+        frames=fixed_frames,
+    output:
+        metrics="processed/eval/fixed_metrics.parquet",
+        latencies="processed/eval/fixed_latencies.parquet",
+        tests="processed/eval/fixed_tests.parquet",
+    log:
+        "logs/evaluate/fixed.log",
+
+
+rule eval_tables:
+    input:
+        closed_metrics=rules.evaluate_closed_loop.output.metrics,
+        closed_latencies=rules.evaluate_closed_loop.output.latencies,
+        closed_tests=rules.evaluate_closed_loop.output.tests,
+        fixed_metrics=rules.evaluate_fixed.output.metrics,
+        fixed_tests=rules.evaluate_fixed.output.tests,
+        speed_frames=[f for f in closed_loop_frames() if "eval_combined" not in f] + fixed_frames(),
+    output:
+        eval_table_files(),
+    log:
+        "logs/tables/evaluation.log",
+    params:
+        version=PIPELINE_VERSION,
+    conda:
+        ENV
+    shell:
+        "pipeline eval-tables --out-dir reports/tables --closed-metrics {input.closed_metrics:q}"
+        " --closed-latencies {input.closed_latencies:q} --closed-tests {input.closed_tests:q}"
+        " --fixed-metrics {input.fixed_metrics:q} --fixed-tests {input.fixed_tests:q}"
+        " --speed-frames {input.speed_frames:q} > {log:q} 2>&1"
+
+
+rule replay_kuka2016:
+    input:
+        frames="processed/kuka2016/frames.parquet",
+        models="processed/kuka2016/models/2HMMs_RotTra/selection.json",
+    output:
+        "processed/eval/kuka2016/predictions.parquet",
+    log:
+        "logs/replay/kuka2016.log",
+    params:
+        recognizers=lambda w: recognizer_json(),
+        version=PIPELINE_VERSION,
+    conda:
+        ENV
+    shell:
+        "pipeline replay --frames {input.frames:q} --methods 2HMMs_RotTra SwitchFunc --output {output:q}"
+        " --recognizer-config {params.recognizers:q} --models-root processed/kuka2016/models"
+        " --switchfunc-thesis > {log:q} 2>&1"
+
+
+rule replay_table_kuka2016:
+    input:
+        "processed/eval/kuka2016/predictions.parquet",
+    output:
+        multiext("reports/tables/table_replay_agreement_kuka2016", ".md", ".tex", ".csv"),
+    log:
+        "logs/tables/replay_agreement_kuka2016.log",
+    params:
+        version=PIPELINE_VERSION,
+    conda:
+        ENV
+    shell:
+        "pipeline replay-table --predictions {input:q} --out-dir reports/tables --dataset kuka2016 > {log:q} 2>&1"
