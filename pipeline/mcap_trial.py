@@ -262,14 +262,53 @@ def _write_stamped(writer: TrialWriter, topic: str, msg_type: str, series) -> No
     writer.write_payloads(topic, msg_type, series.t_ns, encode_stamped(series.t_ns, series.frame_id, values))
 
 
+def encode_joint_states(t_ns: np.ndarray, names: tuple[str, ...], position: np.ndarray) -> np.ndarray:
+    """CDR payloads of JointState messages with fixed names, positions only (empty velocity, effort).
+
+    With the names fixed every message has the same layout, so all are encoded at once.
+    """
+    def align(offset: int, to: int) -> int:
+        return -(-offset // to) * to
+
+    head = bytearray(b"\x01\x00\x00\x00\x00")  # frame_id "" (length 1, NUL), body offsets 8..12
+    offset = 13
+    pad = align(offset, 4) - offset
+    head += b"\x00" * pad + struct.pack("<I", len(names))
+    offset += pad + 4
+    for name in names:
+        raw = name.encode() + b"\x00"
+        pad = align(offset, 4) - offset
+        head += b"\x00" * pad + struct.pack("<I", len(raw)) + raw
+        offset += pad + 4 + len(raw)
+    pad = align(offset, 4) - offset
+    head += b"\x00" * pad + struct.pack("<I", len(names))
+    offset += pad + 4
+    pad = align(offset, 8) - offset if names else 0
+    head += b"\x00" * pad
+    offset += pad
+    float_at = offset
+    offset += 8 * len(names)
+    tail = b""
+    for _ in ("velocity", "effort"):
+        pad = align(offset, 4) - offset
+        tail += b"\x00" * pad + struct.pack("<I", 0)
+        offset += pad + 4
+    n = len(t_ns)
+    out = np.zeros((n, 4 + offset), dtype=np.uint8)
+    out[:, :4] = np.frombuffer(_CDR_LE, dtype=np.uint8)
+    sec, nanosec = np.divmod(t_ns, 1_000_000_000)
+    out[:, 4:8] = sec.astype("<i4").view(np.uint8).reshape(n, 4)
+    out[:, 8:12] = nanosec.astype("<u4").view(np.uint8).reshape(n, 4)
+    out[:, 12:4 + float_at] = np.frombuffer(bytes(head), dtype=np.uint8)
+    out[:, 4 + float_at:4 + float_at + 8 * len(names)] = (
+        np.ascontiguousarray(position, dtype="<f8").view(np.uint8).reshape(n, 8 * len(names)))
+    out[:, 4 + float_at + 8 * len(names):] = np.frombuffer(tail, dtype=np.uint8)
+    return out
+
+
 def _write_joints(writer: TrialWriter, topic: str, joints: JointSeries) -> None:
-    for seq, (t, row) in enumerate(zip(joints.t_ns.tolist(), joints.position.tolist())):
-        sec, nanosec = divmod(t, 1_000_000_000)
-        message = {
-            "header": {"stamp": {"sec": sec, "nanosec": nanosec}, "frame_id": ""},
-            "name": list(joints.names), "position": row, "velocity": [], "effort": [],
-        }
-        writer.write_dict(topic, "sensor_msgs/msg/JointState", t, message, seq)
+    payloads = encode_joint_states(joints.t_ns, joints.names, joints.position)
+    writer.write_payloads(topic, "sensor_msgs/msg/JointState", joints.t_ns, payloads)
 
 
 # ----------------------------------------------------------------------------- reading

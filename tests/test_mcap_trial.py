@@ -100,3 +100,20 @@ def test_series_refuse_bad_shapes():
         WrenchSeries(np.arange(3), np.zeros((3, 2)), np.zeros((3, 3)))
     with pytest.raises(ValueError, match="integer"):
         WrenchSeries(np.arange(3.0), np.zeros((3, 3)), np.zeros((3, 3)))
+
+
+@pytest.mark.parametrize("names", [("J7",), ("J1", "J7"), ("iiwa_joint_1", "j2", "a")])
+def test_bulk_joint_state_encoding_equals_mcap_ros2(names, rng):
+    from mcap_ros2._dynamic import serialize_dynamic
+
+    from pipeline.mcap_trial import MSGDEFS, encode_joint_states
+
+    encode = serialize_dynamic("sensor_msgs/msg/JointState", MSGDEFS["sensor_msgs/msg/JointState"])["sensor_msgs/msg/JointState"]
+    t = np.array([0, 1_500_000_000, 7_000_000_123])
+    position = rng.normal(size=(3, len(names)))
+    ours = encode_joint_states(t, names, position)
+    for i in range(3):
+        stamp = {"sec": int(t[i] // 10**9), "nanosec": int(t[i] % 10**9)}
+        reference = encode({"header": {"stamp": stamp, "frame_id": ""}, "name": list(names),
+                            "position": position[i].tolist(), "velocity": [], "effort": []})
+        assert ours[i].tobytes() == bytes(reference)
