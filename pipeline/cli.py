@@ -7,6 +7,7 @@ a traceback means a bug.
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import sys
 from collections.abc import Callable
@@ -287,6 +288,26 @@ def _replay_table(args):
     from .evaluate import run_replay_agreement_table
 
     print(" ".join(str(p) for p in run_replay_agreement_table(args.predictions, args.out_dir, args.dataset)))
+
+
+def _identify_args(p):
+    p.add_argument("--frames", required=True, help="frames.parquet of the real log (kuka2016)")
+    p.add_argument("--output", required=True, help="robot_identification.json")
+    p.add_argument("--table-stem", required=True, help="reports/tables/table_robot_identification")
+    p.add_argument("--sim-config", default="{}", help="the sim: config section as JSON (the simulator compared)")
+    p.add_argument("--seed", type=int, required=True)
+
+
+@verb("identify", "identify servo lag and sensor noise from a real log; compare with the simulator", _identify_args)
+def _identify(args):
+    from .identify import run
+    from .sim.config import sim_config_from_dict
+
+    sim_cfg = sim_config_from_dict(load_json_arg(args.sim_config, "--sim-config"))
+    document = run(args.frames, args.output, args.table_stem, True, args.seed, sim_cfg=sim_cfg)
+    failed = [c["quantity"] for c in document["comparison"] if c["within_25_percent"] is False]
+    print(f"{args.output}: proposed {json.dumps(document['proposed_sim_config'], sort_keys=True)}; "
+          f"outside 25 %: {failed or 'none'}")
 
 
 def build_parser() -> argparse.ArgumentParser:

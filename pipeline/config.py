@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -21,11 +22,17 @@ FEATURES = AXES + ("x", "y", "yaw")
 
 # Ty corrections of the 2016 robot programs, piecewise in joint 7 (kuka2016 README).
 TY_CORRECTIONS = ("none", "running2hmms", "running4hmms")
-# Flange frames a recording may use. The contract's is z up; a z-down flange (the 2016 iiwa's
-# tool frame, KUKA C ≈ π) is the contract's turned by π about x: y and z components change sign.
-FRAMES = ("z_up", "z_down")
-FRAME_SIGNS = {"z_up": dict.fromkeys(AXES, 1.0),
-               "z_down": {"fx": 1.0, "fy": -1.0, "fz": -1.0, "tx": 1.0, "ty": -1.0, "tz": -1.0}}
+# Flange frames a recording may use, named by where its x and z axes point. The contract's is
+# x towards the person, z up. The 2016 iiwa's tool frame has z down (KUKA C ≈ π) and x back
+# towards the robot's base (its lateral pushes give Tz = −L·Fy, the contract's +L·Fy): the
+# contract's frame turned by π about y, so x and z components change sign and yaw gains π.
+FRAMES = ("x_person_z_up", "x_person_z_down", "x_base_z_down")
+FRAME_SIGNS = {
+    "x_person_z_up": dict.fromkeys(AXES, 1.0),
+    "x_person_z_down": {"fx": 1.0, "fy": -1.0, "fz": -1.0, "tx": 1.0, "ty": -1.0, "tz": -1.0},
+    "x_base_z_down": {"fx": -1.0, "fy": 1.0, "fz": -1.0, "tx": -1.0, "ty": 1.0, "tz": -1.0},
+}
+FRAME_YAW = {"x_person_z_up": 0.0, "x_person_z_down": 0.0, "x_base_z_down": math.pi}
 
 
 def _get(section: dict, key: str, where: str, kind=None, default=...):
@@ -71,7 +78,7 @@ class DatasetConfig:
     calibration: Calibration
     max_gap_ms: float = 200.0
     tick_ms: int = 40
-    frame: str = "z_up"
+    frame: str = "x_person_z_up"
     path: str | None = None
     sequences: dict[str, str] = field(default_factory=dict)
     test_sequences: dict[str, str] | None = None
@@ -92,7 +99,7 @@ class DatasetConfig:
         tick = _get(d, "tick_ms", where, int, 40)
         if max_gap <= 0 or tick <= 0:
             raise ConfigError("config", f"{where}.max_gap_ms", f"expected positive numbers, got {max_gap!r}, tick {tick!r}")
-        frame = _get(d, "frame", where, str, "z_up")
+        frame = _get(d, "frame", where, str, "x_person_z_up")
         if frame not in FRAMES:
             raise ConfigError("config", f"{where}.frame", f"expected one of {list(FRAMES)}, got {frame!r}")
         test = d.get("test_sequences")

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
-from .config import AXES, FRAME_SIGNS, Calibration, DatasetConfig
+from .config import AXES, FRAME_SIGNS, FRAME_YAW, Calibration, DatasetConfig
 from .errors import TrialFormatError
 from .fileio import sha256_file, write_parquet
 from .mcap_trial import read_trial
@@ -127,8 +127,9 @@ def resample(trial: TrialData, cfg: DatasetConfig, source: Path | str = "<memory
     # Calibrate in the recording's own frame (as the robot program did), then turn into the contract's.
     wrench = calibrate(raw, cfg.calibration, joint7) * np.array([FRAME_SIGNS[cfg.frame][a] for a in AXES])
     frame = _asof(grid, trial.wrench.t_ns, {a: wrench[:, i] for i, a in enumerate(AXES)})
-    pose = _asof(grid, trial.pose.t_ns, {
-        "x": trial.pose.position[:, 0], "y": trial.pose.position[:, 1], "yaw": trial.pose.yaw()})
+    # The contract's flange x may point the other way than the recording's (FRAME_YAW).
+    yaw = np.angle(np.exp(1j * (trial.pose.yaw() + FRAME_YAW[cfg.frame])))
+    pose = _asof(grid, trial.pose.t_ns, {"x": trial.pose.position[:, 0], "y": trial.pose.position[:, 1], "yaw": yaw})
 
     meta = trial.metadata
     trial_id = meta.get("trial_id") or source.stem
@@ -173,7 +174,7 @@ def run(inputs: Sequence[str | Path], output: str | Path, cfg: DatasetConfig) ->
         "tick_ms": cfg.tick_ms,
         "units": UNITS,
         "calibration": {"offsets": cfg.calibration.offsets, "ty_correction": cfg.calibration.ty_correction},
-        "frame": f"flange, z up (recorded {cfg.frame})",
+        "frame": f"flange x towards the person, z up (recorded {cfg.frame})",
         "resampling": "causal as-of (latest sample at or before each tick)",
         "sources": {p.name: sha256_file(p) for p in paths},
     })

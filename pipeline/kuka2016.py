@@ -208,7 +208,7 @@ def run_jahmm(cfg: DatasetConfig, seg: SegmentConfig, output: str | Path, base: 
     rows = [(t, i, s, q * signs) for t, i, s, q in rows]
     sequences = _long(rows, features)
     metadata = sequence_metadata(seg, sources, {"dataset": cfg.name, "split_rule": split_rule,
-                                                "frame": f"flange, z up (recorded {cfg.frame})"})
+                                                "frame": f"flange x towards the person, z up (recorded {cfg.frame})"})
     metadata["window"] = str(rows[0][3].shape[0])
     write_parquet(sequences, output, metadata)
     return sequences

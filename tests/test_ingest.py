@@ -119,10 +119,14 @@ def test_run_writes_zstd_parquet_with_units_and_source_hashes(tmp_path):
     assert out.read_bytes() == first, "rerun must give byte-identical Parquet"
 
 
-def test_z_down_recording_is_turned_into_the_contract_frame():
+def test_other_flange_frames_are_turned_into_the_contract_frame():
     t = np.arange(0, 200, 10) * MS
     raw = np.tile([1.0, 2.0, 3.0], (len(t), 1))
-    frames = resample(make_trial(t, force=raw, torque=raw), _cfg(frame="z_down",
-                      calibration={"offsets": {"fy": -1.0}}))
+    trial = make_trial(t, force=raw, torque=raw)
+    down = resample(trial, _cfg(frame="x_person_z_down", calibration={"offsets": {"fy": -1.0}}))
     # Offsets act in the recorded frame first (fy 2 - 1 = 1), then y and z change sign.
-    assert frames.select("fx", "fy", "fz", "tx", "ty", "tz").row(0) == (1.0, -1.0, -3.0, 1.0, -2.0, -3.0)
+    assert down.select("fx", "fy", "fz", "tx", "ty", "tz").row(0) == (1.0, -1.0, -3.0, 1.0, -2.0, -3.0)
+    back = resample(trial, _cfg(frame="x_base_z_down"))
+    assert back.select("fx", "fy", "fz", "tx", "ty", "tz").row(0) == (-1.0, 2.0, -3.0, -1.0, 2.0, -3.0)
+    # The flange x axis turns round: yaw gains π (wrapped to (-π, π]).
+    assert back["yaw"][0] == pytest.approx(np.pi) and down["yaw"][0] == pytest.approx(0.0)

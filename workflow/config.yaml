@@ -61,7 +61,7 @@ datasets:
     # Without it the training files are split 2:1 per intent, seeded.
     test_sequences: null
     max_gap_ms: 600                      # the 2016 logger dropped up to ~0.5 s now and then
-    frame: z_down                        # the iiwa tool frame points down (KUKA C ≈ π); turned to z up
+    frame: x_base_z_down                 # the iiwa tool frame: z down (KUKA C ≈ π), x back towards the base
     calibration:                         # what the 2016 program applied online
       offsets: {fx: -3.6, fy: 3.0, fz: -14.5}
       ty_correction: running2hmms        # none | running2hmms | running4hmms (README of kuka2016)

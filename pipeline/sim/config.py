@@ -63,13 +63,19 @@ class ServoConfig:
     (the 2016 program's ``destFrame.setParent(curPose)``); the servo's set-point approaches the
     destination as a first-order lag with time constant ``lag_s`` (so each step is executed
     only partly: a fraction 1 − exp(−dt/lag_s) per period), and a stiff PD joint servo tracks
-    that set-point. ``lag_s`` is provisional (≈ 5–6 N at 0.1 m/s as issue 3 quotes from the
-    real log); item 6 identifies it. Below about 0.04 s the loop is unstable: Table 2's virtual
-    mass (0.5 kg) is lighter than the board (2 kg) whose inertia the sensor feels too.
+    that set-point. Below about 0.04 s the loop is unstable: Table 2's virtual mass (0.5 kg) is
+    lighter than the board (2 kg) whose inertia the sensor feels too.
+
+    Identified from the real kuka2016 log by ``pipeline identify`` (DataRecord.txt sha256
+    7e9c32cc5914c6b354f8b59a64e509dcd5174e56e37184f87314988f6ce79503; see
+    reports/tables/table_robot_identification.md): x/y lag 0.249 s (R² 0.88). The yaw fit
+    of that log gave 1.90 s with R² 0.63 and a non-monotonic Tz–yaw-rate relation; with it a
+    180° rotation at the thesis' self-selected 0.34 rad/s would need ≈ 32 N·m, beyond the
+    robot's 25 N·m torque limit (section 3.1), so the yaw lag is set to the x/y value instead.
     """
 
-    lag_s: float = 0.12  # x and y
-    lag_yaw_s: float = 0.12  # yaw (identified separately: the real rotation may lag differently)
+    lag_s: float = 0.2491  # x and y (identified)
+    lag_yaw_s: float = 0.2491  # yaw: the x/y value (the log's yaw fit is rejected, see above)
     physics_dt_s: float = 0.001  # MuJoCo timestep (1 kHz)
     bandwidth_hz: float = 40.0  # PD tracking of the set-point, critically damped
     flange_mass_kg: float = 1.0  # mass the servo moves besides the board (reflected arm inertia)
@@ -86,15 +92,17 @@ class SensorConfig:
     undoes them. The Ty bias is the inverse of the Running2HMMs joint-7 correction, with
     J7 = j7_at_zero_yaw + j7_per_yaw · yaw (J7 is published on /robot/joint_states).
     Noise: white (per 100 Hz sample) plus a slow drift (Ornstein–Uhlenbeck, ``drift_tau_s``);
-    axes fx, fy, fz (N), tx, ty, tz (N·m). Provisional until item 6 identifies them.
+    axes fx, fy, fz (N), tx, ty, tz (N·m). White and drift sd are identified from the still
+    stretches of the real kuka2016 log (same hash as ServoConfig; Fz from the unheld stretches
+    only, since the held ones carry the person's share of the weight); ``drift_tau_s`` is not
+    identifiable from that log (the slow part changes between stretches) and stays 10 s.
     """
 
     kind: str = "model"
     offset: tuple[float, float, float, float, float, float] = (3.6, -3.0, 14.5, 0.0, 0.0, 0.0)
-    # Fx/Fy: "without external force these values range about from -3 to 3 N" (section 3.2):
-    # total sd ≈ 1.1 N, so the ±3 N dead zone holds the robot still; Tz is more accurate.
-    white_sd: tuple[float, float, float, float, float, float] = (1.0, 1.0, 1.0, 0.12, 0.12, 0.03)
-    drift_sd: tuple[float, float, float, float, float, float] = (0.5, 0.5, 1.0, 0.10, 0.10, 0.01)
+    # Rest scatter of the real log: total sd ≈ 2.3 N (Fx), 1.8 N (Fy), 0.7 N·m (Tz).
+    white_sd: tuple[float, float, float, float, float, float] = (0.7869, 0.5549, 0.8929, 0.09932, 0.1125, 0.09366)
+    drift_sd: tuple[float, float, float, float, float, float] = (2.165, 1.771, 1.861, 0.2464, 0.4093, 0.6569)
     drift_tau_s: float = 10.0
     ty_bias: str = "running2hmms"  # or "none"
     j7_at_zero_yaw: float = 0.144  # rad (the real log's J7 at its start)

@@ -130,6 +130,7 @@ def all_targets():
         targets += ["processed/kuka2016/frames.parquet", "processed/kuka2016/sequences.parquet"]
         targets += grid_targets("kuka2016", [8])
         targets += [f"reports/tables/table_replay_agreement_kuka2016{ext}" for ext in (".md", ".tex", ".csv")]
+        targets += ["processed/kuka2016/robot_identification.json"]
     for name in recorded_datasets():
         targets += [f"processed/{name}/frames.parquet", f"processed/{name}/sequences.parquet"]
     return targets

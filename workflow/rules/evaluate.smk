@@ -196,3 +196,23 @@ rule replay_table_kuka2016:
         ENV
     shell:
         "pipeline replay-table --predictions {input:q} --out-dir reports/tables --dataset kuka2016 > {log:q} 2>&1"
+
+
+rule identify_robot:
+    input:
+        "processed/kuka2016/frames.parquet",
+    output:
+        json="processed/kuka2016/robot_identification.json",
+        table=multiext("reports/tables/table_robot_identification", ".md", ".tex", ".csv"),
+    log:
+        "logs/identify/kuka2016.log",
+    params:
+        stem=lambda w, output: output.table[0][: -len(".md")],
+        sim=lambda w: sim_json(),
+        seed=config["seed"],
+        version=PIPELINE_VERSION,
+    conda:
+        ENV
+    shell:
+        "pipeline identify --frames {input:q} --output {output.json:q} --table-stem {params.stem:q}"
+        " --sim-config {params.sim:q} --seed {params.seed} > {log:q} 2>&1"

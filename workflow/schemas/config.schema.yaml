@@ -5,8 +5,8 @@ required: [seed, segment, hmm, recognizers, metrics, sim, datasets]
 additionalProperties: false
 $defs:
   frame:
-    enum: [z_up, z_down]
-    description: Flange frame of the recording; z_down (y, z components negated) is turned into the contract's z up.
+    enum: [x_person_z_up, x_person_z_down, x_base_z_down]
+    description: Flange frame of the recording (where its x and z axes point); turned into the contract's x towards the person, z up.
   states:
     type: array
     minItems: 1

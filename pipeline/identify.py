@@ -1,0 +1,856 @@
+"""The robot as it really behaved: servo lag and sensor noise identified from a real log (issue 3, item 6).
+
+The 2016 program set, every 10 ms, a SmartServo destination relative to the MEASURED pose,
+displaced by the admittance velocity × dt (Table 2 law, eqs. 17–19, dead zone ±3 N on Fx, Fy);
+the servo executed each step only partly. With the servo as a first-order lag ``lag`` the
+realised part of each step is the fraction ``1 − exp(−dt/lag)``, so in the flange frame
+
+    realised velocity(t) ≈ fraction · admittance velocity(t − latency)
+
+where the admittance velocity is what the program computed from the calibrated forces it
+measured. This module estimates, from frames (``frames.parquet``, 25 Hz, flange frame z up):
+
+- the rest noise: sd of the calibrated wrench over still stretches (flange speed below a
+  threshold for ≥ 1 s), split into a fast part (sd within 1-s windows) and a slow part (sd of
+  the 1-s means, less the fast part's share);
+- the force–velocity relation: median |Fy| per bin of sideways flange speed, and median |Tz|
+  per bin of yaw rate, each with a weighted straight line through the bins;
+- the servo fraction (hence the lag) for x/y and for yaw: least squares of the measured
+  flange-frame velocity on the admittance velocity recomputed from the measured forces, over
+  the log's moving, gap-free stretches, with the latency picked from a small grid.
+
+Signs: the fit finds the sign relating each force axis to its velocity (+1 when the frames
+follow the contract's passive convention) and works with magnitudes elsewhere, so it does not
+depend on how a recording's flange frame was turned into the contract's.
+
+``simulate_check`` runs short MuJoCo simulations (pipeline.sim) with the identified values and
+applies the same estimators; ``run`` writes the JSON and the comparison table.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import polars as pl
+from scipy.signal import lfilter
+
+from .config import AXES
+from .errors import TrialFormatError
+from .sim.config import RobotConfig
+
+log = logging.getLogger(__name__)
+
+REQUIRED_COLUMNS = ("trial_id", "tick", "t_s", *AXES, "x", "y", "yaw")
+PREDICTION_PREFIX = "predicted_"
+MODE_CODES = {"rotation": "rotation", "translation": "translation", "impedance": "impedance"}
+
+
+# ----------------------------------------------------------------------------- configuration
+
+
+@dataclass(frozen=True)
+class IdentifyConfig:
+    """Thresholds of the estimators (units in the names). Admittance law: Table 2 via RobotConfig."""
+
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    # A tick repeating the previous tick's wrench and pose exactly is a held sample (the logger
+    # missed a cycle); this many held ticks in a row make a gap, which ends a stretch.
+    gap_min_held_ticks: int = 2
+    settle_after_gap_s: float = 0.5  # the admittance state is unknown after a gap (m/b = 0.25 s)
+    still_speed_m_s: float = 0.005
+    still_yaw_rate_rad_s: float = 0.01
+    still_min_s: float = 1.0
+    window_s: float = 1.0  # fast/slow split of the rest noise
+    unheld_min_abs_fz_n: float = 6.0  # |Fz| when the board hangs from the robot alone (diagnostic)
+    speed_bins_m_s: tuple[float, ...] = (0.05, 0.075, 0.1, 0.125, 0.15, 0.175, 0.2, 0.225, 0.25)
+    reference_speed_m_s: float = 0.1
+    # Sideways stretches: no condition on the yaw rate by default, since in impedance mode a
+    # lateral push at H also turns the board; the lateral law (Fy → v_y) is the same either way.
+    sideways_max_yaw_rate_rad_s: float | None = None
+    sideways_max_long_ratio: float = 0.5  # |v_x| <= ratio · |v_y| (flange frame)
+    rate_bins_rad_s: tuple[float, ...] = (0.05, 0.1, 0.15, 0.2, 0.25, 0.3)
+    reference_rate_rad_s: float = 0.1
+    min_bin_ticks: int = 10
+    fit_min_speed_m_s: float = 0.03  # moving stretches for the x/y fit ...
+    fit_min_rate_rad_s: float = 0.03  # ... and for the yaw fit
+    fit_margin_s: float = 0.5  # moving stretches are widened by this much each side
+    latencies_s: tuple[float, ...] = (0.0, 0.04, 0.08, 0.12, 0.16, 0.2, 0.24, 0.28, 0.32, 0.36, 0.4)
+
+    def __post_init__(self):
+        for name in ("still_speed_m_s", "still_yaw_rate_rad_s", "still_min_s", "window_s", "reference_speed_m_s",
+                     "reference_rate_rad_s", "fit_min_speed_m_s", "fit_min_rate_rad_s"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"{name} must be > 0 (got {getattr(self, name)!r})")
+        for name in ("speed_bins_m_s", "rate_bins_rad_s"):
+            edges = getattr(self, name)
+            if len(edges) < 2 or any(b <= a for a, b in zip(edges, edges[1:])):
+                raise ValueError(f"{name} must be at least 2 increasing edges (got {edges!r})")
+        if not self.latencies_s or min(self.latencies_s) < 0:
+            raise ValueError(f"latencies_s must be non-negative (got {self.latencies_s!r})")
+
+
+# ----------------------------------------------------------------------------- results
+
+
+@dataclass(frozen=True)
+class RestNoise:
+    """Calibrated wrench over still stretches; per axis in AXES order (N for f*, N·m for t*).
+
+    ``total_sd``: sd of every still sample about the pooled mean; ``fast_sd``: sd within 1-s
+    windows (pooled); ``slow_sd``: sd of the 1-s means less the fast part's share
+    (sqrt(max(0, var(means) − fast²/n))). ``unheld_*``: the same restricted to stretches where
+    the board hung from the robot alone (|Fz| large), i.e. the sensor without a hand on the board.
+    """
+
+    n_ticks: int
+    n_stretches: int
+    n_windows: int
+    stretch_s: tuple[float, ...]
+    total_sd: tuple[float, ...]
+    fast_sd: tuple[float, ...]
+    slow_sd: tuple[float, ...]
+    unheld_n_ticks: int
+    unheld_fast_sd: tuple[float, ...]
+    unheld_slow_sd: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class BinnedRelation:
+    """Median |effort| per bin of |rate|, and a line ``effort = intercept + slope · rate`` through the bins.
+
+    For the sideways relation rate is the flange-frame y speed (m/s) and effort |Fy| (N); for
+    the yaw relation rate is the yaw rate (rad/s) and effort |Tz| (N·m). The line is fitted to
+    bins with at least ``min_bin_ticks`` ticks, weighted by their tick counts.
+    """
+
+    rate_unit: str
+    effort_unit: str
+    bin_edges: tuple[float, ...]
+    bin_ticks: tuple[int, ...]
+    bin_median_effort: tuple[float | None, ...]
+    n_ticks: int
+    intercept: float | None
+    slope: float | None
+    reference_rate: float
+    at_reference: float | None
+
+
+@dataclass(frozen=True)
+class LagFit:
+    """Least-squares servo fraction: measured velocity = sign · fraction · admittance velocity(t − latency).
+
+    ``lag_s = −dt / ln(1 − fraction)`` with dt the control period. ``signs``: per fitted axis
+    (x, y or yaw), +1 when the force pushes the flange its own way in these frames.
+    ``r2``, ``residual_sd`` at the chosen latency; ``r2_zero_latency``, ``fraction_zero_latency``
+    at latency 0 (the command structure exactly as the simulator has it).
+    ``mode_hypotheses``: R² (at the chosen latency) when the robot's mode is taken from each
+    prediction column (rotation mode zeroes Fy, translation mode Tz) instead of impedance.
+    """
+
+    axes: tuple[str, ...]
+    n_ticks: int
+    fraction: float
+    lag_s: float
+    latency_s: float
+    signs: tuple[int, ...]
+    r2: float
+    residual_sd: float
+    fraction_zero_latency: float
+    lag_zero_latency_s: float
+    r2_zero_latency: float
+    r2_by_latency: tuple[float, ...]
+    mode_hypotheses: dict[str, float]
+
+
+@dataclass(frozen=True)
+class RobotIdentification:
+    """What :func:`identify` found; ``to_dict`` is JSON-able."""
+
+    n_ticks: int
+    tick_s: float
+    rest: RestNoise
+    sideways: BinnedRelation
+    yaw: BinnedRelation
+    servo_xy: LagFit
+    servo_yaw: LagFit
+    # Diagnostics: the sideways relation of the measured forces with the fitted model's velocity,
+    # without latency (as the simulator has it) and with the fitted latency.
+    sideways_model_zero_latency: BinnedRelation
+    sideways_model_fitted_latency: BinnedRelation
+    settings: dict
+
+    def to_dict(self) -> dict:
+        return _plain(dataclasses.asdict(self))
+
+    def sim_overrides(self) -> dict:
+        """The ``sim:`` config section that simulates this robot (servo lags, sensor noise).
+
+        ``white_sd`` = the fast rest sd, ``drift_sd`` = the slow one, per axis (AXES order), over
+        all still stretches (what a recognizer sees at rest, hand on the board or not), except Fz:
+        its slow part there is mostly the person carrying a share of the weight, which the
+        person model simulates itself, so Fz takes the values of the unheld stretches.
+        ``drift_tau_s`` is not identified (the slow part is an offset that changes between
+        still stretches, not a process the log resolves in time).
+        """
+        white, drift = list(self.rest.fast_sd), list(self.rest.slow_sd)
+        if self.rest.unheld_n_ticks and math.isfinite(self.rest.unheld_slow_sd[2]):
+            white[2], drift[2] = self.rest.unheld_fast_sd[2], self.rest.unheld_slow_sd[2]
+        return {
+            "servo": {"lag_s": _round(self.servo_xy.lag_s), "lag_yaw_s": _round(self.servo_yaw.lag_s)},
+            "sensor": {"white_sd": [_round(v) for v in white], "drift_sd": [_round(v) for v in drift]},
+        }
+
+
+def _round(value: float, digits: int = 4) -> float:
+    return float(f"{value:.{digits}g}")
+
+
+def _plain(value):
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, (np.floating, float)):
+        return None if not math.isfinite(float(value)) else float(value)
+    if isinstance(value, np.integer):
+        return int(value)
+    return value
+
+
+# ----------------------------------------------------------------------------- per-trial kinematics
+
+
+@dataclass
+class _Trial:
+    """One trial's arrays, ticks in order; velocities are central differences over ±1 tick."""
+
+    trial_id: str
+    t: np.ndarray
+    wrench: np.ndarray  # (n, 6) calibrated
+    yaw: np.ndarray  # unwrapped
+    v_long: np.ndarray  # flange-frame x speed, m/s (NaN where not gap-free)
+    v_lat: np.ndarray  # flange-frame y speed, m/s
+    yaw_rate: np.ndarray  # rad/s
+    fresh: np.ndarray  # bool: a new sample (not a repeat of the previous tick)
+    gap: np.ndarray  # bool: inside or bordering a gap
+    settled: np.ndarray  # bool: gap-free with settle time since the last gap
+    predictions: dict[str, np.ndarray]
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """[start, end) of each run of True."""
+    padded = np.r_[False, mask, False].astype(np.int8)
+    edges = np.flatnonzero(np.diff(padded))
+    return list(zip(edges[::2], edges[1::2]))
+
+
+def _dilate(mask: np.ndarray, ticks: int) -> np.ndarray:
+    if ticks <= 0 or not mask.any():
+        return mask.copy()
+    kernel = np.ones(2 * ticks + 1)
+    return np.convolve(mask.astype(float), kernel, mode="same") > 0
+
+
+def _check_frames(frames: pl.DataFrame) -> None:
+    missing = [c for c in REQUIRED_COLUMNS if c not in frames.columns]
+    if missing:
+        raise TrialFormatError("frames", ",".join(missing), f"required columns missing (expected {list(REQUIRED_COLUMNS)})")
+    if frames.height == 0:
+        raise ValueError("frames must not be empty (got 0 rows)")
+
+
+def _trials(frames: pl.DataFrame, cfg: IdentifyConfig) -> list[_Trial]:
+    out = []
+    prediction_columns = [c for c in frames.columns if c.startswith(PREDICTION_PREFIX)]
+    for (trial_id,), part in frames.sort("trial_id", "tick").group_by(["trial_id"], maintain_order=True):
+        t = part["t_s"].to_numpy().astype(np.float64)
+        wrench = part.select(AXES).to_numpy().astype(np.float64)
+        x, y = part["x"].to_numpy().astype(np.float64), part["y"].to_numpy().astype(np.float64)
+        yaw = np.unwrap(part["yaw"].to_numpy().astype(np.float64))
+        n = len(t)
+        values = np.column_stack([wrench, x, y, yaw])
+        fresh = np.r_[True, (np.diff(values, axis=0) != 0).any(axis=1)]
+        gap = np.zeros(n, dtype=bool)
+        for a, b in _runs(~fresh):
+            if b - a >= cfg.gap_min_held_ticks:
+                gap[max(a - 1, 0):min(b + 1, n)] = True  # the last fresh sample was held too
+        # ticks since the last gap tick (large before the first gap)
+        last_gap = np.where(gap, np.arange(n), -10**9)
+        last_gap = np.maximum.accumulate(last_gap)
+        tick_s = float(np.median(np.diff(t))) if n > 1 else 0.04
+        settled = (np.arange(n) - last_gap) * tick_s >= cfg.settle_after_gap_s
+        v_long = np.full(n, np.nan)
+        v_lat = np.full(n, np.nan)
+        rate = np.full(n, np.nan)
+        if n >= 3:
+            span = t[2:] - t[:-2]
+            vx = (x[2:] - x[:-2]) / span
+            vy = (y[2:] - y[:-2]) / span
+            c, s = np.cos(yaw[1:-1]), np.sin(yaw[1:-1])
+            ok = ~(gap[:-2] | gap[1:-1] | gap[2:])
+            v_long[1:-1] = np.where(ok, c * vx + s * vy, np.nan)
+            v_lat[1:-1] = np.where(ok, -s * vx + c * vy, np.nan)
+            rate[1:-1] = np.where(ok, (yaw[2:] - yaw[:-2]) / span, np.nan)
+        predictions = {c[len(PREDICTION_PREFIX):]: part[c].cast(pl.String).to_numpy() for c in prediction_columns}
+        out.append(_Trial(str(trial_id), t, wrench, yaw, v_long, v_lat, rate, fresh, gap, settled, predictions))
+    return out
+
+
+def _tick_s(trials: list[_Trial]) -> float:
+    steps = np.concatenate([np.diff(tr.t) for tr in trials if len(tr.t) > 1] or [np.array([0.04])])
+    return float(np.median(steps))
+
+
+# ----------------------------------------------------------------------------- (a) rest noise
+
+
+def rest_noise(frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig(), still_only: bool = True) -> RestNoise:
+    """Rest noise over still stretches (see :class:`RestNoise`). ``frames``: the frames contract.
+
+    ``still_only=False`` takes every gap-free tick instead (each trial one stretch): for runs
+    known to be at rest, such as a simulation with nobody at the board.
+    """
+    _check_frames(frames)
+    return _rest_noise(_trials(frames, cfg), cfg, still_only)
+
+
+def _rest_noise(trials: list[_Trial], cfg: IdentifyConfig, still_only: bool = True) -> RestNoise:
+    tick_s = _tick_s(trials)
+    min_ticks = max(2, int(round(cfg.still_min_s / tick_s)))
+    window = max(2, int(round(cfg.window_s / tick_s)))
+    samples, windows, stretch_s = [], [], []
+    unheld_windows = []
+    for tr in trials:
+        speed = np.hypot(tr.v_long, tr.v_lat)
+        still = (speed < cfg.still_speed_m_s) & (np.abs(tr.yaw_rate) < cfg.still_yaw_rate_rad_s)  # NaN → False
+        if not still_only:
+            still = ~tr.gap
+        for a, b in _runs(still):
+            if b - a < min_ticks:
+                continue
+            stretch_s.append((b - a) * tick_s)
+            keep = tr.fresh[a:b]  # a held tick repeats a sample: not a new observation
+            values = tr.wrench[a:b][keep]
+            samples.append(values)
+            unheld = np.median(np.abs(values[:, 2])) >= cfg.unheld_min_abs_fz_n
+            for w0 in range(0, len(values) - window + 1, window):
+                chunk = values[w0:w0 + window]
+                windows.append(chunk)
+                if unheld:
+                    unheld_windows.append(chunk)
+    if not windows:
+        raise ValueError(f"frames have no still stretch of >= {cfg.still_min_s} s (speed < {cfg.still_speed_m_s} m/s)")
+    pooled = np.vstack(samples)
+    fast, slow = _split(windows)
+    if unheld_windows:
+        unheld_fast, unheld_slow = _split(unheld_windows)
+        unheld_n = sum(len(w) for w in unheld_windows)
+    else:
+        unheld_fast = unheld_slow = (math.nan,) * len(AXES)
+        unheld_n = 0
+    return RestNoise(
+        n_ticks=len(pooled), n_stretches=len(samples), n_windows=len(windows),
+        stretch_s=tuple(round(s, 3) for s in stretch_s),
+        total_sd=tuple(float(v) for v in pooled.std(axis=0, ddof=1)),
+        fast_sd=fast, slow_sd=slow, unheld_n_ticks=unheld_n, unheld_fast_sd=unheld_fast, unheld_slow_sd=unheld_slow)
+
+
+def _split(windows: list[np.ndarray]) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """Fast sd (pooled within-window) and slow sd (of the window means, less the fast share)."""
+    stack = np.stack(windows)  # (n_windows, window, 6)
+    n = stack.shape[1]
+    fast_var = stack.var(axis=1, ddof=1).mean(axis=0)
+    means = stack.mean(axis=1)
+    mean_var = means.var(axis=0, ddof=1) if len(means) > 1 else np.zeros(stack.shape[2])
+    slow_var = np.maximum(mean_var - fast_var / n, 0.0)
+    return tuple(float(v) for v in np.sqrt(fast_var)), tuple(float(v) for v in np.sqrt(slow_var))
+
+
+# ----------------------------------------------------------------------------- (b) force–velocity
+
+
+def sideways_relation(frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig()) -> BinnedRelation:
+    """|Fy| (N) against sideways flange speed (m/s) over sideways translation stretches."""
+    _check_frames(frames)
+    return _sideways(_trials(frames, cfg), cfg)
+
+
+def yaw_relation(frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig()) -> BinnedRelation:
+    """|Tz| (N·m) against yaw rate (rad/s) over rotating stretches."""
+    _check_frames(frames)
+    return _yaw(_trials(frames, cfg), cfg)
+
+
+def _sideways(trials: list[_Trial], cfg: IdentifyConfig) -> BinnedRelation:
+    rates, efforts = [], []
+    for tr in trials:
+        lat = np.abs(tr.v_lat)
+        ok = np.isfinite(lat) & (np.abs(tr.v_long) <= cfg.sideways_max_long_ratio * lat)
+        if cfg.sideways_max_yaw_rate_rad_s is not None:
+            ok &= np.abs(tr.yaw_rate) < cfg.sideways_max_yaw_rate_rad_s
+        rates.append(lat[ok])
+        efforts.append(np.abs(tr.wrench[ok, 1]))
+    return _binned(np.concatenate(rates), np.concatenate(efforts), cfg.speed_bins_m_s, cfg.reference_speed_m_s,
+                   "m/s", "N", cfg.min_bin_ticks)
+
+
+def _sideways_model(trials: list[_Trial], cfg: IdentifyConfig, fit: LagFit, latency_s: float) -> BinnedRelation:
+    """The sideways relation with the measured forces but the velocity the fitted command
+    structure gives them (``fraction`` · admittance velocity, delayed by ``latency_s``): what the
+    simulator's robot would show under this log's person (diagnostic of the binned estimator)."""
+    r = cfg.robot
+    tick_s = _tick_s(trials)
+    control_dt = 1.0 / r.control_hz
+    steps = max(1, int(round(tick_s / control_dt)))
+    lag_ticks = int(round(latency_s / tick_s))
+    rates, efforts = [], []
+    for tr in trials:
+        vx = _shift(_model_velocity(admittance_velocity(tr.wrench[:, 0], r.m_x, r.b_x, r.dead_zone_n, steps,
+                                                        control_dt), steps), lag_ticks) * fit.fraction
+        vy = _shift(_model_velocity(admittance_velocity(tr.wrench[:, 1], r.m_y, r.b_y, r.dead_zone_n, steps,
+                                                        control_dt), steps), lag_ticks) * fit.fraction
+        lat = np.abs(vy)
+        ok = np.isfinite(lat) & np.isfinite(tr.v_lat) & tr.settled & (np.abs(vx) <= cfg.sideways_max_long_ratio * lat)
+        rates.append(lat[ok])
+        efforts.append(np.abs(tr.wrench[ok, 1]))
+    return _binned(np.concatenate(rates), np.concatenate(efforts), cfg.speed_bins_m_s, cfg.reference_speed_m_s,
+                   "m/s", "N", cfg.min_bin_ticks)
+
+
+def _yaw(trials: list[_Trial], cfg: IdentifyConfig) -> BinnedRelation:
+    rates, efforts = [], []
+    for tr in trials:
+        rate = np.abs(tr.yaw_rate)
+        ok = np.isfinite(rate)
+        rates.append(rate[ok])
+        efforts.append(np.abs(tr.wrench[ok, 5]))
+    return _binned(np.concatenate(rates), np.concatenate(efforts), cfg.rate_bins_rad_s, cfg.reference_rate_rad_s,
+                   "rad/s", "N·m", cfg.min_bin_ticks)
+
+
+def _binned(rate, effort, edges, reference, rate_unit, effort_unit, min_ticks) -> BinnedRelation:
+    counts, medians, centres = [], [], []
+    for lo, hi in zip(edges, edges[1:]):
+        sel = (rate >= lo) & (rate < hi)
+        counts.append(int(sel.sum()))
+        medians.append(float(np.median(effort[sel])) if sel.any() else None)
+        centres.append(float(np.median(rate[sel])) if sel.any() else None)
+    use = [i for i, n in enumerate(counts) if n >= min_ticks]
+    intercept = slope = at_ref = None
+    if len(use) >= 2:
+        xs = np.array([centres[i] for i in use])
+        ys = np.array([medians[i] for i in use])
+        ws = np.array([counts[i] for i in use], dtype=float)
+        slope, intercept = (float(v) for v in np.polyfit(xs, ys, 1, w=np.sqrt(ws)))
+        at_ref = intercept + slope * reference
+    elif len(use) == 1:
+        log.warning("only one bin with >= %d ticks: no line through the %s relation", min_ticks, effort_unit)
+    return BinnedRelation(rate_unit, effort_unit, tuple(float(e) for e in edges), tuple(counts), tuple(medians),
+                          int(sum(counts)), intercept, slope, float(reference), at_ref)
+
+
+# ----------------------------------------------------------------------------- (c) servo lag
+
+
+def admittance_velocity(force: np.ndarray, mass: float, damping: float, dead_zone: float, steps_per_tick: int,
+                        control_dt: float) -> np.ndarray:
+    """Admittance velocity after each control step, shape (n_ticks · steps_per_tick,).
+
+    ``force`` shape (n_ticks,): the calibrated force (N) or torque (N·m) of each tick, held for
+    the tick's control steps (the program read the latest sample). Euler as in eqs. 17–19:
+    v ← v + (F − b·v)/m · dt, after the dead zone ±``dead_zone`` (0: none); starts at rest.
+    """
+    f = np.asarray(force, dtype=np.float64)
+    if dead_zone > 0:
+        f = np.where(f > dead_zone, f - dead_zone, np.where(f < -dead_zone, f + dead_zone, 0.0))
+    u = np.repeat(f, steps_per_tick)
+    decay = 1.0 - damping * control_dt / mass
+    return lfilter([control_dt / mass], [1.0, -decay], u)
+
+
+def _model_velocity(step_velocity: np.ndarray, steps_per_tick: int) -> np.ndarray:
+    """Mean commanded velocity over ticks k−1 and k (what moves the pose from tick k−1 to k+1)."""
+    per_tick = step_velocity.reshape(-1, steps_per_tick).mean(axis=1)
+    out = np.full(len(per_tick), np.nan)
+    out[1:] = 0.5 * (per_tick[1:] + per_tick[:-1])
+    return out
+
+
+def _shift(values: np.ndarray, ticks: int) -> np.ndarray:
+    if ticks == 0:
+        return values
+    out = np.full_like(values, np.nan)
+    out[ticks:] = values[:-ticks]
+    return out
+
+
+def _mode_masks(modes: np.ndarray | None, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Multipliers for Fy and Tz per tick: rotation mode zeroes Fy, translation mode Tz (section 3.2)."""
+    if modes is None:
+        return np.ones(n), np.ones(n)
+    return (modes != "rotation").astype(float), (modes != "translation").astype(float)
+
+
+def _fit_axes(trials: list[_Trial], cfg: IdentifyConfig, kind: str, modes_from: str | None = None):
+    """Measured and model velocities stacked over the fit's ticks, one column set per axis and latency."""
+    r = cfg.robot
+    tick_s = _tick_s(trials)
+    control_dt = 1.0 / r.control_hz
+    steps = max(1, int(round(tick_s / control_dt)))
+    margin = int(round(cfg.fit_margin_s / tick_s))
+    lat_ticks = [int(round(s / tick_s)) for s in cfg.latencies_s]
+    measured = {}  # axis -> list of arrays
+    model = {}  # (axis, latency index) -> list of arrays
+    axes = ("x", "y") if kind == "xy" else ("yaw",)
+    for tr in trials:
+        n = len(tr.t)
+        modes = tr.predictions.get(modes_from) if modes_from else None
+        fy_on, tz_on = _mode_masks(modes, n)
+        if kind == "xy":
+            moving = np.hypot(tr.v_long, tr.v_lat) >= cfg.fit_min_speed_m_s
+            commanded = {
+                "x": admittance_velocity(tr.wrench[:, 0], r.m_x, r.b_x, r.dead_zone_n, steps, control_dt),
+                "y": admittance_velocity(tr.wrench[:, 1] * fy_on, r.m_y, r.b_y, r.dead_zone_n, steps, control_dt),
+            }
+            meas = {"x": tr.v_long, "y": tr.v_lat}
+        else:
+            moving = np.abs(tr.yaw_rate) >= cfg.fit_min_rate_rad_s
+            commanded = {"yaw": admittance_velocity(tr.wrench[:, 5] * tz_on, r.i_z, r.c_z, 0.0, steps, control_dt)}
+            meas = {"yaw": tr.yaw_rate}
+        use = _dilate(moving & np.isfinite(tr.v_lat), margin) & tr.settled & np.isfinite(tr.v_lat)
+        for axis in axes:
+            tick_model = _model_velocity(commanded[axis], steps)
+            shifted = [_shift(tick_model, L) for L in lat_ticks]
+            ok = use & np.all([np.isfinite(s) for s in shifted], axis=0)
+            measured.setdefault(axis, []).append(meas[axis][ok])
+            for j, s in enumerate(shifted):
+                model.setdefault((axis, j), []).append(s[ok])
+    measured = {a: np.concatenate(v) for a, v in measured.items()}
+    model = {k: np.concatenate(v) for k, v in model.items()}
+    return axes, measured, model, control_dt
+
+
+def _lsq(measured: np.ndarray, model: np.ndarray) -> tuple[float, float, float]:
+    """Gain through the origin, R² and residual sd of measured ≈ gain · model."""
+    denominator = float(np.dot(model, model))
+    gain = float(np.dot(measured, model)) / denominator if denominator > 0 else math.nan
+    residual = measured - gain * model
+    total = float(np.sum((measured - measured.mean()) ** 2))
+    r2 = 1.0 - float(np.dot(residual, residual)) / total if total > 0 else math.nan
+    sd = float(np.std(residual, ddof=1)) if len(residual) > 1 else math.nan
+    return gain, r2, sd
+
+
+def _lag(fraction: float, control_dt: float) -> float:
+    if not 0 < fraction < 1:
+        return math.nan
+    return -control_dt / math.log1p(-fraction)
+
+
+def servo_fit(frames: pl.DataFrame, kind: str, cfg: IdentifyConfig = IdentifyConfig()) -> LagFit:
+    """Fit the servo fraction for ``kind`` = ``"xy"`` (one lag for x and y) or ``"yaw"``."""
+    _check_frames(frames)
+    if kind not in ("xy", "yaw"):
+        raise ValueError(f"kind must be 'xy' or 'yaw' (got {kind!r})")
+    return _servo_fit(_trials(frames, cfg), kind, cfg)
+
+
+def _servo_fit(trials: list[_Trial], kind: str, cfg: IdentifyConfig) -> LagFit:
+    axes, measured, model, control_dt = _fit_axes(trials, cfg, kind)
+    n = len(next(iter(measured.values())))
+    if n < 25:
+        raise ValueError(f"frames have too few moving gap-free ticks for the {kind} servo fit (got {n}, expected >= 25)")
+    n_lat = len(cfg.latencies_s)
+    # The sign of each axis from its own fit at latency 0 (a frame turned by pi flips y and yaw).
+    signs = tuple(1 if _lsq(measured[a], model[(a, 0)])[0] >= 0 else -1 for a in axes)
+
+    def stacked(j, models=model):
+        meas = np.concatenate([measured[a] for a in axes])
+        mod = np.concatenate([s * models[(a, j)] for a, s in zip(axes, signs)])
+        return meas, mod
+
+    fits = [_lsq(*stacked(j)) for j in range(n_lat)]
+    best = int(np.nanargmax([f[1] for f in fits]))
+    fraction, r2, sd = fits[best]
+    zero = cfg.latencies_s.index(min(cfg.latencies_s))
+    hypotheses = {"impedance": r2}
+    names = sorted({name for tr in trials for name in tr.predictions})
+    for name in names:
+        _, meas_h, model_h, _ = _fit_axes(trials, cfg, kind, modes_from=name)
+        m = np.concatenate([meas_h[a] for a in axes])
+        p = np.concatenate([s * model_h[(a, best)] for a, s in zip(axes, signs)])
+        hypotheses[f"mode_from_{PREDICTION_PREFIX}{name}"] = _lsq(m, p)[1]
+    return LagFit(
+        axes=axes, n_ticks=int(n * len(axes)), fraction=fraction, lag_s=_lag(fraction, control_dt),
+        latency_s=float(cfg.latencies_s[best]), signs=signs, r2=r2, residual_sd=sd,
+        fraction_zero_latency=fits[zero][0], lag_zero_latency_s=_lag(fits[zero][0], control_dt),
+        r2_zero_latency=fits[zero][1], r2_by_latency=tuple(f[1] for f in fits), mode_hypotheses=hypotheses)
+
+
+# ----------------------------------------------------------------------------- identify
+
+
+def identify(frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig()) -> RobotIdentification:
+    """Rest noise, force–velocity relations and servo lags of the robot in ``frames``.
+
+    Parameters
+    ----------
+    frames : polars.DataFrame
+        The frames contract (DESIGN.md): ``trial_id, tick, t_s``, calibrated ``fx..tz`` (N, N·m,
+        flange frame) and the flange pose ``x, y`` (m), ``yaw`` (rad) in the base frame, at a
+        fixed tick (25 Hz). Optional ``predicted_*`` columns are tried as the robot's mode.
+    cfg : IdentifyConfig
+
+    Returns
+    -------
+    RobotIdentification
+    """
+    _check_frames(frames)
+    trials = _trials(frames, cfg)
+    servo_xy = _servo_fit(trials, "xy", cfg)
+    return RobotIdentification(
+        n_ticks=int(frames.height),
+        tick_s=_tick_s(trials),
+        rest=_rest_noise(trials, cfg),
+        sideways=_sideways(trials, cfg),
+        yaw=_yaw(trials, cfg),
+        servo_xy=servo_xy,
+        servo_yaw=_servo_fit(trials, "yaw", cfg),
+        sideways_model_zero_latency=_sideways_model(trials, cfg, servo_xy, 0.0),
+        sideways_model_fitted_latency=_sideways_model(trials, cfg, servo_xy, servo_xy.latency_s),
+        settings=_plain({k: v for k, v in dataclasses.asdict(cfg).items()}),
+    )
+
+
+# ----------------------------------------------------------------------------- simulation check
+
+
+@dataclass(frozen=True)
+class SimCheck:
+    """The same estimators applied to short simulations of the identified robot."""
+
+    sim_overrides: dict
+    rest: RestNoise
+    sideways: BinnedRelation
+    yaw: BinnedRelation
+    servo_xy: LagFit  # fitted on the sideways trial
+    servo_yaw: LagFit  # fitted on the rotation trial
+    rest_moving_share: float  # share of the rest runs' ticks where the robot crept (faster than "still")
+    sideways_trial_s: float
+    rotation_trial_s: float
+
+    def to_dict(self) -> dict:
+        return _plain(dataclasses.asdict(self))
+
+
+SIM_DATASET = {"max_gap_ms": 200, "calibration": {"offsets": {"fx": -3.6, "fy": 3.0, "fz": -14.5},
+                                                  "ty_correction": "running2hmms", "joint7_name": "J7"}}
+
+
+def sim_config_for(ident: RobotIdentification, base=None):
+    """``base`` (default SimConfig()) with the identified servo lags and sensor noise."""
+    from .sim.config import SimConfig, sim_config_from_dict
+
+    base = base or SimConfig()
+    section = base.to_dict()
+    for group, values in ident.sim_overrides().items():
+        section[group] = {**section[group], **values}
+    return sim_config_from_dict(section)
+
+
+def simulate_check(ident: RobotIdentification, seed: int = 2016, cfg: IdentifyConfig = IdentifyConfig(),
+                   sim_cfg=None, sideways_speeds_m_s: tuple[float, ...] = (0.1, 0.15, 0.1, 0.15)) -> SimCheck:
+    """Simulate the identified robot and estimate the same quantities as from the real log.
+
+    - rest: no person, robot in impedance mode, one independent run per real still stretch
+      (same durations), sensor model with the identified noise; every tick counts;
+    - sideways: a translation-mode trial, the person translating sideways at
+      ``sideways_speeds_m_s`` (intended; one attempt each, alternating directions);
+    - yaw: a rotation-mode trial at the protocol's self-selected rotation speed.
+    ``sim_cfg``: the SimConfig to run (default: :func:`sim_config_for` ``ident``).
+    """
+    from .config import DatasetConfig
+    from .ingest import resample
+    from .sim.campaign import fixed_mode, run_loop, simulate_trial, to_trial_data, trial_spec
+    from .sim.person import seed_sequence
+    from .sim.scene import build_scene
+    from .sim.sensor import SensorModel
+
+    sim_cfg = sim_cfg or sim_config_for(ident)
+    dataset = DatasetConfig.from_dict("sim", SIM_DATASET)
+    scene = build_scene(sim_cfg)
+    dt = 1.0 / sim_cfg.robot.control_hz
+
+    rest_frames = []
+    for k, duration in enumerate(ident.rest.stretch_s):
+        sensor = SensorModel(sim_cfg.sensor, np.random.default_rng(seed_sequence(seed, f"identify:rest:{k}")), dt)
+        record = run_loop(sim_cfg, scene, (0.0, 0.0, 0.0), None, fixed_mode("impedance"), "impedance", sensor,
+                          duration + 0.2)
+        trial = to_trial_data(record, {"dataset": "sim", "trial_id": f"rest_{k:02d}"}, sim_cfg)
+        rest_frames.append(resample(trial, dataset))
+    # Every tick counts: nobody is at the board. The ±3 N dead zone does not hold the simulated
+    # robot quite still against a drift of ~2 N sd, and a still-only selection would keep just
+    # the ticks inside the dead zone (a smaller sd); the share that crept is reported.
+    rest_trials = _trials(pl.concat(rest_frames, how="diagonal_relaxed"), cfg)
+    rest = _rest_noise(rest_trials, cfg, still_only=False)
+    speed = np.concatenate([np.hypot(tr.v_long, tr.v_lat) for tr in rest_trials])
+    rate = np.concatenate([np.abs(tr.yaw_rate) for tr in rest_trials])
+    valid = np.isfinite(speed)
+    moving_share = float(np.mean((speed[valid] >= cfg.still_speed_m_s) | (rate[valid] >= cfg.still_yaw_rate_rad_s)))
+
+    def trial_frames(campaign: str, path: str, speeds: tuple[float, ...] | None):
+        trial_id = f"{campaign}_00" if path == "rotation" else f"{campaign}_01"
+        spec = trial_spec(campaign, trial_id, sim_cfg, seed)
+        if speeds is not None:
+            attempts = tuple(dataclasses.replace(spec.attempts[i % len(spec.attempts)], speed=float(v))
+                             for i, v in enumerate(speeds))
+            spec = dataclasses.replace(spec, attempts=attempts)
+        trial = simulate_trial(spec, sim_cfg, seed, scene=scene)
+        frames = resample(trial, dataset)
+        return frames, float(frames["t_s"].max())
+
+    sideways_frames, sideways_s = trial_frames("train_translation", "translation", sideways_speeds_m_s)
+    rotation_frames, rotation_s = trial_frames("train_rotation", "rotation", None)
+    sideways_trials, rotation_trials = _trials(sideways_frames, cfg), _trials(rotation_frames, cfg)
+    return SimCheck(ident.sim_overrides(), rest, _sideways(sideways_trials, cfg), _yaw(rotation_trials, cfg),
+                    _servo_fit(sideways_trials, "xy", cfg), _servo_fit(rotation_trials, "yaw", cfg),
+                    moving_share, sideways_s, rotation_s)
+
+
+# ----------------------------------------------------------------------------- table and run
+
+
+TOLERANCE = 0.25
+
+
+def _comparisons(ident: RobotIdentification, check: SimCheck | None) -> list[tuple[str, str, float | None, float | None]]:
+    """(quantity, unit, real, simulated) in table order."""
+    sim = check
+    r = ident.settings["robot"]
+    rows = [
+        (f"|Fy| at {ident.sideways.reference_rate:g} m/s sideways", "N", ident.sideways.at_reference,
+         sim.sideways.at_reference if sim else None),
+        ("|Fy| per sideways speed (slope)", "N·s/m", ident.sideways.slope, sim.sideways.slope if sim else None),
+        ("x/y speed per force beyond dead zone (fit: fraction/b)", "m/(N·s)", ident.servo_xy.fraction / r["b_y"],
+         sim.servo_xy.fraction / r["b_y"] if sim else None),
+        ("yaw rate per Tz (fit: fraction/c)", "rad/(N·m·s)", ident.servo_yaw.fraction / r["c_z"],
+         sim.servo_yaw.fraction / r["c_z"] if sim else None),
+    ]
+    for i, axis in ((0, "Fx"), (1, "Fy"), (5, "Tz")):
+        unit = "N" if axis.startswith("F") else "N·m"
+        rows.append((f"rest sd {axis}", unit, ident.rest.total_sd[i], sim.rest.total_sd[i] if sim else None))
+    return rows
+
+
+def _fmt(value: float | None, digits: int = 3) -> str:
+    return "n/a" if value is None or not math.isfinite(value) else f"{value:.{digits}g}"
+
+
+def comparison_table(ident: RobotIdentification, check: SimCheck | None, log_sha256: str):
+    """Real vs simulated force–velocity relations and rest noise, with a "within 25 %" column."""
+    from .tables import Table
+
+    rows = []
+    for name, unit, real, simulated in _comparisons(ident, check):
+        if real is None or simulated is None or not real:
+            diff, ok = "n/a", "n/a"
+        else:
+            rel = (simulated - real) / abs(real)
+            diff, ok = f"{100 * rel:+.0f} %", ("pass" if abs(rel) <= TOLERANCE else "fail")
+        rows.append((name, unit, _fmt(real), _fmt(simulated), diff, ok))
+    xy, yaw = ident.servo_xy, ident.servo_yaw
+    notes = (
+        f"Real: kuka2016 DataRecord log (sha256 {log_sha256[:16]}…); simulated: pipeline.sim as configured "
+        "(the workflow's sim: section; its defaults are these identified values, except the yaw lag, see pipeline/sim/config.py).",
+        f"Identified servo lag x/y {xy.lag_s:.3f} s (fraction {xy.fraction:.4f}, R² {xy.r2:.2f}, latency {xy.latency_s:.2f} s); "
+        f"yaw {yaw.lag_s:.3f} s (fraction {yaw.fraction:.4f}, R² {yaw.r2:.2f}, latency {yaw.latency_s:.2f} s).",
+        "Medians of |effort| per bin of |rate|, line through the bins weighted by tick counts; rest sd over still "
+        f"stretches (>= {ident.settings['still_min_s']:g} s below {ident.settings['still_speed_m_s']:g} m/s); "
+        "simulated rest: no person, every tick.",
+        f"Diagnostic: the real forces through the fitted command structure give |Fy| at "
+        f"{ident.sideways.reference_rate:g} m/s = {_fmt(ident.sideways_model_zero_latency.at_reference)} N without "
+        f"latency and {_fmt(ident.sideways_model_fitted_latency.at_reference)} N with the fitted "
+        f"{xy.latency_s:.2f} s (the simulator has none).",
+    )
+    return Table(None, "robot_identification", "Robot identification: real log vs simulation",
+                 ("quantity", "unit", "real", "simulated", "difference", "within 25 %"), tuple(rows), notes,
+                 align="llrrrc")
+
+
+def run(frames_path: str | Path, out_json: str | Path, table_stem: str | Path | None, sim_check: bool = True,
+        seed: int = 2016, cfg: IdentifyConfig = IdentifyConfig(), sim_cfg=None) -> dict:
+    """Identify from ``frames_path``; write ``out_json`` and (if ``table_stem``) the comparison table.
+
+    The JSON carries the identified values, the proposed ``sim:`` overrides, the source hashes
+    (the frames' ``sources`` metadata, and the original log's sha256 where the frames carry it)
+    and, with ``sim_check``, the simulated values and the comparison. ``sim_cfg``: the simulator
+    to compare (the workflow's ``sim:`` config); default: the identified values put into SimConfig().
+    """
+    from .fileio import read_parquet
+    from .model_file import write_bytes_atomic
+    from .tables import write_table
+
+    frames, metadata = read_parquet(frames_path, {c: () for c in REQUIRED_COLUMNS})
+    try:
+        sources = json.loads(metadata.get("sources", "{}"))
+    except json.JSONDecodeError:
+        raise TrialFormatError(frames_path, "metadata sources", "expected JSON of {file: sha256}") from None
+    if not sources:
+        raise TrialFormatError(frames_path, "metadata sources", "expected the sha256 of the source log, got none")
+    log_sha256 = None
+    if "meta_source_sha256" in frames.columns:
+        values = frames["meta_source_sha256"].unique().to_list()
+        log_sha256 = values[0] if len(values) == 1 else None
+    ident = identify(frames, cfg)
+    check = simulate_check(ident, seed, cfg, sim_cfg) if sim_check else None
+    hash_for_table = log_sha256 or next(iter(sources.values()))
+    comparison = [
+        {"quantity": name, "unit": unit, "real": real, "simulated": simulated,
+         "within_25_percent": (None if real is None or simulated is None or not real
+                               else abs(simulated - real) <= TOLERANCE * abs(real))}
+        for name, unit, real, simulated in _comparisons(ident, check)]
+    document = _plain({
+        "what": "robot identification from a real log (issue 3, item 6)",
+        "frames": Path(frames_path).name,
+        "dataset": metadata.get("dataset"),
+        "frame": metadata.get("frame"),
+        "sources": sources,
+        "log_sha256": log_sha256,
+        "identification": ident.to_dict(),
+        "proposed_sim_config": ident.sim_overrides(),
+        "sim_check": check.to_dict() if check else None,
+        "comparison": comparison,
+    })
+    text = json.dumps(document, indent=2, sort_keys=True, ensure_ascii=False) + "\n"
+    if table_stem is not None:
+        write_table(comparison_table(ident, check, hash_for_table), table_stem)
+    write_bytes_atomic(Path(out_json), text.encode("utf-8"))
+    return document
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m pipeline.identify FRAMES OUT_JSON [TABLE_STEM] [--no-sim]`` (until a CLI verb exists)."""
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m pipeline.identify", description=main.__doc__)
+    parser.add_argument("frames")
+    parser.add_argument("out_json")
+    parser.add_argument("table_stem", nargs="?")
+    parser.add_argument("--no-sim", action="store_true")
+    parser.add_argument("--seed", type=int, default=2016)
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    document = run(args.frames, args.out_json, args.table_stem, not args.no_sim, args.seed)
+    print(json.dumps({"proposed_sim_config": document["proposed_sim_config"], "sources": document["sources"],
+                      "log_sha256": document["log_sha256"]}, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,483 @@
+"""``reports/report.html``: one self-contained page in the order of the thesis' chapter 4.
+
+:func:`build_report` is pure: expected items, table contents, PNG bytes, the list of Rerun
+files and the provenance in, one HTML string out (the same inputs always give the same
+bytes: no clock, no random ids, no absolute paths). :func:`run_report` reads the Markdown/CSV
+tables under ``reports/tables/``, the PNGs under ``reports/figures/`` and the ``.rrd`` files
+under ``reports/rerun/``, and writes the page atomically.
+
+Every table and figure the page should hold is named up front by a :class:`ReportItem`
+(:data:`THESIS_ITEMS` is the list of DESIGN.md); an item whose file is absent is shown as "not
+produced" where it belongs and listed at the top, instead of failing the build.
+"""
+
+from __future__ import annotations
+
+import base64
+import csv
+import fnmatch
+import html
+import importlib.metadata
+import io
+import os
+import platform
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+from . import __version__
+from .errors import PipelineError
+from .fileio import atomic_path, sha256_file
+from .figures import METHOD_COLOURS, METHODS
+from .sim.config import SimConfig
+
+SECTIONS: tuple[tuple[str, str], ...] = (
+    ("setup", "Setup and parameters"),
+    ("selection", "Model selection"),
+    ("methods", "Results per method"),
+    ("summaries", "Summaries with significance"),
+    ("fast_slow", "Fast rotation and slow translation"),
+    ("real", "Real-data results (kuka2016)"),
+    ("rerun", "Rerun recordings"),
+    ("provenance", "What produced this report"),
+)
+REAL_VARIANT = "_kuka2016"
+# Packages whose versions decide the numbers and the files (importlib.metadata names).
+PACKAGES: tuple[str, ...] = ("numpy", "scipy", "polars", "pyarrow", "hmmlearn", "scikit-learn", "mujoco", "mcap",
+                             "mcap-ros2-support", "matplotlib", "rerun-sdk", "snakemake")
+
+
+@dataclass(frozen=True)
+class ReportItem:
+    """One table or figure the report should show.
+
+    Attributes
+    ----------
+    kind : {"table", "figure"}
+    name : str
+        File stem under the tables or figures folder (no extension), or an ``fnmatch`` pattern
+        such as ``"table_04_*"``. A pattern that does not end in ``_kuka2016`` never matches a
+        real-data variant, so ``table_08_*`` is the simulated Table 8 only.
+    label : str
+        How the page names it ("Table 4", "Figure 29", "Welch's t-tests").
+    section : str
+        Key of :data:`SECTIONS` (not ``rerun`` or ``provenance``, which the page writes itself).
+    subsection : str
+        Optional heading the item sits under inside its section.
+    """
+
+    kind: Literal["table", "figure"]
+    name: str
+    label: str
+    section: str
+    subsection: str = ""
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("table", "figure"):
+            raise ValueError(f"kind must be 'table' or 'figure' (got {self.kind!r})")
+        if self.section not in dict(SECTIONS) or self.section in ("rerun", "provenance"):
+            raise ValueError(f"section must be one of {[k for k, _ in SECTIONS[:-2]]} (got {self.section!r})")
+
+    def matches(self, stem: str) -> bool:
+        if not self.name.endswith(REAL_VARIANT) and stem.endswith(REAL_VARIANT):
+            return False
+        return fnmatch.fnmatchcase(stem, self.name)
+
+
+def _t(number: int, section: str, subsection: str = "") -> ReportItem:
+    return ReportItem("table", f"table_{number:02d}_*", f"Table {number}", section, subsection)
+
+
+def _f(number: int, section: str, subsection: str = "") -> ReportItem:
+    return ReportItem("figure", f"figure_{number:02d}_*", f"Figure {number}", section, subsection)
+
+
+_PER_METHOD = (("2HMMs_OnlyImp (thesis 4.1)", (5, 6, 7)), ("2HMMs_RotTra (thesis 4.2)", (9, 10, 11)),
+               ("4HMMs (thesis 4.3)", (13, 14, 15)), ("SwitchFunc (thesis 4.4)", (16, 17, 18)))
+
+THESIS_ITEMS: tuple[ReportItem, ...] = (
+    _t(4, "selection", "2HMMs_OnlyImp: states × sequence length"),
+    ReportItem("figure", "figure_selection_onlyimp_states_lengths", "Heatmap of Table 4", "selection",
+               "2HMMs_OnlyImp: states × sequence length"),
+    _t(8, "selection", "2HMMs_RotTra: states"),
+    ReportItem("figure", "figure_selection_rottra_states", "Heatmap of Table 8", "selection", "2HMMs_RotTra: states"),
+    _t(12, "selection", "4HMMs: states per robot mode"),
+    ReportItem("figure", "figure_selection_4hmms_states", "Heatmap of Table 12", "selection",
+               "4HMMs: states per robot mode"),
+    _f(29, "methods", "Examples with 4HMMs"),
+    _f(30, "methods", "Examples with 4HMMs"),
+    _f(31, "methods", "Examples with 4HMMs"),
+    *(_t(number, "methods", heading) for heading, numbers in _PER_METHOD for number in numbers),
+    _t(19, "summaries", "Mode switches"),
+    _f(33, "summaries", "Mode switches"),
+    _t(20, "summaries", "Accuracy"),
+    _f(34, "summaries", "Accuracy"),
+    ReportItem("table", "table_*welch*", "Welch's t-tests between methods (p-values)", "summaries",
+               "Significance"),
+    ReportItem("figure", "figure_latency_distributions", "Detection latencies", "summaries", "Detection latency"),
+    _t(21, "fast_slow"),
+    _f(32, "fast_slow"),
+    _t(22, "fast_slow"),
+    _f(35, "fast_slow"),
+    _t(23, "fast_slow"),
+    _t(24, "fast_slow"),
+    ReportItem("table", "table_08_*_kuka2016", "Table 8 on the kuka2016 sequences", "real",
+               "Model selection on the recorded 2016 sequences"),
+    ReportItem("figure", "figure_selection_rottra_states_kuka2016", "Heatmap of Table 8 (kuka2016)", "real",
+               "Model selection on the recorded 2016 sequences"),
+    ReportItem("table", "table_*agreement*_kuka2016", "kuka2016 replay: agreement with the online decisions",
+               "real", "Replay of the recorded 2016 log"),
+)
+
+
+@dataclass(frozen=True)
+class TableContent:
+    """A table as the page shows it: title line, header, body rows and notes (all text)."""
+
+    title: str
+    header: tuple[str, ...]
+    rows: tuple[tuple[str, ...], ...]
+    notes: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class Provenance:
+    """What produced the page.
+
+    Attributes
+    ----------
+    config_hash : str
+        Hash of the workflow configuration (``pipeline.config.config_hash``).
+    data_date : str
+        When the data were recorded or simulated, as given by the caller (e.g. from the MCAP
+        metadata); never the build's wall clock, so that rebuilding gives the same page.
+    versions : mapping of package → version
+    data_files : sequence of (name, sha256)
+        Input files that identify the data (optional).
+    """
+
+    config_hash: str
+    data_date: str
+    versions: Mapping[str, str]
+    data_files: Sequence[tuple[str, str]] = ()
+
+
+# --- reading the products ---------------------------------------------------------------------
+
+
+_MD_TITLE = re.compile(r"^\*\*(.+)\*\*\s*$")
+_MD_NOTE = re.compile(r"^\*(.+?)\*\s*$")
+
+
+def read_table(stem: Path) -> TableContent:
+    """A table from ``<stem>.csv`` (cells) and ``<stem>.md`` (title and notes, when present).
+
+    The CSV is what tools read, so the cells come from it verbatim; the Markdown file written by
+    :func:`pipeline.tables.write_table` adds the bold title line and the italic notes.
+    """
+    csv_path = stem.with_name(stem.name + ".csv")
+    try:
+        rows = list(csv.reader(io.StringIO(csv_path.read_text(encoding="utf-8"))))
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        raise PipelineError(csv_path, "", f"expected a CSV table, got {exc.__class__.__name__}: {exc}") from None
+    if not rows:
+        raise PipelineError(csv_path, "", "expected a header row, got an empty file")
+    title, notes = stem.name, []
+    md_path = stem.with_name(stem.name + ".md")
+    if md_path.exists():
+        for line in md_path.read_text(encoding="utf-8").splitlines():
+            line = line.rstrip()
+            if (match := _MD_TITLE.match(line)) and title == stem.name:
+                title = match.group(1)
+            elif (match := _MD_NOTE.match(line)) and not line.startswith("**"):
+                notes.append(match.group(1).replace(r"\|", "|"))
+    return TableContent(title=title, header=tuple(rows[0]), rows=tuple(tuple(r) for r in rows[1:]), notes=tuple(notes))
+
+
+def find_products(expected: Sequence[ReportItem], tables_dir: Path, figures_dir: Path) -> dict[ReportItem, Path | None]:
+    """The file stem each expected item resolves to (the first match in name order), or None."""
+    table_stems = sorted({p.with_suffix("") for p in Path(tables_dir).glob("*.csv")}) if Path(tables_dir).is_dir() else []
+    figure_stems = sorted({p.with_suffix("") for p in Path(figures_dir).glob("*.png")}) if Path(figures_dir).is_dir() else []
+    found: dict[ReportItem, Path | None] = {}
+    for item in expected:
+        stems = table_stems if item.kind == "table" else figure_stems
+        found[item] = next((stem for stem in stems if item.matches(stem.name)), None)
+    return found
+
+
+def software_versions(packages: Sequence[str] = PACKAGES) -> dict[str, str]:
+    """Installed versions (importlib.metadata), ``pipeline`` and Python first; absent ones say so."""
+    versions = {"pipeline": __version__, "python": platform.python_version()}
+    for name in packages:
+        try:
+            versions[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            versions[name] = "not installed"
+    return versions
+
+
+def setup_rows(sim: SimConfig) -> list[tuple[str, str, str]]:
+    """Table 2 and the simulated testbed as (parameter, value, note) rows."""
+    r, b, p, s = sim.robot, sim.board, sim.protocol, sim.sensor
+
+    def mean_sd(pair: tuple[float, float], scale: float = 1.0, digits: int = 2) -> str:
+        return f"{pair[0] * scale:.{digits}f} ± {pair[1] * scale:.{digits}f}"
+
+    return [
+        ("virtual mass m_x, m_y", f"{r.m_x:g} kg, {r.m_y:g} kg", "Table 2: admittance F = m·a + b·v, flange frame"),
+        ("damping b_x, b_y", f"{r.b_x:g} kg/s, {r.b_y:g} kg/s", "Table 2"),
+        ("virtual inertia i", f"{r.i_z:g} kg·m²", "Table 2: rotation about z at R"),
+        ("rotational damping c", f"{r.c_z:g} kg·m²/s", "Table 2"),
+        ("dead zone on Fx, Fy", f"± {r.dead_zone_n:g} N", "none on Tz; translation mode sets Tz = 0, rotation mode Fy = 0"),
+        ("control rate", f"{r.control_hz:g} Hz", "Euler step of the admittance, position servo (SmartServo-like)"),
+        ("servo lag x/y, yaw", f"{sim.servo.lag_s:g} s, {sim.servo.lag_yaw_s:g} s", "first-order lag of the servo set-point"),
+        ("board", f"{1000 * b.length_m:.0f} × {1000 * b.width_m:.0f} × {1000 * b.thickness_m:.0f} mm, {b.mass_kg:g} kg",
+         "robot grips one end (R), the person the other (H)"),
+        ("sensor", f"{s.kind}, white noise sd Fx/Fy {s.white_sd[0]:g} N", "wrench estimated from joint torques"),
+        ("recognition rate", "25 Hz (40 ms ticks)", "causal as-of resampling of the 100 Hz streams"),
+        ("TRANSLATION path", f"{100 * p.translation_m:.0f} cm straight line", "thesis section 3.5"),
+        ("ROTATION path", f"{p.rotation_rad * 180 / 3.141592653589793:.0f}° about R", ""),
+        ("COMBINED path", f"{100 * p.translation_m:.0f} cm then {p.combined_rotation_rad * 180 / 3.141592653589793:.0f}°",
+         "without stopping"),
+        ("self-selected speeds", f"rotation {mean_sd(p.speed_rotation)} rad/s; translation "
+         f"{mean_sd(p.speed_translation, 100)} cm/s", "Table 21"),
+        ("fast rotation, slow translation", f"{mean_sd(p.speed_fast_rotation)} rad/s; "
+         f"{mean_sd(p.speed_slow_translation, 100)} cm/s", "Table 21; robot held in the matching mode"),
+        ("trials per task", f"{p.eval_trials}", "half in each direction"),
+    ]
+
+
+# --- rendering --------------------------------------------------------------------------------
+
+
+CSS = """
+body{font-family:system-ui,-apple-system,"Segoe UI",Helvetica,Arial,sans-serif;max-width:1180px;margin:2em auto;
+padding:0 1.2em;color:#1d1d1d;line-height:1.45}
+h1{font-size:1.6em;margin-bottom:.2em}h2{border-bottom:2px solid #ddd;padding-bottom:.2em;margin-top:2.2em}
+h3{margin-top:1.6em;color:#333}
+table{border-collapse:collapse;margin:.6em 0 .3em;font-size:.88em}
+th,td{border-top:1px solid #ccc;border-bottom:1px solid #ccc;padding:.25em .6em;text-align:right}
+th{background:#f3f3f3}td:first-child,th:first-child{text-align:left}
+caption{caption-side:top;text-align:left;font-weight:600;padding:.3em 0}
+.notes{font-size:.8em;color:#555;margin:0 0 1.2em}
+figure{margin:1em 0 1.8em}figure img{max-width:100%;height:auto;border:1px solid #eee}
+figcaption{font-size:.85em;color:#444}
+.missing{color:#9a3412;background:#fff7ed;border-left:4px solid #f97316;padding:.3em .7em}
+code{background:#f4f4f4;padding:0 .25em;border-radius:3px}
+.swatch{display:inline-block;width:.9em;height:.9em;border-radius:2px;vertical-align:-.1em;margin-right:.35em}
+nav ol{columns:2}
+"""
+
+
+def _e(text: object) -> str:
+    return html.escape(str(text), quote=True)
+
+
+def _anchor(text: str) -> str:
+    return re.sub(r"[^a-z0-9]+", "-", text.lower()).strip("-")
+
+
+def render_table(table: TableContent, anchor: str = "") -> str:
+    """An HTML table with a caption and the notes under it."""
+    numeric = re.compile(r"^[\s\-−+]?[\d.,]+\s*%?$|^x$|^—$|^$")
+    out = [f'<table id="{_e(anchor)}">' if anchor else "<table>", f"<caption>{_e(table.title)}</caption>", "<thead><tr>"]
+    out += [f"<th>{_e(cell)}</th>" for cell in table.header]
+    out.append("</tr></thead><tbody>")
+    for row in table.rows:
+        cells = []
+        for k, cell in enumerate(row):
+            style = "" if k == 0 or numeric.match(cell) else ' style="text-align:left"'
+            cells.append(f"<td{style}>{_e(cell)}</td>")
+        out.append("<tr>" + "".join(cells) + "</tr>")
+    out.append("</tbody></table>")
+    if table.notes:
+        out.append('<p class="notes">' + "<br>".join(_e(note) for note in table.notes) + "</p>")
+    return "\n".join(out)
+
+
+def render_figure(png: bytes, caption: str, name: str, anchor: str = "") -> str:
+    data = base64.b64encode(png).decode("ascii")
+    ident = f' id="{_e(anchor)}"' if anchor else ""
+    return (f"<figure{ident}><img alt=\"{_e(caption)}\" src=\"data:image/png;base64,{data}\">"
+            f"<figcaption>{_e(caption)} <code>{_e(name)}.png</code> (SVG beside it)</figcaption></figure>")
+
+
+def _missing(item: ReportItem) -> str:
+    where = "reports/tables/" if item.kind == "table" else "reports/figures/"
+    ext = ".csv" if item.kind == "table" else ".png"
+    return f'<p class="missing">{_e(item.label)}: not produced (expected <code>{_e(where + item.name + ext)}</code>)</p>'
+
+
+def build_report(
+    expected: Sequence[ReportItem],
+    *,
+    tables: Mapping[str, TableContent],
+    figures: Mapping[str, bytes],
+    resolved: Mapping[ReportItem, str | None],
+    rerun_files: Sequence[str],
+    setup: Sequence[tuple[str, str, str]],
+    provenance: Provenance,
+    title: str = "Intent recognition in human–robot co-manipulation: results",
+) -> str:
+    """The page (pure).
+
+    Parameters
+    ----------
+    expected : sequence of ReportItem
+        Everything the page should show, in order within each section (e.g. :data:`THESIS_ITEMS`).
+    tables, figures : mapping of file stem → content
+        Table contents and PNG bytes of the items that were produced.
+    resolved : mapping of item → file stem or None
+        Which stem each expected item is (None: not produced).
+    rerun_files : sequence of str
+        ``.rrd`` paths relative to the page's folder, in display order.
+    setup : sequence of (parameter, value, note)
+        The setup table (see :func:`setup_rows`).
+    provenance : Provenance
+    """
+    missing = [item for item in expected if resolved.get(item) is None]
+    out = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
+           '<meta name="viewport" content="width=device-width, initial-scale=1">',
+           f"<title>{_e(title)}</title>", f"<style>{CSS}</style>", "</head><body>", f"<h1>{_e(title)}</h1>",
+           f"<p>Regenerated thesis chapter 4 (Nguyen 2016). Configuration <code>{_e(provenance.config_hash)}</code>, "
+           f"data of {_e(provenance.data_date)}, pipeline {_e(provenance.versions.get('pipeline', __version__))}. "
+           f"{len(expected) - len(missing)} of {len(expected)} expected tables and figures present.</p>"]
+    out.append("<nav><ol>" + "".join(f'<li><a href="#{key}">{_e(heading)}</a></li>' for key, heading in SECTIONS)
+               + "</ol></nav>")
+    if missing:
+        out.append('<div class="missing"><strong>Not produced:</strong> '
+                   + ", ".join(_e(item.label) for item in missing) + "</div>")
+
+    for key, heading in SECTIONS:
+        out.append(f'<h2 id="{key}">{_e(heading)}</h2>')
+        if key == "setup":
+            out.append("<p>The simulated testbed of thesis sections 3.1–3.5 (MuJoCo): a person and the robot carry a "
+                       "board; the robot decides from its wrist wrench alone whether the person wants to rotate the "
+                       "board about its grip R or translate it, and switches its admittance mode.</p>")
+            out.append(render_table(TableContent("Table 2 and the simulated testbed", ("parameter", "value", "note"),
+                                                 tuple(tuple(row) for row in setup))))
+            out.append("<p>Methods (thesis Table 3), one colour each in every figure:</p><ul>")
+            about = {"2HMMs_OnlyImp": "two HMMs trained on data recorded in impedance mode",
+                     "2HMMs_RotTra": "two HMMs trained on rotation- and translation-mode data pooled",
+                     "4HMMs": "a pair of HMMs per robot mode, switching only when the other pair agrees",
+                     "SwitchFunc": "force-magnitude switching function with hysteresis (Karayiannidis et al. 2014)"}
+            for method in METHODS:
+                out.append(f'<li><span class="swatch" style="background:{METHOD_COLOURS[method]}"></span>'
+                           f"<strong>{_e(method)}</strong>: {_e(about[method])}</li>")
+            out.append("</ul>")
+        if key == "rerun":
+            out.append(_rerun_section(rerun_files, provenance.versions.get("rerun-sdk", "")))
+            continue
+        if key == "provenance":
+            out.append(_provenance_section(provenance))
+            continue
+        subsection = None
+        for item in (i for i in expected if i.section == key):
+            if item.subsection and item.subsection != subsection:
+                out.append(f"<h3>{_e(item.subsection)}</h3>")
+            subsection = item.subsection
+            stem = resolved.get(item)
+            if stem is None:
+                out.append(_missing(item))
+            elif item.kind == "table":
+                out.append(render_table(tables[stem], anchor=stem))
+            else:
+                out.append(render_figure(figures[stem], item.label + ".", stem, anchor=stem))
+    out.append("</body></html>")
+    return "\n".join(out) + "\n"
+
+
+def _rerun_section(rerun_files: Sequence[str], rerun_version: str) -> str:
+    pin = f"=={rerun_version}" if rerun_version and rerun_version != "not installed" else ""
+    out = ["<p>Each <code>.rrd</code> file holds one trial: the board and both grips in the plane, the wrench, "
+           "both log-likelihoods, the decision against the intent and the robot mode, on the "
+           "<code>sim_time</code> and <code>tick</code> timelines. Open one with the Rerun viewer of the SDK that "
+           f"wrote it (<code>pip install rerun-sdk{_e(pin)}</code>), from the folder of this page:</p>",
+           "<pre><code>rerun &lt;file&gt;</code></pre>"]
+    if not rerun_files:
+        out.append('<p class="missing">Rerun recordings: not produced (no .rrd files found)</p>')
+        return "\n".join(out)
+    out.append(f"<p>For example <code>rerun {_e(rerun_files[0])}</code>. {len(rerun_files)} recordings:</p>")
+    groups: dict[str, list[str]] = {}
+    for path in rerun_files:
+        groups.setdefault(os.path.dirname(path) or ".", []).append(path)
+    for folder, paths in groups.items():
+        out.append(f"<details{' open' if len(groups) == 1 else ''}><summary><code>{_e(folder)}/</code> "
+                   f"({len(paths)})</summary><ul>")
+        out += [f'<li><a href="{_e(path)}"><code>{_e(os.path.basename(path))}</code></a></li>' for path in paths]
+        out.append("</ul></details>")
+    return "\n".join(out)
+
+
+def _provenance_section(provenance: Provenance) -> str:
+    out = [f"<p>Configuration hash <code>{_e(provenance.config_hash)}</code>; date of the data: "
+           f"{_e(provenance.data_date)}. The page holds no build time, so rebuilding from the same files gives "
+           "the same bytes.</p>"]
+    out.append(render_table(TableContent("Software versions", ("package", "version"),
+                                         tuple((name, version) for name, version in provenance.versions.items()))))
+    if provenance.data_files:
+        out.append(render_table(TableContent("Input data", ("file", "sha256"),
+                                             tuple((name, digest) for name, digest in provenance.data_files))))
+    return "\n".join(out)
+
+
+# --- the edge ---------------------------------------------------------------------------------
+
+
+def run_report(
+    out_html: Path,
+    tables_dir: Path,
+    figures_dir: Path,
+    rerun_dir: Path,
+    *,
+    expected: Sequence[ReportItem],
+    config_hash: str,
+    data_date: str,
+    sim: SimConfig | None = None,
+    data_files: Sequence[Path] = (),
+    packages: Sequence[str] = PACKAGES,
+) -> Path:
+    """Read the tables, figures and recordings and write the page atomically.
+
+    Parameters
+    ----------
+    out_html : Path
+        Usually ``reports/report.html``; links to the ``.rrd`` files are relative to its folder.
+    tables_dir, figures_dir, rerun_dir : Path
+        ``reports/tables``, ``reports/figures``, ``reports/rerun`` (absent folders are fine:
+        their items are listed as not produced).
+    expected : sequence of ReportItem
+        What the page should show; :data:`THESIS_ITEMS` for the thesis' chapter 4.
+    config_hash, data_date : str
+        Shown as given (``data_date`` from the data, e.g. MCAP metadata, never the clock).
+    sim : SimConfig, optional
+        The testbed configuration for the setup table; the defaults when not given.
+    data_files : sequence of Path
+        Files whose sha256 identify the data (e.g. the frames Parquet files).
+    """
+    out_html = Path(out_html)
+    resolved_paths = find_products(expected, Path(tables_dir), Path(figures_dir))
+    tables: dict[str, TableContent] = {}
+    figures: dict[str, bytes] = {}
+    resolved: dict[ReportItem, str | None] = {}
+    for item, stem in resolved_paths.items():
+        resolved[item] = stem.name if stem is not None else None
+        if stem is None:
+            continue
+        if item.kind == "table":
+            tables[stem.name] = read_table(stem)
+        else:
+            figures[stem.name] = stem.with_name(stem.name + ".png").read_bytes()
+    rerun_dir = Path(rerun_dir)
+    rrd = sorted(rerun_dir.rglob("*.rrd")) if rerun_dir.is_dir() else []
+    base = out_html.parent.resolve()
+    rerun_files = [Path(os.path.relpath(path.resolve(), base)).as_posix() for path in rrd]
+    provenance = Provenance(config_hash=config_hash, data_date=data_date, versions=software_versions(packages),
+                            data_files=tuple((Path(p).name, sha256_file(p)) for p in data_files))
+    page = build_report(expected, tables=tables, figures=figures, resolved=resolved, rerun_files=rerun_files,
+                        setup=setup_rows(sim or SimConfig()), provenance=provenance)
+    with atomic_path(out_html) as tmp:
+        tmp.write_bytes(page.encode("utf-8"))
+    return out_html

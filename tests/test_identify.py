@@ -1,0 +1,214 @@
+"""Identification of the robot from a log: synthetic frames with known values, a simulated trial, the real log."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import polars as pl
+import pytest
+import yaml
+
+from pipeline.config import AXES, DatasetConfig
+from pipeline.fileio import read_parquet, write_parquet
+from pipeline.identify import (SIM_DATASET, IdentifyConfig, admittance_velocity, identify, rest_noise, run,
+                               servo_fit, sideways_relation)
+from pipeline.ingest import resample
+
+from conftest import KUKA2016, ROOT
+
+TICK = 0.04
+STEPS = 4  # control steps (10 ms) per 25 Hz tick
+
+
+def _frames(t, wrench, x, y, yaw, trial_id="synthetic") -> pl.DataFrame:
+    return pl.DataFrame({
+        "trial_id": [trial_id] * len(t), "tick": np.arange(len(t), dtype=np.int32), "t_s": t,
+        **{a: wrench[:, i] for i, a in enumerate(AXES)}, "x": x, "y": y, "yaw": yaw})
+
+
+def _pushes(rng, n_ticks, amplitude, hold_ticks=25):
+    """Piecewise pushes (a new level every ~1 s, smoothed), shape (n_ticks,)."""
+    levels = rng.uniform(-amplitude, amplitude, n_ticks // hold_ticks + 2)
+    levels[rng.random(len(levels)) < 0.3] = 0.0
+    raw = np.repeat(levels, hold_ticks)[:n_ticks]
+    kernel = np.ones(8) / 8
+    return np.convolve(raw, kernel, mode="same")
+
+
+def synthetic_moving(rng, lag_xy, lag_yaw, n_ticks=6000, sign_y=1.0, sign_yaw=1.0, gaps=True) -> pl.DataFrame:
+    """Frames of a robot that realises the fraction 1 − exp(−dt/lag) of each admittance step."""
+    r = IdentifyConfig().robot
+    dt = 1 / r.control_hz
+    fx = _pushes(rng, n_ticks, 12.0)
+    fy = _pushes(rng, n_ticks, 15.0)
+    tz = _pushes(rng, n_ticks, 10.0)
+    a_xy, a_yaw = 1 - math.exp(-dt / lag_xy), 1 - math.exp(-dt / lag_yaw)
+    vx = a_xy * admittance_velocity(fx, r.m_x, r.b_x, r.dead_zone_n, STEPS, dt)
+    vy = a_xy * admittance_velocity(fy, r.m_y, r.b_y, r.dead_zone_n, STEPS, dt)
+    wz = a_yaw * admittance_velocity(tz, r.i_z, r.c_z, 0.0, STEPS, dt)
+    yaw = np.cumsum(np.r_[0.0, wz[:-1]]) * dt - 2.7
+    c, s = np.cos(yaw), np.sin(yaw)
+    x = np.cumsum(np.r_[0.0, (c * vx - s * vy)[:-1]]) * dt
+    y = np.cumsum(np.r_[0.0, (s * vx + c * vy)[:-1]]) * dt
+    every = slice(None, None, STEPS)  # pose measured at each tick's start, force of that tick
+    noise = rng.normal(0.0, 0.3, (n_ticks, 6))
+    wrench = np.column_stack([fx, sign_y * fy, np.zeros(n_ticks), np.zeros(n_ticks), np.zeros(n_ticks),
+                              sign_yaw * tz]) + noise
+    frames = _frames(np.arange(n_ticks) * TICK, wrench, x[every] + rng.normal(0, 2e-5, n_ticks),
+                     y[every], yaw[every])
+    if gaps:  # a logger that missed cycles: the as-of join repeats the last sample
+        rows = frames.to_dict(as_series=False)
+        for start in rng.choice(n_ticks - 20, 30, replace=False):
+            length = int(rng.integers(2, 12))
+            for key in (*AXES, "x", "y", "yaw"):
+                rows[key][start + 1:start + 1 + length] = [rows[key][start]] * length
+        frames = pl.DataFrame(rows)
+    return frames
+
+
+def synthetic_rest(rng, fast_sd, slow_sd, n_stretches=40, stretch_s=6.0) -> pl.DataFrame:
+    """Still stretches, each with its own offset (sd ``slow_sd``) plus white noise (sd ``fast_sd``)."""
+    parts = []
+    n = int(stretch_s / TICK)
+    for k in range(n_stretches):
+        wrench = rng.normal(0, 1, 6) * slow_sd + rng.normal(0, 1, (n, 6)) * fast_sd
+        parts.append(_frames(np.arange(n) * TICK, wrench, np.full(n, 0.3), np.full(n, 0.1), np.full(n, 1.0),
+                             trial_id=f"rest_{k:02d}"))
+    return pl.concat(parts)
+
+
+# ----------------------------------------------------------------------------- synthetic
+
+
+@pytest.mark.parametrize("lag_xy, lag_yaw", [(0.25, 1.9), (0.12, 0.5)])
+def test_servo_fit_recovers_a_known_lag(rng, lag_xy, lag_yaw):
+    frames = synthetic_moving(rng, lag_xy, lag_yaw)
+    xy, yaw = servo_fit(frames, "xy"), servo_fit(frames, "yaw")
+    assert xy.lag_s == pytest.approx(lag_xy, rel=0.2)
+    assert yaw.lag_s == pytest.approx(lag_yaw, rel=0.2)
+    assert xy.signs == (1, 1) and yaw.signs == (1,)
+    assert xy.latency_s == 0.0 and xy.r2 > 0.9
+
+
+def test_servo_fit_does_not_depend_on_the_sign_convention_of_fy_and_tz(rng):
+    """A flange frame turned by π about x negates Fy and Tz: the fit finds the signs, not another lag."""
+    state = rng.bit_generator.state
+    plain = servo_fit(synthetic_moving(rng, 0.25, 1.9), "xy")
+    rng.bit_generator.state = state
+    flipped_frames = synthetic_moving(rng, 0.25, 1.9, sign_y=-1.0, sign_yaw=-1.0)
+    flipped, flipped_yaw = servo_fit(flipped_frames, "xy"), servo_fit(flipped_frames, "yaw")
+    assert flipped.signs == (1, -1) and flipped_yaw.signs == (-1,)
+    assert flipped.lag_s == pytest.approx(plain.lag_s, rel=1e-3)  # the noise is not mirrored
+
+
+def test_rest_noise_splits_fast_and_slow_parts(rng):
+    fast = np.array([0.8, 0.6, 0.9, 0.1, 0.1, 0.1])
+    slow = np.array([2.0, 1.7, 1.9, 0.25, 0.4, 0.65])
+    rest = rest_noise(synthetic_rest(rng, fast, slow))
+    assert rest.n_stretches == 40
+    np.testing.assert_allclose(rest.fast_sd, fast, rtol=0.1)
+    np.testing.assert_allclose(rest.slow_sd, slow, rtol=0.3)  # 40 offsets: sd known to ~11 %
+    np.testing.assert_allclose(rest.total_sd, np.hypot(fast, slow), rtol=0.3)
+
+
+def test_rest_noise_needs_still_stretches(rng):
+    with pytest.raises(ValueError, match="no still stretch"):
+        rest_noise(synthetic_moving(rng, 0.25, 1.9, n_ticks=200, gaps=False).with_columns(
+            pl.col("x") + pl.col("t_s") * 0.1))
+
+
+def test_missing_columns_are_named():
+    with pytest.raises(Exception, match="yaw"):
+        identify(pl.DataFrame({"trial_id": ["a"], "tick": [0], "t_s": [0.0]}))
+
+
+# ----------------------------------------------------------------------------- simulated trial
+
+
+def _sim_frames(sim_cfg, campaign, trial_id, seed):
+    from pipeline.sim.campaign import simulate_trial, trial_spec
+
+    spec = trial_spec(campaign, trial_id, sim_cfg, seed)
+    spec = dataclasses.replace(spec, attempts=spec.attempts[:2])
+    return resample(simulate_trial(spec, sim_cfg, seed), DatasetConfig.from_dict("sim", SIM_DATASET))
+
+
+def test_fit_recovers_the_simulators_lag_from_an_ingested_trial(seed):
+    from pipeline.sim.config import sim_config_from_dict
+
+    sim_cfg = sim_config_from_dict({"servo": {"lag_s": 0.2, "lag_yaw_s": 1.0}})
+    sideways = _sim_frames(sim_cfg, "train_impedance", "train_impedance_01", seed)
+    rotation = _sim_frames(sim_cfg, "train_rotation", "train_rotation_00", seed)
+    assert servo_fit(sideways, "xy").lag_s == pytest.approx(0.2, rel=0.2)
+    assert servo_fit(rotation, "yaw").lag_s == pytest.approx(1.0, rel=0.2)
+    relation = sideways_relation(sideways)
+    assert relation.at_reference is not None and relation.slope > 0
+
+
+def test_run_writes_json_with_the_source_hash_and_a_table(tmp_path, seed):
+    from pipeline.sim.config import SimConfig
+
+    frames = pl.concat([_sim_frames(SimConfig(), "train_impedance", trial_id, seed)
+                        for trial_id in ("train_impedance_00", "train_impedance_01")], how="diagonal_relaxed")
+    path = tmp_path / "frames.parquet"
+    write_parquet(frames, path, {"contract": "frames", "dataset": "sim", "sources": {"t.mcap": "ab" * 32}})
+    stem = tmp_path / "tables" / "table_robot_identification"
+    document = run(path, tmp_path / "robot_identification.json", stem, sim_check=False)
+    written = json.loads((tmp_path / "robot_identification.json").read_text())
+    assert written == document
+    assert written["sources"] == {"t.mcap": "ab" * 32}
+    assert set(written["proposed_sim_config"]) == {"servo", "sensor"}
+    assert len(written["proposed_sim_config"]["sensor"]["white_sd"]) == 6
+    for ext in (".md", ".tex", ".csv"):
+        assert (stem.parent / (stem.name + ext)).exists()
+    assert "within 25 %" in (stem.parent / (stem.name + ".md")).read_text()
+
+
+def test_run_refuses_frames_without_sources(tmp_path, rng):
+    path = tmp_path / "frames.parquet"
+    write_parquet(synthetic_rest(rng, np.ones(6), np.ones(6), n_stretches=2), path, {"contract": "frames"})
+    with pytest.raises(Exception, match="sources"):
+        run(path, tmp_path / "out.json", None, sim_check=False)
+    assert not (tmp_path / "out.json").exists()
+
+
+# ----------------------------------------------------------------------------- the real log
+
+
+@pytest.fixture(scope="module")
+def real_frames_path(tmp_path_factory):
+    if not KUKA2016.is_dir():
+        pytest.skip(f"real 2016 recordings not found at {KUKA2016} (a clone without ../shared)")
+    from pipeline import ingest
+    from pipeline.kuka2016 import run_datarecord
+
+    section = yaml.safe_load((ROOT / "workflow" / "config.yaml").read_text())["datasets"]["kuka2016"]
+    cfg = DatasetConfig.from_dict("kuka2016", section)
+    folder = tmp_path_factory.mktemp("kuka2016")
+    run_datarecord(KUKA2016 / section["datarecord"], folder / "datarecord.mcap", cfg)
+    ingest.run([folder / "datarecord.mcap"], folder / "frames.parquet", cfg)
+    return folder / "frames.parquet"
+
+
+def test_real_log_identification_is_plausible(real_frames_path):
+    frames, _ = read_parquet(real_frames_path)
+    ident = identify(frames)
+    assert 3.0 <= ident.sideways.at_reference <= 9.0  # issue 3: about 5–6 N at 0.1 m/s
+    for axis in (0, 1):
+        assert 1.0 <= ident.rest.total_sd[axis] <= 4.0  # issue 3: about 2 N
+    assert 0.1 <= ident.servo_xy.lag_s <= 0.5 and ident.servo_xy.r2 > 0.7
+    assert ident.servo_yaw.lag_s > ident.servo_xy.lag_s  # the real rotation was heavier still
+    # impedance explains the motion better than either prediction column driving the mode
+    assert max(ident.servo_xy.mode_hypotheses.values()) == ident.servo_xy.mode_hypotheses["impedance"]
+
+
+def test_real_log_run_with_sim_check(real_frames_path, tmp_path):
+    document = run(real_frames_path, tmp_path / "robot_identification.json", tmp_path / "table", sim_check=True)
+    assert document["log_sha256"] and len(document["log_sha256"]) == 64
+    rows = {row["quantity"]: row for row in document["comparison"]}
+    for name in ("rest sd Fx", "rest sd Fy", "rest sd Tz", "yaw rate per Tz (fit: fraction/c)",
+                 "x/y speed per force beyond dead zone (fit: fraction/b)"):
+        assert rows[name]["within_25_percent"], rows[name]

@@ -1,0 +1,127 @@
+"""The HTML report: every expected item appears (or is listed as not produced), images are embedded,
+two builds are byte-identical."""
+
+from __future__ import annotations
+
+import base64
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pipeline import figures, report
+from pipeline.select import THESIS_GRID_TABLES
+from pipeline.tables import Table, write_table
+
+from test_figures import grid_cells
+
+
+def _tables(tables_dir: Path) -> None:
+    for number, slug, variant in ((4, "onlyimp_states_lengths", ""), (8, "rottra_states", ""),
+                                  (8, "rottra_states", "_kuka2016"), (20, "accuracy", "")):
+        write_table(Table(number, slug, f"Caption of table {number}{variant}", ("Methods", "Mean | sd"),
+                          (("4HMMs", "86.9"), ("SwitchFunc", "93.9")), notes=(f"Data: {variant or 'sim'}.",)),
+                    tables_dir / f"table_{number:02d}_{slug}{variant}")
+    write_table(Table(None, "welch_tests", "Welch's t-tests", ("metric", "task", "p"), (("accuracy", "Overall", "0.01"),)),
+                tables_dir / "table_welch_tests")
+
+
+def _figures(figures_dir: Path, rng) -> None:
+    cells = grid_cells(12, rng)
+    figures.save_figure(figures.figure_selection_grid(cells, THESIS_GRID_TABLES[12]),
+                        figures_dir / "figure_selection_4hmms_states")
+    figures.save_figure(figures.figure_selection_grid(grid_cells(8, rng), THESIS_GRID_TABLES[8]),
+                        figures_dir / "figure_selection_rottra_states_kuka2016")
+
+
+@pytest.fixture
+def products(tmp_path, rng):
+    reports = tmp_path / "reports"
+    _tables(reports / "tables")
+    _figures(reports / "figures", rng)
+    (reports / "rerun" / "4HMMs").mkdir(parents=True)
+    for name in ("rotation_00.rrd", "combined_01.rrd"):
+        (reports / "rerun" / "4HMMs" / name).write_bytes(b"not a real recording")
+    return reports
+
+
+def _build(reports: Path, out: Path) -> str:
+    report.run_report(out, reports / "tables", reports / "figures", reports / "rerun", expected=report.THESIS_ITEMS,
+                      config_hash="abc123", data_date="2016-07-01 (kuka2016 DataRecord)")
+    return out.read_text(encoding="utf-8")
+
+
+def test_two_builds_are_byte_identical(products):
+    first = products / "report.html"
+    _build(products, first)
+    second = products / "again" / "report.html"
+    # A second folder: the relative .rrd links differ, so compare against a rebuild in place too.
+    _build(products, second)
+    rebuilt = products / "report_copy.html"
+    _build(products, rebuilt)
+    assert first.read_bytes() == rebuilt.read_bytes()
+    assert "../rerun/4HMMs/combined_01.rrd" in second.read_text(encoding="utf-8")
+
+
+def test_every_expected_item_is_shown_or_listed_as_not_produced(products):
+    page = _build(products, products / "report.html")
+    found = report.find_products(report.THESIS_ITEMS, products / "tables", products / "figures")
+    assert sum(stem is not None for stem in found.values()) == 7
+    for item, stem in found.items():
+        if stem is None:
+            assert f"{item.label}: not produced" in page, item
+        else:
+            assert f'id="{stem.name}"' in page, item
+    # Present: the tables written above, rendered as HTML tables with their captions and notes.
+    assert "<caption>Table 4: Caption of table 4</caption>" in page
+    assert "<caption>Table 8: Caption of table 8_kuka2016</caption>" in page
+    assert "Mean | sd" in page and "Data: sim." in page
+    assert "<caption>Welch&#x27;s t-tests</caption>" in page
+    # Absent: named where they belong and in the list at the top.
+    assert "Table 5: not produced" in page
+    assert "Figure 29: not produced" in page
+    top = page.split("<h2", 1)[0]
+    assert "Not produced:" in top and "Figure 35" in top
+
+
+def test_table_8_pattern_does_not_take_the_real_data_variant(products):
+    found = report.find_products(report.THESIS_ITEMS, products / "tables", products / "figures")
+    sim_8 = next(item for item in report.THESIS_ITEMS if item.label == "Table 8")
+    real_8 = next(item for item in report.THESIS_ITEMS if item.name == "table_08_*_kuka2016")
+    assert found[sim_8].name == "table_08_rottra_states"
+    assert found[real_8].name == "table_08_rottra_states_kuka2016"
+
+
+def test_figures_are_embedded_not_linked(products):
+    page = _build(products, products / "report.html")
+    images = re.findall(r'<img [^>]*src="([^"]+)"', page)
+    assert len(images) == 2
+    png = (products / "figures" / "figure_selection_4hmms_states.png").read_bytes()
+    assert all(src.startswith("data:image/png;base64,") for src in images)
+    assert base64.b64encode(png).decode() in page
+
+
+def test_sections_follow_chapter_4_and_rerun_files_are_listed(products):
+    page = _build(products, products / "report.html")
+    headings = re.findall(r'<h2 id="([a-z_]+)">', page)
+    assert headings == [key for key, _ in report.SECTIONS]
+    assert '<a href="rerun/4HMMs/combined_01.rrd">' in page and "rerun &lt;file&gt;" in page
+    assert "abc123" in page and "2016-07-01" in page
+    for package in ("numpy", "polars", "matplotlib", "rerun-sdk"):
+        assert f"<td>{package}</td>" in page
+    assert "0.5 kg, 0.5 kg" in page  # Table 2's virtual mass
+
+
+def test_build_report_is_pure_and_needs_the_expected_list():
+    item = report.ReportItem("figure", "figure_99_x", "Figure 99", "summaries")
+    page = report.build_report([item], tables={}, figures={}, resolved={item: None}, rerun_files=[],
+                               setup=[("a", "b", "c")], provenance=report.Provenance("h", "d", {"numpy": "1"}))
+    assert "Figure 99: not produced" in page
+    assert page == report.build_report([item], tables={}, figures={}, resolved={item: None}, rerun_files=[],
+                                       setup=[("a", "b", "c")], provenance=report.Provenance("h", "d", {"numpy": "1"}))
+
+
+def test_report_item_refuses_an_unknown_section():
+    with pytest.raises(ValueError, match="section must be one of"):
+        report.ReportItem("table", "table_04_*", "Table 4", "appendix")
