@@ -310,6 +310,92 @@ def _identify(args):
           f"outside 25 %: {failed or 'none'}")
 
 
+def _record_args(p):
+    source = p.add_mutually_exclusive_group(required=True)
+    source.add_argument("--mcaps", nargs="+", help="MCAP trial files")
+    source.add_argument("--mcap-dir", help="a folder: every *.mcap in it")
+    p.add_argument("--frames", required=True)
+    p.add_argument("--predictions", help="predictions.parquet (decisions and likelihoods of --method)")
+    p.add_argument("--method", help="the method whose decisions are shown")
+    p.add_argument("--out-dir", required=True, help="one <trial_id>.rrd per trial goes here")
+
+
+@verb("record", "write Rerun recordings (.rrd, with a default blueprint) of trials", _record_args)
+def _record(args):
+    from .recording import run
+
+    mcaps = args.mcaps or sorted(Path(args.mcap_dir).glob("*.mcap"))
+    paths = run(mcaps, args.frames, args.predictions, args.out_dir, args.method)
+    print(f"{args.out_dir}: {len(paths)} recording(s)")
+
+
+def _figures_args(p):
+    p.add_argument("--out-dir", required=True)
+    many = {"nargs": "+", "type": Path}
+    p.add_argument("--frames", required=True, help="closed-loop frames of the method shown in Figs. 29–31 (4HMMs)", **many)
+    p.add_argument("--predictions", required=True, help="that method's closed-loop predictions", **many)
+    p.add_argument("--metrics", required=True, help="closed-loop and fixed-mode trial metrics", **many)
+    p.add_argument("--fast-slow-frames", default=[], **{**many, "nargs": "*"})
+    p.add_argument("--fast-slow-predictions", default=[], **{**many, "nargs": "*"})
+    p.add_argument("--latencies", default=[], **{**many, "nargs": "*"})
+    p.add_argument("--welch", type=Path)
+    p.add_argument("--welch-fast-slow", type=Path)
+    for number in (4, 8, 12):
+        p.add_argument(f"--grid-{number}", default=[], help=f"cell.json files of Table {number}", **{**many, "nargs": "*"})
+        p.add_argument(f"--selection-{number}", type=Path, help=f"selection.json of Table {number}'s method")
+    p.add_argument("--grid-kuka2016", default=[], **{**many, "nargs": "*"})
+    p.add_argument("--selection-kuka2016", type=Path)
+
+
+@verb("figures", "draw Figures 29–35, the selection heatmaps and the latency distributions (PNG + SVG)", _figures_args)
+def _figures(args):
+    from .figures import run_figures
+
+    grids = {n: getattr(args, f"grid_{n}") for n in (4, 8, 12) if getattr(args, f"grid_{n}")}
+    selections = {n: [getattr(args, f"selection_{n}")] for n in (4, 8, 12) if getattr(args, f"selection_{n}")}
+    paths = run_figures(Path(args.out_dir), frames=args.frames, predictions=args.predictions, metrics=args.metrics,
+                        fast_slow_frames=args.fast_slow_frames, fast_slow_predictions=args.fast_slow_predictions,
+                        latencies=args.latencies, welch=args.welch, welch_fast_slow=args.welch_fast_slow,
+                        grids=grids, selections=selections, grid_kuka2016=args.grid_kuka2016,
+                        selection_kuka2016=args.selection_kuka2016)
+    print(f"{args.out_dir}: {len(paths)} files")
+
+
+def _report_args(p):
+    p.add_argument("--output", required=True, help="reports/report.html")
+    p.add_argument("--tables-dir", required=True)
+    p.add_argument("--figures-dir", required=True)
+    p.add_argument("--rerun-dir", required=True)
+    p.add_argument("--config-json", required=True, help="the whole workflow config as JSON (hashed into the page)")
+    p.add_argument("--real-frames", help="frames of the real recording, whose start date the page names")
+    p.add_argument("--data-files", nargs="*", default=[], type=Path, help="raw inputs whose hashes the page lists")
+
+
+@verb("report", "write reports/report.html: one self-contained page in the order of the thesis' chapter 4", _report_args)
+def _report(args):
+    import datetime
+
+    from .config import config_hash
+    from .fileio import read_parquet
+    from .report import THESIS_ITEMS, run_report
+    from .sim.config import sim_config_from_dict
+
+    config = load_json_arg(args.config_json, "--config-json")
+    sim_cfg = sim_config_from_dict(config.get("sim", {}))
+    # The date of the data, never the wall clock (the page must be reproducible).
+    data_date = f"simulated trials: seed {config.get('seed')}, simulator config {sim_cfg.hash()}"
+    if args.real_frames:
+        frames, _ = read_parquet(args.real_frames)
+        if "meta_start_unix_ms" in frames.columns:
+            start = int(frames["meta_start_unix_ms"][0])
+            day = datetime.datetime.fromtimestamp(start / 1000, tz=datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+            data_date += f"; real recording kuka2016 started {day}"
+    out = run_report(Path(args.output), Path(args.tables_dir), Path(args.figures_dir), Path(args.rerun_dir),
+                     expected=THESIS_ITEMS, config_hash=config_hash(config), data_date=data_date, sim=sim_cfg,
+                     data_files=args.data_files)
+    print(out)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="pipeline", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"pipeline {__version__}")

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import json
 import logging
 from collections.abc import Iterator, Mapping, Sequence
 from fractions import Fraction
@@ -376,8 +377,8 @@ def figure_summary_bars(metrics: pl.DataFrame, value: str, welch: pl.DataFrame, 
     if not methods:
         raise ValueError("metrics has none of the methods")
     p_values: dict[tuple[str, str, str], float] = {}
-    for row in welch.filter(pl.col("metric") == value).iter_rows(named=True) if "metric" in welch.columns \
-            else welch.iter_rows(named=True):
+    tests = welch.filter(pl.col("metric") == value) if "metric" in welch.columns else welch
+    for row in tests.iter_rows(named=True):
         p_values[(str(row["task"]), row["method_a"], row["method_b"])] = row["p"]
         p_values[(str(row["task"]), row["method_b"], row["method_a"])] = row["p"]
 
@@ -634,6 +635,16 @@ def _read_all(paths: Sequence[Path], what: str, required: Sequence[str]) -> pl.D
     return pl.concat(frames, how="diagonal_relaxed")
 
 
+def _unique_ticks(frames: pl.DataFrame, paths: Sequence[Path]) -> pl.DataFrame:
+    doubled = frames.group_by("trial_id", "tick").len().filter(pl.col("len") > 1)
+    if doubled.height:
+        trial_id = doubled.sort("trial_id", "tick")["trial_id"][0]
+        raise PipelineError(", ".join(str(p) for p in paths), "trial_id",
+                            f"expected each (trial_id, tick) once, got trial {trial_id!r} in several files "
+                            "(closed-loop runs of different methods share trial ids: pass one method's frames)")
+    return frames
+
+
 def _speed_filter(metrics: pl.DataFrame, speeds: Sequence[str]) -> pl.DataFrame:
     if "speed" not in metrics.columns:
         return metrics
@@ -654,6 +665,8 @@ def run_figures(
     frames: Sequence[Path],
     predictions: Sequence[Path],
     metrics: Sequence[Path],
+    fast_slow_frames: Sequence[Path] = (),
+    fast_slow_predictions: Sequence[Path] = (),
     latencies: Sequence[Path] = (),
     welch: Path | None = None,
     welch_fast_slow: Path | None = None,
@@ -669,11 +682,19 @@ def run_figures(
     ----------
     out_dir : Path
         Usually ``reports/figures``.
-    frames, predictions, metrics, latencies : sequence of Path
-        Parquet files of the frames, predictions, trial-metrics and latencies contracts; several
-        files (e.g. one per campaign) are concatenated. Self-selected trials (``speed ==
-        "self_selected"``) feed Figs. 29–31, 33, 34; fast rotation and slow translation
-        (``speed`` ``"fast"``/``"slow"``) Figs. 32, 35.
+    frames, predictions : sequence of Path
+        Frames and predictions of the closed-loop 4HMMs runs (Figs. 29–31), e.g.
+        ``processed/sim/eval_<task>/4HMMs/frames.parquet`` and
+        ``processed/eval/closed_loop/eval_<task>/4HMMs.parquet``. Several files are concatenated;
+        a (trial_id, tick) that occurs twice is refused (closed-loop runs of different methods
+        share trial ids, so pass one method's frames only).
+    metrics, latencies : sequence of Path
+        Trial metrics and detection latencies. Self-selected trials (``speed ==
+        "self_selected"``) feed Figs. 29–31, 33, 34 and the latency figure; fast rotation and
+        slow translation (``speed`` ``"fast"``/``"slow"``) Figs. 32, 35.
+    fast_slow_frames, fast_slow_predictions : sequence of Path
+        The fixed-mode fast-rotation and slow-translation trials, replayed by every method
+        (Fig. 32): ``processed/sim/<campaign>/frames.parquet``, ``processed/eval/fixed/<campaign>.parquet``.
     welch : Path, optional
         :func:`pipeline.stats.pairwise_welch` of the self-selected trials (``metric`` accuracy and
         n_switches); computed from ``metrics`` when not given.
@@ -711,9 +732,11 @@ def run_figures(
                                  | ((pl.col("task") == "TRANSLATION") & (pl.col("speed") == SLOW))) \
         if fast_slow.height else fast_slow
 
+    frame_columns = ("trial_id", "tick", "t_s", "fx", "ty", "tz", "x", "y", "yaw", "intent")
+    prediction_columns = ("method", "trial_id", "tick", "predicted")
     if frames and predictions:
-        frames_all = _read_all(frames, "frames", ("trial_id", "tick", "t_s", "fx", "ty", "tz", "x", "y", "yaw", "intent"))
-        predictions_all = _read_all(predictions, "predictions", ("method", "trial_id", "tick", "predicted"))
+        frames_all = _unique_ticks(_read_all(frames, "frames", frame_columns), frames)
+        predictions_all = _read_all(predictions, "predictions", prediction_columns)
         for task in ("TRANSLATION", "ROTATION", "COMBINED"):
             try:
                 trial_id = trials.get(task) or representative_trial(self_selected, task=task, speed=SELF_SELECTED,
@@ -724,11 +747,14 @@ def run_figures(
                 log.warning("%s not drawn: %s", FIGURE_STEMS[task], exc)
                 continue
             emit(fig, FIGURE_STEMS[task])
+    if fast_slow_frames and fast_slow_predictions:
+        fs_frames = _unique_ticks(_read_all(fast_slow_frames, "fast_slow_frames", frame_columns), fast_slow_frames)
+        fs_predictions = _read_all(fast_slow_predictions, "fast_slow_predictions", prediction_columns)
         try:
             cases = {}
             for label, task, speed in (("Fast rotation", "ROTATION", FAST), ("Slow translation", "TRANSLATION", SLOW)):
                 trial_id = trials.get(speed) or representative_trial(fast_slow, task=task, speed=speed, methods=methods)
-                cases[label] = (frames_all, predictions_all, trial_id)
+                cases[label] = (fs_frames, fs_predictions, trial_id)
             emit(figure_fast_slow(cases, methods=methods, title="Figure 32: fast rotation and slow translation"),
                  FIGURE_STEMS["fast_slow"])
         except ValueError as exc:
@@ -749,8 +775,6 @@ def run_figures(
         log.warning("%s not drawn: no fast-rotation or slow-translation trials in the metrics", FIGURE_STEMS["fast_slow_accuracy"])
 
     def selected(paths: Sequence[Path] | Path | None) -> list[tuple[int, str]]:
-        import json
-
         if paths is None:
             return []
         out = []

@@ -66,6 +66,8 @@ class ReportItem:
         Key of :data:`SECTIONS` (not ``rerun`` or ``provenance``, which the page writes itself).
     subsection : str
         Optional heading the item sits under inside its section.
+    caption : str
+        Figure caption shown under the image (default: the label).
     """
 
     kind: Literal["table", "figure"]
@@ -73,6 +75,7 @@ class ReportItem:
     label: str
     section: str
     subsection: str = ""
+    caption: str = ""
 
     def __post_init__(self) -> None:
         if self.kind not in ("table", "figure"):
@@ -90,8 +93,25 @@ def _t(number: int, section: str, subsection: str = "") -> ReportItem:
     return ReportItem("table", f"table_{number:02d}_*", f"Table {number}", section, subsection)
 
 
+# The thesis' captions (chapters 4 and 5), with what the regenerated figure adds.
+FIGURE_CAPTIONS = {
+    29: "Example of translation movement using 4HMMs: wrench features, decision vs intent "
+        "(0 = translation, 1 = rotation), paths of both grips.",
+    30: "Example of rotation movement using 4HMMs.",
+    31: "Example of translation followed by rotation using 4HMMs.",
+    32: "Fast rotation (left) and slow translation (right): the four methods' decisions on the same trials.",
+    33: "Number of switching mode with different methods. Error bars represent ± deviation of number of switches "
+        "across trials. Stars indicate significance (Welch's t-test).",
+    34: "Comparison of accuracies of recognition using different methods. Error bars represent ± deviation of "
+        "accuracy across trials. Stars indicate significance (Welch's t-test).",
+    35: "Accuracy in fast rotation and slow translation. Error bars represent ± deviation of accuracy across trials. "
+        "Stars indicate significance (Welch's t-test).",
+}
+
+
 def _f(number: int, section: str, subsection: str = "") -> ReportItem:
-    return ReportItem("figure", f"figure_{number:02d}_*", f"Figure {number}", section, subsection)
+    return ReportItem("figure", f"figure_{number:02d}_*", f"Figure {number}", section, subsection,
+                      f"Figure {number}: {FIGURE_CAPTIONS.get(number, '')}".rstrip(": "))
 
 
 _PER_METHOD = (("2HMMs_OnlyImp (thesis 4.1)", (5, 6, 7)), ("2HMMs_RotTra (thesis 4.2)", (9, 10, 11)),
@@ -114,21 +134,27 @@ THESIS_ITEMS: tuple[ReportItem, ...] = (
     _f(33, "summaries", "Mode switches"),
     _t(20, "summaries", "Accuracy"),
     _f(34, "summaries", "Accuracy"),
-    ReportItem("table", "table_*welch*", "Welch's t-tests between methods (p-values)", "summaries",
+    ReportItem("table", "table_welch_tests", "Welch's t-tests between methods (p-values)", "summaries",
                "Significance"),
     ReportItem("figure", "figure_latency_distributions", "Detection latencies", "summaries", "Detection latency"),
+    ReportItem("table", "table_detection_latency", "Detection latency per method and task", "summaries",
+               "Detection latency"),
     _t(21, "fast_slow"),
     _f(32, "fast_slow"),
     _t(22, "fast_slow"),
     _f(35, "fast_slow"),
     _t(23, "fast_slow"),
     _t(24, "fast_slow"),
+    ReportItem("table", "table_welch_tests_fast_slow", "Welch's t-tests, fast rotation and slow translation",
+               "fast_slow"),
     ReportItem("table", "table_08_*_kuka2016", "Table 8 on the kuka2016 sequences", "real",
                "Model selection on the recorded 2016 sequences"),
     ReportItem("figure", "figure_selection_rottra_states_kuka2016", "Heatmap of Table 8 (kuka2016)", "real",
                "Model selection on the recorded 2016 sequences"),
-    ReportItem("table", "table_*agreement*_kuka2016", "kuka2016 replay: agreement with the online decisions",
+    ReportItem("table", "table_replay_agreement_kuka2016", "kuka2016 replay: agreement with the online decisions",
                "real", "Replay of the recorded 2016 log"),
+    ReportItem("table", "table_robot_identification", "Robot identification: real log vs simulation", "real",
+               "Robot identification from the recorded 2016 log"),
 )
 
 
@@ -384,7 +410,7 @@ def build_report(
             elif item.kind == "table":
                 out.append(render_table(tables[stem], anchor=stem))
             else:
-                out.append(render_figure(figures[stem], item.label + ".", stem, anchor=stem))
+                out.append(render_figure(figures[stem], item.caption or item.label + ".", stem, anchor=stem))
     out.append("</body></html>")
     return "\n".join(out) + "\n"
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
@@ -10,8 +11,9 @@ import polars as pl
 import pytest
 
 from pipeline import figures
+from pipeline.errors import PipelineError
 from pipeline.fileio import write_parquet
-from pipeline.select import CELL_FORMAT, THESIS_GRID_TABLES
+from pipeline.select import CELL_FORMAT, THESIS_GRID_TABLES, format_percent
 from pipeline.stats import pairwise_welch
 
 TICK_S = 0.04
@@ -209,8 +211,7 @@ def test_selection_heatmap_prints_every_cell_as_the_table_rounds(rng, number):
     cells = grid_cells(number, rng)
     fig = figures.figure_selection_grid(cells, THESIS_GRID_TABLES[number], selected=[(3, cells[0]["column"])])
     texts = [t.get_text() for t in fig.axes[0].texts]
-    assert len(texts) == len(cells)
-    assert f"{100 * cells[0]['n_correct'] / 60:.1f}" in texts or len(texts) == len(cells)
+    assert sorted(texts) == sorted(format_percent(Fraction(c["n_correct"], c["n_test"])) for c in cells)
     assert fig.axes[0].get_ylabel() == "number of states"
 
 
@@ -261,6 +262,7 @@ def _write_inputs(root: Path, rng: np.random.Generator) -> dict:
 def test_run_figures_writes_every_figure_twice_identically(tmp_path, rng):
     inputs = _write_inputs(tmp_path / "in", rng)
     kwargs = dict(frames=[inputs["frames"]], predictions=[inputs["predictions"]], metrics=[inputs["metrics"]],
+                  fast_slow_frames=[inputs["frames"]], fast_slow_predictions=[inputs["predictions"]],
                   latencies=[inputs["latencies"]], grids=inputs["grids"], grid_kuka2016=inputs["grids"][8])
     first = figures.run_figures(tmp_path / "one", **kwargs)
     second = figures.run_figures(tmp_path / "two", **kwargs)
@@ -271,3 +273,11 @@ def test_run_figures_writes_every_figure_twice_identically(tmp_path, rng):
     assert names == sorted(f"{stem}.{ext}" for stem in expected for ext in ("png", "svg"))
     for one, two in zip(first, second):
         assert one.read_bytes() == two.read_bytes(), one.name
+
+
+def test_run_figures_refuses_frames_of_several_closed_loop_runs(tmp_path, rng):
+    inputs = _write_inputs(tmp_path / "in", rng)
+    with pytest.raises(PipelineError, match="expected each \\(trial_id, tick\\) once"):
+        figures.run_figures(tmp_path / "out", frames=[inputs["frames"], inputs["frames"]],
+                            predictions=[inputs["predictions"]], metrics=[inputs["metrics"]])
+    assert not (tmp_path / "out").exists()

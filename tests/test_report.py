@@ -4,6 +4,7 @@ two builds are byte-identical."""
 from __future__ import annotations
 
 import base64
+import html
 import re
 from pathlib import Path
 
@@ -70,7 +71,7 @@ def test_every_expected_item_is_shown_or_listed_as_not_produced(products):
     assert sum(stem is not None for stem in found.values()) == 7
     for item, stem in found.items():
         if stem is None:
-            assert f"{item.label}: not produced" in page, item
+            assert f"{html.escape(item.label)}: not produced" in page, item
         else:
             assert f'id="{stem.name}"' in page, item
     # Present: the tables written above, rendered as HTML tables with their captions and notes.

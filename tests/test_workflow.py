@@ -18,8 +18,8 @@ from pipeline.mcap_trial import write_trial
 MS = 1_000_000
 
 
-def _project(tmp_path: Path) -> Path:
-    work = tmp_path / "project"
+def _project(tmp_path: Path, name: str = "project") -> Path:
+    work = tmp_path / name
     work.mkdir()
     shutil.copy(ROOT / "Snakefile", work)
     shutil.copytree(ROOT / "workflow", work / "workflow")
@@ -68,3 +68,39 @@ def test_bad_config_value_names_the_key(tmp_path):
 def test_lint_is_clean():
     result = _snakemake(ROOT, "--lint")
     assert result.returncode == 0, result.stdout + result.stderr
+
+
+def _products(work: Path) -> dict[str, bytes]:
+    """Every table, figure, report and Parquet file the run made, by relative path."""
+    files = {}
+    for pattern in ("reports/tables/*", "reports/figures/*", "reports/*.html", "processed/**/*.parquet"):
+        for path in sorted(work.glob(pattern)):
+            if path.is_file():
+                files[str(path.relative_to(work))] = path.read_bytes()
+    return files
+
+
+@pytest.mark.slow
+def test_small_config_end_to_end_is_byte_identical(tmp_path):
+    """The whole default job on a small config (simulation → report), twice in clean folders."""
+    runs = []
+    for name in ("first", "second"):
+        work = _project(tmp_path, name)
+        shutil.copy(ROOT / "tests" / "config_small.yaml", work / "small.yaml")
+        result = _snakemake(work, "--cores", "2", "--configfile", "small.yaml")
+        assert result.returncode == 0, result.stderr[-4000:]
+        runs.append((work, _products(work)))
+    (work, first), (_, second) = runs
+    for table in ("table_04_onlyimp_states_lengths", "table_08_rottra_states", "table_12_4hmms_states",
+                  "table_19_switches", "table_20_accuracy", "table_22_fast_slow_accuracy", "table_24_slow_translation"):
+        assert f"reports/tables/{table}.md" in first, table
+    metrics = pl.read_parquet(work / "processed/eval/closed_loop_metrics.parquet")
+    assert sorted(set(metrics["method"])) == ["2HMMs_OnlyImp", "2HMMs_RotTra", "4HMMs", "SwitchFunc"]
+    assert metrics.height == 4 * 3 * 2  # methods × tasks × trials
+    # In the loop the recognizer decided on raw samples; replayed offline it must decide the same.
+    for path in work.glob("processed/eval/closed_loop/*/*.parquet"):
+        predictions = pl.read_parquet(path)
+        assert (predictions["predicted"] == predictions["recorded"]).all(), path
+    assert first.keys() == second.keys()
+    differ = [name for name in first if first[name] != second[name]]
+    assert not differ, f"not byte-identical on rerun: {differ}"

@@ -122,15 +122,44 @@ def eval_table_files():
     return [f"reports/tables/{stem}{ext}" for stem in stems for ext in (".md", ".tex", ".csv")]
 
 
+# --- report ---------------------------------------------------------------------------------
+
+FIGURES = ["figure_29_translation_4hmms", "figure_30_rotation_4hmms", "figure_31_combined_4hmms",
+           "figure_32_fast_rotation_slow_translation", "figure_33_switches", "figure_34_accuracy",
+           "figure_35_fast_slow_accuracy", "figure_selection_onlyimp_states_lengths",
+           "figure_selection_rottra_states", "figure_selection_4hmms_states", "figure_latency_distributions"]
+
+
+def figure_files(kuka2016=None):
+    stems = FIGURES + (["figure_selection_rottra_states_kuka2016"] if (kuka2016_enabled() if kuka2016 is None else kuka2016) else [])
+    return [f"reports/figures/{stem}{ext}" for stem in stems for ext in (".png", ".svg")]
+
+
+def kuka2016_products():
+    """What the real 2016 data adds to the report (nothing when its folder is absent)."""
+    if not kuka2016_enabled():
+        return []
+    return (grid_targets("kuka2016", [8])
+            + [f"reports/tables/table_{s}{ext}" for s in ("replay_agreement_kuka2016", "robot_identification")
+               for ext in (".md", ".tex", ".csv")]
+            + ["reports/rerun/kuka2016", "processed/kuka2016/frames.parquet"])
+
+
+def config_json():
+    return json.dumps(config, sort_keys=True, default=str)
+
+
 def all_targets():
     targets = ["processed/sim/sequences.parquet"]
     targets += grid_targets("sim", [4, 8, 12])
     targets += eval_table_files()
+    targets += [f"reports/rerun/{c}/{m}" for c in EVAL_CAMPAIGNS for m in METHODS]
+    targets += figure_files() + ["reports/report.html"]
     if kuka2016_enabled():
         targets += ["processed/kuka2016/frames.parquet", "processed/kuka2016/sequences.parquet"]
         targets += grid_targets("kuka2016", [8])
         targets += [f"reports/tables/table_replay_agreement_kuka2016{ext}" for ext in (".md", ".tex", ".csv")]
-        targets += ["processed/kuka2016/robot_identification.json"]
+        targets += ["processed/kuka2016/robot_identification.json", "reports/rerun/kuka2016"]
     for name in recorded_datasets():
         targets += [f"processed/{name}/frames.parquet", f"processed/{name}/sequences.parquet"]
     return targets

@@ -1,0 +1,99 @@
+# What a reviewer opens (DESIGN.md stage 8): Rerun recordings, figures, the HTML report.
+
+
+rule record_closed_loop:
+    input:
+        mcaps="raw/sim/{campaign}/{method}",
+        frames="processed/sim/{campaign}/{method}/frames.parquet",
+        predictions="processed/eval/closed_loop/{campaign}/{method}.parquet",
+    output:
+        directory("reports/rerun/{campaign}/{method}"),
+    log:
+        "logs/report/rerun_{campaign}_{method}.log",
+    wildcard_constraints:
+        campaign="eval_rotation|eval_translation|eval_combined",
+        method="|".join(METHODS),
+    params:
+        version=PIPELINE_VERSION,
+    conda:
+        ENV
+    shell:
+        "pipeline record --mcap-dir {input.mcaps:q} --frames {input.frames:q} --predictions {input.predictions:q}"
+        " --method {wildcards.method} --out-dir {output:q} > {log:q} 2>&1"
+
+
+rule record_kuka2016:
+    input:
+        mcaps="raw/kuka2016/datarecord.mcap",
+        frames="processed/kuka2016/frames.parquet",
+        predictions="processed/eval/kuka2016/predictions.parquet",
+    output:
+        directory("reports/rerun/kuka2016"),
+    log:
+        "logs/report/rerun_kuka2016.log",
+    params:
+        version=PIPELINE_VERSION,
+    conda:
+        ENV
+    shell:
+        "pipeline record --mcaps {input.mcaps:q} --frames {input.frames:q} --predictions {input.predictions:q}"
+        " --method 2HMMs_RotTra --out-dir {output:q} > {log:q} 2>&1"
+
+
+rule draw_figures:
+    input:
+        frames=expand("processed/sim/{campaign}/4HMMs/frames.parquet", campaign=EVAL_CAMPAIGNS),
+        predictions=expand("processed/eval/closed_loop/{campaign}/4HMMs.parquet", campaign=EVAL_CAMPAIGNS),
+        metrics=["processed/eval/closed_loop_metrics.parquet", "processed/eval/fixed_metrics.parquet"],
+        fast_slow_frames=fixed_frames(),
+        fast_slow_predictions=expand("processed/eval/fixed/{campaign}.parquet", campaign=FIXED_CAMPAIGNS),
+        latencies="processed/eval/closed_loop_latencies.parquet",
+        welch="processed/eval/closed_loop_tests.parquet",
+        welch_fast_slow="processed/eval/fixed_tests.parquet",
+        grid_4=grid_cells("sim", "2HMMs_OnlyImp"),
+        grid_8=grid_cells("sim", "2HMMs_RotTra"),
+        grid_12=grid_cells("sim", "4HMMs"),
+        selection_4=selection_file("sim", "2HMMs_OnlyImp"),
+        selection_8=selection_file("sim", "2HMMs_RotTra"),
+        selection_12=selection_file("sim", "4HMMs"),
+        grid_kuka2016=grid_cells("kuka2016", "2HMMs_RotTra") if kuka2016_enabled() else [],
+        selection_kuka2016=selection_file("kuka2016", "2HMMs_RotTra") if kuka2016_enabled() else [],
+    output:
+        [report(f, category="Figures", caption="../report/figures.rst") if f.endswith(".png") else f for f in figure_files()],
+    log:
+        "logs/report/figures.log",
+    params:
+        kuka=lambda w, input: (f"--grid-kuka2016 {' '.join(input.grid_kuka2016)} --selection-kuka2016 {input.selection_kuka2016}"
+                               if input.grid_kuka2016 else ""),
+        version=PIPELINE_VERSION,
+    conda:
+        ENV
+    shell:
+        "pipeline figures --out-dir reports/figures --frames {input.frames:q} --predictions {input.predictions:q}"
+        " --metrics {input.metrics:q} --fast-slow-frames {input.fast_slow_frames:q}"
+        " --fast-slow-predictions {input.fast_slow_predictions:q} --latencies {input.latencies:q}"
+        " --welch {input.welch:q} --welch-fast-slow {input.welch_fast_slow:q}"
+        " --grid-4 {input.grid_4:q} --grid-8 {input.grid_8:q} --grid-12 {input.grid_12:q}"
+        " --selection-4 {input.selection_4:q} --selection-8 {input.selection_8:q} --selection-12 {input.selection_12:q}"
+        " {params.kuka} > {log:q} 2>&1"
+
+
+rule write_report:
+    input:
+        tables=eval_table_files() + grid_targets("sim", [4, 8, 12]),
+        figures=figure_files(),
+        rerun=[f"reports/rerun/{c}/{m}" for c in EVAL_CAMPAIGNS for m in METHODS],
+        kuka2016=kuka2016_products(),
+    output:
+        report("reports/report.html", category="Report", caption="../report/report.rst"),
+    log:
+        "logs/report/report.log",
+    params:
+        config=lambda w: config_json(),
+        real=lambda w: "--real-frames processed/kuka2016/frames.parquet" if kuka2016_enabled() else "",
+        version=PIPELINE_VERSION,
+    conda:
+        ENV
+    shell:
+        "pipeline report --output {output:q} --tables-dir reports/tables --figures-dir reports/figures"
+        " --rerun-dir reports/rerun --config-json {params.config:q} {params.real} > {log:q} 2>&1"
