@@ -489,11 +489,11 @@ def figure_selection_grid(cells: Sequence[Mapping[str, Any]], spec: GridTableSpe
     selected : sequence of (n_states, column)
         Cells to outline as the selected model(s).
     """
-    keys = [key for key, _ in spec.columns]
+    # The table's columns, then any a configured grid adds (other window lengths), headed by their key.
+    keys = [key for key, _ in spec.columns if key in {cell["column"] for cell in cells}]
+    keys += sorted({cell["column"] for cell in cells} - set(keys), key=lambda k: (not k.isdigit(), int(k) if k.isdigit() else 0, k))
     grid: dict[tuple[int, str], Fraction] = {}
     for cell in cells:
-        if cell["column"] not in keys:
-            raise ValueError(f"cell column {cell['column']!r} is not one of the table's columns {keys}")
         grid[(cell["n_states"], cell["column"])] = Fraction(cell["n_correct"], cell["n_test"])
     if not grid:
         raise ValueError("cells must not be empty")
@@ -525,7 +525,9 @@ def figure_selection_grid(cells: Sequence[Mapping[str, Any]], spec: GridTableSpe
             ax.add_patch(Rectangle((keys.index(key) - 0.5, states.index(n) - 0.5), 1, 1, fill=False,
                                    edgecolor="#D62728", linewidth=2.5))
     # Table 8 has one column headed "Accuracy (%)": on a heatmap its key (the window) says more.
-    headings = [f"L = {key}" if heading.startswith("Accuracy") else heading for key, heading in spec.columns]
+    named = dict(spec.columns)
+    headings = [f"L = {key}" if named.get(key, "Accuracy").startswith("Accuracy") and spec.number == 8
+                else named.get(key, key) for key in keys]
     ax.set_xticks(range(len(keys)), headings)
     ax.set_yticks(range(len(states)), [str(n) for n in states])
     ax.set_ylabel("number of states")

@@ -685,15 +685,18 @@ def format_percent(fraction: float | Fraction, decimals: int = 1) -> str:
 
 
 def grid_table(cells: Sequence[Mapping[str, Any]], spec: GridTableSpec, notes: Sequence[str] = ()) -> Table:
-    """The table of a complete grid: rows = numbers of states, columns = ``spec.columns`` (pure).
+    """The table of a complete grid: rows = numbers of states, columns = the cells' columns (pure).
 
-    Raises ``ValueError`` if a (states, column) cell is missing, doubled, or not in the spec.
+    Columns come in ``spec.columns`` order with its headings; a column the spec does not name (a
+    grid configured with other window lengths) follows, headed by its key. Raises ``ValueError``
+    if a (states, column) cell is missing or doubled.
     """
-    keys = [key for key, _ in spec.columns]
+    headings = dict(spec.columns)
+    present = {cell["column"] for cell in cells}
+    others = sorted(present - set(headings), key=lambda k: (not k.isdigit(), int(k) if k.isdigit() else 0, k))
+    keys = [key for key, _ in spec.columns if key in present] + others
     grid: dict[tuple[int, str], Mapping[str, Any]] = {}
     for cell in cells:
-        if cell["column"] not in keys:
-            raise ValueError(f"cell column {cell['column']!r} is not one of the table's columns {keys}")
         key = (cell["n_states"], cell["column"])
         if key in grid:
             raise ValueError(f"two cells for {key[0]} states, column {key[1]!r}")
@@ -707,7 +710,7 @@ def grid_table(cells: Sequence[Mapping[str, Any]], spec: GridTableSpec, notes: S
         number=spec.number,
         slug=spec.slug,
         caption=spec.caption,
-        header=(spec.corner, *(heading for _, heading in spec.columns)),
+        header=(spec.corner, *(headings.get(k, k) for k in keys)),
         rows=rows,
         notes=tuple(notes),
     )
