@@ -43,7 +43,8 @@ def _demo_trials(work: Path, n_trials: int = 4):
 def test_small_workflow_runs_then_has_nothing_to_do(tmp_path):
     work = _project(tmp_path)
     _demo_trials(work)
-    (work / "small.yaml").write_text(yaml.safe_dump({"datasets": {"demo": {"max_gap_ms": 200}}}))
+    small = yaml.safe_load((ROOT / "tests" / "config_small.yaml").read_text())
+    (work / "small.yaml").write_text(yaml.safe_dump({**small, "datasets": {"demo": {"max_gap_ms": 200}}}))
     first = _snakemake(work, "--cores", "2", "--configfile", "small.yaml")
     assert first.returncode == 0, first.stderr[-3000:]
     assert "kuka2016: skipped (folder ../shared/data/kuka2016 not found)" in first.stderr
@@ -55,6 +56,8 @@ def test_small_workflow_runs_then_has_nothing_to_do(tmp_path):
     assert set(seq["split"]) == {"train", "test"}
     second = _snakemake(work, "--cores", "2", "--configfile", "small.yaml")
     assert second.returncode == 0 and "Nothing to be done" in second.stderr
+    # The same workflow also wrote the simulated default's products and its report.
+    assert (work / "reports/report.html").is_file() and (work / "reports/tables/table_20_accuracy.md").is_file()
 
 
 def test_bad_config_value_names_the_key(tmp_path):
