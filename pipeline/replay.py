@@ -32,7 +32,7 @@ def replay(frames: pl.DataFrame, recognizers: Sequence[Recognizer]) -> pl.DataFr
     """Per-tick decisions of each recognizer on each trial (each trial starts from a reset)."""
     out = []
     ordered = frames.sort("trial_id", "tick", maintain_order=True)
-    for (trial_id,), trial in ordered.group_by("trial_id", maintain_order=True):
+    for _, trial in ordered.group_by("trial_id", maintain_order=True):
         for recognizer in recognizers:
             decided = recognizer.batch(trial)
             out.append(pl.DataFrame({

@@ -80,7 +80,7 @@ def test_real_jahmm_files_give_240_sequences(kuka2016_dir, tmp_path):
     assert seq.columns[-3:] == ["ty", "tz", "fx"]
     counts = seq.group_by("intent", "split").agg(pl.col("seq_id").n_unique().alias("n")).sort("intent", "split")
     assert counts["n"].to_list() == [40, 80, 40, 80]
-    again = run_jahmm(cfg, SegmentConfig(seed=2016), tmp_path / "seq2.parquet")
+    run_jahmm(cfg, SegmentConfig(seed=2016), tmp_path / "seq2.parquet")
     assert (tmp_path / "seq.parquet").read_bytes() == (tmp_path / "seq2.parquet").read_bytes()
 
 

@@ -8,7 +8,6 @@ import html
 import re
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from pipeline import figures, report

@@ -155,7 +155,7 @@ def test_grid_cells_select_and_table_end_to_end(tmp_path: Path, seed: int) -> No
     selection = run_select(cells, tmp_path / "models" / "4HMMs", per_column=True)
     chosen = json.loads(selection.read_text())["selected"]
     assert set(chosen) == {"rotation", "translation"}
-    for mode, entry in chosen.items():
+    for mode in chosen:
         installed = read_model(tmp_path / "models" / "4HMMs" / mode / "translation.json")
         assert installed.conditions == (mode,) and installed.n_states == chosen[mode]["n_states"]
 

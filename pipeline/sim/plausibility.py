@@ -132,7 +132,7 @@ def format_plausibility(result: dict) -> str:
     for key, (m, s) in result["run_times"].items():
         lines.append(f"| {names[key]} ({key}) | {m:.2f} ± {s:.2f} | {', '.join(map(str, THESIS_RUN_TIMES[names[key]]))} "
                      f"| {result['end_reasons'][key]} |")
-    lines += ["", f"| training campaign | sqrt(fx²+fy²) μ ± σ (N), moving ticks | thesis μ, σ |", "| --- | --- | --- |"]
+    lines += ["", "| training campaign | sqrt(fx²+fy²) μ ± σ (N), moving ticks | thesis μ, σ |", "| --- | --- | --- |"]
     for campaign, (m, s) in result["force_magnitude"].items():
         lines.append(f"| {campaign} | {m:.2f} ± {s:.2f} | {THESIS_FORCE[0]}, {THESIS_FORCE[1]} |")
     return "\n".join(lines)
