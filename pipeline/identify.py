@@ -793,7 +793,7 @@ def run(frames_path: str | Path, out_json: str | Path, table_stem: str | Path | 
     to compare (the workflow's ``sim:`` config); default: the identified values put into SimConfig().
     """
     from .fileio import read_parquet
-    from .model_file import write_bytes_atomic
+    from .atomic import write_bytes_atomic
     from .tables import write_table
 
     frames, metadata = read_parquet(frames_path, {c: () for c in REQUIRED_COLUMNS})

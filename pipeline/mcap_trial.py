@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import io
 import json
-import os
 import struct
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -28,6 +27,7 @@ from mcap_ros2._dynamic import serialize_dynamic
 from mcap_ros2.decoder import DecoderFactory
 
 from . import __version__
+from .atomic import atomic_path
 from .errors import TrialFormatError
 from .trial import (
     DEFAULT_TOPICS,
@@ -227,31 +227,23 @@ def write_trial(path: str | Path, trial: TrialData, topics: dict[str, str] | Non
                 compression: CompressionType = CompressionType.ZSTD) -> None:
     """Write ``trial`` to ``path`` atomically (temporary file in the same folder, then rename)."""
     topics = {**DEFAULT_TOPICS, **(topics or {})}
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        with open(tmp, "wb") as stream:
-            writer = TrialWriter(stream, topics, compression)
-            writer.write_metadata("trial", dict(trial.metadata))
-            _write_stamped(writer, topics["wrench"], ROLE_TYPES["wrench"], trial.wrench)
-            _write_stamped(writer, topics["pose"], ROLE_TYPES["pose"], trial.pose)
-            for role, series in (("human_wrench", trial.human_wrench), ("object_pose", trial.object_pose)):
-                if series is not None:
-                    _write_stamped(writer, topics[role], ROLE_TYPES[role], series)
-            labels = [(topics["mode"], trial.mode), (topics["intent"], trial.intent)]
-            labels += [(_labels_topic(topics, name), s) for name, s in sorted(trial.predicted.items())]
-            for topic, series in labels:
-                if series is not None:
-                    for seq, (t, value) in enumerate(zip(series.t_ns.tolist(), series.values)):
-                        writer.write_dict(topic, "std_msgs/msg/String", t, {"data": value}, seq)
-            if trial.joints is not None:
-                _write_joints(writer, topics["joints"], trial.joints)
-            writer.finish()
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    with atomic_path(path) as tmp, open(tmp, "wb") as stream:
+        writer = TrialWriter(stream, topics, compression)
+        writer.write_metadata("trial", dict(trial.metadata))
+        _write_stamped(writer, topics["wrench"], ROLE_TYPES["wrench"], trial.wrench)
+        _write_stamped(writer, topics["pose"], ROLE_TYPES["pose"], trial.pose)
+        for role, series in (("human_wrench", trial.human_wrench), ("object_pose", trial.object_pose)):
+            if series is not None:
+                _write_stamped(writer, topics[role], ROLE_TYPES[role], series)
+        labels = [(topics["mode"], trial.mode), (topics["intent"], trial.intent)]
+        labels += [(_labels_topic(topics, name), s) for name, s in sorted(trial.predicted.items())]
+        for topic, series in labels:
+            if series is not None:
+                for seq, (t, value) in enumerate(zip(series.t_ns.tolist(), series.values)):
+                    writer.write_dict(topic, "std_msgs/msg/String", t, {"data": value}, seq)
+        if trial.joints is not None:
+            _write_joints(writer, topics["joints"], trial.joints)
+        writer.finish()
 
 
 def _write_stamped(writer: TrialWriter, topic: str, msg_type: str, series) -> None:

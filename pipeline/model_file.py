@@ -23,14 +23,13 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
 
+from pipeline.atomic import write_bytes_atomic
 from pipeline.errors import ModelFileError
 
 FORMAT = "pipeline.hmm/1"
@@ -298,26 +297,6 @@ def array_sha256(array: np.ndarray) -> str:
     digest = hashlib.sha256(repr(tuple(data.shape)).encode("ascii"))
     digest.update(data.tobytes())
     return digest.hexdigest()
-
-
-def write_bytes_atomic(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` via a temporary file in the same folder and a rename.
-
-    A reader never sees a half-written file, and a failure leaves no partial output.
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-        os.replace(tmp_name, path)
-    except BaseException:
-        try:
-            os.unlink(tmp_name)
-        except FileNotFoundError:
-            pass
-        raise
 
 
 def model_to_bytes(model: HmmModel) -> bytes:

@@ -15,7 +15,7 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from pipeline.model_file import write_bytes_atomic
+from .atomic import write_bytes_atomic
 
 _LATEX_SPECIAL = {
     "\\": r"\textbackslash{}",
