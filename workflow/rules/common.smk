@@ -145,6 +145,11 @@ def kuka2016_products():
             + ["reports/rerun/kuka2016", "processed/kuka2016/frames.parquet"])
 
 
+def rerun_dirs():
+    """One folder of recordings per (campaign, method): closed-loop trials and the fixed-mode replays."""
+    return [f"reports/rerun/{c}/{m}" for c in EVAL_CAMPAIGNS + FIXED_CAMPAIGNS for m in METHODS]
+
+
 def config_json():
     return json.dumps(config, sort_keys=True, default=str)
 
@@ -153,7 +158,7 @@ def all_targets():
     targets = ["processed/sim/sequences.parquet"]
     targets += grid_targets("sim", [4, 8, 12])
     targets += eval_table_files()
-    targets += [f"reports/rerun/{c}/{m}" for c in EVAL_CAMPAIGNS for m in METHODS]
+    targets += rerun_dirs()
     targets += figure_files() + ["reports/report.html"]
     if kuka2016_enabled():
         targets += ["processed/kuka2016/frames.parquet", "processed/kuka2016/sequences.parquet"]

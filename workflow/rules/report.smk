@@ -22,6 +22,27 @@ rule record_closed_loop:
         " --method {wildcards.method} --out-dir {output:q} > {log:q} 2>&1"
 
 
+rule record_fixed:
+    input:
+        mcaps="raw/sim/{campaign}",
+        frames="processed/sim/{campaign}/frames.parquet",
+        predictions="processed/eval/fixed/{campaign}.parquet",
+    output:
+        directory("reports/rerun/{campaign}/{method}"),
+    log:
+        "logs/report/rerun_{campaign}_{method}.log",
+    wildcard_constraints:
+        campaign="fast_rotation|slow_translation",
+        method="|".join(METHODS),
+    params:
+        version=PIPELINE_VERSION,
+    conda:
+        ENV
+    shell:
+        "pipeline record --mcap-dir {input.mcaps:q} --frames {input.frames:q} --predictions {input.predictions:q}"
+        " --method {wildcards.method} --out-dir {output:q} > {log:q} 2>&1"
+
+
 rule record_kuka2016:
     input:
         mcaps="raw/kuka2016/datarecord.mcap",
@@ -82,7 +103,7 @@ rule write_report:
     input:
         tables=eval_table_files() + grid_targets("sim", [4, 8, 12]),
         figures=figure_files(),
-        rerun=[f"reports/rerun/{c}/{m}" for c in EVAL_CAMPAIGNS for m in METHODS],
+        rerun=rerun_dirs(),
         kuka2016=kuka2016_products(),
     output:
         report("reports/report.html", category="Report", caption="../report/report.rst"),
