@@ -69,6 +69,12 @@ class Calibration:
         return Calibration({a: float(offsets.get(a, 0.0)) for a in AXES}, ty, _get(d, "joint7_name", where, str, "J7"))
 
 
+# Keys a dataset section may hold (the schema documents each); the workflow-only ones are read by
+# the Snakefile (which files to import, which campaigns to segment), not by the stage code.
+DATASET_KEYS = frozenset({"topics", "calibration", "max_gap_ms", "tick_ms", "frame", "path", "sequences",
+                          "test_sequences", "datarecord", "training_campaigns"})
+
+
 @dataclass(frozen=True)
 class DatasetConfig:
     """One entry of ``datasets:`` as the ingest and importers need it."""
@@ -88,6 +94,9 @@ class DatasetConfig:
         where = f"datasets.{name}"
         if not isinstance(d, dict):
             raise ConfigError("config", where, f"expected a mapping, got {d!r}")
+        unknown = set(d) - DATASET_KEYS
+        if unknown:
+            raise ConfigError("config", f"{where}.{sorted(unknown)[0]}", f"unknown key (expected one of {sorted(DATASET_KEYS)})")
         topics = _get(d, "topics", where, dict, {})
         unknown = set(topics) - set(DEFAULT_TOPICS)
         if unknown:

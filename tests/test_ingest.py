@@ -130,3 +130,10 @@ def test_other_flange_frames_are_turned_into_the_contract_frame():
     assert back.select("fx", "fy", "fz", "tx", "ty", "tz").row(0) == (-1.0, 2.0, -3.0, -1.0, 2.0, -3.0)
     # The flange x axis turns round: yaw gains π (wrapped to (-π, π]).
     assert back["yaw"][0] == pytest.approx(np.pi) and down["yaw"][0] == pytest.approx(0.0)
+
+
+def test_dataset_config_refuses_unknown_keys():
+    from pipeline.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"datasets.test.max_gap: unknown key"):
+        DatasetConfig.from_dict("test", {"max_gap": 200})
