@@ -22,7 +22,9 @@ RECORDED_COLUMN = {"SwitchFunc": "predicted_switchfunc", "2HMMs_OnlyImp": "predi
 
 
 def _recorded(trial: pl.DataFrame, method: str) -> pl.Series:
-    for column in (RECORDED_COLUMN.get(method), "predicted"):
+    # A closed-loop trial holds the method's own decisions under its name; a recording from
+    # elsewhere (kuka2016) holds those of its online recognizers.
+    for column in (f"predicted_{method}", RECORDED_COLUMN.get(method), "predicted"):
         if column and column in trial.columns:
             return trial[column].cast(pl.String).alias("recorded")
     return pl.Series("recorded", [None] * trial.height, dtype=pl.String)

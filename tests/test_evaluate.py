@@ -56,6 +56,7 @@ def test_closed_loop_trial_end_to_end(tmp_path, rng, seed, method):
                              [load_recognizer(method, models if method != "SwitchFunc" else None, rec_cfg, switchfunc)])
     # The recognizer in the loop (streaming, on raw samples calibrated by the hook) and the
     # offline replay (batch, on the ingested frames) must decide the same at every tick.
+    assert predictions["recorded"].null_count() == 0
     assert (predictions["predicted"] == predictions["recorded"]).all()
     assert (predictions["predicted"] == frames["mode"].cast(pl.String)).all()
     # (With these crude models the person may give up before the rotation part: that is physics.)

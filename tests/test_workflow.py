@@ -103,6 +103,7 @@ def test_small_config_end_to_end_is_byte_identical(tmp_path):
     # In the loop the recognizer decided on raw samples; replayed offline it must decide the same.
     for path in work.glob("processed/eval/closed_loop/*/*.parquet"):
         predictions = pl.read_parquet(path)
+        assert predictions["recorded"].null_count() == 0, path
         assert (predictions["predicted"] == predictions["recorded"]).all(), path
     assert first.keys() == second.keys()
     differ = [name for name in first if first[name] != second[name]]
