@@ -41,7 +41,8 @@ def _get(section: dict, key: str, where: str, kind=None, default=...):
             raise ConfigError("config", f"{where}.{key}", "required key missing")
         return default
     value = section[key]
-    if kind is not None and not isinstance(value, kind) or isinstance(value, bool) and kind in (int, float, (int, float)):
+    # bool is an int subclass in Python, but `true` is never a valid number here.
+    if kind is not None and (not isinstance(value, kind) or (isinstance(value, bool) and kind is not bool)):
         raise ConfigError("config", f"{where}.{key}", f"expected {getattr(kind, '__name__', kind)}, got {value!r}")
     return value
 

@@ -155,10 +155,16 @@ def resample(trial: TrialData, cfg: DatasetConfig, source: Path | str = "<memory
 
 def ingest(paths: Sequence[Path], cfg: DatasetConfig) -> pl.DataFrame:
     """Every trial of ``paths`` resampled and stacked (trials in the order given)."""
-    frames = []
+    frames, seen = [], {}
     for path in paths:
         trial = read_trial(path, cfg.topics, required=("wrench", "pose"))
-        frames.append(resample(trial, cfg, path))
+        frame = resample(trial, cfg, path)
+        trial_id = frame["trial_id"][0]
+        if trial_id in seen:
+            # Two files of one trial would interleave their ticks in every later stage.
+            raise TrialFormatError(path, "metadata trial_id", f"expected a unique trial id, {trial_id!r} is also in {seen[trial_id]}")
+        seen[trial_id] = path
+        frames.append(frame)
     if not frames:
         raise TrialFormatError("ingest", "inputs", "expected at least one MCAP trial, got none")
     return pl.concat(frames, how="diagonal_relaxed")

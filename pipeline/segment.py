@@ -100,9 +100,13 @@ def sequence_metadata(cfg: SegmentConfig, sources: dict[str, str], extra: dict |
 
 def run(inputs: Sequence[str | Path], output: str | Path, cfg: SegmentConfig) -> pl.DataFrame:
     """Read frames files, cut and split sequences, write ``sequences.parquet``."""
-    frames = []
+    frames, seen = [], {}
     for path in inputs:
         frame, _ = read_parquet(path, {c: () for c in ("trial_id", "tick", "intent", "mode", *cfg.features)})
+        for trial_id in frame["trial_id"].unique().to_list():
+            if trial_id in seen:
+                raise TrialFormatError(path, "trial_id", f"expected trial ids unique across inputs, {trial_id!r} is also in {seen[trial_id]}")
+            seen[trial_id] = path
         frames.append(frame.select("trial_id", "tick", pl.col("intent").cast(pl.String), pl.col("mode").cast(pl.String), *cfg.features))
     if not frames:
         raise TrialFormatError("segment", "inputs", "expected at least one frames file")

@@ -137,3 +137,12 @@ def test_dataset_config_refuses_unknown_keys():
 
     with pytest.raises(ConfigError, match=r"datasets.test.max_gap: unknown key"):
         DatasetConfig.from_dict("test", {"max_gap": 200})
+
+
+def test_two_files_of_one_trial_are_refused(tmp_path):
+    t = np.arange(0, 500, 10) * MS
+    for name in ("a.mcap", "b.mcap"):
+        write_trial(tmp_path / name, make_trial(t, trial_id="same"))
+    with pytest.raises(TrialFormatError, match="b.mcap: metadata trial_id: expected a unique trial id"):
+        run([tmp_path / "a.mcap", tmp_path / "b.mcap"], tmp_path / "frames.parquet", _cfg())
+    assert not (tmp_path / "frames.parquet").exists()
