@@ -832,25 +832,3 @@ def run(frames_path: str | Path, out_json: str | Path, table_stem: str | Path | 
         write_table(comparison_table(ident, check, hash_for_table), table_stem)
     write_bytes_atomic(Path(out_json), text.encode("utf-8"))
     return document
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m pipeline.identify FRAMES OUT_JSON [TABLE_STEM] [--no-sim]`` (until a CLI verb exists)."""
-    import argparse
-
-    parser = argparse.ArgumentParser(prog="python -m pipeline.identify", description=main.__doc__)
-    parser.add_argument("frames")
-    parser.add_argument("out_json")
-    parser.add_argument("table_stem", nargs="?")
-    parser.add_argument("--no-sim", action="store_true")
-    parser.add_argument("--seed", type=int, default=2016)
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    document = run(args.frames, args.out_json, args.table_stem, not args.no_sim, args.seed)
-    print(json.dumps({"proposed_sim_config": document["proposed_sim_config"], "sources": document["sources"],
-                      "log_sha256": document["log_sha256"]}, indent=2))
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
