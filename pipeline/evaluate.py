@@ -137,7 +137,7 @@ def trial_metrics_table(predictions: pl.DataFrame, frames: pl.DataFrame, hold_s:
 
 
 def read_frames(paths) -> pl.DataFrame:
-    frames = [read_parquet(p, {c: () for c in ("trial_id", "tick", "t_s", *AXES, "intent")})[0] for p in paths]
+    frames = [read_parquet(p, ("trial_id", "tick", "t_s", *AXES, "intent"))[0] for p in paths]
     return pl.concat([f.with_columns(pl.col("intent").cast(pl.String), pl.col("mode").cast(pl.String)) for f in frames],
                      how="diagonal_relaxed")
 
@@ -191,7 +191,7 @@ def run_evaluate(predictions_paths, frames_paths, out_metrics: str | Path, out_l
     from .recognizers import METHODS
     from .stats import pairwise_welch
 
-    predictions = pl.concat([read_parquet(p, {"method": (), "trial_id": (), "tick": (), "predicted": (), "truth": ()})[0]
+    predictions = pl.concat([read_parquet(p, ("method", "trial_id", "tick", "predicted", "truth"))[0]
                              for p in predictions_paths])
     frames = read_frames(frames_paths)
     metrics, latencies = trial_metrics_table(predictions, frames, hold_s)

@@ -630,7 +630,7 @@ def representative_trial(metrics: pl.DataFrame, *, task: str, speed: str | None,
 def _read_all(paths: Sequence[Path], what: str, required: Sequence[str]) -> pl.DataFrame:
     frames = []
     for path in paths:
-        frame, _ = read_parquet(path, {column: () for column in required})
+        frame, _ = read_parquet(path, required)
         frames.append(_as_text(frame, "intent", "mode", "predicted", "truth", "method", "task", "speed", "trial_id"))
     if not frames:
         raise PipelineError(what, "", "expected at least one Parquet file, got none")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Iterable
 from pathlib import Path
 
 import polars as pl
@@ -38,8 +39,8 @@ def write_parquet(frame: pl.DataFrame, path: str | Path, metadata: dict[str, obj
         pq.write_table(table, tmp, compression="zstd")
 
 
-def read_parquet(path: str | Path, required: dict[str, tuple[type, ...]] | None = None) -> tuple[pl.DataFrame, dict[str, str]]:
-    """Read a Parquet file and its key-value metadata; check that ``required`` columns exist with a dtype class."""
+def read_parquet(path: str | Path, required: Iterable[str] = ()) -> tuple[pl.DataFrame, dict[str, str]]:
+    """Read a Parquet file and its key-value metadata; refuse it if a ``required`` column is missing."""
     path = Path(path)
     try:
         table = pq.read_table(path)
@@ -47,9 +48,7 @@ def read_parquet(path: str | Path, required: dict[str, tuple[type, ...]] | None 
         raise TrialFormatError(path, "", f"expected a Parquet file ({type(exc).__name__}: {exc})") from None
     metadata = {k.decode(): v.decode() for k, v in (table.schema.metadata or {}).items() if k != b"ARROW:schema"}
     frame = pl.from_arrow(table)
-    for column, kinds in (required or {}).items():
+    for column in required:
         if column not in frame.columns:
             raise TrialFormatError(path, column, "required column missing")
-        if kinds and not isinstance(frame.schema[column], kinds):
-            raise TrialFormatError(path, column, f"expected a column of type {[k.__name__ for k in kinds]}, got {frame.schema[column]}")
     return frame, metadata

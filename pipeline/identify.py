@@ -796,7 +796,7 @@ def run(frames_path: str | Path, out_json: str | Path, table_stem: str | Path | 
     from .atomic import write_bytes_atomic
     from .tables import write_table
 
-    frames, metadata = read_parquet(frames_path, {c: () for c in REQUIRED_COLUMNS})
+    frames, metadata = read_parquet(frames_path, REQUIRED_COLUMNS)
     try:
         sources = json.loads(metadata.get("sources", "{}"))
     except json.JSONDecodeError:

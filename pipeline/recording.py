@@ -435,16 +435,10 @@ def run(mcap_paths: Sequence[str | Path], frames_path: str | Path, predictions_p
     """
     from .fileio import read_parquet, sha256_file
 
-    frames_all, _ = read_parquet(frames_path)
-    for column in FRAMES_REQUIRED:
-        if column not in frames_all.columns:
-            raise TrialFormatError(frames_path, column, "required column missing (frames contract)")
+    frames_all, _ = read_parquet(frames_path, FRAMES_REQUIRED)
     predictions_all = None
     if predictions_path is not None:
-        predictions_all, _ = read_parquet(predictions_path)
-        for column in PREDICTIONS_REQUIRED:
-            if column not in predictions_all.columns:
-                raise TrialFormatError(predictions_path, column, "required column missing (predictions contract)")
+        predictions_all, _ = read_parquet(predictions_path, PREDICTIONS_REQUIRED)
         if method is None:
             raise TrialFormatError(predictions_path, "method", "expected --method with a predictions file, got none")
         predictions_all = predictions_all.filter(pl.col("method").cast(pl.String) == method)

@@ -102,7 +102,7 @@ def run(inputs: Sequence[str | Path], output: str | Path, cfg: SegmentConfig) ->
     """Read frames files, cut and split sequences, write ``sequences.parquet``."""
     frames, seen = [], {}
     for path in inputs:
-        frame, _ = read_parquet(path, {c: () for c in ("trial_id", "tick", "intent", "mode", *cfg.features)})
+        frame, _ = read_parquet(path, ("trial_id", "tick", "intent", "mode", *cfg.features))
         for trial_id in frame["trial_id"].unique().to_list():
             if trial_id in seen:
                 raise TrialFormatError(path, "trial_id", f"expected trial ids unique across inputs, {trial_id!r} is also in {seen[trial_id]}")
