@@ -298,10 +298,15 @@ def test_mode_changes_physics_only(perfect, seed):
     wrong = simulate_trial(spec, cfg, seed, fixed_mode("rotation"))
     assert right.metadata["end_reason"] == "path_done" and wrong.metadata["end_reason"] == "patience"
     assert abs(right.pose.position[-1, 1] - right.pose.position[0, 1]) > 0.5
-    # held in rotation mode, R cannot go sideways (Fy := 0); the board turns instead, and the
-    # pull along the board still moves R along it (Fx is not masked in rotation mode)
-    assert np.abs(wrong.pose.position[:, 1] - wrong.pose.position[0, 1]).max() < 0.02
-    assert np.abs(wrong.pose.yaw()).max() > 0.1
+    # held in rotation mode, R cannot go sideways to the board (Fy := 0); the board turns instead,
+    # and the push along the board still moves R along it (Fx is not masked in rotation mode)
+    position, yaw = wrong.pose.position[:, :2], wrong.pose.yaw()
+    step, mid_yaw = np.diff(position, axis=0), 0.5 * (yaw[1:] + yaw[:-1])
+    sideways = -step[:, 0] * np.sin(mid_yaw) + step[:, 1] * np.cos(mid_yaw)
+    along = step[:, 0] * np.cos(mid_yaw) + step[:, 1] * np.sin(mid_yaw)
+    assert np.abs(sideways).sum() < 0.02 * np.abs(along).sum() + 1e-3
+    assert np.abs(yaw).max() > 0.1
+    assert np.abs(position[:, 1] - position[0, 1]).max() < 0.5 * abs(right.pose.position[-1, 1] - right.pose.position[0, 1])
     # the person's plan does not depend on the mode: the attempt starts at the same time
     assert right.intent.t_ns[1] == wrong.intent.t_ns[1]
 

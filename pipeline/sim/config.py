@@ -124,14 +124,12 @@ class PersonConfig:
     wrist_damping_nm_s_rad: float = 0.3
     wrist_max_nm: Range = (1.0, 3.0)  # one-handed grasp: little torque
     delay_s: Range = (0.10, 0.20)  # visual perception delay
-    tolerance_m: Range = (0.02, 0.04)  # board error the person ignores
-    stall_extra_m: Range = (0.05, 0.10)  # error beyond tolerance at which progress stops
-    # How the person judges the board against the intention, per intent: error = wp · |ΔH| +
-    # wo · L · |Δyaw| (m). The hand feels and sees where the end H is; the angle counts less,
-    # and less when rotating (where the robot's grip drifting sideways tilts the board in a way
-    # the hand cannot wait out) than when translating, where keeping the angle is the task.
-    rotation_error_weights: tuple[float, float] = (1.0, 0.3)  # (wp, wo)
-    translation_error_weights: tuple[float, float] = (1.0, 0.5)
+    # The person judges progress along the path (m of H travel: the grip's displacement on a
+    # translation, lever × turn on a rotation) against the intention's, seen with the delay.
+    tolerance_m: Range = (0.02, 0.04)  # lag behind the intention the person ignores
+    stall_extra_m: Range = (0.05, 0.10)  # lag beyond tolerance at which the intention stops
+    # A translation keeps the board's angle: this much of lever × |turn| counts against its progress.
+    translation_yaw_weight: float = 0.5
     patience_s: Range = (2.5, 4.0)  # accumulated waiting before giving up an attempt
     weight_share: Range = (0.3, 0.6)  # share of the board's weight the hand carries
     tremor_hz: Range = (8.0, 12.0)

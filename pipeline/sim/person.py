@@ -6,8 +6,9 @@ A model, not a script of forces (issue 3, item 4):
   small saturated torque towards the intended orientation, and the hand carries a share of
   the board's weight;
 - the person sees the board with a delay and waits for it: the equilibrium point advances
-  more slowly, then stops, as the perceived board falls behind the intention; the waiting
-  accumulates and an attempt is given up when it exceeds the subject's patience;
+  more slowly, then stops, as the perceived board's progress along the path (the grip's
+  displacement on a translation, the board's turn on a rotation) falls behind the intention's;
+  the waiting accumulates and an attempt is given up when it exceeds the subject's patience;
 - physiological tremor (8–12 Hz narrow-band noise), growing with the hand force.
 The person never sees labels or the robot's mode: only the board's pose.
 """
@@ -51,8 +52,7 @@ class Subject:
     delay: float
     tolerance: float
     stall_extra: float
-    rotation_error_weights: tuple[float, float]
-    translation_error_weights: tuple[float, float]
+    translation_yaw_weight: float
     patience: float
     weight_share: float
     tremor_hz: float
@@ -80,8 +80,7 @@ def draw_subject(subject_id: str, seed: int, cfg: PersonConfig) -> Subject:
         delay=u(cfg.delay_s),
         tolerance=u(cfg.tolerance_m),
         stall_extra=u(cfg.stall_extra_m),
-        rotation_error_weights=cfg.rotation_error_weights,
-        translation_error_weights=cfg.translation_error_weights,
+        translation_yaw_weight=cfg.translation_yaw_weight,
         patience=u(cfg.patience_s),
         weight_share=u(cfg.weight_share),
         tremor_hz=u(cfg.tremor_hz),
@@ -178,6 +177,29 @@ class IntendedPath:
             yaw = yaw + f * amount
         return r_x + lever * math.cos(yaw), r_y + lever * math.sin(yaw), yaw, kind
 
+    def progress(self, r_x: float, r_y: float, yaw: float, arc: float, yaw_weight: float = 0.0) -> float:
+        """How far (m of H travel) the board at grip ``(r_x, r_y)``, ``yaw`` has come along the path.
+
+        Each segment counts what the board did of that segment's own motion: a translation the
+        grip R's displacement along the segment's direction, a rotation the turn of the board
+        (times the lever). Only segments up to the one holding ``arc`` (the intention's own
+        progress) count, each clamped to its length: a board that turned while the person meant
+        to translate has not progressed, however close the hand is to its target. A translation
+        keeps the board's angle: ``yaw_weight`` · lever · |turn| is taken off what it did.
+        """
+        done = 0.0
+        for kind, start, length, p_x, p_y, p_yaw, amount in self.pieces:
+            if start > arc:
+                break
+            sign = 1.0 if amount >= 0 else -1.0
+            if kind == "translation":
+                along = sign * (-(r_x - p_x) * math.sin(p_yaw) + (r_y - p_y) * math.cos(p_yaw))
+                along -= yaw_weight * self.lever * abs(yaw - p_yaw)
+            else:
+                along = sign * (yaw - p_yaw) * self.lever
+            done += 0.0 if along < 0.0 else (length if along > length else along)
+        return done
+
 
 def plan_path(attempt: Attempt, r_x: float, r_y: float, yaw: float, protocol: ProtocolConfig,
               lever: float, speed_factor: float) -> IntendedPath:
@@ -228,8 +250,7 @@ class Person:
         # what the person saw delay_steps ago: a ring of board states and intentions
         self._ring: list[tuple | None] = [None] * max(1, round(subject.delay / dt))
         self._slot = 0
-        self._weights_rot = subject.rotation_error_weights
-        self._weights_tra = subject.translation_error_weights
+        self._yaw_weight = subject.translation_yaw_weight
         self._tolerance, self._stall, self._patience = subject.tolerance, subject.stall_extra, subject.patience
         self._k, self._c, self._fmax = subject.stiffness, subject.damping, subject.max_force
         self._kw, self._cw, self._tmax = subject.wrist_stiffness, subject.wrist_damping, subject.wrist_max
@@ -261,7 +282,8 @@ class Person:
         scale = self.subject.left_hand_scale if attempt.hand == "left" else 1.0
         self._k, self._c = self.subject.stiffness * scale, self.subject.damping * scale
         self._u = 0.0
-        self._waited = 0.0
+        self._stalled = 0.0  # time since the board last came a tolerance further along the path
+        self._mark = 0.0
         self._settle = 0.0
         self.phase = "move"
 
@@ -290,6 +312,7 @@ class Person:
             self._hold = (hx, hy, yaw)
         intent = "rest"
         moving = False
+        intended_arc = None
         if self.phase == "rest":
             target = self._hold
             self._rest_left -= dt
@@ -302,33 +325,53 @@ class Person:
                     target = self._path.at(0.0)[:3]
         else:
             path = self._path
-            # compare the board as seen now (delayed) with the intention of that moment
+            # compare how far the board, as seen now (delayed), had come along the path with how
+            # far the intention of that moment had: the person slows and stops when the board
+            # falls behind; an off-path board that still progresses (R drifting while the board
+            # turns, a board turned while it translates) is corrected by the hand, not waited for
             seen = self._ring[self._slot]
             rate = 1.0
-            if seen is not None:
-                wp, wo = self._weights_rot if seen[6] == "rotation" else self._weights_tra
-                error = wp * math.hypot(seen[0] - seen[3], seen[1] - seen[4]) + wo * L * abs(seen[2] - seen[5])
-                rate = 1.0 - (error - self._tolerance) / self._stall
+            self._stalled += dt
+            if seen is not None and seen[3] is not None:
+                progress = path.progress(seen[0], seen[1], seen[2], seen[3], self._yaw_weight)
+                lag = seen[3] - progress
+                rate = 1.0 - (lag - self._tolerance) / self._stall
                 rate = 0.0 if rate < 0.0 else (1.0 if rate > 1.0 else rate)
-            self._waited += (1.0 - rate) * dt
+                # patience runs while the board does not get on: it restarts whenever the board
+                # has come a tolerance further along the path, however slowly it moves
+                if progress >= self._mark + self._tolerance:
+                    self._mark, self._stalled = progress, 0.0
             u = self._u + rate * dt
             done = u >= path.duration
             if done:
                 u = path.duration
                 self._settle += dt
             self._u = u
-            tx, ty, tyaw, intent = path.at(min_jerk(u / path.duration))
+            s_path = min_jerk(u / path.duration)
+            intended_arc = s_path * path.total
+            tx, ty, tyaw, intent = path.at(s_path)
+            if seen is not None:
+                # The hand aims at what the person wants of the robot's grip R, as seen: on a
+                # rotation, the board turned about R where it is (not round a centre R has left);
+                # on a translation, R carried to its intended place with the board as it is
+                # turned (keeping the angle is the weak wrist's job). A turn cannot stand in for a
+                # translation, nor a slide for a turn; in impedance mode both come together (the
+                # Arai effect).
+                if intent == "rotation":
+                    tx, ty = seen[0] + L * math.cos(tyaw), seen[1] + L * math.sin(tyaw)
+                else:
+                    tx, ty = tx - L * math.cos(tyaw) + L * math.cos(seen[2]), ty - L * math.sin(tyaw) + L * math.sin(seen[2])
             target = (tx, ty, tyaw)
             moving = True
             if done and (rate >= 1.0 or self._settle >= self.protocol.done_settle_s):
                 self._end_attempt("path_done", target)
-            elif self._waited >= self._patience:
+            elif not done and self._stalled >= self._patience:  # at the end: settle, not patience
                 self._end_attempt("patience", (hx, hy, yaw))  # gives up: holds where the board is
                 target, moving = self._hold, False
         # the equilibrium point's velocity: along the path only (no jump at a phase change)
         prev = self._prev_target if (moving and self._prev_target is not None) else target
         self._prev_target = target if moving else None
-        self._ring[self._slot] = (hx, hy, yaw, target[0], target[1], target[2], intent)
+        self._ring[self._slot] = (x, y, yaw, intended_arc)
         self._slot = (self._slot + 1) % len(self._ring)
         inv = 1.0 / dt
         hvx, hvy = vx - L * sy * wz, vy + L * cy * wz
