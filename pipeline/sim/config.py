@@ -124,13 +124,14 @@ class PersonConfig:
     wrist_damping_nm_s_rad: float = 0.3
     wrist_max_nm: Range = (1.0, 3.0)  # one-handed grasp: little torque
     delay_s: Range = (0.10, 0.20)  # visual perception delay
-    # The person judges progress along the path (m of H travel: the grip's displacement on a
-    # translation, lever × turn on a rotation) against the intention's, seen with the delay.
-    tolerance_m: Range = (0.02, 0.04)  # lag behind the intention the person ignores
-    stall_extra_m: Range = (0.05, 0.10)  # lag beyond tolerance at which the intention stops
+    # Seen with the delay: the hand's stretch ahead of the board end H slows the intention
+    # (waiting); progress along the path (m of H travel: the grip's displacement on a
+    # translation, lever × turn on a rotation) restarts the patience when it grows by a tolerance.
+    tolerance_m: Range = (0.02, 0.04)  # stretch the person ignores; progress that counts
+    stall_extra_m: Range = (0.05, 0.10)  # stretch beyond tolerance at which the intention stops
     # A translation keeps the board's angle: this much of lever × |turn| counts against its progress.
     translation_yaw_weight: float = 0.5
-    patience_s: Range = (2.5, 4.0)  # accumulated waiting before giving up an attempt
+    patience_s: Range = (2.5, 4.0)  # time without progress along the path before giving up an attempt
     weight_share: Range = (0.3, 0.6)  # share of the board's weight the hand carries
     tremor_hz: Range = (8.0, 12.0)
     tremor_base_n: Range = (0.05, 0.15)

@@ -6,9 +6,9 @@ A model, not a script of forces (issue 3, item 4):
   small saturated torque towards the intended orientation, and the hand carries a share of
   the board's weight;
 - the person sees the board with a delay and waits for it: the equilibrium point advances
-  more slowly, then stops, as the perceived board's progress along the path (the grip's
-  displacement on a translation, the board's turn on a rotation) falls behind the intention's;
-  the waiting accumulates and an attempt is given up when it exceeds the subject's patience;
+  more slowly, then stops, as the hand is stretched ahead of the perceived board end H; an
+  attempt is given up when the board has not got on along the path (the grip's displacement on
+  a translation, the board's turn on a rotation) for the subject's patience;
 - physiological tremor (8–12 Hz narrow-band noise), growing with the hand force.
 The person never sees labels or the robot's mode: only the board's pose.
 """
@@ -177,6 +177,14 @@ class IntendedPath:
             yaw = yaw + f * amount
         return r_x + lever * math.cos(yaw), r_y + lever * math.sin(yaw), yaw, kind
 
+    def recenter(self, arc: float, r_x: float, r_y: float) -> None:
+        """Move the segment holding ``arc`` and every later one so that it starts with the grip at ``(r_x, r_y)``."""
+        for i, (_, start, length, p_x, p_y, *_rest) in enumerate(self.pieces):
+            if start + length >= arc:
+                dx, dy = r_x - p_x, r_y - p_y
+                self.pieces[i:] = [(k, a, n, x + dx, y + dy, w, m) for k, a, n, x, y, w, m in self.pieces[i:]]
+                break
+
     def progress(self, r_x: float, r_y: float, yaw: float, arc: float, yaw_weight: float = 0.0) -> float:
         """How far (m of H travel) the board at grip ``(r_x, r_y)``, ``yaw`` has come along the path.
 
@@ -282,6 +290,7 @@ class Person:
         scale = self.subject.left_hand_scale if attempt.hand == "left" else 1.0
         self._k, self._c = self.subject.stiffness * scale, self.subject.damping * scale
         self._u = 0.0
+        self._segment = None  # intent of the path segment the intention is in
         self._stalled = 0.0  # time since the board last came a tolerance further along the path
         self._mark = 0.0
         self._settle = 0.0
@@ -325,20 +334,21 @@ class Person:
                     target = self._path.at(0.0)[:3]
         else:
             path = self._path
-            # compare how far the board, as seen now (delayed), had come along the path with how
-            # far the intention of that moment had: the person slows and stops when the board
-            # falls behind; an off-path board that still progresses (R drifting while the board
-            # turns, a board turned while it translates) is corrected by the hand, not waited for
+            # Two judgements of the board as seen now (delayed), against the intention of that
+            # moment. Waiting: the person slows and stops while the hand is stretched ahead of
+            # the board's end H (the board resists), instead of tearing at it. Patience: it runs
+            # while the board does not get on along the path (the grip's displacement on a
+            # translation, less any turn; the turn on a rotation) and restarts whenever the board
+            # has come a tolerance further, however slowly; a hand that reaches its target only
+            # because the board turned (or slid) instead gets no further and gives up.
             seen = self._ring[self._slot]
             rate = 1.0
             self._stalled += dt
             if seen is not None and seen[3] is not None:
-                progress = path.progress(seen[0], seen[1], seen[2], seen[3], self._yaw_weight)
-                lag = seen[3] - progress
-                rate = 1.0 - (lag - self._tolerance) / self._stall
+                stretch = math.hypot(seen[6] - seen[4], seen[7] - seen[5])
+                rate = 1.0 - (stretch - self._tolerance) / self._stall
                 rate = 0.0 if rate < 0.0 else (1.0 if rate > 1.0 else rate)
-                # patience runs while the board does not get on: it restarts whenever the board
-                # has come a tolerance further along the path, however slowly it moves
+                progress = path.progress(seen[0], seen[1], seen[2], seen[3], self._yaw_weight)
                 if progress >= self._mark + self._tolerance:
                     self._mark, self._stalled = progress, 0.0
             u = self._u + rate * dt
@@ -350,17 +360,13 @@ class Person:
             s_path = min_jerk(u / path.duration)
             intended_arc = s_path * path.total
             tx, ty, tyaw, intent = path.at(s_path)
-            if seen is not None:
-                # The hand aims at what the person wants of the robot's grip R, as seen: on a
-                # rotation, the board turned about R where it is (not round a centre R has left);
-                # on a translation, R carried to its intended place with the board as it is
-                # turned (keeping the angle is the weak wrist's job). A turn cannot stand in for a
-                # translation, nor a slide for a turn; in impedance mode both come together (the
-                # Arai effect).
-                if intent == "rotation":
-                    tx, ty = seen[0] + L * math.cos(tyaw), seen[1] + L * math.sin(tyaw)
-                else:
-                    tx, ty = tx - L * math.cos(tyaw) + L * math.cos(seen[2]), ty - L * math.sin(tyaw) + L * math.sin(seen[2])
+            if intent != self._segment:
+                if intent == "rotation" and self._segment is not None and seen is not None:
+                    # a rotation that follows a translation turns the board about the grip where
+                    # the person sees it when the rotation begins, not where the plan put it
+                    path.recenter(intended_arc, seen[0], seen[1])
+                    tx, ty, tyaw, intent = path.at(s_path)
+                self._segment = intent
             target = (tx, ty, tyaw)
             moving = True
             if done and (rate >= 1.0 or self._settle >= self.protocol.done_settle_s):
@@ -371,7 +377,7 @@ class Person:
         # the equilibrium point's velocity: along the path only (no jump at a phase change)
         prev = self._prev_target if (moving and self._prev_target is not None) else target
         self._prev_target = target if moving else None
-        self._ring[self._slot] = (x, y, yaw, intended_arc)
+        self._ring[self._slot] = (x, y, yaw, intended_arc, hx, hy, target[0], target[1])
         self._slot = (self._slot + 1) % len(self._ring)
         inv = 1.0 / dt
         hvx, hvy = vx - L * sy * wz, vy + L * cy * wz
