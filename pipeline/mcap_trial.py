@@ -3,7 +3,10 @@
 Layers (like the mcap library): message definitions here → ``write_trial`` / ``read_trial``.
 WrenchStamped and PoseStamped are the bulk of a trial; their CDR payloads have a fixed layout
 after the header's ``frame_id`` string, so they are encoded and decoded in bulk with numpy.
-The few String and JointState messages go through mcap-ros2's own (de)serialiser.
+The few String messages are encoded by mcap-ros2's serialiser, String and JointState messages
+decoded by its decoder. Files are written by :class:`ChunkedWriter`: mcap's record classes, with
+the Message records of a topic built in bulk; its output is byte-for-byte that of
+``mcap.writer.Writer`` (tests/test_mcap_trial.py).
 
 Times: ``log_time`` = ``publish_time`` = header stamp, integer nanoseconds. The reader uses
 ``log_time`` for every topic (String messages have no header).
@@ -17,12 +20,29 @@ from __future__ import annotations
 import io
 import json
 import struct
+import zlib
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from mcap.writer import CompressionType, Writer
+from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
+from mcap.records import (
+    Channel,
+    Chunk,
+    ChunkIndex,
+    DataEnd,
+    Footer,
+    Header,
+    Message,
+    Metadata,
+    MetadataIndex,
+    Schema,
+    Statistics,
+    SummaryOffset,
+)
+from mcap.writer import MCAP0_MAGIC, CompressionType
 from mcap_ros2._dynamic import serialize_dynamic
 from mcap_ros2.decoder import DecoderFactory
 
@@ -173,11 +193,211 @@ def decode_stamped(payloads: list[bytes], width: int, source: str, topic: str) -
     return out
 
 
+def _record(record) -> bytes:
+    """The bytes of one mcap record (``mcap.records``), as mcap's own writer produces them."""
+    builder = RecordBuilder()
+    record.write(builder)
+    return builder.end()
+
+
+class ChunkedWriter:
+    """mcap's :class:`mcap.writer.Writer` for the records a trial uses, with messages added in bulk.
+
+    ``mcap.writer.Writer.add_message`` costs 3–4 µs of Python per message, over a quarter of a
+    simulated trial's cost (about 275 messages per simulated second). This writer
+    builds the Message and MessageIndex records of a whole topic at once with numpy and every
+    other record with mcap's own record classes, and follows ``Writer`` step by step otherwise
+    (``chunk_size``, when a chunk is closed, indexes, statistics, summary, CRCs), so that its
+    files are byte-for-byte those of ``Writer(stream, compression=..., enable_crcs=True)``
+    called message by message (tests/test_mcap_trial.py checks this against mcap's writer).
+    """
+
+    def __init__(self, stream, compression: CompressionType = CompressionType.ZSTD,
+                 chunk_size: int = 1024 * 1024):
+        if compression == CompressionType.ZSTD:
+            import zstandard
+
+            self._compress, self._compression = zstandard.compress, "zstd"
+        elif compression == CompressionType.LZ4:
+            import lz4.frame
+
+            self._compress, self._compression = lz4.frame.compress, "lz4"
+        elif compression == CompressionType.NONE:
+            self._compress, self._compression = None, ""
+        else:
+            raise ValueError(f"unsupported compression {compression!r}")
+        self._wrapped = isinstance(stream, io.RawIOBase)  # as Writer does; flushed by finish()
+        self._stream = io.BufferedWriter(stream) if self._wrapped else stream
+        self._chunk_size = chunk_size
+        self._schemas: list[Schema] = []
+        self._channels: list[Channel] = []
+        self._metadata_indexes: list[MetadataIndex] = []
+        self._chunk_indexes: list[ChunkIndex] = []
+        self._counts: dict[int, int] = {}  # channel id -> messages, in order of first message
+        self._message_count = self._chunk_count = 0
+        self._start_time = self._end_time = 0
+        self._reset_chunk()
+
+    def _reset_chunk(self) -> None:
+        self._parts: list[bytes] = []
+        self._size = 0  # bytes in the chunk so far
+        self._chunk_messages = 0
+        self._chunk_start = self._chunk_end = 0
+        self._index: dict[int, tuple[list[np.ndarray], list[np.ndarray]]] = {}  # channel -> (times, offsets)
+
+    def start(self, profile: str, library: str) -> None:
+        self._stream.write(MCAP0_MAGIC + _record(Header(profile, library)))
+
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        offset = self._stream.tell()
+        raw = _record(Metadata(name=name, metadata=data))
+        self._stream.write(raw)
+        self._metadata_indexes.append(MetadataIndex(offset=offset, length=len(raw), name=name))
+
+    def _add_to_chunk(self, raw: bytes) -> None:
+        self._parts.append(raw)
+        self._size += len(raw)
+        if self._size > self._chunk_size:
+            self._finalize_chunk()
+
+    def register_schema(self, name: str, encoding: str, data: bytes) -> int:
+        schema = Schema(id=len(self._schemas) + 1, data=data, encoding=encoding, name=name)
+        self._schemas.append(schema)
+        self._add_to_chunk(_record(schema))
+        return schema.id
+
+    def register_channel(self, topic: str, message_encoding: str, schema_id: int) -> int:
+        channel = Channel(id=len(self._channels) + 1, topic=topic, message_encoding=message_encoding,
+                          schema_id=schema_id, metadata={})
+        self._channels.append(channel)
+        self._add_to_chunk(_record(channel))
+        return channel.id
+
+    def add_messages(self, channel_id: int, log_time: np.ndarray, payloads: np.ndarray,
+                     sequence: np.ndarray, publish_time: np.ndarray | None = None) -> None:
+        """Add ``len(log_time)`` messages of one channel, in order; ``payloads`` (n, size) uint8 rows."""
+        log_time = np.asarray(log_time, dtype=np.int64)
+        publish_time = log_time if publish_time is None else np.asarray(publish_time, dtype=np.int64)
+        sequence = np.asarray(sequence, dtype=np.int64)
+        n = len(log_time)
+        if payloads.ndim != 2 or payloads.dtype != np.uint8 or len(payloads) != n or len(sequence) != n \
+                or len(publish_time) != n:
+            raise ValueError("add_messages: expected n times, n sequence numbers and (n, size) uint8 payloads")
+        if n == 0:
+            return
+        if log_time.min() < 0 or publish_time.min() < 0 or sequence.min() < 0 or sequence.max() >= 2**32:
+            raise ValueError("add_messages: times must be >= 0 ns and sequence numbers 32-bit unsigned")
+        size = payloads.shape[1]
+        records = np.empty(n, dtype=[("opcode", "u1"), ("length", "<u8"), ("channel_id", "<u2"),
+                                     ("sequence", "<u4"), ("log_time", "<u8"), ("publish_time", "<u8"),
+                                     ("data", "u1", (size,))])
+        records["opcode"] = Opcode.MESSAGE
+        records["length"] = 22 + size
+        records["channel_id"] = channel_id
+        records["sequence"] = sequence
+        records["log_time"] = log_time
+        records["publish_time"] = publish_time
+        records["data"] = payloads
+        raw = records.tobytes()
+        step = records.itemsize
+        first = 0
+        while first < n:
+            # Writer closes the chunk after the first message that takes it past chunk_size
+            room = self._chunk_size - self._size  # bytes that may still be added without closing
+            last = min(n - 1, first + max(0, room // step))  # the message after which it closes, if any
+            closes = self._size + (last - first + 1) * step > self._chunk_size
+            self._add_block(channel_id, log_time[first:last + 1], raw[first * step:(last + 1) * step], step)
+            if closes:
+                self._finalize_chunk()
+            first = last + 1
+
+    def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int = 0) -> None:
+        """One message (``mcap.writer.Writer.add_message``)."""
+        raw = _record(Message(channel_id=channel_id, log_time=log_time, data=data, publish_time=publish_time,
+                              sequence=sequence))
+        self._add_block(channel_id, np.array([log_time], dtype=np.int64), raw, len(raw))
+        if self._size > self._chunk_size:
+            self._finalize_chunk()
+
+    def _add_block(self, channel_id: int, log_time: np.ndarray, raw: bytes, step: int) -> None:
+        n = len(log_time)
+        lo, hi = int(log_time.min()), int(log_time.max())
+        self._message_count, self._start_time = (
+            self._message_count + n, lo if self._message_count == 0 else min(self._start_time, lo))
+        self._end_time = max(self._end_time, hi)
+        self._counts[channel_id] = self._counts.get(channel_id, 0) + n
+        self._chunk_start = lo if self._chunk_messages == 0 else min(self._chunk_start, lo)
+        self._chunk_end = max(self._chunk_end, hi)
+        self._chunk_messages += n
+        times, offsets = self._index.setdefault(channel_id, ([], []))
+        times.append(log_time)
+        offsets.append(self._size + step * np.arange(n, dtype=np.int64))
+        self._parts.append(raw)
+        self._size += len(raw)
+
+    def _finalize_chunk(self) -> None:
+        if self._chunk_messages == 0:
+            return
+        self._chunk_count += 1
+        data = b"".join(self._parts)
+        compressed = self._compress(data) if self._compress is not None else data
+        start = self._stream.tell()
+        chunk = _record(Chunk(compression=self._compression, data=compressed, message_start_time=self._chunk_start,
+                              message_end_time=self._chunk_end, uncompressed_crc=zlib.crc32(data),
+                              uncompressed_size=len(data)))
+        self._stream.write(chunk)
+        index_start = start + len(chunk)
+        index_offsets, indexes = {}, []
+        for channel_id, (times, offsets) in self._index.items():
+            index_offsets[channel_id] = index_start + sum(len(b) for b in indexes)
+            entries = np.column_stack([np.concatenate(times), np.concatenate(offsets)]).astype("<u8")
+            indexes.append(struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 6 + entries.nbytes, channel_id, entries.nbytes)
+                           + entries.tobytes())
+        raw = b"".join(indexes)
+        self._stream.write(raw)
+        self._chunk_indexes.append(ChunkIndex(
+            message_start_time=self._chunk_start, message_end_time=self._chunk_end, chunk_start_offset=start,
+            chunk_length=len(chunk), message_index_offsets=index_offsets, message_index_length=len(raw),
+            compression=self._compression, compressed_size=len(compressed), uncompressed_size=len(data)))
+        self._reset_chunk()
+
+    def finish(self) -> None:
+        """Close the last chunk, write the summary and the footer (``mcap.writer.Writer.finish``)."""
+        self._finalize_chunk()
+        self._stream.write(_record(DataEnd(0)))
+        summary_start = self._stream.tell()
+        statistics = Statistics(
+            attachment_count=0, channel_count=len(self._channels), channel_message_counts=dict(self._counts),
+            chunk_count=self._chunk_count, message_count=self._message_count, message_end_time=self._end_time,
+            message_start_time=self._start_time, metadata_count=len(self._metadata_indexes),
+            schema_count=len(self._schemas))
+        groups = [(Opcode.SCHEMA, self._schemas), (Opcode.CHANNEL, self._channels),
+                  (Opcode.STATISTICS, [statistics]), (Opcode.CHUNK_INDEX, self._chunk_indexes),
+                  (Opcode.ATTACHMENT_INDEX, []), (Opcode.METADATA_INDEX, self._metadata_indexes)]
+        summary, offsets = [], []
+        at = summary_start
+        for opcode, records in groups:
+            raw = b"".join(_record(r) for r in records)
+            offsets.append(SummaryOffset(group_opcode=opcode, group_start=at, group_length=len(raw)))
+            summary.append(raw)
+            at += len(raw)
+        summary_offset_start = at
+        summary.extend(_record(o) for o in offsets)
+        data = b"".join(summary)
+        crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 8 + 8 + 4, summary_start, summary_offset_start),
+                         zlib.crc32(data))
+        footer = Footer(summary_start=summary_start, summary_offset_start=summary_offset_start, summary_crc=crc)
+        self._stream.write(data + _record(footer) + MCAP0_MAGIC)
+        if self._wrapped:
+            self._stream.flush()
+
+
 class TrialWriter:
     """Low-level writer of one trial file; ``write_trial`` is the usual entry point."""
 
-    def __init__(self, stream, topics: dict[str, str], compression: CompressionType = CompressionType.ZSTD):
-        self._writer = Writer(stream, compression=compression, enable_crcs=True)
+    def __init__(self, stream, topics: dict[str, str], compression: CompressionType = CompressionType.ZSTD,
+                 chunk_size: int = 1024 * 1024):
+        self._writer = ChunkedWriter(stream, compression=compression, chunk_size=chunk_size)
         self._writer.start(profile="ros2", library=f"pipeline {__version__}")
         self._topics = topics
         self._schemas: dict[str, int] = {}
@@ -196,10 +416,9 @@ class TrialWriter:
         return self._channels[topic]
 
     def write_payloads(self, topic: str, msg_type: str, t_ns: np.ndarray, payloads: np.ndarray) -> None:
+        """Messages ``payloads[i]`` at ``t_ns[i]`` (log and publish time), sequence numbers 0, 1, ..."""
         channel = self._channel(topic, msg_type)
-        add = self._writer.add_message
-        for seq, (t, row) in enumerate(zip(t_ns.tolist(), payloads)):
-            add(channel_id=channel, log_time=t, data=row.tobytes(), publish_time=t, sequence=seq)
+        self._writer.add_messages(channel, t_ns, payloads, np.arange(len(t_ns)))
 
     def write_dict(self, topic: str, msg_type: str, t_ns: int, message: dict, sequence: int = 0) -> None:
         """Write one dict-form message, refusing it if a field of its definition is missing."""

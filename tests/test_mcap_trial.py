@@ -7,12 +7,13 @@ import io
 import numpy as np
 import pytest
 from mcap.reader import make_reader
-from mcap.writer import CompressionType
+from mcap.writer import CompressionType, Writer
 from mcap_ros2.decoder import DecoderFactory
 
 from conftest import make_trial
+from pipeline import __version__, mcap_trial
 from pipeline.errors import TrialFormatError
-from pipeline.mcap_trial import TrialWriter, read_trial, write_trial
+from pipeline.mcap_trial import ChunkedWriter, TrialWriter, encode_stamped, read_trial, write_trial
 from pipeline.trial import DEFAULT_TOPICS, JointSeries, LabelSeries, PoseSeries, WrenchSeries
 
 
@@ -117,3 +118,137 @@ def test_bulk_joint_state_encoding_equals_mcap_ros2(names, rng):
         reference = encode({"header": {"stamp": stamp, "frame_id": ""}, "name": list(names),
                             "position": position[i].tolist(), "velocity": [], "effort": []})
         assert ours[i].tobytes() == bytes(reference)
+
+
+# ----------------------------------------------------------------------------- bulk writer = mcap's Writer
+
+
+class _LibraryTrialWriter(TrialWriter):
+    """The reference: mcap's own ``Writer``, one ``add_message`` per message (the writer before the bulk path)."""
+
+    def __init__(self, stream, topics, compression=CompressionType.ZSTD, chunk_size=1024 * 1024):
+        self._writer = Writer(stream, compression=compression, enable_crcs=True, chunk_size=chunk_size)
+        self._writer.start(profile="ros2", library=f"pipeline {__version__}")
+        self._topics = topics
+        self._schemas, self._channels, self._encoders = {}, {}, {}
+
+    def write_payloads(self, topic, msg_type, t_ns, payloads):
+        channel = self._channel(topic, msg_type)
+        for seq, (t, row) in enumerate(zip(t_ns.tolist(), payloads)):
+            self._writer.add_message(channel_id=channel, log_time=t, data=row.tobytes(), publish_time=t, sequence=seq)
+
+
+def _full_trial(rng, n):
+    trial = _random_trial(rng, n=n)
+    t = trial.wrench.t_ns
+    aux = slice(None, None, 4)
+    extra = {"joints": JointSeries(t[aux], ("J7",), rng.normal(size=(len(t[aux]), 1))),
+             "human_wrench": WrenchSeries(t[aux], rng.normal(size=(len(t[aux]), 3)), rng.normal(size=(len(t[aux]), 3))),
+             "object_pose": PoseSeries.planar(t[aux], rng.normal(size=len(t[aux])), rng.normal(size=len(t[aux])),
+                                              rng.normal(size=len(t[aux])))}
+    return type(trial)(**{**trial.__dict__, **extra})
+
+
+@pytest.mark.parametrize("compression", [CompressionType.ZSTD, CompressionType.LZ4, CompressionType.NONE])
+@pytest.mark.parametrize("n", [0, 12, 50, 12_000])  # 12 000 samples need two 1 MiB chunks
+def test_write_trial_is_byte_for_byte_mcaps_writer(tmp_path, rng, monkeypatch, compression, n):
+    trial = _random_trial(rng, n=max(n, 10)) if n == 0 else _full_trial(rng, n)
+    if n == 0:  # no samples at all: empty series, labels only
+        empty = np.zeros(0, dtype=np.int64)
+        trial = type(trial)(**{**trial.__dict__, "wrench": WrenchSeries(empty, np.zeros((0, 3)), np.zeros((0, 3))),
+                               "pose": PoseSeries.planar(empty, [], [], [])})
+    write_trial(tmp_path / "bulk.mcap", trial, compression=compression)
+    monkeypatch.setattr(mcap_trial, "TrialWriter", _LibraryTrialWriter)
+    write_trial(tmp_path / "library.mcap", trial, compression=compression)
+    assert (tmp_path / "bulk.mcap").read_bytes() == (tmp_path / "library.mcap").read_bytes()
+    if n:  # (a file without wrench messages is refused by the reader, as before)
+        back = read_trial(tmp_path / "bulk.mcap")
+        assert np.array_equal(back.wrench.force, trial.wrench.force) and back.intent == trial.intent
+
+
+@pytest.mark.parametrize("chunk_size", [1, 200, 1000, 4096, 10_000])
+@pytest.mark.parametrize("compression", [CompressionType.ZSTD, CompressionType.NONE])
+def test_chunking_indexes_and_summary_match_mcaps_writer(rng, chunk_size, compression):
+    """Chunks closed at the same messages (also right after a schema or channel record), interleaved
+    topics, single dict messages between bulk ones, metadata mid-file, a topic written twice."""
+    def script(writer):
+        t = np.cumsum(rng.integers(1, 10_000_000, size=300)).astype(np.int64)
+        writer.write_metadata("trial", {"trial_id": "x", "note": "first"})
+        writer.write_dict("/robot/mode", "std_msgs/msg/String", 5, {"data": "impedance"})
+        writer.write_payloads("/robot/wrench", "geometry_msgs/msg/WrenchStamped", t,
+                              encode_stamped(t, "flange", rng.normal(size=(300, 6))))
+        writer.write_dict("/robot/mode", "std_msgs/msg/String", int(t[10]), {"data": "rotation"}, 1)
+        writer.write_metadata("extra", {"k": "v"})
+        writer.write_payloads("/robot/pose", "geometry_msgs/msg/PoseStamped", t[::3],
+                              encode_stamped(t[::3], "base", rng.normal(size=(100, 7))))
+        writer.write_payloads("/robot/wrench", "geometry_msgs/msg/WrenchStamped", t[:7][::-1].copy(),
+                              encode_stamped(t[:7], "flange", rng.normal(size=(7, 6))))  # out of time order
+        writer.write_payloads("/robot/joint_states", "sensor_msgs/msg/JointState", t[:5],
+                              mcap_trial.encode_joint_states(t[:5], ("J7",), rng.normal(size=(5, 1))))
+        writer.write_dict("/intent/truth", "std_msgs/msg/String", 0, {"data": "rest"})
+        writer.finish()
+
+    state = rng.bit_generator.state
+    outputs = []
+    for cls in (TrialWriter, _LibraryTrialWriter):
+        rng.bit_generator.state = state
+        stream = io.BytesIO()
+        script(cls(stream, dict(DEFAULT_TOPICS), compression, chunk_size=chunk_size))
+        outputs.append(stream.getvalue())
+    assert outputs[0] == outputs[1]
+    reader = make_reader(io.BytesIO(outputs[0]), validate_crcs=True)
+    assert reader.get_summary().statistics.message_count == 300 + 100 + 7 + 5 + 3
+    assert len(list(reader.iter_messages(log_time_order=False))) == 415
+
+
+def test_chunked_writer_refuses_what_mcaps_writer_cannot_encode():
+    writer = ChunkedWriter(io.BytesIO())
+    rows = np.zeros((2, 8), dtype=np.uint8)
+    with pytest.raises(ValueError, match=">= 0 ns"):
+        writer.add_messages(1, np.array([0, -1]), rows, np.arange(2))
+    with pytest.raises(ValueError, match="32-bit"):
+        writer.add_messages(1, np.array([0, 1]), rows, np.array([0, 2**32]))
+    with pytest.raises(ValueError, match="uint8 payloads"):
+        writer.add_messages(1, np.array([0, 1]), rows.astype(np.float64), np.arange(2))
+
+
+@pytest.mark.parametrize("delta", [-1, 0, 1])
+@pytest.mark.parametrize("k", [0, 1, 3, 10, 11])  # 10, 11: a bulk block, a single message ends at it
+def test_chunk_closes_exactly_where_mcaps_writer_closes_it(delta, k):
+    """A chunk of exactly ``chunk_size`` bytes stays open; one byte more closes it (``Writer``'s rule)."""
+    payloads = np.arange(20 * 40, dtype=np.uint64).astype(np.uint8).reshape(20, 40)
+    t = np.arange(20, dtype=np.int64) * 1000
+    header = len(mcap_trial._record(mcap_trial.Schema(1, b"x", "ros2msg", "a"))) + len(
+        mcap_trial._record(mcap_trial.Channel(1, "/a", "cdr", {}, 1)))
+    chunk_size = header + k * (31 + 40) + delta
+    outputs = []
+    for cls in (ChunkedWriter, Writer):
+        stream = io.BytesIO()
+        writer = cls(stream, compression=CompressionType.NONE, chunk_size=chunk_size)
+        writer.start("ros2", "test")
+        channel = writer.register_channel(topic="/a", message_encoding="cdr",
+                                          schema_id=writer.register_schema(name="a", encoding="ros2msg", data=b"x"))
+        if cls is ChunkedWriter:
+            writer.add_messages(channel, t[:10], payloads[:10], np.arange(10))
+            writer.add_message(channel, 10_000, payloads[10].tobytes(), 10_000, 10)
+            writer.add_messages(channel, t[11:], payloads[11:], np.arange(11, 20))
+        else:
+            for i in range(20):
+                writer.add_message(channel, int(t[i]), payloads[i].tobytes(), int(t[i]), i)
+        writer.finish()
+        outputs.append(stream.getvalue())
+    assert outputs[0] == outputs[1]
+
+
+def test_chunked_writer_on_an_unbuffered_file_writes_the_same_bytes(tmp_path, rng):
+    trial = _full_trial(rng, 40)
+    write_trial(tmp_path / "a.mcap", trial)
+    stream = io.BytesIO()
+    with open(tmp_path / "raw.mcap", "wb", buffering=0) as raw:
+        for out in (raw, stream):
+            writer = TrialWriter(out, dict(DEFAULT_TOPICS))
+            writer.write_metadata("trial", dict(trial.metadata))
+            mcap_trial._write_stamped(writer, DEFAULT_TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped", trial.wrench)
+            writer.finish()
+    assert (tmp_path / "raw.mcap").read_bytes() == stream.getvalue()
+    assert len(read_trial(tmp_path / "raw.mcap", required=("wrench",)).wrench) == 40

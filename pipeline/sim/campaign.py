@@ -216,7 +216,8 @@ def run_loop(cfg: SimConfig, scene: Scene, start: tuple[float, float, float], ac
     substeps = scene.substeps
     record_prediction = getattr(hook, "records_prediction", True)
 
-    rows_w: list[list[float]] = []
+    # rows as tuples (the sensor's readings too): the garbage collector untracks tuples of floats
+    rows_w: list[tuple[float, ...]] = []
     rows_p: list[tuple[float, float, float]] = []
     rows_h: list[tuple[float, float, float, float]] = []
     modes, intents, predicted = _Changes(), _Changes(), _Changes()
@@ -226,40 +227,42 @@ def run_loop(cfg: SimConfig, scene: Scene, start: tuple[float, float, float], ac
     step = mujoco.mj_step
     actor_step = actor.step if actor is not None else None
     xfrc_board = xfrc[board]  # a view: writing into it sets the applied wrench
-    last_intent = None
-    k = 0
-    while k < n_max:
-        x, y, yaw = qpos.tolist()
+    add_w, add_p, add_h = rows_w.append, rows_p.append, rows_h.append
+    cos, sin = math.cos, math.sin
+    last_intent = last_mode = None
+    for k in range(n_max):
+        x, y, yaw = qpos.tolist()  # Python floats: numpy scalars would slow every step below
         wrench = read(sensordata, yaw)
-        t_ns = k * dt_ns
         if k % tick_every == 0:
+            t_ns = k * dt_ns
             decided = hook(k * dt, np.array(wrench), mode, float(joint7(cfg.sensor, yaw)))
             if decided not in MODES:
                 raise ValueError(f"recognizer hook returned {decided!r} at t={k * dt:.2f} s (expected one of {MODES})")
             mode = decided
-            modes.add(t_ns, mode)
-            if record_prediction:
-                predicted.add(t_ns, mode)
-        ctrl[:] = control(wrench, mode, x, y, yaw)
+            if mode != last_mode:  # both series hold the mode at each change
+                modes.add(t_ns, mode)
+                if record_prediction:
+                    predicted.add(t_ns, mode)
+                last_mode = mode
+        ctrl[0], ctrl[1], ctrl[2] = control(wrench, mode, x, y, yaw)
         if actor is not None:
             if actor.finished:
                 break
             vx, vy, wz = qvel.tolist()
             (fx, fy, fz), tau, intent = actor_step(x, y, yaw, vx, vy, wz)
-            rx, ry = half * math.cos(yaw), half * math.sin(yaw)  # H relative to the board's centre of mass
+            rx, ry = half * cos(yaw), half * sin(yaw)  # H relative to the board's centre of mass
             xfrc_board[:] = (fx, fy, fz, ry * fz, -rx * fz, rx * fy - ry * fx + tau)
-            rows_h.append((fx, fy, fz, tau))
+            add_h((fx, fy, fz, tau))
         else:
             intent = "rest"
-            rows_h.append((0.0, 0.0, 0.0, 0.0))
+            add_h((0.0, 0.0, 0.0, 0.0))
         if intent is not last_intent:
-            intents.add(t_ns, intent)
+            intents.add(k * dt_ns, intent)
             last_intent = intent
-        rows_w.append(wrench)
-        rows_p.append((x, y, yaw))
+        add_w(wrench)
+        add_p((x, y, yaw))
         step(model, data, nstep=substeps)
-        k += 1
-    if actor is not None and not actor.finished and k >= n_max:
+    if actor is not None and not actor.finished and len(rows_w) >= n_max:
         log.warning("trial hit max_duration_s=%s before the person finished", max_duration_s)
     n = len(rows_w)
     return LoopRecord(

@@ -37,17 +37,21 @@ class AdmittanceController:
         # the flange at the limit is max_speed / fraction; that is where it is clamped.
         fraction = 1.0 - math.exp(-self.dt / servo_lag_s) if servo_lag_s > 0 else 1.0
         self.max_command_speed = cfg.max_speed_m_s / fraction
+        # the constants of step() in one tuple: one unpack instead of a dozen attribute lookups
+        self._constants = (cfg.dead_zone_n, cfg.calibration_fx, cfg.calibration_fy, cfg.b_x, cfg.m_x,
+                           cfg.b_y, cfg.m_y, cfg.c_z, cfg.i_z, *cfg.workspace_x, *cfg.workspace_y,
+                           *cfg.workspace_yaw)
 
     def step(self, wrench_raw, mode: str, x: float, y: float, yaw: float) -> tuple[float, float, float]:
         """Destination (x, y, yaw) in the base frame for the measured pose ``x, y, yaw``.
 
         ``wrench_raw`` = [fx, fy, fz, tx, ty, tz] as the robot reports it (before calibration).
         """
-        c, dt = self.cfg, self.dt
-        a = c.dead_zone_n
-        fx = wrench_raw[0] + c.calibration_fx
+        a, cal_fx, cal_fy, b_x, m_x, b_y, m_y, c_z, i_z, x_lo, x_hi, y_lo, y_hi, yaw_lo, yaw_hi = self._constants
+        dt = self.dt
+        fx = wrench_raw[0] + cal_fx
         fx = fx - a if fx > a else (fx + a if fx < -a else 0.0)  # dead_zone(), inlined (hot loop)
-        fy = wrench_raw[1] + c.calibration_fy
+        fy = wrench_raw[1] + cal_fy
         fy = fy - a if fy > a else (fy + a if fy < -a else 0.0)
         tz = wrench_raw[5]
         if mode == "rotation":
@@ -59,9 +63,10 @@ class AdmittanceController:
         # eqs. 17-19: acceleration from the previous velocity, then velocity, then displacement.
         # Only the force is zeroed by a mode (as in the thesis): a velocity left from the other
         # mode decays with m/b = 0.25 s (Table 2).
-        vx = self.vx + (fx - c.b_x * self.vx) / c.m_x * dt
-        vy = self.vy + (fy - c.b_y * self.vy) / c.m_y * dt
-        wz = self.wz + (tz - c.c_z * self.wz) / c.i_z * dt
+        vx, vy, wz = self.vx, self.vy, self.wz
+        vx = vx + (fx - b_x * vx) / m_x * dt
+        vy = vy + (fy - b_y * vy) / m_y * dt
+        wz = wz + (tz - c_z * wz) / i_z * dt
         limit = self.max_command_speed
         if vx * vx + vy * vy > limit * limit:
             speed = math.hypot(vx, vy)
@@ -70,14 +75,11 @@ class AdmittanceController:
         dest_x = x + (cy * vx - sy * vy) * dt
         dest_y = y + (sy * vx + cy * vy) * dt
         dest_yaw = yaw + wz * dt
-        lo, hi = c.workspace_x
-        if not lo <= dest_x <= hi:
-            dest_x, vx, vy = min(max(dest_x, lo), hi), 0.0, 0.0
-        lo, hi = c.workspace_y
-        if not lo <= dest_y <= hi:
-            dest_y, vx, vy = min(max(dest_y, lo), hi), 0.0, 0.0
-        lo, hi = c.workspace_yaw
-        if not lo <= dest_yaw <= hi:
-            dest_yaw, wz = min(max(dest_yaw, lo), hi), 0.0
+        if not x_lo <= dest_x <= x_hi:
+            dest_x, vx, vy = min(max(dest_x, x_lo), x_hi), 0.0, 0.0
+        if not y_lo <= dest_y <= y_hi:
+            dest_y, vx, vy = min(max(dest_y, y_lo), y_hi), 0.0, 0.0
+        if not yaw_lo <= dest_yaw <= yaw_hi:
+            dest_yaw, wz = min(max(dest_yaw, yaw_lo), yaw_hi), 0.0
         self.vx, self.vy, self.wz = vx, vy, wz
         return dest_x, dest_y, dest_yaw

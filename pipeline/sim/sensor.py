@@ -50,8 +50,8 @@ class SensorModel:
         self._phi = math.exp(-sample_dt_s / cfg.drift_tau_s)
         self._innov = np.asarray(cfg.drift_sd, dtype=np.float64) * math.sqrt(1 - self._phi**2)
         self._state = rng.standard_normal(6) * np.asarray(cfg.drift_sd)  # drift starts stationary
-        self._rows: list[list[float]] = []
-        self._next = 0
+        self._errors: list[float] = []  # offset + white noise + drift, 6 values per sample, flat
+        self._next = 0  # index in _errors of the next sample's first value
         self._offset = tuple(float(v) for v in cfg.offset)
         self._ty_bias = cfg.ty_bias == "running2hmms"
         self._j7_zero, self._j7_per_yaw = cfg.j7_at_zero_yaw, cfg.j7_per_yaw
@@ -61,21 +61,27 @@ class SensorModel:
         innov = self._rng.standard_normal((CHUNK, 6)) * self._innov
         drift, zf = lfilter([1.0], [1.0, -self._phi], innov, axis=0, zi=(self._phi * self._state)[None, :])
         self._state = zf[0]
-        self._rows = (white + drift + np.asarray(self._offset)).tolist()
+        # one flat list of Python floats: a list per sample would be a thousand objects for the
+        # garbage collector to track, and its collections cost the loop more than the indexing
+        self._errors = (white + drift + np.asarray(self._offset)).ravel().tolist()
         self._next = 0
 
-    def read(self, sensordata, yaw: float) -> list[float]:
+    def read(self, sensordata, yaw: float) -> tuple[float, ...]:
         """Raw reading [fx, fy, fz, tx, ty, tz] (robot convention) from MuJoCo's ``sensordata``."""
-        f0, f1, f2, t0, t1, t2 = sensordata
+        # tolist(): Python floats (the same doubles) instead of numpy scalars, whose arithmetic
+        # is several times slower here and in the controller that uses the reading.
+        f0, f1, f2, t0, t1, t2 = sensordata.tolist() if isinstance(sensordata, np.ndarray) else sensordata
         if self.perfect:
             o = self._offset
-            return [o[0] - f0, o[1] - f1, o[2] - f2, o[3] - t0, o[4] - t1, o[5] - t2]
-        if self._next >= len(self._rows):
+            return (o[0] - f0, o[1] - f1, o[2] - f2, o[3] - t0, o[4] - t1, o[5] - t2)
+        i = self._next
+        if i >= len(self._errors):
             self._refill()
-        e = self._rows[self._next]
-        self._next += 1
+            i = 0
+        e = self._errors
+        self._next = i + 6
         bias = 0.0
         if self._ty_bias:
             j7 = self._j7_zero + self._j7_per_yaw * yaw
-            bias = ty_bias(j7)
-        return [e[0] - f0, e[1] - f1, e[2] - f2, e[3] - t0, e[4] - t1 + bias, e[5] - t2]
+            bias = 0.8 * j7 if j7 > 0 else (0.3 * j7 if j7 > -1.3 else -(0.3 * j7 + 0.6))  # ty_bias(), inlined
+        return (e[i] - f0, e[i + 1] - f1, e[i + 2] - f2, e[i + 3] - t0, e[i + 4] - t1 + bias, e[i + 5] - t2)

@@ -6,6 +6,7 @@ Pinned to one core. Both numbers come from the same run and the same compiled mo
 - loop: ``simulate_trial`` (controller, person, sensor model, recording) per trial;
 - loop + MCAP: the same plus ``write_trial`` of each trial (what a campaign does).
 The ratio (loop / bare) is the figure of merit; the absolute factors depend on the machine.
+``load_avg_1min`` (before, after) shows whether other processes shared the machine meanwhile.
 """
 
 from __future__ import annotations
@@ -46,6 +47,7 @@ def main(argv: list[str] | None = None) -> dict:
     args = parser.parse_args(argv)
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    load_before = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     cfg = SimConfig()
     scene = build_scene(cfg)
     specs = [trial_spec(c, t, cfg, args.seed) for c in args.campaigns.split(",") for t in campaign_trial_ids(c, cfg)]
@@ -80,6 +82,7 @@ def main(argv: list[str] | None = None) -> dict:
         "loop_and_mcap_over_bare": round(best_total / best_bare, 3),
         "physics_dt_s": cfg.servo.physics_dt_s,
         "substeps": scene.substeps,
+        "load_avg_1min": [load_before, os.getloadavg()[0] if hasattr(os, "getloadavg") else None],
     }
     print(json.dumps(result, indent=2))
     if args.json:
