@@ -285,21 +285,26 @@ def _trials(frames: pl.DataFrame, cfg: IdentifyConfig) -> list[_Trial]:
         last_gap = np.maximum.accumulate(last_gap)
         tick_s = float(np.median(np.diff(t))) if n > 1 else 0.04
         settled = (np.arange(n) - last_gap) * tick_s >= cfg.settle_after_gap_s
-        v_long = np.full(n, np.nan)
-        v_lat = np.full(n, np.nan)
-        rate = np.full(n, np.nan)
-        if n >= 3:
-            span = t[2:] - t[:-2]
-            vx = (x[2:] - x[:-2]) / span
-            vy = (y[2:] - y[:-2]) / span
-            c, s = np.cos(yaw[1:-1]), np.sin(yaw[1:-1])
-            ok = ~(gap[:-2] | gap[1:-1] | gap[2:])
-            v_long[1:-1] = np.where(ok, c * vx + s * vy, np.nan)
-            v_lat[1:-1] = np.where(ok, -s * vx + c * vy, np.nan)
-            rate[1:-1] = np.where(ok, (yaw[2:] - yaw[:-2]) / span, np.nan)
+        v_long, v_lat, rate = _velocities(t, x, y, yaw, gap)
         predictions = {c[len(PREDICTION_PREFIX):]: part[c].cast(pl.String).to_numpy() for c in prediction_columns}
         out.append(_Trial(str(trial_id), t, wrench, yaw, v_long, v_lat, rate, fresh, gap, settled, predictions))
     return out
+
+
+def _velocities(t, x, y, yaw, gap) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Flange-frame x and y speeds (m/s) and yaw rate (rad/s), central differences; NaN at gaps."""
+    n = len(t)
+    v_long, v_lat, rate = np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan)
+    if n >= 3:
+        span = t[2:] - t[:-2]
+        vx = (x[2:] - x[:-2]) / span
+        vy = (y[2:] - y[:-2]) / span
+        c, s = np.cos(yaw[1:-1]), np.sin(yaw[1:-1])
+        ok = ~(gap[:-2] | gap[1:-1] | gap[2:])
+        v_long[1:-1] = np.where(ok, c * vx + s * vy, np.nan)
+        v_lat[1:-1] = np.where(ok, -s * vx + c * vy, np.nan)
+        rate[1:-1] = np.where(ok, (yaw[2:] - yaw[:-2]) / span, np.nan)
+    return v_long, v_lat, rate
 
 
 def _tick_s(trials: list[_Trial]) -> float:
@@ -644,6 +649,11 @@ class SimCheck:
     rest_moving_share: float  # share of the rest runs' ticks where the robot crept (faster than "still")
     sideways_trial_s: float
     rotation_trial_s: float
+    # The real log's forces driving the simulated robot (no person, no board forces): the robot's
+    # own force–velocity relation under the real excitation, on the real log's ticks and gaps.
+    replay_sideways: BinnedRelation
+    replay_servo_xy: LagFit
+    replay_servo_yaw: LagFit
 
     def to_dict(self) -> dict:
         return _plain(dataclasses.asdict(self))
@@ -664,9 +674,55 @@ def sim_config_for(ident: RobotIdentification, base=None):
     return sim_config_from_dict(section)
 
 
+class _ReplaySensor:
+    """Stands in for the sensor model: hands the controller a recorded wrench, one row per control step."""
+
+    def __init__(self, rows: list[list[float]]):
+        self._rows, self._next = rows, 0
+
+    def read(self, sensordata, yaw: float) -> list[float]:
+        row = self._rows[min(self._next, len(self._rows) - 1)]
+        self._next += 1
+        return row
+
+
+def replay_forces(trials: list[_Trial], sim_cfg, scene=None) -> list[_Trial]:
+    """Each trial's calibrated forces driving the simulated robot in impedance mode; its pose replaced.
+
+    The forces are handed to the controller as the robot would have read them (the calibration
+    offsets put back, each 25 Hz sample held for its control steps); nobody holds the board. The
+    workspace is opened so that the log's wanderings are not clipped. Velocities are taken on the
+    real trial's ticks with its gaps, so the estimators see the same ticks as for the real log.
+    """
+    from .sim.campaign import fixed_mode, run_loop
+    from .sim.scene import build_scene
+
+    wide = (-1e3, 1e3)
+    sim_cfg = dataclasses.replace(sim_cfg, robot=dataclasses.replace(
+        sim_cfg.robot, workspace_x=wide, workspace_y=wide, workspace_yaw=wide))
+    scene = scene or build_scene(sim_cfg)
+    r = sim_cfg.robot
+    offsets = np.array([r.calibration_fx, r.calibration_fy, r.calibration_fz, 0.0, 0.0, 0.0])
+    out = []
+    for tr in trials:
+        steps = max(1, int(round(_tick_s([tr]) * r.control_hz)))
+        rows = np.repeat(tr.wrench - offsets, steps, axis=0).tolist()
+        record = run_loop(sim_cfg, scene, (0.0, 0.0, 0.0), None, fixed_mode("impedance"), "impedance",
+                          _ReplaySensor(rows), len(rows) / r.control_hz)
+        pose = record.pose[::steps][: len(tr.t)]
+        x, y, yaw = pose[:, 0], pose[:, 1], np.unwrap(pose[:, 2])
+        v_long, v_lat, rate = _velocities(tr.t, x, y, yaw, tr.gap)
+        out.append(dataclasses.replace(tr, yaw=yaw, v_long=v_long, v_lat=v_lat, yaw_rate=rate))
+    return out
+
+
 def simulate_check(ident: RobotIdentification, seed: int = 2016, cfg: IdentifyConfig = IdentifyConfig(),
-                   sim_cfg=None, sideways_speeds_m_s: tuple[float, ...] = (0.1, 0.15, 0.1, 0.15)) -> SimCheck:
+                   sim_cfg=None, sideways_speeds_m_s: tuple[float, ...] = (0.1, 0.15, 0.1, 0.15),
+                   frames: pl.DataFrame | None = None) -> SimCheck:
     """Simulate the identified robot and estimate the same quantities as from the real log.
+
+    - replay (with ``frames``, the real log): its forces drive the simulated robot
+      (:func:`replay_forces`); the force–velocity relation and the servo fits of the robot alone;
 
     - rest: no person, robot in impedance mode, one independent run per real still stretch
       (same durations), sensor model with the identified noise; every tick counts;
@@ -718,9 +774,13 @@ def simulate_check(ident: RobotIdentification, seed: int = 2016, cfg: IdentifyCo
     sideways_frames, sideways_s = trial_frames("train_translation", "translation", sideways_speeds_m_s)
     rotation_frames, rotation_s = trial_frames("train_rotation", "rotation", None)
     sideways_trials, rotation_trials = _trials(sideways_frames, cfg), _trials(rotation_frames, cfg)
+    if frames is None:
+        raise ValueError("simulate_check needs the real frames for the replay (got None)")
+    replayed = replay_forces(_trials(frames, cfg), sim_cfg, scene)
     return SimCheck(ident.sim_overrides(), rest, _sideways(sideways_trials, cfg), _yaw(rotation_trials, cfg),
                     _servo_fit(sideways_trials, "xy", cfg), _servo_fit(rotation_trials, "yaw", cfg),
-                    moving_share, sideways_s, rotation_s)
+                    moving_share, sideways_s, rotation_s, _sideways(replayed, cfg),
+                    _servo_fit(replayed, "xy", cfg), _servo_fit(replayed, "yaw", cfg))
 
 
 # ----------------------------------------------------------------------------- table and run
@@ -733,14 +793,20 @@ def _comparisons(ident: RobotIdentification, check: SimCheck | None) -> list[tup
     """(quantity, unit, real, simulated) in table order."""
     sim = check
     r = ident.settings["robot"]
+    ref = f"{ident.sideways.reference_rate:g} m/s"
     rows = [
-        (f"|Fy| at {ident.sideways.reference_rate:g} m/s sideways", "N", ident.sideways.at_reference,
+        (f"robot, the log's forces: |Fy| at {ref} sideways", "N", ident.sideways.at_reference,
+         sim.replay_sideways.at_reference if sim else None),
+        ("robot, the log's forces: |Fy| per sideways speed (slope)", "N·s/m", ident.sideways.slope,
+         sim.replay_sideways.slope if sim else None),
+        ("robot, the log's forces: x/y speed per force beyond dead zone (fit: fraction/b)", "m/(N·s)",
+         ident.servo_xy.fraction / r["b_y"], sim.replay_servo_xy.fraction / r["b_y"] if sim else None),
+        ("robot, the log's forces: yaw rate per Tz (fit: fraction/c)", "rad/(N·m·s)", ident.servo_yaw.fraction / r["c_z"],
+         sim.replay_servo_yaw.fraction / r["c_z"] if sim else None),
+        (f"simulated person: |Fy| at {ref} sideways", "N", ident.sideways.at_reference,
          sim.sideways.at_reference if sim else None),
-        ("|Fy| per sideways speed (slope)", "N·s/m", ident.sideways.slope, sim.sideways.slope if sim else None),
-        ("x/y speed per force beyond dead zone (fit: fraction/b)", "m/(N·s)", ident.servo_xy.fraction / r["b_y"],
-         sim.servo_xy.fraction / r["b_y"] if sim else None),
-        ("yaw rate per Tz (fit: fraction/c)", "rad/(N·m·s)", ident.servo_yaw.fraction / r["c_z"],
-         sim.servo_yaw.fraction / r["c_z"] if sim else None),
+        ("simulated person: |Fy| per sideways speed (slope)", "N·s/m", ident.sideways.slope,
+         sim.sideways.slope if sim else None),
     ]
     for i, axis in ((0, "Fx"), (1, "Fy"), (5, "Tz")):
         unit = "N" if axis.startswith("F") else "N·m"
@@ -768,6 +834,10 @@ def comparison_table(ident: RobotIdentification, check: SimCheck | None, log_sha
     notes = (
         f"Real: kuka2016 DataRecord log (sha256 {log_sha256[:16]}…); simulated: pipeline.sim as configured "
         "(the workflow's sim: section; its defaults are these identified values, except the yaw lag, see pipeline/sim/config.py).",
+        "\"robot, the log's forces\": the log's calibrated forces drive the simulated controller and servo "
+        "(impedance mode, nobody at the board), estimated on the log's own ticks; the robot alone. "
+        "\"simulated person\": a translation-mode trial of the simulated person (intended 0.10 and 0.15 m/s); "
+        "robot and person together, so the person model's way of pushing enters.",
         f"Identified servo lag x/y {xy.lag_s:.3f} s (fraction {xy.fraction:.4f}, R² {xy.r2:.2f}, latency {xy.latency_s:.2f} s); "
         f"yaw {yaw.lag_s:.3f} s (fraction {yaw.fraction:.4f}, R² {yaw.r2:.2f}, latency {yaw.latency_s:.2f} s).",
         "Medians of |effort| per bin of |rate|, line through the bins weighted by tick counts; rest sd over still "
@@ -808,7 +878,7 @@ def run(frames_path: str | Path, out_json: str | Path, table_stem: str | Path | 
         values = frames["meta_source_sha256"].unique().to_list()
         log_sha256 = values[0] if len(values) == 1 else None
     ident = identify(frames, cfg)
-    check = simulate_check(ident, seed, cfg, sim_cfg) if sim_check else None
+    check = simulate_check(ident, seed, cfg, sim_cfg, frames=frames) if sim_check else None
     hash_for_table = log_sha256 or next(iter(sources.values()))
     comparison = [
         {"quantity": name, "unit": unit, "real": real, "simulated": simulated,

@@ -64,7 +64,8 @@ def test_closed_loop_trial_end_to_end(tmp_path, rng, seed, method):
     metrics = run_evaluate([tmp_path / "pred.parquet"], [tmp_path / "frames.parquet"], tmp_path / "m.parquet",
                            tmp_path / "l.parquet", tmp_path / "t.parquet")
     row = metrics.row(0, named=True)
-    assert row["task"] == "COMBINED" and row["method"] == method and 0 <= row["accuracy"] <= 1 and row["run_time_s"] > 3
+    # a run lasts at least until the person gives up: patience is 2.5 s or more without progress
+    assert row["task"] == "COMBINED" and row["method"] == method and 0 <= row["accuracy"] <= 1 and row["run_time_s"] > 2
     latencies = pl.read_parquet(tmp_path / "l.parquet")
     assert latencies["intent"][0] == "translation" and latencies.height == len(set(latencies["intent"]))
 

@@ -148,6 +148,27 @@ def test_fit_recovers_the_simulators_lag_from_an_ingested_trial(seed):
     assert relation.at_reference is not None and relation.slope > 0
 
 
+def test_replaying_a_trials_own_forces_reproduces_its_motion(seed):
+    """The replay drives the simulated robot with recorded forces: fed a simulated trial's own
+    (25 Hz) forces, the robot moves as it did in that trial, and the fit recovers the lag."""
+    from pipeline.identify import IdentifyConfig, _servo_fit, _trials, replay_forces
+    from pipeline.sim.config import sim_config_from_dict
+
+    sim_cfg = sim_config_from_dict({"servo": {"lag_s": 0.2, "lag_yaw_s": 0.5}})
+    frames = _sim_frames(sim_cfg, "train_impedance", "train_impedance_01", seed)
+    cfg = IdentifyConfig()
+    (original,) = _trials(frames, cfg)
+    (replayed,) = replay_forces([original], sim_cfg)
+    ok = np.isfinite(original.v_lat) & np.isfinite(replayed.v_lat)
+    assert ok.sum() > 100 and np.abs(original.v_lat[ok]).max() > 0.05
+    # the same motion up to the 25 Hz hold of the forces (the trial itself used 100 Hz samples)
+    err = np.abs(replayed.v_lat[ok] - original.v_lat[ok])
+    assert np.sqrt(np.mean(err ** 2)) < 0.05 * np.abs(original.v_lat[ok]).max()  # a 0.3 s lag gives 0.095
+    assert np.corrcoef(replayed.yaw_rate[ok], original.yaw_rate[ok])[0, 1] > 0.95
+    assert replayed.gap.tolist() == original.gap.tolist()  # the log's own ticks and gaps
+    assert _servo_fit([replayed], "xy", cfg).lag_s == pytest.approx(0.2, rel=0.1)
+
+
 def test_run_writes_json_with_the_source_hash_and_a_table(tmp_path, seed):
     from pipeline.sim.config import SimConfig
 
@@ -209,6 +230,6 @@ def test_real_log_run_with_sim_check(real_frames_path, tmp_path):
     document = run(real_frames_path, tmp_path / "robot_identification.json", tmp_path / "table", sim_check=True)
     assert document["log_sha256"] and len(document["log_sha256"]) == 64
     rows = {row["quantity"]: row for row in document["comparison"]}
-    for name in ("rest sd Fx", "rest sd Fy", "rest sd Tz", "yaw rate per Tz (fit: fraction/c)",
-                 "x/y speed per force beyond dead zone (fit: fraction/b)"):
+    for name in ("rest sd Fx", "rest sd Fy", "rest sd Tz", "robot, the log's forces: yaw rate per Tz (fit: fraction/c)",
+                 "robot, the log's forces: x/y speed per force beyond dead zone (fit: fraction/b)"):
         assert rows[name]["within_25_percent"], rows[name]

@@ -72,6 +72,11 @@ class ServoConfig:
     of that log gave 1.90 s with R² 0.63 and a non-monotonic Tz–yaw-rate relation; with it a
     180° rotation at the thesis' self-selected 0.34 rad/s would need ≈ 32 N·m, beyond the
     robot's 25 N·m torque limit (section 3.1), so the yaw lag is set to the x/y value instead.
+    The same fit puts the log's motion 0.12 s after its forces (R² 0.877 against 0.844 with
+    none). That dead time is not simulated: with it the simulated loop is unstable (the board's
+    inertia, felt at R, fed back late; in a held impedance trial the yaw rate grew to 0.97 rad/s
+    with 0.08 s and 1.39 rad/s with 0.12 s, against 0.20 with none), while the real robot was
+    stable. The identification table's "robot, the log's forces" rows show what it leaves out.
     """
 
     lag_s: float = 0.2491  # x and y (identified)
