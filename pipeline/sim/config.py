@@ -76,7 +76,10 @@ class ServoConfig:
     none). That dead time is not simulated: with it the simulated loop is unstable (the board's
     inertia, felt at R, fed back late; in a held impedance trial the yaw rate grew to 0.97 rad/s
     with 0.08 s and 1.39 rad/s with 0.12 s, against 0.20 with none), while the real robot was
-    stable. The identification table's "robot, the log's forces" rows show what it leaves out.
+    stable. A first-order low-pass (0.16 s) on the force the law acts on fits the log better
+    still (R² 0.892, no dead time) and destabilises the simulated loop too (a held trial kept
+    turning at 0.62 rad/s after the person let go). The identification table's "robot, the
+    log's forces" rows show what the missing smoothing costs.
     """
 
     lag_s: float = 0.2491  # x and y (identified)
