@@ -21,7 +21,7 @@ from pipeline.sim import (
     trial_spec,
 )
 from pipeline.sim.controller import AdmittanceController, dead_zone
-from pipeline.sim.person import min_jerk, stable_hash
+from pipeline.sim.person import IntendedPath, min_jerk, stable_hash
 from pipeline.sim.scene import build_scene
 from pipeline.sim.sensor import SensorModel, ty_bias
 from pipeline.trial import METADATA_KEYS
@@ -288,6 +288,28 @@ def test_recognizer_hook_is_called_every_tick_with_the_raw_sample(cfg, seed):
 
     with pytest.raises(ValueError, match="sideways"):
         simulate_trial(spec, cfg, seed, bad)
+
+
+def test_progress_along_the_path_counts_what_the_board_did_of_each_segment():
+    lever = 0.5
+    # COMBINED forward: 0.6 m sideways (+y at yaw 0), then a quarter turn about the grip
+    path = IntendedPath([("translation", 0.6), ("rotation", math.pi / 2)], 0.0, 0.0, 0.0, lever, 10.0)
+    assert path.total == pytest.approx(0.6 + lever * math.pi / 2)
+    # the grip carried sideways counts, one moved along the board does not
+    assert path.progress(0.0, 0.25, 0.0, 0.3) == pytest.approx(0.25)
+    assert path.progress(0.3, 0.0, 0.0, 0.3) == pytest.approx(0.0)
+    # a turn is not a translation: it counts against it, and not yet for the rotation to come
+    assert path.progress(0.0, 0.25, 0.2, 0.3, yaw_weight=0.5) == pytest.approx(0.25 - 0.5 * lever * 0.2)
+    assert path.progress(0.0, 0.0, 0.4, 0.3) == pytest.approx(0.0)
+    # in the rotation: the translation (clamped to its length) plus lever × turn
+    assert path.progress(0.0, 0.7, 0.3, 0.7) == pytest.approx(0.6 + lever * 0.3)
+    assert path.progress(0.0, 0.6, -0.3, 0.7) == pytest.approx(0.6)  # turned the wrong way: nothing
+    # recentring the rotation on the grip where it is seen moves its centre, not its angles
+    path.recenter(0.61, 0.05, 0.65)
+    x, y, yaw, kind = path.at(1.0)
+    assert kind == "rotation" and yaw == pytest.approx(math.pi / 2)
+    assert (x, y) == pytest.approx((0.05, 0.65 + lever))
+    assert path.at(0.0)[:2] == pytest.approx((lever, 0.0))  # the translation keeps its start
 
 
 def test_mode_changes_physics_only(perfect, seed):
