@@ -716,12 +716,12 @@ def replay_forces(trials: list[_Trial], sim_cfg, scene=None) -> list[_Trial]:
     return out
 
 
-def simulate_check(ident: RobotIdentification, seed: int = 2016, cfg: IdentifyConfig = IdentifyConfig(),
-                   sim_cfg=None, sideways_speeds_m_s: tuple[float, ...] = (0.1, 0.15, 0.1, 0.15),
-                   frames: pl.DataFrame | None = None) -> SimCheck:
+def simulate_check(ident: RobotIdentification, frames: pl.DataFrame, seed: int = 2016,
+                   cfg: IdentifyConfig = IdentifyConfig(), sim_cfg=None,
+                   sideways_speeds_m_s: tuple[float, ...] = (0.1, 0.15, 0.1, 0.15)) -> SimCheck:
     """Simulate the identified robot and estimate the same quantities as from the real log.
 
-    - replay (with ``frames``, the real log): its forces drive the simulated robot
+    - replay (``frames``: the real log the identification came from): its forces drive the simulated robot
       (:func:`replay_forces`); the force–velocity relation and the servo fits of the robot alone;
 
     - rest: no person, robot in impedance mode, one independent run per real still stretch
@@ -774,8 +774,6 @@ def simulate_check(ident: RobotIdentification, seed: int = 2016, cfg: IdentifyCo
     sideways_frames, sideways_s = trial_frames("train_translation", "translation", sideways_speeds_m_s)
     rotation_frames, rotation_s = trial_frames("train_rotation", "rotation", None)
     sideways_trials, rotation_trials = _trials(sideways_frames, cfg), _trials(rotation_frames, cfg)
-    if frames is None:
-        raise ValueError("simulate_check needs the real frames for the replay (got None)")
     replayed = replay_forces(_trials(frames, cfg), sim_cfg, scene)
     return SimCheck(ident.sim_overrides(), rest, _sideways(sideways_trials, cfg), _yaw(rotation_trials, cfg),
                     _servo_fit(sideways_trials, "xy", cfg), _servo_fit(rotation_trials, "yaw", cfg),
@@ -878,7 +876,7 @@ def run(frames_path: str | Path, out_json: str | Path, table_stem: str | Path | 
         values = frames["meta_source_sha256"].unique().to_list()
         log_sha256 = values[0] if len(values) == 1 else None
     ident = identify(frames, cfg)
-    check = simulate_check(ident, seed, cfg, sim_cfg, frames=frames) if sim_check else None
+    check = simulate_check(ident, frames, seed, cfg, sim_cfg) if sim_check else None
     hash_for_table = log_sha256 or next(iter(sources.values()))
     comparison = [
         {"quantity": name, "unit": unit, "real": real, "simulated": simulated,
