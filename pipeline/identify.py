@@ -148,7 +148,7 @@ class LagFit:
     ``lag_s = −dt / ln(1 − fraction)`` with dt the control period. ``signs``: per fitted axis
     (x, y or yaw), +1 when the force pushes the flange its own way in these frames.
     ``r2``, ``residual_sd`` at the chosen latency; ``r2_zero_latency``, ``fraction_zero_latency``
-    at latency 0 (the command structure exactly as the simulator has it).
+    at latency 0 (the command structure with no dead time).
     ``mode_hypotheses``: R² (at the chosen latency) when the robot's mode is taken from each
     prediction column (rotation mode zeroes Fy, translation mode Tz) instead of impedance.
     """
@@ -180,7 +180,7 @@ class RobotIdentification:
     servo_xy: LagFit
     servo_yaw: LagFit
     # Diagnostics: the sideways relation of the measured forces with the fitted model's velocity,
-    # without latency (as the simulator has it) and with the fitted latency.
+    # without latency and with the fitted latency (the simulator's x/y dead time by default).
     sideways_model_zero_latency: BinnedRelation
     sideways_model_fitted_latency: BinnedRelation
     settings: dict
@@ -202,7 +202,9 @@ class RobotIdentification:
         if self.rest.unheld_n_ticks and math.isfinite(self.rest.unheld_slow_sd[2]):
             white[2], drift[2] = self.rest.unheld_fast_sd[2], self.rest.unheld_slow_sd[2]
         return {
-            "servo": {"lag_s": _round(self.servo_xy.lag_s), "lag_yaw_s": _round(self.servo_yaw.lag_s)},
+            "servo": {"lag_s": _round(self.servo_xy.lag_s), "lag_yaw_s": _round(self.servo_yaw.lag_s),
+                      "dead_time_s": _round(self.servo_xy.latency_s),
+                      "dead_time_yaw_s": _round(self.servo_yaw.latency_s)},
             "sensor": {"white_sd": [_round(v) for v in white], "drift_sd": [_round(v) for v in drift]},
         }
 
@@ -654,6 +656,9 @@ class SimCheck:
     replay_sideways: BinnedRelation
     replay_servo_xy: LagFit
     replay_servo_yaw: LagFit
+    # The same replay with the identified x/y dead time added to the simulated servo.
+    replay_dead_time_s: float
+    replay_dead_time_sideways: BinnedRelation
 
     def to_dict(self) -> dict:
         return _plain(dataclasses.asdict(self))
@@ -774,11 +779,17 @@ def simulate_check(ident: RobotIdentification, frames: pl.DataFrame, seed: int =
     sideways_frames, sideways_s = trial_frames("train_translation", "translation", sideways_speeds_m_s)
     rotation_frames, rotation_s = trial_frames("train_rotation", "rotation", None)
     sideways_trials, rotation_trials = _trials(sideways_frames, cfg), _trials(rotation_frames, cfg)
-    replayed = replay_forces(_trials(frames, cfg), sim_cfg, scene)
+    real_trials = _trials(frames, cfg)
+    replayed = replay_forces(real_trials, sim_cfg, scene)
+    # the dead time is a controller setting (no new scene): the identified one, on x and y
+    dead_time = ident.servo_xy.latency_s
+    delayed_cfg = dataclasses.replace(sim_cfg, servo=dataclasses.replace(sim_cfg.servo, dead_time_s=dead_time))
+    replayed_delayed = replay_forces(real_trials, delayed_cfg, scene)
     return SimCheck(ident.sim_overrides(), rest, _sideways(sideways_trials, cfg), _yaw(rotation_trials, cfg),
                     _servo_fit(sideways_trials, "xy", cfg), _servo_fit(rotation_trials, "yaw", cfg),
                     moving_share, sideways_s, rotation_s, _sideways(replayed, cfg),
-                    _servo_fit(replayed, "xy", cfg), _servo_fit(replayed, "yaw", cfg))
+                    _servo_fit(replayed, "xy", cfg), _servo_fit(replayed, "yaw", cfg),
+                    dead_time, _sideways(replayed_delayed, cfg))
 
 
 # ----------------------------------------------------------------------------- table and run
@@ -792,11 +803,16 @@ def _comparisons(ident: RobotIdentification, check: SimCheck | None) -> list[tup
     sim = check
     r = ident.settings["robot"]
     ref = f"{ident.sideways.reference_rate:g} m/s"
+    delayed = f"with the identified {sim.replay_dead_time_s:g} s dead time" if sim else "with the identified dead time"
     rows = [
         (f"robot, the log's forces: |Fy| at {ref} sideways", "N", ident.sideways.at_reference,
          sim.replay_sideways.at_reference if sim else None),
         ("robot, the log's forces: |Fy| per sideways speed (slope)", "N·s/m", ident.sideways.slope,
          sim.replay_sideways.slope if sim else None),
+        (f"robot {delayed}, the log's forces: |Fy| at {ref} sideways", "N", ident.sideways.at_reference,
+         sim.replay_dead_time_sideways.at_reference if sim else None),
+        (f"robot {delayed}, the log's forces: |Fy| per sideways speed (slope)", "N·s/m", ident.sideways.slope,
+         sim.replay_dead_time_sideways.slope if sim else None),
         ("robot, the log's forces: x/y speed per force beyond dead zone (fit: fraction/b)", "m/(N·s)",
          ident.servo_xy.fraction / r["b_y"], sim.replay_servo_xy.fraction / r["b_y"] if sim else None),
         ("robot, the log's forces: yaw rate per Tz (fit: fraction/c)", "rad/(N·m·s)", ident.servo_yaw.fraction / r["c_z"],
@@ -831,9 +847,12 @@ def comparison_table(ident: RobotIdentification, check: SimCheck | None, log_sha
     xy, yaw = ident.servo_xy, ident.servo_yaw
     notes = (
         f"Real: kuka2016 DataRecord log (sha256 {log_sha256[:16]}…); simulated: pipeline.sim as configured "
-        "(the workflow's sim: section; its defaults are these identified values, except the yaw lag, see pipeline/sim/config.py).",
+        "(the workflow's sim: section; its defaults are these identified values, except the yaw lag and the x/y dead time, see pipeline/sim/config.py).",
         "\"robot, the log's forces\": the log's calibrated forces drive the simulated controller and servo "
         "(impedance mode, nobody at the board), estimated on the log's own ticks; the robot alone. "
+        "\"robot with the identified dead time\": the same with the fitted latency added on x and y, which the "
+        "simulator leaves out by default (it makes the simulated person's hand and the robot limit-cycle; "
+        "see ServoConfig in pipeline/sim/config.py). "
         "\"simulated person\": a translation-mode trial of the simulated person (intended 0.10 and 0.15 m/s); "
         "robot and person together, so the person model's way of pushing enters.",
         f"Identified servo lag x/y {xy.lag_s:.3f} s (fraction {xy.fraction:.4f}, R² {xy.r2:.2f}, latency {xy.latency_s:.2f} s); "
@@ -844,7 +863,7 @@ def comparison_table(ident: RobotIdentification, check: SimCheck | None, log_sha
         f"Diagnostic: the real forces through the fitted command structure give |Fy| at "
         f"{ident.sideways.reference_rate:g} m/s = {_fmt(ident.sideways_model_zero_latency.at_reference)} N without "
         f"latency and {_fmt(ident.sideways_model_fitted_latency.at_reference)} N with the fitted "
-        f"{xy.latency_s:.2f} s (the simulator has none).",
+        f"{xy.latency_s:.2f} s.",
     )
     return Table(None, "robot_identification", "Robot identification: real log vs simulation",
                  ("quantity", "unit", "real", "simulated", "difference", "within 25 %"), tuple(rows), notes,

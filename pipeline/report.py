@@ -259,6 +259,8 @@ def setup_rows(sim: SimConfig) -> list[tuple[str, str, str]]:
         ("dead zone on Fx, Fy", f"± {r.dead_zone_n:g} N", "none on Tz; translation mode sets Tz = 0, rotation mode Fy = 0"),
         ("control rate", f"{r.control_hz:g} Hz", "Euler step of the admittance, position servo (SmartServo-like)"),
         ("servo lag x/y, yaw", f"{sim.servo.lag_s:g} s, {sim.servo.lag_yaw_s:g} s", "first-order lag of the servo set-point"),
+        ("servo dead time x/y, yaw", f"{sim.servo.dead_time_s:g} s, {sim.servo.dead_time_yaw_s:g} s",
+         "commanded steps take effect this much later"),
         ("board", f"{1000 * b.length_m:.0f} × {1000 * b.width_m:.0f} × {1000 * b.thickness_m:.0f} mm, {b.mass_kg:g} kg",
          "robot grips one end (R), the person the other (H)"),
         ("sensor", f"{s.kind}, white noise sd Fx/Fy {s.white_sd[0]:g} N", "wrench estimated from joint torques"),

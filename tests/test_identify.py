@@ -148,6 +148,22 @@ def test_fit_recovers_the_simulators_lag_from_an_ingested_trial(seed):
     assert relation.at_reference is not None and relation.slope > 0
 
 
+def test_fit_recovers_the_simulators_dead_time_and_the_replay_carries_it(seed):
+    from pipeline.identify import IdentifyConfig, _servo_fit, _trials, replay_forces
+    from pipeline.sim.config import sim_config_from_dict
+
+    delayed = sim_config_from_dict({"servo": {"lag_s": 0.2, "lag_yaw_s": 0.5, "dead_time_s": 0.12}})
+    frames = _sim_frames(delayed, "train_impedance", "train_impedance_01", seed)
+    fit = servo_fit(frames, "xy")
+    assert fit.latency_s == pytest.approx(0.12) and fit.r2 > fit.r2_zero_latency
+    assert fit.lag_s == pytest.approx(0.2, rel=0.2)
+    cfg = IdentifyConfig()
+    (original,) = _trials(frames, cfg)
+    for sim_cfg, latency in ((delayed, 0.12), (sim_config_from_dict({"servo": {"lag_s": 0.2, "lag_yaw_s": 0.5}}), 0.0)):
+        (replayed,) = replay_forces([original], sim_cfg)
+        assert _servo_fit([replayed], "xy", cfg).latency_s == pytest.approx(latency)
+
+
 def test_replaying_a_trials_own_forces_reproduces_its_motion(seed):
     """The replay drives the simulated robot with recorded forces: fed a simulated trial's own
     (25 Hz) forces, the robot moves as it did in that trial, and the fit recovers the lag."""

@@ -141,6 +141,27 @@ def test_dead_zone_and_modes():
         AdmittanceController(robot).step([0.0] * 6, "wobble", 0.0, 0.0, 0.0)
 
 
+def test_dead_time_delays_each_step_but_not_the_admittance():
+    """The servo's dead time: a push moves the destination only dead_time_s later, by the
+    velocity the admittance had then; the yaw's own dead time is separate."""
+    robot = SimConfig().robot
+    push = [-robot.calibration_fx, -robot.calibration_fy + 8.0, 0.0, 0.0, 0.0, 2.0]
+    servo = dataclasses.replace(SimConfig().servo, dead_time_s=0.05, dead_time_yaw_s=0.0)
+    plain, delayed = AdmittanceController(robot), AdmittanceController(robot, servo)
+    steps_plain = [plain.step(push, "impedance", 0.0, 0.0, 0.0) for _ in range(20)]
+    steps_delayed = [delayed.step(push, "impedance", 0.0, 0.0, 0.0) for _ in range(20)]
+    assert delayed.vy == pytest.approx(plain.vy)  # the law itself is not delayed
+    assert all(d[1] == 0.0 for d in steps_delayed[:5])
+    assert [d[1] for d in steps_delayed[5:]] == pytest.approx([d[1] for d in steps_plain[:15]])
+    assert [d[2] for d in steps_delayed] == pytest.approx([d[2] for d in steps_plain])  # no yaw dead time
+    started = AdmittanceController(robot, servo)
+    started.set_velocity(0.0, 0.1, 0.0)  # a moving start: the steps under way move too
+    assert started.step([-robot.calibration_fx, -robot.calibration_fy, 0, 0, 0, 0], "impedance", 0, 0, 0)[1] == \
+        pytest.approx(0.1 * started.dt)
+    with pytest.raises(ConfigError, match="dead_time_s"):
+        sim_config_from_dict({"servo": {"dead_time_s": 0.015}})
+
+
 def test_no_person_robot_stays_put(cfg, perfect):
     for mode in ("impedance", "rotation", "translation"):
         rec = run_loop(perfect, build_scene(perfect), (0.0, 0.0, 0.5), None, fixed_mode(mode), mode,

@@ -198,9 +198,9 @@ def run_loop(cfg: SimConfig, scene: Scene, start: tuple[float, float, float], ac
     (flange frame vx, vy in m/s, wz in rad/s) starts the admittance state and the flange moving.
     """
     model, data = scene.model, scene.new_data(*start)
-    controller = AdmittanceController(cfg.robot, cfg.servo.lag_s)
+    controller = AdmittanceController(cfg.robot, cfg.servo)
     vx0, vy0, wz0 = initial_velocity
-    controller.vx, controller.vy, controller.wz = vx0, vy0, wz0
+    controller.set_velocity(vx0, vy0, wz0)
     c0, s0 = math.cos(start[2]), math.sin(start[2])
     data.qvel[:] = (c0 * vx0 - s0 * vy0, s0 * vx0 + c0 * vy0, wz0)
     half = cfg.board.length_m / 2
@@ -321,6 +321,8 @@ def simulate_trial(spec: TrialSpec, cfg: SimConfig, seed: int, hook: Hook | None
         "sensor": cfg.sensor.kind,
         "servo_lag_s": repr(cfg.servo.lag_s),
         "servo_lag_yaw_s": repr(cfg.servo.lag_yaw_s),
+        "servo_dead_time_s": repr(cfg.servo.dead_time_s),
+        "servo_dead_time_yaw_s": repr(cfg.servo.dead_time_yaw_s),
     }
     return to_trial_data(record, metadata, cfg)
 

@@ -68,22 +68,35 @@ class ServoConfig:
 
     Identified from the real kuka2016 log by ``pipeline identify`` (DataRecord.txt sha256
     7e9c32cc5914c6b354f8b59a64e509dcd5174e56e37184f87314988f6ce79503; see
-    reports/tables/table_robot_identification.md): x/y lag 0.249 s (R² 0.88). The yaw fit
-    of that log gave 1.90 s with R² 0.63 and a non-monotonic Tz–yaw-rate relation; with it a
-    180° rotation at the thesis' self-selected 0.34 rad/s would need ≈ 32 N·m, beyond the
-    robot's 25 N·m torque limit (section 3.1), so the yaw lag is set to the x/y value instead.
-    The same fit puts the log's motion 0.12 s after its forces (R² 0.877 against 0.844 with
-    none). That dead time is not simulated: with it the simulated loop is unstable (the board's
-    inertia, felt at R, fed back late; in a held impedance trial the yaw rate grew to 0.97 rad/s
-    with 0.08 s and 1.39 rad/s with 0.12 s, against 0.20 with none), while the real robot was
-    stable. A first-order low-pass (0.16 s) on the force the law acts on fits the log better
-    still (R² 0.892, no dead time) and destabilises the simulated loop too (a held trial kept
-    turning at 0.62 rad/s after the person let go). The identification table's "robot, the
-    log's forces" rows show what the missing smoothing costs.
+    reports/tables/table_robot_identification.md): on x and y the lag 0.249 s after a dead time
+    of 0.12 s (R² 0.877, against 0.844 with no dead time). The yaw fit of that log gave 1.90 s
+    with R² 0.63 and a non-monotonic Tz–yaw-rate relation; with it a 180° rotation at the
+    thesis' self-selected 0.34 rad/s would need ≈ 32 N·m, beyond the robot's 25 N·m torque
+    limit (section 3.1), so the yaw lag is set to the x/y value instead.
+
+    The dead time (``dead_time_s``: the destination is the measured pose + the admittance
+    velocity of that long ago × dt) is OFF by default. With it the person model's hand spring
+    and the robot's force-to-speed gain form a loop that rings or limit-cycles; the board's
+    inertia is not the cause (its loop gain is at most m_board · fraction / m ≈ 0.16). Measured
+    (seed 2016, hand stiffness fixed, robot held in one mode, 0.12 s): on x and y alone the
+    last second of a trial moved at most 0.010 m/s at 200 N/m, 0.047 at 400, 0.079 at 600 and
+    0.39 m/s at 800 N/m (a limit cycle); with yaw delayed as well, the yaw rate ended at
+    0.45 rad/s at 400 N/m and above 1.2 rad/s at 600 and 800. With the default subject
+    (650 N/m) and 0.12 s on x and y, the translation-mode training trials ended moving at a
+    median 0.105 m/s (0.002 without), and 38 % of their ticks labelled rest for more than 1.5 s
+    moved faster than 2 cm/s (none without). The thesis collected its training data in that
+    mode and reports no oscillation, so the simulator leaves the dead time out; the
+    identification table shows what that costs (its "robot, the log's forces" rows, with the
+    simulated robot as configured and with the identified dead time added).
+    A first-order low-pass (0.16 s) on the force fits the log better still (R² 0.892, no dead
+    time); it is not offered either: on every axis it destabilised the same loop (a held
+    impedance trial kept turning at 0.62 rad/s after the person let go).
     """
 
     lag_s: float = 0.2491  # x and y (identified)
     lag_yaw_s: float = 0.2491  # yaw: the x/y value (the log's yaw fit is rejected, see above)
+    dead_time_s: float = 0.0  # x and y; the log's 0.12 s is left out (see above)
+    dead_time_yaw_s: float = 0.0
     physics_dt_s: float = 0.001  # MuJoCo timestep (1 kHz)
     bandwidth_hz: float = 40.0  # PD tracking of the set-point, critically damped
     flange_mass_kg: float = 1.0  # mass the servo moves besides the board (reflected arm inertia)
@@ -223,6 +236,10 @@ def _check(cfg: SimConfig) -> None:
     for name in ("lag_s", "lag_yaw_s"):
         if getattr(cfg.servo, name) < 0:
             bad(f"servo.{name}", f"expected >= 0 s, got {getattr(cfg.servo, name)}")
+    for name in ("dead_time_s", "dead_time_yaw_s"):
+        periods = getattr(cfg.servo, name) * cfg.robot.control_hz
+        if periods < 0 or abs(periods - round(periods)) > 1e-6:
+            bad(f"servo.{name}", f"expected a whole number of control periods (>= 0 s), got {getattr(cfg.servo, name)}")
     if round(cfg.robot.control_hz) % 25 != 0:
         bad("robot.control_hz", f"expected a multiple of the 25 Hz recognizer rate, got {cfg.robot.control_hz}")
     aux = cfg.output.aux_rate_hz

@@ -4,14 +4,16 @@ Per control period (10 ms): calibrate the raw wrench (kuka2016 offsets), dead zo
 and Fy (Fig. 18; none on Tz), apply the mode (rotation: Fy := 0; translation: Tz := 0), one
 Euler step of eqs. 17–19 in the flange frame, the end-effector speed limit (section 3.1), and
 the destination = MEASURED current pose + velocity × dt (``destFrame.setParent(curPose)``),
-clamped to the workspace. The servo (scene.py) then executes it with its lag.
+clamped to the workspace. The servo (scene.py) then executes it with its lag; its dead time
+(identified from the real log) is here: each step is taken with the velocity of that long ago.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 
-from .config import RobotConfig
+from .config import RobotConfig, ServoConfig
 
 MODES = ("impedance", "rotation", "translation")
 
@@ -28,10 +30,16 @@ def dead_zone(value: float, a: float) -> float:
 class AdmittanceController:
     """State: admittance velocities (vx, vy in the flange frame, m/s; wz, rad/s)."""
 
-    def __init__(self, cfg: RobotConfig, servo_lag_s: float = 0.0):
+    def __init__(self, cfg: RobotConfig, servo: ServoConfig | None = None):
+        """``servo``: its x/y lag sets the speed limit's clamp, its dead times delay the steps
+        (default: no lag, no dead time)."""
         self.cfg = cfg
         self.dt = 1.0 / cfg.control_hz
         self.vx = self.vy = self.wz = 0.0
+        servo_lag_s = servo.lag_s if servo else 0.0
+        # Velocities of the last steps, oldest first; each step moves by the oldest one.
+        self._delayed_xy = deque([(0.0, 0.0)] * round(servo.dead_time_s * cfg.control_hz) if servo else [])
+        self._delayed_yaw = deque([0.0] * round(servo.dead_time_yaw_s * cfg.control_hz) if servo else [])
         # Section 3.1 limits the END-EFFECTOR speed. The servo realizes only the fraction
         # 1 - exp(-dt/lag) of each commanded step, so the admittance velocity that would move
         # the flange at the limit is max_speed / fraction; that is where it is clamped.
@@ -41,6 +49,12 @@ class AdmittanceController:
         self._constants = (cfg.dead_zone_n, cfg.calibration_fx, cfg.calibration_fy, cfg.b_x, cfg.m_x,
                            cfg.b_y, cfg.m_y, cfg.c_z, cfg.i_z, *cfg.workspace_x, *cfg.workspace_y,
                            *cfg.workspace_yaw)
+
+    def set_velocity(self, vx: float, vy: float, wz: float) -> None:
+        """Start moving: the admittance state, and the steps already under way, at this velocity."""
+        self.vx, self.vy, self.wz = vx, vy, wz
+        self._delayed_xy = deque([(vx, vy)] * len(self._delayed_xy))
+        self._delayed_yaw = deque([wz] * len(self._delayed_yaw))
 
     def step(self, wrench_raw, mode: str, x: float, y: float, yaw: float) -> tuple[float, float, float]:
         """Destination (x, y, yaw) in the base frame for the measured pose ``x, y, yaw``.
@@ -71,10 +85,17 @@ class AdmittanceController:
         if vx * vx + vy * vy > limit * limit:
             speed = math.hypot(vx, vy)
             vx, vy = vx * limit / speed, vy * limit / speed
+        step_x, step_y, step_yaw = vx, vy, wz
+        if self._delayed_xy:  # the dead time: step with the oldest velocity, queue this one
+            self._delayed_xy.append((vx, vy))
+            step_x, step_y = self._delayed_xy.popleft()
+        if self._delayed_yaw:
+            self._delayed_yaw.append(wz)
+            step_yaw = self._delayed_yaw.popleft()
         cy, sy = math.cos(yaw), math.sin(yaw)
-        dest_x = x + (cy * vx - sy * vy) * dt
-        dest_y = y + (sy * vx + cy * vy) * dt
-        dest_yaw = yaw + wz * dt
+        dest_x = x + (cy * step_x - sy * step_y) * dt
+        dest_y = y + (sy * step_x + cy * step_y) * dt
+        dest_yaw = yaw + step_yaw * dt
         if not x_lo <= dest_x <= x_hi:
             dest_x, vx, vy = min(max(dest_x, x_lo), x_hi), 0.0, 0.0
         if not y_lo <= dest_y <= y_hi:
