@@ -249,3 +249,6 @@ def test_real_log_run_with_sim_check(real_frames_path, tmp_path):
     for name in ("rest sd Fx", "rest sd Fy", "rest sd Tz", "robot, the log's forces: yaw rate per Tz (fit: fraction/c)",
                  "robot, the log's forces: x/y speed per force beyond dead zone (fit: fraction/b)"):
         assert rows[name]["within_25_percent"], rows[name]
+    # the identified command structure, dead time included, reproduces the log's sideways relation
+    delayed = [row for name, row in rows.items() if name.startswith("robot with the identified 0.12 s dead time")]
+    assert len(delayed) == 2 and all(row["within_25_percent"] for row in delayed), delayed
