@@ -80,11 +80,12 @@ class IdentifyConfig:
     fit_min_speed_m_s: float = 0.03  # moving stretches for the x/y fit ...
     fit_min_rate_rad_s: float = 0.03  # ... and for the yaw fit
     fit_margin_s: float = 0.5  # moving stretches are widened by this much each side
+    min_push_s: float = 0.2  # a sideways push lasts at least this long (Pushes)
     latencies_s: tuple[float, ...] = (0.0, 0.04, 0.08, 0.12, 0.16, 0.2, 0.24, 0.28, 0.32, 0.36, 0.4)
 
     def __post_init__(self):
         for name in ("still_speed_m_s", "still_yaw_rate_rad_s", "still_min_s", "window_s", "reference_speed_m_s",
-                     "reference_rate_rad_s", "fit_min_speed_m_s", "fit_min_rate_rad_s"):
+                     "reference_rate_rad_s", "fit_min_speed_m_s", "fit_min_rate_rad_s", "min_push_s"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be > 0 (got {getattr(self, name)!r})")
         for name in ("speed_bins_m_s", "rate_bins_rad_s"):
@@ -142,6 +143,21 @@ class BinnedRelation:
 
 
 @dataclass(frozen=True)
+class Pushes:
+    """Sideways pushes: runs of |v_y| >= ``fit_min_speed_m_s`` lasting >= ``min_push_s``, gap-free.
+
+    Medians over the pushes of the duration (s), the peak |v_y| (m/s) and the peak |Fy| (N).
+    How long a push lasts decides how much of it is transient (the force–velocity relation
+    of a short push lies below the steady one: the robot lags the force).
+    """
+
+    n: int
+    median_duration_s: float | None
+    median_peak_speed_m_s: float | None
+    median_peak_force_n: float | None
+
+
+@dataclass(frozen=True)
 class LagFit:
     """Least-squares servo fraction: measured velocity = sign · fraction · admittance velocity(t − latency).
 
@@ -183,6 +199,7 @@ class RobotIdentification:
     # without latency and with the fitted latency (the simulator's x/y dead time by default).
     sideways_model_zero_latency: BinnedRelation
     sideways_model_fitted_latency: BinnedRelation
+    sideways_pushes: Pushes
     settings: dict
 
     def to_dict(self) -> dict:
@@ -430,6 +447,23 @@ def _sideways_model(trials: list[_Trial], cfg: IdentifyConfig, fit: LagFit, late
                    "m/s", "N", cfg.min_bin_ticks)
 
 
+def _pushes(trials: list[_Trial], cfg: IdentifyConfig) -> Pushes:
+    tick_s = _tick_s(trials)
+    durations, speeds, forces = [], [], []
+    for tr in trials:
+        lat = np.abs(tr.v_lat)
+        for a, b in _runs(np.isfinite(lat) & (lat >= cfg.fit_min_speed_m_s)):
+            if (b - a) * tick_s >= cfg.min_push_s:
+                durations.append((b - a) * tick_s)
+                speeds.append(float(lat[a:b].max()))
+                forces.append(float(np.abs(tr.wrench[a:b, 1]).max()))
+
+    def median(values):
+        return float(np.median(values)) if values else None
+
+    return Pushes(len(durations), median(durations), median(speeds), median(forces))
+
+
 def _yaw(trials: list[_Trial], cfg: IdentifyConfig) -> BinnedRelation:
     rates, efforts = [], []
     for tr in trials:
@@ -631,6 +665,7 @@ def identify(frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig()) -> Ro
         servo_yaw=_servo_fit(trials, "yaw", cfg),
         sideways_model_zero_latency=_sideways_model(trials, cfg, servo_xy, 0.0),
         sideways_model_fitted_latency=_sideways_model(trials, cfg, servo_xy, servo_xy.latency_s),
+        sideways_pushes=_pushes(trials, cfg),
         settings=_plain({k: v for k, v in dataclasses.asdict(cfg).items()}),
     )
 
@@ -659,6 +694,7 @@ class SimCheck:
     # The same replay with the identified x/y dead time added to the simulated servo.
     replay_dead_time_s: float
     replay_dead_time_sideways: BinnedRelation
+    sideways_pushes: Pushes  # of the simulated person's sideways trial
 
     def to_dict(self) -> dict:
         return _plain(dataclasses.asdict(self))
@@ -789,7 +825,7 @@ def simulate_check(ident: RobotIdentification, frames: pl.DataFrame, seed: int =
                     _servo_fit(sideways_trials, "xy", cfg), _servo_fit(rotation_trials, "yaw", cfg),
                     moving_share, sideways_s, rotation_s, _sideways(replayed, cfg),
                     _servo_fit(replayed, "xy", cfg), _servo_fit(replayed, "yaw", cfg),
-                    dead_time, _sideways(replayed_delayed, cfg))
+                    dead_time, _sideways(replayed_delayed, cfg), _pushes(sideways_trials, cfg))
 
 
 # ----------------------------------------------------------------------------- table and run
@@ -832,6 +868,19 @@ def _fmt(value: float | None, digits: int = 3) -> str:
     return "n/a" if value is None or not math.isfinite(value) else f"{value:.{digits}g}"
 
 
+def _pushes_note(real: Pushes, simulated: Pushes | None, settings: dict) -> str:
+    def describe(p: Pushes) -> str:
+        if not p.n:
+            return "none"
+        return (f"{p.n}, median {_fmt(p.median_duration_s)} s long, peak {_fmt(p.median_peak_speed_m_s)} m/s "
+                f"and {_fmt(p.median_peak_force_n)} N")
+    text = (f"Sideways pushes (|v_y| >= {settings['fit_min_speed_m_s']:g} m/s for >= {settings['min_push_s']:g} s): "
+            f"real log {describe(real)}")
+    if simulated is not None:
+        text += f"; simulated person {describe(simulated)}"
+    return text + "."
+
+
 def comparison_table(ident: RobotIdentification, check: SimCheck | None, log_sha256: str):
     """Real vs simulated force–velocity relations and rest noise, with a "within 25 %" column."""
     from .tables import Table
@@ -860,6 +909,7 @@ def comparison_table(ident: RobotIdentification, check: SimCheck | None, log_sha
         "Medians of |effort| per bin of |rate|, line through the bins weighted by tick counts; rest sd over still "
         f"stretches (>= {ident.settings['still_min_s']:g} s below {ident.settings['still_speed_m_s']:g} m/s); "
         "simulated rest: no person, every tick.",
+        _pushes_note(ident.sideways_pushes, check.sideways_pushes if check else None, ident.settings),
         f"Diagnostic: the real forces through the fitted command structure give |Fy| at "
         f"{ident.sideways.reference_rate:g} m/s = {_fmt(ident.sideways_model_zero_latency.at_reference)} N without "
         f"latency and {_fmt(ident.sideways_model_fitted_latency.at_reference)} N with the fitted "

@@ -104,6 +104,28 @@ def test_servo_fit_does_not_depend_on_the_sign_convention_of_fy_and_tz(rng):
     assert flipped.lag_s == pytest.approx(plain.lag_s, rel=1e-3)  # the noise is not mirrored
 
 
+def test_sideways_pushes_are_counted_with_their_duration_speed_and_force():
+    from pipeline.identify import _pushes, _trials
+
+    n = 200
+    t = np.arange(n) * TICK
+    vy = np.zeros(n)
+    vy[20:70] = 0.1  # a 2-s push to the left ...
+    vy[120:123] = -0.2  # ... a twitch too short to count (0.12 s) ...
+    vy[140:165] = -0.15  # ... and a 1-s push back
+    wrench = np.zeros((n, 6))
+    wrench[:, 0] = 0.01 * (-1.0) ** np.arange(n)  # never the same twice: no tick looks held (a gap)
+    wrench[20:70, 1], wrench[140:165, 1] = 8.0, -11.0
+    y = np.r_[0.0, np.cumsum(vy[:-1])] * TICK
+    cfg = IdentifyConfig()
+    pushes = _pushes(_trials(_frames(t, wrench, np.zeros(n), y, np.zeros(n)), cfg), cfg)
+    # a central difference is the mean of two steps: each push gains its closing tick (51 and 26)
+    assert pushes.n == 2
+    assert pushes.median_duration_s == pytest.approx((51 + 26) / 2 * TICK)
+    assert pushes.median_peak_speed_m_s == pytest.approx(0.125)
+    assert pushes.median_peak_force_n == pytest.approx(9.5)
+
+
 def test_rest_noise_splits_fast_and_slow_parts(rng):
     fast = np.array([0.8, 0.6, 0.9, 0.1, 0.1, 0.1])
     slow = np.array([2.0, 1.7, 1.9, 0.25, 0.4, 0.65])
