@@ -196,7 +196,7 @@ class RobotIdentification:
     servo_xy: LagFit
     servo_yaw: LagFit
     # Diagnostics: the sideways relation of the measured forces with the fitted model's velocity,
-    # without latency and with the fitted latency (the simulator's x/y dead time by default).
+    # without latency and with the fitted latency (the dead time the table's second replay adds).
     sideways_model_zero_latency: BinnedRelation
     sideways_model_fitted_latency: BinnedRelation
     sideways_pushes: Pushes

@@ -83,8 +83,8 @@ class ServoConfig:
     0.39 m/s at 800 N/m (a limit cycle); with yaw delayed as well, the yaw rate ended at
     0.45 rad/s at 400 N/m and above 1.2 rad/s at 600 and 800. With the default subject
     (650 N/m) and 0.12 s on x and y, the translation-mode training trials ended moving at a
-    median 0.105 m/s (0.002 without), and 38 % of their ticks labelled rest for more than 1.5 s
-    moved faster than 2 cm/s (none without). The thesis collected its training data in that
+    median 0.105 m/s (0.002 without), and of each trial's ticks labelled rest for more than
+    1.5 s, on average 38 % moved faster than 2 cm/s (none without). The thesis collected its training data in that
     mode and reports no oscillation, so the simulator leaves the dead time out; the
     identification table shows what that costs (its "robot, the log's forces" rows, with the
     simulated robot as configured and with the identified dead time added).

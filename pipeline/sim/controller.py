@@ -4,8 +4,9 @@ Per control period (10 ms): calibrate the raw wrench (kuka2016 offsets), dead zo
 and Fy (Fig. 18; none on Tz), apply the mode (rotation: Fy := 0; translation: Tz := 0), one
 Euler step of eqs. 17–19 in the flange frame, the end-effector speed limit (section 3.1), and
 the destination = MEASURED current pose + velocity × dt (``destFrame.setParent(curPose)``),
-clamped to the workspace. The servo (scene.py) then executes it with its lag; its dead time
-(identified from the real log) is here: each step is taken with the velocity of that long ago.
+clamped to the workspace. The servo (scene.py) then executes it with its lag. A servo dead time,
+if configured (identified from the real log, off by default), is applied here: each step is
+taken with the velocity of that long ago.
 """
 
 from __future__ import annotations
