@@ -819,8 +819,10 @@ def simulate_check(ident: RobotIdentification, frames: pl.DataFrame, seed: int =
     replayed = replay_forces(real_trials, sim_cfg, scene)
     # the dead time is a controller setting (no new scene): the identified one, on x and y
     dead_time = ident.servo_xy.latency_s
-    delayed_cfg = dataclasses.replace(sim_cfg, servo=dataclasses.replace(sim_cfg.servo, dead_time_s=dead_time))
-    replayed_delayed = replay_forces(real_trials, delayed_cfg, scene)
+    replayed_delayed = replayed
+    if sim_cfg.servo.dead_time_s != dead_time:  # a simulator configured with it needs no second replay
+        delayed_cfg = dataclasses.replace(sim_cfg, servo=dataclasses.replace(sim_cfg.servo, dead_time_s=dead_time))
+        replayed_delayed = replay_forces(real_trials, delayed_cfg, scene)
     return SimCheck(ident.sim_overrides(), rest, _sideways(sideways_trials, cfg), _yaw(rotation_trials, cfg),
                     _servo_fit(sideways_trials, "xy", cfg), _servo_fit(rotation_trials, "yaw", cfg),
                     moving_share, sideways_s, rotation_s, _sideways(replayed, cfg),
