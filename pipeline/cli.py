@@ -133,7 +133,7 @@ def _hmm_config(args):
     from .hmm import HmmTrainingConfig
 
     section = load_json_arg(args.hmm_config, "--hmm-config")
-    keys = ("n_iter", "tol", "n_restarts", "covariance_floor", "kmeans_iter")
+    keys = ("n_iter", "tol", "n_restarts", "covariance_floor", "kmeans_iter", "backend")
     return HmmTrainingConfig(seed=args.seed, **{k: section[k] for k in keys if k in section})
 
 

@@ -4,9 +4,13 @@ One model per intent and training condition. Initialisation (thesis 3.3, as Jahm
 learner does it): k-means with Euclidean centroid distance over every training vector gives
 each state a mean and a covariance; every vector takes its cluster as label; the transition
 matrix is counted from consecutive labels within sequences and normalised; the initial
-distribution is counted from each sequence's first label. Then hmmlearn's Baum–Welch runs to
-convergence. We wrap hmmlearn (we never re-implement EM) and keep the best of several seeded
-restarts by training log-likelihood.
+distribution is counted from each sequence's first label. Then Baum–Welch runs to
+convergence, and the best of several seeded restarts by training log-likelihood is kept.
+
+Two backends run the same EM (``HmmTrainingConfig.backend``): ``"hmmlearn"`` wraps hmmlearn's
+``GaussianHMM.fit``; ``"batched"`` (the default) is :mod:`pipeline.baum_welch`, the same
+E- and M-steps vectorised over the equal-length windows, which agrees with hmmlearn to rounding
+(``tests/test_baum_welch.py``) at a fraction of its cost.
 
 Degenerate fits are guarded by one number, ``covariance_floor`` (feature units squared):
 
@@ -35,10 +39,14 @@ import scipy
 from scipy.cluster.vq import kmeans2
 from threadpoolctl import threadpool_limits
 
+from pipeline import baum_welch
 from pipeline.errors import ConfigError, PipelineError
 from pipeline.model_file import HmmParams, TrainingRecord, array_sha256, json_sha256
+from pipeline.scoring import score_sequences
 
 log = logging.getLogger(__name__)
+
+BACKENDS: tuple[str, ...] = ("batched", "hmmlearn")
 
 
 @dataclass(frozen=True)
@@ -61,6 +69,8 @@ class HmmTrainingConfig:
         Smallest eigenvalue allowed in a covariance, in feature units squared (see module doc).
     kmeans_iter : int
         Lloyd iterations of the k-means initialisation.
+    backend : {"batched", "hmmlearn"}
+        Who runs Baum–Welch: :func:`pipeline.baum_welch.fit` or hmmlearn's ``fit``.
     """
 
     n_iter: int = 100
@@ -69,6 +79,7 @@ class HmmTrainingConfig:
     seed: int = 0
     covariance_floor: float = 1e-4
     kmeans_iter: int = 50
+    backend: str = "batched"
 
     def __post_init__(self) -> None:
         for name in ("n_iter", "n_restarts", "seed", "kmeans_iter"):
@@ -91,6 +102,8 @@ class HmmTrainingConfig:
             raise ConfigError("HmmTrainingConfig", "tol", f"expected > 0, got {self.tol}")
         if self.covariance_floor <= 0:
             raise ConfigError("HmmTrainingConfig", "covariance_floor", f"expected > 0, got {self.covariance_floor}")
+        if self.backend not in BACKENDS:
+            raise ConfigError("HmmTrainingConfig", "backend", f"expected one of {list(BACKENDS)}, got {self.backend!r}")
 
     def to_json_dict(self) -> dict[str, float | int]:
         return {key: (float(value) if key in ("tol", "covariance_floor") else value) for key, value in asdict(self).items()}
@@ -109,13 +122,13 @@ class TrainedHmm:
 
 
 def library_versions() -> dict[str, str]:
-    """Versions of the libraries whose numerics a model depends on."""
-    import hmmlearn
+    """Versions of the libraries whose numerics a model depends on (hmmlearn's without importing it)."""
+    from importlib.metadata import version
 
     import pipeline
 
     return {
-        "hmmlearn": hmmlearn.__version__,
+        "hmmlearn": version("hmmlearn"),
         "numpy": np.__version__,
         "pipeline": pipeline.__version__,
         "scipy": scipy.__version__,
@@ -281,23 +294,24 @@ def _fit_once(
         return None
     events += [f"restart {restart}: {event}" for event in init_events]
     floor_prior = config.covariance_floor * np.broadcast_to(np.eye(n_features), (n_states, n_features, n_features))
-    model = to_hmmlearn(
-        initial,
-        n_iter=config.n_iter,
-        tol=config.tol,
-        covars_prior=np.array(floor_prior),
-        random_state=int(rng.integers(2**31 - 1)),
-        params="stmc",
-    )
-    X = sequences.reshape(-1, n_features)
-    lengths = np.full(n_sequences, length)
     try:
-        model.fit(X, lengths)
-        params = from_hmmlearn(model)
+        if config.backend == "batched":
+            result = baum_welch.fit(sequences, initial, n_iter=config.n_iter, tol=config.tol, covars_prior=floor_prior)
+            params, history, iterations = result.params(), list(result.history), result.n_iter
+        else:
+            model = to_hmmlearn(
+                initial,
+                n_iter=config.n_iter,
+                tol=config.tol,
+                covars_prior=np.array(floor_prior),
+                random_state=int(rng.integers(2**31 - 1)),
+                params="stmc",
+            )
+            model.fit(sequences.reshape(-1, n_features), np.full(n_sequences, length))
+            params, history, iterations = from_hmmlearn(model), list(model.monitor_.history), int(model.monitor_.iter)
     except (ValueError, np.linalg.LinAlgError) as exc:
         log.warning("%s: restart %d: degenerate fit (%s); restart dropped", label, restart, exc)
         return None
-    history = list(model.monitor_.history)
     converged = len(history) >= 2 and history[-1] - history[-2] < config.tol
     covars = np.array(params.covars)
     floored = False
@@ -311,13 +325,16 @@ def _fit_once(
             )
     if floored:
         params = HmmParams(params.startprob, params.transmat, params.means, covars)
-    log_likelihood = float(to_hmmlearn(params).score(X, lengths))
+    if config.backend == "batched":
+        log_likelihood = float(np.sum(score_sequences(params, sequences)))
+    else:
+        log_likelihood = float(to_hmmlearn(params).score(sequences.reshape(-1, n_features), np.full(n_sequences, length)))
     if not math.isfinite(log_likelihood):
         log.warning("%s: restart %d: training log-likelihood %r; restart dropped", label, restart, log_likelihood)
         return None
     for event in events:
         log.warning("%s: %s", label, event)
-    return params, log_likelihood, int(model.monitor_.iter), converged, events
+    return params, log_likelihood, iterations, converged, events
 
 
 def train_hmm(

@@ -20,6 +20,7 @@ hmm:
   n_restarts: 3              # seeded k-means initialisations; the best training LL is kept
   covariance_floor: 1.0e-4   # smallest covariance eigenvalue (feature units squared); logged when it acts
   kmeans_iter: 50            # Lloyd iterations of the k-means initialisation
+  backend: batched           # Baum-Welch: batched (all windows at once, equal to hmmlearn to rounding) or hmmlearn
   selection_rule: best_accuracy_fewest_states   # the thesis' rule; or same_states_best_mean_accuracy
   grids:
     onlyimp: {states: [2, 3, 4, 5], lengths: [10, 15, 20, 25, 30, 35]}   # Table 4

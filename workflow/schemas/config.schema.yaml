@@ -75,13 +75,14 @@ properties:
     type: object
     description: HMM training and model selection.
     additionalProperties: false
-    required: [n_iter, tol, n_restarts, covariance_floor, kmeans_iter, selection_rule, grids]
+    required: [n_iter, tol, n_restarts, covariance_floor, kmeans_iter, backend, selection_rule, grids]
     properties:
       n_iter: {type: integer, minimum: 1, description: "Baum-Welch iteration cap"}
       tol: {type: number, exclusiveMinimum: 0, description: "convergence threshold on the training LL gain (nats)"}
       n_restarts: {type: integer, minimum: 1, description: "seeded initialisations; best training LL kept"}
       covariance_floor: {type: number, exclusiveMinimum: 0, description: "smallest covariance eigenvalue"}
       kmeans_iter: {type: integer, minimum: 1, description: "Lloyd iterations of the k-means initialisation"}
+      backend: {enum: [batched, hmmlearn], description: "who runs Baum-Welch: the batched E/M-steps (pipeline/baum_welch.py) or hmmlearn's fit"}
       selection_rule: {enum: [best_accuracy_fewest_states, same_states_best_mean_accuracy], description: "how a grid picks its model"}
       grids:
         type: object
