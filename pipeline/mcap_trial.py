@@ -6,7 +6,10 @@ after the header's ``frame_id`` string, so they are encoded and decoded in bulk 
 The few String messages are encoded by mcap-ros2's serialiser, String and JointState messages
 decoded by its decoder. Files are written by :class:`ChunkedWriter`: mcap's record classes, with
 the Message records of a topic built in bulk; its output is byte-for-byte that of
-``mcap.writer.Writer`` (tests/test_mcap_trial.py).
+``mcap.writer.Writer`` (tests/test_mcap_trial.py). Files are read in bulk too
+(:func:`_read_chunks`): mcap reads the summary, each chunk and its CRC; the Message records of a
+chunk are then viewed as numpy records, run by run, instead of one Python object each. It reads
+what mcap's ``iter_messages`` reads and refuses what it refuses (tests/test_mcap_trial.py).
 
 Times: ``log_time`` = ``publish_time`` = header stamp, integer nanoseconds. The reader uses
 ``log_time`` for every topic (String messages have no header).
@@ -17,6 +20,7 @@ naming the file; it is not partially recovered (README, "Damaged recordings").
 
 from __future__ import annotations
 
+import functools
 import io
 import json
 import struct
@@ -26,7 +30,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from mcap.data_stream import RecordBuilder
+from mcap.data_stream import ReadDataStream, RecordBuilder
+from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.records import (
     Channel,
@@ -42,6 +47,7 @@ from mcap.records import (
     Statistics,
     SummaryOffset,
 )
+from mcap.stream_reader import get_chunk_data_stream
 from mcap.writer import MCAP0_MAGIC, CompressionType
 from mcap_ros2._dynamic import serialize_dynamic
 from mcap_ros2.decoder import DecoderFactory
@@ -177,11 +183,19 @@ def encode_stamped(t_ns: np.ndarray, frame_id: str, values: np.ndarray) -> np.nd
 
 def decode_stamped(payloads: list[bytes], width: int, source: str, topic: str) -> np.ndarray:
     """Float fields of WrenchStamped/PoseStamped payloads, shape (n, width); header stamps are ignored."""
-    out = np.empty((len(payloads), width), dtype=np.float64)
-    lengths = np.fromiter((len(p) for p in payloads), dtype=np.int64, count=len(payloads))
-    for size in np.unique(lengths):
-        rows = np.flatnonzero(lengths == size)
-        block = np.frombuffer(b"".join(payloads[i] for i in rows), dtype=np.uint8).reshape(len(rows), size)
+    return _decode_stamped_blocks(_blocks_of(payloads), len(payloads), width, source, topic)
+
+
+def _decode_stamped_blocks(blocks: dict[int, tuple[np.ndarray, np.ndarray]], n: int, width: int,
+                           source: str, topic: str) -> np.ndarray:
+    """``decode_stamped`` of payloads held by size (``RawTopic.blocks``), sizes in ascending order.
+
+    Every payload is checked: little-endian CDR encapsulation, and a frame_id string whose length
+    puts the float64 fields exactly at the payload's end.
+    """
+    out = np.empty((n, width), dtype=np.float64)
+    for size in sorted(blocks):
+        rows, block = blocks[size]
         if size < 16 or not (block[:, 1] == 1).all() or (block[:, 0] != 0).any():
             raise TrialFormatError(source, topic, "expected little-endian CDR payloads (encapsulation 00 01)")
         str_len = block[:, 12:16].copy().view("<u4")[:, 0]
@@ -527,16 +541,189 @@ def _write_joints(writer: TrialWriter, topic: str, joints: JointSeries) -> None:
 
 @dataclass(frozen=True)
 class RawTopic:
-    """Messages of one topic in file order: ``log_time`` ns and CDR payloads."""
+    """Messages of one topic in file order: ``log_time`` ns and CDR payloads, held by size.
+
+    ``blocks`` maps a payload size to ``(rows, data)``: ``data[i]`` (a row of a ``(len(rows), size)``
+    uint8 array) is the payload of message ``rows[i]``. ``payloads`` gives them as bytes.
+    """
 
     msg_type: str
     t_ns: np.ndarray
-    payloads: list[bytes]
+    blocks: dict[int, tuple[np.ndarray, np.ndarray]]
+
+    @property
+    def payloads(self) -> list[bytes]:
+        out = [b""] * len(self.t_ns)
+        for rows, data in self.blocks.values():
+            for row, payload in zip(rows.tolist(), data):
+                out[row] = payload.tobytes()
+        return out
+
+    @staticmethod
+    def from_payloads(msg_type: str, t_ns, payloads: list[bytes]) -> "RawTopic":
+        return RawTopic(msg_type, np.asarray(t_ns, dtype=np.int64), _blocks_of(payloads))
+
+
+def _blocks_of(payloads: list[bytes]) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """Payloads grouped by size (``RawTopic.blocks``)."""
+    lengths = np.fromiter((len(p) for p in payloads), dtype=np.int64, count=len(payloads))
+    blocks = {}
+    for size in np.unique(lengths).tolist():
+        rows = np.flatnonzero(lengths == size)
+        data = np.frombuffer(b"".join(payloads[i] for i in rows), dtype=np.uint8).reshape(len(rows), size)
+        blocks[size] = (rows, data)
+    return blocks
+
+
+class ChunkRecordError(McapError):
+    """A record inside a chunk does not fit it (only possible in a chunk without a CRC)."""
+
+
+class _ExactStream(ReadDataStream):
+    """mcap's ``ReadDataStream`` that refuses a short read (mcap's returns what there is)."""
+
+    def read(self, length: int) -> bytes:
+        data = super().read(length)
+        if len(data) != length:
+            raise ChunkRecordError(f"a field of {length} bytes runs past the end of its record")
+        return data
+
+
+_RECORD_HEAD = struct.Struct("<BQ")  # opcode, length of the record's content
+_MESSAGE_HEAD = 2 + 4 + 8 + 8  # channel_id, sequence, log_time, publish_time
+
+
+@functools.lru_cache(maxsize=64)
+def _message_dtype(length: int) -> np.dtype:
+    """One Message record (opcode, length, fields, data) whose content is ``length`` bytes."""
+    return np.dtype([("opcode", "u1"), ("length", "<u8"), ("channel_id", "<u2"), ("sequence", "<u4"),
+                     ("log_time", "<u8"), ("publish_time", "<u8"), ("data", "u1", (length - _MESSAGE_HEAD,))])
+
+
+def _message_runs(buf: bytes) -> list[list[int]]:
+    """Walk the records of one decompressed chunk; runs ``[offset, length, count]`` of Message records.
+
+    A run is consecutive Message records whose content is ``length`` bytes each, the first at byte
+    ``offset``. The walk is mcap's ``breakup_chunk``: record by record, Schema and Channel records
+    parsed by mcap's record classes, other opcodes skipped. Where a run has gone on for a few
+    records, the next records are checked in one numpy step for the same header (opcode 5, same
+    length) at the same stride; the run is extended by exactly the records that have it, so the
+    result is that of the record-by-record walk. A record cut short by the chunk's end, a Schema or
+    Channel record whose fields do not fit its length, or a Message shorter than its fixed fields
+    raises :class:`ChunkRecordError` (mcap's walk would read on into the next records or
+    silently keep a short read; only possible in a chunk without a CRC).
+    """
+    n = len(buf)
+    runs: list[list[int]] = []
+    run = None
+    next_try = 0
+    pos = 0
+    unpack = _RECORD_HEAD.unpack_from
+    while pos < n:
+        if pos + 9 > n:
+            raise ChunkRecordError(f"record header cut short at byte {pos} of a {n}-byte chunk")
+        opcode, length = unpack(buf, pos)
+        end = pos + 9 + length
+        if end > n:
+            raise ChunkRecordError(f"record of {length} bytes at byte {pos} runs past the end of a {n}-byte chunk")
+        if opcode == Opcode.MESSAGE:
+            if length < _MESSAGE_HEAD:
+                raise ChunkRecordError(f"message record of {length} bytes at byte {pos} (fewer than {_MESSAGE_HEAD})")
+            if run is not None and run[1] == length:
+                run[2] += 1
+            else:
+                run = [pos, length, 1]
+                runs.append(run)
+                next_try = 4
+            pos = end
+            if run[2] >= next_try:
+                step = 9 + length
+                m = (n - pos) // step
+                if m:  # opcode and length of the next m records if the run went on (unaligned strided views)
+                    opcodes = np.ndarray((m,), dtype=np.uint8, buffer=buf, offset=pos, strides=(step,))
+                    lengths = np.ndarray((m,), dtype="<u8", buffer=buf, offset=pos + 1, strides=(step,))
+                    same = (opcodes == Opcode.MESSAGE) & (lengths == length)
+                    k = m if same.all() else int(np.argmin(same))
+                    run[2] += k
+                    pos += k * step
+                next_try = run[2] + 32  # a short extension: go record by record for a while
+        else:
+            run = None
+            if opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
+                (Schema if opcode == Opcode.SCHEMA else Channel).read(_ExactStream(io.BytesIO(buf[pos + 9:end])))
+            pos = end
+    return runs
+
+
+def _read_chunks(path: Path, data: bytes, summary) -> dict[str, RawTopic]:
+    """The messages of every chunk of the summary's chunk index, in file order, grouped by topic.
+
+    What mcap's ``SeekingReader.iter_messages(log_time_order=False)`` with ``validate_crcs=True``
+    yields, read in bulk: each chunk read by mcap's ``Chunk.read``, decompressed and CRC-checked by
+    mcap's ``get_chunk_data_stream``, its records walked by :func:`_message_runs`; every message's
+    channel (and the channel's schema) must be in the summary, as mcap requires (``KeyError``).
+    """
+    channels, schemas = summary.channels, summary.schemas
+    topic_of: dict[int, int] = {}  # channel id -> index of its topic
+    topics: list[str] = []  # in order of first message
+    firsts: list[tuple] = []  # (schema, channel) of each topic's first message
+    pieces: list[list[tuple[np.ndarray, np.ndarray]]] = []  # per topic: (log_time, (k, size) data)
+
+    def topic_index(channel_id: int) -> int:
+        found = topic_of.get(channel_id)
+        if found is not None:
+            return found
+        channel = channels[channel_id]
+        schema = None if channel.schema_id == 0 else schemas[channel.schema_id]
+        if channel.topic not in topics:
+            topics.append(channel.topic)
+            firsts.append((schema, channel))
+            pieces.append([])
+        found = topic_of[channel_id] = topics.index(channel.topic)
+        return found
+
+    stream = io.BytesIO(data)
+    for chunk_index in summary.chunk_indexes:
+        stream.seek(chunk_index.chunk_start_offset + 1 + 8, io.SEEK_SET)
+        chunk = Chunk.read(ReadDataStream(stream))
+        chunk_stream, size = get_chunk_data_stream(chunk, validate_crc=True)
+        buf = chunk_stream.read(size)
+        for offset, length, count in _message_runs(buf):
+            records = np.frombuffer(buf, dtype=_message_dtype(length), count=count, offset=offset)
+            ids = records["channel_id"]
+            first = int(ids[0])
+            if count == 1 or (ids == first).all():
+                pieces[topic_index(first)].append((records["log_time"], records["data"]))
+                continue
+            unique, at = np.unique(ids, return_index=True)
+            for channel_id in unique[np.argsort(at)].tolist():  # in order of appearance, as mcap looks them up
+                topic_index(channel_id)
+            of_row = np.array([topic_of[c] for c in unique.tolist()])[np.searchsorted(unique, ids)]
+            for topic in dict.fromkeys(of_row.tolist()):
+                rows = of_row == topic
+                pieces[topic].append((records["log_time"][rows], records["data"][rows]))
+    for (schema, channel), topic in zip(firsts, topics):
+        if schema is None or schema.encoding != "ros2msg" or channel.message_encoding != "cdr":
+            raise TrialFormatError(path, topic, "expected a ros2msg schema with CDR messages")
+    out = {}
+    for topic, (schema, _), parts in zip(topics, firsts, pieces):
+        t_ns = np.concatenate([t for t, _ in parts])
+        if len(t_ns) and int(t_ns.max()) > np.iinfo(np.int64).max:
+            raise OverflowError(f"log_time {int(t_ns.max())} does not fit in int64")
+        by_size: dict[int, tuple[list, list]] = {}
+        row = 0
+        for _, payload in parts:
+            rows, blocks = by_size.setdefault(payload.shape[1], ([], []))
+            rows.append(np.arange(row, row + len(payload)))
+            blocks.append(payload)
+            row += len(payload)
+        blocks = {size: (np.concatenate(rows), np.concatenate(datas)) for size, (rows, datas) in sorted(by_size.items())}
+        out[topic] = RawTopic(schema.name, t_ns.astype(np.int64), blocks)
+    return out
 
 
 def _read_records(path: Path) -> tuple[dict[str, RawTopic], dict[str, dict[str, str]]]:
     """Every message of a file, grouped by topic, with CRCs checked; damage → TrialFormatError."""
-    from mcap.exceptions import McapError
     from mcap.reader import make_reader
 
     try:
@@ -549,20 +736,24 @@ def _read_records(path: Path) -> tuple[dict[str, RawTopic], dict[str, dict[str, 
         raise TrialFormatError(path, "", "expected an MCAP file (magic bytes), got something else")
     if not data.endswith(b"\x89MCAP0\r\n") or len(data) < 16:
         raise TrialFormatError(path, "", "truncated MCAP (no closing magic: the writer did not finish); rejected")
-    groups: dict[str, tuple[str, list[int], list[bytes]]] = {}
     try:
         reader = make_reader(io.BytesIO(data), validate_crcs=True)
         summary = reader.get_summary()
         if summary is None:
             raise TrialFormatError(path, "", "MCAP without a summary section; rejected")
-        for schema, channel, message in reader.iter_messages(log_time_order=False):
-            entry = groups.get(channel.topic)
-            if entry is None:
-                if schema is None or schema.encoding != "ros2msg" or channel.message_encoding != "cdr":
-                    raise TrialFormatError(path, channel.topic, "expected a ros2msg schema with CDR messages")
-                entry = groups[channel.topic] = (schema.name, [], [])
-            entry[1].append(message.log_time)
-            entry[2].append(message.data)
+        if summary.chunk_indexes:
+            topics = _read_chunks(path, data, summary)
+        else:  # no chunk index: mcap reads the file front to back (NonSeekingReader), message by message
+            groups: dict[str, tuple[str, list[int], list[bytes]]] = {}
+            for schema, channel, message in reader.iter_messages(log_time_order=False):
+                entry = groups.get(channel.topic)
+                if entry is None:
+                    if schema is None or schema.encoding != "ros2msg" or channel.message_encoding != "cdr":
+                        raise TrialFormatError(path, channel.topic, "expected a ros2msg schema with CDR messages")
+                    entry = groups[channel.topic] = (schema.name, [], [])
+                entry[1].append(message.log_time)
+                entry[2].append(message.data)
+            topics = {t: RawTopic.from_payloads(m, ts, p) for t, (m, ts, p) in groups.items()}
         metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
     except TrialFormatError:
         raise
@@ -570,7 +761,6 @@ def _read_records(path: Path) -> tuple[dict[str, RawTopic], dict[str, dict[str, 
         raise TrialFormatError(path, "", f"damaged MCAP ({type(exc).__name__}: {exc})") from None
     except Exception as exc:  # zstd/lz4 errors come from other packages' exception trees
         raise TrialFormatError(path, "", f"damaged MCAP ({type(exc).__name__}: {exc})") from None
-    topics = {t: RawTopic(m, np.asarray(ts, dtype=np.int64), p) for t, (m, ts, p) in groups.items()}
     return topics, metadata
 
 
@@ -619,7 +809,8 @@ def read_trial(path: str | Path, topics: dict[str, str] | None = None,
         found = _typed(path, raw, topics[role], role, role in required)
         if found is None:
             return None
-        values = decode_stamped(found.payloads, _N_FLOATS[found.msg_type], str(path), topics[role])
+        values = _decode_stamped_blocks(found.blocks, len(found.t_ns), _N_FLOATS[found.msg_type], str(path),
+                                        topics[role])
         if role in ("wrench", "human_wrench"):
             return WrenchSeries(found.t_ns, values[:, :3], values[:, 3:])
         return PoseSeries(found.t_ns, values[:, :3], values[:, 3:])

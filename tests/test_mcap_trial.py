@@ -252,3 +252,186 @@ def test_chunked_writer_on_an_unbuffered_file_writes_the_same_bytes(tmp_path, rn
             writer.finish()
     assert (tmp_path / "raw.mcap").read_bytes() == stream.getvalue()
     assert len(read_trial(tmp_path / "raw.mcap", required=("wrench",)).wrench) == 40
+
+
+# ----------------------------------------------------------------------------- bulk reader = mcap's reader
+
+
+def _per_message_records(path):
+    """The reference: mcap's ``iter_messages`` message by message (the reader before the bulk path).
+
+    Returns ``("ok", topics, metadata)`` or ``("error", message)``; a topic is (type, times, payloads).
+    """
+    import struct
+
+    from mcap.exceptions import McapError
+
+    data = path.read_bytes()
+    if not data.startswith(b"\x89MCAP0\r\n") or not data.endswith(b"\x89MCAP0\r\n") or len(data) < 16:
+        return ("error", "magic")
+    groups = {}
+    try:
+        reader = make_reader(io.BytesIO(data), validate_crcs=True)
+        summary = reader.get_summary()
+        if summary is None:
+            return ("error", f"{path}: MCAP without a summary section; rejected")
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            entry = groups.get(channel.topic)
+            if entry is None:
+                if schema is None or schema.encoding != "ros2msg" or channel.message_encoding != "cdr":
+                    return ("error", f"{path}: {channel.topic}: expected a ros2msg schema with CDR messages")
+                entry = groups[channel.topic] = (schema.name, [], [])
+            entry[1].append(message.log_time)
+            entry[2].append(message.data)
+        metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+    except (McapError, struct.error, ValueError, EOFError, KeyError, IndexError) as exc:
+        return ("error", f"{path}: damaged MCAP ({type(exc).__name__}: {exc})")
+    except Exception as exc:
+        return ("error", f"{path}: damaged MCAP ({type(exc).__name__}: {exc})")
+    return ("ok", groups, metadata)
+
+
+def _bulk_records(path):
+    try:
+        raw, metadata = mcap_trial._read_records(path)
+    except TrialFormatError as exc:
+        return ("error", str(exc))
+    for topic in raw.values():
+        assert topic.t_ns.dtype == np.int64 and len(topic.payloads) == len(topic.t_ns)
+    return ("ok", {t: (r.msg_type, r.t_ns.tolist(), r.payloads) for t, r in raw.items()}, metadata)
+
+
+def _interleaved_file(path, rng, compression=CompressionType.NONE, enable_crcs=True, chunk_size=1500, n=60,
+                      use_chunking=True):
+    """mcap's own Writer, message by message: two WrenchStamped channels of one size interleaved, a third
+    channel on one of their topics, frame ids of two lengths, String messages in between."""
+    t = np.cumsum(rng.integers(5_000_000, 15_000_000, size=n)).astype(np.int64)
+    with open(path, "wb") as f:
+        writer = Writer(f, compression=compression, enable_crcs=enable_crcs, chunk_size=chunk_size,
+                        use_chunking=use_chunking)
+        writer.start("ros2", "test")
+        wrench = writer.register_schema("geometry_msgs/msg/WrenchStamped", "ros2msg",
+                                        mcap_trial.MSGDEFS["geometry_msgs/msg/WrenchStamped"].encode())
+        string = writer.register_schema("std_msgs/msg/String", "ros2msg", mcap_trial.MSGDEFS["std_msgs/msg/String"].encode())
+        robot = writer.register_channel("/robot/wrench", "cdr", wrench)
+        human = writer.register_channel("/human/wrench", "cdr", wrench)
+        robot2 = writer.register_channel("/robot/wrench", "cdr", wrench, metadata={"second": "channel"})
+        truth = writer.register_channel("/intent/truth", "cdr", string)
+        long = encode_stamped(t, "flange", rng.normal(size=(n, 6)))
+        short = encode_stamped(t, "f", rng.normal(size=(n, 6)))
+        for i in range(n):
+            channel = (robot, human, robot2)[i % 3] if i < n // 2 else (robot if i % 5 else human)
+            payload = (short if i % 7 == 0 else long)[i].tobytes()
+            writer.add_message(channel, int(t[i]), payload, int(t[i]), i)
+            if i % 20 == 0:
+                writer.add_message(truth, int(t[i]), b"\x00\x01\x00\x00\x05\x00\x00\x00rest\x00", int(t[i]), i)
+        writer.add_metadata("trial", {"trial_id": "x"})
+        writer.finish()
+    return path
+
+
+def test_bulk_reader_reads_what_mcaps_reader_reads(tmp_path, rng):
+    files = [_interleaved_file(tmp_path / f"interleaved_{c.name}.mcap", rng, compression=c, chunk_size=size)
+             for c in (CompressionType.NONE, CompressionType.ZSTD, CompressionType.LZ4) for size in (1, 700, 1 << 20)]
+    files.append(_interleaved_file(tmp_path / "no_chunks.mcap", rng, use_chunking=False))
+    files.append(_interleaved_file(tmp_path / "no_crcs.mcap", rng, enable_crcs=False))
+    for compression in (CompressionType.ZSTD, CompressionType.NONE):
+        path = tmp_path / f"trial_{compression.name}.mcap"
+        write_trial(path, _full_trial(rng, 3000), compression=compression)
+        files.append(path)
+    for path in files:
+        reference = _per_message_records(path)
+        assert reference[0] == "ok" and reference[1], path
+        assert _bulk_records(path) == reference, path
+
+
+def test_bulk_reader_refuses_what_mcaps_reader_refuses(tmp_path, rng):
+    """One bit flipped anywhere in files with chunk CRCs: the same refusal (same message) or the same messages."""
+    sources = [_interleaved_file(tmp_path / "interleaved.mcap", rng, chunk_size=700)]
+    for compression in (CompressionType.NONE, CompressionType.ZSTD):
+        sources.append(tmp_path / f"trial_{compression.name}.mcap")
+        with open(sources[-1], "wb") as f:
+            writer = TrialWriter(f, dict(DEFAULT_TOPICS), compression, chunk_size=1500)
+            trial = _random_trial(rng, n=40)
+            writer.write_metadata("trial", dict(trial.metadata))
+            mcap_trial._write_stamped(writer, DEFAULT_TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped", trial.wrench)
+            writer.write_dict(DEFAULT_TOPICS["intent"], "std_msgs/msg/String", 5, {"data": "rest"})
+            mcap_trial._write_stamped(writer, DEFAULT_TOPICS["pose"], "geometry_msgs/msg/PoseStamped", trial.pose)
+            writer.finish()
+    flipped = tmp_path / "flipped.mcap"
+    refused = 0
+    for source in sources:
+        data = source.read_bytes()
+        for at in rng.choice(len(data), size=min(len(data), 120), replace=False).tolist():
+            damaged = bytearray(data)
+            damaged[at] ^= 1 << int(rng.integers(8))
+            flipped.write_bytes(bytes(damaged))
+            reference = _per_message_records(flipped)
+            assert _bulk_records(flipped) == reference, (source.name, at)
+            refused += reference[0] == "error"
+    assert refused > 100  # most flips land in chunks and fail their CRC
+
+
+def test_bulk_reader_refuses_a_record_that_overruns_its_chunk(tmp_path, rng):
+    """Without a chunk CRC mcap's walk keeps a message cut short (and drops the rest); the bulk reader refuses."""
+    path = _interleaved_file(tmp_path / "no_crcs.mcap", rng, enable_crcs=False, chunk_size=1 << 20)
+    data = bytearray(path.read_bytes())
+    size = 22 + encode_stamped(np.zeros(1, dtype=np.int64), "flange", np.zeros((1, 6))).shape[1]
+    at = data.find(bytes([0x05]) + size.to_bytes(8, "little"))  # the first such WrenchStamped message record
+    assert at > 0
+    data[at + 1:at + 9] = (size + 10_000).to_bytes(8, "little")
+    path.write_bytes(bytes(data))
+    assert _per_message_records(path)[0] == "ok"  # what mcap does with it
+    with pytest.raises(TrialFormatError, match=rf"no_crcs.mcap: damaged MCAP \(ChunkRecordError: record of {size + 10_000} bytes"):
+        mcap_trial._read_records(path)
+
+
+def test_message_on_a_channel_missing_from_the_summary_is_refused_as_before(tmp_path):
+    path = tmp_path / "orphan.mcap"
+    with open(path, "wb") as f:
+        writer = Writer(f, compression=CompressionType.NONE)
+        writer.start("ros2", "test")
+        writer.add_message(9, 0, b"\x00\x01\x00\x00", 0, 0)  # channel 9 was never registered
+        writer.finish()
+    assert _per_message_records(path) == ("error", f"{path}: damaged MCAP (KeyError: 9)")
+    assert _bulk_records(path) == _per_message_records(path)
+
+
+def _set(row, columns, value):
+    def change(payloads):
+        payloads[row, columns] = value
+        return payloads
+    return change
+
+
+def test_stamped_payloads_are_checked_one_by_one_in_the_bulk_decode(tmp_path, rng):
+    """Frame ids of any length decode as mcap-ros2 decodes them; a payload of another layout is refused by name."""
+    from mcap_ros2.decoder import DecoderFactory as Factory
+
+    path = _interleaved_file(tmp_path / "frames.mcap", rng)
+    back = read_trial(path, required=("wrench",))
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[Factory()])
+        expected = [[m.wrench.force.x, m.wrench.force.y, m.wrench.force.z, m.wrench.torque.x, m.wrench.torque.y,
+                     m.wrench.torque.z] for _, _, _, m in reader.iter_decoded_messages(["/robot/wrench"], log_time_order=False)]
+    np.testing.assert_array_equal(np.hstack([back.wrench.force, back.wrench.torque]), expected)
+
+    t = np.arange(5, dtype=np.int64) * 10_000_000
+    good = encode_stamped(t, "flange", rng.normal(size=(5, 6)))
+    for payloads, problem in [
+        # one payload whose frame_id length puts the floats 8 bytes later than its size allows
+        (_set(2, slice(12, 16), np.frombuffer((15).to_bytes(4, "little"), np.uint8)),
+         f"payload of {good.shape[1]} bytes does not hold 6 float64 fields"),
+        (_set(3, 1, 0), r"expected little-endian CDR payloads \(encapsulation 00 01\)"),  # big-endian CDR
+    ]:
+        bad = tmp_path / "bad.mcap"
+        with open(bad, "wb") as f:
+            writer = TrialWriter(f, dict(DEFAULT_TOPICS))
+            writer.write_metadata("trial", {"trial_id": "x"})
+            writer.write_payloads(DEFAULT_TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped", t, payloads(good.copy()))
+            writer.finish()
+        with pytest.raises(TrialFormatError, match=f"bad.mcap: /robot/wrench: {problem}"):
+            read_trial(bad, required=("wrench",))
+        raw = mcap_trial._read_records(bad)[0][DEFAULT_TOPICS["wrench"]]
+        with pytest.raises(TrialFormatError, match=problem):  # the per-message form refuses the same
+            mcap_trial.decode_stamped(raw.payloads, 6, "bad.mcap", DEFAULT_TOPICS["wrench"])
