@@ -47,6 +47,8 @@ from pipeline.scoring import score_sequences
 log = logging.getLogger(__name__)
 
 BACKENDS: tuple[str, ...] = ("batched", "hmmlearn")
+# Relative difference of training log-likelihoods below which two restarts tie.
+TIE_RTOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -354,7 +356,8 @@ def train_hmm(
     Returns
     -------
     TrainedHmm
-        The best restart by training log-likelihood (ties: the earliest restart).
+        The best restart by training log-likelihood (ties, within ``TIE_RTOL`` relative: the
+        earliest restart).
 
     Raises
     ------
@@ -377,7 +380,9 @@ def train_hmm(
             all_events.append(f"restart {restart}: dropped (degenerate)")
             continue
         all_events += result[4]
-        if best is None or result[1] > best[1][1]:
+        # Restarts that reach the same optimum differ only by rounding (and by backend):
+        # within TIE_RTOL of each other they tie, and the earliest is kept.
+        if best is None or result[1] > best[1][1] + TIE_RTOL * abs(best[1][1]):
             best = (restart, result)
     if best is None:
         raise PipelineError(

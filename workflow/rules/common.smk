@@ -202,11 +202,11 @@ def grid_cells(dataset, method):
     ]
 
 
-def grid_sequences(wildcards):
-    """The sequences a grid cell trains on: Table 4 columns are window lengths."""
-    if wildcards.dataset == "sim" and wildcards.method == "2HMMs_OnlyImp" and wildcards.column != str(config["segment"]["window"]):
-        return f"processed/sim/sequences_L{wildcards.column}.parquet"
-    return f"processed/{wildcards.dataset}/sequences.parquet"
+def grid_sequences(dataset, method, column):
+    """The sequences a grid column trains on: Table 4 columns are window lengths."""
+    if dataset == "sim" and method == "2HMMs_OnlyImp" and column != str(config["segment"]["window"]):
+        return f"processed/sim/sequences_L{column}.parquet"
+    return f"processed/{dataset}/sequences.parquet"
 
 
 def models_dir(dataset, method):

@@ -1,28 +1,67 @@
-# HMM training and model selection (DESIGN.md stage 5): one job per grid cell, then selection
-# and the thesis-style table of each grid.
+# HMM training and model selection (DESIGN.md stage 5): one job per grid column (every number of
+# states of one window length or mode), then selection and the thesis-style table of each grid.
+# Each cell is trained on its own from the seed, so `pipeline train-grid --states <n>` reproduces
+# one cell alone; a job per column only saves the process start and imports per cell.
 
 
-rule train_grid_cell:
+def _column_cells(method):
+    return expand(
+        "processed/{{dataset}}/grid/{method}/{{column}}/states_{n}/cell.json", method=method, n=grid_states(method)
+    )
+
+
+rule train_grid_onlyimp:
     input:
-        grid_sequences,
+        lambda w: grid_sequences(w.dataset, "2HMMs_OnlyImp", w.column),
     output:
-        "processed/{dataset}/grid/{method}/{column}/states_{n}/cell.json",
+        _column_cells("2HMMs_OnlyImp"),
     log:
-        "logs/train/{dataset}/{method}/{column}/states_{n}.log",
-    wildcard_constraints:
-        method="2HMMs_OnlyImp|2HMMs_RotTra|4HMMs",
-        n=r"\d+",
+        "logs/train/{dataset}/2HMMs_OnlyImp/{column}.log",
     params:
-        out_root=lambda w: f"processed/{w.dataset}/grid/{w.method}/{w.column}",
+        method="2HMMs_OnlyImp",
+        states=lambda w: " ".join(str(n) for n in grid_states("2HMMs_OnlyImp")),
+        out_root=lambda w: f"processed/{w.dataset}/grid/2HMMs_OnlyImp/{w.column}",
         hmm=lambda w: hmm_json(),
         seed=config["seed"],
         version=PIPELINE_VERSION,
     conda:
         ENV
     shell:
-        "pipeline train-grid --sequences {input:q} --out-root {params.out_root:q} --method {wildcards.method}"
-        " --column {wildcards.column} --states {wildcards.n} --hmm-config {params.hmm:q} --seed {params.seed}"
+        "pipeline train-grid --sequences {input:q} --out-root {params.out_root:q} --method {params.method}"
+        " --column {wildcards.column} --states {params.states} --hmm-config {params.hmm:q} --seed {params.seed}"
         " > {log:q} 2>&1"
+
+
+use rule train_grid_onlyimp as train_grid_rottra with:
+    input:
+        "processed/{dataset}/sequences.parquet",
+    output:
+        _column_cells("2HMMs_RotTra"),
+    log:
+        "logs/train/{dataset}/2HMMs_RotTra/{column}.log",
+    params:
+        method="2HMMs_RotTra",
+        states=lambda w: " ".join(str(n) for n in grid_states("2HMMs_RotTra")),
+        out_root=lambda w: f"processed/{w.dataset}/grid/2HMMs_RotTra/{w.column}",
+        hmm=lambda w: hmm_json(),
+        seed=config["seed"],
+        version=PIPELINE_VERSION,
+
+
+use rule train_grid_onlyimp as train_grid_fourhmms with:
+    input:
+        "processed/{dataset}/sequences.parquet",
+    output:
+        _column_cells("4HMMs"),
+    log:
+        "logs/train/{dataset}/4HMMs/{column}.log",
+    params:
+        method="4HMMs",
+        states=lambda w: " ".join(str(n) for n in grid_states("4HMMs")),
+        out_root=lambda w: f"processed/{w.dataset}/grid/4HMMs/{w.column}",
+        hmm=lambda w: hmm_json(),
+        seed=config["seed"],
+        version=PIPELINE_VERSION,
 
 
 rule select_models:
