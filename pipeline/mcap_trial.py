@@ -784,6 +784,93 @@ def _decode_strings(source: Path, topic: str, raw: RawTopic) -> LabelSeries:
     return LabelSeries(raw.t_ns, values)
 
 
+def _joint_state_arrays(payload: np.ndarray) -> list[tuple[int, int]] | None:
+    """Byte offsets and lengths of the position, velocity and effort float64s of one little-endian
+    ``sensor_msgs/JointState`` payload, walking it as mcap-ros2's CDR reader does; None if the walk
+    does not end exactly at the payload's end."""
+    raw = payload.tobytes()
+    size = len(raw)
+
+    def aligned(offset: int, to: int) -> int:
+        return 4 + -(-(offset - 4) // to) * to  # CDR alignment counts from the body, after 4 bytes
+
+    def count_at(offset: int) -> tuple[int, int]:
+        offset = aligned(offset, 4)
+        if offset + 4 > size:
+            raise IndexError
+        return int.from_bytes(raw[offset:offset + 4], "little"), offset + 4
+
+    try:
+        length, at = count_at(4 + 8)  # frame_id, after the stamp
+        n_names, at = count_at(at + length)
+        for _ in range(n_names):
+            length, at = count_at(at)
+            at += length
+        arrays = []
+        for _ in ("position", "velocity", "effort"):
+            count, at = count_at(at)
+            if count:
+                at = aligned(at, 8)
+            arrays.append((at, count))
+            at += 8 * count
+    except IndexError:
+        return None
+    return arrays if at == size else None
+
+
+def _decode_joint_states(source: Path, topic: str, raw: RawTopic) -> JointSeries:
+    """JointState messages → :class:`JointSeries`: names of the first message, positions of every one.
+
+    For each payload size the first payload is decoded by mcap-ros2's decoder. Every payload of that
+    size whose bytes equal the first one's everywhere except the stamp and the float64 arrays has
+    the same frame_id, names and array lengths, so its positions are read in bulk where the first
+    one's lie (checked against the decoder's values); any other payload is decoded by mcap-ros2's
+    decoder. The positions are then put together as they always were: one row per message.
+    """
+    decoder = DecoderFactory().decoder_for("cdr", _schema_stub(raw.msg_type))
+
+    def decode(payload: bytes):
+        try:
+            return decoder(payload)
+        except Exception as exc:
+            raise TrialFormatError(source, topic, f"undecodable sensor_msgs/JointState ({type(exc).__name__}: {exc})") from None
+
+    n = len(raw.t_ns)
+    names = ()
+    bulk: list[tuple[np.ndarray, np.ndarray]] = []  # (rows, positions)
+    single: dict[int, list[float]] = {}  # row -> positions decoded one by one
+    for size in sorted(raw.blocks):
+        rows, block = raw.blocks[size]
+        first = decode(block[0].tobytes())
+        if rows[0] == 0:
+            names = tuple(first.name)
+        arrays = _joint_state_arrays(block[0]) if block[0, 1] & 1 else None  # little-endian CDR only
+        same = np.zeros(len(rows), dtype=bool)
+        if arrays is not None and all(
+                block[0, at:at + 8 * count].tobytes() == np.asarray(values, dtype="<f8").tobytes()
+                for (at, count), values in zip(arrays, (first.position, first.velocity, first.effort))):
+            fixed = np.ones(size, dtype=bool)
+            fixed[4:12] = False  # stamp
+            for at, count in arrays:
+                fixed[at:at + 8 * count] = False
+            same = (block[:, fixed] == block[0, fixed]).all(axis=1)
+            at, count = arrays[0]
+            bulk.append((rows[same], block[same, at:at + 8 * count].copy().view("<f8").reshape(int(same.sum()), count)))
+        for i in np.flatnonzero(~same).tolist():
+            single[int(rows[i])] = list(decode(block[i].tobytes()).position)
+    if not single and len(bulk) == 1:
+        position = bulk[0][1]
+    else:
+        lists: list = [None] * n
+        for rows, values in bulk:
+            for row, value in zip(rows.tolist(), values.tolist()):
+                lists[row] = value
+        for row, value in single.items():
+            lists[row] = value
+        position = np.array(lists)
+    return JointSeries(raw.t_ns, names, position.reshape(n, len(names)))
+
+
 def _schema_stub(msg_type: str):
     from mcap.records import Schema
 
@@ -829,10 +916,7 @@ def read_trial(path: str | Path, topics: dict[str, str] | None = None,
     joints = None
     found = _typed(path, raw, topics["joints"], "joints", "joints" in required)
     if found is not None:
-        decoder = DecoderFactory().decoder_for("cdr", _schema_stub(found.msg_type))
-        decoded = [decoder(p) for p in found.payloads]
-        names = tuple(decoded[0].name) if decoded else ()
-        joints = JointSeries(found.t_ns, names, np.array([list(d.position) for d in decoded]).reshape(len(decoded), len(names)))
+        joints = _decode_joint_states(path, topics["joints"], found)
 
     return TrialData(
         metadata=metadata["trial"],

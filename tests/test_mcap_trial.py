@@ -435,3 +435,73 @@ def test_stamped_payloads_are_checked_one_by_one_in_the_bulk_decode(tmp_path, rn
         raw = mcap_trial._read_records(bad)[0][DEFAULT_TOPICS["wrench"]]
         with pytest.raises(TrialFormatError, match=problem):  # the per-message form refuses the same
             mcap_trial.decode_stamped(raw.payloads, 6, "bad.mcap", DEFAULT_TOPICS["wrench"])
+
+
+def _joint_states_file(path, messages):
+    """JointState messages (dicts) written one by one by mcap-ros2's own writer, then a wrench so the file is a trial."""
+    from mcap_ros2.writer import Writer as Ros2Writer
+
+    with open(path, "wb") as f, Ros2Writer(f) as writer:
+        schema = writer.register_msgdef("sensor_msgs/msg/JointState", mcap_trial.MSGDEFS["sensor_msgs/msg/JointState"])
+        for i, message in enumerate(messages):
+            stamp = {"sec": i, "nanosec": 7 * i}
+            writer.write_message(DEFAULT_TOPICS["joints"], schema, {"header": {"stamp": stamp, "frame_id": ""}, **message},
+                                 log_time=i * 1000, publish_time=i * 1000, sequence=i)
+        writer.add_metadata("trial", {"trial_id": "j"})
+    return path
+
+
+def _per_message_joints(path):
+    """The reference: every JointState decoded by mcap-ros2's decoder (the reader before the bulk path)."""
+    from mcap_ros2.decoder import DecoderFactory as Factory
+
+    raw = mcap_trial._read_records(path)[0][DEFAULT_TOPICS["joints"]]
+    decoder = Factory().decoder_for("cdr", mcap_trial._schema_stub(raw.msg_type))
+    decoded = [decoder(p) for p in raw.payloads]
+    names = tuple(decoded[0].name)
+    return names, np.array([list(d.position) for d in decoded]).reshape(len(decoded), len(names))
+
+
+@pytest.mark.parametrize("case", ["fixed", "velocity_effort", "names_change", "frame_ids", "lengths_change"])
+def test_bulk_joint_state_decode_equals_mcap_ros2(tmp_path, rng, case):
+    n = 300
+    position = rng.normal(size=(n, 2))
+    position[7, 0] = np.nan
+    messages = [{"name": ["J1", "J7"], "position": position[i].tolist(), "velocity": [], "effort": []} for i in range(n)]
+    if case == "velocity_effort":
+        for i, m in enumerate(messages):
+            m["velocity"], m["effort"] = rng.normal(size=2).tolist(), rng.normal(size=2 if i % 2 else 1).tolist()
+    elif case == "names_change":  # same sizes, other names: those are decoded one by one; names of the first
+        for i in range(0, n, 9):
+            messages[i]["name"] = ["K1", "K7"]
+    elif case == "frame_ids":
+        for i in range(0, n, 4):
+            messages[i]["name"] = ["iiwa_joint_1", "J7"]
+    elif case == "lengths_change":
+        messages[50]["position"] = messages[50]["position"][:1]
+    path = _joint_states_file(tmp_path / "joints.mcap", messages)
+    if case == "lengths_change":  # ragged positions: refused as before (numpy's error)
+        with pytest.raises(ValueError):
+            _per_message_joints(path)
+        with pytest.raises(ValueError):
+            read_trial(path, required=())
+        return
+    names, expected = _per_message_joints(path)
+    back = read_trial(path, required=())
+    assert back.joints.names == names
+    assert back.joints.position.tobytes() == expected.tobytes()
+    assert np.array_equal(back.joints.t_ns, np.arange(n) * 1000)
+
+
+def test_undecodable_joint_state_is_refused_by_name(tmp_path):
+    t = np.array([0, 1000], dtype=np.int64)
+    payloads = mcap_trial.encode_joint_states(t, ("J7",), np.array([[0.5], [0.25]]))
+    payloads[:, 20:24] = np.frombuffer((1000).to_bytes(4, "little"), np.uint8)  # 1000 names in a 52-byte message
+    path = tmp_path / "joints.mcap"
+    with open(path, "wb") as f:
+        writer = TrialWriter(f, dict(DEFAULT_TOPICS))
+        writer.write_metadata("trial", {"trial_id": "j"})
+        writer.write_payloads(DEFAULT_TOPICS["joints"], "sensor_msgs/msg/JointState", t, payloads)
+        writer.finish()
+    with pytest.raises(TrialFormatError, match=r"joints.mcap: /robot/joint_states: undecodable sensor_msgs/JointState"):
+        read_trial(path, required=())
