@@ -92,7 +92,17 @@ def check_trial(trial: TrialData, source: Path, cfg: DatasetConfig) -> None:
 
 
 def _asof(grid_ns: np.ndarray, sample_ns: np.ndarray, columns: dict[str, object]) -> pl.DataFrame:
-    """Backward as-of join of samples onto the tick grid (latest sample at or before each tick)."""
+    """Backward as-of join of samples onto the tick grid (latest sample at or before each tick).
+
+    ``grid_ns`` is ascending. Where the samples are in time order and one lies at or before the
+    first tick, each tick's sample is found with ``np.searchsorted`` (the last of equal times, as
+    polars' ``join_asof`` takes); otherwise polars' ``join_asof`` does it (nulls before the first
+    sample; samples out of order refused by polars).
+    """
+    if len(sample_ns) and len(grid_ns) and sample_ns[0] <= grid_ns[0] and not (np.diff(sample_ns) < 0).any():
+        at = np.searchsorted(sample_ns, grid_ns, side="right") - 1
+        return pl.DataFrame({name: values[at] if isinstance(values, np.ndarray) else pl.Series(name, values).gather(at)
+                             for name, values in columns.items()})
     left = pl.DataFrame({"t_ns": grid_ns})
     right = pl.DataFrame({"t_ns": sample_ns, **columns})
     return left.join_asof(right, on="t_ns", strategy="backward").drop("t_ns")

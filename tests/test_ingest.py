@@ -146,3 +146,32 @@ def test_two_files_of_one_trial_are_refused(tmp_path):
     with pytest.raises(TrialFormatError, match="b.mcap: metadata trial_id: expected a unique trial id"):
         run([tmp_path / "a.mcap", tmp_path / "b.mcap"], tmp_path / "frames.parquet", _cfg())
     assert not (tmp_path / "frames.parquet").exists()
+
+
+def test_asof_equals_polars_join_asof(rng):
+    """The searchsorted as-of must give what polars' join_asof gives: ties, nulls, labels, unsorted samples."""
+    from pipeline.ingest import _asof
+
+    def polars_asof(grid, samples, columns):
+        right = pl.DataFrame({"t_ns": samples, **columns})
+        return pl.DataFrame({"t_ns": grid}).join_asof(right, on="t_ns", strategy="backward").drop("t_ns")
+
+    grid = 40 * MS * np.arange(200, dtype=np.int64)
+    for case in ("increasing", "ties", "late_start", "exact", "one"):
+        n = 1 if case == "one" else 500
+        t = np.sort(rng.integers(0, 8000 * MS, size=n)).astype(np.int64)
+        if case == "ties":
+            t[10:20] = t[10]
+            t[100:103] = grid[5]
+            t = np.sort(t)
+        if case == "exact":
+            t = grid.copy()
+            n = len(t)
+        if case != "late_start":
+            t[0] = 0
+        columns = {"v": rng.normal(size=n), "label": [f"l{i}" for i in range(n)]}
+        ours, reference = _asof(grid, t, columns), polars_asof(grid, t, columns)
+        assert ours.schema == reference.schema and ours.equals(reference, null_equal=True), case
+    t = np.array([0, 50, 20], dtype=np.int64) * MS
+    with pytest.raises(pl.exceptions.InvalidOperationError):
+        _asof(grid, t, {"v": np.zeros(3)})
