@@ -14,12 +14,19 @@ The hot path of every replay. ``ln p(O | λ)`` of each window ``O`` of ``window`
   density is below ``exp(-745)`` of the best state's) are recomputed in log space, so the result
   is exact in every case hmmlearn's log-space forward is.
 
-:class:`StreamingScorer` is the one-tick-in, one-number-out face of the same kernel, for the
-simulation loop and a robot; it returns the same numbers as :func:`score_stream`.
+:class:`StreamingScorer` (one model) and :class:`StreamingScorers` (several models fed the same
+ticks, e.g. the four of 4HMMs) are the one-tick-in faces of the same arithmetic, for the
+simulation loop and a robot. They keep the forward variables of the L windows still in progress
+and advance all of them by one tick per push (one vectorised step instead of an L-step pass),
+with the same elementwise operations in the same order as the batched kernel, so they return
+the numbers :func:`score_stream` gives (bit for bit on the machines measured). They need numpy
+only on the hot path (no scipy, no BLAS, no polars).
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from typing import Literal
 
 import numpy as np
@@ -104,12 +111,39 @@ def log_emission_densities(params: HmmParams, observations: np.ndarray) -> np.nd
     return _Emission(params).log_density(observations)
 
 
+def _scaled_emissions(log_b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Emissions shifted by each tick's best state: ``exp(log_b - shift)`` and the shifts.
+
+    The largest scaled emission of a tick is 1, so exp() never overflows and underflows only
+    where it cannot matter (see module doc). ``log_b`` has shape (n_ticks, n_states); a tick
+    whose states are all -inf gets a shift of 0. ``_StreamBank._advance`` does the same per tick.
+    """
+    shift = log_b.max(axis=-1)
+    finite_shift = np.where(np.isfinite(shift), shift, 0.0)
+    with np.errstate(under="ignore", invalid="ignore"):
+        scaled = np.exp(log_b - finite_shift[..., None])
+    return scaled, finite_shift
+
+
 class _Kernel:
-    """Scaled forward pass over many windows of shared per-tick emissions."""
+    """Scaled forward pass over many windows of shared per-tick emissions.
+
+    Every operation is elementwise and each window's arithmetic is the same sequence of IEEE
+    operations whatever the number of windows in the call (no BLAS, no pairwise reductions):
+
+    - step 0: ``alpha_i = pi_i * b_i``; steps t > 0: ``alpha_i = (sum_s A[s, i] * alpha_s) * b_i``,
+      the sum taken in state order;
+    - ``scale = sum_i alpha_i`` in state order, ``alpha *= 1 / scale``, ``LL += log(scale)``;
+    - the window's per-tick shifts are added in tick order, then added to LL.
+
+    :class:`_StreamBank` repeats exactly this sequence, one tick at a time.
+    """
 
     def __init__(self, params: HmmParams):
+        self.n_states = params.n_states
         self.startprob_col = params.startprob[:, None]
         self.transmat_t = np.ascontiguousarray(params.transmat.T)
+        self._columns = [np.ascontiguousarray(self.transmat_t[:, s : s + 1]) for s in range(self.n_states)]
         with np.errstate(divide="ignore"):
             self.log_startprob = np.log(params.startprob)
             self.log_transmat = np.log(params.transmat)
@@ -124,17 +158,17 @@ class _Kernel:
         out = np.empty(n_windows)
         if n_windows == 0:
             return out
-        # Shift every tick by its best state's log density: the largest scaled emission is 1,
-        # so exp() never overflows and underflows only where it cannot matter (see module doc).
-        shift = log_b.max(axis=1)
-        finite_shift = np.where(np.isfinite(shift), shift, 0.0)
-        with np.errstate(under="ignore"):
-            scaled_t = np.ascontiguousarray(np.exp(log_b - finite_shift[:, None]).T)  # (n_states, n_ticks)
+        scaled, finite_shift = _scaled_emissions(log_b)
+        scaled_t = np.ascontiguousarray(scaled.T)  # (n_states, n_ticks)
         for first in range(0, n_windows, _CHUNK):
             last = min(n_windows, first + _CHUNK)
             out[first:last] = self._chunk(scaled_t, first, last, window, stride)
-        # Add back each window's shifts (sum of L per-tick maxima, summed in tick order).
-        out += np.lib.stride_tricks.sliding_window_view(finite_shift, window)[::stride].sum(axis=1)
+        # Add back each window's shifts: the L per-tick maxima summed in tick order.
+        span = (n_windows - 1) * stride + 1
+        shifts = finite_shift[0:span:stride].copy()
+        for t in range(1, window):
+            shifts += finite_shift[t : t + span : stride]
+        out += shifts
         failed = ~np.isfinite(out)
         if np.any(failed):
             starts = np.flatnonzero(failed) * stride
@@ -143,27 +177,35 @@ class _Kernel:
 
     def _chunk(self, scaled_t: np.ndarray, first: int, last: int, window: int, stride: int) -> np.ndarray:
         begin = first * stride
-        span = slice(begin, begin + (last - first - 1) * stride + 1, stride)
+        count = last - first
+        span = slice(begin, begin + (count - 1) * stride + 1, stride)
+        n_states = scaled_t.shape[0]
         alpha = self.startprob_col * scaled_t[:, span]
-        scale = alpha.sum(axis=0)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            alpha /= scale
+        buffer = np.empty_like(alpha)
+        product = np.empty_like(alpha)
+        scale = np.empty(count)
+        inverse = np.empty(count)
+        log_scale = np.empty(count)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            _state_sum(alpha, scale)
+            np.divide(1.0, scale, out=inverse)
+            alpha *= inverse
             log_lik = np.log(scale)
-            buffer = np.empty_like(alpha)
-            product = np.empty_like(alpha)
-            n_states = alpha.shape[0]
+            columns = self._columns
             for t in range(1, window):
-                span = slice(begin + t, begin + t + (last - first - 1) * stride + 1, stride)
-                # transmat.T @ alpha as explicit multiply-adds (not BLAS): each window's result
-                # then does not depend on how many windows share the call.
-                np.multiply(self.transmat_t[:, :1], alpha[:1], out=buffer)
+                span = slice(begin + t, begin + t + (count - 1) * stride + 1, stride)
+                # transmat.T @ alpha as explicit multiply-adds in state order (not BLAS): each
+                # window's result then does not depend on how many windows share the call.
+                np.multiply(columns[0], alpha[:1], out=buffer)
                 for state in range(1, n_states):
-                    np.multiply(self.transmat_t[:, state : state + 1], alpha[state : state + 1], out=product)
+                    np.multiply(columns[state], alpha[state : state + 1], out=product)
                     buffer += product
                 buffer *= scaled_t[:, span]
-                scale = buffer.sum(axis=0)
-                buffer /= scale
-                log_lik += np.log(scale)
+                _state_sum(buffer, scale)
+                np.divide(1.0, scale, out=inverse)
+                buffer *= inverse
+                np.log(scale, out=log_scale)
+                log_lik += log_scale
                 alpha, buffer = buffer, alpha
         # A zero scale (underflow) gives -inf or nan here: the caller redoes those in log space.
         return log_lik
@@ -173,6 +215,17 @@ class _Kernel:
         for t in range(1, window):
             log_alpha = logsumexp(log_alpha[:, :, None] + self.log_transmat[None], axis=1) + log_b[starts + t]
         return logsumexp(log_alpha, axis=1)
+
+
+def _state_sum(values: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """``out = values[0] + values[1] + ...`` left to right (a fixed order, unlike ``sum``)."""
+    if len(values) == 1:
+        np.copyto(out, values[0])
+        return out
+    np.add(values[0], values[1], out=out)
+    for row in values[2:]:
+        out += row
+    return out
 
 
 def score_windows(params: HmmParams, stream: np.ndarray, window: int) -> np.ndarray:
@@ -257,12 +310,173 @@ def score_stream(params: HmmParams, stream: np.ndarray, window: int, warmup: War
     return out
 
 
+class _StreamBank:
+    """Streaming forward passes of several models fed the same ticks (one window length).
+
+    State, in an age-major layout: ``alpha[k, m]`` holds the scaled forward variables of model
+    ``m``'s window that has seen ``k`` ticks, for k = 1 … L (row 0 is a constant start vector),
+    with its running ``log_lik`` and ``shift_sum``. A push turns row k-1 into row k for every k at
+    once (row 0 into row 1 is the start step ``pi * b``), so the window that has seen L ticks is
+    the latest window and is read off row L. Models with fewer states than the largest are
+    padded with states of zero probability, which add exact zeros (the numbers do not change).
+    The operations per window are those of :class:`_Kernel`, in the same order.
+    """
+
+    def __init__(self, params_seq: Sequence[HmmParams], window: int, warmup: WarmUp):
+        params_seq = list(params_seq)
+        if not params_seq:
+            raise ValueError("at least one model is needed")
+        n_features = params_seq[0].n_features
+        if any(p.n_features != n_features for p in params_seq):
+            raise ValueError(f"all models need the same number of features (got {[p.n_features for p in params_seq]})")
+        self.window, self.warmup, self.n_features = _check_window(window), _check_warmup(warmup), n_features
+        self.n_models = n_models = len(params_seq)
+        self._n_states = [p.n_states for p in params_seq]
+        self._kernels = [_Kernel(p) for p in params_seq]  # for the (rare) log-space fallback
+        n_states = max(self._n_states)
+        length = self.window
+
+        # Emissions, flat over (model, state); padded states: mean 0, unit factor, log norm -inf.
+        flat = n_models * n_states
+        means = np.zeros((n_features, flat))
+        lower = np.zeros((n_features, n_features, flat))
+        lower[np.arange(n_features), np.arange(n_features)] = 1.0
+        log_norm = np.full(flat, -np.inf)
+        self._emission = [_Emission(p) for p in params_seq]  # also for the fallback
+        for m, (params, emission) in enumerate(zip(params_seq, self._emission)):
+            states = slice(m * n_states, m * n_states + params.n_states)
+            means[:, states] = emission.means.T
+            lower[:, :, states] = emission.chol.transpose(1, 2, 0)
+            log_norm[states] = emission.log_norm
+        self._mean_rows = [np.ascontiguousarray(means[r]) for r in range(n_features)]
+        self._lower = [[np.ascontiguousarray(lower[r, c]) for c in range(r)] for r in range(n_features)]
+        self._diagonal = [np.ascontiguousarray(lower[r, r]) for r in range(n_features)]
+        self._log_norm = log_norm
+        self._solved = [np.empty(flat) for _ in range(n_features)]
+        self._quad, self._term = np.empty(flat), np.empty(flat)
+        self._log_b = np.empty(flat)
+        self._log_b_2d = self._log_b.reshape(n_models, n_states)
+        self._shift = np.empty(n_models)
+        self._shift_col = self._shift[:, None]
+        self._shifted, self._scaled = np.empty((n_models, n_states)), np.empty((n_models, n_states))
+
+        # Forward: factors[s, k, m, i] multiplies alpha[k, m, s] on its way to state i of age k+1.
+        factors = np.zeros((n_states, length, n_models, n_states))
+        for m, params in enumerate(params_seq):
+            n = params.n_states
+            factors[0, 0, m, :n] = params.startprob  # age 0 -> 1: pi_i * 1 (row 0 is e_0)
+            factors[:n, 1:, m, :n] = params.transmat[:, None, :]  # A[s, i]
+        self._factors = factors
+        self._product = np.empty_like(factors)
+        self._scale, self._inverse, self._log_scale = (np.empty((length, n_models)) for _ in range(3))
+        self._inverse_b = self._inverse[..., None]
+        self._alpha = [np.zeros((length + 1, n_models, n_states)) for _ in range(2)]
+        self._log_lik = [np.zeros((length + 1, n_models)) for _ in range(2)]
+        self._shift_sum = [np.zeros((length + 1, n_models)) for _ in range(2)]
+        for alpha in self._alpha:
+            alpha[:, :, 0] = 1.0  # row 0: the start vector; rows 1..L: harmless until overwritten
+        self._views = []
+        for src, dst in ((0, 1), (1, 0)):
+            target = self._alpha[dst][1:]
+            self._views.append((
+                self._alpha[src][:length].transpose(2, 0, 1)[..., None],  # (s, k, m, 1)
+                target,
+                [target[..., i] for i in range(n_states)],
+                self._log_lik[src][:length], self._log_lik[dst][1:], self._log_lik[dst][length],
+                self._shift_sum[src][:length], self._shift_sum[dst][1:], self._shift_sum[dst][length],
+            ))
+        self._ring = np.zeros((length, n_features))  # the last L ticks, for the fallback
+        self._which, self._count = 0, 0
+        with np.errstate(all="ignore"):
+            if self.warmup == "zeros":
+                zeros = [0.0] * n_features
+                for _ in range(length - 1):
+                    self._advance(zeros)
+        self._start = ([a.copy() for a in self._alpha], [a.copy() for a in self._log_lik],
+                       [a.copy() for a in self._shift_sum], self._ring.copy(), self._which, self._count)
+        self.ticks_seen = 0
+
+    def reset(self) -> None:
+        alpha, log_lik, shift_sum, ring, self._which, self._count = self._start
+        for live, start in zip(self._alpha + self._log_lik + self._shift_sum, alpha + log_lik + shift_sum):
+            np.copyto(live, start)
+        np.copyto(self._ring, ring)
+        self.ticks_seen = 0
+
+    def _emissions(self, x: list[float]) -> np.ndarray:
+        # _Emission.log_density's forward substitution, vectorised over (model, state) instead
+        # of over ticks: the same operations on each number, in the same order.
+        solved, term, quad = self._solved, self._term, self._quad
+        for r, (mean, diagonal, lower) in enumerate(zip(self._mean_rows, self._diagonal, self._lower)):
+            acc = solved[r]
+            np.subtract(x[r], mean, out=acc)
+            for c, factor in enumerate(lower):
+                np.multiply(factor, solved[c], out=term)
+                np.subtract(acc, term, out=acc)
+            np.divide(acc, diagonal, out=acc)
+            if r == 0:
+                np.multiply(acc, acc, out=quad)  # = 0 + acc², exactly
+            else:
+                np.multiply(acc, acc, out=term)
+                np.add(quad, term, out=quad)
+        np.multiply(quad, 0.5, out=term)
+        return np.subtract(self._log_norm, term, out=self._log_b)
+
+    def _advance(self, x: list[float]) -> None:
+        """One tick in (floating-point errors already silenced): every window's forward step."""
+        self._emissions(x)
+        log_b, shift = self._log_b_2d, self._shift
+        np.maximum.reduce(log_b, axis=1, out=shift)
+        shifts = shift.tolist()
+        if not all(map(math.isfinite, shifts)):
+            shift[~np.isfinite(shift)] = 0.0
+            shifts = shift.tolist()
+        np.subtract(log_b, self._shift_col, out=self._shifted)
+        scaled = np.exp(self._shifted, out=self._scaled)
+        self._ring[self._count % self.window] = x  # the raw ticks, for the fallback
+        self._count += 1
+
+        source, target, target_states, ll_src, ll_dst, _, sh_src, sh_dst, _ = self._views[self._which]
+        product = np.multiply(self._factors, source, out=self._product)
+        _state_sum(product, target)
+        np.multiply(target, scaled, out=target)
+        scale = _state_sum(target_states, self._scale)
+        np.divide(1.0, scale, out=self._inverse)
+        np.multiply(target, self._inverse_b, out=target)
+        np.log(scale, out=self._log_scale)
+        np.add(ll_src, self._log_scale, out=ll_dst)
+        np.add(sh_src, shift, out=sh_dst)
+        self._which = 1 - self._which
+
+    def push(self, x: list[float]) -> list[float]:
+        """One tick (``n_features`` floats) in; the LL of each model's latest window out."""
+        with np.errstate(all="ignore"):
+            self._advance(x)
+            self.ticks_seen += 1
+            if self.warmup == "wait" and self.ticks_seen < self.window:
+                return [math.nan] * self.n_models
+            *_, log_lik, _, _, shift_sum = self._views[1 - self._which]  # what _advance just wrote
+            out = (log_lik + shift_sum).tolist()
+        for m, value in enumerate(out):
+            if not math.isfinite(value):
+                out[m] = self._fallback(m)
+        return out
+
+    def _fallback(self, m: int) -> float:
+        # Scaling underflowed: this window in log space, as score_windows does (the emissions
+        # recomputed by _Emission are the numbers _emissions gave).
+        first = self._count % self.window
+        with np.errstate(all="ignore"):
+            log_b = self._emission[m].log_density(np.concatenate([self._ring[first:], self._ring[:first]]))
+            return float(self._kernels[m]._log_space(log_b, np.zeros(1, dtype=np.intp), self.window)[0])
+
+
 class StreamingScorer:
     """One tick in, the log-likelihood of the latest window out.
 
-    Keeps the last L per-tick emission log-densities in a ring buffer, so each :meth:`push`
-    costs one emission evaluation and one forward pass over L ticks (~0.1 ms for 5 states,
-    L = 25), and returns the same number :func:`score_stream` gives for that tick.
+    Keeps the forward variables of the L windows in progress and advances them all by one tick
+    per :meth:`push` (~25 µs for 5 states, L = 25, on the 2-core machine measured), and returns
+    the same number :func:`score_stream` gives for that tick.
 
     Parameters
     ----------
@@ -275,18 +489,16 @@ class StreamingScorer:
 
     def __init__(self, params: HmmParams, window: int, warmup: WarmUp = "wait"):
         self.params = params
-        self.window = _check_window(window)
-        self.warmup = _check_warmup(warmup)
-        self._emission = _Emission(params)
-        self._kernel = _Kernel(params)
-        self._zero_row = self._emission.log_density(np.zeros((1, params.n_features)))[0]
-        self.reset()
+        self._bank = _StreamBank([params], window, warmup)
+        self.window, self.warmup = self._bank.window, self._bank.warmup
+
+    @property
+    def ticks_seen(self) -> int:
+        return self._bank.ticks_seen
 
     def reset(self) -> None:
         """Forget every tick pushed so far (a new trial)."""
-        self._ring = np.tile(self._zero_row, (self.window, 1))
-        self._next = 0
-        self.ticks_seen = 0
+        self._bank.reset()
 
     def push(self, observation: np.ndarray) -> float:
         """Add one tick and score the window ending at it.
@@ -302,13 +514,47 @@ class StreamingScorer:
             LL of the latest window; NaN while fewer than L ticks have been seen under
             ``warmup="wait"``.
         """
-        observation = np.asarray(observation, dtype=np.float64)
-        if observation.shape != (self.params.n_features,):
-            raise ValueError(f"observation must have shape ({self.params.n_features},) (got {observation.shape})")
-        self._ring[self._next] = self._emission.log_density(observation[None, :])[0]
-        self._next = (self._next + 1) % self.window
-        self.ticks_seen += 1
-        if self.warmup == "wait" and self.ticks_seen < self.window:
-            return float("nan")
-        ordered = np.concatenate([self._ring[self._next :], self._ring[: self._next]])
-        return float(self._kernel.windows(ordered, self.window, stride=1)[0])
+        return self._bank.push(_check_tick(observation, self.params.n_features))[0]
+
+
+class StreamingScorers:
+    """Several models fed the same ticks (e.g. the four of 4HMMs): one push, one LL per model.
+
+    Cheaper than one :class:`StreamingScorer` per model: the emissions and forward steps of all
+    the models are computed together. Returns the numbers :func:`score_stream` gives for each.
+
+    Parameters
+    ----------
+    params : sequence of HmmParams
+        Same ``n_features`` for all.
+    window : int
+    warmup : {"wait", "zeros"}
+    """
+
+    def __init__(self, params: Sequence[HmmParams], window: int, warmup: WarmUp = "wait"):
+        self.params = tuple(params)
+        self._bank = _StreamBank(self.params, window, warmup)
+        self.window, self.warmup, self.n_features = self._bank.window, self._bank.warmup, self._bank.n_features
+
+    @property
+    def ticks_seen(self) -> int:
+        return self._bank.ticks_seen
+
+    def reset(self) -> None:
+        """Forget every tick pushed so far (a new trial)."""
+        self._bank.reset()
+
+    def push(self, observation: np.ndarray) -> list[float]:
+        """One feature vector, shape (n_features,), in; ``[LL of model 0, LL of model 1, ...]`` out."""
+        return self._bank.push(_check_tick(observation, self.n_features))
+
+    def push_floats(self, values: list[float]) -> list[float]:
+        """:meth:`push` without the checks: ``values`` must be a list of ``n_features`` floats."""
+        return self._bank.push(values)
+
+
+def _check_tick(observation, n_features: int) -> list[float]:
+    observation = np.asarray(observation, dtype=np.float64)
+    if observation.shape != (n_features,):
+        raise ValueError(f"observation must have shape ({n_features},) (got {observation.shape})")
+    return observation.tolist()

@@ -10,6 +10,7 @@ from hmmlearn.hmm import GaussianHMM
 from pipeline.model_file import HmmParams
 from pipeline.scoring import (
     StreamingScorer,
+    StreamingScorers,
     log_emission_densities,
     score_sequences,
     score_stream,
@@ -158,3 +159,53 @@ def test_short_streams_and_bad_input(seed: int) -> None:
         StreamingScorer(params, 5, warmup="ones")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="observation must have shape"):
         StreamingScorer(params, 5).push(np.zeros(2))
+
+
+@pytest.mark.parametrize("warmup", ["wait", "zeros"])
+@pytest.mark.parametrize("window", [1, 2, 25])
+def test_streaming_scorers_equal_score_stream(seed: int, warmup: str, window: int) -> None:
+    # Several models of different sizes share one scorer (the smaller ones padded with
+    # zero-probability states): each must still get exactly its own score_stream numbers.
+    rng = np.random.default_rng([seed, window])
+    params = [random_params(rng, n, 3, s) for n, s in ((1, 0.5), (3, 1e-6), (5, 1e-3), (7, 1e-8))]
+    stream = stream_for(params[2], rng, 200)
+    scorers = StreamingScorers(params, window=window, warmup=warmup)
+    for _ in range(2):  # the second pass checks reset()
+        streamed = np.array([scorers.push(tick) for tick in stream])
+        assert scorers.ticks_seen == len(stream)
+        for m, p in enumerate(params):
+            batched = score_stream(p, stream, window, warmup=warmup)
+            # Same IEEE operations in the same order: bit-identical on the machines measured.
+            np.testing.assert_allclose(streamed[:, m], batched, rtol=1e-13, atol=0, equal_nan=True, err_msg=f"model {m}")
+        scorers.reset()
+    single = StreamingScorer(params[1], window=window, warmup=warmup)
+    np.testing.assert_array_equal([single.push(tick) for tick in stream], streamed[:, 1])
+
+
+def test_streaming_falls_back_to_log_space_like_the_batch(seed: int) -> None:
+    # The underflowing model of test_underflowing_scaled_pass_falls_back_to_log_space, and a
+    # tick so far out that every state's density is exp(-inf): the streaming face must give
+    # the batch's numbers there too (finite for the first, -inf for windows holding the second).
+    params = HmmParams(
+        startprob=np.array([1.0, 0.0]),
+        transmat=np.array([[0.5, 0.5], [0.0, 1.0]]),
+        means=np.array([[0.0], [100.0]]),
+        covars=np.array([[[0.5]], [[0.5]]]),
+    )
+    stream = np.full((20, 1), 100.0) + np.random.default_rng(seed).normal(scale=0.1, size=(20, 1))
+    stream[12] = 1e200
+    for warmup in ("wait", "zeros"):
+        scorer = StreamingScorer(params, 4, warmup=warmup)
+        streamed = np.array([scorer.push(tick) for tick in stream])
+        with np.errstate(over="ignore"):  # (x - mu)² of the far tick overflows, as intended
+            batched = score_stream(params, stream, 4, warmup=warmup)
+        np.testing.assert_allclose(streamed, batched, rtol=1e-13, atol=0, equal_nan=True)
+        assert np.all(np.isfinite(streamed[4:12])) and np.all(streamed[12:16] == -np.inf)
+
+
+def test_streaming_scorers_refuse_mixed_features(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    with pytest.raises(ValueError, match="same number of features"):
+        StreamingScorers([random_params(rng, 2, 3, 0.1), random_params(rng, 2, 2, 0.1)], 5)
+    with pytest.raises(ValueError, match="observation must have shape"):
+        StreamingScorers([random_params(rng, 2, 3, 0.1)], 5).push(np.zeros(4))
