@@ -15,19 +15,27 @@ same decisions on the same stream (tested).
 
 Before L ticks have been seen, the warm-up policy decides: ``wait`` holds the initial decision
 (likelihoods NaN), ``zeros`` scores a window that starts zero-filled, as the 2016 program did.
+
+The streaming faces need numpy only (importing this module does not import polars; the batch
+faces import it when called). A 4HMMs ``step`` scores the four models together
+(:class:`pipeline.scoring.StreamingScorers`), ~35 µs per tick on the 2-core machine measured.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import polars as pl
 
 from .config import AXES
 from .model_file import HmmModel
-from .scoring import StreamingScorer, score_stream
+from .scoring import StreamingScorers, score_stream
+
+if TYPE_CHECKING:  # the batch faces only: the streaming faces run without polars (a robot)
+    import polars as pl
 
 ROTATION, TRANSLATION = "rotation", "translation"
 METHODS = ("2HMMs_OnlyImp", "2HMMs_RotTra", "4HMMs", "SwitchFunc")
@@ -57,9 +65,16 @@ class SwitchFuncParams:
 
 
 def _two_model_vote(ll_rotation: float, ll_translation: float) -> str | None:
-    if not (np.isfinite(ll_rotation) and np.isfinite(ll_translation)):
+    if not (math.isfinite(ll_rotation) and math.isfinite(ll_translation)):
         return None
     return ROTATION if ll_rotation > ll_translation else TRANSLATION
+
+
+def _sample_values(sample) -> list[float]:
+    values = np.asarray(sample, dtype=np.float64)
+    if values.shape != (len(AXES),):
+        raise ValueError(f"sample must have shape ({len(AXES)},) [{' '.join(AXES)}] (got {values.shape})")
+    return values.tolist()
 
 
 class Recognizer:
@@ -81,6 +96,12 @@ class Recognizer:
 
 def _wrench_matrix(frames: pl.DataFrame) -> np.ndarray:
     return frames.select(AXES).to_numpy().astype(np.float64)
+
+
+def _polars():
+    import polars
+
+    return polars
 
 
 def _feature_index(features: tuple[str, ...]) -> list[int]:
@@ -112,7 +133,7 @@ class SwitchFunc(Recognizer):
         magnitude = np.hypot(frames["fx"].to_numpy(), frames["fy"].to_numpy())
         decided = [self._update(float(f)) for f in magnitude]
         nan = np.full(len(decided), np.nan)
-        return pl.DataFrame({"predicted": decided, "ll_rotation": nan, "ll_translation": nan})
+        return _polars().DataFrame({"predicted": decided, "ll_rotation": nan, "ll_translation": nan})
 
 
 class TwoHMMs(Recognizer):
@@ -123,13 +144,12 @@ class TwoHMMs(Recognizer):
             raise ValueError(f"{name}: the two models need the same features and window")
         self.name, self.models, self.initial, self.warmup = name, (rotation, translation), initial, warmup
         self._columns = _feature_index(rotation.features)
-        self._scorers = [StreamingScorer(m.params, m.window, warmup) for m in self.models]
+        self._scorers = StreamingScorers([m.params for m in self.models], rotation.window, warmup)
         self.reset()
 
     def reset(self) -> None:
         self.state = self.initial
-        for scorer in self._scorers:
-            scorer.reset()
+        self._scorers.reset()
 
     def _decide(self, llr: float, llt: float) -> Decision:
         vote = _two_model_vote(llr, llt)
@@ -138,8 +158,8 @@ class TwoHMMs(Recognizer):
         return Decision(self.state, llr, llt)
 
     def step(self, sample: np.ndarray) -> Decision:
-        x = np.asarray(sample, dtype=np.float64)[self._columns]
-        return self._decide(*(s.push(x) for s in self._scorers))
+        values = _sample_values(sample)
+        return self._decide(*self._scorers.push_floats([values[c] for c in self._columns]))
 
     def batch(self, frames: pl.DataFrame) -> pl.DataFrame:
         self.reset()
@@ -162,19 +182,22 @@ class FourHMMs(Recognizer):
             raise ValueError("4HMMs: all four models need the same features and window")
         self.pairs, self.initial, self.warmup = dict(pairs), initial, warmup
         self._columns = _feature_index(models[0].features)
-        self._scorers = {mode: [StreamingScorer(m.params, m.window, warmup) for m in pair] for mode, pair in self.pairs.items()}
+        # One scorer for the four models (λ_R, λ_T of the rotation pair, then of the translation
+        # pair): every model sees every tick, since a pair's window must hold the last L ticks
+        # whenever it is consulted.
+        self._order = (ROTATION, TRANSLATION)
+        self._scorers = StreamingScorers([m.params for mode in self._order for m in self.pairs[mode]], models[0].window, warmup)
         self.reset()
 
     def reset(self) -> None:
         self.state, self.pending = self.initial, None
-        for pair in self._scorers.values():
-            for scorer in pair:
-                scorer.reset()
+        self._scorers.reset()
 
     def _decide(self, lls: Mapping[str, tuple[float, float]]) -> Decision:
         # Each tick consults one pair: the current mode's, or the other mode's when it is pending.
-        consulted = self.pending or self.state
-        llr, llt = lls[consulted]
+        return self._update(*lls[self.pending or self.state])
+
+    def _update(self, llr: float, llt: float) -> Decision:
         vote = _two_model_vote(llr, llt)
         if self.pending is None:
             if vote is not None and vote != self.state:
@@ -186,10 +209,11 @@ class FourHMMs(Recognizer):
         return Decision(self.state, llr, llt)
 
     def step(self, sample: np.ndarray) -> Decision:
-        # Every scorer sees every tick: a pair's window must hold the last L ticks when consulted.
-        x = np.asarray(sample, dtype=np.float64)[self._columns]
-        lls = {mode: tuple(s.push(x) for s in pair) for mode, pair in self._scorers.items()}
-        return self._decide(lls)
+        values = _sample_values(sample)
+        lls = self._scorers.push_floats([values[c] for c in self._columns])
+        if (self.pending or self.state) == ROTATION:
+            return self._update(lls[0], lls[1])
+        return self._update(lls[2], lls[3])
 
     def batch(self, frames: pl.DataFrame) -> pl.DataFrame:
         self.reset()
@@ -201,7 +225,7 @@ class FourHMMs(Recognizer):
 
 
 def _table(decisions: list[Decision]) -> pl.DataFrame:
-    return pl.DataFrame({
+    return _polars().DataFrame({
         "predicted": [d.decided for d in decisions],
         "ll_rotation": np.array([d.ll_rotation for d in decisions], dtype=np.float64),
         "ll_translation": np.array([d.ll_translation for d in decisions], dtype=np.float64),

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import polars as pl
 import pytest
@@ -85,3 +88,102 @@ def test_streaming_equals_batch(rng, warmup):
         assert len(set(batch["predicted"])) == 2 or recognizer is sf, "a test stream that never switches proves little"
     if warmup == "wait":
         assert two.batch(frames)["ll_rotation"][:9].is_nan().all()
+
+
+def _intent_sequences(rng, centre, n, length):
+    # Smooth (AR(1)) wanderings around an intent's typical (ty, tz, fx): windows like a push.
+    x, dev = np.empty((n, length, 3)), rng.normal(size=(n, 3))
+    for t in range(length):
+        dev = 0.8 * dev + rng.normal(scale=0.6, size=(n, 3))
+        x[:, t] = centre + dev
+    return x
+
+
+# Typical (ty, tz, fx) of each intent, shifted a little in each robot mode.
+_CENTRES = {(R, R): (2.0, -1.0, 0.5), (R, T): (0.3, 0.2, 3.0), (T, R): (1.6, -0.6, 1.0), (T, T): (0.1, 0.4, 3.5)}
+
+
+@pytest.fixture(scope="module")
+def trained_pairs():
+    """Four small HMMs trained with pipeline.hmm.train_hmm, one per (robot mode, intent)."""
+    from pipeline.hmm import HmmTrainingConfig, train_hmm
+
+    rng = np.random.default_rng(2016)
+    config = HmmTrainingConfig(n_iter=30, n_restarts=1, seed=3)
+    pairs = {}
+    for mode, n_states in ((R, (3, 5)), (T, (7, 2))):
+        pair = []
+        for intent, states in zip((R, T), n_states):
+            trained = train_hmm(_intent_sequences(rng, np.array(_CENTRES[mode, intent]), 40, 25), states, config)
+            pair.append(HmmModel(trained.params, ("ty", "tz", "fx"), 25, intent, (mode,), "4HMMs", trained.record))
+        pairs[mode] = tuple(pair)
+    return pairs
+
+
+def _long_stream(rng, n_ticks):
+    # Stretches of 40-200 ticks of one intent at a time, as a person alternating pushes.
+    x = rng.normal(scale=0.5, size=(n_ticks, 6))
+    t, intent = 0, R
+    while t < n_ticks:
+        length = int(rng.integers(40, 200))
+        x[t : t + length, [4, 5, 0]] = _intent_sequences(rng, np.array(_CENTRES[R, intent]), 1, length)[0][: n_ticks - t]
+        t, intent = t + length, T if intent == R else R
+    return x
+
+
+@pytest.mark.parametrize("warmup", ["wait", "zeros"])
+def test_four_hmms_stream_equals_batch_on_trained_models(trained_pairs, seed, warmup):
+    # The 10,000-tick stream the streaming benchmark times: every decision of step() must be
+    # the batch face's, and the likelihoods score_stream's.
+    samples = _long_stream(np.random.default_rng(seed), 10_000)
+    frames = pl.DataFrame({a: samples[:, i] for i, a in enumerate(("fx", "fy", "fz", "tx", "ty", "tz"))})
+    four = FourHMMs(trained_pairs, warmup=warmup)
+    batch = four.batch(frames)
+    four.reset()
+    stream = [four.step(s) for s in samples]
+    assert batch["predicted"].to_list() == [d.decided for d in stream]
+    for column in ("ll_rotation", "ll_translation"):
+        np.testing.assert_allclose(batch[column].to_numpy(), [getattr(d, column) for d in stream], rtol=1e-13, atol=0, equal_nan=True)
+    switches = sum(a.decided != b.decided for a, b in zip(stream, stream[1:]))
+    assert switches >= 20, f"a stream with {switches} switches proves little"
+    two = TwoHMMs("2HMMs_RotTra", *trained_pairs[R], warmup=warmup)
+    batch = two.batch(frames)
+    two.reset()
+    assert batch["predicted"].to_list() == [two.step(s).decided for s in samples]
+
+
+def test_streaming_faces_run_without_polars(tmp_path, rng):
+    # A robot loads model files and steps 4HMMs and the others: no polars (nor mujoco) needed.
+    from dataclasses import replace
+
+    from pipeline.model_file import json_sha256, write_model
+
+    paths = []
+    for k, intent in enumerate((R, T, R, T)):
+        model = _random_model(rng, intent, n_states=2 + k, window=25)
+        path = tmp_path / f"m{k}.json"
+        write_model(replace(model, training=replace(model.training, config_sha256=json_sha256({}))), path)
+        paths.append(str(path))
+    code = """
+import sys
+import numpy as np
+import pipeline.recognizers as rec
+from pipeline.model_file import read_model
+
+m = [read_model(p) for p in sys.argv[1:]]
+recognizers = [rec.FourHMMs({"rotation": (m[0], m[1]), "translation": (m[2], m[3])}, warmup="zeros"),
+               rec.TwoHMMs("2HMMs_RotTra", m[0], m[1]), rec.SwitchFunc(rec.SwitchFuncParams(6.47, 5.33))]
+for sample in np.random.default_rng(0).normal(scale=3.0, size=(300, 6)):
+    decisions = [r.step(sample).decided for r in recognizers]
+assert all(d in ("rotation", "translation") for d in decisions)
+print(",".join(name for name in ("polars", "mujoco") if name in sys.modules) or "none")
+"""
+    result = subprocess.run([sys.executable, "-c", code, *paths], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "none", f"imported on the streaming path: {result.stdout.strip()}"
+
+
+def test_step_refuses_a_sample_of_the_wrong_shape(rng):
+    four = FourHMMs({R: (_random_model(rng, R), _random_model(rng, T)), T: (_random_model(rng, R), _random_model(rng, T))})
+    with pytest.raises(ValueError, match="sample must have shape"):
+        four.step(np.zeros(3))
