@@ -175,3 +175,93 @@ def test_asof_equals_polars_join_asof(rng):
     t = np.array([0, 50, 20], dtype=np.int64) * MS
     with pytest.raises(pl.exceptions.InvalidOperationError):
         _asof(grid, t, {"v": np.zeros(3)})
+
+
+def _per_message_read_records(path):
+    """The reader before the bulk path: mcap's ``iter_messages``, one message at a time."""
+    import io
+
+    from mcap.reader import make_reader
+
+    from pipeline import mcap_trial
+
+    groups = {}
+    with open(path, "rb") as f:
+        reader = make_reader(io.BytesIO(f.read()), validate_crcs=True)
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            entry = groups.setdefault(channel.topic, (schema.name, [], []))
+            entry[1].append(message.log_time)
+            entry[2].append(message.data)
+        metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+    return {t: mcap_trial.RawTopic.from_payloads(m, ts, p) for t, (m, ts, p) in groups.items()}, metadata
+
+
+def _per_message_joints(source, topic, raw):
+    from mcap_ros2.decoder import DecoderFactory
+
+    from pipeline import mcap_trial
+    from pipeline.trial import JointSeries
+
+    decoder = DecoderFactory().decoder_for("cdr", mcap_trial._schema_stub(raw.msg_type))
+    decoded = [decoder(p) for p in raw.payloads]
+    names = tuple(decoded[0].name)
+    return JointSeries(raw.t_ns, names, np.array([list(d.position) for d in decoded]).reshape(len(decoded), len(names)))
+
+
+def _per_message_stamped(blocks, n, width, source, topic):
+    """WrenchStamped (6 floats) / PoseStamped (7) payloads decoded one by one by mcap-ros2's decoder."""
+    from mcap_ros2.decoder import DecoderFactory
+
+    from pipeline import mcap_trial
+
+    msg_type = {6: "geometry_msgs/msg/WrenchStamped", 7: "geometry_msgs/msg/PoseStamped"}[width]
+    decoder = DecoderFactory().decoder_for("cdr", mcap_trial._schema_stub(msg_type))
+    out = np.empty((n, width))
+    for rows, data in blocks.values():
+        for row, payload in zip(rows.tolist(), data):
+            m = decoder(payload.tobytes())
+            if width == 6:
+                parts = (m.wrench.force, m.wrench.torque)
+                out[row] = [getattr(v, a) for v in parts for a in "xyz"]
+            else:
+                p, q = m.pose.position, m.pose.orientation
+                out[row] = [p.x, p.y, p.z, q.x, q.y, q.z, q.w]
+    return out
+
+
+def _polars_asof(grid_ns, sample_ns, columns):
+    right = pl.DataFrame({"t_ns": sample_ns, **columns})
+    return pl.DataFrame({"t_ns": grid_ns}).join_asof(right, on="t_ns", strategy="backward").drop("t_ns")
+
+
+def test_frames_parquet_is_byte_identical_to_the_per_message_path(tmp_path, rng, monkeypatch):
+    """Bulk MCAP reading, bulk CDR decoding and the searchsorted as-of against per-message reading, mcap-ros2's
+    decoder and polars' join_asof: the same Parquet bytes."""
+    from mcap.writer import CompressionType
+
+    from pipeline import ingest, mcap_trial
+    from pipeline.trial import JointSeries, LabelSeries, PoseSeries
+
+    paths = []
+    for k, compression in enumerate([CompressionType.ZSTD, CompressionType.NONE, CompressionType.LZ4]):
+        n = 4000 + 1000 * k
+        t = np.cumsum(rng.integers(5 * MS, 15 * MS, size=n)).astype(np.int64)
+        trial = make_trial(t, rng.normal(size=(n, 3)), rng.normal(size=(n, 3)), trial_id=f"t{k}",
+                           intents=(("rest", 0), ("rotation", int(t[n // 4])), ("rest", int(t[n // 2]))),
+                           modes=(("impedance", int(t[0])), ("rotation", int(t[n // 3]))),
+                           metadata={"end_reason": "done"},
+                           predicted={"hmm2": LabelSeries(t[[3, 50, 51]], ("rotation", "translation", "rotation"))})
+        aux = slice(None, None, 4)
+        trial = type(trial)(**{**trial.__dict__,
+                               "pose": PoseSeries.planar(t[5::2], *rng.normal(size=(3, len(t[5::2])))),  # starts late
+                               "joints": JointSeries(t[aux], ("J1", "J7"), rng.normal(size=(len(t[aux]), 2)))})
+        paths.append(tmp_path / f"t{k}.mcap")
+        write_trial(paths[-1], trial, compression=compression)
+    cfg = _cfg(calibration={"offsets": {"fx": -3.6}, "ty_correction": "running2hmms", "joint7_name": "J7"})
+    run(paths, tmp_path / "bulk.parquet", cfg)
+    monkeypatch.setattr(mcap_trial, "_read_records", _per_message_read_records)
+    monkeypatch.setattr(mcap_trial, "_decode_joint_states", _per_message_joints)
+    monkeypatch.setattr(mcap_trial, "_decode_stamped_blocks", _per_message_stamped)
+    monkeypatch.setattr(ingest, "_asof", _polars_asof)
+    run(paths, tmp_path / "per_message.parquet", cfg)
+    assert (tmp_path / "bulk.parquet").read_bytes() == (tmp_path / "per_message.parquet").read_bytes()

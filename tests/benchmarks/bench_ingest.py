@@ -1,11 +1,14 @@
 """Ingest throughput on a 100k-message trial vs mcap-ros2's iter_decoded_messages on the same file.
 
 Run by hand: ``python tests/benchmarks/bench_ingest.py``. Both sides read the same file in the
-same run; the ingest side includes CDR decoding, validation, resampling and the Parquet write.
+same run (best of 3 each); the ingest side includes CRC checks, CDR decoding, validation,
+resampling, the source hash and the Parquet write. The load average is printed because the
+machine may be shared: compare ratios measured in one run, not rates across runs.
 """
 
 from __future__ import annotations
 
+import os
 import sys
 import tempfile
 import time
@@ -51,10 +54,11 @@ def main(n_wrench: int = 50_000) -> None:
         cfg = DatasetConfig.from_dict("bench", {"max_gap_ms": 1000})
         ours = best_of(lambda: run([path], Path(tmp) / "frames.parquet", cfg))
         baseline = best_of(decoded)
-    print(f"messages in file: {n_messages}")
+    load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
+    print(f"messages in file: {n_messages}; load average {load} on {os.cpu_count()} cores")
     print(f"pipeline ingest (decode + checks + resample + Parquet): {n_messages / ours:,.0f} msg/s ({ours:.3f} s)")
     print(f"mcap iter_decoded_messages (decode only):             {n_messages / baseline:,.0f} msg/s ({baseline:.3f} s)")
-    print(f"ratio: {baseline / ours:.2f}x")
+    print(f"ratio (ingest rate / baseline rate): {baseline / ours:.2f}x")
 
 
 if __name__ == "__main__":
