@@ -41,6 +41,39 @@ def _segment(args) -> SegmentConfig:
     return SegmentConfig.from_dict(section, args.seed)
 
 
+def _pairs(args, first: str, second: str) -> list[tuple]:
+    """Zip two list options given once each per unit of work (``--a x1 x2 --b y1 y2``)."""
+    a, b = getattr(args, first), getattr(args, second)
+    if len(a) != len(b):
+        flag = "--" + second.replace("_", "-")
+        raise PipelineError("command line", flag, f"expected one per --{first.replace('_', '-')} ({len(a)}), got {len(b)}")
+    return list(zip(a, b))
+
+
+def _all_or_nothing(outputs: list[Path], work: Callable[[int], None]) -> None:
+    """Run ``work(i)`` for each output; on an error remove the outputs this call made, then re-raise.
+
+    One job may write several outputs (e.g. a method's three campaigns): a failure in the last
+    must not leave the first behind as if complete.
+    """
+    import shutil
+
+    existed = [Path(o).exists() for o in outputs]
+    try:
+        for i in range(len(outputs)):
+            work(i)
+    except BaseException:
+        for output, was_there in zip(outputs, existed):
+            output = Path(output)
+            if was_there:
+                continue
+            if output.is_dir():
+                shutil.rmtree(output, ignore_errors=True)
+            elif output.exists():
+                output.unlink()
+        raise
+
+
 def _dataset_args(p):
     p.add_argument("--dataset", required=True, help="dataset name (key under datasets:)")
     p.add_argument("--dataset-config", required=True, help="that dataset's config section as JSON")
@@ -82,9 +115,9 @@ def _import_jahmm(args):
 def _ingest_args(p):
     _dataset_args(p)
     source = p.add_mutually_exclusive_group(required=True)
-    source.add_argument("--inputs", nargs="+", help="MCAP trial files")
-    source.add_argument("--input-dir", help="a folder: every *.mcap in it, in name order")
-    p.add_argument("--output", required=True)
+    source.add_argument("--inputs", nargs="+", help="MCAP trial files (all go into the one --output)")
+    source.add_argument("--input-dir", nargs="+", help="folders: every *.mcap in each, in name order; one --output per folder")
+    p.add_argument("--output", nargs="+", required=True)
 
 
 @verb("ingest", "resample MCAP trials onto the 25 Hz grid → frames.parquet", _ingest_args)
@@ -92,13 +125,25 @@ def _ingest(args):
     from .errors import TrialFormatError
     from .ingest import run
 
-    inputs = args.inputs
-    if args.input_dir:
-        inputs = sorted(Path(args.input_dir).glob("*.mcap"))
-        if not inputs:
-            raise TrialFormatError(args.input_dir, "", "expected *.mcap trials in this folder, found none")
-    frames = run(inputs, args.output, _dataset(args))
-    print(f"{args.output}: {frames.height} ticks from {frames['trial_id'].n_unique()} trial(s)")
+    if args.inputs:
+        if len(args.output) != 1:
+            raise PipelineError("command line", "--output", f"expected one file for --inputs, got {len(args.output)}")
+        units = [(args.inputs, args.output[0])]
+    else:
+        units = []
+        for folder, output in _pairs(args, "input_dir", "output"):
+            inputs = sorted(Path(folder).glob("*.mcap"))
+            if not inputs:
+                raise TrialFormatError(folder, "", "expected *.mcap trials in this folder, found none")
+            units.append((inputs, output))
+    cfg = _dataset(args)
+
+    def one(i: int) -> None:
+        inputs, output = units[i]
+        frames = run(inputs, output, cfg)
+        print(f"{output}: {frames.height} ticks from {frames['trial_id'].n_unique()} trial(s)")
+
+    _all_or_nothing([Path(output) for _, output in units], one)
 
 
 @verb("segment", "cut labelled windows with a per-trial train/test split → sequences.parquet",
@@ -214,7 +259,10 @@ def _fit_switchfunc(args):
 
 
 def _closed_loop_args(p):
-    _simulate_args(p)
+    p.add_argument("--campaign", nargs="+", required=True, help="evaluation campaigns (eval_rotation, eval_translation, eval_combined)")
+    p.add_argument("--out-dir", nargs="+", required=True, help="one raw/sim/<campaign>/<method> per --campaign")
+    p.add_argument("--sim-config", default="{}", help="the sim: config section as JSON")
+    p.add_argument("--seed", type=int, required=True, help="the config seed")
     _dataset_args(p)
     _recognizer_args(p)
     p.add_argument("--method", required=True, choices=["2HMMs_OnlyImp", "2HMMs_RotTra", "4HMMs", "SwitchFunc"])
@@ -226,15 +274,22 @@ def _closed_loop(args):
     from .sim.config import sim_config_from_dict
 
     rec_cfg, switchfunc = _recognizer_setup(args)
-    paths = run_closed_loop(args.campaign, args.method, args.out_dir, sim_config_from_dict(load_json_arg(args.sim_config, "--sim-config")),
-                            args.seed, _dataset(args), args.models_root, rec_cfg, switchfunc)
-    print(f"{args.out_dir}: {len(paths)} closed-loop trial(s) with {args.method}")
+    units = _pairs(args, "campaign", "out_dir")
+    sim_cfg, dataset = sim_config_from_dict(load_json_arg(args.sim_config, "--sim-config")), _dataset(args)
+
+    def one(i: int) -> None:
+        campaign, out_dir = units[i]
+        paths = run_closed_loop(campaign, args.method, out_dir, sim_cfg, args.seed, dataset, args.models_root, rec_cfg, switchfunc)
+        print(f"{out_dir}: {len(paths)} closed-loop trial(s) with {args.method}")
+
+    _all_or_nothing([Path(out_dir) for _, out_dir in units], one)
 
 
 def _replay_args(p):
     p.add_argument("--frames", nargs="+", required=True)
     p.add_argument("--methods", nargs="+", required=True, choices=["2HMMs_OnlyImp", "2HMMs_RotTra", "4HMMs", "SwitchFunc"])
-    p.add_argument("--output", required=True, help="predictions.parquet")
+    p.add_argument("--output", nargs="+", required=True,
+                   help="predictions.parquet: one for all --frames, or one per --frames file")
     _recognizer_args(p)
 
 
@@ -243,8 +298,15 @@ def _replay(args):
     from .evaluate import recognizers_for, run_replay
 
     rec_cfg, switchfunc = _recognizer_setup(args)
-    predictions = run_replay(args.frames, args.output, recognizers_for(args.methods, args.models_root, rec_cfg, switchfunc))
-    print(f"{args.output}: {predictions.height} decisions")
+    recognizers = recognizers_for(args.methods, args.models_root, rec_cfg, switchfunc)
+    units = [(args.frames, args.output[0])] if len(args.output) == 1 else [([f], o) for f, o in _pairs(args, "frames", "output")]
+
+    def one(i: int) -> None:
+        frames, output = units[i]
+        predictions = run_replay(frames, output, recognizers)
+        print(f"{output}: {predictions.height} decisions")
+
+    _all_or_nothing([Path(output) for _, output in units], one)
 
 
 def _evaluate_args(p):
@@ -313,20 +375,36 @@ def _identify(args):
 def _record_args(p):
     source = p.add_mutually_exclusive_group(required=True)
     source.add_argument("--mcaps", nargs="+", help="MCAP trial files")
-    source.add_argument("--mcap-dir", help="a folder: every *.mcap in it")
-    p.add_argument("--frames", required=True)
-    p.add_argument("--predictions", help="predictions.parquet (decisions and likelihoods of --method)")
-    p.add_argument("--method", help="the method whose decisions are shown")
-    p.add_argument("--out-dir", required=True, help="one <trial_id>.rrd per trial goes here")
+    source.add_argument("--mcap-dir", nargs="+", help="folders: every *.mcap in each")
+    p.add_argument("--frames", nargs="+", required=True)
+    p.add_argument("--predictions", nargs="+", help="predictions.parquet (decisions and likelihoods of --method)")
+    p.add_argument("--method", nargs="+", help="the method whose decisions are shown")
+    p.add_argument("--out-dir", nargs="+", required=True, help="one <trial_id>.rrd per trial goes here")
 
 
-@verb("record", "write Rerun recordings (.rrd, with a default blueprint) of trials", _record_args)
+@verb("record", "write Rerun recordings (.rrd, with a default blueprint) of trials; several --out-dir make "
+      "several sets, each other option given once (shared) or once per --out-dir", _record_args)
 def _record(args):
     from .recording import run
 
-    mcaps = args.mcaps or sorted(Path(args.mcap_dir).glob("*.mcap"))
-    paths = run(mcaps, args.frames, args.predictions, args.out_dir, args.method)
-    print(f"{args.out_dir}: {len(paths)} recording(s)")
+    n = len(args.out_dir)
+    columns = {}
+    for name in ("mcap_dir", "frames", "predictions", "method"):
+        values = getattr(args, name)
+        if values is None or name == "mcap_dir" and args.mcaps:
+            columns[name] = [None] * n
+        elif len(values) in (1, n):
+            columns[name] = values * n if len(values) == 1 else values
+        else:
+            raise PipelineError("command line", "--" + name.replace("_", "-"), f"expected 1 or {n} values (one per --out-dir), got {len(values)}")
+
+    def one(i: int) -> None:
+        folder = columns["mcap_dir"][i]
+        mcaps = args.mcaps or sorted(Path(folder).glob("*.mcap"))
+        paths = run(mcaps, columns["frames"][i], columns["predictions"][i], args.out_dir[i], columns["method"][i])
+        print(f"{args.out_dir[i]}: {len(paths)} recording(s)")
+
+    _all_or_nothing([Path(d) for d in args.out_dir], one)
 
 
 def _figures_args(p):

@@ -534,9 +534,15 @@ _DROP = ("rerun.controls.RowId", "log_time", "blueprint")
 
 
 def _rows(chunk) -> list[dict]:
+    import pyarrow as pa
+
     batch = chunk.to_record_batch()
     keep = [n for n in batch.schema.names if n not in _DROP]
-    return batch.select(keep).to_pylist()
+    batch = batch.select(keep)
+    # Times as integer nanoseconds: to_pylist() refuses a duration that is not whole microseconds.
+    columns = [c.cast(pa.int64()) if pa.types.is_duration(c.type) or pa.types.is_timestamp(c.type) else c
+               for c in batch.columns]
+    return pa.RecordBatch.from_arrays(columns, names=batch.schema.names).to_pylist()
 
 
 def blueprint_layout(path: str | Path) -> dict:

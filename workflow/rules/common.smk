@@ -202,6 +202,13 @@ def grid_cells(dataset, method):
     ]
 
 
+def column_cells(method):
+    """The cell files one training job writes: every number of states of one grid column."""
+    return expand(
+        "processed/{{dataset}}/grid/{method}/{{column}}/states_{n}/cell.json", method=method, n=grid_states(method)
+    )
+
+
 def grid_sequences(dataset, method, column):
     """The sequences a grid column trains on: Table 4 columns are window lengths."""
     if dataset == "sim" and method == "2HMMs_OnlyImp" and column != str(config["segment"]["window"]):

@@ -16,18 +16,22 @@ rule fit_switchfunc:
         "pipeline fit-switchfunc --frames {input:q} --output {output:q} > {log:q} 2>&1"
 
 
+# One job per method runs its three evaluation campaigns (and, below, ingests and replays them):
+# the stages stay separate, the process start and imports are paid once per method.
+
+
 rule simulate_closed_loop:
     input:
         switchfunc=SWITCHFUNC_PARAMS,
         models=method_models,
     output:
-        directory("raw/sim/{campaign}/{method}"),
+        [directory(f"raw/sim/{campaign}/{{method}}") for campaign in EVAL_CAMPAIGNS],
     log:
-        "logs/simulate/{campaign}_{method}.log",
+        "logs/simulate/closed_loop_{method}.log",
     wildcard_constraints:
-        campaign="eval_rotation|eval_translation|eval_combined",
         method="|".join(METHODS),
     params:
+        campaigns=" ".join(EVAL_CAMPAIGNS),
         sim=lambda w: sim_json(),
         dataset=lambda w: dataset_json("sim"),
         recognizers=lambda w: recognizer_json(),
@@ -36,7 +40,7 @@ rule simulate_closed_loop:
     conda:
         ENV
     shell:
-        "pipeline -v closed-loop --campaign {wildcards.campaign} --method {wildcards.method} --out-dir {output:q}"
+        "pipeline -v closed-loop --campaign {params.campaigns} --method {wildcards.method} --out-dir {output:q}"
         " --sim-config {params.sim:q} --seed {params.seed} --dataset sim --dataset-config {params.dataset:q}"
         " --recognizer-config {params.recognizers:q} --models-root processed/models"
         " --switchfunc {input.switchfunc:q} 2>&1 | tee {log:q}"
@@ -44,13 +48,12 @@ rule simulate_closed_loop:
 
 rule ingest_closed_loop:
     input:
-        "raw/sim/{campaign}/{method}",
+        [f"raw/sim/{campaign}/{{method}}" for campaign in EVAL_CAMPAIGNS],
     output:
-        "processed/sim/{campaign}/{method}/frames.parquet",
+        [f"processed/sim/{campaign}/{{method}}/frames.parquet" for campaign in EVAL_CAMPAIGNS],
     log:
-        "logs/ingest/sim_{campaign}_{method}.log",
+        "logs/ingest/sim_closed_loop_{method}.log",
     wildcard_constraints:
-        campaign="eval_rotation|eval_translation|eval_combined",
         method="|".join(METHODS),
     params:
         dataset=lambda w: dataset_json("sim"),
@@ -64,13 +67,13 @@ rule ingest_closed_loop:
 
 rule replay_closed_loop:
     input:
-        frames="processed/sim/{campaign}/{method}/frames.parquet",
+        frames=[f"processed/sim/{campaign}/{{method}}/frames.parquet" for campaign in EVAL_CAMPAIGNS],
         switchfunc=SWITCHFUNC_PARAMS,
         models=method_models,
     output:
-        "processed/eval/closed_loop/{campaign}/{method}.parquet",
+        [f"processed/eval/closed_loop/{campaign}/{{method}}.parquet" for campaign in EVAL_CAMPAIGNS],
     log:
-        "logs/replay/closed_loop_{campaign}_{method}.log",
+        "logs/replay/closed_loop_{method}.log",
     wildcard_constraints:
         method="|".join(METHODS),
     params:

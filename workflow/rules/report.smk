@@ -3,15 +3,14 @@
 
 rule record_closed_loop:
     input:
-        mcaps="raw/sim/{campaign}/{method}",
-        frames="processed/sim/{campaign}/{method}/frames.parquet",
-        predictions="processed/eval/closed_loop/{campaign}/{method}.parquet",
+        mcaps=[f"raw/sim/{campaign}/{{method}}" for campaign in EVAL_CAMPAIGNS],
+        frames=[f"processed/sim/{campaign}/{{method}}/frames.parquet" for campaign in EVAL_CAMPAIGNS],
+        predictions=[f"processed/eval/closed_loop/{campaign}/{{method}}.parquet" for campaign in EVAL_CAMPAIGNS],
     output:
-        directory("reports/rerun/{campaign}/{method}"),
+        [directory(f"reports/rerun/{campaign}/{{method}}") for campaign in EVAL_CAMPAIGNS],
     log:
-        "logs/report/rerun_{campaign}_{method}.log",
+        "logs/report/rerun_closed_loop_{method}.log",
     wildcard_constraints:
-        campaign="eval_rotation|eval_translation|eval_combined",
         method="|".join(METHODS),
     params:
         version=PIPELINE_VERSION,
@@ -28,19 +27,19 @@ rule record_fixed:
         frames="processed/sim/{campaign}/frames.parquet",
         predictions="processed/eval/fixed/{campaign}.parquet",
     output:
-        directory("reports/rerun/{campaign}/{method}"),
+        [directory(f"reports/rerun/{{campaign}}/{method}") for method in METHODS],
     log:
-        "logs/report/rerun_{campaign}_{method}.log",
+        "logs/report/rerun_{campaign}.log",
     wildcard_constraints:
         campaign="fast_rotation|slow_translation",
-        method="|".join(METHODS),
     params:
+        methods=" ".join(METHODS),
         version=PIPELINE_VERSION,
     conda:
         ENV
     shell:
         "pipeline record --mcap-dir {input.mcaps:q} --frames {input.frames:q} --predictions {input.predictions:q}"
-        " --method {wildcards.method} --out-dir {output:q} > {log:q} 2>&1"
+        " --method {params.methods} --out-dir {output:q} > {log:q} 2>&1"
 
 
 rule record_kuka2016:

@@ -4,17 +4,11 @@
 # one cell alone; a job per column only saves the process start and imports per cell.
 
 
-def _column_cells(method):
-    return expand(
-        "processed/{{dataset}}/grid/{method}/{{column}}/states_{n}/cell.json", method=method, n=grid_states(method)
-    )
-
-
 rule train_grid_onlyimp:
     input:
         lambda w: grid_sequences(w.dataset, "2HMMs_OnlyImp", w.column),
     output:
-        _column_cells("2HMMs_OnlyImp"),
+        column_cells("2HMMs_OnlyImp"),
     log:
         "logs/train/{dataset}/2HMMs_OnlyImp/{column}.log",
     params:
@@ -36,7 +30,7 @@ use rule train_grid_onlyimp as train_grid_rottra with:
     input:
         "processed/{dataset}/sequences.parquet",
     output:
-        _column_cells("2HMMs_RotTra"),
+        column_cells("2HMMs_RotTra"),
     log:
         "logs/train/{dataset}/2HMMs_RotTra/{column}.log",
     params:
@@ -52,7 +46,7 @@ use rule train_grid_onlyimp as train_grid_fourhmms with:
     input:
         "processed/{dataset}/sequences.parquet",
     output:
-        _column_cells("4HMMs"),
+        column_cells("4HMMs"),
     log:
         "logs/train/{dataset}/4HMMs/{column}.log",
     params:
