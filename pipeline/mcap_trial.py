@@ -544,7 +544,7 @@ class RawTopic:
     """Messages of one topic in file order: ``log_time`` ns and CDR payloads, held by size.
 
     ``blocks`` maps a payload size to ``(rows, data)``: ``data[i]`` (a row of a ``(len(rows), size)``
-    uint8 array) is the payload of message ``rows[i]``. ``payloads`` gives them as bytes.
+    uint8 array) is the payload of message ``rows[i]``, rows ascending. ``payloads`` gives them as bytes.
     """
 
     msg_type: str
@@ -655,19 +655,26 @@ def _message_runs(buf: bytes) -> list[list[int]]:
     return runs
 
 
+_LONG_RUN = 16  # runs of at least this many messages are viewed in place; shorter ones gathered per chunk
+
+
 def _read_chunks(path: Path, data: bytes, summary) -> dict[str, RawTopic]:
     """The messages of every chunk of the summary's chunk index, in file order, grouped by topic.
 
     What mcap's ``SeekingReader.iter_messages(log_time_order=False)`` with ``validate_crcs=True``
     yields, read in bulk: each chunk read by mcap's ``Chunk.read``, decompressed and CRC-checked by
     mcap's ``get_chunk_data_stream``, its records walked by :func:`_message_runs`; every message's
-    channel (and the channel's schema) must be in the summary, as mcap requires (``KeyError``).
+    channel (and the channel's schema) must be in the summary, as mcap requires (``KeyError``,
+    raised for the first such message in file order). Long runs of Message records are viewed in
+    place as numpy records; the records of short runs (interleaved topics) are gathered by size,
+    one numpy step per size and chunk. Each message keeps its position in the file, so every topic
+    comes out in file order.
     """
     channels, schemas = summary.channels, summary.schemas
     topic_of: dict[int, int] = {}  # channel id -> index of its topic
     topics: list[str] = []  # in order of first message
     firsts: list[tuple] = []  # (schema, channel) of each topic's first message
-    pieces: list[list[tuple[np.ndarray, np.ndarray]]] = []  # per topic: (log_time, (k, size) data)
+    pieces: list[list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = []  # per topic: (position, log_time, data)
 
     def topic_index(channel_id: int) -> int:
         found = topic_of.get(channel_id)
@@ -683,43 +690,79 @@ def _read_chunks(path: Path, data: bytes, summary) -> dict[str, RawTopic]:
         return found
 
     stream = io.BytesIO(data)
+    base = 0  # bytes of the chunks before this one, uncompressed: + a record's offset = its position in file order
     for chunk_index in summary.chunk_indexes:
         stream.seek(chunk_index.chunk_start_offset + 1 + 8, io.SEEK_SET)
         chunk = Chunk.read(ReadDataStream(stream))
         chunk_stream, size = get_chunk_data_stream(chunk, validate_crc=True)
         buf = chunk_stream.read(size)
+        groups = []  # (records, positions)
+        short: dict[int, list[int]] = {}  # content length -> record offsets
         for offset, length, count in _message_runs(buf):
-            records = np.frombuffer(buf, dtype=_message_dtype(length), count=count, offset=offset)
+            step = 9 + length
+            if count >= _LONG_RUN:
+                records = np.frombuffer(buf, dtype=_message_dtype(length), count=count, offset=offset)
+                groups.append((records, base + offset + step * np.arange(count, dtype=np.int64)))
+            else:
+                short.setdefault(length, []).extend(range(offset, offset + count * step, step))
+        if short:
+            u8 = np.frombuffer(buf, dtype=np.uint8)
+            for length, offsets in short.items():
+                at = np.array(offsets, dtype=np.int64)
+                records = u8[at[:, None] + np.arange(9 + length)].view(_message_dtype(length)).reshape(len(at))
+                groups.append((records, base + at))
+        seen = []  # (position of first message, channel id) per group and channel
+        for records, positions in groups:
+            unique, at = np.unique(records["channel_id"], return_index=True)
+            seen.extend(zip(positions[at].tolist(), unique.tolist()))
+        for _, channel_id in sorted(seen):  # mcap looks channels up in file order
+            topic_index(channel_id)
+        for records, positions in groups:
             ids = records["channel_id"]
             first = int(ids[0])
-            if count == 1 or (ids == first).all():
-                pieces[topic_index(first)].append((records["log_time"], records["data"]))
+            if (ids == first).all():
+                pieces[topic_of[first]].append((positions, records["log_time"], records["data"]))
                 continue
-            unique, at = np.unique(ids, return_index=True)
-            for channel_id in unique[np.argsort(at)].tolist():  # in order of appearance, as mcap looks them up
-                topic_index(channel_id)
+            unique = np.unique(ids)
             of_row = np.array([topic_of[c] for c in unique.tolist()])[np.searchsorted(unique, ids)]
             for topic in dict.fromkeys(of_row.tolist()):
                 rows = of_row == topic
-                pieces[topic].append((records["log_time"][rows], records["data"][rows]))
+                pieces[topic].append((positions[rows], records["log_time"][rows], records["data"][rows]))
+        base += len(buf)
     for (schema, channel), topic in zip(firsts, topics):
         if schema is None or schema.encoding != "ros2msg" or channel.message_encoding != "cdr":
             raise TrialFormatError(path, topic, "expected a ros2msg schema with CDR messages")
-    out = {}
-    for topic, (schema, _), parts in zip(topics, firsts, pieces):
-        t_ns = np.concatenate([t for t, _ in parts])
-        if len(t_ns) and int(t_ns.max()) > np.iinfo(np.int64).max:
-            raise OverflowError(f"log_time {int(t_ns.max())} does not fit in int64")
-        by_size: dict[int, tuple[list, list]] = {}
-        row = 0
-        for _, payload in parts:
-            rows, blocks = by_size.setdefault(payload.shape[1], ([], []))
-            rows.append(np.arange(row, row + len(payload)))
-            blocks.append(payload)
-            row += len(payload)
-        blocks = {size: (np.concatenate(rows), np.concatenate(datas)) for size, (rows, datas) in sorted(by_size.items())}
-        out[topic] = RawTopic(schema.name, t_ns.astype(np.int64), blocks)
-    return out
+    return {topic: _topic_in_file_order(schema.name, parts) for topic, (schema, _), parts in zip(topics, firsts, pieces)}
+
+
+def _topic_in_file_order(msg_type: str, parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> RawTopic:
+    """One topic's messages from pieces (file positions, log times, (k, size) payloads) in any order."""
+    positions = np.concatenate([p for p, _, _ in parts])
+    t_ns = np.concatenate([t for _, t, _ in parts])
+    if len(t_ns) and int(t_ns.max()) > np.iinfo(np.int64).max:
+        raise OverflowError(f"log_time {int(t_ns.max())} does not fit in int64")
+    if (np.diff(positions) > 0).all():
+        row_of = np.arange(len(positions))
+    else:
+        order = np.argsort(positions, kind="stable")
+        row_of = np.empty(len(positions), dtype=np.int64)
+        row_of[order] = np.arange(len(positions))
+        t_ns = t_ns[order]
+    by_size: dict[int, tuple[list, list]] = {}
+    start = 0
+    for _, _, payload in parts:
+        rows, datas = by_size.setdefault(payload.shape[1], ([], []))
+        rows.append(row_of[start:start + len(payload)])
+        datas.append(payload)
+        start += len(payload)
+    blocks = {}
+    for size, (rows, datas) in sorted(by_size.items()):
+        rows, block = np.concatenate(rows), np.concatenate(datas)
+        if not (np.diff(rows) > 0).all():
+            order = np.argsort(rows)
+            rows, block = rows[order], block[order]
+        blocks[size] = (rows, block)
+    return RawTopic(msg_type, t_ns.astype(np.int64), blocks)
 
 
 def _read_records(path: Path) -> tuple[dict[str, RawTopic], dict[str, dict[str, str]]]:

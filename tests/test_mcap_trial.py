@@ -267,8 +267,10 @@ def _per_message_records(path):
     from mcap.exceptions import McapError
 
     data = path.read_bytes()
-    if not data.startswith(b"\x89MCAP0\r\n") or not data.endswith(b"\x89MCAP0\r\n") or len(data) < 16:
-        return ("error", "magic")
+    if not data.startswith(b"\x89MCAP0\r\n"):
+        return ("error", f"{path}: expected an MCAP file (magic bytes), got something else")
+    if not data.endswith(b"\x89MCAP0\r\n") or len(data) < 16:
+        return ("error", f"{path}: truncated MCAP (no closing magic: the writer did not finish); rejected")
     groups = {}
     try:
         reader = make_reader(io.BytesIO(data), validate_crcs=True)
@@ -301,10 +303,11 @@ def _bulk_records(path):
     return ("ok", {t: (r.msg_type, r.t_ns.tolist(), r.payloads) for t, r in raw.items()}, metadata)
 
 
-def _interleaved_file(path, rng, compression=CompressionType.NONE, enable_crcs=True, chunk_size=1500, n=60,
+def _interleaved_file(path, rng, compression=CompressionType.NONE, enable_crcs=True, chunk_size=1500, n=120,
                       use_chunking=True):
     """mcap's own Writer, message by message: two WrenchStamped channels of one size interleaved, a third
-    channel on one of their topics, frame ids of two lengths, String messages in between."""
+    channel on one of their topics, frame ids of two lengths, String messages in between; then a run of
+    one channel (long enough to be read in place, in one chunk) and the two channels interleaved again."""
     t = np.cumsum(rng.integers(5_000_000, 15_000_000, size=n)).astype(np.int64)
     with open(path, "wb") as f:
         writer = Writer(f, compression=compression, enable_crcs=enable_crcs, chunk_size=chunk_size,
@@ -320,8 +323,8 @@ def _interleaved_file(path, rng, compression=CompressionType.NONE, enable_crcs=T
         long = encode_stamped(t, "flange", rng.normal(size=(n, 6)))
         short = encode_stamped(t, "f", rng.normal(size=(n, 6)))
         for i in range(n):
-            channel = (robot, human, robot2)[i % 3] if i < n // 2 else (robot if i % 5 else human)
-            payload = (short if i % 7 == 0 else long)[i].tobytes()
+            channel = (robot, human, robot2)[i % 3] if i < n // 2 else (robot if i % 5 or i < 3 * n // 4 else human)
+            payload = (short if i % 7 == 0 and i < n // 2 else long)[i].tobytes()
             writer.add_message(channel, int(t[i]), payload, int(t[i]), i)
             if i % 20 == 0:
                 writer.add_message(truth, int(t[i]), b"\x00\x01\x00\x00\x05\x00\x00\x00rest\x00", int(t[i]), i)
@@ -346,7 +349,8 @@ def test_bulk_reader_reads_what_mcaps_reader_reads(tmp_path, rng):
 
 
 def test_bulk_reader_refuses_what_mcaps_reader_refuses(tmp_path, rng):
-    """One bit flipped anywhere in files with chunk CRCs: the same refusal (same message) or the same messages."""
+    """One bit flipped anywhere in files with chunk CRCs: the same refusal (same message) or the same messages,
+    or a refusal by name where mcap's reader silently returned damaged data."""
     sources = [_interleaved_file(tmp_path / "interleaved.mcap", rng, chunk_size=700)]
     for compression in (CompressionType.NONE, CompressionType.ZSTD):
         sources.append(tmp_path / f"trial_{compression.name}.mcap")
@@ -362,13 +366,18 @@ def test_bulk_reader_refuses_what_mcaps_reader_refuses(tmp_path, rng):
     refused = 0
     for source in sources:
         data = source.read_bytes()
+        undamaged = _per_message_records(source)
         for at in rng.choice(len(data), size=min(len(data), 120), replace=False).tolist():
             damaged = bytearray(data)
             damaged[at] ^= 1 << int(rng.integers(8))
             flipped.write_bytes(bytes(damaged))
-            reference = _per_message_records(flipped)
-            assert _bulk_records(flipped) == reference, (source.name, at)
-            refused += reference[0] == "error"
+            reference, bulk = _per_message_records(flipped), _bulk_records(flipped)
+            if bulk != reference:
+                # The one difference allowed: a flip in a chunk index can make mcap read a "chunk" elsewhere
+                # whose CRC field is 0; mcap's walk passes over its garbage (its messages lost), ours refuses.
+                assert bulk[0] == "error" and "ChunkRecordError" in bulk[1], (source.name, at, bulk, reference[:2])
+                assert reference[0] == "ok" and reference != undamaged, (source.name, at)
+            refused += bulk[0] == "error"
     assert refused > 100  # most flips land in chunks and fail their CRC
 
 
@@ -379,10 +388,10 @@ def test_bulk_reader_refuses_a_record_that_overruns_its_chunk(tmp_path, rng):
     size = 22 + encode_stamped(np.zeros(1, dtype=np.int64), "flange", np.zeros((1, 6))).shape[1]
     at = data.find(bytes([0x05]) + size.to_bytes(8, "little"))  # the first such WrenchStamped message record
     assert at > 0
-    data[at + 1:at + 9] = (size + 10_000).to_bytes(8, "little")
+    data[at + 1:at + 9] = (size + 1_000_000).to_bytes(8, "little")
     path.write_bytes(bytes(data))
     assert _per_message_records(path)[0] == "ok"  # what mcap does with it
-    with pytest.raises(TrialFormatError, match=rf"no_crcs.mcap: damaged MCAP \(ChunkRecordError: record of {size + 10_000} bytes"):
+    with pytest.raises(TrialFormatError, match=rf"no_crcs.mcap: damaged MCAP \(ChunkRecordError: record of {size + 1_000_000} bytes"):
         mcap_trial._read_records(path)
 
 
