@@ -26,6 +26,7 @@ only on the hot path (no scipy, no BLAS, no polars).
 from __future__ import annotations
 
 import math
+import weakref
 from collections.abc import Sequence
 from typing import Literal
 
@@ -73,23 +74,34 @@ class _Emission:
 
     def log_density(self, observations: np.ndarray) -> np.ndarray:
         """shape (n_ticks, n_features) -> shape (n_ticks, n_states)."""
+        return np.ascontiguousarray(self.log_density_t(observations).T)
+
+    def log_density_t(self, observations: np.ndarray) -> np.ndarray:
+        """shape (n_ticks, n_features) -> shape (n_states, n_ticks): :meth:`log_density` transposed."""
         columns = np.ascontiguousarray(observations.T)  # (n_features, n_ticks): rows are contiguous
         n_features, n_ticks = columns.shape
-        out = np.empty((n_ticks, len(self.chol)))
+        out = np.empty((len(self.chol), n_ticks))
         solved = np.empty_like(columns)
+        term = np.empty(n_ticks)
         for state, factor in enumerate(self.chol):
             # Forward substitution L z = x - mu, row by row with elementwise operations only:
             # the same algorithm as LAPACK's trsm, and each tick's result is independent of how
             # many ticks are in the batch (so streaming and batched scoring agree).
-            quad = np.zeros(n_ticks)
+            quad = out[state]
             for row in range(n_features):
-                acc = columns[row] - self.means[state, row]
+                acc = solved[row]
+                np.subtract(columns[row], self.means[state, row], out=acc)
                 for col in range(row):
-                    acc -= factor[row, col] * solved[col]
+                    np.multiply(factor[row, col], solved[col], out=term)
+                    acc -= term
                 acc /= factor[row, row]
-                solved[row] = acc
-                quad += acc * acc
-            out[:, state] = self.log_norm[state] - 0.5 * quad
+                if row == 0:
+                    np.multiply(acc, acc, out=quad)  # = 0 + acc², exactly
+                else:
+                    np.multiply(acc, acc, out=term)
+                    quad += term
+            quad *= 0.5
+            np.subtract(self.log_norm[state], quad, out=quad)
         return out
 
 
@@ -111,18 +123,21 @@ def log_emission_densities(params: HmmParams, observations: np.ndarray) -> np.nd
     return _Emission(params).log_density(observations)
 
 
-def _scaled_emissions(log_b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _scaled_emissions_t(log_b_t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Emissions shifted by each tick's best state: ``exp(log_b - shift)`` and the shifts.
 
     The largest scaled emission of a tick is 1, so exp() never overflows and underflows only
-    where it cannot matter (see module doc). ``log_b`` has shape (n_ticks, n_states); a tick
+    where it cannot matter (see module doc). ``log_b_t`` has shape (n_states, n_ticks); a tick
     whose states are all -inf gets a shift of 0. ``_StreamBank._advance`` does the same per tick.
     """
-    shift = log_b.max(axis=-1)
+    shift = log_b_t[0].copy()
+    for row in log_b_t[1:]:
+        np.maximum(shift, row, out=shift)  # = max over states (exact, NaN propagates)
     finite_shift = np.where(np.isfinite(shift), shift, 0.0)
     with np.errstate(under="ignore", invalid="ignore"):
-        scaled = np.exp(log_b - finite_shift[..., None])
-    return scaled, finite_shift
+        scaled_t = np.subtract(log_b_t, finite_shift)
+        np.exp(scaled_t, out=scaled_t)
+    return scaled_t, finite_shift
 
 
 class _Kernel:
@@ -153,13 +168,16 @@ class _Kernel:
 
         ``log_b`` has shape (n_ticks, n_states); returns shape (n_windows,).
         """
-        n_ticks, _ = log_b.shape
+        return self.windows_t(np.ascontiguousarray(log_b.T), window, stride)
+
+    def windows_t(self, log_b_t: np.ndarray, window: int, stride: int) -> np.ndarray:
+        """:meth:`windows` of ``log_b_t`` = log_b transposed, shape (n_states, n_ticks)."""
+        _, n_ticks = log_b_t.shape
         n_windows = (n_ticks - window) // stride + 1 if n_ticks >= window else 0
         out = np.empty(n_windows)
         if n_windows == 0:
             return out
-        scaled, finite_shift = _scaled_emissions(log_b)
-        scaled_t = np.ascontiguousarray(scaled.T)  # (n_states, n_ticks)
+        scaled_t, finite_shift = _scaled_emissions_t(log_b_t)
         for first in range(0, n_windows, _CHUNK):
             last = min(n_windows, first + _CHUNK)
             out[first:last] = self._chunk(scaled_t, first, last, window, stride)
@@ -172,7 +190,7 @@ class _Kernel:
         failed = ~np.isfinite(out)
         if np.any(failed):
             starts = np.flatnonzero(failed) * stride
-            out[failed] = self._log_space(log_b, starts, window)
+            out[failed] = self._log_space(log_b_t.T, starts, window)
         return out
 
     def _chunk(self, scaled_t: np.ndarray, first: int, last: int, window: int, stride: int) -> np.ndarray:
@@ -228,6 +246,17 @@ def _state_sum(values: np.ndarray, out: np.ndarray) -> np.ndarray:
     return out
 
 
+# Emission factors and kernel constants of the models scored lately (HmmParams are immutable).
+_PREPARED: weakref.WeakKeyDictionary[HmmParams, tuple[_Emission, _Kernel]] = weakref.WeakKeyDictionary()
+
+
+def _prepared(params: HmmParams) -> tuple[_Emission, _Kernel]:
+    prepared = _PREPARED.get(params)
+    if prepared is None:
+        prepared = _PREPARED[params] = (_Emission(params), _Kernel(params))
+    return prepared
+
+
 def score_windows(params: HmmParams, stream: np.ndarray, window: int) -> np.ndarray:
     """Log-likelihood of every sliding window of a stream.
 
@@ -247,8 +276,8 @@ def score_windows(params: HmmParams, stream: np.ndarray, window: int) -> np.ndar
     """
     window = _check_window(window)
     stream = _check_observations("stream", stream, params.n_features)
-    log_b = _Emission(params).log_density(stream)
-    return _Kernel(params).windows(log_b, window, stride=1)
+    emission, kernel = _prepared(params)
+    return kernel.windows_t(emission.log_density_t(stream), window, stride=1)
 
 
 def score_sequences(params: HmmParams, sequences: np.ndarray) -> np.ndarray:
@@ -268,8 +297,8 @@ def score_sequences(params: HmmParams, sequences: np.ndarray) -> np.ndarray:
     if sequences.ndim != 3 or sequences.shape[2] != params.n_features or sequences.shape[1] < 1:
         raise ValueError(f"sequences must have shape (n_sequences, L, {params.n_features}) (got {sequences.shape})")
     n_sequences, length, _ = sequences.shape
-    log_b = _Emission(params).log_density(sequences.reshape(n_sequences * length, -1))
-    return _Kernel(params).windows(log_b, length, stride=length)
+    emission, kernel = _prepared(params)
+    return kernel.windows_t(emission.log_density_t(sequences.reshape(n_sequences * length, -1)), length, stride=length)
 
 
 def _check_warmup(warmup: str) -> str:
