@@ -7,18 +7,10 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
+from .catalog import METHOD_ORDER, PER_TRIAL_TABLES, TASKS
 from .stats import OVERALL, summarize
 from .tables import Table, table_stem, write_table
 
-METHOD_ORDER = ("2HMMs_OnlyImp", "2HMMs_RotTra", "4HMMs", "SwitchFunc")
-TASKS = ("ROTATION", "TRANSLATION", "COMBINED")
-# (method, task) → thesis table number
-PER_TRIAL_TABLES = {
-    ("2HMMs_OnlyImp", "ROTATION"): 5, ("2HMMs_OnlyImp", "TRANSLATION"): 6, ("2HMMs_OnlyImp", "COMBINED"): 7,
-    ("2HMMs_RotTra", "ROTATION"): 9, ("2HMMs_RotTra", "TRANSLATION"): 10, ("2HMMs_RotTra", "COMBINED"): 11,
-    ("4HMMs", "ROTATION"): 13, ("4HMMs", "TRANSLATION"): 14, ("4HMMs", "COMBINED"): 15,
-    ("SwitchFunc", "ROTATION"): 16, ("SwitchFunc", "TRANSLATION"): 17, ("SwitchFunc", "COMBINED"): 18,
-}
 SIM_NOTE = "Simulated closed-loop trials (MuJoCo testbed), the recognizer deciding the robot's mode at 25 Hz."
 
 

@@ -36,7 +36,6 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 import scipy
-from scipy.cluster.vq import kmeans2
 from threadpoolctl import threadpool_limits
 
 from pipeline import baum_welch
@@ -211,6 +210,9 @@ def kmeans_initial_params(
     floor_events : list of str
         One message per intervention of the floor.
     """
+    # Imported here: scipy.cluster costs ~0.2 s, and most importers of this module never train.
+    from scipy.cluster.vq import kmeans2
+
     sequences = _check_sequences(sequences)
     n_sequences, length, n_features = sequences.shape
     vectors = sequences.reshape(-1, n_features)

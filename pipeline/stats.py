@@ -7,7 +7,6 @@ from collections.abc import Sequence
 
 import numpy as np
 import polars as pl
-from scipy import stats
 
 OVERALL = "Overall"
 
@@ -32,6 +31,8 @@ def welch(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
         return float("nan"), float("nan")
     if np.ptp(a) == 0 and np.ptp(b) == 0:
         return (float("nan"), float("nan")) if a[0] == b[0] else (float("inf") * np.sign(a[0] - b[0]), 0.0)
+    from scipy import stats  # ~0.5 s to import: only the verbs that test pay it
+
     result = stats.ttest_ind(a, b, equal_var=False)
     return float(result.statistic), float(result.pvalue)
 

@@ -2,31 +2,22 @@
 
 Entry points: :func:`run_campaign`, :func:`campaign_trial_ids`, :func:`simulate_trial`,
 :func:`fixed_mode`, :func:`sim_config_from_dict`; see DESIGN.md "The testbed in simulation".
+
+The campaign names are imported on first use, so reading the configuration
+(``pipeline.sim.config``, e.g. when Snakemake starts) does not load MuJoCo or scipy.signal.
 """
 
-from .campaign import (
-    CAMPAIGNS,
-    TrialSpec,
-    campaign_trial_ids,
-    fixed_mode,
-    run_campaign,
-    run_loop,
-    simulate_trial,
-    trial_groups,
-    trial_spec,
-)
 from .config import SimConfig, sim_config_from_dict
 
-__all__ = [
-    "CAMPAIGNS",
-    "SimConfig",
-    "TrialSpec",
-    "campaign_trial_ids",
-    "fixed_mode",
-    "run_campaign",
-    "run_loop",
-    "sim_config_from_dict",
-    "simulate_trial",
-    "trial_groups",
-    "trial_spec",
-]
+_FROM_CAMPAIGN = ("CAMPAIGNS", "TrialSpec", "campaign_trial_ids", "fixed_mode", "run_campaign", "run_loop",
+                  "simulate_trial", "trial_groups", "trial_spec")
+
+__all__ = ["SimConfig", "sim_config_from_dict", *_FROM_CAMPAIGN]
+
+
+def __getattr__(name: str):
+    if name in _FROM_CAMPAIGN:
+        from . import campaign
+
+        return getattr(campaign, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -113,7 +113,7 @@ def fixed_frames(wildcards=None):
 
 
 def eval_table_files():
-    from pipeline.eval_tables import PER_TRIAL_TABLES
+    from pipeline.catalog import PER_TRIAL_TABLES
 
     stems = [f"table_{n:02d}_{t.lower()}_{m.lower()}" for (m, t), n in PER_TRIAL_TABLES.items()]
     stems += ["table_19_switches", "table_20_accuracy", "table_21_speeds", "table_22_fast_slow_accuracy",
