@@ -8,8 +8,9 @@ The hot path of every replay. ``ln p(O | λ)`` of each window ``O`` of ``window`
   the tick, with the same Cholesky algebra as hmmlearn (so near-singular covariances give the
   same numbers);
 - the forward pass is a scaled forward pass vectorised across windows, in a states-major layout
-  (``alpha`` has shape (n_states, n_windows)) so each step is one small GEMM plus contiguous row
-  operations;
+  (``alpha`` has shape (n_states, n_windows)) so each step is a few elementwise operations on
+  contiguous rows (explicit multiply-adds rather than BLAS, so that each window's numbers do not
+  depend on how many windows share the call);
 - windows where scaling underflows (a scale of 0: all forward mass on states whose emission
   density is below ``exp(-745)`` of the best state's) are recomputed in log space, so the result
   is exact in every case hmmlearn's log-space forward is.
@@ -365,25 +366,10 @@ class _StreamBank:
         n_states = max(self._n_states)
         length = self.window
 
-        # Emissions, flat over (model, state); padded states: mean 0, unit factor, log norm -inf.
-        flat = n_models * n_states
-        means = np.zeros((n_features, flat))
-        lower = np.zeros((n_features, n_features, flat))
-        lower[np.arange(n_features), np.arange(n_features)] = 1.0
-        log_norm = np.full(flat, -np.inf)
+        # Emissions, flat over (model, state); padded states keep log density -inf.
         self._emission = [_Emission(p) for p in params_seq]  # also for the fallback
-        for m, (params, emission) in enumerate(zip(params_seq, self._emission)):
-            states = slice(m * n_states, m * n_states + params.n_states)
-            means[:, states] = emission.means.T
-            lower[:, :, states] = emission.chol.transpose(1, 2, 0)
-            log_norm[states] = emission.log_norm
-        self._mean_rows = [np.ascontiguousarray(means[r]) for r in range(n_features)]
-        self._lower = [[np.ascontiguousarray(lower[r, c]) for c in range(r)] for r in range(n_features)]
-        self._diagonal = [np.ascontiguousarray(lower[r, r]) for r in range(n_features)]
-        self._log_norm = log_norm
-        self._solved = [np.empty(flat) for _ in range(n_features)]
-        self._quad, self._term = np.empty(flat), np.empty(flat)
-        self._log_b = np.empty(flat)
+        self._log_b = np.full(n_models * n_states, -np.inf)
+        self._emissions = _compile_emissions(self._emission, n_states, n_features, self._log_b)
         self._log_b_2d = self._log_b.reshape(n_models, n_states)
         self._shift = np.empty(n_models)
         self._shift_col = self._shift[:, None]
@@ -414,55 +400,39 @@ class _StreamBank:
                 self._log_lik[src][:length], self._log_lik[dst][1:], self._log_lik[dst][length],
                 self._shift_sum[src][:length], self._shift_sum[dst][1:], self._shift_sum[dst][length],
             ))
-        self._ring = np.zeros((length, n_features))  # the last L ticks, for the fallback
+        self._ring = [[0.0] * n_features for _ in range(length)]  # the last L ticks, for the fallback
         self._which, self._count = 0, 0
+        self._nan_tick = [-length] * n_models
         with np.errstate(all="ignore"):
             if self.warmup == "zeros":
                 zeros = [0.0] * n_features
                 for _ in range(length - 1):
                     self._advance(zeros)
         self._start = ([a.copy() for a in self._alpha], [a.copy() for a in self._log_lik],
-                       [a.copy() for a in self._shift_sum], self._ring.copy(), self._which, self._count)
+                       [a.copy() for a in self._shift_sum], list(self._ring), self._which, self._count,
+                       list(self._nan_tick))
         self.ticks_seen = 0
 
     def reset(self) -> None:
-        alpha, log_lik, shift_sum, ring, self._which, self._count = self._start
+        alpha, log_lik, shift_sum, ring, self._which, self._count, nan_tick = self._start
+        self._nan_tick = list(nan_tick)
         for live, start in zip(self._alpha + self._log_lik + self._shift_sum, alpha + log_lik + shift_sum):
             np.copyto(live, start)
-        np.copyto(self._ring, ring)
+        self._ring[:] = ring
         self.ticks_seen = 0
-
-    def _emissions(self, x: list[float]) -> np.ndarray:
-        # _Emission.log_density's forward substitution, vectorised over (model, state) instead
-        # of over ticks: the same operations on each number, in the same order.
-        solved, term, quad = self._solved, self._term, self._quad
-        for r, (mean, diagonal, lower) in enumerate(zip(self._mean_rows, self._diagonal, self._lower)):
-            acc = solved[r]
-            np.subtract(x[r], mean, out=acc)
-            for c, factor in enumerate(lower):
-                np.multiply(factor, solved[c], out=term)
-                np.subtract(acc, term, out=acc)
-            np.divide(acc, diagonal, out=acc)
-            if r == 0:
-                np.multiply(acc, acc, out=quad)  # = 0 + acc², exactly
-            else:
-                np.multiply(acc, acc, out=term)
-                np.add(quad, term, out=quad)
-        np.multiply(quad, 0.5, out=term)
-        return np.subtract(self._log_norm, term, out=self._log_b)
 
     def _advance(self, x: list[float]) -> None:
         """One tick in (floating-point errors already silenced): every window's forward step."""
         self._emissions(x)
         log_b, shift = self._log_b_2d, self._shift
         np.maximum.reduce(log_b, axis=1, out=shift)
-        shifts = shift.tolist()
-        if not all(map(math.isfinite, shifts)):
-            shift[~np.isfinite(shift)] = 0.0
-            shifts = shift.tolist()
+        if not all(map(math.isfinite, shift.tolist())):
+            for m in np.flatnonzero(np.isnan(shift)).tolist():
+                self._nan_tick[m] = self._count  # its windows' LL is NaN, as in the batch
+            shift[~np.isfinite(shift)] = 0.0  # a tick with every state at -inf (or NaN)
         np.subtract(log_b, self._shift_col, out=self._shifted)
         scaled = np.exp(self._shifted, out=self._scaled)
-        self._ring[self._count % self.window] = x  # the raw ticks, for the fallback
+        self._ring[self._count % self.window] = tuple(x)  # the raw ticks (a copy), for the fallback
         self._count += 1
 
         source, target, target_states, ll_src, ll_dst, _, sh_src, sh_dst, _ = self._views[self._which]
@@ -492,20 +462,53 @@ class _StreamBank:
         return out
 
     def _fallback(self, m: int) -> float:
-        # Scaling underflowed: this window in log space, as score_windows does (the emissions
-        # recomputed by _Emission are the numbers _emissions gave).
+        # Scaling underflowed (or a tick was not finite): this window in log space, as
+        # score_windows does (the emissions recomputed by _Emission are the numbers _emissions
+        # gave). ~2 ms per model; rare in practice. A window holding a NaN tick is NaN at once.
+        if self._nan_tick[m] > self._count - 1 - self.window:
+            return math.nan
         first = self._count % self.window
         with np.errstate(all="ignore"):
-            log_b = self._emission[m].log_density(np.concatenate([self._ring[first:], self._ring[:first]]))
+            log_b = self._emission[m].log_density(np.array(self._ring[first:] + self._ring[:first], dtype=np.float64))
             return float(self._kernels[m]._log_space(log_b, np.zeros(1, dtype=np.intp), self.window)[0])
+
+
+def _compile_emissions(emissions: Sequence[_Emission], n_states: int, n_features: int, out: np.ndarray):
+    """``f(x)``: every model's log densities of one tick ``x`` (a list of floats) into ``out``.
+
+    ``out[m * n_states + i]`` = ``_Emission.log_density`` of model m, state i: the same forward
+    substitution with the same IEEE operations in the same order (row r: ``z_r = (((x_r - mu_r)
+    - L_r0 z_0) - L_r1 z_1 ...) / L_rr``; ``quad = ((z_0² + z_1²) + ...)``; ``log_norm - 0.5 quad``),
+    written out in Python floats with each model's constants as literals (``repr`` round-trips
+    exactly): ~4-6 µs for 4 models of 5-7 states, half the cost of the same in small numpy calls.
+    """
+    names = [f"x{r}" for r in range(n_features)]
+    lines = ["def emissions(x):", f"    {', '.join(names)}, = x"]
+    for m, emission in enumerate(emissions):
+        for state in range(len(emission.chol)):
+            mean, factor = emission.means[state].tolist(), emission.chol[state].tolist()
+            for r in range(n_features):
+                acc = f"(x{r} - {mean[r]!r})"
+                for c in range(r):
+                    acc = f"({acc} - {factor[r][c]!r} * z{c})"
+                lines.append(f"    z{r} = {acc} / {factor[r][r]!r}")
+            quad = "z0 * z0"
+            for r in range(1, n_features):
+                quad = f"({quad} + z{r} * z{r})"
+            lines.append(f"    out[{m * n_states + state}] = {float(emission.log_norm[state])!r} - 0.5 * {quad}")
+    lines.append("    return out")
+    namespace = {"out": out}
+    exec(compile("\n".join(lines), "<pipeline.scoring emissions>", "exec"), namespace)
+    return namespace["emissions"]
 
 
 class StreamingScorer:
     """One tick in, the log-likelihood of the latest window out.
 
     Keeps the forward variables of the L windows in progress and advances them all by one tick
-    per :meth:`push` (~25 µs for 5 states, L = 25, on the 2-core machine measured), and returns
-    the same number :func:`score_stream` gives for that tick.
+    per :meth:`push` (~25 µs for 5 states, L = 25, on the shared 2-core machine measured; mostly
+    the fixed cost of ~30 small numpy calls, so :class:`StreamingScorers` scores four models in
+    about the same time), and returns the same number :func:`score_stream` gives for that tick.
 
     Parameters
     ----------

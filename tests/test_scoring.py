@@ -203,6 +203,23 @@ def test_streaming_falls_back_to_log_space_like_the_batch(seed: int) -> None:
         assert np.all(np.isfinite(streamed[4:12])) and np.all(streamed[12:16] == -np.inf)
 
 
+def test_streaming_handles_non_finite_ticks_like_the_batch(seed: int) -> None:
+    # A NaN tick makes every window holding it NaN; an infinite component gives -inf or NaN
+    # depending on the model; the windows after them are back to normal.
+    rng = np.random.default_rng(seed)
+    params = [random_params(rng, n, 3, 1e-3) for n in (2, 5)]
+    stream = stream_for(params[1], rng, 90)
+    stream[0, 0] = stream[40] = np.nan
+    stream[60, 1] = np.inf
+    for warmup in ("wait", "zeros"):
+        scorers = StreamingScorers(params, window=10, warmup=warmup)
+        streamed = np.array([scorers.push(tick) for tick in stream])
+        with np.errstate(all="ignore"):
+            batched = np.stack([score_stream(p, stream, 10, warmup=warmup) for p in params], axis=1)
+        np.testing.assert_allclose(streamed, batched, rtol=1e-13, atol=0, equal_nan=True)
+        assert np.all(np.isnan(streamed[40:50])) and np.all(np.isfinite(streamed[50:60])) and np.all(np.isfinite(streamed[70:]))
+
+
 def test_streaming_scorers_refuse_mixed_features(seed: int) -> None:
     rng = np.random.default_rng(seed)
     with pytest.raises(ValueError, match="same number of features"):
