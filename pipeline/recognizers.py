@@ -18,7 +18,8 @@ Before L ticks have been seen, the warm-up policy decides: ``wait`` holds the in
 
 The streaming faces need numpy only (importing this module does not import polars; the batch
 faces import it when called). A 4HMMs ``step`` scores the four models together
-(:class:`pipeline.scoring.StreamingScorers`), ~35 µs per tick on the 2-core machine measured.
+(:class:`pipeline.scoring.StreamingScorers`): ~30 µs median per tick for four 5-state models
+(``tests/benchmarks/bench_streaming.py``).
 """
 
 from __future__ import annotations
