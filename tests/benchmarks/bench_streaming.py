@@ -20,7 +20,7 @@ pairs), i.e. the work of a step done the straightforward way, over the first
 "blas")``); the step calls no BLAS. Afterwards the step's decisions are compared with the
 batch face's (``FourHMMs.batch``, the batched scorer) on the whole stream.
 
-``main()`` returns the headline numbers as a dict.
+``main()`` returns the headline numbers as a dict (``ratio``: baseline median over step median).
 """
 
 from __future__ import annotations
@@ -189,6 +189,7 @@ def main(argv: list[str] | None = None) -> dict:
         "max_us": max_us,
         "baseline_median_us": base_median_us,
         "baseline_p99_us": base_p99_us,
+        "ratio": base_median_us / median_us,  # per-tick cost, baseline over step (medians)
         "ratio_median": base_median_us / median_us,
         "ratio_p99": base_p99_us / p99_us,
         "busy_loop_p99_us": busy_p99_us,
