@@ -479,27 +479,37 @@ def _compile_emissions(emissions: Sequence[_Emission], n_states: int, n_features
     ``out[m * n_states + i]`` = ``_Emission.log_density`` of model m, state i: the same forward
     substitution with the same IEEE operations in the same order (row r: ``z_r = (((x_r - mu_r)
     - L_r0 z_0) - L_r1 z_1 ...) / L_rr``; ``quad = ((z_0² + z_1²) + ...)``; ``log_norm - 0.5 quad``),
-    written out in Python floats with each model's constants as literals (``repr`` round-trips
-    exactly): ~4-6 µs for 4 models of 5-7 states, half the cost of the same in small numpy calls.
+    done for every state of every model at once: each operation is elementwise over the states,
+    so each state's number is the one its own model gives (no code is generated or evaluated).
     """
-    names = [f"x{r}" for r in range(n_features)]
-    lines = ["def emissions(x):", f"    {', '.join(names)}, = x"]
-    for m, emission in enumerate(emissions):
-        for state in range(len(emission.chol)):
-            mean, factor = emission.means[state].tolist(), emission.chol[state].tolist()
-            for r in range(n_features):
-                acc = f"(x{r} - {mean[r]!r})"
-                for c in range(r):
-                    acc = f"({acc} - {factor[r][c]!r} * z{c})"
-                lines.append(f"    z{r} = {acc} / {factor[r][r]!r}")
-            quad = "z0 * z0"
-            for r in range(1, n_features):
-                quad = f"({quad} + z{r} * z{r})"
-            lines.append(f"    out[{m * n_states + state}] = {float(emission.log_norm[state])!r} - 0.5 * {quad}")
-    lines.append("    return out")
-    namespace = {"out": out}
-    exec(compile("\n".join(lines), "<pipeline.scoring emissions>", "exec"), namespace)
-    return namespace["emissions"]
+    slots = np.array([m * n_states + state for m, e in enumerate(emissions) for state in range(len(e.chol))], dtype=np.intp)
+    means = np.concatenate([e.means for e in emissions]).T.copy()  # (F, states)
+    chol = np.concatenate([e.chol for e in emissions])  # (states, F, F)
+    below = [[chol[:, r, c].copy() for c in range(r)] for r in range(n_features)]
+    diagonal = [chol[:, r, r].copy() for r in range(n_features)]
+    log_norm = np.concatenate([e.log_norm for e in emissions])
+    total = len(slots)
+    z = np.empty((n_features, total))
+    term, quad = np.empty(total), np.empty(total)
+
+    def emissions_of(x) -> np.ndarray:
+        for r in range(n_features):
+            acc = z[r]
+            np.subtract(x[r], means[r], out=acc)
+            for c, factor in enumerate(below[r]):
+                np.multiply(factor, z[c], out=term)
+                acc -= term
+            acc /= diagonal[r]
+            if r == 0:
+                np.multiply(acc, acc, out=quad)
+            else:
+                np.multiply(acc, acc, out=term)
+                np.add(quad, term, out=quad)
+        np.multiply(quad, 0.5, out=quad)
+        out[slots] = log_norm - quad
+        return out
+
+    return emissions_of
 
 
 class StreamingScorer:

@@ -34,7 +34,8 @@ def best_of(fn, repeats=3) -> float:
     return min(times)
 
 
-def main(n_wrench: int = 50_000) -> None:
+def main(argv: list[str] | None = None, n_wrench: int = 50_000) -> dict:
+    del argv  # no options; the signature matches the other benchmarks' (run_all.py)
     rng = np.random.default_rng(1)
     t = np.cumsum(rng.integers(8_000_000, 12_000_000, size=n_wrench)).astype(np.int64)
     trial = make_trial(t, rng.normal(size=(n_wrench, 3)), rng.normal(size=(n_wrench, 3)))
@@ -59,6 +60,8 @@ def main(n_wrench: int = 50_000) -> None:
     print(f"pipeline ingest (decode + checks + resample + Parquet): {n_messages / ours:,.0f} msg/s ({ours:.3f} s)")
     print(f"mcap iter_decoded_messages (decode only):             {n_messages / baseline:,.0f} msg/s ({baseline:.3f} s)")
     print(f"ratio (ingest rate / baseline rate): {baseline / ours:.2f}x")
+    return {"messages": n_messages, "ours_msg_per_s": round(n_messages / ours), "baseline_msg_per_s": round(n_messages / baseline),
+            "ratio": round(baseline / ours, 2), "load_avg": [round(x, 2) for x in os.getloadavg()]}
 
 
 if __name__ == "__main__":
