@@ -19,9 +19,11 @@ include: "workflow/rules/segment.smk"
 include: "workflow/rules/train.smk"
 include: "workflow/rules/evaluate.smk"
 include: "workflow/rules/report.smk"
+include: "workflow/rules/validate.smk"
 
 
 rule all:
     input:
         all_targets(),
+        rules.validate_sim.output if kuka2016_enabled() else [],
     default_target: True

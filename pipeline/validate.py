@@ -1,0 +1,335 @@
+"""Is the simulation real enough? Simulated windows held against the real kuka2016 windows.
+
+Every simulated number of the study stands on the simulated person and sensor, so the default
+run measures how far their windows are from the real ones (issue 13, item 5), with the same
+features and window length the recognizers use:
+
+- **sim→real**: the two intent HMMs of 2HMMs_RotTra trained on the simulated rotation- and
+  translation-mode windows (train split), tested on every real kuka2016 window; per state count.
+  When held-out real files are given (``datasets.kuka2016.test_sequences``), those are left out
+  of "every real window" and get their own column, the out-of-sample one (the training files may
+  serve calibration, the held-out files never do);
+- **real→sim**: trained on every real window, tested on the simulated test windows;
+- **real→real**: trained on the real train split, tested on the real test split (Table 8's
+  setting), as the reference the first two are read against;
+- **two-sample classifier**: a logistic regression on per-window statistics telling simulated
+  from real windows, 5-fold stratified cross-validation, classes balanced by a seeded subsample
+  of the larger one; 50 % means indistinguishable;
+- per feature and intent, the median over windows of the window mean, the window sd and the
+  lag-1 autocorrelation inside a window, simulated beside real (the figure shows their spread).
+
+Nothing here feeds back into the simulator: these are results, reported whatever they say.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .atomic import write_bytes_atomic
+from .hmm import HmmTrainingConfig, train_hmm
+from .scoring import score_sequences
+from .select import SequenceSet, read_sequences
+from .segment import stable_rng
+from .tables import Table, write_table
+
+log = logging.getLogger(__name__)
+
+INTENTS = ("rotation", "translation")
+SIM_CONDITIONS = ("rotation", "translation")  # the rotation- and translation-mode training campaigns
+UNITS = {"fx": "N", "fy": "N", "fz": "N", "tx": "N·m", "ty": "N·m", "tz": "N·m"}
+# The issue's acceptance levels (issue 13, "Done when"), printed beside each check.
+TARGETS = {"sim_to_real": 90.0, "real_to_sim": 85.0, "two_sample": 70.0}
+
+
+@dataclass(frozen=True)
+class Windows:
+    """Windows of one source by intent, shape (n, L, F) each."""
+
+    by_intent: Mapping[str, np.ndarray]
+
+    def all(self) -> np.ndarray:
+        return np.concatenate([self.by_intent[i] for i in INTENTS])
+
+    def counts(self) -> dict[str, int]:
+        return {i: int(len(self.by_intent[i])) for i in INTENTS}
+
+
+def _windows(data: SequenceSet, conditions: Sequence[str], splits: Sequence[str]) -> Windows:
+    return Windows({intent: np.concatenate([data.select(conditions=conditions, split=s, intent=intent) for s in splits])
+                    for intent in INTENTS})
+
+
+def _conditions(data: SequenceSet) -> list[str]:
+    return sorted(set(data.frame["condition"].to_list()))
+
+
+# --- per-window statistics ----------------------------------------------------------------------
+
+
+def lag1_autocorrelation(windows: np.ndarray) -> np.ndarray:
+    """Lag-1 autocorrelation inside each window, per feature: shape (n, L, F) → (n, F).
+
+    ``Σ (x_t − x̄)(x_{t+1} − x̄) / Σ (x_t − x̄)²`` (the usual estimator); NaN for a constant window.
+    """
+    centred = windows - windows.mean(axis=1, keepdims=True)
+    numerator = np.sum(centred[:, 1:] * centred[:, :-1], axis=1)
+    denominator = np.sum(centred * centred, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(denominator > 0, numerator / np.where(denominator > 0, denominator, 1.0), np.nan)
+
+
+def window_statistics(windows: np.ndarray, with_steps: bool = False) -> np.ndarray:
+    """Per-window mean, sd and range of each feature (and the mean |tick-to-tick change|): (n, 3F or 4F)."""
+    columns = [windows.mean(axis=1), windows.std(axis=1), np.ptp(windows, axis=1)]
+    if with_steps:
+        columns.append(np.abs(np.diff(windows, axis=1)).mean(axis=1))
+    return np.concatenate(columns, axis=1)
+
+
+def two_sample_accuracy(simulated: np.ndarray, real: np.ndarray, seed: int, *, with_steps: bool = False,
+                        folds: int = 5) -> float:
+    """Cross-validated accuracy of a logistic regression telling simulated from real windows.
+
+    The larger class is subsampled (seeded) to the size of the smaller, so chance is 50 %.
+    """
+    from sklearn.linear_model import LogisticRegression
+    from sklearn.model_selection import StratifiedKFold, cross_val_score
+    from sklearn.pipeline import make_pipeline
+    from sklearn.preprocessing import StandardScaler
+
+    n = min(len(simulated), len(real))
+    if n < folds:
+        raise ValueError(f"two-sample classifier: need at least {folds} windows per class (got {n})")
+    rng = stable_rng(seed, "two-sample")
+    sim = simulated[np.sort(rng.choice(len(simulated), n, replace=False))]
+    rea = real[np.sort(rng.choice(len(real), n, replace=False))]
+    x = np.concatenate([window_statistics(sim, with_steps), window_statistics(rea, with_steps)])
+    y = np.concatenate([np.zeros(n, dtype=int), np.ones(n, dtype=int)])
+    model = make_pipeline(StandardScaler(), LogisticRegression(max_iter=2000))
+    split = StratifiedKFold(n_splits=folds, shuffle=True, random_state=int(rng.integers(2**31 - 1)))
+    return float(np.mean(cross_val_score(model, x, y, cv=split, scoring="accuracy")))
+
+
+# --- cross-recognition ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class CrossResult:
+    """Recognition of ``test`` windows by HMMs trained on ``train`` windows."""
+
+    n_states: int
+    accuracy: float
+    balanced_accuracy: float
+    recall: Mapping[str, float]
+    n_test: Mapping[str, int]
+
+
+def cross_recognition(train: Windows, test: Windows, n_states: int, config: HmmTrainingConfig, label: str) -> CrossResult:
+    """Train one HMM per intent on ``train``, decide each test window by the larger log-likelihood."""
+    models = {intent: train_hmm(train.by_intent[intent], n_states, config, label=f"{label}: {intent}").params
+              for intent in INTENTS}
+    recall, n_test, correct = {}, {}, 0
+    for intent in INTENTS:
+        windows = test.by_intent[intent]
+        rotation = score_sequences(models["rotation"], windows) > score_sequences(models["translation"], windows)
+        hits = int(np.sum(rotation if intent == "rotation" else ~rotation))
+        recall[intent], n_test[intent] = hits / len(windows), len(windows)
+        correct += hits
+    return CrossResult(n_states, correct / sum(n_test.values()), float(np.mean(list(recall.values()))), recall, n_test)
+
+
+# --- the whole check --------------------------------------------------------------------------------
+
+
+GIVEN_TEST_FILES = "given test files"  # kuka2016.run_jahmm's split_rule when test_sequences are set
+
+
+def validate(sim: SequenceSet, real: SequenceSet, config: HmmTrainingConfig, states: Sequence[int], seed: int) -> dict:
+    """Every check of the module docstring; a JSON-ready document.
+
+    When the real file's test split is the held-out files (split rule "given test files"), those
+    are kept out of everything but their own column: "every real window" is then the train split.
+    """
+    if sim.features != real.features or sim.window != real.window:
+        raise ValueError(f"simulated and real windows differ: features {sim.features} vs {real.features}, "
+                         f"L {sim.window} vs {real.window}")
+    real_conditions = _conditions(real)
+    sim_train = _windows(sim, SIM_CONDITIONS, ("train",))
+    sim_test = _windows(sim, SIM_CONDITIONS, ("test",))
+    held_out = real.split_note == GIVEN_TEST_FILES
+    real_all = _windows(real, real_conditions, ("train",) if held_out else ("train", "test"))
+    real_train = _windows(real, real_conditions, ("train",))
+    real_test = _windows(real, real_conditions, ("test",))
+
+    def rows(train: Windows, test: Windows, name: str) -> list[dict]:
+        out = []
+        for n in states:
+            result = cross_recognition(train, test, n, config, f"validation {name}/{n} states")
+            out.append({"n_states": n, "accuracy": result.accuracy, "balanced_accuracy": result.balanced_accuracy,
+                        "recall": dict(result.recall), "n_test": dict(result.n_test)})
+        return out
+
+    document = {
+        "features": list(sim.features),
+        "window": sim.window,
+        "windows": {"sim_train": sim_train.counts(), "sim_test": sim_test.counts(), "real": real_all.counts(),
+                    "real_train": real_train.counts(), "real_test": real_test.counts()},
+        "sim_to_real": rows(sim_train, real_all, "sim->real"),
+        "real_to_sim": rows(real_all, sim_test, "real->sim"),
+        "real_to_real": rows(real_train, real_test, "real->real"),
+        "two_sample": {
+            "mean_sd_range": two_sample_accuracy(sim_train.all(), real_all.all(), seed),
+            "mean_sd_range_steps": two_sample_accuracy(sim_train.all(), real_all.all(), seed, with_steps=True),
+        },
+        "statistics": _statistics(sim_train, real_all, sim.features),
+        "targets": TARGETS,
+        "config": config.to_json_dict(),
+    }
+    if held_out:
+        document["windows"]["real_held_out"] = real_test.counts()
+        document["sim_to_real_held_out"] = rows(sim_train, real_test, "sim->real held out")
+    return document
+
+
+def _statistics(sim: Windows, real: Windows, features: Sequence[str]) -> dict:
+    out = {}
+    for intent in INTENTS:
+        for source, windows in (("sim", sim.by_intent[intent]), ("real", real.by_intent[intent])):
+            values = {"mean": windows.mean(axis=1), "sd": windows.std(axis=1), "lag1": lag1_autocorrelation(windows)}
+            for stat, array in values.items():
+                for f, feature in enumerate(features):
+                    column = array[:, f]
+                    column = column[np.isfinite(column)]
+                    out.setdefault(stat, {}).setdefault(feature, {}).setdefault(intent, {})[source] = {
+                        "median": float(np.median(column)), "q25": float(np.percentile(column, 25)),
+                        "q75": float(np.percentile(column, 75))}
+    return out
+
+
+# --- table, figure, files ----------------------------------------------------------------------------
+
+
+def _pct(value: float) -> str:
+    return f"{100 * value:.1f}"
+
+
+def validation_table(document: dict) -> Table:
+    states = [row["n_states"] for row in document["sim_to_real"]]
+    header = ("Check", *[f"{n} states" for n in states], "Target")
+    body = [
+        ("sim→real: trained on simulated, tested on real windows (%)", *[_pct(r["accuracy"]) for r in document["sim_to_real"]],
+         f"≥ {TARGETS['sim_to_real']:.0f}"),
+    ]
+    if "sim_to_real_held_out" in document:
+        body.append(("sim→real, held-out real files (%)", *[_pct(r["accuracy"]) for r in document["sim_to_real_held_out"]],
+                     f"≥ {TARGETS['sim_to_real']:.0f}"))
+    body += [
+        ("  balanced accuracy (%)", *[_pct(r["balanced_accuracy"]) for r in document["sim_to_real"]], ""),
+        ("  recall of translation (%)", *[_pct(r["recall"]["translation"]) for r in document["sim_to_real"]], ""),
+        ("real→sim: trained on real, tested on simulated test windows (%)", *[_pct(r["accuracy"]) for r in document["real_to_sim"]],
+         f"≥ {TARGETS['real_to_sim']:.0f}"),
+        ("  balanced accuracy (%)", *[_pct(r["balanced_accuracy"]) for r in document["real_to_sim"]], ""),
+        ("real→real: real train split, real test split (reference, %)", *[_pct(r["accuracy"]) for r in document["real_to_real"]], ""),
+    ]
+    blank = [""] * (len(states) - 1)
+    two = document["two_sample"]
+    body += [
+        ("Two-sample classifier on window mean, sd, range (%, 50 = indistinguishable)", _pct(two["mean_sd_range"]), *blank,
+         f"≤ {TARGETS['two_sample']:.0f}"),
+        ("  the same plus mean |tick-to-tick change| (%)", _pct(two["mean_sd_range_steps"]), *blank, f"≤ {TARGETS['two_sample']:.0f}"),
+    ]
+    counts = {k: " / ".join(str(v[i]) for i in INTENTS) for k, v in document["windows"].items()}
+    held = (f" Held-out real files (never used elsewhere): {counts['real_held_out']}." if "real_held_out" in counts else "")
+    notes = (
+        f"Windows of L = {document['window']} ticks, features {', '.join(document['features'])} (contract frame); "
+        f"counts are rotation / translation windows. Simulated: rotation- and translation-mode training campaigns, "
+        f"train split {counts['sim_train']}, test split {counts['sim_test']}. Real: the kuka2016 Jahmm files, "
+        f"{counts['real']} (real→real: train {counts['real_train']}, test {counts['real_test']}).{held}",
+        "HMM pairs trained as the grid cells are (same training configuration); a window is rotation when "
+        "LL(rotation) > LL(translation). The two-sample classifier is a standardised logistic regression, "
+        "5-fold stratified cross-validation, simulated windows subsampled (seeded) to the number of real ones.",
+        "Targets are issue 13's acceptance levels. Nothing here is fed back into the simulator.",
+    )
+    return Table(None, "sim_validation", "Is the simulation real enough? Simulated windows against the real kuka2016 windows",
+                 header, tuple(body), notes)
+
+
+def statistics_table(document: dict) -> Table:
+    header = ("Statistic (median over windows)", "Feature", "Intent", "Simulated", "Real", "Simulated vs real")
+    names = {"mean": "window mean", "sd": "window sd", "lag1": "lag-1 autocorrelation"}
+    body = []
+    for stat, per_feature in document["statistics"].items():
+        for feature, per_intent in per_feature.items():
+            for intent, pair in per_intent.items():
+                sim, real = pair["sim"]["median"], pair["real"]["median"]
+                # Means can sit near zero, so they are compared by difference; spreads by ratio.
+                if stat == "mean":
+                    versus = f"{sim - real:+.3f}"
+                else:
+                    versus = f"×{sim / real:.2f}" if real != 0 else "–"
+                body.append((names[stat], feature, intent, f"{sim:.3f}", f"{real:.3f}", versus))
+    notes = ("Units: N·m for ty, tz; N for fx; the autocorrelation is dimensionless. Last column: simulated − real for "
+             "means, simulated / real for the others. Simulated: train split of the rotation- and translation-mode "
+             "campaigns; real: the kuka2016 windows of the sim→real column. Figure: figure_sim_validation.",)
+    return Table(None, "sim_validation_statistics", "Window statistics, simulated beside real", header, tuple(body), notes)
+
+
+def validation_figure(sim: Windows, real: Windows, features: Sequence[str]):
+    """3 × F panels (window mean, window sd, lag-1 autocorrelation per feature): boxes sim vs real per intent."""
+    from matplotlib.figure import Figure
+
+    stats = (("window mean", lambda w: w.mean(axis=1)), ("window sd", lambda w: w.std(axis=1)),
+             ("lag-1 autocorrelation", lag1_autocorrelation))
+    fig = Figure(figsize=(3.4 * len(features) + 0.6, 8.2), layout="constrained")
+    axes = fig.subplots(len(stats), len(features), squeeze=False)
+    colours = {"sim": "#1F77B4", "real": "#D62728"}
+    for r, (name, fn) in enumerate(stats):
+        for c, feature in enumerate(features):
+            ax = axes[r][c]
+            data, positions, face = [], [], []
+            for i, intent in enumerate(INTENTS):
+                for j, source in enumerate(("sim", "real")):
+                    values = fn((sim if source == "sim" else real).by_intent[intent])[:, c]
+                    data.append(values[np.isfinite(values)])
+                    positions.append(3 * i + j)
+                    face.append(colours[source])
+            boxes = ax.boxplot(data, positions=positions, widths=0.8, patch_artist=True, showfliers=False)
+            for patch, colour in zip(boxes["boxes"], face):
+                patch.set_facecolor(colour)
+                patch.set_alpha(0.55)
+            ax.set_xticks([0.5, 3.5], list(INTENTS))
+            unit = "" if name.startswith("lag") else f" ({UNITS.get(feature, '')})"
+            ax.set_title(f"{feature}: {name}{unit}", fontsize=9)
+            ax.grid(axis="y", alpha=0.3)
+    from matplotlib.patches import Patch
+
+    fig.legend([Patch(facecolor=colours[s], alpha=0.55) for s in ("sim", "real")], ["simulated", "real (kuka2016)"],
+               loc="outside upper center", ncols=2, fontsize=9)
+    return fig
+
+
+def run(sim_sequences: str | Path, real_sequences: str | Path, out_json: str | Path, table_dir: str | Path,
+        figure_stem: str | Path, config: HmmTrainingConfig, states: Sequence[int], seed: int) -> dict:
+    """Read both sequence files, run :func:`validate`, write the JSON, two tables and the figure."""
+    from .figures import save_figure
+
+    sim, real = read_sequences(sim_sequences), read_sequences(real_sequences)
+    document = validate(sim, real, config, states, seed)
+    document["sources"] = {"simulated": Path(sim_sequences).as_posix(), "real": Path(real_sequences).as_posix()}
+    table_dir = Path(table_dir)
+    write_table(validation_table(document), table_dir / "table_sim_validation")
+    write_table(statistics_table(document), table_dir / "table_sim_validation_statistics")
+    real_splits = ("train",) if real.split_note == GIVEN_TEST_FILES else ("train", "test")
+    fig = validation_figure(_windows(sim, SIM_CONDITIONS, ("train",)), _windows(real, _conditions(real), real_splits), sim.features)
+    try:
+        save_figure(fig, figure_stem)
+    finally:
+        fig.clear()
+    write_bytes_atomic(Path(out_json), (json.dumps(document, indent=2, sort_keys=True) + "\n").encode("utf-8"))
+    return document

@@ -1,0 +1,120 @@
+"""The simulation-vs-real checks: statistics by hand, and the whole check on windows of known origin."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import polars as pl
+import pyarrow.parquet as pq
+import pytest
+
+from pipeline.hmm import HmmTrainingConfig
+from pipeline.select import read_sequences
+from pipeline.validate import GIVEN_TEST_FILES, lag1_autocorrelation, two_sample_accuracy, validate
+
+FEATURES = ("ty", "tz", "fx")
+FAST = HmmTrainingConfig(n_iter=15, tol=1e-2, n_restarts=1, seed=3)
+
+
+def smooth_windows(rng: np.random.Generator, n: int, offset: float, length: int = 25, smooth: bool = True) -> np.ndarray:
+    """Windows about a per-intent offset: an AR(1) with coefficient 0.85 (smooth) or white noise."""
+    noise = rng.normal(size=(n, length, 3))
+    if smooth:
+        for t in range(1, length):
+            noise[:, t] = 0.85 * noise[:, t - 1] + np.sqrt(1 - 0.85**2) * noise[:, t]
+    return noise + np.array([offset, -offset, 2 * offset])
+
+
+def write_sequences(path: Path, windows: dict[tuple[str, str, str], np.ndarray], split_rule: str = "") -> Path:
+    """windows[(condition, intent, split)] → a sequences.parquet of the contract (one trial per window)."""
+    rows, seq_id = [], 0
+    for (condition, intent, split), arrays in windows.items():
+        for array in arrays:
+            for k, values in enumerate(array):
+                rows.append({"seq_id": seq_id, "trial_id": f"{condition}-{intent}-{seq_id}", "condition": condition,
+                             "intent": intent, "split": split, "k": k, **dict(zip(FEATURES, values))})
+            seq_id += 1
+    frame = pl.DataFrame(rows).with_columns(pl.col("seq_id").cast(pl.Int64), pl.col("k").cast(pl.Int32))
+    meta = {b"features": json.dumps(list(FEATURES)).encode(), b"window": b"25"}
+    if split_rule:
+        meta[b"split_rule"] = split_rule.encode()
+    pq.write_table(frame.to_arrow().replace_schema_metadata(meta), path)
+    return path
+
+
+def simulated(tmp_path: Path, rng, smooth: bool) -> Path:
+    windows = {(condition, intent, split): smooth_windows(rng, n, 1.0 if intent == "rotation" else -1.0, smooth=smooth)
+               for condition in ("rotation", "translation", "impedance")
+               for intent in ("rotation", "translation") for split, n in (("train", 30), ("test", 15))}
+    return write_sequences(tmp_path / "sim.parquet", windows)
+
+
+def real(tmp_path: Path, rng, split_rule: str = "") -> Path:
+    windows = {("rottra", intent, split): smooth_windows(rng, n, 1.0 if intent == "rotation" else -1.0)
+               for intent in ("rotation", "translation") for split, n in (("train", 30), ("test", 15))}
+    return write_sequences(tmp_path / "real.parquet", windows, split_rule)
+
+
+def test_lag1_autocorrelation_by_hand():
+    windows = np.array([[[1.0], [2.0], [3.0], [4.0]], [[2.0], [2.0], [2.0], [2.0]]])
+    # centred 1..4: -1.5 -0.5 0.5 1.5 → (0.75 - 0.25 + 0.75) / (2.25 + 0.25 + 0.25 + 2.25) = 0.25
+    out = lag1_autocorrelation(windows)
+    assert out[0, 0] == pytest.approx(0.25, abs=1e-15)
+    assert np.isnan(out[1, 0])
+
+
+def test_two_sample_classifier_is_at_chance_on_one_source_and_sure_on_two():
+    rng = np.random.default_rng(0)
+    same = two_sample_accuracy(smooth_windows(rng, 300, 0.0), smooth_windows(rng, 200, 0.0), seed=1)
+    assert 0.4 < same < 0.6
+    # Same means and sds, white instead of smooth: only the tick-to-tick change tells them apart.
+    white, smooth = smooth_windows(rng, 300, 0.0, smooth=False), smooth_windows(rng, 200, 0.0)
+    assert two_sample_accuracy(white, smooth, seed=1, with_steps=True) > 0.95
+    assert two_sample_accuracy(white, smooth, seed=1, with_steps=True) == two_sample_accuracy(white, smooth, seed=1, with_steps=True)
+
+
+def test_simulation_like_the_real_windows_passes_and_white_noise_fails(tmp_path):
+    rng = np.random.default_rng(1)
+    real_set = read_sequences(real(tmp_path, rng))
+    good = validate(read_sequences(simulated(tmp_path, rng, smooth=True)), real_set, FAST, [2, 3], seed=5)
+    assert [r["n_states"] for r in good["sim_to_real"]] == [2, 3]
+    assert all(r["accuracy"] > 0.9 for r in good["sim_to_real"] + good["real_to_sim"] + good["real_to_real"])
+    assert good["two_sample"]["mean_sd_range_steps"] < 0.7
+    assert good["windows"]["sim_train"] == {"rotation": 60, "translation": 60}  # rotation + translation modes only
+    assert good["windows"]["real"] == {"rotation": 45, "translation": 45}
+    bad = validate(read_sequences(simulated(tmp_path, rng, smooth=False)), real_set, FAST, [2], seed=5)
+    assert bad["two_sample"]["mean_sd_range_steps"] > 0.9
+    assert bad["statistics"]["lag1"]["ty"]["rotation"]["sim"]["median"] < 0.3 < bad["statistics"]["lag1"]["ty"]["rotation"]["real"]["median"]
+
+
+def test_held_out_real_files_stay_out_of_everything_but_their_column(tmp_path):
+    rng = np.random.default_rng(2)
+    document = validate(read_sequences(simulated(tmp_path, rng, smooth=True)),
+                        read_sequences(real(tmp_path, rng, split_rule=GIVEN_TEST_FILES)), FAST, [2], seed=5)
+    assert document["windows"]["real"] == {"rotation": 30, "translation": 30}  # the train split only
+    assert document["windows"]["real_held_out"] == {"rotation": 15, "translation": 15}
+    assert [r["n_test"] for r in document["sim_to_real_held_out"]] == [{"rotation": 15, "translation": 15}]
+
+
+def test_verb_writes_tables_figure_and_json_deterministically(tmp_path):
+    rng = np.random.default_rng(3)
+    sim, rea = simulated(tmp_path, rng, smooth=False), real(tmp_path, rng)
+    hmm = json.dumps({"n_iter": 15, "tol": 0.01, "n_restarts": 1})
+    outputs = []
+    for run in ("a", "b"):
+        out = tmp_path / run
+        result = subprocess.run([sys.executable, "-m", "pipeline", "validate-sim", "--sim-sequences", sim, "--real-sequences", rea,
+                                 "--output", out / "v.json", "--table-dir", out, "--figure-stem", out / "figure_sim_validation",
+                                 "--states", "2", "3", "--hmm-config", hmm, "--seed", "7"], capture_output=True, text=True)
+        assert result.returncode == 0, result.stderr
+        outputs.append({p.name: p.read_bytes() for p in sorted(out.iterdir())})
+    assert sorted(outputs[0]) == ["figure_sim_validation.png", "figure_sim_validation.svg", "table_sim_validation.csv",
+                                  "table_sim_validation.md", "table_sim_validation.tex", "table_sim_validation_statistics.csv",
+                                  "table_sim_validation_statistics.md", "table_sim_validation_statistics.tex", "v.json"]
+    assert outputs[0] == outputs[1]
+    markdown = outputs[0]["table_sim_validation.md"].decode()
+    assert "| sim→real: trained on simulated, tested on real windows (%) |" in markdown and "≥ 90" in markdown

@@ -1,0 +1,26 @@
+# Is the simulation real enough? (issue 13, item 5): the simulated windows held against the real
+# kuka2016 windows; only when the real data are present.
+
+
+rule validate_sim:
+    input:
+        sim="processed/sim/sequences.parquet",
+        real="processed/kuka2016/sequences.parquet",
+    output:
+        json="processed/validation/sim_validation.json",
+        tables=multiext("reports/tables/table_sim_validation", ".md", ".tex", ".csv")
+        + multiext("reports/tables/table_sim_validation_statistics", ".md", ".tex", ".csv"),
+        figure=multiext("reports/figures/figure_sim_validation", ".png", ".svg"),
+    log:
+        "logs/validate/sim_validation.log",
+    params:
+        states=" ".join(str(n) for n in config["hmm"]["grids"]["rottra"]["states"]),
+        hmm=lambda w: hmm_json(),
+        seed=config["seed"],
+        version=PIPELINE_VERSION,
+    conda:
+        ENV
+    shell:
+        "pipeline validate-sim --sim-sequences {input.sim:q} --real-sequences {input.real:q} --output {output.json:q}"
+        " --table-dir reports/tables --figure-stem reports/figures/figure_sim_validation --states {params.states}"
+        " --hmm-config {params.hmm:q} --seed {params.seed} > {log:q} 2>&1"
