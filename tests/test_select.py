@@ -13,13 +13,18 @@ import pytest
 from hmmlearn.hmm import GaussianHMM
 
 from pipeline.errors import PipelineError
+from pipeline.fileio import sha256_file
 from pipeline.hmm import HmmTrainingConfig
-from pipeline.model_file import read_model
+from pipeline.model_file import array_sha256, json_sha256, read_model
 from pipeline.select import (
     THESIS_GRID_TABLES,
+    balance_windows,
+    balanced_accuracy,
     format_percent,
     grid_table,
+    id_ranges,
     load_sequences,
+    parse_id_ranges,
     read_sequences,
     run_cell,
     run_cells,
@@ -166,9 +171,14 @@ def test_grid_cells_select_and_table_end_to_end(tmp_path: Path, seed: int) -> No
     assert markdown.startswith("**Table 12: Accuracy when using HMMs")
     assert "| No. of States\\Cases | HMMs in Rotation mode | HMMs in Translation mode |" in markdown
     assert "Test split: split column of sequences_L10.parquet" in markdown and "Selected" in markdown
+    assert "ranked by balanced accuracy" in markdown and "windows before balancing" in markdown
     csv_lines = paths[2].read_text().splitlines()
     assert csv_lines[0] == "No. of States\\Cases,HMMs in Rotation mode,HMMs in Translation mode"
-    assert [line.split(",")[0] for line in csv_lines[1:]] == ["1", "2"]
+    assert [line.split(",")[0] for line in csv_lines[1:]] == [
+        "1", "2", "1 states: recall R / T", "2 states: recall R / T", "Majority class",
+        "Train windows per intent", "Test windows per intent"]
+    # Balanced already (write_sequences): 6 test and 12 train windows of each intent per mode.
+    assert csv_lines[-3:] == ["Majority class,50.0,50.0", "Train windows per intent,12,12", "Test windows per intent,6,6"]
     first = [p.read_bytes() for p in paths]
     assert [p.read_bytes() for p in run_table(cells, stem, spec=spec, selection=selection, notes=["Simulated data."])] == first
 
@@ -241,3 +251,102 @@ def test_table_writer_formats_and_escapes(tmp_path: Path) -> None:
     assert [p.name for p in write_table(table, stem)] == [f"{stem.name}.md", f"{stem.name}.tex", f"{stem.name}.csv"]
     with pytest.raises(ValueError, match="rows\\[0\\] must have 2 cells"):
         Table(number=1, slug="x", caption="c", header=("a", "b"), rows=(("1",),))
+
+
+# --- class balance (issue 12) ----------------------------------------------------------------
+
+
+def _counted_cell(column: str, n_states: int, rotation: tuple[int, int], translation: tuple[int, int]) -> dict:
+    """A cell from per-intent (n_correct, n_test) counts."""
+    n_correct, n_test = rotation[0] + translation[0], rotation[1] + translation[1]
+    return {"method": "2HMMs_OnlyImp", "column": column, "n_states": n_states, "window": 25, "n_test": n_test,
+            "n_correct": n_correct, "accuracy": n_correct / n_test,
+            "intents": {"rotation": {"n_correct": rotation[0], "n_test": rotation[1]},
+                        "translation": {"n_correct": translation[0], "n_test": translation[1]}}}
+
+
+def test_selection_ranks_by_balanced_accuracy_not_by_the_majority_intent() -> None:
+    # The impedance test split's shape: 220 rotation, 42 translation windows. "Always rotation"
+    # scores 220/262 = 84.0 % accuracy; a model that recognises both intents scores less.
+    always_rotation = _counted_cell("25", 2, (220, 220), (0, 42))
+    recognises_both = _counted_cell("25", 3, (180, 220), (38, 42))
+    assert always_rotation["accuracy"] > recognises_both["accuracy"]  # what the old rule ranked by
+    assert balanced_accuracy(always_rotation) == Fraction(1, 2)
+    assert balanced_accuracy(recognises_both) == (Fraction(180, 220) + Fraction(38, 42)) / 2
+    chosen = select_cells([always_rotation, recognises_both], rule="best_accuracy_fewest_states", per_column=False)
+    assert chosen[None]["n_states"] == 3  # the old rule chose 2 states
+
+    table = grid_table([always_rotation, recognises_both], THESIS_GRID_TABLES[4])
+    assert table.rows[0] == ("2", "50.0") and table.rows[1] == ("3", "86.1")
+    assert table.rows[2] == ("2 states: recall R / T", "100.0 / 0.0")
+    assert table.rows[3] == ("3 states: recall R / T", "81.8 / 90.5")
+    assert table.rows[4] == ("Majority class", "84.0")
+    assert table.rows[5] == ("Test windows per intent", "220 / 42")
+
+
+def _window_frame() -> pl.DataFrame:
+    # seq_id, trial, condition, intent, split: impedance train R 10 (trials a, b), T 3 (c);
+    # test R 6 (d), T 2 (e); and windows of another condition that an impedance cell must not use.
+    rows = [(i, "a" if i < 5 else "b", "impedance", "rotation", "train") for i in range(10)]
+    rows += [(10 + i, "c", "impedance", "translation", "train") for i in range(3)]
+    rows += [(20 + i, "d", "impedance", "rotation", "test") for i in range(6)]
+    rows += [(30 + i, "e", "impedance", "translation", "test") for i in range(2)]
+    rows += [(40 + i, "f", "rotation", "translation", "train") for i in range(4)]
+    rows += [(50 + i, "g", "rotation", "rotation", "test") for i in range(3)]
+    return pl.DataFrame(rows, schema=["seq_id", "trial_id", "condition", "intent", "split"], orient="row")
+
+
+def test_balance_windows_draws_equal_counts_within_each_split(seed: int) -> None:
+    frame = _window_frame()
+    drawn = balance_windows(frame, ["impedance"], seed)
+    assert drawn.available == {"train": {"impedance": {"rotation": 10, "translation": 3}},
+                               "test": {"impedance": {"rotation": 6, "translation": 2}}}
+    assert drawn.used == {"train": {"impedance": {"rotation": 3, "translation": 3}},
+                          "test": {"impedance": {"rotation": 2, "translation": 2}}}
+    train, test = set(drawn.seq_ids["train"].tolist()), set(drawn.seq_ids["test"].tolist())
+    assert {10, 11, 12} <= train and len(train) == 6 and train <= set(range(13))  # the rarest intent keeps all
+    assert {30, 31} <= test and len(test) == 4 and test <= set(range(20, 32))  # only test windows in test
+    again = balance_windows(frame, ["impedance"], seed)
+    assert all(np.array_equal(again.seq_ids[s], drawn.seq_ids[s]) for s in ("train", "test"))
+    draws = {tuple(balance_windows(frame, ["impedance"], s).seq_ids["train"].tolist()) for s in range(seed, seed + 12)}
+    assert len(draws) > 1, "the draw depends on the seed"
+    record = drawn.to_json_dict()
+    assert parse_id_ranges(record["seq_ids"]["train"]) == sorted(train)
+    assert record["seq_ids_sha256"] == json_sha256({s: sorted(drawn.seq_ids[s].tolist()) for s in ("train", "test")})
+    # Pooled conditions balance each condition on its own: condition "rotation" has no rotation
+    # training windows and no translation test windows, so it adds nothing.
+    pooled = balance_windows(frame, ["impedance", "rotation"], seed)
+    assert pooled.used["train"]["rotation"] == {"rotation": 0, "translation": 0}
+    assert np.array_equal(pooled.seq_ids["train"], drawn.seq_ids["train"])
+
+
+def test_id_ranges_round_trip() -> None:
+    assert id_ranges([0, 1, 2, 5, 7, 8]) == "0-2,5,7-8" and id_ranges([]) == ""
+    assert parse_id_ranges("0-2,5,7-8") == [0, 1, 2, 5, 7, 8]
+    with pytest.raises(ValueError):
+        id_ranges([3, 1])
+
+
+def test_cell_trains_and_tests_on_balanced_windows(tmp_path: Path, seed: int) -> None:
+    full = write_sequences(tmp_path / "full.parquet", seed, conditions=("impedance",), trials_per_intent=6)
+    # Drop translation windows: test keeps 1 of 2 translation trials (3 of 6 windows), train 2 of 4.
+    dropped = {"impedance-translation-05", "impedance-translation-00", "impedance-translation-01"}
+    sequences = _rewrite(full, lambda f, m: f.filter(~pl.col("trial_id").is_in(list(dropped))))
+    result = json.loads(run_cell(sequences, tmp_path / "cell", method="2HMMs_OnlyImp", column="10", n_states=2,
+                                 config=FAST).read_text())
+    # The old cell scored all 9 test windows, 6 of them rotation: "always rotation" would score 66.7 %.
+    assert result["all_test_windows"]["n_test"] == 9 and result["all_test_windows"]["majority_baseline"] == 6 / 9
+    assert result["n_test"] == 6 and result["majority_baseline"] == 0.5
+    assert {i: (v["n_test"], v["n_train"]) for i, v in result["intents"].items()} == {"rotation": (3, 6), "translation": (3, 6)}
+    assert result["balanced_accuracy"] == pytest.approx(result["accuracy"])
+    assert result["windows"]["available"]["test"] == {"impedance": {"rotation": 6, "translation": 3}}
+    # The cell alone says which windows it used: the seq_ids give each model's training data.
+    assert result["sequences_sha256"] == sha256_file(sequences)
+    data = read_sequences(sequences)
+    train_ids = parse_id_ranges(result["windows"]["seq_ids"]["train"])
+    for intent in ("rotation", "translation"):
+        mask = data.frame["seq_id"].is_in(train_ids).to_numpy() & (data.frame["intent"] == intent).to_numpy()
+        model = read_model(tmp_path / "cell" / f"model_{intent}.json")
+        assert model.training.data_sha256 == array_sha256(data.arrays[mask])
+    test_ids = set(parse_id_ranges(result["windows"]["seq_ids"]["test"]))
+    assert test_ids <= set(data.frame.filter(pl.col("split") == "test")["seq_id"].to_list())
