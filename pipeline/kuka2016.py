@@ -6,7 +6,9 @@
   A truncated or malformed line is reported with its line number and skipped; every
   complete row is kept. Anything else malformed (no rows at all, times not increasing) is an error.
 - Jahmm ``ObservationVector`` sequence files → ``sequences.parquet`` (intent from the file's
-  role in config). A malformed line is an error naming the file and line.
+  role in config). A malformed line is an error naming the file and line. Without given test
+  files the 2:1 split is drawn over groups of overlapping lines (:func:`overlap_groups`), so
+  no test sequence shares an observation with a training sequence.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from .config import FRAME_SIGNS, DatasetConfig, SegmentConfig
 from .errors import TrialFormatError
 from .fileio import sha256_file, write_parquet
 from .mcap_trial import write_trial
-from .segment import SEQUENCE_COLUMNS, assign_split, sequence_metadata
+from .segment import SEQUENCE_COLUMNS, assign_group_split, sequence_metadata
 from .trial import JointSeries, LabelSeries, PoseSeries, TrialData, WrenchSeries
 
 log = logging.getLogger(__name__)
@@ -155,6 +157,57 @@ def parse_jahmm(path: str | Path, n_features: int) -> list[np.ndarray]:
     return sequences
 
 
+def overlap_groups(sequences: list[np.ndarray]) -> np.ndarray:
+    """Group label of every sequence: connected components of "shares an observation vector".
+
+    Two sequences share an observation when some row of one is bitwise identical to some row of
+    the other; the groups are the connected components of that relation (a chain A–B–C is one
+    group even if A and C share nothing). Labels are 0, 1, … in order of each group's first
+    sequence.
+
+    Why this rule: the Jahmm files are windows cut from longer recordings at shifts of 5 ticks,
+    and lines overlap. Measured on ``dataTrainRot.txt`` and ``dataTrainTra.txt`` (120 lines of
+    25 observations each): every pair of lines that shares any observation vector shares a
+    contiguous run of 5, 10, 15, 20 or 25 of them at one fixed offset, i.e. one line is the other
+    shifted by 20, 15, 10, 5 or 0 ticks (67 such pairs in Rot, 76 in Tra, one of them an exact
+    duplicate); no line repeats a vector and no vector is in both files. So one identical
+    vector (three values printed with six decimals) already means "the same stretch of
+    recording", and nothing weaker than identity is needed: Rot falls into 57 groups (largest 7
+    lines), Tra into 49 (largest 13). The old split per line put 20 of 40 rotation and 22 of 40
+    translation test lines beside a training line sharing at least 10 of their 25 observations
+    (28 and 30 shared at least one).
+
+    Parameters
+    ----------
+    sequences : list of ndarray, each shape (L, n_features)
+
+    Returns
+    -------
+    ndarray of int64, shape (n_sequences,)
+    """
+    parent = list(range(len(sequences)))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    first_holder: dict[bytes, int] = {}
+    for i, sequence in enumerate(sequences):
+        rows = np.ascontiguousarray(sequence, dtype="<f8")
+        for row in rows:
+            key = row.tobytes()
+            j = first_holder.setdefault(key, i)
+            if j != i:
+                a, b = root(i), root(j)
+                if a != b:
+                    parent[max(a, b)] = min(a, b)
+    roots = [root(i) for i in range(len(sequences))]
+    numbering: dict[int, int] = {}
+    return np.array([numbering.setdefault(r, len(numbering)) for r in roots], dtype=np.int64)
+
+
 def _long(sequences: list[tuple[str, str, str, np.ndarray]], features: tuple[str, ...]) -> pl.DataFrame:
     lengths = {s[3].shape[0] for s in sequences}
     if len(lengths) != 1:
@@ -178,18 +231,25 @@ def run_jahmm(cfg: DatasetConfig, seg: SegmentConfig, output: str | Path, base: 
 
     Each line is its own trial (the files keep no trial boundaries). With
     ``test_sequences`` in config those files are the test split; otherwise the training files
-    are split 2:1 per intent, seeded (``segment.test_fraction``).
+    are split 2:1 per intent, seeded (``segment.test_fraction``), over groups of overlapping
+    lines (:func:`overlap_groups`, :func:`pipeline.segment.assign_group_split`): a group is
+    wholly train or wholly test. The metadata ``split_rule`` says which, with the group counts;
+    ``overlap_groups`` maps each trial id to its group.
     """
     if set(cfg.sequences) != {"rotation", "translation"}:
         raise TrialFormatError("config", f"datasets.{cfg.name}.sequences", "expected {rotation: <file>, translation: <file>}")
     root = base / (cfg.path or ".")
     features = seg.features
-    rows, sources = [], {}
+    rows, sources, groups = [], {}, {}
     for intent in ("rotation", "translation"):
         path = root / cfg.sequences[intent]
         sources[path.name] = sha256_file(path)
-        for i, seq in enumerate(parse_jahmm(path, len(features))):
-            rows.append((f"{path.stem}_{i + 1:03d}", intent, "", seq))
+        parsed = parse_jahmm(path, len(features))
+        labels = overlap_groups(parsed)
+        for i, seq in enumerate(parsed):
+            trial_id = f"{path.stem}_{i + 1:03d}"
+            rows.append((trial_id, intent, "", seq))
+            groups[trial_id] = f"{path.stem}_g{int(labels[i]) + 1:03d}"
     if cfg.test_sequences:
         split_rule = "given test files"
         for intent in ("rotation", "translation"):
@@ -198,16 +258,24 @@ def run_jahmm(cfg: DatasetConfig, seg: SegmentConfig, output: str | Path, base: 
             for i, seq in enumerate(parse_jahmm(path, len(features))):
                 rows.append((f"{path.stem}_test_{i + 1:03d}", intent, "test", seq))
         rows = [(t, i, s or "train", q) for t, i, s, q in rows]
+        extra = {}
     else:
-        split_rule = f"seeded stratified split of the training files, test fraction {seg.test_fraction:.3f}"
-        strata = pl.DataFrame({"trial_id": [r[0] for r in rows], "stratum": [r[1] for r in rows]})
-        split = assign_split(strata, seg.test_fraction, seg.seed)
+        units = pl.DataFrame({"trial_id": [r[0] for r in rows], "group": [groups[r[0]] for r in rows],
+                              "stratum": [r[1] for r in rows]})
+        split = assign_group_split(units, seg.test_fraction, seg.seed)
+        n_groups = {intent: units.filter(pl.col("stratum") == intent)["group"].n_unique() for intent in ("rotation", "translation")}
+        split_rule = (
+            "seeded stratified split of the training files over groups of overlapping lines (lines sharing an "
+            f"observation vector: {n_groups['rotation']} rotation, {n_groups['translation']} translation groups), "
+            f"test fraction {seg.test_fraction:.3f}"
+        )
+        extra = {"split_groups": n_groups, "overlap_groups": groups}
         rows = [(t, i, split[t], q) for t, i, _, q in rows]
     # The files hold the program's calibrated values in the recording's frame: turn them into the contract's.
     signs = np.array([FRAME_SIGNS[cfg.frame].get(f, 1.0) for f in features])
     rows = [(t, i, s, q * signs) for t, i, s, q in rows]
     sequences = _long(rows, features)
-    metadata = sequence_metadata(seg, sources, {"dataset": cfg.name, "split_rule": split_rule,
+    metadata = sequence_metadata(seg, sources, {"dataset": cfg.name, "split_rule": split_rule, **extra,
                                                 "frame": f"flange x towards the person, z up (recorded {cfg.frame})"})
     metadata["window"] = str(rows[0][3].shape[0])
     write_parquet(sequences, output, metadata)

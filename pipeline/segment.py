@@ -82,6 +82,39 @@ def assign_split(trials: pl.DataFrame, test_fraction: float, seed: int) -> dict[
     return split
 
 
+def assign_group_split(units: pl.DataFrame, test_fraction: float, seed: int) -> dict[str, str]:
+    """``trial_id → "train"/"test"`` with every group on one side: a seeded split over groups.
+
+    ``units`` has one row per trial with string columns ``trial_id``, ``group`` and ``stratum``
+    (a group lies in one stratum). Per stratum the groups are shuffled by
+    ``stable_rng(seed, "group-split", stratum)`` and taken into the test split in that order
+    while the test split stays within ``round(n_trials · fraction)`` trials (a group that would
+    overshoot is passed over); with two or more groups, each side gets at least one. So the test
+    split holds the target number of trials whenever the small groups allow it, and never a
+    trial that shares its group with a training trial.
+    """
+    split: dict[str, str] = {}
+    for (stratum,), members in units.sort("stratum", "trial_id").group_by("stratum", maintain_order=True):
+        groups = members.group_by("group", maintain_order=True).agg(pl.col("trial_id")).sort("group")
+        names, trials = groups["group"].to_list(), groups["trial_id"].to_list()
+        target = int(round(members.height * test_fraction))
+        order = stable_rng(seed, "group-split", stratum).permutation(len(names))
+        in_test: set[int] = set()
+        n_test = 0
+        for i in order:
+            if n_test + len(trials[i]) <= target:
+                in_test.add(int(i))
+                n_test += len(trials[i])
+        if len(names) >= 2 and not in_test:
+            in_test.add(int(order[0]))
+        if len(names) >= 2 and len(in_test) == len(names):
+            in_test.discard(int(order[-1]))
+        for i, ids in enumerate(trials):
+            for trial_id in ids:
+                split[trial_id] = "test" if i in in_test else "train"
+    return split
+
+
 def segment(frames: pl.DataFrame, cfg: SegmentConfig) -> pl.DataFrame:
     """Frames of one or more trials → labelled sequences with a per-trial split."""
     cut = windows(frames, cfg)

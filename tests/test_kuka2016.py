@@ -2,17 +2,20 @@
 
 from __future__ import annotations
 
+import json
 import logging
 
 import numpy as np
 import polars as pl
+import pyarrow.parquet as pq
 import pytest
 
 from pipeline.config import DatasetConfig, SegmentConfig
 from pipeline.errors import TrialFormatError
 from pipeline.ingest import run as ingest
-from pipeline.kuka2016 import parse_datarecord, parse_jahmm, run_datarecord, run_jahmm
+from pipeline.kuka2016 import overlap_groups, parse_datarecord, parse_jahmm, run_datarecord, run_jahmm
 from pipeline.mcap_trial import read_trial
+from pipeline.segment import assign_split
 
 KUKA = {"max_gap_ms": 600, "calibration": {"offsets": {"fx": -3.6, "fy": 3.0, "fz": -14.5}, "ty_correction": "running2hmms"},
         "sequences": {"rotation": "dataTrainRot.txt", "translation": "dataTrainTra.txt"}}
@@ -82,6 +85,12 @@ def test_real_jahmm_files_give_240_sequences(kuka2016_dir, tmp_path):
     assert counts["n"].to_list() == [40, 80, 40, 80]
     run_jahmm(cfg, SegmentConfig(seed=2016), tmp_path / "seq2.parquet")
     assert (tmp_path / "seq.parquet").read_bytes() == (tmp_path / "seq2.parquet").read_bytes()
+    # The lines overlap (windows shifted by 5 ticks): grouped, no test line shares an observation
+    # with a training line. The per-line split had 28 rotation and 30 translation test lines that did.
+    metadata = pq.read_schema(tmp_path / "seq.parquet").metadata
+    assert json.loads(metadata[b"split_groups"]) == {"rotation": 57, "translation": 49}
+    assert b"57 rotation, 49 translation groups" in metadata[b"split_rule"]
+    assert _test_lines_sharing_with_training(seq) == {"rotation": 0, "translation": 0}
 
 
 def test_given_test_split_is_used(kuka2016_dir, tmp_path):
@@ -94,3 +103,63 @@ def test_given_test_split_is_used(kuka2016_dir, tmp_path):
     seq = run_jahmm(cfg, SegmentConfig(seed=2016), tmp_path / "seq.parquet")
     per_split = seq.group_by("split").agg(pl.col("seq_id").n_unique().alias("n")).sort("split")
     assert per_split["n"].to_list() == [2, 240]
+
+
+def _test_lines_sharing_with_training(seq: pl.DataFrame) -> dict[str, int]:
+    """Per intent, test sequences with an observation vector identical to one of a training sequence."""
+    out = {}
+    for intent in ("rotation", "translation"):
+        rows = seq.filter(pl.col("intent") == intent)
+        vectors = {split: set(map(tuple, rows.filter(pl.col("split") == split).select("ty", "tz", "fx").rows()))
+                   for split in ("train", "test")}
+        test = rows.filter(pl.col("split") == "test")
+        out[intent] = sum(
+            bool(set(map(tuple, group.select("ty", "tz", "fx").rows())) & vectors["train"])
+            for _, group in test.group_by("seq_id")
+        )
+    return out
+
+
+def _write_overlapping_lines(path, rng, n_recordings=6, shifts=(0, 5, 10), duplicate=True):
+    """Jahmm lines cut from longer recordings at shifts of 5 ticks, as the 2016 files are."""
+    lines, recording_of = [], []
+    for r in range(n_recordings):
+        recording = np.round(rng.normal(size=(25 + max(shifts), 3)), 6)
+        for shift in shifts:
+            window = recording[shift:shift + 25]
+            lines.append("".join(f"[{a:.6f} {b:.6f} {c:.6f}]; " for a, b, c in window))
+            recording_of.append(r)
+    if duplicate:
+        lines.append(lines[0])
+        recording_of.append(0)
+    path.write_text("\n".join(lines) + "\n")
+    return recording_of
+
+
+def test_overlap_groups_follow_the_recordings(tmp_path, rng):
+    recording_of = _write_overlapping_lines(tmp_path / "rot.txt", rng)
+    groups = overlap_groups(parse_jahmm(tmp_path / "rot.txt", 3))
+    assert groups.tolist() == recording_of
+    # A chain joins: line 0 and line 2 (shift 10 apart) share 15 ticks; 0 and a shift-25 line none.
+    chain = np.arange(80 * 3, dtype=float).reshape(80, 3)
+    assert overlap_groups([chain[0:25], chain[20:45], chain[40:65], chain[55:80] + 0.5]).tolist() == [0, 0, 0, 1]
+
+
+def test_split_over_overlap_groups_cannot_leak(tmp_path, rng, seed):
+    recording_rot = _write_overlapping_lines(tmp_path / "rot.txt", rng)
+    recording_tra = _write_overlapping_lines(tmp_path / "tra.txt", rng, duplicate=False)
+    cfg = DatasetConfig.from_dict("kuka2016", {**KUKA, "path": str(tmp_path), "sequences": {"rotation": "rot.txt", "translation": "tra.txt"}})
+    seq = run_jahmm(cfg, SegmentConfig(seed=seed), tmp_path / "seq.parquet")
+    assert _test_lines_sharing_with_training(seq) == {"rotation": 0, "translation": 0}
+    firsts = seq.filter(pl.col("k") == 0)
+    counts = firsts.group_by("intent", "split").len().sort("intent", "split")["len"].to_list()
+    assert counts == [6, 13, 6, 12]  # round(19/3) = 6 and round(18/3) = 6 lines in test, whole groups
+    for intent, recording in (("rotation", recording_rot), ("translation", recording_tra)):
+        sides = firsts.filter(pl.col("intent") == intent).sort("seq_id")["split"].to_list()
+        assert all(len({s for s, r in zip(sides, recording) if r == g}) == 1 for g in set(recording))
+    metadata = pq.read_schema(tmp_path / "seq.parquet").metadata
+    assert json.loads(metadata[b"split_groups"]) == {"rotation": 6, "translation": 6}
+    # The old rule, a seeded split per line, puts windows of one recording on both sides.
+    old = assign_split(firsts.select("trial_id", pl.col("intent").alias("stratum")), 1 / 3, seed)
+    leaky = seq.with_columns(pl.col("trial_id").replace_strict(old, return_dtype=pl.String).alias("split"))
+    assert sum(_test_lines_sharing_with_training(leaky).values()) > 0

@@ -6,7 +6,7 @@ import numpy as np
 import polars as pl
 
 from pipeline.config import SegmentConfig
-from pipeline.segment import segment
+from pipeline.segment import assign_group_split, assign_split, segment
 
 
 def _frames(trial_id, intents, modes=None, start=0.0):
@@ -48,3 +48,25 @@ def test_split_is_per_trial_stratified_and_deterministic():
     assert segment(frames, cfg).equals(seq)
     other = segment(frames, SegmentConfig(window=10, stride=10, test_fraction=1 / 3, seed=8))
     assert not other["split"].equals(seq["split"])
+
+
+def test_group_split_keeps_groups_whole_and_hits_the_target():
+    # Stratum "a": 12 trials in groups of 5, 3, 2, 1, 1 → target round(12/3) = 4 test trials.
+    sizes = {"g1": 5, "g2": 3, "g3": 2, "g4": 1, "g5": 1}
+    trial_ids = [f"{g}_{i}" for g, n in sizes.items() for i in range(n)]
+    units = pl.DataFrame({"trial_id": trial_ids, "group": [t.split("_")[0] for t in trial_ids], "stratum": ["a"] * len(trial_ids)})
+    for seed in range(20):
+        split = assign_group_split(units, 1 / 3, seed)
+        sides = {g: {split[t] for t in trial_ids if t.startswith(g + "_")} for g in sizes}
+        assert all(len(s) == 1 for s in sides.values()), "a group must not land on both sides"
+        assert sum(v == "test" for v in split.values()) <= 4 and "train" in split.values() and "test" in split.values()
+        assert assign_group_split(units, 1 / 3, seed) == split
+    # A split per trial (the old rule) would break groups for most seeds.
+    broken = sum(
+        any(len({assign_split(units, 1 / 3, seed)[t] for t in trial_ids if t.startswith(g + "_")}) > 1 for g in sizes)
+        for seed in range(20)
+    )
+    assert broken > 10
+    # Singletons only: exactly the target, as assign_split does.
+    singles = pl.DataFrame({"trial_id": [f"t{i}" for i in range(9)], "group": [f"t{i}" for i in range(9)], "stratum": ["a"] * 9})
+    assert sum(v == "test" for v in assign_group_split(singles, 1 / 3, 3).values()) == 3
