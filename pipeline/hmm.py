@@ -1,11 +1,37 @@
 """Training Gaussian HMMs with hmmlearn, initialised as the thesis does (section 3.3).
 
-One model per intent and training condition. Initialisation (thesis 3.3, as Jahmm's k-means
-learner does it): k-means with Euclidean centroid distance over every training vector gives
-each state a mean and a covariance; every vector takes its cluster as label; the transition
-matrix is counted from consecutive labels within sequences and normalised; the initial
-distribution is counted from each sequence's first label. Then Baum–Welch runs to
-convergence, and the best of several seeded restarts by training log-likelihood is kept.
+One model per intent and training condition. What this code does, per restart:
+
+1. k-means (scipy's ``kmeans2``, k-means++ seeding from the restart's generator, at most
+   ``kmeans_iter`` Lloyd iterations, Euclidean distance) over every training vector, all
+   sequences pooled;
+2. each state's mean and full covariance (``np.cov``, divisor n − 1) from its cluster; every
+   vector takes its cluster as its state label;
+3. the transition matrix counted from consecutive labels within each sequence and normalised
+   per row (a state never followed by another gets a uniform row), the initial distribution
+   counted from each sequence's first label (thesis 3.3, the paragraph before 3.3.1);
+4. Baum–Welch from that model until the gain in training log-likelihood falls below ``tol``
+   (at most ``n_iter`` iterations); the best of ``n_restarts`` restarts by training
+   log-likelihood is kept.
+
+How it differs from the 2016 program, which used Jahmm (``KMeansLearner`` then
+``BaumWelchLearner``):
+
+- Jahmm's k-means starts from the first k distinct observation vectors in data order (no
+  random seeding, no restarts); here k-means++ seeds each of several restarts.
+- Jahmm's ``KMeansLearner`` does not stop at the k-means labels: it fits π, A and the state
+  densities from the clusters, re-labels every vector by its sequence's Viterbi path under that
+  model, and repeats until no label changes (segmental k-means). Here the k-means labels are
+  used once, without Viterbi re-labelling.
+- Jahmm's ``BaumWelchLearner.learn`` runs a fixed 9 iterations (its default
+  ``nbIterations``); here Baum–Welch runs to convergence (hmmlearn's criterion).
+
+In both, a transition (or first state) that the labels never show is counted as exactly 0, and
+Baum–Welch never revives a zero probability (its expected count is proportional to it). A
+many-state model therefore keeps most of A at exactly zero (or underflowing towards it): the
+selected 7-state models of the default run have 26–27 of 49 transitions exactly 0 and 29–31
+below 1e-10. :func:`pipeline.select.train_cell` records both counts per model, and those of π,
+in each ``cell.json``.
 
 Two backends run the same EM (``HmmTrainingConfig.backend``): ``"hmmlearn"`` wraps hmmlearn's
 ``GaussianHMM.fit``; ``"batched"`` (the default) is :mod:`pipeline.baum_welch`, the same

@@ -156,3 +156,31 @@ def test_hmmlearn_conversion_round_trip(seed: int) -> None:
 def test_config_is_checked(kwargs: dict, field: str) -> None:
     with pytest.raises(ConfigError, match=f"HmmTrainingConfig: {field}:"):
         HmmTrainingConfig(**kwargs)
+
+
+def test_baum_welch_keeps_the_zeros_the_labels_give_and_cells_count_them(rng) -> None:
+    # Two far-apart clusters and sequences that each stay in one: the k-means labels never show
+    # 0 → 1 or 1 → 0, so those transitions start at exactly 0, and Baum–Welch never revives them.
+    from pipeline.model_file import HmmParams
+    from pipeline.select import probability_zeros
+
+    low = rng.normal(0.0, 0.3, size=(10, 12, 3))
+    high = rng.normal(10.0, 0.3, size=(10, 12, 3))
+    sequences = np.concatenate([low, high])
+    trained = train_hmm(sequences, 2, HmmTrainingConfig(n_iter=30, n_restarts=1, seed=1))
+    transmat = np.asarray(trained.params.transmat)
+    assert transmat[0, 1] == 0.0 and transmat[1, 0] == 0.0
+    assert probability_zeros(trained.params) == {"transmat_entries": 4, "transmat_zeros": 2, "transmat_negligible": 2,
+                                                  "startprob_entries": 2, "startprob_zeros": 0, "startprob_negligible": 0}
+    # Negligible counts the underflowing entries too (zeros included).
+    params = HmmParams(np.array([1.0, 0.0, 0.0]), np.array([[1 - 1e-30, 1e-30, 0.0], [0.5, 0.5, 0.0], [0.2, 0.3, 0.5]]),
+                       np.zeros((3, 3)), np.stack([np.eye(3)] * 3))
+    assert probability_zeros(params) == {"transmat_entries": 9, "transmat_zeros": 2, "transmat_negligible": 3,
+                                         "startprob_entries": 3, "startprob_zeros": 2, "startprob_negligible": 2}
+
+
+def test_module_doc_says_how_the_initialisation_differs_from_jahmm() -> None:
+    import pipeline.hmm
+
+    doc = pipeline.hmm.__doc__
+    assert "Viterbi" in doc and "9 iterations" in doc and "without Viterbi re-labelling" in doc
