@@ -11,7 +11,7 @@ segment:
   window: 25                 # L, ticks per sequence (25 ticks = 1 s)
   features: [ty, tz, fx]     # the thesis' observation vector, eq. 20 (N·m, N·m, N)
   stride: 25                 # ticks between window starts; 25 = non-overlapping windows
-  test_fraction: 0.3333333333333333   # share of trials (per stratum) in the test split (thesis: 1/3)
+  test_fraction: 0.3333333333333333   # share of trials (per stratum) in the test split (thesis: 1/3); kuka2016: of lines, drawn over groups of overlapping lines
 
 # HMM training and model selection (thesis sections 3.3, 4.1-4.3).
 hmm:
@@ -21,7 +21,7 @@ hmm:
   covariance_floor: 1.0e-4   # smallest covariance eigenvalue (feature units squared); logged when it acts
   kmeans_iter: 50            # Lloyd iterations of the k-means initialisation
   backend: batched           # Baum-Welch: batched (all windows at once, equal to hmmlearn to rounding) or hmmlearn
-  selection_rule: best_accuracy_fewest_states   # the thesis' rule; or same_states_best_mean_accuracy
+  selection_rule: best_accuracy_fewest_states   # the thesis' rule; or same_states_best_mean_accuracy. Both rank by balanced accuracy on windows balanced per intent (seeded)
   grids:
     onlyimp: {states: [2, 3, 4, 5], lengths: [10, 15, 20, 25, 30, 35]}   # Table 4
     rottra: {states: [2, 3, 4, 5, 6, 7]}                                # Table 8 (length = segment.window)

@@ -70,7 +70,7 @@ properties:
         items: {enum: [fx, fy, fz, tx, ty, tz, x, y, yaw]}
         description: Feature columns of each observation, in order.
       stride: {type: integer, minimum: 1, description: "ticks between window starts"}
-      test_fraction: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, description: "share of trials in the test split"}
+      test_fraction: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, description: "share of trials in the test split (kuka2016: of lines, split over groups of overlapping lines)"}
   hmm:
     type: object
     description: HMM training and model selection.
@@ -83,7 +83,7 @@ properties:
       covariance_floor: {type: number, exclusiveMinimum: 0, description: "smallest covariance eigenvalue"}
       kmeans_iter: {type: integer, minimum: 1, description: "Lloyd iterations of the k-means initialisation"}
       backend: {enum: [batched, hmmlearn], description: "who runs Baum-Welch: the batched E/M-steps (pipeline/baum_welch.py) or hmmlearn's fit"}
-      selection_rule: {enum: [best_accuracy_fewest_states, same_states_best_mean_accuracy], description: "how a grid picks its model"}
+      selection_rule: {enum: [best_accuracy_fewest_states, same_states_best_mean_accuracy], description: "how a grid picks its model; both rules rank cells by balanced accuracy (mean per-intent recall), each cell trained and tested on windows balanced per intent, drawn from the seed"}
       grids:
         type: object
         description: The selection grids of Tables 4, 8 and 12.
