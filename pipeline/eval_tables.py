@@ -12,6 +12,9 @@ from .stats import OVERALL, summarize
 from .tables import Table, table_stem, write_table
 
 SIM_NOTE = "Simulated closed-loop trials (MuJoCo testbed), the recognizer deciding the robot's mode at 25 Hz."
+RUN_NOTE = ("Run: from intent onset (the first tick whose protocol intent is not rest: when the person's planned motion "
+            "starts, not when the board starts moving, which usually follows) to the last such tick, both included; an "
+            "abandoned trial's run ends where the person gave up (the intent turns to rest there).")
 
 
 def _f(value: float, decimals: int = 2) -> str:
@@ -109,23 +112,36 @@ def welch_table(tests: pl.DataFrame, slug: str, caption: str) -> Table:
     return Table(None, slug, caption, header, body, ("Welch's t-test (unequal variances), two-sided, scipy.stats.ttest_ind.",))
 
 
-def latency_table(latencies: pl.DataFrame) -> Table:
-    """Detection latency (not in the thesis) per method and task: mean, sd, median, share detected."""
-    header = ("Method", "Task", "Changes", "Detected (%)", "Mean (s)", "SD (s)", "Median (s)")
+def latency_table(latencies: pl.DataFrame, hold_s: float = 0.2) -> Table:
+    """Detection latency (not in the thesis) per method and task, over the intent changes that needed a change of decision.
+
+    ``latencies``: ``method, task, intent, latency_s`` and ``change_needed`` (absent: every row
+    counts as needing one). Changes the decision already matched are counted apart.
+    """
+    header = ("Method", "Task", "Changes needing a new decision", "No change needed", "Detected (%)", "Mean (s)",
+              "SD (s)", "Median (s)")
+    needed_col = "change_needed" in latencies.columns
     body = []
     for method in METHOD_ORDER:
         for task in (*TASKS, OVERALL):
             sub = latencies.filter(pl.col("method") == method)
             if task != OVERALL:
                 sub = sub.filter(pl.col("task") == task)
-            values = sub["latency_s"].to_numpy()
+            needed = sub.filter(pl.col("change_needed")) if needed_col else sub
+            values = needed["latency_s"].to_numpy()
             found = values[np.isfinite(values)]
-            body.append((method, task, str(len(values)), _f(100 * len(found) / len(values), 1) if len(values) else "–",
+            body.append((method, task, str(len(values)), str(sub.height - needed.height),
+                         _f(100 * len(found) / len(values), 1) if len(values) else "–",
                          _f(found.mean() if len(found) else np.nan), _f(found.std(ddof=1) if len(found) > 1 else np.nan),
                          _f(np.median(found) if len(found) else np.nan)))
-    note = ("Time from each change of intent (onset included) to the first decision that matches it and holds for ≥ 0.2 s; "
-            "undetected changes are left out of mean/SD/median.",)
-    return Table(None, "detection_latency", "Detection latency per method and task", header, tuple(body), note)
+    notes = ("Intent changes: the run's onset and every later start of a new non-rest intent. A change needs a new decision "
+             "when the decision in force at it (that of the tick before) differs from the new intent; the others "
+             "(e.g. a ROTATION onset while the recognizer already says rotation from its initial decision) are counted under "
+             "'No change needed' and have no latency.",
+             f"Latency: from the change to the first decision that matches the new intent and holds for ≥ {hold_s:g} s within that "
+             "intent's stretch; undetected changes are left out of mean/SD/median. All trials, abandoned ones included.",
+             RUN_NOTE)
+    return Table(None, "detection_latency", "Detection latency per method and task", header, tuple(body), notes)
 
 
 def write_all(tables: list[Table], directory: str | Path, variant: str | None = None) -> list[Path]:

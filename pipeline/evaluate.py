@@ -25,7 +25,7 @@ from .config import AXES, FRAME_SIGNS, DatasetConfig
 from .errors import ConfigError, PipelineError
 from .fileio import atomic_path, read_parquet
 from .ingest import calibrate
-from .metrics import intent_changes, trial_metrics
+from .metrics import trial_metrics
 from .model_file import read_model
 from .recognizers import FourHMMs, Recognizer, SwitchFunc, SwitchFuncParams, TwoHMMs
 
@@ -118,7 +118,9 @@ def _trial_info(frames: pl.DataFrame) -> pl.DataFrame:
 
 def trial_metrics_table(predictions: pl.DataFrame, frames: pl.DataFrame, hold_s: float = 0.2) -> tuple[pl.DataFrame, pl.DataFrame]:
     """Per (method, trial): ``method, task, speed, trial_id, n_switches, run_time_s, error_s, accuracy``;
-    and the detection latencies ``method, task, trial_id, change, intent, latency_s``."""
+    and every intent change of the run ``method, task, trial_id, change, intent, change_needed, latency_s``
+    (``change_needed`` False where the decision in force already matched the new intent: latency NaN
+    then; see :mod:`pipeline.metrics`)."""
     info = {row["trial_id"]: row for row in _trial_info(frames).iter_rows(named=True)}
     rows, latencies = [], []
     for (method, trial_id), group in predictions.sort("method", "trial_id", "tick").group_by(["method", "trial_id"], maintain_order=True):
@@ -128,11 +130,11 @@ def trial_metrics_table(predictions: pl.DataFrame, frames: pl.DataFrame, hold_s:
         meta = info.get(trial_id, {})
         rows.append({"method": method, "task": meta.get("task", ""), "speed": meta.get("speed", ""), "trial_id": trial_id,
                      "n_switches": m.n_switches, "run_time_s": m.run_time_s, "error_s": m.error_s, "accuracy": m.accuracy})
-        for k, (start, latency) in enumerate(zip(intent_changes(intent), m.latencies_s)):
+        for k, change in enumerate(m.changes):
             latencies.append({"method": method, "task": meta.get("task", ""), "trial_id": trial_id, "change": k,
-                              "intent": str(intent[start]), "latency_s": latency})
+                              "intent": change.intent, "change_needed": change.change_needed, "latency_s": change.latency_s})
     schema_l = {"method": pl.String, "task": pl.String, "trial_id": pl.String, "change": pl.Int64, "intent": pl.String,
-                "latency_s": pl.Float64}
+                "change_needed": pl.Boolean, "latency_s": pl.Float64}
     return pl.DataFrame(rows), pl.DataFrame(latencies, schema=schema_l)
 
 
@@ -243,7 +245,8 @@ def run_tables(out_dir: str | Path, closed_metrics: str | Path, closed_latencies
                                  "Welch's t-tests between methods: accuracy and number of switches, per task and overall"))
     tables.append(et.welch_table(read_parquet(fixed_tests)[0], "welch_tests_fast_slow",
                                  "Welch's t-tests between methods in fast rotation and slow translation"))
-    tables.append(et.latency_table(read_parquet(closed_latencies)[0]))
+    latencies, latency_meta = read_parquet(closed_latencies)
+    tables.append(et.latency_table(latencies, float(latency_meta.get("hold_s", 0.2))))
     return et.write_all(tables, out_dir)
 
 

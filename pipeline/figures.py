@@ -555,13 +555,19 @@ def figure_latencies(latencies: pl.DataFrame, *, methods: Sequence[str] = METHOD
                      title: str | None = None) -> Figure:
     """Detection latency per method, one panel per new intent: box plot with every change as a dot.
 
+    Only the intent changes that needed a change of decision are drawn and counted in ``n``;
+    those the decision already matched (``change_needed`` False) are counted under the box as
+    "no change needed k".
+
     Parameters
     ----------
     latencies : polars.DataFrame
         ``method, intent, latency_s`` (s; NaN when the change was never detected: counted under
-        the box, not drawn).
+        the box as missed, not drawn), optionally ``change_needed`` (absent: every row needed one).
     """
     latencies = _as_text(latencies, "intent")
+    if "change_needed" not in latencies.columns:
+        latencies = latencies.with_columns(pl.lit(True).alias("change_needed"))
     methods = [m for m in methods if m in set(latencies["method"].unique().to_list())]
     intents = [i for i in ("rotation", "translation") if i in set(latencies["intent"].unique().to_list())]
     if not methods or not intents:
@@ -569,14 +575,16 @@ def figure_latencies(latencies: pl.DataFrame, *, methods: Sequence[str] = METHOD
     fig = Figure(figsize=(4.2 * len(intents) + 0.6, 4.4), layout="constrained")
     axes = fig.subplots(1, len(intents), sharey=True, squeeze=False)[0]
     jitter = np.random.default_rng(0)  # fixed: the dots land in the same place on every run
-    finite = latencies["latency_s"].cast(pl.Float64).fill_null(float("nan")).to_numpy()
+    finite = latencies.filter(pl.col("change_needed"))["latency_s"].cast(pl.Float64).fill_null(float("nan")).to_numpy()
     finite = finite[np.isfinite(finite)]
     top = 1.08 * float(finite.max()) if len(finite) and finite.max() > 0 else 1.0
     for ax, intent in zip(axes, intents):
         labels = []
         for m, method in enumerate(methods):
-            values = latencies.filter((pl.col("method") == method) & (pl.col("intent") == intent))["latency_s"]
+            rows = latencies.filter((pl.col("method") == method) & (pl.col("intent") == intent))
+            values = rows.filter(pl.col("change_needed"))["latency_s"]
             values = values.cast(pl.Float64).fill_null(float("nan")).to_numpy()
+            not_needed = rows.height - len(values)
             detected = values[np.isfinite(values)]
             colour = method_colour(method)
             if len(detected):
@@ -590,14 +598,16 @@ def figure_latencies(latencies: pl.DataFrame, *, methods: Sequence[str] = METHOD
                 ax.scatter(m + jitter.uniform(-0.18, 0.18, len(detected)), detected, s=9, color=colour,
                            edgecolor="none", alpha=0.8, zorder=3)
             missed = int(len(values) - len(detected))
-            labels.append(f"{method}\nn = {len(values)}" + (f"\nmissed {missed}" if missed else ""))
+            labels.append(f"{method}\nn = {len(values)}" + (f"\nmissed {missed}" if missed else "")
+                          + (f"\nno change\nneeded {not_needed}" if not_needed else ""))
         ax.set_xticks(range(len(methods)), labels)
         ax.set_xlim(-0.6, len(methods) - 0.4)
         ax.grid(axis="x", visible=False)
         ax.set_title(f"change to {intent}", loc="left")
         ax.set_ylim(0.0, top)
     axes[0].set_ylabel("detection latency (s)")
-    fig.suptitle(title or "Detection latency: from a change of intent to a held correct decision", fontsize=11,
+    fig.suptitle(title or "Detection latency: from a change of intent that needed a new decision to a held correct "
+                 "decision", fontsize=11,
                  x=0.01, horizontalalignment="left")
     return fig
 

@@ -102,11 +102,9 @@ def campaign(rng: np.random.Generator, n_trials: int = 4):
                 metric_rows.append({"method": method, "task": task, "speed": speed, "trial_id": trial_id,
                                     "n_switches": m.n_switches, "run_time_s": m.run_time_s, "error_s": m.error_s,
                                     "accuracy": m.accuracy})
-                changes = [i for i in pred["truth"].to_list() if i != "rest"]
-                new = [c for j, c in enumerate(changes) if j == 0 or c != changes[j - 1]]
-                for change, (intent, latency) in enumerate(zip(new, m.latencies_s)):
+                for change, c in enumerate(m.changes):
                     latency_rows.append({"method": method, "task": task, "trial_id": trial_id, "change": change,
-                                         "intent": intent, "latency_s": latency})
+                                         "intent": c.intent, "change_needed": c.change_needed, "latency_s": c.latency_s})
     return (pl.concat(frames), pl.concat(predictions), pl.DataFrame(metric_rows), pl.DataFrame(latency_rows))
 
 
@@ -223,6 +221,13 @@ def test_latency_figure_counts_missed_changes():
     ticks = [t.get_text() for t in fig.axes[0].get_xticklabels()]
     assert ticks == ["4HMMs\nn = 2\nmissed 1", "SwitchFunc\nn = 2"]
     assert fig.axes[0].get_ylabel() == "detection latency (s)"
+
+
+def test_latency_figure_counts_changes_needing_no_new_decision_apart():
+    latencies = pl.DataFrame({"method": ["4HMMs"] * 3, "intent": ["rotation"] * 3,
+                              "change_needed": [True, False, False], "latency_s": [0.4, float("nan"), float("nan")]})
+    fig = figures.figure_latencies(latencies)
+    assert [t.get_text() for t in fig.axes[0].get_xticklabels()] == ["4HMMs\nn = 1\nno change\nneeded 2"]
 
 
 # --- files ------------------------------------------------------------------------------------

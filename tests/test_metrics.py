@@ -7,7 +7,7 @@ import polars as pl
 import pytest
 from scipy import stats
 
-from pipeline.metrics import count_switches, detection_latencies, trial_metrics
+from pipeline.metrics import change_latencies, count_switches, detection_latencies, trial_ending, trial_metrics
 from pipeline.stats import pairwise_welch, summarize, welch
 
 R, T, S = "rotation", "translation", "rest"
@@ -26,10 +26,36 @@ def test_switches_error_and_accuracy_inside_the_run():
 
 
 def test_combined_task_ideal_has_one_switch_and_full_accuracy():
-    intent = np.array([T] * 20 + [R] * 20)
-    m = trial_metrics(intent.copy(), intent)
+    intent = np.array([S] * 3 + [T] * 20 + [R] * 20)
+    decided = np.array([R] * 3 + [T] * 20 + [R] * 20)
+    m = trial_metrics(decided, intent)
     assert (m.n_switches, m.error_s, m.accuracy) == (1, 0.0, 1.0)
-    assert m.latencies_s == (0.0, 0.0)
+    assert m.latencies_s == (0.0, 0.0) and m.n_no_change_needed == 0
+
+
+def test_onset_already_decided_needs_no_change_and_has_no_latency():
+    # A ROTATION trial: the recognizer says rotation from its initial decision all along. The old
+    # metric reported a latency of 0.00 s for the onset; no decision had to change.
+    intent = np.array([S] * 5 + [R] * 20 + [S] * 5)
+    decided = np.array([R] * 30)
+    assert detection_latencies(decided, intent) == []
+    m = trial_metrics(decided, intent)
+    assert m.latencies_s == () and m.n_no_change_needed == 1
+    (change,) = m.changes
+    assert (change.tick, change.intent, change.change_needed) == (5, R, False) and np.isnan(change.latency_s)
+
+
+def test_change_needed_is_judged_on_the_decision_before_the_change():
+    # COMBINED: the decision turns to rotation one tick before the intent does (no change needed
+    # then), and is translation at onset (needed: detected after 3 ticks).
+    intent = np.array([S] * 2 + [T] * 10 + [R] * 10)
+    decided = np.array([R] * 5 + [T] * 6 + [R] * 11)
+    changes = change_latencies(decided, intent)
+    assert [(c.tick, c.intent, c.change_needed) for c in changes] == [(2, T, True), (12, R, False)]
+    assert changes[0].latency_s == pytest.approx(0.12)
+    assert detection_latencies(decided, intent) == pytest.approx([0.12])
+    # at a recording's first tick there is no tick before: that tick's own decision is in force
+    assert not change_latencies(np.array([T] * 4), np.array([T] * 4))[0].change_needed
 
 
 def test_latency_needs_the_decision_to_hold_for_0_2_s():
@@ -44,6 +70,22 @@ def test_latency_needs_the_decision_to_hold_for_0_2_s():
 def test_latency_is_nan_when_never_detected():
     intent = np.array([R] * 10)
     assert np.isnan(detection_latencies(np.array([T] * 10), intent)[0])
+
+
+def test_trial_ending_from_the_end_reason():
+    intent = np.array([S] * 3 + [T] * 5 + [S] * 4)
+    t_s = 10.0 + np.arange(12) * 0.04
+    assert trial_ending("path_done", intent, t_s)[0] == "completed"
+    assert trial_ending(None, intent, t_s)[0] == "completed"  # real data: no end reason
+    assert trial_ending("", intent, t_s)[0] == "completed"
+    ended, at = trial_ending("patience", intent, t_s)
+    # the intent turns to rest at tick 8 (last non-rest tick 7 + one tick)
+    assert ended == "abandoned" and at == pytest.approx(10.0 + 8 * 0.04)
+    assert np.isnan(trial_ending("path_done", intent, t_s)[1])
+    # several attempts: the first given up is the second stretch of motion
+    intent2 = np.array([S] * 2 + [R] * 3 + [S] * 2 + [R] * 4 + [S] * 2)
+    ended, at = trial_ending("path_done,patience", intent2, np.arange(13) * 0.04)
+    assert ended == "abandoned" and at == pytest.approx(11 * 0.04)
 
 
 def test_no_motion_gives_nan_accuracy():
