@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +20,10 @@ RUN_NOTE = ("Run: from intent onset (the first tick whose protocol intent is not
 
 def _f(value: float, decimals: int = 2) -> str:
     return "–" if value is None or not np.isfinite(value) else f"{value:.{decimals}f}"
+
+
+def _pooled_note(tasks: Sequence[str]) -> str:
+    return f"Overall pools the trials of the {len(tasks)} tasks ({', '.join(tasks)}), so it is not a further independent task."
 
 
 def per_trial_table(metrics: pl.DataFrame, method: str, task: str) -> Table:
@@ -103,13 +108,45 @@ def fast_slow_trials_table(metrics: pl.DataFrame, task: str) -> Table:
     return Table(number, slug, caption, header, tuple(body), note)
 
 
-def welch_table(tests: pl.DataFrame, slug: str, caption: str) -> Table:
-    header = ("Metric", "Task", "Method A", "Method B", "Mean A", "Mean B", "t", "p", "p < 0.05")
+def _p(value: float) -> str:
+    return "–" if value is None or not np.isfinite(value) else f"{value:.3g}"
+
+
+def tests_table(tests: pl.DataFrame, slug: str, caption: str, family: str, tasks: Sequence[str], alpha: float = 0.05) -> Table:
+    """The tests between methods (:func:`pipeline.stats.pairwise_tests`), raw and Holm-corrected p beside each other.
+
+    ``family`` names the evaluation the tests belong to (e.g. "closed-loop"); Holm's families
+    are that evaluation's tests of one metric, and the note says so with their sizes.
+    """
+    header = ("Metric", "Task", "Method A", "Method B", "n A", "n B", "Mean A", "Mean B", "Welch t", "Welch p",
+              "Welch p (Holm)", "Pairs", "Paired t", "Paired p", "Paired p (Holm)", "Wilcoxon W", "Wilcoxon p",
+              "Wilcoxon p (Holm)", f"Holm-corrected Welch p < {alpha:g}")
     body = tuple(
-        (r["metric"], r["task"], r["method_a"], r["method_b"], _f(r["mean_a"], 3), _f(r["mean_b"], 3),
-         _f(r["t"], 2), "–" if not np.isfinite(r["p"]) else f"{r['p']:.3g}", "yes" if r["significant"] else "no")
+        (r["metric"], r["task"], r["method_a"], r["method_b"], str(r["n_a"]), str(r["n_b"]), _f(r["mean_a"], 3),
+         _f(r["mean_b"], 3), _f(r["t"], 2), _p(r["p"]), _p(r["p_holm"]), str(r["n_pairs"]), _f(r["t_paired"], 2),
+         _p(r["p_paired"]), _p(r["p_paired_holm"]), _f(r["w"], 1), _p(r["p_wilcoxon"]), _p(r["p_wilcoxon_holm"]),
+         "yes" if r["significant"] else "no")
         for r in tests.iter_rows(named=True))
-    return Table(None, slug, caption, header, body, ("Welch's t-test (unequal variances), two-sided, scipy.stats.ttest_ind.",))
+    families = []
+    for metric in tests["metric"].unique(maintain_order=True).to_list():
+        sub = tests.filter(pl.col("metric") == metric)
+        n_pairs_of_methods = sub.filter(pl.col("task") == sub["task"][0]).height
+        n_groups = sub["task"].n_unique()
+        finite = {name: int(np.isfinite(sub[col].to_numpy()).sum()) for name, col in
+                  (("Welch", "p"), ("paired t", "p_paired"), ("Wilcoxon", "p_wilcoxon"))}
+        families.append(f"{metric}: {sub.height} tests ({n_pairs_of_methods} pairs × {n_groups} groups: "
+                        f"{', '.join(sub['task'].unique(maintain_order=True).to_list())}), of which with a p-value "
+                        + ", ".join(f"{name} {k}" for name, k in finite.items()))
+    notes = (
+        "n A, n B: trials of each method; Pairs: trial ids present for both (the same simulated person facing both methods).",
+        "Welch's t-test (unequal variances, scipy.stats.ttest_ind), paired t-test (scipy.stats.ttest_rel) and Wilcoxon "
+        "signed-rank test (scipy.stats.wilcoxon, zero differences dropped), all two-sided; '–' where a test is undefined "
+        "(fewer than 2 values or pairs, or no variance and no difference).",
+        f"Holm's correction per family, each test on its own; a family is the {family} tests of one metric — "
+        + "; ".join(families) + f". The last column and the figures' stars use the Holm-corrected Welch p (α = {alpha:g}).",
+        _pooled_note(tasks) + " Its tests share trials with the per-task ones.",
+    )
+    return Table(None, slug, caption, header, body, notes)
 
 
 def latency_table(latencies: pl.DataFrame, hold_s: float = 0.2) -> Table:

@@ -188,21 +188,27 @@ def run_replay(frames_paths, output: str | Path, recognizers: list[Recognizer]) 
 
 def run_evaluate(predictions_paths, frames_paths, out_metrics: str | Path, out_latencies: str | Path,
                  out_tests: str | Path, hold_s: float = 0.2, alpha: float = 0.05, group: str = "task") -> pl.DataFrame:
-    """Per-trial metrics, latencies and Welch tests (accuracy and switches) of predictions files."""
+    """Per-trial metrics, intent changes with latencies, and tests between methods of predictions files.
+
+    The tests (:func:`pipeline.stats.pairwise_tests`: Welch, paired t, Wilcoxon; accuracy and
+    switches) run with Holm's correction within each metric's family of these files (e.g. the
+    closed loop's 24 accuracy tests: 6 pairs × 3 tasks + Overall).
+    """
     from .fileio import write_parquet
     from .recognizers import METHODS
-    from .stats import pairwise_welch
+    from .stats import pairwise_tests
 
     predictions = pl.concat([read_parquet(p, ("method", "trial_id", "tick", "predicted", "truth"))[0]
                              for p in predictions_paths])
     frames = read_frames(frames_paths)
     metrics, latencies = trial_metrics_table(predictions, frames, hold_s)
     methods = [m for m in METHODS if m in set(metrics["method"])]
-    tests = pl.concat([pairwise_welch(metrics, value, methods, group, alpha) for value in ("accuracy", "n_switches")])
-    meta = {"hold_s": hold_s, "alpha": alpha, "predictions": [Path(p).as_posix() for p in predictions_paths]}
+    tests = pl.concat([pairwise_tests(metrics, value, methods, group, alpha) for value in ("accuracy", "n_switches")])
+    meta = {"hold_s": hold_s, "alpha": alpha, "correction": "holm per metric",
+            "predictions": [Path(p).as_posix() for p in predictions_paths]}
     write_parquet(metrics, out_metrics, {"contract": "trial_metrics", **meta})
     write_parquet(latencies, out_latencies, {"contract": "latencies", **meta})
-    write_parquet(tests, out_tests, {"contract": "welch_tests", **meta})
+    write_parquet(tests, out_tests, {"contract": "method_tests", **meta})
     return metrics
 
 
@@ -225,8 +231,9 @@ def measured_speeds(frames: pl.DataFrame) -> pl.DataFrame:
 
 def run_tables(out_dir: str | Path, closed_metrics: str | Path, closed_latencies: str | Path, closed_tests: str | Path,
                fixed_metrics: str | Path, fixed_tests: str | Path, speed_frames) -> list[Path]:
-    """Tables 5–7, 9–11, 13–24, the p-values and the detection latencies."""
+    """Tables 5–7, 9–11, 13–24, the tests between methods and the detection latencies."""
     from . import eval_tables as et
+    from .catalog import TASKS
 
     closed = read_parquet(closed_metrics)[0]
     fixed = read_parquet(fixed_metrics)[0]
@@ -241,10 +248,16 @@ def run_tables(out_dir: str | Path, closed_metrics: str | Path, closed_latencies
                                    labels={"ROTATION": "Fast rotation", "TRANSLATION": "Slow translation"}, notes=fast_slow_note))
     tables.append(et.fast_slow_trials_table(fixed, "ROTATION"))
     tables.append(et.fast_slow_trials_table(fixed, "TRANSLATION"))
-    tables.append(et.welch_table(read_parquet(closed_tests)[0], "welch_tests",
-                                 "Welch's t-tests between methods: accuracy and number of switches, per task and overall"))
-    tables.append(et.welch_table(read_parquet(fixed_tests)[0], "welch_tests_fast_slow",
-                                 "Welch's t-tests between methods in fast rotation and slow translation"))
+    closed_tests_frame, closed_meta = read_parquet(closed_tests)
+    fixed_tests_frame, fixed_meta = read_parquet(fixed_tests)
+    tables.append(et.tests_table(closed_tests_frame, "welch_tests",
+                                 "Tests between methods (Welch, paired t, Wilcoxon; Holm-corrected): accuracy and number of "
+                                 "switches, per task and overall", "closed-loop", TASKS,
+                                 float(closed_meta.get("alpha", 0.05))))
+    tables.append(et.tests_table(fixed_tests_frame, "welch_tests_fast_slow",
+                                 "Tests between methods in fast rotation and slow translation (Welch, paired t, Wilcoxon; "
+                                 "Holm-corrected)", "fast rotation / slow translation", ("ROTATION", "TRANSLATION"),
+                                 float(fixed_meta.get("alpha", 0.05))))
     latencies, latency_meta = read_parquet(closed_latencies)
     tables.append(et.latency_table(latencies, float(latency_meta.get("hold_s", 0.2))))
     return et.write_all(tables, out_dir)

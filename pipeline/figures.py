@@ -46,7 +46,7 @@ from .errors import PipelineError
 from .fileio import atomic_path, read_parquet
 from .metrics import TICK_S, trial_metrics
 from .select import THESIS_GRID_TABLES, GridTableSpec, format_percent, read_cell
-from .stats import OVERALL, pairwise_welch
+from .stats import OVERALL, pairwise_tests
 
 log = logging.getLogger(__name__)
 
@@ -323,7 +323,7 @@ def figure_fast_slow(cases: Mapping[str, tuple[pl.DataFrame, pl.DataFrame, str]]
 
 
 def stars(p: float) -> str:
-    """``*`` p < 0.05, ``**`` p < 0.01, ``***`` p < 0.001 (two-sided Welch)."""
+    """``*`` p < 0.05, ``**`` p < 0.01, ``***`` p < 0.001 (the figures pass Holm-corrected Welch p)."""
     if not np.isfinite(p):
         return ""
     return "***" if p < 0.001 else "**" if p < 0.01 else "*" if p < 0.05 else ""
@@ -351,7 +351,7 @@ def figure_summary_bars(metrics: pl.DataFrame, value: str, welch: pl.DataFrame, 
                         groups: Sequence[tuple[str, str]], ylabel: str, title: str, scale: float = 1.0,
                         better: Literal["higher", "lower"] = "higher", brackets: Literal["all", "best"] = "all",
                         methods: Sequence[str] = METHODS, ylim: tuple[float, float] | None = None) -> Figure:
-    """Bars of mean ± sd (ddof = 1) per group and method, with Welch significance brackets.
+    """Bars of mean ± sd (ddof = 1) per group and method, with significance brackets (Holm-corrected Welch p).
 
     Parameters
     ----------
@@ -360,8 +360,9 @@ def figure_summary_bars(metrics: pl.DataFrame, value: str, welch: pl.DataFrame, 
     value : str
         Metric column, e.g. ``"accuracy"`` (0–1) or ``"n_switches"``.
     welch : polars.DataFrame
-        :func:`pipeline.stats.pairwise_welch` output for ``value`` (``task, method_a, method_b, p``);
-        ``task`` holds the group keys and ``"Overall"``.
+        :func:`pipeline.stats.pairwise_tests` output for ``value`` (``task, method_a, method_b``
+        and ``p_holm``, or ``p`` in files without it); ``task`` holds the group keys and
+        ``"Overall"``. Brackets and stars come from the Holm-corrected Welch p.
     groups : sequence of (key, label)
         Group keys in ``metrics["task"]`` (and :data:`pipeline.stats.OVERALL` for all trials) with
         the x-axis labels.
@@ -376,11 +377,12 @@ def figure_summary_bars(metrics: pl.DataFrame, value: str, welch: pl.DataFrame, 
     methods = [m for m in methods if m in set(metrics["method"].unique().to_list())]
     if not methods:
         raise ValueError("metrics has none of the methods")
+    p_column = "p_holm" if "p_holm" in welch.columns else "p"
     p_values: dict[tuple[str, str, str], float] = {}
     tests = welch.filter(pl.col("metric") == value) if "metric" in welch.columns else welch
     for row in tests.iter_rows(named=True):
-        p_values[(str(row["task"]), row["method_a"], row["method_b"])] = row["p"]
-        p_values[(str(row["task"]), row["method_b"], row["method_a"])] = row["p"]
+        p_values[(str(row["task"]), row["method_a"], row["method_b"])] = row[p_column]
+        p_values[(str(row["task"]), row["method_b"], row["method_a"])] = row[p_column]
 
     n_methods = len(methods)
     width = 0.8 / n_methods
@@ -443,7 +445,7 @@ def figure_summary_bars(metrics: pl.DataFrame, value: str, welch: pl.DataFrame, 
     ax.axhline(0.0, color="black", linewidth=0.8)
     handles, labels = ax.get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside right upper", title="method", frameon=False)
-    fig.supxlabel("bars: mean ± sd over trials; brackets: Welch's t-test, * p < 0.05, ** p < 0.01, "
+    fig.supxlabel("bars: mean ± sd over trials; brackets: Welch's t-test, Holm-corrected per metric, * p < 0.05, ** p < 0.01, "
                   "*** p < 0.001" + (" (pairs with the best method)" if brackets == "best" else ""),
                   fontsize=7.5, color="#444444", x=0.99, horizontalalignment="right")
     ax.set_title(title, loc="left")
@@ -708,7 +710,7 @@ def run_figures(
         The fixed-mode fast-rotation and slow-translation trials, replayed by every method
         (Fig. 32): ``processed/sim/<campaign>/frames.parquet``, ``processed/eval/fixed/<campaign>.parquet``.
     welch : Path, optional
-        :func:`pipeline.stats.pairwise_welch` of the self-selected trials (``metric`` accuracy and
+        :func:`pipeline.stats.pairwise_tests` of the self-selected trials (``metric`` accuracy and
         n_switches); computed from ``metrics`` when not given.
     welch_fast_slow : Path, optional
         The same for the fast/slow trials (accuracy); computed from ``metrics`` when not given.
@@ -775,13 +777,13 @@ def run_figures(
     if welch is not None:
         welch_self = _read_all([welch], "welch", ("metric", "task", "method_a", "method_b", "p"))
     else:
-        welch_self = pl.concat([pairwise_welch(self_selected, value, methods) for value in ("accuracy", "n_switches")])
+        welch_self = pl.concat([pairwise_tests(self_selected, value, methods) for value in ("accuracy", "n_switches")])
     if self_selected.height:
         emit(figure_switches(self_selected, welch_self), FIGURE_STEMS["switches"])
         emit(figure_accuracy(self_selected, welch_self), FIGURE_STEMS["accuracy"])
     if fast_slow.height:
         welch_fs = (_read_all([welch_fast_slow], "welch_fast_slow", ("task", "method_a", "method_b", "p"))
-                    if welch_fast_slow is not None else pairwise_welch(fast_slow, "accuracy", methods))
+                    if welch_fast_slow is not None else pairwise_tests(fast_slow, "accuracy", methods))
         emit(figure_fast_slow_accuracy(fast_slow, welch_fs), FIGURE_STEMS["fast_slow_accuracy"])
     else:
         log.warning("%s not drawn: no fast-rotation or slow-translation trials in the metrics", FIGURE_STEMS["fast_slow_accuracy"])

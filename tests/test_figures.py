@@ -14,7 +14,7 @@ from pipeline import figures
 from pipeline.errors import PipelineError
 from pipeline.fileio import write_parquet
 from pipeline.select import CELL_FORMAT, THESIS_GRID_TABLES, format_percent
-from pipeline.stats import pairwise_welch
+from pipeline.stats import pairwise_tests
 
 TICK_S = 0.04
 INTENT_DTYPE = pl.Enum(["rotation", "translation", "rest", "unknown"])
@@ -181,17 +181,29 @@ def test_fast_slow_figure_stacks_one_row_per_method(evaluation):
 def test_bar_brackets_only_for_significant_pairs():
     metrics = pl.DataFrame({
         "method": ["2HMMs_OnlyImp"] * 4 + ["SwitchFunc"] * 4 + ["4HMMs"] * 4,
-        "task": ["ROTATION"] * 12,
+        "task": ["ROTATION"] * 12, "trial_id": [f"r{k}" for k in range(4)] * 3,
         "accuracy": [0.5, 0.55, 0.6, 0.52, 0.95, 0.97, 0.96, 0.98, 0.52, 0.58, 0.55, 0.6],
         "n_switches": [1] * 12,
     })
-    welch = pairwise_welch(metrics, "accuracy", ["2HMMs_OnlyImp", "4HMMs", "SwitchFunc"])
+    welch = pairwise_tests(metrics, "accuracy", ["2HMMs_OnlyImp", "4HMMs", "SwitchFunc"])
     significant = welch.filter(pl.col("significant") & (pl.col("task") == "ROTATION")).height
     assert significant == 2  # SwitchFunc against each of the others
     fig = figures.figure_summary_bars(metrics, "accuracy", welch, groups=[("ROTATION", "ROTATION")],
                                       ylabel="accuracy (%)", title="t", scale=100)
     marks = [t.get_text() for t in fig.axes[0].texts]
     assert len(marks) == significant and all(set(mark) == {"*"} for mark in marks)
+
+
+def test_bar_stars_come_from_the_holm_corrected_p():
+    metrics = pl.DataFrame({"method": ["4HMMs"] * 2 + ["SwitchFunc"] * 2, "task": ["ROTATION"] * 4,
+                            "trial_id": ["r0", "r1"] * 2, "accuracy": [0.5, 0.6, 0.9, 0.95]})
+    welch = pl.DataFrame({"metric": ["accuracy"], "task": ["ROTATION"], "method_a": ["4HMMs"], "method_b": ["SwitchFunc"],
+                          "p": [0.004], "p_holm": [0.2]})
+    fig = figures.figure_summary_bars(metrics, "accuracy", welch, groups=[("ROTATION", "ROTATION")], ylabel="a", title="t")
+    assert [t.get_text() for t in fig.axes[0].texts] == []  # raw p = 0.004 would have given "**"
+    fig = figures.figure_summary_bars(metrics, "accuracy", welch.with_columns(pl.lit(0.004).alias("p_holm")),
+                                      groups=[("ROTATION", "ROTATION")], ylabel="a", title="t")
+    assert [t.get_text() for t in fig.axes[0].texts] == ["**"]
 
 
 def test_bracket_levels_do_not_overlap():

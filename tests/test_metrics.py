@@ -8,7 +8,7 @@ import pytest
 from scipy import stats
 
 from pipeline.metrics import change_latencies, count_switches, detection_latencies, trial_ending, trial_metrics
-from pipeline.stats import pairwise_welch, summarize, welch
+from pipeline.stats import pairwise_tests, summarize, welch
 
 R, T, S = "rotation", "translation", "rest"
 
@@ -111,7 +111,8 @@ def test_pairwise_and_summary_tables():
     summary = summarize(metrics, "accuracy")
     overall_a = summary.filter((pl.col("method") == "A") & (pl.col("task") == "Overall"))
     assert overall_a["mean"][0] == pytest.approx(0.75) and overall_a["sd"][0] == pytest.approx(np.std([0.9, 0.8, 0.7, 0.6], ddof=1))
-    tests = pairwise_welch(metrics, "accuracy", ["A", "B"])
+    metrics = metrics.with_columns(pl.Series("trial_id", ["r1", "r2", "t1", "t2"] * 2))
+    tests = pairwise_tests(metrics, "accuracy", ["A", "B"])
     assert tests.height == 3 and set(tests["task"]) == {"ROTATION", "TRANSLATION", "Overall"}
     overall = tests.filter(pl.col("task") == "Overall")
     assert overall["p"][0] == pytest.approx(stats.ttest_ind([0.9, 0.8, 0.7, 0.6], [0.5, 0.4, 0.3, 0.35], equal_var=False).pvalue)
