@@ -28,10 +28,11 @@ How it differs from the 2016 program, which used Jahmm (``KMeansLearner`` then
 
 In both, a transition (or first state) that the labels never show is counted as exactly 0, and
 Baum–Welch never revives a zero probability (its expected count is proportional to it). A
-many-state model therefore keeps most of A at exactly zero (or underflowing towards it): the
-selected 7-state models of the default run have 26–27 of 49 transitions exactly 0 and 29–31
-below 1e-10. :func:`pipeline.select.train_cell` records both counts per model, and those of π,
-in each ``cell.json``.
+many-state model therefore keeps much of A at exactly zero (or underflowing towards it): the
+7-state 2HMMs_RotTra models of the default run have 22–28 of their 49 transitions exactly 0
+and 25–29 below 1e-10 (26–27 and 29–31 before the grids were balanced per intent).
+:func:`pipeline.select.train_cell` records both counts per model, and those of π, in each
+``cell.json`` (``intents.<intent>.transmat_zeros``, ``transmat_negligible``, ``startprob_…``).
 
 Two backends run the same EM (``HmmTrainingConfig.backend``): ``"hmmlearn"`` wraps hmmlearn's
 ``GaussianHMM.fit``; ``"batched"`` (the default) is :mod:`pipeline.baum_welch`, the same
