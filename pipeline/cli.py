@@ -319,7 +319,8 @@ def _evaluate_args(p):
     p.add_argument("--alpha", type=float, default=0.05)
 
 
-@verb("evaluate", "per-trial metrics, detection latencies and Welch t-tests of predictions", _evaluate_args)
+@verb("evaluate", "per-trial metrics (with how each trial ended), intent changes with detection latencies, and tests "
+      "between methods on the completed trials (Welch, paired t, Wilcoxon; Holm per metric)", _evaluate_args)
 def _evaluate(args):
     from .evaluate import run_evaluate
 
@@ -334,7 +335,7 @@ def _eval_tables_args(p):
     p.add_argument("--speed-frames", nargs="+", required=True, help="frames of the trials whose speeds Table 21 reports")
 
 
-@verb("eval-tables", "write Tables 5–7, 9–11, 13–24, p-values and latencies", _eval_tables_args)
+@verb("eval-tables", "write Tables 5–7, 9–11, 13–24, the tests between methods and latencies", _eval_tables_args)
 def _eval_tables(args):
     from .evaluate import run_tables
 

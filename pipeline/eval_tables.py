@@ -1,4 +1,10 @@
-"""Thesis-style result tables (Tables 5–7, 9–11, 13–24), rounded as the thesis rounds."""
+"""Thesis-style result tables (Tables 5–7, 9–11, 13–24), rounded as the thesis rounds.
+
+Every table built from per-trial metrics says how the trials ended: a trial is ``completed`` or
+``abandoned`` (the simulated person gave up; :func:`pipeline.metrics.trial_ending`). Per-trial
+tables show it as a row; summary tables count completions and report means and deviations over
+the completed trials, with the all-trials values beside them.
+"""
 
 from __future__ import annotations
 
@@ -9,102 +15,164 @@ import numpy as np
 import polars as pl
 
 from .catalog import METHOD_ORDER, PER_TRIAL_TABLES, TASKS
-from .stats import OVERALL, summarize
+from .stats import OVERALL, completed_only, summarize
 from .tables import Table, table_stem, write_table
 
 SIM_NOTE = "Simulated closed-loop trials (MuJoCo testbed), the recognizer deciding the robot's mode at 25 Hz."
 RUN_NOTE = ("Run: from intent onset (the first tick whose protocol intent is not rest: when the person's planned motion "
             "starts, not when the board starts moving, which usually follows) to the last such tick, both included; an "
             "abandoned trial's run ends where the person gave up (the intent turns to rest there).")
+ENDED_NOTE = ("Ended: completed, or abandoned (the simulated person gave up after making no progress; "
+              "'abandoned at' gives the trial clock, s since the recording's first tick, when the intent turned to rest).")
 
 
 def _f(value: float, decimals: int = 2) -> str:
     return "–" if value is None or not np.isfinite(value) else f"{value:.{decimals}f}"
 
 
+def _n_completed(rows: pl.DataFrame) -> int:
+    return completed_only(rows).height
+
+
+def _ended_cell(row: dict) -> str:
+    if row.get("ended", "completed") == "completed":
+        return "completed"
+    at = row.get("abandoned_at_s")
+    return f"abandoned at {at:.2f} s" if at is not None and np.isfinite(at) else "abandoned"
+
+
 def _pooled_note(tasks: Sequence[str]) -> str:
     return f"Overall pools the trials of the {len(tasks)} tasks ({', '.join(tasks)}), so it is not a further independent task."
 
 
-def per_trial_table(metrics: pl.DataFrame, method: str, task: str) -> Table:
-    """Tables 5–7, 9–11, 13–18: one column per trial, then the average."""
+def per_trial_table(metrics: pl.DataFrame, method: str, task: str, extra_notes: Sequence[str] = ()) -> Table:
+    """Tables 5–7, 9–11, 13–18: one column per trial, then the average over all trials and over the completed ones.
+
+    Rows: switches, run time, error duration, accuracy, and how each trial ended (``ended``,
+    ``abandoned_at_s`` of :func:`pipeline.evaluate.trial_metrics_table`; without those columns
+    every trial counts as completed).
+    """
     rows = metrics.filter((pl.col("method") == method) & (pl.col("task") == task)).sort("trial_id")
+    done = completed_only(rows)
     n = rows.height
-    header = ("Evaluation\\Trial", *[str(i + 1) for i in range(n)], "Avg.")
+    header = ("Evaluation\\Trial", *[str(i + 1) for i in range(n)], "Avg.", "Avg. completed")
 
-    def line(label, values, decimals, avg_decimals=None):
-        values = list(values)
-        return (label, *[_f(v, decimals) for v in values], _f(float(np.mean(values)) if values else np.nan, avg_decimals or decimals))
+    def line(label, column, scale, decimals, avg_decimals=None):
+        values = [v * scale for v in rows[column].to_list()]
+        completed = [v * scale for v in done[column].to_list()]
+        avg = avg_decimals or decimals
+        return (label, *[_f(v, decimals) for v in values], _f(float(np.mean(values)) if values else np.nan, avg),
+                _f(float(np.mean(completed)) if completed else np.nan, avg))
 
+    ended = tuple(_ended_cell(r) for r in rows.iter_rows(named=True))
     body = (
-        line("No. of switching", rows["n_switches"], 0, 2),
-        line("Run time (second)", rows["run_time_s"], 2),
-        line("Duration of Prediction Error (second)", rows["error_s"], 2),
-        line("Accuracy (%)", rows["accuracy"] * 100, 1),
+        line("No. of switching", "n_switches", 1, 0, 2),
+        line("Run time (second)", "run_time_s", 1, 2),
+        line("Duration of Prediction Error (second)", "error_s", 1, 2),
+        line("Accuracy (%)", "accuracy", 100, 1),
+        ("Ended", *ended, f"{done.height}/{n} completed", ""),
     )
     number = PER_TRIAL_TABLES[(method, task)]
     trials = ", ".join(rows["trial_id"].to_list())
-    return Table(number, f"{task.lower()}_{method.lower()}", f"Results task {task} using {method}", header, body,
-                 (SIM_NOTE, f"Trials: {trials}."))
+    notes = (SIM_NOTE, RUN_NOTE, ENDED_NOTE,
+             f"Avg.: mean over all {n} trials; Avg. completed: over the {done.height} completed.",
+             *extra_notes, f"Trials: {trials}.")
+    return Table(number, f"{task.lower()}_{method.lower()}", f"Results task {task} using {method}", header, body, notes)
 
 
 def summary_table(metrics: pl.DataFrame, value: str, number: int, slug: str, caption: str, scale: float, decimals: int,
                   tasks=TASKS, group: str = "task", labels: dict[str, str] | None = None, notes=(SIM_NOTE,)) -> Table:
-    """Tables 19, 20, 22: mean and deviation per method, per task and overall."""
-    summary = summarize(metrics, value, group)
+    """Tables 19, 20, 22: per method and task (and overall) the completed trials, mean and deviation
+    (sample SD) of ``value`` over them, and mean and deviation over all trials beside them.
+
+    A group with no completed trial shows "–" for its mean and deviation (no value to rank).
+    """
+    done = summarize(completed_only(metrics), value, group)
+    every = summarize(metrics, value, group)
     labels = labels or {}
     header = ["Methods"]
     for task in (*tasks, OVERALL):
-        header += [f"{labels.get(task, task)} mean", f"{labels.get(task, task)} deviation"]
+        label = labels.get(task, task)
+        header += [f"{label} completed", f"{label} mean", f"{label} deviation", f"{label} mean (all trials)",
+                   f"{label} deviation (all trials)"]
+
+    def cell(summary, method, task):
+        """(n, mean, sd) of one method and group, scaled; (0, NaN, NaN) when it has no rows."""
+        found = summary.filter((pl.col("method") == method) & (pl.col(group) == task))
+        if not found.height:
+            return 0, np.nan, np.nan
+        mean, sd = found["mean"][0], found["sd"][0]
+        return (int(found["n"][0]), np.nan if mean is None else mean * scale, np.nan if sd is None else sd * scale)
+
     body = []
     for method in METHOD_ORDER:
         row = [method]
         for task in (*tasks, OVERALL):
-            cell = summary.filter((pl.col("method") == method) & (pl.col(group) == task))
-            mean = cell["mean"][0] * scale if cell.height else np.nan
-            sd = cell["sd"][0] * scale if cell.height else np.nan
-            row += [_f(mean, decimals), _f(sd, decimals)]
+            n_done, mean, sd = cell(done, method, task)
+            n_all, mean_all, sd_all = cell(every, method, task)
+            row += [f"{n_done}/{n_all}", _f(mean, decimals), _f(sd, decimals), _f(mean_all, decimals), _f(sd_all, decimals)]
         body.append(tuple(row))
-    return Table(number, slug, caption, tuple(header), tuple(body), tuple(notes))
+    how = ("Completed: trials completed / all trials. Mean and deviation (sample SD) over the completed trials; "
+           "'(all trials)' also counts the abandoned ones, whose run was cut short when the person gave up.")
+    return Table(number, slug, caption, tuple(header), tuple(body), (*notes, how, RUN_NOTE, _pooled_note(tasks)))
 
 
 def speeds_table(speeds: pl.DataFrame) -> Table:
-    """Table 21: measured speeds, self-selected vs fast rotation / slow translation.
+    """Table 21: measured speeds, self-selected vs fast rotation / slow translation, with n.
 
-    ``speeds``: ``setting`` (self_selected/fast/slow), ``task``, ``speed`` (rad/s or m/s).
+    ``speeds`` (:func:`pipeline.evaluate.measured_speeds`): one row per run with ``setting``
+    (self_selected/fast/slow), ``task``, ``speed`` (rad/s or m/s) and ``ended``.
     """
     def cell(task, setting, scale):
         values = speeds.filter((pl.col("task") == task) & (pl.col("setting") == setting))["speed"].to_numpy() * scale
         if len(values) < 2:
-            return ("x", "x")
-        return (_f(values.mean()), _f(values.std(ddof=1)))
+            return ("x", "x", str(len(values)) if len(values) else "x")
+        return (_f(values.mean()), _f(values.std(ddof=1)), str(len(values)))
 
     body = (
-        ("Rotation (rad/s)", *cell("ROTATION", "self_selected", 1), *cell("ROTATION", "fast", 1), "x", "x"),
-        ("Translation (cm/s)", *cell("TRANSLATION", "self_selected", 100), "x", "x", *cell("TRANSLATION", "slow", 100)),
+        ("Rotation (rad/s)", *cell("ROTATION", "self_selected", 1), *cell("ROTATION", "fast", 1), "x", "x", "x"),
+        ("Translation (cm/s)", *cell("TRANSLATION", "self_selected", 100), "x", "x", "x", *cell("TRANSLATION", "slow", 100)),
     )
-    header = ("Tasks", "Self-selected mean", "Self-selected deviation", "Fast rotation mean", "Fast rotation deviation",
-              "Slow translation mean", "Slow translation deviation")
-    notes = ("Measured from the simulated trials: |Δyaw| or grip displacement over the run (motion onset to rest) / run time. "
-             "Self-selected: closed-loop ROTATION and TRANSLATION trials of all methods; fast/slow: robot held in the matching mode.",)
+    header = ("Tasks", "Self-selected mean", "Self-selected deviation", "Self-selected n", "Fast rotation mean",
+              "Fast rotation deviation", "Fast rotation n", "Slow translation mean", "Slow translation deviation",
+              "Slow translation n")
+
+    def abandoned(task, setting):
+        sub = speeds.filter((pl.col("task") == task) & (pl.col("setting") == setting))
+        return sub.filter(pl.col("ended") != "completed").height if "ended" in sub.columns else 0
+
+    counts = ", ".join(f"{task.lower()} {label}: {abandoned(task, setting)}"
+                       for task, setting, label in (("ROTATION", "self_selected", "self-selected"),
+                                                    ("TRANSLATION", "self_selected", "self-selected"),
+                                                    ("ROTATION", "fast", "fast"), ("TRANSLATION", "slow", "slow")))
+    notes = ("Measured from the simulated trials, one speed per run: |Δyaw| or the grip's displacement between the run's "
+             "first and last tick (intent onset to the last non-rest tick) / run time. n counts runs: self-selected = the "
+             "closed-loop ROTATION and TRANSLATION trials run once by each method (a trial run by four methods is four runs); "
+             "fast/slow = the fixed-mode trials (robot held in the matching mode), one run each.",
+             f"Every run is included, abandoned ones too (abandoned runs — {counts}).")
     return Table(21, "speeds", "Self-selected speeds and fast rotation/ slow translation speed", header, body, notes)
 
 
-def fast_slow_trials_table(metrics: pl.DataFrame, task: str) -> Table:
-    """Tables 23 and 24: run time and each method's error duration per trial."""
+def fast_slow_trials_table(metrics: pl.DataFrame, task: str, extra_notes: Sequence[str] = ()) -> Table:
+    """Tables 23 and 24: run time, how each trial ended, and each method's error duration per trial.
+
+    The methods replay one recording per trial, so the run and its ending are the same for all.
+    """
     number, caption = (23, "Results when fast rotation is required") if task == "ROTATION" else (24, "Results when slow translation is required")
     subset = metrics.filter(pl.col("task") == task)
     trial_ids = sorted(subset["trial_id"].unique().to_list())
     header = ("Evaluation\\Trial", *[str(i + 1) for i in range(len(trial_ids))], "Avg.")
-    run = subset.filter(pl.col("method") == METHOD_ORDER[0]).sort("trial_id")["run_time_s"].to_list()
-    body = [("Run time (second)", *[_f(v) for v in run], _f(float(np.mean(run)) if run else np.nan))]
+    first = subset.filter(pl.col("method") == METHOD_ORDER[0]).sort("trial_id")
+    run = first["run_time_s"].to_list()
+    body = [("Run time (second)", *[_f(v) for v in run], _f(float(np.mean(run)) if run else np.nan)),
+            ("Ended", *[_ended_cell(r) for r in first.iter_rows(named=True)], f"{_n_completed(first)}/{first.height} completed")]
     for method in METHOD_ORDER:
         errors = subset.filter(pl.col("method") == method).sort("trial_id")["error_s"].to_list()
         body.append((f"Duration of Prediction Error (second): {method}", *[_f(v) for v in errors],
                      _f(float(np.mean(errors)) if errors else np.nan)))
     slug = "fast_rotation" if task == "ROTATION" else "slow_translation"
     note = ("The same simulated trials (robot held in the matching mode) replayed offline through all four methods.",
-            f"Trials: {', '.join(trial_ids)}.")
+            RUN_NOTE, ENDED_NOTE, "Avg.: mean over all trials.", *extra_notes, f"Trials: {', '.join(trial_ids)}.")
     return Table(number, slug, caption, header, tuple(body), note)
 
 
@@ -138,7 +206,8 @@ def tests_table(tests: pl.DataFrame, slug: str, caption: str, family: str, tasks
                         f"{', '.join(sub['task'].unique(maintain_order=True).to_list())}), of which with a p-value "
                         + ", ".join(f"{name} {k}" for name, k in finite.items()))
     notes = (
-        "n A, n B: trials of each method; Pairs: trial ids present for both (the same simulated person facing both methods).",
+        "Tests on the completed trials only (n A, n B: completed trials of each method; Pairs: trial ids completed by both, "
+        "the same simulated person facing both methods).",
         "Welch's t-test (unequal variances, scipy.stats.ttest_ind), paired t-test (scipy.stats.ttest_rel) and Wilcoxon "
         "signed-rank test (scipy.stats.wilcoxon, zero differences dropped), all two-sided; '–' where a test is undefined "
         "(fewer than 2 values or pairs, or no variance and no difference).",

@@ -7,8 +7,10 @@
   sample exactly as the ingest does (offsets, Ty correction from joint 7, frame), so the
   decisions in the loop equal a batch replay of the ingested trial (checked in the workflow:
   the ``recorded`` column of a closed-loop replay agrees 100 %).
-- ``trial_metrics_table`` / ``latency_table``: the per-trial metrics and detection latencies of
-  predictions, with the trial's task and speed from the frames.
+- ``trial_metrics_table``: the per-trial metrics and detection latencies of predictions, with
+  the trial's task, speed and how it ended (completed / abandoned) from the frames.
+- ``run_evaluate``: those, and the tests between methods on the completed trials.
+- ``measured_speeds``: Table 21's speeds, one per run (method × trial).
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from .config import AXES, FRAME_SIGNS, DatasetConfig
 from .errors import ConfigError, PipelineError
 from .fileio import atomic_path, read_parquet
 from .ingest import calibrate
-from .metrics import trial_metrics
+from .metrics import trial_ending, trial_metrics
 from .model_file import read_model
 from .recognizers import FourHMMs, Recognizer, SwitchFunc, SwitchFuncParams, TwoHMMs
 
@@ -111,31 +113,87 @@ class RecognizerHook:
         return self.recognizer.step(sample).decided
 
 
-def _trial_info(frames: pl.DataFrame) -> pl.DataFrame:
-    columns = [c for c in ("task", "speed") if c in frames.columns]
-    return frames.group_by("trial_id", maintain_order=True).agg(*[pl.col(c).first() for c in columns])
+RECOGNIZER_COLUMN = "meta_recognizer"  # who decided the robot's mode in a simulated recording
+END_REASON_COLUMN = "meta_end_reason"  # the simulator's end reason per attempt (path_done / patience)
+
+
+def recording_keys(frames: pl.DataFrame) -> list[str]:
+    """Columns that tell one recording from another: ``trial_id``, and the recording's recognizer when
+    known (closed-loop runs of different methods share trial ids)."""
+    return ["trial_id"] + ([RECOGNIZER_COLUMN] if RECOGNIZER_COLUMN in frames.columns else [])
+
+
+def _trial_info(frames: pl.DataFrame) -> dict[str, list[dict]]:
+    """trial_id → one dict per recording of it: ``recognizer, task, speed, end_reason`` (None where absent)."""
+    keys = recording_keys(frames)
+    columns = [c for c in ("task", "speed", END_REASON_COLUMN) if c in frames.columns]
+    grouped = frames.group_by(keys, maintain_order=True).agg(*[pl.col(c).cast(pl.String).first() for c in columns])
+    info: dict[str, list[dict]] = {}
+    for row in grouped.iter_rows(named=True):
+        info.setdefault(row["trial_id"], []).append({"recognizer": row.get(RECOGNIZER_COLUMN), "task": row.get("task"),
+                                                     "speed": row.get("speed"), "end_reason": row.get(END_REASON_COLUMN)})
+    return info
+
+
+def _recording_of(info: dict[str, list[dict]], method: str, trial_id: str) -> dict:
+    """The recording a method's predictions of a trial were made on: the trial's only recording, or,
+    when several share the trial id (closed loop), the one whose recognizer is ``method``."""
+    candidates = info.get(trial_id, [])
+    if len(candidates) <= 1:
+        return candidates[0] if candidates else {}
+    mine = [c for c in candidates if c["recognizer"] == method]
+    if len(mine) != 1:
+        raise PipelineError("frames", "trial_id", f"expected one recording of trial {trial_id!r} by {method!r} "
+                            f"among {len(candidates)} with that id, got {len(mine)}")
+    return mine[0]
 
 
 def trial_metrics_table(predictions: pl.DataFrame, frames: pl.DataFrame, hold_s: float = 0.2) -> tuple[pl.DataFrame, pl.DataFrame]:
-    """Per (method, trial): ``method, task, speed, trial_id, n_switches, run_time_s, error_s, accuracy``;
-    and every intent change of the run ``method, task, trial_id, change, intent, change_needed, latency_s``
-    (``change_needed`` False where the decision in force already matched the new intent: latency NaN
-    then; see :mod:`pipeline.metrics`)."""
-    info = {row["trial_id"]: row for row in _trial_info(frames).iter_rows(named=True)}
+    """Per-trial metrics and every intent change of predictions against their trials' frames.
+
+    Parameters
+    ----------
+    predictions : polars.DataFrame
+        The predictions contract (``method, trial_id, tick, t_s, predicted, truth``).
+    frames : polars.DataFrame
+        Frames of the recordings the predictions were made on (task, speed, and the simulator's
+        ``meta_end_reason`` / ``meta_recognizer`` where present; a trial without an end reason,
+        e.g. real data, counts as completed).
+
+    Returns
+    -------
+    metrics : polars.DataFrame
+        Per (method, trial): ``method, task, speed, trial_id, n_switches, run_time_s, error_s,
+        accuracy, ended, abandoned_at_s`` — ``ended`` is ``completed`` or ``abandoned`` (the
+        person gave up), ``abandoned_at_s`` the trial clock (s) when the intent then turned to
+        rest, NaN when completed (:func:`pipeline.metrics.trial_ending`).
+    changes : polars.DataFrame
+        ``method, task, trial_id, change, intent, change_needed, latency_s``: every intent change
+        of the run (``change`` numbers them from 0 = onset); ``change_needed`` False where the
+        decision in force already matched the new intent (latency NaN then; see
+        :mod:`pipeline.metrics`).
+    """
+    info = _trial_info(frames)
     rows, latencies = [], []
     for (method, trial_id), group in predictions.sort("method", "trial_id", "tick").group_by(["method", "trial_id"], maintain_order=True):
         decided = group["predicted"].to_numpy()
         intent = group["truth"].to_numpy()
         m = trial_metrics(decided, intent, hold_s)
-        meta = info.get(trial_id, {})
-        rows.append({"method": method, "task": meta.get("task", ""), "speed": meta.get("speed", ""), "trial_id": trial_id,
-                     "n_switches": m.n_switches, "run_time_s": m.run_time_s, "error_s": m.error_s, "accuracy": m.accuracy})
+        meta = _recording_of(info, method, trial_id)
+        ended, abandoned_at = trial_ending(meta.get("end_reason"), intent, group["t_s"].to_numpy())
+        task = meta.get("task") or ""
+        rows.append({"method": method, "task": task, "speed": meta.get("speed") or "", "trial_id": trial_id,
+                     "n_switches": m.n_switches, "run_time_s": m.run_time_s, "error_s": m.error_s, "accuracy": m.accuracy,
+                     "ended": ended, "abandoned_at_s": abandoned_at})
         for k, change in enumerate(m.changes):
-            latencies.append({"method": method, "task": meta.get("task", ""), "trial_id": trial_id, "change": k,
-                              "intent": change.intent, "change_needed": change.change_needed, "latency_s": change.latency_s})
+            latencies.append({"method": method, "task": task, "trial_id": trial_id, "change": k, "intent": change.intent,
+                              "change_needed": change.change_needed, "latency_s": change.latency_s})
+    schema_m = {"method": pl.String, "task": pl.String, "speed": pl.String, "trial_id": pl.String, "n_switches": pl.Int64,
+                "run_time_s": pl.Float64, "error_s": pl.Float64, "accuracy": pl.Float64, "ended": pl.String,
+                "abandoned_at_s": pl.Float64}
     schema_l = {"method": pl.String, "task": pl.String, "trial_id": pl.String, "change": pl.Int64, "intent": pl.String,
                 "change_needed": pl.Boolean, "latency_s": pl.Float64}
-    return pl.DataFrame(rows), pl.DataFrame(latencies, schema=schema_l)
+    return pl.DataFrame(rows, schema=schema_m), pl.DataFrame(latencies, schema=schema_l)
 
 
 def read_frames(paths) -> pl.DataFrame:
@@ -191,20 +249,21 @@ def run_evaluate(predictions_paths, frames_paths, out_metrics: str | Path, out_l
     """Per-trial metrics, intent changes with latencies, and tests between methods of predictions files.
 
     The tests (:func:`pipeline.stats.pairwise_tests`: Welch, paired t, Wilcoxon; accuracy and
-    switches) run with Holm's correction within each metric's family of these files (e.g. the
-    closed loop's 24 accuracy tests: 6 pairs × 3 tasks + Overall).
+    switches) use the completed trials only; Holm's correction runs within each metric's family
+    of these files (e.g. the closed loop's 24 accuracy tests: 6 pairs × 3 tasks + Overall).
     """
     from .fileio import write_parquet
     from .recognizers import METHODS
-    from .stats import pairwise_tests
+    from .stats import completed_only, pairwise_tests
 
-    predictions = pl.concat([read_parquet(p, ("method", "trial_id", "tick", "predicted", "truth"))[0]
+    predictions = pl.concat([read_parquet(p, ("method", "trial_id", "tick", "t_s", "predicted", "truth"))[0]
                              for p in predictions_paths])
     frames = read_frames(frames_paths)
     metrics, latencies = trial_metrics_table(predictions, frames, hold_s)
     methods = [m for m in METHODS if m in set(metrics["method"])]
-    tests = pl.concat([pairwise_tests(metrics, value, methods, group, alpha) for value in ("accuracy", "n_switches")])
-    meta = {"hold_s": hold_s, "alpha": alpha, "correction": "holm per metric",
+    completed = completed_only(metrics)
+    tests = pl.concat([pairwise_tests(completed, value, methods, group, alpha) for value in ("accuracy", "n_switches")])
+    meta = {"hold_s": hold_s, "alpha": alpha, "tested": "completed trials", "correction": "holm per metric",
             "predictions": [Path(p).as_posix() for p in predictions_paths]}
     write_parquet(metrics, out_metrics, {"contract": "trial_metrics", **meta})
     write_parquet(latencies, out_latencies, {"contract": "latencies", **meta})
@@ -213,9 +272,19 @@ def run_evaluate(predictions_paths, frames_paths, out_metrics: str | Path, out_l
 
 
 def measured_speeds(frames: pl.DataFrame) -> pl.DataFrame:
-    """Per trial: |Δyaw| (rad) or grip displacement (m) over the run, / run time — Table 21."""
+    """Table 21: one speed per run, i.e. per recording (method × trial in the closed loop).
+
+    Speed = |Δyaw| (rad, ROTATION) or the grip's displacement (m, otherwise) between the run's
+    first and last tick (intent onset to the last non-rest tick, :mod:`pipeline.metrics`) / run
+    time. Closed-loop recordings of one trial id by different methods (``meta_recognizer``) are
+    separate runs; a recording with fewer than 2 non-rest ticks has none.
+
+    Returns ``trial_id, recognizer, task, setting, ended, speed`` (``recognizer`` null when the
+    frames do not say; ``ended`` from :func:`pipeline.metrics.trial_ending`).
+    """
+    keys = recording_keys(frames)
     rows = []
-    for (trial_id,), trial in frames.sort("trial_id", "tick").group_by("trial_id", maintain_order=True):
+    for _, trial in frames.sort(*keys, "tick").group_by(keys, maintain_order=True):
         active = trial.filter(pl.col("intent").is_in(["rotation", "translation"]))
         if active.height < 2:
             continue
@@ -225,8 +294,13 @@ def measured_speeds(frames: pl.DataFrame) -> pl.DataFrame:
             speed = abs(active["yaw"][-1] - active["yaw"][0]) / duration
         else:
             speed = float(np.hypot(active["x"][-1] - active["x"][0], active["y"][-1] - active["y"][0])) / duration
-        rows.append({"trial_id": trial_id, "task": task, "setting": trial["speed"][0], "speed": speed})
-    return pl.DataFrame(rows, schema={"trial_id": pl.String, "task": pl.String, "setting": pl.String, "speed": pl.Float64})
+        reason = trial[END_REASON_COLUMN][0] if END_REASON_COLUMN in trial.columns else None
+        ended, _ = trial_ending(reason, trial["intent"].cast(pl.String).to_numpy(), trial["t_s"].to_numpy())
+        rows.append({"trial_id": trial["trial_id"][0],
+                     "recognizer": trial[RECOGNIZER_COLUMN][0] if RECOGNIZER_COLUMN in trial.columns else None,
+                     "task": task, "setting": trial["speed"][0], "ended": ended, "speed": speed})
+    return pl.DataFrame(rows, schema={"trial_id": pl.String, "recognizer": pl.String, "task": pl.String,
+                                      "setting": pl.String, "ended": pl.String, "speed": pl.Float64})
 
 
 def run_tables(out_dir: str | Path, closed_metrics: str | Path, closed_latencies: str | Path, closed_tests: str | Path,
@@ -238,13 +312,17 @@ def run_tables(out_dir: str | Path, closed_metrics: str | Path, closed_latencies
     closed = read_parquet(closed_metrics)[0]
     fixed = read_parquet(fixed_metrics)[0]
     tables = [et.per_trial_table(closed, m, t) for (m, t) in et.PER_TRIAL_TABLES]
-    tables.append(et.summary_table(closed, "n_switches", 19, "switches", "Number of mode switching with different methods", 1, 2))
-    tables.append(et.summary_table(closed, "accuracy", 20, "accuracy", "Accuracy of predictions with different methods", 100, 1))
+    closed_notes = (et.SIM_NOTE,)
+    tables.append(et.summary_table(closed, "n_switches", 19, "switches", "Number of mode switching with different methods", 1, 2,
+                                   notes=closed_notes))
+    tables.append(et.summary_table(closed, "accuracy", 20, "accuracy", "Accuracy of predictions with different methods", 100, 1,
+                                   notes=closed_notes))
     tables.append(et.speeds_table(measured_speeds(read_frames(speed_frames))))
     fast_slow_note = ("Fast ROTATION (robot held in rotation mode) and slow TRANSLATION (held in translation mode), "
                       "replayed offline through all four methods.",)
+    fast_slow_tasks = ("ROTATION", "TRANSLATION")
     tables.append(et.summary_table(fixed, "accuracy", 22, "fast_slow_accuracy", "Accuracies in fast rotation and slow translation tasks",
-                                   100, 1, tasks=("ROTATION", "TRANSLATION"),
+                                   100, 1, tasks=fast_slow_tasks,
                                    labels={"ROTATION": "Fast rotation", "TRANSLATION": "Slow translation"}, notes=fast_slow_note))
     tables.append(et.fast_slow_trials_table(fixed, "ROTATION"))
     tables.append(et.fast_slow_trials_table(fixed, "TRANSLATION"))
@@ -256,7 +334,7 @@ def run_tables(out_dir: str | Path, closed_metrics: str | Path, closed_latencies
                                  float(closed_meta.get("alpha", 0.05))))
     tables.append(et.tests_table(fixed_tests_frame, "welch_tests_fast_slow",
                                  "Tests between methods in fast rotation and slow translation (Welch, paired t, Wilcoxon; "
-                                 "Holm-corrected)", "fast rotation / slow translation", ("ROTATION", "TRANSLATION"),
+                                 "Holm-corrected)", "fast rotation / slow translation", fast_slow_tasks,
                                  float(fixed_meta.get("alpha", 0.05))))
     latencies, latency_meta = read_parquet(closed_latencies)
     tables.append(et.latency_table(latencies, float(latency_meta.get("hold_s", 0.2))))

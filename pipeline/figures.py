@@ -16,7 +16,7 @@ File names
 ``figure_30_rotation_4hmms``               a ROTATION trial with 4HMMs (Fig. 30)
 ``figure_31_combined_4hmms``               a COMBINED trial with 4HMMs (Fig. 31)
 ``figure_32_fast_rotation_slow_translation``  the four methods on one fast-rotation and one slow-translation trial
-``figure_33_switches``                     switches per task and method, mean ± sd, Welch stars
+``figure_33_switches``                     switches per task and method, mean ± sd over completed trials, Holm-corrected Welch stars
 ``figure_34_accuracy``                     accuracy per task and method
 ``figure_35_fast_slow_accuracy``           accuracy in fast rotation and slow translation
 ``figure_selection_<table slug>``          heatmap of Tables 4, 8, 12 (slug of ``THESIS_GRID_TABLES``)
@@ -46,7 +46,7 @@ from .errors import PipelineError
 from .fileio import atomic_path, read_parquet
 from .metrics import TICK_S, trial_metrics
 from .select import THESIS_GRID_TABLES, GridTableSpec, format_percent, read_cell
-from .stats import OVERALL, pairwise_tests
+from .stats import OVERALL, completed_only, pairwise_tests
 
 log = logging.getLogger(__name__)
 
@@ -351,12 +351,18 @@ def figure_summary_bars(metrics: pl.DataFrame, value: str, welch: pl.DataFrame, 
                         groups: Sequence[tuple[str, str]], ylabel: str, title: str, scale: float = 1.0,
                         better: Literal["higher", "lower"] = "higher", brackets: Literal["all", "best"] = "all",
                         methods: Sequence[str] = METHODS, ylim: tuple[float, float] | None = None) -> Figure:
-    """Bars of mean ± sd (ddof = 1) per group and method, with significance brackets (Holm-corrected Welch p).
+    """Bars of mean ± sd (ddof = 1) over the completed trials per group and method, with significance brackets.
+
+    Only completed trials are drawn and compared (``ended == "completed"``; all trials when
+    ``metrics`` has no ``ended`` column). A bar with fewer completed than all trials carries
+    "k/n" at its foot; a method with no completed trial in a group gets no bar, the words "no
+    completed trial" in its place, and takes no part in that group's ranking or brackets.
 
     Parameters
     ----------
     metrics : polars.DataFrame
-        Trial metrics (``method, task, <value>``), already restricted to the trials of the figure.
+        Trial metrics (``method, task, <value>``, optionally ``ended``), already restricted to
+        the trials of the figure.
     value : str
         Metric column, e.g. ``"accuracy"`` (0–1) or ``"n_switches"``.
     welch : polars.DataFrame
@@ -369,14 +375,14 @@ def figure_summary_bars(metrics: pl.DataFrame, value: str, welch: pl.DataFrame, 
     scale : float
         Multiplies means and sds (100 for accuracy in %).
     better : {"higher", "lower"}
-        Which mean is best (marked on the x label); with ``brackets="best"`` only pairs with the
-        best method of the group get a bracket.
+        Which mean is best; used only with ``brackets="best"``, among the methods with a bar.
     brackets : {"all", "best"}
         Brackets for every significant pair, or only for pairs with the group's best method.
     """
     methods = [m for m in methods if m in set(metrics["method"].unique().to_list())]
     if not methods:
         raise ValueError("metrics has none of the methods")
+    done = completed_only(metrics)
     p_column = "p_holm" if "p_holm" in welch.columns else "p"
     p_values: dict[tuple[str, str, str], float] = {}
     tests = welch.filter(pl.col("metric") == value) if "metric" in welch.columns else welch
@@ -391,20 +397,31 @@ def figure_summary_bars(metrics: pl.DataFrame, value: str, welch: pl.DataFrame, 
     ax.grid(axis="x", visible=False)
     tops: dict[tuple[int, int], float] = {}
     means: dict[tuple[int, int], float] = {}
+    empty: list[float] = []  # x of the methods with trials but none completed
+    partial: list[tuple[float, str]] = []  # x and "k/n" of bars over part of the trials
+    legend_done: set[str] = set()
     for g, (key, _) in enumerate(groups):
         subset = metrics if key == OVERALL else metrics.filter(pl.col("task") == key)
+        subset_done = done if key == OVERALL else done.filter(pl.col("task") == key)
         for m, method in enumerate(methods):
-            sample = subset.filter(pl.col("method") == method)[value].drop_nulls().drop_nans().to_numpy() * scale
+            x = g + (m - (n_methods - 1) / 2) * width
+            n_all = subset.filter(pl.col("method") == method).height
+            sample = subset_done.filter(pl.col("method") == method)[value].drop_nulls().drop_nans().to_numpy() * scale
             if len(sample) == 0:
+                if n_all:
+                    empty.append(x)
                 continue
             mean = float(np.mean(sample))
             sd = float(np.std(sample, ddof=1)) if len(sample) > 1 else 0.0
-            x = g + (m - (n_methods - 1) / 2) * width
             ax.bar(x, mean, width * 0.92, yerr=sd, color=method_colour(method), edgecolor="white", linewidth=0.5,
                    error_kw={"elinewidth": 1.0, "capsize": 3, "capthick": 1.0, "ecolor": "#222222"},
-                   label=method if g == 0 else None, zorder=2)
+                   label=method if method not in legend_done else None, zorder=2)
+            legend_done.add(method)
             tops[(g, m)] = mean + sd
             means[(g, m)] = mean
+            n_done = subset_done.filter(pl.col("method") == method).height
+            if n_done < n_all:
+                partial.append((x, f"{n_done}/{n_all}"))
 
     y_top = max(tops.values(), default=1.0)
     y_low = ylim[0] if ylim else 0.0
@@ -434,6 +451,14 @@ def figure_summary_bars(metrics: pl.DataFrame, value: str, welch: pl.DataFrame, 
             ax.text((xa + xb) / 2, y - 0.05 * step, mark, horizontalalignment="center", verticalalignment="bottom",
                     fontsize=9, zorder=3)
             highest = max(highest, y + 0.6 * step)
+    for x in empty:
+        ax.text(x, y_low + 0.03 * span, "no completed trial", rotation=90, horizontalalignment="center",
+                verticalalignment="bottom", fontsize=7, color="#555555", zorder=3)
+    for x, label in partial:
+        # on a light box: readable on every bar colour, and on a bar of height 0
+        ax.text(x, y_low + 0.02 * span, label, horizontalalignment="center", verticalalignment="bottom",
+                fontsize=6.5, color="#222222", zorder=4,
+                bbox={"boxstyle": "round,pad=0.15", "facecolor": "white", "edgecolor": "none", "alpha": 0.8})
     ax.set_xticks(range(len(groups)), [label for _, label in groups])
     ax.set_xlim(-0.55, len(groups) - 0.45)
     ax.set_ylim(y_low, max(highest, ylim[1] if ylim else 0.0) + 0.05 * span)
@@ -444,23 +469,26 @@ def figure_summary_bars(metrics: pl.DataFrame, value: str, welch: pl.DataFrame, 
         ax.set_yticks(ticks)
     ax.axhline(0.0, color="black", linewidth=0.8)
     handles, labels = ax.get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside right upper", title="method", frameon=False)
-    fig.supxlabel("bars: mean ± sd over trials; brackets: Welch's t-test, Holm-corrected per metric, * p < 0.05, ** p < 0.01, "
-                  "*** p < 0.001" + (" (pairs with the best method)" if brackets == "best" else ""),
-                  fontsize=7.5, color="#444444", x=0.99, horizontalalignment="right")
+    ordered = sorted(zip(handles, labels), key=lambda hl: methods.index(hl[1]))
+    fig.legend([h for h, _ in ordered], [lab for _, lab in ordered], loc="outside right upper", title="method",
+               frameon=False)
+    fig.supxlabel("bars: mean ± sd over the completed trials (k/n at a bar's foot: completed of all trials; "
+                  "no bar: no completed trial, not ranked)\nbrackets: Welch's t-test, Holm-corrected per metric, "
+                  "* p < 0.05, ** p < 0.01, *** p < 0.001" + (" (pairs with the best method)" if brackets == "best" else ""),
+                  fontsize=7.5, color="#444444", x=0.99, horizontalalignment="right", multialignment="right")
     ax.set_title(title, loc="left")
     return fig
 
 
 def figure_switches(metrics: pl.DataFrame, welch: pl.DataFrame, **kwargs) -> Figure:
-    """Thesis Fig. 33: mode switches per task and method (self-selected speed)."""
+    """Thesis Fig. 33: mode switches per task and method (self-selected speed), completed trials (:func:`figure_summary_bars`)."""
     groups = [(task, task) for task in TASKS] + [(OVERALL, OVERALL)]
     return figure_summary_bars(metrics, "n_switches", welch, groups=groups, ylabel="mode switches per trial",
                                title="Number of mode switches with different methods", better="lower", **kwargs)
 
 
 def figure_accuracy(metrics: pl.DataFrame, welch: pl.DataFrame, **kwargs) -> Figure:
-    """Thesis Fig. 34: accuracy per task and method (self-selected speed), in %."""
+    """Thesis Fig. 34: accuracy per task and method (self-selected speed), in %, completed trials."""
     groups = [(task, task) for task in TASKS] + [(OVERALL, OVERALL)]
     return figure_summary_bars(metrics, "accuracy", welch, groups=groups, ylabel="accuracy (%)", scale=100.0,
                                title="Accuracy of recognition with different methods", better="higher",
@@ -468,7 +496,7 @@ def figure_accuracy(metrics: pl.DataFrame, welch: pl.DataFrame, **kwargs) -> Fig
 
 
 def figure_fast_slow_accuracy(metrics: pl.DataFrame, welch: pl.DataFrame, **kwargs) -> Figure:
-    """Thesis Fig. 35: accuracy in fast rotation (ROTATION trials) and slow translation (TRANSLATION), in %."""
+    """Thesis Fig. 35: accuracy in fast rotation (ROTATION trials) and slow translation (TRANSLATION), in %, completed trials."""
     groups = [("ROTATION", "Fast rotation"), ("TRANSLATION", "Slow translation"), (OVERALL, OVERALL)]
     return figure_summary_bars(metrics, "accuracy", welch, groups=groups, ylabel="accuracy (%)", scale=100.0,
                                title="Accuracy in fast rotation and slow translation", better="higher",
@@ -711,7 +739,7 @@ def run_figures(
         (Fig. 32): ``processed/sim/<campaign>/frames.parquet``, ``processed/eval/fixed/<campaign>.parquet``.
     welch : Path, optional
         :func:`pipeline.stats.pairwise_tests` of the self-selected trials (``metric`` accuracy and
-        n_switches); computed from ``metrics`` when not given.
+        n_switches); computed from the completed trials of ``metrics`` when not given.
     welch_fast_slow : Path, optional
         The same for the fast/slow trials (accuracy); computed from ``metrics`` when not given.
     grids : mapping of table number → cell.json paths
@@ -777,13 +805,14 @@ def run_figures(
     if welch is not None:
         welch_self = _read_all([welch], "welch", ("metric", "task", "method_a", "method_b", "p"))
     else:
-        welch_self = pl.concat([pairwise_tests(self_selected, value, methods) for value in ("accuracy", "n_switches")])
+        welch_self = pl.concat([pairwise_tests(completed_only(self_selected), value, methods)
+                                for value in ("accuracy", "n_switches")])
     if self_selected.height:
         emit(figure_switches(self_selected, welch_self), FIGURE_STEMS["switches"])
         emit(figure_accuracy(self_selected, welch_self), FIGURE_STEMS["accuracy"])
     if fast_slow.height:
         welch_fs = (_read_all([welch_fast_slow], "welch_fast_slow", ("task", "method_a", "method_b", "p"))
-                    if welch_fast_slow is not None else pairwise_tests(fast_slow, "accuracy", methods))
+                    if welch_fast_slow is not None else pairwise_tests(completed_only(fast_slow), "accuracy", methods))
         emit(figure_fast_slow_accuracy(fast_slow, welch_fs), FIGURE_STEMS["fast_slow_accuracy"])
     else:
         log.warning("%s not drawn: no fast-rotation or slow-translation trials in the metrics", FIGURE_STEMS["fast_slow_accuracy"])

@@ -101,11 +101,13 @@ FIGURE_CAPTIONS = {
     31: "Example of translation followed by rotation using 4HMMs.",
     32: "Fast rotation (left) and slow translation (right): the four methods' decisions on the same trials.",
     33: "Number of switching mode with different methods. Error bars represent ± deviation of number of switches "
-        "across trials. Stars indicate significance (Welch's t-test).",
+        "across the completed trials (k/n at a bar's foot: completed of all trials; a method with no completed trial in "
+        "a task has no bar and is not ranked). Stars indicate significance (Welch's t-test, Holm-corrected per metric).",
     34: "Comparison of accuracies of recognition using different methods. Error bars represent ± deviation of "
-        "accuracy across trials. Stars indicate significance (Welch's t-test).",
-    35: "Accuracy in fast rotation and slow translation. Error bars represent ± deviation of accuracy across trials. "
-        "Stars indicate significance (Welch's t-test).",
+        "accuracy across the completed trials (no bar: no completed trial, not ranked). Stars indicate significance "
+        "(Welch's t-test, Holm-corrected per metric).",
+    35: "Accuracy in fast rotation and slow translation. Error bars represent ± deviation of accuracy across the "
+        "completed trials. Stars indicate significance (Welch's t-test, Holm-corrected per metric).",
 }
 
 
@@ -134,7 +136,7 @@ THESIS_ITEMS: tuple[ReportItem, ...] = (
     _f(33, "summaries", "Mode switches"),
     _t(20, "summaries", "Accuracy"),
     _f(34, "summaries", "Accuracy"),
-    ReportItem("table", "table_welch_tests", "Welch's t-tests between methods (p-values)", "summaries",
+    ReportItem("table", "table_welch_tests", "Tests between methods (Welch, paired t, Wilcoxon; raw and Holm-corrected p)", "summaries",
                "Significance"),
     ReportItem("figure", "figure_latency_distributions", "Detection latencies", "summaries", "Detection latency"),
     ReportItem("table", "table_detection_latency", "Detection latency per method and task", "summaries",
@@ -145,7 +147,7 @@ THESIS_ITEMS: tuple[ReportItem, ...] = (
     _f(35, "fast_slow"),
     _t(23, "fast_slow"),
     _t(24, "fast_slow"),
-    ReportItem("table", "table_welch_tests_fast_slow", "Welch's t-tests, fast rotation and slow translation",
+    ReportItem("table", "table_welch_tests_fast_slow", "Tests between methods, fast rotation and slow translation",
                "fast_slow"),
     ReportItem("table", "table_08_*_kuka2016", "Table 8 on the kuka2016 sequences", "real",
                "Model selection on the recorded 2016 sequences"),

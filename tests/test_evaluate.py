@@ -7,6 +7,7 @@ import polars as pl
 import pytest
 
 from pipeline.config import DatasetConfig
+from pipeline.errors import PipelineError
 from pipeline.evaluate import (
     RecognizerConfig,
     fit_switchfunc,
@@ -16,8 +17,11 @@ from pipeline.evaluate import (
     run_closed_loop,
     run_evaluate,
     run_replay,
+    trial_metrics_table,
     write_switchfunc,
 )
+from pipeline.fileio import write_parquet
+from pipeline.stats import welch
 from pipeline.ingest import run as ingest
 from pipeline.model_file import HmmModel, HmmParams, TrainingRecord, json_sha256, write_model
 from pipeline.recognizers import SwitchFuncParams
@@ -88,3 +92,88 @@ def test_measured_speeds_per_task():
     speeds = measured_speeds(frames).sort("trial_id")
     assert speeds["speed"].to_list() == pytest.approx([0.36 / 0.4, 0.04 / 0.4])
     assert speeds["setting"].to_list() == ["fast", "slow"]
+
+
+def test_measured_speeds_one_per_run_not_per_trial_id():
+    # Two methods ran the same trial id in the closed loop: 0.10 m and 0.02 m in 0.4 s. The old
+    # grouping by trial id merged them into one pseudo-trial (0.02 m from first to last tick).
+    t = np.arange(10) * 0.04
+    x = list(np.linspace(0, 0.10, 10)) + list(np.linspace(0, 0.02, 10))
+    frames = pl.DataFrame({
+        "trial_id": ["t"] * 20, "meta_recognizer": ["4HMMs"] * 10 + ["SwitchFunc"] * 10, "tick": list(range(10)) * 2,
+        "t_s": list(t) * 2, "intent": ["translation"] * 20, "task": ["TRANSLATION"] * 20, "speed": ["self_selected"] * 20,
+        "meta_end_reason": ["path_done"] * 10 + ["patience"] * 10, "yaw": [0.0] * 20, "x": x, "y": [0.0] * 20})
+    speeds = measured_speeds(frames).sort("recognizer")
+    assert speeds.height == 2
+    assert speeds["speed"].to_list() == pytest.approx([0.10 / 0.4, 0.02 / 0.4])
+    assert speeds["ended"].to_list() == ["completed", "abandoned"]
+
+
+R, T, S = "rotation", "translation", "rest"
+
+
+def _recording(trial_id, recognizer, intent, end_reason, task="COMBINED"):
+    n = len(intent)
+    frame = {"trial_id": [trial_id] * n, "tick": list(range(n)), "t_s": [1.0 + 0.04 * k for k in range(n)],
+             "intent": intent, "task": [task] * n, "speed": ["self_selected"] * n, "meta_recognizer": [recognizer] * n,
+             "mode": ["rotation"] * n, **{axis: [0.0] * n for axis in ("fx", "fy", "fz", "tx", "ty", "tz")}}
+    if end_reason is not None:
+        frame["meta_end_reason"] = [end_reason] * n
+    return pl.DataFrame(frame)
+
+
+def _predictions(method, trial_id, intent, decided):
+    n = len(intent)
+    return pl.DataFrame({"method": [method] * n, "trial_id": [trial_id] * n, "tick": list(range(n)),
+                         "t_s": [1.0 + 0.04 * k for k in range(n)], "predicted": decided, "truth": intent})
+
+
+def test_trial_metrics_table_says_how_each_run_ended():
+    # The same trial id run by two methods: 4HMMs completes it, with SwitchFunc the person gives up.
+    done = [S] * 2 + [T] * 6 + [R] * 6 + [S] * 2
+    gave_up = [S] * 2 + [T] * 4 + [S] * 10
+    frames = pl.concat([_recording("c0", "4HMMs", done, "path_done"), _recording("c0", "SwitchFunc", gave_up, "patience")])
+    predictions = pl.concat([_predictions("4HMMs", "c0", done, [R] * 2 + [T] * 6 + [R] * 8),
+                             _predictions("SwitchFunc", "c0", gave_up, [R] * 16)])
+    metrics, changes = trial_metrics_table(predictions, frames)
+    rows = {r["method"]: r for r in metrics.iter_rows(named=True)}
+    assert rows["4HMMs"]["ended"] == "completed" and np.isnan(rows["4HMMs"]["abandoned_at_s"])
+    assert rows["SwitchFunc"]["ended"] == "abandoned"
+    assert rows["SwitchFunc"]["abandoned_at_s"] == pytest.approx(1.0 + 6 * 0.04)  # intent rest from tick 6
+    assert rows["SwitchFunc"]["run_time_s"] == pytest.approx(0.16)
+    assert changes.filter(pl.col("method") == "4HMMs")["change_needed"].to_list() == [True, True]
+    # a recording without an end reason (real data) counts as completed
+    metrics, _ = trial_metrics_table(_predictions("4HMMs", "k", done, [T] * 16), _recording("k", "x", done, None))
+    assert metrics["ended"].to_list() == ["completed"]
+    # two recordings of a trial id and none by the method: refused, not guessed
+    with pytest.raises(PipelineError, match="expected one recording of trial 'c0' by '2HMMs_RotTra'"):
+        trial_metrics_table(_predictions("2HMMs_RotTra", "c0", done, [T] * 16), frames)
+
+
+def test_tests_leave_abandoned_trials_out(tmp_path):
+    # SwitchFunc: every COMBINED trial abandoned early, 0 switches; 4HMMs completes with 1–3 switches.
+    # Scored as ordinary trials, Welch called SwitchFunc's 0.00 ± 0.00 significantly fewer switches.
+    frames, predictions = [], []
+    for k in range(4):
+        done = [S] * 2 + [T] * 8 + [R] * 8 + [S] * 2
+        decided = [R] * 2 + [T] * (8 + k % 2) + [R] * (10 - k % 2)
+        if k % 2:
+            decided[12] = T  # one more pair of switches in odd trials
+        gave_up = [S] * 2 + [T] * 5 + [S] * 13
+        frames += [_recording(f"c{k}", "4HMMs", done, "path_done"), _recording(f"c{k}", "SwitchFunc", gave_up, "patience")]
+        predictions += [_predictions("4HMMs", f"c{k}", done, decided), _predictions("SwitchFunc", f"c{k}", gave_up, [R] * 20)]
+    paths = {}
+    for name, frame in (("frames", pl.concat(frames)), ("predictions", pl.concat(predictions))):
+        paths[name] = tmp_path / f"{name}.parquet"
+        write_parquet(frame, paths[name], {})
+    metrics = run_evaluate([paths["predictions"]], [paths["frames"]], tmp_path / "m.parquet", tmp_path / "l.parquet",
+                           tmp_path / "t.parquet")
+    assert metrics.filter(pl.col("method") == "SwitchFunc")["n_switches"].to_list() == [0, 0, 0, 0]
+    assert metrics.filter(pl.col("method") == "4HMMs")["n_switches"].to_list() == [1, 3, 1, 3]
+    assert welch([1, 3, 1, 3], [0, 0, 0, 0])[1] < 0.05  # what the old all-trials test reported
+    tests = pl.read_parquet(tmp_path / "t.parquet").filter((pl.col("metric") == "n_switches") & (pl.col("task") == "COMBINED"))
+    row = tests.row(0, named=True)
+    assert (row["method_a"], row["method_b"], row["n_a"], row["n_b"], row["n_pairs"]) == ("4HMMs", "SwitchFunc", 4, 0, 0)
+    assert np.isnan(row["p"]) and not row["significant"]
+    latencies = pl.read_parquet(tmp_path / "l.parquet")
+    assert "change_needed" in latencies.columns

@@ -101,7 +101,7 @@ def campaign(rng: np.random.Generator, n_trials: int = 4):
                 m = trial_metrics(pred["predicted"].to_numpy(), pred["truth"].to_numpy())
                 metric_rows.append({"method": method, "task": task, "speed": speed, "trial_id": trial_id,
                                     "n_switches": m.n_switches, "run_time_s": m.run_time_s, "error_s": m.error_s,
-                                    "accuracy": m.accuracy})
+                                    "accuracy": m.accuracy, "ended": "completed", "abandoned_at_s": float("nan")})
                 for change, c in enumerate(m.changes):
                     latency_rows.append({"method": method, "task": task, "trial_id": trial_id, "change": change,
                                          "intent": c.intent, "change_needed": c.change_needed, "latency_s": c.latency_s})
@@ -204,6 +204,26 @@ def test_bar_stars_come_from_the_holm_corrected_p():
     fig = figures.figure_summary_bars(metrics, "accuracy", welch.with_columns(pl.lit(0.004).alias("p_holm")),
                                       groups=[("ROTATION", "ROTATION")], ylabel="a", title="t")
     assert [t.get_text() for t in fig.axes[0].texts] == ["**"]
+
+
+def test_bars_leave_out_a_method_with_no_completed_trial():
+    # SwitchFunc: every COMBINED trial abandoned at 0 switches. The old figure drew a 0.00 ± 0.00 bar,
+    # the lowest, and (with brackets="best") ranked it best.
+    metrics = pl.DataFrame({
+        "method": ["4HMMs"] * 4 + ["SwitchFunc"] * 4, "task": ["COMBINED"] * 8, "trial_id": [f"c{k}" for k in range(4)] * 2,
+        "n_switches": [1, 2, 1, 3, 0, 0, 0, 0], "accuracy": [0.9] * 8,
+        "ended": ["completed", "completed", "completed", "abandoned"] + ["abandoned"] * 4})
+    welch = pairwise_tests(metrics, "n_switches", ["4HMMs", "SwitchFunc"])  # all trials: p ≈ 0.04
+    assert welch.filter(pl.col("task") == "COMBINED")["p_holm"][0] < 0.1
+    fig = figures.figure_summary_bars(metrics, "n_switches", welch, groups=[("COMBINED", "COMBINED")], ylabel="n",
+                                      title="t", better="lower", brackets="best")
+    ax = fig.axes[0]
+    heights = [patch.get_height() for patch in ax.patches]
+    assert heights == pytest.approx([np.mean([1, 2, 1])])  # one bar: 4HMMs over its completed trials
+    texts = [t.get_text() for t in ax.texts]
+    assert "no completed trial" in texts and "3/4" in texts
+    assert not any(set(t) == {"*"} for t in texts)  # no bracket against a method without a bar
+    assert "no bar: no completed trial, not ranked" in fig.get_supxlabel()
 
 
 def test_bracket_levels_do_not_overlap():
