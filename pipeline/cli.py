@@ -249,8 +249,10 @@ def _recognizer_setup(args):
     return cfg, (THESIS_SWITCHFUNC if args.switchfunc_thesis else read_switchfunc(args.switchfunc))
 
 
-@verb("fit-switchfunc", "f0 = μ − σ/2 and δ = σ of the training forces (thesis eqs. 24–26)",
-      lambda p: (p.add_argument("--frames", nargs="+", required=True), p.add_argument("--output", required=True)))
+@verb("fit-switchfunc", "f0 = μ − σ/2 and δ = σ of F = sqrt(fx² + fy²) over the labelled ticks of the frames (thesis eqs. 24–26)",
+      lambda p: (p.add_argument("--frames", nargs="+", required=True,
+                                help="processed/sim/<campaign>/frames.parquet of the campaigns to fit on (recorded by folder name)"),
+                 p.add_argument("--output", required=True)))
 def _fit_switchfunc(args):
     from .evaluate import run_fit_switchfunc
 
@@ -333,6 +335,7 @@ def _eval_tables_args(p):
     for name in ("closed-metrics", "closed-latencies", "closed-tests", "fixed-metrics", "fixed-tests"):
         p.add_argument(f"--{name}", required=True)
     p.add_argument("--speed-frames", nargs="+", required=True, help="frames of the trials whose speeds Table 21 reports")
+    p.add_argument("--switchfunc", help="SwitchFunc parameters (JSON from fit-switchfunc), stated in the notes of its tables")
 
 
 @verb("eval-tables", "write Tables 5–7, 9–11, 13–24, the tests between methods and latencies", _eval_tables_args)
@@ -340,7 +343,7 @@ def _eval_tables(args):
     from .evaluate import run_tables
 
     paths = run_tables(args.out_dir, args.closed_metrics, args.closed_latencies, args.closed_tests,
-                       args.fixed_metrics, args.fixed_tests, args.speed_frames)
+                       args.fixed_metrics, args.fixed_tests, args.speed_frames, args.switchfunc)
     print(f"{args.out_dir}: {len(paths)} files")
 
 

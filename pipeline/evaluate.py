@@ -1,7 +1,9 @@
 """Evaluation (DESIGN.md stages 6–7): recognizers in the loop and offline, metrics, t-tests.
 
 - ``fit_switchfunc``: f0 = μ − σ/2 and δ = σ of F = sqrt(fx² + fy²) over the labelled
-  (non-rest) ticks of the training campaigns (thesis eqs. 24–26).
+  (non-rest) ticks of the frames it is given (thesis eqs. 24–26); the workflow gives it the
+  campaigns of ``recognizers.switchfunc.campaigns`` (default the rotation- and
+  translation-mode training campaigns), and the parameter file records them.
 - ``load_recognizer``: a method's recognizer from the selected model files.
 - ``RecognizerHook``: the simulator's hook around a recognizer. It calibrates the raw 25 Hz
   sample exactly as the ingest does (offsets, Ty correction from joint 7, frame), so the
@@ -52,17 +54,45 @@ class RecognizerConfig:
         return cfg
 
 
+def labelled_ticks(frames: pl.DataFrame) -> pl.DataFrame:
+    """Ticks whose intent is rotation or translation (the ones SwitchFunc is fitted on)."""
+    return frames.filter(pl.col("intent").cast(pl.String).is_in(["rotation", "translation"]))
+
+
 def fit_switchfunc(frames: pl.DataFrame) -> SwitchFuncParams:
-    labelled = frames.filter(pl.col("intent").cast(pl.String).is_in(["rotation", "translation"]))
+    """f0 = μ − σ/2, δ = σ of F = sqrt(fx² + fy²) (N) over every labelled tick of ``frames`` (thesis eqs. 24–26)."""
+    labelled = labelled_ticks(frames)
     if labelled.height < 2:
         raise PipelineError("switchfunc", "frames", "expected labelled (non-rest) ticks to fit f0 and δ, got none")
     return SwitchFuncParams.from_forces(labelled["fx"].to_numpy(), labelled["fy"].to_numpy())
 
 
-def write_switchfunc(params: SwitchFuncParams, path: str | Path, source: str) -> None:
+def write_switchfunc(params: SwitchFuncParams, path: str | Path, source: str, campaigns: list[str] | None = None,
+                     n_ticks: int | None = None) -> None:
+    """The parameter file: f0, delta, mu, sigma (N), a ``source`` sentence, and, when fitted, the
+    ``campaigns`` and the number of labelled ticks (``n_ticks``) they were fitted on."""
     body = {"f0": params.f0, "delta": params.delta, "mu": params.mu, "sigma": params.sigma, "source": source}
+    if campaigns is not None:
+        body["campaigns"] = list(campaigns)
+    if n_ticks is not None:
+        body["n_ticks"] = int(n_ticks)
     with atomic_path(path) as tmp:
         tmp.write_text(json.dumps(body, indent=1, sort_keys=True) + "\n")
+
+
+def switchfunc_note(path: str | Path) -> str:
+    """One sentence for the notes of the tables that use SwitchFunc: its parameters and what they were fitted on."""
+    params = read_switchfunc(path)
+    body = json.loads(Path(path).read_text())
+    campaigns = body.get("campaigns")
+    if campaigns:
+        ticks = f"{body['n_ticks']} " if "n_ticks" in body else ""
+        fitted = f"over the {ticks}labelled (non-rest) ticks of {', '.join(campaigns)} (config recognizers.switchfunc.campaigns)"
+    else:
+        fitted = f"({body.get('source', 'source not recorded')})"
+    return (f"SwitchFunc: f0 = μ − σ/2 = {params.f0:.2f} N, δ = σ = {params.delta:.2f} N (translation once F > "
+            f"f0 + δ = {params.f0 + params.delta:.2f} N, rotation once F < f0), from μ = {params.mu:.2f} N and "
+            f"σ = {params.sigma:.2f} N of F = √(fx² + fy²) {fitted}; the thesis had μ = 9.13 N, σ = 5.33 N, f0 + δ = 11.80 N.")
 
 
 def read_switchfunc(path: str | Path) -> SwitchFuncParams:
@@ -210,9 +240,15 @@ def recognizers_for(methods, models_root: str | Path, cfg: RecognizerConfig, swi
 
 
 def run_fit_switchfunc(frames_paths, output: str | Path) -> SwitchFuncParams:
+    """Fit SwitchFunc on the labelled ticks of ``frames_paths`` and write the parameter file.
+
+    The campaigns recorded in the file are the frames files' folder names
+    (``processed/sim/<campaign>/frames.parquet``), in the order given.
+    """
     frames = read_frames(frames_paths)
     params = fit_switchfunc(frames)
-    write_switchfunc(params, output, "labelled ticks of " + ", ".join(Path(p).parent.name for p in frames_paths))
+    campaigns = [Path(p).parent.name for p in frames_paths]
+    write_switchfunc(params, output, "labelled ticks of " + ", ".join(campaigns), campaigns, labelled_ticks(frames).height)
     return params
 
 
@@ -304,28 +340,34 @@ def measured_speeds(frames: pl.DataFrame) -> pl.DataFrame:
 
 
 def run_tables(out_dir: str | Path, closed_metrics: str | Path, closed_latencies: str | Path, closed_tests: str | Path,
-               fixed_metrics: str | Path, fixed_tests: str | Path, speed_frames) -> list[Path]:
-    """Tables 5–7, 9–11, 13–24, the tests between methods and the detection latencies."""
+               fixed_metrics: str | Path, fixed_tests: str | Path, speed_frames,
+               switchfunc: str | Path | None = None) -> list[Path]:
+    """Tables 5–7, 9–11, 13–24, the tests between methods and the detection latencies.
+
+    ``switchfunc``: SwitchFunc's parameter file; its values and fitting data go into the notes
+    of the tables that show SwitchFunc (16–20, 22–24).
+    """
     from . import eval_tables as et
     from .catalog import TASKS
 
     closed = read_parquet(closed_metrics)[0]
     fixed = read_parquet(fixed_metrics)[0]
-    tables = [et.per_trial_table(closed, m, t) for (m, t) in et.PER_TRIAL_TABLES]
-    closed_notes = (et.SIM_NOTE,)
+    sf_note = (switchfunc_note(switchfunc),) if switchfunc else ()
+    tables = [et.per_trial_table(closed, m, t, sf_note if m == "SwitchFunc" else ()) for (m, t) in et.PER_TRIAL_TABLES]
+    closed_notes = (et.SIM_NOTE, *sf_note)
     tables.append(et.summary_table(closed, "n_switches", 19, "switches", "Number of mode switching with different methods", 1, 2,
                                    notes=closed_notes))
     tables.append(et.summary_table(closed, "accuracy", 20, "accuracy", "Accuracy of predictions with different methods", 100, 1,
                                    notes=closed_notes))
     tables.append(et.speeds_table(measured_speeds(read_frames(speed_frames))))
     fast_slow_note = ("Fast ROTATION (robot held in rotation mode) and slow TRANSLATION (held in translation mode), "
-                      "replayed offline through all four methods.",)
+                      "replayed offline through all four methods.", *sf_note)
     fast_slow_tasks = ("ROTATION", "TRANSLATION")
     tables.append(et.summary_table(fixed, "accuracy", 22, "fast_slow_accuracy", "Accuracies in fast rotation and slow translation tasks",
                                    100, 1, tasks=fast_slow_tasks,
                                    labels={"ROTATION": "Fast rotation", "TRANSLATION": "Slow translation"}, notes=fast_slow_note))
-    tables.append(et.fast_slow_trials_table(fixed, "ROTATION"))
-    tables.append(et.fast_slow_trials_table(fixed, "TRANSLATION"))
+    tables.append(et.fast_slow_trials_table(fixed, "ROTATION", sf_note))
+    tables.append(et.fast_slow_trials_table(fixed, "TRANSLATION", sf_note))
     closed_tests_frame, closed_meta = read_parquet(closed_tests)
     fixed_tests_frame, fixed_meta = read_parquet(fixed_tests)
     tables.append(et.tests_table(closed_tests_frame, "welch_tests",

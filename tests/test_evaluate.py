@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import polars as pl
 import pytest
@@ -16,7 +19,9 @@ from pipeline.evaluate import (
     read_switchfunc,
     run_closed_loop,
     run_evaluate,
+    run_fit_switchfunc,
     run_replay,
+    switchfunc_note,
     trial_metrics_table,
     write_switchfunc,
 )
@@ -177,3 +182,41 @@ def test_tests_leave_abandoned_trials_out(tmp_path):
     assert np.isnan(row["p"]) and not row["significant"]
     latencies = pl.read_parquet(tmp_path / "l.parquet")
     assert "change_needed" in latencies.columns
+
+
+def test_switchfunc_file_records_campaigns_and_the_note_states_them(tmp_path):
+    paths = []
+    for campaign, (fx, fy) in (("train_rotation", ([3.0, 0.0], [4.0, 6.0])), ("train_translation", ([8.0, 0.0], [6.0, 12.0]))):
+        frame = pl.DataFrame({"trial_id": ["a", "a"], "tick": [0, 1], "t_s": [0.0, 0.04], "fx": fx, "fy": fy,
+                              "fz": [0.0] * 2, "tx": [0.0] * 2, "ty": [0.0] * 2, "tz": [0.0] * 2,
+                              "intent": ["rotation", "translation"], "mode": ["rotation"] * 2})
+        path = tmp_path / campaign / "frames.parquet"
+        write_parquet(frame, path, {})
+        paths.append(path)
+    params = run_fit_switchfunc(paths, tmp_path / "params.json")
+    magnitudes = [5.0, 6.0, 10.0, 12.0]
+    assert params.mu == pytest.approx(np.mean(magnitudes)) and params.sigma == pytest.approx(np.std(magnitudes, ddof=1))
+    body = json.loads((tmp_path / "params.json").read_text())
+    assert body["campaigns"] == ["train_rotation", "train_translation"] and body["n_ticks"] == 4
+    note = switchfunc_note(tmp_path / "params.json")
+    assert f"f0 = μ − σ/2 = {params.f0:.2f} N" in note and f"δ = σ = {params.delta:.2f} N" in note
+    assert f"μ = {params.mu:.2f} N" in note and "4 labelled (non-rest) ticks of train_rotation, train_translation" in note
+
+
+def test_switchfunc_campaigns_are_config_validated():
+    import yaml
+
+    from pipeline.config import validate_config
+    from pipeline.errors import ConfigError
+
+    root = Path(__file__).resolve().parents[1]
+    schema = root / "workflow" / "schemas" / "config.schema.yaml"
+    config = yaml.safe_load((root / "workflow" / "config.yaml").read_text())
+    assert config["recognizers"]["switchfunc"]["campaigns"] == ["train_rotation", "train_translation"]
+    validate_config(config, schema)
+    config["recognizers"]["switchfunc"]["campaigns"] = ["eval_rotation"]
+    with pytest.raises(ConfigError, match="recognizers.switchfunc.campaigns.0"):
+        validate_config(config, schema)
+    config["recognizers"]["switchfunc"]["campaigns"] = []
+    with pytest.raises(ConfigError, match="recognizers.switchfunc.campaigns"):
+        validate_config(config, schema)

@@ -31,6 +31,13 @@ hmm:
 recognizers:
   initial: rotation          # decision before the first vote; the 2016 robot started in rotation (thesis 4.4)
   warmup: zeros              # zeros: the window starts zero-filled, as the 2016 program did; wait: hold `initial` until L ticks
+  switchfunc:
+    # Training campaigns whose labelled (non-rest) ticks give mu and sigma of F = sqrt(fx^2 + fy^2),
+    # hence f0 = mu - sigma/2 and delta = sigma (thesis eqs. 24-26). The thesis fitted on its
+    # recorded interaction data, the rotation- and translation-mode windows; add train_impedance
+    # to fit on all three campaigns (in the default run f0 + delta rises from ~14 N to ~19 N; thesis: 11.8 N).
+    # Any of train_impedance, train_rotation, train_translation; at least one.
+    campaigns: [train_rotation, train_translation]
 
 # Metrics and statistics (thesis section 3.5).
 metrics:

@@ -79,6 +79,16 @@ def sim_training_frames(wildcards=None):
     return [f"processed/sim/{c}/frames.parquet" for c in config["datasets"]["sim"]["training_campaigns"]]
 
 
+# The thesis fitted SwitchFunc on its rotation- and translation-mode recordings (section 4.4).
+SWITCHFUNC_CAMPAIGNS_DEFAULT = ["train_rotation", "train_translation"]
+
+
+def switchfunc_frames(wildcards=None):
+    """Frames whose labelled ticks SwitchFunc is fitted on (config recognizers.switchfunc.campaigns)."""
+    campaigns = config["recognizers"].get("switchfunc", {}).get("campaigns", SWITCHFUNC_CAMPAIGNS_DEFAULT)
+    return [f"processed/sim/{c}/frames.parquet" for c in campaigns]
+
+
 # --- evaluation (Tables 5–24) ----------------------------------------------------------------
 
 METHODS = ["2HMMs_OnlyImp", "2HMMs_RotTra", "4HMMs", "SwitchFunc"]

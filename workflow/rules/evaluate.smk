@@ -3,7 +3,7 @@
 
 rule fit_switchfunc:
     input:
-        sim_training_frames,
+        switchfunc_frames,
     output:
         SWITCHFUNC_PARAMS,
     log:
@@ -152,6 +152,7 @@ rule eval_tables:
         fixed_metrics=rules.evaluate_fixed.output.metrics,
         fixed_tests=rules.evaluate_fixed.output.tests,
         speed_frames=[f for f in closed_loop_frames() if "eval_combined" not in f] + fixed_frames(),
+        switchfunc=SWITCHFUNC_PARAMS,
     output:
         eval_table_files(),
     log:
@@ -164,7 +165,7 @@ rule eval_tables:
         "pipeline eval-tables --out-dir reports/tables --closed-metrics {input.closed_metrics:q}"
         " --closed-latencies {input.closed_latencies:q} --closed-tests {input.closed_tests:q}"
         " --fixed-metrics {input.fixed_metrics:q} --fixed-tests {input.fixed_tests:q}"
-        " --speed-frames {input.speed_frames:q} > {log:q} 2>&1"
+        " --speed-frames {input.speed_frames:q} --switchfunc {input.switchfunc:q} > {log:q} 2>&1"
 
 
 rule replay_kuka2016:

@@ -117,6 +117,18 @@ properties:
     properties:
       initial: {enum: [rotation, translation], description: "decision before the first vote"}
       warmup: {enum: [zeros, wait], description: "zeros: zero-filled window as in 2016; wait: hold the initial decision for L ticks"}
+      switchfunc:
+        type: object
+        description: How SwitchFunc's threshold f0 and hysteresis delta are fitted (thesis eqs. 24-26).
+        additionalProperties: false
+        required: [campaigns]
+        properties:
+          campaigns:
+            type: array
+            minItems: 1
+            uniqueItems: true
+            items: {enum: [train_impedance, train_rotation, train_translation]}
+            description: Simulated training campaigns whose labelled (non-rest) ticks give mu and sigma of F = sqrt(fx^2 + fy^2); f0 = mu - sigma/2, delta = sigma.
   metrics:
     type: object
     description: Metrics and statistics.
