@@ -6,10 +6,15 @@ after the header's ``frame_id`` string, so they are encoded and decoded in bulk 
 The few String messages are encoded by mcap-ros2's serialiser, String and JointState messages
 decoded by its decoder. Files are written by :class:`ChunkedWriter`: mcap's record classes, with
 the Message records of a topic built in bulk; its output is byte-for-byte that of
-``mcap.writer.Writer`` (tests/test_mcap_trial.py). Files are read in bulk too
-(:func:`_read_chunks`): mcap reads the summary, each chunk and its CRC; the Message records of a
-chunk are then viewed as numpy records, run by run, instead of one Python object each. It reads
-what mcap's ``iter_messages`` reads and refuses what it refuses (tests/test_mcap_trial.py).
+``mcap.writer.Writer`` with ``enable_data_crcs=True`` (tests/test_mcap_trial.py). Files are read
+in bulk too: first the whole structure is checked without decompressing anything (:func:`_layout`:
+footer, summary CRC, data section CRC, every record and length-prefixed field within its bounds,
+absurd sizes refused before allocating, summary indexes naming exactly the file's chunks and
+Metadata records), then each chunk is decompressed and CRC-checked and its Message records are
+viewed as numpy records, run by run (:func:`_read_chunks`), and the summary's Statistics must
+count what was read. A valid file gives what mcap's ``iter_messages`` gives; what mcap refuses is
+refused too, and more: damage mcap passes over silently is refused naming the record and field
+(tests/test_mcap_trial.py, tests/fuzz/).
 
 Times: ``log_time`` = ``publish_time`` = header stamp, integer nanoseconds. The reader uses
 ``log_time`` for every topic (String messages have no header).
@@ -47,7 +52,7 @@ from mcap.records import (
     Statistics,
     SummaryOffset,
 )
-from mcap.stream_reader import get_chunk_data_stream
+from mcap.summary import Summary
 from mcap.writer import MCAP0_MAGIC, CompressionType
 from mcap_ros2._dynamic import serialize_dynamic
 from mcap_ros2.decoder import DecoderFactory
@@ -222,12 +227,15 @@ class ChunkedWriter:
     builds the Message and MessageIndex records of a whole topic at once with numpy and every
     other record with mcap's own record classes, and follows ``Writer`` step by step otherwise
     (``chunk_size``, when a chunk is closed, indexes, statistics, summary, CRCs), so that its
-    files are byte-for-byte those of ``Writer(stream, compression=..., enable_crcs=True)``
-    called message by message (tests/test_mcap_trial.py checks this against mcap's writer).
+    files are byte-for-byte those of ``Writer(stream, compression=..., enable_crcs=True,
+    enable_data_crcs=...)`` called message by message (tests/test_mcap_trial.py checks this
+    against mcap's writer). ``enable_data_crcs`` (default on) writes the CRC of the whole data
+    section into the DataEnd record, as mcap's ``Writer(enable_data_crcs=True)`` does; the reader
+    checks it, so a flipped bit outside the chunks (Header, Metadata, message indexes) is refused.
     """
 
     def __init__(self, stream, compression: CompressionType = CompressionType.ZSTD,
-                 chunk_size: int = 1024 * 1024):
+                 chunk_size: int = 1024 * 1024, enable_data_crcs: bool = True):
         if compression == CompressionType.ZSTD:
             import zstandard
 
@@ -243,6 +251,8 @@ class ChunkedWriter:
         self._wrapped = isinstance(stream, io.RawIOBase)  # as Writer does; flushed by finish()
         self._stream = io.BufferedWriter(stream) if self._wrapped else stream
         self._chunk_size = chunk_size
+        self._data_crcs = enable_data_crcs
+        self._data_crc = 0  # CRC-32 of every byte written before the DataEnd record
         self._schemas: list[Schema] = []
         self._channels: list[Channel] = []
         self._metadata_indexes: list[MetadataIndex] = []
@@ -259,13 +269,19 @@ class ChunkedWriter:
         self._chunk_start = self._chunk_end = 0
         self._index: dict[int, tuple[list[np.ndarray], list[np.ndarray]]] = {}  # channel -> (times, offsets)
 
+    def _write(self, raw: bytes) -> None:
+        """Write bytes of the data section (``Writer.__flush``: they count in the data section CRC)."""
+        if self._data_crcs:
+            self._data_crc = zlib.crc32(raw, self._data_crc)
+        self._stream.write(raw)
+
     def start(self, profile: str, library: str) -> None:
-        self._stream.write(MCAP0_MAGIC + _record(Header(profile, library)))
+        self._write(MCAP0_MAGIC + _record(Header(profile, library)))
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         offset = self._stream.tell()
         raw = _record(Metadata(name=name, metadata=data))
-        self._stream.write(raw)
+        self._write(raw)
         self._metadata_indexes.append(MetadataIndex(offset=offset, length=len(raw), name=name))
 
     def _add_to_chunk(self, raw: bytes) -> None:
@@ -359,7 +375,7 @@ class ChunkedWriter:
         chunk = _record(Chunk(compression=self._compression, data=compressed, message_start_time=self._chunk_start,
                               message_end_time=self._chunk_end, uncompressed_crc=zlib.crc32(data),
                               uncompressed_size=len(data)))
-        self._stream.write(chunk)
+        self._write(chunk)
         index_start = start + len(chunk)
         index_offsets, indexes = {}, []
         for channel_id, (times, offsets) in self._index.items():
@@ -368,7 +384,7 @@ class ChunkedWriter:
             indexes.append(struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 6 + entries.nbytes, channel_id, entries.nbytes)
                            + entries.tobytes())
         raw = b"".join(indexes)
-        self._stream.write(raw)
+        self._write(raw)
         self._chunk_indexes.append(ChunkIndex(
             message_start_time=self._chunk_start, message_end_time=self._chunk_end, chunk_start_offset=start,
             chunk_length=len(chunk), message_index_offsets=index_offsets, message_index_length=len(raw),
@@ -378,7 +394,7 @@ class ChunkedWriter:
     def finish(self) -> None:
         """Close the last chunk, write the summary and the footer (``mcap.writer.Writer.finish``)."""
         self._finalize_chunk()
-        self._stream.write(_record(DataEnd(0)))
+        self._stream.write(_record(DataEnd(self._data_crc)))
         summary_start = self._stream.tell()
         statistics = Statistics(
             attachment_count=0, channel_count=len(self._channels), channel_message_counts=dict(self._counts),
@@ -410,8 +426,9 @@ class TrialWriter:
     """Low-level writer of one trial file; ``write_trial`` is the usual entry point."""
 
     def __init__(self, stream, topics: dict[str, str], compression: CompressionType = CompressionType.ZSTD,
-                 chunk_size: int = 1024 * 1024):
-        self._writer = ChunkedWriter(stream, compression=compression, chunk_size=chunk_size)
+                 chunk_size: int = 1024 * 1024, enable_data_crcs: bool = True):
+        self._writer = ChunkedWriter(stream, compression=compression, chunk_size=chunk_size,
+                                     enable_data_crcs=enable_data_crcs)
         self._writer.start(profile="ros2", library=f"pipeline {__version__}")
         self._topics = topics
         self._schemas: dict[str, int] = {}
@@ -600,7 +617,7 @@ def _message_dtype(length: int) -> np.dtype:
                      ("log_time", "<u8"), ("publish_time", "<u8"), ("data", "u1", (length - _MESSAGE_HEAD,))])
 
 
-def _message_runs(buf: bytes) -> list[list[int]]:
+def _message_runs(buf: bytes, defined: list | None = None) -> list[list[int]]:
     """Walk the records of one decompressed chunk; runs ``[offset, length, count]`` of Message records.
 
     A run is consecutive Message records whose content is ``length`` bytes each, the first at byte
@@ -611,7 +628,8 @@ def _message_runs(buf: bytes) -> list[list[int]]:
     result is that of the record-by-record walk. A record cut short by the chunk's end, a Schema or
     Channel record whose fields do not fit its length, or a Message shorter than its fixed fields
     raises :class:`ChunkRecordError` (mcap's walk would read on into the next records or
-    silently keep a short read; only possible in a chunk without a CRC).
+    silently keep a short read; only possible in a chunk without a CRC). The Schema and Channel
+    records are appended to ``defined`` if given.
     """
     n = len(buf)
     runs: list[list[int]] = []
@@ -650,38 +668,428 @@ def _message_runs(buf: bytes) -> list[list[int]]:
         else:
             run = None
             if opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
-                (Schema if opcode == Opcode.SCHEMA else Channel).read(_ExactStream(io.BytesIO(buf[pos + 9:end])))
+                record = (Schema if opcode == Opcode.SCHEMA else Channel).read(_ExactStream(io.BytesIO(buf[pos + 9:end])))
+                if defined is not None:
+                    defined.append(record)
             pos = end
     return runs
+
+
+# ----------------------------------------------------------------------------- file structure, checked
+
+_MAGIC = b"\x89MCAP0\r\n"
+_FOOTER_BYTES = 9 + 8 + 8 + 4  # opcode, length, summary_start, summary_offset_start, summary_crc
+_DATA_END_BYTES = 9 + 4
+PROFILE = "ros2"  # the trial contract's MCAP profile (README, "Data contracts")
+COMPRESSIONS = ("", "zstd", "lz4")
+# A chunk claiming more uncompressed bytes than this is refused before anything is allocated:
+# recorders write chunks of about 1 MiB (mcap's writers, rosbag2), so 1 GiB is absurd, not large.
+MAX_CHUNK_BYTES = 1 << 30
+# Opcodes of records that belong to the data section only, or to the summary section only.
+_DATA_ONLY = (Opcode.HEADER, Opcode.MESSAGE, Opcode.CHUNK, Opcode.MESSAGE_INDEX, Opcode.ATTACHMENT, Opcode.METADATA,
+              Opcode.DATA_END, Opcode.FOOTER)
+_SUMMARY_ONLY = (Opcode.STATISTICS, Opcode.CHUNK_INDEX, Opcode.ATTACHMENT_INDEX, Opcode.METADATA_INDEX,
+                 Opcode.SUMMARY_OFFSET, Opcode.FOOTER)
+
+
+def _opcode_name(opcode: int) -> str:
+    try:
+        return Opcode(opcode).name.title().replace("_", "")  # e.g. "ChunkIndex"
+    except ValueError:
+        return f"opcode 0x{opcode:02x}"
+
+
+class _Fields:
+    """The fields of one record's content, read in order and strictly: a field that does not fit in
+    its record is refused by name before anything is allocated for it (mcap's readers keep a short
+    read, or read on into the next record)."""
+
+    __slots__ = ("path", "data", "pos", "end", "what")
+
+    def __init__(self, path: Path, data: bytes, start: int, end: int, what: str):
+        self.path, self.data, self.pos, self.end, self.what = path, data, start, end, what
+
+    def fail(self, field: str, problem: str):
+        raise TrialFormatError(self.path, f"{self.what} {field}", problem)
+
+    def _room(self, n: int, field: str, what: str) -> None:
+        if n > self.end - self.pos:
+            self.fail(field, f"{what} {n} runs past the end of the record ({self.end - self.pos} bytes left)")
+
+    def int(self, size: int, field: str) -> int:
+        self._room(size, field, "a field of size")
+        value = int.from_bytes(self.data[self.pos:self.pos + size], "little")
+        self.pos += size
+        return value
+
+    def span(self, size_bytes: int, field: str) -> tuple[int, int]:
+        """File positions of a length-prefixed byte string (prefix of ``size_bytes`` bytes)."""
+        n = self.int(size_bytes, f"{field} length")
+        self._room(n, field, "length")
+        start = self.pos
+        self.pos += n
+        return start, self.pos
+
+    def string(self, field: str) -> str:
+        start, end = self.span(4, field)
+        raw = self.data[start:end]
+        try:
+            return raw.decode("utf-8")
+        except UnicodeDecodeError:
+            self.fail(field, f"expected UTF-8 text, got {raw[:60]!r}")
+
+    def string_map(self, field: str) -> dict[str, str]:
+        start, end = self.span(4, field)
+        entries = _Fields(self.path, self.data, start, end, self.what)
+        out: dict[str, str] = {}
+        while entries.pos < end:
+            key = entries.string(f"{field} key")
+            value = entries.string(f"{field}[{key!r}]")
+            if key in out:
+                self.fail(field, f"key {key!r} appears twice")
+            out[key] = value
+        return out
+
+    def id_map(self, field: str) -> dict[int, int]:
+        """A map of uint16 ids to uint64 values (Statistics' message counts, ChunkIndex's offsets)."""
+        start, end = self.span(4, field)
+        if (end - start) % 10:
+            self.fail(field, f"{end - start} bytes is not a whole number of (uint16, uint64) entries")
+        out: dict[int, int] = {}
+        for at in range(start, end, 10):
+            key, value = struct.unpack_from("<HQ", self.data, at)
+            if key in out:
+                self.fail(field, f"id {key} appears twice")
+            out[key] = value
+        return out
+
+
+def _schema_of(f: _Fields) -> Schema:
+    schema_id = f.int(2, "id")
+    name, encoding = f.string("name"), f.string("encoding")
+    start, end = f.span(4, "data")
+    if schema_id == 0:
+        f.fail("id", "schema id 0 is reserved (it means 'no schema')")
+    return Schema(id=schema_id, name=name, encoding=encoding, data=f.data[start:end])
+
+
+def _channel_of(f: _Fields) -> Channel:
+    channel_id, schema_id = f.int(2, "id"), f.int(2, "schema_id")
+    topic, encoding = f.string("topic"), f.string("message_encoding")
+    return Channel(id=channel_id, schema_id=schema_id, topic=topic, message_encoding=encoding,
+                   metadata=f.string_map("metadata"))
+
+
+@dataclass(frozen=True)
+class _ChunkAt:
+    """A Chunk record found in the data section, its fields checked; ``records`` = file positions."""
+
+    offset: int
+    length: int  # of the whole record
+    message_start_time: int
+    message_end_time: int
+    uncompressed_size: int
+    uncompressed_crc: int
+    compression: str
+    records: tuple[int, int]
+
+    @property
+    def what(self) -> str:
+        return f"Chunk record at byte {self.offset}"
+
+
+def _chunk_at(path: Path, data: bytes, pos: int, end: int) -> _ChunkAt:
+    f = _Fields(path, data, pos + 9, end, f"Chunk record at byte {pos}")
+    start_time, end_time = f.int(8, "message_start_time"), f.int(8, "message_end_time")
+    size, crc = f.int(8, "uncompressed_size"), f.int(4, "uncompressed_crc")
+    compression = f.string("compression")
+    records = f.span(8, "records")
+    n = records[1] - records[0]
+    if compression not in COMPRESSIONS:
+        f.fail("compression", f"expected one of {list(COMPRESSIONS)}, got {compression!r}")
+    if start_time > end_time:
+        f.fail("message_start_time", f"{start_time} ns is after message_end_time {end_time} ns")
+    if size > MAX_CHUNK_BYTES:
+        f.fail("uncompressed_size", f"{size} bytes is absurd (limit {MAX_CHUNK_BYTES} = 1 GiB); refused before allocating")
+    if compression == "" and size != n:
+        f.fail("uncompressed_size", f"{size} bytes, but the uncompressed chunk holds {n} bytes of records")
+    stored = -1  # the frame's own content size, where its header has one: checked before decompressing
+    try:
+        if compression == "zstd":
+            import zstandard
+
+            stored = zstandard.frame_content_size(data[records[0]:records[1]])
+        elif compression == "lz4":
+            import lz4.frame
+
+            stored = lz4.frame.get_frame_info(data[records[0]:records[1]])["content_size"] or -1
+    except Exception as exc:
+        f.fail("records", f"not a {compression} frame ({type(exc).__name__}: {exc})")
+    if stored != -1 and stored != size:
+        f.fail("uncompressed_size", f"{size} bytes, but the {compression} frame holds {stored}")
+    return _ChunkAt(pos, end - pos, start_time, end_time, size, crc, compression, records)
+
+
+@dataclass
+class _Layout:
+    """What the walk of a whole file found: every record fits its section and parses."""
+
+    metadata: list[tuple[int, int, str, dict[str, str]]]  # (offset, record length, name, map) in file order
+    chunks: list[_ChunkAt]  # in file order
+    messages_outside_chunks: int
+    summary: Summary
+
+
+def _layout(path: Path, data: bytes) -> _Layout:
+    """Check the structure of a whole MCAP file (magic bytes already checked) without decompressing.
+
+    Footer: a Footer record before the closing magic, ``summary_start`` inside the file where the
+    data section ends, the summary CRC when written (as @mcap/core checks it: "Incorrect summary
+    CRC"). Data section: a Header with the contract's profile first, every record within the data
+    section, Header, Metadata, Schema, Channel and Chunk fields within their records, chunk sizes
+    sane, a DataEnd record right before the summary and its data section CRC when written (non-zero).
+    Summary: every record within it and parsed strictly; its chunk and metadata indexes name exactly
+    the Chunk and Metadata records of the data section. Damage → :class:`TrialFormatError` naming
+    the record and field.
+    """
+    size = len(data)
+    footer_at = size - len(_MAGIC) - _FOOTER_BYTES
+    if footer_at < len(_MAGIC) + 9:
+        raise TrialFormatError(path, "", f"truncated MCAP ({size} bytes cannot hold a header and a footer); rejected")
+    opcode, length = _RECORD_HEAD.unpack_from(data, footer_at)
+    if opcode != Opcode.FOOTER or length != _FOOTER_BYTES - 9:
+        raise TrialFormatError(path, "footer", f"expected a Footer record of {_FOOTER_BYTES - 9} bytes at byte {footer_at} "
+                               f"(before the closing magic), got {_opcode_name(opcode)} of {length} bytes")
+    summary_start, summary_offset_start, summary_crc = struct.unpack_from("<QQI", data, footer_at + 9)
+    if summary_start == 0:
+        raise TrialFormatError(path, "", "MCAP without a summary section; rejected")
+    if not len(_MAGIC) < summary_start <= footer_at:
+        where = ("beyond the end of the file" if summary_start >= size
+                 else "past the footer" if summary_start > footer_at else "into the magic bytes")
+        raise TrialFormatError(path, "footer summary_start",
+                               f"{summary_start} points {where} ({size}-byte file, footer at byte {footer_at})")
+    if summary_offset_start and not summary_start <= summary_offset_start <= footer_at:
+        raise TrialFormatError(path, "footer summary_offset_start", f"{summary_offset_start} lies outside the summary "
+                               f"section (bytes {summary_start} to {footer_at})")
+    if summary_crc:
+        actual = zlib.crc32(data[footer_at:footer_at + _FOOTER_BYTES - 4], zlib.crc32(data[summary_start:footer_at]))
+        if actual != summary_crc:
+            raise TrialFormatError(path, "footer summary_crc", f"incorrect summary CRC (the footer records "
+                                   f"0x{summary_crc:08x}, the summary section gives 0x{actual:08x})")
+    # The data section CRC first, where the DataEnd record is where it belongs: damage anywhere in
+    # the data section is then named as such before any of its fields is read.
+    data_end = summary_start - _DATA_END_BYTES
+    if data_end >= len(_MAGIC) and _RECORD_HEAD.unpack_from(data, data_end) == (Opcode.DATA_END, 4):
+        _check_data_crc(path, data, data_end)
+
+    metadata: list[tuple[int, int, str, dict[str, str]]] = []
+    chunks: list[_ChunkAt] = []
+    messages = 0
+    pos, limit = len(_MAGIC), summary_start
+    while True:
+        if pos >= limit:
+            raise TrialFormatError(path, "data section", f"no DataEnd record before byte {limit} (the footer's "
+                                   "summary_start): the data section is not closed")
+        if limit - pos < 9:
+            raise TrialFormatError(path, f"record at byte {pos}", f"header cut short ({limit - pos} bytes before byte "
+                                   f"{limit}, where the footer's summary_start ends the data section)")
+        opcode, length = _RECORD_HEAD.unpack_from(data, pos)
+        what = f"{_opcode_name(opcode)} record at byte {pos}"
+        if length > limit - pos - 9:
+            raise TrialFormatError(path, f"{what} length", f"{length} bytes run past the end of the data section "
+                                   f"({limit - pos - 9} bytes left before byte {limit}, the footer's summary_start)")
+        end = pos + 9 + length
+        fields = _Fields(path, data, pos + 9, end, what)
+        if pos == len(_MAGIC):
+            if opcode != Opcode.HEADER:
+                raise TrialFormatError(path, "header", f"expected a Header record after the magic bytes, got {what}")
+            profile = fields.string("profile")
+            fields.string("library")
+            if profile != PROFILE:
+                fields.fail("profile", f"expected {PROFILE!r} (the trial contract), got {profile!r}")
+        elif opcode == Opcode.METADATA:
+            name = fields.string("name")
+            metadata.append((pos, end - pos, name, fields.string_map("metadata")))
+        elif opcode == Opcode.CHUNK:
+            chunks.append(_chunk_at(path, data, pos, end))
+        elif opcode == Opcode.MESSAGE:
+            if length < _MESSAGE_HEAD:
+                fields.fail("length", f"{length} bytes cannot hold a message's fixed fields ({_MESSAGE_HEAD} bytes)")
+            messages += 1
+        elif opcode == Opcode.SCHEMA:
+            _schema_of(fields)
+        elif opcode == Opcode.CHANNEL:
+            _channel_of(fields)
+        elif opcode == Opcode.DATA_END:
+            fields.int(4, "data_section_crc")
+            if end != limit:
+                raise TrialFormatError(path, "footer summary_start", f"{limit} is not where the data section ends "
+                                       f"(its DataEnd record ends at byte {end})")
+            _check_data_crc(path, data, pos)
+            break
+        elif opcode in _SUMMARY_ONLY or opcode == Opcode.HEADER:
+            raise TrialFormatError(path, what, "this record does not belong in the data section")
+        pos = end  # other records (message indexes, attachments, unknown opcodes) are skipped, as mcap does
+
+    summary = Summary()
+    pos = summary_start
+    while pos < footer_at:
+        if footer_at - pos < 9:
+            raise TrialFormatError(path, f"summary record at byte {pos}", "header cut short by the footer")
+        opcode, length = _RECORD_HEAD.unpack_from(data, pos)
+        what = f"summary {_opcode_name(opcode)} record at byte {pos}"
+        if length > footer_at - pos - 9:
+            raise TrialFormatError(path, f"{what} length", f"{length} bytes run past the end of the summary section "
+                                   f"({footer_at - pos - 9} bytes left before the footer)")
+        end = pos + 9 + length
+        f = _Fields(path, data, pos + 9, end, what)
+        if opcode == Opcode.SCHEMA:
+            schema = _schema_of(f)
+            if summary.schemas.setdefault(schema.id, schema) != schema:
+                f.fail("id", f"a second, different schema with id {schema.id}")
+        elif opcode == Opcode.CHANNEL:
+            channel = _channel_of(f)
+            if summary.channels.setdefault(channel.id, channel) != channel:
+                f.fail("id", f"a second, different channel with id {channel.id}")
+        elif opcode == Opcode.STATISTICS:
+            if summary.statistics is not None:
+                f.fail("", "a second Statistics record")
+            summary.statistics = Statistics(
+                message_count=f.int(8, "message_count"), schema_count=f.int(2, "schema_count"),
+                channel_count=f.int(4, "channel_count"), attachment_count=f.int(4, "attachment_count"),
+                metadata_count=f.int(4, "metadata_count"), chunk_count=f.int(4, "chunk_count"),
+                message_start_time=f.int(8, "message_start_time"), message_end_time=f.int(8, "message_end_time"),
+                channel_message_counts=f.id_map("channel_message_counts"))
+        elif opcode == Opcode.CHUNK_INDEX:
+            start_time, end_time = f.int(8, "message_start_time"), f.int(8, "message_end_time")
+            offset, chunk_length = f.int(8, "chunk_start_offset"), f.int(8, "chunk_length")
+            offsets, index_length = f.id_map("message_index_offsets"), f.int(8, "message_index_length")
+            summary.chunk_indexes.append(ChunkIndex(
+                message_start_time=start_time, message_end_time=end_time, chunk_start_offset=offset,
+                chunk_length=chunk_length, message_index_offsets=offsets, message_index_length=index_length,
+                compression=f.string("compression"), compressed_size=f.int(8, "compressed_size"),
+                uncompressed_size=f.int(8, "uncompressed_size")))
+        elif opcode == Opcode.METADATA_INDEX:
+            summary.metadata_indexes.append(MetadataIndex(offset=f.int(8, "offset"), length=f.int(8, "length"),
+                                                          name=f.string("name")))
+        elif opcode == Opcode.SUMMARY_OFFSET:
+            f.int(1, "group_opcode")
+            start, group_length = f.int(8, "group_start"), f.int(8, "group_length")
+            if start < summary_start or start + group_length > footer_at:
+                f.fail("group_start", f"the group (bytes {start} to {start + group_length}) lies outside the summary "
+                       f"section (bytes {summary_start} to {footer_at})")
+        elif opcode in _DATA_ONLY:
+            raise TrialFormatError(path, what, "this record does not belong in the summary section")
+        pos = end  # attachment indexes and unknown opcodes are skipped, as mcap does
+
+    by_offset = {chunk.offset: chunk for chunk in chunks}
+    if summary.chunk_indexes:
+        indexed = set()
+        for index in summary.chunk_indexes:
+            what = f"summary ChunkIndex record for byte {index.chunk_start_offset}"
+            chunk = by_offset.get(index.chunk_start_offset)
+            if chunk is None:
+                raise TrialFormatError(path, what, "no Chunk record starts there")
+            if chunk.offset in indexed:
+                raise TrialFormatError(path, what, "the chunk is indexed twice")
+            indexed.add(chunk.offset)
+            for field, ours, theirs in (
+                    ("chunk_length", index.chunk_length, chunk.length),
+                    ("compression", index.compression, chunk.compression),
+                    ("compressed_size", index.compressed_size, chunk.records[1] - chunk.records[0]),
+                    ("uncompressed_size", index.uncompressed_size, chunk.uncompressed_size),
+                    ("message_start_time", index.message_start_time, chunk.message_start_time),
+                    ("message_end_time", index.message_end_time, chunk.message_end_time)):
+                if ours != theirs:
+                    raise TrialFormatError(path, f"{what} {field}", f"{ours!r} differs from the chunk's {theirs!r}")
+        for chunk in chunks:
+            if chunk.offset not in indexed:
+                raise TrialFormatError(path, chunk.what, "not in the summary's chunk index (its messages would not be read)")
+    if summary.metadata_indexes:
+        indexed = sorted((m.offset, m.length, m.name) for m in summary.metadata_indexes)
+        found = sorted((offset, length, name) for offset, length, name, _ in metadata)
+        if indexed != found:
+            wrong = next((a, b) for a, b in zip(indexed + [None] * len(found), found + [None] * len(indexed)) if a != b)
+            raise TrialFormatError(path, "summary MetadataIndex", f"expected (offset, length, name) = {wrong[1]} as the "
+                                   f"data section holds, got {wrong[0]}")
+    return _Layout(metadata, chunks, messages, summary)
+
+
+def _check_data_crc(path: Path, data: bytes, data_end: int) -> None:
+    """The DataEnd record at ``data_end``: its data section CRC, where written (non-zero), is that of the bytes before it."""
+    (recorded,) = struct.unpack_from("<I", data, data_end + 9)
+    if recorded:
+        actual = zlib.crc32(memoryview(data)[:data_end])
+        if actual != recorded:
+            raise TrialFormatError(path, f"DataEnd record at byte {data_end} data_section_crc",
+                                   f"incorrect data section CRC (recorded 0x{recorded:08x}, the data section gives 0x{actual:08x})")
+
+
+def _chunk_records(path: Path, data: bytes, chunk: _ChunkAt) -> bytes:
+    """The records of one chunk, decompressed (at most ``uncompressed_size`` bytes) and CRC-checked."""
+    raw = data[chunk.records[0]:chunk.records[1]]
+    try:
+        if chunk.compression == "zstd":
+            import zstandard
+
+            buf = zstandard.decompress(raw, chunk.uncompressed_size)  # what mcap's get_chunk_data_stream calls
+        elif chunk.compression == "lz4":
+            import lz4.frame
+
+            buf = lz4.frame.decompress(raw)
+        else:
+            buf = raw
+    except Exception as exc:
+        raise TrialFormatError(path, f"{chunk.what} records", f"cannot {chunk.compression}-decompress "
+                               f"({type(exc).__name__}: {exc})") from None
+    if len(buf) != chunk.uncompressed_size:
+        raise TrialFormatError(path, f"{chunk.what} uncompressed_size", f"{chunk.uncompressed_size} bytes, but the "
+                               f"records decompress to {len(buf)}")
+    if chunk.uncompressed_crc:
+        actual = zlib.crc32(buf)
+        if actual != chunk.uncompressed_crc:
+            raise TrialFormatError(path, f"{chunk.what} uncompressed_crc", f"crc validation failed (recorded "
+                                   f"0x{chunk.uncompressed_crc:08x}, the records give 0x{actual:08x})")
+    return buf
 
 
 _LONG_RUN = 16  # runs of at least this many messages are viewed in place; shorter ones gathered per chunk
 
 
-def _read_chunks(path: Path, data: bytes, summary) -> dict[str, RawTopic]:
-    """The messages of every chunk of the summary's chunk index, in file order, grouped by topic.
+def _read_chunks(path: Path, data: bytes, layout: _Layout) -> tuple[dict[str, RawTopic], dict[int, int], tuple[int, int]]:
+    """The messages of every chunk, in file order, grouped by topic; messages per channel id; (min, max) log time.
 
     What mcap's ``SeekingReader.iter_messages(log_time_order=False)`` with ``validate_crcs=True``
-    yields, read in bulk: each chunk read by mcap's ``Chunk.read``, decompressed and CRC-checked by
-    mcap's ``get_chunk_data_stream``, its records walked by :func:`_message_runs`; every message's
-    channel (and the channel's schema) must be in the summary, as mcap requires (``KeyError``,
-    raised for the first such message in file order). Long runs of Message records are viewed in
-    place as numpy records; the records of short runs (interleaved topics) are gathered by size,
+    yields, read in bulk: each chunk (found and checked by :func:`_layout`, which also checked
+    that the summary's chunk index names exactly these chunks) decompressed and CRC-checked by
+    :func:`_chunk_records`, its records walked by :func:`_message_runs`; every message's channel
+    (and the channel's schema) must be in the summary, as mcap requires, and a Channel or Schema
+    record inside a chunk must equal the summary's of its id. Each message's log time must lie in
+    its chunk's ``[message_start_time, message_end_time]``. Long runs of Message records are viewed
+    in place as numpy records; the records of short runs (interleaved topics) are gathered by size,
     one numpy step per size and chunk. Each message keeps its position in the file, so every topic
     comes out in file order.
     """
+    summary = layout.summary
     channels, schemas = summary.channels, summary.schemas
     topic_of: dict[int, int] = {}  # channel id -> index of its topic
     topics: list[str] = []  # in order of first message
     firsts: list[tuple] = []  # (schema, channel) of each topic's first message
     pieces: list[list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = []  # per topic: (position, log_time, data)
+    counts: dict[int, int] = {}
+    t_min, t_max = None, None
 
-    def topic_index(channel_id: int) -> int:
+    def topic_index(channel_id: int, chunk: _ChunkAt) -> int:
         found = topic_of.get(channel_id)
         if found is not None:
             return found
-        channel = channels[channel_id]
-        schema = None if channel.schema_id == 0 else schemas[channel.schema_id]
+        channel = channels.get(channel_id)
+        if channel is None:
+            raise TrialFormatError(path, chunk.what, f"a message on channel {channel_id}, which the summary does not define")
+        schema = None if channel.schema_id == 0 else schemas.get(channel.schema_id)
+        if channel.schema_id and schema is None:
+            raise TrialFormatError(path, f"summary Channel {channel.topic!r} schema_id",
+                                   f"{channel.schema_id}, which the summary does not define")
         if channel.topic not in topics:
             topics.append(channel.topic)
             firsts.append((schema, channel))
@@ -689,22 +1097,25 @@ def _read_chunks(path: Path, data: bytes, summary) -> dict[str, RawTopic]:
         found = topic_of[channel_id] = topics.index(channel.topic)
         return found
 
-    stream = io.BytesIO(data)
     base = 0  # bytes of the chunks before this one, uncompressed: + a record's offset = its position in file order
-    for chunk_index in summary.chunk_indexes:
-        stream.seek(chunk_index.chunk_start_offset + 1 + 8, io.SEEK_SET)
-        chunk = Chunk.read(ReadDataStream(stream))
-        chunk_stream, size = get_chunk_data_stream(chunk, validate_crc=True)
-        buf = chunk_stream.read(size)
+    for chunk in layout.chunks:
+        buf = _chunk_records(path, data, chunk)
+        defined: list = []
         groups = []  # (records, positions)
         short: dict[int, list[int]] = {}  # content length -> record offsets
-        for offset, length, count in _message_runs(buf):
+        for offset, length, count in _message_runs(buf, defined):
             step = 9 + length
             if count >= _LONG_RUN:
                 records = np.frombuffer(buf, dtype=_message_dtype(length), count=count, offset=offset)
                 groups.append((records, base + offset + step * np.arange(count, dtype=np.int64)))
             else:
                 short.setdefault(length, []).extend(range(offset, offset + count * step, step))
+        for record in defined:
+            known = (schemas if isinstance(record, Schema) else channels).get(record.id)
+            if known is not None and known != record:
+                kind = type(record).__name__
+                raise TrialFormatError(path, f"{chunk.what}", f"its {kind} record {record.id} differs from the "
+                                       f"summary's ({_describe(record)} vs {_describe(known)})")
         if short:
             u8 = np.frombuffer(buf, dtype=np.uint8)
             for length, offsets in short.items():
@@ -713,10 +1124,20 @@ def _read_chunks(path: Path, data: bytes, summary) -> dict[str, RawTopic]:
                 groups.append((records, base + at))
         seen = []  # (position of first message, channel id) per group and channel
         for records, positions in groups:
-            unique, at = np.unique(records["channel_id"], return_index=True)
+            unique, at, n = np.unique(records["channel_id"], return_index=True, return_counts=True)
             seen.extend(zip(positions[at].tolist(), unique.tolist()))
+            for channel_id, k in zip(unique.tolist(), n.tolist()):
+                counts[channel_id] = counts.get(channel_id, 0) + k
         for _, channel_id in sorted(seen):  # mcap looks channels up in file order
-            topic_index(channel_id)
+            topic_index(channel_id, chunk)
+        if groups:
+            lo = min(int(records["log_time"].min()) for records, _ in groups)
+            hi = max(int(records["log_time"].max()) for records, _ in groups)
+            if lo < chunk.message_start_time or hi > chunk.message_end_time:
+                raise TrialFormatError(path, f"{chunk.what} message_start_time", f"messages at {lo} to {hi} ns lie outside "
+                                       f"the chunk's {chunk.message_start_time} to {chunk.message_end_time} ns")
+            t_min = lo if t_min is None else min(t_min, lo)
+            t_max = hi if t_max is None else max(t_max, hi)
         for records, positions in groups:
             ids = records["channel_id"]
             first = int(ids[0])
@@ -732,7 +1153,14 @@ def _read_chunks(path: Path, data: bytes, summary) -> dict[str, RawTopic]:
     for (schema, channel), topic in zip(firsts, topics):
         if schema is None or schema.encoding != "ros2msg" or channel.message_encoding != "cdr":
             raise TrialFormatError(path, topic, "expected a ros2msg schema with CDR messages")
-    return {topic: _topic_in_file_order(schema.name, parts) for topic, (schema, _), parts in zip(topics, firsts, pieces)}
+    raw = {topic: _topic_in_file_order(schema.name, parts) for topic, (schema, _), parts in zip(topics, firsts, pieces)}
+    return raw, counts, (t_min, t_max)
+
+
+def _describe(record) -> str:
+    if isinstance(record, Channel):
+        return f"topic {record.topic!r}, schema {record.schema_id}, {record.message_encoding!r}"
+    return f"{record.name!r}, {record.encoding!r}, {len(record.data)} bytes"
 
 
 def _topic_in_file_order(msg_type: str, parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> RawTopic:
@@ -766,8 +1194,15 @@ def _topic_in_file_order(msg_type: str, parts: list[tuple[np.ndarray, np.ndarray
 
 
 def _read_records(path: Path) -> tuple[dict[str, RawTopic], dict[str, dict[str, str]]]:
-    """Every message of a file, grouped by topic, with CRCs checked; damage → TrialFormatError."""
-    from mcap.reader import make_reader
+    """Every message of a file, grouped by topic, and its Metadata records by name; damage → TrialFormatError.
+
+    The structure is checked first (:func:`_layout`: footer, summary and data section CRCs where
+    written, every record and field within bounds), then the chunks are read (:func:`_read_chunks`;
+    a file with messages outside chunks is read by mcap's ``NonSeekingReader``, CRCs checked), and
+    the summary's Statistics, where present, must count exactly the messages, chunks and Metadata
+    records read. Two Metadata records named ``trial`` are refused.
+    """
+    from mcap.reader import NonSeekingReader
 
     try:
         data = path.read_bytes()
@@ -775,20 +1210,19 @@ def _read_records(path: Path) -> tuple[dict[str, RawTopic], dict[str, dict[str, 
         raise TrialFormatError(path, "", f"cannot read: {exc.strerror}") from None
     if not data:
         raise TrialFormatError(path, "", "expected an MCAP file, got an empty file")
-    if not data.startswith(b"\x89MCAP0\r\n"):
+    if not data.startswith(_MAGIC):
         raise TrialFormatError(path, "", "expected an MCAP file (magic bytes), got something else")
-    if not data.endswith(b"\x89MCAP0\r\n") or len(data) < 16:
+    if not data.endswith(_MAGIC) or len(data) < 16:
         raise TrialFormatError(path, "", "truncated MCAP (no closing magic: the writer did not finish); rejected")
+    layout = _layout(path, data)
     try:
-        reader = make_reader(io.BytesIO(data), validate_crcs=True)
-        summary = reader.get_summary()
-        if summary is None:
-            raise TrialFormatError(path, "", "MCAP without a summary section; rejected")
-        if summary.chunk_indexes:
-            topics = _read_chunks(path, data, summary)
-        else:  # no chunk index: mcap reads the file front to back (NonSeekingReader), message by message
+        if not layout.messages_outside_chunks:
+            topics, counts, (t_min, t_max) = _read_chunks(path, data, layout)
+        else:  # messages outside chunks: mcap reads the file front to back, message by message
             groups: dict[str, tuple[str, list[int], list[bytes]]] = {}
-            for schema, channel, message in reader.iter_messages(log_time_order=False):
+            counts, times = {}, []
+            for schema, channel, message in NonSeekingReader(io.BytesIO(data), validate_crcs=True).iter_messages(
+                    log_time_order=False):
                 entry = groups.get(channel.topic)
                 if entry is None:
                     if schema is None or schema.encoding != "ros2msg" or channel.message_encoding != "cdr":
@@ -796,15 +1230,44 @@ def _read_records(path: Path) -> tuple[dict[str, RawTopic], dict[str, dict[str, 
                     entry = groups[channel.topic] = (schema.name, [], [])
                 entry[1].append(message.log_time)
                 entry[2].append(message.data)
+                counts[channel.id] = counts.get(channel.id, 0) + 1
+                times.append(message.log_time)
             topics = {t: RawTopic.from_payloads(m, ts, p) for t, (m, ts, p) in groups.items()}
-        metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+            t_min, t_max = (min(times), max(times)) if times else (None, None)
     except TrialFormatError:
         raise
     except (McapError, struct.error, ValueError, EOFError, KeyError, IndexError) as exc:
         raise TrialFormatError(path, "", f"damaged MCAP ({type(exc).__name__}: {exc})") from None
     except Exception as exc:  # zstd/lz4 errors come from other packages' exception trees
         raise TrialFormatError(path, "", f"damaged MCAP ({type(exc).__name__}: {exc})") from None
+    _check_statistics(path, layout, counts, t_min, t_max)
+    metadata: dict[str, dict[str, str]] = {}
+    for offset, _, name, values in layout.metadata:
+        if name == "trial" and name in metadata:
+            raise TrialFormatError(path, f"Metadata record at byte {offset}", "a second Metadata record named 'trial'")
+        metadata[name] = values
     return topics, metadata
+
+
+def _check_statistics(path: Path, layout: _Layout, counts: dict[int, int], t_min: int | None, t_max: int | None) -> None:
+    """The summary's Statistics record, where there is one, must describe what was read."""
+    stats = layout.summary.statistics
+    if stats is None:
+        return
+    n = sum(counts.values())
+    recorded = {c: k for c, k in stats.channel_message_counts.items() if k}
+    for field, theirs, ours in (("message_count", stats.message_count, n),
+                                ("chunk_count", stats.chunk_count, len(layout.chunks)),
+                                ("metadata_count", stats.metadata_count, len(layout.metadata))):
+        if theirs != ours:
+            raise TrialFormatError(path, f"summary Statistics {field}", f"{theirs}, but the file holds {ours}")
+    if recorded != counts:
+        channel = min(c for c in set(recorded) | set(counts) if recorded.get(c) != counts.get(c))
+        raise TrialFormatError(path, "summary Statistics channel_message_counts", f"channel {channel}: "
+                               f"{recorded.get(channel, 0)} messages, but the file holds {counts.get(channel, 0)}")
+    if n and not stats.message_start_time <= t_min <= t_max <= stats.message_end_time:
+        raise TrialFormatError(path, "summary Statistics message_start_time", f"messages at {t_min} to {t_max} ns lie "
+                               f"outside the recorded {stats.message_start_time} to {stats.message_end_time} ns")
 
 
 def _typed(source: Path, raw: dict[str, RawTopic], topic: str, role: str, required: bool) -> RawTopic | None:
@@ -862,31 +1325,62 @@ def _joint_state_arrays(payload: np.ndarray) -> list[tuple[int, int]] | None:
 
 
 def _decode_joint_states(source: Path, topic: str, raw: RawTopic) -> JointSeries:
-    """JointState messages → :class:`JointSeries`: names of the first message, positions of every one.
+    """JointState messages → :class:`JointSeries`: the joints the first message names, looked up by
+    name in every message.
 
-    For each payload size the first payload is decoded by mcap-ros2's decoder. Every payload of that
-    size whose bytes equal the first one's everywhere except the stamp and the float64 arrays has
-    the same frame_id, names and array lengths, so its positions are read in bulk where the first
-    one's lie (checked against the decoder's values); any other payload is decoded by mcap-ros2's
-    decoder. The positions are then put together as they always were: one row per message.
+    Every message must name the same joints as the first one (in any order), each once, with one
+    position per name (velocity and effort empty or one per name); anything else is refused naming
+    the message (index in the topic, log time). For each payload size the first payload is decoded
+    by mcap-ros2's decoder. Every payload of that size whose bytes equal the first one's everywhere
+    except the stamp and the float64 arrays has the same frame_id, names and array lengths, so its
+    positions are read in bulk where the first one's lie (checked against the decoder's values);
+    any other payload is decoded by mcap-ros2's decoder. Positions are put in the order of the first
+    message's names: one row per message.
     """
     decoder = DecoderFactory().decoder_for("cdr", _schema_stub(raw.msg_type))
 
-    def decode(payload: bytes):
+    def where(row: int) -> str:
+        return f"message {row} (log time {int(raw.t_ns[row])} ns)"
+
+    def decode(row: int, payload: bytes):
         try:
             return decoder(payload)
         except Exception as exc:
-            raise TrialFormatError(source, topic, f"undecodable sensor_msgs/JointState ({type(exc).__name__}: {exc})") from None
+            raise TrialFormatError(source, topic, f"{where(row)}: undecodable sensor_msgs/JointState "
+                                   f"({type(exc).__name__}: {exc})") from None
+
+    def order(row: int, message, names: tuple[str, ...] | None) -> list[int]:
+        """Where each of ``names`` (the first message's) is in this message's arrays."""
+        own = list(message.name)
+        if len(set(own)) != len(own):
+            twice = next(name for name in own if own.count(name) > 1)
+            raise TrialFormatError(source, topic, f"{where(row)}: joint {twice!r} named twice in {own}")
+        if len(message.position) != len(own):
+            raise TrialFormatError(source, topic, f"{where(row)}: {len(message.position)} positions for the "
+                                   f"{len(own)} names {own}")
+        for field in ("velocity", "effort"):
+            k = len(getattr(message, field))
+            if k not in (0, len(own)):
+                raise TrialFormatError(source, topic, f"{where(row)}: {k} {field} values for the {len(own)} names "
+                                       f"{own} (expected none or one per name)")
+        names = tuple(own) if names is None else names
+        if set(own) != set(names):
+            missing, extra = [x for x in names if x not in own], [x for x in own if x not in names]
+            raise TrialFormatError(source, topic, f"{where(row)}: names {own} are not the first message's "
+                                   f"{list(names)} (missing {missing}, extra {extra})")
+        return [own.index(name) for name in names]
 
     n = len(raw.t_ns)
-    names = ()
-    bulk: list[tuple[np.ndarray, np.ndarray]] = []  # (rows, positions)
-    single: dict[int, list[float]] = {}  # row -> positions decoded one by one
+    first_rows, first_block = next((rows, block) for rows, block in raw.blocks.values() if rows[0] == 0)
+    first_message = decode(0, first_block[0].tobytes())
+    names = tuple(first_message.name)
+    order(0, first_message, None)
+    position = np.empty((n, len(names)), dtype=np.float64)
     for size in sorted(raw.blocks):
         rows, block = raw.blocks[size]
-        first = decode(block[0].tobytes())
-        if rows[0] == 0:
-            names = tuple(first.name)
+        row0 = int(rows[0])
+        first = first_message if row0 == 0 else decode(row0, block[0].tobytes())
+        columns = order(row0, first, names)
         arrays = _joint_state_arrays(block[0]) if block[0, 1] & 1 else None  # little-endian CDR only
         same = np.zeros(len(rows), dtype=bool)
         if arrays is not None and all(
@@ -898,20 +1392,13 @@ def _decode_joint_states(source: Path, topic: str, raw: RawTopic) -> JointSeries
                 fixed[at:at + 8 * count] = False
             same = (block[:, fixed] == block[0, fixed]).all(axis=1)
             at, count = arrays[0]
-            bulk.append((rows[same], block[same, at:at + 8 * count].copy().view("<f8").reshape(int(same.sum()), count)))
+            values = block[same, at:at + 8 * count].copy().view("<f8").reshape(int(same.sum()), count)
+            position[rows[same]] = values[:, columns]
         for i in np.flatnonzero(~same).tolist():
-            single[int(rows[i])] = list(decode(block[i].tobytes()).position)
-    if not single and len(bulk) == 1:
-        position = bulk[0][1]
-    else:
-        lists: list = [None] * n
-        for rows, values in bulk:
-            for row, value in zip(rows.tolist(), values.tolist()):
-                lists[row] = value
-        for row, value in single.items():
-            lists[row] = value
-        position = np.array(lists)
-    return JointSeries(raw.t_ns, names, position.reshape(n, len(names)))
+            row = int(rows[i])
+            message = decode(row, block[i].tobytes())
+            position[row] = np.asarray(message.position, dtype=np.float64)[order(row, message, names)]
+    return JointSeries(raw.t_ns, names, position)
 
 
 def _schema_stub(msg_type: str):

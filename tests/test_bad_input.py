@@ -76,7 +76,7 @@ def _make(case, tmp_path):
 
 CASES = {
     "truncated": "truncated MCAP",
-    "crc": "crc validation failed",
+    "crc": "incorrect data section CRC",
     "empty": "got an empty file",
     "not_mcap": "expected an MCAP file",
     "missing_topic": "/robot/wrench: required topic missing",

@@ -124,10 +124,12 @@ def test_bulk_joint_state_encoding_equals_mcap_ros2(names, rng):
 
 
 class _LibraryTrialWriter(TrialWriter):
-    """The reference: mcap's own ``Writer``, one ``add_message`` per message (the writer before the bulk path)."""
+    """The reference: mcap's own ``Writer``, one ``add_message`` per message (the writer before the bulk path),
+    with the data section CRC on as ours writes it."""
 
     def __init__(self, stream, topics, compression=CompressionType.ZSTD, chunk_size=1024 * 1024):
-        self._writer = Writer(stream, compression=compression, enable_crcs=True, chunk_size=chunk_size)
+        self._writer = Writer(stream, compression=compression, enable_crcs=True, enable_data_crcs=True,
+                              chunk_size=chunk_size)
         self._writer.start(profile="ros2", library=f"pipeline {__version__}")
         self._topics = topics
         self._schemas, self._channels, self._encoders = {}, {}, {}
@@ -212,10 +214,12 @@ def test_chunked_writer_refuses_what_mcaps_writer_cannot_encode():
         writer.add_messages(1, np.array([0, 1]), rows.astype(np.float64), np.arange(2))
 
 
+@pytest.mark.parametrize("data_crcs", [True, False])
 @pytest.mark.parametrize("delta", [-1, 0, 1])
 @pytest.mark.parametrize("k", [0, 1, 3, 10, 11])  # 10, 11: a bulk block, a single message ends at it
-def test_chunk_closes_exactly_where_mcaps_writer_closes_it(delta, k):
-    """A chunk of exactly ``chunk_size`` bytes stays open; one byte more closes it (``Writer``'s rule)."""
+def test_chunk_closes_exactly_where_mcaps_writer_closes_it(delta, k, data_crcs):
+    """A chunk of exactly ``chunk_size`` bytes stays open; one byte more closes it (``Writer``'s rule); the data
+    section CRC on or off as ``Writer(enable_data_crcs=...)`` writes it."""
     payloads = np.arange(20 * 40, dtype=np.uint64).astype(np.uint8).reshape(20, 40)
     t = np.arange(20, dtype=np.int64) * 1000
     header = len(mcap_trial._record(mcap_trial.Schema(1, b"x", "ros2msg", "a"))) + len(
@@ -224,7 +228,7 @@ def test_chunk_closes_exactly_where_mcaps_writer_closes_it(delta, k):
     outputs = []
     for cls in (ChunkedWriter, Writer):
         stream = io.BytesIO()
-        writer = cls(stream, compression=CompressionType.NONE, chunk_size=chunk_size)
+        writer = cls(stream, compression=CompressionType.NONE, chunk_size=chunk_size, enable_data_crcs=data_crcs)
         writer.start("ros2", "test")
         channel = writer.register_channel(topic="/a", message_encoding="cdr",
                                           schema_id=writer.register_schema(name="a", encoding="ros2msg", data=b"x"))
@@ -349,36 +353,43 @@ def test_bulk_reader_reads_what_mcaps_reader_reads(tmp_path, rng):
 
 
 def test_bulk_reader_refuses_what_mcaps_reader_refuses(tmp_path, rng):
-    """One bit flipped anywhere in files with chunk CRCs: the same refusal (same message) or the same messages,
-    or a refusal by name where mcap's reader silently returned damaged data."""
+    """One bit flipped anywhere in files with chunk CRCs (with and without a data section CRC): what mcap's reader
+    refuses is refused too (by name, in our words); what ours accepts, mcap's reader reads identically. Ours is
+    stricter: the summary and data section CRCs, bounds and indexes are checked, so it refuses flips that mcap's
+    reader passes over (a summary topic, a metadata string, a chunk index pointing elsewhere)."""
     sources = [_interleaved_file(tmp_path / "interleaved.mcap", rng, chunk_size=700)]
     for compression in (CompressionType.NONE, CompressionType.ZSTD):
-        sources.append(tmp_path / f"trial_{compression.name}.mcap")
-        with open(sources[-1], "wb") as f:
-            writer = TrialWriter(f, dict(DEFAULT_TOPICS), compression, chunk_size=1500)
-            trial = _random_trial(rng, n=40)
-            writer.write_metadata("trial", dict(trial.metadata))
-            mcap_trial._write_stamped(writer, DEFAULT_TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped", trial.wrench)
-            writer.write_dict(DEFAULT_TOPICS["intent"], "std_msgs/msg/String", 5, {"data": "rest"})
-            mcap_trial._write_stamped(writer, DEFAULT_TOPICS["pose"], "geometry_msgs/msg/PoseStamped", trial.pose)
-            writer.finish()
+        for data_crcs in (True, False):
+            sources.append(tmp_path / f"trial_{compression.name}_{data_crcs}.mcap")
+            with open(sources[-1], "wb") as f:
+                writer = TrialWriter(f, dict(DEFAULT_TOPICS), compression, chunk_size=1500, enable_data_crcs=data_crcs)
+                trial = _random_trial(rng, n=40)
+                writer.write_metadata("trial", dict(trial.metadata))
+                mcap_trial._write_stamped(writer, DEFAULT_TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped", trial.wrench)
+                writer.write_dict(DEFAULT_TOPICS["intent"], "std_msgs/msg/String", 5, {"data": "rest"})
+                mcap_trial._write_stamped(writer, DEFAULT_TOPICS["pose"], "geometry_msgs/msg/PoseStamped", trial.pose)
+                writer.finish()
     flipped = tmp_path / "flipped.mcap"
-    refused = 0
+    refused = stricter = 0
     for source in sources:
         data = source.read_bytes()
         undamaged = _per_message_records(source)
+        assert _bulk_records(source) == undamaged
         for at in rng.choice(len(data), size=min(len(data), 120), replace=False).tolist():
             damaged = bytearray(data)
             damaged[at] ^= 1 << int(rng.integers(8))
             flipped.write_bytes(bytes(damaged))
             reference, bulk = _per_message_records(flipped), _bulk_records(flipped)
-            if bulk != reference:
-                # The one difference allowed: a flip in a chunk index can make mcap read a "chunk" elsewhere
-                # whose CRC field is 0; mcap's walk passes over its garbage (its messages lost), ours refuses.
-                assert bulk[0] == "error" and "ChunkRecordError" in bulk[1], (source.name, at, bulk, reference[:2])
-                assert reference[0] == "ok" and reference != undamaged, (source.name, at)
+            if bulk[0] == "ok":
+                assert bulk == reference, (source.name, at)
+            else:
+                assert bulk[1].startswith(f"{flipped}: "), bulk
+                stricter += reference[0] == "ok"
+            if reference[0] == "error":
+                assert bulk[0] == "error", (source.name, at, reference)
             refused += bulk[0] == "error"
-    assert refused > 100  # most flips land in chunks and fail their CRC
+    assert refused > 400  # almost every flip: chunk, summary and (where written) data section CRCs
+    assert stricter > 50  # flips mcap's reader does not notice
 
 
 def test_bulk_reader_refuses_a_record_that_overruns_its_chunk(tmp_path, rng):
@@ -395,15 +406,16 @@ def test_bulk_reader_refuses_a_record_that_overruns_its_chunk(tmp_path, rng):
         mcap_trial._read_records(path)
 
 
-def test_message_on_a_channel_missing_from_the_summary_is_refused_as_before(tmp_path):
+def test_message_on_a_channel_missing_from_the_summary_is_refused_by_name(tmp_path):
     path = tmp_path / "orphan.mcap"
     with open(path, "wb") as f:
         writer = Writer(f, compression=CompressionType.NONE)
         writer.start("ros2", "test")
         writer.add_message(9, 0, b"\x00\x01\x00\x00", 0, 0)  # channel 9 was never registered
         writer.finish()
-    assert _per_message_records(path) == ("error", f"{path}: damaged MCAP (KeyError: 9)")
-    assert _bulk_records(path) == _per_message_records(path)
+    assert _per_message_records(path) == ("error", f"{path}: damaged MCAP (KeyError: 9)")  # what mcap says
+    assert _bulk_records(path) == ("error", f"{path}: Chunk record at byte 33: a message on channel 9, which the "
+                                            "summary does not define")
 
 
 def _set(row, columns, value):
@@ -454,7 +466,9 @@ def _joint_states_file(path, messages):
         schema = writer.register_msgdef("sensor_msgs/msg/JointState", mcap_trial.MSGDEFS["sensor_msgs/msg/JointState"])
         for i, message in enumerate(messages):
             stamp = {"sec": i, "nanosec": 7 * i}
-            writer.write_message(DEFAULT_TOPICS["joints"], schema, {"header": {"stamp": stamp, "frame_id": ""}, **message},
+            message = dict(message)
+            header = {"stamp": stamp, "frame_id": message.pop("frame_id", "")}
+            writer.write_message(DEFAULT_TOPICS["joints"], schema, {"header": header, **message},
                                  log_time=i * 1000, publish_time=i * 1000, sequence=i)
         writer.add_metadata("trial", {"trial_id": "j"})
     return path
@@ -471,35 +485,66 @@ def _per_message_joints(path):
     return names, np.array([list(d.position) for d in decoded]).reshape(len(decoded), len(names))
 
 
-@pytest.mark.parametrize("case", ["fixed", "velocity_effort", "names_change", "frame_ids", "lengths_change"])
+@pytest.mark.parametrize("case", ["fixed", "velocity_effort", "frame_ids", "order_changes"])
 def test_bulk_joint_state_decode_equals_mcap_ros2(tmp_path, rng, case):
+    """Positions looked up by name in every message: as mcap-ros2 decodes them, in the first message's order of names."""
     n = 300
     position = rng.normal(size=(n, 2))
     position[7, 0] = np.nan
     messages = [{"name": ["J1", "J7"], "position": position[i].tolist(), "velocity": [], "effort": []} for i in range(n)]
     if case == "velocity_effort":
-        for i, m in enumerate(messages):
-            m["velocity"], m["effort"] = rng.normal(size=2).tolist(), rng.normal(size=2 if i % 2 else 1).tolist()
-    elif case == "names_change":  # same sizes, other names: those are decoded one by one; names of the first
-        for i in range(0, n, 9):
-            messages[i]["name"] = ["K1", "K7"]
+        for m in messages:
+            m["velocity"], m["effort"] = rng.normal(size=2).tolist(), rng.normal(size=2).tolist()
+        messages[5]["velocity"] = []
     elif case == "frame_ids":
         for i in range(0, n, 4):
-            messages[i]["name"] = ["iiwa_joint_1", "J7"]
-    elif case == "lengths_change":
-        messages[50]["position"] = messages[50]["position"][:1]
+            messages[i]["frame_id"] = "iiwa_link_0"
+    elif case == "order_changes":  # same sizes, other order: those are decoded one by one and put in J1, J7 order
+        for i in range(1, n, 9):
+            messages[i]["name"], messages[i]["position"] = ["J7", "J1"], position[i, ::-1].tolist()
     path = _joint_states_file(tmp_path / "joints.mcap", messages)
-    if case == "lengths_change":  # ragged positions: refused as before (numpy's error)
-        with pytest.raises(ValueError):
-            _per_message_joints(path)
-        with pytest.raises(ValueError):
-            read_trial(path, required=())
-        return
-    names, expected = _per_message_joints(path)
     back = read_trial(path, required=())
-    assert back.joints.names == names
-    assert back.joints.position.tobytes() == expected.tobytes()
+    assert back.joints.names == ("J1", "J7")
+    assert back.joints.position.tobytes() == position.tobytes()
     assert np.array_equal(back.joints.t_ns, np.arange(n) * 1000)
+    if case != "order_changes":
+        names, expected = _per_message_joints(path)
+        assert back.joints.names == names and back.joints.position.tobytes() == expected.tobytes()
+
+
+@pytest.mark.parametrize("case, problem", [
+    ("lengths_change", r"message 50 \(log time 50000 ns\): 1 positions for the 2 names \['J1', 'J7'\]"),
+    ("no_positions", r"message 51 \(log time 51000 ns\): 0 positions for the 2 names"),
+    ("three_positions", r"message 0 \(log time 0 ns\): 3 positions for the 2 names"),
+    ("names_change", r"message 9 \(log time 9000 ns\): names \['K1', 'K7'\] are not the first message's \['J1', 'J7'\] "
+                     r"\(missing \['J1', 'J7'\], extra \['K1', 'K7'\]\)"),
+    ("missing", r"message 4 \(log time 4000 ns\): names \['J1'\] are not the first message's \['J1', 'J7'\] "
+                r"\(missing \['J7'\], extra \[\]\)"),
+    ("duplicate", r"message 3 \(log time 3000 ns\): joint 'J7' named twice in \['J7', 'J7'\]"),
+    ("effort", r"message 8 \(log time 8000 ns\): 1 effort values for the 2 names"),
+])
+def test_malformed_joint_states_are_refused_by_message(tmp_path, rng, case, problem):
+    n = 60
+    messages = [{"name": ["J1", "J7"], "position": rng.normal(size=2).tolist(), "velocity": [], "effort": []}
+                for _ in range(n)]
+    if case == "lengths_change":
+        messages[50]["position"] = messages[50]["position"][:1]
+    elif case == "no_positions":
+        messages[51]["position"] = []
+    elif case == "three_positions":
+        messages[0]["position"] = [0.1, 0.2, 0.3]
+    elif case == "names_change":
+        for i in range(9, n, 9):
+            messages[i]["name"] = ["K1", "K7"]
+    elif case == "missing":
+        messages[4]["name"], messages[4]["position"] = ["J1"], [0.5]
+    elif case == "duplicate":
+        messages[3]["name"] = ["J7", "J7"]
+    elif case == "effort":
+        messages[8]["effort"] = [1.0]
+    path = _joint_states_file(tmp_path / "joints.mcap", messages)
+    with pytest.raises(TrialFormatError, match=rf"joints.mcap: /robot/joint_states: {problem}"):
+        read_trial(path, required=())
 
 
 def test_undecodable_joint_state_is_refused_by_name(tmp_path):
@@ -512,5 +557,161 @@ def test_undecodable_joint_state_is_refused_by_name(tmp_path):
         writer.write_metadata("trial", {"trial_id": "j"})
         writer.write_payloads(DEFAULT_TOPICS["joints"], "sensor_msgs/msg/JointState", t, payloads)
         writer.finish()
-    with pytest.raises(TrialFormatError, match=r"joints.mcap: /robot/joint_states: undecodable sensor_msgs/JointState"):
+    with pytest.raises(TrialFormatError, match=r"joints.mcap: /robot/joint_states: message 0 \(log time 0 ns\): "
+                                               r"undecodable sensor_msgs/JointState"):
         read_trial(path, required=())
+
+
+# ----------------------------------------------------------------------------- structure: CRCs, bounds, indexes
+
+
+def _small_trial_file(path, rng, compression=CompressionType.NONE, **writer):
+    trial = _full_trial(rng, 40)
+    with open(path, "wb") as f:
+        w = TrialWriter(f, dict(DEFAULT_TOPICS), compression, chunk_size=1500, **writer)
+        w.write_metadata("trial", dict(trial.metadata))
+        mcap_trial._write_stamped(w, DEFAULT_TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped", trial.wrench)
+        mcap_trial._write_stamped(w, DEFAULT_TOPICS["pose"], "geometry_msgs/msg/PoseStamped", trial.pose)
+        w.write_dict(DEFAULT_TOPICS["intent"], "std_msgs/msg/String", 5, {"data": "rest"})
+        w.finish()
+    return path
+
+
+def _summary_records(data):
+    """(opcode, position) of every record of the summary section."""
+    import struct
+
+    footer = len(data) - 8 - 29
+    pos = struct.unpack_from("<Q", data, footer + 9)[0]
+    out = []
+    while pos < footer:
+        opcode, length = struct.unpack_from("<BQ", data, pos)
+        out.append((opcode, pos))
+        pos += 9 + length
+    return out
+
+
+def _put(data, at, value, size):
+    data[at:at + size] = int(value).to_bytes(size, "little")
+
+
+def _without_crcs(data):
+    """The same file with its summary and data section CRCs zeroed (not written), so that deeper checks are reached."""
+    footer = len(data) - 8 - 29
+    summary_start = int.from_bytes(data[footer + 9:footer + 17], "little")
+    _put(data, summary_start - 4, 0, 4)  # DataEnd.data_section_crc
+    _put(data, footer + 25, 0, 4)  # Footer.summary_crc
+
+
+def _summary_channel(data, topic):
+    from mcap.opcode import Opcode
+
+    for opcode, pos in _summary_records(data):
+        if opcode == Opcode.CHANNEL and data[pos + 17:pos + 17 + len(topic)] == topic.encode():
+            return pos
+    raise AssertionError(topic)
+
+
+def _damage(case, data, layout):
+    from mcap.opcode import Opcode
+
+    stats = next(pos for opcode, pos in _summary_records(data) if opcode == Opcode.STATISTICS)
+    index = next(pos for opcode, pos in _summary_records(data) if opcode == Opcode.CHUNK_INDEX)
+    meta = layout.metadata[0][0]
+    if case == "summary_topic":  # "/intent/truth" -> "/intent/ttuth" in the summary: intent would be unknown
+        data[_summary_channel(data, "/intent/truth") + 17 + 9] ^= 0x06
+    elif case == "summary_topic_no_crcs":
+        data[_summary_channel(data, "/intent/truth") + 17 + 9] ^= 0x06
+        _without_crcs(data)
+    elif case == "metadata_value":  # one bit of the trial record: caught by the data section CRC
+        data[meta + 30] ^= 0x04
+    elif case == "metadata_map_length":
+        data[meta + 9 + 4 + 5] ^= 0x01  # the map's byte length (after the name "trial")
+        _without_crcs(data)
+    elif case == "header_length":
+        _put(data, 9, 0xFFFF_FFFF_FFFF_FFF0, 8)
+        _without_crcs(data)
+    elif case == "profile_length":
+        _put(data, 17, 0xFFFF_FFF0, 4)
+        _without_crcs(data)
+    elif case == "profile":
+        data[21 + 3] ^= 0x01  # "ros2" -> "ros3"
+        _without_crcs(data)
+    elif case == "chunk_size":
+        _put(data, layout.chunks[0].offset + 9 + 16, 1 << 40, 8)
+        _without_crcs(data)
+    elif case == "summary_start":
+        _put(data, len(data) - 8 - 29 + 9, len(data) + 100, 8)
+    elif case == "statistics":
+        _put(data, stats + 9, int.from_bytes(data[stats + 9:stats + 17], "little") + 1, 8)
+        _without_crcs(data)
+    elif case == "chunk_index":
+        at = index + 9 + 16
+        _put(data, at, int.from_bytes(data[at:at + 8], "little") + 1, 8)
+        _without_crcs(data)
+
+
+@pytest.mark.parametrize("case, problem", [
+    ("summary_topic", r"footer summary_crc: incorrect summary CRC \(the footer records 0x[0-9a-f]{8}, the summary section"),
+    ("summary_topic_no_crcs", r"Chunk record at byte \d+: its Channel record \d+ differs from the summary's "
+                              r"\(topic '/intent/truth', .* vs topic '/intent/ttuth'"),
+    ("metadata_value", r"DataEnd record at byte \d+ data_section_crc: incorrect data section CRC"),
+    ("metadata_map_length", r"Metadata record at byte \d+ metadata"),
+    ("header_length", r"Header record at byte 8 length: 18446744073709551600 bytes run past the end of the data section"),
+    ("profile_length", r"Header record at byte 8 profile: length 4294967280 runs past the end of the record \(\d+ bytes left\)"),
+    ("profile", r"Header record at byte 8 profile: expected 'ros2' \(the trial contract\), got 'ros3'"),
+    ("chunk_size", r"Chunk record at byte \d+ uncompressed_size: 1099511627776 bytes is absurd \(limit 1073741824 = 1 GiB\); "
+                   r"refused before allocating"),
+    ("summary_start", r"footer summary_start: \d+ points beyond the end of the file \(\d+-byte file, footer at byte \d+\)"),
+    ("statistics", r"summary Statistics message_count: \d+, but the file holds \d+"),
+    ("chunk_index", r"summary ChunkIndex record for byte \d+: no Chunk record starts there"),
+])
+def test_damaged_structure_is_refused_by_name(tmp_path, rng, case, problem):
+    good = _small_trial_file(tmp_path / "good.mcap", rng, CompressionType.ZSTD if case == "chunk_size" else CompressionType.NONE)
+    data = bytearray(good.read_bytes())
+    _damage(case, data, mcap_trial._layout(good, bytes(data)))
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    with pytest.raises(TrialFormatError, match=rf"^{bad}: {problem}"):
+        mcap_trial._read_records(bad)
+
+
+def test_files_without_crcs_still_read_and_zeroed_crcs_are_not_checked(tmp_path, rng):
+    path = _small_trial_file(tmp_path / "a.mcap", rng)
+    expected = _bulk_records(path)
+    data = bytearray(path.read_bytes())
+    _without_crcs(data)
+    path.write_bytes(bytes(data))
+    assert _bulk_records(path) == expected == _per_message_records(path)
+
+
+def test_our_files_pass_mcaps_own_crc_checks(tmp_path, rng):
+    """mcap's StreamReader checks the data section CRC that our writer now writes; a flipped bit fails it there too."""
+    from mcap.stream_reader import CRCValidationError, StreamReader
+
+    path = _small_trial_file(tmp_path / "a.mcap", rng, CompressionType.ZSTD)
+    data = path.read_bytes()
+    records = list(StreamReader(io.BytesIO(data), validate_crcs=True).records)
+    data_end = next(r for r in records if type(r).__name__ == "DataEnd")
+    assert data_end.data_section_crc != 0
+    damaged = bytearray(data)
+    damaged[40] ^= 0x01  # in the Header's library string
+    with pytest.raises(CRCValidationError):
+        list(StreamReader(io.BytesIO(bytes(damaged)), validate_crcs=True).records)
+    with pytest.raises(TrialFormatError, match="incorrect data section CRC"):
+        path.write_bytes(bytes(damaged))
+        read_trial(path, required=("wrench",))
+
+
+def test_two_trial_metadata_records_are_refused(tmp_path):
+    path = tmp_path / "two.mcap"
+    t = np.arange(3, dtype=np.int64)
+    with open(path, "wb") as f:
+        writer = TrialWriter(f, dict(DEFAULT_TOPICS))
+        writer.write_metadata("trial", {"trial_id": "a"})
+        writer.write_metadata("trial", {"trial_id": "b"})
+        mcap_trial._write_stamped(writer, DEFAULT_TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped",
+                                  WrenchSeries(t, np.zeros((3, 3)), np.zeros((3, 3))))
+        writer.finish()
+    with pytest.raises(TrialFormatError, match=r"two.mcap: Metadata record at byte \d+: a second Metadata record named 'trial'"):
+        read_trial(path, required=("wrench",))
