@@ -72,18 +72,26 @@ class Calibration:
 
 # Keys a dataset section may hold (the schema documents each); the workflow-only ones are read by
 # the Snakefile (which files to import, which campaigns to segment), not by the stage code.
-DATASET_KEYS = frozenset({"topics", "calibration", "max_gap_ms", "tick_ms", "frame", "path", "sequences",
-                          "test_sequences", "datarecord", "training_campaigns"})
+DATASET_KEYS = frozenset({"topics", "calibration", "max_gap_ms", "max_force_n", "max_torque_nm", "tick_ms", "frame",
+                          "path", "sequences", "test_sequences", "datarecord", "training_campaigns"})
 
 
 @dataclass(frozen=True)
 class DatasetConfig:
-    """One entry of ``datasets:`` as the ingest and importers need it."""
+    """One entry of ``datasets:`` as the ingest and importers need it.
+
+    ``max_force_n`` and ``max_torque_nm`` are plausibility limits on the recorded wrench: a sample
+    whose force (torque) vector is longer is refused by the ingest, naming the value, the message
+    and the limit (a flipped float gives 1e251 N, not a hard push). Defaults 500 N and 100 N·m,
+    several times what a person exerts on a co-manipulated board.
+    """
 
     name: str
     topics: dict[str, str]
     calibration: Calibration
     max_gap_ms: float = 200.0
+    max_force_n: float = 500.0
+    max_torque_nm: float = 100.0
     tick_ms: int = 40
     frame: str = "x_person_z_up"
     path: str | None = None
@@ -109,6 +117,12 @@ class DatasetConfig:
         tick = _get(d, "tick_ms", where, int, 40)
         if max_gap <= 0 or tick <= 0:
             raise ConfigError("config", f"{where}.max_gap_ms", f"expected positive numbers, got {max_gap!r}, tick {tick!r}")
+        limits = {}
+        for key, default in (("max_force_n", 500.0), ("max_torque_nm", 100.0)):
+            value = _get(d, key, where, (int, float), default)
+            if not math.isfinite(value) or value <= 0:
+                raise ConfigError("config", f"{where}.{key}", f"expected a positive finite number, got {value!r}")
+            limits[key] = float(value)
         frame = _get(d, "frame", where, str, "x_person_z_up")
         if frame not in FRAMES:
             raise ConfigError("config", f"{where}.frame", f"expected one of {list(FRAMES)}, got {frame!r}")
@@ -120,6 +134,7 @@ class DatasetConfig:
             topics={**DEFAULT_TOPICS, **topics},
             calibration=Calibration.from_dict(_get(d, "calibration", where, dict, {}), f"{where}.calibration"),
             max_gap_ms=float(max_gap),
+            **limits,
             tick_ms=tick,
             frame=frame,
             path=_get(d, "path", where, str, None),

@@ -17,9 +17,11 @@ from .config import AXES, FRAME_SIGNS, FRAME_YAW, Calibration, DatasetConfig
 from .errors import TrialFormatError
 from .fileio import sha256_file, write_parquet
 from .mcap_trial import read_trial
-from .trial import INTENTS, METADATA_KEYS, MODES, LabelSeries, TrialData
+from .trial import INTENTS, METADATA_KEYS, MODES, PREDICTIONS, LabelSeries, TrialData, metadata_problem
 
 UNKNOWN = "unknown"
+UNIT_QUATERNION_TOLERANCE = 0.01  # |norm - 1| of a pose's orientation; float32 rounding is ~1e-7
+MAX_JOINT_RAD = 2 * np.pi  # the calibration joint is revolute: an angle beyond ±2π is damage
 MODE_DTYPE = pl.Enum(list(MODES) + [UNKNOWN])
 INTENT_DTYPE = pl.Enum(list(INTENTS) + [UNKNOWN])
 
@@ -55,8 +57,20 @@ def calibrate(wrench: np.ndarray, calibration: Calibration, joint7: np.ndarray |
     return out
 
 
+def _at(t_ns: np.ndarray, i: int) -> str:
+    return f"message {i} (t={int(t_ns[i])} ns)"
+
+
+def _predicted_topic(cfg: DatasetConfig, name: str) -> str:
+    return cfg.topics["predicted"] + (f"/{name}" if name else "")
+
+
 def check_trial(trial: TrialData, source: Path, cfg: DatasetConfig) -> None:
-    """Refuse what the resampler must not see: non-finite wrench, time going backwards, long gaps, bad labels."""
+    """Refuse what the resampler must not see: metadata outside the contract, a non-finite or absurd
+    wrench, time going backwards, long gaps, a pose that is not one, labels outside the contract."""
+    problem = metadata_problem(trial.metadata)
+    if problem is not None:
+        raise TrialFormatError(source, f"metadata {problem[0]}", problem[1])
     topic = cfg.topics["wrench"]
     t = trial.wrench.t_ns
     if len(t) < 1:
@@ -67,6 +81,15 @@ def check_trial(trial: TrialData, source: Path, cfg: DatasetConfig) -> None:
         row, col = np.argwhere(bad)[0]
         raise TrialFormatError(source, f"{topic} {('force', 'torque')[col // 3]}.{'xyz'[col % 3]}",
                                f"expected finite values, got {values[row, col]} at message {row} (t={t[row]} ns)")
+    for part, vectors, key, limit, unit in (("force", trial.wrench.force, "max_force_n", cfg.max_force_n, "N"),
+                                            ("torque", trial.wrench.torque, "max_torque_nm", cfg.max_torque_nm, "N·m")):
+        with np.errstate(over="ignore"):
+            length = np.hypot(np.hypot(vectors[:, 0], vectors[:, 1]), vectors[:, 2])
+        if (length > limit).any():
+            i = int(np.argmax(length > limit))
+            parts = ", ".join(f"{a}={v:.6g}" for a, v in zip("xyz", vectors[i].tolist()))
+            raise TrialFormatError(source, f"{topic} {part}", f"|{part[0].upper()}| = {length[i]:.6g} {unit} at {_at(t, i)} "
+                                   f"exceeds {key}={limit:g} ({parts})")
     steps = np.diff(t)
     if (steps <= 0).any():
         i = int(np.argmax(steps <= 0))
@@ -75,20 +98,55 @@ def check_trial(trial: TrialData, source: Path, cfg: DatasetConfig) -> None:
     if (steps > limit_ns).any():
         i = int(np.argmax(steps > limit_ns))
         raise TrialFormatError(source, topic, f"gap of {steps[i] / 1e6:.1f} ms after message {i} exceeds max_gap_ms={cfg.max_gap_ms:g}")
-    for role, series in (("pose", trial.pose),):
-        if series is not None and (np.diff(series.t_ns) <= 0).any():
-            raise TrialFormatError(source, cfg.topics[role], "time goes backwards")
-        if series is not None and not np.isfinite(series.position).all():
-            raise TrialFormatError(source, cfg.topics[role], "expected finite positions")
-    for role, allowed in (("mode", MODES), ("intent", INTENTS)):
-        series = getattr(trial, role)
+    pose = trial.pose
+    if pose is not None:
+        where = cfg.topics["pose"]
+        if (np.diff(pose.t_ns) <= 0).any():
+            i = int(np.argmax(np.diff(pose.t_ns) <= 0)) + 1
+            raise TrialFormatError(source, where, f"time goes backwards at message {i}")
+        for part, array in (("position", pose.position), ("orientation", pose.orientation)):
+            if not np.isfinite(array).all():
+                i = int(np.argmax(~np.isfinite(array).all(axis=1)))
+                raise TrialFormatError(source, f"{where} {part}", f"expected finite values, got {array[i].tolist()} at {_at(pose.t_ns, i)}")
+        norm = np.linalg.norm(pose.orientation, axis=1)
+        if (np.abs(norm - 1) > UNIT_QUATERNION_TOLERANCE).any():
+            i = int(np.argmax(np.abs(norm - 1) > UNIT_QUATERNION_TOLERANCE))
+            raise TrialFormatError(source, f"{where} orientation", f"expected a unit quaternion, got norm {norm[i]:.6g} "
+                                   f"({pose.orientation[i].tolist()}) at {_at(pose.t_ns, i)}")
+    labels = [(cfg.topics["mode"], trial.mode, MODES), (cfg.topics["intent"], trial.intent, INTENTS)]
+    labels += [(_predicted_topic(cfg, name), series, PREDICTIONS) for name, series in sorted(trial.predicted.items())]
+    for where, series, allowed in labels:
         if series is None:
             continue
         if (np.diff(series.t_ns) < 0).any():
-            raise TrialFormatError(source, cfg.topics[role], "time goes backwards")
-        wrong = [v for v in series.values if v not in allowed]
+            i = int(np.argmax(np.diff(series.t_ns) < 0)) + 1
+            raise TrialFormatError(source, where, f"time goes backwards at message {i}")
+        wrong = [i for i, v in enumerate(series.values) if v not in allowed]
         if wrong:
-            raise TrialFormatError(source, cfg.topics[role], f"expected one of {list(allowed)}, got {wrong[0]!r}")
+            i = wrong[0]
+            raise TrialFormatError(source, where, f"expected one of {list(allowed)}, got {series.values[i]!r} at {_at(series.t_ns, i)}")
+
+
+def _joint7(trial: TrialData, source: Path, cfg: DatasetConfig) -> np.ndarray:
+    """The calibration's joint at each wrench sample (latest joint state at or before it), checked."""
+    topic, name = cfg.topics["joints"], cfg.calibration.joint7_name
+    joints = trial.joints
+    if joints is None or name not in joints.names:
+        raise TrialFormatError(source, topic, f"calibration needs joint {name!r}, not recorded")
+    if (np.diff(joints.t_ns) < 0).any():
+        i = int(np.argmax(np.diff(joints.t_ns) < 0)) + 1
+        raise TrialFormatError(source, topic, f"time goes backwards at message {i}")
+    angle = joints.position[:, joints.names.index(name)]
+    bad = ~(np.abs(angle) <= MAX_JOINT_RAD)  # NaN too
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise TrialFormatError(source, f"{topic} {name}", f"expected a finite joint angle within ±2π rad, got "
+                               f"{float(angle[i])!r} at {_at(joints.t_ns, i)}")
+    # The program corrected each sample with the joint angle it read in the same cycle.
+    joint7 = _asof(trial.wrench.t_ns, joints.t_ns, {"j7": angle})["j7"].to_numpy()
+    if np.isnan(joint7).any():
+        raise TrialFormatError(source, topic, "no joint state at or before the first wrench sample")
+    return joint7
 
 
 def _asof(grid_ns: np.ndarray, sample_ns: np.ndarray, columns: dict[str, object]) -> pl.DataFrame:
@@ -124,16 +182,7 @@ def resample(trial: TrialData, cfg: DatasetConfig, source: Path | str = "<memory
     grid = t0 + step * np.arange((t_end - t0) // step + 1, dtype=np.int64)
 
     raw = np.hstack([trial.wrench.force, trial.wrench.torque])
-    joint7 = None
-    if cfg.calibration.ty_correction != "none":
-        if trial.joints is None or cfg.calibration.joint7_name not in trial.joints.names:
-            raise TrialFormatError(source, cfg.topics["joints"],
-                                   f"calibration needs joint {cfg.calibration.joint7_name!r}, not recorded")
-        j = trial.joints.names.index(cfg.calibration.joint7_name)
-        # The program corrected each sample with the joint angle it read in the same cycle.
-        joint7 = _asof(trial.wrench.t_ns, trial.joints.t_ns, {"j7": trial.joints.position[:, j]})["j7"].to_numpy()
-        if np.isnan(joint7).any():
-            raise TrialFormatError(source, cfg.topics["joints"], "no joint state at or before the first wrench sample")
+    joint7 = _joint7(trial, source, cfg) if cfg.calibration.ty_correction != "none" else None
     # Calibrate in the recording's own frame (as the robot program did), then turn into the contract's.
     wrench = calibrate(raw, cfg.calibration, joint7) * np.array([FRAME_SIGNS[cfg.frame][a] for a in AXES])
     frame = _asof(grid, trial.wrench.t_ns, {a: wrench[:, i] for i, a in enumerate(AXES)})
@@ -142,7 +191,7 @@ def resample(trial: TrialData, cfg: DatasetConfig, source: Path | str = "<memory
     pose = _asof(grid, trial.pose.t_ns, {"x": trial.pose.position[:, 0], "y": trial.pose.position[:, 1], "yaw": yaw})
 
     meta = trial.metadata
-    trial_id = meta.get("trial_id") or source.stem
+    trial_id = meta["trial_id"]  # required (check_trial)
     columns = [
         pl.Series("trial_id", [trial_id] * len(grid)),
         pl.Series("tick", np.arange(len(grid), dtype=np.int32)),

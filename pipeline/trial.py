@@ -6,6 +6,7 @@ Every array is validated on construction so that nothing malformed reaches a wri
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -24,6 +25,8 @@ DEFAULT_TOPICS: dict[str, str] = {
 
 MODES = ("impedance", "rotation", "translation")
 INTENTS = ("rotation", "translation", "rest")
+# A recognizer's decision recorded online (/intent/predicted[/<name>]): the admittance mode it put the robot in.
+PREDICTIONS = MODES
 
 # Keys every trial's `trial` metadata record carries (DESIGN.md); values are strings.
 METADATA_KEYS = (
@@ -39,6 +42,65 @@ METADATA_KEYS = (
     "config_hash",
     "software_version",
 )
+
+# What each contract key may hold: one of the listed values, or text matching the pattern. Every key
+# but trial_id may be absent or "" (not recorded); trial_id is required. "free" is a task without a
+# protocol (the kuka2016 log); "unknown" a value the recording does not know.
+TASKS = ("ROTATION", "TRANSLATION", "COMBINED", "free")
+CONDITIONS = MODES + ("closed_loop", "unknown")  # the robot mode held, or the closed loop
+HANDS = ("right", "left", "both", "unknown")
+DIRECTIONS = ("forward", "back", "both", "unknown")
+SPEEDS = ("self_selected", "fast", "slow")
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.:+\-]*")  # an id: a dataset, trial or subject name
+METADATA_VALUES: dict[str, tuple[str, ...] | re.Pattern] = {
+    "dataset": _NAME,
+    "trial_id": _NAME,
+    "task": TASKS,
+    "condition": CONDITIONS,
+    "subject": _NAME,
+    "hand": HANDS,
+    "direction": DIRECTIONS,
+    "speed": SPEEDS,
+    "seed": re.compile(r"-?[0-9]+"),  # an integer
+    "config_hash": re.compile(r"[0-9a-f]+"),  # hexadecimal
+    "software_version": re.compile(r"[0-9A-Za-z][0-9A-Za-z.+_\-]*"),
+}
+_EXTRA_KEY = re.compile(r"[A-Za-z_][A-Za-z0-9_.\-]*")  # other keys become frame columns meta_<key>
+_CONTROL = re.compile(r"[\x00-\x1f\x7f]")
+
+
+def metadata_problem(metadata: dict[str, str]) -> tuple[str, str] | None:
+    """The first key of a ``trial`` metadata record that breaks the contract, and why; None if none does.
+
+    Contract keys: the values of :data:`METADATA_VALUES` ("" = not recorded, except trial_id, which
+    is required). Other keys: names of letters, digits, ``_ . -``; values without control characters.
+    A key one character away from a contract key that is missing (``tusk`` without ``task``) is
+    refused as a damaged key rather than kept as an extra one.
+    """
+    if not metadata.get("trial_id"):
+        return "trial_id", "required key missing or empty"
+    for key, value in metadata.items():
+        if not isinstance(key, str) or not isinstance(value, str):
+            return str(key), f"expected a string key and value, got {key!r}: {value!r}"
+        allowed = METADATA_VALUES.get(key)
+        if allowed is None:
+            if not _EXTRA_KEY.fullmatch(key):
+                return key, "expected a key of letters, digits, '_', '.' or '-'"
+            near = [k for k in METADATA_KEYS if k not in metadata and len(k) == len(key)
+                    and sum(a != b for a, b in zip(k, key)) == 1]
+            if near:
+                return key, f"not a contract key, and {near[0]!r} is missing: a damaged key?"
+            if _CONTROL.search(value):
+                return key, f"expected text without control characters, got {value!r}"
+        elif value == "":
+            continue
+        elif isinstance(allowed, tuple):
+            if value not in allowed:
+                return key, f"expected one of {list(allowed)} (or empty), got {value!r}"
+        elif not allowed.fullmatch(value):
+            kind = {"seed": "an integer", "config_hash": "a hexadecimal hash"}.get(key, f"a name matching {allowed.pattern}")
+            return key, f"expected {kind}, got {value!r}"
+    return None
 
 
 def _times(name: str, t_ns: np.ndarray) -> np.ndarray:
@@ -144,6 +206,8 @@ class JointSeries:
         t = _times("joints", self.t_ns)
         object.__setattr__(self, "t_ns", t)
         object.__setattr__(self, "names", tuple(self.names))
+        if len(set(self.names)) != len(self.names):
+            raise ValueError(f"joints.names must be distinct (got {list(self.names)})")
         object.__setattr__(self, "position", _matrix("joints.position", self.position, len(t), len(self.names)))
 
     def __len__(self) -> int:

@@ -265,3 +265,167 @@ def test_frames_parquet_is_byte_identical_to_the_per_message_path(tmp_path, rng,
     monkeypatch.setattr(ingest, "_asof", _polars_asof)
     run(paths, tmp_path / "per_message.parquet", cfg)
     assert (tmp_path / "bulk.parquet").read_bytes() == (tmp_path / "per_message.parquet").read_bytes()
+
+
+# ----------------------------------------------------------------------------- nothing silent (issue 15)
+
+
+@pytest.mark.parametrize("metadata, match", [
+    ({"trial_id": ""}, r"metadata trial_id: required key missing or empty"),
+    ({"task": "roCation"}, r"metadata task: expected one of \['ROTATION', 'TRANSLATION', 'COMBINED', 'free'\] \(or empty\), "
+                           r"got 'roCation'"),
+    ({"seed": "2O16"}, r"metadata seed: expected an integer, got '2O16'"),
+    ({"hand": "rigjt"}, r"metadata hand: expected one of \['right', 'left', 'both', 'unknown'\]"),
+    ({"config_hash": "e44098f4ac87e92g"}, r"metadata config_hash: expected a hexadecimal hash"),
+    ({"trial_id": "t\x01001"}, r"metadata trial_id: expected a name matching"),
+    ({"end_reason": "path\x00done"}, r"metadata end_reason: expected text without control characters"),
+    ({"bad key": "x"}, r"metadata bad key: expected a key of letters, digits"),
+])
+def test_metadata_outside_the_contract_is_refused(metadata, match):
+    trial = make_trial(np.arange(10) * 10 * MS, metadata=metadata)
+    with pytest.raises(TrialFormatError, match=rf"bad.mcap: {match}"):
+        resample(trial, _cfg(), "bad.mcap")
+
+
+def test_a_damaged_metadata_key_is_not_kept_as_an_extra_one():
+    trial = make_trial(np.arange(10) * 10 * MS)
+    meta = {("trial_iD" if k == "trial_id" else "tesk" if k == "task" else k): v for k, v in trial.metadata.items()}
+    with pytest.raises(TrialFormatError, match=r"metadata trial_id: required key missing or empty"):
+        resample(type(trial)(**{**trial.__dict__, "metadata": meta}), _cfg(), "bad.mcap")
+    meta["trial_id"] = "t001"
+    with pytest.raises(TrialFormatError, match=r"metadata tesk: not a contract key, and 'task' is missing: a damaged key\?"):
+        resample(type(trial)(**{**trial.__dict__, "metadata": meta}), _cfg(), "bad.mcap")
+
+
+def test_metadata_of_the_recordings_is_accepted():
+    """Keys may be absent or empty ("not recorded"), except trial_id; the kuka2016 importer's and the simulator's values."""
+    t = np.arange(10) * 10 * MS
+    kuka = {"dataset": "kuka2016", "trial_id": "DataRecord", "task": "free", "condition": "unknown", "subject": "kuka2016",
+            "hand": "unknown", "direction": "unknown", "speed": "self_selected", "seed": "", "config_hash": "",
+            "software_version": "0.4.0", "robot_mode": "not recorded", "skipped_lines": "8011"}
+    sim = {"dataset": "sim", "trial_id": "eval_combined_03", "task": "COMBINED", "condition": "closed_loop", "subject": "s01",
+           "hand": "left", "direction": "back", "speed": "slow", "seed": "2016", "config_hash": "e44098f4ac87e924",
+           "end_reason": "path_done,path_done", "servo_lag_s": "0.2491"}
+    for metadata in (kuka, sim, {"trial_id": "x"}):
+        trial = make_trial(t)
+        frames = resample(type(trial)(**{**trial.__dict__, "metadata": metadata}), _cfg())
+        assert frames["trial_id"][0] == metadata["trial_id"]
+
+
+def test_wrench_beyond_the_plausibility_limits_is_refused():
+    t = np.arange(10) * 10 * MS
+    force, torque = np.zeros((10, 3)), np.zeros((10, 3))
+    force[4] = [400.0, 300.0, 1.0]  # |F| = 500.001 N
+    with pytest.raises(TrialFormatError, match=r"bad.mcap: /robot/wrench force: \|F\| = 500.001 N at message 4 \(t=40000000 ns\) "
+                                               r"exceeds max_force_n=500 \(x=400, y=300, z=1\)"):
+        resample(make_trial(t, force, torque), _cfg(), "bad.mcap")
+    assert resample(make_trial(t, force, torque), _cfg(max_force_n=600)).height == 3
+    torque[9, 1] = 1.15e251
+    with pytest.raises(TrialFormatError, match=r"/robot/wrench torque: \|T\| = 1.15e\+251 N·m at message 9 .* exceeds max_torque_nm=100"):
+        resample(make_trial(t, force, torque), _cfg(max_force_n=600), "bad.mcap")
+
+
+@pytest.mark.parametrize("value", [0, -5, float("nan"), float("inf"), True, "500"])
+def test_dataset_config_refuses_bad_limits(value):
+    from pipeline.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"datasets.test.max_torque_nm: expected"):
+        DatasetConfig.from_dict("test", {"max_torque_nm": value})
+
+
+def test_dataset_config_limits_default_to_500_n_and_100_nm():
+    cfg = DatasetConfig.from_dict("test", {})
+    assert (cfg.max_force_n, cfg.max_torque_nm) == (500.0, 100.0)
+
+
+@pytest.mark.parametrize("values, times, match", [
+    (("rotation", "rotation\x00"), (0, 5), r"/intent/predicted/hmm2: expected one of \['impedance', 'rotation', 'translation'\], "
+                                           r"got 'rotation\\x00' at message 1 \(t=50000000 ns\)"),
+    (("rotation", "roCation"), (0, 5), r"/intent/predicted/hmm2: expected one of .*, got 'roCation' at message 1"),
+    (("rotation", "translation"), (5, 0), r"/intent/predicted/hmm2: time goes backwards at message 1"),
+])
+def test_predicted_labels_are_checked_like_mode_and_intent(values, times, match):
+    from pipeline.trial import LabelSeries
+
+    t = np.arange(10) * 10 * MS
+    predicted = {"hmm2": LabelSeries(np.array(times, dtype=np.int64) * 10 * MS, values)}
+    with pytest.raises(TrialFormatError, match=rf"bad.mcap: {match}"):
+        resample(make_trial(t, predicted=predicted), _cfg(), "bad.mcap")
+
+
+@pytest.mark.parametrize("quaternion, match", [
+    ((0.0, 0.0, np.nan, 1.0), r"/robot/pose orientation: expected finite values, got \[0.0, 0.0, nan, 1.0\] at message 6"),
+    ((0.0, 0.0, 0.0, 1.25), r"/robot/pose orientation: expected a unit quaternion, got norm 1.25 .* at message 6"),
+])
+def test_a_pose_that_is_not_one_is_refused(quaternion, match):
+    from pipeline.trial import PoseSeries
+
+    t = np.arange(10) * 10 * MS
+    trial = make_trial(t)
+    orientation = trial.pose.orientation.copy()
+    orientation[6] = quaternion
+    pose = PoseSeries(t, trial.pose.position, orientation)
+    with pytest.raises(TrialFormatError, match=rf"bad.mcap: {match}"):
+        resample(type(trial)(**{**trial.__dict__, "pose": pose}), _cfg(), "bad.mcap")
+
+
+def _with_joints(trial, t, names, position):
+    from pipeline.trial import JointSeries
+
+    return type(trial)(**{**trial.__dict__, "joints": JointSeries(t, names, position)})
+
+
+_TY = {"calibration": {"ty_correction": "running2hmms", "joint7_name": "J7"}}
+
+
+def test_joint_states_in_another_order_are_read_by_name(tmp_path, rng):
+    """A JointState whose names come in another order after the first message: J7 is still J7 (it was J1)."""
+    from mcap.writer import CompressionType
+
+    from pipeline import mcap_trial
+    from pipeline.trial import DEFAULT_TOPICS
+
+    t = np.arange(0, 1000, 10) * MS
+    j = np.column_stack([rng.uniform(-1, 1, len(t)), rng.uniform(-2, 0.5, len(t))])  # J1, J7
+    trial = make_trial(t, rng.normal(size=(len(t), 3)), rng.normal(size=(len(t), 3)))
+    write_trial(tmp_path / "ordered.mcap", _with_joints(trial, t, ("J1", "J7"), j))
+    payloads = mcap_trial.encode_joint_states(t, ("J1", "J7"), j)
+    swapped = mcap_trial.encode_joint_states(t, ("J7", "J1"), j[:, ::-1])
+    payloads[40:] = swapped[40:]  # same size: the names and positions change places from message 40 on
+    with open(tmp_path / "swapped.mcap", "wb") as f:
+        writer = mcap_trial.TrialWriter(f, dict(DEFAULT_TOPICS), CompressionType.ZSTD)
+        writer.write_metadata("trial", dict(trial.metadata))
+        mcap_trial._write_stamped(writer, DEFAULT_TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped", trial.wrench)
+        mcap_trial._write_stamped(writer, DEFAULT_TOPICS["pose"], "geometry_msgs/msg/PoseStamped", trial.pose)
+        writer.write_dict(DEFAULT_TOPICS["mode"], "std_msgs/msg/String", 0, {"data": "impedance"})
+        writer.write_dict(DEFAULT_TOPICS["intent"], "std_msgs/msg/String", 0, {"data": "rest"})
+        writer.write_payloads(DEFAULT_TOPICS["joints"], "sensor_msgs/msg/JointState", t, payloads)
+        writer.finish()
+    ordered = run([tmp_path / "ordered.mcap"], tmp_path / "a.parquet", _cfg(**_TY))
+    back = run([tmp_path / "swapped.mcap"], tmp_path / "b.parquet", _cfg(**_TY))
+    assert back.equals(ordered)
+    assert not resample(make_trial(t, trial.wrench.force, trial.wrench.torque), _cfg()).equals(ordered)  # ty corrected
+
+
+@pytest.mark.parametrize("case, match", [
+    ("nan", r"/robot/joint_states J7: expected a finite joint angle within ±2π rad, got nan at message 3 \(t=30000000 ns\)"),
+    ("absurd", r"/robot/joint_states J7: expected a finite joint angle within ±2π rad, got 1e\+200 at message 3"),
+    ("backwards", r"/robot/joint_states: time goes backwards at message 3"),
+    ("missing", r"/robot/joint_states: calibration needs joint 'J7', not recorded"),
+])
+def test_the_calibration_joint_is_checked(case, match):
+    t = np.arange(10) * 10 * MS
+    position = np.zeros((10, 2))
+    joint_t = t.copy()
+    names = ("J1", "J7")
+    if case == "nan":
+        position[3, 1] = np.nan
+    elif case == "absurd":
+        position[3, 1] = 1e200
+    elif case == "backwards":
+        joint_t[3] = joint_t[1]
+    elif case == "missing":
+        names = ("J1", "J6")
+    trial = _with_joints(make_trial(t), joint_t, names, position)
+    with pytest.raises(TrialFormatError, match=rf"bad.mcap: {match}"):
+        resample(trial, _cfg(**_TY), "bad.mcap")
