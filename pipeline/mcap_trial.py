@@ -1281,7 +1281,19 @@ def _typed(source: Path, raw: dict[str, RawTopic], topic: str, role: str, requir
     return found
 
 
+def _check_encapsulation(source: Path, topic: str, raw: RawTopic) -> None:
+    """Every payload starts with a plain CDR encapsulation header: 00 00 (big-endian) or 00 01 (little-endian)."""
+    for rows, block in raw.blocks.values():
+        bad = (block[:, 0] != 0) | (block[:, 1] > 1) if block.shape[1] >= 4 else np.ones(len(rows), dtype=bool)
+        if bad.any():
+            i = int(np.argmax(bad))
+            row = int(rows[i])
+            raise TrialFormatError(source, topic, f"message {row} (log time {int(raw.t_ns[row])} ns): expected a CDR "
+                                   f"encapsulation header 00 00 or 00 01, got {block[i, :4].tobytes().hex(' ')}")
+
+
 def _decode_strings(source: Path, topic: str, raw: RawTopic) -> LabelSeries:
+    _check_encapsulation(source, topic, raw)
     decoder = DecoderFactory().decoder_for("cdr", _schema_stub(raw.msg_type))
     try:
         values = tuple(decoder(p).data for p in raw.payloads)
@@ -1337,6 +1349,7 @@ def _decode_joint_states(source: Path, topic: str, raw: RawTopic) -> JointSeries
     any other payload is decoded by mcap-ros2's decoder. Positions are put in the order of the first
     message's names: one row per message.
     """
+    _check_encapsulation(source, topic, raw)
     decoder = DecoderFactory().decoder_for("cdr", _schema_stub(raw.msg_type))
 
     def where(row: int) -> str:

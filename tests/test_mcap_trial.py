@@ -715,3 +715,20 @@ def test_two_trial_metadata_records_are_refused(tmp_path):
         writer.finish()
     with pytest.raises(TrialFormatError, match=r"two.mcap: Metadata record at byte \d+: a second Metadata record named 'trial'"):
         read_trial(path, required=("wrench",))
+
+
+def test_a_payload_without_a_cdr_encapsulation_header_is_refused(tmp_path):
+    path = tmp_path / "labels.mcap"
+    t = np.arange(3, dtype=np.int64)
+    with open(path, "wb") as f:
+        writer = TrialWriter(f, dict(DEFAULT_TOPICS))
+        writer.write_metadata("trial", {"trial_id": "x"})
+        mcap_trial._write_stamped(writer, DEFAULT_TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped",
+                                  WrenchSeries(t, np.zeros((3, 3)), np.zeros((3, 3))))
+        writer.write_dict(DEFAULT_TOPICS["intent"], "std_msgs/msg/String", 0, {"data": "rest"})
+        writer._writer.add_message(writer._channel(DEFAULT_TOPICS["intent"], "std_msgs/msg/String"), 2,
+                                   b"\x00\x11\x00\x00\x05\x00\x00\x00rest\x00", 2, 1)
+        writer.finish()
+    with pytest.raises(TrialFormatError, match=r"labels.mcap: /intent/truth: message 1 \(log time 2 ns\): expected a CDR "
+                                               r"encapsulation header 00 00 or 00 01, got 00 11 00 00"):
+        read_trial(path, required=("wrench",))
