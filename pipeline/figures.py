@@ -417,6 +417,9 @@ def figure_summary_bars(metrics: pl.DataFrame, value: str, welch: pl.DataFrame, 
                    error_kw={"elinewidth": 1.0, "capsize": 3, "capthick": 1.0, "ecolor": "#222222"},
                    label=method if method not in legend_done else None, zorder=2)
             legend_done.add(method)
+            if mean == 0.0:
+                # a bar of height 0 draws nothing: a line in the method's colour shows it is there
+                ax.hlines(0.0, x - width * 0.46, x + width * 0.46, colors=method_colour(method), linewidth=3.0, zorder=3)
             tops[(g, m)] = mean + sd
             means[(g, m)] = mean
             n_done = subset_done.filter(pl.col("method") == method).height
@@ -472,8 +475,8 @@ def figure_summary_bars(metrics: pl.DataFrame, value: str, welch: pl.DataFrame, 
     ordered = sorted(zip(handles, labels), key=lambda hl: methods.index(hl[1]))
     fig.legend([h for h, _ in ordered], [lab for _, lab in ordered], loc="outside right upper", title="method",
                frameon=False)
-    fig.supxlabel("bars: mean ± sd over the completed trials (k/n at a bar's foot: completed of all trials; "
-                  "no bar: no completed trial, not ranked)\nbrackets: Welch's t-test, Holm-corrected per metric, "
+    fig.supxlabel("bars: mean ± sd over the completed trials; k/n at a bar's foot: completed of all trials\n"
+                  "a coloured line at 0: mean 0; no bar: no completed trial, not ranked\nbrackets: Welch's t-test, Holm-corrected per metric, "
                   "* p < 0.05, ** p < 0.01, *** p < 0.001" + (" (pairs with the best method)" if brackets == "best" else ""),
                   fontsize=7.5, color="#444444", x=0.99, horizontalalignment="right", multialignment="right")
     ax.set_title(title, loc="left")

@@ -226,6 +226,16 @@ def test_bars_leave_out_a_method_with_no_completed_trial():
     assert "no bar: no completed trial, not ranked" in fig.get_supxlabel()
 
 
+def test_a_bar_of_mean_zero_is_drawn_as_a_line():
+    metrics = pl.DataFrame({"method": ["4HMMs"] * 2 + ["SwitchFunc"] * 2, "task": ["TRANSLATION"] * 4,
+                            "trial_id": ["t0", "t1"] * 2, "accuracy": [0.5, 0.6, 0.0, 0.0]})
+    fig = figures.figure_summary_bars(metrics, "accuracy", pl.DataFrame({"task": [], "method_a": [], "method_b": [], "p": []}),
+                                      groups=[("TRANSLATION", "TRANSLATION")], ylabel="a", title="t", scale=100)
+    lines = [c for c in fig.axes[0].collections if c.get_linewidth()[0] == 3.0]
+    assert len(lines) == 1 and lines[0].get_colors()[0][:3] == pytest.approx(
+        tuple(int(figures.METHOD_COLOURS["SwitchFunc"][i:i + 2], 16) / 255 for i in (1, 3, 5)))
+
+
 def test_bracket_levels_do_not_overlap():
     pairs = [(0, 1), (0, 3), (1, 2), (2, 3), (0, 2)]
     levels = figures._bracket_levels(pairs)
