@@ -31,7 +31,7 @@ import json
 import struct
 import zlib
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -838,6 +838,8 @@ class _Layout:
     chunks: list[_ChunkAt]  # in file order
     messages_outside_chunks: int
     summary: Summary
+    # chunk number -> its MessageIndex records: (offset, record length, channel id, (start, end) of the entries)
+    message_indexes: dict[int, list[tuple[int, int, int, tuple[int, int]]]] = field(default_factory=dict)
 
 
 def _layout(path: Path, data: bytes) -> _Layout:
@@ -884,7 +886,9 @@ def _layout(path: Path, data: bytes) -> _Layout:
 
     metadata: list[tuple[int, int, str, dict[str, str]]] = []
     chunks: list[_ChunkAt] = []
+    message_indexes: dict[int, list[tuple[int, int, int, tuple[int, int]]]] = {}
     messages = 0
+    previous = None  # opcode of the record before
     pos, limit = len(_MAGIC), summary_start
     while True:
         if pos >= limit:
@@ -912,6 +916,14 @@ def _layout(path: Path, data: bytes) -> _Layout:
             metadata.append((pos, end - pos, name, fields.string_map("metadata")))
         elif opcode == Opcode.CHUNK:
             chunks.append(_chunk_at(path, data, pos, end))
+        elif opcode == Opcode.MESSAGE_INDEX:
+            if previous not in (Opcode.CHUNK, Opcode.MESSAGE_INDEX):
+                raise TrialFormatError(path, what, "a message index that does not follow a Chunk record")
+            channel_id = fields.int(2, "channel_id")
+            entries = fields.span(4, "records")
+            if (entries[1] - entries[0]) % 16:
+                fields.fail("records", f"{entries[1] - entries[0]} bytes is not a whole number of (log_time, offset) entries")
+            message_indexes.setdefault(len(chunks) - 1, []).append((pos, end - pos, channel_id, entries))
         elif opcode == Opcode.MESSAGE:
             if length < _MESSAGE_HEAD:
                 fields.fail("length", f"{length} bytes cannot hold a message's fixed fields ({_MESSAGE_HEAD} bytes)")
@@ -929,7 +941,8 @@ def _layout(path: Path, data: bytes) -> _Layout:
             break
         elif opcode in _SUMMARY_ONLY or opcode == Opcode.HEADER:
             raise TrialFormatError(path, what, "this record does not belong in the data section")
-        pos = end  # other records (message indexes, attachments, unknown opcodes) are skipped, as mcap does
+        previous = opcode
+        pos = end  # other records (attachments, unknown opcodes) are skipped, as mcap does
 
     summary = Summary()
     pos = summary_start
@@ -982,18 +995,25 @@ def _layout(path: Path, data: bytes) -> _Layout:
             raise TrialFormatError(path, what, "this record does not belong in the summary section")
         pos = end  # attachment indexes and unknown opcodes are skipped, as mcap does
 
-    by_offset = {chunk.offset: chunk for chunk in chunks}
+    by_offset = {chunk.offset: (number, chunk) for number, chunk in enumerate(chunks)}
     if summary.chunk_indexes:
         indexed = set()
         for index in summary.chunk_indexes:
             what = f"summary ChunkIndex record for byte {index.chunk_start_offset}"
-            chunk = by_offset.get(index.chunk_start_offset)
+            number, chunk = by_offset.get(index.chunk_start_offset, (None, None))
             if chunk is None:
                 raise TrialFormatError(path, what, "no Chunk record starts there")
             if chunk.offset in indexed:
                 raise TrialFormatError(path, what, "the chunk is indexed twice")
             indexed.add(chunk.offset)
-            for field, ours, theirs in (
+            records = message_indexes.get(number, [])
+            for name, ours, theirs in (
+                    ("message_index_offsets", index.message_index_offsets, {c: at for at, _, c, _ in records}),
+                    ("message_index_length", index.message_index_length, sum(length for _, length, _, _ in records))):
+                if ours != theirs:
+                    raise TrialFormatError(path, f"{what} {name}", f"{ours!r}, but the chunk's MessageIndex records "
+                                           f"give {theirs!r}")
+            for field_name, ours, theirs in (
                     ("chunk_length", index.chunk_length, chunk.length),
                     ("compression", index.compression, chunk.compression),
                     ("compressed_size", index.compressed_size, chunk.records[1] - chunk.records[0]),
@@ -1001,7 +1021,7 @@ def _layout(path: Path, data: bytes) -> _Layout:
                     ("message_start_time", index.message_start_time, chunk.message_start_time),
                     ("message_end_time", index.message_end_time, chunk.message_end_time)):
                 if ours != theirs:
-                    raise TrialFormatError(path, f"{what} {field}", f"{ours!r} differs from the chunk's {theirs!r}")
+                    raise TrialFormatError(path, f"{what} {field_name}", f"{ours!r} differs from the chunk's {theirs!r}")
         for chunk in chunks:
             if chunk.offset not in indexed:
                 raise TrialFormatError(path, chunk.what, "not in the summary's chunk index (its messages would not be read)")
@@ -1012,7 +1032,7 @@ def _layout(path: Path, data: bytes) -> _Layout:
             wrong = next((a, b) for a, b in zip(indexed + [None] * len(found), found + [None] * len(indexed)) if a != b)
             raise TrialFormatError(path, "summary MetadataIndex", f"expected (offset, length, name) = {wrong[1]} as the "
                                    f"data section holds, got {wrong[0]}")
-    return _Layout(metadata, chunks, messages, summary)
+    return _Layout(metadata, chunks, messages, summary, message_indexes)
 
 
 def _check_data_crc(path: Path, data: bytes, data_end: int) -> None:
@@ -1098,7 +1118,7 @@ def _read_chunks(path: Path, data: bytes, layout: _Layout) -> tuple[dict[str, Ra
         return found
 
     base = 0  # bytes of the chunks before this one, uncompressed: + a record's offset = its position in file order
-    for chunk in layout.chunks:
+    for number, chunk in enumerate(layout.chunks):
         buf = _chunk_records(path, data, chunk)
         defined: list = []
         groups = []  # (records, positions)
@@ -1138,6 +1158,8 @@ def _read_chunks(path: Path, data: bytes, layout: _Layout) -> tuple[dict[str, Ra
                                        f"the chunk's {chunk.message_start_time} to {chunk.message_end_time} ns")
             t_min = lo if t_min is None else min(t_min, lo)
             t_max = hi if t_max is None else max(t_max, hi)
+        if number in layout.message_indexes:
+            _check_message_indexes(path, data, chunk, layout.message_indexes[number], groups, base)
         for records, positions in groups:
             ids = records["channel_id"]
             first = int(ids[0])
@@ -1155,6 +1177,33 @@ def _read_chunks(path: Path, data: bytes, layout: _Layout) -> tuple[dict[str, Ra
             raise TrialFormatError(path, topic, "expected a ros2msg schema with CDR messages")
     raw = {topic: _topic_in_file_order(schema.name, parts) for topic, (schema, _), parts in zip(topics, firsts, pieces)}
     return raw, counts, (t_min, t_max)
+
+
+def _check_message_indexes(path: Path, data: bytes, chunk: _ChunkAt, indexes, groups, base: int) -> None:
+    """A chunk's MessageIndex records must list exactly its messages: per channel, (log_time, offset) of each."""
+    held: dict[int, list[np.ndarray]] = {}
+    for records, positions in groups:
+        ids = records["channel_id"]
+        for channel_id in np.unique(ids).tolist():
+            rows = ids == channel_id
+            held.setdefault(channel_id, []).append(
+                np.column_stack([records["log_time"][rows].astype(np.uint64), (positions[rows] - base).astype(np.uint64)]))
+    listed = {}
+    for at, _, channel_id, (start, end) in indexes:
+        if channel_id in listed:
+            raise TrialFormatError(path, f"MessageIndex record at byte {at}", f"a second index of channel {channel_id}")
+        listed[channel_id] = (at, np.frombuffer(data, dtype="<u8", count=(end - start) // 8, offset=start).reshape(-1, 2))
+    for channel_id in sorted(set(held) | set(listed)):
+        ours = np.concatenate(held[channel_id]) if channel_id in held else np.zeros((0, 2), dtype=np.uint64)
+        at, theirs = listed.get(channel_id, (None, np.zeros((0, 2), dtype=np.uint64)))
+        ours, theirs = ours[np.argsort(ours[:, 1], kind="stable")], theirs[np.argsort(theirs[:, 1], kind="stable")]
+        if ours.shape != theirs.shape or not (ours == theirs).all():
+            where = f"MessageIndex record at byte {at}" if at is not None else chunk.what
+            k = next((i for i in range(min(len(ours), len(theirs))) if (ours[i] != theirs[i]).any()), min(len(ours), len(theirs)))
+            said = tuple(int(x) for x in theirs[k]) if k < len(theirs) else "nothing"
+            holds = tuple(int(x) for x in ours[k]) if k < len(ours) else "nothing"
+            raise TrialFormatError(path, where, f"the index of channel {channel_id} does not list the chunk's messages "
+                                   f"(entry {k}: (log_time, offset) {said}, the chunk holds {holds})")
 
 
 def _describe(record) -> str:
@@ -1256,11 +1305,11 @@ def _check_statistics(path: Path, layout: _Layout, counts: dict[int, int], t_min
         return
     n = sum(counts.values())
     recorded = {c: k for c, k in stats.channel_message_counts.items() if k}
-    for field, theirs, ours in (("message_count", stats.message_count, n),
-                                ("chunk_count", stats.chunk_count, len(layout.chunks)),
-                                ("metadata_count", stats.metadata_count, len(layout.metadata))):
+    for name, theirs, ours in (("message_count", stats.message_count, n),
+                               ("chunk_count", stats.chunk_count, len(layout.chunks)),
+                               ("metadata_count", stats.metadata_count, len(layout.metadata))):
         if theirs != ours:
-            raise TrialFormatError(path, f"summary Statistics {field}", f"{theirs}, but the file holds {ours}")
+            raise TrialFormatError(path, f"summary Statistics {name}", f"{theirs}, but the file holds {ours}")
     if recorded != counts:
         channel = min(c for c in set(recorded) | set(counts) if recorded.get(c) != counts.get(c))
         raise TrialFormatError(path, "summary Statistics channel_message_counts", f"channel {channel}: "
@@ -1371,10 +1420,10 @@ def _decode_joint_states(source: Path, topic: str, raw: RawTopic) -> JointSeries
         if len(message.position) != len(own):
             raise TrialFormatError(source, topic, f"{where(row)}: {len(message.position)} positions for the "
                                    f"{len(own)} names {own}")
-        for field in ("velocity", "effort"):
-            k = len(getattr(message, field))
+        for array in ("velocity", "effort"):
+            k = len(getattr(message, array))
             if k not in (0, len(own)):
-                raise TrialFormatError(source, topic, f"{where(row)}: {k} {field} values for the {len(own)} names "
+                raise TrialFormatError(source, topic, f"{where(row)}: {k} {array} values for the {len(own)} names "
                                        f"{own} (expected none or one per name)")
         names = tuple(own) if names is None else names
         if set(own) != set(names):

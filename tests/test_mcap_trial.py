@@ -645,6 +645,11 @@ def _damage(case, data, layout):
     elif case == "statistics":
         _put(data, stats + 9, int.from_bytes(data[stats + 9:stats + 17], "little") + 1, 8)
         _without_crcs(data)
+    elif case == "message_index":  # the offset of a message index's first entry
+        chunk = layout.chunks[0]
+        at = chunk.offset + chunk.length + 9 + 2 + 4 + 8
+        _put(data, at, int.from_bytes(data[at:at + 8], "little") + 8, 8)
+        _without_crcs(data)
     elif case == "chunk_index":
         at = index + 9 + 16
         _put(data, at, int.from_bytes(data[at:at + 8], "little") + 1, 8)
@@ -665,6 +670,8 @@ def _damage(case, data, layout):
     ("summary_start", r"footer summary_start: \d+ points beyond the end of the file \(\d+-byte file, footer at byte \d+\)"),
     ("statistics", r"summary Statistics message_count: \d+, but the file holds \d+"),
     ("chunk_index", r"summary ChunkIndex record for byte \d+: no Chunk record starts there"),
+    ("message_index", r"MessageIndex record at byte \d+: the index of channel \d+ does not list the chunk's messages "
+                      r"\(entry 0: \(log_time, offset\) \(\d+, \d+\), the chunk holds \(\d+, \d+\)\)"),
 ])
 def test_damaged_structure_is_refused_by_name(tmp_path, rng, case, problem):
     good = _small_trial_file(tmp_path / "good.mcap", rng, CompressionType.ZSTD if case == "chunk_size" else CompressionType.NONE)
