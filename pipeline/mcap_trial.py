@@ -1180,30 +1180,44 @@ def _read_chunks(path: Path, data: bytes, layout: _Layout) -> tuple[dict[str, Ra
 
 
 def _check_message_indexes(path: Path, data: bytes, chunk: _ChunkAt, indexes, groups, base: int) -> None:
-    """A chunk's MessageIndex records must list exactly its messages: per channel, (log_time, offset) of each."""
-    held: dict[int, list[np.ndarray]] = {}
-    for records, positions in groups:
-        ids = records["channel_id"]
-        for channel_id in np.unique(ids).tolist():
-            rows = ids == channel_id
-            held.setdefault(channel_id, []).append(
-                np.column_stack([records["log_time"][rows].astype(np.uint64), (positions[rows] - base).astype(np.uint64)]))
-    listed = {}
+    """A chunk's MessageIndex records must list exactly its messages: (channel, offset, log_time) of each."""
+    def ordered(key: np.ndarray, log_time: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if len(key) > 1 and not (key[1:] > key[:-1]).all():
+            order = np.argsort(key, kind="stable")
+            key, log_time = key[order], log_time[order]
+        return key, log_time
+
+    # key = channel id << 40 | offset in the chunk (a chunk is at most MAX_CHUNK_BYTES < 2**40)
+    if groups:
+        key = np.concatenate([(records["channel_id"].astype(np.uint64) << np.uint64(40))
+                              | (positions - base).astype(np.uint64) for records, positions in groups])
+        held = ordered(key, np.concatenate([records["log_time"] for records, _ in groups]))
+    else:
+        held = (np.zeros(0, dtype=np.uint64), np.zeros(0, dtype=np.uint64))
+    keys, times, seen = [], [], {}
     for at, _, channel_id, (start, end) in indexes:
-        if channel_id in listed:
+        if channel_id in seen:
             raise TrialFormatError(path, f"MessageIndex record at byte {at}", f"a second index of channel {channel_id}")
-        listed[channel_id] = (at, np.frombuffer(data, dtype="<u8", count=(end - start) // 8, offset=start).reshape(-1, 2))
-    for channel_id in sorted(set(held) | set(listed)):
-        ours = np.concatenate(held[channel_id]) if channel_id in held else np.zeros((0, 2), dtype=np.uint64)
-        at, theirs = listed.get(channel_id, (None, np.zeros((0, 2), dtype=np.uint64)))
-        ours, theirs = ours[np.argsort(ours[:, 1], kind="stable")], theirs[np.argsort(theirs[:, 1], kind="stable")]
-        if ours.shape != theirs.shape or not (ours == theirs).all():
-            where = f"MessageIndex record at byte {at}" if at is not None else chunk.what
-            k = next((i for i in range(min(len(ours), len(theirs))) if (ours[i] != theirs[i]).any()), min(len(ours), len(theirs)))
-            said = tuple(int(x) for x in theirs[k]) if k < len(theirs) else "nothing"
-            holds = tuple(int(x) for x in ours[k]) if k < len(ours) else "nothing"
-            raise TrialFormatError(path, where, f"the index of channel {channel_id} does not list the chunk's messages "
-                                   f"(entry {k}: (log_time, offset) {said}, the chunk holds {holds})")
+        seen[channel_id] = at
+        entries = np.frombuffer(data, dtype="<u8", count=(end - start) // 8, offset=start).reshape(-1, 2)
+        keys.append((np.uint64(channel_id) << np.uint64(40)) | entries[:, 1])
+        times.append(entries[:, 0])
+    listed = ordered(np.concatenate(keys), np.concatenate(times)) if keys else held[:0]
+    if len(held[0]) == len(listed[0]) and (held[0] == listed[0]).all() and (held[1] == listed[1]).all():
+        return
+    n = min(len(held[0]), len(listed[0]))
+    differs = (held[0][:n] != listed[0][:n]) | (held[1][:n] != listed[1][:n])
+    k = int(np.argmax(differs)) if differs.any() else n
+
+    def entry(pair, k):
+        if k >= len(pair[0]):
+            return "nothing more"
+        return f"(log_time {int(pair[1][k])}, offset {int(pair[0][k]) & ((1 << 40) - 1)}) on channel {int(pair[0][k]) >> 40}"
+
+    channel_id = int((listed if k < len(listed[0]) else held)[0][k]) >> 40
+    where = f"MessageIndex record at byte {seen[channel_id]}" if channel_id in seen else chunk.what
+    raise TrialFormatError(path, where, f"the index of channel {channel_id} does not list the chunk's messages "
+                           f"(it says {entry(listed, k)}, the chunk holds {entry(held, k)})")
 
 
 def _describe(record) -> str:

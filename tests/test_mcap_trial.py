@@ -671,7 +671,8 @@ def _damage(case, data, layout):
     ("statistics", r"summary Statistics message_count: \d+, but the file holds \d+"),
     ("chunk_index", r"summary ChunkIndex record for byte \d+: no Chunk record starts there"),
     ("message_index", r"MessageIndex record at byte \d+: the index of channel \d+ does not list the chunk's messages "
-                      r"\(entry 0: \(log_time, offset\) \(\d+, \d+\), the chunk holds \(\d+, \d+\)\)"),
+                      r"\(it says \(log_time \d+, offset \d+\) on channel \d+, the chunk holds \(log_time \d+, offset \d+\) "
+                      r"on channel \d+\)"),
 ])
 def test_damaged_structure_is_refused_by_name(tmp_path, rng, case, problem):
     good = _small_trial_file(tmp_path / "good.mcap", rng, CompressionType.ZSTD if case == "chunk_size" else CompressionType.NONE)
