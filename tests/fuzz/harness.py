@@ -431,6 +431,18 @@ class Report:
     def of(self, outcome: str) -> list[tuple[Mutant, str, tuple[str, ...]]]:
         return self.details.get(outcome, [])
 
+    def failures(self) -> list[tuple[Mutant, str, tuple[str, ...]]]:
+        """What must not happen: an escape, a hang, a silent change in a file as the pipeline writes it, or in the
+        file without a data section CRC a silent change of anything but metadata (there undetectable)."""
+        from pipeline.ingest import _METADATA_COLUMNS
+
+        metadata = set(_METADATA_COLUMNS) | {"trial_id"}
+        bad = self.of("escaped") + self.of("hang")
+        for m, what, columns in self.of("silent"):
+            if m.base in WRITTEN or not all(c in metadata or c.startswith("meta_") for c in columns):
+                bad.append((m, what, columns))
+        return bad
+
     def table(self, by: str = "kind") -> str:
         counts, keys = (self.counts, KINDS) if by == "kind" else (self.by_base, BASES)
         head = [by, "mutants", *OUTCOMES]
@@ -446,6 +458,10 @@ class Report:
     def text(self, examples: int = 6) -> str:
         out = [f"{self.n} mutants, seed {self.seed}, {self.seconds:.0f} s, worker restarts {self.restarts}", "",
                self.table(), "", self.table("file")]
+        if self.by_base["zstd_no_data_crc"]["silent"]:
+            out += ["", "silent in zstd_no_data_crc: metadata changed in a file without a data section CRC, where a valid "
+                        "value flipped into another valid one cannot be detected (the pipeline's files have the CRC)"]
+        out += ["", f"failures (escaped, hung, or silent where it must not be): {len(self.failures())}"]
         for outcome in ("silent", "escaped", "hang", "explained", "identical"):
             items = self.of(outcome)
             if items:

@@ -5,7 +5,8 @@
 
 What the kinds and outcomes mean: tests/fuzz/harness.py. Exit code 1 if any mutant escaped with
 another exception than the project's own error, hung, or was accepted with a change the mutation
-does not explain (a silent change).
+does not explain (a silent change) in a file as the pipeline writes it (in the file without a data
+section CRC, a metadata value flipped into another valid one is undetectable and only reported).
 """
 
 from __future__ import annotations
@@ -39,8 +40,7 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         report = harness.run(args.n, args.seed, workdir, args.timeout, progress=lambda s: print(s, file=sys.stderr, flush=True))
     print(report.text())
-    bad = sum(len(report.of(o)) for o in ("silent", "escaped", "hang"))
-    return 1 if bad else 0
+    return 1 if report.failures() else 0
 
 
 if __name__ == "__main__":

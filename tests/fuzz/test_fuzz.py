@@ -25,3 +25,4 @@ def test_no_damage_is_accepted_silently_and_nothing_else_escapes(tmp_path, seed)
     metadata = set(_METADATA_COLUMNS) | {"trial_id"}
     for m, what, columns in report.of("silent"):
         assert m.base == "zstd_no_data_crc" and all(c in metadata or c.startswith("meta_") for c in columns), (m, what)
+    assert report.failures() == []
