@@ -45,7 +45,7 @@ from matplotlib.patches import Rectangle
 from .errors import PipelineError
 from .fileio import atomic_path, read_parquet
 from .metrics import TICK_S, trial_metrics
-from .select import THESIS_GRID_TABLES, GridTableSpec, format_percent, read_cell
+from .select import THESIS_GRID_TABLES, GridTableSpec, balanced_accuracy, format_percent, read_cell
 from .stats import OVERALL, completed_only, pairwise_tests
 
 log = logging.getLogger(__name__)
@@ -512,7 +512,7 @@ def figure_fast_slow_accuracy(metrics: pl.DataFrame, welch: pl.DataFrame, **kwar
 @_styled
 def figure_selection_grid(cells: Sequence[Mapping[str, Any]], spec: GridTableSpec, *, title: str | None = None,
                           selected: Sequence[tuple[int, str]] = ()) -> Figure:
-    """Heatmap of a model-selection grid (thesis Tables 4, 8, 12): test accuracy per cell, in %.
+    """Heatmap of a model-selection grid (thesis Tables 4, 8, 12): balanced test accuracy per cell, in %.
 
     Parameters
     ----------
@@ -527,7 +527,7 @@ def figure_selection_grid(cells: Sequence[Mapping[str, Any]], spec: GridTableSpe
     keys += sorted({cell["column"] for cell in cells} - set(keys), key=lambda k: (not k.isdigit(), int(k) if k.isdigit() else 0, k))
     grid: dict[tuple[int, str], Fraction] = {}
     for cell in cells:
-        grid[(cell["n_states"], cell["column"])] = Fraction(cell["n_correct"], cell["n_test"])
+        grid[(cell["n_states"], cell["column"])] = balanced_accuracy(cell)
     if not grid:
         raise ValueError("cells must not be empty")
     states = sorted({n for n, _ in grid})
@@ -568,8 +568,8 @@ def figure_selection_grid(cells: Sequence[Mapping[str, Any]], spec: GridTableSpe
     ax.set_xlabel("robot mode of the training data" if by_mode else "sequence length L (ticks of 40 ms)")
     ax.spines[:].set_visible(False)
     bar = fig.colorbar(image, ax=ax, shrink=0.9)
-    bar.set_label("test accuracy (%)")
-    fig.suptitle(title or f"Table {spec.number}: test accuracy", fontsize=10, x=0.02, horizontalalignment="left",
+    bar.set_label("balanced test accuracy (%)")
+    fig.suptitle(title or f"Table {spec.number}: balanced test accuracy", fontsize=10, x=0.02, horizontalalignment="left",
                  wrap=True)
     if selected:
         ax.set_title("red box: selected model", loc="left", fontsize=8, color="#D62728")
@@ -833,13 +833,13 @@ def run_figures(
         cells = [read_cell(path) for path in paths]
         if cells:
             emit(figure_selection_grid(cells, spec, selected=selected((selections or {}).get(number)),
-                                       title=f"Table {number}: test accuracy of the {cells[0]['method']} grid"),
+                                       title=f"Table {number}: balanced test accuracy of the {cells[0]['method']} grid"),
                  selection_stem(spec))
     if grid_kuka2016:
         spec = THESIS_GRID_TABLES[8]
         cells = [read_cell(path) for path in grid_kuka2016]
         emit(figure_selection_grid(cells, spec, selected=selected(selection_kuka2016),
-                                   title="Table 8 on the real kuka2016 sequences: test accuracy"),
+                                   title="Table 8 on the real kuka2016 sequences: balanced test accuracy"),
              selection_stem(spec, "kuka2016"))
 
     if latencies:

@@ -40,6 +40,7 @@ SECTIONS: tuple[tuple[str, str], ...] = (
     ("summaries", "Summaries with significance"),
     ("fast_slow", "Fast rotation and slow translation"),
     ("real", "Real-data results (kuka2016)"),
+    ("validation", "Is the simulation real enough?"),
     ("rerun", "Rerun recordings"),
     ("provenance", "What produced this report"),
 )
@@ -157,6 +158,12 @@ THESIS_ITEMS: tuple[ReportItem, ...] = (
                "real", "Replay of the recorded 2016 log"),
     ReportItem("table", "table_robot_identification", "Robot identification: real log vs simulation", "real",
                "Robot identification from the recorded 2016 log"),
+    ReportItem("table", "table_sim_validation", "Simulated windows against the real kuka2016 windows", "validation"),
+    ReportItem("figure", "figure_sim_validation", "Window statistics, simulated beside real", "validation",
+               caption="Window mean, window sd and lag-1 autocorrelation inside a window per feature and intent: "
+                       "simulated (rotation- and translation-mode training campaigns) beside the real kuka2016 windows."),
+    ReportItem("table", "table_sim_validation_statistics", "Window statistics, simulated beside real (medians)",
+               "validation"),
 )
 
 
@@ -397,6 +404,12 @@ def build_report(
                 out.append(f'<li><span class="swatch" style="background:{METHOD_COLOURS[method]}"></span>'
                            f"<strong>{_e(method)}</strong>: {_e(about[method])}</li>")
             out.append("</ul>")
+        if key == "validation":
+            out.append("<p>Every simulated number above stands on the simulated person and sensor. Here their "
+                       "windows are held against the real 2016 ones with the recognizers' own features and window "
+                       "length: HMMs trained on one side and tested on the other, a classifier asked to tell them "
+                       "apart, and the statistics the two differ in. These are results of the run, not tuning "
+                       "targets; the simulator is not fitted to them.</p>")
         if key == "rerun":
             out.append(_rerun_section(rerun_files, provenance.versions.get("rerun-sdk", "")))
             continue
