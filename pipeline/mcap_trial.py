@@ -1200,6 +1200,9 @@ def _check_message_indexes(path: Path, data: bytes, chunk: _ChunkAt, indexes, gr
             raise TrialFormatError(path, f"MessageIndex record at byte {at}", f"a second index of channel {channel_id}")
         seen[channel_id] = at
         entries = np.frombuffer(data, dtype="<u8", count=(end - start) // 8, offset=start).reshape(-1, 2)
+        if len(entries) and int(entries[:, 1].max()) >= chunk.uncompressed_size:
+            raise TrialFormatError(path, f"MessageIndex record at byte {at}", f"offset {int(entries[:, 1].max())} lies beyond "
+                                   f"the chunk's {chunk.uncompressed_size} bytes")
         keys.append((np.uint64(channel_id) << np.uint64(40)) | entries[:, 1])
         times.append(entries[:, 0])
     listed = ordered(np.concatenate(keys), np.concatenate(times)) if keys else held[:0]
@@ -1356,7 +1359,25 @@ def _check_encapsulation(source: Path, topic: str, raw: RawTopic) -> None:
 
 
 def _decode_strings(source: Path, topic: str, raw: RawTopic) -> LabelSeries:
+    """std_msgs/String payloads decoded by mcap-ros2; each must be a CDR header and one NUL-terminated string
+    (followed by at most 3 zero bytes of padding, as DDS pads payloads to 4 bytes)."""
     _check_encapsulation(source, topic, raw)
+    for size, (rows, block) in raw.blocks.items():
+        if size < 9:
+            bad = np.ones(len(rows), dtype=bool)
+        else:
+            little = block[:, 1] == 1
+            length = np.where(little, block[:, 4:8].copy().view("<u4")[:, 0], block[:, 4:8].copy().view(">u4")[:, 0])
+            end = 8 + length.astype(np.int64)  # where the string ends
+            bad = (length < 1) | (end > size) | (end < size - 3)
+            ok = np.flatnonzero(~bad)
+            bad[ok] |= block[ok, end[ok] - 1] != 0  # the terminating NUL
+            bad[ok] |= ((np.arange(size) >= end[ok, None]) & (block[ok] != 0)).any(axis=1)  # padding of zeros
+        if bad.any():
+            i = int(np.argmax(bad))
+            row = int(rows[i])
+            raise TrialFormatError(source, topic, f"message {row} (log time {int(raw.t_ns[row])} ns): expected one "
+                                   f"NUL-terminated string filling the payload, got {block[i].tobytes()[4:]!r}")
     decoder = DecoderFactory().decoder_for("cdr", _schema_stub(raw.msg_type))
     try:
         values = tuple(decoder(p).data for p in raw.payloads)

@@ -650,6 +650,10 @@ def _damage(case, data, layout):
         at = chunk.offset + chunk.length + 9 + 2 + 4 + 8
         _put(data, at, int.from_bytes(data[at:at + 8], "little") + 8, 8)
         _without_crcs(data)
+    elif case == "message_index_offset":  # a high bit of an entry's offset (it must not pass for another channel's)
+        chunk = layout.chunks[0]
+        data[chunk.offset + chunk.length + 9 + 2 + 4 + 8 + 5] ^= 0x02
+        _without_crcs(data)
     elif case == "chunk_index":
         at = index + 9 + 16
         _put(data, at, int.from_bytes(data[at:at + 8], "little") + 1, 8)
@@ -670,6 +674,7 @@ def _damage(case, data, layout):
     ("summary_start", r"footer summary_start: \d+ points beyond the end of the file \(\d+-byte file, footer at byte \d+\)"),
     ("statistics", r"summary Statistics message_count: \d+, but the file holds \d+"),
     ("chunk_index", r"summary ChunkIndex record for byte \d+: no Chunk record starts there"),
+    ("message_index_offset", r"MessageIndex record at byte \d+: offset 2199023\d+ lies beyond the chunk's \d+ bytes"),
     ("message_index", r"MessageIndex record at byte \d+: the index of channel \d+ does not list the chunk's messages "
                       r"\(it says \(log_time \d+, offset \d+\) on channel \d+, the chunk holds \(log_time \d+, offset \d+\) "
                       r"on channel \d+\)"),
@@ -740,3 +745,31 @@ def test_a_payload_without_a_cdr_encapsulation_header_is_refused(tmp_path):
     with pytest.raises(TrialFormatError, match=r"labels.mcap: /intent/truth: message 1 \(log time 2 ns\): expected a CDR "
                                                r"encapsulation header 00 00 or 00 01, got 00 11 00 00"):
         read_trial(path, required=("wrench",))
+
+
+@pytest.mark.parametrize("payload, accepted", [
+    (b"\x00\x01\x00\x00\x05\x00\x00\x00rest\x00", True),
+    (b"\x00\x01\x00\x00\x05\x00\x00\x00rest\x00\x00\x00\x00", True),  # padded to 4 bytes, as DDS does
+    (b"\x00\x00\x00\x00\x00\x00\x00\x05rest\x00", True),  # big-endian CDR
+    (b"\x00\x01\x00\x00\x05\x00\x00\x00rest\x01", False),  # no terminating NUL
+    (b"\x00\x01\x00\x00\x05\x00\x00\x00rest\x00\x00\x07\x00", False),  # padding that is not zero
+    (b"\x00\x01\x00\x00\x04\x00\x00\x00rest\x00", False),  # length one short: "res" and two bytes more
+    (b"\x00\x01\x00\x00\x01\x00\x00\x00rest\x00", False),
+])
+def test_string_payloads_must_be_one_nul_terminated_string(tmp_path, payload, accepted):
+    path = tmp_path / "labels.mcap"
+    t = np.arange(3, dtype=np.int64)
+    with open(path, "wb") as f:
+        writer = TrialWriter(f, dict(DEFAULT_TOPICS))
+        writer.write_metadata("trial", {"trial_id": "x"})
+        mcap_trial._write_stamped(writer, DEFAULT_TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped",
+                                  WrenchSeries(t, np.zeros((3, 3)), np.zeros((3, 3))))
+        writer.write_dict(DEFAULT_TOPICS["intent"], "std_msgs/msg/String", 0, {"data": "rest"})
+        writer._writer.add_message(writer._channel(DEFAULT_TOPICS["intent"], "std_msgs/msg/String"), 2, payload, 2, 1)
+        writer.finish()
+    if accepted:
+        assert read_trial(path, required=("wrench",)).intent.values == ("rest", "rest")
+    else:
+        with pytest.raises(TrialFormatError, match=r"/intent/truth: message 1 \(log time 2 ns\): expected one NUL-terminated "
+                                                   r"string filling the payload"):
+            read_trial(path, required=("wrench",))
