@@ -156,6 +156,8 @@ properties:
             items: {enum: [train_impedance, train_rotation, train_translation]}
             description: Campaigns whose trials are segmented into the training/test sequences.
           max_gap_ms: {type: number, exclusiveMinimum: 0}
+          max_force_n: {type: number, exclusiveMinimum: 0, description: "largest plausible |F| of a recorded wrench sample (N); default 500"}
+          max_torque_nm: {type: number, exclusiveMinimum: 0, description: "largest plausible |T| of a recorded wrench sample (N·m); default 100"}
           frame: {$ref: "#/$defs/frame"}
           topics: {$ref: "#/$defs/topics"}
           calibration: {$ref: "#/$defs/calibration"}
@@ -172,6 +174,8 @@ properties:
             description: Held-out Jahmm test files (paths relative to the project root), or null for a seeded 2:1 split.
             oneOf: [{type: "null"}, {$ref: "#/$defs/sequence_files"}]
           max_gap_ms: {type: number, exclusiveMinimum: 0, description: "longest allowed gap between wrench samples"}
+          max_force_n: {type: number, exclusiveMinimum: 0, description: "largest plausible |F| of a recorded wrench sample (N); default 500"}
+          max_torque_nm: {type: number, exclusiveMinimum: 0, description: "largest plausible |T| of a recorded wrench sample (N·m); default 100"}
           frame: {$ref: "#/$defs/frame"}
           topics: {$ref: "#/$defs/topics"}
           calibration: {$ref: "#/$defs/calibration"}
@@ -181,6 +185,8 @@ properties:
       additionalProperties: false
       properties:
         max_gap_ms: {type: number, exclusiveMinimum: 0}
+        max_force_n: {type: number, exclusiveMinimum: 0, description: "largest plausible |F| of a recorded wrench sample (N); default 500"}
+        max_torque_nm: {type: number, exclusiveMinimum: 0, description: "largest plausible |T| of a recorded wrench sample (N·m); default 100"}
         frame: {$ref: "#/$defs/frame"}
         topics: {$ref: "#/$defs/topics"}
         calibration: {$ref: "#/$defs/calibration"}
