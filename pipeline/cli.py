@@ -132,6 +132,8 @@ def _ingest(args):
     else:
         units = []
         for folder, output in _pairs(args, "input_dir", "output"):
+            if not Path(folder).is_dir():
+                raise TrialFormatError(folder, "--input-dir", "expected a folder of *.mcap trials, it does not exist")
             inputs = sorted(Path(folder).glob("*.mcap"))
             if not inputs:
                 raise TrialFormatError(folder, "", "expected *.mcap trials in this folder, found none")
@@ -404,6 +406,8 @@ def _record(args):
 
     def one(i: int) -> None:
         folder = columns["mcap_dir"][i]
+        if folder is not None and not Path(folder).is_dir():
+            raise PipelineError(folder, "--mcap-dir", "expected a folder of *.mcap trials, it does not exist")
         mcaps = args.mcaps or sorted(Path(folder).glob("*.mcap"))
         paths = run(mcaps, columns["frames"][i], columns["predictions"][i], args.out_dir[i], columns["method"][i])
         print(f"{args.out_dir[i]}: {len(paths)} recording(s)")
@@ -524,6 +528,13 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except FileNotFoundError as exc:
         print(f"error: {exc.filename}: file not found", file=sys.stderr)
+        return 2
+    except (FileExistsError, NotADirectoryError) as exc:
+        # an --output under a path that is a file: the folder for it cannot be made
+        print(f"error: {exc.filename}: expected a folder (for an output file), found a file", file=sys.stderr)
+        return 2
+    except (IsADirectoryError, PermissionError) as exc:
+        print(f"error: {exc.filename}: {exc.strerror.lower() if exc.strerror else type(exc).__name__}", file=sys.stderr)
         return 2
     return 0
 

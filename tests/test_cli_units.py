@@ -91,3 +91,23 @@ def test_record_of_several_sets_equals_one_call_each(tmp_path):
     # .rrd files carry Rerun's own chunk ids, so compare what they hold, not their bytes.
     for name in ("b_0.rrd", "b_1.rrd"):
         assert content_digest(tmp_path / "rb" / name) == content_digest(tmp_path / "rb_alone" / name)
+
+
+def test_path_errors_are_one_line(tmp_path):
+    a = _trial_dir(tmp_path / "a", 8)
+    blocker = tmp_path / "blocker"
+    blocker.write_text("a file where a folder is expected")
+    result = _pipeline("ingest", "--dataset", "t", "--dataset-config", DATASET, "--input-dir", a,
+                       "--output", blocker / "frames.parquet")
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert lines == [f"error: {blocker}: expected a folder (for an output file), found a file"], result.stderr
+    missing = tmp_path / "no_such_folder"
+    result = _pipeline("ingest", "--dataset", "t", "--dataset-config", DATASET, "--input-dir", missing,
+                       "--output", tmp_path / "f.parquet")
+    assert result.returncode == 2
+    assert result.stderr.strip() == f"error: {missing}: --input-dir: expected a folder of *.mcap trials, it does not exist"
+    result = _pipeline("record", "--mcap-dir", missing, "--frames", tmp_path / "f.parquet", "--out-dir", tmp_path / "r")
+    assert result.returncode == 2
+    assert result.stderr.strip() == f"error: {missing}: --mcap-dir: expected a folder of *.mcap trials, it does not exist"
+    assert not (tmp_path / "f.parquet").exists() and not (tmp_path / "r").exists()
