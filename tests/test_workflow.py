@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import os
 import shutil
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -83,14 +86,40 @@ def _products(work: Path) -> dict[str, bytes]:
     return files
 
 
+def _killed_mid_run(work: Path, *args: str, after: str, timeout_s: float = 300.0) -> None:
+    """Start Snakemake, SIGKILL it and every job it started once ``after`` (a glob) exists."""
+    process = subprocess.Popen([sys.executable, "-m", "snakemake", *args], cwd=work, stdout=subprocess.DEVNULL,
+                               stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.monotonic() + timeout_s
+    try:
+        while not list(work.glob(after)):
+            assert process.poll() is None, "the run ended before it could be killed"
+            assert time.monotonic() < deadline, f"{after} did not appear within {timeout_s} s"
+            time.sleep(0.05)
+    finally:
+        os.killpg(process.pid, signal.SIGKILL)  # Snakemake and the jobs it is running, no clean-up
+        process.wait()
+
+
 @pytest.mark.slow
 def test_small_config_end_to_end_is_byte_identical(tmp_path):
-    """The whole default job on a small config (simulation → report), twice in clean folders."""
+    """The whole default job on a small config (simulation → report), twice in clean folders.
+
+    The second run is killed (Snakemake and its running jobs, SIGKILL) while it trains the
+    selection grids, then resumed the documented way (``--unlock``, then ``--rerun-incomplete``):
+    no half-written file may be taken as done, so its products must equal the first run's.
+    """
     runs = []
     for name in ("first", "second"):
         work = _project(tmp_path, name)
         shutil.copy(ROOT / "tests" / "config_small.yaml", work / "small.yaml")
-        result = _snakemake(work, "--cores", "2", "--configfile", "small.yaml")
+        if name == "second":
+            _killed_mid_run(work, "--cores", "2", "--configfile", "small.yaml", after="logs/train/sim/*/*.log")
+            assert not (work / "reports/report.html").exists()  # it did stop half-way
+            assert _snakemake(work, "--unlock", "--configfile", "small.yaml").returncode == 0
+            result = _snakemake(work, "--cores", "2", "--configfile", "small.yaml", "--rerun-incomplete")
+        else:
+            result = _snakemake(work, "--cores", "2", "--configfile", "small.yaml")
         assert result.returncode == 0, result.stderr[-4000:]
         runs.append((work, _products(work)))
     (work, first), (_, second) = runs
