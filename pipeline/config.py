@@ -72,7 +72,7 @@ class Calibration:
 
 # Keys a dataset section may hold (the schema documents each); the workflow-only ones are read by
 # the Snakefile (which files to import, which campaigns to segment), not by the stage code.
-DATASET_KEYS = frozenset({"topics", "calibration", "max_gap_ms", "max_force_n", "max_torque_nm", "tick_ms", "frame",
+DATASET_KEYS = frozenset({"topics", "calibration", "max_gap_ms", "max_force_n", "max_torque_nm", "max_position_m", "tick_ms", "frame",
                           "path", "sequences", "test_sequences", "datarecord", "training_campaigns"})
 
 
@@ -83,7 +83,9 @@ class DatasetConfig:
     ``max_force_n`` and ``max_torque_nm`` are plausibility limits on the recorded wrench: a sample
     whose force (torque) vector is longer is refused by the ingest, naming the value, the message
     and the limit (a flipped float gives 1e251 N, not a hard push). Defaults 500 N and 100 N·m,
-    several times what a person exerts on a co-manipulated board.
+    several times what a person exerts on a co-manipulated board. ``max_position_m`` does the
+    same for the pose: a position farther than this from the pose frame's origin is refused
+    (default 10 m, many times an arm's reach; raise it for poses in a map frame).
     """
 
     name: str
@@ -92,6 +94,7 @@ class DatasetConfig:
     max_gap_ms: float = 200.0
     max_force_n: float = 500.0
     max_torque_nm: float = 100.0
+    max_position_m: float = 10.0
     tick_ms: int = 40
     frame: str = "x_person_z_up"
     path: str | None = None
@@ -118,7 +121,7 @@ class DatasetConfig:
         if max_gap <= 0 or tick <= 0:
             raise ConfigError("config", f"{where}.max_gap_ms", f"expected positive numbers, got {max_gap!r}, tick {tick!r}")
         limits = {}
-        for key, default in (("max_force_n", 500.0), ("max_torque_nm", 100.0)):
+        for key, default in (("max_force_n", 500.0), ("max_torque_nm", 100.0), ("max_position_m", 10.0)):
             value = _get(d, key, where, (int, float), default)
             if not math.isfinite(value) or value <= 0:
                 raise ConfigError("config", f"{where}.{key}", f"expected a positive finite number, got {value!r}")

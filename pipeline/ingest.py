@@ -108,6 +108,12 @@ def check_trial(trial: TrialData, source: Path, cfg: DatasetConfig) -> None:
             if not np.isfinite(array).all():
                 i = int(np.argmax(~np.isfinite(array).all(axis=1)))
                 raise TrialFormatError(source, f"{where} {part}", f"expected finite values, got {array[i].tolist()} at {_at(pose.t_ns, i)}")
+        with np.errstate(over="ignore"):
+            distance = np.hypot(np.hypot(pose.position[:, 0], pose.position[:, 1]), pose.position[:, 2])
+        if (distance > cfg.max_position_m).any():
+            i = int(np.argmax(distance > cfg.max_position_m))
+            raise TrialFormatError(source, f"{where} position", f"|p| = {distance[i]:.6g} m at {_at(pose.t_ns, i)} exceeds "
+                                   f"max_position_m={cfg.max_position_m:g} ({pose.position[i].tolist()})")
         norm = np.linalg.norm(pose.orientation, axis=1)
         if (np.abs(norm - 1) > UNIT_QUATERNION_TOLERANCE).any():
             i = int(np.argmax(np.abs(norm - 1) > UNIT_QUATERNION_TOLERANCE))

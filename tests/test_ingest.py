@@ -335,7 +335,24 @@ def test_dataset_config_refuses_bad_limits(value):
 
 def test_dataset_config_limits_default_to_500_n_and_100_nm():
     cfg = DatasetConfig.from_dict("test", {})
-    assert (cfg.max_force_n, cfg.max_torque_nm) == (500.0, 100.0)
+    assert (cfg.max_force_n, cfg.max_torque_nm, cfg.max_position_m) == (500.0, 100.0, 10.0)
+
+
+def test_pose_beyond_the_plausibility_limit_is_refused():
+    # A flipped exponent in a position (x = 1e250 m) was accepted; a real arm stays within ~1 m.
+    from pipeline.trial import PoseSeries
+
+    t = np.arange(10) * 10 * MS
+    trial = make_trial(t)
+    x = np.linspace(0, 1, 10)
+    x[6] = 1e250
+    bad = type(trial)(**{**trial.__dict__, "pose": PoseSeries.planar(t, x, np.zeros(10), np.zeros(10))})
+    with pytest.raises(TrialFormatError, match=r"bad.mcap: /robot/pose position: \|p\| = 1e\+250 m at message 6 .* "
+                                               r"exceeds max_position_m=10"):
+        resample(bad, _cfg(), "bad.mcap")
+    x[6] = 20.0
+    ok = type(trial)(**{**trial.__dict__, "pose": PoseSeries.planar(t, x, np.zeros(10), np.zeros(10))})
+    assert resample(ok, _cfg(max_position_m=25)).height == 3
 
 
 @pytest.mark.parametrize("values, times, match", [

@@ -158,6 +158,7 @@ properties:
           max_gap_ms: {type: number, exclusiveMinimum: 0}
           max_force_n: {type: number, exclusiveMinimum: 0, description: "largest plausible |F| of a recorded wrench sample (N); default 500"}
           max_torque_nm: {type: number, exclusiveMinimum: 0, description: "largest plausible |T| of a recorded wrench sample (N·m); default 100"}
+          max_position_m: {type: number, exclusiveMinimum: 0, description: "largest plausible distance of a recorded pose from its frame origin (m); default 10"}
           frame: {$ref: "#/$defs/frame"}
           topics: {$ref: "#/$defs/topics"}
           calibration: {$ref: "#/$defs/calibration"}
@@ -176,6 +177,7 @@ properties:
           max_gap_ms: {type: number, exclusiveMinimum: 0, description: "longest allowed gap between wrench samples"}
           max_force_n: {type: number, exclusiveMinimum: 0, description: "largest plausible |F| of a recorded wrench sample (N); default 500"}
           max_torque_nm: {type: number, exclusiveMinimum: 0, description: "largest plausible |T| of a recorded wrench sample (N·m); default 100"}
+          max_position_m: {type: number, exclusiveMinimum: 0, description: "largest plausible distance of a recorded pose from its frame origin (m); default 10"}
           frame: {$ref: "#/$defs/frame"}
           topics: {$ref: "#/$defs/topics"}
           calibration: {$ref: "#/$defs/calibration"}
@@ -187,6 +189,7 @@ properties:
         max_gap_ms: {type: number, exclusiveMinimum: 0}
         max_force_n: {type: number, exclusiveMinimum: 0, description: "largest plausible |F| of a recorded wrench sample (N); default 500"}
         max_torque_nm: {type: number, exclusiveMinimum: 0, description: "largest plausible |T| of a recorded wrench sample (N·m); default 100"}
+        max_position_m: {type: number, exclusiveMinimum: 0, description: "largest plausible distance of a recorded pose from its frame origin (m); default 10"}
         frame: {$ref: "#/$defs/frame"}
         topics: {$ref: "#/$defs/topics"}
         calibration: {$ref: "#/$defs/calibration"}
