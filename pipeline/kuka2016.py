@@ -129,10 +129,12 @@ _OBSERVATION = re.compile(r"\[\s*([^\[\]]*?)\s*\]\s*;")
 def parse_jahmm(path: str | Path, n_features: int) -> list[np.ndarray]:
     """Sequences of a Jahmm ObservationVector file, each shape (length, n_features).
 
-    Lines end with ``; `` (blank lines allowed); any other content is an error naming the line.
+    Lines end with ``; `` (blank lines allowed); any other content, or a line with another number
+    of observations than the first, is an error naming the line.
     """
     path = Path(path)
     sequences = []
+    first_line = 0
     with open(path, encoding="ascii", errors="replace") as f:
         for number, line in enumerate(f, start=1):
             text = line.strip()
@@ -151,6 +153,12 @@ def parse_jahmm(path: str | Path, n_features: int) -> list[np.ndarray]:
             array = np.array(rows)
             if not np.isfinite(array).all():
                 raise TrialFormatError(path, f"line {number}", "expected finite values")
+            if sequences and len(array) != len(sequences[0]):
+                # A line cut short (or run together) would make a window of another length.
+                raise TrialFormatError(path, f"line {number}", f"expected {len(sequences[0])} observations as on the "
+                                       f"file's first sequence line (line {first_line}), got {len(array)}")
+            if not sequences:
+                first_line = number
             sequences.append(array)
     if not sequences:
         raise TrialFormatError(path, "", "expected at least one sequence, got none")

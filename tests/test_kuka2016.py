@@ -163,3 +163,14 @@ def test_split_over_overlap_groups_cannot_leak(tmp_path, rng, seed):
     old = assign_split(firsts.select("trial_id", pl.col("intent").alias("stratum")), 1 / 3, seed)
     leaky = seq.with_columns(pl.col("trial_id").replace_strict(old, return_dtype=pl.String).alias("split"))
     assert sum(_test_lines_sharing_with_training(leaky).values()) > 0
+
+
+def test_a_jahmm_line_of_another_length_is_refused_by_line(tmp_path):
+    from pipeline.errors import TrialFormatError
+    from pipeline.kuka2016 import parse_jahmm
+
+    path = tmp_path / "ragged.txt"
+    path.write_text("\n[1 2 3]; [1 2 3]; [1 2 3]; \n[1 2 3]; [1 2 3]; \n")
+    with pytest.raises(TrialFormatError, match=r"ragged.txt: line 3: expected 3 observations as on the file's first "
+                                               r"sequence line \(line 2\), got 2"):
+        parse_jahmm(path, 3)
