@@ -30,6 +30,7 @@ import numpy as np
 from scipy import linalg
 
 from pipeline.model_file import HmmParams
+from pipeline.scoring import gaussian_log_density_t
 
 log = logging.getLogger(__name__)
 
@@ -74,7 +75,7 @@ def log_densities(columns: np.ndarray, means: np.ndarray, covars: np.ndarray) ->
     """Gaussian log-densities of ``columns`` (n_features, n_ticks), shape (n_states, n_ticks).
 
     The Cholesky step is hmmlearn's (scipy's lower factor, its ``1e-7 · I`` retry, its
-    message); the triangular solve is forward substitution row by row over all ticks at once.
+    message); the densities are the scorer's (:func:`pipeline.scoring.gaussian_log_density_t`).
 
     Raises
     ------
@@ -82,28 +83,18 @@ def log_densities(columns: np.ndarray, means: np.ndarray, covars: np.ndarray) ->
         If a covariance is not positive definite even after adding ``1e-7 · I`` (hmmlearn's
         message), or holds NaN or inf.
     """
-    n_features, n_ticks = columns.shape
-    out = np.empty((means.shape[0], n_ticks))
-    solved = np.empty_like(columns)
-    for state, (mu, cv) in enumerate(zip(means, covars)):
+    n_states, n_features = means.shape
+    chol = np.empty((n_states, n_features, n_features))
+    for state, cv in enumerate(covars):
         try:
-            factor = linalg.cholesky(cv, lower=True)
+            chol[state] = linalg.cholesky(cv, lower=True)
         except linalg.LinAlgError:
             try:
-                factor = linalg.cholesky(cv + _MIN_COVAR * np.eye(n_features), lower=True)
+                chol[state] = linalg.cholesky(cv + _MIN_COVAR * np.eye(n_features), lower=True)
             except linalg.LinAlgError:
                 raise ValueError("'covars' must be symmetric, positive-definite") from None
-        log_det = 2.0 * np.sum(np.log(np.diagonal(factor)))
-        quad = np.zeros(n_ticks)
-        for row in range(n_features):
-            acc = columns[row] - mu[row]
-            for col in range(row):
-                acc -= factor[row, col] * solved[col]
-            acc /= factor[row, row]
-            solved[row] = acc
-            quad += acc * acc
-        out[state] = -0.5 * (n_features * _LOG_2PI + quad + log_det)
-    return out
+    log_norm = -0.5 * (n_features * _LOG_2PI + 2.0 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1))
+    return gaussian_log_density_t(columns, means, chol, log_norm)
 
 
 def _logsumexp(values: np.ndarray, axis: int) -> np.ndarray:
@@ -133,7 +124,8 @@ def _estep_scaled(
 
     ``log_b`` has shape (L, S, W). Returns per-window log-likelihoods (W,), posteriors
     (L, S, W), the scaled forward variables (L, S, W), ``b(t) β(t) / c(t)`` (L, S, W) for the
-    transition sums, and a mask (W,) of windows whose scaling underflowed.
+    transition sums, and a mask (W,) of windows whose scaling underflowed (their values are
+    not usable; the caller redoes them in log space).
     """
     length = log_b.shape[0]
     shift = log_b.max(axis=1)  # (L, W)

@@ -80,30 +80,40 @@ class _Emission:
     def log_density_t(self, observations: np.ndarray) -> np.ndarray:
         """shape (n_ticks, n_features) -> shape (n_states, n_ticks): :meth:`log_density` transposed."""
         columns = np.ascontiguousarray(observations.T)  # (n_features, n_ticks): rows are contiguous
-        n_features, n_ticks = columns.shape
-        out = np.empty((len(self.chol), n_ticks))
-        solved = np.empty_like(columns)
-        term = np.empty(n_ticks)
-        for state, factor in enumerate(self.chol):
-            # Forward substitution L z = x - mu, row by row with elementwise operations only:
-            # the same algorithm as LAPACK's trsm, and each tick's result is independent of how
-            # many ticks are in the batch (so streaming and batched scoring agree).
-            quad = out[state]
-            for row in range(n_features):
-                acc = solved[row]
-                np.subtract(columns[row], self.means[state, row], out=acc)
-                for col in range(row):
-                    np.multiply(factor[row, col], solved[col], out=term)
-                    acc -= term
-                acc /= factor[row, row]
-                if row == 0:
-                    np.multiply(acc, acc, out=quad)  # = 0 + acc², exactly
-                else:
-                    np.multiply(acc, acc, out=term)
-                    quad += term
-            quad *= 0.5
-            np.subtract(self.log_norm[state], quad, out=quad)
-        return out
+        return gaussian_log_density_t(columns, self.means, self.chol, self.log_norm)
+
+
+def gaussian_log_density_t(columns: np.ndarray, means: np.ndarray, chol: np.ndarray, log_norm: np.ndarray) -> np.ndarray:
+    """Gaussian log densities ``log_norm_j - ½ |L_j⁻¹ (x - μ_j)|²`` of every tick, shape (n_states, n_ticks).
+
+    ``columns`` holds the ticks as columns, shape (n_features, n_ticks); ``chol`` the lower
+    Cholesky factors (n_states, F, F); ``log_norm`` each state's ``-½ (F ln 2π + ln det Σ)``.
+    The triangular solve is forward substitution row by row with elementwise operations only:
+    the same algorithm as LAPACK's trsm, and each tick's result is independent of how many ticks
+    are in the batch (so streaming and batched scoring agree). Training uses it too
+    (:mod:`pipeline.baum_welch`).
+    """
+    n_features, n_ticks = columns.shape
+    out = np.empty((len(chol), n_ticks))
+    solved = np.empty_like(columns)
+    term = np.empty(n_ticks)
+    for state, factor in enumerate(chol):
+        quad = out[state]
+        for row in range(n_features):
+            acc = solved[row]
+            np.subtract(columns[row], means[state, row], out=acc)
+            for col in range(row):
+                np.multiply(factor[row, col], solved[col], out=term)
+                acc -= term
+            acc /= factor[row, row]
+            if row == 0:
+                np.multiply(acc, acc, out=quad)  # = 0 + acc², exactly
+            else:
+                np.multiply(acc, acc, out=term)
+                quad += term
+        quad *= 0.5
+        np.subtract(log_norm[state], quad, out=quad)
+    return out
 
 
 def log_emission_densities(params: HmmParams, observations: np.ndarray) -> np.ndarray:
@@ -369,7 +379,7 @@ class _StreamBank:
         # Emissions, flat over (model, state); padded states keep log density -inf.
         self._emission = [_Emission(p) for p in params_seq]  # also for the fallback
         self._log_b = np.full(n_models * n_states, -np.inf)
-        self._emissions = _compile_emissions(self._emission, n_states, n_features, self._log_b)
+        self._emissions = _tick_emissions(self._emission, n_states, n_features, self._log_b)
         self._log_b_2d = self._log_b.reshape(n_models, n_states)
         self._shift = np.empty(n_models)
         self._shift_col = self._shift[:, None]
@@ -473,7 +483,7 @@ class _StreamBank:
             return float(self._kernels[m]._log_space(log_b, np.zeros(1, dtype=np.intp), self.window)[0])
 
 
-def _compile_emissions(emissions: Sequence[_Emission], n_states: int, n_features: int, out: np.ndarray):
+def _tick_emissions(emissions: Sequence[_Emission], n_states: int, n_features: int, out: np.ndarray):
     """``f(x)``: every model's log densities of one tick ``x`` (a list of floats) into ``out``.
 
     ``out[m * n_states + i]`` = ``_Emission.log_density`` of model m, state i: the same forward
