@@ -42,6 +42,9 @@ class DataRecord:
     values: np.ndarray
     skipped: tuple[tuple[int, str], ...]
 
+# The split_rule of a sequences file whose test split is the held-out files (test_sequences).
+GIVEN_TEST_FILES = "given test files"
+
 
 def parse_datarecord(path: str | Path) -> DataRecord:
     """Parse every complete row; report (line number, reason) of each incomplete or malformed one."""
@@ -259,7 +262,7 @@ def run_jahmm(cfg: DatasetConfig, seg: SegmentConfig, output: str | Path, base: 
             rows.append((trial_id, intent, "", seq))
             groups[trial_id] = f"{path.stem}_g{int(labels[i]) + 1:03d}"
     if cfg.test_sequences:
-        split_rule = "given test files"
+        split_rule = GIVEN_TEST_FILES
         for intent in ("rotation", "translation"):
             path = base / cfg.test_sequences[intent]
             sources[path.name] = sha256_file(path)

@@ -33,6 +33,7 @@ import numpy as np
 
 from .atomic import write_bytes_atomic
 from .hmm import HmmTrainingConfig, train_hmm
+from .kuka2016 import GIVEN_TEST_FILES
 from .scoring import score_sequences
 from .select import SequenceSet, read_sequences
 from .segment import stable_rng
@@ -67,6 +68,16 @@ def _windows(data: SequenceSet, conditions: Sequence[str], splits: Sequence[str]
 
 def _conditions(data: SequenceSet) -> list[str]:
     return sorted(set(data.frame["condition"].to_list()))
+
+
+def compared_windows(sim: SequenceSet, real: SequenceSet) -> tuple[Windows, Windows]:
+    """The two sides every check compares: simulated train split, real windows that may serve calibration.
+
+    When the real file's test split is the held-out files (split rule "given test files"), those
+    are left out: "every real window" is then the train split.
+    """
+    real_splits = ("train",) if real.split_note == GIVEN_TEST_FILES else ("train", "test")
+    return _windows(sim, SIM_CONDITIONS, ("train",)), _windows(real, _conditions(real), real_splits)
 
 
 # --- per-window statistics ----------------------------------------------------------------------
@@ -147,9 +158,6 @@ def cross_recognition(train: Windows, test: Windows, n_states: int, config: HmmT
 # --- the whole check --------------------------------------------------------------------------------
 
 
-GIVEN_TEST_FILES = "given test files"  # kuka2016.run_jahmm's split_rule when test_sequences are set
-
-
 def validate(sim: SequenceSet, real: SequenceSet, config: HmmTrainingConfig, states: Sequence[int], seed: int) -> dict:
     """Every check of the module docstring; a JSON-ready document.
 
@@ -160,10 +168,9 @@ def validate(sim: SequenceSet, real: SequenceSet, config: HmmTrainingConfig, sta
         raise ValueError(f"simulated and real windows differ: features {sim.features} vs {real.features}, "
                          f"L {sim.window} vs {real.window}")
     real_conditions = _conditions(real)
-    sim_train = _windows(sim, SIM_CONDITIONS, ("train",))
+    sim_train, real_all = compared_windows(sim, real)
     sim_test = _windows(sim, SIM_CONDITIONS, ("test",))
     held_out = real.split_note == GIVEN_TEST_FILES
-    real_all = _windows(real, real_conditions, ("train",) if held_out else ("train", "test"))
     real_train = _windows(real, real_conditions, ("train",))
     real_test = _windows(real, real_conditions, ("test",))
 
@@ -325,8 +332,7 @@ def run(sim_sequences: str | Path, real_sequences: str | Path, out_json: str | P
     table_dir = Path(table_dir)
     write_table(validation_table(document), table_dir / "table_sim_validation")
     write_table(statistics_table(document), table_dir / "table_sim_validation_statistics")
-    real_splits = ("train",) if real.split_note == GIVEN_TEST_FILES else ("train", "test")
-    fig = validation_figure(_windows(sim, SIM_CONDITIONS, ("train",)), _windows(real, _conditions(real), real_splits), sim.features)
+    fig = validation_figure(*compared_windows(sim, real), sim.features)
     try:
         save_figure(fig, figure_stem)
     finally:
