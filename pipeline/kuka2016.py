@@ -34,6 +34,9 @@ DATARECORD_COLUMNS = 17
 # Online prediction coding of the 2016 programs.
 _PREDICTION = {0: "translation", 1: "rotation"}
 
+# The split_rule of a sequences file whose test split is the held-out files (test_sequences).
+GIVEN_TEST_FILES = "given test files"
+
 
 @dataclass(frozen=True)
 class DataRecord:
@@ -41,9 +44,6 @@ class DataRecord:
 
     values: np.ndarray
     skipped: tuple[tuple[int, str], ...]
-
-# The split_rule of a sequences file whose test split is the held-out files (test_sequences).
-GIVEN_TEST_FILES = "given test files"
 
 
 def parse_datarecord(path: str | Path) -> DataRecord:
