@@ -12,7 +12,11 @@ measured. This module estimates, from frames (``frames.parquet``, 25 Hz, flange 
 
 - the rest noise: sd of the calibrated wrench over still stretches (flange speed below a
   threshold for ≥ 1 s), split into a fast part (sd within 1-s windows) and a slow part (sd of
-  the 1-s means, less the fast part's share);
+  the 1-s means, less the fast part's share); its tick-to-tick change and lag-1
+  autocorrelation; and the sensor's noise model (white + smooth + drift per axis) fitted to the
+  stretches' autocovariance, tick-to-tick change and window means (:class:`NoiseFit`);
+- the grip's mounting offset: how far below the sensor's origin the board's axis lies, from the
+  torque a force makes about the sensor (:class:`GripOffset`);
 - the force–velocity relation: median |Fy| per bin of sideways flange speed, and median |Tz|
   per bin of yaw rate, each with a weighted straight line through the bins;
 - the servo fraction (hence the lag) for x/y and for yaw: least squares of the measured
@@ -38,6 +42,7 @@ from pathlib import Path
 
 import numpy as np
 import polars as pl
+from scipy.optimize import least_squares, minimize_scalar, nnls
 from scipy.signal import lfilter
 
 from .config import AXES
@@ -82,6 +87,11 @@ class IdentifyConfig:
     fit_margin_s: float = 0.5  # moving stretches are widened by this much each side
     min_push_s: float = 0.2  # a sideways push lasts at least this long (Pushes)
     latencies_s: tuple[float, ...] = (0.0, 0.04, 0.08, 0.12, 0.16, 0.2, 0.24, 0.28, 0.32, 0.36, 0.4)
+    noise_lags: int = 12  # tick lags of the autocovariance the noise model is fitted to
+    smooth_tau_bounds_s: tuple[float, float] = (0.02, 3.0)
+    # Candidate drift time constants (s): the still stretches last <= 35 s, so longer ones look alike.
+    drift_taus_s: tuple[float, ...] = (10.0, 30.0, 100.0, 300.0)
+    offset_min_abs_force_n: float = 3.0  # ticks with a sizeable force for the grip offset's regression
 
     def __post_init__(self):
         for name in ("still_speed_m_s", "still_yaw_rate_rad_s", "still_min_s", "window_s", "reference_speed_m_s",
@@ -94,6 +104,10 @@ class IdentifyConfig:
                 raise ValueError(f"{name} must be at least 2 increasing edges (got {edges!r})")
         if not self.latencies_s or min(self.latencies_s) < 0:
             raise ValueError(f"latencies_s must be non-negative (got {self.latencies_s!r})")
+        if self.noise_lags < 1:
+            raise ValueError(f"noise_lags must be >= 1 (got {self.noise_lags!r})")
+        if not self.drift_taus_s or min(self.drift_taus_s) <= 0:
+            raise ValueError(f"drift_taus_s must be positive (got {self.drift_taus_s!r})")
 
 
 # ----------------------------------------------------------------------------- results
@@ -107,6 +121,10 @@ class RestNoise:
     windows (pooled); ``slow_sd``: sd of the 1-s means less the fast part's share
     (sqrt(max(0, var(means) − fast²/n))). ``unheld_*``: the same restricted to stretches where
     the board hung from the robot alone (|Fz| large), i.e. the sensor without a hand on the board.
+    ``step_sd``: sd of the change from one tick to the next (both fresh, same stretch);
+    ``lag1``: lag-1 autocorrelation within stretches (each stretch's mean removed, pooled).
+    ``model`` / ``unheld_model``: the noise model fitted to all / the unheld stretches (None
+    when not fitted, as for the simulation check).
     """
 
     n_ticks: int
@@ -119,6 +137,58 @@ class RestNoise:
     unheld_n_ticks: int
     unheld_fast_sd: tuple[float, ...]
     unheld_slow_sd: tuple[float, ...]
+    step_sd: tuple[float, ...]
+    lag1: tuple[float, ...]
+    model: NoiseFit | None
+    unheld_model: NoiseFit | None
+
+
+@dataclass(frozen=True)
+class NoiseFit:
+    """The sensor's noise model fitted per axis (AXES order) to still stretches.
+
+    Model: white (sd ``white_sd``) + smooth (stationary sd ``smooth_sd``; white noise through a
+    critically damped second-order low-pass of time constant ``smooth_tau_s``, autocorrelation
+    (1 + t/τ)·e^(−t/τ)) + drift (Ornstein–Uhlenbeck, sd ``drift_sd``, time constant
+    ``drift_tau_s``, one for all axes). Fitted by least squares (variances non-negative) to three
+    statistics at once, each scaled by its measured value: the autocovariance at tick lags 0…``lags``
+    within stretches (each stretch's mean removed), the tick-to-tick change's variance and the
+    variance of the 1-s window means; the model's prediction of each is its exact expectation on
+    the same ticks (mean removal and skipped held ticks included). τ per axis by a grid and a
+    bounded search; ``drift_tau_s`` is the candidate with the least summed residual over the axes
+    (Fz excluded: a hand's share of the weight), ``residual_by_drift_tau`` lists them.
+    ``relative_residual``: per axis, the residual norm over the scaled statistics' norm.
+    """
+
+    lags: int
+    drift_tau_s: float
+    white_sd: tuple[float, ...]
+    smooth_sd: tuple[float, ...]
+    smooth_tau_s: tuple[float, ...]
+    drift_sd: tuple[float, ...]
+    relative_residual: tuple[float, ...]
+    residual_by_drift_tau: dict[str, float]
+
+
+@dataclass(frozen=True)
+class GripOffset:
+    """How far (m) the board's axis lies below the sensor's origin R, from torque against force.
+
+    A force applied d below R (contract frame: x along the board towards the person, z up) makes
+    tx = d·fy and ty = −d·fx about R. ``from_tx_m``: robust slope (soft-L1 least squares with an
+    intercept, scale from the residuals' MAD) of Tx on Fy over fresh gap-free ticks with
+    |Fy| >= ``offset_min_abs_force_n``; ``from_ty_m``: minus that of Ty on Fx (|Fx| above the same).
+    ``r2_*``: 1 − var(residual)/var(torque) of each line. ``offset_m`` = ``from_tx_m``: Ty also
+    carries the moment of the hand's lift, which the log does not separate from Fx.
+    """
+
+    n_tx: int
+    n_ty: int
+    from_tx_m: float
+    from_ty_m: float
+    r2_tx: float
+    r2_ty: float
+    offset_m: float
 
 
 @dataclass(frozen=True)
@@ -200,29 +270,34 @@ class RobotIdentification:
     sideways_model_zero_latency: BinnedRelation
     sideways_model_fitted_latency: BinnedRelation
     sideways_pushes: Pushes
+    grip: GripOffset
     settings: dict
 
     def to_dict(self) -> dict:
         return _plain(dataclasses.asdict(self))
 
     def sim_overrides(self) -> dict:
-        """The ``sim:`` config section that simulates this robot (servo lags, sensor noise).
+        """The ``sim:`` config section that simulates this robot (servo lags, sensor noise, grip offset).
 
-        ``white_sd`` = the fast rest sd, ``drift_sd`` = the slow one, per axis (AXES order), over
-        all still stretches (what a recognizer sees at rest, hand on the board or not), except Fz:
-        its slow part there is mostly the person carrying a share of the weight, which the
-        person model simulates itself, so Fz takes the values of the unheld stretches.
-        ``drift_tau_s`` is not identified (the slow part is an offset that changes between
-        still stretches, not a process the log resolves in time).
+        The sensor's ``white_sd``, ``smooth_sd``, ``smooth_tau_s``, ``drift_sd`` (per axis, AXES
+        order) and ``drift_tau_s`` are the noise model fitted to all still stretches (what a
+        recognizer sees at rest, hand on the board or not), except Fz: its slow part there is
+        mostly the person carrying a share of the weight, which the person model simulates
+        itself, so Fz takes the fit to the unheld stretches. ``board.grip_offset_m``: the grip offset.
         """
-        white, drift = list(self.rest.fast_sd), list(self.rest.slow_sd)
-        if self.rest.unheld_n_ticks and math.isfinite(self.rest.unheld_slow_sd[2]):
-            white[2], drift[2] = self.rest.unheld_fast_sd[2], self.rest.unheld_slow_sd[2]
+        model = self.rest.model
+        keys = ("white_sd", "smooth_sd", "smooth_tau_s", "drift_sd")
+        sensor = {key: list(getattr(model, key)) for key in keys}
+        if self.rest.unheld_model is not None:
+            for key in keys:
+                sensor[key][2] = getattr(self.rest.unheld_model, key)[2]
+        sensor = {key: [_round(v) for v in values] for key, values in sensor.items()}
         return {
             "servo": {"lag_s": _round(self.servo_xy.lag_s), "lag_yaw_s": _round(self.servo_yaw.lag_s),
                       "dead_time_s": _round(self.servo_xy.latency_s),
                       "dead_time_yaw_s": _round(self.servo_yaw.latency_s)},
-            "sensor": {"white_sd": [_round(v) for v in white], "drift_sd": [_round(v) for v in drift]},
+            "sensor": {**sensor, "drift_tau_s": _round(model.drift_tau_s)},
+            "board": {"grip_offset_m": _round(self.grip.offset_m)},
         }
 
 
@@ -344,12 +419,13 @@ def rest_noise(frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig(), sti
     return _rest_noise(_trials(frames, cfg), cfg, still_only)
 
 
-def _rest_noise(trials: list[_Trial], cfg: IdentifyConfig, still_only: bool = True) -> RestNoise:
+def _rest_noise(trials: list[_Trial], cfg: IdentifyConfig, still_only: bool = True, fit: bool = True) -> RestNoise:
     tick_s = _tick_s(trials)
     min_ticks = max(2, int(round(cfg.still_min_s / tick_s)))
     window = max(2, int(round(cfg.window_s / tick_s)))
     samples, windows, stretch_s = [], [], []
     unheld_windows = []
+    stretches, unheld_stretches = [], []  # (values on the tick grid, fresh mask)
     for tr in trials:
         speed = np.hypot(tr.v_long, tr.v_lat)
         still = (speed < cfg.still_speed_m_s) & (np.abs(tr.yaw_rate) < cfg.still_yaw_rate_rad_s)  # NaN → False
@@ -363,6 +439,9 @@ def _rest_noise(trials: list[_Trial], cfg: IdentifyConfig, still_only: bool = Tr
             values = tr.wrench[a:b][keep]
             samples.append(values)
             unheld = np.median(np.abs(values[:, 2])) >= cfg.unheld_min_abs_fz_n
+            stretches.append((tr.wrench[a:b], keep))
+            if unheld:
+                unheld_stretches.append(stretches[-1])
             for w0 in range(0, len(values) - window + 1, window):
                 chunk = values[w0:w0 + window]
                 windows.append(chunk)
@@ -378,11 +457,21 @@ def _rest_noise(trials: list[_Trial], cfg: IdentifyConfig, still_only: bool = Tr
     else:
         unheld_fast = unheld_slow = (math.nan,) * len(AXES)
         unheld_n = 0
+    moments = _Moments(stretches, cfg.noise_lags, window)
+    measured = [moments.measured(i) for i in range(len(AXES))]
+    model = unheld_model = None
+    if fit:
+        model = _fit_noise(moments, tick_s, cfg)
+        if unheld_windows:
+            unheld_model = _fit_noise(_Moments(unheld_stretches, cfg.noise_lags, window), tick_s, cfg,
+                                      drift_taus_s=(model.drift_tau_s,))
     return RestNoise(
         n_ticks=len(pooled), n_stretches=len(samples), n_windows=len(windows),
         stretch_s=tuple(round(s, 3) for s in stretch_s),
         total_sd=tuple(float(v) for v in pooled.std(axis=0, ddof=1)),
-        fast_sd=fast, slow_sd=slow, unheld_n_ticks=unheld_n, unheld_fast_sd=unheld_fast, unheld_slow_sd=unheld_slow)
+        fast_sd=fast, slow_sd=slow, unheld_n_ticks=unheld_n, unheld_fast_sd=unheld_fast, unheld_slow_sd=unheld_slow,
+        step_sd=tuple(math.sqrt(m[1]) for m in measured), lag1=tuple(float(m[0][1] / m[0][0]) for m in measured),
+        model=model, unheld_model=unheld_model)
 
 
 def _split(windows: list[np.ndarray]) -> tuple[tuple[float, ...], tuple[float, ...]]:
@@ -394,6 +483,165 @@ def _split(windows: list[np.ndarray]) -> tuple[tuple[float, ...], tuple[float, .
     mean_var = means.var(axis=0, ddof=1) if len(means) > 1 else np.zeros(stack.shape[2])
     slow_var = np.maximum(mean_var - fast_var / n, 0.0)
     return tuple(float(v) for v in np.sqrt(fast_var)), tuple(float(v) for v in np.sqrt(slow_var))
+
+
+class _Moments:
+    """Rest statistics of still stretches, and their expectation for a noise component.
+
+    ``stretches``: (values (n, 6) on the tick grid, fresh mask (n,)); a held tick is a missing
+    sample. Statistics per axis: the autocovariance at lags 0…``lags`` about each stretch's mean
+    (pairs of fresh ticks, pooled), the tick-to-tick change's mean square (pairs of consecutive
+    fresh ticks) and the variance of the window means (windows of ``window`` fresh samples, as
+    :func:`_split` takes them).
+    """
+
+    def __init__(self, stretches: list[tuple[np.ndarray, np.ndarray]], lags: int, window: int):
+        self.lags = lags
+        self.parts = []
+        for values, fresh in stretches:
+            where = np.flatnonzero(fresh)
+            pairs = []
+            for k in range(lags + 1):  # indices into the fresh samples of the pairs k ticks apart
+                first = where[where + k < len(fresh)]
+                first = first[fresh[first + k]]
+                pairs.append((np.searchsorted(where, first), np.searchsorted(where, first + k)))
+            n_win = len(where) // window
+            blocks = np.arange(n_win * window).reshape(n_win, window)
+            self.parts.append((values[fresh], np.abs(where[:, None] - where[None, :]), pairs, blocks))
+        self.max_lag = max(int(part[1].max(initial=0)) for part in self.parts)
+        self.n_pairs = np.array([sum(len(part[2][k][0]) for part in self.parts) for k in range(lags + 1)], float)
+        self.n_windows = sum(len(part[3]) for part in self.parts)
+
+    def measured(self, axis: int) -> tuple[np.ndarray, float, float]:
+        """(autocovariance per lag, mean square tick-to-tick change, variance of window means)."""
+        acov = np.zeros(self.lags + 1)
+        steps, means = [], []
+        for values, _, pairs, blocks in self.parts:
+            x = values[:, axis] - values[:, axis].mean()
+            for k, (a, b) in enumerate(pairs):
+                acov[k] += np.dot(x[a], x[b])
+            a, b = pairs[1]
+            steps.append(x[b] - x[a])
+            means.append(values[blocks, axis].mean(axis=1))
+        steps, means = np.concatenate(steps), np.concatenate(means)
+        mean_var = float(np.var(means, ddof=1)) if len(means) > 1 else math.nan
+        return acov / self.n_pairs, float(np.mean(steps * steps)), mean_var
+
+    def expected(self, rho: np.ndarray) -> np.ndarray:
+        """The three statistics' expectation (stacked: lags…, step, window means) for a unit-variance
+        component with autocorrelation ``rho`` per tick lag; stretches are independent."""
+        acov = np.zeros(self.lags + 1)
+        var_sum = cov_sum = 0.0
+        for _, distance, pairs, blocks in self.parts:
+            gram = rho[distance]
+            to_mean = gram.mean(axis=1)  # cov(x_t, stretch mean)
+            of_mean = to_mean.mean()  # var(stretch mean)
+            for k, (a, b) in enumerate(pairs):
+                acov[k] += len(a) * (rho[k] + of_mean) - to_mean[a].sum() - to_mean[b].sum()
+            if len(blocks):
+                block = gram[blocks[:, :, None, None], blocks[None, None, :, :]].mean(axis=(1, 3))
+                var_sum += float(np.trace(block))
+                cov_sum += float(block.sum())
+        n = self.n_windows
+        mean_var = (var_sum - cov_sum / n) / (n - 1) if n > 1 else math.nan
+        return np.r_[acov / self.n_pairs, 2 * (rho[0] - rho[1]), mean_var]
+
+
+def smooth_autocorrelation(lag_s: np.ndarray, tau_s: float) -> np.ndarray:
+    """Autocorrelation of white noise through a critically damped second-order low-pass."""
+    t = np.abs(lag_s) / tau_s
+    return (1 + t) * np.exp(-t)
+
+
+def _fit_noise(moments: _Moments, tick_s: float, cfg: IdentifyConfig,
+               drift_taus_s: tuple[float, ...] | None = None) -> NoiseFit:
+    """Least-squares fit of :class:`NoiseFit` to ``moments`` (see there)."""
+    lag_s = np.arange(moments.max_lag + 2) * tick_s  # rho[1] is needed even for 1-tick stretches
+    white = moments.expected((lag_s == 0).astype(float))
+    drift_taus_s = drift_taus_s or cfg.drift_taus_s
+    drifts = {tau: moments.expected(np.exp(-lag_s / tau)) for tau in drift_taus_s}
+    lo, hi = (math.log(v) for v in cfg.smooth_tau_bounds_s)
+    grid = np.linspace(lo, hi, 40)
+    smooth_cache: dict[float, np.ndarray] = {}
+
+    def smooth(log_tau: float) -> np.ndarray:
+        if log_tau not in smooth_cache:
+            smooth_cache[log_tau] = moments.expected(smooth_autocorrelation(lag_s, math.exp(log_tau)))
+        return smooth_cache[log_tau]
+
+    data = [moments.measured(i) for i in range(len(AXES))]
+    weight = math.sqrt(moments.lags + 1)  # the change and the means count as much as all the lags
+
+    def solve(axis: int, log_tau: float, drift: np.ndarray) -> tuple[np.ndarray, float]:
+        acov, step, mean_var = data[axis]
+        lags = moments.lags + 1
+        rows = [acov[0]] * lags + [step / weight]
+        target = np.r_[acov, step]
+        columns = [white, smooth(log_tau), drift]
+        if moments.n_windows > 1 and mean_var > 0:  # the window means: what sees the drift
+            rows.append(mean_var / weight)
+            target = np.r_[target, mean_var]
+        else:
+            columns = [c[:-1] for c in columns]
+        scale = np.asarray(rows)
+        scale = np.where(scale > 0, scale, 1.0)  # a silent axis (a test's zero noise)
+        design = np.column_stack(columns) / scale[:, None]
+        variances, residual = nnls(design, target / scale)
+        return variances, residual / float(np.linalg.norm(target / scale))
+
+    def best(axis: int, drift: np.ndarray, refine: bool) -> tuple[float, np.ndarray, float]:
+        residuals = [solve(axis, g, drift)[1] for g in grid]
+        j = int(np.argmin(residuals))
+        log_tau = float(grid[j])
+        if refine:
+            bounds = (float(grid[max(j - 1, 0)]), float(grid[min(j + 1, len(grid) - 1)]))
+            log_tau = float(minimize_scalar(lambda g: solve(axis, g, drift)[1], bounds=bounds, method="bounded",
+                                            options={"xatol": 1e-3}).x)
+        variances, residual = solve(axis, log_tau, drift)
+        return log_tau, variances, residual
+
+    fitted_axes = [i for i in range(len(AXES)) if AXES[i] != "fz"] if len(drift_taus_s) > 1 else range(len(AXES))
+    by_tau = {tau: sum(best(i, drifts[tau], False)[2] ** 2 for i in fitted_axes) for tau in drift_taus_s}
+    drift_tau = min(by_tau, key=by_tau.get)
+    fits = [best(i, drifts[drift_tau], True) for i in range(len(AXES))]
+    sd = np.sqrt(np.array([f[1] for f in fits]))
+    return NoiseFit(
+        lags=moments.lags, drift_tau_s=float(drift_tau), white_sd=tuple(float(v) for v in sd[:, 0]),
+        smooth_sd=tuple(float(v) for v in sd[:, 1]), smooth_tau_s=tuple(math.exp(f[0]) for f in fits),
+        drift_sd=tuple(float(v) for v in sd[:, 2]), relative_residual=tuple(float(f[2]) for f in fits),
+        residual_by_drift_tau={f"{tau:g}": math.sqrt(v) for tau, v in by_tau.items()})
+
+
+# ----------------------------------------------------------------------------- (a'') grip offset
+
+
+def _robust_line(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+    """Slope and R² of a soft-L1 line y ≈ c + slope·x (scale from the OLS residuals' MAD)."""
+    design = np.column_stack([np.ones(len(x)), x])
+    start, *_ = np.linalg.lstsq(design, y, rcond=None)
+    residual = y - design @ start
+    scale = 1.4826 * float(np.median(np.abs(residual - np.median(residual)))) or 1.0
+    coef = least_squares(lambda c: design @ c - y, start, loss="soft_l1", f_scale=scale).x
+    r2 = 1.0 - float(np.var(y - design @ coef)) / float(np.var(y)) if np.var(y) > 0 else math.nan
+    return float(coef[1]), r2
+
+
+def grip_offset(frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig()) -> GripOffset:
+    """The grip's mounting offset below the sensor (see :class:`GripOffset`)."""
+    _check_frames(frames)
+    return _grip_offset(_trials(frames, cfg), cfg)
+
+
+def _grip_offset(trials: list[_Trial], cfg: IdentifyConfig) -> GripOffset:
+    wrench = np.vstack([tr.wrench[tr.fresh & ~tr.gap] for tr in trials])
+    fx, fy, tx, ty = wrench[:, 0], wrench[:, 1], wrench[:, 3], wrench[:, 4]
+    side, along = np.abs(fy) >= cfg.offset_min_abs_force_n, np.abs(fx) >= cfg.offset_min_abs_force_n
+    if side.sum() < 10 or along.sum() < 10:
+        raise ValueError(f"frames have too few ticks with |Fx| or |Fy| >= {cfg.offset_min_abs_force_n} N "
+                         f"for the grip offset (got {int(along.sum())}, {int(side.sum())}; expected >= 10)")
+    slope_tx, r2_tx = _robust_line(fy[side], tx[side])
+    slope_ty, r2_ty = _robust_line(fx[along], ty[along])
+    return GripOffset(int(side.sum()), int(along.sum()), slope_tx, -slope_ty, r2_tx, r2_ty, slope_tx)
 
 
 # ----------------------------------------------------------------------------- (b) force–velocity
@@ -666,6 +914,7 @@ def identify(frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig()) -> Ro
         sideways_model_zero_latency=_sideways_model(trials, cfg, servo_xy, 0.0),
         sideways_model_fitted_latency=_sideways_model(trials, cfg, servo_xy, servo_xy.latency_s),
         sideways_pushes=_pushes(trials, cfg),
+        grip=_grip_offset(trials, cfg),
         settings=_plain({k: v for k, v in dataclasses.asdict(cfg).items()}),
     )
 
@@ -695,6 +944,7 @@ class SimCheck:
     replay_dead_time_s: float
     replay_dead_time_sideways: BinnedRelation
     sideways_pushes: Pushes  # of the simulated person's sideways trial
+    grip: GripOffset  # of a simulated impedance trial
 
     def to_dict(self) -> dict:
         return _plain(dataclasses.asdict(self))
@@ -769,7 +1019,8 @@ def simulate_check(ident: RobotIdentification, frames: pl.DataFrame, seed: int =
       (same durations), sensor model with the identified noise; every tick counts;
     - sideways: a translation-mode trial, the person translating sideways at
       ``sideways_speeds_m_s`` (intended; one attempt each, alternating directions);
-    - yaw: a rotation-mode trial at the protocol's self-selected rotation speed.
+    - yaw: a rotation-mode trial at the protocol's self-selected rotation speed;
+    - grip offset: an impedance-mode trial of the simulated person.
     ``sim_cfg``: the SimConfig to run (default: :func:`sim_config_for` ``ident``).
     """
     from .config import DatasetConfig
@@ -795,7 +1046,7 @@ def simulate_check(ident: RobotIdentification, frames: pl.DataFrame, seed: int =
     # robot quite still against a drift of ~2 N sd, and a still-only selection would keep just
     # the ticks inside the dead zone (a smaller sd); the share that crept is reported.
     rest_trials = _trials(pl.concat(rest_frames, how="diagonal_relaxed"), cfg)
-    rest = _rest_noise(rest_trials, cfg, still_only=False)
+    rest = _rest_noise(rest_trials, cfg, still_only=False, fit=False)
     speed = np.concatenate([np.hypot(tr.v_long, tr.v_lat) for tr in rest_trials])
     rate = np.concatenate([np.abs(tr.yaw_rate) for tr in rest_trials])
     valid = np.isfinite(speed)
@@ -815,6 +1066,7 @@ def simulate_check(ident: RobotIdentification, frames: pl.DataFrame, seed: int =
     sideways_frames, sideways_s = trial_frames("train_translation", "translation", sideways_speeds_m_s)
     rotation_frames, rotation_s = trial_frames("train_rotation", "rotation", None)
     sideways_trials, rotation_trials = _trials(sideways_frames, cfg), _trials(rotation_frames, cfg)
+    impedance_frames, _ = trial_frames("train_impedance", "impedance", None)
     real_trials = _trials(frames, cfg)
     replayed = replay_forces(real_trials, sim_cfg, scene)
     # the dead time is a controller setting (no new scene): the identified one, on x and y
@@ -827,7 +1079,8 @@ def simulate_check(ident: RobotIdentification, frames: pl.DataFrame, seed: int =
                     _servo_fit(sideways_trials, "xy", cfg), _servo_fit(rotation_trials, "yaw", cfg),
                     moving_share, sideways_s, rotation_s, _sideways(replayed, cfg),
                     _servo_fit(replayed, "xy", cfg), _servo_fit(replayed, "yaw", cfg),
-                    dead_time, _sideways(replayed_delayed, cfg), _pushes(sideways_trials, cfg))
+                    dead_time, _sideways(replayed_delayed, cfg), _pushes(sideways_trials, cfg),
+                    _grip_offset(_trials(impedance_frames, cfg), cfg))
 
 
 # ----------------------------------------------------------------------------- table and run
@@ -863,6 +1116,14 @@ def _comparisons(ident: RobotIdentification, check: SimCheck | None) -> list[tup
     for i, axis in ((0, "Fx"), (1, "Fy"), (5, "Tz")):
         unit = "N" if axis.startswith("F") else "N·m"
         rows.append((f"rest sd {axis}", unit, ident.rest.total_sd[i], sim.rest.total_sd[i] if sim else None))
+    for i, axis in ((0, "Fx"), (4, "Ty"), (5, "Tz")):
+        unit = "N" if axis.startswith("F") else "N·m"
+        rows.append((f"rest tick-to-tick change sd {axis}", unit, ident.rest.step_sd[i],
+                     sim.rest.step_sd[i] if sim else None))
+    for i, axis in ((0, "Fx"), (4, "Ty"), (5, "Tz")):
+        rows.append((f"rest lag-1 autocorrelation {axis} (25 Hz)", "", ident.rest.lag1[i], sim.rest.lag1[i] if sim else None))
+    rows.append(("grip offset below the sensor (Tx on Fy)", "m", ident.grip.from_tx_m, sim.grip.from_tx_m if sim else None))
+    rows.append(("grip offset below the sensor (−Ty on Fx)", "m", ident.grip.from_ty_m, sim.grip.from_ty_m if sim else None))
     return rows
 
 
@@ -881,6 +1142,17 @@ def _pushes_note(real: Pushes, simulated: Pushes | None, settings: dict) -> str:
     if simulated is not None:
         text += f"; simulated person {describe(simulated)}"
     return text + "."
+
+
+def _noise_note(rest: RestNoise) -> str:
+    m = rest.model
+    if m is None:
+        return "Rest noise model: not fitted."
+    parts = ", ".join(f"{a} {w:.3g}/{s:.3g}/{t:.2g} s/{d:.3g}" for a, w, s, t, d in
+                      zip(AXES, m.white_sd, m.smooth_sd, m.smooth_tau_s, m.drift_sd))
+    return (f"Rest noise model fitted to the still stretches (white sd / smooth sd / smooth τ / drift sd, drift τ "
+            f"{m.drift_tau_s:g} s; Fz proposed from the unheld stretches): {parts}. Tick-to-tick change and lag-1 "
+            "autocorrelation within still stretches (each stretch's mean removed).")
 
 
 def comparison_table(ident: RobotIdentification, check: SimCheck | None, log_sha256: str):
@@ -912,6 +1184,10 @@ def comparison_table(ident: RobotIdentification, check: SimCheck | None, log_sha
         f"stretches (>= {ident.settings['still_min_s']:g} s below {ident.settings['still_speed_m_s']:g} m/s); "
         "simulated rest: no person, every tick.",
         _pushes_note(ident.sideways_pushes, check.sideways_pushes if check else None, ident.settings),
+        _noise_note(ident.rest),
+        f"Grip offset: robust slope of Tx on Fy (|Fy| >= {ident.settings['offset_min_abs_force_n']:g} N, R² "
+        f"{ident.grip.r2_tx:.2f}) and minus that of Ty on Fx (R² {ident.grip.r2_ty:.2f}; Ty also carries the hand's "
+        "lift); simulated: an impedance-mode trial of the simulated person.",
         f"Diagnostic: the real forces through the fitted command structure give |Fy| at "
         f"{ident.sideways.reference_rate:g} m/s = {_fmt(ident.sideways_model_zero_latency.at_reference)} N without "
         f"latency and {_fmt(ident.sideways_model_fitted_latency.at_reference)} N with the fitted "

@@ -207,11 +207,13 @@ def test_replaying_a_trials_own_forces_reproduces_its_motion(seed):
     assert _servo_fit([replayed], "xy", cfg).lag_s == pytest.approx(0.2, rel=0.1)
 
 
-def test_run_writes_json_with_the_source_hash_and_a_table(tmp_path, seed):
+def test_run_writes_json_with_the_source_hash_and_a_table(tmp_path, seed, rng):
     from pipeline.sim.config import SimConfig
 
+    # still stretches from synthetic rest: whether the simulated person rests still is not the point here
     frames = pl.concat([_sim_frames(SimConfig(), "train_impedance", trial_id, seed)
-                        for trial_id in ("train_impedance_00", "train_impedance_01")], how="diagonal_relaxed")
+                        for trial_id in ("train_impedance_00", "train_impedance_01")]
+                       + [synthetic_rest(rng, np.full(6, 0.3), np.full(6, 1.0), n_stretches=4)], how="diagonal_relaxed")
     path = tmp_path / "frames.parquet"
     write_parquet(frames, path, {"contract": "frames", "dataset": "sim", "sources": {"t.mcap": "ab" * 32}})
     stem = tmp_path / "tables" / "table_robot_identification"
@@ -219,8 +221,11 @@ def test_run_writes_json_with_the_source_hash_and_a_table(tmp_path, seed):
     written = json.loads((tmp_path / "robot_identification.json").read_text())
     assert written == document
     assert written["sources"] == {"t.mcap": "ab" * 32}
-    assert set(written["proposed_sim_config"]) == {"servo", "sensor"}
-    assert len(written["proposed_sim_config"]["sensor"]["white_sd"]) == 6
+    assert set(written["proposed_sim_config"]) == {"servo", "sensor", "board"}
+    sensor = written["proposed_sim_config"]["sensor"]
+    assert set(sensor) == {"white_sd", "smooth_sd", "smooth_tau_s", "drift_sd", "drift_tau_s"}
+    assert all(len(sensor[key]) == 6 for key in ("white_sd", "smooth_sd", "smooth_tau_s", "drift_sd"))
+    assert written["proposed_sim_config"]["board"]["grip_offset_m"] > 0
     for ext in (".md", ".tex", ".csv"):
         assert (stem.parent / (stem.name + ext)).exists()
     assert "within 25 %" in (stem.parent / (stem.name + ".md")).read_text()
@@ -259,6 +264,13 @@ def test_real_log_identification_is_plausible(real_frames_path):
     for axis in (0, 1):
         assert 1.0 <= ident.rest.total_sd[axis] <= 4.0  # issue 3: about 2 N
     assert 0.1 <= ident.servo_xy.lag_s <= 0.5 and ident.servo_xy.r2 > 0.7
+    # the real rest noise is smooth, not white (issue 13): high lag-1 autocorrelation at 25 Hz
+    assert min(ident.rest.lag1[i] for i in (0, 1, 3, 4, 5)) > 0.85
+    model = ident.rest.model
+    assert all(w < s for w, s in zip(model.white_sd, model.smooth_sd))
+    assert model.residual_by_drift_tau["10"] > 2 * model.residual_by_drift_tau[f"{model.drift_tau_s:g}"]
+    # the board's axis a few cm below the sensor; both torques say so, in the contract frame's signs
+    assert 0.04 <= ident.grip.from_tx_m <= 0.1 and 0.04 <= ident.grip.from_ty_m <= 0.1
     assert ident.servo_yaw.lag_s > ident.servo_xy.lag_s  # the real rotation was heavier still
     # impedance explains the motion better than either prediction column driving the mode
     assert max(ident.servo_xy.mode_hypotheses.values()) == ident.servo_xy.mode_hypotheses["impedance"]
@@ -268,7 +280,10 @@ def test_real_log_run_with_sim_check(real_frames_path, tmp_path):
     document = run(real_frames_path, tmp_path / "robot_identification.json", tmp_path / "table", sim_check=True)
     assert document["log_sha256"] and len(document["log_sha256"]) == 64
     rows = {row["quantity"]: row for row in document["comparison"]}
-    for name in ("rest sd Fx", "rest sd Fy", "rest sd Tz", "robot, the log's forces: yaw rate per Tz (fit: fraction/c)",
+    for name in ("rest sd Fx", "rest sd Fy", "rest sd Tz", "rest tick-to-tick change sd Fx", "rest tick-to-tick change sd Ty",
+                 "rest tick-to-tick change sd Tz", "rest lag-1 autocorrelation Fx (25 Hz)", "rest lag-1 autocorrelation Ty (25 Hz)",
+                 "grip offset below the sensor (Tx on Fy)",
+                 "robot, the log's forces: yaw rate per Tz (fit: fraction/c)",
                  "robot, the log's forces: x/y speed per force beyond dead zone (fit: fraction/b)"):
         assert rows[name]["within_25_percent"], rows[name]
     # the identified command structure, dead time included, reproduces the log's sideways relation

@@ -171,7 +171,7 @@ def test_no_person_robot_stays_put(cfg, perfect):
     # ignored. (With the identified rest noise of the real log, ~2 N slow drift against the ±3 N
     # dead zone and 0.7 N·m on Tz, an unheld robot does creep: that is what those numbers imply.)
     quiet = dataclasses.replace(cfg, sensor=dataclasses.replace(
-        cfg.sensor, white_sd=(0.5, 0.5, 0.5, 0.05, 0.05, 0.0), drift_sd=(0.2, 0.2, 0.2, 0.0, 0.0, 0.0)))
+        cfg.sensor, white_sd=(0.5, 0.5, 0.5, 0.05, 0.05, 0.0), smooth_sd=(0.0,) * 6, drift_sd=(0.2, 0.2, 0.2, 0.0, 0.0, 0.0)))
     for noise_seed in range(3):
         rec = run_loop(quiet, build_scene(quiet), (0.0, 0.0, 0.0), None, fixed_mode("impedance"), "impedance",
                        sensor_for(quiet, noise_seed), 10.0)

@@ -30,6 +30,13 @@ class BoardConfig:
     thickness_m: float = 0.050
     mass_kg: float = 2.0
     height_m: float = 0.625  # height of R above the base (the real log's Z ≈ 625 mm)
+    # The board's axis (its centre of mass and the person's grip H) lies this far below the
+    # sensor's origin R along the flange's z (a gripper between flange and board), so a force
+    # along the board also makes a Ty (ty = −d·fx) and a sideways one a Tx (tx = d·fy). Identified
+    # from the real kuka2016 log (``pipeline identify``, DataRecord.txt sha256 7e9c32cc…): the
+    # robust slope of Tx on Fy over ticks with |Fy| >= 3 N, 0.0707 m (R² 0.54, 2755 ticks); minus that of Ty on Fx gives 0.0681 m (R² 0.17: Ty also
+    # carries the hand's lift). The sensor's site stays at R (pipeline/sim/scene.py).
+    grip_offset_m: float = 0.0707
 
 
 @dataclass(frozen=True)
@@ -112,19 +119,30 @@ class SensorConfig:
     Offsets are ADDED by the sensor so that the kuka2016 calibration (Fx − 3.6, Fy + 3, Fz − 14.5)
     undoes them. The Ty bias is the inverse of the Running2HMMs joint-7 correction, with
     J7 = j7_at_zero_yaw + j7_per_yaw · yaw (J7 is published on /robot/joint_states).
-    Noise: white (per 100 Hz sample) plus a slow drift (Ornstein–Uhlenbeck, ``drift_tau_s``);
-    axes fx, fy, fz (N), tx, ty, tz (N·m). White and drift sd are identified from the still
-    stretches of the real kuka2016 log (same hash as ServoConfig; Fz from the unheld stretches
-    only, since the held ones carry the person's share of the weight); ``drift_tau_s`` is not
-    identifiable from that log (the slow part changes between stretches) and stays 10 s.
+    Noise per axis (fx, fy, fz in N; tx, ty, tz in N·m), three parts: white (``white_sd`` per
+    100 Hz sample); smooth (stationary sd ``smooth_sd``: white noise through a critically damped
+    second-order low-pass of time constant ``smooth_tau_s``); and a slow Ornstein–Uhlenbeck drift
+    (``drift_sd``, ``drift_tau_s``). All identified from the still stretches of the real kuka2016
+    log (DataRecord.txt sha256 7e9c32cc5914c6b354f8b59a64e509dcd5174e56e37184f87314988f6ce79503,
+    ``pipeline identify``, :class:`pipeline.identify.NoiseFit`): a least-squares fit of the
+    model's expected autocovariance at 25 Hz lags 0–12 within stretches, tick-to-tick change and
+    1-s window means; Fz from the unheld stretches only, since the held ones carry the person's
+    share of the weight. The real noise is smooth, not white: tick-to-tick change sd 0.29 N (Fx),
+    0.050 N·m (Ty) against a rest sd of 2.3 N and 0.42 N·m, lag-1 autocorrelation 0.92–0.97
+    (25 Hz); the white part is at most a few percent of the variance. The drift is an offset
+    that changes between still stretches but hardly within one (≤ 35 s): of the time constants
+    tried (10, 30, 100, 300 s, one for all axes) 300 s fits best (summed residual 0.076, 0.11 at
+    100 s, 0.87 at 10 s; the log is 5 min long, so anything longer fits alike).
     """
 
     kind: str = "model"
     offset: tuple[float, float, float, float, float, float] = (3.6, -3.0, 14.5, 0.0, 0.0, 0.0)
     # Rest scatter of the real log: total sd ≈ 2.3 N (Fx), 1.8 N (Fy), 0.7 N·m (Tz).
-    white_sd: tuple[float, float, float, float, float, float] = (0.7869, 0.5549, 0.8929, 0.09932, 0.1125, 0.09366)
-    drift_sd: tuple[float, float, float, float, float, float] = (2.165, 1.771, 1.861, 0.2464, 0.4093, 0.6569)
-    drift_tau_s: float = 10.0
+    white_sd: tuple[float, float, float, float, float, float] = (0.0, 0.1382, 0.1095, 0.02541, 0.02705, 0.004881)
+    smooth_sd: tuple[float, float, float, float, float, float] = (0.9531, 0.8149, 2.034, 0.1288, 0.1826, 0.2687)
+    smooth_tau_s: tuple[float, float, float, float, float, float] = (0.1174, 0.2035, 0.3783, 0.1854, 0.2217, 0.1718)
+    drift_sd: tuple[float, float, float, float, float, float] = (2.253, 1.799, 0.7493, 0.247, 0.4157, 0.6792)
+    drift_tau_s: float = 300.0
     ty_bias: str = "running2hmms"  # or "none"
     j7_at_zero_yaw: float = 0.144  # rad (the real log's J7 at its start)
     j7_per_yaw: float = -1.0  # the real flange's z points down, so a CCW yaw turns J7 negative
@@ -225,9 +243,13 @@ def _check(cfg: SimConfig) -> None:
         bad("sensor.kind", f"expected 'model' or 'perfect', got {cfg.sensor.kind!r}")
     if cfg.sensor.ty_bias not in ("running2hmms", "none"):
         bad("sensor.ty_bias", f"expected 'running2hmms' or 'none', got {cfg.sensor.ty_bias!r}")
-    for name in ("offset", "white_sd", "drift_sd"):
+    for name in ("offset", "white_sd", "smooth_sd", "smooth_tau_s", "drift_sd"):
         if len(getattr(cfg.sensor, name)) != 6:
             bad(f"sensor.{name}", f"expected 6 values (fx fy fz tx ty tz), got {getattr(cfg.sensor, name)!r}")
+    if min(cfg.sensor.smooth_tau_s) <= 0:
+        bad("sensor.smooth_tau_s", f"expected time constants > 0 s, got {list(cfg.sensor.smooth_tau_s)}")
+    if cfg.sensor.drift_tau_s <= 0:
+        bad("sensor.drift_tau_s", f"expected > 0 s, got {cfg.sensor.drift_tau_s}")
     steps = cfg.servo.physics_dt_s * cfg.robot.control_hz
     if cfg.servo.physics_dt_s <= 0 or abs(1 / steps - round(1 / steps)) > 1e-9:
         bad("servo.physics_dt_s", f"expected a positive step dividing the control period, got {cfg.servo.physics_dt_s}")

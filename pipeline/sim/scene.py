@@ -6,8 +6,11 @@ position actuator whose set-point follows the control input (the SmartServo dest
 first-order lag (``timeconst``: MuJoCo's ``filterexact`` dynamics), tracked by a critically
 damped PD of ``servo.bandwidth_hz``. The board is a child body without joints; the force and
 torque sensors on its site ``grip_robot`` report the wrench the flange exerts on the board,
-about R, in the board's (= flange) frame. The person acts at ``grip_person`` through
-``xfrc_applied`` (which, unlike ``qfrc_applied``, the sensors see).
+about R, in the board's (= flange) frame. The site stays at the flange origin R while the board
+itself (geom, inertia, the person's grip ``grip_person``) hangs ``board.grip_offset_m`` below it,
+so forces along the board make torques about R through physics alone. The person acts at
+``grip_person`` through ``xfrc_applied`` (which, unlike ``qfrc_applied``, the sensors see); the
+centre of mass lies level with H, so the loop's horizontal moment arm from it to H is exact.
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ def build_mjcf(cfg: SimConfig) -> str:
     b, s = cfg.board, cfg.servo
     ixx, iyy, izz = board_inertia(cfg)
     half = b.length_m / 2
+    dz = -b.grip_offset_m  # the board's axis below R; a vertical offset leaves the yaw inertia as is
     linear_mass = b.mass_kg + s.flange_mass_kg
     yaw_inertia = izz + b.mass_kg * half * half + s.flange_inertia_kg_m2
     kp_lin, kv_lin = servo_gains(linear_mass, s.bandwidth_hz)
@@ -57,10 +61,10 @@ def build_mjcf(cfg: SimConfig) -> str:
       <joint name="yaw" type="hinge" axis="0 0 1"/>
       <inertial pos="0 0 0" mass="{s.flange_mass_kg!r}" diaginertia="{fi!r} {fi!r} {fi!r}"/>
       <body name="board">
-        <inertial pos="{half!r} 0 0" mass="{b.mass_kg!r}" diaginertia="{ixx!r} {iyy!r} {izz!r}"/>
-        <geom type="box" pos="{half!r} 0 0" size="{half!r} {b.width_m / 2!r} {b.thickness_m / 2!r}" rgba="0.7 0.5 0.3 1"/>
+        <inertial pos="{half!r} 0 {dz!r}" mass="{b.mass_kg!r}" diaginertia="{ixx!r} {iyy!r} {izz!r}"/>
+        <geom type="box" pos="{half!r} 0 {dz!r}" size="{half!r} {b.width_m / 2!r} {b.thickness_m / 2!r}" rgba="0.7 0.5 0.3 1"/>
         <site name="grip_robot" pos="0 0 0"/>
-        <site name="grip_person" pos="{b.length_m!r} 0 0"/>
+        <site name="grip_person" pos="{b.length_m!r} 0 {dz!r}"/>
       </body>
     </body>
   </worldbody>

@@ -3,8 +3,9 @@
 The true wrench comes from MuJoCo's force/torque sensors at R (what the flange exerts on the
 board); the robot reports the opposite: what the board applies to the robot, in the flange
 frame (x along the board towards the person, z up). The sensor model then adds constant
-offsets (undone by the kuka2016 calibration), white noise, a slow Ornstein–Uhlenbeck drift and
-a Ty bias that depends on joint 7 (the inverse of the Running2HMMs correction).
+offsets (undone by the kuka2016 calibration), noise in three parts per axis (white; a smooth
+part, white noise through a critically damped second-order low-pass; a slow Ornstein–Uhlenbeck
+drift) and a Ty bias that depends on joint 7 (the inverse of the Running2HMMs correction).
 """
 
 from __future__ import annotations
@@ -50,17 +51,41 @@ class SensorModel:
         self._phi = math.exp(-sample_dt_s / cfg.drift_tau_s)
         self._innov = np.asarray(cfg.drift_sd, dtype=np.float64) * math.sqrt(1 - self._phi**2)
         self._state = rng.standard_normal(6) * np.asarray(cfg.drift_sd)  # drift starts stationary
-        self._errors: list[float] = []  # offset + white noise + drift, 6 values per sample, flat
+        # Smooth part: two equal AR(1) stages u ← a·u + q·e, y ← a·y + u per axis (a double pole,
+        # the sampled critically damped low-pass); var(y) = q²(1 + a²)/(1 − a²)³ = smooth_sd².
+        a = np.exp(-sample_dt_s / np.asarray(cfg.smooth_tau_s, dtype=np.float64))
+        self._a = a
+        self._q = np.asarray(cfg.smooth_sd, dtype=np.float64) * np.sqrt((1 - a * a) ** 3 / (1 + a * a))
+        self._smooth = self._stationary_smooth(rng)  # (2, 6): u and y, drawn from their joint law
+        self._errors: list[float] = []  # offset + white + smooth + drift, 6 values per sample, flat
         self._next = 0  # index in _errors of the next sample's first value
         self._offset = tuple(float(v) for v in cfg.offset)
         self._ty_bias = cfg.ty_bias == "running2hmms"
         self._j7_zero, self._j7_per_yaw = cfg.j7_at_zero_yaw, cfg.j7_per_yaw
+
+    def _stationary_smooth(self, rng: np.random.Generator) -> np.ndarray:
+        """(u, y) per axis drawn from the two stages' stationary covariance: no start-up transient."""
+        a2, q2 = self._a * self._a, self._q * self._q
+        var_u = q2 / (1 - a2)
+        cov = (a2 * var_u + q2) / (1 - a2)  # cov(u, y) = a²·cov + a²·var_u + q²
+        var_y = (a2 * var_u + 2 * a2 * cov + q2) / (1 - a2)
+        z = rng.standard_normal((2, 6))
+        slope = cov / np.sqrt(np.where(var_u > 0, var_u, 1.0))
+        return np.vstack([np.sqrt(var_u) * z[0], slope * z[0] + np.sqrt(np.maximum(var_y - slope**2, 0.0)) * z[1]])
 
     def _refill(self) -> None:
         white = self._rng.standard_normal((CHUNK, 6)) * self._white
         innov = self._rng.standard_normal((CHUNK, 6)) * self._innov
         drift, zf = lfilter([1.0], [1.0, -self._phi], innov, axis=0, zi=(self._phi * self._state)[None, :])
         self._state = zf[0]
+        e = self._rng.standard_normal((CHUNK, 6)) * self._q
+        smooth = np.empty((CHUNK, 6))
+        for axis in range(6):  # per axis: lfilter takes one set of coefficients
+            a = self._a[axis]
+            u, _ = lfilter([1.0], [1.0, -a], e[:, axis], zi=[a * self._smooth[0, axis]])
+            smooth[:, axis], _ = lfilter([1.0], [1.0, -a], u, zi=[a * self._smooth[1, axis]])
+            self._smooth[0, axis], self._smooth[1, axis] = u[-1], smooth[-1, axis]
+        white += smooth
         # one flat list of Python floats: a list per sample would be a thousand objects for the
         # garbage collector to track, and its collections cost the loop more than the indexing
         self._errors = (white + drift + np.asarray(self._offset)).ravel().tolist()
