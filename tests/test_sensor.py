@@ -119,12 +119,15 @@ def test_board_hangs_below_the_sensor_so_a_push_along_it_makes_a_ty():
         assert tz == pytest.approx(cfg.board.length_m * fy, rel=0.05, abs=1e-3)
 
 
-@pytest.mark.parametrize("offset", [0.03, 0.07])
-def test_offset_identification_recovers_the_simulators_offset(seed, offset):
+# With the sensor's noise a small offset drowns (Tx's noise, ~0.3 N·m, exceeds 3 cm × a few N); without it
+# the yaw motion's inertial torques about x (the board's centre of mass lies below R) still blur the line.
+@pytest.mark.parametrize("kind, offset, rel", [("perfect", 0.03, 0.05), ("model", 0.07, 0.15)])
+def test_offset_identification_recovers_the_simulators_offset(seed, kind, offset, rel):
     cfg = SimConfig()
-    cfg = dataclasses.replace(cfg, board=dataclasses.replace(cfg.board, grip_offset_m=offset))
+    cfg = dataclasses.replace(cfg, board=dataclasses.replace(cfg.board, grip_offset_m=offset),
+                              sensor=dataclasses.replace(cfg.sensor, kind=kind))
     frames = _sim_frames(cfg, "train_impedance", "train_impedance_01", seed)
     grip = grip_offset(frames)
     assert grip.n_tx > 50
-    assert grip.from_tx_m == pytest.approx(offset, rel=0.15)
+    assert grip.from_tx_m == pytest.approx(offset, rel=rel)
     assert grip.offset_m == grip.from_tx_m
