@@ -5,7 +5,8 @@ run measures how far their windows are from the real ones (issue 13, item 5), wi
 features and window length the recognizers use:
 
 - **sim→real**: the two intent HMMs of 2HMMs_RotTra trained on the simulated rotation- and
-  translation-mode windows (train split), tested on every real kuka2016 window; per state count.
+  translation-mode windows (train split; per intent as many from each mode, as the thesis extracted
+  its 90 per intent and mode), tested on every real kuka2016 window; per state count.
   When held-out real files are given (``datasets.kuka2016.test_sequences``), those are left out
   of "every real window" and get their own column, the out-of-sample one (the training files may
   serve calibration, the held-out files never do);
@@ -66,18 +67,36 @@ def _windows(data: SequenceSet, conditions: Sequence[str], splits: Sequence[str]
                     for intent in INTENTS})
 
 
+def _balanced_windows(data: SequenceSet, conditions: Sequence[str], splits: Sequence[str], seed: int) -> Windows:
+    """Per intent, as many windows from each robot mode (a seeded subsample down to the scarcest).
+
+    The real windows were extracted so: 90 sequences per intent in each mode (thesis section
+    3.3.2); a simulated mode whose attempts last longer must not outweigh the other.
+    """
+    by_intent = {}
+    for intent in INTENTS:
+        parts = [np.concatenate([data.select(conditions=[c], split=s, intent=intent) for s in splits]) for c in conditions]
+        n = min(len(p) for p in parts)
+        drawn = []
+        for condition, part in zip(conditions, parts):
+            rng = stable_rng(seed, f"validation-balance:{intent}:{condition}:{','.join(splits)}")
+            drawn.append(part[np.sort(rng.choice(len(part), n, replace=False))])
+        by_intent[intent] = np.concatenate(drawn)
+    return Windows(by_intent)
+
+
 def _conditions(data: SequenceSet) -> list[str]:
     return sorted(set(data.frame["condition"].to_list()))
 
 
-def compared_windows(sim: SequenceSet, real: SequenceSet) -> tuple[Windows, Windows]:
-    """The two sides every check compares: simulated train split, real windows that may serve calibration.
+def compared_windows(sim: SequenceSet, real: SequenceSet, seed: int) -> tuple[Windows, Windows]:
+    """The two sides every check compares: simulated train split (modes balanced per intent), real windows that may serve calibration.
 
     When the real file's test split is the held-out files (split rule "given test files"), those
     are left out: "every real window" is then the train split.
     """
     real_splits = ("train",) if real.split_note == GIVEN_TEST_FILES else ("train", "test")
-    return _windows(sim, SIM_CONDITIONS, ("train",)), _windows(real, _conditions(real), real_splits)
+    return _balanced_windows(sim, SIM_CONDITIONS, ("train",), seed), _windows(real, _conditions(real), real_splits)
 
 
 # --- per-window statistics ----------------------------------------------------------------------
@@ -168,8 +187,8 @@ def validate(sim: SequenceSet, real: SequenceSet, config: HmmTrainingConfig, sta
         raise ValueError(f"simulated and real windows differ: features {sim.features} vs {real.features}, "
                          f"L {sim.window} vs {real.window}")
     real_conditions = _conditions(real)
-    sim_train, real_all = compared_windows(sim, real)
-    sim_test = _windows(sim, SIM_CONDITIONS, ("test",))
+    sim_train, real_all = compared_windows(sim, real, seed)
+    sim_test = _balanced_windows(sim, SIM_CONDITIONS, ("test",), seed)
     held_out = real.split_note == GIVEN_TEST_FILES
     real_train = _windows(real, real_conditions, ("train",))
     real_test = _windows(real, real_conditions, ("test",))
@@ -332,7 +351,7 @@ def run(sim_sequences: str | Path, real_sequences: str | Path, out_json: str | P
     table_dir = Path(table_dir)
     write_table(validation_table(document), table_dir / "table_sim_validation")
     write_table(statistics_table(document), table_dir / "table_sim_validation_statistics")
-    fig = validation_figure(*compared_windows(sim, real), sim.features)
+    fig = validation_figure(*compared_windows(sim, real, seed), sim.features)
     try:
         save_figure(fig, figure_stem)
     finally:

@@ -339,7 +339,10 @@ def test_mode_changes_physics_only(perfect, seed):
     spec = trial_spec("eval_translation", "eval_translation_00", cfg, seed)
     right = simulate_trial(spec, cfg, seed, fixed_mode("translation"))
     wrong = simulate_trial(spec, cfg, seed, fixed_mode("rotation"))
-    assert right.metadata["end_reason"] == "path_done" and wrong.metadata["end_reason"] == "patience"
+    assert right.metadata["end_reason"] == "path_done"
+    # held in the wrong mode the person gives up or gets there much later (turning the board and
+    # pushing it along, which rotation mode lets through)
+    assert wrong.pose.t_ns[-1] > 1.3 * right.pose.t_ns[-1]
     assert abs(right.pose.position[-1, 1] - right.pose.position[0, 1]) > 0.5
     # held in rotation mode, R cannot go sideways to the board (Fy := 0); the board turns instead,
     # and the push along the board still moves R along it (Fx is not masked in rotation mode)

@@ -316,6 +316,8 @@ def simulate_trial(spec: TrialSpec, cfg: SimConfig, seed: int, hook: Hook | None
         "path": spec.path,
         "recognizer": getattr(hook, "name", getattr(hook, "__name__", "hook")),
         "end_reason": ",".join(person.end_reasons),
+        "retries": ",".join(str(n) for n in person.retries),  # relax-and-retry cycles per attempt
+        "start_effort": ",".join(f"{e:.3f}" for e in person.efforts),  # 1 = unescalated; > 1: learned
         "n_attempts": str(len(spec.attempts)),
         "speeds": ",".join(f"{a.speed:.4f}" for a in spec.attempts),
         "sensor": cfg.sensor.kind,

@@ -158,7 +158,9 @@ class PersonConfig:
 
     stiffness_n_m: Range = (200.0, 800.0)  # arm endpoint stiffness
     damping_n_s_m: Range = (5.0, 30.0)
-    max_force_n: Range = (30.0, 50.0)  # hand force saturation
+    # hand force saturation: section 4.5 gives |F| mu = 9.13 N, sigma = 5.33 N over the interaction, so
+    # pushes beyond about mu + 2 sigma (~20 N) are rare; the cap of the one-handed push is drawn around it
+    max_force_n: Range = (15.0, 25.0)
     wrist_stiffness_nm_rad: Range = (2.0, 6.0)
     wrist_damping_nm_s_rad: float = 0.3
     wrist_max_nm: Range = (1.0, 3.0)  # one-handed grasp: little torque
@@ -170,7 +172,29 @@ class PersonConfig:
     stall_extra_m: Range = (0.05, 0.10)  # stretch beyond tolerance at which the intention stops
     # A translation keeps the board's angle: this much of lever × |turn| counts against its progress.
     translation_yaw_weight: float = 0.5
-    patience_s: Range = (2.5, 4.0)  # time without progress along the path before giving up an attempt
+    # Effort and persistence. Real people finished every 2016 trial, in 6-12 s (section 4.5): an
+    # attempt is given up only after a long time without progress; before that the person pushes
+    # harder (the stretch at which the intention stops grows, saturating), and after a while
+    # without progress relaxes briefly and retries from where the board is.
+    patience_s: Range = (20.0, 40.0)  # time without progress along the path before giving up an attempt
+    retry_after_s: Range = (2.5, 4.0)  # time without progress before relaxing and retrying
+    relax_s: Range = (0.4, 1.0)  # how long the hand relaxes (follows the board) before a retry
+    effort_rate_per_s: Range = (0.3, 0.8)  # growth rate of the effort while the board does not follow
+    effort_cap: Range = (1.5, 2.5)  # largest effort: multiple of stall_extra_m the hand may get ahead
+    # Across a session: the next attempt starts at this share of the extra effort that last got
+    # the board going again (what the person perceived: the board moved after a harder push).
+    learning: Range = (0.3, 0.7)
+    # Intermittent control: the intention advances in sub-movements and the hand's equilibrium
+    # point is corrected at 1-3 Hz (Miall, Weir & Stein 1993; Doeringer & Hogan 1998), so forces
+    # are smooth and modulated within a second. Narrow-band (AR(2)) processes at submovement_hz.
+    submovement_hz: Range = (1.0, 3.0)
+    submovement_depth: Range = (0.05, 0.15)  # relative sd of the intention's speed (the hand-robot loop resonates near 1.6 Hz: more rings)
+    submovement_bandwidth_hz: float = 1.0
+    correction_sd_m: Range = (0.001, 0.003)  # sd of the equilibrium point's horizontal corrections per axis
+    vertical_correction_share: float = 0.3  # the vertical corrections' force, relative to the horizontal ones
+    # One-handed grasp: the hand's force along the board follows the forearm, which slopes up from
+    # the hand, so a pull towards the person lifts and a push presses down (vertical = slope × along).
+    forearm_slope: Range = (0.03, 0.11)
     weight_share: Range = (0.3, 0.6)  # share of the board's weight the hand carries
     tremor_hz: Range = (8.0, 12.0)
     tremor_base_n: Range = (0.05, 0.15)

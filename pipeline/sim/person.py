@@ -60,6 +60,17 @@ class Subject:
     tremor_gain: float
     left_hand_scale: float
     speed_factor: float
+    retry_after: float
+    relax: float
+    effort_rate: float
+    effort_cap: float
+    learning: float
+    submovement_hz: float
+    submovement_depth: float
+    correction_sd: float
+    forearm_slope: float
+    submovement_bandwidth: float
+    vertical_correction: float
 
 
 def draw_subject(subject_id: str, seed: int, cfg: PersonConfig) -> Subject:
@@ -88,6 +99,18 @@ def draw_subject(subject_id: str, seed: int, cfg: PersonConfig) -> Subject:
         tremor_gain=u(cfg.tremor_gain),
         left_hand_scale=u(cfg.left_hand_scale),
         speed_factor=float(max(0.5, rng.normal(1.0, cfg.speed_factor_sd))),
+        # drawn after the others, so that adding them left every earlier draw as it was
+        retry_after=u(cfg.retry_after_s),
+        relax=u(cfg.relax_s),
+        effort_rate=u(cfg.effort_rate_per_s),
+        effort_cap=u(cfg.effort_cap),
+        learning=u(cfg.learning),
+        submovement_hz=u(cfg.submovement_hz),
+        submovement_depth=u(cfg.submovement_depth),
+        correction_sd=u(cfg.correction_sd_m),
+        forearm_slope=u(cfg.forearm_slope),
+        submovement_bandwidth=cfg.submovement_bandwidth_hz,
+        vertical_correction=cfg.vertical_correction_share,
     )
 
 
@@ -232,17 +255,64 @@ def plan_path(attempt: Attempt, r_x: float, r_y: float, yaw: float, protocol: Pr
 
 
 def _tremor_filter(hz: float, dt: float, bandwidth_hz: float = 2.0):
+    """Narrow-band AR(2) around ``hz`` with unit stationary variance: (b, a) for ``lfilter``."""
     rho = math.exp(-math.pi * bandwidth_hz * dt)
     a1, a2 = 2 * rho * math.cos(2 * math.pi * hz * dt), -rho * rho
     var = (1 - a2) / ((1 + a2) * ((1 - a2) ** 2 - a1 * a1))  # stationary variance of the AR(2)
     return [1.0 / math.sqrt(var)], [1.0, -a1, -a2]
 
 
+def min_jerk_inverse(fraction: float) -> float:
+    """Normalised time at which the minimum-jerk profile reaches ``fraction`` of the path (bisection)."""
+    if fraction <= 0.0:
+        return 0.0
+    if fraction >= 1.0:
+        return 1.0
+    lo, hi = 0.0, 1.0
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        if min_jerk(mid) < fraction:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+class _NoiseBank:
+    """Rows of narrow-band noise (one column per channel), drawn in chunks so the draws are in a fixed order."""
+
+    def __init__(self, rng: np.random.Generator, hz: float, bandwidth_hz: float, channels: int, dt: float):
+        self._rng = rng
+        self._b, self._a = _tremor_filter(hz, dt, bandwidth_hz)
+        self._channels = channels
+        self._zi = np.zeros((2, channels))
+        self._rows: list[list[float]] = []
+        self._next = 0
+        # start stationary: run the filter in before the first row is used
+        self._refill()
+        self._refill()
+
+    def _refill(self) -> None:
+        noise = self._rng.standard_normal((1024, self._channels))
+        rows, self._zi = lfilter(self._b, self._a, noise, axis=0, zi=self._zi)
+        self._rows = rows.tolist()
+        self._next = 0
+
+    def row(self) -> list[float]:
+        if self._next >= len(self._rows):
+            self._refill()
+        row = self._rows[self._next]
+        self._next += 1
+        return row
+
+
 class Person:
     """Steps the person at the control rate; ``step`` returns the hand's action on the board.
 
     ``attempts`` run in order, each after its pause; the trial ends ``final_pause_s`` after the
-    last one (``finished``). ``end_reasons`` lists "path_done" or "patience" per attempt.
+    last one (``finished``). ``end_reasons`` lists "path_done" or "patience" per attempt;
+    ``retries`` counts the relax-and-retry cycles of each attempt; ``efforts`` the effort each
+    attempt started with (1 = the subject's unescalated push).
     """
 
     def __init__(self, subject: Subject, attempts: list[Attempt], final_pause_s: float,
@@ -264,11 +334,16 @@ class Person:
         self._kw, self._cw, self._tmax = subject.wrist_stiffness, subject.wrist_damping, subject.wrist_max
         self._tremor_base, self._tremor_gain = subject.tremor_base, subject.tremor_gain
         self._lift = subject.weight_share * self.weight
-        self._tremor_b, self._tremor_a = _tremor_filter(subject.tremor_hz, dt)
-        self._tremor_zi = np.zeros((2, 3))
-        self._tremor_rows: list[list[float]] = []
-        self._tremor_next = 0
+        self._slope = subject.forearm_slope
+        # the draws: tremor first, then the sub-movements (speed, x, y, z corrections), each its own stream
+        tremor_ss, sub_ss = np.random.SeedSequence(int(rng.integers(2**63))).spawn(2)
+        self._tremor = _NoiseBank(np.random.default_rng(tremor_ss), subject.tremor_hz, 2.0, 3, dt)
+        self._sub = _NoiseBank(np.random.default_rng(sub_ss), subject.submovement_hz, subject.submovement_bandwidth, 4, dt)
+        self._learned = 1.0  # the effort that last got the board going again
+        self._correcting = 0.0  # share of the sub-movement corrections in force (0 at rest, 1 moving)
         self.end_reasons: list[str] = []
+        self.retries: list[int] = []
+        self.efforts: list[float] = []
         self.finished = False
         self.phase = "rest"
         self._index = -1  # attempt index being rested before / moved
@@ -278,12 +353,6 @@ class Person:
         self._prev_target = None
 
     # -- helpers -------------------------------------------------------------------------
-    def _refill_tremor(self) -> None:
-        noise = self._rng.standard_normal((1024, 3))
-        rows, self._tremor_zi = lfilter(self._tremor_b, self._tremor_a, noise, axis=0, zi=self._tremor_zi)
-        self._tremor_rows = rows.tolist()
-        self._tremor_next = 0
-
     def _start_attempt(self, r_x: float, r_y: float, yaw: float) -> None:
         attempt = self.attempts[self._index]
         self._path = plan_path(attempt, r_x, r_y, yaw, self.protocol, self.lever, self.subject.speed_factor)
@@ -291,9 +360,17 @@ class Person:
         self._k, self._c = self.subject.stiffness * scale, self.subject.damping * scale
         self._u = 0.0
         self._segment = None  # intent of the path segment the intention is in
-        self._stalled = 0.0  # time since the board last came a tolerance further along the path
+        self._stalled = 0.0  # time since the board last came a tolerance further (restarts at a retry)
+        self._since_mark = 0.0  # the same, not restarted by retries
+        self._no_progress = 0.0  # time since the board last followed (a tolerance within retry_after): the patience
         self._mark = 0.0
         self._settle = 0.0
+        self._relax_left = 0.0
+        self._reached = False
+        self._where = 0.0  # how far along the path the board is (m of H travel), its angle aside
+        self._effort = 1.0 + self.subject.learning * (self._learned - 1.0)
+        self.efforts.append(self._effort)
+        self.retries.append(0)
         self.phase = "move"
 
     def _end_attempt(self, reason: str, hold) -> None:
@@ -319,6 +396,7 @@ class Person:
         hx, hy = x + L * cy, y + L * sy
         if self._hold is None:
             self._hold = (hx, hy, yaw)
+        sub = self._sub.row()
         intent = "rest"
         moving = False
         intended_arc = None
@@ -336,21 +414,48 @@ class Person:
             path = self._path
             # Two judgements of the board as seen now (delayed), against the intention of that
             # moment. Waiting: the person slows and stops while the hand is stretched ahead of
-            # the board's end H (the board resists), instead of tearing at it. Patience: it runs
-            # while the board does not get on along the path (the grip's displacement on a
-            # translation, less any turn; the turn on a rotation) and restarts whenever the board
-            # has come a tolerance further, however slowly; a hand that reaches its target only
-            # because the board turned (or slid) instead gets no further and gives up.
+            # the board's end H (the board resists) by more than the effort allows, instead of
+            # tearing at it. Progress along the path (the grip's displacement on a translation,
+            # less any turn; the turn on a rotation) restarts the clocks whenever the board has
+            # come a tolerance further, however slowly; while it does not, the effort grows
+            # towards the subject's cap, the hand relaxes and retries now and then, and the
+            # attempt is given up after the subject's patience.
             seen = self._ring[self._slot]
             rate = 1.0
             self._stalled += dt
+            self._since_mark += dt
+            self._no_progress += dt
             if seen is not None and seen[3] is not None:
                 stretch = math.hypot(seen[6] - seen[4], seen[7] - seen[5])
-                rate = 1.0 - (stretch - self._tolerance) / self._stall
+                rate = 1.0 - (stretch - self._tolerance) / (self._stall * self._effort)
                 rate = 0.0 if rate < 0.0 else (1.0 if rate > 1.0 else rate)
                 progress = path.progress(seen[0], seen[1], seen[2], seen[3], self._yaw_weight)
+                # got there: the grip (or the turn) is at the end, whatever the board's angle did on
+                # the way, which the robot's mode may not let the person undo
+                self._where = path.progress(seen[0], seen[1], seen[2], seen[3], 0.0)
+                self._reached = self._where >= path.total - 2.0 * self._tolerance
                 if progress >= self._mark + self._tolerance:
-                    self._mark, self._stalled = progress, 0.0
+                    if self._stalled > 0.5:  # it took a harder push: remember what worked
+                        self._learned = self._effort
+                    if self._since_mark <= self.subject.retry_after:  # a board that creeps is not following
+                        self._no_progress = 0.0
+                    self._mark, self._stalled, self._since_mark = progress, 0.0, 0.0
+            if self._stalled > 0.5:  # saturating escalation while the board does not follow
+                self._effort += dt * self.subject.effort_rate * (self.subject.effort_cap - self._effort)
+            reached = self._reached
+            if self._relax_left > 0.0:
+                rate = 0.0
+                self._relax_left -= dt
+                if self._relax_left <= 0.0:  # retry: the intention resumes from where the board got to
+                    self._u = path.duration * min_jerk_inverse(self._where / path.total) if path.total > 0 else 0.0
+                    self._prev_target = None  # a new equilibrium, not a movement of the old one
+            elif self._stalled >= self.subject.retry_after and not reached:
+                self._relax_left, self._stalled = self.subject.relax, 0.0
+                self.retries[-1] += 1
+                self._prev_target = None
+            if self._relax_left <= 0.0:
+                speed = 1.0 + self.subject.submovement_depth * sub[0]  # sub-movements
+                rate *= 0.0 if speed < 0.0 else speed
             u = self._u + rate * dt
             done = u >= path.duration
             if done:
@@ -367,11 +472,17 @@ class Person:
                     path.recenter(intended_arc, seen[0], seen[1])
                     tx, ty, tyaw, intent = path.at(s_path)
                 self._segment = intent
+            if intent == "rotation" and seen is not None:
+                # the person turns the board about the grip where they see it, not about a point
+                # in the room: the hand's target is the intended angle about the seen grip
+                tx, ty = seen[0] + L * math.cos(tyaw), seen[1] + L * math.sin(tyaw)
+            if self._relax_left > 0.0 and seen is not None:
+                tx, ty, tyaw = seen[4], seen[5], seen[2]  # relaxed: the hand goes with the board
             target = (tx, ty, tyaw)
             moving = True
-            if done and (rate >= 1.0 or self._settle >= self.protocol.done_settle_s):
+            if done and reached and (rate >= 1.0 or self._settle >= self.protocol.done_settle_s):
                 self._end_attempt("path_done", target)
-            elif not done and self._stalled >= self._patience:  # at the end: settle, not patience
+            elif not reached and self._no_progress >= self._patience:  # got there: settle, not patience
                 self._end_attempt("patience", (hx, hy, yaw))  # gives up: holds where the board is
                 target, moving = self._hold, False
         # the equilibrium point's velocity: along the path only (no jump at a phase change)
@@ -382,8 +493,12 @@ class Person:
         inv = 1.0 / dt
         hvx, hvy = vx - L * sy * wz, vy + L * cy * wz
         k, c = self._k, self._c
-        fx = k * (target[0] - hx) + c * ((target[0] - prev[0]) * inv - hvx)
-        fy = k * (target[1] - hy) + c * ((target[1] - prev[1]) * inv - hvy)
+        # corrections belong to a movement: they fade in and out over ~0.3 s, none at rest (where
+        # the real board stands still, and a Tz without dead zone would turn it)
+        self._correcting += (dt / 0.3) * ((1.0 if self.phase == "move" else 0.0) - self._correcting)
+        e = self.subject.correction_sd * self._correcting
+        fx = k * (target[0] + e * sub[1] - hx) + c * ((target[0] - prev[0]) * inv - hvx)
+        fy = k * (target[1] + e * sub[2] - hy) + c * ((target[1] - prev[1]) * inv - hvy)
         magnitude = math.hypot(fx, fy)
         fmax = self._fmax
         if magnitude > fmax:
@@ -391,9 +506,8 @@ class Person:
         tau = self._kw * (target[2] - yaw) + self._cw * ((target[2] - prev[2]) * inv - wz)
         tmax = self._tmax
         tau = -tmax if tau < -tmax else (tmax if tau > tmax else tau)
-        if self._tremor_next >= len(self._tremor_rows):
-            self._refill_tremor()
-        tremor = self._tremor_rows[self._tremor_next]
-        self._tremor_next += 1
+        tremor = self._tremor.row()
         amp = self._tremor_base + self._tremor_gain * magnitude
-        return (fx + amp * tremor[0], fy + amp * tremor[1], self._lift + amp * tremor[2]), tau, intent
+        # the grasp: force along the board (towards the person) comes with a vertical share
+        lift = self._lift + self._slope * (fx * cy + fy * sy) + self.subject.vertical_correction * k * e * sub[3]
+        return (fx + amp * tremor[0], fy + amp * tremor[1], lift + amp * tremor[2]), tau, intent

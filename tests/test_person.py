@@ -1,0 +1,191 @@
+"""The simulated partner's behaviours (issue 13, item 1), each on a short run of the real loop.
+
+MuJoCo, the admittance controller and the sensor are real; the robot's mode decides whether the
+board can follow (held in translation mode it cannot turn), so the person meets a board that
+does or does not move through physics only.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from pipeline.sim import SimConfig, fixed_mode, simulate_trial, trial_spec
+from pipeline.sim.campaign import TICK_HZ
+from pipeline.sim.person import Attempt, Person, draw_subject, min_jerk, min_jerk_inverse
+
+SEED = 20161216
+
+
+def config(**person) -> SimConfig:
+    cfg = SimConfig()
+    cfg = dataclasses.replace(cfg, sensor=dataclasses.replace(cfg.sensor, kind="perfect"))
+    return dataclasses.replace(cfg, person=dataclasses.replace(cfg.person, **person))
+
+
+def human_force(trial) -> tuple[np.ndarray, np.ndarray]:
+    """Time (s) and horizontal magnitude (N) of the hand's force."""
+    h = trial.human_wrench
+    return h.t_ns / 1e9, np.hypot(h.force[:, 0], h.force[:, 1])
+
+
+def attempt_start(trial) -> float:
+    """First time the intent leaves rest (s)."""
+    labels = trial.intent
+    return next(t / 1e9 for t, v in zip(labels.t_ns, labels.values) if v != "rest")
+
+
+def test_min_jerk_inverse_round_trips():
+    for tau in (0.0, 0.05, 0.3, 0.5, 0.77, 1.0):
+        assert min_jerk_inverse(min_jerk(tau)) == pytest.approx(tau, abs=1e-9)
+
+
+def test_a_board_that_cannot_follow_is_given_up_only_after_the_patience():
+    """Rotation intended, robot held in translation mode (Tz := 0): the board never turns."""
+    cfg = config(patience_s=(8.0, 8.0), retry_after_s=(2.0, 2.0), relax_s=(0.5, 0.5))
+    spec = trial_spec("eval_rotation", "eval_rotation_00", cfg, SEED)
+    trial = simulate_trial(spec, cfg, SEED, fixed_mode("translation"))
+    assert trial.metadata["end_reason"] == "patience"
+    start = attempt_start(trial)
+    # the intent label ends when the person gives up: patience after the last progress (none here,
+    # beyond the first tolerance the board creeps), so between 8 s and 8 s + the creep's share
+    end = next(t / 1e9 for t, v in zip(trial.intent.t_ns, trial.intent.values) if t / 1e9 > start and v == "rest")
+    assert 8.0 <= end - start <= 8.0 + 2.5, end - start
+    # it relaxed and retried in between: every 2 s without progress, for 0.5 s
+    assert int(trial.metadata["retries"]) >= 2
+
+
+def test_effort_escalates_while_the_board_does_not_follow_and_saturates():
+    """A robot that holds the board still; a soft arm, so the hand force is set by how far the
+    person lets the hand get ahead of the board, which grows with the effort up to its cap."""
+    cfg = SimConfig()
+    subject = dataclasses.replace(draw_subject("s01", SEED, cfg.person), stiffness=150.0, max_force=500.0,
+                                  patience=9.0, retry_after=20.0, effort_rate=0.6, effort_cap=2.0,
+                                  correction_sd=0.0, submovement_depth=0.0)
+    attempt = Attempt("rotation", 1, "right", 0.34, 0.0)
+    dt = 0.01
+    person = Person(subject, [attempt], 0.5, cfg.board, cfg.protocol, np.random.default_rng(SEED), dt)
+    forces, efforts = [], []
+    for _ in range(int(10.0 / dt)):
+        force, _tau, _intent = person.step(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        forces.append(math.hypot(force[0], force[1]))
+        efforts.append(person._effort)
+    f = np.asarray(forces)
+
+    def mean(a, b):
+        return f[int(a / dt):int(b / dt)].mean()
+
+    assert mean(3.0, 4.0) > 1.15 * mean(1.0, 2.0) and mean(6.0, 7.0) > mean(3.0, 4.0)  # harder and harder
+    assert mean(8.0, 8.9) < 1.1 * mean(6.0, 7.0)  # saturating
+    assert max(efforts) <= 2.0 and efforts[-1] == pytest.approx(efforts[int(9.5 / dt)])
+    assert person.end_reasons == ["patience"] and person.retries == [0]
+
+
+def test_relaxing_lets_go_of_the_board():
+    cfg = config(patience_s=(7.0, 7.0), retry_after_s=(2.5, 2.5), relax_s=(0.8, 0.8))
+    spec = trial_spec("eval_rotation", "eval_rotation_00", cfg, SEED)
+    trial = simulate_trial(spec, cfg, SEED, fixed_mode("translation"))
+    t, f = human_force(trial)
+    start = attempt_start(trial)
+    pushing = f[(t > start + 1.5) & (t < start + 2.3)]
+    # the first retry starts once 2.5 s have passed without progress after the last bit of it
+    relaxed = [f[(t > a + 0.2) & (t < a + 0.7)].mean() for a in np.arange(start + 2.5, start + 6.0, 0.1)]
+    assert min(relaxed) < 0.35 * pushing.mean()
+
+
+def test_a_person_who_needed_a_harder_push_starts_the_next_attempt_harder():
+    """The board follows only in the right mode; a hook switches to it when the push gets hard (as a
+    switching function would): the first attempt escalates until it does, the second starts there."""
+    cfg = config(learning=(0.5, 0.5))
+
+    class SwitchWhenHard:
+        name = "switch-when-hard"
+        records_prediction = False
+
+        def __init__(self, threshold_n: float):
+            self.threshold = threshold_n
+            self.mode = "rotation"
+            self.quiet_s = 0.0
+
+        def __call__(self, t_s, wrench_raw, current, joint7):
+            force = math.hypot(wrench_raw[0] - cfg.sensor.offset[0], wrench_raw[1] - cfg.sensor.offset[1])
+            self.quiet_s = self.quiet_s + 1 / TICK_HZ if force < 0.5 else 0.0
+            if force > self.threshold:
+                self.mode = "translation"
+            elif self.quiet_s >= 0.8:  # the person let go: back to the initial mode
+                self.mode = "rotation"
+            return self.mode
+
+    spec = trial_spec("train_translation", "train_translation_01", cfg, SEED)  # translation attempts
+    assert spec.attempts[0].path == "translation"
+    spec = dataclasses.replace(spec, attempts=spec.attempts[:2])
+    trial = simulate_trial(spec, cfg, SEED, SwitchWhenHard(12.0))
+    efforts = [float(e) for e in trial.metadata["start_effort"].split(",")]
+    assert efforts[0] == 1.0
+    assert efforts[1] > 1.05
+    assert trial.metadata["end_reason"].split(",")[1] == "path_done"
+
+
+def test_sub_movements_modulate_the_force_smoothly():
+    """With the intermittent corrections the hand force varies more within a second, and smoothly."""
+
+    def residual(trial):
+        h = trial.human_wrench
+        step = round(1e9 / TICK_HZ)
+        keep = (h.t_ns % step) == 0
+        force = h.force[keep, 1]  # sideways, 25 Hz
+        t = h.t_ns[keep] / 1e9
+        start = attempt_start(trial)
+        force = force[(t > start + 1.0) & (t < start + 6.0)]
+        trend = np.convolve(force, np.ones(25) / 25, mode="same")[12:-12]
+        r = (force[12:-12] - trend)
+        return r.std(), np.corrcoef(r[1:], r[:-1])[0, 1]
+
+    spec = trial_spec("eval_rotation", "eval_rotation_00", config(), SEED)
+    modulated = simulate_trial(spec, config(), SEED, fixed_mode("rotation"))
+    plain_cfg = config(submovement_depth=(0.0, 0.0), correction_sd_m=(0.0, 0.0))
+    plain = simulate_trial(trial_spec("eval_rotation", "eval_rotation_00", plain_cfg, SEED), plain_cfg, SEED,
+                           fixed_mode("rotation"))
+    sd_mod, ac_mod = residual(modulated)
+    sd_plain, _ = residual(plain)
+    assert sd_mod > 1.5 * sd_plain
+    assert ac_mod > 0.6  # 1-3 Hz at 25 Hz: neighbouring ticks are alike
+
+
+def test_in_rotation_mode_the_grip_stays_where_it_is():
+    """Fig. 30's question (the simulated R drifted ~16 cm while the thesis' R did not move): held
+    in rotation mode, Fy is masked and the push along the board is small, so R stays put; the
+    drift comes from ticks the recognizer spends in translation or impedance mode."""
+    cfg = config()
+    for trial_id in ("eval_rotation_00", "eval_rotation_01"):
+        trial = simulate_trial(trial_spec("eval_rotation", trial_id, cfg, SEED), cfg, SEED, fixed_mode("rotation"))
+        assert trial.metadata["end_reason"] == "path_done"
+        position, yaw = trial.pose.position[:, :2], trial.pose.yaw()
+        assert np.hypot(*(position - position[0]).T).max() < 0.01
+        assert abs(yaw[-1] - yaw[0]) == pytest.approx(math.pi, abs=0.15)
+
+
+def test_subject_draws_are_seeded_and_within_their_ranges():
+    cfg = SimConfig().person
+    a, b = draw_subject("s01", SEED, cfg), draw_subject("s01", SEED, cfg)
+    assert a == b
+    assert draw_subject("s02", SEED, cfg) != a
+    for name, field in (("patience", "patience_s"), ("retry_after", "retry_after_s"), ("effort_cap", "effort_cap"),
+                        ("learning", "learning"), ("submovement_hz", "submovement_hz")):
+        low, high = getattr(cfg, field)
+        assert low <= getattr(a, name) <= high
+    # well above the 2016 run times (6-12 s), as real people finished every trial
+    assert a.patience > 12.0
+
+
+def test_person_without_attempts_rests_and_finishes():
+    cfg = SimConfig()
+    subject = draw_subject("s01", SEED, cfg.person)
+    person = Person(subject, [], 0.05, cfg.board, cfg.protocol, np.random.default_rng(0), 0.01)
+    for _ in range(10):
+        force, tau, intent = person.step(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        assert intent == "rest"
+    assert person.finished
