@@ -26,6 +26,8 @@ from .config import BoardConfig, PersonConfig, ProtocolConfig
 
 GRAVITY = 9.81
 INTENT_PATHS = ("rotation", "translation", "combined")
+# A board that arrives turned by more than this from the planned angle is not "there" (~20°).
+ANGLE_ACCEPTED_RAD = 0.35
 
 
 def stable_hash(text: str) -> int:
@@ -208,7 +210,8 @@ class IntendedPath:
                 self.pieces[i:] = [(k, a, n, x + dx, y + dy, w, m) for k, a, n, x, y, w, m in self.pieces[i:]]
                 break
 
-    def progress(self, r_x: float, r_y: float, yaw: float, arc: float, yaw_weight: float = 0.0) -> float:
+    def progress(self, r_x: float, r_y: float, yaw: float, arc: float, yaw_weight: float = 0.0,
+                 hand: tuple[float, float] | None = None) -> float:
         """How far (m of H travel) the board at grip ``(r_x, r_y)``, ``yaw`` has come along the path.
 
         Each segment counts what the board did of that segment's own motion: a translation the
@@ -217,6 +220,8 @@ class IntendedPath:
         progress) count, each clamped to its length: a board that turned while the person meant
         to translate has not progressed, however close the hand is to its target. A translation
         keeps the board's angle: ``yaw_weight`` · lever · |turn| is taken off what it did.
+        ``hand``: the board end H instead; a translation then counts H's displacement (where H
+        would put the grip at the segment's planned angle), what the person holding H sees of it.
         """
         done = 0.0
         for kind, start, length, p_x, p_y, p_yaw, amount in self.pieces:
@@ -224,6 +229,8 @@ class IntendedPath:
                 break
             sign = 1.0 if amount >= 0 else -1.0
             if kind == "translation":
+                if hand is not None:
+                    r_x, r_y = hand[0] - self.lever * math.cos(p_yaw), hand[1] - self.lever * math.sin(p_yaw)
                 along = sign * (-(r_x - p_x) * math.sin(p_yaw) + (r_y - p_y) * math.cos(p_yaw))
                 along -= yaw_weight * self.lever * abs(yaw - p_yaw)
             else:
@@ -430,10 +437,11 @@ class Person:
                 rate = 1.0 - (stretch - self._tolerance) / (self._stall * self._effort)
                 rate = 0.0 if rate < 0.0 else (1.0 if rate > 1.0 else rate)
                 progress = path.progress(seen[0], seen[1], seen[2], seen[3], self._yaw_weight)
-                # got there: the grip (or the turn) is at the end, whatever the board's angle did on
-                # the way, which the robot's mode may not let the person undo
-                self._where = path.progress(seen[0], seen[1], seen[2], seen[3], 0.0)
-                self._reached = self._where >= path.total - 2.0 * self._tolerance
+                # got there: the hand's end of the board (or the turn) is at the end, whatever the
+                # board's angle did on the way, which the robot's mode may not let the person undo
+                self._where = path.progress(seen[0], seen[1], seen[2], seen[3], 0.0, hand=(seen[4], seen[5]))
+                self._reached = (self._where >= path.total - 2.0 * self._tolerance
+                                 and abs(seen[2] - path.end[2]) < ANGLE_ACCEPTED_RAD)
                 if progress >= self._mark + self._tolerance:
                     if self._stalled > 0.5:  # it took a harder push: remember what worked
                         self._learned = self._effort
