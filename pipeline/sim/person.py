@@ -202,6 +202,15 @@ class IntendedPath:
             yaw = yaw + f * amount
         return r_x + lever * math.cos(yaw), r_y + lever * math.sin(yaw), yaw, kind
 
+    def segment_start(self, arc: float) -> float:
+        """Arc length at which the segment holding ``arc`` starts."""
+        start = 0.0
+        for _, piece_start, length, *_rest in self.pieces:
+            if piece_start > arc:
+                break
+            start = piece_start
+        return start
+
     def recenter(self, arc: float, r_x: float, r_y: float) -> None:
         """Move the segment holding ``arc`` and every later one so that it starts with the grip at ``(r_x, r_y)``."""
         for i, (_, start, length, p_x, p_y, *_rest) in enumerate(self.pieces):
@@ -455,7 +464,10 @@ class Person:
                 rate = 0.0
                 self._relax_left -= dt
                 if self._relax_left <= 0.0:  # retry: the intention resumes from where the board got to
-                    self._u = path.duration * min_jerk_inverse(self._where / path.total) if path.total > 0 else 0.0
+                    # (within the segment it is in: a finished translation is not redone)
+                    arc = min_jerk(self._u / path.duration) * path.total
+                    where = max(self._where, path.segment_start(arc))
+                    self._u = path.duration * min_jerk_inverse(where / path.total) if path.total > 0 else 0.0
                     self._prev_target = None  # a new equilibrium, not a movement of the old one
             elif self._stalled >= self.subject.retry_after and not reached:
                 self._relax_left, self._stalled = self.subject.relax, 0.0
