@@ -153,6 +153,58 @@ def speeds_table(speeds: pl.DataFrame) -> Table:
     return Table(21, "speeds", "Self-selected speeds and fast rotation/ slow translation speed", header, body, notes)
 
 
+
+# Published facts the simulated person is held against (thesis Table 21 and section 4.5).
+THESIS_SPEEDS = {  # (task, setting): (mean, sd) in rad/s or m/s
+    ("ROTATION", "self_selected"): (0.34, 0.05),
+    ("TRANSLATION", "self_selected"): (0.1583, 0.0173),
+    ("ROTATION", "fast"): (0.76, 0.04),
+    ("TRANSLATION", "slow"): (0.0742, 0.0058),
+}
+THESIS_FORCE = (9.13, 5.33)  # |F| = sqrt(fx² + fy²) over the interaction data: mu, sigma (N)
+
+
+def behaviour_table(speeds: pl.DataFrame, closed: pl.DataFrame, force_mu_sigma: tuple[float, float] | None) -> Table:
+    """The simulated person against the published behaviour: Table 21's speeds, |F|, how trials ended.
+
+    ``speeds``: :func:`pipeline.evaluate.measured_speeds`; ``closed``: the closed-loop trial metrics
+    (``method``, ``task``, ``ended``); ``force_mu_sigma``: mu and sigma of |F| on the training
+    campaigns (SwitchFunc's fit), or None.
+    """
+    rows = []
+    labels = {("ROTATION", "self_selected"): ("Self-selected rotation speed", "rad/s", 1.0),
+              ("TRANSLATION", "self_selected"): ("Self-selected translation speed", "cm/s", 100.0),
+              ("ROTATION", "fast"): ("Fast rotation speed", "rad/s", 1.0),
+              ("TRANSLATION", "slow"): ("Slow translation speed", "cm/s", 100.0)}
+    for key, (label, unit, scale) in labels.items():
+        mean, sd = THESIS_SPEEDS[key]
+        values = speeds.filter((pl.col("task") == key[0]) & (pl.col("setting") == key[1]))["speed"].to_numpy() * scale
+        simulated = f"{_f(values.mean())} ± {_f(values.std(ddof=1))} (n = {len(values)})" if len(values) > 1 else "x"
+        ratio = f"{100 * (values.mean() / (mean * scale) - 1):+.0f} %" if len(values) > 1 else "x"
+        rows.append((f"{label} ({unit})", simulated, f"{_f(mean * scale)} ± {_f(sd * scale)}", ratio))
+    if force_mu_sigma is not None:
+        for name, value, thesis in (("mu", force_mu_sigma[0], THESIS_FORCE[0]), ("sigma", force_mu_sigma[1], THESIS_FORCE[1])):
+            rows.append((f"|F| {name}, training campaigns (N)", _f(value), _f(thesis), f"{100 * (value / thesis - 1):+.0f} %"))
+    for method in METHOD_ORDER:
+        sub = closed.filter(pl.col("method") == method)
+        if sub.height == 0:
+            continue
+        parts = []
+        for task in TASKS:
+            t = sub.filter(pl.col("task") == task)
+            if t.height:
+                parts.append(f"{task} {t.filter(pl.col('ended') == 'completed').height}/{t.height}")
+        done = sub.filter(pl.col("ended") == "completed").height
+        rows.append((f"Closed-loop trials completed, {method}", ", ".join(parts), "all",
+                     f"{100 * done / sub.height:.0f} %"))
+    notes = ("Speeds as in Table 21 (every run, abandoned ones too); |F| over the labelled ticks of the campaigns "
+             "SwitchFunc is fitted on; the thesis' values: Table 21 and section 4.5. The thesis' person completed every "
+             "trial, in 6-12 s. Last column: simulated / thesis − 1, or the share of trials completed.",
+             "The simulated person's speeds are drawn around Table 21 as intentions; these are the speeds the board "
+             "actually made. Nothing here is fed back into the simulator.")
+    return Table(None, "sim_behaviour", "The simulated person against the published behaviour",
+                 ("Quantity", "Simulated", "Thesis", "Simulated vs thesis"), tuple(rows), notes)
+
 def fast_slow_trials_table(metrics: pl.DataFrame, task: str, extra_notes: Sequence[str] = ()) -> Table:
     """Tables 23 and 24: run time, how each trial ended, and each method's error duration per trial.
 

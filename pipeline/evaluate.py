@@ -359,7 +359,13 @@ def run_tables(out_dir: str | Path, closed_metrics: str | Path, closed_latencies
                                    notes=closed_notes))
     tables.append(et.summary_table(closed, "accuracy", 20, "accuracy", "Accuracy of predictions with different methods", 100, 1,
                                    notes=closed_notes))
-    tables.append(et.speeds_table(measured_speeds(read_frames(speed_frames))))
+    speeds = measured_speeds(read_frames(speed_frames))
+    tables.append(et.speeds_table(speeds))
+    force = None
+    if switchfunc:
+        fitted = read_switchfunc(switchfunc)
+        force = (fitted.mu, fitted.sigma)
+    tables.append(et.behaviour_table(speeds, closed, force))
     fast_slow_note = ("Fast ROTATION (robot held in rotation mode) and slow TRANSLATION (held in translation mode), "
                       "replayed offline through all four methods.", *sf_note)
     fast_slow_tasks = ("ROTATION", "TRANSLATION")

@@ -68,6 +68,20 @@ def test_speeds_table_states_n_runs():
     assert "translation self-selected: 1" in table.notes[-1]
 
 
+def test_behaviour_table_holds_speeds_force_and_completions_against_the_thesis():
+    speeds = pl.DataFrame({"task": ["TRANSLATION"] * 3 + ["ROTATION"] * 2, "setting": ["self_selected"] * 3 + ["fast"] * 2,
+                           "ended": ["completed"] * 5, "speed": [0.10, 0.12, 0.14, 0.7, 0.72]})
+    table = et.behaviour_table(speeds, _metrics(), (10.0, 5.0))
+    translation = _row(table, "Self-selected translation speed (cm/s)")
+    assert translation[1] == f"12.00 ± {np.std([10, 12, 14], ddof=1):.2f} (n = 3)"
+    assert translation[2] == "15.83 ± 1.73" and translation[3] == f"{100 * (12 / 15.83 - 1):+.0f} %"
+    assert _row(table, "Self-selected rotation speed (rad/s)")[1:] == ("x", "0.34 ± 0.05", "x")  # no runs
+    assert _row(table, "|F| mu, training campaigns (N)")[1:] == ("10.00", "9.13", "+10 %")
+    assert _row(table, "Closed-loop trials completed, 4HMMs")[1:] == ("COMBINED 2/3", "all", "67 %")
+    assert _row(table, "Closed-loop trials completed, SwitchFunc")[3] == "0 %"
+    assert not any(row[0].startswith("|F|") for row in et.behaviour_table(speeds, _metrics(), None).rows)
+
+
 def test_tests_table_names_its_family_and_marks_from_holm():
     metrics = _metrics()
     tests = pairwise_tests(completed_only(metrics), "accuracy", list(METHODS))
