@@ -118,8 +118,10 @@ class DatasetConfig:
                 raise ConfigError("config", f"{where}.topics.{role}", f"expected a topic name starting with '/', got {topic!r}")
         max_gap = _get(d, "max_gap_ms", where, (int, float), 200.0)
         tick = _get(d, "tick_ms", where, int, 40)
-        if max_gap <= 0 or tick <= 0:
-            raise ConfigError("config", f"{where}.max_gap_ms", f"expected positive numbers, got {max_gap!r}, tick {tick!r}")
+        if max_gap <= 0:
+            raise ConfigError("config", f"{where}.max_gap_ms", f"expected a positive number, got {max_gap!r}")
+        if tick <= 0:
+            raise ConfigError("config", f"{where}.tick_ms", f"expected a positive integer, got {tick!r}")
         limits = {}
         for key, default in (("max_force_n", 500.0), ("max_torque_nm", 100.0), ("max_position_m", 10.0)):
             value = _get(d, key, where, (int, float), default)

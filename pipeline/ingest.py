@@ -17,7 +17,7 @@ from .config import AXES, FRAME_SIGNS, FRAME_YAW, Calibration, DatasetConfig
 from .errors import TrialFormatError
 from .fileio import sha256_file, write_parquet
 from .mcap_trial import read_trial
-from .trial import INTENTS, METADATA_KEYS, MODES, PREDICTIONS, LabelSeries, TrialData, metadata_problem
+from .trial import DEFAULT_TOPICS, INTENTS, METADATA_KEYS, MODES, PREDICTIONS, LabelSeries, TrialData, metadata_problem
 
 UNKNOWN = "unknown"
 UNIT_QUATERNION_TOLERANCE = 0.01  # |norm - 1| of a pose's orientation; float32 rounding is ~1e-7
@@ -65,24 +65,17 @@ def _predicted_topic(cfg: DatasetConfig, name: str) -> str:
     return cfg.topics["predicted"] + (f"/{name}" if name else "")
 
 
-def check_trial(trial: TrialData, source: Path, cfg: DatasetConfig) -> None:
-    """Refuse what the resampler must not see: metadata outside the contract, a non-finite or absurd
-    wrench, time going backwards, long gaps, a pose that is not one, labels outside the contract."""
-    problem = metadata_problem(trial.metadata)
-    if problem is not None:
-        raise TrialFormatError(source, f"metadata {problem[0]}", problem[1])
-    topic = cfg.topics["wrench"]
-    t = trial.wrench.t_ns
-    if len(t) < 1:
-        raise TrialFormatError(source, topic, "expected at least one wrench message, got none")
-    values = np.hstack([trial.wrench.force, trial.wrench.torque])
+def _check_wrench(wrench, source: Path, topic: str, cfg: DatasetConfig, max_gap_ms: float | None = None) -> None:
+    """Finite, within the dataset's plausibility limits, time increasing (and no gap beyond ``max_gap_ms``)."""
+    t = wrench.t_ns
+    values = np.hstack([wrench.force, wrench.torque])
     bad = ~np.isfinite(values)
     if bad.any():
         row, col = np.argwhere(bad)[0]
         raise TrialFormatError(source, f"{topic} {('force', 'torque')[col // 3]}.{'xyz'[col % 3]}",
                                f"expected finite values, got {values[row, col]} at message {row} (t={t[row]} ns)")
-    for part, vectors, key, limit, unit in (("force", trial.wrench.force, "max_force_n", cfg.max_force_n, "N"),
-                                            ("torque", trial.wrench.torque, "max_torque_nm", cfg.max_torque_nm, "N·m")):
+    for part, vectors, key, limit, unit in (("force", wrench.force, "max_force_n", cfg.max_force_n, "N"),
+                                            ("torque", wrench.torque, "max_torque_nm", cfg.max_torque_nm, "N·m")):
         with np.errstate(over="ignore"):
             length = np.hypot(np.hypot(vectors[:, 0], vectors[:, 1]), vectors[:, 2])
         if (length > limit).any():
@@ -94,31 +87,50 @@ def check_trial(trial: TrialData, source: Path, cfg: DatasetConfig) -> None:
     if (steps <= 0).any():
         i = int(np.argmax(steps <= 0))
         raise TrialFormatError(source, topic, f"time goes backwards at message {i + 1} ({t[i]} ns then {t[i + 1]} ns)")
-    limit_ns = cfg.max_gap_ms * 1e6
-    if (steps > limit_ns).any():
-        i = int(np.argmax(steps > limit_ns))
-        raise TrialFormatError(source, topic, f"gap of {steps[i] / 1e6:.1f} ms after message {i} exceeds max_gap_ms={cfg.max_gap_ms:g}")
-    pose = trial.pose
-    if pose is not None:
-        where = cfg.topics["pose"]
-        if (np.diff(pose.t_ns) <= 0).any():
-            i = int(np.argmax(np.diff(pose.t_ns) <= 0)) + 1
-            raise TrialFormatError(source, where, f"time goes backwards at message {i}")
-        for part, array in (("position", pose.position), ("orientation", pose.orientation)):
-            if not np.isfinite(array).all():
-                i = int(np.argmax(~np.isfinite(array).all(axis=1)))
-                raise TrialFormatError(source, f"{where} {part}", f"expected finite values, got {array[i].tolist()} at {_at(pose.t_ns, i)}")
-        with np.errstate(over="ignore"):
-            distance = np.hypot(np.hypot(pose.position[:, 0], pose.position[:, 1]), pose.position[:, 2])
-        if (distance > cfg.max_position_m).any():
-            i = int(np.argmax(distance > cfg.max_position_m))
-            raise TrialFormatError(source, f"{where} position", f"|p| = {distance[i]:.6g} m at {_at(pose.t_ns, i)} exceeds "
-                                   f"max_position_m={cfg.max_position_m:g} ({pose.position[i].tolist()})")
-        norm = np.linalg.norm(pose.orientation, axis=1)
-        if (np.abs(norm - 1) > UNIT_QUATERNION_TOLERANCE).any():
-            i = int(np.argmax(np.abs(norm - 1) > UNIT_QUATERNION_TOLERANCE))
-            raise TrialFormatError(source, f"{where} orientation", f"expected a unit quaternion, got norm {norm[i]:.6g} "
-                                   f"({pose.orientation[i].tolist()}) at {_at(pose.t_ns, i)}")
+    if max_gap_ms is not None and (steps > max_gap_ms * 1e6).any():
+        i = int(np.argmax(steps > max_gap_ms * 1e6))
+        raise TrialFormatError(source, topic, f"gap of {steps[i] / 1e6:.1f} ms after message {i} exceeds max_gap_ms={max_gap_ms:g}")
+
+
+def _check_pose(pose, source: Path, where: str, cfg: DatasetConfig) -> None:
+    """Time increasing, finite, within max_position_m, unit quaternions."""
+    if (np.diff(pose.t_ns) <= 0).any():
+        i = int(np.argmax(np.diff(pose.t_ns) <= 0)) + 1
+        raise TrialFormatError(source, where, f"time goes backwards at message {i}")
+    for part, array in (("position", pose.position), ("orientation", pose.orientation)):
+        if not np.isfinite(array).all():
+            i = int(np.argmax(~np.isfinite(array).all(axis=1)))
+            raise TrialFormatError(source, f"{where} {part}", f"expected finite values, got {array[i].tolist()} at {_at(pose.t_ns, i)}")
+    with np.errstate(over="ignore"):
+        distance = np.hypot(np.hypot(pose.position[:, 0], pose.position[:, 1]), pose.position[:, 2])
+    if (distance > cfg.max_position_m).any():
+        i = int(np.argmax(distance > cfg.max_position_m))
+        raise TrialFormatError(source, f"{where} position", f"|p| = {distance[i]:.6g} m at {_at(pose.t_ns, i)} exceeds "
+                               f"max_position_m={cfg.max_position_m:g} ({pose.position[i].tolist()})")
+    norm = np.linalg.norm(pose.orientation, axis=1)
+    if (np.abs(norm - 1) > UNIT_QUATERNION_TOLERANCE).any():
+        i = int(np.argmax(np.abs(norm - 1) > UNIT_QUATERNION_TOLERANCE))
+        raise TrialFormatError(source, f"{where} orientation", f"expected a unit quaternion, got norm {norm[i]:.6g} "
+                               f"({pose.orientation[i].tolist()}) at {_at(pose.t_ns, i)}")
+
+
+def check_trial(trial: TrialData, source: Path, cfg: DatasetConfig) -> None:
+    """Refuse what the resampler must not see: metadata outside the contract, a non-finite or absurd
+    wrench, time going backwards, long gaps, a pose that is not one, labels outside the contract."""
+    problem = metadata_problem(trial.metadata)
+    if problem is not None:
+        raise TrialFormatError(source, f"metadata {problem[0]}", problem[1])
+    topic = cfg.topics["wrench"]
+    if len(trial.wrench.t_ns) < 1:
+        raise TrialFormatError(source, topic, "expected at least one wrench message, got none")
+    _check_wrench(trial.wrench, source, topic, cfg, max_gap_ms=cfg.max_gap_ms)
+    if trial.pose is not None:
+        _check_pose(trial.pose, source, cfg.topics["pose"], cfg)
+    # what the Rerun recordings draw: the person's wrench at H and the board's pose (simulation)
+    if trial.human_wrench is not None:
+        _check_wrench(trial.human_wrench, source, cfg.topics.get("human_wrench", DEFAULT_TOPICS["human_wrench"]), cfg)
+    if trial.object_pose is not None:
+        _check_pose(trial.object_pose, source, cfg.topics.get("object_pose", DEFAULT_TOPICS["object_pose"]), cfg)
     labels = [(cfg.topics["mode"], trial.mode, MODES), (cfg.topics["intent"], trial.intent, INTENTS)]
     labels += [(_predicted_topic(cfg, name), series, PREDICTIONS) for name, series in sorted(trial.predicted.items())]
     for where, series, allowed in labels:

@@ -49,7 +49,7 @@ class DataRecord:
 def parse_datarecord(path: str | Path) -> DataRecord:
     """Parse every complete row; report (line number, reason) of each incomplete or malformed one."""
     path = Path(path)
-    rows, skipped = [], []
+    rows, numbers, skipped = [], [], []
     with open(path, encoding="ascii", errors="replace") as f:
         for number, line in enumerate(f, start=1):
             fields = line.split()
@@ -67,6 +67,7 @@ def parse_datarecord(path: str | Path) -> DataRecord:
                 skipped.append((number, "expected finite values and 0/1 predictions"))
                 continue
             rows.append(row)
+            numbers.append(number)
     for number, reason in skipped:
         log.warning("%s: line %d: %s; line skipped", path, number, reason)
     if not rows:
@@ -75,7 +76,8 @@ def parse_datarecord(path: str | Path) -> DataRecord:
     times = values[:, 0]
     if (np.diff(times) <= 0).any():
         i = int(np.argmax(np.diff(times) <= 0))
-        raise TrialFormatError(path, "column 1 (time_ms)", f"expected increasing times, row {i + 2} goes back")
+        raise TrialFormatError(path, f"line {numbers[i + 1]}, column 1 (time_ms)",
+                               f"expected increasing times, got {times[i + 1]:.0f} after {times[i]:.0f} (line {numbers[i]})")
     return DataRecord(values, tuple(skipped))
 
 

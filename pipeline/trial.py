@@ -65,6 +65,16 @@ METADATA_VALUES: dict[str, tuple[str, ...] | re.Pattern] = {
     "config_hash": re.compile(r"[0-9a-f]+"),  # hexadecimal
     "software_version": re.compile(r"[0-9A-Za-z][0-9A-Za-z.+_\-]*"),
 }
+# Keys the simulator writes that later stages read (the metrics take how each attempt ended from
+# end_reason): checked like contract keys when present, so a damaged one is not taken at face value.
+_REASONS = r"(?:path_done|patience)"
+SIMULATION_VALUES: dict[str, re.Pattern] = {
+    "end_reason": re.compile(rf"{_REASONS}(?:,{_REASONS})*"),
+    "n_attempts": re.compile(r"[0-9]+"),
+    "retries": re.compile(r"[0-9]+(?:,[0-9]+)*"),
+    "start_effort": re.compile(r"[0-9]+\.[0-9]+(?:,[0-9]+\.[0-9]+)*"),
+}
+_CHECKED = {**METADATA_VALUES, **SIMULATION_VALUES}
 _EXTRA_KEY = re.compile(r"[A-Za-z_][A-Za-z0-9_.\-]*")  # other keys become frame columns meta_<key>
 _CONTROL = re.compile(r"[\x00-\x1f\x7f]")
 
@@ -82,11 +92,11 @@ def metadata_problem(metadata: dict[str, str]) -> tuple[str, str] | None:
     for key, value in metadata.items():
         if not isinstance(key, str) or not isinstance(value, str):
             return str(key), f"expected a string key and value, got {key!r}: {value!r}"
-        allowed = METADATA_VALUES.get(key)
+        allowed = _CHECKED.get(key)
         if allowed is None:
             if not _EXTRA_KEY.fullmatch(key):
                 return key, "expected a key of letters, digits, '_', '.' or '-'"
-            near = [k for k in METADATA_KEYS if k not in metadata and len(k) == len(key)
+            near = [k for k in _CHECKED if k not in metadata and len(k) == len(key)
                     and sum(a != b for a, b in zip(k, key)) == 1]
             if near:
                 return key, f"not a contract key, and {near[0]!r} is missing: a damaged key?"
@@ -98,7 +108,8 @@ def metadata_problem(metadata: dict[str, str]) -> tuple[str, str] | None:
             if value not in allowed:
                 return key, f"expected one of {list(allowed)} (or empty), got {value!r}"
         elif not allowed.fullmatch(value):
-            kind = {"seed": "an integer", "config_hash": "a hexadecimal hash"}.get(key, f"a name matching {allowed.pattern}")
+            kind = {"seed": "an integer", "config_hash": "a hexadecimal hash"}.get(
+                key, f"{'a name' if allowed is _NAME else 'text'} matching {allowed.pattern}")
             return key, f"expected {kind}, got {value!r}"
     return None
 

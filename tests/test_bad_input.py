@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -12,7 +13,7 @@ from mcap.writer import CompressionType
 
 from conftest import make_trial
 from pipeline.mcap_trial import TrialWriter, _write_stamped, write_trial
-from pipeline.trial import DEFAULT_TOPICS, LabelSeries
+from pipeline.trial import DEFAULT_TOPICS, LabelSeries, PoseSeries, WrenchSeries
 
 MS = 1_000_000
 DATASET = json.dumps({"max_gap_ms": 200})
@@ -113,6 +114,18 @@ def _make(case, tmp_path):
                                   {"header": {"stamp": stamp, "frame_id": ""}, "name": ["J1", "J7"],
                                    "position": [] if i == 30 else [0.1, 0.2], "velocity": [], "effort": []}, i)
             writer.finish()
+    elif case in ("human_wrench", "object_pose"):  # the auxiliary topics the Rerun recordings draw
+        t = np.arange(0, 1000, 10) * MS
+        trial = make_trial(t)
+        if case == "human_wrench":
+            force = np.zeros((100, 3))
+            force[12, 0] = np.inf
+            trial = dataclasses.replace(trial, human_wrench=WrenchSeries(t, force, np.zeros((100, 3))))
+        else:
+            position = np.zeros((100, 3))
+            position[33, 2] = 3e8
+            trial = dataclasses.replace(trial, object_pose=PoseSeries(t, position, np.tile([0.0, 0.0, 0.0, 1.0], (100, 1))))
+        write_trial(bad, trial)
     elif case == "empty":
         bad.write_bytes(b"")
     elif case == "not_mcap":
@@ -153,6 +166,8 @@ CASES = {
     "predicted": "/intent/predicted/hmm2: expected one of ['impedance', 'rotation', 'translation'], got 'roCation' at message 1",
     "metadata_task": "metadata task: expected one of ['ROTATION', 'TRANSLATION', 'COMBINED', 'free'] (or empty), got 'ROTATIOM'",
     "joint_positions": "/robot/joint_states: message 30 (log time 300000000 ns): 0 positions for the 2 names ['J1', 'J7']",
+    "human_wrench": "/human/wrench force.x: expected finite values, got inf at message 12",
+    "object_pose": "/object/pose position: |p| = 3e+08 m at message 33",
     "empty": "got an empty file",
     "not_mcap": "expected an MCAP file",
     "missing_topic": "/robot/wrench: required topic missing",

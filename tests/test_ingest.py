@@ -249,7 +249,7 @@ def test_frames_parquet_is_byte_identical_to_the_per_message_path(tmp_path, rng,
         trial = make_trial(t, rng.normal(size=(n, 3)), rng.normal(size=(n, 3)), trial_id=f"t{k}",
                            intents=(("rest", 0), ("rotation", int(t[n // 4])), ("rest", int(t[n // 2]))),
                            modes=(("impedance", int(t[0])), ("rotation", int(t[n // 3]))),
-                           metadata={"end_reason": "done"},
+                           metadata={"end_reason": "path_done"},
                            predicted={"hmm2": LabelSeries(t[[3, 50, 51]], ("rotation", "translation", "rotation"))})
         aux = slice(None, None, 4)
         trial = type(trial)(**{**trial.__dict__,
@@ -278,7 +278,9 @@ def test_frames_parquet_is_byte_identical_to_the_per_message_path(tmp_path, rng,
     ({"hand": "rigjt"}, r"metadata hand: expected one of \['right', 'left', 'both', 'unknown'\]"),
     ({"config_hash": "e44098f4ac87e92g"}, r"metadata config_hash: expected a hexadecimal hash"),
     ({"trial_id": "t\x01001"}, r"metadata trial_id: expected a name matching"),
-    ({"end_reason": "path\x00done"}, r"metadata end_reason: expected text without control characters"),
+    ({"comment": "path\x00done"}, r"metadata comment: expected text without control characters"),
+    ({"end_reason": "path_dtne"}, r"metadata end_reason: expected text matching \(\?:path_done\|patience\)"),
+    ({"dnd_reason": "path_done"}, r"metadata dnd_reason: not a contract key, and 'end_reason' is missing"),
     ({"bad key": "x"}, r"metadata bad key: expected a key of letters, digits"),
 ])
 def test_metadata_outside_the_contract_is_refused(metadata, match):

@@ -48,6 +48,17 @@ def test_datarecord_keeps_complete_rows_and_reports_bad_lines(tmp_path, caplog):
     assert back.intent is None and back.mode is None and trial.joints.names == ("J1", "J7")
 
 
+def test_datarecord_time_going_back_is_refused_naming_the_line(tmp_path):
+    lines = [_row(1000 + 40 * i) for i in range(10)]
+    lines.insert(3, "  ")  # a blank line: line numbers are the file's, not row indices
+    lines[6] = _row(1000)  # line 7 goes back to the first time
+    path = tmp_path / "DataRecord.txt"
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(TrialFormatError) as err:
+        parse_datarecord(path)
+    assert "line 7, column 1 (time_ms)" in str(err.value) and "got 1000 after 1160 (line 6)" in str(err.value)
+
+
 def test_datarecord_without_rows_is_an_error(tmp_path):
     path = tmp_path / "DataRecord.txt"
     path.write_text("not a log\n")
