@@ -205,7 +205,7 @@ class IntendedPath:
     def segment_start(self, arc: float) -> float:
         """Arc length at which the segment holding ``arc`` starts."""
         start = 0.0
-        for _, piece_start, length, *_rest in self.pieces:
+        for _, piece_start, *_rest in self.pieces:
             if piece_start > arc:
                 break
             start = piece_start
@@ -451,7 +451,10 @@ class Person:
                 self._where = path.progress(seen[0], seen[1], seen[2], seen[3], 0.0, hand=(seen[4], seen[5]))
                 self._reached = (self._where >= path.total - 2.0 * self._tolerance
                                  and abs(seen[2] - path.end[2]) < ANGLE_ACCEPTED_RAD)
-                if progress >= self._mark + self._tolerance:
+                # a translation that turns the board more than the person accepts is not following,
+                # however far the grip gets
+                turned = self._segment == "translation" and abs(seen[2] - seen[8]) > ANGLE_ACCEPTED_RAD
+                if progress >= self._mark + self._tolerance and not turned:
                     if self._stalled > 0.5:  # it took a harder push: remember what worked
                         self._learned = self._effort
                     if self._since_mark <= self.subject.retry_after:  # a board that creeps is not following
@@ -508,7 +511,7 @@ class Person:
         # the equilibrium point's velocity: along the path only (no jump at a phase change)
         prev = self._prev_target if (moving and self._prev_target is not None) else target
         self._prev_target = target if moving else None
-        self._ring[self._slot] = (x, y, yaw, intended_arc, hx, hy, target[0], target[1])
+        self._ring[self._slot] = (x, y, yaw, intended_arc, hx, hy, target[0], target[1], target[2])
         self._slot = (self._slot + 1) % len(self._ring)
         inv = 1.0 / dt
         hvx, hvy = vx - L * sy * wz, vy + L * cy * wz
