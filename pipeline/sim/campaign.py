@@ -14,6 +14,8 @@ All randomness comes from the config seed and the trial id (``seed_sequence``).
 
 from __future__ import annotations
 
+import dataclasses
+
 import logging
 import math
 from collections.abc import Callable
@@ -154,8 +156,11 @@ def trial_spec(campaign: str, trial_id: str, cfg: SimConfig, seed: int) -> Trial
         hand, direction = attempts[0].hand, ("forward" if d > 0 else "back")
         start = _start_pose(path, d, cfg)
     condition = held if held is not None else "closed_loop"
+    final_pause = pause()
+    if kind == "train":  # drawn last, so that every earlier draw stays as it was
+        attempts = tuple(dataclasses.replace(a, patience_s=float(rng.uniform(*p.train_patience_s))) for a in attempts)
     return TrialSpec(campaign, trial_id, task, path, condition, held or "impedance", subject, hand,
-                     direction, speed_setting, start, attempts, pause())
+                     direction, speed_setting, start, attempts, final_pause)
 
 
 # ----------------------------------------------------------------------------- the loop

@@ -195,6 +195,10 @@ class PersonConfig:
     # One-handed grasp: the hand's force along the board follows the forearm, which slopes up from
     # the hand, so a pull towards the person lifts and a push presses down (vertical = slope × along).
     forearm_slope: Range = (0.03, 0.11)
+    # Share of the hand's stretch along the board's own axis that the person keeps: a sideways move
+    # or a turn does not pull the board along itself (else, in rotation mode, where Fx is not
+    # masked, the hand drags the robot to its workspace limit while trying to translate)
+    along_board_share: Range = (0.1, 0.3)
     weight_share: Range = (0.3, 0.6)  # share of the board's weight the hand carries
     tremor_hz: Range = (8.0, 12.0)
     tremor_base_n: Range = (0.05, 0.15)
@@ -221,6 +225,11 @@ class ProtocolConfig:
     train_trials_per_intent: int = 8  # per training campaign (robot mode)
     train_attempts_per_trial: int = 6  # alternating directions
     done_settle_s: float = 3.0  # after the path's end, wait at most this long for the board
+    # Training campaigns collect data (section 3.3.2: "the person intends to do rotation and
+    # translation actions while the robot is running in rotation mode"): the person moves once
+    # along the path and stops when the board has not followed for this long, instead of
+    # persisting as in a task they must complete (the subject's patience_s, closed-loop trials).
+    train_patience_s: Range = (2.5, 4.0)
 
 
 @dataclass(frozen=True)

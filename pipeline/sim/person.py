@@ -73,6 +73,7 @@ class Subject:
     forearm_slope: float
     submovement_bandwidth: float
     vertical_correction: float
+    along_board_share: float
 
 
 def draw_subject(subject_id: str, seed: int, cfg: PersonConfig) -> Subject:
@@ -113,6 +114,7 @@ def draw_subject(subject_id: str, seed: int, cfg: PersonConfig) -> Subject:
         forearm_slope=u(cfg.forearm_slope),
         submovement_bandwidth=cfg.submovement_bandwidth_hz,
         vertical_correction=cfg.vertical_correction_share,
+        along_board_share=u(cfg.along_board_share),
     )
 
 
@@ -145,6 +147,7 @@ class Attempt:
     speed: float
     pause_before_s: float
     rotation_speed: float = 0.0
+    patience_s: float | None = None  # None: the subject's own patience (a task); set: a data-collection attempt
 
 
 def min_jerk(tau: float) -> float:
@@ -371,6 +374,7 @@ class Person:
     # -- helpers -------------------------------------------------------------------------
     def _start_attempt(self, r_x: float, r_y: float, yaw: float) -> None:
         attempt = self.attempts[self._index]
+        self._patience = attempt.patience_s if attempt.patience_s is not None else self.subject.patience
         self._path = plan_path(attempt, r_x, r_y, yaw, self.protocol, self.lever, self.subject.speed_factor)
         scale = self.subject.left_hand_scale if attempt.hand == "left" else 1.0
         self._k, self._c = self.subject.stiffness * scale, self.subject.damping * scale
@@ -499,6 +503,14 @@ class Person:
                 # the person turns the board about the grip where they see it, not about a point
                 # in the room: the hand's target is the intended angle about the seen grip
                 tx, ty = seen[0] + L * math.cos(tyaw), seen[1] + L * math.sin(tyaw)
+            if seen is not None:
+                # the person moves the board sideways or turns it; pulling or pushing it along its
+                # own axis (as seen) is not part of either, so only a share of the stretch along that
+                # axis is kept: the hand does not drag the board, and the robot, to a point in the room
+                ux, uy = math.cos(seen[2]), math.sin(seen[2])
+                along = (tx - seen[4]) * ux + (ty - seen[5]) * uy
+                drop = (1.0 - self.subject.along_board_share) * along
+                tx, ty = tx - drop * ux, ty - drop * uy
             if self._relax_left > 0.0 and seen is not None:
                 tx, ty, tyaw = seen[4], seen[5], seen[2]  # relaxed: the hand goes with the board
             target = (tx, ty, tyaw)
