@@ -450,15 +450,14 @@ class Person:
                 rate = 1.0 - (stretch - self._tolerance) / (self._stall * self._effort)
                 rate = 0.0 if rate < 0.0 else (1.0 if rate > 1.0 else rate)
                 progress = path.progress(seen[0], seen[1], seen[2], seen[3], self._yaw_weight)
-                # got there: the hand's end of the board (or the turn) is at the end, whatever the
-                # board's angle did on the way, which the robot's mode may not let the person undo
                 self._where = path.progress(seen[0], seen[1], seen[2], seen[3], 0.0, hand=(seen[4], seen[5]))
-                self._reached = (self._where >= path.total - 2.0 * self._tolerance
-                                 and abs(seen[2] - path.end[2]) < ANGLE_ACCEPTED_RAD)
-                # a translation that turns the board more than the person accepts is not following,
-                # however far the grip gets
-                turned = self._segment == "translation" and abs(seen[2] - seen[8]) > ANGLE_ACCEPTED_RAD
-                if progress >= self._mark + self._tolerance and not turned:
+                end = path.total - 2.0 * self._tolerance
+                # there: the grip has come the whole way (whatever the board's angle did, which the
+                # robot's mode may not let the person undo), or the hand's end has with the board
+                # near its planned angle (a board turned instead of moved is not there)
+                self._reached = (path.progress(seen[0], seen[1], seen[2], seen[3], 0.0) >= end
+                                 or (self._where >= end and abs(seen[2] - path.end[2]) < ANGLE_ACCEPTED_RAD))
+                if progress >= self._mark + self._tolerance:
                     if self._stalled > 0.5:  # it took a harder push: remember what worked
                         self._learned = self._effort
                     if self._since_mark <= self.subject.retry_after:  # a board that creeps is not following
@@ -523,7 +522,7 @@ class Person:
         # the equilibrium point's velocity: along the path only (no jump at a phase change)
         prev = self._prev_target if (moving and self._prev_target is not None) else target
         self._prev_target = target if moving else None
-        self._ring[self._slot] = (x, y, yaw, intended_arc, hx, hy, target[0], target[1], target[2])
+        self._ring[self._slot] = (x, y, yaw, intended_arc, hx, hy, target[0], target[1])
         self._slot = (self._slot + 1) % len(self._ring)
         inv = 1.0 / dt
         hvx, hvy = vx - L * sy * wz, vy + L * cy * wz
