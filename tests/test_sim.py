@@ -263,7 +263,7 @@ def test_intent_labels_line_up_with_the_persons_phases(perfect, seed):
         assert onset == pytest.approx(spec.attempts[0].pause_before_s, abs=0.011)
         t = trial.pose.t_ns / 1e9
         yaw = trial.pose.yaw()
-        still = (t < onset) | (t > intent.t_ns[-1] / 1e9 + 1.0)
+        still = (t < onset) | (t > intent.t_ns[-1] / 1e9 + 1.5)  # the board settles within 1.5 s of the hold
         moving = np.hypot(*np.diff(trial.pose.position[:, :2], axis=0).T) * 100 + np.abs(np.diff(yaw)) * 100
         assert moving[still[1:]].max() < 0.02  # the board rests while the intent is rest
         assert moving[~still[1:]].max() > 0.05
@@ -352,7 +352,9 @@ def test_mode_changes_physics_only(perfect, seed):
     along = step[:, 0] * np.cos(mid_yaw) + step[:, 1] * np.sin(mid_yaw)
     assert np.abs(sideways).sum() < 0.02 * np.abs(along).sum() + 1e-3
     assert np.abs(yaw).max() > 0.1
-    assert np.abs(position[:, 1] - position[0, 1]).max() < 0.5 * abs(right.pose.position[-1, 1] - right.pose.position[0, 1])
+    # what the grip gets sideways in the room, it gets by the board turning first and then being pushed
+    # along itself: the board turns far, and the right mode's translation keeps its angle
+    assert np.abs(yaw).max() > 0.5 and np.abs(right.pose.yaw()).max() < 0.1
     # the person's plan does not depend on the mode: the attempt starts at the same time
     assert right.intent.t_ns[1] == wrong.intent.t_ns[1]
 

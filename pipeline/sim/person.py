@@ -502,6 +502,13 @@ class Person:
                 # the person turns the board about the grip where they see it, not about a point
                 # in the room: the hand's target is the intended angle about the seen grip
                 tx, ty = seen[0] + L * math.cos(tyaw), seen[1] + L * math.sin(tyaw)
+            elif intent == "translation" and seen is not None:
+                # the person moves the board as it is sideways: the hand's target is the seen end H
+                # moved by what the grip still lacks along the translation, not the board's planned
+                # pose (a board turned on the way is not turned back through the hand's position)
+                nx, ny = -math.sin(tyaw), math.cos(tyaw)
+                lacking = (tx - L * math.cos(tyaw) - seen[0]) * nx + (ty - L * math.sin(tyaw) - seen[1]) * ny
+                tx, ty = seen[4] + lacking * nx, seen[5] + lacking * ny
             if seen is not None:
                 # the person moves the board sideways or turns it; pulling or pushing it along its
                 # own axis (as seen) is not part of either, so only a share of the stretch along that
