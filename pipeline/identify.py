@@ -141,6 +141,10 @@ class RestNoise:
     lag1: tuple[float, ...]
     model: NoiseFit | None
     unheld_model: NoiseFit | None
+    # median calibrated Fz of the still ticks with the hand on the board and with the board let go:
+    # their difference is the share of the board's weight the hand carried (the person model's weight_share)
+    held_fz_n: float = math.nan
+    unheld_fz_n: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -426,6 +430,7 @@ def _rest_noise(trials: list[_Trial], cfg: IdentifyConfig, still_only: bool = Tr
     samples, windows, stretch_s = [], [], []
     unheld_windows = []
     stretches, unheld_stretches = [], []  # (values on the tick grid, fresh mask)
+    fz_parts: dict[bool, list[np.ndarray]] = {False: [], True: []}  # still Fz, hand on the board / let go
     for tr in trials:
         speed = np.hypot(tr.v_long, tr.v_lat)
         still = (speed < cfg.still_speed_m_s) & (np.abs(tr.yaw_rate) < cfg.still_yaw_rate_rad_s)  # NaN → False
@@ -439,6 +444,7 @@ def _rest_noise(trials: list[_Trial], cfg: IdentifyConfig, still_only: bool = Tr
             values = tr.wrench[a:b][keep]
             samples.append(values)
             unheld = np.median(np.abs(values[:, 2])) >= cfg.unheld_min_abs_fz_n
+            fz_parts[bool(unheld)].append(values[:, 2])
             stretches.append((tr.wrench[a:b], keep))
             if unheld:
                 unheld_stretches.append(stretches[-1])
@@ -465,13 +471,15 @@ def _rest_noise(trials: list[_Trial], cfg: IdentifyConfig, still_only: bool = Tr
         if unheld_windows:
             unheld_model = _fit_noise(_Moments(unheld_stretches, cfg.noise_lags, window), tick_s, cfg,
                                       drift_taus_s=(model.drift_tau_s,))
+    held_fz = float(np.median(np.concatenate(fz_parts[False]))) if fz_parts[False] else math.nan
+    unheld_fz = float(np.median(np.concatenate(fz_parts[True]))) if fz_parts[True] else math.nan
     return RestNoise(
         n_ticks=len(pooled), n_stretches=len(samples), n_windows=len(windows),
         stretch_s=tuple(round(s, 3) for s in stretch_s),
         total_sd=tuple(float(v) for v in pooled.std(axis=0, ddof=1)),
         fast_sd=fast, slow_sd=slow, unheld_n_ticks=unheld_n, unheld_fast_sd=unheld_fast, unheld_slow_sd=unheld_slow,
         step_sd=tuple(math.sqrt(m[1]) for m in measured), lag1=tuple(float(m[0][1] / m[0][0]) for m in measured),
-        model=model, unheld_model=unheld_model)
+        model=model, unheld_model=unheld_model, held_fz_n=held_fz, unheld_fz_n=unheld_fz)
 
 
 def _split(windows: list[np.ndarray]) -> tuple[tuple[float, ...], tuple[float, ...]]:
@@ -1127,6 +1135,20 @@ def _comparisons(ident: RobotIdentification, check: SimCheck | None) -> list[tup
     return rows
 
 
+def _weight_note(rest: RestNoise) -> str:
+    """The share of the board's weight the hand carried at rest (the person model's weight_share)."""
+    from .sim.config import BoardConfig, PersonConfig
+
+    if not (math.isfinite(rest.held_fz_n) and math.isfinite(rest.unheld_fz_n)):
+        return "Hand's share of the board's weight: not identifiable (no still stretch with and without the hand)."
+    weight = BoardConfig().mass_kg * 9.81
+    carried = abs(rest.unheld_fz_n - rest.held_fz_n)
+    low, high = PersonConfig().weight_share
+    return (f"Hand's share of the board's weight at rest: median still Fz {rest.held_fz_n:.2f} N with the hand on the "
+            f"board, {rest.unheld_fz_n:.2f} N let go, so the hand carried {carried:.2f} N of {weight:.2f} N "
+            f"({carried / weight:.2f}); the person model draws weight_share from {low:g}-{high:g}.")
+
+
 def _fmt(value: float | None, digits: int = 3) -> str:
     return "n/a" if value is None or not math.isfinite(value) else f"{value:.{digits}g}"
 
@@ -1188,6 +1210,7 @@ def comparison_table(ident: RobotIdentification, check: SimCheck | None, log_sha
         f"Grip offset: robust slope of Tx on Fy (|Fy| >= {ident.settings['offset_min_abs_force_n']:g} N, R² "
         f"{ident.grip.r2_tx:.2f}) and minus that of Ty on Fx (R² {ident.grip.r2_ty:.2f}; Ty also carries the hand's "
         "lift); simulated: an impedance-mode trial of the simulated person.",
+        _weight_note(ident.rest),
         f"Diagnostic: the real forces through the fitted command structure give |Fy| at "
         f"{ident.sideways.reference_rate:g} m/s = {_fmt(ident.sideways_model_zero_latency.at_reference)} N without "
         f"latency and {_fmt(ident.sideways_model_fitted_latency.at_reference)} N with the fitted "

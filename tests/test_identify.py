@@ -272,6 +272,12 @@ def test_real_log_identification_is_plausible(real_frames_path):
     # the board's axis a few cm below the sensor; both torques say so, in the contract frame's signs
     assert 0.04 <= ident.grip.from_tx_m <= 0.1 and 0.04 <= ident.grip.from_ty_m <= 0.1
     assert ident.servo_yaw.lag_s > ident.servo_xy.lag_s  # the real rotation was heavier still
+    # the hand carried about half the 2 kg board at rest (the person model's weight_share is drawn around it)
+    carried = abs(ident.rest.unheld_fz_n - ident.rest.held_fz_n) / (2.0 * 9.81)
+    from pipeline.sim.config import SimConfig
+
+    low, high = SimConfig().person.weight_share
+    assert 0.4 <= carried <= 0.6 and low <= carried <= high
     # impedance explains the motion better than either prediction column driving the mode
     assert max(ident.servo_xy.mode_hypotheses.values()) == ident.servo_xy.mode_hypotheses["impedance"]
 

@@ -199,7 +199,10 @@ class PersonConfig:
     # or a turn does not pull the board along itself (else, in rotation mode, where Fx is not
     # masked, the hand drags the robot to its workspace limit while trying to translate)
     along_board_share: Range = (0.1, 0.3)
-    weight_share: Range = (0.3, 0.6)  # share of the board's weight the hand carries
+    # share of the board's weight the hand carries: in the kuka2016 log the calibrated Fz at rest is
+    # -0.39 N with the hand on the board and +9.30 N once it lets go (medians of the still ticks),
+    # so the hand carried 9.7 N of the board's 19.6 N: 0.49; subjects are drawn around it
+    weight_share: Range = (0.44, 0.54)
     tremor_hz: Range = (8.0, 12.0)
     tremor_base_n: Range = (0.05, 0.15)
     tremor_gain: Range = (0.01, 0.03)  # tremor amplitude per newton of hand force
