@@ -505,6 +505,25 @@ def _validate_sim(args):
           f"{100 * document['two_sample']['mean_sd_range']:.1f} %")
 
 
+def _calibration_args(p):
+    p.add_argument("--sim-config", required=True, help="the sim: config section as JSON")
+    p.add_argument("--identification", help="processed/kuka2016/robot_identification.json (optional)")
+    p.add_argument("--real-sequences", help="processed/kuka2016/sequences.parquet (optional; its train split only)")
+    p.add_argument("--table-stem", required=True, help="<stem>.md, .tex, .csv")
+
+
+@verb("calibration-table", "where each value of the simulated person and sensor comes from, beside what the "
+      "recordings give → table_sim_calibration", _calibration_args)
+def _calibration_table(args):
+    from .calibration import run
+    from .sim.config import sim_config_from_dict
+
+    table = run(sim_config_from_dict(load_json_arg(args.sim_config, "--sim-config")), args.identification,
+                args.real_sequences, args.table_stem)
+    disagree = [row[0] for row in table.rows if row[4] == "no"]
+    print(f"{args.table_stem}.md: {len(table.rows)} parameters; disagreeing with the recordings: {disagree or 'none'}")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="pipeline", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"pipeline {__version__}")

@@ -164,6 +164,8 @@ THESIS_ITEMS: tuple[ReportItem, ...] = (
                        "simulated (rotation- and translation-mode training campaigns) beside the real kuka2016 windows."),
     ReportItem("table", "table_sim_validation_statistics", "Window statistics, simulated beside real (medians)",
                "validation"),
+    ReportItem("table", "table_sim_calibration", "Where the simulated person's and sensor's values come from, "
+               "beside what the recordings give", "validation"),
     ReportItem("table", "table_sim_behaviour", "The simulated person against the published behaviour (Table 21, "
                "section 4.5, how the trials ended)", "validation"),
 )

@@ -153,7 +153,8 @@ def kuka2016_products():
             + [f"reports/tables/table_{s}{ext}" for s in ("replay_agreement_kuka2016", "robot_identification")
                for ext in (".md", ".tex", ".csv")]
             + ["reports/rerun/kuka2016", "processed/kuka2016/frames.parquet"]
-            + [f"reports/tables/{s}.md" for s in ("table_sim_validation", "table_sim_validation_statistics")]
+            + [f"reports/tables/{s}.md" for s in ("table_sim_validation", "table_sim_validation_statistics",
+                                                  "table_sim_calibration")]
             + ["reports/figures/figure_sim_validation.png"])
 
 

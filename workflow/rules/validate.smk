@@ -24,3 +24,23 @@ rule validate_sim:
         "pipeline validate-sim --sim-sequences {input.sim:q} --real-sequences {input.real:q} --output {output.json:q}"
         " --table-dir reports/tables --figure-stem reports/figures/figure_sim_validation --states {params.states}"
         " --hmm-config {params.hmm:q} --seed {params.seed} > {log:q} 2>&1"
+
+
+# Where each value of the simulated person and sensor comes from (issue 13, item 4), beside what the
+# real log and the real training windows give for it.
+rule calibration_table:
+    input:
+        identification="processed/kuka2016/robot_identification.json",
+        real="processed/kuka2016/sequences.parquet",
+    output:
+        multiext("reports/tables/table_sim_calibration", ".md", ".tex", ".csv"),
+    log:
+        "logs/validate/calibration.log",
+    params:
+        sim=lambda w: sim_json(),
+        version=PIPELINE_VERSION,
+    conda:
+        ENV
+    shell:
+        "pipeline calibration-table --sim-config {params.sim:q} --identification {input.identification:q}"
+        " --real-sequences {input.real:q} --table-stem reports/tables/table_sim_calibration > {log:q} 2>&1"

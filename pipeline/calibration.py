@@ -1,0 +1,206 @@
+"""Where every value of the simulated person and sensor comes from (issue 13, item 4).
+
+One row per parameter: the value the simulation runs with, its source (the real 2016 log through
+``pipeline identify``, the kuka2016 training windows, a published fact of the thesis, the motor
+control literature, or a modelling choice), and, where the recordings give it, the value they give
+and whether the one in use agrees. The check is one way: the simulator's defaults were set from
+these sources; nothing here feeds back into a run, and the closed-loop and selection tables
+(results) are never a source.
+
+The kuka2016 windows serve only through their train split (the seeded 2:1 split, or every line of
+the training files when held-out files are given): the test split is the validation's.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import PipelineError
+from .select import SequenceSet, read_sequences
+from .sim.config import SimConfig
+from .tables import Table, write_table
+
+AXES = ("fx", "fy", "fz", "tx", "ty", "tz")
+GRAVITY = 9.81
+THESIS_FORCE = (9.13, 5.33)  # |F| mu, sigma (N), section 4.5
+
+
+@dataclass(frozen=True)
+class Evidence:
+    """What the recordings say: the identification document and the real training windows (either may be absent)."""
+
+    identification: dict | None
+    real: SequenceSet | None
+
+
+def _range(value) -> str:
+    if isinstance(value, str):
+        return value
+    if isinstance(value, (tuple, list)) and len(value) == 2 and all(isinstance(v, (int, float)) for v in value):
+        return f"{value[0]:g}–{value[1]:g}"
+    if isinstance(value, (tuple, list)):
+        return ", ".join(f"{v:.4g}" for v in value)
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
+
+
+def _inside(value, fitted: float, rel: float = 0.25) -> str:
+    """'yes' when ``fitted`` lies in the range ``value`` (or within ``rel`` of a single value)."""
+    if not math.isfinite(fitted):
+        return ""
+    if isinstance(value, (tuple, list)) and len(value) == 2:
+        return "yes" if value[0] <= fitted <= value[1] else "no"
+    return "yes" if abs(value - fitted) <= rel * max(abs(fitted), 1e-12) else "no"
+
+
+def _model(ev: Evidence) -> dict | None:
+    if ev.identification is None:
+        return None
+    return ev.identification["identification"]["rest"].get("model")
+
+
+def _noise(kind: str, axis: int) -> Callable[[Evidence], float]:
+    def fitted(ev: Evidence) -> float:
+        model = _model(ev)
+        if axis == AXES.index("fz") and ev.identification is not None:
+            # Fz from the stretches nobody held (the held ones carry the person's share of the weight)
+            model = ev.identification["identification"]["rest"].get("unheld_model") or model
+        return float(model[kind][axis]) if model else math.nan
+    return fitted
+
+
+def _grip(ev: Evidence) -> float:
+    return float(ev.identification["identification"]["grip"]["offset_m"]) if ev.identification else math.nan
+
+
+def _servo_lag(ev: Evidence) -> float:
+    return float(ev.identification["identification"]["servo_xy"]["lag_s"]) if ev.identification else math.nan
+
+
+def _weight_share(cfg: SimConfig) -> Callable[[Evidence], float]:
+    def fitted(ev: Evidence) -> float:
+        if ev.identification is None:
+            return math.nan
+        rest = ev.identification["identification"]["rest"]
+        held, unheld = rest.get("held_fz_n"), rest.get("unheld_fz_n")
+        if held is None or unheld is None or not (math.isfinite(held) and math.isfinite(unheld)):
+            return math.nan
+        return abs(unheld - held) / (cfg.board.mass_kg * GRAVITY)
+    return fitted
+
+
+def train_windows(real: SequenceSet) -> np.ndarray:
+    """Every real window of the train split, (n, L, F): the only real windows calibration may use."""
+    conditions = sorted(set(real.frame["condition"].to_list()))
+    return np.concatenate([real.select(conditions=conditions, split="train", intent=intent)
+                           for intent in ("rotation", "translation")])
+
+
+def forearm_slope_from_windows(windows: np.ndarray, features: tuple[str, ...], grip_offset_m: float,
+                               lever_m: float) -> float:
+    """The forearm's vertical share of the force along the board, from the real windows' ty–fx coupling.
+
+    Inside a window, ty = −(d + slope · L) · fx (the grip offset d below the sensor, and the hand's
+    lift of slope × its pull at the lever L): the pooled within-window least-squares slope of ty on
+    fx, less d, over L.
+    """
+    ty, fx = windows[..., features.index("ty")], windows[..., features.index("fx")]
+    ty = ty - ty.mean(axis=1, keepdims=True)
+    fx = fx - fx.mean(axis=1, keepdims=True)
+    slope = float(np.sum(ty * fx) / np.sum(fx * fx))
+    return (-slope - grip_offset_m) / lever_m
+
+
+def _forearm(cfg: SimConfig) -> Callable[[Evidence], float]:
+    def fitted(ev: Evidence) -> float:
+        if ev.real is None or not {"ty", "fx"} <= set(ev.real.features):
+            return math.nan
+        return forearm_slope_from_windows(train_windows(ev.real), ev.real.features, cfg.board.grip_offset_m,
+                                          cfg.board.length_m)
+    return fitted
+
+
+LITERATURE = {
+    "min_jerk": "minimum-jerk reaching (Flash & Hogan, 1985)",
+    "stiffness": "arm endpoint stiffness of a few hundred N/m (Mussa-Ivaldi, Hogan & Bizzi, 1985)",
+    "delay": "visual feedback delay of 100–200 ms (motor control literature)",
+    "tremor": "physiological tremor at 8–12 Hz",
+    "submovements": "intermittent corrections at 1–3 Hz (Miall, Weir & Stein, 1993; Doeringer & Hogan, 1998)",
+}
+
+
+def calibration_rows(cfg: SimConfig, ev: Evidence) -> list[tuple[str, str, str, str, str]]:
+    """(parameter, value in use, source, what the recordings give, agrees) in table order."""
+    s, p, b, pr, v = cfg.sensor, cfg.person, cfg.board, cfg.protocol, cfg.servo
+    log = "the kuka2016 DataRecord log (pipeline identify)"
+    rows: list[tuple[str, object, str, Callable[[Evidence], float] | None]] = []
+    for i, axis in enumerate(AXES):
+        rows.append((f"sensor.white_sd[{axis}]", s.white_sd[i], f"{log}: still stretches", _noise("white_sd", i)))
+        rows.append((f"sensor.smooth_sd[{axis}]", s.smooth_sd[i], f"{log}: still stretches", _noise("smooth_sd", i)))
+        rows.append((f"sensor.smooth_tau_s[{axis}]", s.smooth_tau_s[i], f"{log}: still stretches", _noise("smooth_tau_s", i)))
+    rows.append(("sensor.drift_tau_s", s.drift_tau_s, f"{log}: still stretches (10 s rejected by the fit)",
+                 lambda ev: float(_model(ev)["drift_tau_s"]) if _model(ev) else math.nan))
+    rows.append(("servo.lag_s", v.lag_s, f"{log}: x/y motion against the forces", _servo_lag))
+    rows.append(("board.grip_offset_m", b.grip_offset_m, f"{log}: Tx on Fy", _grip))
+    rows.append(("board.length_m, mass_kg", f"{b.length_m:g} m, {b.mass_kg:g} kg", "thesis section 3.5 (571 mm, 2.0 kg)", None))
+    rows.append(("person.weight_share", p.weight_share, f"{log}: still Fz with the hand on the board and let go",
+                 _weight_share(cfg)))
+    rows.append(("person.forearm_slope", p.forearm_slope,
+                 "kuka2016 training windows (train split): within-window ty on fx, less the grip offset, over the lever",
+                 _forearm(cfg)))
+    rows.append(("person.max_force_n", p.max_force_n,
+                 f"thesis section 4.5: |F| mu = {THESIS_FORCE[0]} N, sigma = {THESIS_FORCE[1]} N (mu + 2 sigma = "
+                 f"{THESIS_FORCE[0] + 2 * THESIS_FORCE[1]:.1f} N)", None))
+    for name, (mean, sd), unit in (("speed_rotation", pr.speed_rotation, "rad/s"), ("speed_translation", pr.speed_translation, "m/s"),
+                                   ("speed_fast_rotation", pr.speed_fast_rotation, "rad/s"),
+                                   ("speed_slow_translation", pr.speed_slow_translation, "m/s")):
+        rows.append((f"protocol.{name}", f"{mean:g} ± {sd:g} {unit}", "thesis Table 21 (the intended speeds are drawn from it)",
+                     None))
+    rows.append(("person.patience_s", p.patience_s, "thesis: every trial completed, in 6–12 s (chapter 4); well above", None))
+    rows.append(("protocol.train_patience_s", pr.train_patience_s, "thesis section 3.3.2: data collected in each held mode", None))
+    rows.append(("person.stiffness_n_m", p.stiffness_n_m, LITERATURE["stiffness"], None))
+    rows.append(("person.delay_s", p.delay_s, LITERATURE["delay"], None))
+    rows.append(("person.tremor_hz", p.tremor_hz, LITERATURE["tremor"], None))
+    rows.append(("person.submovement_hz", p.submovement_hz, LITERATURE["submovements"], None))
+    rows.append(("person.wrist_max_nm", p.wrist_max_nm, "thesis section 3.5: one hand, so no large torque", None))
+    for name in ("damping_n_s_m", "tolerance_m", "stall_extra_m", "retry_after_s", "relax_s", "effort_rate_per_s",
+                 "effort_cap", "learning", "submovement_depth", "correction_sd_m", "along_board_share"):
+        rows.append((f"person.{name}", getattr(p, name), "modelling choice (see pipeline/sim/config.py)", None))
+    out = []
+    for name, value, source, fit in rows:
+        fitted = fit(ev) if fit is not None else math.nan
+        out.append((name, _range(value), source, f"{fitted:.4g}" if math.isfinite(fitted) else "",
+                    _inside(value, fitted) if fit is not None else ""))
+    return out
+
+
+def calibration_table(cfg: SimConfig, ev: Evidence) -> Table:
+    notes = ("Value in use: the simulation's configuration (ranges are the intervals subjects are drawn from). "
+             "From the recordings: what the real 2016 data give for it, recomputed on this run; agrees: the value "
+             "lies in the range in use (or within 25 % of a single value).",
+             "The kuka2016 windows serve only through their train split; closed-loop and selection tables are results, "
+             "never a source. The sensor's Fz noise is taken from the stretches where nobody held the board.")
+    return Table(None, "sim_calibration", "Where the simulated person's and sensor's values come from",
+                 ("Parameter", "Value in use", "Source", "From the recordings", "Agrees"),
+                 tuple(calibration_rows(cfg, ev)), notes, align="lllrc")
+
+
+def run(sim_cfg: SimConfig, identification: str | Path | None, real_sequences: str | Path | None,
+        table_stem: str | Path) -> Table:
+    """Read the evidence that exists, write ``<table_stem>.{md,tex,csv}``."""
+    document = None
+    if identification is not None:
+        try:
+            document = json.loads(Path(identification).read_text())
+            document["identification"]["rest"]  # noqa: B018 (the keys the rows read)
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise PipelineError(identification, "identification", f"expected pipeline identify's JSON ({exc})") from None
+    real = read_sequences(real_sequences) if real_sequences is not None else None
+    table = calibration_table(sim_cfg, Evidence(document, real))
+    write_table(table, Path(table_stem))
+    return table

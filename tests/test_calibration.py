@@ -1,0 +1,97 @@
+"""The calibration table: sources per parameter, the recordings' values, and the train split only."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+
+import numpy as np
+import polars as pl
+import pytest
+
+from pipeline.calibration import Evidence, calibration_table, forearm_slope_from_windows, run
+from pipeline.fileio import write_parquet
+from pipeline.select import read_sequences
+from pipeline.sim.config import SimConfig
+
+FEATURES = ("ty", "tz", "fx")
+
+
+def _identification(cfg: SimConfig, white_fx: float) -> dict:
+    model = {"white_sd": [white_fx, *cfg.sensor.white_sd[1:]], "smooth_sd": list(cfg.sensor.smooth_sd),
+             "smooth_tau_s": list(cfg.sensor.smooth_tau_s), "drift_sd": list(cfg.sensor.drift_sd), "drift_tau_s": 300.0}
+    return {"identification": {"rest": {"model": model, "unheld_model": None, "held_fz_n": 0.5, "unheld_fz_n": -9.3},
+                               "grip": {"offset_m": 0.0707}, "servo_xy": {"lag_s": 0.2491}}}
+
+
+def _sequences(path, slope: float, test_slope: float, rng) -> None:
+    """Windows whose ty follows −slope · fx inside each window (train) and −test_slope · fx (test)."""
+    rows = []
+    for k in range(40):
+        split = "train" if k < 30 else "test"
+        fx = rng.normal(0, 2, 25).cumsum() * 0.3
+        ty = -(slope if split == "train" else test_slope) * fx + rng.normal(0, 0.01, 25)
+        for i in range(25):
+            rows.append({"seq_id": k, "trial_id": f"t{k}", "condition": "pooled",
+                         "intent": ("rotation", "translation")[k % 2], "split": split, "k": i,
+                         "ty": ty[i], "tz": 0.0, "fx": fx[i]})
+    write_parquet(pl.DataFrame(rows), path, {"features": list(FEATURES), "window": 25})
+
+
+def test_forearm_slope_is_the_within_window_coupling_less_the_grip_offset():
+    rng = np.random.default_rng(3)
+    fx = rng.normal(0, 1, (50, 25))
+    ty = -(0.07 + 0.05 * 0.571) * fx + 0.3  # grip offset 7 cm, forearm slope 0.05, a constant lift
+    windows = np.stack([ty, np.zeros_like(ty), fx], axis=-1)
+    assert forearm_slope_from_windows(windows, FEATURES, 0.07, 0.571) == pytest.approx(0.05)
+
+
+def test_rows_say_the_source_and_whether_the_recordings_agree(tmp_path):
+    cfg = SimConfig()
+    table = calibration_table(cfg, Evidence(_identification(cfg, cfg.sensor.white_sd[0]), None))
+    rows = {row[0]: row for row in table.rows}
+    assert rows["board.grip_offset_m"][3:] == ("0.0707", "yes")
+    assert rows["person.weight_share"][3] == f"{9.8 / (2.0 * 9.81):.4g}" and rows["person.weight_share"][4] == "yes"
+    assert "section 4.5" in rows["person.max_force_n"][2] and rows["person.max_force_n"][3] == ""
+    assert rows["person.forearm_slope"][3] == ""  # no real windows given
+    assert rows["person.along_board_share"][2].startswith("modelling choice")
+    # a sensor value the log does not support is flagged
+    off = calibration_table(cfg, Evidence(_identification(cfg, 5.0), None))
+    assert {row[0]: row for row in off.rows}["sensor.white_sd[fx]"][3:] == ("5", "no")
+    assert not any(row[3] for row in calibration_table(cfg, Evidence(None, None)).rows)
+
+
+def test_only_the_train_split_of_the_real_windows_is_read(tmp_path):
+    rng = np.random.default_rng(7)
+    cfg = SimConfig()
+    slope = -(0.0707 + 0.06 * cfg.board.length_m)
+    a, b = tmp_path / "a.parquet", tmp_path / "b.parquet"
+    _sequences(a, -slope, -slope, rng)
+    _sequences(b, -slope, 50.0, np.random.default_rng(7))  # the test split poisoned
+    cfg = dataclasses.replace(cfg, board=dataclasses.replace(cfg.board, grip_offset_m=0.0707))
+    rows_a = {r[0]: r for r in calibration_table(cfg, Evidence(None, read_sequences(a))).rows}
+    rows_b = {r[0]: r for r in calibration_table(cfg, Evidence(None, read_sequences(b))).rows}
+    assert rows_a["person.forearm_slope"][3] == rows_b["person.forearm_slope"][3]
+    assert float(rows_a["person.forearm_slope"][3]) == pytest.approx(0.06, abs=0.002)
+
+
+def test_cli_writes_the_table_and_refuses_a_bad_identification(tmp_path):
+    ident = tmp_path / "ident.json"
+    ident.write_text(json.dumps(_identification(SimConfig(), SimConfig().sensor.white_sd[0])))
+    stem = tmp_path / "t" / "table_sim_calibration"
+    ok = subprocess.run([sys.executable, "-m", "pipeline", "calibration-table", "--sim-config", "{}",
+                         "--identification", str(ident), "--table-stem", str(stem)], capture_output=True, text=True)
+    assert ok.returncode == 0, ok.stderr
+    assert all(stem.with_suffix(ext).exists() for ext in (".md", ".tex", ".csv"))
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"what": 1}')
+    out = subprocess.run([sys.executable, "-m", "pipeline", "calibration-table", "--sim-config", "{}",
+                          "--identification", str(bad), "--table-stem", str(tmp_path / "x")], capture_output=True, text=True)
+    assert out.returncode == 2 and str(bad) in out.stderr and len(out.stderr.strip().splitlines()) == 1
+
+
+def test_run_reads_real_files_when_they_exist(tmp_path):
+    table = run(SimConfig(), None, None, tmp_path / "table_sim_calibration")
+    assert table.header[:3] == ("Parameter", "Value in use", "Source")
