@@ -20,10 +20,12 @@ include: "workflow/rules/train.smk"
 include: "workflow/rules/evaluate.smk"
 include: "workflow/rules/report.smk"
 include: "workflow/rules/validate.smk"
+include: "workflow/rules/variants.smk"
 
 
 rule all:
     input:
         all_targets(),
         rules.validate_sim.output if kuka2016_enabled() else [],
+        rules.select_variants.output if kuka2016_enabled() else [],
     default_target: True

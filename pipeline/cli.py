@@ -524,6 +524,29 @@ def _calibration_table(args):
     print(f"{args.table_stem}.md: {len(table.rows)} parameters; disagreeing with the recordings: {disagree or 'none'}")
 
 
+def _select_variants_args(p):
+    p.add_argument("--sequences", required=True, help="processed/kuka2016/sequences.parquet")
+    p.add_argument("--output", required=True, help="the variants, folds and selection as JSON")
+    p.add_argument("--table-stem", required=True, help="reports/tables/table_variants_<dataset>")
+    p.add_argument("--figure-stem", required=True, help="<stem>.png and <stem>.svg")
+    p.add_argument("--dataset", default="kuka2016", help="names the table (table_variants_<dataset>)")
+    p.add_argument("--folds", type=int, default=3, help="grouped cross-validation folds on the train split")
+    p.add_argument("--hmm-config", required=True, help="the hmm: config section as JSON")
+    p.add_argument("--seed", type=int, required=True, help="the config seed")
+
+
+@verb("select-variants", "recognizer variants (features, covariance, states, window, decision) selected by grouped "
+      "cross-validation on the train split, scored once on the test split → table_variants_<dataset>", _select_variants_args)
+def _select_variants(args):
+    from .variants import run
+
+    document = run(args.sequences, args.output, args.table_stem, args.figure_stem, _hmm_config(args),
+                   n_folds=args.folds, dataset=args.dataset)
+    chosen = document["selected"]
+    print(f"{args.output}: {len(document['variants'])} variants; selected {chosen['variant']} (cv "
+          f"{100 * chosen['cv_accuracy']:.1f} %, test {100 * chosen['test_accuracy']:.1f} %)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="pipeline", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"pipeline {__version__}")

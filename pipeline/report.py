@@ -158,6 +158,13 @@ THESIS_ITEMS: tuple[ReportItem, ...] = (
                "real", "Replay of the recorded 2016 log"),
     ReportItem("table", "table_robot_identification", "Robot identification: real log vs simulation", "real",
                "Robot identification from the recorded 2016 log"),
+    ReportItem("table", "table_variants_kuka2016", "Recognizer variants on the kuka2016 windows (beyond the thesis; "
+               "thesis Table 8: 95.8 %)", "real", "Beyond the thesis: recognizer variants"),
+    ReportItem("figure", "figure_variants_window_kuka2016", "Accuracy against window length (kuka2016)", "real",
+               "Beyond the thesis: recognizer variants",
+               caption="Balanced accuracy against window length L on the kuka2016 windows: per L the best cv accuracy "
+                       "(grouped cross-validation on the train split) and the test accuracy of that variant, the thesis' "
+                       "setting, and the thesis' 95.8 % (Table 8, 5 states, L = 25)."),
     ReportItem("table", "table_sim_validation", "Simulated windows against the real kuka2016 windows", "validation"),
     ReportItem("figure", "figure_sim_validation", "Window statistics, simulated beside real", "validation",
                caption="Window mean, window sd and lag-1 autocorrelation inside a window per feature and intent: "

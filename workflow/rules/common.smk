@@ -155,7 +155,8 @@ def kuka2016_products():
             + ["reports/rerun/kuka2016", "processed/kuka2016/frames.parquet"]
             + [f"reports/tables/{s}.md" for s in ("table_sim_validation", "table_sim_validation_statistics",
                                                   "table_sim_calibration")]
-            + ["reports/figures/figure_sim_validation.png"])
+            + ["reports/figures/figure_sim_validation.png"]
+            + ["reports/tables/table_variants_kuka2016.md", "reports/figures/figure_variants_window_kuka2016.png"])
 
 
 def rerun_dirs():
