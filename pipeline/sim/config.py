@@ -199,6 +199,12 @@ class PersonConfig:
     # or a turn does not pull the board along itself (else, in rotation mode, where Fx is not
     # masked, the hand drags the robot to its workspace limit while trying to translate)
     along_board_share: Range = (0.1, 0.3)
+    # While moving, the weight the hand carries sways slowly (relative sd, low-pass with time constant
+    # lift_sway_tau_s): the real training windows' ty varies by ~0.5 N·m within a second (window sd,
+    # train split), i.e. ~0.9 N at H, ~9 % of the 9.7 N the hand carries; the smooth sensor noise
+    # alone gives 0.18 N·m
+    lift_sway: Range = (0.05, 0.12)
+    lift_sway_tau_s: float = 0.4
     # share of the board's weight the hand carries: in the kuka2016 log the calibrated Fz at rest is
     # -0.39 N with the hand on the board and +9.30 N once it lets go (medians of the still ticks),
     # so the hand carried 9.7 N of the board's 19.6 N: 0.49; subjects are drawn around it

@@ -74,6 +74,8 @@ class Subject:
     submovement_bandwidth: float
     vertical_correction: float
     along_board_share: float
+    lift_sway: float
+    lift_sway_tau: float
 
 
 def draw_subject(subject_id: str, seed: int, cfg: PersonConfig) -> Subject:
@@ -115,6 +117,8 @@ def draw_subject(subject_id: str, seed: int, cfg: PersonConfig) -> Subject:
         submovement_bandwidth=cfg.submovement_bandwidth_hz,
         vertical_correction=cfg.vertical_correction_share,
         along_board_share=u(cfg.along_board_share),
+        lift_sway=u(cfg.lift_sway),
+        lift_sway_tau=cfg.lift_sway_tau_s,
     )
 
 
@@ -355,9 +359,15 @@ class Person:
         self._lift = subject.weight_share * self.weight
         self._slope = subject.forearm_slope
         # the draws: tremor first, then the sub-movements (speed, x, y, z corrections), each its own stream
-        tremor_ss, sub_ss = np.random.SeedSequence(int(rng.integers(2**63))).spawn(2)
+        tremor_ss, sub_ss, sway_ss = np.random.SeedSequence(int(rng.integers(2**63))).spawn(3)
         self._tremor = _NoiseBank(np.random.default_rng(tremor_ss), subject.tremor_hz, 2.0, 3, dt)
         self._sub = _NoiseBank(np.random.default_rng(sub_ss), subject.submovement_hz, subject.submovement_bandwidth, 4, dt)
+        # the sway of the carried weight: AR(1) at the control rate, unit stationary sd, drawn in chunks
+        phi = math.exp(-dt / subject.lift_sway_tau)
+        sway = lfilter([math.sqrt(1 - phi * phi)], [1.0, -phi],
+                       np.random.default_rng(sway_ss).standard_normal(1 << 16), zi=[0.0])[0]
+        self._sway = sway.tolist()
+        self._sway_next = 0
         self._learned = 1.0  # the effort that last got the board going again
         self._correcting = 0.0  # share of the sub-movement corrections in force (0 at rest, 1 moving)
         self.end_reasons: list[str] = []
@@ -550,5 +560,8 @@ class Person:
         tremor = self._tremor.row()
         amp = self._tremor_base + self._tremor_gain * magnitude
         # the grasp: force along the board (towards the person) comes with a vertical share
-        lift = self._lift + self._slope * (fx * cy + fy * sy) + self.subject.vertical_correction * k * e * sub[3]
+        sway = self._sway[self._sway_next % len(self._sway)]
+        self._sway_next += 1
+        lift = (self._lift * (1.0 + self.subject.lift_sway * self._correcting * sway) + self._slope * (fx * cy + fy * sy)
+                + self.subject.vertical_correction * k * e * sub[3])
         return (fx + amp * tremor[0], fy + amp * tremor[1], lift + amp * tremor[2]), tau, intent
