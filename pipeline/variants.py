@@ -496,10 +496,8 @@ def run_variants(data: SequenceSet, config: HmmTrainingConfig, *, grid: Sequence
     variants = expand_grid(grid, data.window)
     train = train_windows(data)
     folds = grouped_folds(train, n_folds, seed)
-    started = time.perf_counter()
     cv = cross_validate(variants, train, folds, config, seed)
     selected = select_variant(variants, cv)
-    cv_seconds = time.perf_counter() - started
     test_mask = split == "test"
     test, fitted = score_test_split(variants, train, data.arrays[test_mask], intents[test_mask], config, seed)
     chosen = fitted[selected.name]
@@ -532,7 +530,6 @@ def run_variants(data: SequenceSet, config: HmmTrainingConfig, *, grid: Sequence
                      "models": {i: _params_json(chosen["pair"].models[i]) for i in INTENTS}},
         "thesis": {"accuracy_percent": THESIS_ACCURACY, "states": THESIS_STATES, "window": THESIS_WINDOW,
                    "table": 8},
-        "cv_seconds": round(cv_seconds, 1),
     }
 
 
@@ -631,7 +628,7 @@ def run(sequences: str | Path, out_json: str | Path, table_stem: str | Path, fig
     config = replace(config, **VARIANT_TRAINING)
     started = time.perf_counter()
     document = run_variants(data, config, n_folds=n_folds)
-    log.info("variants: %d in %.1f s", len(document["variants"]), time.perf_counter() - started)
+    log.info("variants: %d cross-validated and tested in %.1f s", len(document["variants"]), time.perf_counter() - started)
     document["source"] = Path(sequences).as_posix()
     write_table(variants_table(document, dataset), table_stem)
     fig = variants_figure(document)
@@ -639,9 +636,7 @@ def run(sequences: str | Path, out_json: str | Path, table_stem: str | Path, fig
         save_figure(fig, figure_stem)
     finally:
         fig.clear()
-    timing = document.pop("cv_seconds")  # wall time varies: kept out of the file so reruns are byte-identical
     write_bytes_atomic(Path(out_json), (json.dumps(document, indent=1, sort_keys=True) + "\n").encode("utf-8"))
-    document["cv_seconds"] = timing
     return document
 
 
