@@ -220,6 +220,8 @@ def validate(sim: SequenceSet, real: SequenceSet, config: HmmTrainingConfig, sta
     if held_out:
         document["windows"]["real_held_out"] = real_test.counts()
         document["sim_to_real_held_out"] = rows(sim_train, real_test, "sim->real held out")
+    else:  # the out-of-sample column: calibration reads the real train split only (pipeline.calibration)
+        document["sim_to_real_test_split"] = rows(sim_train, real_test, "sim->real test split")
     return document
 
 
@@ -255,6 +257,9 @@ def validation_table(document: dict) -> Table:
     if "sim_to_real_held_out" in document:
         body.append(("sim→real, held-out real files (%)", *[_pct(r["accuracy"]) for r in document["sim_to_real_held_out"]],
                      f"≥ {TARGETS['sim_to_real']:.0f}"))
+    if "sim_to_real_test_split" in document:
+        body.append(("sim→real, the real test split only (never used for calibration, %)",
+                     *[_pct(r["accuracy"]) for r in document["sim_to_real_test_split"]], f"≥ {TARGETS['sim_to_real']:.0f}"))
     body += [
         ("  balanced accuracy (%)", *[_pct(r["balanced_accuracy"]) for r in document["sim_to_real"]], ""),
         ("  recall of translation (%)", *[_pct(r["recall"]["translation"]) for r in document["sim_to_real"]], ""),
@@ -280,7 +285,8 @@ def validation_table(document: dict) -> Table:
         "HMM pairs trained as the grid cells are (same training configuration); a window is rotation when "
         "LL(rotation) > LL(translation). The two-sample classifier is a standardised logistic regression, "
         "5-fold stratified cross-validation, simulated windows subsampled (seeded) to the number of real ones.",
-        "Targets are issue 13's acceptance levels. Nothing here is fed back into the simulator.",
+        "Targets are issue 13's acceptance levels. Nothing here is fed back into the simulator. Calibration "
+        "(table_sim_calibration) reads the real train split only, so the test-split row is the out-of-sample one.",
     )
     return Table(None, "sim_validation", "Is the simulation real enough? Simulated windows against the real kuka2016 windows",
                  header, tuple(body), notes)

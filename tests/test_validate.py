@@ -14,7 +14,7 @@ import pytest
 
 from pipeline.hmm import HmmTrainingConfig
 from pipeline.select import read_sequences
-from pipeline.validate import GIVEN_TEST_FILES, lag1_autocorrelation, two_sample_accuracy, validate
+from pipeline.validate import GIVEN_TEST_FILES, lag1_autocorrelation, two_sample_accuracy, validate, validation_table
 
 FEATURES = ("ty", "tz", "fx")
 FAST = HmmTrainingConfig(n_iter=15, tol=1e-2, n_restarts=1, seed=3)
@@ -98,6 +98,18 @@ def test_held_out_real_files_stay_out_of_everything_but_their_column(tmp_path):
     assert document["windows"]["real"] == {"rotation": 30, "translation": 30}  # the train split only
     assert document["windows"]["real_held_out"] == {"rotation": 15, "translation": 15}
     assert [r["n_test"] for r in document["sim_to_real_held_out"]] == [{"rotation": 15, "translation": 15}]
+    assert "sim_to_real_test_split" not in document  # the held-out files are the out-of-sample column then
+
+
+def test_without_held_out_files_the_real_test_split_gets_the_out_of_sample_row(tmp_path):
+    rng = np.random.default_rng(4)
+    real_set = read_sequences(real(tmp_path, rng))
+    document = validate(read_sequences(simulated(tmp_path, rng, smooth=True)), real_set, FAST, [2], seed=5)
+    test_counts = {i: len(real_set.select(conditions=sorted(set(real_set.frame["condition"].to_list())), split="test",
+                                          intent=i)) for i in ("rotation", "translation")}
+    assert [r["n_test"] for r in document["sim_to_real_test_split"]] == [test_counts]
+    rows = [row[0] for row in validation_table(document).rows]
+    assert "sim→real, the real test split only (never used for calibration, %)" in rows
 
 
 def test_verb_writes_tables_figure_and_json_deterministically(tmp_path):
