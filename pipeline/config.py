@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .errors import ConfigError
-from .trial import DEFAULT_TOPICS
+from .trial import DEFAULT_TOPICS, metadata_problem
 
 AXES = ("fx", "fy", "fz", "tx", "ty", "tz")
 FEATURES = AXES + ("x", "y", "yaw")
@@ -73,7 +73,7 @@ class Calibration:
 # Keys a dataset section may hold (the schema documents each); the workflow-only ones are read by
 # the Snakefile (which files to import, which campaigns to segment), not by the stage code.
 DATASET_KEYS = frozenset({"topics", "calibration", "max_gap_ms", "max_force_n", "max_torque_nm", "max_position_m", "tick_ms", "frame",
-                          "path", "sequences", "test_sequences", "datarecord", "training_campaigns"})
+                          "path", "sequences", "test_sequences", "datarecord", "training_campaigns", "trial_metadata"})
 
 
 @dataclass(frozen=True)
@@ -100,6 +100,9 @@ class DatasetConfig:
     path: str | None = None
     sequences: dict[str, str] = field(default_factory=dict)
     test_sequences: dict[str, str] | None = None
+    # The trial metadata of a file that has no "trial" Metadata record (real ROS 2 bags have none):
+    # contract keys and values; the trial id is the file's name. None: such a file is refused.
+    trial_metadata: dict[str, str] | None = None
 
     @staticmethod
     def from_dict(name: str, d: dict) -> "DatasetConfig":
@@ -134,6 +137,17 @@ class DatasetConfig:
         test = d.get("test_sequences")
         if test is not None and (not isinstance(test, dict) or set(test) != {"rotation", "translation"}):
             raise ConfigError("config", f"{where}.test_sequences", f"expected {{rotation: <path>, translation: <path>}}, got {test!r}")
+        trial_metadata = _get(d, "trial_metadata", where, dict, None)
+        if trial_metadata is not None:
+            if "trial_id" in trial_metadata:
+                raise ConfigError("config", f"{where}.trial_metadata.trial_id",
+                                  "expected no trial_id (each file's trial id is its name)")
+            bad = [k for k, v in trial_metadata.items() if not isinstance(k, str) or not isinstance(v, str)]
+            if bad:
+                raise ConfigError("config", f"{where}.trial_metadata.{bad[0]}", "expected text values (quote numbers)")
+            problem = metadata_problem({"trial_id": "t", **trial_metadata})
+            if problem is not None:
+                raise ConfigError("config", f"{where}.trial_metadata.{problem[0]}", problem[1])
         return DatasetConfig(
             name=name,
             topics={**DEFAULT_TOPICS, **topics},
@@ -145,6 +159,7 @@ class DatasetConfig:
             path=_get(d, "path", where, str, None),
             sequences=dict(_get(d, "sequences", where, dict, {})),
             test_sequences=dict(test) if test else None,
+            trial_metadata=dict(trial_metadata) if trial_metadata is not None else None,
         )
 
 

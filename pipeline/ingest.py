@@ -234,7 +234,7 @@ def ingest(paths: Sequence[Path], cfg: DatasetConfig) -> pl.DataFrame:
     """Every trial of ``paths`` resampled and stacked (trials in the order given)."""
     frames, seen = [], {}
     for path in paths:
-        trial = read_trial(path, cfg.topics, required=("wrench", "pose"))
+        trial = read_trial(path, cfg.topics, required=("wrench", "pose"), default_metadata=cfg.trial_metadata)
         frame = resample(trial, cfg, path)
         trial_id = frame["trial_id"][0]
         if trial_id in seen:

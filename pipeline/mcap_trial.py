@@ -28,6 +28,7 @@ from __future__ import annotations
 import functools
 import io
 import json
+import logging
 import struct
 import zlib
 from collections.abc import Iterable
@@ -68,6 +69,8 @@ from .trial import (
     TrialData,
     WrenchSeries,
 )
+
+log = logging.getLogger(__name__)
 
 _SEP = "=" * 80
 
@@ -1505,18 +1508,25 @@ def _schema_stub(msg_type: str):
 
 
 def read_trial(path: str | Path, topics: dict[str, str] | None = None,
-               required: Iterable[str] = ("wrench", "pose")) -> TrialData:
+               required: Iterable[str] = ("wrench", "pose"), default_metadata: dict[str, str] | None = None) -> TrialData:
     """Read one trial file back into a :class:`TrialData`.
 
     ``topics`` renames roles (a dataset's config); ``required`` lists roles that must be present.
-    The ``trial`` metadata record is required. Values are returned as stored (no validation of
-    finiteness or timing: that is the ingest's job, where the limits are configured).
+    The ``trial`` metadata record is required unless ``default_metadata`` is given (a dataset's
+    ``trial_metadata``): a file without one then takes those values, its name as the trial id and
+    ``metadata_from: config``, and a warning says so. Values are returned as stored (no validation
+    of finiteness or timing: that is the ingest's job, where the limits are configured).
     """
     path = Path(path)
     topics = {**DEFAULT_TOPICS, **(topics or {})}
     raw, metadata = _read_records(path)
     if "trial" not in metadata:
-        raise TrialFormatError(path, "metadata", "expected a Metadata record named 'trial'")
+        if default_metadata is None:
+            raise TrialFormatError(path, "metadata", "expected a Metadata record named 'trial' (or give the dataset "
+                                   "a trial_metadata section to take it from the config)")
+        metadata["trial"] = {"trial_id": path.stem, **default_metadata, "metadata_from": "config"}
+        log.warning("%s: no 'trial' Metadata record; trial_id %r and %s taken from the dataset's config", path,
+                    path.stem, ", ".join(f"{k}={v!r}" for k, v in sorted(default_metadata.items())) or "no other keys")
     required = set(required)
 
     def stamped(role: str):

@@ -448,7 +448,9 @@ def run(mcap_paths: Sequence[str | Path], frames_path: str | Path, predictions_p
     out_dir = Path(out_dir)
     written = []
     for mcap_path in map(Path, mcap_paths):
-        trial = read_trial(mcap_path, topics, required=("wrench", "pose"))
+        # the ingest has already refused or completed missing metadata by the dataset's config;
+        # the trial id is then the file's name, as there
+        trial = read_trial(mcap_path, topics, required=("wrench", "pose"), default_metadata={})
         trial_id = trial.metadata.get("trial_id") or mcap_path.stem
         frames = frames_all.filter(pl.col("trial_id") == trial_id)
         if frames.height == 0:

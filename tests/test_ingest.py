@@ -448,3 +448,43 @@ def test_the_calibration_joint_is_checked(case, match):
     trial = _with_joints(make_trial(t), joint_t, names, position)
     with pytest.raises(TrialFormatError, match=rf"bad.mcap: {match}"):
         resample(trial, _cfg(**_TY), "bad.mcap")
+
+
+# ----------------------------------------------------------------------------- files without trial metadata (issue 14)
+
+
+def _bag_without_trial_record(path):
+    """A trial file as a ROS 2 bag is: wrench and pose, no 'trial' Metadata record."""
+    from pipeline.mcap_trial import TrialWriter, _write_stamped
+    from pipeline.trial import DEFAULT_TOPICS
+
+    trial = make_trial(np.arange(0, 1000, 10) * MS)
+    with open(path, "wb") as f:
+        writer = TrialWriter(f, dict(DEFAULT_TOPICS))
+        _write_stamped(writer, DEFAULT_TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped", trial.wrench)
+        _write_stamped(writer, DEFAULT_TOPICS["pose"], "geometry_msgs/msg/PoseStamped", trial.pose)
+        writer.finish()
+
+
+def test_a_file_without_trial_metadata_takes_it_from_the_dataset_config(tmp_path, caplog):
+    bag = tmp_path / "session_03.mcap"
+    _bag_without_trial_record(bag)
+    with pytest.raises(TrialFormatError, match="expected a Metadata record named 'trial' .*trial_metadata"):
+        run([bag], tmp_path / "a" / "frames.parquet", _cfg())
+    cfg = _cfg(trial_metadata={"task": "ROTATION", "subject": "p07", "condition": "impedance"})
+    with caplog.at_level("WARNING"):
+        frames = run([bag], tmp_path / "b" / "frames.parquet", cfg)
+    assert set(frames["trial_id"].to_list()) == {"session_03"}
+    assert frames["task"][0] == "ROTATION" and frames["subject"][0] == "p07"
+    assert frames["meta_metadata_from"][0] == "config"
+    assert "no 'trial' Metadata record" in caplog.text and "session_03" in caplog.text
+
+
+@pytest.mark.parametrize("section, key", [({"trial_id": "x"}, "trial_metadata.trial_id"),
+                                          ({"task": "ROTATIOM"}, "trial_metadata.task"),
+                                          ({"seed": 7}, "trial_metadata.seed")])
+def test_trial_metadata_in_the_config_is_validated(section, key):
+    from pipeline.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=key):
+        _cfg(trial_metadata=section)

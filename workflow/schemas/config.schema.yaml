@@ -186,6 +186,10 @@ properties:
       description: A recorded dataset of MCAP trials dropped in raw/<name>/.
       additionalProperties: false
       properties:
+        trial_metadata:
+          type: object
+          additionalProperties: {type: string}
+          description: "metadata (contract keys: task, condition, subject, ...) of files that have no 'trial' Metadata record, as real ROS 2 bags; the trial id is the file's name"
         max_gap_ms: {type: number, exclusiveMinimum: 0}
         max_force_n: {type: number, exclusiveMinimum: 0, description: "largest plausible |F| of a recorded wrench sample (N); default 500"}
         max_torque_nm: {type: number, exclusiveMinimum: 0, description: "largest plausible |T| of a recorded wrench sample (N·m); default 100"}
