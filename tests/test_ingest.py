@@ -488,3 +488,38 @@ def test_trial_metadata_in_the_config_is_validated(section, key):
 
     with pytest.raises(ConfigError, match=key):
         _cfg(trial_metadata=section)
+
+
+def test_a_real_ros2_bag_written_by_rosbags_ingests_by_config_alone(tmp_path):
+    """A rosbag2 folder (metadata.yaml + MCAP storage) written by rosbags, an independent writer:
+    Unix-epoch times, header stamps, no 'trial' record; the dataset's config supplies the metadata."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    types = store.types
+    stamped_wrench, stamped_pose = types["geometry_msgs/msg/WrenchStamped"], types["geometry_msgs/msg/PoseStamped"]
+    header, time = types["std_msgs/msg/Header"], types["builtin_interfaces/msg/Time"]
+    vector, wrench = types["geometry_msgs/msg/Vector3"], types["geometry_msgs/msg/Wrench"]
+    pose, point, quaternion = types["geometry_msgs/msg/Pose"], types["geometry_msgs/msg/Point"], types["geometry_msgs/msg/Quaternion"]
+    folder = tmp_path / "session_a"
+    t0 = 1_700_000_000_000_000_000
+    with Writer(folder, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        wrench_conn = writer.add_connection("/robot/wrench", stamped_wrench.__msgtype__, typestore=store)
+        pose_conn = writer.add_connection("/robot/pose", stamped_pose.__msgtype__, typestore=store)
+        for i in range(100):
+            t = t0 + i * 10 * MS
+            h = header(stamp=time(sec=t // 10**9, nanosec=t % 10**9), frame_id="flange")
+            msg = stamped_wrench(header=h, wrench=wrench(force=vector(x=float(i), y=2.0, z=3.0),
+                                                         torque=vector(x=0.1, y=0.2, z=0.3)))
+            writer.write(wrench_conn, t, store.serialize_cdr(msg, stamped_wrench.__msgtype__))
+            msg = stamped_pose(header=h, pose=pose(position=point(x=0.001 * i, y=0.0, z=0.6),
+                                                   orientation=quaternion(x=0.0, y=0.0, z=0.0, w=1.0)))
+            writer.write(pose_conn, t, store.serialize_cdr(msg, stamped_pose.__msgtype__))
+    bags = sorted(folder.glob("*.mcap"))
+    assert len(bags) == 1 and (folder / "metadata.yaml").exists()
+    frames = run(bags, tmp_path / "frames.parquet", _cfg(trial_metadata={"task": "TRANSLATION", "subject": "p01"}))
+    assert frames.height == 25 and set(frames["trial_id"].to_list()) == {bags[0].stem}
+    # causal: each 40 ms tick takes the latest 10 ms sample at or before it
+    np.testing.assert_array_equal(frames["fx"].to_numpy(), np.arange(0, 100, 4, dtype=float))
+    assert frames["task"][0] == "TRANSLATION" and frames["meta_metadata_from"][0] == "config"
