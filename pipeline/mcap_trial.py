@@ -1555,17 +1555,33 @@ def read_trial(path: str | Path, topics: dict[str, str] | None = None,
     if found is not None:
         joints = _decode_joint_states(path, topics["joints"], found)
 
+    # every series in log-time order: MCAP lets a writer put messages late in the file (a bag's
+    # late wrench messages); equal times are left for the ingest to refuse
     return TrialData(
         metadata=metadata["trial"],
-        wrench=stamped("wrench"),
-        pose=stamped("pose"),
-        mode=labels("mode"),
-        intent=labels("intent"),
-        predicted=predicted,
-        human_wrench=stamped("human_wrench"),
-        object_pose=stamped("object_pose"),
-        joints=joints,
+        wrench=_log_time_order(stamped("wrench")),
+        pose=_log_time_order(stamped("pose")),
+        mode=_log_time_order(labels("mode")),
+        intent=_log_time_order(labels("intent")),
+        predicted={name: _log_time_order(series) for name, series in predicted.items()},
+        human_wrench=_log_time_order(stamped("human_wrench")),
+        object_pose=_log_time_order(stamped("object_pose")),
+        joints=_log_time_order(joints),
     )
+
+
+def _log_time_order(series):
+    """``series`` (a Wrench/Pose/Label/JointSeries or None) with its messages sorted by time (stable)."""
+    if series is None or len(series.t_ns) < 2 or bool((np.diff(series.t_ns) >= 0).all()):
+        return series
+    order = np.argsort(series.t_ns, kind="stable")
+    if isinstance(series, LabelSeries):
+        return LabelSeries(series.t_ns[order], tuple(series.values[i] for i in order))
+    if isinstance(series, JointSeries):
+        return JointSeries(series.t_ns[order], series.names, series.position[order])
+    if isinstance(series, WrenchSeries):
+        return WrenchSeries(series.t_ns[order], series.force[order], series.torque[order], series.frame_id)
+    return PoseSeries(series.t_ns[order], series.position[order], series.orientation[order], series.frame_id)
 
 
 def describe(path: str | Path) -> str:

@@ -523,3 +523,31 @@ def test_a_real_ros2_bag_written_by_rosbags_ingests_by_config_alone(tmp_path):
     # causal: each 40 ms tick takes the latest 10 ms sample at or before it
     np.testing.assert_array_equal(frames["fx"].to_numpy(), np.arange(0, 100, 4, dtype=float))
     assert frames["task"][0] == "TRANSLATION" and frames["meta_metadata_from"][0] == "config"
+
+
+def test_messages_written_late_are_read_in_log_time_order(tmp_path):
+    """A bag may write some wrench messages late (log time going back in file order): read in log-time
+    order the file is fine, and gives the frames of the same trial written in order."""
+    from pipeline.mcap_trial import TrialWriter, _write_stamped
+    from pipeline.trial import DEFAULT_TOPICS, WrenchSeries
+
+    t = np.arange(0, 1000, 10) * MS
+    trial = make_trial(t, force=np.column_stack([np.arange(100.0), np.zeros(100), np.zeros(100)]))
+    in_order = tmp_path / "in_order.mcap"
+    write_trial(in_order, trial)
+    late = tmp_path / "late.mcap"
+    w = trial.wrench
+    early_rows, late_rows = np.r_[0:50, 60:100], np.r_[50:60]
+    with open(late, "wb") as f:
+        writer = TrialWriter(f, dict(DEFAULT_TOPICS))
+        writer.write_metadata("trial", dict(trial.metadata))
+        for rows in (early_rows, late_rows):  # messages 50-59 come after 99 in the file
+            _write_stamped(writer, DEFAULT_TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped",
+                           WrenchSeries(w.t_ns[rows], w.force[rows], w.torque[rows]))
+        _write_stamped(writer, DEFAULT_TOPICS["pose"], "geometry_msgs/msg/PoseStamped", trial.pose)
+        writer.finish()
+    a = run([in_order], tmp_path / "a" / "frames.parquet", _cfg())
+    b = run([late], tmp_path / "b" / "frames.parquet", _cfg())
+    columns = ["tick", "t_s", "fx", "fy", "fz", "tx", "ty", "tz", "x", "y", "yaw"]  # (the hand-written file has no labels)
+    assert a.select(columns).equals(b.select(columns))
+    np.testing.assert_array_equal(b["fx"].to_numpy(), np.arange(0, 100, 4, dtype=float))
