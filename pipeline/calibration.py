@@ -21,14 +21,13 @@ from pathlib import Path
 
 import numpy as np
 
+from .config import AXES
 from .errors import PipelineError
+from .eval_tables import THESIS_FORCE
+from .identify import carried_share
 from .select import SequenceSet, read_sequences
 from .sim.config import SimConfig
 from .tables import Table, write_table
-
-AXES = ("fx", "fy", "fz", "tx", "ty", "tz")
-GRAVITY = 9.81
-THESIS_FORCE = (9.13, 5.33)  # |F| mu, sigma (N), section 4.5
 
 
 @dataclass(frozen=True)
@@ -88,9 +87,9 @@ def _weight_share(cfg: SimConfig) -> Callable[[Evidence], float]:
             return math.nan
         rest = ev.identification["identification"]["rest"]
         held, unheld = rest.get("held_fz_n"), rest.get("unheld_fz_n")
-        if held is None or unheld is None or not (math.isfinite(held) and math.isfinite(unheld)):
+        if held is None or unheld is None:
             return math.nan
-        return abs(unheld - held) / (cfg.board.mass_kg * GRAVITY)
+        return carried_share(held, unheld, cfg.board.mass_kg)
     return fitted
 
 
@@ -190,6 +189,17 @@ def calibration_table(cfg: SimConfig, ev: Evidence) -> Table:
                  tuple(calibration_rows(cfg, ev)), notes, align="lllrc")
 
 
+def _identification_values(document: dict) -> list[float]:
+    """Every number the rows read from ``pipeline identify``'s JSON (raises on a file of another shape)."""
+    found = document["identification"]
+    values = [float(found["grip"]["offset_m"]), float(found["servo_xy"]["lag_s"])]
+    model = found["rest"].get("model")
+    if model is not None:
+        values.append(float(model["drift_tau_s"]))
+        values += [float(v) for key in ("white_sd", "smooth_sd", "smooth_tau_s") for v in model[key]]
+    return values
+
+
 def run(sim_cfg: SimConfig, identification: str | Path | None, real_sequences: str | Path | None,
         table_stem: str | Path) -> Table:
     """Read the evidence that exists, write ``<table_stem>.{md,tex,csv}``."""
@@ -197,9 +207,9 @@ def run(sim_cfg: SimConfig, identification: str | Path | None, real_sequences: s
     if identification is not None:
         try:
             document = json.loads(Path(identification).read_text())
-            document["identification"]["rest"]  # noqa: B018 (the keys the rows read)
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            raise PipelineError(identification, "identification", f"expected pipeline identify's JSON ({exc})") from None
+            _identification_values(document)
+        except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
+            raise PipelineError(identification, "identification", f"expected pipeline identify's JSON ({exc!r})") from None
     real = read_sequences(real_sequences) if real_sequences is not None else None
     table = calibration_table(sim_cfg, Evidence(document, real))
     write_table(table, Path(table_stem))

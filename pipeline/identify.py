@@ -48,6 +48,7 @@ from scipy.signal import lfilter
 from .config import AXES
 from .errors import TrialFormatError
 from .sim.config import RobotConfig
+from .sim.person import GRAVITY
 
 log = logging.getLogger(__name__)
 
@@ -1135,18 +1136,24 @@ def _comparisons(ident: RobotIdentification, check: SimCheck | None) -> list[tup
     return rows
 
 
+def carried_share(held_fz_n: float, unheld_fz_n: float, mass_kg: float) -> float:
+    """Share of the board's weight the hand carried at rest: the still Fz with the hand on the board
+    against let go, over the board's weight (NaN when either was not seen)."""
+    return abs(unheld_fz_n - held_fz_n) / (mass_kg * GRAVITY)
+
+
 def _weight_note(rest: RestNoise) -> str:
     """The share of the board's weight the hand carried at rest (the person model's weight_share)."""
     from .sim.config import BoardConfig, PersonConfig
 
     if not (math.isfinite(rest.held_fz_n) and math.isfinite(rest.unheld_fz_n)):
         return "Hand's share of the board's weight: not identifiable (no still stretch with and without the hand)."
-    weight = BoardConfig().mass_kg * 9.81
-    carried = abs(rest.unheld_fz_n - rest.held_fz_n)
+    mass = BoardConfig().mass_kg
+    share = carried_share(rest.held_fz_n, rest.unheld_fz_n, mass)
     low, high = PersonConfig().weight_share
     return (f"Hand's share of the board's weight at rest: median still Fz {rest.held_fz_n:.2f} N with the hand on the "
-            f"board, {rest.unheld_fz_n:.2f} N let go, so the hand carried {carried:.2f} N of {weight:.2f} N "
-            f"({carried / weight:.2f}); the person model draws weight_share from {low:g}-{high:g}.")
+            f"board, {rest.unheld_fz_n:.2f} N let go, so the hand carried {share * mass * GRAVITY:.2f} N of "
+            f"{mass * GRAVITY:.2f} N ({share:.2f}); the person model draws weight_share from {low:g}-{high:g}.")
 
 
 def _fmt(value: float | None, digits: int = 3) -> str:

@@ -277,7 +277,7 @@ def plan_path(attempt: Attempt, r_x: float, r_y: float, yaw: float, protocol: Pr
     return IntendedPath(segments, r_x, r_y, yaw, lever, duration)
 
 
-def _tremor_filter(hz: float, dt: float, bandwidth_hz: float = 2.0):
+def _narrow_band(hz: float, dt: float, bandwidth_hz: float = 2.0):
     """Narrow-band AR(2) around ``hz`` with unit stationary variance: (b, a) for ``lfilter``."""
     rho = math.exp(-math.pi * bandwidth_hz * dt)
     a1, a2 = 2 * rho * math.cos(2 * math.pi * hz * dt), -rho * rho
@@ -302,18 +302,19 @@ def min_jerk_inverse(fraction: float) -> float:
 
 
 class _NoiseBank:
-    """Rows of narrow-band noise (one column per channel), drawn in chunks so the draws are in a fixed order."""
+    """Rows of filtered white noise (one column per channel, ``lfilter`` coefficients ``b``, ``a``),
+    drawn in chunks with the filter state carried over, so the draws are in a fixed order."""
 
-    def __init__(self, rng: np.random.Generator, hz: float, bandwidth_hz: float, channels: int, dt: float):
+    def __init__(self, rng: np.random.Generator, b, a, channels: int, warm_up: bool = True):
         self._rng = rng
-        self._b, self._a = _tremor_filter(hz, dt, bandwidth_hz)
+        self._b, self._a = b, a
         self._channels = channels
-        self._zi = np.zeros((2, channels))
+        self._zi = np.zeros((len(a) - 1, channels))
         self._rows: list[list[float]] = []
         self._next = 0
-        # start stationary: run the filter in before the first row is used
-        self._refill()
-        self._refill()
+        if warm_up:  # start stationary: run the filter in before the first row is used
+            self._refill()
+            self._refill()
 
     def _refill(self) -> None:
         noise = self._rng.standard_normal((1024, self._channels))
@@ -360,14 +361,13 @@ class Person:
         self._slope = subject.forearm_slope
         # the draws: tremor first, then the sub-movements (speed, x, y, z corrections), each its own stream
         tremor_ss, sub_ss, sway_ss = np.random.SeedSequence(int(rng.integers(2**63))).spawn(3)
-        self._tremor = _NoiseBank(np.random.default_rng(tremor_ss), subject.tremor_hz, 2.0, 3, dt)
-        self._sub = _NoiseBank(np.random.default_rng(sub_ss), subject.submovement_hz, subject.submovement_bandwidth, 4, dt)
-        # the sway of the carried weight: AR(1) at the control rate, unit stationary sd, drawn in chunks
+        self._tremor = _NoiseBank(np.random.default_rng(tremor_ss), *_narrow_band(subject.tremor_hz, dt, 2.0), 3)
+        self._sub = _NoiseBank(np.random.default_rng(sub_ss),
+                               *_narrow_band(subject.submovement_hz, dt, subject.submovement_bandwidth), 4)
+        # the sway of the carried weight: AR(1) at the control rate, unit stationary sd, from rest
         phi = math.exp(-dt / subject.lift_sway_tau)
-        sway = lfilter([math.sqrt(1 - phi * phi)], [1.0, -phi],
-                       np.random.default_rng(sway_ss).standard_normal(1 << 16), zi=[0.0])[0]
-        self._sway = sway.tolist()
-        self._sway_next = 0
+        self._sway = _NoiseBank(np.random.default_rng(sway_ss), [math.sqrt(1 - phi * phi)], [1.0, -phi], 1,
+                                warm_up=False)
         self._learned = 1.0  # the effort that last got the board going again
         self._correcting = 0.0  # share of the sub-movement corrections in force (0 at rest, 1 moving)
         self.end_reasons: list[str] = []
@@ -560,8 +560,7 @@ class Person:
         tremor = self._tremor.row()
         amp = self._tremor_base + self._tremor_gain * magnitude
         # the grasp: force along the board (towards the person) comes with a vertical share
-        sway = self._sway[self._sway_next % len(self._sway)]
-        self._sway_next += 1
+        sway = self._sway.row()[0]
         lift = (self._lift * (1.0 + self.subject.lift_sway * self._correcting * sway) + self._slope * (fx * cy + fy * sy)
                 + self.subject.vertical_correction * k * e * sub[3])
         return (fx + amp * tremor[0], fy + amp * tremor[1], lift + amp * tremor[2]), tau, intent
