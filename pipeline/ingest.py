@@ -17,7 +17,7 @@ from .config import AXES, FRAME_SIGNS, FRAME_YAW, Calibration, DatasetConfig
 from .errors import TrialFormatError
 from .fileio import sha256_file, write_parquet
 from .mcap_trial import read_trial
-from .trial import DEFAULT_TOPICS, INTENTS, METADATA_KEYS, MODES, PREDICTIONS, LabelSeries, TrialData, metadata_problem
+from .trial import INTENTS, METADATA_KEYS, MODES, PREDICTIONS, LabelSeries, TrialData, metadata_problem
 
 UNKNOWN = "unknown"
 UNIT_QUATERNION_TOLERANCE = 0.01  # |norm - 1| of a pose's orientation; float32 rounding is ~1e-7
@@ -128,9 +128,9 @@ def check_trial(trial: TrialData, source: Path, cfg: DatasetConfig) -> None:
         _check_pose(trial.pose, source, cfg.topics["pose"], cfg)
     # what the Rerun recordings draw: the person's wrench at H and the board's pose (simulation)
     if trial.human_wrench is not None:
-        _check_wrench(trial.human_wrench, source, cfg.topics.get("human_wrench", DEFAULT_TOPICS["human_wrench"]), cfg)
+        _check_wrench(trial.human_wrench, source, cfg.topics["human_wrench"], cfg)
     if trial.object_pose is not None:
-        _check_pose(trial.object_pose, source, cfg.topics.get("object_pose", DEFAULT_TOPICS["object_pose"]), cfg)
+        _check_pose(trial.object_pose, source, cfg.topics["object_pose"], cfg)
     labels = [(cfg.topics["mode"], trial.mode, MODES), (cfg.topics["intent"], trial.intent, INTENTS)]
     labels += [(_predicted_topic(cfg, name), series, PREDICTIONS) for name, series in sorted(trial.predicted.items())]
     for where, series, allowed in labels:

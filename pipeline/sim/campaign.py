@@ -14,12 +14,11 @@ All randomness comes from the config seed and the trial id (``seed_sequence``).
 
 from __future__ import annotations
 
-import dataclasses
 
 import logging
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import mujoco
@@ -158,7 +157,7 @@ def trial_spec(campaign: str, trial_id: str, cfg: SimConfig, seed: int) -> Trial
     condition = held if held is not None else "closed_loop"
     final_pause = pause()
     if kind == "train":  # drawn last, so that every earlier draw stays as it was
-        attempts = tuple(dataclasses.replace(a, patience_s=float(rng.uniform(*p.train_patience_s))) for a in attempts)
+        attempts = tuple(replace(a, patience_s=float(rng.uniform(*p.train_patience_s))) for a in attempts)
     return TrialSpec(campaign, trial_id, task, path, condition, held or "impedance", subject, hand,
                      direction, speed_setting, start, attempts, final_pause)
 
