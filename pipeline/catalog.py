@@ -5,7 +5,11 @@ Snakemake reads these when it builds the DAG, so importing this module must stay
 
 from __future__ import annotations
 
-METHOD_ORDER = ("2HMMs_OnlyImp", "2HMMs_RotTra", "4HMMs", "SwitchFunc")
+# The thesis' four methods (Table 3), then the fifth: the 2-HMM variant chosen by grouped
+# cross-validation on the real kuka2016 windows (issue 17; it runs when those data are present).
+THESIS_METHODS = ("2HMMs_OnlyImp", "2HMMs_RotTra", "4HMMs", "SwitchFunc")
+CV_METHOD = "2HMMs_CV"
+METHOD_ORDER = (*THESIS_METHODS, CV_METHOD)
 TASKS = ("ROTATION", "TRANSLATION", "COMBINED")
 # (method, task) → thesis table number of the per-trial tables (Tables 5–7, 9–11, 13–18)
 PER_TRIAL_TABLES = {

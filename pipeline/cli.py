@@ -14,6 +14,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from . import __version__
+from .catalog import METHOD_ORDER
 from .config import DatasetConfig, SegmentConfig, load_json_arg
 from .errors import PipelineError
 
@@ -269,7 +270,7 @@ def _closed_loop_args(p):
     p.add_argument("--seed", type=int, required=True, help="the config seed")
     _dataset_args(p)
     _recognizer_args(p)
-    p.add_argument("--method", required=True, choices=["2HMMs_OnlyImp", "2HMMs_RotTra", "4HMMs", "SwitchFunc"])
+    p.add_argument("--method", required=True, choices=METHOD_ORDER)
 
 
 @verb("closed-loop", "simulate an evaluation campaign with a recognizer deciding the robot's mode", _closed_loop_args)
@@ -291,7 +292,7 @@ def _closed_loop(args):
 
 def _replay_args(p):
     p.add_argument("--frames", nargs="+", required=True)
-    p.add_argument("--methods", nargs="+", required=True, choices=["2HMMs_OnlyImp", "2HMMs_RotTra", "4HMMs", "SwitchFunc"])
+    p.add_argument("--methods", nargs="+", required=True, choices=METHOD_ORDER)
     p.add_argument("--output", nargs="+", required=True,
                    help="predictions.parquet: one for all --frames, or one per --frames file")
     _recognizer_args(p)
@@ -338,6 +339,7 @@ def _eval_tables_args(p):
         p.add_argument(f"--{name}", required=True)
     p.add_argument("--speed-frames", nargs="+", required=True, help="frames of the trials whose speeds Table 21 reports")
     p.add_argument("--switchfunc", help="SwitchFunc parameters (JSON from fit-switchfunc), stated in the notes of its tables")
+    p.add_argument("--cv-variant", help="2HMMs_CV's selection.json (from train-variant), stated in the notes of its tables")
 
 
 @verb("eval-tables", "write Tables 5–7, 9–11, 13–24, the tests between methods and latencies", _eval_tables_args)
@@ -345,7 +347,7 @@ def _eval_tables(args):
     from .evaluate import run_tables
 
     paths = run_tables(args.out_dir, args.closed_metrics, args.closed_latencies, args.closed_tests,
-                       args.fixed_metrics, args.fixed_tests, args.speed_frames, args.switchfunc)
+                       args.fixed_metrics, args.fixed_tests, args.speed_frames, args.switchfunc, args.cv_variant)
     print(f"{args.out_dir}: {len(paths)} files")
 
 
@@ -545,6 +547,33 @@ def _select_variants(args):
     chosen = document["selected"]
     print(f"{args.output}: {len(document['variants'])} variants; selected {chosen['variant']} (cv "
           f"{100 * chosen['cv_accuracy']:.1f} %, test {100 * chosen['test_accuracy']:.1f} %)")
+
+
+def _train_variant_args(p):
+    p.add_argument("--variants", required=True, help="processed/kuka2016/variants.json (from select-variants)")
+    p.add_argument("--sequences", required=True, help="sequences.parquet whose train split the variant is fitted on")
+    p.add_argument("--out-dir", required=True, help="models folder: rotation.json, translation.json, rule.json, selection.json")
+    p.add_argument("--hmm-config", required=True, help="the hmm: config section as JSON")
+    p.add_argument("--seed", type=int, required=True, help="the config seed")
+
+
+@verb("train-variant", "the variant select-variants chose (2HMMs_CV), fitted on a dataset's train split → its model "
+      "files and decision rule", _train_variant_args)
+def _train_variant(args):
+    from .variants import run_train_variant
+
+    out = Path(args.out_dir)
+    files = [out / name for name in ("rotation.json", "translation.json", "rule.json", "selection.json")]
+    summary: dict = {}
+
+    def work(i: int) -> None:
+        if i == 0:
+            summary.update(run_train_variant(args.variants, args.sequences, out, _hmm_config(args)))
+
+    _all_or_nothing(files, work)
+    accuracy = summary["test_accuracy"]
+    print(f"{out}: {summary['method']} = {summary['variant']} on {args.sequences}; test split "
+          + ("–" if accuracy is None else f"{100 * accuracy:.1f} %"))
 
 
 def build_parser() -> argparse.ArgumentParser:

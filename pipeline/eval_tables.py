@@ -105,7 +105,7 @@ def summary_table(metrics: pl.DataFrame, value: str, number: int, slug: str, cap
         return (int(found["n"][0]), np.nan if mean is None else mean * scale, np.nan if sd is None else sd * scale)
 
     body = []
-    for method in METHOD_ORDER:
+    for method in methods_in(metrics):
         row = [method]
         for task in (*tasks, OVERALL):
             n_done, mean, sd = cell(done, method, task)
@@ -147,7 +147,7 @@ def speeds_table(speeds: pl.DataFrame) -> Table:
                                                     ("ROTATION", "fast", "fast"), ("TRANSLATION", "slow", "slow")))
     notes = ("Measured from the simulated trials, one speed per run: |Δyaw| or the grip's displacement between the run's "
              "first and last tick (intent onset to the last non-rest tick) / run time. n counts runs: self-selected = the "
-             "closed-loop ROTATION and TRANSLATION trials run once by each method (a trial run by four methods is four runs); "
+             "closed-loop ROTATION and TRANSLATION trials run once by each method (a trial run by five methods is five runs); "
              "fast/slow = the fixed-mode trials (robot held in the matching mode), one run each.",
              f"Every run is included, abandoned ones too (abandoned runs — {counts}).")
     return Table(21, "speeds", "Self-selected speeds and fast rotation/ slow translation speed", header, body, notes)
@@ -218,12 +218,12 @@ def fast_slow_trials_table(metrics: pl.DataFrame, task: str, extra_notes: Sequen
     run = first["run_time_s"].to_list()
     body = [("Run time (second)", *[_f(v) for v in run], _f(float(np.mean(run)) if run else np.nan)),
             ("Ended", *[_ended_cell(r) for r in first.iter_rows(named=True)], f"{_n_completed(first)}/{first.height} completed")]
-    for method in METHOD_ORDER:
+    for method in methods_in(subset):
         errors = subset.filter(pl.col("method") == method).sort("trial_id")["error_s"].to_list()
         body.append((f"Duration of Prediction Error (second): {method}", *[_f(v) for v in errors],
                      _f(float(np.mean(errors)) if errors else np.nan)))
     slug = "fast_rotation" if task == "ROTATION" else "slow_translation"
-    note = ("The same simulated trials (robot held in the matching mode) replayed offline through all four methods.",
+    note = ("The same simulated trials (robot held in the matching mode) replayed offline through every method.",
             RUN_NOTE, ENDED_NOTE, "Avg.: mean over all trials.", *extra_notes, f"Trials: {', '.join(trial_ids)}.")
     return Table(number, slug, caption, header, tuple(body), note)
 
@@ -270,7 +270,7 @@ def tests_table(tests: pl.DataFrame, slug: str, caption: str, family: str, tasks
     return Table(None, slug, caption, header, body, notes)
 
 
-def latency_table(latencies: pl.DataFrame, hold_s: float = 0.2) -> Table:
+def latency_table(latencies: pl.DataFrame, hold_s: float = 0.2, extra_notes: Sequence[str] = ()) -> Table:
     """Detection latency (not in the thesis) per method and task, over the intent changes that needed a change of decision.
 
     ``latencies``: ``method, task, intent, latency_s`` and ``change_needed`` (absent: every row
@@ -280,7 +280,7 @@ def latency_table(latencies: pl.DataFrame, hold_s: float = 0.2) -> Table:
               "SD (s)", "Median (s)")
     needed_col = "change_needed" in latencies.columns
     body = []
-    for method in METHOD_ORDER:
+    for method in methods_in(latencies):
         for task in (*TASKS, OVERALL):
             sub = latencies.filter(pl.col("method") == method)
             if task != OVERALL:
@@ -298,8 +298,14 @@ def latency_table(latencies: pl.DataFrame, hold_s: float = 0.2) -> Table:
              "'No change needed' and have no latency.",
              f"Latency: from the change to the first decision that matches the new intent and holds for ≥ {hold_s:g} s within that "
              "intent's stretch; undetected changes are left out of mean/SD/median. All trials, abandoned ones included.",
-             RUN_NOTE)
+             RUN_NOTE, *extra_notes)
     return Table(None, "detection_latency", "Detection latency per method and task", header, tuple(body), notes)
+
+
+def methods_in(frame: pl.DataFrame) -> list[str]:
+    """The methods of ``frame`` in the study's order (the fifth only where it ran)."""
+    present = set(frame["method"].to_list())
+    return [m for m in METHOD_ORDER if m in present]
 
 
 def write_all(tables: list[Table], directory: str | Path, variant: str | None = None) -> list[Path]:

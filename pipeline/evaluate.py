@@ -25,13 +25,14 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
+from .catalog import CV_METHOD, METHOD_ORDER
 from .config import AXES, FRAME_SIGNS, DatasetConfig
 from .errors import ConfigError, PipelineError
 from .fileio import atomic_path, read_parquet
 from .ingest import calibrate
 from .metrics import trial_ending, trial_metrics
 from .model_file import read_model
-from .recognizers import FourHMMs, Recognizer, SwitchFunc, SwitchFuncParams, TwoHMMs
+from .recognizers import FourHMMs, Recognizer, SwitchFunc, SwitchFuncParams, TwoHMMs, check_features, read_rule
 
 # The thesis' own values (section 4.4), used where no training forces exist (the kuka2016 log).
 THESIS_SWITCHFUNC = SwitchFuncParams(f0=6.47, delta=5.33, mu=9.13, sigma=5.33)
@@ -119,11 +120,19 @@ def load_recognizer(method: str, models_dir: str | Path | None, cfg: RecognizerC
     if method in ("2HMMs_OnlyImp", "2HMMs_RotTra"):
         return TwoHMMs(method, read_model(models_dir / "rotation.json"), read_model(models_dir / "translation.json"),
                        cfg.initial, cfg.warmup)
+    if method == CV_METHOD:
+        rotation, translation = read_model(models_dir / "rotation.json"), read_model(models_dir / "translation.json")
+        try:
+            check_features(rotation.features)
+        except ValueError as exc:
+            raise PipelineError(models_dir / "rotation.json", "features", str(exc)) from None
+        rule = read_rule(models_dir / "rule.json", rotation.window)
+        return TwoHMMs(method, rotation, translation, cfg.initial, cfg.warmup, rule)
     if method == "4HMMs":
         pairs = {mode: (read_model(models_dir / mode / "rotation.json"), read_model(models_dir / mode / "translation.json"))
                  for mode in ("rotation", "translation")}
         return FourHMMs(pairs, cfg.initial, cfg.warmup)
-    raise ConfigError("recognizer", "method", f"expected one of 2HMMs_OnlyImp, 2HMMs_RotTra, 4HMMs, SwitchFunc, got {method!r}")
+    raise ConfigError("recognizer", "method", f"expected one of {', '.join(METHOD_ORDER)}, got {method!r}")
 
 
 class RecognizerHook:
@@ -341,19 +350,23 @@ def measured_speeds(frames: pl.DataFrame) -> pl.DataFrame:
 
 def run_tables(out_dir: str | Path, closed_metrics: str | Path, closed_latencies: str | Path, closed_tests: str | Path,
                fixed_metrics: str | Path, fixed_tests: str | Path, speed_frames,
-               switchfunc: str | Path | None = None) -> list[Path]:
+               switchfunc: str | Path | None = None, cv_variant: str | Path | None = None) -> list[Path]:
     """Tables 5–7, 9–11, 13–24, the tests between methods and the detection latencies.
 
     ``switchfunc``: SwitchFunc's parameter file; its values and fitting data go into the notes
-    of the tables that show SwitchFunc (16–20, 22–24).
+    of the tables that show SwitchFunc (16–20, 22–24). ``cv_variant``: 2HMMs_CV's summary
+    (``selection.json`` of train-variant), said in the notes of the tables that show it.
     """
     from . import eval_tables as et
     from .catalog import TASKS
+    from .variants import cv_variant_note
 
     closed = read_parquet(closed_metrics)[0]
     fixed = read_parquet(fixed_metrics)[0]
-    sf_note = (switchfunc_note(switchfunc),) if switchfunc else ()
-    tables = [et.per_trial_table(closed, m, t, sf_note if m == "SwitchFunc" else ()) for (m, t) in et.PER_TRIAL_TABLES]
+    sf_only = (switchfunc_note(switchfunc),) if switchfunc else ()
+    cv_note = (cv_variant_note(cv_variant),) if cv_variant else ()
+    sf_note = sf_only + cv_note  # the tables that show every method
+    tables = [et.per_trial_table(closed, m, t, sf_only if m == "SwitchFunc" else ()) for (m, t) in et.PER_TRIAL_TABLES]
     closed_notes = (et.SIM_NOTE, *sf_note)
     tables.append(et.summary_table(closed, "n_switches", 19, "switches", "Number of mode switching with different methods", 1, 2,
                                    notes=closed_notes))
@@ -367,7 +380,7 @@ def run_tables(out_dir: str | Path, closed_metrics: str | Path, closed_latencies
         force = (fitted.mu, fitted.sigma)
     tables.append(et.behaviour_table(speeds, closed, force))
     fast_slow_note = ("Fast ROTATION (robot held in rotation mode) and slow TRANSLATION (held in translation mode), "
-                      "replayed offline through all four methods.", *sf_note)
+                      "replayed offline through every method.", *sf_note)
     fast_slow_tasks = ("ROTATION", "TRANSLATION")
     tables.append(et.summary_table(fixed, "accuracy", 22, "fast_slow_accuracy", "Accuracies in fast rotation and slow translation tasks",
                                    100, 1, tasks=fast_slow_tasks,
@@ -385,7 +398,7 @@ def run_tables(out_dir: str | Path, closed_metrics: str | Path, closed_latencies
                                  "Holm-corrected)", "fast rotation / slow translation", fast_slow_tasks,
                                  float(fixed_meta.get("alpha", 0.05))))
     latencies, latency_meta = read_parquet(closed_latencies)
-    tables.append(et.latency_table(latencies, float(latency_meta.get("hold_s", 0.2))))
+    tables.append(et.latency_table(latencies, float(latency_meta.get("hold_s", 0.2)), cv_note))
     return et.write_all(tables, out_dir)
 
 
@@ -395,12 +408,16 @@ def run_replay_agreement_table(predictions_path: str | Path, out_dir: str | Path
     from .replay import agreement
     from .tables import Table
 
-    summary = agreement(read_parquet(predictions_path)[0]).sort("trial_id", "method")
+    predictions = read_parquet(predictions_path)[0]
+    summary = agreement(predictions).sort("trial_id", "method")
     header = ("Trial", "Method", "Ticks", "Switches", "Share rotation (%)", "Recorded ticks", "Agreement with recorded (%)")
     body = tuple((r["trial_id"], r["method"], str(r["n_ticks"]), str(r["n_switches"]), _f(100 * r["share_rotation"], 1),
                   str(r["n_recorded"]), _f(100 * r["agreement"], 1) if r["n_recorded"] else "–")
                  for r in summary.iter_rows(named=True))
     notes = (f"Every method replayed open loop over the {dataset} recording's 25 Hz frames. The HMM methods are compared "
              "with the recording's online 2-HMM decisions, SwitchFunc with its online switching-function decisions.",)
+    if set(predictions["truth"].unique().to_list()) <= {"unknown", None}:
+        notes += ("The recording holds no intent labels (intent 'unknown' at every tick): neither accuracy nor detection "
+                  "latency can be measured on it, only switches and agreement.",)
     table = Table(None, "replay_agreement", f"Open-loop replay of the {dataset} recording", header, body, notes)
     return write_all([table], out_dir, dataset)

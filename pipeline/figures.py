@@ -15,7 +15,7 @@ File names
 ``figure_29_translation_4hmms``            a TRANSLATION trial with 4HMMs (thesis Fig. 29)
 ``figure_30_rotation_4hmms``               a ROTATION trial with 4HMMs (Fig. 30)
 ``figure_31_combined_4hmms``               a COMBINED trial with 4HMMs (Fig. 31)
-``figure_32_fast_rotation_slow_translation``  the four methods on one fast-rotation and one slow-translation trial
+``figure_32_fast_rotation_slow_translation``  every method on one fast-rotation and one slow-translation trial
 ``figure_33_switches``                     switches per task and method, mean ± sd over completed trials, Holm-corrected Welch stars
 ``figure_34_accuracy``                     accuracy per task and method
 ``figure_35_fast_slow_accuracy``           accuracy in fast rotation and slow translation
@@ -42,6 +42,7 @@ from matplotlib import rc_context
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
+from .catalog import METHOD_ORDER
 from .errors import PipelineError
 from .fileio import atomic_path, read_parquet
 from .metrics import TICK_S, trial_metrics
@@ -50,13 +51,14 @@ from .stats import OVERALL, completed_only, pairwise_tests
 
 log = logging.getLogger(__name__)
 
-METHODS: tuple[str, ...] = ("2HMMs_OnlyImp", "2HMMs_RotTra", "4HMMs", "SwitchFunc")
+METHODS: tuple[str, ...] = METHOD_ORDER
 # One colour per method in every figure (Okabe–Ito palette: distinguishable with colour-blindness).
 METHOD_COLOURS: dict[str, str] = {
     "2HMMs_OnlyImp": "#E69F00",
     "2HMMs_RotTra": "#0072B2",
     "4HMMs": "#009E73",
     "SwitchFunc": "#CC79A7",
+    "2HMMs_CV": "#D55E00",
 }
 TASKS: tuple[str, ...] = ("ROTATION", "TRANSLATION", "COMBINED")
 SELF_SELECTED, FAST, SLOW = "self_selected", "fast", "slow"  # the campaigns' speed settings
@@ -314,7 +316,7 @@ def figure_fast_slow(cases: Mapping[str, tuple[pl.DataFrame, pl.DataFrame, str]]
     relabel = {"error": "decision ≠ intent", "decision": "decision (colour of the method)"}
     fig.legend(handles, [relabel.get(lab, lab) for lab in labels],
                loc="outside lower center", ncols=3)
-    fig.suptitle(title or "Decisions of the four methods on the same trials", fontsize=11, x=0.01,
+    fig.suptitle(title or "Decisions of every method on the same trials", fontsize=11, x=0.01,
                  horizontalalignment="left")
     return fig
 

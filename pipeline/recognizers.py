@@ -1,4 +1,4 @@
-"""The four recognizers of the thesis' Table 3, each with a streaming and a batch face.
+"""The four recognizers of the thesis' Table 3 and the selected variant, each with a streaming and a batch face.
 
 Streaming: ``step(sample)`` takes one calibrated 25 Hz wrench sample (``fx fy fz tx ty tz``,
 N and N·m) and returns a :class:`Decision`; it runs inside the simulator's loop and could run
@@ -12,6 +12,11 @@ same decisions on the same stream (tested).
   decision changes only if that pair agrees (the switch block, thesis Fig. 26 and section 3.3.2).
 - ``SwitchFunc``: F = sqrt(fx² + fy²); rotation while F < f0, translation once F > f0 + δ,
   otherwise the decision holds (Karayiannidis et al. 2014; thesis section 3.4).
+- ``2HMMs_CV`` (beyond the thesis, issue 17): a 2-HMM recognizer whose features, covariance,
+  states, window and decision rule were chosen by grouped cross-validation on the real kuka2016
+  train split (:mod:`pipeline.variants`). Its features may include first differences
+  (``d_<axis>``, 0 at a trial's first tick) and the torque magnitude ``norm_ty_tz``; its rule
+  may be a threshold or a logistic model on the per-tick log-likelihoods (:class:`LikelihoodRule`).
 
 Before L ticks have been seen, the warm-up policy decides: ``wait`` holds the initial decision
 (likelihoods NaN), ``zeros`` scores a window that starts zero-filled, as the 2016 program did.
@@ -24,14 +29,18 @@ faces import it when called). A 4HMMs ``step`` scores the four models together
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .catalog import METHOD_ORDER
 from .config import AXES
+from .errors import ModelFileError
 from .model_file import HmmModel
 from .scoring import StreamingScorers, score_stream
 
@@ -39,7 +48,10 @@ if TYPE_CHECKING:  # the batch faces only: the streaming faces run without polar
     import polars as pl
 
 ROTATION, TRANSLATION = "rotation", "translation"
-METHODS = ("2HMMs_OnlyImp", "2HMMs_RotTra", "4HMMs", "SwitchFunc")
+METHODS = METHOD_ORDER
+DIFF_PREFIX = "d_"  # d_<axis>: the axis' change since the tick before (0 at a trial's first tick)
+TORQUE_NORM = "norm_ty_tz"  # sqrt(ty² + tz²)
+RULE_KINDS = ("ll", "threshold", "logistic")
 
 
 @dataclass(frozen=True)
@@ -69,6 +81,159 @@ def _two_model_vote(ll_rotation: float, ll_translation: float) -> str | None:
     if not (math.isfinite(ll_rotation) and math.isfinite(ll_translation)):
         return None
     return ROTATION if ll_rotation > ll_translation else TRANSLATION
+
+
+@dataclass(frozen=True)
+class LikelihoodRule:
+    """How a window's two log-likelihoods become a vote; fitted on training windows only.
+
+    ``ll``: rotation iff LL_R > LL_T (the thesis' rule). ``threshold``: rotation iff
+    (LL_R − LL_T)/L > ``threshold``. ``logistic``: rotation iff
+    Σ coef_i · (v_i − centre_i)/scale_i + intercept > 0 with v = (LL_R/L, LL_T/L).
+    """
+
+    kind: str = "ll"
+    threshold: float = 0.0
+    coef: tuple[float, ...] = ()
+    intercept: float = 0.0
+    centre: tuple[float, ...] = ()
+    scale: tuple[float, ...] = ()
+
+    def __post_init__(self) -> None:
+        if self.kind not in RULE_KINDS:
+            raise ValueError(f"kind must be one of {RULE_KINDS} (got {self.kind!r})")
+        values = (self.threshold, self.intercept, *self.coef, *self.centre, *self.scale)
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in values):
+            raise ValueError(f"threshold, coef, intercept, centre and scale must be finite numbers (got {values})")
+        if self.kind == "logistic" and not (len(self.coef) == len(self.centre) == len(self.scale) == 2
+                                            and all(v > 0 for v in self.scale)):
+            raise ValueError("a logistic rule needs two coef, centre and scale values, scale > 0")
+
+    def rotation(self, ll_per_tick: np.ndarray) -> np.ndarray:
+        """(n, 2) per-tick log-likelihoods (LL/L) of the rotation and translation model → rotation?"""
+        if self.kind == "ll":
+            return ll_per_tick[:, 0] > ll_per_tick[:, 1]
+        if self.kind == "threshold":
+            return ll_per_tick[:, 0] - ll_per_tick[:, 1] > self.threshold
+        z = (ll_per_tick - np.asarray(self.centre)) / np.asarray(self.scale)
+        return z @ np.asarray(self.coef) + self.intercept > 0
+
+    def vote(self, ll_rotation: float, ll_translation: float, window: int) -> str | None:
+        """The same rule on one window's two LLs (None while either is not finite)."""
+        if not (math.isfinite(ll_rotation) and math.isfinite(ll_translation)):
+            return None
+        if self.kind == "ll":
+            rotation = ll_rotation > ll_translation
+        elif self.kind == "threshold":
+            rotation = (ll_rotation - ll_translation) / window > self.threshold
+        else:
+            v = (ll_rotation / window, ll_translation / window)
+            rotation = sum(c * (x - m) / s for c, x, m, s in zip(self.coef, v, self.centre, self.scale)) + self.intercept > 0
+        return ROTATION if rotation else TRANSLATION
+
+    def to_json_dict(self) -> dict:
+        out: dict = {"kind": self.kind}
+        if self.kind == "threshold":
+            out["threshold_per_tick"] = self.threshold
+        if self.kind == "logistic":
+            out.update(coef=list(self.coef), intercept=self.intercept, centre=list(self.centre), scale=list(self.scale))
+        return out
+
+
+LL_RULE = LikelihoodRule()
+RULE_FORMAT = "pipeline.likelihood_rule/1"
+_RULE_KEYS = {"ll": set(), "threshold": {"threshold_per_tick"}, "logistic": {"coef", "intercept", "centre", "scale"}}
+
+
+def rule_to_bytes(rule: LikelihoodRule, method: str, window: int) -> bytes:
+    body = {"format": RULE_FORMAT, "method": method, "window": int(window), **rule.to_json_dict()}
+    return (json.dumps(body, sort_keys=True, indent=1, allow_nan=False) + "\n").encode("utf-8")
+
+
+def read_rule(path: str | Path, window: int) -> LikelihoodRule:
+    """A decision-rule file (plain JSON, validated); ``window`` must match the models' L."""
+    path = Path(path)
+
+    def bad(field: str, problem: str) -> ModelFileError:
+        return ModelFileError(path, field, problem)
+
+    try:
+        body = json.loads(path.read_text(encoding="utf-8"), parse_constant=lambda token: float("nan"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise bad("", f"expected a JSON decision-rule file ({exc.__class__.__name__}: {exc})") from None
+    if not isinstance(body, dict):
+        raise bad("", f"expected a JSON object, got {type(body).__name__}")
+    if body.get("format") != RULE_FORMAT:
+        raise bad("format", f"expected {RULE_FORMAT!r}, got {body.get('format')!r}")
+    kind = body.get("kind")
+    if kind not in _RULE_KEYS:
+        raise bad("kind", f"expected one of {list(RULE_KINDS)}, got {kind!r}")
+    allowed = {"format", "method", "window", "kind"} | _RULE_KEYS[kind]
+    unknown, missing = sorted(set(body) - allowed), sorted(allowed - set(body))
+    if unknown or missing:
+        raise bad((unknown or missing)[0], "unknown key" if unknown else "missing")
+    if body["window"] != window or isinstance(body["window"], bool):
+        raise bad("window", f"expected the models' window {window}, got {body['window']!r}")
+    try:
+        return LikelihoodRule(kind, threshold=body.get("threshold_per_tick", 0.0), coef=tuple(body.get("coef", ())),
+                              intercept=body.get("intercept", 0.0), centre=tuple(body.get("centre", ())),
+                              scale=tuple(body.get("scale", ())))
+    except (TypeError, ValueError) as exc:
+        raise bad(kind, str(exc)) from None
+
+
+def check_features(features: tuple[str, ...]) -> None:
+    """Every feature is a wrench axis, ``d_<axis>`` or ``norm_ty_tz``; raise ValueError otherwise."""
+    for f in features:
+        base = f[len(DIFF_PREFIX):] if f.startswith(DIFF_PREFIX) else f
+        if base not in AXES and f != TORQUE_NORM:
+            raise ValueError(f"feature {f!r}: expected one of {list(AXES)}, d_<axis> or {TORQUE_NORM}")
+
+
+class FeatureStream:
+    """Calibrated wrench samples → a model's observation vectors, tick by tick or for a whole trial."""
+
+    def __init__(self, features: tuple[str, ...]):
+        check_features(features)
+        self.features = tuple(features)
+        self._plain = all(f in AXES for f in self.features)
+        self._columns = _feature_index(self.features) if self._plain else []
+        self.reset()
+
+    def reset(self) -> None:
+        self._previous: list[float] | None = None
+
+    def _value(self, name: str, values: list[float], previous: list[float]) -> float:
+        if name == TORQUE_NORM:
+            return math.hypot(values[AXES.index("ty")], values[AXES.index("tz")])
+        if name.startswith(DIFF_PREFIX):
+            c = AXES.index(name[len(DIFF_PREFIX):])
+            return values[c] - previous[c]
+        return values[AXES.index(name)]
+
+    def push(self, values: list[float]) -> list[float]:
+        """One sample as 6 floats [fx fy fz tx ty tz] → the observation vector."""
+        if self._plain:
+            return [values[c] for c in self._columns]
+        previous = values if self._previous is None else self._previous
+        self._previous = values
+        return [self._value(f, values, previous) for f in self.features]
+
+    def batch(self, wrench: np.ndarray) -> np.ndarray:
+        """(n_ticks, 6) samples of one trial → (n_ticks, n_features); the same numbers as :meth:`push`."""
+        if self._plain:
+            return wrench[:, self._columns]
+        previous = np.concatenate([wrench[:1], wrench[:-1]]) if len(wrench) else wrench
+        out = []
+        for f in self.features:
+            if f == TORQUE_NORM:
+                out.append(np.hypot(wrench[:, AXES.index("ty")], wrench[:, AXES.index("tz")]))
+            elif f.startswith(DIFF_PREFIX):
+                c = AXES.index(f[len(DIFF_PREFIX):])
+                out.append(wrench[:, c] - previous[:, c])
+            else:
+                out.append(wrench[:, AXES.index(f)])
+        return np.stack(out, axis=1) if out else np.zeros((len(wrench), 0))
 
 
 def _sample_values(sample) -> list[float]:
@@ -138,33 +303,34 @@ class SwitchFunc(Recognizer):
 
 
 class TwoHMMs(Recognizer):
-    """λ_R against λ_T over the last L ticks."""
+    """λ_R against λ_T over the last L ticks (by default the thesis' rule LL_R > LL_T)."""
 
-    def __init__(self, name: str, rotation: HmmModel, translation: HmmModel, initial: str = ROTATION, warmup: str = "wait"):
+    def __init__(self, name: str, rotation: HmmModel, translation: HmmModel, initial: str = ROTATION, warmup: str = "wait",
+                 rule: LikelihoodRule = LL_RULE):
         if rotation.features != translation.features or rotation.window != translation.window:
             raise ValueError(f"{name}: the two models need the same features and window")
-        self.name, self.models, self.initial, self.warmup = name, (rotation, translation), initial, warmup
-        self._columns = _feature_index(rotation.features)
+        self.name, self.models, self.initial, self.warmup, self.rule = name, (rotation, translation), initial, warmup, rule
+        self._features = FeatureStream(rotation.features)
         self._scorers = StreamingScorers([m.params for m in self.models], rotation.window, warmup)
         self.reset()
 
     def reset(self) -> None:
         self.state = self.initial
+        self._features.reset()
         self._scorers.reset()
 
     def _decide(self, llr: float, llt: float) -> Decision:
-        vote = _two_model_vote(llr, llt)
+        vote = self.rule.vote(llr, llt, self.models[0].window)
         if vote is not None:
             self.state = vote
         return Decision(self.state, llr, llt)
 
     def step(self, sample: np.ndarray) -> Decision:
-        values = _sample_values(sample)
-        return self._decide(*self._scorers.push_floats([values[c] for c in self._columns]))
+        return self._decide(*self._scorers.push_floats(self._features.push(_sample_values(sample))))
 
     def batch(self, frames: pl.DataFrame) -> pl.DataFrame:
         self.reset()
-        x = _wrench_matrix(frames)[:, self._columns]
+        x = self._features.batch(_wrench_matrix(frames))
         llr, llt = (score_stream(m.params, x, m.window, self.warmup) for m in self.models)
         decisions = [self._decide(a, b) for a, b in zip(llr.tolist(), llt.tolist())]
         return _table(decisions)

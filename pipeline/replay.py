@@ -18,7 +18,7 @@ PREDICTION_COLUMNS = ("method", "trial_id", "tick", "t_s", "predicted", "truth",
 
 # Which recorded decision column a method is compared with, when a recording has several.
 RECORDED_COLUMN = {"SwitchFunc": "predicted_switchfunc", "2HMMs_OnlyImp": "predicted_hmm2",
-                   "2HMMs_RotTra": "predicted_hmm2", "4HMMs": "predicted_hmm2"}
+                   "2HMMs_RotTra": "predicted_hmm2", "4HMMs": "predicted_hmm2", "2HMMs_CV": "predicted_hmm2"}
 
 
 def _recorded(trial: pl.DataFrame, method: str) -> pl.Series:

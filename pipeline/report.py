@@ -100,7 +100,7 @@ FIGURE_CAPTIONS = {
         "(0 = translation, 1 = rotation), paths of both grips.",
     30: "Example of rotation movement using 4HMMs.",
     31: "Example of translation followed by rotation using 4HMMs.",
-    32: "Fast rotation (left) and slow translation (right): the four methods' decisions on the same trials.",
+    32: "Fast rotation (left) and slow translation (right): every method's decisions on the same trials.",
     33: "Number of switching mode with different methods. Error bars represent ± deviation of number of switches "
         "across the completed trials (k/n at a bar's foot: completed of all trials; a method with no completed trial in "
         "a task has no bar and is not ranked). Stars indicate significance (Welch's t-test, Holm-corrected per metric).",
@@ -410,7 +410,11 @@ def build_report(
             about = {"2HMMs_OnlyImp": "two HMMs trained on data recorded in impedance mode",
                      "2HMMs_RotTra": "two HMMs trained on rotation- and translation-mode data pooled",
                      "4HMMs": "a pair of HMMs per robot mode, switching only when the other pair agrees",
-                     "SwitchFunc": "force-magnitude switching function with hysteresis (Karayiannidis et al. 2014)"}
+                     "SwitchFunc": "force-magnitude switching function with hysteresis (Karayiannidis et al. 2014)",
+                     "2HMMs_CV": "beyond the thesis: two HMMs whose features, covariance, states, window and decision "
+                                 "rule were chosen by grouped cross-validation on the real kuka2016 train split "
+                                 "(table_variants_kuka2016), retrained on each dataset's rotation- and translation-mode "
+                                 "windows; runs only when the kuka2016 data are present"}
             for method in METHODS:
                 out.append(f'<li><span class="swatch" style="background:{METHOD_COLOURS[method]}"></span>'
                            f"<strong>{_e(method)}</strong>: {_e(about[method])}</li>")

@@ -52,8 +52,9 @@ from .atomic import write_bytes_atomic
 from .errors import PipelineError
 from .hmm import HmmTrainingConfig, _floor_covariance, kmeans_initial_params, train_hmm
 from .kuka2016 import GIVEN_TEST_FILES, overlap_groups
-from .model_file import HmmParams
+from .model_file import HmmModel, HmmParams, TrainingRecord, array_sha256, json_sha256, write_model
 from .scoring import score_sequences
+from .recognizers import DIFF_PREFIX, TORQUE_NORM, LikelihoodRule
 from .segment import stable_rng
 from .select import SequenceSet, read_sequences
 from .tables import Table, write_table
@@ -84,6 +85,7 @@ class FeatureSet:
     standardise: bool
     lag: int = 0
     rank: int = 0
+    names: tuple[str, ...] = ()  # the derived features as the recognizers compute them per tick
 
     def windows(self, raw: np.ndarray, length: int) -> np.ndarray:
         """(n, L_raw, 3) raw → (n, length, F) derived, from the last ``length`` (+ lag) ticks."""
@@ -105,11 +107,12 @@ def _magnitude(w: np.ndarray) -> np.ndarray:
 
 
 RAW_FEATURES = ("ty", "tz", "fx")
+_DIFFS = tuple(DIFF_PREFIX + f for f in RAW_FEATURES)
 FEATURE_SETS: dict[str, FeatureSet] = {
-    "thesis": FeatureSet("thesis", "ty, tz, fx (N·m, N·m, N; not standardised)", _raw, False, 0, 0),
-    "z": FeatureSet("z", "z(ty, tz, fx)", _raw, True, 0, 1),
-    "z_diff": FeatureSet("z_diff", "z(ty, tz, fx, Δty, Δtz, Δfx)", _with_differences, True, 1, 3),
-    "z_mag": FeatureSet("z_mag", "z(|τ| = √(ty² + tz²), fx)", _magnitude, True, 0, 2),
+    "thesis": FeatureSet("thesis", "ty, tz, fx (N·m, N·m, N; not standardised)", _raw, False, 0, 0, RAW_FEATURES),
+    "z": FeatureSet("z", "z(ty, tz, fx)", _raw, True, 0, 1, RAW_FEATURES),
+    "z_diff": FeatureSet("z_diff", "z(ty, tz, fx, Δty, Δtz, Δfx)", _with_differences, True, 1, 3, RAW_FEATURES + _DIFFS),
+    "z_mag": FeatureSet("z_mag", "z(|τ| = √(ty² + tz²), fx)", _magnitude, True, 0, 2, (TORQUE_NORM, "fx")),
 }
 
 
@@ -218,13 +221,14 @@ def expand_grid(blocks: Sequence[GridBlock], raw_window: int) -> list[Variant]:
 # --- one HMM pair ------------------------------------------------------------------------------------
 
 
-def _train_hmmlearn(windows: np.ndarray, n_states: int, covariance: str, config: HmmTrainingConfig, label: str) -> HmmParams:
+def _train_hmmlearn(windows: np.ndarray, n_states: int, covariance: str, config: HmmTrainingConfig,
+                    label: str) -> tuple[HmmParams, TrainingRecord]:
     """hmmlearn's GaussianHMM (diag or tied) from the thesis' k-means initialisation; best restart by LL."""
     from hmmlearn.hmm import GaussianHMM
     from threadpoolctl import threadpool_limits
 
     n_seq, length, n_features = windows.shape
-    best: tuple[float, HmmParams] | None = None
+    best: tuple[float, HmmParams, int, int, bool] | None = None
     for restart in range(config.n_restarts):
         rng = np.random.default_rng(np.random.SeedSequence([config.seed, restart]))
         try:
@@ -262,11 +266,14 @@ def _train_hmmlearn(windows: np.ndarray, n_states: int, covariance: str, config:
         else:
             continue
         if best is None or ll > best[0] + 1e-9 * abs(best[0]):
-            best = (ll, params)
+            best = (ll, params, restart, int(model.monitor_.iter), bool(model.monitor_.converged))
     if best is None:
         raise PipelineError(label, "covariance_floor",
                             f"every one of {config.n_restarts} restarts gave a degenerate {covariance} fit with {n_states} states")
-    return best[1]
+    ll, params, restart, n_iter, converged = best
+    settings = {**config.to_json_dict(), "covariance_type": covariance, "library": "hmmlearn"}
+    return params, TrainingRecord(array_sha256(windows), int(n_seq), ll, restart, n_iter, converged, settings,
+                                  json_sha256(settings))
 
 
 @dataclass(frozen=True, eq=False)
@@ -276,6 +283,7 @@ class HmmPair:
     key: HmmKey
     scaler: Scaler
     models: Mapping[str, HmmParams]
+    records: Mapping[str, TrainingRecord]  # how each model was trained (on the standardised windows)
 
     def features(self, raw: np.ndarray) -> np.ndarray:
         return self.scaler.apply(FEATURE_SETS[self.key.features].windows(raw, self.key.window))
@@ -292,46 +300,19 @@ def fit_pair(key: HmmKey, raw: np.ndarray, intents: np.ndarray, config: HmmTrain
     derived = fs.windows(raw, key.window)
     scaler = Scaler.fit(derived, fs.standardise)
     x = scaler.apply(derived)
-    models = {}
+    models, records = {}, {}
     for intent in INTENTS:
         train = x[intents == intent]
         name = f"{label}: {key.features}/{key.covariance}/S{key.states}/L{key.window}: {intent}"
         if key.covariance == "full":
-            models[intent] = train_hmm(train, key.states, config, label=name).params
+            trained = train_hmm(train, key.states, config, label=name)
+            models[intent], records[intent] = trained.params, trained.record
         else:
-            models[intent] = _train_hmmlearn(train, key.states, key.covariance, config, name)
-    return HmmPair(key, scaler, models)
+            models[intent], records[intent] = _train_hmmlearn(train, key.states, key.covariance, config, name)
+    return HmmPair(key, scaler, models, records)
 
 
 # --- the discriminative step ---------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Decision:
-    """How two per-tick log-likelihoods become an intent; fitted on training windows only."""
-
-    kind: str
-    threshold: float = 0.0
-    coef: tuple[float, ...] = ()
-    intercept: float = 0.0
-    centre: tuple[float, ...] = ()
-    scale: tuple[float, ...] = ()
-
-    def rotation(self, ll: np.ndarray) -> np.ndarray:
-        if self.kind == "ll":
-            return ll[:, 0] > ll[:, 1]
-        if self.kind == "threshold":
-            return ll[:, 0] - ll[:, 1] > self.threshold
-        z = (ll - np.asarray(self.centre)) / np.asarray(self.scale)
-        return z @ np.asarray(self.coef) + self.intercept > 0
-
-    def to_json_dict(self) -> dict:
-        out: dict[str, Any] = {"kind": self.kind}
-        if self.kind == "threshold":
-            out["threshold_per_tick"] = self.threshold
-        if self.kind == "logistic":
-            out.update(coef=list(self.coef), intercept=self.intercept, centre=list(self.centre), scale=list(self.scale))
-        return out
 
 
 def balanced_accuracy(truth: np.ndarray, rotation: np.ndarray) -> Fraction:
@@ -345,9 +326,9 @@ def balanced_accuracy(truth: np.ndarray, rotation: np.ndarray) -> Fraction:
     return sum(recalls, Fraction(0)) / len(recalls)
 
 
-def fit_decision(kind: str, ll: np.ndarray, intents: np.ndarray, seed: int) -> Decision:
+def fit_decision(kind: str, ll: np.ndarray, intents: np.ndarray, seed: int) -> LikelihoodRule:
     if kind == "ll":
-        return Decision("ll")
+        return LikelihoodRule("ll")
     if kind == "threshold":
         ratio = ll[:, 0] - ll[:, 1]
         values = np.unique(ratio)
@@ -358,7 +339,7 @@ def fit_decision(kind: str, ll: np.ndarray, intents: np.ndarray, seed: int) -> D
         # hits_R / n_R + hits_T / n_T, as an exact integer multiple: the balanced accuracy's order.
         score = above[is_rotation].sum(axis=0) * n_t + (~above[~is_rotation]).sum(axis=0) * n_r
         best = np.flatnonzero(score == score.max())
-        return Decision("threshold", threshold=float(candidates[best[np.argmin(np.abs(candidates[best]))]]))
+        return LikelihoodRule("threshold", threshold=float(candidates[best[np.argmin(np.abs(candidates[best]))]]))
     if kind == "logistic":
         from sklearn.linear_model import LogisticRegression
 
@@ -369,7 +350,7 @@ def fit_decision(kind: str, ll: np.ndarray, intents: np.ndarray, seed: int) -> D
             raise ValueError("logistic decision: training windows of both intents needed")
         model = LogisticRegression(solver="newton-cholesky", max_iter=100, random_state=int(stable_rng(seed, "variants-logistic").integers(2**31 - 1)))
         model.fit((ll - centre) / scale, y)
-        return Decision("logistic", coef=tuple(float(c) for c in model.coef_[0]), intercept=float(model.intercept_[0]),
+        return LikelihoodRule("logistic", coef=tuple(float(c) for c in model.coef_[0]), intercept=float(model.intercept_[0]),
                         centre=tuple(float(c) for c in centre), scale=tuple(float(s) for s in scale))
     raise PipelineError("variants", "decision", f"expected one of {list(DECISIONS)}, got {kind!r}")
 
@@ -531,6 +512,164 @@ def run_variants(data: SequenceSet, config: HmmTrainingConfig, *, grid: Sequence
         "thesis": {"accuracy_percent": THESIS_ACCURACY, "states": THESIS_STATES, "window": THESIS_WINDOW,
                    "table": 8},
     }
+
+
+# --- the selected variant as a recognizer (issue 17, item 3) -----------------------------------------------
+
+CV_METHOD = "2HMMs_CV"  # the fifth method: the 2-HMM recognizer chosen by cross-validation on real windows
+CV_FORMAT = "pipeline.cv_variant/1"
+# The 2HMMs_RotTra family: trained on the rotation- and translation-mode windows (kuka2016: pooled files).
+CV_CONDITIONS = ("rotation", "translation", "rottra")
+
+
+def selected_variant(document: Any, source: str | Path) -> Variant:
+    """The variant a ``select-variants`` document selected, checked against its own grid."""
+    def bad(field: str, problem: str) -> PipelineError:
+        return PipelineError(source, field, problem)
+
+    if not isinstance(document, dict) or document.get("format") != "pipeline.variants/1":
+        raise bad("format", "expected a select-variants document ('pipeline.variants/1')")
+    rows = [r for r in document.get("variants", []) if isinstance(r, dict) and r.get("selected") is True]
+    if len(rows) != 1:
+        raise bad("variants", f"expected exactly one selected variant, got {len(rows)}")
+    row = rows[0]
+    try:
+        variant = Variant(HmmKey(str(row["features"]), str(row["covariance"]), int(row["states"]), int(row["window"])),
+                          str(row["decision"]))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise bad("variants", f"expected features, covariance, states, window, decision of the selected row ({exc})") from None
+    checks = (("features", variant.hmm.features in FEATURE_SETS), ("covariance", variant.hmm.covariance in COVARIANCES),
+              ("decision", variant.decision in DECISIONS), ("states", variant.hmm.states >= 1),
+              ("window", variant.hmm.window >= 2), ("variant", row.get("variant") == variant.name))
+    for field, ok in checks:
+        if not ok:
+            raise bad(f"selected.{field}", f"expected a valid value, got {row.get(field)!r}")
+    return variant
+
+
+def fold_standardisation(params: HmmParams, scaler: Scaler) -> HmmParams:
+    """The same HMM on unstandardised features (x = mean + sd · z): each window's LL then differs
+    from the standardised one by −L · Σ log sd, the same for both intents' models."""
+    sd, mean = np.asarray(scaler.sd), np.asarray(scaler.mean)
+    covars = np.asarray(params.covars) * sd[None, :, None] * sd[None, None, :]
+    covars = (covars + covars.transpose(0, 2, 1)) / 2
+    return HmmParams(params.startprob, params.transmat, mean + np.asarray(params.means) * sd, covars)
+
+
+def unstandardised_rule(rule: LikelihoodRule, scaler: Scaler) -> LikelihoodRule:
+    """The rule on the folded models' per-tick LLs (LL/L shifts by −Σ log sd; differences do not)."""
+    if rule.kind != "logistic":
+        return rule
+    shift = float(np.sum(np.log(scaler.sd)))
+    return replace(rule, centre=tuple(c - shift for c in rule.centre))
+
+
+@dataclass(frozen=True, eq=False)
+class TrainedVariant:
+    variant: Variant
+    models: Mapping[str, HmmModel]
+    rule: LikelihoodRule
+    conditions: tuple[str, ...]
+    windows: Mapping[str, Mapping[str, int]]
+    test_accuracy: float | None
+
+    def decide(self, raw: np.ndarray) -> np.ndarray:
+        """(n, L_raw, 3) raw windows → rotation?, as the recognizer decides them (folded models, raw features)."""
+        x = FEATURE_SETS[self.variant.hmm.features].windows(raw, self.variant.hmm.window)
+        ll = np.stack([score_sequences(self.models[i].params, x) for i in INTENTS], axis=1) / self.variant.hmm.window
+        return self.rule.rotation(ll)
+
+
+def train_selected(variant: Variant, data: SequenceSet, config: HmmTrainingConfig, seed: int) -> TrainedVariant:
+    """Fit ``variant`` on the train split of ``data``'s rotation/translation-mode windows; decide its test split once."""
+    if data.features != RAW_FEATURES:
+        raise PipelineError(data.source, "metadata.features", f"expected {list(RAW_FEATURES)}, got {list(data.features)}")
+    present = set(data.frame["condition"].unique().to_list())
+    conditions = tuple(c for c in CV_CONDITIONS if c in present)
+    split = data.frame["split"].to_numpy()
+    intents = data.frame["intent"].to_numpy()
+    in_family = data.frame["condition"].is_in(list(conditions)).to_numpy()
+    counts = {s: {i: int(np.sum(in_family & (split == s) & (intents == i))) for i in INTENTS} for s in ("train", "test")}
+    if min(counts["train"].values()) < 1:
+        raise PipelineError(data.source, "condition", f"expected train windows of both intents in conditions "
+                            f"{list(CV_CONDITIONS)}, got {counts['train']}")
+    train = in_family & (split == "train")
+    pair = fit_pair(variant.hmm, data.arrays[train], intents[train], config, label=CV_METHOD)
+    rule_z = fit_decision(variant.decision, pair.log_likelihoods(data.arrays[train]), intents[train], seed)
+    fs = FEATURE_SETS[variant.hmm.features]
+    standardisation = {"feature_set": fs.name, "features": list(fs.names), "mean": list(pair.scaler.mean),
+                       "sd": list(pair.scaler.sd), "note": "models trained on z = (x - mean) / sd, stored for x"}
+    models = {}
+    for intent in INTENTS:
+        record = pair.records[intent]
+        settings = {**record.config, "variant": variant.name, "standardisation": standardisation}
+        models[intent] = HmmModel(fold_standardisation(pair.models[intent], pair.scaler), fs.names, variant.hmm.window,
+                                  intent, conditions, CV_METHOD,
+                                  replace(record, config=settings, config_sha256=json_sha256(settings)))
+    trained = TrainedVariant(variant, models, unstandardised_rule(rule_z, pair.scaler), conditions, counts, None)
+    test = in_family & (split == "test")
+    if min(counts["test"].values()) < 1:
+        return trained
+    accuracy = balanced_accuracy(intents[test], trained.decide(data.arrays[test]))
+    return replace(trained, test_accuracy=float(accuracy))
+
+
+def run_train_variant(variants_path: str | Path, sequences: str | Path, out_dir: str | Path,
+                      config: HmmTrainingConfig) -> dict:
+    """The selected variant of ``variants_path`` trained on ``sequences``: model files, rule and summary in ``out_dir``."""
+    from .recognizers import rule_to_bytes
+
+    variants_path = Path(variants_path)
+    try:
+        document = json.loads(variants_path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise PipelineError(variants_path, "", f"expected a select-variants JSON document ({exc})") from None
+    variant = selected_variant(document, variants_path)
+    data = read_sequences(sequences)
+    config = replace(config, **VARIANT_TRAINING)  # as the variants were trained when selected
+    trained = train_selected(variant, data, config, config.seed)
+    out = Path(out_dir)
+    for intent, model in trained.models.items():
+        write_model(model, out / f"{intent}.json")
+    write_bytes_atomic(out / "rule.json", rule_to_bytes(trained.rule, CV_METHOD, variant.hmm.window))
+    summary = {
+        "format": CV_FORMAT, "method": CV_METHOD, "variant": variant.name,
+        "features": list(FEATURE_SETS[variant.hmm.features].names), "covariance": variant.hmm.covariance,
+        "states": variant.hmm.states, "window": variant.hmm.window, "decision": variant.decision,
+        "selected_on": {"file": variants_path.as_posix(), "source": document.get("source"),
+                        "cv_accuracy": document["selected"]["cv_accuracy"],
+                        "test_accuracy": document["selected"]["test_accuracy"]},
+        "trained_on": {"file": Path(sequences).as_posix(), "conditions": list(trained.conditions), "split": "train",
+                       "windows": trained.windows},
+        "test_accuracy": trained.test_accuracy,
+        "rule": trained.rule.to_json_dict(), "config": config.to_json_dict(),
+        "files": {"rotation": "rotation.json", "translation": "translation.json", "rule": "rule.json"},
+    }
+    write_bytes_atomic(out / "selection.json", (json.dumps(summary, indent=1, sort_keys=True) + "\n").encode("utf-8"))
+    log.info("%s: %s trained on %s (%s); test split accuracy %s", CV_METHOD, variant.name, sequences,
+             ", ".join(trained.conditions), "–" if trained.test_accuracy is None else f"{100 * trained.test_accuracy:.1f} %")
+    return summary
+
+
+def cv_variant_note(path: str | Path) -> str:
+    """One sentence for the tables that show 2HMMs_CV: what it is, where it was chosen and trained."""
+    path = Path(path)
+    try:
+        body = json.loads(path.read_text(encoding="utf-8"))
+        if body.get("format") != CV_FORMAT:
+            raise ValueError(f"format {body.get('format')!r}")
+        selected, trained = body["selected_on"], body["trained_on"]
+        n_train = sum(trained["windows"]["train"].values())
+        test = body["test_accuracy"]
+        text = (f"{CV_METHOD} (beyond the thesis): the variant {body['variant']} (features {', '.join(body['features'])}; "
+                f"window L = {body['window']} ticks = {body['window'] * 40} ms; the thesis' L = 25 ticks = 1 s), "
+                f"selected by grouped cross-validation on the kuka2016 train split (cv {_pct(selected['cv_accuracy'])} %, "
+                f"held-out real windows {_pct(selected['test_accuracy'])} %; thesis Table 8: {THESIS_ACCURACY} % with L = 25), "
+                f"then fitted on the {n_train} train-split windows of {Path(trained['file']).parent.name} in the "
+                f"{' and '.join(trained['conditions'])} condition(s)")
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
+        raise PipelineError(path, "", f"expected a train-variant summary ({CV_FORMAT}) ({exc})") from None
+    return text + (f" (its test windows there: {_pct(test)} %)." if test is not None else ".")
 
 
 # --- table, figure, files ---------------------------------------------------------------------------------

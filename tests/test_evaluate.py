@@ -43,13 +43,31 @@ def _model(rng, intent, mean):
     return HmmModel(params, ("ty", "tz", "fx"), 25, intent, ("rotation", "translation"), "2HMMs_RotTra", record)
 
 
+def _cv_models(rng, folder: Path) -> None:
+    """2HMMs_CV's files: models on ty, tz, fx and their tick-to-tick changes, and a threshold rule."""
+    from pipeline.atomic import write_bytes_atomic
+    from pipeline.recognizers import LikelihoodRule, rule_to_bytes
+
+    n, features = 2, ("ty", "tz", "fx", "d_ty", "d_tz", "d_fx")
+    for intent, mean in (("rotation", [0.0, 2.0, 0.0]), ("translation", [0.0, 0.0, -3.0])):
+        means = np.concatenate([np.array(mean, float) + rng.normal(scale=0.1, size=(n, 3)), np.zeros((n, 3))], axis=1)
+        params = HmmParams(np.full(n, 0.5), np.full((n, n), 0.5), means, np.tile(np.diag([4.0] * 3 + [0.5] * 3), (n, 1, 1)))
+        record = TrainingRecord("0" * 64, 1, 0.0, 0, 1, True, {}, json_sha256({}))
+        write_model(HmmModel(params, features, 20, intent, ("rotation", "translation"), "2HMMs_CV", record),
+                    folder / f"{intent}.json")
+    write_bytes_atomic(folder / "rule.json", rule_to_bytes(LikelihoodRule("threshold", threshold=0.02), "2HMMs_CV", 20))
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("method", ["2HMMs_RotTra", "SwitchFunc"])
+@pytest.mark.parametrize("method", ["2HMMs_RotTra", "SwitchFunc", "2HMMs_CV"])
 def test_closed_loop_trial_end_to_end(tmp_path, rng, seed, method):
-    models = tmp_path / "models" / "2HMMs_RotTra"
+    models = tmp_path / "models" / method
     # Hand-made models: rotation expects torque about z, translation a pull along x.
-    write_model(_model(rng, "rotation", [0.0, 2.0, 0.0]), models / "rotation.json")
-    write_model(_model(rng, "translation", [0.0, 0.0, -3.0]), models / "translation.json")
+    if method == "2HMMs_CV":
+        _cv_models(rng, models)
+    else:
+        write_model(_model(rng, "rotation", [0.0, 2.0, 0.0]), tmp_path / "models" / "2HMMs_RotTra" / "rotation.json")
+        write_model(_model(rng, "translation", [0.0, 0.0, -3.0]), tmp_path / "models" / "2HMMs_RotTra" / "translation.json")
     write_switchfunc(SwitchFuncParams(f0=4.0, delta=3.0, mu=5.5, sigma=3.0), tmp_path / "sf.json", "test")
     switchfunc = read_switchfunc(tmp_path / "sf.json")
     dataset = DatasetConfig.from_dict("sim", SIM_DATASET)

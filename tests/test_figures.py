@@ -80,7 +80,7 @@ def decisions(frames: pl.DataFrame, method: str, rng: np.random.Generator, error
     })
 
 
-ERROR_RATE = {"2HMMs_OnlyImp": 0.2, "2HMMs_RotTra": 0.1, "4HMMs": 0.1, "SwitchFunc": 0.04}
+ERROR_RATE = {"2HMMs_OnlyImp": 0.2, "2HMMs_RotTra": 0.1, "4HMMs": 0.1, "SwitchFunc": 0.04, "2HMMs_CV": 0.08}
 
 
 def campaign(rng: np.random.Generator, n_trials: int = 4):

@@ -187,3 +187,87 @@ def test_step_refuses_a_sample_of_the_wrong_shape(rng):
     four = FourHMMs({R: (_random_model(rng, R), _random_model(rng, T)), T: (_random_model(rng, R), _random_model(rng, T))})
     with pytest.raises(ValueError, match="sample must have shape"):
         four.step(np.zeros(3))
+
+
+# --- the fifth method's faces: derived features and fitted decision rules (issue 17) ----------------
+
+DERIVED = ("ty", "tz", "fx", "d_ty", "d_tz", "d_fx", "norm_ty_tz")
+
+
+def test_derived_features_streaming_equal_batch_and_their_definitions():
+    from pipeline.recognizers import FeatureStream
+
+    rng = np.random.default_rng(4)
+    wrench = rng.normal(size=(50, 6))
+    stream = FeatureStream(DERIVED)
+    pushed = np.array([stream.push(row.tolist()) for row in wrench])
+    batch = stream.batch(wrench)
+    np.testing.assert_array_equal(pushed, batch)
+    ty, tz, fx = wrench[:, 4], wrench[:, 5], wrench[:, 0]
+    np.testing.assert_allclose(batch[:, 3], np.diff(ty, prepend=ty[0]))  # 0 at the trial's first tick
+    np.testing.assert_allclose(batch[:, 5], np.diff(fx, prepend=fx[0]))
+    np.testing.assert_allclose(batch[:, 6], np.hypot(ty, tz))
+    stream.reset()
+    assert stream.push(wrench[7].tolist())[3] == 0.0  # a new trial: no tick before the first
+    with pytest.raises(ValueError, match="d_<axis>"):
+        FeatureStream(("ty", "d_speed"))
+
+
+def _random_derived_model(rng, intent, features, window=8, shift=0.0):
+    n_states, f = 2, len(features)
+    a = rng.normal(size=(n_states, f, f))
+    params = HmmParams(rng.dirichlet(np.ones(n_states)), rng.dirichlet(np.ones(n_states), size=n_states),
+                       rng.normal(size=(n_states, f)) + shift, a @ a.transpose(0, 2, 1) + 0.5 * np.eye(f))
+    return HmmModel(params, features, window, intent, ("rotation", "translation"), "2HMMs_CV",
+                    TrainingRecord("0" * 64, 1, 0.0, 0, 1, True, {}, "0" * 64))
+
+
+@pytest.mark.parametrize("rule_kind", ["ll", "threshold", "logistic"])
+def test_two_hmms_with_derived_features_and_a_fitted_rule_streaming_equals_batch(rule_kind):
+    from pipeline.recognizers import LikelihoodRule
+
+    rng = np.random.default_rng(8)
+    features = ("ty", "fx", "d_ty", "d_fx")
+    rules = {"ll": LikelihoodRule(), "threshold": LikelihoodRule("threshold", threshold=0.05),
+             "logistic": LikelihoodRule("logistic", coef=(1.5, -1.2), intercept=0.2, centre=(-6.0, -6.5), scale=(2.0, 2.5))}
+    rec = TwoHMMs("2HMMs_CV", _random_derived_model(rng, R, features, shift=-1.0),
+                  _random_derived_model(rng, T, features, shift=1.0), warmup="zeros", rule=rules[rule_kind])
+    frames = _frames(rng)
+    batch = rec.batch(frames)
+    wrench = frames.select("fx", "fy", "fz", "tx", "ty", "tz").to_numpy()
+    rec.reset()
+    streamed = [rec.step(row) for row in wrench]
+    assert [d.decided for d in streamed] == batch["predicted"].to_list()
+    np.testing.assert_allclose([d.ll_rotation for d in streamed], batch["ll_rotation"].to_numpy(), rtol=1e-9)
+    # The scalar vote is the vectorised rule, window by window.
+    per_tick = np.stack([batch["ll_rotation"].to_numpy(), batch["ll_translation"].to_numpy()], axis=1) / 8
+    votes = [rules[rule_kind].vote(a, b, 8) for a, b in zip(batch["ll_rotation"], batch["ll_translation"])]
+    assert votes == [R if r else T for r in rules[rule_kind].rotation(per_tick)]
+    assert len(set(batch["predicted"].to_list())) == 2  # both intents decided somewhere: the test can tell
+
+
+def test_rule_file_round_trip_and_refusals(tmp_path):
+    from pipeline.errors import ModelFileError
+    from pipeline.recognizers import LikelihoodRule, read_rule, rule_to_bytes
+
+    path = tmp_path / "rule.json"
+    rule = LikelihoodRule("logistic", coef=(1.0, -2.0), intercept=0.5, centre=(1.0, 2.0), scale=(1.0, 3.0))
+    path.write_bytes(rule_to_bytes(rule, "2HMMs_CV", 20))
+    assert read_rule(path, 20) == rule
+    with pytest.raises(ModelFileError, match="window: expected the models' window 25, got 20"):
+        read_rule(path, 25)
+    cases = {
+        '{"format": "pipeline.likelihood_rule/1", "kind": "median", "method": "m", "window": 20}': "kind: expected one of",
+        '{"format": "pipeline.likelihood_rule/1", "kind": "threshold", "method": "m", "window": 20}': "threshold_per_tick: missing",
+        '{"format": "pipeline.likelihood_rule/1", "kind": "ll", "method": "m", "window": 20, "x": 1}': "x: unknown key",
+        '{"format": "pipeline.likelihood_rule/1", "kind": "threshold", "method": "m", "window": 20, "threshold_per_tick": NaN}':
+            "must be finite",
+        '{"format": "pipeline.likelihood_rule/1", "kind": "threshold", "method": "m", "window": 20, "threshold_per_tick": "0"}':
+            "must be finite",
+        '[1, 2]': "expected a JSON object",
+        '{"format": "pipeline.hmm/1"}': "format: expected 'pipeline.likelihood_rule/1'",
+    }
+    for text, message in cases.items():
+        path.write_text(text)
+        with pytest.raises(ModelFileError, match=message.replace("(", r"\(")):
+            read_rule(path, 20)

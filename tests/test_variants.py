@@ -14,10 +14,11 @@ from pipeline import variants
 from pipeline.cli import main
 from pipeline.config import DatasetConfig, SegmentConfig
 from pipeline.hmm import HmmTrainingConfig
+from pipeline.model_file import model_to_bytes
 from pipeline.select import SequenceSet, read_sequences
 from pipeline.variants import (
     TABLE_COLUMNS,
-    Decision,
+    LikelihoodRule,
     GridBlock,
     HmmKey,
     Scaler,
@@ -140,7 +141,7 @@ def test_decisions_are_fitted_on_what_they_are_given():
     assert threshold.threshold == 0.0  # every separating threshold ties: the one nearest the thesis' 0
     shifted = ll + np.array([0.0, -1.0])  # the rotation model scores 1 nat per tick higher on everything
     assert fit_decision("threshold", shifted, truth, 0).rotation(shifted).tolist() == [True, True, False, False]
-    assert Decision("ll").rotation(shifted).tolist() == [True, True, True, True]
+    assert LikelihoodRule("ll").rotation(shifted).tolist() == [True, True, True, True]
     logistic = fit_decision("logistic", shifted, truth, 0)
     assert logistic.rotation(shifted).tolist() == [True, True, False, False]
 
@@ -219,3 +220,78 @@ def test_real_windows_grouped_cv_and_untouched_test_split(tmp_path):
 
 def poisoned_real_cv(data: SequenceSet, config: HmmTrainingConfig, grid) -> list[float]:
     return [r["cv_accuracy"] for r in run_variants(poisoned(data), config, grid=grid, n_folds=3)["variants"]]
+
+
+# --- the selected variant as the fifth method (issue 17, item 3) --------------------------------------------
+
+
+@pytest.mark.parametrize("decision", ["ll", "threshold", "logistic"])
+def test_folded_models_decide_as_the_standardised_pair(data, decision):
+    """The models stored for raw features (standardisation folded in) give the z-space pair's decisions."""
+    variant = variants.Variant(HmmKey("z_diff", "full", 2, 12), decision)
+    trained = variants.train_selected(variant, data, FAST, seed=3)
+    train = train_windows(data)
+    pair = fit_pair(variant.hmm, train.raw, train.intents, FAST)
+    rule = fit_decision(decision, pair.log_likelihoods(train.raw), train.intents, 3)
+    test = (data.frame["split"] == "test").to_numpy()
+    expected = rule.rotation(pair.log_likelihoods(data.arrays[test]))
+    np.testing.assert_array_equal(trained.decide(data.arrays[test]), expected)
+    # Each window's LL differs by −L · Σ log sd, the same for both models.
+    x_raw = variants.FEATURE_SETS["z_diff"].windows(data.arrays[test], 12)
+    shift = 12 * np.sum(np.log(pair.scaler.sd))
+    for intent in variants.INTENTS:
+        np.testing.assert_allclose(variants.score_sequences(trained.models[intent].params, x_raw),
+                                   variants.score_sequences(pair.models[intent], pair.features(data.arrays[test])) - shift,
+                                   rtol=1e-9, atol=1e-6)
+    assert trained.models["rotation"].features == ("ty", "tz", "fx", "d_ty", "d_tz", "d_fx")
+    assert trained.test_accuracy == float(variants.balanced_accuracy(data.frame["intent"].to_numpy()[test], expected))
+
+
+def test_the_test_split_does_not_train_the_fifth_method(data):
+    variant = variants.Variant(HmmKey("z_diff", "full", 2, 12), "threshold")
+    clean, dirty = variants.train_selected(variant, data, FAST, 3), variants.train_selected(variant, poisoned(data), FAST, 3)
+    for intent in variants.INTENTS:
+        assert model_to_bytes(clean.models[intent]) == model_to_bytes(dirty.models[intent])
+    assert clean.rule == dirty.rule and clean.test_accuracy != dirty.test_accuracy
+
+
+def test_train_variant_on_the_real_windows_gives_the_selection_s_test_accuracy_and_a_recognizer(tmp_path, capsys):
+    """CLI on the real kuka2016 windows: the stored recognizer decides each held-out window as the selection scored it."""
+    if not KUKA2016.is_dir():
+        pytest.skip(f"real 2016 recordings not found at {KUKA2016} (a clone without ../shared)")
+    from pipeline.evaluate import RecognizerConfig, load_recognizer
+    from pipeline.kuka2016 import run_jahmm
+
+    cfg = DatasetConfig.from_dict("kuka2016", {"path": str(KUKA2016), "max_gap_ms": 600, "frame": "x_base_z_down",
+                                               "sequences": {"rotation": "dataTrainRot.txt", "translation": "dataTrainTra.txt"}})
+    sequences = tmp_path / "sequences.parquet"
+    run_jahmm(cfg, SegmentConfig(seed=2016), sequences)
+    data = read_sequences(sequences)
+    config = HmmTrainingConfig(seed=2016, **variants.VARIANT_TRAINING)
+    document = run_variants(data, config, grid=(GridBlock(("z_diff",), ("full",), (3,), (20,), ("ll",)),), n_folds=3)
+    (tmp_path / "variants.json").write_text(json.dumps(document))
+    out = tmp_path / "models"
+    assert main(["train-variant", "--variants", str(tmp_path / "variants.json"), "--sequences", str(sequences),
+                 "--out-dir", str(out), "--hmm-config", "{}", "--seed", "2016"]) == 0
+    summary = json.loads((out / "selection.json").read_text())
+    assert summary["variant"] == "z_diff/full/S3/L20/ll" and summary["method"] == "2HMMs_CV"
+    assert summary["test_accuracy"] == document["selected"]["test_accuracy"]
+    assert summary["trained_on"]["windows"]["train"] == {"rotation": 80, "translation": 80}
+    recognizer = load_recognizer("2HMMs_CV", out, RecognizerConfig(initial="rotation", warmup="wait"))
+    test = data.frame["split"].to_numpy() == "test"
+    decided = []
+    for window in data.arrays[test]:
+        zeros = np.zeros(len(window))
+        frames = pl.DataFrame({"fx": window[:, 2], "fy": zeros, "fz": zeros, "tx": zeros, "ty": window[:, 0], "tz": window[:, 1]})
+        decided.append(recognizer.batch(frames)["predicted"][-1] == "rotation")
+    truth = data.frame["intent"].to_numpy()[test]
+    assert float(variants.balanced_accuracy(truth, np.array(decided))) == document["selected"]["test_accuracy"]
+    # A document without a selected row is refused in one line, and nothing is left behind.
+    document["variants"] = [dict(r, selected=False) for r in document["variants"]]
+    (tmp_path / "none.json").write_text(json.dumps(document))
+    capsys.readouterr()
+    assert main(["train-variant", "--variants", str(tmp_path / "none.json"), "--sequences", str(sequences),
+                 "--out-dir", str(tmp_path / "other"), "--hmm-config", "{}", "--seed", "2016"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "none.json: variants: expected exactly one selected variant, got 0" in err and "\n" not in err
+    assert not (tmp_path / "other").exists() or not any((tmp_path / "other").iterdir())

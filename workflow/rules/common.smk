@@ -91,7 +91,10 @@ def switchfunc_frames(wildcards=None):
 
 # --- evaluation (Tables 5–24) ----------------------------------------------------------------
 
-METHODS = ["2HMMs_OnlyImp", "2HMMs_RotTra", "4HMMs", "SwitchFunc"]
+from pipeline.catalog import CV_METHOD, THESIS_METHODS
+
+# The fifth method is chosen on the real kuka2016 windows: it runs only when they are present.
+METHODS = list(THESIS_METHODS) + ([CV_METHOD] if kuka2016_enabled() else [])
 EVAL_CAMPAIGNS = ["eval_rotation", "eval_translation", "eval_combined"]
 FIXED_CAMPAIGNS = ["fast_rotation", "slow_translation"]
 SWITCHFUNC_PARAMS = "processed/models/SwitchFunc/params.json"
@@ -101,13 +104,22 @@ def recognizer_json():
     return json.dumps(config["recognizers"], sort_keys=True)
 
 
+def model_inputs(dataset, method):
+    """The files a method's recognizer loads (SwitchFunc's parameters are separate)."""
+    if method == "SwitchFunc":
+        return []
+    if method == CV_METHOD:
+        folder = models_dir(dataset, method)
+        return [f"{folder}/{name}.json" for name in ("rotation", "translation", "rule", "selection")]
+    return [selection_file(dataset, method)]
+
+
 def method_models(wildcards):
-    """The selected models a method's recognizer loads (SwitchFunc has none: its parameters are separate)."""
-    return [] if wildcards.method == "SwitchFunc" else [selection_file("sim", wildcards.method)]
+    return model_inputs("sim", wildcards.method)
 
 
 def all_model_inputs(wildcards=None):
-    return [selection_file("sim", m) for m in METHODS if m != "SwitchFunc"]
+    return [f for m in METHODS for f in model_inputs("sim", m)]
 
 
 def closed_loop_predictions(wildcards=None):

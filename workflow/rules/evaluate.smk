@@ -153,11 +153,13 @@ rule eval_tables:
         fixed_tests=rules.evaluate_fixed.output.tests,
         speed_frames=[f for f in closed_loop_frames() if "eval_combined" not in f] + fixed_frames(),
         switchfunc=SWITCHFUNC_PARAMS,
+        cv_variant=[selection_file("sim", CV_METHOD)] if CV_METHOD in METHODS else [],
     output:
         eval_table_files(),
     log:
         "logs/tables/evaluation.log",
     params:
+        cv_variant=lambda w, input: f"--cv-variant {input.cv_variant[0]}" if input.cv_variant else "",
         version=PIPELINE_VERSION,
     conda:
         ENV
@@ -165,24 +167,25 @@ rule eval_tables:
         "pipeline eval-tables --out-dir reports/tables --closed-metrics {input.closed_metrics:q}"
         " --closed-latencies {input.closed_latencies:q} --closed-tests {input.closed_tests:q}"
         " --fixed-metrics {input.fixed_metrics:q} --fixed-tests {input.fixed_tests:q}"
-        " --speed-frames {input.speed_frames:q} --switchfunc {input.switchfunc:q} > {log:q} 2>&1"
+        " --speed-frames {input.speed_frames:q} --switchfunc {input.switchfunc:q} {params.cv_variant} > {log:q} 2>&1"
 
 
 rule replay_kuka2016:
     input:
         frames="processed/kuka2016/frames.parquet",
-        models="processed/kuka2016/models/2HMMs_RotTra/selection.json",
+        models=model_inputs("kuka2016", "2HMMs_RotTra") + model_inputs("kuka2016", CV_METHOD),
     output:
         "processed/eval/kuka2016/predictions.parquet",
     log:
         "logs/replay/kuka2016.log",
     params:
+        cv=CV_METHOD,
         recognizers=lambda w: recognizer_json(),
         version=PIPELINE_VERSION,
     conda:
         ENV
     shell:
-        "pipeline replay --frames {input.frames:q} --methods 2HMMs_RotTra SwitchFunc --output {output:q}"
+        "pipeline replay --frames {input.frames:q} --methods 2HMMs_RotTra SwitchFunc {params.cv} --output {output:q}"
         " --recognizer-config {params.recognizers:q} --models-root processed/kuka2016/models"
         " --switchfunc-thesis > {log:q} 2>&1"
 

@@ -22,3 +22,45 @@ rule select_variants:
         "pipeline select-variants --sequences {input:q} --output {output.json:q}"
         " --table-stem reports/tables/table_variants_kuka2016 --figure-stem reports/figures/figure_variants_window_kuka2016"
         " --dataset kuka2016 --hmm-config {params.hmm:q} --seed {params.seed} > {log:q} 2>&1"
+
+
+# The selected variant as the fifth method (issue 17, item 3): fitted on each dataset's train
+# split of rotation- and translation-mode windows, as 2HMMs_RotTra is.
+
+
+rule train_variant:
+    input:
+        variants="processed/kuka2016/variants.json",
+        sequences="processed/{dataset}/sequences.parquet",
+    output:
+        multiext(f"processed/{{dataset}}/models/{CV_METHOD}/", "rotation.json", "translation.json", "rule.json",
+                 "selection.json"),
+    log:
+        "logs/train/{dataset}/" + CV_METHOD + ".log",
+    wildcard_constraints:
+        dataset="[a-z0-9]+",
+    params:
+        out_dir=lambda w: models_dir(w.dataset, CV_METHOD),
+        hmm=lambda w: hmm_json(),
+        seed=config["seed"],
+        version=PIPELINE_VERSION,
+    conda:
+        ENV
+    shell:
+        "pipeline train-variant --variants {input.variants:q} --sequences {input.sequences:q} --out-dir {params.out_dir:q}"
+        " --hmm-config {params.hmm:q} --seed {params.seed} > {log:q} 2>&1"
+
+
+use rule train_variant as train_variant_sim with:
+    input:
+        variants="processed/kuka2016/variants.json",
+        sequences="processed/sim/sequences.parquet",
+    output:
+        multiext(f"processed/models/{CV_METHOD}/", "rotation.json", "translation.json", "rule.json", "selection.json"),
+    log:
+        "logs/train/sim/" + CV_METHOD + ".log",
+    params:
+        out_dir=models_dir("sim", CV_METHOD),
+        hmm=lambda w: hmm_json(),
+        seed=config["seed"],
+        version=PIPELINE_VERSION,
