@@ -36,11 +36,11 @@ rule train_variant:
         multiext(f"processed/{{dataset}}/models/{CV_METHOD}/", "rotation.json", "translation.json", "rule.json",
                  "selection.json"),
     log:
-        "logs/train/{dataset}/" + CV_METHOD + ".log",
+        f"logs/train/{{dataset}}/{CV_METHOD}.log",
     wildcard_constraints:
         dataset="[a-z0-9]+",
     params:
-        out_dir=lambda w: models_dir(w.dataset, CV_METHOD),
+        out_dir=lambda w, output: str(Path(output[0]).parent),
         hmm=lambda w: hmm_json(),
         seed=config["seed"],
         version=PIPELINE_VERSION,
@@ -58,9 +58,9 @@ use rule train_variant as train_variant_sim with:
     output:
         multiext(f"processed/models/{CV_METHOD}/", "rotation.json", "translation.json", "rule.json", "selection.json"),
     log:
-        "logs/train/sim/" + CV_METHOD + ".log",
+        f"logs/train/sim/{CV_METHOD}.log",
     params:
-        out_dir=models_dir("sim", CV_METHOD),
+        out_dir=lambda w, output: str(Path(output[0]).parent),
         hmm=lambda w: hmm_json(),
         seed=config["seed"],
         version=PIPELINE_VERSION,
