@@ -293,7 +293,12 @@ def setup_rows(sim: SimConfig) -> list[tuple[str, str, str]]:
          f"{mean_sd(p.speed_translation, 100)} cm/s", "Table 21"),
         ("fast rotation, slow translation", f"{mean_sd(p.speed_fast_rotation)} rad/s; "
          f"{mean_sd(p.speed_slow_translation, 100)} cm/s", "Table 21; robot held in the matching mode"),
-        ("trials per task", f"{p.eval_trials}", "half in each direction"),
+        ("trials per task", f"{p.eval_trials}", "closed loop, per method; half in each direction"),
+        ("trials per fixed-mode campaign", f"{p.fixed_trials}", "fast rotation, slow translation; half in each direction"),
+        ("training trials", f"{2 * p.train_trials_per_intent} per robot mode, {p.train_attempts_per_trial} attempts each",
+         "half rotation, half translation"),
+        ("simulated subjects", f"{len(p.subjects)} ({', '.join(p.subjects[:3])}{', …' if len(p.subjects) > 3 else ''})",
+         "trials go to the subjects in turn"),
     ]
 
 

@@ -72,8 +72,11 @@ def campaign_trial_ids(name: str, cfg: SimConfig) -> list[str]:
     """Trial ids of campaign ``name`` in order (for grouping trials into jobs)."""
     if name not in CAMPAIGNS:
         raise ConfigError("config", "campaign", f"expected one of {sorted(CAMPAIGNS)}, got {name!r}")
-    kind = CAMPAIGNS[name][0]
-    n = 2 * cfg.protocol.train_trials_per_intent if kind == "train" else cfg.protocol.eval_trials
+    kind, _, held, _ = CAMPAIGNS[name]
+    if kind == "train":
+        n = 2 * cfg.protocol.train_trials_per_intent
+    else:
+        n = cfg.protocol.eval_trials if held is None else cfg.protocol.fixed_trials
     return [f"{name}_{k:02d}" for k in range(n)]
 
 

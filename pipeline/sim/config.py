@@ -230,7 +230,8 @@ class ProtocolConfig:
     speed_slow_translation: Range = (0.0742, 0.0058)  # m/s
     pause_s: Range = (1.0, 3.0)  # rest between attempts and before/after a trial
     subjects: tuple[str, ...] = ("s01",)  # one person, as in the thesis
-    eval_trials: int = 10  # per task; half in each direction
+    eval_trials: int = 10  # per task of the closed-loop evaluation; half in each direction
+    fixed_trials: int = 10  # per fixed-mode campaign (fast_rotation, slow_translation); half in each direction
     train_trials_per_intent: int = 8  # per training campaign (robot mode)
     train_attempts_per_trial: int = 6  # alternating directions
     done_settle_s: float = 3.0  # after the path's end, wait at most this long for the board
@@ -322,8 +323,15 @@ def _check(cfg: SimConfig) -> None:
             bad(f"person.{f.name}", f"expected a range [low, high] with 0 <= low <= high, got {list(value)}")
     if not cfg.protocol.subjects:
         bad("protocol.subjects", "expected at least one subject id")
-    if cfg.protocol.eval_trials < 2 or cfg.protocol.eval_trials % 2:
-        bad("protocol.eval_trials", f"expected an even number >= 2, got {cfg.protocol.eval_trials}")
+    for name in ("eval_trials", "fixed_trials"):
+        n = getattr(cfg.protocol, name)
+        if n < 2 or n % 2:
+            bad(f"protocol.{name}", f"expected an even number >= 2, got {n}")
+    for name in ("train_trials_per_intent", "train_attempts_per_trial"):
+        if getattr(cfg.protocol, name) < 1:
+            bad(f"protocol.{name}", f"expected a positive number, got {getattr(cfg.protocol, name)}")
+    if len(set(cfg.protocol.subjects)) != len(cfg.protocol.subjects):
+        bad("protocol.subjects", f"expected distinct subject ids, got {list(cfg.protocol.subjects)}")
 
 
 def _convert(value, kind, where: str):
