@@ -234,6 +234,21 @@ def test_campaign_trial_ids(cfg):
         campaign_trial_ids("nope", cfg)
 
 
+def test_campaign_sizes_are_config():
+    sized = sim_config_from_dict({"protocol": {"eval_trials": 6, "fixed_trials": 4, "train_trials_per_intent": 3,
+                                               "subjects": ["a", "b", "c"]}})
+    assert len(campaign_trial_ids("eval_rotation", sized)) == 6
+    assert campaign_trial_ids("fast_rotation", sized) == [f"fast_rotation_{k:02d}" for k in range(4)]
+    assert len(campaign_trial_ids("slow_translation", sized)) == 4
+    assert len(campaign_trial_ids("train_impedance", sized)) == 6
+    # Trials go to the subjects in turn.
+    assert [trial_spec("eval_rotation", f"eval_rotation_{k:02d}", sized, 1).subject for k in range(6)] == list("abcabc")
+    for bad, key in (({"fixed_trials": 3}, "protocol.fixed_trials"), ({"train_trials_per_intent": 0},
+                     "protocol.train_trials_per_intent"), ({"subjects": ["a", "a"]}, "protocol.subjects")):
+        with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+            sim_config_from_dict({"protocol": bad})
+
+
 def test_determinism_and_seed_dependence(cfg, seed):
     spec = trial_spec("fast_rotation", "fast_rotation_03", cfg, seed)
     a = simulate_trial(spec, cfg, seed)
