@@ -73,7 +73,8 @@ class Calibration:
 # Keys a dataset section may hold (the schema documents each); the workflow-only ones are read by
 # the Snakefile (which files to import, which campaigns to segment), not by the stage code.
 DATASET_KEYS = frozenset({"topics", "calibration", "max_gap_ms", "max_force_n", "max_torque_nm", "max_position_m", "tick_ms", "frame",
-                          "path", "sequences", "test_sequences", "datarecord", "training_campaigns", "trial_metadata"})
+                          "path", "sequences", "test_sequences", "datarecord", "training_campaigns", "trial_metadata",
+                          "time_base"})
 
 
 @dataclass(frozen=True)
@@ -103,6 +104,8 @@ class DatasetConfig:
     # The trial metadata of a file that has no "trial" Metadata record (real ROS 2 bags have none):
     # contract keys and values; the trial id is the file's name. None: such a file is refused.
     trial_metadata: dict[str, str] | None = None
+    # The time of a stamped message (wrench, pose, joint states): its log_time or its header.stamp.
+    time_base: str = "log_time"
 
     @staticmethod
     def from_dict(name: str, d: dict) -> "DatasetConfig":
@@ -137,6 +140,9 @@ class DatasetConfig:
         test = d.get("test_sequences")
         if test is not None and (not isinstance(test, dict) or set(test) != {"rotation", "translation"}):
             raise ConfigError("config", f"{where}.test_sequences", f"expected {{rotation: <path>, translation: <path>}}, got {test!r}")
+        time_base = _get(d, "time_base", where, str, "log_time")
+        if time_base not in ("log_time", "header_stamp"):
+            raise ConfigError("config", f"{where}.time_base", f"expected log_time or header_stamp, got {time_base!r}")
         trial_metadata = _get(d, "trial_metadata", where, dict, None)
         if trial_metadata is not None:
             if "trial_id" in trial_metadata:
@@ -160,6 +166,7 @@ class DatasetConfig:
             sequences=dict(_get(d, "sequences", where, dict, {})),
             test_sequences=dict(test) if test else None,
             trial_metadata=dict(trial_metadata) if trial_metadata is not None else None,
+            time_base=time_base,
         )
 
 

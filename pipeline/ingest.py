@@ -234,7 +234,8 @@ def ingest(paths: Sequence[Path], cfg: DatasetConfig) -> pl.DataFrame:
     """Every trial of ``paths`` resampled and stacked (trials in the order given)."""
     frames, seen = [], {}
     for path in paths:
-        trial = read_trial(path, cfg.topics, required=("wrench", "pose"), default_metadata=cfg.trial_metadata)
+        trial = read_trial(path, cfg.topics, required=("wrench", "pose"), default_metadata=cfg.trial_metadata,
+                           time_base=cfg.time_base)
         frame = resample(trial, cfg, path)
         trial_id = frame["trial_id"][0]
         if trial_id in seen:
@@ -259,6 +260,7 @@ def run(inputs: Sequence[str | Path], output: str | Path, cfg: DatasetConfig) ->
         "calibration": {"offsets": cfg.calibration.offsets, "ty_correction": cfg.calibration.ty_correction},
         "frame": f"flange x towards the person, z up (recorded {cfg.frame})",
         "resampling": "causal as-of (latest sample at or before each tick)",
+        "time_base": cfg.time_base,
         "sources": {p.name: sha256_file(p) for p in paths},
     })
     return frames

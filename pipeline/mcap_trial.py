@@ -32,7 +32,7 @@ import logging
 import struct
 import zlib
 from collections.abc import Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -152,6 +152,8 @@ _REQUIRED_FIELDS: dict[str, dict] = {
 
 _CDR_LE = b"\x00\x01\x00\x00"
 _N_FLOATS = {"geometry_msgs/msg/WrenchStamped": 6, "geometry_msgs/msg/PoseStamped": 7}
+# Message types whose payload starts with a std_msgs/Header (their stamp follows the 4-byte CDR encapsulation).
+_STAMPED = frozenset({*_N_FLOATS, "sensor_msgs/msg/JointState"})
 
 
 def check_fields(msg_type: str, message: dict, required: dict | None = None, path: str = "") -> None:
@@ -1507,19 +1509,49 @@ def _schema_stub(msg_type: str):
     return Schema(id=1, name=msg_type, encoding="ros2msg", data=MSGDEFS[msg_type].encode())
 
 
+TIME_BASES = ("log_time", "header_stamp")
+
+
+def _header_stamps(found: RawTopic, source: str, topic: str) -> np.ndarray:
+    """``header.stamp`` (sec, nanosec) of every message of a stamped topic, as int64 nanoseconds."""
+    out = np.empty(len(found.t_ns), dtype=np.int64)
+    for size in sorted(found.blocks):
+        rows, block = found.blocks[size]
+        if size < 12:
+            raise TrialFormatError(source, topic, f"expected a header stamp in every message, got a {size}-byte payload")
+        sec = block[:, 4:8].copy().view("<i4")[:, 0].astype(np.int64)
+        nanosec = block[:, 8:12].copy().view("<u4")[:, 0].astype(np.int64)
+        bad = (sec < 0) | (nanosec >= 1_000_000_000)
+        if bad.any():
+            i = int(rows[np.flatnonzero(bad)[0]])
+            raise TrialFormatError(source, f"{topic} header.stamp", f"expected sec >= 0 and nanosec < 1e9, got "
+                                   f"{int(sec[bad][0])} s {int(nanosec[bad][0])} ns at message {i}")
+        out[rows] = sec * 1_000_000_000 + nanosec
+    return out
+
+
 def read_trial(path: str | Path, topics: dict[str, str] | None = None,
-               required: Iterable[str] = ("wrench", "pose"), default_metadata: dict[str, str] | None = None) -> TrialData:
+               required: Iterable[str] = ("wrench", "pose"), default_metadata: dict[str, str] | None = None,
+               time_base: str = "log_time") -> TrialData:
     """Read one trial file back into a :class:`TrialData`.
 
     ``topics`` renames roles (a dataset's config); ``required`` lists roles that must be present.
+    ``time_base``: the time of a message with a header (wrench, pose, joint states) is its
+    ``log_time`` or its ``header.stamp`` (the sensor's own time; String topics, which have no
+    header, keep their ``log_time``).
     The ``trial`` metadata record is required unless ``default_metadata`` is given (a dataset's
     ``trial_metadata``): a file without one then takes those values, its name as the trial id and
     ``metadata_from: config``, and a warning says so. Values are returned as stored (no validation
     of finiteness or timing: that is the ingest's job, where the limits are configured).
     """
     path = Path(path)
+    if time_base not in TIME_BASES:
+        raise ValueError(f"time_base must be one of {TIME_BASES} (got {time_base!r})")
     topics = {**DEFAULT_TOPICS, **(topics or {})}
     raw, metadata = _read_records(path)
+    if time_base == "header_stamp":
+        raw = {topic: replace(found, t_ns=_header_stamps(found, str(path), topic)) if found.msg_type in _STAMPED else found
+               for topic, found in raw.items()}
     if "trial" not in metadata:
         if default_metadata is None:
             raise TrialFormatError(path, "metadata", "expected a Metadata record named 'trial' (or give the dataset "

@@ -525,6 +525,58 @@ def test_a_real_ros2_bag_written_by_rosbags_ingests_by_config_alone(tmp_path):
     assert frames["task"][0] == "TRANSLATION" and frames["meta_metadata_from"][0] == "config"
 
 
+def test_header_stamp_time_base_takes_the_sensor_clock(tmp_path):
+    """A bag whose wrench is logged 3-9 ms after its header stamp (rosbags writes it): with
+    time_base header_stamp the ticks follow the stamps, with log_time the logger's clock."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    types = store.types
+    stamped_wrench, stamped_pose = types["geometry_msgs/msg/WrenchStamped"], types["geometry_msgs/msg/PoseStamped"]
+    header, time = types["std_msgs/msg/Header"], types["builtin_interfaces/msg/Time"]
+    vector, wrench = types["geometry_msgs/msg/Vector3"], types["geometry_msgs/msg/Wrench"]
+    pose, point, quaternion = types["geometry_msgs/msg/Pose"], types["geometry_msgs/msg/Point"], types["geometry_msgs/msg/Quaternion"]
+    folder = tmp_path / "session_b"
+    t0 = 1_700_000_000_000_000_000
+    delay_ms = np.random.default_rng(1).integers(3, 10, size=100)  # < 10 ms apart: log times stay increasing
+    with Writer(folder, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        wrench_conn = writer.add_connection("/ft_sensor/wrench", stamped_wrench.__msgtype__, typestore=store)
+        pose_conn = writer.add_connection("/iiwa/ee_pose", stamped_pose.__msgtype__, typestore=store)
+        for i in range(100):
+            stamp = t0 + i * 10 * MS
+            h = header(stamp=time(sec=stamp // 10**9, nanosec=stamp % 10**9), frame_id="ft")
+            msg = stamped_wrench(header=h, wrench=wrench(force=vector(x=float(i), y=0.0, z=0.0),
+                                                         torque=vector(x=0.0, y=0.0, z=0.0)))
+            writer.write(wrench_conn, stamp + int(delay_ms[i]) * MS, store.serialize_cdr(msg, stamped_wrench.__msgtype__))
+            msg = stamped_pose(header=h, pose=pose(position=point(x=0.0, y=0.0, z=0.6),
+                                                   orientation=quaternion(x=0.0, y=0.0, z=0.0, w=1.0)))
+            writer.write(pose_conn, stamp, store.serialize_cdr(msg, stamped_pose.__msgtype__))
+    bags = sorted(folder.glob("*.mcap"))
+    topics = {"wrench": "/ft_sensor/wrench", "pose": "/iiwa/ee_pose"}
+    meta = {"task": "TRANSLATION"}
+    by_stamp = run(bags, tmp_path / "a.parquet", _cfg(trial_metadata=meta, topics=topics, time_base="header_stamp"))
+    by_log = run(bags, tmp_path / "b.parquet", _cfg(trial_metadata=meta, topics=topics))
+    # the stamps are exactly 10 ms apart: every 40 ms tick takes sample 4k
+    np.testing.assert_array_equal(by_stamp["fx"].to_numpy(), np.arange(0, 100, 4, dtype=float))
+    # by log time the grid starts at the first message's log time, and the samples the ticks take follow the delays
+    log_ns = t0 + np.arange(100) * 10 * MS + delay_ms * MS
+    grid = log_ns[0] + 40 * MS * np.arange((log_ns[-1] - log_ns[0]) // (40 * MS) + 1)
+    expected = np.searchsorted(log_ns, grid, side="right") - 1
+    np.testing.assert_array_equal(by_log["fx"].to_numpy(), expected.astype(float))
+    assert not np.array_equal(by_log["fx"].to_numpy()[:20], by_stamp["fx"].to_numpy()[:20])
+    import pyarrow.parquet as pq
+
+    assert pq.read_schema(tmp_path / "a.parquet").metadata[b"time_base"] == b"header_stamp"
+
+
+def test_time_base_is_validated():
+    from pipeline.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="time_base: expected log_time or header_stamp, got 'sensor'"):
+        _cfg(time_base="sensor")
+
+
 def test_messages_written_late_are_read_in_log_time_order(tmp_path):
     """A bag may write some wrench messages late (log time going back in file order): read in log-time
     order the file is fine, and gives the frames of the same trial written in order."""

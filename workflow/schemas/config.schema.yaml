@@ -190,6 +190,9 @@ properties:
           type: object
           additionalProperties: {type: string}
           description: "metadata (contract keys: task, condition, subject, ...) of files that have no 'trial' Metadata record, as real ROS 2 bags; the trial id is the file's name"
+        time_base:
+          enum: [log_time, header_stamp]
+          description: "time of a stamped message (wrench, pose, joint states): its MCAP log_time (default) or its header.stamp (the sensor's clock); String topics have no header and keep log_time"
         max_gap_ms: {type: number, exclusiveMinimum: 0}
         max_force_n: {type: number, exclusiveMinimum: 0, description: "largest plausible |F| of a recorded wrench sample (N); default 500"}
         max_torque_nm: {type: number, exclusiveMinimum: 0, description: "largest plausible |T| of a recorded wrench sample (N·m); default 100"}
