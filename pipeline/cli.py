@@ -117,7 +117,8 @@ def _ingest_args(p):
     _dataset_args(p)
     source = p.add_mutually_exclusive_group(required=True)
     source.add_argument("--inputs", nargs="+", help="MCAP trial files (all go into the one --output)")
-    source.add_argument("--input-dir", nargs="+", help="folders: every *.mcap in each, in name order; one --output per folder")
+    source.add_argument("--input-dir", nargs="+", help="folders: every *.mcap in each and every rosbag2 folder's storage "
+                        "file, in name order; one --output per folder")
     p.add_argument("--output", nargs="+", required=True)
 
 
@@ -125,6 +126,7 @@ def _ingest_args(p):
 def _ingest(args):
     from .errors import TrialFormatError
     from .ingest import run
+    from .recorded import discover_trials
 
     if args.inputs:
         if len(args.output) != 1:
@@ -135,9 +137,9 @@ def _ingest(args):
         for folder, output in _pairs(args, "input_dir", "output"):
             if not Path(folder).is_dir():
                 raise TrialFormatError(folder, "--input-dir", "expected a folder of *.mcap trials, it does not exist")
-            inputs = sorted(Path(folder).glob("*.mcap"))
+            inputs = discover_trials(folder)
             if not inputs:
-                raise TrialFormatError(folder, "", "expected *.mcap trials in this folder, found none")
+                raise TrialFormatError(folder, "", "expected *.mcap trials or rosbag2 folders in this folder, found none")
             units.append((inputs, output))
     cfg = _dataset(args)
 

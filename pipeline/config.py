@@ -74,7 +74,7 @@ class Calibration:
 # the Snakefile (which files to import, which campaigns to segment), not by the stage code.
 DATASET_KEYS = frozenset({"topics", "calibration", "max_gap_ms", "max_force_n", "max_torque_nm", "max_position_m", "tick_ms", "frame",
                           "path", "sequences", "test_sequences", "datarecord", "training_campaigns", "trial_metadata",
-                          "time_base"})
+                          "time_base", "annotations", "trial_table"})
 
 
 @dataclass(frozen=True)
@@ -106,6 +106,10 @@ class DatasetConfig:
     trial_metadata: dict[str, str] | None = None
     # The time of a stamped message (wrench, pose, joint states): its log_time or its header.stamp.
     time_base: str = "log_time"
+    # CSV files (paths from the project root, pipeline/recorded.py): intent intervals per trial, and
+    # metadata per trial for files without a "trial" record.
+    annotations: str | None = None
+    trial_table: str | None = None
 
     @staticmethod
     def from_dict(name: str, d: dict) -> "DatasetConfig":
@@ -167,6 +171,8 @@ class DatasetConfig:
             test_sequences=dict(test) if test else None,
             trial_metadata=dict(trial_metadata) if trial_metadata is not None else None,
             time_base=time_base,
+            annotations=_get(d, "annotations", where, str, None),
+            trial_table=_get(d, "trial_table", where, str, None),
         )
 
 

@@ -17,6 +17,7 @@ from .config import AXES, FRAME_SIGNS, FRAME_YAW, Calibration, DatasetConfig
 from .errors import TrialFormatError
 from .fileio import sha256_file, write_parquet
 from .mcap_trial import read_trial
+from .recorded import annotated_intents, check_known_trials, read_annotations, read_trial_table, trial_id_of
 from .trial import INTENTS, METADATA_KEYS, MODES, PREDICTIONS, LabelSeries, TrialData, metadata_problem
 
 UNKNOWN = "unknown"
@@ -231,21 +232,46 @@ def resample(trial: TrialData, cfg: DatasetConfig, source: Path | str = "<memory
 
 
 def ingest(paths: Sequence[Path], cfg: DatasetConfig) -> pl.DataFrame:
-    """Every trial of ``paths`` resampled and stacked (trials in the order given)."""
+    """Every trial of ``paths`` resampled and stacked (trials in the order given), with the dataset's
+    trial table and annotations applied (:mod:`pipeline.recorded`)."""
+    table = read_trial_table(cfg.trial_table) if cfg.trial_table else {}
+    annotations = read_annotations(cfg.annotations) if cfg.annotations else {}
     frames, seen = [], {}
     for path in paths:
-        trial = read_trial(path, cfg.topics, required=("wrench", "pose"), default_metadata=cfg.trial_metadata,
-                           time_base=cfg.time_base)
+        default_id = trial_id_of(path)
+        row = table.get(default_id)
+        default = {**(cfg.trial_metadata or {}), **(row or {})} if (cfg.trial_metadata is not None or row is not None) else None
+        trial = read_trial(path, cfg.topics, required=("wrench", "pose"), default_metadata=default,
+                           time_base=cfg.time_base, default_trial_id=default_id)
+        if row is not None and trial.metadata.get("metadata_from") != "config":
+            raise TrialFormatError(cfg.trial_table, "trial", f"row {default_id!r} is for {path}, which has its own "
+                                   "'trial' Metadata record (the table is for files without one)")
         frame = resample(trial, cfg, path)
         trial_id = frame["trial_id"][0]
         if trial_id in seen:
             # Two files of one trial would interleave their ticks in every later stage.
             raise TrialFormatError(path, "metadata trial_id", f"expected a unique trial id, {trial_id!r} is also in {seen[trial_id]}")
         seen[trial_id] = path
+        if cfg.annotations:
+            frame = _annotate(frame, annotations.get(trial_id, []), cfg.annotations, path)
         frames.append(frame)
     if not frames:
         raise TrialFormatError("ingest", "inputs", "expected at least one MCAP trial, got none")
+    for csv_path, named in ((cfg.trial_table, table), (cfg.annotations, annotations)):
+        if csv_path:
+            check_known_trials(csv_path, named, list(seen))
     return pl.concat(frames, how="diagonal_relaxed")
+
+
+def _annotate(frame: pl.DataFrame, intervals, csv_path: str, source: Path) -> pl.DataFrame:
+    """The trial's intent from its annotation intervals (uncovered ticks keep the recorded intent)."""
+    import logging
+
+    intents, covered = annotated_intents(frame["t_s"].to_numpy(), frame["intent"].cast(pl.String).to_list(), intervals)
+    logging.getLogger(__name__).warning("%s: %d of %d ticks labelled by %s (%d interval(s)); the others keep the "
+                                        "recorded intent", source, covered, frame.height, csv_path, len(intervals))
+    return frame.with_columns(pl.Series("intent", intents, dtype=INTENT_DTYPE),
+                              pl.lit("annotations" if intervals else "recording", dtype=pl.String).alias("meta_intent_from"))
 
 
 def run(inputs: Sequence[str | Path], output: str | Path, cfg: DatasetConfig) -> pl.DataFrame:
@@ -262,5 +288,7 @@ def run(inputs: Sequence[str | Path], output: str | Path, cfg: DatasetConfig) ->
         "resampling": "causal as-of (latest sample at or before each tick)",
         "time_base": cfg.time_base,
         "sources": {p.name: sha256_file(p) for p in paths},
+        **{key: {"file": Path(value).as_posix(), "sha256": sha256_file(value)}
+           for key, value in (("annotations", cfg.annotations), ("trial_table", cfg.trial_table)) if value},
     })
     return frames

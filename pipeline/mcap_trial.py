@@ -1532,7 +1532,7 @@ def _header_stamps(found: RawTopic, source: str, topic: str) -> np.ndarray:
 
 def read_trial(path: str | Path, topics: dict[str, str] | None = None,
                required: Iterable[str] = ("wrench", "pose"), default_metadata: dict[str, str] | None = None,
-               time_base: str = "log_time") -> TrialData:
+               time_base: str = "log_time", default_trial_id: str | None = None) -> TrialData:
     """Read one trial file back into a :class:`TrialData`.
 
     ``topics`` renames roles (a dataset's config); ``required`` lists roles that must be present.
@@ -1540,8 +1540,8 @@ def read_trial(path: str | Path, topics: dict[str, str] | None = None,
     ``log_time`` or its ``header.stamp`` (the sensor's own time; String topics, which have no
     header, keep their ``log_time``).
     The ``trial`` metadata record is required unless ``default_metadata`` is given (a dataset's
-    ``trial_metadata``): a file without one then takes those values, its name as the trial id and
-    ``metadata_from: config``, and a warning says so. Values are returned as stored (no validation
+    ``trial_metadata``): a file without one then takes those values, ``default_trial_id`` (default:
+    the file's name) as the trial id and ``metadata_from: config``, and a warning says so. Values are returned as stored (no validation
     of finiteness or timing: that is the ingest's job, where the limits are configured).
     """
     path = Path(path)
@@ -1556,9 +1556,10 @@ def read_trial(path: str | Path, topics: dict[str, str] | None = None,
         if default_metadata is None:
             raise TrialFormatError(path, "metadata", "expected a Metadata record named 'trial' (or give the dataset "
                                    "a trial_metadata section to take it from the config)")
-        metadata["trial"] = {"trial_id": path.stem, **default_metadata, "metadata_from": "config"}
+        trial_id = default_trial_id or path.stem
+        metadata["trial"] = {"trial_id": trial_id, **default_metadata, "metadata_from": "config"}
         log.warning("%s: no 'trial' Metadata record; trial_id %r and %s taken from the dataset's config", path,
-                    path.stem, ", ".join(f"{k}={v!r}" for k, v in sorted(default_metadata.items())) or "no other keys")
+                    trial_id, ", ".join(f"{k}={v!r}" for k, v in sorted(default_metadata.items())) or "no other keys")
     required = set(required)
 
     def stamped(role: str):

@@ -65,10 +65,19 @@ def kuka2016_sequence_files(wildcards=None):
 
 
 def recorded_trials(wildcards):
-    found = sorted(Path("raw", wildcards.dataset).glob("*.mcap"))
+    """A recorded dataset's trial files: its *.mcap files and its rosbag2 folders' storage files."""
+    from pipeline.recorded import discover_trials
+
+    found = discover_trials(Path("raw", wildcards.dataset))
     if not found:
-        raise ValueError(f"raw/{wildcards.dataset}: no *.mcap trials for dataset {wildcards.dataset}")
+        raise ValueError(f"raw/{wildcards.dataset}: no *.mcap trials or rosbag2 folders for dataset {wildcards.dataset}")
     return [str(p) for p in found]
+
+
+def recorded_tables(wildcards):
+    """The annotation and trial-table CSV files a recorded dataset's config names (inputs of its ingest)."""
+    section = config["datasets"][wildcards.dataset]
+    return [section[k] for k in ("annotations", "trial_table") if section.get(k)]
 
 
 def sim_json():

@@ -20,7 +20,8 @@ rule ingest_kuka2016:
 
 rule ingest_recorded:
     input:
-        recorded_trials,
+        trials=recorded_trials,
+        tables=recorded_tables,
     output:
         "processed/{dataset}/frames.parquet",
     log:
@@ -34,7 +35,7 @@ rule ingest_recorded:
         ENV
     shell:
         "pipeline ingest --dataset {wildcards.dataset} --dataset-config {params.dataset:q}"
-        " --inputs {input:q} --output {output:q} > {log:q} 2>&1"
+        " --inputs {input.trials:q} --output {output:q} > {log:q} 2>&1"
 
 
 rule ingest_campaign:

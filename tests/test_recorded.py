@@ -1,0 +1,198 @@
+"""Recorded datasets by configuration alone (issue 14): rosbag2 folders written by rosbags (an
+independent writer), annotation CSVs of intent intervals and per-trial metadata tables."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import polars as pl
+import pytest
+import yaml
+
+from pipeline.cli import main
+from pipeline.config import DatasetConfig
+from pipeline.errors import TrialFormatError
+from pipeline.ingest import ingest
+from pipeline.recorded import discover_trials, read_annotations, read_trial_table
+
+MS = 1_000_000
+ROOT = Path(__file__).resolve().parents[1]
+T0 = 1_700_000_000_000_000_000
+TOPICS = {"wrench": "/ft_sensor/wrench", "pose": "/iiwa/ee_pose", "mode": "/experiment/mode"}
+
+
+def write_bag(folder: Path, seconds: float = 8.0, force_x: float = 0.0, late: bool = True) -> None:
+    """A rosbag2 folder (metadata.yaml + one MCAP storage file) as a lab's robot would record it:
+    other topic names, extra topics (/tf, /rosout), a String mode topic, Unix-epoch times, the
+    wrench logged a few ms after its header stamp, some wrench messages written late, no 'trial' record."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    ty = store.types
+    header, time = ty["std_msgs/msg/Header"], ty["builtin_interfaces/msg/Time"]
+    vector, quaternion = ty["geometry_msgs/msg/Vector3"], ty["geometry_msgs/msg/Quaternion"]
+    n = int(seconds * 100)
+
+    def h(t: int, frame: str):
+        return header(stamp=time(sec=t // 10**9, nanosec=t % 10**9), frame_id=frame)
+
+    def cdr(msg) -> bytes:
+        return store.serialize_cdr(msg, msg.__msgtype__)
+
+    wrench_msgs = []
+    with Writer(folder, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        conn = {name: writer.add_connection(topic, msgtype, typestore=store) for name, topic, msgtype in (
+            ("wrench", TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped"),
+            ("pose", TOPICS["pose"], "geometry_msgs/msg/PoseStamped"),
+            ("mode", TOPICS["mode"], "std_msgs/msg/String"),
+            ("tf", "/tf", "tf2_msgs/msg/TFMessage"),
+            ("rosout", "/rosout", "rcl_interfaces/msg/Log"))}
+        writer.write(conn["mode"], T0, cdr(ty["std_msgs/msg/String"](data="translation")))
+        for i in range(n):
+            t = T0 + i * 10 * MS
+            wrench = ty["geometry_msgs/msg/WrenchStamped"](header=h(t, "ft"), wrench=ty["geometry_msgs/msg/Wrench"](
+                force=vector(x=force_x + 0.01 * i, y=1.0, z=0.0), torque=vector(x=0.0, y=0.2, z=-0.1)))
+            wrench_msgs.append((t + 4 * MS, cdr(wrench)))
+            pose = ty["geometry_msgs/msg/PoseStamped"](header=h(t, "base"), pose=ty["geometry_msgs/msg/Pose"](
+                position=ty["geometry_msgs/msg/Point"](x=0.0, y=0.0005 * i, z=0.6), orientation=quaternion(x=0.0, y=0.0, z=0.0, w=1.0)))
+            writer.write(conn["pose"], t, cdr(pose))
+            if i % 10 == 0:
+                tf = ty["geometry_msgs/msg/TransformStamped"](header=h(t, "base"), child_frame_id="flange",
+                                                                transform=ty["geometry_msgs/msg/Transform"](
+                                                                    translation=vector(x=0.0, y=0.0, z=0.6), rotation=quaternion(x=0.0, y=0.0, z=0.0, w=1.0)))
+                writer.write(conn["tf"], t, cdr(ty["tf2_msgs/msg/TFMessage"](transforms=[tf])))
+        order = list(range(n))
+        if late:  # messages 100-119 written after the rest: log time goes back in file order
+            order = order[:100] + order[120:] + order[100:120]
+        for i in order:
+            writer.write(conn["wrench"], *wrench_msgs[i])
+        log = ty["rcl_interfaces/msg/Log"](stamp=time(sec=T0 // 10**9, nanosec=0), level=20, name="logger", msg="done",
+                                            file="x.cpp", function="f", line=1)
+        writer.write(conn["rosout"], T0 + n * 10 * MS, cdr(log))
+
+
+def bags_config(tmp: Path, **extra) -> dict:
+    return {"topics": TOPICS, "max_gap_ms": 200, "time_base": "header_stamp",
+            "trial_metadata": {"task": "TRANSLATION", "condition": "translation"}, **extra}
+
+
+def test_rosbag2_folders_annotations_and_trial_table_by_config_alone(tmp_path):
+    raw = tmp_path / "raw" / "bags"
+    for name, fx in (("session_a", 0.0), ("session_b", 5.0)):
+        write_bag(raw / name, force_x=fx)
+    (tmp_path / "annotations.csv").write_text(
+        "trial,start_s,end_s,intent\nsession_a,0,1,rest\nsession_a,1,6,translation\nsession_a,6,8,rest\n"
+        "session_b,2,5,rotation\n")
+    (tmp_path / "trials.csv").write_text("trial,subject,hand\nsession_a,p01,right\nsession_b,p02,left\n")
+    found = discover_trials(raw)
+    assert [p.parent.name for p in found] == ["session_a", "session_b"]
+    cfg = DatasetConfig.from_dict("bags", bags_config(tmp_path, annotations=str(tmp_path / "annotations.csv"),
+                                                      trial_table=str(tmp_path / "trials.csv")))
+    frames = ingest(found, cfg)
+    a = frames.filter(pl.col("trial_id") == "session_a")
+    b = frames.filter(pl.col("trial_id") == "session_b")
+    assert a.height == 200 and b.height == 200  # 8 s at 25 Hz, by the stamps (0 … 7.99 s)
+    t = a["t_s"].to_numpy()
+    intent = a["intent"].cast(pl.String).to_numpy()
+    assert (intent[(t >= 1) & (t < 6)] == "translation").all() and (intent[(t < 1) | (t >= 6)] == "rest").all()
+    tb, ib = b["t_s"].to_numpy(), b["intent"].cast(pl.String).to_numpy()
+    assert (ib[(tb >= 2) & (tb < 5)] == "rotation").all() and (ib[(tb < 2) | (tb >= 5)] == "unknown").all()
+    assert a["subject"][0] == "p01" and b["subject"][0] == "p02" and b["hand"][0] == "left"
+    assert a["task"][0] == "TRANSLATION" and a["meta_metadata_from"][0] == "config"
+    assert a["meta_intent_from"][0] == "annotations"
+    assert (a["mode"].cast(pl.String) == "translation").all()  # the String mode topic, renamed by config
+    # the late-written wrench messages are read in time order: fx rises by 0.04 N per tick
+    np.testing.assert_allclose(np.diff(a["fx"].to_numpy()), 0.04, atol=1e-9)
+
+
+def test_a_rosbag2_dataset_goes_to_sequences_through_snakemake(tmp_path):
+    work = tmp_path / "project"
+    work.mkdir()
+    shutil.copy(ROOT / "Snakefile", work)
+    shutil.copytree(ROOT / "workflow", work / "workflow")
+    for name in ("session_a", "session_b", "session_c"):
+        write_bag(work / "raw" / "bags" / name)
+    (work / "annotations.csv").write_text("trial,start_s,end_s,intent\n" + "".join(
+        f"{s},1,4,translation\n{s},4,7,rotation\n" for s in ("session_a", "session_b", "session_c")))
+    config = {"datasets": {"bags": {**bags_config(work), "annotations": "annotations.csv"}}}
+    (work / "bags.yaml").write_text(yaml.safe_dump(config))
+    run = subprocess.run([sys.executable, "-m", "snakemake", "processed/bags/sequences.parquet", "--cores", "1",
+                          "--configfile", "bags.yaml"], cwd=work, capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr[-3000:]
+    seq = pl.read_parquet(work / "processed/bags/sequences.parquet")
+    assert set(seq["trial_id"]) == {"session_a", "session_b", "session_c"}
+    assert set(seq["intent"].cast(pl.String)) == {"rotation", "translation"}
+    # Changing the annotations reruns the ingest.
+    (work / "annotations.csv").write_text("trial,start_s,end_s,intent\nsession_a,1,7,translation\n")
+    dry = subprocess.run([sys.executable, "-m", "snakemake", "processed/bags/sequences.parquet", "-n", "--cores", "1",
+                          "--configfile", "bags.yaml"], cwd=work, capture_output=True, text=True)
+    assert "ingest_recorded" in dry.stdout + dry.stderr
+
+
+@pytest.mark.parametrize("text, message", [
+    ("trial,start_s,end_s\nx,0,1\n", "line 1: expected columns ['trial', 'start_s', 'end_s', 'intent']"),
+    ("trial,start_s,end_s,intent\nx,0,1,jump\n", "line 2, column intent: expected one of"),
+    ("trial,start_s,end_s,intent\nx,2,1,rest\n", "line 2: expected start_s < end_s"),
+    ("trial,start_s,end_s,intent\nx,0,nan,rest\n", "line 2, column end_s: expected finite seconds"),
+    ("trial,start_s,end_s,intent\nx,0,one,rest\n", "line 2, column end_s: expected seconds, got 'one'"),
+    ("trial,start_s,end_s,intent\nx,0,2,rest\nx,1,3,rotation\n", "line 3: trial 'x': interval 1.0-3.0 s overlaps"),
+    ("trial,start_s,end_s,intent\nx,0,2,rest,extra\n", "line 2: expected 4 cells"),
+    ("trial,start_s,end_s,intent,note\nx,0,2,rest,a\n", "line 1: expected the columns"),
+])
+def test_annotation_csv_refusals_name_the_line(tmp_path, text, message):
+    path = tmp_path / "a.csv"
+    path.write_text(text)
+    with pytest.raises(TrialFormatError, match=message.replace("(", r"\(").replace("[", r"\[").replace(".", r"\.")):
+        read_annotations(path)
+
+
+def test_trial_table_refusals(tmp_path):
+    path = tmp_path / "t.csv"
+    for text, message in (("trial,task\nx,JUMP\n", "line 2, column task: expected one of"),
+                          ("trial,subject\nx,a\nx,b\n", "line 3, column trial: expected one row per trial"),
+                          ("trial,trial_id\nx,y\n", "no trial_id column"),
+                          ("name,task\nx,ROTATION\n", "line 1: expected columns ['trial']")):
+        path.write_text(text)
+        with pytest.raises(TrialFormatError, match=message.replace("[", r"\[")):
+            read_trial_table(path)
+
+
+def test_csvs_must_name_the_dataset_s_trials_and_bags_one_storage_file(tmp_path, capsys):
+    raw = tmp_path / "raw"
+    write_bag(raw / "session_a", seconds=3.0, late=False)
+    (tmp_path / "a.csv").write_text("trial,start_s,end_s,intent\nsesion_a,0,1,rest\n")  # misspelt
+    cfg = DatasetConfig.from_dict("bags", bags_config(tmp_path, annotations=str(tmp_path / "a.csv")))
+    with pytest.raises(TrialFormatError, match=r"names trials that are not in the dataset: \['sesion_a'\]"):
+        ingest(discover_trials(raw), cfg)
+    # through the CLI: one line, exit 2, nothing written
+    out = tmp_path / "frames.parquet"
+    args = ["ingest", "--dataset", "bags", "--dataset-config", __import__("json").dumps(
+        bags_config(tmp_path, annotations=str(tmp_path / "a.csv"))), "--input-dir", str(raw), "--output", str(out)]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len([line for line in err if line.startswith("error:")]) == 1 and "sesion_a" in err[-1]
+    assert not out.exists()
+    # a bag split over two storage files is refused by name
+    meta = raw / "session_a" / "metadata.yaml"
+    info = yaml.safe_load(meta.read_text())
+    info["rosbag2_bagfile_information"]["relative_file_paths"].append("session_a_1.mcap")
+    meta.write_text(yaml.safe_dump(info))
+    with pytest.raises(TrialFormatError, match="relative_file_paths: expected one storage file per bag"):
+        discover_trials(raw)
+
+
+def test_a_table_row_for_a_file_with_its_own_record_is_refused(tmp_path):
+    from tests.conftest import make_trial
+    from pipeline.mcap_trial import write_trial
+
+    t = np.arange(0, 2000, 10) * MS
+    write_trial(tmp_path / "t001.mcap", make_trial(t, trial_id="t001"))
+    (tmp_path / "trials.csv").write_text("trial,subject\nt001,p09\n")
+    cfg = DatasetConfig.from_dict("rec", {"trial_table": str(tmp_path / "trials.csv")})
+    with pytest.raises(TrialFormatError, match="has its own 'trial' Metadata record"):
+        ingest([tmp_path / "t001.mcap"], cfg)
