@@ -1,7 +1,7 @@
 # SLURM profile (issue 16): snakemake --workflow-profile workflow/profiles/slurm
 # Needs the cluster extra: pip install -c constraints.txt -e ".[cluster]" (snakemake-executor-plugin-slurm).
 # Tested by tests/cluster/test_slurm.py on a one-node SLURM (tests/cluster/start_slurm.sh): the small
-# config's outputs through this profile are byte-identical to a local run's. README, "Running on a cluster".
+# config's outputs through this profile are identical to a local run's. README, "Running on a cluster".
 executor: slurm
 jobs: 50
 latency-wait: 60  # the cluster's shared file system may show a job's outputs late
@@ -16,48 +16,53 @@ default-resources:
   mem_mb: 1000
   runtime: 10  # minutes
   cpus_per_task: 1
-# Per rule, from measured peaks (v0.6.3, the default config workflow/config.yaml with ../shared,
-# 70 jobs; tests/cluster/measure_resources.py): a wrapper around every `pipeline` verb reads the
-# verb's peak RSS from wait4 (ru_maxrss, exact) and its wall time, once in a local run and once
-# inside SLURM jobs through this profile, where the job's own Snakemake (and its shell) add a constant
-# ~187 MB (their VmHWM). mem_mb = 2 x (largest verb peak + that), rounded up to 100 MB; runtime
-# (minutes) = 10 where every job took under 10 s, 20 where one took 10-33 s (a loaded 2-core machine,
-# at least 36x the longest). Every verb is one process and single-threaded (BLAS limited to one
-# thread where it trains; CPU time <= wall time in every job), so cpus_per_task is 1. The comment on
-# each line: job peak measured inside SLURM, longest wall time. Rules the default run does not have
-# (ingest_recorded, segment_recorded: your own MCAP datasets) take default-resources. A larger config
-# (more trials per campaign) needs more: --set-resources <rule>:mem_mb=<MB>.
+# Per rule, from measured peaks: v0.7.0, the default config (workflow/config.yaml, ../shared beside),
+# 76 jobs, run once locally and once through this profile on tests/cluster/start_slurm.sh's node, by
+# tests/cluster/measure_resources.py: a wrapper around every `pipeline` verb reads the verb's peak RSS
+# from wait4 (ru_maxrss: the kernel's high-water mark, not sampled) and its wall time; inside a SLURM
+# job the job's own Snakemake and shell add 187 MB (their VmHWM, the same for every rule).
+#   mem_mb  = 2 x (the verb's larger peak of the two runs + 187 MB), rounded up to 100 MB;
+#   runtime = 10 x the longer wall time of the two (a 2-core machine shared with other work, load
+#             5-14, so up to 5x the CPU time), rounded up to 10 minutes, at least 10;
+#   cpus_per_task = 1: every verb is one process, single-threaded (BLAS held to one thread where it
+#             trains; CPU time <= wall time in every job).
+# The comment on each line: the job's measured peak (verb + 187 MB) and its longest wall time.
+# Rules the default run does not have (ingest_recorded, segment_recorded: your own MCAP datasets; any
+# rule added since) take default-resources. A larger config (more trials per campaign) needs more:
+# --set-resources <rule>:mem_mb=<MB> or <rule>:runtime=<minutes>.
 set-resources:
-  calibration_table:     {mem_mb:  800, runtime: 10, cpus_per_task: 1}  # 391 MB,  5.4 s
-  draw_figures:          {mem_mb: 1000, runtime: 20, cpus_per_task: 1}  # 453 MB, 12.7 s
-  eval_tables:           {mem_mb: 1000, runtime: 10, cpus_per_task: 1}  # 460 MB,  2.3 s
-  evaluate_closed_loop:  {mem_mb: 1100, runtime: 10, cpus_per_task: 1}  # 509 MB,  4.4 s
-  evaluate_fixed:        {mem_mb:  900, runtime: 10, cpus_per_task: 1}  # 427 MB,  8.0 s
-  fit_switchfunc:        {mem_mb:  900, runtime: 10, cpus_per_task: 1}  # 411 MB,  3.4 s
-  grid_table:            {mem_mb:  700, runtime: 10, cpus_per_task: 1}  # 306 MB,  1.3 s
-  grid_table_sim:        {mem_mb:  700, runtime: 10, cpus_per_task: 1}  # 306 MB,  1.6 s
-  identify_robot:        {mem_mb: 1000, runtime: 20, cpus_per_task: 1}  # 470 MB, 24.3 s
-  import_datarecord:     {mem_mb:  600, runtime: 10, cpus_per_task: 1}  # 294 MB,  3.7 s
-  import_sequences:      {mem_mb:  700, runtime: 10, cpus_per_task: 1}  # 319 MB,  2.6 s
-  ingest_campaign:       {mem_mb:  800, runtime: 10, cpus_per_task: 1}  # 353 MB,  3.0 s
-  ingest_closed_loop:    {mem_mb:  700, runtime: 10, cpus_per_task: 1}  # 349 MB,  2.1 s
-  ingest_kuka2016:       {mem_mb:  700, runtime: 10, cpus_per_task: 1}  # 327 MB,  1.6 s
-  record_closed_loop:    {mem_mb: 1100, runtime: 10, cpus_per_task: 1}  # 521 MB,  6.1 s
-  record_fixed:          {mem_mb: 1000, runtime: 10, cpus_per_task: 1}  # 490 MB,  4.8 s
-  record_kuka2016:       {mem_mb:  900, runtime: 10, cpus_per_task: 1}  # 432 MB,  2.2 s
-  replay_closed_loop:    {mem_mb:  800, runtime: 10, cpus_per_task: 1}  # 396 MB,  2.1 s
-  replay_fixed:          {mem_mb:  800, runtime: 10, cpus_per_task: 1}  # 373 MB,  2.2 s
-  replay_kuka2016:       {mem_mb:  800, runtime: 10, cpus_per_task: 1}  # 374 MB,  1.6 s
-  replay_table_kuka2016: {mem_mb:  800, runtime: 10, cpus_per_task: 1}  # 364 MB,  1.6 s
-  segment_sim:           {mem_mb:  900, runtime: 10, cpus_per_task: 1}  # 432 MB,  1.5 s
-  segment_sim_length:    {mem_mb:  900, runtime: 10, cpus_per_task: 1}  # 436 MB,  1.6 s
-  select_models:         {mem_mb:  700, runtime: 10, cpus_per_task: 1}  # 306 MB,  1.6 s
-  select_models_sim:     {mem_mb:  700, runtime: 10, cpus_per_task: 1}  # 307 MB,  1.4 s
-  select_variants:       {mem_mb:  900, runtime: 20, cpus_per_task: 1}  # 448 MB, 32.9 s
-  simulate_campaign:     {mem_mb:  700, runtime: 20, cpus_per_task: 1}  # 339 MB, 18.2 s
-  simulate_closed_loop:  {mem_mb:  800, runtime: 20, cpus_per_task: 1}  # 392 MB, 23.9 s
-  train_grid_fourhmms:   {mem_mb:  800, runtime: 10, cpus_per_task: 1}  # 377 MB,  3.6 s
-  train_grid_onlyimp:    {mem_mb:  800, runtime: 10, cpus_per_task: 1}  # 381 MB,  4.2 s
-  train_grid_rottra:     {mem_mb:  800, runtime: 10, cpus_per_task: 1}  # 377 MB,  4.4 s
-  validate_sim:          {mem_mb: 1000, runtime: 20, cpus_per_task: 1}  # 453 MB, 17.2 s
-  write_report:          {mem_mb:  800, runtime: 10, cpus_per_task: 1}  # 386 MB,  1.8 s
+  calibration_table:     {mem_mb:  800, runtime: 10, cpus_per_task: 1}  # 391 MB,   6.0 s
+  draw_figures:          {mem_mb: 1000, runtime: 10, cpus_per_task: 1}  # 465 MB,  22.1 s
+  eval_tables:           {mem_mb: 1000, runtime: 10, cpus_per_task: 1}  # 472 MB,   5.4 s
+  evaluate_closed_loop:  {mem_mb: 1100, runtime: 10, cpus_per_task: 1}  # 513 MB,  11.5 s
+  evaluate_fixed:        {mem_mb:  900, runtime: 10, cpus_per_task: 1}  # 427 MB,  22.4 s
+  fit_switchfunc:        {mem_mb:  900, runtime: 10, cpus_per_task: 1}  # 408 MB,   5.8 s
+  grid_table:            {mem_mb:  700, runtime: 10, cpus_per_task: 1}  # 306 MB,   4.6 s
+  grid_table_sim:        {mem_mb:  700, runtime: 10, cpus_per_task: 1}  # 306 MB,   5.0 s
+  identify_robot:        {mem_mb: 1000, runtime: 10, cpus_per_task: 1}  # 465 MB,  50.1 s
+  import_datarecord:     {mem_mb:  600, runtime: 10, cpus_per_task: 1}  # 294 MB,   4.2 s
+  import_sequences:      {mem_mb:  700, runtime: 10, cpus_per_task: 1}  # 319 MB,   3.3 s
+  ingest_campaign:       {mem_mb:  800, runtime: 10, cpus_per_task: 1}  # 352 MB,   5.3 s
+  ingest_closed_loop:    {mem_mb:  700, runtime: 10, cpus_per_task: 1}  # 344 MB,   6.3 s
+  ingest_kuka2016:       {mem_mb:  700, runtime: 10, cpus_per_task: 1}  # 326 MB,   4.1 s
+  record_closed_loop:    {mem_mb: 1100, runtime: 10, cpus_per_task: 1}  # 518 MB,  17.9 s
+  record_fixed:          {mem_mb: 1100, runtime: 10, cpus_per_task: 1}  # 512 MB,  12.6 s
+  record_kuka2016:       {mem_mb:  900, runtime: 10, cpus_per_task: 1}  # 445 MB,   8.3 s
+  replay_closed_loop:    {mem_mb:  800, runtime: 10, cpus_per_task: 1}  # 393 MB,   7.6 s
+  replay_fixed:          {mem_mb:  800, runtime: 10, cpus_per_task: 1}  # 372 MB,   6.9 s
+  replay_kuka2016:       {mem_mb:  800, runtime: 10, cpus_per_task: 1}  # 384 MB,   3.2 s
+  replay_table_kuka2016: {mem_mb:  800, runtime: 10, cpus_per_task: 1}  # 369 MB,   4.3 s
+  segment_sim:           {mem_mb:  900, runtime: 10, cpus_per_task: 1}  # 426 MB,   3.0 s
+  segment_sim_length:    {mem_mb:  900, runtime: 10, cpus_per_task: 1}  # 430 MB,   4.0 s
+  select_models:         {mem_mb:  700, runtime: 10, cpus_per_task: 1}  # 306 MB,   2.9 s
+  select_models_sim:     {mem_mb:  700, runtime: 10, cpus_per_task: 1}  # 306 MB,   5.7 s
+  select_variants:       {mem_mb: 1000, runtime: 20, cpus_per_task: 1}  # 455 MB, 118.2 s
+  simulate_campaign:     {mem_mb:  700, runtime: 10, cpus_per_task: 1}  # 340 MB,  38.5 s
+  simulate_closed_loop:  {mem_mb:  900, runtime: 10, cpus_per_task: 1}  # 410 MB,  43.9 s
+  train_grid_fourhmms:   {mem_mb:  800, runtime: 10, cpus_per_task: 1}  # 376 MB,   9.7 s
+  train_grid_onlyimp:    {mem_mb:  800, runtime: 10, cpus_per_task: 1}  # 376 MB,  10.6 s
+  train_grid_rottra:     {mem_mb:  800, runtime: 10, cpus_per_task: 1}  # 370 MB,  13.7 s
+  train_variant:         {mem_mb:  800, runtime: 10, cpus_per_task: 1}  # 356 MB,   6.0 s
+  train_variant_sim:     {mem_mb:  800, runtime: 10, cpus_per_task: 1}  # 367 MB,   5.8 s
+  validate_sim:          {mem_mb: 1000, runtime: 10, cpus_per_task: 1}  # 452 MB,  58.3 s
+  write_report:          {mem_mb:  800, runtime: 10, cpus_per_task: 1}  # 386 MB,   3.3 s
