@@ -18,6 +18,7 @@ include: "workflow/rules/ingest.smk"
 include: "workflow/rules/segment.smk"
 include: "workflow/rules/train.smk"
 include: "workflow/rules/evaluate.smk"
+include: "workflow/rules/crosssubject.smk"
 include: "workflow/rules/report.smk"
 include: "workflow/rules/validate.smk"
 include: "workflow/rules/variants.smk"
@@ -26,6 +27,7 @@ include: "workflow/rules/variants.smk"
 rule all:
     input:
         all_targets(),
+        rules.evaluate_cross_subject.output,
         rules.validate_sim.output if kuka2016_enabled() else [],
         rules.select_variants.output if kuka2016_enabled() else [],
     default_target: True

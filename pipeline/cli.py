@@ -179,6 +179,66 @@ def _simulate(args):
     print(f"{args.out_dir}: {len(paths)} trial(s)")
 
 
+def _crosssubject_args(p):
+    p.add_argument("--crosssubject-config", default="{}", help="the crosssubject: config section as JSON")
+
+
+def _crosssubject_config(args):
+    from .sim.subjects import CrossSubjectConfig
+
+    return CrossSubjectConfig.from_dict(load_json_arg(args.crosssubject_config, "--crosssubject-config"))
+
+
+@verb("simulate-subjects", "simulate subjects of the cross-subject campaign (training trials in the three robot "
+      "modes) → one MCAP file per trial, one folder per subject",
+      lambda p: (p.add_argument("--subject", nargs="+", required=True, help="s01, s02, … (crosssubject.subjects of them)"),
+                 p.add_argument("--out-dir", nargs="+", required=True, help="raw/crosssubject/<subject>, one per --subject"),
+                 p.add_argument("--sim-config", default="{}", help="the sim: config section as JSON"),
+                 p.add_argument("--seed", type=int, required=True, help="the config seed"), _crosssubject_args(p)))
+def _simulate_subjects(args):
+    from .sim.subjects import run_subject
+    from .sim.config import sim_config_from_dict
+
+    units = _pairs(args, "subject", "out_dir")
+    cfg, cross = sim_config_from_dict(load_json_arg(args.sim_config, "--sim-config")), _crosssubject_config(args)
+
+    def one(i: int) -> None:
+        subject, out_dir = units[i]
+        paths = run_subject(subject, Path(out_dir), cfg, args.seed, cross)
+        print(f"{out_dir}: {len(paths)} trial(s) of {subject}")
+
+    _all_or_nothing([Path(out_dir) for _, out_dir in units], one)
+
+
+def _cross_subject_args(p):
+    p.add_argument("--sequences", nargs="+", required=True, help="processed/crosssubject/<subject>/sequences.parquet, one per subject")
+    p.add_argument("--frames", nargs="+", required=True, help="the same subjects' frames.parquet, in the same order")
+    p.add_argument("--selection", nargs="+", required=True, help="processed/models/<method>/selection.json of the HMM methods (numbers of states)")
+    p.add_argument("--output", required=True, help="processed/crosssubject/cross_subject.parquet")
+    p.add_argument("--table-stem", required=True, help="reports/tables/table_cross_subject")
+    p.add_argument("--figure-stem", required=True, help="reports/figures/figure_cross_subject")
+    p.add_argument("--hmm-config", required=True, help="the hmm: config section as JSON")
+    p.add_argument("--recognizer-config", default="{}", help="the recognizers: config section as JSON")
+    p.add_argument("--sim-config", default="{}", help="the sim: config section as JSON (the subjects' parameters in the notes)")
+    p.add_argument("--seed", type=int, required=True, help="the config seed")
+
+
+@verb("cross-subject", "leave-one-subject-out against within-subject training for every method, Welch's t-test of "
+      "the gap → table_cross_subject, figure_cross_subject", _cross_subject_args)
+def _cross_subject(args):
+    from .crosssubject import run
+    from .evaluate import RecognizerConfig
+    from .sim.config import sim_config_from_dict
+
+    section = load_json_arg(args.recognizer_config, "--recognizer-config")
+    campaigns = section.get("switchfunc", {}).get("campaigns", ["train_rotation", "train_translation"])
+    results = run(args.sequences, args.frames, args.selection, output=args.output, table_stem=args.table_stem,
+                  figure_stem=args.figure_stem, config=_hmm_config(args), switchfunc_campaigns=campaigns,
+                  initial=RecognizerConfig.from_dict(section).initial,
+                  sim=sim_config_from_dict(load_json_arg(args.sim_config, "--sim-config")))
+    print(f"{args.output}: {results.height} (protocol, subject, method) rows")
+
+
 def _hmm_config(args):
     from .hmm import HmmTrainingConfig
 

@@ -41,6 +41,7 @@ SECTIONS: tuple[tuple[str, str], ...] = (
     ("fast_slow", "Fast rotation and slow translation"),
     ("real", "Real-data results (kuka2016)"),
     ("validation", "Is the simulation real enough?"),
+    ("cross_subject", "Across simulated subjects (beyond the thesis)"),
     ("rerun", "Rerun recordings"),
     ("provenance", "What produced this report"),
 )
@@ -175,6 +176,13 @@ THESIS_ITEMS: tuple[ReportItem, ...] = (
                "beside what the recordings give", "validation"),
     ReportItem("table", "table_sim_behaviour", "The simulated person against the published behaviour (Table 21, "
                "section 4.5, how the trials ended)", "validation"),
+    ReportItem("table", "table_cross_subject", "Cross-subject evaluation: within-subject against leave-one-subject-out",
+               "cross_subject"),
+    ReportItem("figure", "figure_cross_subject", "Per-subject accuracy, within-subject and leave-one-subject-out",
+               "cross_subject",
+               caption="Window accuracy of each simulated subject's test trials, trained within subject (solid bar, "
+                       "open dots) and on the other subjects (hatched bar, filled dots), joined per subject; bars "
+                       "mean ± sd over subjects; Welch's t-test of within against cross (uncorrected)."),
 )
 
 
@@ -430,6 +438,8 @@ def build_report(
                        "length: HMMs trained on one side and tested on the other, a classifier asked to tell them "
                        "apart, and the statistics the two differ in. These are results of the run, not tuning "
                        "targets; the simulator is not fitted to them.</p>")
+        if key == "cross_subject":
+            out.append(_cross_subject_section())
         if key == "rerun":
             out.append(_rerun_section(rerun_files, provenance.versions.get("rerun-sdk", "")))
             continue
@@ -450,6 +460,17 @@ def build_report(
                 out.append(render_figure(figures[stem], item.caption or item.label + ".", stem, anchor=stem))
     out.append("</body></html>")
     return "\n".join(out) + "\n"
+
+
+def _cross_subject_section() -> str:
+    """The cross-subject section's introduction (its table and figure follow as items)."""
+    return ("<p>The thesis had one person, and so has the default study. Here a campaign of its own simulates "
+            "several people, each drawn from the person model's ranges (arm stiffness, damping, force cap, "
+            "perception delay, weight share, speed preference, ...; the table's notes give their spread), each with "
+            "training trials in the three robot modes and a train/test split of its own. Every method is trained "
+            "within subject and leave-one-subject-out, and both are tested on the same windows of the subject's test "
+            "trials: how much a recognizer trained on other people loses on a new one "
+            "(<code>pipeline cross-subject</code>).</p>")
 
 
 def _rerun_section(rerun_files: Sequence[str], rerun_version: str) -> str:

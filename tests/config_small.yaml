@@ -12,3 +12,7 @@ sim:
     eval_trials: 2
     train_trials_per_intent: 3
     train_attempts_per_trial: 2
+crosssubject:               # 3 subjects, each 1 train and 1 test trial per mode and intent
+  subjects: 3
+  trials_per_intent: 2
+  attempts_per_trial: 2

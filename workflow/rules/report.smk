@@ -104,6 +104,7 @@ rule write_report:
         figures=figure_files(),
         rerun=rerun_dirs(),
         kuka2016=kuka2016_products(),
+        crosssubject=rules.evaluate_cross_subject.output,
     output:
         report("reports/report.html", category="Report", caption="../report/report.rst"),
     log:

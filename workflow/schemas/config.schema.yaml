@@ -1,7 +1,7 @@
 $schema: "https://json-schema.org/draft/2020-12/schema"
 description: Configuration of the co-manipulation intent workflow (workflow/config.yaml).
 type: object
-required: [seed, segment, hmm, recognizers, metrics, sim, datasets]
+required: [seed, segment, hmm, recognizers, metrics, crosssubject, sim, datasets]
 additionalProperties: false
 $defs:
   frame:
@@ -137,6 +137,15 @@ properties:
     properties:
       hold_s: {type: number, exclusiveMinimum: 0, description: "detection latency: how long a matching decision must hold (s)"}
       alpha: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, description: "significance level"}
+  crosssubject:
+    type: object
+    description: Cross-subject evaluation (pipeline/crosssubject.py), a simulated campaign of its own; leave-one-subject-out against within-subject training.
+    additionalProperties: false
+    required: [subjects, trials_per_intent, attempts_per_trial]
+    properties:
+      subjects: {type: integer, minimum: 2, maximum: 99, description: "simulated subjects s01 ... sNN, each drawn from sim.person's ranges by the seed and its id"}
+      trials_per_intent: {type: integer, minimum: 2, description: "per subject and robot mode (impedance, rotation, translation): training trials of each intent; 2 or more, so the per-subject split has a train and a test trial"}
+      attempts_per_trial: {type: integer, minimum: 1, description: "movements per trial, alternating directions"}
   sim:
     type: object
     description: Overrides of the simulator's defaults (pipeline/sim/config.py); unknown keys are refused at start.
