@@ -447,22 +447,29 @@ def run(mcap_paths: Sequence[str | Path], frames_path: str | Path, predictions_p
 
     out_dir = Path(out_dir)
     written = []
+    # Split once and hash once: a filter and a hash of the whole file per trial made the cost per
+    # trial grow with the campaign (2.4x from 100 to 1,000 trials).
+    frames_by_trial = frames_all.partition_by("trial_id", as_dict=True, maintain_order=True)
+    predictions_by_trial = (predictions_all.partition_by("trial_id", as_dict=True, maintain_order=True)
+                            if predictions_all is not None else {})
+    shared_sources = {Path(frames_path).name: sha256_file(frames_path)}
+    if predictions_path is not None:
+        shared_sources[Path(predictions_path).name] = sha256_file(predictions_path)
     for mcap_path in map(Path, mcap_paths):
         # the ingest has already refused or completed missing metadata by the dataset's config;
         # the trial id is then the file's name, as there
         trial = read_trial(mcap_path, topics, required=("wrench", "pose"), default_metadata={})
         trial_id = trial.metadata.get("trial_id") or mcap_path.stem
-        frames = frames_all.filter(pl.col("trial_id") == trial_id)
-        if frames.height == 0:
+        frames = frames_by_trial.get((trial_id,))
+        if frames is None:
             raise TrialFormatError(frames_path, "trial_id", f"expected rows of trial {trial_id!r} ({mcap_path.name}), got none")
         predictions = None
-        sources = {mcap_path.name: sha256_file(mcap_path), Path(frames_path).name: sha256_file(frames_path)}
+        sources = {mcap_path.name: sha256_file(mcap_path), **shared_sources}
         if predictions_all is not None:
-            predictions = predictions_all.filter(pl.col("trial_id") == trial_id)
-            if predictions.height == 0:
+            predictions = predictions_by_trial.get((trial_id,))
+            if predictions is None:
                 raise TrialFormatError(predictions_path, "trial_id",
                                        f"expected predictions of {method!r} for trial {trial_id!r}, got none")
-            sources[Path(predictions_path).name] = sha256_file(predictions_path)
         try:
             out = write_recording(out_dir / f"{trial_id}.rrd", trial, frames, predictions, method, sources=sources)
         except ValueError as exc:

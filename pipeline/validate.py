@@ -160,10 +160,17 @@ class CrossResult:
     n_test: Mapping[str, int]
 
 
-def cross_recognition(train: Windows, test: Windows, n_states: int, config: HmmTrainingConfig, label: str) -> CrossResult:
-    """Train one HMM per intent on ``train``, decide each test window by the larger log-likelihood."""
-    models = {intent: train_hmm(train.by_intent[intent], n_states, config, label=f"{label}: {intent}").params
-              for intent in INTENTS}
+def train_pair(train: Windows, n_states: int, config: HmmTrainingConfig, label: str) -> dict:
+    """One HMM per intent on ``train``."""
+    return {intent: train_hmm(train.by_intent[intent], n_states, config, label=f"{label}: {intent}").params
+            for intent in INTENTS}
+
+
+def cross_recognition(train: Windows, test: Windows, n_states: int, config: HmmTrainingConfig, label: str,
+                      models: dict | None = None) -> CrossResult:
+    """Train one HMM per intent on ``train`` (or take ``models``, trained so), decide each test window
+    by the larger log-likelihood."""
+    models = models or train_pair(train, n_states, config, label)
     recall, n_test, correct = {}, {}, 0
     for intent in INTENTS:
         windows = test.by_intent[intent]
@@ -193,10 +200,15 @@ def validate(sim: SequenceSet, real: SequenceSet, config: HmmTrainingConfig, sta
     real_train = _windows(real, real_conditions, ("train",))
     real_test = _windows(real, real_conditions, ("test",))
 
+    trained: dict[tuple[int, int], dict] = {}  # (id of the training windows, states) → models, trained once
+
     def rows(train: Windows, test: Windows, name: str) -> list[dict]:
         out = []
         for n in states:
-            result = cross_recognition(train, test, n, config, f"validation {name}/{n} states")
+            key = (id(train), n)
+            if key not in trained:
+                trained[key] = train_pair(train, n, config, f"validation {name}/{n} states")
+            result = cross_recognition(train, test, n, config, f"validation {name}/{n} states", trained[key])
             out.append({"n_states": n, "accuracy": result.accuracy, "balanced_accuracy": result.balanced_accuracy,
                         "recall": dict(result.recall), "n_test": dict(result.n_test)})
         return out

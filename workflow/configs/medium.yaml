@@ -7,3 +7,7 @@ sim:
     eval_trials: 4
     fixed_trials: 4
     train_trials_per_intent: 5
+crosssubject:
+  subjects: 10
+  trials_per_intent: 2
+  attempts_per_trial: 4
