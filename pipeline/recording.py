@@ -20,14 +20,24 @@ Entities (world frame = the robot's base frame, z up, metres)::
     /world/grip_robot            Points3D, R (the flange)          /world/grip_person   Points3D, H
     /world/force_robot           Arrows3D at R: calibrated sensed force (25 Hz), rotated by the flange yaw
     /world/force_person          Arrows3D at H: the person's force (simulation only, 100 Hz)
-    /world/trail/grip_robot|person  LineStrips3D: the last TRAIL_S seconds of each grip's path (25 Hz)
-    /world/path/grip_robot|person   LineStrips3D: the whole path (static, faint)
+    /world/trail/grip_robot|person  LineStrips3D: the last TRAIL_S seconds of each grip's path (25 Hz, bold)
+    /world/path/grip_robot|person   LineStrips3D: the whole path (static; thinner, and paler in colour)
     /wrench/fx|fy|tz|ty          Scalars (N, N·m, flange frame, calibrated; 25 Hz)
     /likelihood/rotation|translation  Scalars ln p(O | λ) (25 Hz; only when the method has one)
     /decision/predicted          Scalars 0 = translation, 1 = rotation (thesis figures 29–32)
     /decision/intent             Scalars, same code; rest/unknown are gaps (NaN)
-    /decision/online_<name>      Scalars, a decision recorded on the robot (frames' ``predicted*`` columns)
+    /decision/online_<name>      Scalars, a decision recorded on the robot (frames' ``predicted*`` columns), each its colour
     /mode                        Scalars 0 = translation, 0.5 = impedance, 1 = rotation
+    /notes/not_recorded          TextDocument (static): the series above with nothing to draw, and why
+
+A series with no value to draw in the whole trial (the real 2016 log: mode and intent ``unknown`` at
+every tick) is not logged; :func:`not_recorded` names it, the note says so, and the blueprint shows the
+note in the robot-mode slot (when the mode is missing) and says "intent not recorded" in the decision
+view's name. The log-likelihood view is in the blueprint only when the method has finite likelihoods.
+
+The 3D view opens on an eye set from the scene (:func:`scene_eye`: both grips' whole paths, the board,
+the force arrows), so all of it is in frame; every time series colour is readable on the viewer's dark
+plot background.
 
 Arrows are drawn at FORCE_SCALE_M_PER_N (1 cm per N). Without ``object_pose`` (recorded trials)
 the board is placed from the flange pose: R at one end, the board along the flange +x axis.
@@ -58,6 +68,7 @@ import json
 import logging
 import uuid
 from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -78,14 +89,34 @@ BOARD_SIZE_M = (0.571, 0.089, 0.050)  # thesis section 3.1: 571 x 89 x 50 mm
 FORCE_SCALE_M_PER_N = 0.01
 TRAIL_S = 2.0
 TICK_NS = 40_000_000
+NOTES_ENTITY = "/notes/not_recorded"
+# Line widths in UI points (constant on screen, whatever the eye's distance): the 2 s trail stands
+# out, the whole path is a thin pale line under it.
+TRAIL_RADIUS = rr.Radius.ui_points(2.5)
+PATH_RADIUS = rr.Radius.ui_points(0.75)
+PATH_TINT = 0.35  # the whole path's colour: this much of the grip's colour, the rest the 3D background
+# The 3D eye: looking at the centre of the scene's extent from this direction (robot's base frame:
+# from behind-left of the robot, above), as close as keeps every corner of the extent in frame for the
+# viewer's default field of view (re_view_spatial: 55° vertical) in a view EYE_ASPECT wide per unit
+# height (the default layout's 3D view at 1600 x 1000 is about 0.87), with EYE_MARGIN to spare.
+EYE_DIRECTION = (-0.55, -0.65, 0.75)
+EYE_FOV_Y_DEG = 55.0
+EYE_ASPECT = 0.8
+EYE_MARGIN = 1.15
+EYE_MIN_HALF_SIZE_M = 0.3
 
-# One colour per role, reused by every view (RGBA).
+# One colour per role, reused by every view (RGBA). Time series are drawn on the viewer's dark plot
+# background (PLOT_BACKGROUND, measured on a 0.41 screenshot), so every series colour keeps a contrast
+# ratio of at least 3 against it (tests check), the intent the most; the 3D view is light (BACKGROUND_3D).
+PLOT_BACKGROUND = (18, 18, 18)
+BACKGROUND_3D = (250, 250, 250)
 COLOR_ROBOT = (31, 119, 180, 255)
 COLOR_PERSON = (255, 127, 14, 255)
 COLOR_BOARD = (196, 164, 120, 255)
-COLOR_INTENT = (40, 40, 40, 255)
+COLOR_INTENT = (235, 235, 235, 255)
 COLOR_DECISION = (214, 39, 40, 255)
-COLOR_ONLINE = (148, 103, 189, 255)
+# Online decisions recorded on the robot, one colour each (in the order of their column names).
+COLORS_ONLINE = ((148, 103, 189, 255), (23, 190, 207, 255), (188, 189, 34, 255), (247, 129, 191, 255))
 COLOR_MODE = (44, 160, 44, 255)
 WRENCH_COLORS = {"fx": (31, 119, 180, 255), "fy": (255, 127, 14, 255), "tz": (44, 160, 44, 255), "ty": (148, 103, 189, 255)}
 WRENCH_UNITS = {"fx": "N", "fy": "N", "tz": "N·m", "ty": "N·m"}
@@ -102,32 +133,50 @@ PREDICTIONS_REQUIRED = ("method", "trial_id", "tick", "t_s", "predicted", "ll_ro
 # Blueprint
 
 
-def build_blueprint(title: str = "", with_likelihoods: bool = True) -> rrb.Blueprint:
-    """The default layout: the plane on the left, the thesis' time series on the right."""
+def build_blueprint(title: str = "", with_likelihoods: bool = True, eye: "Eye | None" = None,
+                    not_recorded: dict[str, str] | None = None) -> rrb.Blueprint:
+    """The default layout: the plane on the left, the thesis' time series on the right.
+
+    ``eye`` places the 3D view's camera (from :func:`scene_eye`; ``None`` leaves it to the viewer);
+    the log-likelihood view is there only ``with_likelihoods``; ``not_recorded`` (series → why, from
+    :func:`not_recorded`) says so where the series would be: the robot-mode slot shows the note
+    (``/notes/not_recorded``) instead of an empty plot, and the decision view's name says the intent is
+    not recorded.
+    """
+    not_recorded = not_recorded or {}
     decision_axis = rrb.ScalarAxis(range=(-0.1, 1.1), zoom_lock=True)
+    eye_controls = None if eye is None else rrb.EyeControls3D(
+        kind=rrb.Eye3DKind.Orbital, position=eye.position, look_target=eye.look_target, eye_up=(0.0, 0.0, 1.0))
+    if "mode" in not_recorded:
+        mode_view = rrb.TextDocumentView(name="Robot mode: not recorded", origin=NOTES_ENTITY)
+    else:
+        mode_view = rrb.TimeSeriesView(name="Robot mode (0 translation, 0.5 impedance, 1 rotation)", origin="/mode",
+                                       axis_y=decision_axis)
+    decision_name = "Decision vs intent (0 = translation, 1 = rotation)"
+    if "intent" in not_recorded:
+        decision_name = "Decisions (0 = translation, 1 = rotation); intent not recorded"
+    series = [
+        rrb.Horizontal(
+            rrb.TimeSeriesView(name="Fx (N)", origin="/wrench/fx"),
+            rrb.TimeSeriesView(name="Fy (N)", origin="/wrench/fy"),
+        ),
+        rrb.Horizontal(
+            rrb.TimeSeriesView(name="Tz (N·m)", origin="/wrench/tz"),
+            rrb.TimeSeriesView(name="Ty (N·m)", origin="/wrench/ty"),
+        ),
+    ]
+    if with_likelihoods:
+        series.append(rrb.TimeSeriesView(name="Log-likelihoods ln p(O | λ)", origin="/likelihood"))
+    series.append(rrb.TimeSeriesView(name=decision_name, origin="/decision", axis_y=decision_axis))
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
                 rrb.Spatial3DView(name=f"Plane {title}".strip(), origin="/world",
-                                  background=(250, 250, 250, 255), line_grid=True),
-                rrb.TimeSeriesView(name="Robot mode (0 translation, 0.5 impedance, 1 rotation)", origin="/mode",
-                                   axis_y=decision_axis),
+                                  background=BACKGROUND_3D + (255,), line_grid=True, eye_controls=eye_controls),
+                mode_view,
                 row_shares=[3, 1],
             ),
-            rrb.Vertical(
-                rrb.Horizontal(
-                    rrb.TimeSeriesView(name="Fx (N)", origin="/wrench/fx"),
-                    rrb.TimeSeriesView(name="Fy (N)", origin="/wrench/fy"),
-                ),
-                rrb.Horizontal(
-                    rrb.TimeSeriesView(name="Tz (N·m)", origin="/wrench/tz"),
-                    rrb.TimeSeriesView(name="Ty (N·m)", origin="/wrench/ty"),
-                ),
-                rrb.TimeSeriesView(name="Log-likelihoods ln p(O | λ)", origin="/likelihood",
-                                   visible=with_likelihoods),
-                rrb.TimeSeriesView(name="Decision vs intent (0 = translation, 1 = rotation)", origin="/decision",
-                                   axis_y=decision_axis),
-            ),
+            rrb.Vertical(*series),
             column_shares=[2, 3],
         ),
         rrb.TimePanel(timeline="sim_time"),
@@ -199,6 +248,131 @@ class _Scene:
         return self.person[_asof_index(self.board_t_ns, at_ns)]
 
 
+@dataclass(frozen=True)
+class Eye:
+    """Where the 3D view's camera opens: ``position`` looking at ``look_target``; ``lo``, ``hi`` the box around
+    the points it frames (for a reader; not sent to the viewer)."""
+
+    position: tuple[float, float, float]
+    look_target: tuple[float, float, float]
+    lo: tuple[float, float, float]
+    hi: tuple[float, float, float]
+
+
+def scene_points(scene: _Scene, arrow_tips: Sequence[np.ndarray] = ()) -> np.ndarray:
+    """What the 3D view must show, shape (n, 3): both grips' whole paths (the board lies between them),
+    the board's centre, and the tips of the force arrows up to the 99th percentile of their length (one
+    spike must not shrink the rest).
+    """
+    points = [scene.robot, scene.person, scene.board_centre]
+    for bases, tips in arrow_tips:
+        bases, tips = np.asarray(bases, dtype=np.float64), np.asarray(tips, dtype=np.float64)
+        length = np.linalg.norm(tips - bases, axis=1)
+        keep = np.isfinite(length)
+        if keep.any():
+            keep &= length <= np.percentile(length[keep], 99)
+            points.append(tips[keep])
+    points = np.vstack(points)
+    return points[np.isfinite(points).all(axis=1)]
+
+
+def _eye_axes() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    d = np.asarray(EYE_DIRECTION, dtype=np.float64)
+    d = d / np.linalg.norm(d)
+    right = np.cross(-d, (0.0, 0.0, 1.0))
+    right /= np.linalg.norm(right)
+    return d, right, np.cross(right, -d)
+
+
+def scene_eye(points: np.ndarray) -> Eye:
+    """An orbital eye from EYE_DIRECTION on the scene's ``points`` (n, 3), all of them in frame.
+
+    The look target is the middle of the points' extent across the view (their bounding box's centre,
+    moved sideways and up so the extent is centred on screen). A point p (relative to the target), seen
+    from distance D along the unit direction d, has depth D − p·d and offsets p·right, p·up; it is in
+    frame when each offset is at most depth · tan(half field of view) in that direction. D is the least
+    distance that holds for every point, times EYE_MARGIN; a scene smaller than EYE_MIN_HALF_SIZE_M is
+    framed as if it were that large.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    d, right, up = _eye_axes()
+    centre = (lo + hi) / 2
+    across, upward = (points - centre) @ right, (points - centre) @ up
+    centre = centre + right * (across.max() + across.min()) / 2 + up * (upward.max() + upward.min()) / 2
+    rel = points - centre
+    tan_v = np.tan(np.radians(EYE_FOV_Y_DEG) / 2)
+    tan_h = tan_v * EYE_ASPECT
+    need = rel @ d + np.maximum(np.abs(rel @ right) / tan_h, np.abs(rel @ up) / tan_v)
+    distance = max(float(need.max()), EYE_MIN_HALF_SIZE_M / tan_h)
+    position = centre + EYE_MARGIN * distance * d
+
+    def rounded(v: np.ndarray) -> tuple[float, float, float]:
+        return tuple(round(float(x), 6) for x in v)  # type: ignore[return-value]
+
+    return Eye(rounded(position), rounded(centre), rounded(lo), rounded(hi))
+
+
+def in_frame(eye: Eye, points: np.ndarray, aspect: float = EYE_ASPECT) -> np.ndarray:
+    """Whether each point (n, 3) projects inside the view of ``eye`` (EYE_FOV_Y_DEG, ``aspect``), in front of it."""
+    position, target = np.asarray(eye.position), np.asarray(eye.look_target)
+    forward = (target - position) / np.linalg.norm(target - position)
+    right = np.cross(forward, (0.0, 0.0, 1.0))
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    rel = np.asarray(points, dtype=np.float64) - position
+    depth = rel @ forward
+    tan_v = np.tan(np.radians(EYE_FOV_Y_DEG) / 2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return (depth > 0) & (np.abs(rel @ right) <= depth * tan_v * aspect) & (np.abs(rel @ up) <= depth * tan_v)
+
+
+def _robot_force_world(frames: pl.DataFrame) -> np.ndarray:
+    """Calibrated sensed force, flange frame → world by the flange yaw."""
+    sensed = np.column_stack([frames["fx"].to_numpy(), frames["fy"].to_numpy(),
+                              frames["fz"].to_numpy() if "fz" in frames.columns else np.zeros(frames.height)])
+    return _rot_z(frames["yaw"].to_numpy(), sensed)
+
+
+def _online_columns(frames: pl.DataFrame) -> list[str]:
+    return sorted(c for c in frames.columns if c == "predicted" or c.startswith("predicted_"))
+
+
+def _online_name(column: str) -> str:
+    return column.removeprefix("predicted").removeprefix("_") or "robot"
+
+
+def not_recorded(frames: pl.DataFrame) -> dict[str, str]:
+    """Series with nothing to draw, and why: ``{"mode" | "intent" | "online_<name>": reason}``.
+
+    A series is not drawn when no tick has a value of its code (intent: rotation/translation; mode:
+    translation/impedance/rotation); the reason says whether every tick is ``unknown`` (not recorded)
+    or the values present have no code (e.g. an intent of ``rest`` throughout).
+    """
+    out: dict[str, str] = {}
+    checks = [("mode", "mode", MODE_CODE, "robot mode"), ("intent", "intent", DECISION_CODE, "intent")]
+    checks += [(f"online_{_online_name(c)}", c, DECISION_CODE, f"decision on the robot ({_online_name(c)})")
+               for c in _online_columns(frames)]
+    for key, column, code, label in checks:
+        values = frames[column].cast(pl.String).to_list()
+        if np.isfinite(_code(values, code)).any():
+            continue
+        present = sorted({v for v in values if v is not None and v != "unknown"})
+        if not present:
+            out[key] = f"{label}: not recorded (every tick 'unknown')"
+        else:
+            out[key] = f"{label}: nothing to plot (only {', '.join(present)})"
+    return out
+
+
+def has_likelihoods(predictions: pl.DataFrame | None) -> bool:
+    """Whether the method's predictions carry any finite ln p(O | λ) (SwitchFunc has none)."""
+    if predictions is None:
+        return False
+    return any(np.isfinite(predictions[f"ll_{k}"].cast(pl.Float64).fill_null(np.nan).to_numpy()).any()
+               for k in ("rotation", "translation"))
+
+
 def _index(t_ns: np.ndarray, t0_ns: int, ticks: np.ndarray | None = None) -> list[rr.TimeColumn]:
     """Both timelines for rows at ``t_ns``; ``ticks`` given for 25 Hz rows, else the tick in force."""
     offset = np.asarray(t_ns, dtype=np.int64) - t0_ns
@@ -222,8 +396,9 @@ def log_world(rec: rr.RecordingStream) -> None:
 
 def log_board(rec: rr.RecordingStream, scene: _Scene, t0_ns: int) -> None:
     half_sizes = [s / 2 for s in BOARD_SIZE_M]
-    rec.log("/world/board", rr.Boxes3D(half_sizes=[half_sizes], colors=[COLOR_BOARD], fill_mode="solid",
-                                       labels=["board"]), static=True)
+    # No label: the box is plainly the board, and a label at its centre covers R's and H's when the eye
+    # frames the whole scene.
+    rec.log("/world/board", rr.Boxes3D(half_sizes=[half_sizes], colors=[COLOR_BOARD], fill_mode="solid"), static=True)
     rec.send_columns("/world/board", indexes=_index(scene.board_t_ns, t0_ns),
                      columns=rr.Transform3D.columns(translation=scene.board_centre, quaternion=scene.board_quaternion))
 
@@ -240,9 +415,7 @@ def log_grips(rec: rr.RecordingStream, scene: _Scene, t0_ns: int) -> None:
 def log_forces(rec: rr.RecordingStream, scene: _Scene, trial: TrialData | None, frames: pl.DataFrame,
                tick_ns: np.ndarray, t0_ns: int) -> None:
     """Sensed force at R (calibrated, flange frame → world by the flange yaw) and the person's at H."""
-    sensed = np.column_stack([frames["fx"].to_numpy(), frames["fy"].to_numpy(),
-                              frames["fz"].to_numpy() if "fz" in frames.columns else np.zeros(frames.height)])
-    world = _rot_z(frames["yaw"].to_numpy(), sensed)
+    world = _robot_force_world(frames)
     rec.log("/world/force_robot", rr.Arrows3D.from_fields(colors=[COLOR_ROBOT], radii=[0.004]), static=True)
     rec.send_columns("/world/force_robot", indexes=_index(tick_ns, t0_ns, frames["tick"].to_numpy()),
                      columns=rr.Arrows3D.columns(origins=scene.robot_at(tick_ns),
@@ -257,18 +430,27 @@ def log_forces(rec: rr.RecordingStream, scene: _Scene, trial: TrialData | None, 
 
 
 def log_paths(rec: rr.RecordingStream, scene: _Scene, ticks: np.ndarray, tick_ns: np.ndarray, t0_ns: int) -> None:
-    """The whole path once (static) and, per tick, a trail of the last TRAIL_S seconds."""
+    """The whole path once (static; thin and pale) and, per tick, a trail of the last TRAIL_S seconds (bold).
+
+    The viewer draws line strips opaque (an alpha is not blended), so the path's paleness is its colour
+    mixed with the 3D background (PATH_TINT), and its width is a third of the trail's.
+    """
     keep = max(1, int(round(TRAIL_S * 1e9 / TICK_NS)))
     starts = np.maximum(np.arange(len(tick_ns)) - keep + 1, 0)
     for name, positions_at, color in (("grip_robot", scene.robot_at, COLOR_ROBOT),
                                       ("grip_person", scene.person_at, COLOR_PERSON)):
         at_ticks = positions_at(tick_ns)
-        faint = color[:3] + (90,)
-        rec.log(f"/world/path/{name}", rr.LineStrips3D([at_ticks], colors=[faint], radii=[0.002]), static=True)
+        rec.log(f"/world/path/{name}", rr.LineStrips3D([at_ticks], colors=[path_color(color)], radii=[PATH_RADIUS]),
+                static=True)
         strips = [at_ticks[s:i + 1] for i, s in enumerate(starts)]
-        rec.log(f"/world/trail/{name}", rr.LineStrips3D.from_fields(colors=[color], radii=[0.004]), static=True)
+        rec.log(f"/world/trail/{name}", rr.LineStrips3D.from_fields(colors=[color], radii=[TRAIL_RADIUS]), static=True)
         rec.send_columns(f"/world/trail/{name}", indexes=_index(tick_ns, t0_ns, ticks),
                          columns=rr.LineStrips3D.columns(strips=strips))
+
+
+def path_color(color: tuple[int, ...]) -> tuple[int, int, int, int]:
+    """The whole path's colour: PATH_TINT of ``color``, the rest BACKGROUND_3D; opaque."""
+    return tuple(int(round(PATH_TINT * c + (1 - PATH_TINT) * b)) for c, b in zip(color[:3], BACKGROUND_3D)) + (255,)
 
 
 def _send_series(rec: rr.RecordingStream, entity: str, index: list[rr.TimeColumn], values: np.ndarray,
@@ -285,33 +467,55 @@ def log_wrench(rec: rr.RecordingStream, frames: pl.DataFrame, index: list[rr.Tim
 
 def log_likelihoods(rec: rr.RecordingStream, predictions: pl.DataFrame, t0_ns: int) -> bool:
     """ln p(O | λ_R) and ln p(O | λ_T); nothing when the method has no likelihood (all NaN)."""
-    ll = {k: predictions[f"ll_{k}"].cast(pl.Float64).fill_null(np.nan).to_numpy() for k in ("rotation", "translation")}
-    if not any(np.isfinite(v).any() for v in ll.values()):
+    if not has_likelihoods(predictions):
         return False
+    ll = {k: predictions[f"ll_{k}"].cast(pl.Float64).fill_null(np.nan).to_numpy() for k in ("rotation", "translation")}
     index = _index(_tick_ns(predictions, t0_ns), t0_ns, predictions["tick"].to_numpy())
     _send_series(rec, "/likelihood/rotation", index, ll["rotation"], "ln p(O | λ_R)", COLOR_PERSON)
     _send_series(rec, "/likelihood/translation", index, ll["translation"], "ln p(O | λ_T)", COLOR_ROBOT)
     return True
 
 
+def online_colors(frames: pl.DataFrame) -> dict[str, tuple[int, ...]]:
+    """One colour per online decision column (``predicted*``), in the order of their names."""
+    return {c: COLORS_ONLINE[i % len(COLORS_ONLINE)] for i, c in enumerate(_online_columns(frames))}
+
+
 def log_decisions(rec: rr.RecordingStream, frames: pl.DataFrame, index: list[rr.TimeColumn],
-                  predictions: pl.DataFrame | None, method: str | None, t0_ns: int) -> None:
-    intent = frames["intent"].cast(pl.String).to_list()
-    _send_series(rec, "/decision/intent", index, _code(intent, DECISION_CODE), "intent", COLOR_INTENT, 3.0)
+                  predictions: pl.DataFrame | None, method: str | None, t0_ns: int,
+                  missing: dict[str, str] | None = None) -> None:
+    """Intent, the method's decision and each online decision; series in ``missing`` are not logged."""
+    missing = missing or {}
+    if "intent" not in missing:
+        intent = frames["intent"].cast(pl.String).to_list()
+        _send_series(rec, "/decision/intent", index, _code(intent, DECISION_CODE), "intent", COLOR_INTENT, 3.0)
     if predictions is not None:
         p_index = _index(_tick_ns(predictions, t0_ns), t0_ns, predictions["tick"].to_numpy())
         _send_series(rec, "/decision/predicted", p_index, _code(predictions["predicted"].cast(pl.String).to_list(),
                                                                DECISION_CODE), f"decision ({method})", COLOR_DECISION)
-    for column in sorted(c for c in frames.columns if c == "predicted" or c.startswith("predicted_")):
-        name = column.removeprefix("predicted").removeprefix("_") or "robot"
+    for column, color in online_colors(frames).items():
+        name = _online_name(column)
+        if f"online_{name}" in missing:
+            continue
         _send_series(rec, f"/decision/online_{name}", index,
                      _code(frames[column].cast(pl.String).to_list(), DECISION_CODE),
-                     f"decision on the robot ({name})", COLOR_ONLINE, 1.0)
+                     f"decision on the robot ({name})", color, 1.0)
 
 
-def log_mode(rec: rr.RecordingStream, frames: pl.DataFrame, index: list[rr.TimeColumn]) -> None:
+def log_mode(rec: rr.RecordingStream, frames: pl.DataFrame, index: list[rr.TimeColumn],
+             missing: dict[str, str] | None = None) -> None:
+    if "mode" in (missing or {}):
+        return
     _send_series(rec, "/mode", index, _code(frames["mode"].cast(pl.String).to_list(), MODE_CODE),
                  "robot mode", COLOR_MODE, 2.0)
+
+
+def log_notes(rec: rr.RecordingStream, missing: dict[str, str]) -> None:
+    """A static note naming each series that is not drawn and why (nothing when every series is)."""
+    if not missing:
+        return
+    lines = ["**Not recorded in this trial**, so not drawn:", ""] + [f"- {missing[k]}" for k in sorted(missing)]
+    rec.log(NOTES_ENTITY, rr.TextDocument("\n".join(lines), media_type=rr.MediaType.MARKDOWN), static=True)
 
 
 def _tick_ns(table: pl.DataFrame, t0_ns: int) -> np.ndarray:
@@ -386,6 +590,19 @@ def write_recording(path: str | Path, trial: TrialData | None, frames: pl.DataFr
     metadata = dict(trial.metadata) if trial is not None else {
         c: str(frames[c][0]) for c in frames.columns if frames[c].dtype == pl.String and frames[c].n_unique() == 1}
 
+    ticks = frames["tick"].to_numpy()
+    tick_ns = _tick_ns(frames, t0_ns)
+    index = _index(tick_ns, t0_ns, ticks)
+    scene = _Scene(trial, frames, t0_ns)
+    at_robot = scene.robot_at(tick_ns)
+    arrows = [(at_robot, at_robot + FORCE_SCALE_M_PER_N * np.nan_to_num(_robot_force_world(frames)))]
+    if trial is not None and trial.human_wrench is not None and len(trial.human_wrench):
+        at_person = scene.person_at(trial.human_wrench.t_ns)
+        arrows.append((at_person, at_person + FORCE_SCALE_M_PER_N * trial.human_wrench.force))
+    eye = scene_eye(scene_points(scene, arrows))
+    missing = not_recorded(frames)
+    with_likelihoods = has_likelihoods(predictions)
+
     rec = rr.RecordingStream(application_id, recording_id=recording_id(trial_id, method), send_properties=False)
     rec.set_log_time_enabled(False)  # wall clock: would make every file differ
     rec.set_log_tick_enabled(False)
@@ -393,19 +610,16 @@ def write_recording(path: str | Path, trial: TrialData | None, frames: pl.DataFr
         try:
             rec.save(tmp, default_blueprint=build_blueprint(
                 f"{trial_id}" + (f" · {method}" if method else ""),
-                with_likelihoods=predictions is not None))
+                with_likelihoods=with_likelihoods, eye=eye, not_recorded=missing))
             rec.send_recording_name(f"{trial_id} · {method}" if method else trial_id)
             rec.send_property("trial", rr.AnyValues(**{k: metadata[k] for k in sorted(metadata)}))
             rec.send_property("replay", rr.AnyValues(
                 method=method or "", pipeline_version=__version__, n_ticks=frames.height,
                 sources=json.dumps(sources or {}, sort_keys=True),
                 force_scale_m_per_n=FORCE_SCALE_M_PER_N,
-                scene_source="object_pose" if trial is not None and trial.object_pose is not None else "flange pose"))
+                scene_source="object_pose" if trial is not None and trial.object_pose is not None else "flange pose",
+                not_recorded=json.dumps(missing, sort_keys=True)))
 
-            ticks = frames["tick"].to_numpy()
-            tick_ns = _tick_ns(frames, t0_ns)
-            index = _index(tick_ns, t0_ns, ticks)
-            scene = _Scene(trial, frames, t0_ns)
             log_world(rec)
             log_board(rec, scene, t0_ns)
             log_grips(rec, scene, t0_ns)
@@ -414,8 +628,9 @@ def write_recording(path: str | Path, trial: TrialData | None, frames: pl.DataFr
             log_wrench(rec, frames, index)
             if predictions is not None:
                 log_likelihoods(rec, predictions, t0_ns)
-            log_decisions(rec, frames, index, predictions, method, t0_ns)
-            log_mode(rec, frames, index)
+            log_decisions(rec, frames, index, predictions, method, t0_ns, missing)
+            log_mode(rec, frames, index, missing)
+            log_notes(rec, missing)
             rec.flush()
         finally:
             # Closes the file sink (writes the footer) before the rename.

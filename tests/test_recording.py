@@ -242,3 +242,185 @@ def test_run_writes_one_rrd_per_trial(tmp_path, rng):
     write_parquet(predictions.filter(pl.col("trial_id") == "t001"), tmp_path / "only_t001.parquet", {})
     with pytest.raises(TrialFormatError, match="predictions of '4HMMs' for trial 't002'"):
         recording.run(mcaps, tmp_path / "frames.parquet", tmp_path / "only_t001.parquet", tmp_path / "x", "4HMMs")
+
+
+# --------------------------------------------------------------------------------------------
+# As a reviewer opens them (issue 14, item 6): each checked in the real viewer once, here by what it rests on.
+
+DARK_PLOT = (18, 18, 18)  # the viewer's plot background (0.41, dark theme), measured on a screenshot
+
+
+def _static(path, entity, component):
+    """The last static value of one component of ``entity`` (None when it has none)."""
+    from rerun.chunk import RrdReader
+
+    found = None
+    for chunk in RrdReader(path).stream().filter(content=entity, is_static=True).to_chunks():
+        batch = chunk.to_record_batch()
+        if component in batch.schema.names:
+            found = batch.column(component).to_pylist()[-1]
+    return found
+
+
+def _rgb(packed: int) -> tuple[int, int, int]:
+    return (packed >> 24) & 0xFF, (packed >> 16) & 0xFF, (packed >> 8) & 0xFF
+
+
+def _luminance(rgb) -> float:
+    """WCAG relative luminance of an sRGB colour."""
+    c = np.asarray(rgb, dtype=float) / 255
+    c = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+    return float(c @ [0.2126, 0.7152, 0.0722])
+
+
+def _contrast(a, b) -> float:
+    la, lb = sorted((_luminance(a), _luminance(b)), reverse=True)
+    return (la + 0.05) / (lb + 0.05)
+
+
+def _views(node):
+    if "view" in node:
+        return [node]
+    return [v for child in node["contents"] for v in _views(child)]
+
+
+def _view(path, origin):
+    found = [v for v in _views(recording.blueprint_layout(path)["root"]) if v["origin"] == origin]
+    return found[0] if found else None
+
+
+def _eye(path) -> recording.Eye:
+    props = _view(path, "/world")["properties"]["EyeControls3D"]
+    return recording.Eye(tuple(props["EyeControls3D:position"][0]), tuple(props["EyeControls3D:look_target"][0]),
+                         (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+
+
+def _kuka_like(frames: pl.DataFrame) -> pl.DataFrame:
+    """Frames as the real 2016 log gives them: no mode, no intent, two online decisions."""
+    ticks = frames["tick"].to_numpy()
+    return frames.with_columns(
+        pl.lit("unknown").alias("mode"), pl.lit("unknown").alias("intent"),
+        pl.Series("predicted_hmm2", np.where(ticks % 40 < 20, "rotation", "translation")),
+        pl.Series("predicted_switchfunc", np.where(ticks % 30 < 10, "translation", "rotation")))
+
+
+@pytest.mark.parametrize("x_end, yaw", [(0.3, np.pi / 2), (1.5, 0.0)])
+def test_the_3d_eye_frames_both_grips_paths_the_board_and_the_force_arrows(tmp_path, rng, x_end, yaw):
+    trial = _sim_trial(rng, yaw=yaw)
+    n = len(trial.pose)
+    x = np.linspace(0.0, x_end, n)
+    y = 0.4 * np.sin(np.linspace(0, np.pi, n))
+    half = recording.BOARD_SIZE_M[0] / 2
+    yaws = np.full(n, yaw)
+    trial = dataclasses.replace(
+        trial, pose=PoseSeries.planar(trial.pose.t_ns, x, y, yaws, z=0.8),
+        object_pose=PoseSeries.planar(trial.pose.t_ns, x + half * np.cos(yaws), y + half * np.sin(yaws), yaws, z=0.8))
+    frames = resample(trial, DatasetConfig.from_dict("test", {}))
+    path = recording.write_recording(tmp_path / "t.rrd", trial, frames, _predictions(frames), "4HMMs")
+    eye = _eye(path)
+
+    robot = np.array(_static(path, "/world/path/grip_robot", "LineStrips3D:strips")[0])
+    person = np.array(_static(path, "/world/path/grip_person", "LineStrips3D:strips")[0])
+    _, origins = recording.read_column(path, "/world/force_robot", "Arrows3D:origins")
+    _, vectors = recording.read_column(path, "/world/force_robot", "Arrows3D:vectors")
+    tips = np.array([o[0] for o in origins]) + np.array([v[0] for v in vectors])
+    assert len(robot) == len(person) == frames.height
+    assert np.ptp(robot[:, 0]) > 0.9 * x_end  # the paths are the whole trial's
+    assert recording.in_frame(eye, robot).all() and recording.in_frame(eye, person).all()
+    assert recording.in_frame(eye, tips).mean() >= 0.99
+    # ... looking at the scene's middle, from above, and no farther than it needs (the scene fills the view).
+    centre = (np.vstack([robot, person]).min(axis=0) + np.vstack([robot, person]).max(axis=0)) / 2
+    assert np.linalg.norm(np.subtract(eye.look_target, centre)) < 0.25 * np.ptp(np.vstack([robot, person]), axis=0).max()
+    assert eye.position[2] > eye.look_target[2]
+    assert not recording.in_frame(eye, centre + 2.5 * (np.vstack([robot, person]) - centre)).all()
+
+
+def test_in_frame_refuses_points_outside_the_view_and_behind_the_eye():
+    eye = recording.scene_eye(np.array([[0.0, 0.0, 0.0], [1.0, 1.0, 0.0]]))
+    target, position = np.array(eye.look_target), np.array(eye.position)
+    assert recording.in_frame(eye, target[None]).all()
+    assert not recording.in_frame(eye, (position + (position - target))[None]).any()  # behind
+    right = np.cross(target - position, (0, 0, 1))
+    assert not recording.in_frame(eye, (target + 10 * right)[None]).any()  # far to the side
+
+
+def test_a_method_without_likelihoods_has_no_likelihood_view(tmp_path, sim):
+    trial, frames, predictions = sim
+    with_ll = recording.write_recording(tmp_path / "a.rrd", trial, frames, predictions, "4HMMs")
+    switchfunc = recording.write_recording(tmp_path / "b.rrd", trial, frames,
+                                           _predictions(frames, "SwitchFunc", False), "SwitchFunc")
+    assert _view(with_ll, "/likelihood") is not None
+    assert _view(switchfunc, "/likelihood") is None
+    assert not any(e.startswith("/likelihood") for e in recording.read_back_summary(switchfunc)["entities"])
+
+
+def test_every_series_is_readable_on_the_dark_plots_the_intent_most(tmp_path, sim):
+    trial, frames, predictions = sim
+    path = recording.write_recording(tmp_path / "t.rrd", trial, _kuka_like(frames).with_columns(
+        frames["mode"], frames["intent"]), predictions, "4HMMs")
+    series = [e for e in recording.read_back_summary(path)["entities"]
+              if e.startswith(("/wrench", "/likelihood", "/decision", "/mode"))]
+    assert len(series) == 11
+    for entity in series:
+        (packed,) = _static(path, entity, "SeriesLines:colors")
+        assert _contrast(_rgb(packed), DARK_PLOT) >= 3.0, entity
+    (intent,) = _static(path, "/decision/intent", "SeriesLines:colors")
+    assert _contrast(_rgb(intent), DARK_PLOT) >= 10.0 and _luminance(_rgb(intent)) > 0.5
+
+
+def test_each_decision_has_its_own_colour(tmp_path, sim):
+    trial, frames, predictions = sim
+    path = recording.write_recording(tmp_path / "t.rrd", trial, _kuka_like(frames).with_columns(
+        frames["intent"]), _predictions(frames, "2HMMs_RotTra"), "2HMMs_RotTra")
+    entities = ["/decision/intent", "/decision/predicted", "/decision/online_hmm2", "/decision/online_switchfunc"]
+    colours = {e: _rgb(_static(path, e, "SeriesLines:colors")[0]) for e in entities}
+    names = {e: _static(path, e, "SeriesLines:names")[0] for e in entities}
+    assert names["/decision/online_hmm2"] == "decision on the robot (hmm2)"
+    for i, a in enumerate(entities):
+        for b in entities[i + 1:]:
+            assert np.linalg.norm(np.subtract(colours[a], colours[b])) > 80, (a, b, colours[a], colours[b])
+
+
+def test_a_series_not_recorded_is_said_not_drawn_empty(tmp_path, sim):
+    trial, frames, predictions = sim
+    path = recording.write_recording(tmp_path / "t.rrd", trial, _kuka_like(frames), _predictions(frames, "2HMMs_RotTra"),
+                                     "2HMMs_RotTra")
+    summary = recording.read_back_summary(path)
+    assert "/mode" not in summary["entities"] and "/decision/intent" not in summary["entities"]
+    assert {"/decision/online_hmm2", "/decision/online_switchfunc", "/decision/predicted"} <= set(summary["entities"])
+    text = _static(path, recording.NOTES_ENTITY, "TextDocument:text")[0]
+    assert "robot mode: not recorded" in text and "intent: not recorded" in text
+    mode_slot = _views(recording.blueprint_layout(path)["root"])[1]
+    assert (mode_slot["view"], mode_slot["origin"]) == ("TextDocument", recording.NOTES_ENTITY)
+    assert "not recorded" in mode_slot["name"]
+    assert "intent not recorded" in _view(path, "/decision")["name"]
+    assert json.loads(summary["properties"]["replay"]["not_recorded"]) == {
+        "intent": "intent: not recorded (every tick 'unknown')", "mode": "robot mode: not recorded (every tick 'unknown')"}
+
+    # A trial with everything recorded: no note, the mode plotted, the decision view says "vs intent".
+    full = recording.write_recording(tmp_path / "full.rrd", trial, frames, predictions, "4HMMs")
+    assert recording.NOTES_ENTITY not in recording.read_back_summary(full)["static_entities"]
+    assert _view(full, "/mode")["view"] == "TimeSeries" and "vs intent" in _view(full, "/decision")["name"]
+
+
+def test_an_intent_of_rest_throughout_is_said_too(sim):
+    _, frames, _ = sim
+    assert recording.not_recorded(frames.with_columns(pl.lit("rest").alias("intent"))) == {
+        "intent": "intent: nothing to plot (only rest)"}
+    assert recording.not_recorded(frames) == {}
+
+
+def test_the_whole_path_is_thinner_and_paler_than_the_trail(tmp_path, sim):
+    trial, frames, predictions = sim
+    path = recording.write_recording(tmp_path / "t.rrd", trial, frames, predictions, "4HMMs")
+    for grip in ("grip_robot", "grip_person"):
+        (path_radius,) = _static(path, f"/world/path/{grip}", "LineStrips3D:radii")
+        (trail_radius,) = _static(path, f"/world/trail/{grip}", "LineStrips3D:radii")
+        # Both in UI points (negative radii): the same on screen whatever the eye's distance.
+        assert path_radius < 0 and trail_radius < 0 and abs(path_radius) <= abs(trail_radius) / 2
+        (path_colour,) = _static(path, f"/world/path/{grip}", "LineStrips3D:colors")
+        (trail_colour,) = _static(path, f"/world/trail/{grip}", "LineStrips3D:colors")
+        # Opaque (the viewer does not blend a line's alpha), so paleness must be in the colour itself.
+        assert path_colour & 0xFF == 255
+        background = recording.BACKGROUND_3D
+        assert _contrast(_rgb(path_colour), background) - 1 < 0.5 * (_contrast(_rgb(trail_colour), background) - 1)
