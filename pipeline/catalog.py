@@ -10,6 +10,22 @@ from __future__ import annotations
 THESIS_METHODS = ("2HMMs_OnlyImp", "2HMMs_RotTra", "4HMMs", "SwitchFunc")
 CV_METHOD = "2HMMs_CV"
 METHOD_ORDER = (*THESIS_METHODS, CV_METHOD)
+# One colour per method in every figure and the report (Okabe–Ito palette: distinguishable with colour-blindness).
+METHOD_COLOURS = {"2HMMs_OnlyImp": "#E69F00", "2HMMs_RotTra": "#0072B2", "4HMMs": "#009E73", "SwitchFunc": "#CC79A7",
+                  CV_METHOD: "#D55E00"}
+# What each method is, in the report's words.
+METHOD_ABOUT = {
+    "2HMMs_OnlyImp": "two HMMs trained on data recorded in impedance mode",
+    "2HMMs_RotTra": "two HMMs trained on rotation- and translation-mode data pooled",
+    "4HMMs": "a pair of HMMs per robot mode, switching only when the other pair agrees",
+    "SwitchFunc": "force-magnitude switching function with hysteresis (Karayiannidis et al. 2014)",
+    CV_METHOD: "beyond the thesis: two HMMs whose features, covariance, states, window and decision rule were chosen "
+               "by grouped cross-validation on the real kuka2016 train split (table_variants_kuka2016), retrained on "
+               "each dataset's rotation- and translation-mode windows; runs only when the kuka2016 data are present",
+}
+# The decision column of a recording made elsewhere (kuka2016) that a method's replay is compared with.
+RECORDED_COLUMN = {"SwitchFunc": "predicted_switchfunc", "2HMMs_OnlyImp": "predicted_hmm2", "2HMMs_RotTra": "predicted_hmm2",
+                   "4HMMs": "predicted_hmm2", CV_METHOD: "predicted_hmm2"}
 TASKS = ("ROTATION", "TRANSLATION", "COMBINED")
 # (method, task) → thesis table number of the per-trial tables (Tables 5–7, 9–11, 13–18)
 PER_TRIAL_TABLES = {

@@ -42,7 +42,7 @@ from matplotlib import rc_context
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
-from .catalog import METHOD_ORDER
+from .catalog import METHOD_COLOURS, METHOD_ORDER
 from .errors import PipelineError
 from .fileio import atomic_path, read_parquet
 from .metrics import TICK_S, trial_metrics
@@ -52,14 +52,6 @@ from .stats import OVERALL, completed_only, pairwise_tests
 log = logging.getLogger(__name__)
 
 METHODS: tuple[str, ...] = METHOD_ORDER
-# One colour per method in every figure (Okabe–Ito palette: distinguishable with colour-blindness).
-METHOD_COLOURS: dict[str, str] = {
-    "2HMMs_OnlyImp": "#E69F00",
-    "2HMMs_RotTra": "#0072B2",
-    "4HMMs": "#009E73",
-    "SwitchFunc": "#CC79A7",
-    "2HMMs_CV": "#D55E00",
-}
 TASKS: tuple[str, ...] = ("ROTATION", "TRANSLATION", "COMBINED")
 SELF_SELECTED, FAST, SLOW = "self_selected", "fast", "slow"  # the campaigns' speed settings
 # The thesis' time-series figures code the decision as 0 = translation, 1 = rotation.

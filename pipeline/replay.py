@@ -12,13 +12,11 @@ from collections.abc import Sequence
 
 import polars as pl
 
+from .catalog import RECORDED_COLUMN
 from .recognizers import Recognizer
 
 PREDICTION_COLUMNS = ("method", "trial_id", "tick", "t_s", "predicted", "truth", "ll_rotation", "ll_translation", "recorded")
 
-# Which recorded decision column a method is compared with, when a recording has several.
-RECORDED_COLUMN = {"SwitchFunc": "predicted_switchfunc", "2HMMs_OnlyImp": "predicted_hmm2",
-                   "2HMMs_RotTra": "predicted_hmm2", "4HMMs": "predicted_hmm2", "2HMMs_CV": "predicted_hmm2"}
 
 
 def _recorded(trial: pl.DataFrame, method: str) -> pl.Series:

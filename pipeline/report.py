@@ -30,7 +30,8 @@ from typing import Literal
 from . import __version__
 from .errors import PipelineError
 from .fileio import atomic_path, sha256_file
-from .figures import METHOD_COLOURS, METHODS
+from .catalog import METHOD_ABOUT, METHOD_COLOURS
+from .figures import METHODS
 from .sim.config import SimConfig
 
 SECTIONS: tuple[tuple[str, str], ...] = (
@@ -420,17 +421,9 @@ def build_report(
             out.append(render_table(TableContent("Table 2 and the simulated testbed", ("parameter", "value", "note"),
                                                  tuple(tuple(row) for row in setup))))
             out.append("<p>Methods (thesis Table 3), one colour each in every figure:</p><ul>")
-            about = {"2HMMs_OnlyImp": "two HMMs trained on data recorded in impedance mode",
-                     "2HMMs_RotTra": "two HMMs trained on rotation- and translation-mode data pooled",
-                     "4HMMs": "a pair of HMMs per robot mode, switching only when the other pair agrees",
-                     "SwitchFunc": "force-magnitude switching function with hysteresis (Karayiannidis et al. 2014)",
-                     "2HMMs_CV": "beyond the thesis: two HMMs whose features, covariance, states, window and decision "
-                                 "rule were chosen by grouped cross-validation on the real kuka2016 train split "
-                                 "(table_variants_kuka2016), retrained on each dataset's rotation- and translation-mode "
-                                 "windows; runs only when the kuka2016 data are present"}
             for method in METHODS:
                 out.append(f'<li><span class="swatch" style="background:{METHOD_COLOURS[method]}"></span>'
-                           f"<strong>{_e(method)}</strong>: {_e(about[method])}</li>")
+                           f"<strong>{_e(method)}</strong>: {_e(METHOD_ABOUT[method])}</li>")
             out.append("</ul>")
         if key == "validation":
             out.append("<p>Every simulated number above stands on the simulated person and sensor. Here their "
