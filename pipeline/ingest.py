@@ -7,6 +7,7 @@ The grid runs from the first to the last wrench sample of each trial, both ends 
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -19,6 +20,8 @@ from .fileio import sha256_file, write_parquet
 from .mcap_trial import read_trial
 from .recorded import annotated_intents, check_known_trials, read_annotations, read_trial_table, trial_id_of
 from .trial import INTENTS, METADATA_KEYS, MODES, PREDICTIONS, LabelSeries, TrialData, metadata_problem
+
+log = logging.getLogger(__name__)
 
 UNKNOWN = "unknown"
 UNIT_QUATERNION_TOLERANCE = 0.01  # |norm - 1| of a pose's orientation; float32 rounding is ~1e-7
@@ -265,11 +268,9 @@ def ingest(paths: Sequence[Path], cfg: DatasetConfig) -> pl.DataFrame:
 
 def _annotate(frame: pl.DataFrame, intervals, csv_path: str, source: Path) -> pl.DataFrame:
     """The trial's intent from its annotation intervals (uncovered ticks keep the recorded intent)."""
-    import logging
-
     intents, covered = annotated_intents(frame["t_s"].to_numpy(), frame["intent"].cast(pl.String).to_list(), intervals)
-    logging.getLogger(__name__).warning("%s: %d of %d ticks labelled by %s (%d interval(s)); the others keep the "
-                                        "recorded intent", source, covered, frame.height, csv_path, len(intervals))
+    log.warning("%s: %d of %d ticks labelled by %s (%d interval(s)); the others keep the recorded intent",
+                source, covered, frame.height, csv_path, len(intervals))
     return frame.with_columns(pl.Series("intent", intents, dtype=INTENT_DTYPE),
                               pl.lit("annotations" if intervals else "recording", dtype=pl.String).alias("meta_intent_from"))
 

@@ -77,12 +77,6 @@ class SwitchFuncParams:
         return SwitchFuncParams(f0=mu - sigma / 2, delta=sigma, mu=mu, sigma=sigma)
 
 
-def _two_model_vote(ll_rotation: float, ll_translation: float) -> str | None:
-    if not (math.isfinite(ll_rotation) and math.isfinite(ll_translation)):
-        return None
-    return ROTATION if ll_rotation > ll_translation else TRANSLATION
-
-
 @dataclass(frozen=True)
 class LikelihoodRule:
     """How a window's two log-likelihoods become a vote; fitted on training windows only.
@@ -233,7 +227,7 @@ class FeatureStream:
                 out.append(wrench[:, c] - previous[:, c])
             else:
                 out.append(wrench[:, AXES.index(f)])
-        return np.stack(out, axis=1) if out else np.zeros((len(wrench), 0))
+        return np.stack(out, axis=1)
 
 
 def _sample_values(sample) -> list[float]:
@@ -365,7 +359,7 @@ class FourHMMs(Recognizer):
         return self._update(*lls[self.pending or self.state])
 
     def _update(self, llr: float, llt: float) -> Decision:
-        vote = _two_model_vote(llr, llt)
+        vote = LL_RULE.vote(llr, llt, 1)  # the thesis' rule: the window length does not enter
         if self.pending is None:
             if vote is not None and vote != self.state:
                 self.pending = vote

@@ -24,6 +24,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from .errors import TrialFormatError
 from .trial import INTENTS, metadata_problem
 
@@ -169,8 +171,6 @@ def check_known_trials(path: str | Path, named: Mapping[str, object], trial_ids:
 def annotated_intents(t_s, recorded: Sequence[str], intervals: Sequence[Interval]) -> tuple[list[str], int]:
     """The intent of every tick from the intervals (``start_s <= t_s < end_s``); uncovered ticks keep
     ``recorded``. Returns the intents and the number of ticks the intervals covered."""
-    import numpy as np
-
     t = np.asarray(t_s, dtype=np.float64)
     out = list(recorded)
     covered = 0

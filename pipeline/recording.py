@@ -649,6 +649,7 @@ def run(mcap_paths: Sequence[str | Path], frames_path: str | Path, predictions_p
     Every trial must have frames, and predictions of ``method`` when ``predictions_path`` is given.
     """
     from .fileio import read_parquet, sha256_file
+    from .recorded import trial_id_of
 
     frames_all, _ = read_parquet(frames_path, FRAMES_REQUIRED)
     predictions_all = None
@@ -672,9 +673,10 @@ def run(mcap_paths: Sequence[str | Path], frames_path: str | Path, predictions_p
         shared_sources[Path(predictions_path).name] = sha256_file(predictions_path)
     for mcap_path in map(Path, mcap_paths):
         # the ingest has already refused or completed missing metadata by the dataset's config;
-        # the trial id is then the file's name, as there
-        trial = read_trial(mcap_path, topics, required=("wrench", "pose"), default_metadata={})
-        trial_id = trial.metadata.get("trial_id") or mcap_path.stem
+        # the trial id is then the file's (or its rosbag2 folder's) name, as there
+        trial = read_trial(mcap_path, topics, required=("wrench", "pose"), default_metadata={},
+                           default_trial_id=trial_id_of(mcap_path))
+        trial_id = trial.metadata.get("trial_id") or trial_id_of(mcap_path)
         frames = frames_by_trial.get((trial_id,))
         if frames is None:
             raise TrialFormatError(frames_path, "trial_id", f"expected rows of trial {trial_id!r} ({mcap_path.name}), got none")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import polars as pl
@@ -490,9 +491,13 @@ def test_trial_metadata_in_the_config_is_validated(section, key):
         _cfg(trial_metadata=section)
 
 
-def test_a_real_ros2_bag_written_by_rosbags_ingests_by_config_alone(tmp_path):
+T0_EPOCH = 1_700_000_000_000_000_000
+
+
+def _rosbags_bag(folder: Path, wrench_topic: str, pose_topic: str, wrench_delay_ms=None, n: int = 100) -> None:
     """A rosbag2 folder (metadata.yaml + MCAP storage) written by rosbags, an independent writer:
-    Unix-epoch times, header stamps, no 'trial' record; the dataset's config supplies the metadata."""
+    ``n`` wrench and pose messages stamped 10 ms apart from a Unix-epoch time, fx = message index;
+    the wrench logged ``wrench_delay_ms[i]`` after its stamp (default 0); no 'trial' record."""
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
 
@@ -502,20 +507,26 @@ def test_a_real_ros2_bag_written_by_rosbags_ingests_by_config_alone(tmp_path):
     header, time = types["std_msgs/msg/Header"], types["builtin_interfaces/msg/Time"]
     vector, wrench = types["geometry_msgs/msg/Vector3"], types["geometry_msgs/msg/Wrench"]
     pose, point, quaternion = types["geometry_msgs/msg/Pose"], types["geometry_msgs/msg/Point"], types["geometry_msgs/msg/Quaternion"]
-    folder = tmp_path / "session_a"
-    t0 = 1_700_000_000_000_000_000
+    delays = np.zeros(n, dtype=np.int64) if wrench_delay_ms is None else np.asarray(wrench_delay_ms)
     with Writer(folder, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-        wrench_conn = writer.add_connection("/robot/wrench", stamped_wrench.__msgtype__, typestore=store)
-        pose_conn = writer.add_connection("/robot/pose", stamped_pose.__msgtype__, typestore=store)
-        for i in range(100):
-            t = t0 + i * 10 * MS
+        wrench_conn = writer.add_connection(wrench_topic, stamped_wrench.__msgtype__, typestore=store)
+        pose_conn = writer.add_connection(pose_topic, stamped_pose.__msgtype__, typestore=store)
+        for i in range(n):
+            t = T0_EPOCH + i * 10 * MS
             h = header(stamp=time(sec=t // 10**9, nanosec=t % 10**9), frame_id="flange")
             msg = stamped_wrench(header=h, wrench=wrench(force=vector(x=float(i), y=2.0, z=3.0),
                                                          torque=vector(x=0.1, y=0.2, z=0.3)))
-            writer.write(wrench_conn, t, store.serialize_cdr(msg, stamped_wrench.__msgtype__))
+            writer.write(wrench_conn, t + int(delays[i]) * MS, store.serialize_cdr(msg, stamped_wrench.__msgtype__))
             msg = stamped_pose(header=h, pose=pose(position=point(x=0.001 * i, y=0.0, z=0.6),
                                                    orientation=quaternion(x=0.0, y=0.0, z=0.0, w=1.0)))
             writer.write(pose_conn, t, store.serialize_cdr(msg, stamped_pose.__msgtype__))
+
+
+def test_a_real_ros2_bag_written_by_rosbags_ingests_by_config_alone(tmp_path):
+    """A real rosbag2 bag: Unix-epoch times, header stamps, no 'trial' record; the dataset's config
+    supplies the metadata."""
+    folder = tmp_path / "session_a"
+    _rosbags_bag(folder, "/robot/wrench", "/robot/pose")
     bags = sorted(folder.glob("*.mcap"))
     assert len(bags) == 1 and (folder / "metadata.yaml").exists()
     frames = run(bags, tmp_path / "frames.parquet", _cfg(trial_metadata={"task": "TRANSLATION", "subject": "p01"}))
@@ -528,30 +539,9 @@ def test_a_real_ros2_bag_written_by_rosbags_ingests_by_config_alone(tmp_path):
 def test_header_stamp_time_base_takes_the_sensor_clock(tmp_path):
     """A bag whose wrench is logged 3-9 ms after its header stamp (rosbags writes it): with
     time_base header_stamp the ticks follow the stamps, with log_time the logger's clock."""
-    from rosbags.rosbag2 import StoragePlugin, Writer
-    from rosbags.typesys import Stores, get_typestore
-
-    store = get_typestore(Stores.ROS2_HUMBLE)
-    types = store.types
-    stamped_wrench, stamped_pose = types["geometry_msgs/msg/WrenchStamped"], types["geometry_msgs/msg/PoseStamped"]
-    header, time = types["std_msgs/msg/Header"], types["builtin_interfaces/msg/Time"]
-    vector, wrench = types["geometry_msgs/msg/Vector3"], types["geometry_msgs/msg/Wrench"]
-    pose, point, quaternion = types["geometry_msgs/msg/Pose"], types["geometry_msgs/msg/Point"], types["geometry_msgs/msg/Quaternion"]
     folder = tmp_path / "session_b"
-    t0 = 1_700_000_000_000_000_000
     delay_ms = np.random.default_rng(1).integers(3, 10, size=100)  # < 10 ms apart: log times stay increasing
-    with Writer(folder, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-        wrench_conn = writer.add_connection("/ft_sensor/wrench", stamped_wrench.__msgtype__, typestore=store)
-        pose_conn = writer.add_connection("/iiwa/ee_pose", stamped_pose.__msgtype__, typestore=store)
-        for i in range(100):
-            stamp = t0 + i * 10 * MS
-            h = header(stamp=time(sec=stamp // 10**9, nanosec=stamp % 10**9), frame_id="ft")
-            msg = stamped_wrench(header=h, wrench=wrench(force=vector(x=float(i), y=0.0, z=0.0),
-                                                         torque=vector(x=0.0, y=0.0, z=0.0)))
-            writer.write(wrench_conn, stamp + int(delay_ms[i]) * MS, store.serialize_cdr(msg, stamped_wrench.__msgtype__))
-            msg = stamped_pose(header=h, pose=pose(position=point(x=0.0, y=0.0, z=0.6),
-                                                   orientation=quaternion(x=0.0, y=0.0, z=0.0, w=1.0)))
-            writer.write(pose_conn, stamp, store.serialize_cdr(msg, stamped_pose.__msgtype__))
+    _rosbags_bag(folder, "/ft_sensor/wrench", "/iiwa/ee_pose", delay_ms)
     bags = sorted(folder.glob("*.mcap"))
     topics = {"wrench": "/ft_sensor/wrench", "pose": "/iiwa/ee_pose"}
     meta = {"task": "TRANSLATION"}
@@ -560,7 +550,7 @@ def test_header_stamp_time_base_takes_the_sensor_clock(tmp_path):
     # the stamps are exactly 10 ms apart: every 40 ms tick takes sample 4k
     np.testing.assert_array_equal(by_stamp["fx"].to_numpy(), np.arange(0, 100, 4, dtype=float))
     # by log time the grid starts at the first message's log time, and the samples the ticks take follow the delays
-    log_ns = t0 + np.arange(100) * 10 * MS + delay_ms * MS
+    log_ns = T0_EPOCH + np.arange(100) * 10 * MS + delay_ms * MS
     grid = log_ns[0] + 40 * MS * np.arange((log_ns[-1] - log_ns[0]) // (40 * MS) + 1)
     expected = np.searchsorted(log_ns, grid, side="right") - 1
     np.testing.assert_array_equal(by_log["fx"].to_numpy(), expected.astype(float))

@@ -18,9 +18,9 @@ from pipeline.model_file import model_to_bytes
 from pipeline.select import SequenceSet, read_sequences
 from pipeline.variants import (
     TABLE_COLUMNS,
-    LikelihoodRule,
     GridBlock,
     HmmKey,
+    LikelihoodRule,
     Scaler,
     fit_decision,
     fit_pair,
@@ -190,7 +190,8 @@ def test_folds_need_enough_groups(data):
 KUKA2016 = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "kuka2016"
 
 
-def test_real_windows_grouped_cv_and_untouched_test_split(tmp_path):
+def real_sequences(tmp_path: Path) -> Path:
+    """The kuka2016 Jahmm windows as sequences.parquet (skips the test in a clone without ../shared)."""
     if not KUKA2016.is_dir():
         pytest.skip(f"real 2016 recordings not found at {KUKA2016} (a clone without ../shared)")
     from pipeline.kuka2016 import run_jahmm
@@ -199,6 +200,11 @@ def test_real_windows_grouped_cv_and_untouched_test_split(tmp_path):
                                                "sequences": {"rotation": "dataTrainRot.txt", "translation": "dataTrainTra.txt"}})
     path = tmp_path / "sequences.parquet"
     run_jahmm(cfg, SegmentConfig(seed=2016), path)
+    return path
+
+
+def test_real_windows_grouped_cv_and_untouched_test_split(tmp_path):
+    path = real_sequences(tmp_path)
     data = read_sequences(path)
     grid = (GridBlock(("thesis",), ("full",), (3,), (25,), ("ll",)), GridBlock(("z",), ("diag",), (2,), (15,), ("ll",)))
     config = HmmTrainingConfig(n_iter=30, n_restarts=1, seed=2016)
@@ -257,15 +263,9 @@ def test_the_test_split_does_not_train_the_fifth_method(data):
 
 def test_train_variant_on_the_real_windows_gives_the_selection_s_test_accuracy_and_a_recognizer(tmp_path, capsys):
     """CLI on the real kuka2016 windows: the stored recognizer decides each held-out window as the selection scored it."""
-    if not KUKA2016.is_dir():
-        pytest.skip(f"real 2016 recordings not found at {KUKA2016} (a clone without ../shared)")
     from pipeline.evaluate import RecognizerConfig, load_recognizer
-    from pipeline.kuka2016 import run_jahmm
 
-    cfg = DatasetConfig.from_dict("kuka2016", {"path": str(KUKA2016), "max_gap_ms": 600, "frame": "x_base_z_down",
-                                               "sequences": {"rotation": "dataTrainRot.txt", "translation": "dataTrainTra.txt"}})
-    sequences = tmp_path / "sequences.parquet"
-    run_jahmm(cfg, SegmentConfig(seed=2016), sequences)
+    sequences = real_sequences(tmp_path)
     data = read_sequences(sequences)
     config = HmmTrainingConfig(seed=2016, **variants.VARIANT_TRAINING)
     document = run_variants(data, config, grid=(GridBlock(("z_diff",), ("full",), (3,), (20,), ("ll",)),), n_folds=3)

@@ -15,7 +15,6 @@ what the workflow computes: the shim runs ``python -m pipeline`` with the same a
 from __future__ import annotations
 
 import argparse
-import base64
 import collections
 import json
 import os
