@@ -24,7 +24,7 @@ import numpy as np
 from .config import AXES
 from .errors import PipelineError
 from .eval_tables import THESIS_FORCE
-from .identify import carried_share
+from .identify import RESIDUAL_AXES, carried_share
 from .select import SequenceSet, read_sequences
 from .sim.config import SimConfig
 from .tables import Table, write_table
@@ -124,6 +124,64 @@ def _forearm(cfg: SimConfig) -> Callable[[Evidence], float]:
     return fitted
 
 
+def train_windows_by_intent(real: SequenceSet) -> dict[str, np.ndarray]:
+    """The train split's windows per intent, (n, L, F) each."""
+    conditions = sorted(set(real.frame["condition"].to_list()))
+    return {intent: real.select(conditions=conditions, split="train", intent=intent)
+            for intent in ("rotation", "translation")}
+
+
+@dataclass(frozen=True)
+class Grasp:
+    """The one-handed grasp while the board moves, read off the real windows' means (see PersonConfig)."""
+
+    rotation_inward_share: float  # push towards the grip per newton of sideways force, turning
+    moving_pull_n: float  # pull towards the person while moving
+    translation_lift_n: float  # extra vertical force at the hand while translating
+
+
+def grasp_from_windows(by_intent: dict[str, np.ndarray], features: tuple[str, ...], lever_m: float,
+                       residual_fx_n: float) -> Grasp:
+    """Lines through the windows' means against |mean Tz| (how hard the board is pushed sideways).
+
+    Turning: mean Fx = a − s·|mean Tz|, and |Tz| = lever × sideways force, so the inward share is
+    s × lever. At |Tz| → 0 both intents' Fx is the pull plus the sensor's residual: their mean
+    intercept less ``residual_fx_n``. Translating, the hand's extra lift is the drop of the Ty
+    intercept from the rotation windows' to the translation windows', over the lever (Ty = −lever × Fz).
+    """
+    ty_i, tz_i, fx_i = (features.index(f) for f in ("ty", "tz", "fx"))
+    lines = {}
+    for intent, windows in by_intent.items():
+        means = windows.mean(axis=1)
+        push = np.abs(means[:, tz_i])
+        if len(push) < 3 or np.ptp(push) == 0:  # no line through one |Tz|
+            return Grasp(math.nan, math.nan, math.nan)
+        lines[intent] = (np.polyfit(push, means[:, fx_i], 1), np.polyfit(push, means[:, ty_i], 1))
+    (fx_rot, ty_rot), (fx_tra, ty_tra) = lines["rotation"], lines["translation"]
+    return Grasp(rotation_inward_share=float(-fx_rot[0] * lever_m),
+                 moving_pull_n=float((fx_rot[1] + fx_tra[1]) / 2 - residual_fx_n),
+                 translation_lift_n=float((ty_rot[1] - ty_tra[1]) / lever_m))
+
+
+def _grasp(cfg: SimConfig, name: str) -> Callable[[Evidence], float]:
+    def fitted(ev: Evidence) -> float:
+        if ev.real is None or not {"ty", "tz", "fx"} <= set(ev.real.features):
+            return math.nan
+        grasp = grasp_from_windows(train_windows_by_intent(ev.real), ev.real.features, cfg.board.length_m,
+                                   cfg.sensor.residual[AXES.index("fx")])
+        return getattr(grasp, name)
+    return fitted
+
+
+def _residual(axis: int) -> Callable[[Evidence], float]:
+    def fitted(ev: Evidence) -> float:
+        if ev.identification is None:
+            return math.nan
+        medians = ev.identification["identification"]["rest"].get("unheld_median") or ()
+        return float(medians[axis]) if len(medians) > axis else math.nan
+    return fitted
+
+
 LITERATURE = {
     "min_jerk": "minimum-jerk reaching (Flash & Hogan, 1985)",
     "stiffness": "arm endpoint stiffness of a few hundred N/m (Mussa-Ivaldi, Hogan & Bizzi, 1985)",
@@ -142,6 +200,10 @@ def calibration_rows(cfg: SimConfig, ev: Evidence) -> list[tuple[str, str, str, 
         rows.append((f"sensor.white_sd[{axis}]", s.white_sd[i], f"{log}: still stretches", _noise("white_sd", i)))
         rows.append((f"sensor.smooth_sd[{axis}]", s.smooth_sd[i], f"{log}: still stretches", _noise("smooth_sd", i)))
         rows.append((f"sensor.smooth_tau_s[{axis}]", s.smooth_tau_s[i], f"{log}: still stretches", _noise("smooth_tau_s", i)))
+    for axis in RESIDUAL_AXES:
+        i = AXES.index(axis)
+        rows.append((f"sensor.residual[{axis}]", s.residual[i], f"{log}: median of the still stretches nobody held",
+                     _residual(i)))
     rows.append(("sensor.drift_tau_s", s.drift_tau_s, f"{log}: still stretches (10 s rejected by the fit)",
                  lambda ev: float(_model(ev)["drift_tau_s"]) if _model(ev) else math.nan))
     rows.append(("servo.lag_s", v.lag_s, f"{log}: x/y motion against the forces", _servo_lag))
@@ -152,6 +214,14 @@ def calibration_rows(cfg: SimConfig, ev: Evidence) -> list[tuple[str, str, str, 
     rows.append(("person.forearm_slope", p.forearm_slope,
                  "kuka2016 training windows (train split): within-window ty on fx, less the grip offset, over the lever",
                  _forearm(cfg)))
+    windows = "kuka2016 training windows (train split)"
+    rows.append(("person.rotation_inward_share", p.rotation_inward_share,
+                 f"{windows}: rotation windows' mean Fx on |mean Tz|, × the lever", _grasp(cfg, "rotation_inward_share")))
+    rows.append(("person.moving_pull_n", p.moving_pull_n,
+                 f"{windows}: mean Fx at |Tz| → 0, both intents, less sensor.residual[fx]", _grasp(cfg, "moving_pull_n")))
+    rows.append(("person.translation_lift_n", p.translation_lift_n,
+                 f"{windows}: mean Ty at |Tz| → 0, rotation less translation windows, over the lever",
+                 _grasp(cfg, "translation_lift_n")))
     rows.append(("person.max_force_n", p.max_force_n,
                  f"thesis section 4.5: |F| mu = {THESIS_FORCE[0]} N, sigma = {THESIS_FORCE[1]} N (mu + 2 sigma = "
                  f"{THESIS_FORCE[0] + 2 * THESIS_FORCE[1]:.1f} N)", None))

@@ -55,6 +55,7 @@ log = logging.getLogger(__name__)
 REQUIRED_COLUMNS = ("trial_id", "tick", "t_s", *AXES, "x", "y", "yaw")
 PREDICTION_PREFIX = "predicted_"
 MODE_CODES = {"rotation": "rotation", "translation": "translation", "impedance": "impedance"}
+RESIDUAL_AXES = ("fx", "fy")  # horizontal forces: a level board's weight does not reach them (Tz: see SensorConfig)
 
 
 # ----------------------------------------------------------------------------- configuration
@@ -146,6 +147,9 @@ class RestNoise:
     # their difference is the share of the board's weight the hand carried (the person model's weight_share)
     held_fz_n: float = math.nan
     unheld_fz_n: float = math.nan
+    # median calibrated reading per axis of the still ticks with the board let go: on fx, fy what
+    # the calibration leaves (the sensor's residual)
+    unheld_median: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -288,7 +292,8 @@ class RobotIdentification:
         order) and ``drift_tau_s`` are the noise model fitted to all still stretches (what a
         recognizer sees at rest, hand on the board or not), except Fz: its slow part there is
         mostly the person carrying a share of the weight, which the person model simulates
-        itself, so Fz takes the fit to the unheld stretches. ``board.grip_offset_m``: the grip offset.
+        itself, so Fz takes the fit to the unheld stretches. ``sensor.residual``: the unheld stretches'
+        median on Fx, Fy. ``board.grip_offset_m``: the grip offset.
         """
         model = self.rest.model
         keys = ("white_sd", "smooth_sd", "smooth_tau_s", "drift_sd")
@@ -297,6 +302,9 @@ class RobotIdentification:
             for key in keys:
                 sensor[key][2] = getattr(self.rest.unheld_model, key)[2]
         sensor = {key: [_round(v) for v in values] for key, values in sensor.items()}
+        if self.rest.unheld_median:
+            sensor["residual"] = [_round(self.rest.unheld_median[i]) if axis in RESIDUAL_AXES else 0.0
+                                  for i, axis in enumerate(AXES)]
         return {
             "servo": {"lag_s": _round(self.servo_xy.lag_s), "lag_yaw_s": _round(self.servo_yaw.lag_s),
                       "dead_time_s": _round(self.servo_xy.latency_s),
@@ -432,6 +440,7 @@ def _rest_noise(trials: list[_Trial], cfg: IdentifyConfig, still_only: bool = Tr
     unheld_windows = []
     stretches, unheld_stretches = [], []  # (values on the tick grid, fresh mask)
     fz_parts: dict[bool, list[np.ndarray]] = {False: [], True: []}  # still Fz, hand on the board / let go
+    unheld_samples = []
     for tr in trials:
         speed = np.hypot(tr.v_long, tr.v_lat)
         still = (speed < cfg.still_speed_m_s) & (np.abs(tr.yaw_rate) < cfg.still_yaw_rate_rad_s)  # NaN → False
@@ -449,6 +458,7 @@ def _rest_noise(trials: list[_Trial], cfg: IdentifyConfig, still_only: bool = Tr
             stretches.append((tr.wrench[a:b], keep))
             if unheld:
                 unheld_stretches.append(stretches[-1])
+                unheld_samples.append(values)
             for w0 in range(0, len(values) - window + 1, window):
                 chunk = values[w0:w0 + window]
                 windows.append(chunk)
@@ -474,13 +484,15 @@ def _rest_noise(trials: list[_Trial], cfg: IdentifyConfig, still_only: bool = Tr
                                       drift_taus_s=(model.drift_tau_s,))
     held_fz = float(np.median(np.concatenate(fz_parts[False]))) if fz_parts[False] else math.nan
     unheld_fz = float(np.median(np.concatenate(fz_parts[True]))) if fz_parts[True] else math.nan
+    unheld_median = tuple(float(v) for v in np.median(np.vstack(unheld_samples), axis=0)) if unheld_samples else ()
     return RestNoise(
         n_ticks=len(pooled), n_stretches=len(samples), n_windows=len(windows),
         stretch_s=tuple(round(s, 3) for s in stretch_s),
         total_sd=tuple(float(v) for v in pooled.std(axis=0, ddof=1)),
         fast_sd=fast, slow_sd=slow, unheld_n_ticks=unheld_n, unheld_fast_sd=unheld_fast, unheld_slow_sd=unheld_slow,
         step_sd=tuple(math.sqrt(m[1]) for m in measured), lag1=tuple(float(m[0][1] / m[0][0]) for m in measured),
-        model=model, unheld_model=unheld_model, held_fz_n=held_fz, unheld_fz_n=unheld_fz)
+        model=model, unheld_model=unheld_model, held_fz_n=held_fz, unheld_fz_n=unheld_fz,
+        unheld_median=unheld_median)
 
 
 def _split(windows: list[np.ndarray]) -> tuple[tuple[float, ...], tuple[float, ...]]:

@@ -155,17 +155,61 @@ def test_sub_movements_modulate_the_force_smoothly():
     assert ac_mod > 0.6  # 1-3 Hz at 25 Hz: neighbouring ticks are alike
 
 
-def test_in_rotation_mode_the_grip_stays_where_it_is():
+def test_in_rotation_mode_the_grip_stays_near_where_it_is():
     """Fig. 30's question (the simulated R drifted ~16 cm while the thesis' R did not move): held
-    in rotation mode, Fy is masked and the push along the board is small, so R stays put; the
-    drift comes from ticks the recognizer spends in translation or impedance mode."""
-    cfg = config()
+    in rotation mode, Fy is masked and the push along the board is mostly inside the ±3 N dead zone
+    once the sensor's residual is counted (the hand pushes towards the grip as it turns the board,
+    the calibration leaves +2.9 N), so R moves by centimetres, not decimetres (the thesis' did not move: the simulated push
+    still peaks beyond the dead zone now and then); the rest of Fig. 30's drift comes from ticks the
+    recognizer spends in translation or impedance mode."""
+    cfg = SimConfig()  # the model sensor: its residual is part of what the controller sees
     for trial_id in ("eval_rotation_00", "eval_rotation_01"):
         trial = simulate_trial(trial_spec("eval_rotation", trial_id, cfg, SEED), cfg, SEED, fixed_mode("rotation"))
         assert trial.metadata["end_reason"] == "path_done"
         position, yaw = trial.pose.position[:, :2], trial.pose.yaw()
-        assert np.hypot(*(position - position[0]).T).max() < 0.01
+        assert np.hypot(*(position - position[0]).T).max() < 0.12
         assert abs(yaw[-1] - yaw[0]) == pytest.approx(math.pi, abs=0.15)
+        fx = trial.wrench.force[:, 0] - cfg.sensor.offset[0]  # calibrated, as the controller has it
+        labels = trial.intent
+        now = np.searchsorted(labels.t_ns, trial.wrench.t_ns, side="right") - 1
+        turning = np.array(labels.values)[np.maximum(now, 0)] == "rotation"
+        assert turning.sum() > 500 and abs(np.median(fx[turning])) < cfg.robot.dead_zone_n
+
+
+def _quiet_subject(cfg: SimConfig, **changes):
+    """The subject with every random modulation off, so two persons differ only by ``changes``."""
+    return dataclasses.replace(draw_subject("s01", SEED, cfg.person), max_force=500.0, correction_sd=0.0,
+                               submovement_depth=0.0, tremor_base=0.0, tremor_gain=0.0, lift_sway=0.0, **changes)
+
+
+def _steps(subject, path: str, seconds: float, cfg: SimConfig) -> np.ndarray:
+    """(force x, y, z) of each 10 ms step, the board held still at the origin (yaw 0)."""
+    person = Person(subject, [Attempt(path, 1, "right", 0.3 if path == "rotation" else 0.15, 0.0)], 0.5,
+                    cfg.board, cfg.protocol, np.random.default_rng(SEED), 0.01)
+    return np.array([person.step(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)[0] for _ in range(int(seconds / 0.01))])
+
+
+def test_turning_the_board_the_hand_pushes_towards_the_grip_with_its_sideways_force():
+    """Board along +x from R (yaw 0): along the board is x, sideways is y."""
+    cfg = SimConfig()
+    plain = _steps(_quiet_subject(cfg, rotation_inward_share=0.0, moving_pull=0.0), "rotation", 2.0, cfg)
+    grasp = _steps(_quiet_subject(cfg, rotation_inward_share=0.6, moving_pull=0.0), "rotation", 2.0, cfg)
+    late = slice(150, None)  # faded in (0.3 s time constant) after 1.5 s
+    np.testing.assert_allclose(grasp[late, 1], plain[late, 1])  # the sideways push is the same
+    np.testing.assert_allclose(grasp[late, 0] - plain[late, 0], -0.6 * np.abs(plain[late, 1]), rtol=0.01)
+    assert np.abs(plain[late, 1]).min() > 1.0  # there is a sideways push to follow
+
+
+def test_moving_the_board_the_hand_keeps_it_taut_and_translating_lifts_more():
+    cfg = SimConfig()
+    late = slice(150, None)
+    for path in ("rotation", "translation"):
+        plain = _steps(_quiet_subject(cfg, rotation_inward_share=0.0, moving_pull=0.0, translation_lift=0.0), path, 2.0, cfg)
+        grasp = _steps(_quiet_subject(cfg, rotation_inward_share=0.0, moving_pull=1.0, translation_lift=2.0), path, 2.0, cfg)
+        np.testing.assert_allclose(grasp[late, 0] - plain[late, 0], 1.0, rtol=0.01)  # towards the person
+        # vertical: the extra lift while translating, plus the forearm's share of the pull
+        expected = (2.0 if path == "translation" else 0.0) + draw_subject("s01", SEED, cfg.person).forearm_slope * 1.0
+        np.testing.assert_allclose(grasp[late, 2] - plain[late, 2], expected, atol=0.02, err_msg=path)
 
 
 def test_subject_draws_are_seeded_and_within_their_ranges():

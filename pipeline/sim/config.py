@@ -137,6 +137,12 @@ class SensorConfig:
 
     kind: str = "model"
     offset: tuple[float, float, float, float, float, float] = (3.6, -3.0, 14.5, 0.0, 0.0, 0.0)
+    # What the calibration leaves, on the horizontal forces (which a level board's weight does not
+    # reach): the medians of the real log's still stretches nobody held (calibrated, contract frame).
+    # Tz is left at 0 although the log gives 0.19 N·m: Tz has no dead zone, and with the simulated yaw
+    # admittance a standing 0.19 N·m would turn an unheld board by 0.8 °/s (identification table: the
+    # log's own yaw rate per Tz is 7x lower, unresolved).
+    residual: tuple[float, float, float, float, float, float] = (2.879, 0.1645, 0.0, 0.0, 0.0, 0.0)
     # Rest scatter of the real log: total sd ≈ 2.3 N (Fx), 1.8 N (Fy), 0.7 N·m (Tz).
     white_sd: tuple[float, float, float, float, float, float] = (0.0, 0.1382, 0.1095, 0.02541, 0.02705, 0.004881)
     smooth_sd: tuple[float, float, float, float, float, float] = (0.9531, 0.8149, 2.034, 0.1288, 0.1826, 0.2687)
@@ -188,7 +194,10 @@ class PersonConfig:
     # point is corrected at 1-3 Hz (Miall, Weir & Stein 1993; Doeringer & Hogan 1998), so forces
     # are smooth and modulated within a second. Narrow-band (AR(2)) processes at submovement_hz.
     submovement_hz: Range = (1.0, 3.0)
-    submovement_depth: Range = (0.05, 0.15)  # relative sd of the intention's speed (the hand-robot loop resonates near 1.6 Hz: more rings)
+    # relative sd of the intention's speed: intermittent, so deep (the real train windows' |Tz| varies
+    # by half its mean within a second: window sd 2.2-2.6 N·m about 4-5 N·m; the hand-robot loop
+    # resonates near 1.6 Hz, so more would ring)
+    submovement_depth: Range = (0.5, 0.7)
     submovement_bandwidth_hz: float = 1.0
     correction_sd_m: Range = (0.001, 0.003)  # sd of the equilibrium point's horizontal corrections per axis
     vertical_correction_share: float = 0.3  # the vertical corrections' force, relative to the horizontal ones
@@ -199,6 +208,19 @@ class PersonConfig:
     # or a turn does not pull the board along itself (else, in rotation mode, where Fx is not
     # masked, the hand drags the robot to its workspace limit while trying to translate)
     along_board_share: Range = (0.1, 0.3)
+    # The one-handed grasp while the board moves, from the kuka2016 train windows' means (train split;
+    # pipeline.calibration.grasp_from_windows, the calibration table recomputes them): turning it, the
+    # person pushes the board towards the robot's grip as well as around it (they stand off the circle
+    # their hand travels), by this share of the hand's sideways force (rotation windows: mean Fx falls
+    # by 1.17 N per N·m of |mean Tz|, × the 0.571 m lever: 0.67); moving it either way, they pull it
+    # towards themselves (mean Fx at |Tz| → 0: 3.9 N in both intents, 2.9 N of it the sensor's
+    # residual: 1.0 N); translating it, they carry more of its weight (mean Ty at |Tz| → 0 is 1.1 N·m
+    # lower in translation windows than in rotation ones: 1.9 N more at the hand). Without the
+    # residual the push towards the grip passes the ±3 N dead zone and drags R 15 cm in rotation mode
+    # (the thesis' R stood); with it, the unheld robot creeps when the drift adds to it.
+    rotation_inward_share: Range = (0.55, 0.75)
+    moving_pull_n: Range = (0.7, 1.3)
+    translation_lift_n: Range = (1.5, 2.5)
     # While moving, the weight the hand carries sways slowly (relative sd, low-pass with time constant
     # lift_sway_tau_s): the real training windows' ty varies by ~0.5 N·m within a second (window sd,
     # train split), i.e. ~0.9 N at H, ~9 % of the 9.7 N the hand carries; the smooth sensor noise
@@ -210,8 +232,11 @@ class PersonConfig:
     # so the hand carried 9.7 N of the board's 19.6 N: 0.49; subjects are drawn around it
     weight_share: Range = (0.44, 0.54)
     tremor_hz: Range = (8.0, 12.0)
-    tremor_base_n: Range = (0.05, 0.15)
-    tremor_gain: Range = (0.01, 0.03)  # tremor amplitude per newton of hand force
+    # 8-12 Hz tremor as it reaches the wrench estimate: the real train windows' tick-to-tick change of
+    # Ty (median 0.15 N·m, the sensor's rest share 0.05) leaves room for a few hundredths of a newton
+    # at the hand, not the 1-3 % of the force measured at a fingertip
+    tremor_base_n: Range = (0.01, 0.03)
+    tremor_gain: Range = (0.002, 0.006)  # tremor amplitude per newton of hand force
     left_hand_scale: Range = (0.8, 1.0)  # stiffness/damping of the non-dominant hand
     speed_factor_sd: float = 0.08  # subject's speed preference around Table 21 (relative)
     trial_jitter: float = 0.08  # relative sd of stiffness, damping, delay between trials
@@ -286,7 +311,7 @@ def _check(cfg: SimConfig) -> None:
         bad("sensor.kind", f"expected 'model' or 'perfect', got {cfg.sensor.kind!r}")
     if cfg.sensor.ty_bias not in ("running2hmms", "none"):
         bad("sensor.ty_bias", f"expected 'running2hmms' or 'none', got {cfg.sensor.ty_bias!r}")
-    for name in ("offset", "white_sd", "smooth_sd", "smooth_tau_s", "drift_sd"):
+    for name in ("offset", "residual", "white_sd", "smooth_sd", "smooth_tau_s", "drift_sd"):
         if len(getattr(cfg.sensor, name)) != 6:
             bad(f"sensor.{name}", f"expected 6 values (fx fy fz tx ty tz), got {getattr(cfg.sensor, name)!r}")
     if min(cfg.sensor.smooth_tau_s) <= 0:

@@ -76,6 +76,9 @@ class Subject:
     along_board_share: float
     lift_sway: float
     lift_sway_tau: float
+    rotation_inward_share: float
+    moving_pull: float
+    translation_lift: float
 
 
 def draw_subject(subject_id: str, seed: int, cfg: PersonConfig) -> Subject:
@@ -119,6 +122,9 @@ def draw_subject(subject_id: str, seed: int, cfg: PersonConfig) -> Subject:
         along_board_share=u(cfg.along_board_share),
         lift_sway=u(cfg.lift_sway),
         lift_sway_tau=cfg.lift_sway_tau_s,
+        rotation_inward_share=u(cfg.rotation_inward_share),
+        moving_pull=u(cfg.moving_pull_n),
+        translation_lift=u(cfg.translation_lift_n),
     )
 
 
@@ -370,6 +376,7 @@ class Person:
                                 warm_up=False)
         self._learned = 1.0  # the effort that last got the board going again
         self._correcting = 0.0  # share of the sub-movement corrections in force (0 at rest, 1 moving)
+        self._turning = self._sliding = 0.0  # the same for the grasp of a turn / of a translation
         self.end_reasons: list[str] = []
         self.retries: list[int] = []
         self.efforts: list[float] = []
@@ -550,6 +557,13 @@ class Person:
         e = self.subject.correction_sd * self._correcting
         fx = k * (target[0] + e * sub[1] - hx) + c * ((target[0] - prev[0]) * inv - hvx)
         fy = k * (target[1] + e * sub[2] - hy) + c * ((target[1] - prev[1]) * inv - hvy)
+        # the grasp while the board moves: a small pull towards the person, and, turning it, a push
+        # towards the robot's grip with the sideways force (faded in and out as the corrections are)
+        self._turning += (dt / 0.3) * ((1.0 if moving and intent == "rotation" else 0.0) - self._turning)
+        self._sliding += (dt / 0.3) * ((1.0 if moving and intent == "translation" else 0.0) - self._sliding)
+        sideways = -fx * sy + fy * cy
+        along = self.subject.moving_pull * self._correcting - self.subject.rotation_inward_share * abs(sideways) * self._turning
+        fx, fy = fx + along * cy, fy + along * sy
         magnitude = math.hypot(fx, fy)
         fmax = self._fmax
         if magnitude > fmax:
@@ -562,5 +576,5 @@ class Person:
         # the grasp: force along the board (towards the person) comes with a vertical share
         sway = self._sway.row()[0]
         lift = (self._lift * (1.0 + self.subject.lift_sway * self._correcting * sway) + self._slope * (fx * cy + fy * sy)
-                + self.subject.vertical_correction * k * e * sub[3])
+                + self.subject.vertical_correction * k * e * sub[3] + self.subject.translation_lift * self._sliding)
         return (fx + amp * tremor[0], fy + amp * tremor[1], lift + amp * tremor[2]), tau, intent

@@ -3,7 +3,7 @@
 The true wrench comes from MuJoCo's force/torque sensors at R (what the flange exerts on the
 board); the robot reports the opposite: what the board applies to the robot, in the flange
 frame (x along the board towards the person, z up). The sensor model then adds constant
-offsets (undone by the kuka2016 calibration), noise in three parts per axis (white; a smooth
+offsets (undone by the kuka2016 calibration but for the residual the real log shows), noise in three parts per axis (white; a smooth
 part, white noise through a critically damped second-order low-pass; a slow Ornstein–Uhlenbeck
 drift) and a Ty bias that depends on joint 7 (the inverse of the Running2HMMs correction).
 """
@@ -60,6 +60,8 @@ class SensorModel:
         self._errors: list[float] = []  # offset + white + smooth + drift, 6 values per sample, flat
         self._next = 0  # index in _errors of the next sample's first value
         self._offset = tuple(float(v) for v in cfg.offset)
+        # what the calibration does not undo (the perfect sensor has none)
+        self._biased_offset = np.asarray(cfg.offset, dtype=np.float64) + np.asarray(cfg.residual, dtype=np.float64)
         self._ty_bias = cfg.ty_bias == "running2hmms"
         self._j7_zero, self._j7_per_yaw = cfg.j7_at_zero_yaw, cfg.j7_per_yaw
 
@@ -88,7 +90,7 @@ class SensorModel:
         white += smooth
         # one flat list of Python floats: a list per sample would be a thousand objects for the
         # garbage collector to track, and its collections cost the loop more than the indexing
-        self._errors = (white + drift + np.asarray(self._offset)).ravel().tolist()
+        self._errors = (white + drift + self._biased_offset).ravel().tolist()
         self._next = 0
 
     def read(self, sensordata, yaw: float) -> tuple[float, ...]:
