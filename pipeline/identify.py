@@ -953,7 +953,7 @@ class SimCheck:
     yaw: BinnedRelation
     servo_xy: LagFit  # fitted on the sideways trial
     servo_yaw: LagFit  # fitted on the rotation trial
-    rest_moving_share: float  # share of the rest runs' ticks where the robot crept (faster than "still")
+    rest_moving_share: float  # share of an admitting unheld robot's ticks where it crept (faster than "still")
     sideways_trial_s: float
     rotation_trial_s: float
     # The real log's forces driving the simulated robot (no person, no board forces): the robot's
@@ -1036,8 +1036,9 @@ def simulate_check(ident: RobotIdentification, frames: pl.DataFrame, seed: int =
     - replay (``frames``: the real log the identification came from): its forces drive the simulated robot
       (:func:`replay_forces`); the force–velocity relation and the servo fits of the robot alone;
 
-    - rest: no person, robot in impedance mode, one independent run per real still stretch
-      (same durations), sensor model with the identified noise; every tick counts;
+    - rest: no person, the robot holding its pose, one independent run per real still stretch
+      (same durations), sensor model with the identified noise; every tick counts; and the share of
+      ticks an admitting robot (impedance mode) creeps with the same sensor;
     - sideways: a translation-mode trial, the person translating sideways at
       ``sideways_speeds_m_s`` (intended; one attempt each, alternating directions);
     - yaw: a rotation-mode trial at the protocol's self-selected rotation speed;
@@ -1046,7 +1047,7 @@ def simulate_check(ident: RobotIdentification, frames: pl.DataFrame, seed: int =
     """
     from .config import DatasetConfig
     from .ingest import resample
-    from .sim.campaign import fixed_mode, run_loop, simulate_trial, to_trial_data, trial_spec
+    from .sim.campaign import fixed_mode, held_rest, run_loop, simulate_trial, to_trial_data, trial_spec
     from .sim.person import seed_sequence
     from .sim.scene import build_scene
     from .sim.sensor import SensorModel
@@ -1056,18 +1057,22 @@ def simulate_check(ident: RobotIdentification, frames: pl.DataFrame, seed: int =
     scene = build_scene(sim_cfg)
     dt = 1.0 / sim_cfg.robot.control_hz
 
-    rest_frames = []
+    # The log's still stretches stood still although their Fx often passed the ±3 N dead zone
+    # (nobody at the board: median 2.9 N, a tenth above 4.8 N): the robot was not admitting there.
+    # So the sensor is compared at a held robot, one independent run per real still stretch (same
+    # durations), every tick; an admitting robot with the same sensor creeps (the drift and the
+    # calibration's residual against the dead zone): the share of its ticks that moved is reported.
+    held_frames, admitting_frames = [], []
     for k, duration in enumerate(ident.rest.stretch_s):
-        sensor = SensorModel(sim_cfg.sensor, np.random.default_rng(seed_sequence(seed, f"identify:rest:{k}")), dt)
-        record = run_loop(sim_cfg, scene, (0.0, 0.0, 0.0), None, fixed_mode("impedance"), "impedance", sensor,
-                          duration + 0.2)
+        rng_held, rng_admitting = (np.random.default_rng(s) for s in seed_sequence(seed, f"identify:rest:{k}").spawn(2))
+        held = held_rest(sim_cfg, scene, (0.0, 0.0, 0.0), SensorModel(sim_cfg.sensor, rng_held, dt), duration + 0.2)
+        held_frames.append(resample(to_trial_data(held, {"dataset": "sim", "trial_id": f"rest_{k:02d}"}, sim_cfg), dataset))
+        record = run_loop(sim_cfg, scene, (0.0, 0.0, 0.0), None, fixed_mode("impedance"), "impedance",
+                          SensorModel(sim_cfg.sensor, rng_admitting, dt), duration + 0.2)
         trial = to_trial_data(record, {"dataset": "sim", "trial_id": f"rest_{k:02d}"}, sim_cfg)
-        rest_frames.append(resample(trial, dataset))
-    # Every tick counts: nobody is at the board. The ±3 N dead zone does not hold the simulated
-    # robot quite still against a drift of ~2 N sd, and a still-only selection would keep just
-    # the ticks inside the dead zone (a smaller sd); the share that crept is reported.
-    rest_trials = _trials(pl.concat(rest_frames, how="diagonal_relaxed"), cfg)
-    rest = _rest_noise(rest_trials, cfg, still_only=False, fit=False)
+        admitting_frames.append(resample(trial, dataset))
+    rest = _rest_noise(_trials(pl.concat(held_frames, how="diagonal_relaxed"), cfg), cfg, still_only=False, fit=False)
+    rest_trials = _trials(pl.concat(admitting_frames, how="diagonal_relaxed"), cfg)
     speed = np.concatenate([np.hypot(tr.v_long, tr.v_lat) for tr in rest_trials])
     rate = np.concatenate([np.abs(tr.yaw_rate) for tr in rest_trials])
     valid = np.isfinite(speed)
@@ -1223,7 +1228,9 @@ def comparison_table(ident: RobotIdentification, check: SimCheck | None, log_sha
         f"yaw {yaw.lag_s:.3f} s (fraction {yaw.fraction:.4f}, R² {yaw.r2:.2f}, latency {yaw.latency_s:.2f} s).",
         "Medians of |effort| per bin of |rate|, line through the bins weighted by tick counts; rest sd over still "
         f"stretches (>= {ident.settings['still_min_s']:g} s below {ident.settings['still_speed_m_s']:g} m/s); "
-        "simulated rest: no person, every tick.",
+        "simulated rest: no person, the robot holding its pose, every tick (the log's still stretches stood although "
+        "their Fx often passed the ±3 N dead zone)"
+        + (f"; an admitting robot with the same sensor crept on {check.rest_moving_share:.0%} of its ticks." if check else "."),
         _pushes_note(ident.sideways_pushes, check.sideways_pushes if check else None, ident.settings),
         _noise_note(ident.rest),
         f"Grip offset: robust slope of Tx on Fy (|Fy| >= {ident.settings['offset_min_abs_force_n']:g} N, R² "

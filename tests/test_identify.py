@@ -286,10 +286,7 @@ def test_real_log_run_with_sim_check(real_frames_path, tmp_path):
     document = run(real_frames_path, tmp_path / "robot_identification.json", tmp_path / "table", sim_check=True)
     assert document["log_sha256"] and len(document["log_sha256"]) == 64
     rows = {row["quantity"]: row for row in document["comparison"]}
-    # "rest tick-to-tick change sd Fx" is not held to 25 % since v0.8.0: with the calibration's residual
-    # (2.9 N) and the drift against the ±3 N dead zone the unheld simulated robot creeps (0.39 N against
-    # the log's 0.29 N), while the log's robot stood; a known gap of issue 13, not of the sensor's noise
-    for name in ("rest sd Fx", "rest sd Fy", "rest sd Tz", "rest tick-to-tick change sd Ty",
+    for name in ("rest sd Fx", "rest sd Fy", "rest sd Tz", "rest tick-to-tick change sd Fx", "rest tick-to-tick change sd Ty",
                  "rest tick-to-tick change sd Tz", "rest lag-1 autocorrelation Fx (25 Hz)", "rest lag-1 autocorrelation Ty (25 Hz)",
                  "grip offset below the sensor (Tx on Fy)",
                  "robot, the log's forces: yaw rate per Tz (fit: fraction/c)",

@@ -283,6 +283,23 @@ def run_loop(cfg: SimConfig, scene: Scene, start: tuple[float, float, float], ac
     )
 
 
+def held_rest(cfg: SimConfig, scene: Scene, start: tuple[float, float, float], sensor: SensorModel,
+              duration_s: float) -> LoopRecord:
+    """The robot holding its pose (no admittance), nobody at the board: what its sensor reads.
+
+    The hanging board's wrench is static, so MuJoCo is evaluated once; the sensor model is read at
+    the control rate as in :func:`run_loop`.
+    """
+    data = scene.new_data(*start)
+    n = int(round(duration_s * cfg.robot.control_hz))
+    dt_ns = round(1e9 / cfg.robot.control_hz)
+    wrench = np.array([sensor.read(data.sensordata, start[2]) for _ in range(n)], dtype=np.float64).reshape(n, 6)
+    none = LabelSeries(np.zeros(1, dtype=np.int64), ("impedance",))
+    return LoopRecord(t_ns=np.arange(n, dtype=np.int64) * dt_ns, wrench_raw=wrench,
+                      pose=np.tile(np.asarray(start, dtype=np.float64), (n, 1)), human=np.zeros((n, 4)),
+                      mode=none, intent=LabelSeries(np.zeros(1, dtype=np.int64), ("rest",)), predicted=None)
+
+
 def _max_duration(spec: TrialSpec, cfg: SimConfig) -> float:
     p = cfg.protocol
     total = spec.final_pause_s + 5.0
