@@ -176,6 +176,18 @@ def test_in_rotation_mode_the_grip_stays_near_where_it_is():
         assert turning.sum() > 500 and abs(np.median(fx[turning])) < cfg.robot.dead_zone_n
 
 
+def test_a_board_pulled_along_itself_while_translating_is_held_near_the_path():
+    """The grasp pulls the board towards the person (with the sensor's residual beyond the ±3 N dead
+    zone, and Fx is not masked in translation mode); the hand holds it where the path runs, so R stays
+    well inside the workspace instead of drifting to its edge, and every attempt gets there."""
+    cfg = SimConfig()
+    spec = trial_spec("train_translation", "train_translation_01", cfg, SEED)
+    trial = simulate_trial(spec, cfg, SEED, fixed_mode("translation"))
+    assert set(trial.metadata["end_reason"].split(",")) == {"path_done"}
+    along = trial.pose.position[:, 0]  # yaw stays 0: the board's own axis is x
+    assert np.abs(along - along[0]).max() < 0.5 * cfg.robot.workspace_x[1]
+
+
 def _quiet_subject(cfg: SimConfig, **changes):
     """The subject with every random modulation off, so two persons differ only by ``changes``."""
     return dataclasses.replace(draw_subject("s01", SEED, cfg.person), max_force=500.0, correction_sd=0.0,

@@ -141,6 +141,23 @@ def test_dead_zone_and_modes():
         AdmittanceController(robot).step([0.0] * 6, "wobble", 0.0, 0.0, 0.0)
 
 
+def test_the_workspace_edge_stops_only_the_axis_that_left_it():
+    """At the x edge (board along x, yaw 0), pulled further along x and pushed sideways: x stays at the
+    edge and its velocity is zeroed; the sideways push still moves the flange in y."""
+    robot = SimConfig().robot
+    x_edge = robot.workspace_x[1]
+    push = [-robot.calibration_fx + 6.0, -robot.calibration_fy + 8.0, 0.0, 0.0, 0.0, 0.0]
+    ctl = AdmittanceController(robot)
+    dest = [ctl.step(push, "impedance", x_edge, 0.0, 0.0) for _ in range(10)][-1]
+    assert dest[0] == x_edge and ctl.vx == 0.0
+    assert ctl.vy > 0.0 and dest[1] > 0.0
+    # turned by a quarter, the flange's y points along base −x: at the −x edge the sideways velocity
+    # is what stops, the velocity along the board goes on
+    turned = AdmittanceController(robot)
+    turned.step(push, "impedance", robot.workspace_x[0], 0.0, math.pi / 2)
+    assert turned.vy == pytest.approx(0.0, abs=1e-12) and turned.vx != 0.0
+
+
 def test_dead_time_delays_each_step_but_not_the_admittance():
     """The servo's dead time: a push moves the destination only dead_time_s later, by the
     velocity the admittance had then; the yaw's own dead time is separate."""

@@ -97,10 +97,16 @@ class AdmittanceController:
         dest_x = x + (cy * step_x - sy * step_y) * dt
         dest_y = y + (sy * step_x + cy * step_y) * dt
         dest_yaw = yaw + step_yaw * dt
-        if not x_lo <= dest_x <= x_hi:
-            dest_x, vx, vy = min(max(dest_x, x_lo), x_hi), 0.0, 0.0
-        if not y_lo <= dest_y <= y_hi:
-            dest_y, vx, vy = min(max(dest_y, y_lo), y_hi), 0.0, 0.0
+        x_out, y_out = not x_lo <= dest_x <= x_hi, not y_lo <= dest_y <= y_hi
+        if x_out or y_out:
+            # the workspace stops the flange on the base axis that left it, not on the other: the
+            # admittance velocity's component along that axis is zeroed (in the base frame)
+            bx, by = cy * vx - sy * vy, sy * vx + cy * vy
+            if x_out:
+                dest_x, bx = min(max(dest_x, x_lo), x_hi), 0.0
+            if y_out:
+                dest_y, by = min(max(dest_y, y_lo), y_hi), 0.0
+            vx, vy = cy * bx + sy * by, -sy * bx + cy * by
         if not yaw_lo <= dest_yaw <= yaw_hi:
             dest_yaw, wz = min(max(dest_yaw, yaw_lo), yaw_hi), 0.0
         self.vx, self.vy, self.wz = vx, vy, wz

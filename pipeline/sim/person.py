@@ -521,11 +521,16 @@ class Person:
                 tx, ty = seen[0] + L * math.cos(tyaw), seen[1] + L * math.sin(tyaw)
             elif intent == "translation" and seen is not None:
                 # the person moves the board as it is sideways: the hand's target is the seen end H
-                # moved by what the grip still lacks along the translation, not the board's planned
-                # pose (a board turned on the way is not turned back through the hand's position)
-                nx, ny = -math.sin(tyaw), math.cos(tyaw)
-                lacking = (tx - L * math.cos(tyaw) - seen[0]) * nx + (ty - L * math.sin(tyaw) - seen[1]) * ny
-                tx, ty = seen[4] + lacking * nx, seen[5] + lacking * ny
+                # moved by what the grip still lacks, sideways and along the board, not the board's
+                # planned pose (a board turned on the way is not turned back through the hand's
+                # position); along the board, only the share below is kept, so a board pulled along
+                # itself by the grasp is held near the path instead of drifting to the workspace edge
+                ux, uy = math.cos(tyaw), math.sin(tyaw)
+                nx, ny = -uy, ux
+                gx, gy = tx - L * ux - seen[0], ty - L * uy - seen[1]  # what the grip lacks
+                lacking, lacking_along = gx * nx + gy * ny, gx * ux + gy * uy
+                tx = seen[4] + lacking * nx + lacking_along * ux
+                ty = seen[5] + lacking * ny + lacking_along * uy
             if seen is not None:
                 # the person moves the board sideways or turns it; pulling or pushing it along its
                 # own axis (as seen) is not part of either, so only a share of the stretch along that
