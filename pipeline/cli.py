@@ -555,6 +555,8 @@ def _validate_sim_args(p):
     p.add_argument("--states", type=int, nargs="+", required=True, help="numbers of states of the cross-recognition")
     p.add_argument("--hmm-config", required=True, help="the hmm: config section as JSON")
     p.add_argument("--seed", type=int, required=True, help="the config seed")
+    p.add_argument("--subject-sequences", nargs="*", default=[],
+                   help="processed/crosssubject/<id>/sequences.parquet of each simulated person (optional)")
 
 
 @verb("validate-sim", "hold the simulated windows against the real ones: cross-recognition, a two-sample "
@@ -563,7 +565,7 @@ def _validate_sim(args):
     from .validate import run
 
     document = run(args.sim_sequences, args.real_sequences, args.output, args.table_dir, args.figure_stem,
-                   _hmm_config(args), args.states, args.seed)
+                   _hmm_config(args), args.states, args.seed, args.subject_sequences)
     accuracy = ", ".join(f"{r['n_states']}: {100 * r['accuracy']:.1f}" for r in document["sim_to_real"])
     print(f"{args.output}: sim→real accuracy by states {accuracy} %; two-sample classifier "
           f"{100 * document['two_sample']['mean_sd_range']:.1f} %")

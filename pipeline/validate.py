@@ -184,8 +184,13 @@ def cross_recognition(train: Windows, test: Windows, n_states: int, config: HmmT
 # --- the whole check --------------------------------------------------------------------------------
 
 
-def validate(sim: SequenceSet, real: SequenceSet, config: HmmTrainingConfig, states: Sequence[int], seed: int) -> dict:
+def validate(sim: SequenceSet, real: SequenceSet, config: HmmTrainingConfig, states: Sequence[int], seed: int,
+             subjects: Mapping[str, SequenceSet] | None = None) -> dict:
     """Every check of the module docstring; a JSON-ready document.
+
+    ``subjects`` (the cross-subject campaign's people, by id): the same sim→real, real→sim and
+    two-sample checks for each, so the table can say how much the default study's one person is one
+    draw among others.
 
     When the real file's test split is the held-out files (split rule "given test files"), those
     are kept out of everything but their own column: "every real window" is then the train split.
@@ -229,12 +234,36 @@ def validate(sim: SequenceSet, real: SequenceSet, config: HmmTrainingConfig, sta
         "targets": TARGETS,
         "config": config.to_json_dict(),
     }
+    if subjects:
+        real_models = {n: trained[(id(real_all), n)] for n in states}
+        document["subjects"] = {name: _subject_checks(data, real_all, real_models, config, states, seed, name)
+                                for name, data in sorted(subjects.items())}
     if held_out:
         document["windows"]["real_held_out"] = real_test.counts()
         document["sim_to_real_held_out"] = rows(sim_train, real_test, "sim->real held out")
     else:  # the out-of-sample column: calibration reads the real train split only (pipeline.calibration)
         document["sim_to_real_test_split"] = rows(sim_train, real_test, "sim->real test split")
     return document
+
+
+def _subject_checks(data: SequenceSet, real_all: Windows, real_models: Mapping[int, dict], config: HmmTrainingConfig,
+                    states: Sequence[int], seed: int, name: str) -> dict:
+    """sim→real, real→sim (the real windows' models, trained once) and the two-sample classifier for one simulated person."""
+    train = _balanced_windows(data, SIM_CONDITIONS, ("train",), seed)
+    test = _balanced_windows(data, SIM_CONDITIONS, ("test",), seed)
+    return {
+        "windows": {"train": train.counts(), "test": test.counts()},
+        "sim_to_real": [cross_recognition(train, real_all, n, config, f"validation {name}/{n} states").accuracy for n in states],
+        "real_to_sim": [cross_recognition(real_all, test, n, config, "", real_models[n]).accuracy for n in states],
+        "two_sample": {"mean_sd_range": two_sample_accuracy(train.all(), real_all.all(), seed),
+                       "mean_sd_range_steps": two_sample_accuracy(train.all(), real_all.all(), seed, with_steps=True)},
+    }
+
+
+def _spread(values: Sequence[float]) -> str:
+    """median (min–max) in %."""
+    v = 100 * np.asarray(values, dtype=float)
+    return f"{np.median(v):.1f} ({v.min():.1f}–{v.max():.1f})"
 
 
 def _statistics(sim: Windows, real: Windows, features: Sequence[str]) -> dict:
@@ -287,6 +316,19 @@ def validation_table(document: dict) -> Table:
          f"≤ {TARGETS['two_sample']:.0f}"),
         ("  the same plus mean |tick-to-tick change| (%)", _pct(two["mean_sd_range_steps"]), *blank, f"≤ {TARGETS['two_sample']:.0f}"),
     ]
+    subjects = document.get("subjects") or {}
+    if subjects:
+        people = list(subjects.values())
+        n = len(people)
+        body += [
+            (f"Across the cross-subject campaign's {n} simulated people, median (min–max): sim→real (%)",
+             *[_spread([p["sim_to_real"][k] for p in people]) for k in range(len(states))], ""),
+            ("  real→sim (%)", *[_spread([p["real_to_sim"][k] for p in people]) for k in range(len(states))], ""),
+            ("  two-sample classifier, mean, sd, range (%)", _spread([p["two_sample"]["mean_sd_range"] for p in people]),
+             *blank, ""),
+            ("  the same plus mean |tick-to-tick change| (%)",
+             _spread([p["two_sample"]["mean_sd_range_steps"] for p in people]), *blank, ""),
+        ]
     counts = {k: " / ".join(str(v[i]) for i in INTENTS) for k, v in document["windows"].items()}
     held = (f" Held-out real files (never used elsewhere): {counts['real_held_out']}." if "real_held_out" in counts else "")
     notes = (
@@ -300,6 +342,17 @@ def validation_table(document: dict) -> Table:
         "Targets are issue 13's acceptance levels. Nothing here is fed back into the simulator. Calibration "
         "(table_sim_calibration) reads the real train split only, so the test-split row is the out-of-sample one.",
     )
+    if subjects:
+        ids = ", ".join(subjects)
+        per_person = int(np.median([np.mean(list(p["windows"]["train"].values())) for p in subjects.values()]))
+        default = int(np.mean(list(document["windows"]["sim_train"].values())))
+        notes += (f"Cross-subject rows: about {per_person} training windows per intent and person (the default study's "
+                  f"person: {default}), so their HMMs are noisier for that reason too. "
+                  f"Each person ({ids}; s01 is the default study's, with fewer trials there) is "
+                  "drawn from sim.person's ranges by the seed and the id; their rotation- and translation-mode "
+                  "training windows (train split, modes balanced) against the same real windows, and the real "
+                  "windows' HMMs on their test split. One person's row is one draw: these say how far the person "
+                  "model's realism depends on it.",)
     return Table(None, "sim_validation", "Is the simulation real enough? Simulated windows against the real kuka2016 windows",
                  header, tuple(body), notes)
 
@@ -359,12 +412,18 @@ def validation_figure(sim: Windows, real: Windows, features: Sequence[str]):
 
 
 def run(sim_sequences: str | Path, real_sequences: str | Path, out_json: str | Path, table_dir: str | Path,
-        figure_stem: str | Path, config: HmmTrainingConfig, states: Sequence[int], seed: int) -> dict:
-    """Read both sequence files, run :func:`validate`, write the JSON, two tables and the figure."""
+        figure_stem: str | Path, config: HmmTrainingConfig, states: Sequence[int], seed: int,
+        subject_sequences: Sequence[str | Path] = ()) -> dict:
+    """Read the sequence files, run :func:`validate`, write the JSON, two tables and the figure.
+
+    ``subject_sequences``: the cross-subject campaign's ``processed/crosssubject/<id>/sequences.parquet``
+    (the folder names the person).
+    """
     from .figures import save_figure
 
     sim, real = read_sequences(sim_sequences), read_sequences(real_sequences)
-    document = validate(sim, real, config, states, seed)
+    subjects = {Path(p).parent.name: read_sequences(p) for p in subject_sequences}
+    document = validate(sim, real, config, states, seed, subjects)
     document["sources"] = {"simulated": Path(sim_sequences).as_posix(), "real": Path(real_sequences).as_posix()}
     table_dir = Path(table_dir)
     write_table(validation_table(document), table_dir / "table_sim_validation")

@@ -130,3 +130,37 @@ def test_verb_writes_tables_figure_and_json_deterministically(tmp_path):
     assert outputs[0] == outputs[1]
     markdown = outputs[0]["table_sim_validation.md"].decode()
     assert "| sim→real: trained on simulated, tested on real windows (%) |" in markdown and "≥ 90" in markdown
+
+
+def test_each_simulated_person_gets_the_checks_and_the_table_their_spread(tmp_path):
+    """Two people: one like the real windows, one white noise; the spread rows show both ends, and the
+    verb reads the people from their folders."""
+    rng = np.random.default_rng(6)
+    real_path = real(tmp_path, rng)
+    people = {}
+    for name, smooth in (("s01", True), ("s02", False)):
+        folder = tmp_path / name
+        folder.mkdir()
+        people[name] = simulated(folder, rng, smooth=smooth)
+    subjects = {name: read_sequences(path) for name, path in people.items()}
+    document = validate(read_sequences(simulated(tmp_path, rng, smooth=True)), read_sequences(real_path), FAST, [2, 3],
+                        seed=5, subjects=subjects)
+    assert sorted(document["subjects"]) == ["s01", "s02"]
+    like, white = document["subjects"]["s01"], document["subjects"]["s02"]
+    assert like["windows"]["train"] == {"rotation": 60, "translation": 60}
+    assert len(like["sim_to_real"]) == len(like["real_to_sim"]) == 2
+    assert like["two_sample"]["mean_sd_range_steps"] < 0.7 < 0.9 < white["two_sample"]["mean_sd_range_steps"]
+    rows = {row[0]: row for row in validation_table(document).rows}
+    spread = rows["  the same plus mean |tick-to-tick change| (%)"]
+    steps = sorted(100 * p["two_sample"]["mean_sd_range_steps"] for p in document["subjects"].values())
+    assert spread[1] == f"{np.median(steps):.1f} ({steps[0]:.1f}–{steps[1]:.1f})"
+    assert any(name.startswith("Across the cross-subject campaign's 2 simulated people") for name in rows)
+    # through the verb: the folder names the person
+    out = tmp_path / "out"
+    result = subprocess.run([sys.executable, "-m", "pipeline", "validate-sim", "--sim-sequences", people["s01"],
+                             "--real-sequences", real_path, "--output", out / "v.json", "--table-dir", out,
+                             "--figure-stem", out / "figure", "--states", "2",
+                             "--hmm-config", json.dumps({"n_iter": 15, "tol": 0.01, "n_restarts": 1}), "--seed", "7",
+                             "--subject-sequences", people["s01"], people["s02"]], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert sorted(json.loads((out / "v.json").read_text())["subjects"]) == ["s01", "s02"]

@@ -6,6 +6,7 @@ rule validate_sim:
     input:
         sim="processed/sim/sequences.parquet",
         real="processed/kuka2016/sequences.parquet",
+        subjects=expand("processed/crosssubject/{subject}/sequences.parquet", subject=CROSSSUBJECT_SUBJECTS),
     output:
         json="processed/validation/sim_validation.json",
         tables=multiext("reports/tables/table_sim_validation", ".md", ".tex", ".csv")
@@ -23,7 +24,7 @@ rule validate_sim:
     shell:
         "pipeline validate-sim --sim-sequences {input.sim:q} --real-sequences {input.real:q} --output {output.json:q}"
         " --table-dir reports/tables --figure-stem reports/figures/figure_sim_validation --states {params.states}"
-        " --hmm-config {params.hmm:q} --seed {params.seed} > {log:q} 2>&1"
+        " --hmm-config {params.hmm:q} --seed {params.seed} --subject-sequences {input.subjects:q} > {log:q} 2>&1"
 
 
 # Where each value of the simulated person and sensor comes from (issue 13, item 4), beside what the
