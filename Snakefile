@@ -22,6 +22,7 @@ include: "workflow/rules/crosssubject.smk"
 include: "workflow/rules/report.smk"
 include: "workflow/rules/validate.smk"
 include: "workflow/rules/variants.smk"
+include: "workflow/rules/recorded.smk"
 
 
 rule all:

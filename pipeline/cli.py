@@ -314,14 +314,25 @@ def _recognizer_setup(args):
     return cfg, (THESIS_SWITCHFUNC if args.switchfunc_thesis else read_switchfunc(args.switchfunc))
 
 
+def _split_args(p, default: str) -> None:
+    p.add_argument("--split-of", help="a sequences.parquet: keep only the trials of its --split (the segment stage splits per trial)")
+    p.add_argument("--split", choices=("train", "test"), default=default, help=f"which split of --split-of (default {default})")
+
+
+def _split_trials(args):
+    from .evaluate import split_trials
+
+    return split_trials(args.split_of, args.split) if args.split_of else None
+
+
 @verb("fit-switchfunc", "f0 = μ − σ/2 and δ = σ of F = sqrt(fx² + fy²) over the labelled ticks of the frames (thesis eqs. 24–26)",
       lambda p: (p.add_argument("--frames", nargs="+", required=True,
                                 help="processed/sim/<campaign>/frames.parquet of the campaigns to fit on (recorded by folder name)"),
-                 p.add_argument("--output", required=True)))
+                 p.add_argument("--output", required=True), _split_args(p, "train")))
 def _fit_switchfunc(args):
     from .evaluate import run_fit_switchfunc
 
-    params = run_fit_switchfunc(args.frames, args.output)
+    params = run_fit_switchfunc(args.frames, args.output, _split_trials(args))
     print(f"{args.output}: mu={params.mu:.3f} N, sigma={params.sigma:.3f} N, f0={params.f0:.3f} N, delta={params.delta:.3f} N")
 
 
@@ -358,6 +369,7 @@ def _replay_args(p):
     p.add_argument("--output", nargs="+", required=True,
                    help="predictions.parquet: one for all --frames, or one per --frames file")
     _recognizer_args(p)
+    _split_args(p, "test")
 
 
 @verb("replay", "run recognizers offline over frames → per-tick predictions", _replay_args)
@@ -367,10 +379,11 @@ def _replay(args):
     rec_cfg, switchfunc = _recognizer_setup(args)
     recognizers = recognizers_for(args.methods, args.models_root, rec_cfg, switchfunc)
     units = [(args.frames, args.output[0])] if len(args.output) == 1 else [([f], o) for f, o in _pairs(args, "frames", "output")]
+    trials = _split_trials(args)
 
     def one(i: int) -> None:
         frames, output = units[i]
-        predictions = run_replay(frames, output, recognizers)
+        predictions = run_replay(frames, output, recognizers, trials)
         print(f"{output}: {predictions.height} decisions")
 
     _all_or_nothing([Path(output) for _, output in units], one)
@@ -422,6 +435,24 @@ def _replay_table(args):
     print(" ".join(str(p) for p in run_replay_agreement_table(args.predictions, args.out_dir, args.dataset)))
 
 
+def _recorded_tables_args(p):
+    p.add_argument("--metrics", required=True, help="processed/eval/<dataset>/<source>/metrics.parquet (pipeline evaluate)")
+    p.add_argument("--latencies", required=True, help="the same evaluation's latencies.parquet")
+    p.add_argument("--tests", required=True, help="the same evaluation's tests.parquet")
+    p.add_argument("--out-dir", required=True)
+    p.add_argument("--dataset", required=True)
+    p.add_argument("--source", required=True, choices=("own", "sim"), help="whose models: the dataset's own or the simulation's")
+
+
+@verb("recorded-tables", "tables of a labelled recorded dataset replayed through the methods: accuracy, switches, "
+      "tests between methods, detection latency", _recorded_tables_args)
+def _recorded_tables(args):
+    from .evaluate import run_recorded_tables
+
+    print(" ".join(str(p) for p in run_recorded_tables(args.metrics, args.latencies, args.tests, args.out_dir,
+                                                        args.dataset, args.source)))
+
+
 def _identify_args(p):
     p.add_argument("--frames", required=True, help="frames.parquet of the real log (kuka2016)")
     p.add_argument("--output", required=True, help="robot_identification.json")
@@ -450,6 +481,9 @@ def _record_args(p):
     p.add_argument("--predictions", nargs="+", help="predictions.parquet (decisions and likelihoods of --method)")
     p.add_argument("--method", nargs="+", help="the method whose decisions are shown")
     p.add_argument("--out-dir", nargs="+", required=True, help="one <trial_id>.rrd per trial goes here")
+    p.add_argument("--dataset-config", help="the dataset's config section as JSON: its topic names (default: the contract's)")
+    p.add_argument("--dataset", default="recorded", help="the dataset's name (for messages)")
+    _split_args(p, "test")
 
 
 @verb("record", "write Rerun recordings (.rrd, with a default blueprint) of trials; several --out-dir make "
@@ -468,12 +502,23 @@ def _record(args):
         else:
             raise PipelineError("command line", "--" + name.replace("_", "-"), f"expected 1 or {n} values (one per --out-dir), got {len(values)}")
 
+    topics = None
+    if args.dataset_config:
+        from .config import DatasetConfig
+
+        topics = DatasetConfig.from_dict(args.dataset, load_json_arg(args.dataset_config, "--dataset-config")).topics
+    trials = _split_trials(args)
+
     def one(i: int) -> None:
+        from .recorded import trial_id_of
+
         folder = columns["mcap_dir"][i]
         if folder is not None and not Path(folder).is_dir():
             raise PipelineError(folder, "--mcap-dir", "expected a folder of *.mcap trials, it does not exist")
         mcaps = args.mcaps or sorted(Path(folder).glob("*.mcap"))
-        paths = run(mcaps, columns["frames"][i], columns["predictions"][i], args.out_dir[i], columns["method"][i])
+        if trials is not None:  # the split's trials only (those the predictions cover)
+            mcaps = [m for m in mcaps if trial_id_of(Path(m)) in trials]
+        paths = run(mcaps, columns["frames"][i], columns["predictions"][i], args.out_dir[i], columns["method"][i], topics)
         print(f"{args.out_dir[i]}: {len(paths)} recording(s)")
 
     _all_or_nothing([Path(d) for d in args.out_dir], one)

@@ -74,7 +74,7 @@ class Calibration:
 # the Snakefile (which files to import, which campaigns to segment), not by the stage code.
 DATASET_KEYS = frozenset({"topics", "calibration", "max_gap_ms", "max_force_n", "max_torque_nm", "max_position_m", "tick_ms", "frame",
                           "path", "sequences", "test_sequences", "datarecord", "training_campaigns", "trial_metadata",
-                          "time_base", "annotations", "trial_table"})
+                          "time_base", "annotations", "trial_table", "study"})
 
 
 @dataclass(frozen=True)
@@ -236,3 +236,23 @@ def validate_config(config: dict, schema_path: str | Path) -> None:
     if error is not None:
         key = ".".join(str(p) for p in error.absolute_path) or "(top level)"
         raise ConfigError("config", key, error.message)
+    for name, section in (config.get("datasets") or {}).items():
+        study = section.get("study") if isinstance(section, dict) else None
+        if study is not None:
+            _check_study(name, study)
+
+
+# The grid whose selected models a method replays with, when trained on the dataset itself.
+OWN_METHOD_GRID = {"2HMMs_RotTra": 8, "4HMMs": 12}
+
+
+def _check_study(name: str, study: dict) -> None:
+    """What the schema cannot say: a method replayed with the dataset's own models needs its grid."""
+    grids = set(study.get("grids", []))
+    for method in study.get("own_methods", []):
+        grid = OWN_METHOD_GRID.get(method)
+        if grid is not None and grid not in grids:
+            raise ConfigError("config", f"datasets.{name}.study.own_methods",
+                              f"{method} needs its models from grid {grid}: add {grid} to study.grids")
+    if not study.get("own_methods") and not study.get("sim_methods") and not grids:
+        raise ConfigError("config", f"datasets.{name}.study", "expected grids, own_methods or sim_methods")

@@ -270,7 +270,8 @@ def tests_table(tests: pl.DataFrame, slug: str, caption: str, family: str, tasks
     return Table(None, slug, caption, header, body, notes)
 
 
-def latency_table(latencies: pl.DataFrame, hold_s: float = 0.2, extra_notes: Sequence[str] = ()) -> Table:
+def latency_table(latencies: pl.DataFrame, hold_s: float = 0.2, extra_notes: Sequence[str] = (),
+                  slug: str = "detection_latency", caption: str = "Detection latency per method and task") -> Table:
     """Detection latency (not in the thesis) per method and task, over the intent changes that needed a change of decision.
 
     ``latencies``: ``method, task, intent, latency_s`` and ``change_needed`` (absent: every row
@@ -299,7 +300,7 @@ def latency_table(latencies: pl.DataFrame, hold_s: float = 0.2, extra_notes: Seq
              f"Latency: from the change to the first decision that matches the new intent and holds for ≥ {hold_s:g} s within that "
              "intent's stretch; undetected changes are left out of mean/SD/median. All trials, abandoned ones included.",
              RUN_NOTE, *extra_notes)
-    return Table(None, "detection_latency", "Detection latency per method and task", header, tuple(body), notes)
+    return Table(None, slug, caption, header, tuple(body), notes)
 
 
 def methods_in(frame: pl.DataFrame) -> list[str]:

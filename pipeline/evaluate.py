@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Collection
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -235,10 +236,27 @@ def trial_metrics_table(predictions: pl.DataFrame, frames: pl.DataFrame, hold_s:
     return pl.DataFrame(rows, schema=schema_m), pl.DataFrame(latencies, schema=schema_l)
 
 
-def read_frames(paths) -> pl.DataFrame:
+def read_frames(paths, trials: Collection[str] | None = None) -> pl.DataFrame:
+    """The frames files, concatenated; ``trials``: keep only these trial ids (None: all)."""
     frames = [read_parquet(p, ("trial_id", "tick", "t_s", *AXES, "intent"))[0] for p in paths]
-    return pl.concat([f.with_columns(pl.col("intent").cast(pl.String), pl.col("mode").cast(pl.String)) for f in frames],
-                     how="diagonal_relaxed")
+    frame = pl.concat([f.with_columns(pl.col("intent").cast(pl.String), pl.col("mode").cast(pl.String)) for f in frames],
+                      how="diagonal_relaxed")
+    if trials is not None:
+        frame = frame.filter(pl.col("trial_id").is_in(sorted(trials)))
+        if frame.height == 0:
+            raise PipelineError(", ".join(str(p) for p in paths), "trial_id", f"expected frames of the trials {sorted(trials)}, found none")
+    return frame
+
+
+def split_trials(sequences_path: str | Path, split: str) -> set[str]:
+    """The trial ids of one split (``train`` / ``test``) of a sequences file: the segment stage splits per trial."""
+    from .select import read_sequences
+
+    frame = read_sequences(sequences_path).frame
+    trials = set(frame.filter(pl.col("split") == split)["trial_id"].to_list())
+    if not trials:
+        raise PipelineError(sequences_path, "split", f"expected trials in the {split!r} split, found none")
+    return trials
 
 
 # --- stage entry points (the CLI verbs call these) --------------------------------------------
@@ -248,13 +266,13 @@ def recognizers_for(methods, models_root: str | Path, cfg: RecognizerConfig, swi
     return [load_recognizer(m, Path(models_root) / m if m != "SwitchFunc" else None, cfg, switchfunc) for m in methods]
 
 
-def run_fit_switchfunc(frames_paths, output: str | Path) -> SwitchFuncParams:
-    """Fit SwitchFunc on the labelled ticks of ``frames_paths`` and write the parameter file.
+def run_fit_switchfunc(frames_paths, output: str | Path, trials: Collection[str] | None = None) -> SwitchFuncParams:
+    """Fit SwitchFunc on the labelled ticks of ``frames_paths`` (of ``trials`` only, if given) and write the parameter file.
 
     The campaigns recorded in the file are the frames files' folder names
     (``processed/sim/<campaign>/frames.parquet``), in the order given.
     """
-    frames = read_frames(frames_paths)
+    frames = read_frames(frames_paths, trials)
     params = fit_switchfunc(frames)
     campaigns = [Path(p).parent.name for p in frames_paths]
     write_switchfunc(params, output, "labelled ticks of " + ", ".join(campaigns), campaigns, labelled_ticks(frames).height)
@@ -278,11 +296,13 @@ def run_closed_loop(campaign: str, method: str, out_dir: str | Path, sim_cfg, se
     return run_campaign(campaign, Path(out_dir), sim_cfg, seed, trial_ids, hook_factory=hook_factory)
 
 
-def run_replay(frames_paths, output: str | Path, recognizers: list[Recognizer]) -> pl.DataFrame:
+def run_replay(frames_paths, output: str | Path, recognizers: list[Recognizer],
+               trials: Collection[str] | None = None) -> pl.DataFrame:
+    """Every recognizer over the frames (of ``trials`` only, if given) → the predictions file."""
     from .fileio import write_parquet
     from .replay import replay
 
-    frames = read_frames(frames_paths)
+    frames = read_frames(frames_paths, trials)
     predictions = replay(frames, recognizers)
     write_parquet(predictions, output, {"contract": "predictions", "methods": [r.name for r in recognizers],
                                         "frames": [Path(p).as_posix() for p in frames_paths]})
@@ -421,3 +441,42 @@ def run_replay_agreement_table(predictions_path: str | Path, out_dir: str | Path
                   "latency can be measured on it, only switches and agreement.",)
     table = Table(None, "replay_agreement", f"Open-loop replay of the {dataset} recording", header, body, notes)
     return write_all([table], out_dir, dataset)
+
+
+MODEL_SOURCES = {"own": "trained on the dataset's own train-split windows (SwitchFunc fitted on the labelled ticks of its "
+                        "train-split trials)",
+                 "sim": "the simulation's models (trained on the simulated campaigns): sim-to-real"}
+
+
+def run_recorded_tables(metrics_path: str | Path, latencies_path: str | Path, tests_path: str | Path, out_dir: str | Path,
+                        dataset: str, source: str) -> list[Path]:
+    """A labelled recorded dataset replayed offline through methods with one source of models: accuracy
+    and switches per method and task (as Tables 20 and 19), the tests between methods, detection latency.
+
+    Files ``table_replay_{accuracy,switches,tests,latency}_<source>_<dataset>``.
+    """
+    from . import eval_tables as et
+
+    if source not in MODEL_SOURCES:
+        raise ValueError(f"source: expected one of {sorted(MODEL_SOURCES)}, got {source!r}")
+    metrics = read_parquet(metrics_path)[0]
+    tests, tests_meta = read_parquet(tests_path)
+    latencies, latency_meta = read_parquet(latencies_path)
+    present = set(metrics["task"].to_list())
+    tasks = tuple(t for t in et.TASKS if t in present) + tuple(sorted(present - set(et.TASKS)))
+    trials = ", ".join(sorted(set(metrics["trial_id"].to_list())))
+    where = (f"Recorded dataset {dataset}, replayed offline at 25 Hz over the frames of its test-split trials ({trials}: "
+             "the trials its own models never saw), against their labels; ticks no label covers are not scored. The "
+             f"robot's mode is as recorded: the recognizers decide, nothing acts on the robot. Models: {MODEL_SOURCES[source]}.",)
+    tables = [
+        et.summary_table(metrics, "accuracy", None, f"replay_accuracy_{source}",
+                         f"{dataset}: accuracy of every method's decisions against the labels ({source} models)", 100, 1,
+                         tasks=tasks, notes=where),
+        et.summary_table(metrics, "n_switches", None, f"replay_switches_{source}",
+                         f"{dataset}: mode switches of every method ({source} models)", 1, 2, tasks=tasks, notes=where),
+        et.tests_table(tests, f"replay_tests_{source}", f"{dataset}: tests between methods ({source} models; Welch, "
+                       "paired t, Wilcoxon; Holm-corrected)", f"{dataset} replay", tasks, float(tests_meta.get("alpha", 0.05))),
+        et.latency_table(latencies, float(latency_meta.get("hold_s", 0.2)), where, f"replay_latency_{source}",
+                         f"{dataset}: detection latency per method and task ({source} models)"),
+    ]
+    return et.write_all(tables, out_dir, dataset)

@@ -25,6 +25,9 @@ Definitions used throughout:
 - how a trial **ended** (:func:`trial_ending`): ``completed``, or ``abandoned`` when the
   simulated person gave up (the recording's end reason ``patience``), with the time the intent
   turned to rest.
+
+An ``unknown`` intent (a recorded tick that no label covers) counts as rest everywhere: such a
+tick is not scored, and a run starts at the first labelled tick, not at the recording's first.
 """
 
 from __future__ import annotations
@@ -80,9 +83,15 @@ class TrialMetrics:
         return sum(not c.change_needed for c in self.changes)
 
 
+def _labels(intent) -> np.ndarray:
+    """The intent with ``unknown`` (no label) read as ``rest``: not scored (module docstring)."""
+    intent = np.asarray(intent)
+    return np.where(intent == "unknown", "rest", intent) if (intent == "unknown").any() else intent
+
+
 def run_bounds(intent: np.ndarray) -> tuple[int, int] | None:
     """First and last tick (inclusive) whose intent is not rest; None if the intent is rest throughout."""
-    active = np.flatnonzero(np.asarray(intent) != "rest")
+    active = np.flatnonzero(_labels(intent) != "rest")
     return (int(active[0]), int(active[-1])) if len(active) else None
 
 
@@ -94,7 +103,7 @@ def count_switches(decided: np.ndarray) -> int:
 
 def intent_changes(intent: np.ndarray) -> list[int]:
     """Ticks where a new non-rest intent begins inside the run (the onset first)."""
-    intent = np.asarray(intent)
+    intent = _labels(intent)
     bounds = run_bounds(intent)
     if bounds is None:
         return []
@@ -105,7 +114,7 @@ def intent_changes(intent: np.ndarray) -> list[int]:
 def change_latencies(decided: np.ndarray, intent: np.ndarray, hold_s: float = 0.2,
                      tick_s: float = TICK_S) -> list[IntentChange]:
     """Every intent change of the run, whether it needed a change of decision, and its latency (module docstring)."""
-    decided, intent = np.asarray(decided), np.asarray(intent)
+    decided, intent = np.asarray(decided), _labels(intent)
     changes = intent_changes(intent)
     if not changes:
         return []
@@ -144,7 +153,7 @@ def trial_metrics(decided: np.ndarray, intent: np.ndarray, hold_s: float = 0.2, 
 
     A trial whose intent is rest throughout has no run: 0 switches, run and error time 0, accuracy NaN.
     """
-    decided, intent = np.asarray(decided), np.asarray(intent)
+    decided, intent = np.asarray(decided), _labels(intent)
     if decided.shape != intent.shape:
         raise ValueError(f"decided and intent must have the same length (got {decided.shape}, {intent.shape})")
     bounds = run_bounds(intent)
@@ -195,7 +204,7 @@ def trial_ending(end_reasons: str | Sequence[str] | None, intent: np.ndarray, t_
     reasons = [r for r in reasons if r]
     if GAVE_UP not in reasons:
         return COMPLETED, float("nan")
-    intent, t_s = np.asarray(intent), np.asarray(t_s, dtype=float)
+    intent, t_s = _labels(intent), np.asarray(t_s, dtype=float)
     active = intent != "rest"
     ends = np.flatnonzero(active & ~np.append(active[1:], False))  # last tick of each non-rest stretch
     if len(ends) == 0:

@@ -25,6 +25,18 @@ def test_switches_error_and_accuracy_inside_the_run():
     assert count_switches(np.array(decided)) == 4  # the one after the run is not counted
 
 
+def test_unlabelled_ticks_of_a_recording_are_not_scored():
+    """A recorded trial whose annotation covers only its middle: 'unknown' before and after reads as rest."""
+    U = "unknown"
+    intent = np.array([U] * 5 + [T] * 10 + [R] * 10 + [U] * 5)
+    decided = np.array([R] * 5 + [T] * 10 + [R] * 10 + [T] * 5)
+    m = trial_metrics(decided, intent)
+    assert m.run_time_s == pytest.approx(20 * 0.04) and m.error_s == 0.0 and m.accuracy == 1.0
+    assert m.n_switches == 1 and len(m.changes) == 2
+    same = trial_metrics(decided, np.where(intent == U, S, intent))
+    assert (m.run_time_s, m.error_s, m.n_switches) == (same.run_time_s, same.error_s, same.n_switches)
+
+
 def test_combined_task_ideal_has_one_switch_and_full_accuracy():
     intent = np.array([S] * 3 + [T] * 20 + [R] * 20)
     decided = np.array([R] * 3 + [T] * 20 + [R] * 20)

@@ -3,6 +3,7 @@ independent writer), annotation CSVs of intent intervals and per-trial metadata 
 
 from __future__ import annotations
 
+import json
 import shutil
 import subprocess
 import sys
@@ -25,10 +26,12 @@ T0 = 1_700_000_000_000_000_000
 TOPICS = {"wrench": "/ft_sensor/wrench", "pose": "/iiwa/ee_pose", "mode": "/experiment/mode"}
 
 
-def write_bag(folder: Path, seconds: float = 8.0, force_x: float = 0.0, late: bool = True) -> None:
+def write_bag(folder: Path, seconds: float = 8.0, force_x: float = 0.0, late: bool = True, mode: str = "translation",
+              wrench_of=None) -> None:
     """A rosbag2 folder (metadata.yaml + one MCAP storage file) as a lab's robot would record it:
     other topic names, extra topics (/tf, /rosout), a String mode topic, Unix-epoch times, the
-    wrench logged a few ms after its header stamp, some wrench messages written late, no 'trial' record."""
+    wrench logged a few ms after its header stamp, some wrench messages written late, no 'trial' record.
+    ``wrench_of(i)``: the raw (fx, fy, fz, tx, ty, tz) of sample i (100 Hz; default a slow ramp on fx)."""
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
 
@@ -52,11 +55,12 @@ def write_bag(folder: Path, seconds: float = 8.0, force_x: float = 0.0, late: bo
             ("mode", TOPICS["mode"], "std_msgs/msg/String"),
             ("tf", "/tf", "tf2_msgs/msg/TFMessage"),
             ("rosout", "/rosout", "rcl_interfaces/msg/Log"))}
-        writer.write(conn["mode"], T0, cdr(ty["std_msgs/msg/String"](data="translation")))
+        writer.write(conn["mode"], T0, cdr(ty["std_msgs/msg/String"](data=mode)))
         for i in range(n):
             t = T0 + i * 10 * MS
+            fx, fy, fz, tx, ty_, tz = wrench_of(i) if wrench_of else (force_x + 0.01 * i, 1.0, 0.0, 0.0, 0.2, -0.1)
             wrench = ty["geometry_msgs/msg/WrenchStamped"](header=h(t, "ft"), wrench=ty["geometry_msgs/msg/Wrench"](
-                force=vector(x=force_x + 0.01 * i, y=1.0, z=0.0), torque=vector(x=0.0, y=0.2, z=-0.1)))
+                force=vector(x=fx, y=fy, z=fz), torque=vector(x=tx, y=ty_, z=tz)))
             wrench_msgs.append((t + 4 * MS, cdr(wrench)))
             pose = ty["geometry_msgs/msg/PoseStamped"](header=h(t, "base"), pose=ty["geometry_msgs/msg/Pose"](
                 position=ty["geometry_msgs/msg/Point"](x=0.0, y=0.0005 * i, z=0.6), orientation=quaternion(x=0.0, y=0.0, z=0.0, w=1.0)))
@@ -134,6 +138,70 @@ def test_a_rosbag2_dataset_goes_to_sequences_through_snakemake(tmp_path):
     assert "ingest_recorded" in dry.stdout + dry.stderr
 
 
+def test_a_labelled_rosbag2_dataset_goes_through_the_whole_study(tmp_path):
+    """Six bags, three held in rotation mode and three in translation mode, each a translation then a
+    rotation (annotation CSV), whose forces differ by intent as a person's would (translating: a
+    sideways push and a pull; turning: a torque): its own grids (Tables 8 and 12), SwitchFunc fitted
+    on its train trials, and every method replayed over its test trials against the labels, with its
+    own models and the simulation's; the tables name the dataset."""
+    work = tmp_path / "project"
+    work.mkdir()
+    shutil.copy(ROOT / "Snakefile", work)
+    shutil.copytree(ROOT / "workflow", work / "workflow")
+    shutil.copy(ROOT / "tests" / "config_small.yaml", work / "small.yaml")
+    rng = np.random.default_rng(14)
+    rows = ["trial,condition"]
+    for k in range(6):
+        name, mode = f"session_{k}", ("rotation", "translation")[k % 2]
+        noise = rng.normal(0.0, 0.3, (800, 6)).cumsum(axis=0) * 0.1  # a smooth wander
+
+        def wrench_of(i, noise=noise):
+            t = i / 100
+            if 1.0 <= t < 4.0:  # translating: a sideways push with a pull along the board
+                base = (3.6 + 3.0, -3.0 + 9.0, 0.0, 0.0, -1.0, 2.0 + np.sin(6 * t))
+            elif 4.0 <= t < 7.0:  # turning: a torque, a slight push towards the grip
+                base = (3.6 - 1.0, -3.0 + 2.0, 0.0, 0.0, 0.2, 5.0 + np.sin(6 * t))
+            else:
+                base = (3.6, -3.0, 0.0, 0.0, 0.0, 0.0)
+            return tuple(float(b + e) for b, e in zip(base, noise[i]))
+        write_bag(work / "raw" / "bags" / name, mode=mode, wrench_of=wrench_of)
+        rows.append(f"{name},{mode}")
+    (work / "trials.csv").write_text("\n".join(rows) + "\n")
+    (work / "annotations.csv").write_text("trial,start_s,end_s,intent\n" + "".join(
+        f"session_{k},1,4,translation\nsession_{k},4,7,rotation\n" for k in range(6)))
+    bags = {**bags_config(work), "trial_metadata": {"task": "COMBINED"}, "trial_table": "trials.csv",
+            "annotations": "annotations.csv",
+            "calibration": {"offsets": {"fx": -3.6, "fy": 3.0}},
+            "study": {"grids": [8, 12], "own_methods": ["2HMMs_RotTra", "4HMMs", "SwitchFunc"],
+                      "sim_methods": ["2HMMs_RotTra", "SwitchFunc"]}}
+    (work / "bags.yaml").write_text(yaml.safe_dump({"datasets": {"bags": bags}}))
+    targets = [f"reports/tables/table_{t}_{s}_bags.md" for t in ("replay_accuracy", "replay_switches", "replay_tests",
+                                                                "replay_latency") for s in ("own", "sim")]
+    targets += ["reports/tables/table_08_rottra_states_bags.md", "reports/tables/table_12_4hmms_states_bags.md",
+                "reports/rerun/bags/own", "reports/rerun/bags/sim"]
+    run = subprocess.run([sys.executable, "-m", "snakemake", *targets, "--cores", "2", "--configfile", "small.yaml", "bags.yaml"],
+                         cwd=work, capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr[-3000:]
+    sequences = pl.read_parquet(work / "processed/bags/sequences.parquet")
+    test_trials = set(sequences.filter(pl.col("split") == "test")["trial_id"])
+    assert test_trials and len(test_trials) < 6
+    for source, methods in (("own", {"2HMMs_RotTra", "4HMMs", "SwitchFunc"}), ("sim", {"2HMMs_RotTra", "SwitchFunc"})):
+        metrics = pl.read_parquet(work / f"processed/eval/bags/{source}/metrics.parquet")
+        assert set(metrics["method"]) == methods
+        assert set(metrics["trial_id"]) == test_trials  # the trials its own models never saw
+        table = (work / f"reports/tables/table_replay_accuracy_{source}_bags.md").read_text()
+        assert "bags" in table and "COMBINED" in table
+    own = pl.read_parquet(work / "processed/eval/bags/own/metrics.parquet")
+    # forces that differ this much by intent: the dataset's own 2-HMM pair gets most ticks right
+    assert own.filter(pl.col("method") == "2HMMs_RotTra")["accuracy"].mean() > 0.8
+    switchfunc = json.loads((work / "processed/bags/models/SwitchFunc/params.json").read_text())
+    assert switchfunc["n_ticks"] > 0
+    # Rerun recordings of the test trials, one folder per method, read through the bags' own topic names
+    for source, methods in (("own", ("2HMMs_RotTra", "4HMMs", "SwitchFunc")), ("sim", ("2HMMs_RotTra", "SwitchFunc"))):
+        for method in methods:
+            assert sorted(p.stem for p in (work / f"reports/rerun/bags/{source}/{method}").glob("*.rrd")) == sorted(test_trials)
+
+
 @pytest.mark.parametrize("text, message", [
     ("trial,start_s,end_s\nx,0,1\n", "line 1: expected columns ['trial', 'start_s', 'end_s', 'intent']"),
     ("trial,start_s,end_s,intent\nx,0,1,jump\n", "line 2, column intent: expected one of"),
@@ -196,3 +264,20 @@ def test_a_table_row_for_a_file_with_its_own_record_is_refused(tmp_path):
     cfg = DatasetConfig.from_dict("rec", {"trial_table": str(tmp_path / "trials.csv")})
     with pytest.raises(TrialFormatError, match="has its own 'trial' Metadata record"):
         ingest([tmp_path / "t001.mcap"], cfg)
+
+
+@pytest.mark.parametrize("study, key, message", [
+    ({"grids": [8], "own_methods": ["4HMMs"]}, "datasets.bags.study.own_methods", "4HMMs needs its models from grid 12"),
+    ({}, "datasets.bags.study", "expected grids, own_methods or sim_methods"),
+    ({"grids": [4]}, "datasets.bags.study.grids.0", "4 is not one of"),
+    ({"own_methods": ["2HMMs_OnlyImp"]}, "datasets.bags.study.own_methods.0", "is not one of"),
+])
+def test_a_study_that_cannot_run_is_refused_by_key(study, key, message):
+    from pipeline.config import validate_config
+    from pipeline.errors import ConfigError
+
+    config = yaml.safe_load((ROOT / "workflow" / "config.yaml").read_text())
+    config["datasets"]["bags"] = {**bags_config(Path(".")), "study": study}
+    with pytest.raises(ConfigError, match=message) as caught:
+        validate_config(config, ROOT / "workflow" / "schemas" / "config.schema.yaml")
+    assert key in str(caught.value)

@@ -202,6 +202,54 @@ def all_targets():
         targets += ["processed/kuka2016/robot_identification.json", "reports/rerun/kuka2016"]
     for name in recorded_datasets():
         targets += [f"processed/{name}/frames.parquet", f"processed/{name}/sequences.parquet"]
+    for name in studied_datasets():
+        targets += study_targets(name)
+    return targets
+
+
+# --- the study of a labelled recorded dataset (config datasets.<name>.study) ------------------
+
+STUDY_SOURCES = {"own": "own_methods", "sim": "sim_methods"}  # whose models a replay runs with
+STUDY_TABLES = ("replay_accuracy", "replay_switches", "replay_tests", "replay_latency")
+
+
+def study(name):
+    return config["datasets"][name].get("study") or {}
+
+
+def studied_datasets():
+    return [name for name in recorded_datasets() if study(name)]
+
+
+def study_methods(name, source):
+    methods = list(study(name).get(STUDY_SOURCES[source], []))
+    if CV_METHOD in methods and CV_METHOD not in METHODS:
+        sys.exit(f"error: config: datasets.{name}.study.{STUDY_SOURCES[source]}: {CV_METHOD} runs only when the "
+                 "kuka2016 data are present")
+    return methods
+
+
+def study_sources(name):
+    return [source for source in STUDY_SOURCES if study_methods(name, source)]
+
+
+def study_switchfunc(name, source):
+    return f"processed/{name}/models/SwitchFunc/params.json" if source == "own" else SWITCHFUNC_PARAMS
+
+
+def study_model_inputs(wildcards):
+    """What a replay of the dataset loads: the selected models of its methods and SwitchFunc's parameters."""
+    name, source = wildcards.dataset, wildcards.source
+    methods = study_methods(name, source)
+    files = [f for m in methods for f in model_inputs(name if source == "own" else "sim", m)]
+    return files + ([study_switchfunc(name, source)] if "SwitchFunc" in methods else [])
+
+
+def study_targets(name):
+    targets = grid_targets(name, study(name).get("grids", []))
+    for source in study_sources(name):
+        targets += [f"reports/tables/table_{t}_{source}_{name}{ext}" for t in STUDY_TABLES for ext in (".md", ".tex", ".csv")]
+        targets.append(f"reports/rerun/{name}/{source}")
     return targets
 
 

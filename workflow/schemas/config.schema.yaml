@@ -211,3 +211,23 @@ properties:
         frame: {$ref: "#/$defs/frame"}
         topics: {$ref: "#/$defs/topics"}
         calibration: {$ref: "#/$defs/calibration"}
+        study:
+          type: object
+          additionalProperties: false
+          description: "the study on a labelled recorded dataset (its windows need both intents): thesis grids on its windows, and every listed method replayed over its frames against its labels → table_replay_*_<source>_<dataset>"
+          properties:
+            grids:
+              type: array
+              uniqueItems: true
+              items: {enum: [8, 12]}
+              description: "Table 8 (2HMMs_RotTra: the rotation- and translation-mode windows pooled) and/or Table 12 (4HMMs: a pair per robot mode) trained on this dataset; their selected models are its own"
+            own_methods:
+              type: array
+              uniqueItems: true
+              items: {enum: [2HMMs_RotTra, 4HMMs, SwitchFunc]}
+              description: "replayed with models trained on this dataset: 2HMMs_RotTra needs grid 8, 4HMMs grid 12; SwitchFunc is fitted on its labelled ticks"
+            sim_methods:
+              type: array
+              uniqueItems: true
+              items: {enum: [2HMMs_OnlyImp, 2HMMs_RotTra, 4HMMs, SwitchFunc, 2HMMs_CV]}
+              description: "replayed with the simulation's models (sim-to-real); 2HMMs_CV only when the kuka2016 data are present"
