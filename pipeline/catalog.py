@@ -5,6 +5,12 @@ Snakemake reads these when it builds the DAG, so importing this module must stay
 
 from __future__ import annotations
 
+# The recognizers' rate (thesis section 3.3): one tick every 40 ms, 25 Hz; every stage uses it.
+TICK_MS = 40
+TICK_S = TICK_MS / 1000
+TICK_NS = TICK_MS * 1_000_000
+TICK_HZ = 1000 / TICK_MS
+
 # The thesis' four methods (Table 3), then the fifth: the 2-HMM variant chosen by grouped
 # cross-validation on the real kuka2016 windows (issue 17; it runs when those data are present).
 THESIS_METHODS = ("2HMMs_OnlyImp", "2HMMs_RotTra", "4HMMs", "SwitchFunc")

@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .catalog import TICK_MS
 from .errors import ConfigError
 from .trial import DEFAULT_TOPICS, metadata_problem
 
@@ -72,7 +73,7 @@ class Calibration:
 
 # Keys a dataset section may hold (the schema documents each); the workflow-only ones are read by
 # the Snakefile (which files to import, which campaigns to segment), not by the stage code.
-DATASET_KEYS = frozenset({"topics", "calibration", "max_gap_ms", "max_force_n", "max_torque_nm", "max_position_m", "tick_ms", "frame",
+DATASET_KEYS = frozenset({"topics", "calibration", "max_gap_ms", "max_force_n", "max_torque_nm", "max_position_m", "frame",
                           "path", "sequences", "test_sequences", "datarecord", "training_campaigns", "trial_metadata",
                           "time_base", "annotations", "trial_table", "study"})
 
@@ -96,7 +97,7 @@ class DatasetConfig:
     max_force_n: float = 500.0
     max_torque_nm: float = 100.0
     max_position_m: float = 10.0
-    tick_ms: int = 40
+    tick_ms: int = TICK_MS  # the study's tick (pipeline.catalog), not a dataset's choice
     frame: str = "x_person_z_up"
     path: str | None = None
     sequences: dict[str, str] = field(default_factory=dict)
@@ -127,11 +128,8 @@ class DatasetConfig:
             if not isinstance(topic, str) or not topic.startswith("/"):
                 raise ConfigError("config", f"{where}.topics.{role}", f"expected a topic name starting with '/', got {topic!r}")
         max_gap = _get(d, "max_gap_ms", where, (int, float), 200.0)
-        tick = _get(d, "tick_ms", where, int, 40)
         if max_gap <= 0:
             raise ConfigError("config", f"{where}.max_gap_ms", f"expected a positive number, got {max_gap!r}")
-        if tick <= 0:
-            raise ConfigError("config", f"{where}.tick_ms", f"expected a positive integer, got {tick!r}")
         limits = {}
         for key, default in (("max_force_n", 500.0), ("max_torque_nm", 100.0), ("max_position_m", 10.0)):
             value = _get(d, key, where, (int, float), default)
@@ -164,7 +162,6 @@ class DatasetConfig:
             calibration=Calibration.from_dict(_get(d, "calibration", where, dict, {}), f"{where}.calibration"),
             max_gap_ms=float(max_gap),
             **limits,
-            tick_ms=tick,
             frame=frame,
             path=_get(d, "path", where, str, None),
             sequences=dict(_get(d, "sequences", where, dict, {})),

@@ -45,7 +45,8 @@ from matplotlib.patches import Rectangle
 from .catalog import METHOD_COLOURS, METHOD_ORDER
 from .errors import PipelineError
 from .fileio import atomic_path, read_parquet
-from .metrics import TICK_S, trial_metrics
+from .catalog import TICK_S
+from .metrics import trial_metrics
 from .select import THESIS_GRID_TABLES, GridTableSpec, balanced_accuracy, format_percent, read_cell
 from .stats import OVERALL, completed_only, pairwise_tests
 

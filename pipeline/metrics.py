@@ -37,7 +37,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-TICK_S = 0.04
+from .catalog import TICK_S
+
 COMPLETED, ABANDONED = "completed", "abandoned"
 # The simulator's end reason of an attempt whose person gave up (pipeline/sim/person.py).
 GAVE_UP = "patience"

@@ -77,6 +77,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from . import __version__
+from .catalog import TICK_NS
 from .errors import TrialFormatError
 from .fileio import atomic_path
 from .mcap_trial import read_trial
@@ -88,7 +89,6 @@ APPLICATION_ID = "comanip_intent"
 BOARD_SIZE_M = (0.571, 0.089, 0.050)  # thesis section 3.1: 571 x 89 x 50 mm
 FORCE_SCALE_M_PER_N = 0.01
 TRAIL_S = 2.0
-TICK_NS = 40_000_000
 NOTES_ENTITY = "/notes/not_recorded"
 # Line widths in UI points (constant on screen, whatever the eye's distance): the 2 s trail stands
 # out, the whole path is a thin pale line under it.

@@ -25,6 +25,7 @@ import mujoco
 import numpy as np
 
 from .. import __version__
+from ..catalog import TICK_HZ
 from ..errors import ConfigError
 from ..trial import JointSeries, LabelSeries, PoseSeries, TrialData, WrenchSeries
 from .config import SimConfig
@@ -40,7 +41,6 @@ log = logging.getLogger(__name__)
 Hook = Callable[[float, np.ndarray, str, float], str]
 HookFactory = Callable[[str], Hook]
 
-TICK_HZ = 25.0
 
 # name -> (kind, task, robot mode held or None for closed loop, speed setting)
 CAMPAIGNS: dict[str, tuple[str, str, str | None, str]] = {
