@@ -24,7 +24,7 @@ import numpy as np
 from .config import AXES
 from .errors import PipelineError
 from .eval_tables import THESIS_FORCE
-from .identify import RESIDUAL_AXES, carried_share
+from .identify import RESIDUAL_AXES, carried_share, smooth_autocorrelation
 from .select import SequenceSet, read_sequences
 from .sim.config import SimConfig
 from .tables import Table, write_table
@@ -182,6 +182,25 @@ def _residual(axis: int) -> Callable[[Evidence], float]:
     return fitted
 
 
+def window_modulation(real: SequenceSet | None) -> tuple[str, str]:
+    """Two statistics of the train split the sub-movements and the tremor were chosen against (as text):
+    the median of Tz's window sd over its |window mean|, and the median mean |tick-to-tick change| of Ty."""
+    if real is None or not {"ty", "tz"} <= set(real.features):
+        return "(no real windows)", "(no real windows)"
+    windows = train_windows(real)
+    ty, tz = windows[..., real.features.index("ty")], windows[..., real.features.index("tz")]
+    ratio = np.median(tz.std(axis=1) / np.maximum(np.abs(tz.mean(axis=1)), 1e-9))
+    step = np.median(np.abs(np.diff(ty, axis=1)).mean(axis=1))
+    return f"{ratio:.2f}", f"{step:.3f}"
+
+
+def _rest_step(sensor) -> float:
+    """The sensor model's own tick-to-tick change sd of Ty at rest (white and smooth parts, 25 Hz)."""
+    i = AXES.index("ty")
+    rho = float(smooth_autocorrelation(np.array([0.04]), sensor.smooth_tau_s[i])[0])
+    return math.sqrt(2 * sensor.white_sd[i] ** 2 + 2 * sensor.smooth_sd[i] ** 2 * (1 - rho))
+
+
 LITERATURE = {
     "min_jerk": "minimum-jerk reaching (Flash & Hogan, 1985)",
     "stiffness": "arm endpoint stiffness of a few hundred N/m (Mussa-Ivaldi, Hogan & Bizzi, 1985)",
@@ -237,8 +256,15 @@ def calibration_rows(cfg: SimConfig, ev: Evidence) -> list[tuple[str, str, str, 
     rows.append(("person.tremor_hz", p.tremor_hz, LITERATURE["tremor"], None))
     rows.append(("person.submovement_hz", p.submovement_hz, LITERATURE["submovements"], None))
     rows.append(("person.wrist_max_nm", p.wrist_max_nm, "thesis section 3.5: one hand, so no large torque", None))
+    modulation, steps = window_modulation(ev.real)
+    rows.append(("person.submovement_depth", p.submovement_depth,
+                 f"chosen by hand against the {windows}: |Tz| varies within a window by {modulation} of its mean "
+                 "(median window sd / |mean|); the hand–robot loop passes it on (see pipeline/sim/config.py)", None))
+    rows.append(("person.tremor_base_n, tremor_gain", f"{_range(p.tremor_base_n)} N, {_range(p.tremor_gain)}",
+                 f"chosen by hand against the {windows}: median mean |tick-to-tick change| of Ty {steps} N·m; the "
+                 f"sensor alone gives a tick-to-tick change sd of {_rest_step(s):.3f} at rest (see pipeline/sim/config.py)", None))
     for name in ("damping_n_s_m", "tolerance_m", "stall_extra_m", "retry_after_s", "relax_s", "effort_rate_per_s",
-                 "effort_cap", "learning", "submovement_depth", "correction_sd_m", "along_board_share"):
+                 "effort_cap", "learning", "correction_sd_m", "along_board_share"):
         rows.append((f"person.{name}", getattr(p, name), "modelling choice (see pipeline/sim/config.py)", None))
     out = []
     for name, value, source, fit in rows:

@@ -95,3 +95,26 @@ def test_cli_writes_the_table_and_refuses_a_bad_identification(tmp_path):
 def test_run_reads_real_files_when_they_exist(tmp_path):
     table = run(SimConfig(), None, None, tmp_path / "table_sim_calibration")
     assert table.header[:3] == ("Parameter", "Value in use", "Source")
+
+
+def test_the_grasp_is_read_off_the_windows_means():
+    """Windows built from a known grasp: turning, mean Fx = 3.9 − 1.2 |mean Tz|; translating, flat at 3.9;
+    Ty at |Tz| → 0 lower by 1.1 N·m in translation. The fit gives the shares back."""
+    from pipeline.calibration import grasp_from_windows
+
+    rng = np.random.default_rng(5)
+    lever, residual = 0.571, 2.9
+
+    def windows(n, turning):
+        tz = rng.choice([-1, 1], n)[:, None] * rng.uniform(2.0, 7.0, (n, 1)) + rng.normal(0, 0.3, (n, 25))
+        push = np.abs(tz.mean(axis=1, keepdims=True))
+        fx = (3.9 - 1.2 * push if turning else 3.9 + 0 * push) + rng.normal(0, 0.2, (n, 25))
+        ty = (0.0 if turning else -1.1) + 0.1 * push + rng.normal(0, 0.05, (n, 25))
+        return np.stack([ty, tz, fx], axis=-1)
+
+    grasp = grasp_from_windows({"rotation": windows(400, True), "translation": windows(400, False)}, FEATURES, lever, residual)
+    assert grasp.rotation_inward_share == pytest.approx(1.2 * lever, rel=0.03)
+    assert grasp.moving_pull_n == pytest.approx(3.9 - residual, abs=0.05)
+    assert grasp.translation_lift_n == pytest.approx(1.1 / lever, rel=0.05)
+    flat = np.zeros((5, 25, 3))
+    assert np.isnan(grasp_from_windows({"rotation": flat, "translation": flat}, FEATURES, lever, residual).moving_pull_n)
