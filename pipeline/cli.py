@@ -419,7 +419,7 @@ def _eval_tables_args(p):
 
 @verb("eval-tables", "write Tables 5–7, 9–11, 13–24, the tests between methods and latencies", _eval_tables_args)
 def _eval_tables(args):
-    from .evaluate import run_tables
+    from .eval_tables import run_tables
 
     paths = run_tables(args.out_dir, args.closed_metrics, args.closed_latencies, args.closed_tests,
                        args.fixed_metrics, args.fixed_tests, args.speed_frames, args.switchfunc, args.cv_variant)
@@ -430,7 +430,7 @@ def _eval_tables(args):
       lambda p: (p.add_argument("--predictions", required=True), p.add_argument("--out-dir", required=True),
                  p.add_argument("--dataset", required=True)))
 def _replay_table(args):
-    from .evaluate import run_replay_agreement_table
+    from .eval_tables import run_replay_agreement_table
 
     print(" ".join(str(p) for p in run_replay_agreement_table(args.predictions, args.out_dir, args.dataset)))
 
@@ -447,7 +447,7 @@ def _recorded_tables_args(p):
 @verb("recorded-tables", "tables of a labelled recorded dataset replayed through the methods: accuracy, switches, "
       "tests between methods, detection latency", _recorded_tables_args)
 def _recorded_tables(args):
-    from .evaluate import run_recorded_tables
+    from .eval_tables import run_recorded_tables
 
     print(" ".join(str(p) for p in run_recorded_tables(args.metrics, args.latencies, args.tests, args.out_dir,
                                                         args.dataset, args.source)))

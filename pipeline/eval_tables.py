@@ -4,6 +4,10 @@ Every table built from per-trial metrics says how the trials ended: a trial is `
 ``abandoned`` (the simulated person gave up; :func:`pipeline.metrics.trial_ending`). Per-trial
 tables show it as a row; summary tables count completions and report means and deviations over
 the completed trials, with the all-trials values beside them.
+
+The verbs' entry points are here too (``run_tables``: Tables 5–7, 9–11, 13–24 of the simulated
+study; ``run_replay_agreement_table``: an unlabelled recording's replay; ``run_recorded_tables``: a
+labelled recorded dataset's replay), so that the evaluation's table code lives in one module.
 """
 
 from __future__ import annotations
@@ -314,3 +318,121 @@ def write_all(tables: list[Table], directory: str | Path, variant: str | None = 
     for table in tables:
         written += write_table(table, table_stem(directory, table.number, table.slug, variant))
     return written
+
+
+# --- the verbs' entry points: read the evaluation files, write every table ---------------------------
+
+
+def run_tables(out_dir: str | Path, closed_metrics: str | Path, closed_latencies: str | Path, closed_tests: str | Path,
+               fixed_metrics: str | Path, fixed_tests: str | Path, speed_frames,
+               switchfunc: str | Path | None = None, cv_variant: str | Path | None = None) -> list[Path]:
+    """Tables 5–7, 9–11, 13–24, the tests between methods and the detection latencies.
+
+    ``switchfunc``: SwitchFunc's parameter file; its values and fitting data go into the notes
+    of the tables that show SwitchFunc (16–20, 22–24). ``cv_variant``: 2HMMs_CV's summary
+    (``selection.json`` of train-variant), said in the notes of the tables that show it.
+    """
+    from .evaluate import measured_speeds, read_frames, read_switchfunc, switchfunc_note
+    from .fileio import read_parquet
+    from .variants import cv_variant_note
+
+
+    closed = read_parquet(closed_metrics)[0]
+    fixed = read_parquet(fixed_metrics)[0]
+    sf_only = (switchfunc_note(switchfunc),) if switchfunc else ()
+    cv_note = (cv_variant_note(cv_variant),) if cv_variant else ()
+    sf_note = sf_only + cv_note  # the tables that show every method
+    tables = [per_trial_table(closed, m, t, sf_only if m == "SwitchFunc" else ()) for (m, t) in PER_TRIAL_TABLES]
+    closed_notes = (SIM_NOTE, *sf_note)
+    tables.append(summary_table(closed, "n_switches", 19, "switches", "Number of mode switching with different methods", 1, 2,
+                                   notes=closed_notes))
+    tables.append(summary_table(closed, "accuracy", 20, "accuracy", "Accuracy of predictions with different methods", 100, 1,
+                                   notes=closed_notes))
+    speeds = measured_speeds(read_frames(speed_frames))
+    tables.append(speeds_table(speeds))
+    force = None
+    if switchfunc:
+        fitted = read_switchfunc(switchfunc)
+        force = (fitted.mu, fitted.sigma)
+    tables.append(behaviour_table(speeds, closed, force))
+    fast_slow_note = ("Fast ROTATION (robot held in rotation mode) and slow TRANSLATION (held in translation mode), "
+                      "replayed offline through every method.", *sf_note)
+    fast_slow_tasks = ("ROTATION", "TRANSLATION")
+    tables.append(summary_table(fixed, "accuracy", 22, "fast_slow_accuracy", "Accuracies in fast rotation and slow translation tasks",
+                                   100, 1, tasks=fast_slow_tasks,
+                                   labels={"ROTATION": "Fast rotation", "TRANSLATION": "Slow translation"}, notes=fast_slow_note))
+    tables.append(fast_slow_trials_table(fixed, "ROTATION", sf_note))
+    tables.append(fast_slow_trials_table(fixed, "TRANSLATION", sf_note))
+    closed_tests_frame, closed_meta = read_parquet(closed_tests)
+    fixed_tests_frame, fixed_meta = read_parquet(fixed_tests)
+    tables.append(tests_table(closed_tests_frame, "welch_tests",
+                                 "Tests between methods (Welch, paired t, Wilcoxon; Holm-corrected): accuracy and number of "
+                                 "switches, per task and overall", "closed-loop", TASKS,
+                                 float(closed_meta.get("alpha", 0.05))))
+    tables.append(tests_table(fixed_tests_frame, "welch_tests_fast_slow",
+                                 "Tests between methods in fast rotation and slow translation (Welch, paired t, Wilcoxon; "
+                                 "Holm-corrected)", "fast rotation / slow translation", fast_slow_tasks,
+                                 float(fixed_meta.get("alpha", 0.05))))
+    latencies, latency_meta = read_parquet(closed_latencies)
+    tables.append(latency_table(latencies, float(latency_meta.get("hold_s", 0.2)), cv_note))
+    return write_all(tables, out_dir)
+
+
+def run_replay_agreement_table(predictions_path: str | Path, out_dir: str | Path, dataset: str) -> list[Path]:
+    """Open-loop replay of a recording: switches and agreement with its recorded online decisions."""
+    from .fileio import read_parquet
+    from .replay import agreement
+
+    predictions = read_parquet(predictions_path)[0]
+    summary = agreement(predictions).sort("trial_id", "method")
+    header = ("Trial", "Method", "Ticks", "Switches", "Share rotation (%)", "Recorded ticks", "Agreement with recorded (%)")
+    body = tuple((r["trial_id"], r["method"], str(r["n_ticks"]), str(r["n_switches"]), _f(100 * r["share_rotation"], 1),
+                  str(r["n_recorded"]), _f(100 * r["agreement"], 1) if r["n_recorded"] else "–")
+                 for r in summary.iter_rows(named=True))
+    notes = (f"Every method replayed open loop over the {dataset} recording's 25 Hz frames. The HMM methods are compared "
+             "with the recording's online 2-HMM decisions, SwitchFunc with its online switching-function decisions.",)
+    if set(predictions["truth"].unique().to_list()) <= {"unknown", None}:
+        notes += ("The recording holds no intent labels (intent 'unknown' at every tick): neither accuracy nor detection "
+                  "latency can be measured on it, only switches and agreement.",)
+    table = Table(None, "replay_agreement", f"Open-loop replay of the {dataset} recording", header, body, notes)
+    return write_all([table], out_dir, dataset)
+
+
+MODEL_SOURCES = {"own": "trained on the dataset's own train-split windows (SwitchFunc fitted on the labelled ticks of its "
+                        "train-split trials)",
+                 "sim": "the simulation's models (trained on the simulated campaigns): sim-to-real"}
+
+
+def run_recorded_tables(metrics_path: str | Path, latencies_path: str | Path, tests_path: str | Path, out_dir: str | Path,
+                        dataset: str, source: str) -> list[Path]:
+    """A labelled recorded dataset replayed offline through methods with one source of models: accuracy
+    and switches per method and task (as Tables 20 and 19), the tests between methods, detection latency.
+
+    Files ``table_replay_{accuracy,switches,tests,latency}_<source>_<dataset>``.
+    """
+    from .fileio import read_parquet
+
+
+    if source not in MODEL_SOURCES:
+        raise ValueError(f"source: expected one of {sorted(MODEL_SOURCES)}, got {source!r}")
+    metrics = read_parquet(metrics_path)[0]
+    tests, tests_meta = read_parquet(tests_path)
+    latencies, latency_meta = read_parquet(latencies_path)
+    present = set(metrics["task"].to_list())
+    tasks = tuple(t for t in TASKS if t in present) + tuple(sorted(present - set(TASKS)))
+    trials = ", ".join(sorted(set(metrics["trial_id"].to_list())))
+    where = (f"Recorded dataset {dataset}, replayed offline at 25 Hz over the frames of its test-split trials ({trials}: "
+             "the trials its own models never saw), against their labels; ticks no label covers are not scored. The "
+             f"robot's mode is as recorded: the recognizers decide, nothing acts on the robot. Models: {MODEL_SOURCES[source]}.",)
+    tables = [
+        summary_table(metrics, "accuracy", None, f"replay_accuracy_{source}",
+                         f"{dataset}: accuracy of every method's decisions against the labels ({source} models)", 100, 1,
+                         tasks=tasks, notes=where),
+        summary_table(metrics, "n_switches", None, f"replay_switches_{source}",
+                         f"{dataset}: mode switches of every method ({source} models)", 1, 2, tasks=tasks, notes=where),
+        tests_table(tests, f"replay_tests_{source}", f"{dataset}: tests between methods ({source} models; Welch, "
+                       "paired t, Wilcoxon; Holm-corrected)", f"{dataset} replay", tasks, float(tests_meta.get("alpha", 0.05))),
+        latency_table(latencies, float(latency_meta.get("hold_s", 0.2)), where, f"replay_latency_{source}",
+                         f"{dataset}: detection latency per method and task ({source} models)"),
+    ]
+    return write_all(tables, out_dir, dataset)
