@@ -24,6 +24,7 @@ import platform
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from decimal import Decimal
 from pathlib import Path
 from typing import Literal
 
@@ -33,6 +34,7 @@ from .fileio import atomic_path, sha256_file
 from .catalog import METHOD_ABOUT, METHOD_COLOURS
 from .figures import METHODS
 from .sim.config import SimConfig
+from .thesis import THESIS_VALUES, UNITS, ThesisValue
 
 SECTIONS: tuple[tuple[str, str], ...] = (
     ("setup", "Setup and parameters"),
@@ -372,6 +374,105 @@ def _missing(item: ReportItem) -> str:
     return f'<p class="missing">{_e(item.label)}: not produced (expected <code>{_e(where + item.name + ext)}</code>)</p>'
 
 
+NOT_REPRODUCED = "not reproduced"
+_NUMBER = re.compile(r"^[+-]?\d+(?:\.\d+)?$")
+_TABLE_NUMBER = re.compile(r"^table_(\d{2})_")
+# What stands beside the thesis' cells, where a reader could take another column for it.
+_COMPARISON_NOTES: dict[int, str] = {
+    **{number: "This run: Avg. (mean over all its trials, as the thesis' Avg. is over its ten)." for number in
+       (5, 6, 7, 9, 10, 11, 13, 14, 15, 16, 17, 18, 23, 24)},
+    8: "The thesis' Table 8 is tested on its held-out 2016 sequences (not in ../shared): beside the simulated table it "
+       "compares other data; beside the kuka2016 table, the thesis' training sequences split 2:1 by this pipeline "
+       "(unless the held-out files are given as test_sequences).",
+    **{number: "This run: mean and deviation (sample SD) over the completed trials; the thesis' person completed "
+               "every trial." for number in (19, 20, 22)},
+    21: "The thesis measured no fast translation and no slow rotation ('x'); those cells are not registered.",
+}
+
+
+@dataclass(frozen=True)
+class CellComparison:
+    """One published cell beside this run's.
+
+    Attributes
+    ----------
+    entry : ThesisValue
+    reproduced : str or None
+        The reproduced CSV's cell as written; None when the table, its row or its column is absent.
+    difference : str or None
+        ``reproduced − thesis`` in the entry's unit (percentages in points); None unless both are numbers.
+    """
+
+    entry: ThesisValue
+    reproduced: str | None
+    difference: str | None
+
+
+def thesis_table_number(name: str) -> int | None:
+    """The thesis' number of a table stem or pattern (``table_08_*_kuka2016`` → 8), None for unnumbered tables."""
+    match = _TABLE_NUMBER.match(name)
+    return int(match.group(1)) if match else None
+
+
+def _decimals(number: str) -> int:
+    return len(number.split(".", 1)[1]) if "." in number else 0
+
+
+def cell_difference(reproduced: str, thesis: str) -> str | None:
+    """``reproduced − thesis`` from the printed digits (Decimal, so no binary rounding), to the finer of the two
+    precisions; None when either is not a plain number (e.g. "–", "x", "85.1 / 93.1")."""
+    reproduced, thesis = reproduced.strip(), thesis.strip()
+    if not (_NUMBER.match(reproduced) and _NUMBER.match(thesis)):
+        return None
+    delta = Decimal(reproduced) - Decimal(thesis)
+    places = max(_decimals(reproduced), _decimals(thesis))
+    return f"{Decimal(0):.{places}f}" if delta == 0 else f"{delta:+.{places}f}"
+
+
+def compare_cells(entries: Sequence[ThesisValue], table: TableContent | None) -> tuple[CellComparison, ...]:
+    """Each registered cell beside the reproduced table's cell of the same row label and column heading (pure).
+
+    ``table`` None (not produced), a missing row or column, or an empty cell give ``reproduced`` None:
+    nothing is looked up by position, so a reordered or shorter table cannot pair the wrong cells.
+    """
+    out = []
+    for entry in entries:
+        cell = None
+        if table is not None and entry.column in table.header[1:]:
+            k = table.header.index(entry.column)
+            row = next((r for r in table.rows if r and r[0] == entry.row), None)
+            if row is not None and k < len(row) and row[k].strip():
+                cell = row[k]
+        out.append(CellComparison(entry, cell, None if cell is None else cell_difference(cell, entry.text)))
+    return tuple(out)
+
+
+def _unit_cell(unit: str) -> str:
+    return unit if UNITS[unit] == unit else f"{unit} (difference in {UNITS[unit]})"
+
+
+def render_comparison(number: int, comparisons: Sequence[CellComparison], anchor: str = "") -> str:
+    """The thesis' cells, this run's and their difference, as a table in the page's style."""
+    units = sorted({c.entry.unit for c in comparisons})
+    # One unit goes into the headings; a table of several (Table 21, the per-trial averages) gets a column.
+    one = units[0] if len(units) == 1 else None
+    header = ("Row", "Column", f"Thesis ({one})" if one else "Thesis", f"This run ({one})" if one else "This run",
+              f"This run − thesis ({UNITS[one]})" if one else "This run − thesis", *(() if one else ("Unit",)))
+    rows = tuple((c.entry.row, c.entry.column, c.entry.text, NOT_REPRODUCED if c.reproduced is None else c.reproduced,
+                  "–" if c.difference is None else c.difference, *(() if one else (_unit_cell(c.entry.unit),)))
+                 for c in comparisons)
+    lines = sorted({c.entry.line for c in comparisons})
+    found = sum(c.reproduced is not None for c in comparisons)
+    where = f"line {lines[0]}" if len(lines) == 1 else f"lines {lines[0]}–{lines[-1]}"
+    notes = [f"{found} of {len(comparisons)} published cells reproduced. Thesis: as printed in Table {number} "
+             f"(reference/nguyen2016-thesis.txt, {where}); this run: the cell of the same row and column in the table "
+             "above; difference = this run − thesis in the table's unit, percentages in percentage points."]
+    if number in _COMPARISON_NOTES:
+        notes.append(_COMPARISON_NOTES[number])
+    content = TableContent(f"Table {number}: the thesis' published values beside this run's", header, rows, tuple(notes))
+    return render_table(content, anchor=anchor)
+
+
 def build_report(
     expected: Sequence[ReportItem],
     *,
@@ -382,6 +483,7 @@ def build_report(
     setup: Sequence[tuple[str, str, str]],
     provenance: Provenance,
     title: str = "Intent recognition in human–robot co-manipulation: results",
+    thesis_values: Sequence[ThesisValue] = THESIS_VALUES,
 ) -> str:
     """The page (pure).
 
@@ -398,6 +500,9 @@ def build_report(
     setup : sequence of (parameter, value, note)
         The setup table (see :func:`setup_rows`).
     provenance : Provenance
+    thesis_values : sequence of ThesisValue
+        The thesis' published cells (:data:`pipeline.thesis.THESIS_VALUES`); each numbered table
+        item with registered cells is followed by them beside its own (or "not reproduced").
     """
     missing = [item for item in expected if resolved.get(item) is None]
     out = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
@@ -451,6 +556,12 @@ def build_report(
                 out.append(render_table(tables[stem], anchor=stem))
             else:
                 out.append(render_figure(figures[stem], item.caption or item.label + ".", stem, anchor=stem))
+            number = thesis_table_number(item.name) if item.kind == "table" else None
+            published = [entry for entry in thesis_values if entry.table == number]
+            if number is not None and published:
+                # Shown for a table that was not produced too: the reader still sees what the thesis had.
+                out.append(render_comparison(number, compare_cells(published, tables.get(stem) if stem else None),
+                                             anchor=f"{stem or _anchor(item.label)}-thesis"))
     out.append("</body></html>")
     return "\n".join(out) + "\n"
 

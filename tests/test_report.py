@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from pipeline import figures, report
+from pipeline import figures, report, thesis
 from pipeline.select import THESIS_GRID_TABLES
 from pipeline.tables import Table, write_table
 
@@ -125,3 +125,63 @@ def test_build_report_is_pure_and_needs_the_expected_list():
 def test_report_item_refuses_an_unknown_section():
     with pytest.raises(ValueError, match="section must be one of"):
         report.ReportItem("table", "table_04_*", "Table 4", "appendix")
+
+
+# --- the thesis' values beside the reproduced tables --------------------------------------------
+
+
+def _cells(page: str, anchor: str) -> list[list[str]]:
+    """The body rows of the table with this id, as unescaped cell texts."""
+    body = re.search(rf'<table id="{re.escape(anchor)}">.*?<tbody>(.*?)</tbody>', page, re.S)
+    assert body, anchor
+    return [[html.unescape(c) for c in re.findall(r"<td[^>]*>(.*?)</td>", row)]
+            for row in re.findall(r"<tr>(.*?)</tr>", body.group(1))]
+
+
+def test_comparison_pairs_cells_by_row_and_column_name_and_says_what_is_missing():
+    published = (thesis.ThesisValue(20, "4HMMs", "ROTATION mean", "92.0", "%", 847),
+                 thesis.ThesisValue(20, "4HMMs", "ROTATION deviation", "10.8", "%", 847),
+                 thesis.ThesisValue(20, "4HMMs", "COMBINED mean", "88.1", "%", 847),
+                 thesis.ThesisValue(20, "SwitchFunc", "ROTATION mean", "100", "%", 848),
+                 thesis.ThesisValue(20, "2HMMs_RotTra", "ROTATION mean", "92.9", "%", 846))
+    # Columns in another order than the thesis', one row absent, one column absent, a cell without a value, an empty cell.
+    table = report.TableContent("Table 20", ("Methods", "ROTATION deviation", "ROTATION mean"),
+                                (("2HMMs_RotTra", "1.0", ""), ("4HMMs", "–", "90.5")))
+    found = report.compare_cells(published, table)
+    assert [c.reproduced for c in found] == ["90.5", "–", None, None, None]
+    assert found[0].difference == f"{90.5 - 92.0:+.1f}" and found[1].difference is None
+    assert all(c.reproduced is None for c in report.compare_cells(published, None))
+
+    page = report.render_comparison(20, found, anchor="t20")
+    rows = _cells(page, "t20")
+    assert rows[0] == ["4HMMs", "ROTATION mean", "92.0", "90.5", "-1.5"]
+    assert rows[1][3:] == ["–", "–"]
+    assert rows[2][3] == rows[3][3] == rows[4][3] == report.NOT_REPRODUCED
+    assert "2 of 5 published cells reproduced" in page and "percentage points" in page
+
+
+def test_differences_come_from_the_printed_digits():
+    assert report.cell_difference("98.3", "100") == "-1.7"
+    assert report.cell_difference("0.00", "0") == "0.00"  # no "-0.00", no float residue
+    assert report.cell_difference("0.3", "0.1") == "+0.2"
+    for text in ("–", "x", "85.1 / 93.1", ""):
+        assert report.cell_difference(text, "95.8") is None
+
+
+def test_the_report_shows_the_thesis_values_beside_a_reproduced_table_and_for_a_missing_one(products):
+    # A Table 8 as select.grid_table writes it, with a cell the registry does not have (8 states).
+    write_table(Table(8, "rottra_states", "Accuracy", ("Number of states", "Accuracy (%)"),
+                      (("2", "89.1"), ("5", "90.6"), ("8", "50.0"))), products / "tables" / "table_08_rottra_states")
+    page = _build(products, products / "report.html")
+    registered = thesis.values_of(8)
+    rows = _cells(page, "table_08_rottra_states-thesis")
+    assert len(rows) == len(registered)
+    by_row = {row[0]: row for row in rows}
+    five = next(e for e in registered if e.row == "5")
+    assert by_row["5"][2:] == [five.text, "90.6", f"{90.6 - five.value:+.1f}"]
+    assert "8" not in by_row and by_row["3"][3] == report.NOT_REPRODUCED
+    # Table 22 was not produced: its published cells are still listed, each one not reproduced.
+    missing = _cells(page, "table-22-thesis")
+    assert len(missing) == len(thesis.values_of(22)) and {row[3] for row in missing} == {report.NOT_REPRODUCED}
+    # The kuka2016 variant of Table 8 (matching no registered row label here) gets its own comparison.
+    assert len(_cells(page, "table_08_rottra_states_kuka2016-thesis")) == len(registered)
