@@ -572,7 +572,7 @@ def _report(args):
 
     from .config import config_hash
     from .fileio import read_parquet
-    from .report import THESIS_ITEMS, run_report
+    from .report import THESIS_ITEMS, recorded_items, recorded_names, run_report
     from .sim.config import sim_config_from_dict
 
     config = load_json_arg(args.config_json, "--config-json")
@@ -586,8 +586,8 @@ def _report(args):
             day = datetime.datetime.fromtimestamp(start / 1000, tz=datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
             data_date += f"; real recording kuka2016 started {day}"
     out = run_report(Path(args.output), Path(args.tables_dir), Path(args.figures_dir), Path(args.rerun_dir),
-                     expected=THESIS_ITEMS, config_hash=config_hash(config), data_date=data_date, sim=sim_cfg,
-                     data_files=args.data_files)
+                     expected=THESIS_ITEMS + recorded_items(config), config_hash=config_hash(config), data_date=data_date,
+                     sim=sim_cfg, data_files=args.data_files, datasets=recorded_names(config))
     print(out)
 
 

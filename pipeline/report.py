@@ -43,6 +43,7 @@ SECTIONS: tuple[tuple[str, str], ...] = (
     ("summaries", "Summaries with significance"),
     ("fast_slow", "Fast rotation and slow translation"),
     ("real", "Real-data results (kuka2016)"),
+    ("recorded", "Recorded datasets"),
     ("validation", "Is the simulation real enough?"),
     ("cross_subject", "Across simulated subjects (beyond the thesis)"),
     ("rerun", "Rerun recordings"),
@@ -81,6 +82,7 @@ class ReportItem:
     section: str
     subsection: str = ""
     caption: str = ""
+    thesis_values: bool = True  # show the thesis' published cells beside it (a numbered thesis table)
 
     def __post_init__(self) -> None:
         if self.kind not in ("table", "figure"):
@@ -253,15 +255,56 @@ def read_table(stem: Path) -> TableContent:
     return TableContent(title=title, header=tuple(rows[0]), rows=tuple(tuple(r) for r in rows[1:]), notes=tuple(notes))
 
 
-def find_products(expected: Sequence[ReportItem], tables_dir: Path, figures_dir: Path) -> dict[ReportItem, Path | None]:
-    """The file stem each expected item resolves to (the first match in name order), or None."""
+def find_products(expected: Sequence[ReportItem], tables_dir: Path, figures_dir: Path,
+                  datasets: Sequence[str] = ()) -> dict[ReportItem, Path | None]:
+    """The file stem each expected item resolves to (the first match in name order), or None.
+
+    ``datasets``: recorded datasets whose files end in ``_<name>``; such a file is matched only by
+    an item whose own name ends so (``table_08_*`` is the simulated Table 8, never a dataset's).
+    """
     table_stems = sorted({p.with_suffix("") for p in Path(tables_dir).glob("*.csv")}) if Path(tables_dir).is_dir() else []
     figure_stems = sorted({p.with_suffix("") for p in Path(figures_dir).glob("*.png")}) if Path(figures_dir).is_dir() else []
+    suffixes = tuple(f"_{name}" for name in datasets)
+
+    def fits(item: ReportItem, stem: str) -> bool:
+        own = next((x for x in suffixes if stem.endswith(x)), None)
+        return item.matches(stem) and (own is None or item.name.endswith(own))
+
     found: dict[ReportItem, Path | None] = {}
     for item in expected:
         stems = table_stems if item.kind == "table" else figure_stems
-        found[item] = next((stem for stem in stems if item.matches(stem.name)), None)
+        found[item] = next((stem for stem in stems if fits(item, stem.name)), None)
     return found
+
+
+STUDY_TABLES = (("replay_accuracy", "accuracy against the labels"), ("replay_switches", "mode switches"),
+                ("replay_tests", "tests between methods"), ("replay_latency", "detection latency"))
+STUDY_SOURCES = {"own": "with its own models", "sim": "with the simulation's models (sim-to-real)"}
+
+
+def recorded_items(config: Mapping) -> tuple[ReportItem, ...]:
+    """What the study of each labelled recorded dataset (``datasets.<name>.study``) adds to the page."""
+    items: list[ReportItem] = []
+    for name, section in (config.get("datasets") or {}).items():
+        study = section.get("study") if isinstance(section, Mapping) and name not in ("sim", "kuka2016") else None
+        if not study:
+            continue
+        for number, slug in ((8, "rottra_states"), (12, "4hmms_states")):
+            if number in study.get("grids", []):
+                items.append(ReportItem("table", f"table_{number:02d}_{slug}_{name}", f"Table {number} on {name}",
+                                        "recorded", f"{name}: model selection on its windows", thesis_values=False))
+        for source, key in (("own", "own_methods"), ("sim", "sim_methods")):
+            if study.get(key):
+                items += [ReportItem("table", f"table_{table}_{source}_{name}", f"{name} {STUDY_SOURCES[source]}: {what}",
+                                     "recorded", f"{name}: its test trials replayed {STUDY_SOURCES[source]}",
+                                     thesis_values=False)
+                          for table, what in STUDY_TABLES]
+    return tuple(items)
+
+
+def recorded_names(config: Mapping) -> tuple[str, ...]:
+    """Every recorded dataset of the config (not sim, not kuka2016)."""
+    return tuple(name for name in (config.get("datasets") or {}) if name not in ("sim", "kuka2016"))
 
 
 def software_versions(packages: Sequence[str] = PACKAGES) -> dict[str, str]:
@@ -530,6 +573,14 @@ def build_report(
                 out.append(f'<li><span class="swatch" style="background:{METHOD_COLOURS[method]}"></span>'
                            f"<strong>{_e(method)}</strong>: {_e(METHOD_ABOUT[method])}</li>")
             out.append("</ul>")
+        if key == "recorded":
+            if any(item.section == key for item in expected):
+                out.append("<p>Each recorded dataset with a <code>study:</code> section: the thesis' grids on its own "
+                           "windows, then its test-split trials (which its own models never saw) replayed offline "
+                           "through the methods, with its own models and/or the simulation's, against its labels.</p>")
+            else:
+                out.append("<p>No recorded dataset with a <code>study:</code> section in this run's configuration "
+                           "(README: bringing your own robot's bags).</p>")
         if key == "validation":
             out.append("<p>Every simulated number above stands on the simulated person and sensor. Here their "
                        "windows are held against the real 2016 ones with the recognizers' own features and window "
@@ -556,7 +607,7 @@ def build_report(
                 out.append(render_table(tables[stem], anchor=stem))
             else:
                 out.append(render_figure(figures[stem], item.caption or item.label + ".", stem, anchor=stem))
-            number = thesis_table_number(item.name) if item.kind == "table" else None
+            number = thesis_table_number(item.name) if item.kind == "table" and item.thesis_values else None
             published = [entry for entry in thesis_values if entry.table == number]
             if number is not None and published:
                 # Shown for a table that was not produced too: the reader still sees what the thesis had.
@@ -626,6 +677,7 @@ def run_report(
     sim: SimConfig | None = None,
     data_files: Sequence[Path] = (),
     packages: Sequence[str] = PACKAGES,
+    datasets: Sequence[str] = (),
 ) -> Path:
     """Read the tables, figures and recordings and write the page atomically.
 
@@ -644,9 +696,11 @@ def run_report(
         The testbed configuration for the setup table; the defaults when not given.
     data_files : sequence of Path
         Files whose sha256 identify the data (e.g. the frames Parquet files).
+    datasets : sequence of str
+        The recorded datasets' names (see :func:`find_products`).
     """
     out_html = Path(out_html)
-    resolved_paths = find_products(expected, Path(tables_dir), Path(figures_dir))
+    resolved_paths = find_products(expected, Path(tables_dir), Path(figures_dir), datasets)
     tables: dict[str, TableContent] = {}
     figures: dict[str, bytes] = {}
     resolved: dict[ReportItem, str | None] = {}

@@ -194,6 +194,19 @@ def test_a_labelled_rosbag2_dataset_goes_through_the_whole_study(tmp_path):
     own = pl.read_parquet(work / "processed/eval/bags/own/metrics.parquet")
     # forces that differ this much by intent: the dataset's own 2-HMM pair gets most ticks right
     assert own.filter(pl.col("method") == "2HMMs_RotTra")["accuracy"].mean() > 0.8
+    # the report's section for the dataset: its grids and its replay tables, no thesis values beside them
+    config = yaml.safe_load((ROOT / "workflow" / "config.yaml").read_text())
+    config["datasets"]["bags"] = bags
+    report = subprocess.run([sys.executable, "-m", "pipeline", "report", "--output", "reports/report.html", "--tables-dir",
+                             "reports/tables", "--figures-dir", "reports/figures", "--rerun-dir", "reports/rerun",
+                             "--config-json", json.dumps(config)], cwd=work, capture_output=True, text=True)
+    assert report.returncode == 0, report.stderr[-3000:]
+    page = (work / "reports/report.html").read_text()
+    section = page[page.index('<h2 id="recorded">'):page.index('<h2 id="validation">')]
+    for stem in ("table_08_rottra_states_bags", "table_12_4hmms_states_bags", "table_replay_accuracy_own_bags",
+                 "table_replay_tests_sim_bags"):
+        assert f'id="{stem}"' in section, stem
+    assert "thesis' published values" not in section
     switchfunc = json.loads((work / "processed/bags/models/SwitchFunc/params.json").read_text())
     assert switchfunc["n_ticks"] > 0
     # Rerun recordings of the test trials, one folder per method, read through the bags' own topic names

@@ -185,3 +185,22 @@ def test_the_report_shows_the_thesis_values_beside_a_reproduced_table_and_for_a_
     assert len(missing) == len(thesis.values_of(22)) and {row[3] for row in missing} == {report.NOT_REPRODUCED}
     # The kuka2016 variant of Table 8 (matching no registered row label here) gets its own comparison.
     assert len(_cells(page, "table_08_rottra_states_kuka2016-thesis")) == len(registered)
+
+
+def test_a_recorded_dataset_s_tables_go_to_its_section_only(tmp_path):
+    """The simulated Table 8's pattern does not take a dataset's Table 8, which its own item does."""
+    from pipeline.report import find_products, recorded_items
+
+    tables = tmp_path / "tables"
+    tables.mkdir()
+    for stem in ("table_08_rottra_states_bags", "table_replay_accuracy_own_bags"):
+        (tables / f"{stem}.csv").write_text("a,b\n1,2\n")
+    config = {"datasets": {"sim": {}, "bags": {"study": {"grids": [8], "own_methods": ["2HMMs_RotTra"]}}}}
+    items = recorded_items(config)
+    assert [i.name for i in items][:2] == ["table_08_rottra_states_bags", "table_replay_accuracy_own_bags"]
+    assert all(i.section == "recorded" and not i.thesis_values for i in items)
+    simulated = next(i for i in report.THESIS_ITEMS if i.label == "Table 8")
+    found = find_products((simulated, *items), tables, tmp_path / "figures", datasets=("bags",))
+    assert found[simulated] is None
+    assert found[items[0]].name == "table_08_rottra_states_bags" and found[items[1]].name == "table_replay_accuracy_own_bags"
+    assert recorded_items({"datasets": {"bags": {}}}) == ()

@@ -105,6 +105,7 @@ rule write_report:
         rerun=rerun_dirs(),
         kuka2016=kuka2016_products(),
         crosssubject=rules.evaluate_cross_subject.output,
+        recorded=[t for name in studied_datasets() for t in study_targets(name)],
     output:
         report("reports/report.html", category="Report", caption="../report/report.rst"),
     log:
