@@ -239,6 +239,17 @@ def validate_config(config: dict, schema_path: str | Path) -> None:
             _check_study(name, study)
 
 
+# The datasets the workflow builds by their own stages (the simulated default; the real 2016 files,
+# by their importers); every other section of ``datasets:`` is a recorded dataset of MCAP trials
+# under raw/<name>/.
+BUILT_IN_DATASETS = ("sim", "kuka2016")
+
+
+def recorded_dataset_names(config: dict) -> list[str]:
+    """The recorded datasets of a workflow config, in its order."""
+    return [name for name in (config.get("datasets") or {}) if name not in BUILT_IN_DATASETS]
+
+
 # The grid whose selected models a method replays with, when trained on the dataset itself.
 OWN_METHOD_GRID = {"2HMMs_RotTra": 8, "4HMMs": 12}
 

@@ -285,8 +285,9 @@ STUDY_SOURCES = {"own": "with its own models", "sim": "with the simulation's mod
 def recorded_items(config: Mapping) -> tuple[ReportItem, ...]:
     """What the study of each labelled recorded dataset (``datasets.<name>.study``) adds to the page."""
     items: list[ReportItem] = []
-    for name, section in (config.get("datasets") or {}).items():
-        study = section.get("study") if isinstance(section, Mapping) and name not in ("sim", "kuka2016") else None
+    for name in recorded_names(config):
+        section = config["datasets"][name]
+        study = section.get("study") if isinstance(section, Mapping) else None
         if not study:
             continue
         for number, slug in ((8, "rottra_states"), (12, "4hmms_states")):
@@ -303,8 +304,10 @@ def recorded_items(config: Mapping) -> tuple[ReportItem, ...]:
 
 
 def recorded_names(config: Mapping) -> tuple[str, ...]:
-    """Every recorded dataset of the config (not sim, not kuka2016)."""
-    return tuple(name for name in (config.get("datasets") or {}) if name not in ("sim", "kuka2016"))
+    """Every recorded dataset of the config (:func:`pipeline.config.recorded_dataset_names`)."""
+    from .config import recorded_dataset_names
+
+    return tuple(recorded_dataset_names(config))
 
 
 def software_versions(packages: Sequence[str] = PACKAGES) -> dict[str, str]:

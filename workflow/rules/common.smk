@@ -39,8 +39,10 @@ if "kuka2016" in config["datasets"] and not kuka2016_enabled():
 
 
 def recorded_datasets():
-    """Datasets of MCAP trials dropped under raw/<name>/ (every dataset but kuka2016 and sim)."""
-    return [name for name in config["datasets"] if name not in ("kuka2016", "sim")]
+    """Datasets of MCAP trials dropped under raw/<name>/ (every dataset but the built-in sim and kuka2016)."""
+    from pipeline.config import recorded_dataset_names
+
+    return recorded_dataset_names(config)
 
 
 def dataset_json(name):
