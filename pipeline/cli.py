@@ -348,7 +348,7 @@ def _closed_loop_args(p):
 
 @verb("closed-loop", "simulate an evaluation campaign with a recognizer deciding the robot's mode", _closed_loop_args)
 def _closed_loop(args):
-    from .evaluate import run_closed_loop
+    from .closed_loop import run_closed_loop
     from .sim.config import sim_config_from_dict
 
     rec_cfg, switchfunc = _recognizer_setup(args)
@@ -374,7 +374,8 @@ def _replay_args(p):
 
 @verb("replay", "run recognizers offline over frames → per-tick predictions", _replay_args)
 def _replay(args):
-    from .evaluate import recognizers_for, run_replay
+    from .evaluate import recognizers_for
+    from .replay import run_replay
 
     rec_cfg, switchfunc = _recognizer_setup(args)
     recognizers = recognizers_for(args.methods, args.models_root, rec_cfg, switchfunc)

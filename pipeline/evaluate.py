@@ -5,14 +5,13 @@
   campaigns of ``recognizers.switchfunc.campaigns`` (default the rotation- and
   translation-mode training campaigns), and the parameter file records them.
 - ``load_recognizer``: a method's recognizer from the selected model files.
-- ``RecognizerHook``: the simulator's hook around a recognizer. It calibrates the raw 25 Hz
-  sample exactly as the ingest does (offsets, Ty correction from joint 7, frame), so the
-  decisions in the loop equal a batch replay of the ingested trial (checked in the workflow:
-  the ``recorded`` column of a closed-loop replay agrees 100 %).
 - ``trial_metrics_table``: the per-trial metrics and detection latencies of predictions, with
   the trial's task, speed and how it ended (completed / abandoned) from the frames.
 - ``run_evaluate``: those, and the tests between methods on the completed trials.
 - ``measured_speeds``: Table 21's speeds, one per run (method × trial).
+
+The closed loop (:mod:`pipeline.closed_loop`), the offline replay (:mod:`pipeline.replay`) and the
+tables (:mod:`pipeline.eval_tables`) are modules of their own; they load recognizers from here.
 """
 
 from __future__ import annotations
@@ -27,10 +26,9 @@ import numpy as np
 import polars as pl
 
 from .catalog import CV_METHOD, METHOD_ORDER
-from .config import AXES, FRAME_SIGNS, DatasetConfig
+from .config import AXES
 from .errors import ConfigError, PipelineError
 from .fileio import atomic_path, read_parquet
-from .ingest import calibrate
 from .metrics import trial_ending, trial_metrics
 from .model_file import read_model
 from .recognizers import FourHMMs, Recognizer, SwitchFunc, SwitchFuncParams, TwoHMMs, check_features, read_rule
@@ -134,23 +132,6 @@ def load_recognizer(method: str, models_dir: str | Path | None, cfg: RecognizerC
                  for mode in ("rotation", "translation")}
         return FourHMMs(pairs, cfg.initial, cfg.warmup)
     raise ConfigError("recognizer", "method", f"expected one of {', '.join(METHOD_ORDER)}, got {method!r}")
-
-
-class RecognizerHook:
-    """The simulator's hook: raw sample → calibrated as by the ingest → recognizer → robot mode."""
-
-    records_prediction = True
-
-    def __init__(self, recognizer: Recognizer, dataset: DatasetConfig):
-        self.recognizer, self.dataset = recognizer, dataset
-        self.name = recognizer.name
-        self._signs = np.array([FRAME_SIGNS[dataset.frame][a] for a in AXES])
-        recognizer.reset()
-
-    def __call__(self, t_s: float, wrench_raw: np.ndarray, mode: str, joint7: float) -> str:
-        sample = calibrate(np.asarray(wrench_raw, dtype=np.float64)[None, :], self.dataset.calibration,
-                           np.array([joint7]))[0] * self._signs
-        return self.recognizer.step(sample).decided
 
 
 RECOGNIZER_COLUMN = "meta_recognizer"  # who decided the robot's mode in a simulated recording
@@ -277,36 +258,6 @@ def run_fit_switchfunc(frames_paths, output: str | Path, trials: Collection[str]
     campaigns = [Path(p).parent.name for p in frames_paths]
     write_switchfunc(params, output, "labelled ticks of " + ", ".join(campaigns), campaigns, labelled_ticks(frames).height)
     return params
-
-
-def run_closed_loop(campaign: str, method: str, out_dir: str | Path, sim_cfg, seed: int, dataset: DatasetConfig,
-                    models_root: str | Path, rec_cfg: RecognizerConfig, switchfunc: SwitchFuncParams | None,
-                    trial_ids: list[str] | None = None) -> list[Path]:
-    """A closed-loop evaluation campaign with ``method`` deciding the robot's mode at 25 Hz.
-
-    Every trial gets a fresh recognizer; the person's draws depend on the trial id only, so all
-    methods face the same people.
-    """
-    from .sim.campaign import run_campaign
-
-    def hook_factory(trial_id: str):
-        (recognizer,) = recognizers_for([method], models_root, rec_cfg, switchfunc)
-        return RecognizerHook(recognizer, dataset)
-
-    return run_campaign(campaign, Path(out_dir), sim_cfg, seed, trial_ids, hook_factory=hook_factory)
-
-
-def run_replay(frames_paths, output: str | Path, recognizers: list[Recognizer],
-               trials: Collection[str] | None = None) -> pl.DataFrame:
-    """Every recognizer over the frames (of ``trials`` only, if given) → the predictions file."""
-    from .fileio import write_parquet
-    from .replay import replay
-
-    frames = read_frames(frames_paths, trials)
-    predictions = replay(frames, recognizers)
-    write_parquet(predictions, output, {"contract": "predictions", "methods": [r.name for r in recognizers],
-                                        "frames": [Path(p).as_posix() for p in frames_paths]})
-    return predictions
 
 
 def run_evaluate(predictions_paths, frames_paths, out_metrics: str | Path, out_latencies: str | Path,

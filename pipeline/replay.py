@@ -3,12 +3,14 @@
 Output follows the predictions contract: ``method, trial_id, tick, t_s, predicted, truth,
 ll_rotation, ll_translation`` (NaN where a method has no likelihood), plus ``recorded`` — the
 decision the recording itself holds for that tick (``/intent/predicted`` of a closed-loop trial,
-or the kuka2016 online columns), null where there is none.
+or the kuka2016 online columns), null where there is none. ``run_replay`` is the verb's entry point
+(frames files → the predictions file).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
+from pathlib import Path
 
 import polars as pl
 
@@ -54,3 +56,16 @@ def agreement(predictions: pl.DataFrame) -> pl.DataFrame:
                  pl.col("recorded").is_not_null().sum().alias("n_recorded"),
                  ((pl.col("predicted") == pl.col("recorded")).sum() / pl.col("recorded").is_not_null().sum()).alias("agreement"),
                  (pl.col("predicted") == "rotation").mean().alias("share_rotation")))
+
+
+def run_replay(frames_paths, output: str | Path, recognizers: list[Recognizer],
+               trials: Collection[str] | None = None) -> pl.DataFrame:
+    """Every recognizer over the frames (of ``trials`` only, if given) → the predictions file."""
+    from .evaluate import read_frames
+    from .fileio import write_parquet
+
+    frames = read_frames(frames_paths, trials)
+    predictions = replay(frames, recognizers)
+    write_parquet(predictions, output, {"contract": "predictions", "methods": [r.name for r in recognizers],
+                                        "frames": [Path(p).as_posix() for p in frames_paths]})
+    return predictions

@@ -17,15 +17,15 @@ from pipeline.evaluate import (
     load_recognizer,
     measured_speeds,
     read_switchfunc,
-    run_closed_loop,
     run_evaluate,
     run_fit_switchfunc,
-    run_replay,
     switchfunc_note,
     trial_metrics_table,
     write_switchfunc,
 )
+from pipeline.closed_loop import run_closed_loop
 from pipeline.fileio import write_parquet
+from pipeline.replay import run_replay
 from pipeline.stats import welch
 from pipeline.ingest import run as ingest
 from pipeline.model_file import HmmModel, HmmParams, TrainingRecord, json_sha256, write_model
