@@ -588,8 +588,11 @@ def build_report(
             out.append("<p>Every simulated number above stands on the simulated person and sensor. Here their "
                        "windows are held against the real 2016 ones with the recognizers' own features and window "
                        "length: HMMs trained on one side and tested on the other, a classifier asked to tell them "
-                       "apart, and the statistics the two differ in. These are results of the run, not tuning "
-                       "targets; the simulator is not fitted to them.</p>")
+                       "apart, and the statistics the two differ in. The simulator's values come from the real "
+                       "train split and published facts (the calibration table below), not from this table; but "
+                       "while v0.8's person was being chosen (its grasp, sub-movement depth and tremor), this table "
+                       "was looked at, and its rows pool the real test split, so its test-split row is not an "
+                       "untouched held-out number for v0.8 and later.</p>")
         if key == "cross_subject":
             out.append(_cross_subject_section())
         if key == "rerun":

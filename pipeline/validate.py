@@ -339,8 +339,10 @@ def validation_table(document: dict) -> Table:
         "HMM pairs trained as the grid cells are (same training configuration); a window is rotation when "
         "LL(rotation) > LL(translation). The two-sample classifier is a standardised logistic regression, "
         "5-fold stratified cross-validation, simulated windows subsampled (seeded) to the number of real ones.",
-        "Targets are issue 13's acceptance levels. Nothing here is fed back into the simulator. Calibration "
-        "(table_sim_calibration) reads the real train split only, so the test-split row is the out-of-sample one.",
+        "Targets are issue 13's acceptance levels. Nothing here is fed back into the simulator by the pipeline; "
+        "calibration (table_sim_calibration) reads the real train split only. The test-split row was meant as the "
+        "out-of-sample one, but this table was looked at while v0.8's person model was chosen, so for v0.8 and later "
+        "it is not untouched.",
     )
     if subjects:
         ids = ", ".join(subjects)
