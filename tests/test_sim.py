@@ -366,6 +366,19 @@ def test_progress_along_the_path_counts_what_the_board_did_of_each_segment():
     assert path.at(0.0)[:2] == pytest.approx((lever, 0.0))  # the translation keeps its start
 
 
+def test_the_last_segment_is_done_whatever_an_earlier_turn_fell_short_by():
+    """COMBINED back: 135° back, then 60 cm. A turn left 0.34 rad short cannot be made up once the robot
+    is in translation mode; the translation done, the path is done, though not by its total progress."""
+    lever = 0.571
+    path = IntendedPath([("rotation", -2.356), ("translation", -0.6)], 0.0, 0.3, 2.356, lever, 12.0)
+    short = 0.34  # yaw at the end of the turn (planned 0)
+    assert path.progress(0.0, -0.3, short, path.total) < path.total - 0.05  # the shortfall stays in the total
+    assert path.last_segment_done(0.0, -0.3, short, 0.05)  # the grip has come the whole 60 cm
+    assert not path.last_segment_done(0.0, 0.0, short, 0.05)  # halfway
+    one = IntendedPath([("translation", 0.6)], 0.0, 0.0, 0.0, lever, 5.0)  # a single segment: the same as progress
+    assert one.last_segment_done(0.0, 0.58, 0.0, 0.05) and not one.last_segment_done(0.0, 0.5, 0.0, 0.05)
+
+
 def test_mode_changes_physics_only(perfect, seed):
     cfg = perfect
     """The same person and plan: the robot's mode changes the motion (through physics only)."""

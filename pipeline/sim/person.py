@@ -232,6 +232,16 @@ class IntendedPath:
                 self.pieces[i:] = [(k, a, n, x + dx, y + dy, w, m) for k, a, n, x, y, w, m in self.pieces[i:]]
                 break
 
+    def last_segment_done(self, r_x: float, r_y: float, yaw: float, tolerance: float) -> bool:
+        """Whether the board has done the final segment's own motion (within ``tolerance`` of its length).
+
+        As :meth:`progress` counts it, but that segment alone: what an earlier segment fell short
+        by (a turn the person accepted and moved on from) is not asked of the last.
+        """
+        kind, start, length, *_rest = self.pieces[-1]
+        before = self.progress(r_x, r_y, yaw, start - 1e-12) if start > 0 else 0.0
+        return self.progress(r_x, r_y, yaw, start) - before >= length - tolerance
+
     def progress(self, r_x: float, r_y: float, yaw: float, arc: float, yaw_weight: float = 0.0,
                  hand: tuple[float, float] | None = None) -> float:
         """How far (m of H travel) the board at grip ``(r_x, r_y)``, ``yaw`` has come along the path.
@@ -472,8 +482,12 @@ class Person:
                 # there: the grip has come the whole way (whatever the board's angle did, which the
                 # robot's mode may not let the person undo), or the hand's end has with the board
                 # near its planned angle (a board turned instead of moved is not there)
+                # or, the intention in the path's last segment, the board has done that segment (a
+                # turn left short before a translation cannot be made up in translation mode)
                 self._reached = (path.progress(seen[0], seen[1], seen[2], seen[3], 0.0) >= end
-                                 or (self._where >= end and abs(seen[2] - path.end[2]) < ANGLE_ACCEPTED_RAD))
+                                 or (self._where >= end and abs(seen[2] - path.end[2]) < ANGLE_ACCEPTED_RAD)
+                                 or (seen[3] >= path.pieces[-1][1] > 0.0
+                                     and path.last_segment_done(seen[0], seen[1], seen[2], 2.0 * self._tolerance)))
                 if progress >= self._mark + self._tolerance:
                     if self._stalled > 0.5:  # it took a harder push: remember what worked
                         self._learned = self._effort
