@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .catalog import TICK_S
 from .config import AXES
 from .errors import PipelineError
 from .eval_tables import THESIS_FORCE
@@ -95,9 +96,7 @@ def _weight_share(cfg: SimConfig) -> Callable[[Evidence], float]:
 
 def train_windows(real: SequenceSet) -> np.ndarray:
     """Every real window of the train split, (n, L, F): the only real windows calibration may use."""
-    conditions = sorted(set(real.frame["condition"].to_list()))
-    return np.concatenate([real.select(conditions=conditions, split="train", intent=intent)
-                           for intent in ("rotation", "translation")])
+    return np.concatenate(list(train_windows_by_intent(real).values()))
 
 
 def forearm_slope_from_windows(windows: np.ndarray, features: tuple[str, ...], grip_offset_m: float,
@@ -197,7 +196,7 @@ def window_modulation(real: SequenceSet | None) -> tuple[str, str]:
 def _rest_step(sensor) -> float:
     """The sensor model's own tick-to-tick change sd of Ty at rest (white and smooth parts, 25 Hz)."""
     i = AXES.index("ty")
-    rho = float(smooth_autocorrelation(np.array([0.04]), sensor.smooth_tau_s[i])[0])
+    rho = float(smooth_autocorrelation(np.array([TICK_S]), sensor.smooth_tau_s[i])[0])
     return math.sqrt(2 * sensor.white_sd[i] ** 2 + 2 * sensor.smooth_sd[i] ** 2 * (1 - rho))
 
 

@@ -238,9 +238,8 @@ class IntendedPath:
         As :meth:`progress` counts it, but that segment alone: what an earlier segment fell short
         by (a turn the person accepted and moved on from) is not asked of the last.
         """
-        kind, start, length, *_rest = self.pieces[-1]
-        before = self.progress(r_x, r_y, yaw, start - 1e-12) if start > 0 else 0.0
-        return self.progress(r_x, r_y, yaw, start) - before >= length - tolerance
+        last = self.pieces[-1]
+        return self._piece_done(last, r_x, r_y, yaw) >= last[2] - tolerance
 
     def progress(self, r_x: float, r_y: float, yaw: float, arc: float, yaw_weight: float = 0.0,
                  hand: tuple[float, float] | None = None) -> float:
@@ -256,19 +255,25 @@ class IntendedPath:
         would put the grip at the segment's planned angle), what the person holding H sees of it.
         """
         done = 0.0
-        for kind, start, length, p_x, p_y, p_yaw, amount in self.pieces:
-            if start > arc:
+        for piece in self.pieces:
+            if piece[1] > arc:
                 break
-            sign = 1.0 if amount >= 0 else -1.0
-            if kind == "translation":
-                if hand is not None:
-                    r_x, r_y = hand[0] - self.lever * math.cos(p_yaw), hand[1] - self.lever * math.sin(p_yaw)
-                along = sign * (-(r_x - p_x) * math.sin(p_yaw) + (r_y - p_y) * math.cos(p_yaw))
-                along -= yaw_weight * self.lever * abs(yaw - p_yaw)
-            else:
-                along = sign * (yaw - p_yaw) * self.lever
-            done += 0.0 if along < 0.0 else (length if along > length else along)
+            done += self._piece_done(piece, r_x, r_y, yaw, yaw_weight, hand)
         return done
+
+    def _piece_done(self, piece: tuple, r_x: float, r_y: float, yaw: float, yaw_weight: float = 0.0,
+                    hand: tuple[float, float] | None = None) -> float:
+        """What the board did of one segment's own motion, clamped to its length (see :meth:`progress`)."""
+        kind, _start, length, p_x, p_y, p_yaw, amount = piece
+        sign = 1.0 if amount >= 0 else -1.0
+        if kind == "translation":
+            if hand is not None:
+                r_x, r_y = hand[0] - self.lever * math.cos(p_yaw), hand[1] - self.lever * math.sin(p_yaw)
+            along = sign * (-(r_x - p_x) * math.sin(p_yaw) + (r_y - p_y) * math.cos(p_yaw))
+            along -= yaw_weight * self.lever * abs(yaw - p_yaw)
+        else:
+            along = sign * (yaw - p_yaw) * self.lever
+        return 0.0 if along < 0.0 else (length if along > length else along)
 
 
 def plan_path(attempt: Attempt, r_x: float, r_y: float, yaw: float, protocol: ProtocolConfig,
