@@ -213,7 +213,7 @@ def _simulate_subjects(args):
 def _cross_subject_args(p):
     p.add_argument("--sequences", nargs="+", required=True, help="processed/crosssubject/<subject>/sequences.parquet, one per subject")
     p.add_argument("--frames", nargs="+", required=True, help="the same subjects' frames.parquet, in the same order")
-    p.add_argument("--selection", nargs="+", required=True, help="processed/models/<method>/selection.json of the HMM methods (numbers of states)")
+    p.add_argument("--selection", nargs="+", required=True, help="processed/<dataset>/models/<method>/selection.json of the HMM methods (numbers of states)")
     p.add_argument("--output", required=True, help="processed/crosssubject/cross_subject.parquet")
     p.add_argument("--table-stem", required=True, help="reports/tables/table_cross_subject")
     p.add_argument("--figure-stem", required=True, help="reports/figures/figure_cross_subject")
@@ -269,7 +269,7 @@ def _train_grid(args):
 
 def _select_args(p):
     p.add_argument("--cells", nargs="+", required=True, help="every cell.json of the method's grid")
-    p.add_argument("--out-dir", required=True, help="processed/models/<method>")
+    p.add_argument("--out-dir", required=True, help="processed/<dataset>/models/<method>")
     p.add_argument("--rule", default="best_accuracy_fewest_states")
     p.add_argument("--per-column", action="store_true", help="select per column (4HMMs: per robot mode)")
 
@@ -539,8 +539,9 @@ def _figures_args(p):
     for number in (4, 8, 12):
         p.add_argument(f"--grid-{number}", default=[], help=f"cell.json files of Table {number}", **{**many, "nargs": "*"})
         p.add_argument(f"--selection-{number}", type=Path, help=f"selection.json of Table {number}'s method")
-    p.add_argument("--grid-kuka2016", default=[], **{**many, "nargs": "*"})
-    p.add_argument("--selection-kuka2016", type=Path)
+    p.add_argument("--grid-real", default=[], help="cell.json files of Table 8 on a real dataset", **{**many, "nargs": "*"})
+    p.add_argument("--selection-real", type=Path, help="that grid's selection.json")
+    p.add_argument("--real-name", default="kuka2016", help="the real dataset's name (the heatmap's suffix)")
 
 
 @verb("figures", "draw Figures 29–35, the selection heatmaps and the latency distributions (PNG + SVG)", _figures_args)
@@ -552,8 +553,8 @@ def _figures(args):
     paths = run_figures(Path(args.out_dir), frames=args.frames, predictions=args.predictions, metrics=args.metrics,
                         fast_slow_frames=args.fast_slow_frames, fast_slow_predictions=args.fast_slow_predictions,
                         latencies=args.latencies, welch=args.welch, welch_fast_slow=args.welch_fast_slow,
-                        grids=grids, selections=selections, grid_kuka2016=args.grid_kuka2016,
-                        selection_kuka2016=args.selection_kuka2016)
+                        grids=grids, selections=selections, grid_real=args.grid_real,
+                        selection_real=args.selection_real, real_name=args.real_name)
     print(f"{args.out_dir}: {len(paths)} files")
 
 
@@ -564,6 +565,7 @@ def _report_args(p):
     p.add_argument("--rerun-dir", required=True)
     p.add_argument("--config-json", required=True, help="the whole workflow config as JSON (hashed into the page)")
     p.add_argument("--real-frames", help="frames of the real recording, whose start date the page names")
+    p.add_argument("--reference", help="the kuka2016 dataset the simulation is held against (its real-data section)")
     p.add_argument("--data-files", nargs="*", default=[], type=Path, help="raw inputs whose hashes the page lists")
 
 
@@ -571,9 +573,9 @@ def _report_args(p):
 def _report(args):
     import datetime
 
-    from .config import config_hash
+    from .config import config_hash, dataset_kind
     from .fileio import read_parquet
-    from .report import THESIS_ITEMS, recorded_items, recorded_names, run_report
+    from .report import THESIS_ITEMS, real_items, recorded_items, run_report
     from .sim.config import sim_config_from_dict
 
     config = load_json_arg(args.config_json, "--config-json")
@@ -585,10 +587,13 @@ def _report(args):
         if "meta_start_unix_ms" in frames.columns:
             start = int(frames["meta_start_unix_ms"][0])
             day = datetime.datetime.fromtimestamp(start / 1000, tz=datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
-            data_date += f"; real recording kuka2016 started {day}"
+            data_date += f"; real recording {args.reference or 'kuka2016'} started {day}"
+    # Every dataset but the simulated one names its files with a _<dataset> suffix.
+    suffixed = [name for name, section in (config.get("datasets") or {}).items() if dataset_kind(section) != "simulated"]
     out = run_report(Path(args.output), Path(args.tables_dir), Path(args.figures_dir), Path(args.rerun_dir),
-                     expected=THESIS_ITEMS + recorded_items(config), config_hash=config_hash(config), data_date=data_date,
-                     sim=sim_cfg, data_files=args.data_files, datasets=recorded_names(config))
+                     expected=THESIS_ITEMS + real_items(args.reference) + recorded_items(config),
+                     config_hash=config_hash(config), data_date=data_date, sim=sim_cfg, data_files=args.data_files,
+                     datasets=suffixed)
     print(out)
 
 

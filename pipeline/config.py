@@ -73,7 +73,7 @@ class Calibration:
 
 # Keys a dataset section may hold (the schema documents each); the workflow-only ones are read by
 # the Snakefile (which files to import, which campaigns to segment), not by the stage code.
-DATASET_KEYS = frozenset({"topics", "calibration", "max_gap_ms", "max_force_n", "max_torque_nm", "max_position_m", "frame",
+DATASET_KEYS = frozenset({"kind", "topics", "calibration", "max_gap_ms", "max_force_n", "max_torque_nm", "max_position_m", "frame",
                           "path", "sequences", "test_sequences", "datarecord", "training_campaigns", "trial_metadata",
                           "time_base", "annotations", "trial_table", "study"})
 
@@ -93,6 +93,7 @@ class DatasetConfig:
     name: str
     topics: dict[str, str]
     calibration: Calibration
+    kind: str = "mcap"  # simulated | mcap | kuka2016 (DATASET_KINDS)
     max_gap_ms: float = 200.0
     max_force_n: float = 500.0
     max_torque_nm: float = 100.0
@@ -120,6 +121,9 @@ class DatasetConfig:
         unknown = set(d) - DATASET_KEYS
         if unknown:
             raise ConfigError("config", f"{where}.{sorted(unknown)[0]}", f"unknown key (expected one of {sorted(DATASET_KEYS)})")
+        kind = dataset_kind(d)
+        if kind not in DATASET_KINDS:
+            raise ConfigError("config", f"{where}.kind", f"expected one of {list(DATASET_KINDS)}, got {kind!r}")
         topics = _get(d, "topics", where, dict, {})
         unknown = set(topics) - set(DEFAULT_TOPICS)
         if unknown:
@@ -158,6 +162,7 @@ class DatasetConfig:
                 raise ConfigError("config", f"{where}.trial_metadata.{problem[0]}", problem[1])
         return DatasetConfig(
             name=name,
+            kind=kind,
             topics={**DEFAULT_TOPICS, **topics},
             calibration=Calibration.from_dict(_get(d, "calibration", where, dict, {}), f"{where}.calibration"),
             max_gap_ms=float(max_gap),
@@ -233,21 +238,51 @@ def validate_config(config: dict, schema_path: str | Path) -> None:
     if error is not None:
         key = ".".join(str(p) for p in error.absolute_path) or "(top level)"
         raise ConfigError("config", key, error.message)
+    simulated_dataset(config)
     for name, section in (config.get("datasets") or {}).items():
         study = section.get("study") if isinstance(section, dict) else None
         if study is not None:
             _check_study(name, study)
 
 
-# The datasets the workflow builds by their own stages (the simulated default; the real 2016 files,
-# by their importers); every other section of ``datasets:`` is a recorded dataset of MCAP trials
-# under raw/<name>/.
-BUILT_IN_DATASETS = ("sim", "kuka2016")
+# What a dataset is, by its section's ``kind`` (the schema lists each kind's keys):
+# - ``simulated``: the built-in default, simulated by the workflow itself (raw/<name>/<campaign>/);
+#   exactly one, whose models every closed-loop trial runs with;
+# - ``mcap``: recorded MCAP trials or rosbag2 folders dropped in raw/<name>/ (the default kind);
+# - ``kuka2016``: the thesis robot's text files, through their importers; the first one present is
+#   the reference the simulation is validated and calibrated against.
+DATASET_KINDS = ("simulated", "mcap", "kuka2016")
+
+
+def dataset_kind(section: object) -> str:
+    """A dataset section's kind (``mcap`` when it names none)."""
+    return section.get("kind", "mcap") if isinstance(section, dict) else "mcap"
+
+
+def datasets_of_kind(config: dict, kind: str) -> list[str]:
+    """The datasets of one kind, in the config's order."""
+    return [name for name, section in (config.get("datasets") or {}).items() if dataset_kind(section) == kind]
+
+
+def simulated_dataset(config: dict) -> str:
+    """The name of the config's one simulated dataset."""
+    names = datasets_of_kind(config, "simulated")
+    if len(names) != 1:
+        raise ConfigError("config", "datasets", f"expected exactly one dataset of kind simulated, got {len(names)}")
+    return names[0]
+
+
+def reference_dataset(config: dict, root: Path | None = None) -> str | None:
+    """The first kuka2016 dataset whose folder exists (relative to ``root``), or None."""
+    for name in datasets_of_kind(config, "kuka2016"):
+        if resolve(config["datasets"][name]["path"], root).is_dir():
+            return name
+    return None
 
 
 def recorded_dataset_names(config: dict) -> list[str]:
-    """The recorded datasets of a workflow config, in its order."""
-    return [name for name in (config.get("datasets") or {}) if name not in BUILT_IN_DATASETS]
+    """The recorded MCAP datasets of a workflow config, in its order."""
+    return datasets_of_kind(config, "mcap")
 
 
 # The grid whose selected models a method replays with, when trained on the dataset itself.

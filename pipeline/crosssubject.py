@@ -25,7 +25,7 @@ Stages, each with a CLI verb:
    (:func:`pipeline.select.train_cell`: windows balanced per intent within each split and
    condition, seeded; the training conditions of thesis Table 3; a window is right when its
    higher-likelihood model has its intent), with the numbers of states the default run selected
-   (``processed/models/<method>/selection.json``; 4HMMs one pair per robot mode) at the
+   (``processed/<simulated dataset>/models/<method>/selection.json``; 4HMMs one pair per robot mode) at the
    configured window length. 4HMMs' accuracy pools its two pairs' test windows, each pair tested
    in its own mode as Table 12 does (the switch block is not exercised by windows).
    SwitchFunc's f0 and δ are fitted (:func:`pipeline.evaluate.fit_switchfunc`) on the labelled
@@ -525,7 +525,7 @@ def run(sequences: Sequence[str | Path], frames: Sequence[str | Path], selection
         "every window of the other subjects. Both are tested on the same windows: the subject's test trials.",
         f"HMMs: trained and scored as a selection-grid cell (windows of L = {window} ticks balanced per intent in each "
         "split and condition, seeded; training conditions of thesis Table 3; rotation when LL(O|λ_R) > LL(O|λ_T)); "
-        "numbers of states as selected by the default run (processed/models/<method>/selection.json), 4HMMs one pair per "
+        "numbers of states as selected by the default run (processed/<simulated dataset>/models/<method>/selection.json), 4HMMs one pair per "
         "robot mode, each tested in its own mode, test windows pooled.",
         f"SwitchFunc: f0 = μ − σ/2, δ = σ fitted per fold on the labelled ticks of the training side's trials in "
         f"{', '.join(conditions)} mode (recognizers.switchfunc.campaigns), never the test subject's; tested on the "

@@ -108,7 +108,7 @@ def read_switchfunc(path: str | Path) -> SwitchFuncParams:
 
 def load_recognizer(method: str, models_dir: str | Path | None, cfg: RecognizerConfig,
                     switchfunc: SwitchFuncParams | None = None) -> Recognizer:
-    """The recognizer of ``method`` from its selected models (``processed/models/<method>``)."""
+    """The recognizer of ``method`` from its selected models (``processed/<dataset>/models/<method>``)."""
     models_dir = Path(models_dir) if models_dir else None
     if method == "SwitchFunc":
         if switchfunc is None:

@@ -712,8 +712,9 @@ def run_figures(
     welch_fast_slow: Path | None = None,
     grids: Mapping[int, Sequence[Path]] | None = None,
     selections: Mapping[int, Sequence[Path]] | None = None,
-    grid_kuka2016: Sequence[Path] = (),
-    selection_kuka2016: Path | None = None,
+    grid_real: Sequence[Path] = (),
+    selection_real: Path | None = None,
+    real_name: str = "kuka2016",
     trials: Mapping[str, str] | None = None,
 ) -> list[Path]:
     """Read the pipeline's files and write every figure (PNG + SVG) into ``out_dir``.
@@ -744,8 +745,9 @@ def run_figures(
         Tables 4, 8, 12 (:data:`pipeline.select.THESIS_GRID_TABLES`).
     selections : mapping of table number → selection.json paths, optional
         Outlines the selected cells.
-    grid_kuka2016, selection_kuka2016
-        Table 8 on the real kuka2016 sequences.
+    grid_real, selection_real, real_name
+        Table 8 on the sequences of the real dataset ``real_name`` (a kuka2016 dataset);
+        its heatmap is ``figure_selection_rottra_states_<real_name>``.
     trials : mapping, optional
         Trial ids to show instead of the representative ones: keys ``TRANSLATION``, ``ROTATION``,
         ``COMBINED``, ``fast``, ``slow``.
@@ -830,12 +832,12 @@ def run_figures(
             emit(figure_selection_grid(cells, spec, selected=selected((selections or {}).get(number)),
                                        title=f"Table {number}: balanced test accuracy of the {cells[0]['method']} grid"),
                  selection_stem(spec))
-    if grid_kuka2016:
+    if grid_real:
         spec = THESIS_GRID_TABLES[8]
-        cells = [read_cell(path) for path in grid_kuka2016]
-        emit(figure_selection_grid(cells, spec, selected=selected(selection_kuka2016),
-                                   title="Table 8 on the real kuka2016 sequences: balanced test accuracy"),
-             selection_stem(spec, "kuka2016"))
+        cells = [read_cell(path) for path in grid_real]
+        emit(figure_selection_grid(cells, spec, selected=selected(selection_real),
+                                   title=f"Table 8 on the real {real_name} sequences: balanced test accuracy"),
+             selection_stem(spec, real_name))
 
     if latencies:
         latency_table = _read_all(latencies, "latencies", ("method", "intent", "latency_s"))

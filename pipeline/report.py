@@ -42,14 +42,13 @@ SECTIONS: tuple[tuple[str, str], ...] = (
     ("methods", "Results per method"),
     ("summaries", "Summaries with significance"),
     ("fast_slow", "Fast rotation and slow translation"),
-    ("real", "Real-data results (kuka2016)"),
+    ("real", "Real-data results (kuka2016)"),  # the kind of dataset: the thesis robot's files
     ("recorded", "Recorded datasets"),
     ("validation", "Is the simulation real enough?"),
     ("cross_subject", "Across simulated subjects (beyond the thesis)"),
     ("rerun", "Rerun recordings"),
     ("provenance", "What produced this report"),
 )
-REAL_VARIANT = "_kuka2016"
 # Packages whose versions decide the numbers and the files (importlib.metadata names).
 PACKAGES: tuple[str, ...] = ("numpy", "scipy", "polars", "pyarrow", "hmmlearn", "scikit-learn", "mujoco", "mcap",
                              "mcap-ros2-support", "matplotlib", "rerun-sdk", "snakemake")
@@ -64,8 +63,8 @@ class ReportItem:
     kind : {"table", "figure"}
     name : str
         File stem under the tables or figures folder (no extension), or an ``fnmatch`` pattern
-        such as ``"table_04_*"``. A pattern that does not end in ``_kuka2016`` never matches a
-        real-data variant, so ``table_08_*`` is the simulated Table 8 only.
+        such as ``"table_04_*"`` (:func:`find_products` keeps a dataset's files, ending in
+        ``_<dataset>``, to the items whose names end so: ``table_08_*`` is the simulated Table 8 only).
     label : str
         How the page names it ("Table 4", "Figure 29", "Welch's t-tests").
     section : str
@@ -91,8 +90,6 @@ class ReportItem:
             raise ValueError(f"section must be one of {[k for k, _ in SECTIONS[:-2]]} (got {self.section!r})")
 
     def matches(self, stem: str) -> bool:
-        if not self.name.endswith(REAL_VARIANT) and stem.endswith(REAL_VARIANT):
-            return False
         return fnmatch.fnmatchcase(stem, self.name)
 
 
@@ -156,21 +153,6 @@ THESIS_ITEMS: tuple[ReportItem, ...] = (
     _t(24, "fast_slow"),
     ReportItem("table", "table_welch_tests_fast_slow", "Tests between methods, fast rotation and slow translation",
                "fast_slow"),
-    ReportItem("table", "table_08_*_kuka2016", "Table 8 on the kuka2016 sequences", "real",
-               "Model selection on the recorded 2016 sequences"),
-    ReportItem("figure", "figure_selection_rottra_states_kuka2016", "Heatmap of Table 8 (kuka2016)", "real",
-               "Model selection on the recorded 2016 sequences"),
-    ReportItem("table", "table_replay_agreement_kuka2016", "kuka2016 replay: agreement with the online decisions",
-               "real", "Replay of the recorded 2016 log"),
-    ReportItem("table", "table_robot_identification", "Robot identification: real log vs simulation", "real",
-               "Robot identification from the recorded 2016 log"),
-    ReportItem("table", "table_variants_kuka2016", "Recognizer variants on the kuka2016 windows (beyond the thesis; "
-               "thesis Table 8: 95.8 %)", "real", "Beyond the thesis: recognizer variants"),
-    ReportItem("figure", "figure_variants_window_kuka2016", "Accuracy against window length (kuka2016)", "real",
-               "Beyond the thesis: recognizer variants",
-               caption="Balanced accuracy against window length L on the kuka2016 windows: per L the best cv accuracy "
-                       "(grouped cross-validation on the train split) and the test accuracy of that variant, the thesis' "
-                       "setting, and the thesis' 95.8 % (Table 8, 5 states, L = 25)."),
     ReportItem("table", "table_sim_validation", "Simulated windows against the real kuka2016 windows", "validation"),
     ReportItem("figure", "figure_sim_validation", "Window statistics, simulated beside real", "validation",
                caption="Window mean, window sd and lag-1 autocorrelation inside a window per feature and intent: "
@@ -189,6 +171,29 @@ THESIS_ITEMS: tuple[ReportItem, ...] = (
                        "open dots) and on the other subjects (hatched bar, filled dots), joined per subject; bars "
                        "mean ± sd over subjects; Welch's t-test of within against cross (uncorrected)."),
 )
+
+
+def real_items(name: str | None) -> tuple[ReportItem, ...]:
+    """What the reference kuka2016 dataset ``name`` adds to the page (nothing when there is none)."""
+    if name is None:
+        return ()
+    return (
+        ReportItem("table", f"table_08_*_{name}", f"Table 8 on the {name} sequences", "real",
+                   "Model selection on the recorded 2016 sequences"),
+        ReportItem("figure", f"figure_selection_rottra_states_{name}", f"Heatmap of Table 8 ({name})", "real",
+                   "Model selection on the recorded 2016 sequences"),
+        ReportItem("table", f"table_replay_agreement_{name}", f"{name} replay: agreement with the online decisions",
+                   "real", "Replay of the recorded 2016 log"),
+        ReportItem("table", "table_robot_identification", "Robot identification: real log vs simulation", "real",
+                   "Robot identification from the recorded 2016 log"),
+        ReportItem("table", f"table_variants_{name}", f"Recognizer variants on the {name} windows (beyond the thesis; "
+                   "thesis Table 8: 95.8 %)", "real", "Beyond the thesis: recognizer variants"),
+        ReportItem("figure", f"figure_variants_window_{name}", f"Accuracy against window length ({name})", "real",
+                   "Beyond the thesis: recognizer variants",
+                   caption=f"Balanced accuracy against window length L on the {name} windows: per L the best cv accuracy "
+                           "(grouped cross-validation on the train split) and the test accuracy of that variant, the thesis' "
+                           "setting, and the thesis' 95.8 % (Table 8, 5 states, L = 25)."),
+    )
 
 
 @dataclass(frozen=True)

@@ -810,7 +810,7 @@ def run_select(
     cells : sequence of Path
         ``cell.json`` files of one method (their folders hold the model files).
     out_dir : Path
-        The method's model folder (``processed/models/<method>/``). Receives ``<intent>.json``
+        The method's model folder (``processed/<dataset>/models/<method>/``). Receives ``<intent>.json``
         for each intent, or ``<column>/<intent>.json`` with ``per_column`` (4HMMs:
         ``rotation/translation.json`` is λ_T_inR), plus ``selection.json``.
     rule, per_column

@@ -310,7 +310,7 @@ def test_run_figures_writes_every_figure_twice_identically(tmp_path, rng):
     inputs = _write_inputs(tmp_path / "in", rng)
     kwargs = dict(frames=[inputs["frames"]], predictions=[inputs["predictions"]], metrics=[inputs["metrics"]],
                   fast_slow_frames=[inputs["frames"]], fast_slow_predictions=[inputs["predictions"]],
-                  latencies=[inputs["latencies"]], grids=inputs["grids"], grid_kuka2016=inputs["grids"][8])
+                  latencies=[inputs["latencies"]], grids=inputs["grids"], grid_real=inputs["grids"][8])
     first = figures.run_figures(tmp_path / "one", **kwargs)
     second = figures.run_figures(tmp_path / "two", **kwargs)
     names = sorted(path.name for path in first)

@@ -294,3 +294,35 @@ def test_a_study_that_cannot_run_is_refused_by_key(study, key, message):
     with pytest.raises(ConfigError, match=message) as caught:
         validate_config(config, ROOT / "workflow" / "schemas" / "config.schema.yaml")
     assert key in str(caught.value)
+
+
+@pytest.mark.parametrize("change, key, message", [
+    (lambda d: d.update(second={**d["sim"]}), "datasets", "expected exactly one dataset of kind simulated, got 2"),
+    (lambda d: d.pop("sim"), "datasets", "expected exactly one dataset of kind simulated, got 0"),
+    (lambda d: d["kuka2016"].pop("path"), "datasets.kuka2016", "'path' is a required property"),
+    (lambda d: d.update(bags={"kind": "rosbag"}), "datasets.bags.kind", "'mcap' was expected"),
+    # A section that names no kind is a recorded MCAP dataset: the simulated dataset's keys are refused there.
+    (lambda d: d.update(bags={"training_campaigns": ["train_rotation"]}), "datasets.bags",
+     "'training_campaigns' was unexpected"),
+])
+def test_dataset_kinds_are_checked_by_key(change, key, message):
+    from pipeline.config import validate_config
+    from pipeline.errors import ConfigError
+
+    config = yaml.safe_load((ROOT / "workflow" / "config.yaml").read_text())
+    change(config["datasets"])
+    with pytest.raises(ConfigError, match=message) as caught:
+        validate_config(config, ROOT / "workflow" / "schemas" / "config.schema.yaml")
+    assert f"config: {key}:" in str(caught.value)
+
+
+def test_datasets_by_kind():
+    from pipeline.config import DatasetConfig, datasets_of_kind, recorded_dataset_names, simulated_dataset
+
+    config = {"datasets": {"lab": {"kind": "simulated"}, "bags": {}, "robot": {"kind": "kuka2016"},
+                           "more": {"kind": "mcap"}}}
+    assert simulated_dataset(config) == "lab"
+    assert recorded_dataset_names(config) == ["bags", "more"]
+    assert datasets_of_kind(config, "kuka2016") == ["robot"]
+    assert DatasetConfig.from_dict("bags", {}).kind == "mcap"
+    assert DatasetConfig.from_dict("robot", {"kind": "kuka2016"}).kind == "kuka2016"

@@ -27,6 +27,11 @@ def _tables(tables_dir: Path) -> None:
                 tables_dir / "table_welch_tests")
 
 
+# The thesis' items and the reference kuka2016 dataset's; its files end in _kuka2016.
+ITEMS = report.THESIS_ITEMS + report.real_items("kuka2016")
+DATASETS = ("kuka2016",)
+
+
 def _figures(figures_dir: Path, rng) -> None:
     cells = grid_cells(12, rng)
     figures.save_figure(figures.figure_selection_grid(cells, THESIS_GRID_TABLES[12]),
@@ -47,8 +52,8 @@ def products(tmp_path, rng):
 
 
 def _build(reports: Path, out: Path) -> str:
-    report.run_report(out, reports / "tables", reports / "figures", reports / "rerun", expected=report.THESIS_ITEMS,
-                      config_hash="abc123", data_date="2016-07-01 (kuka2016 DataRecord)")
+    report.run_report(out, reports / "tables", reports / "figures", reports / "rerun", expected=ITEMS,
+                      config_hash="abc123", data_date="2016-07-01 (kuka2016 DataRecord)", datasets=DATASETS)
     return out.read_text(encoding="utf-8")
 
 
@@ -66,7 +71,7 @@ def test_two_builds_are_byte_identical(products):
 
 def test_every_expected_item_is_shown_or_listed_as_not_produced(products):
     page = _build(products, products / "report.html")
-    found = report.find_products(report.THESIS_ITEMS, products / "tables", products / "figures")
+    found = report.find_products(ITEMS, products / "tables", products / "figures", DATASETS)
     assert sum(stem is not None for stem in found.values()) == 7
     for item, stem in found.items():
         if stem is None:
@@ -86,9 +91,9 @@ def test_every_expected_item_is_shown_or_listed_as_not_produced(products):
 
 
 def test_table_8_pattern_does_not_take_the_real_data_variant(products):
-    found = report.find_products(report.THESIS_ITEMS, products / "tables", products / "figures")
-    sim_8 = next(item for item in report.THESIS_ITEMS if item.label == "Table 8")
-    real_8 = next(item for item in report.THESIS_ITEMS if item.name == "table_08_*_kuka2016")
+    found = report.find_products(ITEMS, products / "tables", products / "figures", DATASETS)
+    sim_8 = next(item for item in ITEMS if item.label == "Table 8")
+    real_8 = next(item for item in ITEMS if item.name == "table_08_*_kuka2016")
     assert found[sim_8].name == "table_08_rottra_states"
     assert found[real_8].name == "table_08_rottra_states_kuka2016"
 
@@ -195,7 +200,7 @@ def test_a_recorded_dataset_s_tables_go_to_its_section_only(tmp_path):
     tables.mkdir()
     for stem in ("table_08_rottra_states_bags", "table_replay_accuracy_own_bags"):
         (tables / f"{stem}.csv").write_text("a,b\n1,2\n")
-    config = {"datasets": {"sim": {}, "bags": {"study": {"grids": [8], "own_methods": ["2HMMs_RotTra"]}}}}
+    config = {"datasets": {"sim": {"kind": "simulated"}, "bags": {"study": {"grids": [8], "own_methods": ["2HMMs_RotTra"]}}}}
     items = recorded_items(config)
     assert [i.name for i in items][:2] == ["table_08_rottra_states_bags", "table_replay_accuracy_own_bags"]
     assert all(i.section == "recorded" and not i.thesis_values for i in items)
@@ -204,3 +209,19 @@ def test_a_recorded_dataset_s_tables_go_to_its_section_only(tmp_path):
     assert found[simulated] is None
     assert found[items[0]].name == "table_08_rottra_states_bags" and found[items[1]].name == "table_replay_accuracy_own_bags"
     assert recorded_items({"datasets": {"bags": {}}}) == ()
+
+
+def test_the_real_data_section_follows_the_reference_dataset_s_name(tmp_path):
+    """A kuka2016 dataset named otherwise gets the same section, from its own files only."""
+    tables = tmp_path / "tables"
+    tables.mkdir()
+    for stem in ("table_08_rottra_states", "table_08_rottra_states_lab2016", "table_replay_agreement_lab2016"):
+        (tables / f"{stem}.csv").write_text("a,b\n1,2\n")
+    items = report.real_items("lab2016")
+    assert report.real_items(None) == ()
+    assert all(item.section == "real" for item in items)
+    found = report.find_products(report.THESIS_ITEMS + items, tables, tmp_path / "figures", datasets=("lab2016",))
+    by_name = {item.name: stem.name if stem else None for item, stem in found.items()}
+    assert by_name["table_08_*_lab2016"] == "table_08_rottra_states_lab2016"
+    assert by_name["table_replay_agreement_lab2016"] == "table_replay_agreement_lab2016"
+    assert by_name["table_08_*"] == "table_08_rottra_states"

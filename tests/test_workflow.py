@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -137,3 +138,41 @@ def test_small_config_end_to_end_is_byte_identical(tmp_path):
     assert first.keys() == second.keys()
     differ = [name for name in first if first[name] != second[name]]
     assert not differ, f"not byte-identical on rerun: {differ}"
+
+
+def test_datasets_are_known_by_kind_not_by_name(tmp_path):
+    """Rename the simulated and the kuka2016 dataset: every stage's files follow the config's names."""
+    real = ROOT.parent / "shared" / "data" / "kuka2016"
+    if not real.is_dir():
+        pytest.skip("the kuka2016 recordings are not beside the project")
+    work = _project(tmp_path)
+    path = work / "workflow" / "config.yaml"
+    config = yaml.safe_load(path.read_text())
+    datasets = config["datasets"]
+    config["datasets"] = {"testbed": datasets["sim"], "thesis_robot": {**datasets["kuka2016"], "path": str(real)}}
+    path.write_text(yaml.safe_dump(config))
+    result = _snakemake(work, "--dry-run", "--printshellcmds", "--cores", "1")
+    assert result.returncode == 0, result.stderr[-3000:]
+    plan = result.stdout
+    for expected in ("raw/testbed/train_rotation", "processed/testbed/sequences.parquet",
+                     "processed/testbed/models/4HMMs/selection.json", "processed/testbed/models/SwitchFunc/params.json",
+                     "processed/testbed/models/2HMMs_CV/rule.json", "--models-root processed/testbed/models",
+                     "raw/thesis_robot/datarecord.mcap", "processed/thesis_robot/models/2HMMs_RotTra/selection.json",
+                     "reports/tables/table_08_rottra_states_thesis_robot.md",
+                     "reports/tables/table_replay_agreement_thesis_robot.md",
+                     "reports/tables/table_variants_thesis_robot.md", "--reference thesis_robot",
+                     "figure_selection_rottra_states_thesis_robot"):
+        assert expected in plan, expected
+    # No file is named after the built-in datasets (rules are named after the kinds, which stay).
+    assert not re.search(r"(processed|raw|rerun|eval)/(kuka2016|sim)/|_kuka2016\b|processed/models/", plan)
+
+
+def test_a_config_without_its_simulated_dataset_is_refused(tmp_path):
+    work = _project(tmp_path)
+    path = work / "workflow" / "config.yaml"
+    config = yaml.safe_load(path.read_text())
+    config["datasets"]["sim"]["kind"] = "mcap"
+    path.write_text(yaml.safe_dump(config))
+    result = _snakemake(work, "--dry-run", "--cores", "1")
+    assert result.returncode != 0
+    assert "datasets.sim" in result.stderr.strip().splitlines()[-1] or "kind simulated" in result.stderr

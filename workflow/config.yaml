@@ -66,6 +66,7 @@ sim: {}
 datasets:
   # The built-in default: simulated by the workflow itself (raw/sim/<campaign>/<trial>.mcap).
   sim:
+    kind: simulated
     training_campaigns: [train_impedance, train_rotation, train_translation]
     max_gap_ms: 200
     calibration:                         # undoes the simulated sensor's offsets and Ty bias
@@ -75,6 +76,7 @@ datasets:
 
   # Real recordings of the thesis robot. Skipped, with one message, when `path` is absent.
   kuka2016:
+    kind: kuka2016                       # read by the text importers; the simulation's reference
     path: ../shared/data/kuka2016        # relative to the project root
     datarecord: DataRecord.txt           # continuous 5-min log → one MCAP trial
     sequences:                           # Jahmm files and the intent each one holds

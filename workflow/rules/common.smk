@@ -26,23 +26,31 @@ PIPELINE_VERSION = pipeline.__version__
 ENV = "../envs/pipeline.yaml"
 
 
+# Datasets by kind (pipeline.config.DATASET_KINDS), never by name: the one simulated dataset, the
+# kuka2016 ones whose folder is present (the first is the simulation's reference), the recorded MCAP ones.
+from pipeline.config import datasets_of_kind, reference_dataset, simulated_dataset
+
+SIM = simulated_dataset(config)
+KUKA2016 = [name for name in datasets_of_kind(config, "kuka2016") if Path(config["datasets"][name]["path"]).is_dir()]
+REAL = reference_dataset(config)
+for _name in datasets_of_kind(config, "kuka2016"):
+    if _name not in KUKA2016:
+        print(f"{_name}: skipped (folder {config['datasets'][_name]['path']} not found)", file=sys.stderr)
+
+
 def kuka2016_enabled():
-    section = config["datasets"].get("kuka2016")
-    return section is not None and Path(section["path"]).is_dir()
+    """Whether a reference kuka2016 dataset is present (validation, calibration, the fifth method)."""
+    return REAL is not None
 
 
-if "kuka2016" in config["datasets"] and not kuka2016_enabled():
-    print(
-        f"kuka2016: skipped (folder {config['datasets']['kuka2016']['path']} not found)",
-        file=sys.stderr,
-    )
+def one_of(names):
+    """A wildcard constraint matching exactly these dataset names (none: matches nothing)."""
+    return "|".join(names) or "(?!)"
 
 
 def recorded_datasets():
-    """Datasets of MCAP trials dropped under raw/<name>/ (every dataset but the built-in sim and kuka2016)."""
-    from pipeline.config import recorded_dataset_names
-
-    return recorded_dataset_names(config)
+    """Datasets of MCAP trials dropped under raw/<name>/ (kind mcap)."""
+    return datasets_of_kind(config, "mcap")
 
 
 def dataset_json(name):
@@ -53,13 +61,13 @@ def segment_json():
     return json.dumps(config["segment"], sort_keys=True)
 
 
-def kuka2016_file(key):
-    section = config["datasets"]["kuka2016"]
-    return str(Path(section["path"]) / section[key])
+def kuka2016_file(wildcards):
+    section = config["datasets"][wildcards.dataset]
+    return str(Path(section["path"]) / section["datarecord"])
 
 
-def kuka2016_sequence_files(wildcards=None):
-    section = config["datasets"]["kuka2016"]
+def kuka2016_sequence_files(wildcards):
+    section = config["datasets"][wildcards.dataset]
     files = [str(Path(section["path"]) / f) for f in section["sequences"].values()]
     if section.get("test_sequences"):
         files += list(section["test_sequences"].values())
@@ -87,7 +95,7 @@ def sim_json():
 
 
 def sim_training_frames(wildcards=None):
-    return [f"processed/sim/{c}/frames.parquet" for c in config["datasets"]["sim"]["training_campaigns"]]
+    return [f"processed/{SIM}/{c}/frames.parquet" for c in config["datasets"][SIM]["training_campaigns"]]
 
 
 # The thesis fitted SwitchFunc on its rotation- and translation-mode recordings (section 4.4).
@@ -97,7 +105,7 @@ SWITCHFUNC_CAMPAIGNS_DEFAULT = ["train_rotation", "train_translation"]
 def switchfunc_frames(wildcards=None):
     """Frames whose labelled ticks SwitchFunc is fitted on (config recognizers.switchfunc.campaigns)."""
     campaigns = config["recognizers"].get("switchfunc", {}).get("campaigns", SWITCHFUNC_CAMPAIGNS_DEFAULT)
-    return [f"processed/sim/{c}/frames.parquet" for c in campaigns]
+    return [f"processed/{SIM}/{c}/frames.parquet" for c in campaigns]
 
 
 # --- evaluation (Tables 5–24) ----------------------------------------------------------------
@@ -108,7 +116,7 @@ from pipeline.catalog import CV_METHOD, THESIS_METHODS
 METHODS = list(THESIS_METHODS) + ([CV_METHOD] if kuka2016_enabled() else [])
 EVAL_CAMPAIGNS = ["eval_rotation", "eval_translation", "eval_combined"]
 FIXED_CAMPAIGNS = ["fast_rotation", "slow_translation"]
-SWITCHFUNC_PARAMS = "processed/models/SwitchFunc/params.json"
+SWITCHFUNC_PARAMS = f"processed/{SIM}/models/SwitchFunc/params.json"
 
 
 def recognizer_json():
@@ -126,11 +134,11 @@ def model_inputs(dataset, method):
 
 
 def method_models(wildcards):
-    return model_inputs("sim", wildcards.method)
+    return model_inputs(SIM, wildcards.method)
 
 
 def all_model_inputs(wildcards=None):
-    return [f for m in METHODS for f in model_inputs("sim", m)]
+    return [f for m in METHODS for f in model_inputs(SIM, m)]
 
 
 def closed_loop_predictions(wildcards=None):
@@ -138,11 +146,11 @@ def closed_loop_predictions(wildcards=None):
 
 
 def closed_loop_frames(wildcards=None):
-    return [f"processed/sim/{c}/{m}/frames.parquet" for c in EVAL_CAMPAIGNS for m in METHODS]
+    return [f"processed/{SIM}/{c}/{m}/frames.parquet" for c in EVAL_CAMPAIGNS for m in METHODS]
 
 
 def fixed_frames(wildcards=None):
-    return [f"processed/sim/{c}/frames.parquet" for c in FIXED_CAMPAIGNS]
+    return [f"processed/{SIM}/{c}/frames.parquet" for c in FIXED_CAMPAIGNS]
 
 
 def eval_table_files():
@@ -163,23 +171,29 @@ FIGURES = ["figure_29_translation_4hmms", "figure_30_rotation_4hmms", "figure_31
            "figure_selection_rottra_states", "figure_selection_4hmms_states", "figure_latency_distributions"]
 
 
-def figure_files(kuka2016=None):
-    stems = FIGURES + (["figure_selection_rottra_states_kuka2016"] if (kuka2016_enabled() if kuka2016 is None else kuka2016) else [])
+def figure_files():
+    stems = FIGURES + ([f"figure_selection_rottra_states_{REAL}"] if REAL else [])
     return [f"reports/figures/{stem}{ext}" for stem in stems for ext in (".png", ".svg")]
 
 
-def kuka2016_products():
-    """What the real 2016 data adds to the report (nothing when its folder is absent)."""
-    if not kuka2016_enabled():
+def kuka2016_targets(name):
+    """What a kuka2016 dataset goes through: its frames and sequences, Table 8 on its windows, the replay
+    of its log with its own models against the online decisions, and its recording."""
+    return ([f"processed/{name}/frames.parquet", f"processed/{name}/sequences.parquet"] + grid_targets(name, [8])
+            + [f"reports/tables/table_replay_agreement_{name}{ext}" for ext in (".md", ".tex", ".csv")]
+            + [f"reports/rerun/{name}"])
+
+
+def reference_products():
+    """What the reference kuka2016 dataset adds to the report (nothing when none is present)."""
+    if REAL is None:
         return []
-    return (grid_targets("kuka2016", [8])
-            + [f"reports/tables/table_{s}{ext}" for s in ("replay_agreement_kuka2016", "robot_identification")
-               for ext in (".md", ".tex", ".csv")]
-            + ["reports/rerun/kuka2016", "processed/kuka2016/frames.parquet"]
+    return (kuka2016_targets(REAL)
+            + [f"reports/tables/table_robot_identification{ext}" for ext in (".md", ".tex", ".csv")]
             + [f"reports/tables/{s}.md" for s in ("table_sim_validation", "table_sim_validation_statistics",
                                                   "table_sim_calibration")]
             + ["reports/figures/figure_sim_validation.png"]
-            + ["reports/tables/table_variants_kuka2016.md", "reports/figures/figure_variants_window_kuka2016.png"])
+            + [f"reports/tables/table_variants_{REAL}.md", f"reports/figures/figure_variants_window_{REAL}.png"])
 
 
 def rerun_dirs():
@@ -192,16 +206,15 @@ def config_json():
 
 
 def all_targets():
-    targets = ["processed/sim/sequences.parquet"]
-    targets += grid_targets("sim", [4, 8, 12])
+    targets = [f"processed/{SIM}/sequences.parquet"]
+    targets += grid_targets(SIM, [4, 8, 12])
     targets += eval_table_files()
     targets += rerun_dirs()
     targets += figure_files() + ["reports/report.html"]
-    if kuka2016_enabled():
-        targets += ["processed/kuka2016/frames.parquet", "processed/kuka2016/sequences.parquet"]
-        targets += grid_targets("kuka2016", [8])
-        targets += [f"reports/tables/table_replay_agreement_kuka2016{ext}" for ext in (".md", ".tex", ".csv")]
-        targets += ["processed/kuka2016/robot_identification.json", "reports/rerun/kuka2016"]
+    for name in KUKA2016:
+        targets += kuka2016_targets(name)
+    if REAL:
+        targets += [f"processed/{REAL}/robot_identification.json"]
     for name in recorded_datasets():
         targets += [f"processed/{name}/frames.parquet", f"processed/{name}/sequences.parquet"]
     for name in studied_datasets():
@@ -243,7 +256,7 @@ def study_model_inputs(wildcards):
     """What a replay of the dataset loads: the selected models of its methods and SwitchFunc's parameters."""
     name, source = wildcards.dataset, wildcards.source
     methods = study_methods(name, source)
-    files = [f for m in methods for f in model_inputs(name if source == "own" else "sim", m)]
+    files = [f for m in methods for f in model_inputs(name if source == "own" else SIM, m)]
     return files + ([study_switchfunc(name, source)] if "SwitchFunc" in methods else [])
 
 
@@ -296,14 +309,18 @@ def column_cells(method):
 
 def grid_sequences(dataset, method, column):
     """The sequences a grid column trains on: Table 4 columns are window lengths."""
-    if dataset == "sim" and method == "2HMMs_OnlyImp" and column != str(config["segment"]["window"]):
-        return f"processed/sim/sequences_L{column}.parquet"
+    if method == "2HMMs_OnlyImp" and column != str(config["segment"]["window"]):
+        return f"processed/{dataset}/sequences_L{column}.parquet"
     return f"processed/{dataset}/sequences.parquet"
 
 
+def models_root(dataset):
+    """Every dataset's models, in the same layout: processed/<dataset>/models/<method>/."""
+    return f"processed/{dataset}/models"
+
+
 def models_dir(dataset, method):
-    # The simulated default's models are the ones every later stage uses.
-    return f"processed/models/{method}" if dataset == "sim" else f"processed/{dataset}/models/{method}"
+    return f"{models_root(dataset)}/{method}"
 
 
 def selection_file(dataset, method):
@@ -311,7 +328,8 @@ def selection_file(dataset, method):
 
 
 def grid_targets(dataset, tables):
-    suffix = "" if dataset == "sim" else f"_{dataset}"
+    # The simulated dataset's tables are the thesis' own (no suffix); every other dataset's say whose.
+    suffix = "" if dataset == SIM else f"_{dataset}"
     targets = []
     for number in tables:
         stem = f"reports/tables/table_{number:02d}_{TABLE_SLUGS[number]}{suffix}"

@@ -35,12 +35,13 @@ rule ingest_subjects:
     log:
         "logs/ingest/crosssubject.log",
     params:
-        dataset=lambda w: dataset_json("sim"),
+        dataset=lambda w: dataset_json(SIM),
+        name=SIM,
         version=PIPELINE_VERSION,
     conda:
         ENV
     shell:
-        "pipeline ingest --dataset sim --dataset-config {params.dataset:q}"
+        "pipeline ingest --dataset {params.name} --dataset-config {params.dataset:q}"
         " --input-dir {input:q} --output {output:q} > {log:q} 2>&1"
 
 
@@ -68,7 +69,7 @@ rule evaluate_cross_subject:
     input:
         sequences=expand("processed/crosssubject/{subject}/sequences.parquet", subject=CROSSSUBJECT_SUBJECTS),
         frames=expand("processed/crosssubject/{subject}/frames.parquet", subject=CROSSSUBJECT_SUBJECTS),
-        selections=[selection_file("sim", method) for method in GRID_TABLES.values()],
+        selections=[selection_file(SIM, method) for method in GRID_TABLES.values()],
     output:
         results="processed/crosssubject/cross_subject.parquet",
         table=multiext("reports/tables/table_cross_subject", ".md", ".tex", ".csv"),

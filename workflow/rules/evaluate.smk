@@ -25,7 +25,7 @@ rule simulate_closed_loop:
         switchfunc=SWITCHFUNC_PARAMS,
         models=method_models,
     output:
-        [directory(f"raw/sim/{campaign}/{{method}}") for campaign in EVAL_CAMPAIGNS],
+        [directory(f"raw/{SIM}/{campaign}/{{method}}") for campaign in EVAL_CAMPAIGNS],
     log:
         "logs/simulate/closed_loop_{method}.log",
     wildcard_constraints:
@@ -33,7 +33,9 @@ rule simulate_closed_loop:
     params:
         campaigns=" ".join(EVAL_CAMPAIGNS),
         sim=lambda w: sim_json(),
-        dataset=lambda w: dataset_json("sim"),
+        dataset=lambda w: dataset_json(SIM),
+        name=SIM,
+        root=lambda w: models_root(SIM),
         recognizers=lambda w: recognizer_json(),
         seed=config["seed"],
         version=PIPELINE_VERSION,
@@ -41,33 +43,34 @@ rule simulate_closed_loop:
         ENV
     shell:
         "pipeline -v closed-loop --campaign {params.campaigns} --method {wildcards.method} --out-dir {output:q}"
-        " --sim-config {params.sim:q} --seed {params.seed} --dataset sim --dataset-config {params.dataset:q}"
-        " --recognizer-config {params.recognizers:q} --models-root processed/models"
+        " --sim-config {params.sim:q} --seed {params.seed} --dataset {params.name} --dataset-config {params.dataset:q}"
+        " --recognizer-config {params.recognizers:q} --models-root {params.root:q}"
         " --switchfunc {input.switchfunc:q} 2>&1 | tee {log:q}"
 
 
 rule ingest_closed_loop:
     input:
-        [f"raw/sim/{campaign}/{{method}}" for campaign in EVAL_CAMPAIGNS],
+        [f"raw/{SIM}/{campaign}/{{method}}" for campaign in EVAL_CAMPAIGNS],
     output:
-        [f"processed/sim/{campaign}/{{method}}/frames.parquet" for campaign in EVAL_CAMPAIGNS],
+        [f"processed/{SIM}/{campaign}/{{method}}/frames.parquet" for campaign in EVAL_CAMPAIGNS],
     log:
-        "logs/ingest/sim_closed_loop_{method}.log",
+        f"logs/ingest/{SIM}_closed_loop_{{method}}.log",
     wildcard_constraints:
         method="|".join(METHODS),
     params:
-        dataset=lambda w: dataset_json("sim"),
+        dataset=lambda w: dataset_json(SIM),
+        name=SIM,
         version=PIPELINE_VERSION,
     conda:
         ENV
     shell:
-        "pipeline ingest --dataset sim --dataset-config {params.dataset:q}"
+        "pipeline ingest --dataset {params.name} --dataset-config {params.dataset:q}"
         " --input-dir {input:q} --output {output:q} > {log:q} 2>&1"
 
 
 rule replay_closed_loop:
     input:
-        frames=[f"processed/sim/{campaign}/{{method}}/frames.parquet" for campaign in EVAL_CAMPAIGNS],
+        frames=[f"processed/{SIM}/{campaign}/{{method}}/frames.parquet" for campaign in EVAL_CAMPAIGNS],
         switchfunc=SWITCHFUNC_PARAMS,
         models=method_models,
     output:
@@ -77,19 +80,20 @@ rule replay_closed_loop:
     wildcard_constraints:
         method="|".join(METHODS),
     params:
+        root=lambda w: models_root(SIM),
         recognizers=lambda w: recognizer_json(),
         version=PIPELINE_VERSION,
     conda:
         ENV
     shell:
         "pipeline replay --frames {input.frames:q} --methods {wildcards.method} --output {output:q}"
-        " --recognizer-config {params.recognizers:q} --models-root processed/models"
+        " --recognizer-config {params.recognizers:q} --models-root {params.root:q}"
         " --switchfunc {input.switchfunc:q} > {log:q} 2>&1"
 
 
 rule replay_fixed:
     input:
-        frames="processed/sim/{campaign}/frames.parquet",
+        frames=f"processed/{SIM}/{{campaign}}/frames.parquet",
         switchfunc=SWITCHFUNC_PARAMS,
         models=all_model_inputs,
     output:
@@ -100,13 +104,14 @@ rule replay_fixed:
         campaign="fast_rotation|slow_translation",
     params:
         methods=" ".join(METHODS),
+        root=lambda w: models_root(SIM),
         recognizers=lambda w: recognizer_json(),
         version=PIPELINE_VERSION,
     conda:
         ENV
     shell:
         "pipeline replay --frames {input.frames:q} --methods {params.methods} --output {output:q}"
-        " --recognizer-config {params.recognizers:q} --models-root processed/models"
+        " --recognizer-config {params.recognizers:q} --models-root {params.root:q}"
         " --switchfunc {input.switchfunc:q} > {log:q} 2>&1"
 
 
@@ -153,7 +158,7 @@ rule eval_tables:
         fixed_tests=rules.evaluate_fixed.output.tests,
         speed_frames=[f for f in closed_loop_frames() if "eval_combined" not in f] + fixed_frames(),
         switchfunc=SWITCHFUNC_PARAMS,
-        cv_variant=[selection_file("sim", CV_METHOD)] if CV_METHOD in METHODS else [],
+        cv_variant=[selection_file(SIM, CV_METHOD)] if CV_METHOD in METHODS else [],
     output:
         eval_table_files(),
     log:
@@ -170,49 +175,57 @@ rule eval_tables:
         " --speed-frames {input.speed_frames:q} --switchfunc {input.switchfunc:q} {params.cv_variant} > {log:q} 2>&1"
 
 
-rule replay_kuka2016:
+# A kuka2016 dataset's log replayed with its own models and the thesis' SwitchFunc, against the
+# decisions its program took online.
+rule replay_datarecord:
     input:
-        frames="processed/kuka2016/frames.parquet",
-        models=model_inputs("kuka2016", "2HMMs_RotTra") + model_inputs("kuka2016", CV_METHOD),
+        frames="processed/{dataset}/frames.parquet",
+        models=lambda w: model_inputs(w.dataset, "2HMMs_RotTra") + (model_inputs(w.dataset, CV_METHOD) if w.dataset == REAL else []),
     output:
-        "processed/eval/kuka2016/predictions.parquet",
+        "processed/eval/{dataset}/predictions.parquet",
     log:
-        "logs/replay/kuka2016.log",
+        "logs/replay/{dataset}.log",
+    wildcard_constraints:
+        dataset=one_of(KUKA2016),
     params:
-        cv=CV_METHOD,
+        # The fifth method is chosen on the reference's windows, so only the reference replays it.
+        methods=lambda w: "2HMMs_RotTra SwitchFunc" + (f" {CV_METHOD}" if w.dataset == REAL else ""),
+        root=lambda w: models_root(w.dataset),
         recognizers=lambda w: recognizer_json(),
         version=PIPELINE_VERSION,
     conda:
         ENV
     shell:
-        "pipeline replay --frames {input.frames:q} --methods 2HMMs_RotTra SwitchFunc {params.cv} --output {output:q}"
-        " --recognizer-config {params.recognizers:q} --models-root processed/kuka2016/models"
+        "pipeline replay --frames {input.frames:q} --methods {params.methods} --output {output:q}"
+        " --recognizer-config {params.recognizers:q} --models-root {params.root:q}"
         " --switchfunc-thesis > {log:q} 2>&1"
 
 
-rule replay_table_kuka2016:
+rule replay_agreement_table:
     input:
-        "processed/eval/kuka2016/predictions.parquet",
+        "processed/eval/{dataset}/predictions.parquet",
     output:
-        multiext("reports/tables/table_replay_agreement_kuka2016", ".md", ".tex", ".csv"),
+        multiext("reports/tables/table_replay_agreement_{dataset}", ".md", ".tex", ".csv"),
     log:
-        "logs/tables/replay_agreement_kuka2016.log",
+        "logs/tables/replay_agreement_{dataset}.log",
+    wildcard_constraints:
+        dataset=one_of(KUKA2016),
     params:
         version=PIPELINE_VERSION,
     conda:
         ENV
     shell:
-        "pipeline replay-table --predictions {input:q} --out-dir reports/tables --dataset kuka2016 > {log:q} 2>&1"
+        "pipeline replay-table --predictions {input:q} --out-dir reports/tables --dataset {wildcards.dataset} > {log:q} 2>&1"
 
 
 rule identify_robot:
     input:
-        "processed/kuka2016/frames.parquet",
+        f"processed/{REAL}/frames.parquet",
     output:
-        json="processed/kuka2016/robot_identification.json",
+        json=f"processed/{REAL}/robot_identification.json",
         table=multiext("reports/tables/table_robot_identification", ".md", ".tex", ".csv"),
     log:
-        "logs/identify/kuka2016.log",
+        f"logs/identify/{REAL}.log",
     params:
         stem=lambda w, output: output.table[0][: -len(".md")],
         sim=lambda w: sim_json(),

@@ -1,20 +1,22 @@
 # MCAP trials → 25 Hz frames (DESIGN.md stage 3).
 
 
-rule ingest_kuka2016:
+rule ingest_datarecord:
     input:
-        "raw/kuka2016/datarecord.mcap",
+        "raw/{dataset}/datarecord.mcap",
     output:
-        "processed/kuka2016/frames.parquet",
+        "processed/{dataset}/frames.parquet",
     log:
-        "logs/ingest/kuka2016.log",
+        "logs/ingest/{dataset}.log",
+    wildcard_constraints:
+        dataset=one_of(KUKA2016),
     params:
-        dataset=lambda w: dataset_json("kuka2016"),
+        dataset=lambda w: dataset_json(w.dataset),
         version=PIPELINE_VERSION,
     conda:
         ENV
     shell:
-        "pipeline ingest --dataset kuka2016 --dataset-config {params.dataset:q}"
+        "pipeline ingest --dataset {wildcards.dataset} --dataset-config {params.dataset:q}"
         " --inputs {input:q} --output {output:q} > {log:q} 2>&1"
 
 
@@ -27,7 +29,7 @@ rule ingest_recorded:
     log:
         "logs/ingest/{dataset}.log",
     wildcard_constraints:
-        dataset="|".join(recorded_datasets()) or "(?!)",
+        dataset=one_of(recorded_datasets()),
     params:
         dataset=lambda w: dataset_json(w.dataset),
         version=PIPELINE_VERSION,
@@ -40,18 +42,18 @@ rule ingest_recorded:
 
 rule ingest_campaign:
     input:
-        "raw/sim/{campaign}",
+        f"raw/{SIM}/{{campaign}}",
     output:
-        "processed/sim/{campaign}/frames.parquet",
+        f"processed/{SIM}/{{campaign}}/frames.parquet",
     log:
-        "logs/ingest/sim_{campaign}.log",
+        f"logs/ingest/{SIM}_{{campaign}}.log",
     wildcard_constraints:
         campaign="[a-z_]+",
     params:
-        dataset=lambda w: dataset_json("sim"),
+        dataset=lambda w: dataset_json(SIM),
         version=PIPELINE_VERSION,
     conda:
         ENV
     shell:
-        "pipeline ingest --dataset sim --dataset-config {params.dataset:q}"
+        f"pipeline ingest --dataset {SIM} --dataset-config {{params.dataset:q}}"
         " --input-dir {input:q} --output {output:q} > {log:q} 2>&1"

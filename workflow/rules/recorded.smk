@@ -14,7 +14,7 @@ rule fit_switchfunc_recorded:
     log:
         "logs/fit/switchfunc_{dataset}.log",
     wildcard_constraints:
-        dataset="|".join(studied_datasets()) or "(?!)",
+        dataset=one_of(studied_datasets()),
     params:
         version=PIPELINE_VERSION,
     conda:
@@ -34,11 +34,11 @@ rule replay_recorded:
     log:
         "logs/replay/{dataset}_{source}.log",
     wildcard_constraints:
-        dataset="|".join(studied_datasets()) or "(?!)",
+        dataset=one_of(studied_datasets()),
         source="own|sim",
     params:
         methods=lambda w: " ".join(study_methods(w.dataset, w.source)),
-        root=lambda w: f"processed/{w.dataset}/models" if w.source == "own" else "processed/models",
+        root=lambda w: models_root(w.dataset if w.source == "own" else SIM),
         switchfunc=lambda w: (f"--switchfunc {study_switchfunc(w.dataset, w.source)}"
                               if "SwitchFunc" in study_methods(w.dataset, w.source) else ""),
         recognizers=lambda w: recognizer_json(),
@@ -62,7 +62,7 @@ rule evaluate_recorded:
     log:
         "logs/evaluate/{dataset}_{source}.log",
     wildcard_constraints:
-        dataset="|".join(studied_datasets()) or "(?!)",
+        dataset=one_of(studied_datasets()),
         source="own|sim",
     params:
         hold=config["metrics"]["hold_s"],
@@ -86,7 +86,7 @@ rule recorded_tables:
     log:
         "logs/tables/replay_{source}_{dataset}.log",
     wildcard_constraints:
-        dataset="|".join(studied_datasets()) or "(?!)",
+        dataset=one_of(studied_datasets()),
         source="own|sim",
     params:
         version=PIPELINE_VERSION,
@@ -108,7 +108,7 @@ rule record_recorded:
     log:
         "logs/report/rerun_{dataset}_{source}.log",
     wildcard_constraints:
-        dataset="|".join(studied_datasets()) or "(?!)",
+        dataset=one_of(studied_datasets()),
         source="own|sim",
     params:
         methods=lambda w: " ".join(study_methods(w.dataset, w.source)),

@@ -3,8 +3,8 @@
 
 rule record_closed_loop:
     input:
-        mcaps=[f"raw/sim/{campaign}/{{method}}" for campaign in EVAL_CAMPAIGNS],
-        frames=[f"processed/sim/{campaign}/{{method}}/frames.parquet" for campaign in EVAL_CAMPAIGNS],
+        mcaps=[f"raw/{SIM}/{campaign}/{{method}}" for campaign in EVAL_CAMPAIGNS],
+        frames=[f"processed/{SIM}/{campaign}/{{method}}/frames.parquet" for campaign in EVAL_CAMPAIGNS],
         predictions=[f"processed/eval/closed_loop/{campaign}/{{method}}.parquet" for campaign in EVAL_CAMPAIGNS],
     output:
         [directory(f"reports/rerun/{campaign}/{{method}}") for campaign in EVAL_CAMPAIGNS],
@@ -23,8 +23,8 @@ rule record_closed_loop:
 
 rule record_fixed:
     input:
-        mcaps="raw/sim/{campaign}",
-        frames="processed/sim/{campaign}/frames.parquet",
+        mcaps=f"raw/{SIM}/{{campaign}}",
+        frames=f"processed/{SIM}/{{campaign}}/frames.parquet",
         predictions="processed/eval/fixed/{campaign}.parquet",
     output:
         [directory(f"reports/rerun/{{campaign}}/{method}") for method in METHODS],
@@ -42,15 +42,17 @@ rule record_fixed:
         " --method {params.methods} --out-dir {output:q} > {log:q} 2>&1"
 
 
-rule record_kuka2016:
+rule record_datarecord:
     input:
-        mcaps="raw/kuka2016/datarecord.mcap",
-        frames="processed/kuka2016/frames.parquet",
-        predictions="processed/eval/kuka2016/predictions.parquet",
+        mcaps="raw/{dataset}/datarecord.mcap",
+        frames="processed/{dataset}/frames.parquet",
+        predictions="processed/eval/{dataset}/predictions.parquet",
     output:
-        directory("reports/rerun/kuka2016"),
+        directory("reports/rerun/{dataset}"),
     log:
-        "logs/report/rerun_kuka2016.log",
+        "logs/report/rerun_{dataset}.log",
+    wildcard_constraints:
+        dataset=one_of(KUKA2016),
     params:
         version=PIPELINE_VERSION,
     conda:
@@ -62,7 +64,7 @@ rule record_kuka2016:
 
 rule draw_figures:
     input:
-        frames=expand("processed/sim/{campaign}/4HMMs/frames.parquet", campaign=EVAL_CAMPAIGNS),
+        frames=[f"processed/{SIM}/{campaign}/4HMMs/frames.parquet" for campaign in EVAL_CAMPAIGNS],
         predictions=expand("processed/eval/closed_loop/{campaign}/4HMMs.parquet", campaign=EVAL_CAMPAIGNS),
         metrics=["processed/eval/closed_loop_metrics.parquet", "processed/eval/fixed_metrics.parquet"],
         fast_slow_frames=fixed_frames(),
@@ -70,21 +72,21 @@ rule draw_figures:
         latencies="processed/eval/closed_loop_latencies.parquet",
         welch="processed/eval/closed_loop_tests.parquet",
         welch_fast_slow="processed/eval/fixed_tests.parquet",
-        grid_4=grid_cells("sim", "2HMMs_OnlyImp"),
-        grid_8=grid_cells("sim", "2HMMs_RotTra"),
-        grid_12=grid_cells("sim", "4HMMs"),
-        selection_4=selection_file("sim", "2HMMs_OnlyImp"),
-        selection_8=selection_file("sim", "2HMMs_RotTra"),
-        selection_12=selection_file("sim", "4HMMs"),
-        grid_kuka2016=grid_cells("kuka2016", "2HMMs_RotTra") if kuka2016_enabled() else [],
-        selection_kuka2016=selection_file("kuka2016", "2HMMs_RotTra") if kuka2016_enabled() else [],
+        grid_4=grid_cells(SIM, "2HMMs_OnlyImp"),
+        grid_8=grid_cells(SIM, "2HMMs_RotTra"),
+        grid_12=grid_cells(SIM, "4HMMs"),
+        selection_4=selection_file(SIM, "2HMMs_OnlyImp"),
+        selection_8=selection_file(SIM, "2HMMs_RotTra"),
+        selection_12=selection_file(SIM, "4HMMs"),
+        grid_real=grid_cells(REAL, "2HMMs_RotTra") if REAL else [],
+        selection_real=selection_file(REAL, "2HMMs_RotTra") if REAL else [],
     output:
         [report(f, category="Figures", caption="../report/figures.rst") if f.endswith(".png") else f for f in figure_files()],
     log:
         "logs/report/figures.log",
     params:
-        kuka=lambda w, input: (f"--grid-kuka2016 {' '.join(input.grid_kuka2016)} --selection-kuka2016 {input.selection_kuka2016}"
-                               if input.grid_kuka2016 else ""),
+        real=lambda w, input: (f"--grid-real {' '.join(input.grid_real)} --selection-real {input.selection_real}"
+                               f" --real-name {REAL}" if input.grid_real else ""),
         version=PIPELINE_VERSION,
     conda:
         ENV
@@ -95,15 +97,15 @@ rule draw_figures:
         " --welch {input.welch:q} --welch-fast-slow {input.welch_fast_slow:q}"
         " --grid-4 {input.grid_4:q} --grid-8 {input.grid_8:q} --grid-12 {input.grid_12:q}"
         " --selection-4 {input.selection_4:q} --selection-8 {input.selection_8:q} --selection-12 {input.selection_12:q}"
-        " {params.kuka} > {log:q} 2>&1"
+        " {params.real} > {log:q} 2>&1"
 
 
 rule write_report:
     input:
-        tables=eval_table_files() + grid_targets("sim", [4, 8, 12]),
+        tables=eval_table_files() + grid_targets(SIM, [4, 8, 12]),
         figures=figure_files(),
         rerun=rerun_dirs(),
-        kuka2016=kuka2016_products(),
+        kuka2016=reference_products() + [t for name in KUKA2016 for t in kuka2016_targets(name)],
         crosssubject=rules.evaluate_cross_subject.output,
         recorded=[t for name in studied_datasets() for t in study_targets(name)],
     output:
@@ -112,7 +114,7 @@ rule write_report:
         "logs/report/report.log",
     params:
         config=lambda w: config_json(),
-        real=lambda w: "--real-frames processed/kuka2016/frames.parquet" if kuka2016_enabled() else "",
+        real=lambda w: f"--real-frames processed/{REAL}/frames.parquet --reference {REAL}" if REAL else "",
         version=PIPELINE_VERSION,
     conda:
         ENV

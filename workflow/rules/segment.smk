@@ -1,5 +1,5 @@
 # Frames → labelled fixed-length sequences with a per-trial split (DESIGN.md stage 4).
-# (The kuka2016 sequences come from its Jahmm files, see import.smk.)
+# (A kuka2016 dataset's sequences come from its Jahmm files, see import.smk.)
 
 
 rule segment_recorded:
@@ -10,7 +10,7 @@ rule segment_recorded:
     log:
         "logs/segment/{dataset}.log",
     wildcard_constraints:
-        dataset="|".join(recorded_datasets()) or "(?!)",
+        dataset=one_of(recorded_datasets()),
     params:
         segment=lambda w: segment_json(),
         seed=config["seed"],
@@ -26,9 +26,9 @@ rule segment_sim:
     input:
         sim_training_frames,
     output:
-        "processed/sim/sequences.parquet",
+        f"processed/{SIM}/sequences.parquet",
     log:
-        "logs/segment/sim.log",
+        f"logs/segment/{SIM}.log",
     params:
         segment=lambda w: segment_json(),
         seed=config["seed"],
@@ -44,9 +44,9 @@ rule segment_sim_length:
     input:
         sim_training_frames,
     output:
-        "processed/sim/sequences_L{length}.parquet",
+        f"processed/{SIM}/sequences_L{{length}}.parquet",
     log:
-        "logs/segment/sim_L{length}.log",
+        f"logs/segment/{SIM}_L{{length}}.log",
     wildcard_constraints:
         length=r"\d+",
     params:

@@ -4,7 +4,7 @@
 
 rule simulate_campaign:
     output:
-        directory("raw/sim/{campaign}"),
+        directory(f"raw/{SIM}/{{campaign}}"),
     log:
         "logs/simulate/{campaign}.log",
     wildcard_constraints:

@@ -79,20 +79,6 @@ rule select_models:
         " {params.per_column} > {log:q} 2>&1"
 
 
-use rule select_models as select_models_sim with:
-    input:
-        lambda w: grid_cells("sim", w.method),
-    output:
-        "processed/models/{method}/selection.json",
-    log:
-        "logs/select/sim/{method}.log",
-    params:
-        out_dir=lambda w: f"processed/models/{w.method}",
-        rule=config["hmm"]["selection_rule"],
-        per_column=lambda w: "--per-column" if w.method == "4HMMs" else "",
-        version=PIPELINE_VERSION,
-
-
 rule grid_table:
     input:
         cells=lambda w: grid_cells(w.dataset, GRID_TABLES[int(w.number)]),
@@ -104,7 +90,7 @@ rule grid_table:
     wildcard_constraints:
         number="04|08|12",
         slug="|".join(TABLE_SLUGS.values()),
-        dataset="[a-z0-9]+",
+        dataset=one_of([name for name in config["datasets"] if name != SIM]),
     params:
         stem=lambda w: f"reports/tables/table_{w.number}_{w.slug}_{w.dataset}",
         number=lambda w: int(w.number),
@@ -119,8 +105,8 @@ rule grid_table:
 
 use rule grid_table as grid_table_sim with:
     input:
-        cells=lambda w: grid_cells("sim", GRID_TABLES[int(w.number)]),
-        selection=lambda w: selection_file("sim", GRID_TABLES[int(w.number)]),
+        cells=lambda w: grid_cells(SIM, GRID_TABLES[int(w.number)]),
+        selection=lambda w: selection_file(SIM, GRID_TABLES[int(w.number)]),
     output:
         multiext("reports/tables/table_{number}_{slug}", ".md", ".tex", ".csv"),
     log:

@@ -1,11 +1,11 @@
 # Is the simulation real enough? (issue 13, item 5): the simulated windows held against the real
-# kuka2016 windows; only when the real data are present.
+# windows of the reference kuka2016 dataset (REAL); only when it is present.
 
 
 rule validate_sim:
     input:
-        sim="processed/sim/sequences.parquet",
-        real="processed/kuka2016/sequences.parquet",
+        sim=f"processed/{SIM}/sequences.parquet",
+        real=f"processed/{REAL}/sequences.parquet",
         subjects=expand("processed/crosssubject/{subject}/sequences.parquet", subject=CROSSSUBJECT_SUBJECTS),
     output:
         json="processed/validation/sim_validation.json",
@@ -31,8 +31,8 @@ rule validate_sim:
 # real log and the real training windows give for it.
 rule calibration_table:
     input:
-        identification="processed/kuka2016/robot_identification.json",
-        real="processed/kuka2016/sequences.parquet",
+        identification=f"processed/{REAL}/robot_identification.json",
+        real=f"processed/{REAL}/sequences.parquet",
     output:
         multiext("reports/tables/table_sim_calibration", ".md", ".tex", ".csv"),
     log:

@@ -51,6 +51,88 @@ $defs:
     properties:
       rotation: {type: string, description: "Jahmm file of rotation sequences"}
       translation: {type: string, description: "Jahmm file of translation sequences"}
+  simulated_dataset:
+    type: object
+    description: The simulated default dataset.
+    additionalProperties: false
+    required: [kind, training_campaigns, calibration]
+    properties:
+      kind: {const: simulated, description: "simulated by the workflow itself (raw/<name>/<campaign>/); exactly one"}
+      training_campaigns:
+        type: array
+        minItems: 1
+        items: {enum: [train_impedance, train_rotation, train_translation]}
+        description: Campaigns whose trials are segmented into the training/test sequences.
+      max_gap_ms: {type: number, exclusiveMinimum: 0}
+      max_force_n: {type: number, exclusiveMinimum: 0, description: "largest plausible |F| of a recorded wrench sample (N); default 500"}
+      max_torque_nm: {type: number, exclusiveMinimum: 0, description: "largest plausible |T| of a recorded wrench sample (N·m); default 100"}
+      max_position_m: {type: number, exclusiveMinimum: 0, description: "largest plausible distance of a recorded pose from its frame origin (m); default 10"}
+      frame: {$ref: "#/$defs/frame"}
+      topics: {$ref: "#/$defs/topics"}
+      calibration: {$ref: "#/$defs/calibration"}
+  kuka2016_dataset:
+    type: object
+    description: The 2016 KUKA recordings; skipped when `path` is absent.
+    additionalProperties: false
+    required: [kind, path, datarecord, sequences, calibration, max_gap_ms]
+    properties:
+      kind: {const: kuka2016, description: "the thesis robot's text files (DataRecord log, Jahmm sequences) through their importers"}
+      path: {type: string, description: "folder of the recordings, relative to the project root"}
+      datarecord: {type: string, description: "DataRecord.txt-format log inside `path`"}
+      sequences: {$ref: "#/$defs/sequence_files"}
+      test_sequences:
+        description: Held-out Jahmm test files (paths relative to the project root), or null for a seeded 2:1 split.
+        oneOf: [{type: "null"}, {$ref: "#/$defs/sequence_files"}]
+      max_gap_ms: {type: number, exclusiveMinimum: 0, description: "longest allowed gap between wrench samples"}
+      max_force_n: {type: number, exclusiveMinimum: 0, description: "largest plausible |F| of a recorded wrench sample (N); default 500"}
+      max_torque_nm: {type: number, exclusiveMinimum: 0, description: "largest plausible |T| of a recorded wrench sample (N·m); default 100"}
+      max_position_m: {type: number, exclusiveMinimum: 0, description: "largest plausible distance of a recorded pose from its frame origin (m); default 10"}
+      frame: {$ref: "#/$defs/frame"}
+      topics: {$ref: "#/$defs/topics"}
+      calibration: {$ref: "#/$defs/calibration"}
+  mcap_dataset:
+    type: object
+    description: A recorded dataset of MCAP trials dropped in raw/<name>/.
+    additionalProperties: false
+    properties:
+      kind: {const: mcap, description: "recorded MCAP trials or rosbag2 folders in raw/<name>/ (the default kind)"}
+      trial_metadata:
+        type: object
+        additionalProperties: {type: string}
+        description: "metadata (contract keys: task, condition, subject, ...) of files that have no 'trial' Metadata record, as real ROS 2 bags; the trial id is the file's name"
+      annotations: {type: string, description: "CSV of intent intervals (trial, start_s, end_s, intent; seconds from the trial's first tick), relative to the project root"}
+      trial_table: {type: string, description: "CSV of metadata per trial (a trial column, then contract keys) for files without a 'trial' record, relative to the project root"}
+      time_base:
+        enum: [log_time, header_stamp]
+        description: "time of a stamped message (wrench, pose, joint states): its MCAP log_time (default) or its header.stamp (the sensor's clock); String topics have no header and keep log_time"
+      max_gap_ms: {type: number, exclusiveMinimum: 0}
+      max_force_n: {type: number, exclusiveMinimum: 0, description: "largest plausible |F| of a recorded wrench sample (N); default 500"}
+      max_torque_nm: {type: number, exclusiveMinimum: 0, description: "largest plausible |T| of a recorded wrench sample (N·m); default 100"}
+      max_position_m: {type: number, exclusiveMinimum: 0, description: "largest plausible distance of a recorded pose from its frame origin (m); default 10"}
+      frame: {$ref: "#/$defs/frame"}
+      topics: {$ref: "#/$defs/topics"}
+      calibration: {$ref: "#/$defs/calibration"}
+      study: {$ref: "#/$defs/study"}
+  study:
+    type: object
+    additionalProperties: false
+    description: "the study on a labelled recorded dataset (its windows need both intents): thesis grids on its windows, and every listed method replayed over its frames against its labels → table_replay_*_<source>_<dataset>"
+    properties:
+      grids:
+        type: array
+        uniqueItems: true
+        items: {enum: [8, 12]}
+        description: "Table 8 (2HMMs_RotTra: the rotation- and translation-mode windows pooled) and/or Table 12 (4HMMs: a pair per robot mode) trained on this dataset; their selected models are its own"
+      own_methods:
+        type: array
+        uniqueItems: true
+        items: {enum: [2HMMs_RotTra, 4HMMs, SwitchFunc]}
+        description: "replayed with models trained on this dataset: 2HMMs_RotTra needs grid 8, 4HMMs grid 12; SwitchFunc is fitted on its labelled ticks"
+      sim_methods:
+        type: array
+        uniqueItems: true
+        items: {enum: [2HMMs_OnlyImp, 2HMMs_RotTra, 4HMMs, SwitchFunc, 2HMMs_CV]}
+        description: "replayed with the simulation's models (sim-to-real); 2HMMs_CV only when the kuka2016 data are present"
 properties:
   seed:
     type: integer
@@ -151,83 +233,13 @@ properties:
     description: Overrides of the simulator's defaults (pipeline/sim/config.py); unknown keys are refused at start.
   datasets:
     type: object
-    description: Datasets by name.
-    properties:
-      sim:
-        type: object
-        description: The simulated default dataset.
-        additionalProperties: false
-        required: [training_campaigns, calibration]
-        properties:
-          training_campaigns:
-            type: array
-            minItems: 1
-            items: {enum: [train_impedance, train_rotation, train_translation]}
-            description: Campaigns whose trials are segmented into the training/test sequences.
-          max_gap_ms: {type: number, exclusiveMinimum: 0}
-          max_force_n: {type: number, exclusiveMinimum: 0, description: "largest plausible |F| of a recorded wrench sample (N); default 500"}
-          max_torque_nm: {type: number, exclusiveMinimum: 0, description: "largest plausible |T| of a recorded wrench sample (N·m); default 100"}
-          max_position_m: {type: number, exclusiveMinimum: 0, description: "largest plausible distance of a recorded pose from its frame origin (m); default 10"}
-          frame: {$ref: "#/$defs/frame"}
-          topics: {$ref: "#/$defs/topics"}
-          calibration: {$ref: "#/$defs/calibration"}
-      kuka2016:
-        type: object
-        description: The 2016 KUKA recordings; skipped when `path` is absent.
-        additionalProperties: false
-        required: [path, datarecord, sequences, calibration, max_gap_ms]
-        properties:
-          path: {type: string, description: "folder of the recordings, relative to the project root"}
-          datarecord: {type: string, description: "DataRecord.txt-format log inside `path`"}
-          sequences: {$ref: "#/$defs/sequence_files"}
-          test_sequences:
-            description: Held-out Jahmm test files (paths relative to the project root), or null for a seeded 2:1 split.
-            oneOf: [{type: "null"}, {$ref: "#/$defs/sequence_files"}]
-          max_gap_ms: {type: number, exclusiveMinimum: 0, description: "longest allowed gap between wrench samples"}
-          max_force_n: {type: number, exclusiveMinimum: 0, description: "largest plausible |F| of a recorded wrench sample (N); default 500"}
-          max_torque_nm: {type: number, exclusiveMinimum: 0, description: "largest plausible |T| of a recorded wrench sample (N·m); default 100"}
-          max_position_m: {type: number, exclusiveMinimum: 0, description: "largest plausible distance of a recorded pose from its frame origin (m); default 10"}
-          frame: {$ref: "#/$defs/frame"}
-          topics: {$ref: "#/$defs/topics"}
-          calibration: {$ref: "#/$defs/calibration"}
+    description: "Datasets by name; each section's `kind` says what it is: simulated (exactly one), mcap (the default) or kuka2016."
+    minProperties: 1
     additionalProperties:
       type: object
-      description: A recorded dataset of MCAP trials dropped in raw/<name>/.
-      additionalProperties: false
-      properties:
-        trial_metadata:
-          type: object
-          additionalProperties: {type: string}
-          description: "metadata (contract keys: task, condition, subject, ...) of files that have no 'trial' Metadata record, as real ROS 2 bags; the trial id is the file's name"
-        annotations: {type: string, description: "CSV of intent intervals (trial, start_s, end_s, intent; seconds from the trial's first tick), relative to the project root"}
-        trial_table: {type: string, description: "CSV of metadata per trial (a trial column, then contract keys) for files without a 'trial' record, relative to the project root"}
-        time_base:
-          enum: [log_time, header_stamp]
-          description: "time of a stamped message (wrench, pose, joint states): its MCAP log_time (default) or its header.stamp (the sensor's clock); String topics have no header and keep log_time"
-        max_gap_ms: {type: number, exclusiveMinimum: 0}
-        max_force_n: {type: number, exclusiveMinimum: 0, description: "largest plausible |F| of a recorded wrench sample (N); default 500"}
-        max_torque_nm: {type: number, exclusiveMinimum: 0, description: "largest plausible |T| of a recorded wrench sample (N·m); default 100"}
-        max_position_m: {type: number, exclusiveMinimum: 0, description: "largest plausible distance of a recorded pose from its frame origin (m); default 10"}
-        frame: {$ref: "#/$defs/frame"}
-        topics: {$ref: "#/$defs/topics"}
-        calibration: {$ref: "#/$defs/calibration"}
-        study:
-          type: object
-          additionalProperties: false
-          description: "the study on a labelled recorded dataset (its windows need both intents): thesis grids on its windows, and every listed method replayed over its frames against its labels → table_replay_*_<source>_<dataset>"
-          properties:
-            grids:
-              type: array
-              uniqueItems: true
-              items: {enum: [8, 12]}
-              description: "Table 8 (2HMMs_RotTra: the rotation- and translation-mode windows pooled) and/or Table 12 (4HMMs: a pair per robot mode) trained on this dataset; their selected models are its own"
-            own_methods:
-              type: array
-              uniqueItems: true
-              items: {enum: [2HMMs_RotTra, 4HMMs, SwitchFunc]}
-              description: "replayed with models trained on this dataset: 2HMMs_RotTra needs grid 8, 4HMMs grid 12; SwitchFunc is fitted on its labelled ticks"
-            sim_methods:
-              type: array
-              uniqueItems: true
-              items: {enum: [2HMMs_OnlyImp, 2HMMs_RotTra, 4HMMs, SwitchFunc, 2HMMs_CV]}
-              description: "replayed with the simulation's models (sim-to-real); 2HMMs_CV only when the kuka2016 data are present"
+      if: {required: [kind], properties: {kind: {const: simulated}}}
+      then: {$ref: "#/$defs/simulated_dataset"}
+      else:
+        if: {required: [kind], properties: {kind: {const: kuka2016}}}
+        then: {$ref: "#/$defs/kuka2016_dataset"}
+        else: {$ref: "#/$defs/mcap_dataset"}

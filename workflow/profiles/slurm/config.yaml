@@ -45,20 +45,19 @@ set-resources:
   import_sequences:       {mem_mb:  700, runtime: 10, cpus_per_task: 1}  # 319 MB,   3.3 s
   ingest_campaign:        {mem_mb:  800, runtime: 10, cpus_per_task: 1}  # 352 MB,   5.3 s
   ingest_closed_loop:     {mem_mb:  700, runtime: 10, cpus_per_task: 1}  # 345 MB,   6.3 s
-  ingest_kuka2016:        {mem_mb:  700, runtime: 10, cpus_per_task: 1}  # 327 MB,   4.1 s
+  ingest_datarecord:      {mem_mb:  700, runtime: 10, cpus_per_task: 1}  # 327 MB,   4.1 s
   ingest_subjects:        {mem_mb:  700, runtime: 10, cpus_per_task: 1}  # 347 MB,   4.8 s
   record_closed_loop:     {mem_mb: 1100, runtime: 10, cpus_per_task: 1}  # 522 MB,  17.9 s
   record_fixed:           {mem_mb: 1100, runtime: 10, cpus_per_task: 1}  # 516 MB,  12.6 s
-  record_kuka2016:        {mem_mb:  900, runtime: 10, cpus_per_task: 1}  # 450 MB,   8.3 s
+  record_datarecord:      {mem_mb:  900, runtime: 10, cpus_per_task: 1}  # 450 MB,   8.3 s
   replay_closed_loop:     {mem_mb:  800, runtime: 10, cpus_per_task: 1}  # 394 MB,   7.6 s
   replay_fixed:           {mem_mb:  800, runtime: 10, cpus_per_task: 1}  # 373 MB,   6.9 s
-  replay_kuka2016:        {mem_mb:  800, runtime: 10, cpus_per_task: 1}  # 384 MB,   3.2 s
-  replay_table_kuka2016:  {mem_mb:  800, runtime: 10, cpus_per_task: 1}  # 369 MB,   4.3 s
+  replay_datarecord:      {mem_mb:  800, runtime: 10, cpus_per_task: 1}  # 384 MB,   3.2 s
+  replay_agreement_table: {mem_mb:  800, runtime: 10, cpus_per_task: 1}  # 369 MB,   4.3 s
   segment_sim:            {mem_mb:  900, runtime: 10, cpus_per_task: 1}  # 429 MB,   3.0 s
   segment_sim_length:     {mem_mb:  900, runtime: 10, cpus_per_task: 1}  # 431 MB,   4.0 s
   segment_subject:        {mem_mb:  800, runtime: 10, cpus_per_task: 1}  # 366 MB,   2.0 s
   select_models:          {mem_mb:  700, runtime: 10, cpus_per_task: 1}  # 306 MB,   2.9 s
-  select_models_sim:      {mem_mb:  700, runtime: 10, cpus_per_task: 1}  # 306 MB,   5.7 s
   select_variants:        {mem_mb: 1000, runtime: 20, cpus_per_task: 1}  # 455 MB, 118.2 s
   simulate_campaign:      {mem_mb:  700, runtime: 10, cpus_per_task: 1}  # 340 MB,  38.5 s
   simulate_closed_loop:   {mem_mb:  900, runtime: 10, cpus_per_task: 1}  # 410 MB,  43.9 s
@@ -67,6 +66,5 @@ set-resources:
   train_grid_onlyimp:     {mem_mb:  800, runtime: 10, cpus_per_task: 1}  # 381 MB,  10.6 s
   train_grid_rottra:      {mem_mb:  800, runtime: 10, cpus_per_task: 1}  # 377 MB,  13.7 s
   train_variant:          {mem_mb:  800, runtime: 10, cpus_per_task: 1}  # 356 MB,   6.0 s
-  train_variant_sim:      {mem_mb:  800, runtime: 10, cpus_per_task: 1}  # 368 MB,   5.8 s
   validate_sim:           {mem_mb: 1000, runtime: 10, cpus_per_task: 1}  # 453 MB,  58.3 s
   write_report:           {mem_mb:  800, runtime: 10, cpus_per_task: 1}  # 387 MB,   3.3 s
