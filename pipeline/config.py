@@ -285,15 +285,18 @@ def recorded_dataset_names(config: dict) -> list[str]:
     return datasets_of_kind(config, "mcap")
 
 
-# The grid whose selected models a method replays with, when trained on the dataset itself.
-OWN_METHOD_GRID = {"2HMMs_RotTra": 8, "4HMMs": 12}
-
-
 def _check_study(name: str, study: dict) -> None:
-    """What the schema cannot say: a method replayed with the dataset's own models needs its grid."""
+    """What the schema cannot say: the methods are registered ones (pipeline.catalog.METHODS), and a
+    method replayed with the dataset's own models can be trained on it, from a grid it lists."""
+    from .catalog import METHODS, OWN_TRAINABLE
+
     grids = set(study.get("grids", []))
+    for key, allowed in (("own_methods", OWN_TRAINABLE), ("sim_methods", tuple(METHODS))):
+        for i, method in enumerate(study.get(key, [])):
+            if method not in allowed:
+                raise ConfigError("config", f"datasets.{name}.study.{key}.{i}", f"{method!r} is not one of {list(allowed)}")
     for method in study.get("own_methods", []):
-        grid = OWN_METHOD_GRID.get(method)
+        grid = METHODS[method].grid
         if grid is not None and grid not in grids:
             raise ConfigError("config", f"datasets.{name}.study.own_methods",
                               f"{method} needs its models from grid {grid}: add {grid} to study.grids")

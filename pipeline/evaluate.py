@@ -25,13 +25,12 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
-from .catalog import CV_METHOD, METHOD_ORDER
+from .catalog import METHODS
 from .config import AXES
 from .errors import ConfigError, PipelineError
 from .fileio import atomic_path, read_parquet
 from .metrics import trial_ending, trial_metrics
-from .model_file import read_model
-from .recognizers import FourHMMs, Recognizer, SwitchFunc, SwitchFuncParams, TwoHMMs, check_features, read_rule
+from .recognizers import Recognizer, SwitchFuncParams, build_recognizer
 
 # The thesis' own values (section 4.4), used where no training forces exist (the kuka2016 log).
 THESIS_SWITCHFUNC = SwitchFuncParams(f0=6.47, delta=5.33, mu=9.13, sigma=5.33)
@@ -109,29 +108,7 @@ def read_switchfunc(path: str | Path) -> SwitchFuncParams:
 def load_recognizer(method: str, models_dir: str | Path | None, cfg: RecognizerConfig,
                     switchfunc: SwitchFuncParams | None = None) -> Recognizer:
     """The recognizer of ``method`` from its selected models (``processed/<dataset>/models/<method>``)."""
-    models_dir = Path(models_dir) if models_dir else None
-    if method == "SwitchFunc":
-        if switchfunc is None:
-            raise ConfigError("recognizer", "SwitchFunc", "needs f0 and δ")
-        return SwitchFunc(switchfunc, cfg.initial)
-    if models_dir is None:
-        raise ConfigError("recognizer", method, "needs a models folder")
-    if method in ("2HMMs_OnlyImp", "2HMMs_RotTra"):
-        return TwoHMMs(method, read_model(models_dir / "rotation.json"), read_model(models_dir / "translation.json"),
-                       cfg.initial, cfg.warmup)
-    if method == CV_METHOD:
-        rotation, translation = read_model(models_dir / "rotation.json"), read_model(models_dir / "translation.json")
-        try:
-            check_features(rotation.features)
-        except ValueError as exc:
-            raise PipelineError(models_dir / "rotation.json", "features", str(exc)) from None
-        rule = read_rule(models_dir / "rule.json", rotation.window)
-        return TwoHMMs(method, rotation, translation, cfg.initial, cfg.warmup, rule)
-    if method == "4HMMs":
-        pairs = {mode: (read_model(models_dir / mode / "rotation.json"), read_model(models_dir / mode / "translation.json"))
-                 for mode in ("rotation", "translation")}
-        return FourHMMs(pairs, cfg.initial, cfg.warmup)
-    raise ConfigError("recognizer", "method", f"expected one of {', '.join(METHOD_ORDER)}, got {method!r}")
+    return build_recognizer(method, models_dir, cfg.initial, cfg.warmup, switchfunc)
 
 
 RECOGNIZER_COLUMN = "meta_recognizer"  # who decided the robot's mode in a simulated recording
@@ -244,7 +221,8 @@ def split_trials(sequences_path: str | Path, split: str) -> set[str]:
 
 
 def recognizers_for(methods, models_root: str | Path, cfg: RecognizerConfig, switchfunc: SwitchFuncParams | None) -> list[Recognizer]:
-    return [load_recognizer(m, Path(models_root) / m if m != "SwitchFunc" else None, cfg, switchfunc) for m in methods]
+    folders = {m: METHODS[m].folder if m in METHODS else m for m in methods}  # an unknown name is refused by the loader
+    return [load_recognizer(m, Path(models_root) / folders[m] if folders[m] else None, cfg, switchfunc) for m in methods]
 
 
 def run_fit_switchfunc(frames_paths, output: str | Path, trials: Collection[str] | None = None) -> SwitchFuncParams:

@@ -38,10 +38,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .catalog import METHOD_ORDER
+from .catalog import METHOD_ORDER, METHODS as METHOD_REGISTRY
 from .config import AXES
-from .errors import ModelFileError
-from .model_file import HmmModel
+from .errors import ConfigError, ModelFileError
+from .model_file import HmmModel, read_model
 from .scoring import StreamingScorers, score_stream
 
 if TYPE_CHECKING:  # the batch faces only: the streaming faces run without polars (a robot)
@@ -391,3 +391,49 @@ def _table(decisions: list[Decision]) -> pl.DataFrame:
         "ll_rotation": np.array([d.ll_rotation for d in decisions], dtype=np.float64),
         "ll_translation": np.array([d.ll_translation for d in decisions], dtype=np.float64),
     })
+
+
+# --- building a method's recognizer from its model folder (pipeline.catalog.Method.build) ---------
+
+
+def _pair(models_dir: Path) -> tuple[HmmModel, HmmModel]:
+    return read_model(models_dir / "rotation.json"), read_model(models_dir / "translation.json")
+
+
+def _two_hmms(method: str, models_dir: Path, initial: str, warmup: str, switchfunc) -> Recognizer:
+    return TwoHMMs(method, *_pair(models_dir), initial, warmup)
+
+
+def _two_hmms_with_rule(method: str, models_dir: Path, initial: str, warmup: str, switchfunc) -> Recognizer:
+    rotation, translation = _pair(models_dir)
+    try:
+        check_features(rotation.features)
+    except ValueError as exc:
+        raise ModelFileError(models_dir / "rotation.json", "features", str(exc)) from None
+    return TwoHMMs(method, rotation, translation, initial, warmup, read_rule(models_dir / "rule.json", rotation.window))
+
+
+def _four_hmms(method: str, models_dir: Path, initial: str, warmup: str, switchfunc) -> Recognizer:
+    return FourHMMs({mode: _pair(models_dir / mode) for mode in (ROTATION, TRANSLATION)}, initial, warmup)
+
+
+def _switch_func(method: str, models_dir: Path | None, initial: str, warmup: str, switchfunc) -> Recognizer:
+    if switchfunc is None:
+        raise ConfigError("recognizer", method, "needs f0 and δ")
+    return SwitchFunc(switchfunc, initial)
+
+
+BUILDERS = {"two_hmms": _two_hmms, "two_hmms_with_rule": _two_hmms_with_rule, "four_hmms": _four_hmms,
+            "switch_func": _switch_func}
+
+
+def build_recognizer(method: str, models_dir: str | Path | None, initial: str = ROTATION, warmup: str = "zeros",
+                     switchfunc: SwitchFuncParams | None = None) -> Recognizer:
+    """The recognizer of a registered method (:data:`pipeline.catalog.METHODS`) from its model folder
+    (``processed/<dataset>/models/<method>``; SwitchFunc takes its parameters instead)."""
+    spec = METHOD_REGISTRY.get(method)
+    if spec is None:
+        raise ConfigError("recognizer", "method", f"expected one of {', '.join(METHOD_ORDER)}, got {method!r}")
+    if spec.model_files and models_dir is None:
+        raise ConfigError("recognizer", method, "needs a models folder")
+    return BUILDERS[spec.build](method, Path(models_dir) if models_dir else None, initial, warmup, switchfunc)

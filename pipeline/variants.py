@@ -48,6 +48,7 @@ from typing import Any
 
 import numpy as np
 
+from .catalog import CV_METHOD  # the fifth method: the 2-HMM recognizer chosen by cross-validation on real windows
 from .atomic import write_bytes_atomic
 from .errors import PipelineError
 from .hmm import HmmTrainingConfig, _floor_covariance, kmeans_initial_params, train_hmm
@@ -516,7 +517,6 @@ def run_variants(data: SequenceSet, config: HmmTrainingConfig, *, grid: Sequence
 
 # --- the selected variant as a recognizer (issue 17, item 3) -----------------------------------------------
 
-CV_METHOD = "2HMMs_CV"  # the fifth method: the 2-HMM recognizer chosen by cross-validation on real windows
 CV_FORMAT = "pipeline.cv_variant/1"
 # The 2HMMs_RotTra family: trained on the rotation- and translation-mode windows (kuka2016: pooled files).
 CV_CONDITIONS = ("rotation", "translation", "rottra")

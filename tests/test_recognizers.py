@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import subprocess
 import sys
 
@@ -271,3 +272,29 @@ def test_rule_file_round_trip_and_refusals(tmp_path):
         path.write_text(text)
         with pytest.raises(ModelFileError, match=message.replace("(", r"\(")):
             read_rule(path, 20)
+
+
+def test_a_registered_method_is_built_from_the_folder_it_names(tmp_path, rng, monkeypatch):
+    """A catalog entry is all a method needs when it reuses a recognizer: its builder, and the folder
+    it reads (here 2HMMs_RotTra's); an unknown name is refused naming the registered ones."""
+    from pipeline import catalog
+    from pipeline.errors import ConfigError
+    from pipeline.evaluate import RecognizerConfig, recognizers_for
+    from pipeline.model_file import json_sha256, write_model
+
+    folder = tmp_path / "2HMMs_RotTra"
+    folder.mkdir()
+    for intent, shift in ((R, -3.0), (T, 3.0)):
+        model = _random_model(rng, intent, shift=shift)
+        record = dataclasses.replace(model.training, config_sha256=json_sha256({}))
+        write_model(dataclasses.replace(model, training=record), folder / f"{intent}.json")
+    extra = catalog.Method("2HMMs_RotTra_b", "#999999", "test", "predicted_hmm2", "grid:8", ("selection.json",),
+                           "two_hmms", models_from="2HMMs_RotTra", thesis=False)
+    monkeypatch.setitem(catalog.METHODS, extra.name, extra)
+    (built,) = recognizers_for([extra.name], tmp_path, RecognizerConfig(), None)
+    (reference,) = recognizers_for(["2HMMs_RotTra"], tmp_path, RecognizerConfig(), None)
+    assert isinstance(built, TwoHMMs) and built.name == "2HMMs_RotTra_b"
+    frames = _frames(rng)
+    assert built.batch(frames)["predicted"].to_list() == reference.batch(frames)["predicted"].to_list()
+    with pytest.raises(ConfigError, match="expected one of 2HMMs_OnlyImp, 2HMMs_RotTra, 4HMMs, SwitchFunc"):
+        recognizers_for(["3HMMs"], tmp_path, RecognizerConfig(), None)

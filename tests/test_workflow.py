@@ -176,3 +176,31 @@ def test_a_config_without_its_simulated_dataset_is_refused(tmp_path):
     result = _snakemake(work, "--dry-run", "--cores", "1")
     assert result.returncode != 0
     assert "datasets.sim" in result.stderr.strip().splitlines()[-1] or "kind simulated" in result.stderr
+
+
+NEW_METHOD = '''
+METHODS["2HMMs_RotTra_b"] = Method("2HMMs_RotTra_b", "#999999", "a test method: 2HMMs_RotTra's models, its own name",
+                                   "predicted_hmm2", "grid:8", ("selection.json",), "two_hmms",
+                                   models_from="2HMMs_RotTra", thesis=False)
+'''
+
+
+def test_a_method_added_to_the_catalog_runs_through_every_stage(tmp_path):
+    """Adding a method is one entry in pipeline/catalog.py: the workflow then simulates its closed loop,
+    replays, evaluates and records it, with no other file changed."""
+    work = _project(tmp_path)
+    shutil.copytree(ROOT / "pipeline", work / "pipeline", ignore=shutil.ignore_patterns("__pycache__"))
+    catalog = work / "pipeline" / "catalog.py"
+    text = catalog.read_text()
+    anchor = "THESIS_METHODS = tuple("
+    catalog.write_text(text.replace(anchor, NEW_METHOD + anchor, 1))
+    result = subprocess.run([sys.executable, "-m", "snakemake", "--dry-run", "--printshellcmds", "--cores", "1"],
+                            cwd=work, capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(work)})
+    assert result.returncode == 0, result.stderr[-3000:]
+    plan = result.stdout
+    assert "--method 2HMMs_RotTra_b --out-dir raw/sim/eval_rotation/2HMMs_RotTra_b" in plan
+    assert "processed/eval/closed_loop/eval_combined/2HMMs_RotTra_b.parquet" in plan
+    assert "reports/rerun/eval_translation/2HMMs_RotTra_b" in plan and "reports/rerun/fast_rotation/2HMMs_RotTra_b" in plan
+    assert re.search(r"--methods [^\n]*SwitchFunc[^\n]* 2HMMs_RotTra_b --output processed/eval/fixed/fast_rotation", plan)
+    # It reads 2HMMs_RotTra's folder: no selection of its own.
+    assert "processed/sim/models/2HMMs_RotTra_b" not in plan

@@ -110,10 +110,10 @@ def switchfunc_frames(wildcards=None):
 
 # --- evaluation (Tables 5–24) ----------------------------------------------------------------
 
-from pipeline.catalog import CV_METHOD, THESIS_METHODS
+from pipeline.catalog import CV_METHOD, GRID_METHODS, METHODS as METHOD_SPECS, methods_to_run
 
-# The fifth method is chosen on the real kuka2016 windows: it runs only when they are present.
-METHODS = list(THESIS_METHODS) + ([CV_METHOD] if kuka2016_enabled() else [])
+# Every registered method; the fifth is chosen on the reference kuka2016 windows and runs only with them.
+METHODS = methods_to_run(kuka2016_enabled())
 EVAL_CAMPAIGNS = ["eval_rotation", "eval_translation", "eval_combined"]
 FIXED_CAMPAIGNS = ["fast_rotation", "slow_translation"]
 SWITCHFUNC_PARAMS = f"processed/{SIM}/models/SwitchFunc/params.json"
@@ -124,13 +124,9 @@ def recognizer_json():
 
 
 def model_inputs(dataset, method):
-    """The files a method's recognizer loads (SwitchFunc's parameters are separate)."""
-    if method == "SwitchFunc":
-        return []
-    if method == CV_METHOD:
-        folder = models_dir(dataset, method)
-        return [f"{folder}/{name}.json" for name in ("rotation", "translation", "rule", "selection")]
-    return [selection_file(dataset, method)]
+    """The files of a method's model folder its jobs depend on (pipeline.catalog.Method.model_files)."""
+    spec = METHOD_SPECS[method]
+    return [f"{models_dir(dataset, spec.folder)}/{name}" for name in spec.model_files]
 
 
 def method_models(wildcards):
@@ -270,7 +266,7 @@ def study_targets(name):
 
 # --- model selection grids (Tables 4, 8, 12) -------------------------------------------------
 
-GRID_TABLES = {4: "2HMMs_OnlyImp", 8: "2HMMs_RotTra", 12: "4HMMs"}
+GRID_TABLES = GRID_METHODS  # table number → the method selected from that grid
 TABLE_SLUGS = {4: "onlyimp_states_lengths", 8: "rottra_states", 12: "4hmms_states"}
 
 

@@ -66,7 +66,7 @@ rule select_models:
     log:
         "logs/select/{dataset}/{method}.log",
     wildcard_constraints:
-        method="2HMMs_OnlyImp|2HMMs_RotTra|4HMMs",
+        method="|".join(GRID_METHODS.values()),
     params:
         out_dir=lambda w: f"processed/{w.dataset}/models/{w.method}",
         rule=config["hmm"]["selection_rule"],

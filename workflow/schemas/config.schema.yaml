@@ -126,13 +126,13 @@ $defs:
       own_methods:
         type: array
         uniqueItems: true
-        items: {enum: [2HMMs_RotTra, 4HMMs, SwitchFunc]}
-        description: "replayed with models trained on this dataset: 2HMMs_RotTra needs grid 8, 4HMMs grid 12; SwitchFunc is fitted on its labelled ticks"
+        items: {type: string}
+        description: "replayed with models trained on this dataset (pipeline.catalog.OWN_TRAINABLE: 2HMMs_RotTra, which needs grid 8, 4HMMs grid 12, SwitchFunc fitted on its labelled ticks)"
       sim_methods:
         type: array
         uniqueItems: true
-        items: {enum: [2HMMs_OnlyImp, 2HMMs_RotTra, 4HMMs, SwitchFunc, 2HMMs_CV]}
-        description: "replayed with the simulation's models (sim-to-real); 2HMMs_CV only when the kuka2016 data are present"
+        items: {type: string}
+        description: "replayed with the simulation's models (sim-to-real): any method of pipeline.catalog.METHODS; 2HMMs_CV only when the kuka2016 data are present"
 properties:
   seed:
     type: integer
