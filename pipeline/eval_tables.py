@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
-from .catalog import METHOD_ORDER, PER_TRIAL_TABLES, TASKS
+from .catalog import EVAL_TABLE_STEMS, METHOD_ORDER, PER_TRIAL_TABLES, TASKS
 from .stats import OVERALL, completed_only, summarize
 from .tables import Table, table_stem, write_table
 
@@ -375,6 +375,10 @@ def run_tables(out_dir: str | Path, closed_metrics: str | Path, closed_latencies
                                  float(fixed_meta.get("alpha", 0.05))))
     latencies, latency_meta = read_parquet(closed_latencies)
     tables.append(latency_table(latencies, float(latency_meta.get("hold_s", 0.2)), cv_note))
+    # The workflow declares the catalog's stems as this step's outputs: a table added here goes there too.
+    stems = tuple(table_stem(Path(out_dir), t.number, t.slug, None).name for t in tables)
+    if stems != EVAL_TABLE_STEMS:
+        raise AssertionError(f"tables written {stems} differ from pipeline.catalog.EVAL_TABLE_STEMS")
     return write_all(tables, out_dir)
 
 

@@ -150,13 +150,9 @@ def fixed_frames(wildcards=None):
 
 
 def eval_table_files():
-    from pipeline.catalog import PER_TRIAL_TABLES
+    from pipeline.catalog import EVAL_TABLE_STEMS
 
-    stems = [f"table_{n:02d}_{t.lower()}_{m.lower()}" for (m, t), n in PER_TRIAL_TABLES.items()]
-    stems += ["table_19_switches", "table_20_accuracy", "table_21_speeds", "table_22_fast_slow_accuracy",
-              "table_23_fast_rotation", "table_24_slow_translation", "table_welch_tests",
-              "table_welch_tests_fast_slow", "table_detection_latency", "table_sim_behaviour"]
-    return [f"reports/tables/{stem}{ext}" for stem in stems for ext in (".md", ".tex", ".csv")]
+    return [f"reports/tables/{stem}{ext}" for stem in EVAL_TABLE_STEMS for ext in (".md", ".tex", ".csv")]
 
 
 # --- report ---------------------------------------------------------------------------------
