@@ -437,7 +437,7 @@ def _replay_table(args):
 
 
 def _recorded_tables_args(p):
-    p.add_argument("--metrics", required=True, help="processed/eval/<dataset>/<source>/metrics.parquet (pipeline evaluate)")
+    p.add_argument("--metrics", required=True, help="processed/<dataset>/eval/<source>/metrics.parquet (pipeline evaluate)")
     p.add_argument("--latencies", required=True, help="the same evaluation's latencies.parquet")
     p.add_argument("--tests", required=True, help="the same evaluation's tests.parquet")
     p.add_argument("--out-dir", required=True)

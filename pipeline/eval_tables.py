@@ -376,9 +376,10 @@ def run_tables(out_dir: str | Path, closed_metrics: str | Path, closed_latencies
     latencies, latency_meta = read_parquet(closed_latencies)
     tables.append(latency_table(latencies, float(latency_meta.get("hold_s", 0.2)), cv_note))
     # The workflow declares the catalog's stems as this step's outputs: a table added here goes there too.
-    stems = tuple(table_stem(Path(out_dir), t.number, t.slug, None).name for t in tables)
-    if stems != EVAL_TABLE_STEMS:
-        raise AssertionError(f"tables written {stems} differ from pipeline.catalog.EVAL_TABLE_STEMS")
+    stems = {table_stem(Path(out_dir), t.number, t.slug, None).name for t in tables}
+    if stems != set(EVAL_TABLE_STEMS):
+        raise AssertionError(f"tables {sorted(stems ^ set(EVAL_TABLE_STEMS))}: written here or listed in "
+                             "pipeline.catalog.EVAL_TABLE_STEMS, not both")
     return write_all(tables, out_dir)
 
 

@@ -726,7 +726,7 @@ def run_figures(
     frames, predictions : sequence of Path
         Frames and predictions of the closed-loop 4HMMs runs (Figs. 29–31), e.g.
         ``processed/sim/eval_<task>/4HMMs/frames.parquet`` and
-        ``processed/eval/closed_loop/eval_<task>/4HMMs.parquet``. Several files are concatenated;
+        ``processed/sim/eval/closed_loop/eval_<task>/4HMMs.parquet``. Several files are concatenated;
         a (trial_id, tick) that occurs twice is refused (closed-loop runs of different methods
         share trial ids, so pass one method's frames only).
     metrics, latencies : sequence of Path
@@ -735,7 +735,7 @@ def run_figures(
         slow translation (``speed`` ``"fast"``/``"slow"``) Figs. 32, 35.
     fast_slow_frames, fast_slow_predictions : sequence of Path
         The fixed-mode fast-rotation and slow-translation trials, replayed by every method
-        (Fig. 32): ``processed/sim/<campaign>/frames.parquet``, ``processed/eval/fixed/<campaign>.parquet``.
+        (Fig. 32): ``processed/sim/<campaign>/frames.parquet``, ``processed/sim/eval/fixed/<campaign>.parquet``.
     welch : Path, optional
         :func:`pipeline.stats.pairwise_tests` of the self-selected trials (``metric`` accuracy and
         n_switches); computed from the completed trials of ``metrics`` when not given.

@@ -186,12 +186,12 @@ def test_a_labelled_rosbag2_dataset_goes_through_the_whole_study(tmp_path):
     test_trials = set(sequences.filter(pl.col("split") == "test")["trial_id"])
     assert test_trials and len(test_trials) < 6
     for source, methods in (("own", {"2HMMs_RotTra", "4HMMs", "SwitchFunc"}), ("sim", {"2HMMs_RotTra", "SwitchFunc"})):
-        metrics = pl.read_parquet(work / f"processed/eval/bags/{source}/metrics.parquet")
+        metrics = pl.read_parquet(work / f"processed/bags/eval/{source}/metrics.parquet")
         assert set(metrics["method"]) == methods
         assert set(metrics["trial_id"]) == test_trials  # the trials its own models never saw
         table = (work / f"reports/tables/table_replay_accuracy_{source}_bags.md").read_text()
         assert "bags" in table and "COMBINED" in table
-    own = pl.read_parquet(work / "processed/eval/bags/own/metrics.parquet")
+    own = pl.read_parquet(work / "processed/bags/eval/own/metrics.parquet")
     # forces that differ this much by intent: the dataset's own 2-HMM pair gets most ticks right
     assert own.filter(pl.col("method") == "2HMMs_RotTra")["accuracy"].mean() > 0.8
     # the report's section for the dataset: its grids and its replay tables, no thesis values beside them

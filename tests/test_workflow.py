@@ -127,11 +127,11 @@ def test_small_config_end_to_end_is_byte_identical(tmp_path):
     for table in ("table_04_onlyimp_states_lengths", "table_08_rottra_states", "table_12_4hmms_states",
                   "table_19_switches", "table_20_accuracy", "table_22_fast_slow_accuracy", "table_24_slow_translation"):
         assert f"reports/tables/{table}.md" in first, table
-    metrics = pl.read_parquet(work / "processed/eval/closed_loop_metrics.parquet")
+    metrics = pl.read_parquet(work / "processed/sim/eval/closed_loop_metrics.parquet")
     assert sorted(set(metrics["method"])) == ["2HMMs_OnlyImp", "2HMMs_RotTra", "4HMMs", "SwitchFunc"]
     assert metrics.height == 4 * 3 * 2  # methods × tasks × trials
     # In the loop the recognizer decided on raw samples; replayed offline it must decide the same.
-    for path in work.glob("processed/eval/closed_loop/*/*.parquet"):
+    for path in work.glob("processed/sim/eval/closed_loop/*/*.parquet"):
         predictions = pl.read_parquet(path)
         assert predictions["recorded"].null_count() == 0, path
         assert (predictions["predicted"] == predictions["recorded"]).all(), path
@@ -199,8 +199,8 @@ def test_a_method_added_to_the_catalog_runs_through_every_stage(tmp_path):
     assert result.returncode == 0, result.stderr[-3000:]
     plan = result.stdout
     assert "--method 2HMMs_RotTra_b --out-dir raw/sim/eval_rotation/2HMMs_RotTra_b" in plan
-    assert "processed/eval/closed_loop/eval_combined/2HMMs_RotTra_b.parquet" in plan
+    assert "processed/sim/eval/closed_loop/eval_combined/2HMMs_RotTra_b.parquet" in plan
     assert "reports/rerun/eval_translation/2HMMs_RotTra_b" in plan and "reports/rerun/fast_rotation/2HMMs_RotTra_b" in plan
-    assert re.search(r"--methods [^\n]*SwitchFunc[^\n]* 2HMMs_RotTra_b --output processed/eval/fixed/fast_rotation", plan)
+    assert re.search(r"--methods [^\n]*SwitchFunc[^\n]* 2HMMs_RotTra_b --output processed/sim/eval/fixed/fast_rotation", plan)
     # It reads 2HMMs_RotTra's folder: no selection of its own.
     assert "processed/sim/models/2HMMs_RotTra_b" not in plan

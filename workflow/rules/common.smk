@@ -117,6 +117,7 @@ METHODS = methods_to_run(kuka2016_enabled())
 EVAL_CAMPAIGNS = ["eval_rotation", "eval_translation", "eval_combined"]
 FIXED_CAMPAIGNS = ["fast_rotation", "slow_translation"]
 SWITCHFUNC_PARAMS = f"processed/{SIM}/models/SwitchFunc/params.json"
+EVAL = f"processed/{SIM}/eval"  # the simulated study's predictions, metrics and tests
 
 
 def recognizer_json():
@@ -138,7 +139,7 @@ def all_model_inputs(wildcards=None):
 
 
 def closed_loop_predictions(wildcards=None):
-    return [f"processed/eval/closed_loop/{c}/{m}.parquet" for c in EVAL_CAMPAIGNS for m in METHODS]
+    return [f"{EVAL}/closed_loop/{c}/{m}.parquet" for c in EVAL_CAMPAIGNS for m in METHODS]
 
 
 def closed_loop_frames(wildcards=None):

@@ -74,7 +74,7 @@ rule replay_closed_loop:
         switchfunc=SWITCHFUNC_PARAMS,
         models=method_models,
     output:
-        [f"processed/eval/closed_loop/{campaign}/{{method}}.parquet" for campaign in EVAL_CAMPAIGNS],
+        [f"{EVAL}/closed_loop/{campaign}/{{method}}.parquet" for campaign in EVAL_CAMPAIGNS],
     log:
         "logs/replay/closed_loop_{method}.log",
     wildcard_constraints:
@@ -97,7 +97,7 @@ rule replay_fixed:
         switchfunc=SWITCHFUNC_PARAMS,
         models=all_model_inputs,
     output:
-        "processed/eval/fixed/{campaign}.parquet",
+        f"{EVAL}/fixed/{{campaign}}.parquet",
     log:
         "logs/replay/fixed_{campaign}.log",
     wildcard_constraints:
@@ -120,9 +120,9 @@ rule evaluate_closed_loop:
         predictions=closed_loop_predictions,
         frames=closed_loop_frames,
     output:
-        metrics="processed/eval/closed_loop_metrics.parquet",
-        latencies="processed/eval/closed_loop_latencies.parquet",
-        tests="processed/eval/closed_loop_tests.parquet",
+        metrics=f"{EVAL}/closed_loop_metrics.parquet",
+        latencies=f"{EVAL}/closed_loop_latencies.parquet",
+        tests=f"{EVAL}/closed_loop_tests.parquet",
     log:
         "logs/evaluate/closed_loop.log",
     params:
@@ -139,12 +139,12 @@ rule evaluate_closed_loop:
 
 use rule evaluate_closed_loop as evaluate_fixed with:
     input:
-        predictions=expand("processed/eval/fixed/{campaign}.parquet", campaign=FIXED_CAMPAIGNS),
+        predictions=expand(f"{EVAL}/fixed/{{campaign}}.parquet", campaign=FIXED_CAMPAIGNS),
         frames=fixed_frames,
     output:
-        metrics="processed/eval/fixed_metrics.parquet",
-        latencies="processed/eval/fixed_latencies.parquet",
-        tests="processed/eval/fixed_tests.parquet",
+        metrics=f"{EVAL}/fixed_metrics.parquet",
+        latencies=f"{EVAL}/fixed_latencies.parquet",
+        tests=f"{EVAL}/fixed_tests.parquet",
     log:
         "logs/evaluate/fixed.log",
 
@@ -182,7 +182,7 @@ rule replay_datarecord:
         frames="processed/{dataset}/frames.parquet",
         models=lambda w: model_inputs(w.dataset, "2HMMs_RotTra") + (model_inputs(w.dataset, CV_METHOD) if w.dataset == REAL else []),
     output:
-        "processed/eval/{dataset}/predictions.parquet",
+        "processed/{dataset}/eval/predictions.parquet",
     log:
         "logs/replay/{dataset}.log",
     wildcard_constraints:
@@ -203,7 +203,7 @@ rule replay_datarecord:
 
 rule replay_agreement_table:
     input:
-        "processed/eval/{dataset}/predictions.parquet",
+        "processed/{dataset}/eval/predictions.parquet",
     output:
         multiext("reports/tables/table_replay_agreement_{dataset}", ".md", ".tex", ".csv"),
     log:

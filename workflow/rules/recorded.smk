@@ -30,7 +30,7 @@ rule replay_recorded:
         sequences="processed/{dataset}/sequences.parquet",
         models=study_model_inputs,
     output:
-        "processed/eval/{dataset}/{source}/predictions.parquet",
+        "processed/{dataset}/eval/{source}/predictions.parquet",
     log:
         "logs/replay/{dataset}_{source}.log",
     wildcard_constraints:
@@ -53,12 +53,12 @@ rule replay_recorded:
 
 rule evaluate_recorded:
     input:
-        predictions="processed/eval/{dataset}/{source}/predictions.parquet",
+        predictions="processed/{dataset}/eval/{source}/predictions.parquet",
         frames="processed/{dataset}/frames.parquet",
     output:
-        metrics="processed/eval/{dataset}/{source}/metrics.parquet",
-        latencies="processed/eval/{dataset}/{source}/latencies.parquet",
-        tests="processed/eval/{dataset}/{source}/tests.parquet",
+        metrics="processed/{dataset}/eval/{source}/metrics.parquet",
+        latencies="processed/{dataset}/eval/{source}/latencies.parquet",
+        tests="processed/{dataset}/eval/{source}/tests.parquet",
     log:
         "logs/evaluate/{dataset}_{source}.log",
     wildcard_constraints:
@@ -78,9 +78,9 @@ rule evaluate_recorded:
 
 rule recorded_tables:
     input:
-        metrics="processed/eval/{dataset}/{source}/metrics.parquet",
-        latencies="processed/eval/{dataset}/{source}/latencies.parquet",
-        tests="processed/eval/{dataset}/{source}/tests.parquet",
+        metrics="processed/{dataset}/eval/{source}/metrics.parquet",
+        latencies="processed/{dataset}/eval/{source}/latencies.parquet",
+        tests="processed/{dataset}/eval/{source}/tests.parquet",
     output:
         [f"reports/tables/table_{t}_{{source}}_{{dataset}}{ext}" for t in STUDY_TABLES for ext in (".md", ".tex", ".csv")],
     log:
@@ -102,7 +102,7 @@ rule record_recorded:
         trials=recorded_trials,
         frames="processed/{dataset}/frames.parquet",
         sequences="processed/{dataset}/sequences.parquet",
-        predictions="processed/eval/{dataset}/{source}/predictions.parquet",
+        predictions="processed/{dataset}/eval/{source}/predictions.parquet",
     output:
         directory("reports/rerun/{dataset}/{source}"),
     log:

@@ -5,7 +5,7 @@ rule record_closed_loop:
     input:
         mcaps=[f"raw/{SIM}/{campaign}/{{method}}" for campaign in EVAL_CAMPAIGNS],
         frames=[f"processed/{SIM}/{campaign}/{{method}}/frames.parquet" for campaign in EVAL_CAMPAIGNS],
-        predictions=[f"processed/eval/closed_loop/{campaign}/{{method}}.parquet" for campaign in EVAL_CAMPAIGNS],
+        predictions=[f"{EVAL}/closed_loop/{campaign}/{{method}}.parquet" for campaign in EVAL_CAMPAIGNS],
     output:
         [directory(f"reports/rerun/{campaign}/{{method}}") for campaign in EVAL_CAMPAIGNS],
     log:
@@ -25,7 +25,7 @@ rule record_fixed:
     input:
         mcaps=f"raw/{SIM}/{{campaign}}",
         frames=f"processed/{SIM}/{{campaign}}/frames.parquet",
-        predictions="processed/eval/fixed/{campaign}.parquet",
+        predictions=f"{EVAL}/fixed/{{campaign}}.parquet",
     output:
         [directory(f"reports/rerun/{{campaign}}/{method}") for method in METHODS],
     log:
@@ -46,7 +46,7 @@ rule record_datarecord:
     input:
         mcaps="raw/{dataset}/datarecord.mcap",
         frames="processed/{dataset}/frames.parquet",
-        predictions="processed/eval/{dataset}/predictions.parquet",
+        predictions="processed/{dataset}/eval/predictions.parquet",
     output:
         directory("reports/rerun/{dataset}"),
     log:
@@ -65,13 +65,13 @@ rule record_datarecord:
 rule draw_figures:
     input:
         frames=[f"processed/{SIM}/{campaign}/4HMMs/frames.parquet" for campaign in EVAL_CAMPAIGNS],
-        predictions=expand("processed/eval/closed_loop/{campaign}/4HMMs.parquet", campaign=EVAL_CAMPAIGNS),
-        metrics=["processed/eval/closed_loop_metrics.parquet", "processed/eval/fixed_metrics.parquet"],
+        predictions=expand(f"{EVAL}/closed_loop/{{campaign}}/4HMMs.parquet", campaign=EVAL_CAMPAIGNS),
+        metrics=[f"{EVAL}/closed_loop_metrics.parquet", f"{EVAL}/fixed_metrics.parquet"],
         fast_slow_frames=fixed_frames(),
-        fast_slow_predictions=expand("processed/eval/fixed/{campaign}.parquet", campaign=FIXED_CAMPAIGNS),
-        latencies="processed/eval/closed_loop_latencies.parquet",
-        welch="processed/eval/closed_loop_tests.parquet",
-        welch_fast_slow="processed/eval/fixed_tests.parquet",
+        fast_slow_predictions=expand(f"{EVAL}/fixed/{{campaign}}.parquet", campaign=FIXED_CAMPAIGNS),
+        latencies=f"{EVAL}/closed_loop_latencies.parquet",
+        welch=f"{EVAL}/closed_loop_tests.parquet",
+        welch_fast_slow=f"{EVAL}/fixed_tests.parquet",
         grid_4=grid_cells(SIM, "2HMMs_OnlyImp"),
         grid_8=grid_cells(SIM, "2HMMs_RotTra"),
         grid_12=grid_cells(SIM, "4HMMs"),
