@@ -89,6 +89,10 @@ APPLICATION_ID = "comanip_intent"
 BOARD_SIZE_M = (0.571, 0.089, 0.050)  # thesis section 3.1: 571 x 89 x 50 mm
 FORCE_SCALE_M_PER_N = 0.01
 TRAIL_S = 2.0
+# Decision plot line widths (UI points), drawn in this order: intent, decisions on the robot, the
+# replayed decision; each narrower than the one under it, so all show where they agree.
+INTENT_WIDTH = 7.0
+ONLINE_WIDTH = 4.0
 NOTES_ENTITY = "/notes/not_recorded"
 # Line widths in UI points (constant on screen, whatever the eye's distance): the 2 s trail stands
 # out, the whole path is a thin pale line under it.
@@ -488,7 +492,7 @@ def log_decisions(rec: rr.RecordingStream, frames: pl.DataFrame, index: list[rr.
     missing = missing or {}
     if "intent" not in missing:
         intent = frames["intent"].cast(pl.String).to_list()
-        _send_series(rec, "/decision/intent", index, _code(intent, DECISION_CODE), "intent", COLOR_INTENT, 3.0)
+        _send_series(rec, "/decision/intent", index, _code(intent, DECISION_CODE), "intent", COLOR_INTENT, INTENT_WIDTH)
     if predictions is not None:
         p_index = _index(_tick_ns(predictions, t0_ns), t0_ns, predictions["tick"].to_numpy())
         _send_series(rec, "/decision/predicted", p_index, _code(predictions["predicted"].cast(pl.String).to_list(),
@@ -497,9 +501,11 @@ def log_decisions(rec: rr.RecordingStream, frames: pl.DataFrame, index: list[rr.
         name = _online_name(column)
         if f"online_{name}" in missing:
             continue
+        # Wider than the replayed decision drawn over it: where the two agree (the closed loop's own
+        # recognizer) the online line shows on both sides of the replayed one instead of under it.
         _send_series(rec, f"/decision/online_{name}", index,
                      _code(frames[column].cast(pl.String).to_list(), DECISION_CODE),
-                     f"decision on the robot ({name})", color, 1.0)
+                     f"decision on the robot ({name})", color, ONLINE_WIDTH)
 
 
 def log_mode(rec: rr.RecordingStream, frames: pl.DataFrame, index: list[rr.TimeColumn],
