@@ -242,7 +242,9 @@ def calibration_rows(cfg: SimConfig, ev: Evidence) -> list[tuple[str, str, str, 
                  _grasp(cfg, "translation_lift_n")))
     rows.append(("person.max_force_n", p.max_force_n,
                  f"thesis section 4.5: |F| mu = {THESIS_FORCE[0]} N, sigma = {THESIS_FORCE[1]} N (mu + 2 sigma = "
-                 f"{THESIS_FORCE[0] + 2 * THESIS_FORCE[1]:.1f} N)", None))
+                 f"{THESIS_FORCE[0] + 2 * THESIS_FORCE[1]:.1f} N), at the person's own speed; an attempt asked to go "
+                 "faster (Table 21's fast rotation) scales it, and the stretch accepted before waiting, by its speed over "
+                 "Table 21's self-selected mean (the robot's damping: force in proportion to speed)", None))
     for name, (mean, sd), unit in (("speed_rotation", pr.speed_rotation, "rad/s"), ("speed_translation", pr.speed_translation, "m/s"),
                                    ("speed_fast_rotation", pr.speed_fast_rotation, "rad/s"),
                                    ("speed_slow_translation", pr.speed_slow_translation, "m/s")):

@@ -245,3 +245,43 @@ def test_person_without_attempts_rests_and_finishes():
         force, tau, intent = person.step(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         assert intent == "rest"
     assert person.finished
+
+
+def _held_board_force(attempt: Attempt, cfg: SimConfig, seconds: float = 2.0) -> np.ndarray:
+    """|hand force| (horizontal) of each step, the board held still; a stiff arm that does not escalate."""
+    subject = dataclasses.replace(_quiet_subject(cfg, stiffness=2000.0, effort_rate=0.0), max_force=15.0,
+                                  stall_extra=10.0)
+    person = Person(subject, [attempt], 0.5, cfg.board, cfg.protocol, np.random.default_rng(SEED), 0.01)
+    forces = [person.step(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)[0] for _ in range(int(seconds / 0.01))]
+    return np.hypot(*np.array(forces)[:, :2].T)
+
+
+def test_asked_to_go_fast_the_person_pushes_harder_in_proportion():
+    """The cap is the subject's at their own speed (Table 21's self-selected mean); an attempt asked to
+    go at twice that may push twice as hard, one at their own speed or slower keeps the subject's cap."""
+    cfg = SimConfig()
+    own = cfg.protocol.speed_rotation[0]
+    fast = _held_board_force(Attempt("rotation", 1, "right", 2 * own, 0.0, setting="fast"), cfg)
+    self_selected = _held_board_force(Attempt("rotation", 1, "right", 2 * own, 0.0), cfg)
+    slow = _held_board_force(Attempt("translation", 1, "right", 0.5 * cfg.protocol.speed_translation[0], 0.0,
+                                     setting="slow"), cfg, 4.0)
+    assert self_selected.max() == pytest.approx(15.0, abs=0.2)
+    assert fast.max() == pytest.approx(30.0, abs=0.4)
+    assert slow.max() == pytest.approx(15.0, abs=0.2)
+
+
+def test_a_fast_rotation_comes_out_near_table_21():
+    """Table 21: 0.76 ± 0.04 rad/s, asked for; the robot held in rotation mode (as in section 4.5's
+    fast-rotation trials). A subject whose cap at their own speed is 17 N (the default run's person's):
+    kept at that cap while asked to go fast, the board made ~0.5 rad/s."""
+    cfg = config(max_force_n=(17.0, 17.0))
+    speeds = []
+    for trial_id in ("fast_rotation_00", "fast_rotation_01"):
+        trial = simulate_trial(trial_spec("fast_rotation", trial_id, cfg, SEED), cfg, SEED, fixed_mode("rotation"))
+        assert trial.metadata["end_reason"] == "path_done"
+        labels, t = trial.intent, trial.pose.t_ns
+        now = np.array(labels.values)[np.searchsorted(labels.t_ns, t, side="right") - 1]
+        moving = np.flatnonzero(now != "rest")
+        yaw = trial.pose.yaw()
+        speeds.append(abs(yaw[moving[-1]] - yaw[moving[0]]) / ((t[moving[-1]] - t[moving[0]]) / 1e9))
+    assert np.mean(speeds) > 0.8 * 0.76, speeds

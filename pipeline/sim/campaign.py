@@ -142,7 +142,8 @@ def trial_spec(campaign: str, trial_id: str, cfg: SimConfig, seed: int) -> Trial
         if path == "combined":
             return Attempt(path, direction, hand, _draw_speed(rng, p.speed_translation), pause(),
                            _draw_speed(rng, p.speed_rotation))
-        return Attempt(path, direction, hand, _draw_speed(rng, speeds[(path, speed_setting)]), pause())
+        return Attempt(path, direction, hand, _draw_speed(rng, speeds[(path, speed_setting)]), pause(),
+                       setting=speed_setting)
 
     if kind == "train":
         path = "rotation" if index % 2 == 0 else "translation"

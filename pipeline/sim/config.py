@@ -165,7 +165,15 @@ class PersonConfig:
     stiffness_n_m: Range = (200.0, 800.0)  # arm endpoint stiffness
     damping_n_s_m: Range = (5.0, 30.0)
     # hand force saturation: section 4.5 gives |F| mu = 9.13 N, sigma = 5.33 N over the interaction, so
-    # pushes beyond about mu + 2 sigma (~20 N) are rare; the cap of the one-handed push is drawn around it
+    # pushes beyond about mu + 2 sigma (~20 N) are rare; the cap of the one-handed push is drawn around it.
+    # That is the cap at the person's own speed: asked to go faster (Table 21's fast rotation, 0.76 rad/s,
+    # 2.2x the self-selected 0.34), the person accepts a force, and a stretch before waiting, larger in
+    # that proportion (pipeline.sim.person, Person._start_attempt). Measured (seed 2016, robot held in
+    # rotation mode, the default run's person, cap 16.7 N): the ten fast-rotation trials made
+    # 0.505 ± 0.035 rad/s with the cap and the waiting kept at the self-selected ones (p95 |F| at the
+    # cap), 0.590 with only the cap scaled, 0.559 with only the waiting scaled, 0.702 ± 0.102 with both;
+    # a 0.78 rad/s minimum-jerk turn through Table 2's yaw damping and the identified servo lag needs
+    # ~29 N at the hand at its peak (p95, measured with no cap, no waiting, no sub-movements)
     max_force_n: Range = (15.0, 25.0)
     wrist_stiffness_nm_rad: Range = (2.0, 6.0)
     wrist_damping_nm_s_rad: float = 0.3

@@ -158,6 +158,9 @@ class Attempt:
     pause_before_s: float
     rotation_speed: float = 0.0
     patience_s: float | None = None  # None: the subject's own patience (a task); set: a data-collection attempt
+    # "self_selected": the person's own speed (``speed`` drawn around Table 21's self-selected mean);
+    # "fast" / "slow": the speed they were asked for (section 4.5)
+    setting: str = "self_selected"
 
 
 def min_jerk(tau: float) -> float:
@@ -390,6 +393,7 @@ class Person:
         self._sway = _NoiseBank(np.random.default_rng(sway_ss), [math.sqrt(1 - phi * phi)], [1.0, -phi], 1,
                                 warm_up=False)
         self._learned = 1.0  # the effort that last got the board going again
+        self._demand = 1.0  # the attempt's speed over the person's own (>= 1): scales the force budget
         self._correcting = 0.0  # share of the sub-movement corrections in force (0 at rest, 1 moving)
         self._turning = self._sliding = 0.0  # the same for the grasp of a turn / of a translation
         self.end_reasons: list[str] = []
@@ -421,6 +425,16 @@ class Person:
         self._reached = False
         self._where = 0.0  # how far along the path the board is (m of H travel), its angle aside
         self._effort = 1.0 + self.subject.learning * (self._learned - 1.0)
+        # The force budget follows the speed asked for: the cap and the stretch the person accepts
+        # before waiting are the subject's at their own speed; through the robot's damping a turn or
+        # a slide needs a force in proportion to its speed, so asked to go faster than their own
+        # (Table 21's self-selected mean; the fast rotation of section 4.5), they push harder in that
+        # proportion. At their own speed, or asked to go slower, the budget is their own.
+        self._demand = 1.0
+        if attempt.setting != "self_selected" and attempt.path != "combined":
+            own = self.protocol.speed_rotation[0] if attempt.path == "rotation" else self.protocol.speed_translation[0]
+            self._demand = max(1.0, attempt.speed / own)
+        self._fmax = self.subject.max_force * self._demand
         self.efforts.append(self._effort)
         self.retries.append(0)
         self.phase = "move"
@@ -479,7 +493,8 @@ class Person:
             self._no_progress += dt
             if seen is not None and seen[3] is not None:
                 stretch = math.hypot(seen[6] - seen[4], seen[7] - seen[5])
-                rate = 1.0 - (stretch - self._tolerance) / (self._stall * self._effort)
+                budget = self._demand  # the stretch accepted grows with the speed asked for (_start_attempt)
+                rate = 1.0 - (stretch - self._tolerance * budget) / (self._stall * self._effort * budget)
                 rate = 0.0 if rate < 0.0 else (1.0 if rate > 1.0 else rate)
                 progress = path.progress(seen[0], seen[1], seen[2], seen[3], self._yaw_weight)
                 self._where = path.progress(seen[0], seen[1], seen[2], seen[3], 0.0, hand=(seen[4], seen[5]))
