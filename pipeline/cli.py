@@ -165,6 +165,7 @@ def _simulate_args(p):
     p.add_argument("--out-dir", required=True, help="raw/sim/<campaign>")
     p.add_argument("--sim-config", default="{}", help="the sim: config section as JSON")
     p.add_argument("--seed", type=int, required=True, help="the config seed")
+    p.add_argument("--dataset", default="sim", help="the simulated dataset's name (the trials' metadata)")
 
 
 @verb("simulate", "simulate a campaign of the thesis protocol in MuJoCo → one MCAP file per trial", _simulate_args)
@@ -175,7 +176,7 @@ def _simulate(args):
     if args.campaign not in CAMPAIGNS:
         raise PipelineError("command line", "--campaign", f"expected one of {sorted(CAMPAIGNS)}, got {args.campaign!r}")
     cfg = sim_config_from_dict(load_json_arg(args.sim_config, "--sim-config"))
-    paths = run_campaign(args.campaign, Path(args.out_dir), cfg, args.seed)
+    paths = run_campaign(args.campaign, Path(args.out_dir), cfg, args.seed, dataset=args.dataset)
     print(f"{args.out_dir}: {len(paths)} trial(s)")
 
 

@@ -52,6 +52,6 @@ def run_closed_loop(campaign: str, method: str, out_dir: str | Path, sim_cfg, se
         (recognizer,) = recognizers_for([method], models_root, rec_cfg, switchfunc)
         return RecognizerHook(recognizer, dataset)
 
-    return run_campaign(campaign, Path(out_dir), sim_cfg, seed, trial_ids, hook_factory=hook_factory)
+    return run_campaign(campaign, Path(out_dir), sim_cfg, seed, trial_ids, hook_factory=hook_factory, dataset=dataset.name)
 
 

@@ -154,7 +154,8 @@ def test_datasets_are_known_by_kind_not_by_name(tmp_path):
     result = _snakemake(work, "--dry-run", "--printshellcmds", "--cores", "1")
     assert result.returncode == 0, result.stderr[-3000:]
     plan = result.stdout
-    for expected in ("raw/testbed/train_rotation", "processed/testbed/sequences.parquet",
+    for expected in ("raw/testbed/train_rotation --dataset testbed", "--dataset testbed --dataset-config",
+                     "processed/testbed/sequences.parquet",
                      "processed/testbed/models/4HMMs/selection.json", "processed/testbed/models/SwitchFunc/params.json",
                      "processed/testbed/models/2HMMs_CV/rule.json", "--models-root processed/testbed/models",
                      "raw/thesis_robot/datarecord.mcap", "processed/thesis_robot/models/2HMMs_RotTra/selection.json",

@@ -312,8 +312,9 @@ def _max_duration(spec: TrialSpec, cfg: SimConfig) -> float:
 
 
 def simulate_trial(spec: TrialSpec, cfg: SimConfig, seed: int, hook: Hook | None = None,
-                   scene: Scene | None = None) -> TrialData:
-    """Simulate one planned trial and return it in memory (the MCAP contract's content)."""
+                   scene: Scene | None = None, dataset: str = "sim") -> TrialData:
+    """Simulate one planned trial and return it in memory (the MCAP contract's content);
+    ``dataset`` names the simulated dataset in its metadata (the config's, ``sim`` by default)."""
     scene = scene or build_scene(cfg)
     hook = hook or fixed_mode(spec.initial_mode)
     root = seed_sequence(seed, f"trial:{spec.trial_id}")
@@ -326,7 +327,7 @@ def simulate_trial(spec: TrialSpec, cfg: SimConfig, seed: int, hook: Hook | None
     sensor = SensorModel(cfg.sensor, np.random.default_rng(sensor_ss), dt)
     record = run_loop(cfg, scene, spec.start, person, hook, spec.initial_mode, sensor, _max_duration(spec, cfg))
     metadata = {
-        "dataset": "sim",
+        "dataset": dataset,
         "trial_id": spec.trial_id,
         "task": spec.task,
         "condition": spec.condition,
@@ -385,7 +386,7 @@ def to_trial_data(record: LoopRecord, metadata: dict[str, str], cfg: SimConfig) 
 
 
 def run_campaign(name: str, out_dir: Path, cfg: SimConfig, seed: int, trial_ids: list[str] | None = None,
-                 hook_factory: HookFactory | None = None) -> list[Path]:
+                 hook_factory: HookFactory | None = None, dataset: str = "sim") -> list[Path]:
     """Simulate campaign ``name`` (or the listed ``trial_ids`` of it) into ``out_dir/<trial_id>.mcap``.
 
     ``out_dir`` is the campaign's folder (``raw/sim/<campaign>``). ``hook_factory(trial_id)``
@@ -407,7 +408,7 @@ def run_campaign(name: str, out_dir: Path, cfg: SimConfig, seed: int, trial_ids:
     for i, trial_id in enumerate(ids, 1):
         spec = trial_spec(name, trial_id, cfg, seed)
         hook = hook_factory(trial_id) if (hook_factory is not None and held is None) else None
-        trial = simulate_trial(spec, cfg, seed, hook, scene)
+        trial = simulate_trial(spec, cfg, seed, hook, scene, dataset)
         path = out_dir / f"{trial_id}.mcap"
         write_trial(path, trial)
         paths.append(path)

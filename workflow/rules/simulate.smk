@@ -10,11 +10,12 @@ rule simulate_campaign:
     wildcard_constraints:
         campaign="train_impedance|train_rotation|train_translation|fast_rotation|slow_translation",
     params:
+        name=SIM,
         sim=lambda w: sim_json(),
         seed=config["seed"],
         version=PIPELINE_VERSION,
     conda:
         ENV
     shell:
-        "pipeline -v simulate --campaign {wildcards.campaign} --out-dir {output:q}"
+        "pipeline -v simulate --campaign {wildcards.campaign} --out-dir {output:q} --dataset {params.name}"
         " --sim-config {params.sim:q} --seed {params.seed} 2>&1 | tee {log:q}"
