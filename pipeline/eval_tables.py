@@ -180,12 +180,23 @@ def behaviour_table(speeds: pl.DataFrame, closed: pl.DataFrame, force_mu_sigma: 
               ("TRANSLATION", "self_selected"): ("Self-selected translation speed", "cm/s", 100.0),
               ("ROTATION", "fast"): ("Fast rotation speed", "rad/s", 1.0),
               ("TRANSLATION", "slow"): ("Slow translation speed", "cm/s", 100.0)}
-    for key, (label, unit, scale) in labels.items():
+    def speed_row(label: str, unit: str, scale: float, key: tuple[str, str], runs: pl.DataFrame) -> tuple[str, ...]:
         mean, sd = THESIS_SPEEDS[key]
-        values = speeds.filter((pl.col("task") == key[0]) & (pl.col("setting") == key[1]))["speed"].to_numpy() * scale
+        values = runs.filter((pl.col("task") == key[0]) & (pl.col("setting") == key[1]))["speed"].to_numpy() * scale
         simulated = f"{_f(values.mean())} ± {_f(values.std(ddof=1))} (n = {len(values)})" if len(values) > 1 else "x"
         ratio = f"{100 * (values.mean() / (mean * scale) - 1):+.0f} %" if len(values) > 1 else "x"
-        rows.append((f"{label} ({unit})", simulated, f"{_f(mean * scale)} ± {_f(sd * scale)}", ratio))
+        return (f"{label} ({unit})", simulated, f"{_f(mean * scale)} ± {_f(sd * scale)}", ratio)
+
+    for key, (label, unit, scale) in labels.items():
+        rows.append(speed_row(label, unit, scale, key, speeds))
+    # The self-selected speeds pool every method's closed-loop runs: each method's own, since a
+    # recognizer that holds the robot in the other mode slows the board whatever the person does.
+    for key in (("ROTATION", "self_selected"), ("TRANSLATION", "self_selected")):
+        label, unit, scale = labels[key]
+        for method in METHOD_ORDER if "recognizer" in speeds.columns else ():
+            runs = speeds.filter(pl.col("recognizer") == method)
+            if runs.height:
+                rows.append(speed_row(f"{label}, {method}'s runs", unit, scale, key, runs))
     if force_mu_sigma is not None:
         for name, value, thesis in (("mu", force_mu_sigma[0], THESIS_FORCE[0]), ("sigma", force_mu_sigma[1], THESIS_FORCE[1])):
             rows.append((f"|F| {name}, training campaigns (N)", _f(value), _f(thesis), f"{100 * (value / thesis - 1):+.0f} %"))

@@ -80,6 +80,13 @@ def test_behaviour_table_holds_speeds_force_and_completions_against_the_thesis()
     assert _row(table, "Closed-loop trials completed, 4HMMs")[1:] == ("COMBINED 2/3", "all", "67 %")
     assert _row(table, "Closed-loop trials completed, SwitchFunc")[3] == "0 %"
     assert not any(row[0].startswith("|F|") for row in et.behaviour_table(speeds, _metrics(), None).rows)
+    # Each method's own runs: where a pooled speed falls short comes out.
+    by_method = et.behaviour_table(speeds.with_columns(recognizer=pl.Series(["4HMMs", "4HMMs", "SwitchFunc", None, None])),
+                                   _metrics(), None)
+    assert _row(by_method, "Self-selected translation speed, 4HMMs's runs (cm/s)")[1] == \
+        f"11.00 ± {np.std([10, 12], ddof=1):.2f} (n = 2)"
+    assert _row(by_method, "Self-selected translation speed, SwitchFunc's runs (cm/s)")[1:] == ("x", "15.83 ± 1.73", "x")
+    assert not any("2HMMs_OnlyImp's runs" in row[0] for row in by_method.rows)
 
 
 def test_tests_table_names_its_family_and_marks_from_holm():
