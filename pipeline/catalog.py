@@ -116,11 +116,3 @@ PER_TRIAL_TABLES = {
     ("4HMMs", "ROTATION"): 13, ("4HMMs", "TRANSLATION"): 14, ("4HMMs", "COMBINED"): 15,
     ("SwitchFunc", "ROTATION"): 16, ("SwitchFunc", "TRANSLATION"): 17, ("SwitchFunc", "COMBINED"): 18,
 }
-# Every table the evaluation of the simulated study writes (pipeline.eval_tables.run_tables), by file
-# stem: the per-trial Tables 5–18, then the summaries. The workflow declares them as the rule's outputs.
-EVAL_TABLE_STEMS = (
-    *(f"table_{n:02d}_{task.lower()}_{method.lower()}" for (method, task), n in PER_TRIAL_TABLES.items()),
-    "table_19_switches", "table_20_accuracy", "table_21_speeds", "table_22_fast_slow_accuracy", "table_23_fast_rotation",
-    "table_24_slow_translation", "table_welch_tests", "table_welch_tests_fast_slow", "table_detection_latency",
-    "table_sim_behaviour",
-)

@@ -576,7 +576,7 @@ def _report(args):
 
     from .config import config_hash, dataset_kind
     from .fileio import read_parquet
-    from .report import THESIS_ITEMS, real_items, recorded_items, run_report
+    from .report import THESIS_ITEMS, eval_table_items, real_items, recorded_items, run_report
     from .sim.config import sim_config_from_dict
 
     config = load_json_arg(args.config_json, "--config-json")
@@ -592,7 +592,7 @@ def _report(args):
     # Every dataset but the simulated one names its files with a _<dataset> suffix.
     suffixed = [name for name, section in (config.get("datasets") or {}).items() if dataset_kind(section) != "simulated"]
     out = run_report(Path(args.output), Path(args.tables_dir), Path(args.figures_dir), Path(args.rerun_dir),
-                     expected=THESIS_ITEMS + real_items(args.reference) + recorded_items(config),
+                     expected=THESIS_ITEMS + eval_table_items() + real_items(args.reference) + recorded_items(config),
                      config_hash=config_hash(config), data_date=data_date, sim=sim_cfg, data_files=args.data_files,
                      datasets=suffixed)
     print(out)

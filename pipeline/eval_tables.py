@@ -13,14 +13,37 @@ labelled recorded dataset's replay), so that the evaluation's table code lives i
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import polars as pl
 
-from .catalog import EVAL_TABLE_STEMS, METHOD_ORDER, PER_TRIAL_TABLES, TASKS
+from .catalog import METHOD_ORDER, PER_TRIAL_TABLES, TASKS
 from .stats import OVERALL, completed_only, summarize
 from .tables import Table, table_stem, write_table
+
+
+@dataclass(frozen=True)
+class Placement:
+    """Where the report shows a table its own item list (pipeline.report.THESIS_ITEMS) does not name:
+    at the end of ``section`` (a key of pipeline.report.SECTIONS), named ``label``."""
+
+    label: str
+    section: str
+    subsection: str = ""
+
+
+# Every table :func:`run_tables` writes, by file stem: the workflow declares them as its outputs, and
+# the report shows each one, a table the thesis' chapter has where THESIS_ITEMS puts it (None here),
+# any other where its Placement says. Adding a table: its function, its line in run_tables, its entry here.
+EVAL_TABLES: dict[str, Placement | None] = {
+    **{f"table_{n:02d}_{task.lower()}_{method.lower()}": None for (method, task), n in PER_TRIAL_TABLES.items()},
+    **dict.fromkeys(("table_19_switches", "table_20_accuracy", "table_21_speeds", "table_22_fast_slow_accuracy",
+                     "table_23_fast_rotation", "table_24_slow_translation", "table_welch_tests",
+                     "table_welch_tests_fast_slow", "table_detection_latency", "table_sim_behaviour")),
+}
+
 
 SIM_NOTE = "Simulated closed-loop trials (MuJoCo testbed), the recognizer deciding the robot's mode at 25 Hz."
 RUN_NOTE = ("Run: from intent onset (the first tick whose protocol intent is not rest: when the person's planned motion "
@@ -386,11 +409,11 @@ def run_tables(out_dir: str | Path, closed_metrics: str | Path, closed_latencies
                                  float(fixed_meta.get("alpha", 0.05))))
     latencies, latency_meta = read_parquet(closed_latencies)
     tables.append(latency_table(latencies, float(latency_meta.get("hold_s", 0.2)), cv_note))
-    # The workflow declares the catalog's stems as this step's outputs: a table added here goes there too.
+    # The workflow declares EVAL_TABLES as this step's outputs: a table written here is listed there.
     stems = {table_stem(Path(out_dir), t.number, t.slug, None).name for t in tables}
-    if stems != set(EVAL_TABLE_STEMS):
-        raise AssertionError(f"tables {sorted(stems ^ set(EVAL_TABLE_STEMS))}: written here or listed in "
-                             "pipeline.catalog.EVAL_TABLE_STEMS, not both")
+    if stems != set(EVAL_TABLES):
+        raise AssertionError(f"tables {sorted(stems ^ set(EVAL_TABLES))}: written by run_tables or listed in "
+                             "EVAL_TABLES, not both")
     return write_all(tables, out_dir)
 
 

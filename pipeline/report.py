@@ -173,6 +173,15 @@ THESIS_ITEMS: tuple[ReportItem, ...] = (
 )
 
 
+def eval_table_items() -> tuple[ReportItem, ...]:
+    """The evaluation's tables that :data:`THESIS_ITEMS` does not name, where their own entry of
+    :data:`pipeline.eval_tables.EVAL_TABLES` puts them (at the end of that section)."""
+    from .eval_tables import EVAL_TABLES
+
+    return tuple(ReportItem("table", stem, placed.label, placed.section, placed.subsection, thesis_values=False)
+                 for stem, placed in EVAL_TABLES.items() if placed is not None)
+
+
 def real_items(name: str | None) -> tuple[ReportItem, ...]:
     """What the reference kuka2016 dataset ``name`` adds to the page (nothing when there is none)."""
     if name is None:

@@ -225,3 +225,26 @@ def test_the_real_data_section_follows_the_reference_dataset_s_name(tmp_path):
     assert by_name["table_08_*_lab2016"] == "table_08_rottra_states_lab2016"
     assert by_name["table_replay_agreement_lab2016"] == "table_replay_agreement_lab2016"
     assert by_name["table_08_*"] == "table_08_rottra_states"
+
+
+def test_every_evaluation_table_has_a_place_on_the_page(monkeypatch, tmp_path):
+    """A table of pipeline.eval_tables.EVAL_TABLES is shown where THESIS_ITEMS puts it or where its own
+    entry says: a new one needs its entry only."""
+    from pipeline import eval_tables
+
+    for stem, placed in eval_tables.EVAL_TABLES.items():
+        named = [item for item in report.THESIS_ITEMS if item.kind == "table" and item.matches(stem)]
+        assert (len(named) == 1) == (placed is None), stem
+    monkeypatch.setitem(eval_tables.EVAL_TABLES, "table_switch_rate",
+                        eval_tables.Placement("Switches per minute", "summaries", "Mode switches"))
+    (extra,) = report.eval_table_items()
+    assert (extra.name, extra.section, extra.subsection) == ("table_switch_rate", "summaries", "Mode switches")
+    tables = tmp_path / "tables"
+    write_table(Table(None, "switch_rate", "Switches per minute", ("Method", "per min"), (("4HMMs", "2.0"),)),
+                tables / "table_switch_rate")
+    out = tmp_path / "report.html"
+    report.run_report(out, tables, tmp_path / "figures", tmp_path / "rerun", expected=report.THESIS_ITEMS + (extra,),
+                      config_hash="abc", data_date="test")
+    page = out.read_text(encoding="utf-8")
+    summaries = page.split('id="summaries"', 1)[1].split("<h2", 1)[0]
+    assert "<caption>Switches per minute</caption>" in summaries

@@ -151,9 +151,10 @@ def fixed_frames(wildcards=None):
 
 
 def eval_table_files():
-    from pipeline.catalog import EVAL_TABLE_STEMS
+    # The evaluation's own list (pipeline.eval_tables.EVAL_TABLES): a table is added in that module alone.
+    from pipeline.eval_tables import EVAL_TABLES
 
-    return [f"reports/tables/{stem}{ext}" for stem in EVAL_TABLE_STEMS for ext in (".md", ".tex", ".csv")]
+    return [f"reports/tables/{stem}{ext}" for stem in EVAL_TABLES for ext in (".md", ".tex", ".csv")]
 
 
 # --- report ---------------------------------------------------------------------------------
