@@ -94,6 +94,21 @@ def _weight_share(cfg: SimConfig) -> Callable[[Evidence], float]:
     return fitted
 
 
+def _vibration(cfg: SimConfig, key: str, index: int = 0) -> Callable[[Evidence], float]:
+    """A value of the identification's motion vibration (pipeline.identify.MotionVibration), as the config holds it."""
+    def fitted(ev: Evidence) -> float:
+        found = ev.identification["identification"].get("vibration") if ev.identification else None
+        if not found:
+            return math.nan
+        if key == "vibration_sd":
+            from .sim.sensor import vibration_sd_from_excess
+            return vibration_sd_from_excess(cfg.sensor, float(found["excess"][index]), 1.0 / cfg.robot.control_hz)
+        if key == "speed_scale_m_s":
+            return float(found[key])
+        return float(found[key][index])
+    return fitted
+
+
 def train_windows(real: SequenceSet) -> np.ndarray:
     """Every real window of the train split, (n, L, F): the only real windows calibration may use."""
     return np.concatenate(list(train_windows_by_intent(real).values()))
@@ -224,6 +239,20 @@ def calibration_rows(cfg: SimConfig, ev: Evidence) -> list[tuple[str, str, str, 
                      _residual(i)))
     rows.append(("sensor.drift_tau_s", s.drift_tau_s, f"{log}: still stretches (10 s rejected by the fit)",
                  lambda ev: float(_model(ev)["drift_tau_s"]) if _model(ev) else math.nan))
+    rough = f"{log}: 25 Hz roughness w[k] − (w[k−1] + w[k+1])/2, moving over still, g = 1 − exp(−|v|/v0)"
+    for i, axis in enumerate(("fx", "fy")):
+        rows.append((f"sensor.vibration_sd[{axis}]", s.vibration_sd[i], f"{rough}: the excess over the AR(2)'s roughness gain",
+                     _vibration(cfg, "vibration_sd", i)))
+    rows.append(("sensor.vibration_speed_scale_m_s", s.vibration_speed_scale_m_s, f"{rough}: v0", _vibration(cfg, "speed_scale_m_s")))
+    for source, axes in (("fx", ("fz", "ty")), ("fy", ("tx", "tz"))):
+        for axis in axes:
+            i = AXES.index(axis)
+            rows.append((f"sensor.vibration_from_{source}[{axis}]", getattr(s, f"vibration_from_{source}")[i],
+                         f"{log}: slope of {axis}'s roughness on {source}'s, flange faster than 5 cm/s",
+                         _vibration(cfg, f"from_{source}", i)))
+    rows.append(("sensor.vibration_hz, vibration_bandwidth_hz", f"{s.vibration_hz:g} Hz, {s.vibration_bandwidth_hz:g} Hz",
+                 "the kuka2016 Results_SF.txt (fx, fy at 100 Hz, the same session): moving minus still spectrum, "
+                 "a hump 6–20 Hz, maximum near 11 Hz (see pipeline/sim/config.py)", None))
     rows.append(("servo.lag_s", v.lag_s, f"{log}: x/y motion against the forces", _servo_lag))
     rows.append(("board.grip_offset_m", b.grip_offset_m, f"{log}: Tx on Fy", _grip))
     rows.append(("board.length_m, mass_kg", f"{b.length_m:g} m, {b.mass_kg:g} kg", "thesis section 3.5 (571 mm, 2.0 kg)", None))

@@ -264,6 +264,35 @@ class LagFit:
 
 
 @dataclass(frozen=True)
+class MotionVibration:
+    """The wrench estimate's roughness while the robot moves (issue 13), from the log's 25 Hz ticks.
+
+    At rest the estimate is smooth; as soon as the flange moves it carries a vibration, in every
+    axis, that follows the motion and not the force (pipeline/sim/config.py, SensorConfig).
+    Per tick with fresh neighbours, the roughness r = w_k − (w_{k−1} + w_{k+1})/2 per axis; its
+    variance is modelled as still + excess · g², g = 1 − exp(−|v|/speed_scale) with |v| the
+    flange speed; the scale by a grid (least squares on r² of Fx and Fy, each over its still
+    variance), then per axis ``excess`` (N², N²·m²) by least squares. ``yaw_excess``: the excess a
+    yaw term 1 − exp(−|ω|/yaw_scale) would add on Fx and Fy on top of it, for each yaw scale tried
+    (``yaw_scales_rad_s``): negative (none) on this log. ``from_fx`` / ``from_fy``: per axis, the
+    slope of r on Fx's / Fy's r over the moving ticks (|v| > 5 cm/s, both at once): the vibration's
+    shape in the wrench (1 and 0 on fx and fy themselves; their r correlate by ``xy_corr``).
+    """
+
+    n_ticks: int
+    n_moving_ticks: int
+    still_sd: tuple[float, ...]  # r's sd at |v| < 3 mm/s and |ω| < 0.005 rad/s
+    moving_sd: tuple[float, ...]  # r's sd at |v| > 5 cm/s
+    speed_scale_m_s: float
+    excess: tuple[float, ...]
+    yaw_scales_rad_s: tuple[float, ...]
+    yaw_excess: tuple[tuple[float, float], ...]
+    from_fx: tuple[float, ...]
+    from_fy: tuple[float, ...]
+    xy_corr: float
+
+
+@dataclass(frozen=True)
 class RobotIdentification:
     """What :func:`identify` found; ``to_dict`` is JSON-able."""
 
@@ -281,6 +310,7 @@ class RobotIdentification:
     sideways_pushes: Pushes
     grip: GripOffset
     settings: dict
+    vibration: MotionVibration | None = None
 
     def to_dict(self) -> dict:
         return _plain(dataclasses.asdict(self))
@@ -293,7 +323,8 @@ class RobotIdentification:
         recognizer sees at rest, hand on the board or not), except Fz: its slow part there is
         mostly the person carrying a share of the weight, which the person model simulates
         itself, so Fz takes the fit to the unheld stretches. ``sensor.residual``: the unheld stretches'
-        median on Fx, Fy. ``board.grip_offset_m``: the grip offset.
+        median on Fx, Fy. ``board.grip_offset_m``: the grip offset. ``sensor.vibration_*``: the motion
+        vibration (:class:`MotionVibration`; its sd for the default spectrum at 100 Hz).
         """
         model = self.rest.model
         keys = ("white_sd", "smooth_sd", "smooth_tau_s", "drift_sd")
@@ -305,6 +336,15 @@ class RobotIdentification:
         if self.rest.unheld_median:
             sensor["residual"] = [_round(self.rest.unheld_median[i]) if axis in RESIDUAL_AXES else 0.0
                                   for i, axis in enumerate(AXES)]
+        if self.vibration is not None:
+            from .sim.config import SensorConfig
+            from .sim.sensor import vibration_sd_from_excess
+
+            spectrum = SensorConfig()  # the vibration's spectrum is not identified here (Results_SF.txt, see SensorConfig)
+            sensor["vibration_sd"] = [_round(vibration_sd_from_excess(spectrum, self.vibration.excess[i])) for i in (0, 1)]
+            sensor["vibration_speed_scale_m_s"] = _round(self.vibration.speed_scale_m_s)
+            sensor["vibration_from_fx"] = [_round(v) for v in self.vibration.from_fx]
+            sensor["vibration_from_fy"] = [_round(v) for v in self.vibration.from_fy]
         return {
             "servo": {"lag_s": _round(self.servo_xy.lag_s), "lag_yaw_s": _round(self.servo_yaw.lag_s),
                       "dead_time_s": _round(self.servo_xy.latency_s),
@@ -903,6 +943,64 @@ def _servo_fit(trials: list[_Trial], kind: str, cfg: IdentifyConfig) -> LagFit:
         r2_zero_latency=fits[zero][1], r2_by_latency=tuple(f[1] for f in fits), mode_hypotheses=hypotheses)
 
 
+def motion_vibration(frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig()) -> MotionVibration | None:
+    """:class:`MotionVibration` of ``frames`` (None when too few moving ticks)."""
+    _check_frames(frames)
+    return _motion_vibration(_trials(frames, cfg))
+
+
+def _motion_vibration(trials: list[_Trial]) -> MotionVibration | None:
+    rough, speed, rate = [], [], []
+    for tr in trials:
+        if len(tr.t) < 3:
+            continue
+        ok = tr.fresh[:-2] & tr.fresh[1:-1] & tr.fresh[2:] & ~(tr.gap[:-2] | tr.gap[1:-1] | tr.gap[2:])
+        ok &= np.isfinite(tr.v_long[1:-1]) & np.isfinite(tr.yaw_rate[1:-1])
+        w = tr.wrench
+        rough.append((w[1:-1] - 0.5 * (w[:-2] + w[2:]))[ok])
+        speed.append(np.hypot(tr.v_long[1:-1], tr.v_lat[1:-1])[ok])
+        rate.append(np.abs(tr.yaw_rate[1:-1])[ok])
+    if not rough:
+        return None
+    r, v, om = np.concatenate(rough), np.concatenate(speed), np.concatenate(rate)
+    still, moving = (v < 0.003) & (om < 0.005), v > 0.05
+    if still.sum() < 50 or moving.sum() < 50:
+        return None
+    still_var = r[still].var(axis=0)
+    y = r[:, :2] ** 2 / still_var[:2]  # Fx and Fy, each in units of its still variance
+
+    def design(v0: float) -> np.ndarray:
+        g2 = (1.0 - np.exp(-v / v0)) ** 2
+        return np.column_stack([np.ones_like(g2), g2])
+
+    costs = []
+    for v0 in np.geomspace(0.002, 0.1, 61):
+        d = design(v0)
+        coef, *_ = np.linalg.lstsq(d, y, rcond=None)
+        costs.append((float(((d @ coef - y) ** 2).sum()), float(v0)))
+    v0 = min(costs)[1]
+    d = design(v0)
+    coef, *_ = np.linalg.lstsq(d, r**2, rcond=None)
+    yaw_scales = (0.005, 0.01, 0.02, 0.05, 0.1)
+    yaw_excess = []
+    for w0 in yaw_scales:
+        dw = np.column_stack([d, (1.0 - np.exp(-om / w0)) ** 2])
+        cw, *_ = np.linalg.lstsq(dw, r[:, :2] ** 2, rcond=None)
+        yaw_excess.append((float(cw[2, 0]), float(cw[2, 1])))
+    m = moving
+    sources = np.column_stack([r[m, 0], r[m, 1], np.ones(int(m.sum()))])
+    slopes, *_ = np.linalg.lstsq(sources, r[m], rcond=None)
+    from_fx, from_fy = slopes[0].copy(), slopes[1].copy()
+    from_fx[:2], from_fy[:2] = (1.0, 0.0), (0.0, 1.0)
+    return MotionVibration(
+        n_ticks=int(len(r)), n_moving_ticks=int(m.sum()),
+        still_sd=tuple(float(x) for x in np.sqrt(still_var)), moving_sd=tuple(float(x) for x in r[m].std(axis=0)),
+        speed_scale_m_s=v0, excess=tuple(float(x) for x in np.maximum(coef[1], 0.0)),
+        yaw_scales_rad_s=yaw_scales, yaw_excess=tuple(yaw_excess),
+        from_fx=tuple(float(x) for x in from_fx), from_fy=tuple(float(x) for x in from_fy),
+        xy_corr=float(np.corrcoef(r[m, 0], r[m, 1])[0, 1]))
+
+
 # ----------------------------------------------------------------------------- identify
 
 
@@ -936,6 +1034,7 @@ def identify(frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig()) -> Ro
         sideways_model_fitted_latency=_sideways_model(trials, cfg, servo_xy, servo_xy.latency_s),
         sideways_pushes=_pushes(trials, cfg),
         grip=_grip_offset(trials, cfg),
+        vibration=_motion_vibration(trials),
         settings=_plain({k: v for k, v in dataclasses.asdict(cfg).items()}),
     )
 
@@ -992,7 +1091,7 @@ class _ReplaySensor:
     def __init__(self, rows: list[list[float]]):
         self._rows, self._next = rows, 0
 
-    def read(self, sensordata, yaw: float) -> list[float]:
+    def read(self, sensordata, yaw: float, speed: float = 0.0) -> list[float]:
         row = self._rows[min(self._next, len(self._rows) - 1)]
         self._next += 1
         return row

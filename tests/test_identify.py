@@ -223,7 +223,9 @@ def test_run_writes_json_with_the_source_hash_and_a_table(tmp_path, seed, rng):
     assert written["sources"] == {"t.mcap": "ab" * 32}
     assert set(written["proposed_sim_config"]) == {"servo", "sensor", "board"}
     sensor = written["proposed_sim_config"]["sensor"]
-    assert set(sensor) == {"white_sd", "smooth_sd", "smooth_tau_s", "drift_sd", "drift_tau_s", "residual"}
+    vibration = {"vibration_sd", "vibration_speed_scale_m_s", "vibration_from_fx", "vibration_from_fy"}
+    assert set(sensor) == {"white_sd", "smooth_sd", "smooth_tau_s", "drift_sd", "drift_tau_s", "residual"} | vibration
+    assert len(sensor["vibration_sd"]) == 2 and all(len(sensor[k]) == 6 for k in ("vibration_from_fx", "vibration_from_fy"))
     assert all(len(sensor[key]) == 6 for key in ("white_sd", "smooth_sd", "smooth_tau_s", "drift_sd"))
     assert written["proposed_sim_config"]["board"]["grip_offset_m"] > 0
     for ext in (".md", ".tex", ".csv"):
@@ -295,3 +297,21 @@ def test_real_log_run_with_sim_check(real_frames_path, tmp_path):
     # the identified command structure, dead time included, reproduces the log's sideways relation
     delayed = [row for name, row in rows.items() if name.startswith("robot with the identified 0.12 s dead time")]
     assert len(delayed) == 2 and all(row["within_25_percent"] for row in delayed), delayed
+
+
+def test_real_log_is_rough_while_moving_and_the_sensor_config_says_so(real_frames_path):
+    """The real estimate vibrates with the flange's speed, not its yaw rate; the simulator's values are the fit."""
+    from pipeline.identify import motion_vibration
+    from pipeline.sim.config import SensorConfig
+    from pipeline.sim.sensor import vibration_sd_from_excess
+
+    frames, _ = read_parquet(real_frames_path)
+    found = motion_vibration(frames)
+    assert found.moving_sd[0] > 4 * found.still_sd[0] and found.moving_sd[1] > 4 * found.still_sd[1]
+    assert all(fx < 0 for fx, _ in found.yaw_excess)  # a yaw term adds nothing on Fx
+    cfg = SensorConfig()
+    assert found.speed_scale_m_s == pytest.approx(cfg.vibration_speed_scale_m_s, rel=0.05)
+    for i in (0, 1):
+        assert vibration_sd_from_excess(cfg, found.excess[i]) == pytest.approx(cfg.vibration_sd[i], rel=0.02)
+    assert found.from_fx[4] == pytest.approx(cfg.vibration_from_fx[4], abs=0.005)
+    assert found.from_fy[5] == pytest.approx(cfg.vibration_from_fy[5], abs=0.005)

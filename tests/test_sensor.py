@@ -131,3 +131,98 @@ def test_offset_identification_recovers_the_simulators_offset(seed, kind, offset
     assert grip.n_tx > 50
     assert grip.from_tx_m == pytest.approx(offset, rel=rel)
     assert grip.offset_m == grip.from_tx_m
+
+
+# ----------------------------------------------------------------------------- vibration while moving
+
+
+def _ticks(sensor_cfg, speed: float, seed: int = 3, seconds: float = 120.0) -> np.ndarray:
+    """The sensor's readings at 25 Hz (the latest 100 Hz sample of each tick) with the flange at ``speed``."""
+    sensor = SensorModel(quiet_bias(sensor_cfg), np.random.default_rng(seed), TICK / STEPS)
+    zero = np.zeros(6)
+    n = int(round(seconds / TICK)) * STEPS
+    return np.array([sensor.read(zero, 0.0, speed) for _ in range(n)])[STEPS - 1::STEPS]
+
+
+def _roughness(ticks: np.ndarray) -> np.ndarray:
+    return ticks[1:-1] - 0.5 * (ticks[:-2] + ticks[2:])
+
+
+def test_the_estimate_vibrates_while_the_flange_moves_as_the_log_says():
+    """Still: only the smooth rest noise; at full motion the roughness adds the configured excess."""
+    from pipeline.sim.sensor import motion_gain, roughness_gain
+
+    cfg = SimConfig().sensor
+    still, moving = _roughness(_ticks(cfg, 0.0)), _roughness(_ticks(cfg, 0.3))
+    slow = _roughness(_ticks(cfg, cfg.vibration_speed_scale_m_s))
+    gain = roughness_gain(cfg, TICK / STEPS)
+    for i, sd in enumerate(cfg.vibration_sd):  # the two sources: fx and fy
+        excess = sd**2 * gain
+        assert moving[:, i].var() - still[:, i].var() == pytest.approx(excess, rel=0.1)
+        g = motion_gain(cfg, cfg.vibration_speed_scale_m_s)
+        assert g == pytest.approx(1 - math.exp(-1))
+        assert slow[:, i].var() - still[:, i].var() == pytest.approx(g * g * excess, rel=0.15)
+    # the real log's roughness at rest is far below its roughness when moving (0.19 vs 1.05 N on fx)
+    assert moving[:, 0].std() > 3 * still[:, 0].std()
+    # the other axes carry their share of the two sources (the log's slopes)
+    extra = moving - still
+    for axis in (2, 4, 5):
+        slope = np.linalg.lstsq(np.column_stack([extra[:, 0], extra[:, 1]]), extra[:, axis], rcond=None)[0]
+        np.testing.assert_allclose(slope, [cfg.vibration_from_fx[axis], cfg.vibration_from_fy[axis]], atol=0.03)
+
+
+def test_the_vibration_is_a_hump_near_its_frequency_and_leaves_the_other_draws_alone():
+    from scipy.signal import welch
+
+    cfg = quiet_bias(SimConfig().sensor)
+    sensor = SensorModel(cfg, np.random.default_rng(5), 0.01)
+    zero = np.zeros(6)
+    moving = np.array([sensor.read(zero, 0.0, 0.5) for _ in range(60000)])
+    quiet = SensorModel(cfg, np.random.default_rng(5), 0.01)
+    still = np.array([quiet.read(zero, 0.0, 0.0) for _ in range(60000)])
+    f, p = welch(moving[:, 0] - still[:, 0], fs=100, nperseg=128)
+    assert 8.0 <= f[np.argmax(p)] <= 14.0
+    assert p[(f >= 6) & (f <= 20)].sum() > 0.6 * p.sum()  # most of it in 6–20 Hz (the real hump)
+    # the rest noise is the same draw with and without motion (the vibration has its own stream),
+    # and a sensor without vibration reads exactly what it read before the vibration existed
+    off = SensorModel(dataclasses.replace(cfg, vibration_sd=(0.0, 0.0)), np.random.default_rng(5), 0.01)
+    np.testing.assert_array_equal(np.array([off.read(zero, 0.0, 0.5) for _ in range(60000)]), still)
+
+
+def test_motion_vibration_identification_recovers_a_known_speed_scale_and_excess():
+    """Synthetic frames: the simulated sensor on a flange whose speed steps through 0–20 cm/s."""
+    import polars as pl
+
+    from pipeline.identify import motion_vibration
+
+    cfg = quiet_bias(SimConfig().sensor)
+    parts = []
+    speeds = [0.0, 0.0, 0.005, 0.01, 0.02, 0.04, 0.08, 0.15, 0.2]
+    for k, speed in enumerate(speeds):
+        ticks = _ticks(cfg, speed, seed=10 + k, seconds=60.0)
+        n = len(ticks)
+        t = np.arange(n) * TICK
+        parts.append(_frames(t, ticks - cfg.offset, np.zeros(n), speed * t, np.zeros(n), trial_id=f"speed_{k}"))
+    found = motion_vibration(pl.concat(parts))
+    assert found.speed_scale_m_s == pytest.approx(cfg.vibration_speed_scale_m_s, rel=0.3)
+    from pipeline.sim.sensor import vibration_sd_from_excess
+    for i in (0, 1):
+        assert vibration_sd_from_excess(cfg, found.excess[i], TICK / STEPS) == pytest.approx(cfg.vibration_sd[i], rel=0.1)
+    assert found.from_fx[4] == pytest.approx(cfg.vibration_from_fx[4], abs=0.02)
+    assert found.from_fy[5] == pytest.approx(cfg.vibration_from_fy[5], abs=0.02)
+
+
+def test_a_moving_flange_makes_the_reading_rough_in_the_loop():
+    """A short MuJoCo run: the lateral push that translates the board makes the 25 Hz Fx rough."""
+    from test_sim import LateralPush, sensor_for
+
+    cfg = SimConfig()
+    for vibration, expect_rough in (((0.0, 0.0), False), (cfg.sensor.vibration_sd, True)):
+        c = dataclasses.replace(cfg, sensor=dataclasses.replace(cfg.sensor, vibration_sd=vibration))
+        rec = run_loop(c, build_scene(c), (0.0, -0.3, 0.0), LateralPush(8.0), fixed_mode("translation"), "translation",
+                       sensor_for(c), 3.0)
+        ticks = rec.wrench_raw[::STEPS]
+        moving = np.hypot(*np.gradient(rec.pose[::STEPS, :2], TICK, axis=0).T) > 0.05
+        r = _roughness(ticks[:, 0])[moving[1:-1]]
+        assert moving.sum() > 30
+        assert (r.std() > 0.7) == expect_rough, r.std()

@@ -2,7 +2,8 @@
 
 Loop order at every control step k (t = k · 10 ms):
 1. the sensor samples the wrench (MuJoCo's sensors of the last physics substep, i.e. the state
-   1 ms before t: a sensor latency of one physics step);
+   1 ms before t: a sensor latency of one physics step), with the flange's speed (the estimate
+   vibrates while the robot moves);
 2. at every 25 Hz tick the recognizer hook sees that raw sample (and joint 7) and returns the mode;
 3. the admittance controller sets the servo destination from the measured pose;
 4. the person (or a test actor) sets its hand wrench from the board's pose and velocity;
@@ -240,7 +241,8 @@ def run_loop(cfg: SimConfig, scene: Scene, start: tuple[float, float, float], ac
     last_intent = last_mode = None
     for k in range(n_max):
         x, y, yaw = qpos.tolist()  # Python floats: numpy scalars would slow every step below
-        wrench = read(sensordata, yaw)
+        vx, vy, wz = qvel.tolist()
+        wrench = read(sensordata, yaw, math.sqrt(vx * vx + vy * vy))  # the estimate vibrates while moving
         if k % tick_every == 0:
             t_ns = k * dt_ns
             decided = hook(k * dt, np.array(wrench), mode, float(joint7(cfg.sensor, yaw)))
@@ -256,7 +258,6 @@ def run_loop(cfg: SimConfig, scene: Scene, start: tuple[float, float, float], ac
         if actor is not None:
             if actor.finished:
                 break
-            vx, vy, wz = qvel.tolist()
             (fx, fy, fz), tau, intent = actor_step(x, y, yaw, vx, vy, wz)
             rx, ry = half * cos(yaw), half * sin(yaw)  # H relative to the board's centre of mass
             xfrc_board[:] = (fx, fy, fz, ry * fz, -rx * fz, rx * fy - ry * fx + tau)

@@ -149,6 +149,31 @@ class SensorConfig:
     smooth_tau_s: tuple[float, float, float, float, float, float] = (0.1174, 0.2035, 0.3783, 0.1854, 0.2217, 0.1718)
     drift_sd: tuple[float, float, float, float, float, float] = (2.253, 1.799, 0.7493, 0.247, 0.4157, 0.6792)
     drift_tau_s: float = 300.0
+    # While the robot moves, the estimate vibrates (issue 13). Found in the real kuka2016 logs: at rest
+    # the 25 Hz roughness r = w[k] - (w[k-1] + w[k+1])/2 of Fx has an sd of 0.19 N, with the flange
+    # moving faster than 5 cm/s 1.05 N (Fy 0.17 -> 0.88 N; DataRecord.txt, pipeline identify,
+    # MotionVibration). It follows the motion, not the force: in the 100 Hz online log of the same
+    # session (Results_SF.txt, fx and fy; a diagnostic, not a pipeline input) the 6-30 Hz band of Fx has
+    # an sd of 0.005 N still and unheld, 0.085 N still and held, 0.14 N at 0.3-1 cm/s, 0.3 N at 1-3 cm/s
+    # and 0.41-0.47 N above 3 cm/s at every force from 0-2 N to 16-40 N. It is not the board's inertia
+    # (the tick-to-tick change of Fx and Fy does not correlate with that of the flange's acceleration from
+    # the log's poses, |r| <= 0.17 at lags -3..3 ticks; 2 kg times that acceleration change would be 0.34 N
+    # sd of Fy's 1.47 N) nor the hand (the rough part of Fy comes with 0.097 N*m of Tz per N, not the
+    # lever's 0.571). It is a hump from 6 to 20 Hz with its maximum near 11 Hz (Results_SF.txt, moving
+    # minus still spectrum): an AR(2) resonance at vibration_hz with half-power vibration_bandwidth_hz.
+    # Its strength g = 1 - exp(-|v|/v0) with |v| the flange speed; v0 and the roughness excess fitted on
+    # the log's ticks (pipeline identify); the sd below = sqrt(excess / the AR(2)'s roughness gain at 25 Hz,
+    # pipeline.sim.sensor.vibration_sd_from_excess): at full motion its 6-30 Hz band has an sd of 0.62 N,
+    # Results_SF's 0.56 N (mean spectrum). The yaw rate adds none: with a yaw term on top the fit gives it a
+    # negative excess at every scale tried (0.005-0.1 rad/s), and at a given flange speed a faster J7 goes
+    # with less roughness, not more. The shares in the other axes: the slopes of their roughness on Fx's
+    # and Fy's over the moving ticks (the rest of their roughness is left to the hand).
+    vibration_sd: tuple[float, float] = (0.7200, 0.6068)  # N at full motion: the source along x, along y
+    vibration_hz: float = 11.0
+    vibration_bandwidth_hz: float = 9.5
+    vibration_speed_scale_m_s: float = 0.0151  # v0
+    vibration_from_fx: tuple[float, float, float, float, float, float] = (1.0, 0.0, -0.2919, 0.0023, 0.0648, -0.0015)
+    vibration_from_fy: tuple[float, float, float, float, float, float] = (0.0, 1.0, 0.0126, -0.0394, 0.0011, 0.0967)
     ty_bias: str = "running2hmms"  # or "none"
     j7_at_zero_yaw: float = 0.144  # rad (the real log's J7 at its start)
     j7_per_yaw: float = -1.0  # the real flange's z points down, so a CCW yaw turns J7 negative
@@ -322,6 +347,14 @@ def _check(cfg: SimConfig) -> None:
     for name in ("offset", "residual", "white_sd", "smooth_sd", "smooth_tau_s", "drift_sd"):
         if len(getattr(cfg.sensor, name)) != 6:
             bad(f"sensor.{name}", f"expected 6 values (fx fy fz tx ty tz), got {getattr(cfg.sensor, name)!r}")
+    for name in ("vibration_from_fx", "vibration_from_fy"):
+        if len(getattr(cfg.sensor, name)) != 6:
+            bad(f"sensor.{name}", f"expected 6 values (fx fy fz tx ty tz), got {getattr(cfg.sensor, name)!r}")
+    if len(cfg.sensor.vibration_sd) != 2 or min(cfg.sensor.vibration_sd) < 0:
+        bad("sensor.vibration_sd", f"expected 2 values >= 0 (x, y), got {cfg.sensor.vibration_sd!r}")
+    for name in ("vibration_hz", "vibration_bandwidth_hz", "vibration_speed_scale_m_s"):
+        if getattr(cfg.sensor, name) <= 0:
+            bad(f"sensor.{name}", f"expected > 0, got {getattr(cfg.sensor, name)}")
     if min(cfg.sensor.smooth_tau_s) <= 0:
         bad("sensor.smooth_tau_s", f"expected time constants > 0 s, got {list(cfg.sensor.smooth_tau_s)}")
     if cfg.sensor.drift_tau_s <= 0:

@@ -6,6 +6,10 @@ frame (x along the board towards the person, z up). The sensor model then adds c
 offsets (undone by the kuka2016 calibration but for the residual the real log shows), noise in three parts per axis (white; a smooth
 part, white noise through a critically damped second-order low-pass; a slow Ornstein–Uhlenbeck
 drift) and a Ty bias that depends on joint 7 (the inverse of the Running2HMMs correction).
+While the robot moves, the estimate also carries a vibration (issue 13; the real log is smooth at
+rest and rough as soon as the flange moves, whatever the force): two narrow-band sources along the
+flange's x and y, scaled by how fast the flange moves (:func:`motion_gain`), each with its share in
+the other axes (``vibration_from_fx`` / ``vibration_from_fy``).
 """
 
 from __future__ import annotations
@@ -38,6 +42,44 @@ def ty_bias(j7: float) -> float:
     return -(0.3 * j7 + 0.6)
 
 
+def vibration_ar2(hz: float, bandwidth_hz: float, dt_s: float) -> tuple[float, float]:
+    """AR(2) coefficients (a1, a2) of a resonance at ``hz`` with half-power ``bandwidth_hz``, sampled every ``dt_s``."""
+    radius = math.exp(-math.pi * bandwidth_hz * dt_s)
+    return 2 * radius * math.cos(2 * math.pi * hz * dt_s), -radius * radius
+
+
+def ar2_autocorrelation(a1: float, a2: float, lags: int) -> np.ndarray:
+    """ρ(0..lags) of the AR(2) x_k = a1·x_{k−1} + a2·x_{k−2} + e_k."""
+    rho = np.empty(lags + 1)
+    rho[0] = 1.0
+    if lags >= 1:
+        rho[1] = a1 / (1 - a2)
+    for k in range(2, lags + 1):
+        rho[k] = a1 * rho[k - 1] + a2 * rho[k - 2]
+    return rho
+
+
+def roughness_gain(cfg: SensorConfig, sample_dt_s: float, tick_s: float = 0.04) -> float:
+    """var(r)/var(x) of the vibration x seen at the recognizer's ticks, r = x_k − (x_{k−1} + x_{k+1})/2.
+
+    The identification measures the log's excess roughness r (``pipeline.identify.MotionVibration``);
+    the vibration's sd is that over this gain (:func:`vibration_sd_from_excess`).
+    """
+    step = max(1, round(tick_s / sample_dt_s))
+    rho = ar2_autocorrelation(*vibration_ar2(cfg.vibration_hz, cfg.vibration_bandwidth_hz, sample_dt_s), 2 * step)
+    return float(1.5 - 2 * rho[step] + 0.5 * rho[2 * step])
+
+
+def vibration_sd_from_excess(cfg: SensorConfig, excess: float, sample_dt_s: float = 0.01) -> float:
+    """The vibration's stationary sd (at full motion) whose ticks have the roughness variance ``excess``."""
+    return math.sqrt(max(excess, 0.0) / roughness_gain(cfg, sample_dt_s))
+
+
+def motion_gain(cfg: SensorConfig, speed_m_s: float) -> float:
+    """Share of the full vibration at flange speed |v|: 1 − exp(−|v|/v0) (the yaw rate adds none: see SensorConfig)."""
+    return 1.0 - math.exp(-abs(speed_m_s) / cfg.vibration_speed_scale_m_s)
+
+
 class SensorModel:
     """Turns true wrenches (MuJoCo convention) into raw robot readings, one control sample at a time."""
 
@@ -64,7 +106,33 @@ class SensorModel:
         self._biased_offset = np.asarray(cfg.offset, dtype=np.float64) + np.asarray(cfg.residual, dtype=np.float64)
         self._ty_bias = cfg.ty_bias == "running2hmms"
         self._j7_zero, self._j7_per_yaw = cfg.j7_at_zero_yaw, cfg.j7_per_yaw
+        # Vibration while moving: its own stream (a child of rng: the other draws stay as they were),
+        # none at all when its sd is zero.
+        self._vibrates = not self.perfect and max(cfg.vibration_sd) > 0
+        self._vib: list[float] = []
+        if self._vibrates:
+            self._vib_rng = rng.spawn(1)[0]
+            a1, a2 = vibration_ar2(cfg.vibration_hz, cfg.vibration_bandwidth_hz, sample_dt_s)
+            self._ar2 = (a1, a2)
+            # unit stationary variance: var(x) = var(e)·(1 − a2)/((1 + a2)((1 − a2)² − a1²))
+            self._vib_innov = math.sqrt((1 + a2) * ((1 - a2) ** 2 - a1 * a1) / (1 - a2))
+            shape = np.array([cfg.vibration_from_fx, cfg.vibration_from_fy], dtype=np.float64)  # (2, 6)
+            self._vib_shape = shape * np.asarray(cfg.vibration_sd, dtype=np.float64)[:, None]
+            self._vib_state = np.zeros((2, 2))  # (source, last two samples); burnt in below
+            self._v0 = cfg.vibration_speed_scale_m_s
+            self._vib_source(256)
 
+    def _vib_source(self, n: int) -> np.ndarray:
+        """n samples of the two unit-variance AR(2) sources, (n, 2), continuing the state."""
+        a1, a2 = self._ar2
+        e = self._vib_rng.standard_normal((n, 2)) * self._vib_innov
+        out = np.empty((n, 2))
+        for j in range(2):
+            x1, x2 = self._vib_state[j]
+            zi = [a1 * x1 + a2 * x2, a2 * x1]  # lfilter's state for y = e + a1·y[-1] + a2·y[-2]
+            out[:, j], _ = lfilter([1.0], [1.0, -a1, -a2], e[:, j], zi=zi)
+            self._vib_state[j] = (out[-1, j], out[-2, j])
+        return out
     def _stationary_smooth(self, rng: np.random.Generator) -> np.ndarray:
         """(u, y) per axis drawn from the two stages' stationary covariance: no start-up transient."""
         a2, q2 = self._a * self._a, self._q * self._q
@@ -91,10 +159,15 @@ class SensorModel:
         # one flat list of Python floats: a list per sample would be a thousand objects for the
         # garbage collector to track, and its collections cost the loop more than the indexing
         self._errors = (white + drift + self._biased_offset).ravel().tolist()
+        if self._vibrates:
+            self._vib = (self._vib_source(CHUNK) @ self._vib_shape).ravel().tolist()
         self._next = 0
 
-    def read(self, sensordata, yaw: float) -> tuple[float, ...]:
-        """Raw reading [fx, fy, fz, tx, ty, tz] (robot convention) from MuJoCo's ``sensordata``."""
+    def read(self, sensordata, yaw: float, speed: float = 0.0) -> tuple[float, ...]:
+        """Raw reading [fx, fy, fz, tx, ty, tz] (robot convention) from MuJoCo's ``sensordata``.
+
+        ``speed``: the flange's speed (m/s), which sets the vibration's strength (:func:`motion_gain`).
+        """
         # tolist(): Python floats (the same doubles) instead of numpy scalars, whose arithmetic
         # is several times slower here and in the controller that uses the reading.
         f0, f1, f2, t0, t1, t2 = sensordata.tolist() if isinstance(sensordata, np.ndarray) else sensordata
@@ -111,4 +184,10 @@ class SensorModel:
         if self._ty_bias:
             j7 = self._j7_zero + self._j7_per_yaw * yaw
             bias = 0.8 * j7 if j7 > 0 else (0.3 * j7 if j7 > -1.3 else -(0.3 * j7 + 0.6))  # ty_bias(), inlined
+        if self._vibrates:
+            g = 1.0 - math.exp(-speed / self._v0)  # motion_gain(), inlined (speed >= 0)
+            if g > 0.0:
+                b = self._vib
+                return (e[i] + g * b[i] - f0, e[i + 1] + g * b[i + 1] - f1, e[i + 2] + g * b[i + 2] - f2,
+                        e[i + 3] + g * b[i + 3] - t0, e[i + 4] + g * b[i + 4] - t1 + bias, e[i + 5] + g * b[i + 5] - t2)
         return (e[i] - f0, e[i + 1] - f1, e[i + 2] - f2, e[i + 3] - t0, e[i + 4] - t1 + bias, e[i + 5] - t2)
