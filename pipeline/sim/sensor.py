@@ -133,6 +133,7 @@ class SensorModel:
             out[:, j], _ = lfilter([1.0], [1.0, -a1, -a2], e[:, j], zi=zi)
             self._vib_state[j] = (out[-1, j], out[-2, j])
         return out
+
     def _stationary_smooth(self, rng: np.random.Generator) -> np.ndarray:
         """(u, y) per axis drawn from the two stages' stationary covariance: no start-up transient."""
         a2, q2 = self._a * self._a, self._q * self._q
