@@ -224,6 +224,20 @@ def test_moving_the_board_the_hand_keeps_it_taut_and_translating_lifts_more():
         np.testing.assert_allclose(grasp[late, 2] - plain[late, 2], expected, atol=0.02, err_msg=path)
 
 
+def test_while_moving_the_carried_weight_sways_slowly_as_the_real_log_shows():
+    """The kuka2016 log's Ty, translating, keeps growing in window rms from 0.16 s to 3 s (config.py):
+    the hand's vertical force wanders on a second's scale and by about a fifth of the weight it carries."""
+    cfg = SimConfig()
+    subject = dataclasses.replace(draw_subject("s01", SEED, cfg.person), max_force=500.0, correction_sd=0.0,
+                                  submovement_depth=0.0, tremor_base=0.0, tremor_gain=0.0, forearm_slope=0.0)
+    person = Person(subject, [Attempt("translation", 1, "right", 0.15, 0.0, patience_s=1e3)], 0.5,
+                    cfg.board, cfg.protocol, np.random.default_rng(SEED), 0.01)
+    lift = np.array([person.step(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)[0][2] for _ in range(6000)])[100:]
+    carried = subject.weight_share * cfg.board.mass_kg * 9.81
+    assert lift.std() > 0.1 * carried  # 0.127; 0.4 s and (0.05, 0.12) gave 0.064
+    assert np.corrcoef(lift[:-100], lift[100:])[0, 1] > 0.3  # a second apart: 0.39; 0.4 s gave -0.003
+
+
 def test_subject_draws_are_seeded_and_within_their_ranges():
     cfg = SimConfig().person
     a, b = draw_subject("s01", SEED, cfg), draw_subject("s01", SEED, cfg)

@@ -255,11 +255,18 @@ class PersonConfig:
     moving_pull_n: Range = (0.7, 1.3)
     translation_lift_n: Range = (1.5, 2.5)
     # While moving, the weight the hand carries sways slowly (relative sd, low-pass with time constant
-    # lift_sway_tau_s): the real training windows' ty varies by ~0.5 N·m within a second (window sd,
-    # train split), i.e. ~0.9 N at H, ~9 % of the 9.7 N the hand carries; the smooth sensor noise
-    # alone gives 0.18 N·m
-    lift_sway: Range = (0.05, 0.12)
-    lift_sway_tau_s: float = 0.4
+    # lift_sway_tau_s). Fitted on the real kuka2016 log (DataRecord.txt, calibrated Ty, stretches where
+    # the flange translates faster than 5 cm/s with |yaw rate| < 0.05 rad/s): there Ty varies with Fz
+    # (within 1 s, r = +0.50; the slopes Ty on Fz and back 0.21 and 0.85 m bracket the 0.57 m lever:
+    # the hand's vertical force), and its window rms grows with the window length as a slow process
+    # does: 0.18, 0.24, 0.32, 0.37, 0.46, 0.54, 0.62, 0.67, 0.72 N·m over 4, 6, 9, 12, 18, 25, 37, 50,
+    # 75 ticks, where the simulation with (0.05, 0.12) and 0.4 s gave 0.17 ... 0.39 (25) ... 0.53 (seed
+    # 2016, translation mode). The rest of the simulated curve (the sway's share taken out) plus an AR(1)
+    # sway fitted in log-variance: sd 1.07 N·m at the grip (1.9 N at H, 0.19 of the 9.6 N carried),
+    # time constant 1.5 s (rms log residual 0.11; 0.23 with the time constant kept at 0.4 s). The range
+    # keeps the old spread around it (rms of the uniform draw = 0.19).
+    lift_sway: Range = (0.11, 0.26)
+    lift_sway_tau_s: float = 1.5
     # share of the board's weight the hand carries: in the kuka2016 log the calibrated Fz at rest is
     # -0.39 N with the hand on the board and +9.30 N once it lets go (medians of the still ticks),
     # so the hand carried 9.7 N of the board's 19.6 N: 0.49; subjects are drawn around it
