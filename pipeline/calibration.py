@@ -270,7 +270,7 @@ def calibration_rows(cfg: SimConfig, ev: Evidence) -> list[tuple[str, str, str, 
                  f"{windows}: mean Ty at |Tz| → 0, rotation less translation windows, over the lever",
                  _grasp(cfg, "translation_lift_n")))
     rows.append(("person.lift_sway, lift_sway_tau_s", f"{_range(p.lift_sway)}, {p.lift_sway_tau_s:g} s",
-                 f"{log}: calibrated Ty's window rms while the flange translates (> 5 cm/s, |yaw rate| < 0.05 rad/s), "
+                 "the kuka2016 DataRecord log (a diagnostic fit, not pipeline identify): calibrated Ty's window rms while the flange translates (> 5 cm/s, |yaw rate| < 0.05 rad/s), "
                  "4–75 ticks, where it follows Fz (the hand's vertical force); an AR(1) sway fitted off-line beside the "
                  "simulation's other parts (see pipeline/sim/config.py)", None))
     rows.append(("person.max_force_n", p.max_force_n,
