@@ -272,12 +272,16 @@ def simulated_dataset(config: dict) -> str:
     return names[0]
 
 
+def present_kuka2016(config: dict, root: Path | None = None) -> list[str]:
+    """The kuka2016 datasets whose folder exists (relative to ``root``), in the config's order."""
+    return [name for name in datasets_of_kind(config, "kuka2016")
+            if resolve(config["datasets"][name]["path"], root).is_dir()]
+
+
 def reference_dataset(config: dict, root: Path | None = None) -> str | None:
-    """The first kuka2016 dataset whose folder exists (relative to ``root``), or None."""
-    for name in datasets_of_kind(config, "kuka2016"):
-        if resolve(config["datasets"][name]["path"], root).is_dir():
-            return name
-    return None
+    """The first present kuka2016 dataset (:func:`present_kuka2016`), or None."""
+    present = present_kuka2016(config, root)
+    return present[0] if present else None
 
 
 def recorded_dataset_names(config: dict) -> list[str]:

@@ -370,7 +370,6 @@ def run_tables(out_dir: str | Path, closed_metrics: str | Path, closed_latencies
     from .fileio import read_parquet
     from .variants import cv_variant_note
 
-
     closed = read_parquet(closed_metrics)[0]
     fixed = read_parquet(fixed_metrics)[0]
     sf_only = (switchfunc_note(switchfunc),) if switchfunc else ()
@@ -450,7 +449,6 @@ def run_recorded_tables(metrics_path: str | Path, latencies_path: str | Path, te
     Files ``table_replay_{accuracy,switches,tests,latency}_<source>_<dataset>``.
     """
     from .fileio import read_parquet
-
 
     if source not in MODEL_SOURCES:
         raise ValueError(f"source: expected one of {sorted(MODEL_SOURCES)}, got {source!r}")

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
-from .catalog import METHODS
+from .catalog import METHOD_ORDER, METHODS
 from .config import AXES
 from .errors import ConfigError, PipelineError
 from .fileio import atomic_path, read_parquet
@@ -247,14 +247,13 @@ def run_evaluate(predictions_paths, frames_paths, out_metrics: str | Path, out_l
     of these files (e.g. the closed loop's 24 accuracy tests: 6 pairs × 3 tasks + Overall).
     """
     from .fileio import write_parquet
-    from .recognizers import METHODS
     from .stats import completed_only, pairwise_tests
 
     predictions = pl.concat([read_parquet(p, ("method", "trial_id", "tick", "t_s", "predicted", "truth"))[0]
                              for p in predictions_paths])
     frames = read_frames(frames_paths)
     metrics, latencies = trial_metrics_table(predictions, frames, hold_s)
-    methods = [m for m in METHODS if m in set(metrics["method"])]
+    methods = [m for m in METHOD_ORDER if m in set(metrics["method"])]
     completed = completed_only(metrics)
     tests = pl.concat([pairwise_tests(completed, value, methods, group, alpha) for value in ("accuracy", "n_switches")])
     meta = {"hold_s": hold_s, "alpha": alpha, "tested": "completed trials", "correction": "holm per metric",

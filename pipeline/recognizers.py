@@ -38,7 +38,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .catalog import METHOD_ORDER, METHODS as METHOD_REGISTRY
+from .catalog import METHOD_ORDER, METHODS
 from .config import AXES
 from .errors import ConfigError, ModelFileError
 from .model_file import HmmModel, read_model
@@ -48,7 +48,6 @@ if TYPE_CHECKING:  # the batch faces only: the streaming faces run without polar
     import polars as pl
 
 ROTATION, TRANSLATION = "rotation", "translation"
-METHODS = METHOD_ORDER
 DIFF_PREFIX = "d_"  # d_<axis>: the axis' change since the tick before (0 at a trial's first tick)
 TORQUE_NORM = "norm_ty_tz"  # sqrt(ty² + tz²)
 RULE_KINDS = ("ll", "threshold", "logistic")
@@ -431,7 +430,7 @@ def build_recognizer(method: str, models_dir: str | Path | None, initial: str = 
                      switchfunc: SwitchFuncParams | None = None) -> Recognizer:
     """The recognizer of a registered method (:data:`pipeline.catalog.METHODS`) from its model folder
     (``processed/<dataset>/models/<method>``; SwitchFunc takes its parameters instead)."""
-    spec = METHOD_REGISTRY.get(method)
+    spec = METHODS.get(method)
     if spec is None:
         raise ConfigError("recognizer", "method", f"expected one of {', '.join(METHOD_ORDER)}, got {method!r}")
     if spec.model_files and models_dir is None:

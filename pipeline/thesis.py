@@ -97,6 +97,9 @@ _SUMMARY_COLUMNS = tuple(f"{task} {stat}" for task in ("ROTATION", "TRANSLATION"
                          for stat in ("mean", "deviation"))
 _FAST_SLOW_COLUMNS = tuple(f"{task} {stat}" for task in ("Fast rotation", "Slow translation", "Overall")
                            for stat in ("mean", "deviation"))
+# Table 21's columns (its "x" cells, not measured, are left out of the rows)
+_SPEED_COLUMNS = tuple(f"{setting} {stat}" for setting in ("Self-selected", "Fast rotation", "Slow translation")
+                       for stat in ("mean", "deviation"))
 _ERROR_ROW = "Duration of Prediction Error (second): "
 
 THESIS_VALUES: tuple[ThesisValue, ...] = (
@@ -149,12 +152,10 @@ THESIS_VALUES: tuple[ThesisValue, ...] = (
         (848, "SwitchFunc", "100 0 88.2 2.3 93.7 3.1 93.9 5.3"),
     )),
     # Table 21 (lines 865–868): speeds; "x" (not measured) is left out.
-    *_rows(21, ("Self-selected mean", "Self-selected deviation", "Fast rotation mean", "Fast rotation deviation",
-                "Slow translation mean", "Slow translation deviation"), "rad/s", (
+    *_rows(21, _SPEED_COLUMNS, "rad/s", (
         (867, "Rotation (rad/s)", "0.34 0.05 0.76 0.04 x x"),
     )),
-    *_rows(21, ("Self-selected mean", "Self-selected deviation", "Fast rotation mean", "Fast rotation deviation",
-                "Slow translation mean", "Slow translation deviation"), "cm/s", (
+    *_rows(21, _SPEED_COLUMNS, "cm/s", (
         (868, "Translation (cm/s)", "15.83 1.73 x x 7.42 0.58"),
     )),
     # Table 22 (lines 872–879, a blank line inside): accuracy (%) in fast rotation and slow translation.

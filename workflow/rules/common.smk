@@ -28,11 +28,11 @@ ENV = "../envs/pipeline.yaml"
 
 # Datasets by kind (pipeline.config.DATASET_KINDS), never by name: the one simulated dataset, the
 # kuka2016 ones whose folder is present (the first is the simulation's reference), the recorded MCAP ones.
-from pipeline.config import datasets_of_kind, reference_dataset, simulated_dataset
+from pipeline.config import datasets_of_kind, present_kuka2016, simulated_dataset
 
 SIM = simulated_dataset(config)
-KUKA2016 = [name for name in datasets_of_kind(config, "kuka2016") if Path(config["datasets"][name]["path"]).is_dir()]
-REAL = reference_dataset(config)
+KUKA2016 = present_kuka2016(config)
+REAL = KUKA2016[0] if KUKA2016 else None  # pipeline.config.reference_dataset
 for _name in datasets_of_kind(config, "kuka2016"):
     if _name not in KUKA2016:
         print(f"{_name}: skipped (folder {config['datasets'][_name]['path']} not found)", file=sys.stderr)
