@@ -73,6 +73,7 @@ SIMULATION_VALUES: dict[str, re.Pattern] = {
     "n_attempts": re.compile(r"[0-9]+"),
     "retries": re.compile(r"[0-9]+(?:,[0-9]+)*"),
     "start_effort": re.compile(r"[0-9]+\.[0-9]+(?:,[0-9]+\.[0-9]+)*"),
+    "force_ceiling": re.compile(r"(?:(?:rotation|translation):[0-9]+\.[0-9]+(?:,(?:rotation|translation):[0-9]+\.[0-9]+)*)?"),
 }
 _CHECKED = {**METADATA_VALUES, **SIMULATION_VALUES}
 _EXTRA_KEY = re.compile(r"[A-Za-z_][A-Za-z0-9_.\-]*")  # other keys become frame columns meta_<key>

@@ -129,6 +129,56 @@ def test_a_person_who_needed_a_harder_push_starts_the_next_attempt_harder():
     assert trial.metadata["end_reason"].split(",")[1] == "path_done"
 
 
+class _SwitchByForce:
+    """A hysteresis switch on the calibrated horizontal force, as the switching function has it
+    (translation above ``high``, rotation again below ``low``); the board follows through physics."""
+
+    name = "switch-by-force"
+    records_prediction = False
+
+    def __init__(self, cfg: SimConfig, low_n: float, high_n: float):
+        self.offset = cfg.sensor.offset
+        self.low, self.high = low_n, high_n
+        self.mode = "rotation"
+
+    def __call__(self, t_s, wrench_raw, current, joint7):
+        force = math.hypot(wrench_raw[0] - self.offset[0], wrench_raw[1] - self.offset[1])
+        if force > self.high:
+            self.mode = "translation"
+        elif force < self.low:
+            self.mode = "rotation"
+        return self.mode
+
+
+def test_a_turn_that_slid_when_pushed_harder_is_pushed_less_hard_afterwards():
+    """The board turns while the push stays under 11 N and slides above it: after the grip slid, the
+    person keeps under the hardest push that turned the board (which can be a gentle one: the one
+    felt before the push outgrew it), and the turn gets done."""
+    cfg = config(patience_s=(60.0, 60.0))
+    spec = trial_spec("eval_rotation", "eval_rotation_00", cfg, SEED)
+    trial = simulate_trial(spec, cfg, SEED, _SwitchByForce(cfg, 6.0, 11.0))
+    assert trial.metadata["end_reason"] == "path_done"
+    learned = dict(item.split(":") for item in trial.metadata["force_ceiling"].split(","))
+    assert set(learned) == {"rotation"}
+    ceiling = float(learned["rotation"])
+    assert 0.0 < ceiling < 11.0  # the hardest push that turned it was under the switch
+    t, f = human_force(trial)
+    over = np.flatnonzero(f > ceiling + 0.2)  # tremor rides on top of the clamped push
+    assert over.size and f[over[-1] + 1:].size > 200  # pushed harder before learning, then not again
+    labels = trial.intent
+    end = next(t_ns / 1e9 for t_ns, v in zip(labels.t_ns[::-1], labels.values[::-1]) if v == "rotation")
+    assert end - attempt_start(trial) < 60.0
+
+
+@pytest.mark.parametrize("mode", ["rotation", "translation"])
+def test_a_robot_held_in_one_mode_teaches_no_ceiling(mode):
+    """Held in rotation mode the grip never slides; held in translation mode the board never turns,
+    so no push has worked to keep under: the person pushes as before (the training campaigns)."""
+    cfg = config(patience_s=(8.0, 8.0))
+    trial = simulate_trial(trial_spec("eval_rotation", "eval_rotation_00", cfg, SEED), cfg, SEED, fixed_mode(mode))
+    assert trial.metadata["force_ceiling"] == ""
+
+
 def test_sub_movements_modulate_the_force_smoothly():
     """With the intermittent corrections the hand force varies more within a second, and smoothly."""
 

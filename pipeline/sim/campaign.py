@@ -345,6 +345,9 @@ def simulate_trial(spec: TrialSpec, cfg: SimConfig, seed: int, hook: Hook | None
         "end_reason": ",".join(person.end_reasons),
         "retries": ",".join(str(n) for n in person.retries),  # relax-and-retry cycles per attempt
         "start_effort": ",".join(f"{e:.3f}" for e in person.efforts),  # 1 = unescalated; > 1: learned
+        # the force the person learned to keep under, per intent, after a harder push moved the board
+        # the wrong way ("" when it never did)
+        "force_ceiling": ",".join(f"{k}:{v:.3f}" for k, v in sorted(person.ceilings.items())),
         "n_attempts": str(len(spec.attempts)),
         "speeds": ",".join(f"{a.speed:.4f}" for a in spec.attempts),
         "sensor": cfg.sensor.kind,

@@ -360,7 +360,9 @@ class Person:
     ``attempts`` run in order, each after its pause; the trial ends ``final_pause_s`` after the
     last one (``finished``). ``end_reasons`` lists "path_done" or "patience" per attempt;
     ``retries`` counts the relax-and-retry cycles of each attempt; ``efforts`` the effort each
-    attempt started with (1 = the subject's unescalated push).
+    attempt started with (1 = the subject's unescalated push); ``ceilings`` the force (N) the person
+    learned to keep under, per intent, after a harder push moved the board the wrong way (so far
+    only a turn: the board slid instead).
     """
 
     def __init__(self, subject: Subject, attempts: list[Attempt], final_pause_s: float,
@@ -393,6 +395,14 @@ class Person:
         self._sway = _NoiseBank(np.random.default_rng(sway_ss), [math.sqrt(1 - phi * phi)], [1.0, -phi], 1,
                                 warm_up=False)
         self._learned = 1.0  # the effort that last got the board going again
+        # The hardest push that has moved the board as the person meant it to, per intent (the mean
+        # force felt over a stretch of progress); and the ceiling learned from it once a harder push
+        # made a turning board slide instead (_learn_ceiling)
+        self._working: dict[str, float] = {}
+        self.ceilings: dict[str, float] = {}
+        self._felt_sum = self._felt_n = 0.0  # force felt (as seen, delayed) since the last progress mark
+        self._mark_pose = None  # the board's pose (seen) at the last progress mark
+        self._force = 0.0  # the hand's force magnitude of the last step
         self._demand = 1.0  # the attempt's speed over the person's own (>= 1): scales the force budget
         self._correcting = 0.0  # share of the sub-movement corrections in force (0 at rest, 1 moving)
         self._turning = self._sliding = 0.0  # the same for the grasp of a turn / of a translation
@@ -424,6 +434,8 @@ class Person:
         self._relax_left = 0.0
         self._reached = False
         self._where = 0.0  # how far along the path the board is (m of H travel), its angle aside
+        self._mark_pose = None
+        self._felt_sum = self._felt_n = 0.0
         self._effort = 1.0 + self.subject.learning * (self._learned - 1.0)
         # The force budget follows the speed asked for: the cap and the stretch the person accepts
         # before waiting are the subject's at their own speed; through the robot's damping a turn or
@@ -445,6 +457,26 @@ class Person:
         self.phase = "rest"
         last = self._index + 1 >= len(self.attempts)
         self._rest_left = self.final_pause_s if last else self.attempts[self._index + 1].pause_before_s
+
+    def _learn_ceiling(self, seen) -> None:
+        """Turning the board, a push harder than any that turned it, and the grip slid: keep under what worked.
+
+        Called while a turn makes no progress and the push since the last progress (its mean force,
+        as felt) is harder than the hardest that has turned the board. If the grip has slid sideways
+        by more than the tolerance since that progress (the board slides instead of turning), the
+        person keeps their push, for turns and the rest of the trial, under the hardest one that
+        turned it: section 4.4's person rotated slowly under the switching function and "figured out
+        how translation and rotation switches work". Only what the board did decides it: a board
+        that slides at a force that has turned it before says nothing of force, and a robot that
+        never lets the board turn (held in translation mode) teaches nothing, since nothing worked.
+        A translation is not judged so: a board that turns under a sideways push still moves the
+        hand the way it pushes, and the thesis' person pushed on through such a turn until the
+        recognizer followed (section 4.5, Fig. 29).
+        """
+        mx, my, myaw = self._mark_pose
+        if abs(-(seen[0] - mx) * math.sin(myaw) + (seen[1] - my) * math.cos(myaw)) > self._tolerance:
+            working = self._working["rotation"]
+            self.ceilings["rotation"] = min(self.ceilings.get("rotation", working), working)
 
     def initial_lift(self) -> float:
         """Vertical force (N) the hand already applies when the recording starts."""
@@ -508,12 +540,24 @@ class Person:
                                  or (self._where >= end and abs(seen[2] - path.end[2]) < ANGLE_ACCEPTED_RAD)
                                  or (seen[3] >= path.pieces[-1][1] > 0.0
                                      and path.last_segment_done(seen[0], seen[1], seen[2], 2.0 * self._tolerance)))
+                self._felt_sum += seen[8]
+                self._felt_n += 1.0
+                if self._mark_pose is None:
+                    self._mark_pose = seen[:3]
                 if progress >= self._mark + self._tolerance:
                     if self._stalled > 0.5:  # it took a harder push: remember what worked
                         self._learned = self._effort
                     if self._since_mark <= self.subject.retry_after:  # a board that creeps is not following
                         self._no_progress = 0.0
                     self._mark, self._stalled, self._since_mark = progress, 0.0, 0.0
+                    if self._segment is not None:
+                        felt = self._felt_sum / self._felt_n
+                        self._working[self._segment] = max(felt, self._working.get(self._segment, felt))
+                    self._felt_sum = self._felt_n = 0.0
+                    self._mark_pose = seen[:3]
+                elif (self._segment == "rotation" and "rotation" in self._working
+                      and self._felt_sum / self._felt_n > self._working["rotation"]):
+                    self._learn_ceiling(seen)
             if self._stalled > 0.5:  # saturating escalation while the board does not follow
                 self._effort += dt * self.subject.effort_rate * (self.subject.effort_cap - self._effort)
             reached = self._reached
@@ -543,6 +587,8 @@ class Person:
             intended_arc = s_path * path.total
             tx, ty, tyaw, intent = path.at(s_path)
             if intent != self._segment:
+                self._mark_pose = None  # a new kind of movement: its own judgement of direction
+                self._felt_sum = self._felt_n = 0.0
                 if intent == "rotation" and self._segment is not None and seen is not None:
                     # a rotation that follows a translation turns the board about the grip where
                     # the person sees it when the rotation begins, not where the plan put it
@@ -585,7 +631,7 @@ class Person:
         # the equilibrium point's velocity: along the path only (no jump at a phase change)
         prev = self._prev_target if (moving and self._prev_target is not None) else target
         self._prev_target = target if moving else None
-        self._ring[self._slot] = (x, y, yaw, intended_arc, hx, hy, target[0], target[1])
+        self._ring[self._slot] = (x, y, yaw, intended_arc, hx, hy, target[0], target[1], self._force)
         self._slot = (self._slot + 1) % len(self._ring)
         inv = 1.0 / dt
         hvx, hvy = vx - L * sy * wz, vy + L * cy * wz
@@ -605,8 +651,12 @@ class Person:
         fx, fy = fx + along * cy, fy + along * sy
         magnitude = math.hypot(fx, fy)
         fmax = self._fmax
+        ceiling = self.ceilings.get(intent)
+        if ceiling is not None and ceiling < fmax:
+            fmax = ceiling
         if magnitude > fmax:
             fx, fy, magnitude = fx * fmax / magnitude, fy * fmax / magnitude, fmax
+        self._force = magnitude
         tau = self._kw * (target[2] - yaw) + self._cw * ((target[2] - prev[2]) * inv - wz)
         tmax = self._tmax
         tau = -tmax if tau < -tmax else (tmax if tau > tmax else tau)
