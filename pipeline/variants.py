@@ -196,6 +196,7 @@ DEFAULT_GRID: tuple[GridBlock, ...] = (
 # Training of the variants: fewer restarts and iterations than the grids' (hmm: section), so the
 # whole grid runs in about a minute; the thesis' own program ran a fixed 9 Baum-Welch iterations.
 VARIANT_TRAINING = {"n_restarts": 1, "n_iter": 30}
+EXTRA_RESTARTS = 2  # further seeded restarts of a fit whose configured restarts all degenerated
 
 
 def expand_grid(blocks: Sequence[GridBlock], raw_window: int) -> list[Variant]:
@@ -230,7 +231,15 @@ def _train_hmmlearn(windows: np.ndarray, n_states: int, covariance: str, config:
 
     n_seq, length, n_features = windows.shape
     best: tuple[float, HmmParams, int, int, bool] | None = None
-    for restart in range(config.n_restarts):
+    # While none of the configured restarts has given a usable fit (hmmlearn can leave a state that
+    # is never left with a zero transmat row), the next seeded restarts are tried, up to
+    # EXTRA_RESTARTS more: one unlucky initialisation of one candidate must not stop the search
+    for restart in range(config.n_restarts + EXTRA_RESTARTS):
+        if restart >= config.n_restarts:
+            if best is not None:
+                break
+            log.warning("%s: no usable %s fit with %d states in %d restart(s); trying restart %d",
+                        label, covariance, n_states, restart, restart)
         rng = np.random.default_rng(np.random.SeedSequence([config.seed, restart]))
         try:
             initial, labels, _ = kmeans_initial_params(windows, n_states, rng, config.covariance_floor, config.kmeans_iter)
@@ -270,7 +279,8 @@ def _train_hmmlearn(windows: np.ndarray, n_states: int, covariance: str, config:
             best = (ll, params, restart, int(model.monitor_.iter), bool(model.monitor_.converged))
     if best is None:
         raise PipelineError(label, "covariance_floor",
-                            f"every one of {config.n_restarts} restarts gave a degenerate {covariance} fit with {n_states} states")
+                            f"every one of {config.n_restarts + EXTRA_RESTARTS} restarts gave a degenerate {covariance} fit "
+                            f"with {n_states} states")
     ll, params, restart, n_iter, converged = best
     settings = {**config.to_json_dict(), "covariance_type": covariance, "library": "hmmlearn"}
     return params, TrainingRecord(array_sha256(windows), int(n_seq), ll, restart, n_iter, converged, settings,

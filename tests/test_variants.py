@@ -295,3 +295,35 @@ def test_train_variant_on_the_real_windows_gives_the_selection_s_test_accuracy_a
     err = capsys.readouterr().err.strip()
     assert "none.json: variants: expected exactly one selected variant, got 0" in err and "\n" not in err
     assert not (tmp_path / "other").exists() or not any((tmp_path / "other").iterdir())
+
+
+def test_a_variant_fit_whose_restarts_all_degenerate_gets_further_seeded_restarts(monkeypatch: pytest.MonkeyPatch):
+    """hmmlearn can leave a state that is never left with a zero transmat row (seed 7 of the default
+    study hit it in one cross-validation fold): the next seeded restarts are tried before giving up."""
+    from hmmlearn.hmm import GaussianHMM
+
+    from pipeline.errors import PipelineError
+    from pipeline.hmm import HmmTrainingConfig
+
+    rng = np.random.default_rng(7)
+    windows = np.concatenate([rng.normal(0.0, 1.0, (20, 10, 2)), rng.normal(3.0, 1.0, (20, 10, 2))])
+    config = HmmTrainingConfig(n_restarts=1, n_iter=10)
+    real_fit, calls = GaussianHMM.fit, []
+
+    def failing_first(failures):
+        def fit(self, *args, **kwargs):
+            calls.append(1)
+            if len(calls) <= failures:
+                raise ValueError("transmat_ rows must sum to 1 (got [0.0])")
+            return real_fit(self, *args, **kwargs)
+        return fit
+
+    monkeypatch.setattr(GaussianHMM, "fit", failing_first(2))  # restart 0: both implementations
+    params, record = variants._train_hmmlearn(windows, 2, "diag", config, "cell")
+    assert record.restart == 1 and len(calls) == 3
+    assert np.allclose(np.asarray(params.transmat).sum(axis=1), 1.0)
+    calls.clear()
+    monkeypatch.setattr(GaussianHMM, "fit", failing_first(10**6))
+    with pytest.raises(PipelineError, match="every one of 3 restarts"):
+        variants._train_hmmlearn(windows, 2, "diag", config, "cell")
+    assert len(calls) == 6
