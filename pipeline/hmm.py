@@ -368,6 +368,9 @@ def _fit_once(
     return params, log_likelihood, iterations, converged, events
 
 
+EXTRA_RESTARTS = 2  # further seeded restarts of a fit whose configured restarts all degenerated
+
+
 def train_hmm(
     sequences: np.ndarray, n_states: int, config: HmmTrainingConfig, *, label: str = "hmm"
 ) -> TrainedHmm:
@@ -399,7 +402,15 @@ def train_hmm(
     n_states = int(n_states)
     best: tuple[int, tuple[HmmParams, float, int, bool, list[str]]] | None = None
     all_events: list[str] = []
-    for restart in range(config.n_restarts):
+    # While none of the configured restarts has given a usable fit (hmmlearn can leave a state that
+    # is never left with a zero transmat row), the next seeded restarts are tried, up to
+    # EXTRA_RESTARTS more: one unlucky initialisation must not stop a whole search
+    for restart in range(config.n_restarts + EXTRA_RESTARTS):
+        if restart >= config.n_restarts:
+            if best is not None:
+                break
+            log.warning("%s: no usable fit with %d states in %d restart(s); trying restart %d",
+                        label, n_states, restart, restart)
         # hmmlearn makes thousands of tiny LAPACK calls (3x3 triangular solves); with a
         # multi-threaded OpenBLAS each one costs ~30x more than single-threaded (measured:
         # 360 us vs 11 us on 2 cores). One thread also keeps the arithmetic order fixed.
@@ -417,7 +428,7 @@ def train_hmm(
         raise PipelineError(
             label,
             "covariance_floor",
-            f"every one of {config.n_restarts} restarts gave a degenerate fit with {n_states} states "
+            f"every one of {config.n_restarts + EXTRA_RESTARTS} restarts gave a degenerate fit with {n_states} states "
             f"on {sequences.shape[0]} sequences; raise covariance_floor (now {config.covariance_floor!r}) "
             "or use fewer states",
         )

@@ -51,7 +51,7 @@ import numpy as np
 from .catalog import CV_METHOD  # the fifth method: the 2-HMM recognizer chosen by cross-validation on real windows
 from .atomic import write_bytes_atomic
 from .errors import PipelineError
-from .hmm import HmmTrainingConfig, _floor_covariance, kmeans_initial_params, train_hmm
+from .hmm import EXTRA_RESTARTS, HmmTrainingConfig, _floor_covariance, kmeans_initial_params, train_hmm
 from .kuka2016 import GIVEN_TEST_FILES, overlap_groups
 from .model_file import HmmModel, HmmParams, TrainingRecord, array_sha256, json_sha256, write_model
 from .scoring import score_sequences
@@ -196,7 +196,6 @@ DEFAULT_GRID: tuple[GridBlock, ...] = (
 # Training of the variants: fewer restarts and iterations than the grids' (hmm: section), so the
 # whole grid runs in about a minute; the thesis' own program ran a fixed 9 Baum-Welch iterations.
 VARIANT_TRAINING = {"n_restarts": 1, "n_iter": 30}
-EXTRA_RESTARTS = 2  # further seeded restarts of a fit whose configured restarts all degenerated
 
 
 def expand_grid(blocks: Sequence[GridBlock], raw_window: int) -> list[Variant]:

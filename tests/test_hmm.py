@@ -124,7 +124,7 @@ def test_small_cluster_uses_the_pooled_covariance(seed: int) -> None:
 
 def test_fewer_distinct_vectors_than_states_is_a_clear_error(seed: int) -> None:
     sequences = np.tile(np.array([[0.0, 0.0], [1.0, 1.0]]), (4, 3, 1)).reshape(4, 6, 2)
-    with pytest.raises(PipelineError, match="every one of 2 restarts"):
+    with pytest.raises(PipelineError, match="every one of 4 restarts"):
         train_hmm(sequences, 3, FAST, label="two points")
 
 
@@ -134,6 +134,21 @@ def test_every_restart_degenerate_is_a_clear_error(seed: int, monkeypatch: pytes
     monkeypatch.setattr(hmm, "_fit_once", lambda *args, **kwargs: None)
     with pytest.raises(PipelineError, match="raise covariance_floor"):
         train_hmm(sample_sequences(seed, 4), 3, FAST, label="cell")
+
+
+def test_restarts_that_all_degenerate_get_further_seeded_ones(seed: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Seed 7 of the default study hit a fit whose every configured restart left a zero transmat row."""
+    import pipeline.hmm as hmm
+
+    real_fit_once, tried = hmm._fit_once, []
+
+    def first_ones_degenerate(sequences, n_states, config, restart, label):
+        tried.append(restart)
+        return None if restart < FAST.n_restarts else real_fit_once(sequences, n_states, config, restart, label)
+
+    monkeypatch.setattr(hmm, "_fit_once", first_ones_degenerate)
+    trained = train_hmm(sample_sequences(seed, 4), 2, FAST, label="cell")
+    assert tried == [0, 1, 2] and trained.record.restart == 2
 
 
 def test_hmmlearn_conversion_round_trip(seed: int) -> None:
