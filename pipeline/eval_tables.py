@@ -235,11 +235,27 @@ def behaviour_table(speeds: pl.DataFrame, closed: pl.DataFrame, force_mu_sigma: 
         done = sub.filter(pl.col("ended") == "completed").height
         rows.append((f"Closed-loop trials completed, {method}", ", ".join(parts), "all",
                      f"{100 * done / sub.height:.0f} %"))
+    if "force_ceiling" in closed.columns:
+        # how often the person learned to keep a turn's push under one that had worked (pipeline.sim.person)
+        for method in METHOD_ORDER:
+            sub = closed.filter(pl.col("method") == method)
+            if sub.height == 0:
+                continue
+            learned = sub.filter(pl.col("force_ceiling") != "")
+            parts = [f"{task} {learned.filter(pl.col('task') == task).height}/{sub.filter(pl.col('task') == task).height}"
+                     for task in TASKS if sub.filter(pl.col("task") == task).height]
+            values = [float(item.split(":")[1]) for v in learned["force_ceiling"].to_list() for item in v.split(",")]
+            spread = f"{_f(min(values))}–{_f(max(values))} N" if values else "none"
+            rows.append((f"Closed-loop trials with a learned force ceiling, {method}", f"{', '.join(parts)} ({spread})", "x",
+                         f"{100 * learned.height / sub.height:.0f} %"))
     notes = ("Speeds as in Table 21 (every run, abandoned ones too); |F| over the labelled ticks of the campaigns "
              "SwitchFunc is fitted on; the thesis' values: Table 21 and section 4.5. The thesis' person completed every "
              "trial, in 6-12 s. Last column: simulated / thesis − 1, or the share of trials completed.",
              "The simulated person's speeds are drawn around Table 21 as intentions; these are the speeds the board "
-             "actually made. Nothing here is fed back into the simulator.")
+             "actually made. Nothing here is fed back into the simulator.",
+             "Learned force ceiling: after a turn's grip slid sideways under a push harder than any that had turned the "
+             "board, the person keeps later turns of the trial under that push (the thesis' person learned to rotate "
+             "gently under the switching function); in brackets the ceilings' range. The thesis reports no such count.")
     return Table(None, "sim_behaviour", "The simulated person against the published behaviour",
                  ("Quantity", "Simulated", "Thesis", "Simulated vs thesis"), tuple(rows), notes)
 

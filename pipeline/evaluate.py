@@ -113,6 +113,7 @@ def load_recognizer(method: str, models_dir: str | Path | None, cfg: RecognizerC
 
 RECOGNIZER_COLUMN = "meta_recognizer"  # who decided the robot's mode in a simulated recording
 END_REASON_COLUMN = "meta_end_reason"  # the simulator's end reason per attempt (path_done / patience)
+CEILING_COLUMN = "meta_force_ceiling"  # the force the simulated person learned to keep under ("" = none)
 
 
 def recording_keys(frames: pl.DataFrame) -> list[str]:
@@ -122,14 +123,15 @@ def recording_keys(frames: pl.DataFrame) -> list[str]:
 
 
 def _trial_info(frames: pl.DataFrame) -> dict[str, list[dict]]:
-    """trial_id → one dict per recording of it: ``recognizer, task, speed, end_reason`` (None where absent)."""
+    """trial_id → one dict per recording of it: ``recognizer, task, speed, end_reason, force_ceiling`` (None where absent)."""
     keys = recording_keys(frames)
-    columns = [c for c in ("task", "speed", END_REASON_COLUMN) if c in frames.columns]
+    columns = [c for c in ("task", "speed", END_REASON_COLUMN, CEILING_COLUMN) if c in frames.columns]
     grouped = frames.group_by(keys, maintain_order=True).agg(*[pl.col(c).cast(pl.String).first() for c in columns])
     info: dict[str, list[dict]] = {}
     for row in grouped.iter_rows(named=True):
         info.setdefault(row["trial_id"], []).append({"recognizer": row.get(RECOGNIZER_COLUMN), "task": row.get("task"),
-                                                     "speed": row.get("speed"), "end_reason": row.get(END_REASON_COLUMN)})
+                                                     "speed": row.get("speed"), "end_reason": row.get(END_REASON_COLUMN),
+                                                     "force_ceiling": row.get(CEILING_COLUMN)})
     return info
 
 
@@ -162,9 +164,10 @@ def trial_metrics_table(predictions: pl.DataFrame, frames: pl.DataFrame, hold_s:
     -------
     metrics : polars.DataFrame
         Per (method, trial): ``method, task, speed, trial_id, n_switches, run_time_s, error_s,
-        accuracy, ended, abandoned_at_s`` — ``ended`` is ``completed`` or ``abandoned`` (the
-        person gave up), ``abandoned_at_s`` the trial clock (s) when the intent then turned to
-        rest, NaN when completed (:func:`pipeline.metrics.trial_ending`).
+        accuracy, ended, abandoned_at_s, force_ceiling`` — ``ended`` is ``completed`` or ``abandoned``
+        (the person gave up), ``abandoned_at_s`` the trial clock (s) when the intent then turned to
+        rest, NaN when completed (:func:`pipeline.metrics.trial_ending`); ``force_ceiling`` the
+        simulated person's learned ceiling (``rotation:11.067``; "" when none or not simulated).
     changes : polars.DataFrame
         ``method, task, trial_id, change, intent, change_needed, latency_s``: every intent change
         of the run (``change`` numbers them from 0 = onset); ``change_needed`` False where the
@@ -182,13 +185,13 @@ def trial_metrics_table(predictions: pl.DataFrame, frames: pl.DataFrame, hold_s:
         task = meta.get("task") or ""
         rows.append({"method": method, "task": task, "speed": meta.get("speed") or "", "trial_id": trial_id,
                      "n_switches": m.n_switches, "run_time_s": m.run_time_s, "error_s": m.error_s, "accuracy": m.accuracy,
-                     "ended": ended, "abandoned_at_s": abandoned_at})
+                     "ended": ended, "abandoned_at_s": abandoned_at, "force_ceiling": meta.get("force_ceiling") or ""})
         for k, change in enumerate(m.changes):
             latencies.append({"method": method, "task": task, "trial_id": trial_id, "change": k, "intent": change.intent,
                               "change_needed": change.change_needed, "latency_s": change.latency_s})
     schema_m = {"method": pl.String, "task": pl.String, "speed": pl.String, "trial_id": pl.String, "n_switches": pl.Int64,
                 "run_time_s": pl.Float64, "error_s": pl.Float64, "accuracy": pl.Float64, "ended": pl.String,
-                "abandoned_at_s": pl.Float64}
+                "abandoned_at_s": pl.Float64, "force_ceiling": pl.String}
     schema_l = {"method": pl.String, "task": pl.String, "trial_id": pl.String, "change": pl.Int64, "intent": pl.String,
                 "change_needed": pl.Boolean, "latency_s": pl.Float64}
     return pl.DataFrame(rows, schema=schema_m), pl.DataFrame(latencies, schema=schema_l)

@@ -89,6 +89,19 @@ def test_behaviour_table_holds_speeds_force_and_completions_against_the_thesis()
     assert not any("2HMMs_OnlyImp's runs" in row[0] for row in by_method.rows)
 
 
+def test_behaviour_table_counts_the_learned_force_ceilings_per_method():
+    speeds = pl.DataFrame({"task": ["ROTATION"] * 2, "setting": ["self_selected"] * 2, "ended": ["completed"] * 2,
+                           "speed": [0.3, 0.32]})
+    metrics = _metrics()
+    assert not any("force ceiling" in row[0] for row in et.behaviour_table(speeds, metrics, None).rows)  # older metrics
+    ceilings = ["rotation:11.067" if m == "SwitchFunc" and k < 2 else ("rotation:4.2" if m == "SwitchFunc" else "")
+                for m, k in zip(metrics["method"], [0, 1, 2] * (metrics.height // 3))]
+    table = et.behaviour_table(speeds, metrics.with_columns(force_ceiling=pl.Series(ceilings)), None)
+    assert _row(table, "Closed-loop trials with a learned force ceiling, SwitchFunc")[1:] == \
+        ("COMBINED 3/3 (4.20–11.07 N)", "x", "100 %")
+    assert _row(table, "Closed-loop trials with a learned force ceiling, 4HMMs")[1:] == ("COMBINED 0/3 (none)", "x", "0 %")
+
+
 def test_tests_table_names_its_family_and_marks_from_holm():
     metrics = _metrics()
     tests = pairwise_tests(completed_only(metrics), "accuracy", list(METHODS))

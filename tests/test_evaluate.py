@@ -135,13 +135,15 @@ def test_measured_speeds_one_per_run_not_per_trial_id():
 R, T, S = "rotation", "translation", "rest"
 
 
-def _recording(trial_id, recognizer, intent, end_reason, task="COMBINED"):
+def _recording(trial_id, recognizer, intent, end_reason, task="COMBINED", ceiling=None):
     n = len(intent)
     frame = {"trial_id": [trial_id] * n, "tick": list(range(n)), "t_s": [1.0 + 0.04 * k for k in range(n)],
              "intent": intent, "task": [task] * n, "speed": ["self_selected"] * n, "meta_recognizer": [recognizer] * n,
              "mode": ["rotation"] * n, **{axis: [0.0] * n for axis in ("fx", "fy", "fz", "tx", "ty", "tz")}}
     if end_reason is not None:
         frame["meta_end_reason"] = [end_reason] * n
+    if ceiling is not None:
+        frame["meta_force_ceiling"] = [ceiling] * n
     return pl.DataFrame(frame)
 
 
@@ -155,7 +157,8 @@ def test_trial_metrics_table_says_how_each_run_ended():
     # The same trial id run by two methods: 4HMMs completes it, with SwitchFunc the person gives up.
     done = [S] * 2 + [T] * 6 + [R] * 6 + [S] * 2
     gave_up = [S] * 2 + [T] * 4 + [S] * 10
-    frames = pl.concat([_recording("c0", "4HMMs", done, "path_done"), _recording("c0", "SwitchFunc", gave_up, "patience")])
+    frames = pl.concat([_recording("c0", "4HMMs", done, "path_done", ceiling=""),
+                        _recording("c0", "SwitchFunc", gave_up, "patience", ceiling="rotation:11.067")])
     predictions = pl.concat([_predictions("4HMMs", "c0", done, [R] * 2 + [T] * 6 + [R] * 8),
                              _predictions("SwitchFunc", "c0", gave_up, [R] * 16)])
     metrics, changes = trial_metrics_table(predictions, frames)
@@ -164,10 +167,11 @@ def test_trial_metrics_table_says_how_each_run_ended():
     assert rows["SwitchFunc"]["ended"] == "abandoned"
     assert rows["SwitchFunc"]["abandoned_at_s"] == pytest.approx(1.0 + 6 * 0.04)  # intent rest from tick 6
     assert rows["SwitchFunc"]["run_time_s"] == pytest.approx(0.16)
+    assert (rows["4HMMs"]["force_ceiling"], rows["SwitchFunc"]["force_ceiling"]) == ("", "rotation:11.067")
     assert changes.filter(pl.col("method") == "4HMMs")["change_needed"].to_list() == [True, True]
     # a recording without an end reason (real data) counts as completed
     metrics, _ = trial_metrics_table(_predictions("4HMMs", "k", done, [T] * 16), _recording("k", "x", done, None))
-    assert metrics["ended"].to_list() == ["completed"]
+    assert metrics["ended"].to_list() == ["completed"] and metrics["force_ceiling"].to_list() == [""]
     # two recordings of a trial id and none by the method: refused, not guessed
     with pytest.raises(PipelineError, match="expected one recording of trial 'c0' by '2HMMs_RotTra'"):
         trial_metrics_table(_predictions("2HMMs_RotTra", "c0", done, [T] * 16), frames)

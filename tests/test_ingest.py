@@ -282,6 +282,7 @@ def test_frames_parquet_is_byte_identical_to_the_per_message_path(tmp_path, rng,
     ({"comment": "path\x00done"}, r"metadata comment: expected text without control characters"),
     ({"end_reason": "path_dtne"}, r"metadata end_reason: expected text matching \(\?:path_done\|patience\)"),
     ({"dnd_reason": "path_done"}, r"metadata dnd_reason: not a contract key, and 'end_reason' is missing"),
+    ({"force_ceiling": "rotation:11,0"}, r"metadata force_ceiling: expected text matching"),
     ({"bad key": "x"}, r"metadata bad key: expected a key of letters, digits"),
 ])
 def test_metadata_outside_the_contract_is_refused(metadata, match):
