@@ -230,6 +230,13 @@ def validate(sim: SequenceSet, real: SequenceSet, config: HmmTrainingConfig, sta
             "mean_sd_range": two_sample_accuracy(sim_train.all(), real_all.all(), seed),
             "mean_sd_range_steps": two_sample_accuracy(sim_train.all(), real_all.all(), seed, with_steps=True),
         },
+        # One intent at a time: pooled, an error of opposite sign in the two intents (say Fx varying too
+        # much in rotation windows and too little in translation ones) cancels in the pooled statistics
+        "two_sample_by_intent": {intent: {
+            "mean_sd_range": two_sample_accuracy(sim_train.by_intent[intent], real_all.by_intent[intent], seed),
+            "mean_sd_range_steps": two_sample_accuracy(sim_train.by_intent[intent], real_all.by_intent[intent], seed,
+                                                       with_steps=True),
+        } for intent in INTENTS},
         "statistics": _statistics(sim_train, real_all, sim.features),
         "targets": TARGETS,
         "config": config.to_json_dict(),
@@ -316,6 +323,9 @@ def validation_table(document: dict) -> Table:
          f"≤ {TARGETS['two_sample']:.0f}"),
         ("  the same plus mean |tick-to-tick change| (%)", _pct(two["mean_sd_range_steps"]), *blank, f"≤ {TARGETS['two_sample']:.0f}"),
     ]
+    for intent, one in (document.get("two_sample_by_intent") or {}).items():
+        body.append((f"  {intent} windows only: mean, sd, range / plus |tick-to-tick change| (%)",
+                     f"{_pct(one['mean_sd_range'])} / {_pct(one['mean_sd_range_steps'])}", *blank, ""))
     subjects = document.get("subjects") or {}
     if subjects:
         people = list(subjects.values())
@@ -338,7 +348,9 @@ def validation_table(document: dict) -> Table:
         f"{counts['real']} (real→real: train {counts['real_train']}, test {counts['real_test']}).{held}",
         "HMM pairs trained as the grid cells are (same training configuration); a window is rotation when "
         "LL(rotation) > LL(translation). The two-sample classifier is a standardised logistic regression, "
-        "5-fold stratified cross-validation, simulated windows subsampled (seeded) to the number of real ones.",
+        "5-fold stratified cross-validation, simulated windows subsampled (seeded) to the number of real ones; "
+        "pooled over both intents (the target's row), and one intent at a time, where errors of opposite sign in "
+        "the two intents cannot cancel.",
         "Targets are issue 13's acceptance levels. Nothing here is fed back into the simulator by the pipeline; "
         "calibration (table_sim_calibration) reads the real train split only. The test-split row was meant as the "
         "out-of-sample one, but this table was looked at while v0.8's person model was chosen, so for v0.8 and later "

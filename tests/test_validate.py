@@ -164,3 +164,28 @@ def test_each_simulated_person_gets_the_checks_and_the_table_their_spread(tmp_pa
                              "--subject-sequences", people["s01"], people["s02"]], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     assert sorted(json.loads((out / "v.json").read_text())["subjects"]) == ["s01", "s02"]
+
+
+def test_errors_of_opposite_sign_in_the_two_intents_cancel_pooled_but_not_one_intent_at_a_time(tmp_path):
+    """Simulated rotation windows twice as variable as the real ones and translation windows half as
+    variable: pooled over intents the linear classifier cannot tell (an XOR), one intent at a time it can."""
+    rng = np.random.default_rng(4)
+
+    def windows(n, intent, scale):
+        offset = 1.0 if intent == "rotation" else -1.0
+        return offset * np.array([1.0, -1.0, 2.0]) + scale * (smooth_windows(rng, n, 0.0))
+
+    sim_scale, real_scale = {"rotation": 2.0, "translation": 1.0}, {"rotation": 1.0, "translation": 2.0}
+    sim = write_sequences(tmp_path / "sim.parquet", {
+        (condition, intent, split): windows(n, intent, sim_scale[intent])
+        for condition in ("rotation", "translation") for intent in ("rotation", "translation")
+        for split, n in (("train", 60), ("test", 15))})
+    real_set = write_sequences(tmp_path / "real.parquet", {
+        ("rottra", intent, split): windows(n, intent, real_scale[intent])
+        for intent in ("rotation", "translation") for split, n in (("train", 80), ("test", 40))})
+    document = validate(read_sequences(sim), read_sequences(real_set), FAST, [2], seed=5)
+    assert document["two_sample"]["mean_sd_range"] < 0.65
+    for intent in ("rotation", "translation"):
+        assert document["two_sample_by_intent"][intent]["mean_sd_range"] > 0.9, intent
+    rows = {row[0]: row for row in validation_table(document).rows}
+    assert rows["  rotation windows only: mean, sd, range / plus |tick-to-tick change| (%)"][1].count(" / ") == 1
