@@ -245,7 +245,8 @@ def behaviour_table(speeds: pl.DataFrame, closed: pl.DataFrame, force_mu_sigma: 
             parts = [f"{task} {learned.filter(pl.col('task') == task).height}/{sub.filter(pl.col('task') == task).height}"
                      for task in TASKS if sub.filter(pl.col("task") == task).height]
             values = [float(item.split(":")[1]) for v in learned["force_ceiling"].to_list() for item in v.split(",")]
-            spread = f"{_f(min(values))}–{_f(max(values))} N" if values else "none"
+            spread = ("none" if not values else f"{_f(min(values))} N" if _f(min(values)) == _f(max(values))
+                      else f"{_f(min(values))}–{_f(max(values))} N")
             rows.append((f"Closed-loop trials with a learned force ceiling, {method}", f"{', '.join(parts)} ({spread})", "x",
                          f"{100 * learned.height / sub.height:.0f} %"))
     notes = ("Speeds as in Table 21 (every run, abandoned ones too); |F| over the labelled ticks of the campaigns "

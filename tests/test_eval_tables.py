@@ -100,6 +100,9 @@ def test_behaviour_table_counts_the_learned_force_ceilings_per_method():
     assert _row(table, "Closed-loop trials with a learned force ceiling, SwitchFunc")[1:] == \
         ("COMBINED 3/3 (4.20–11.07 N)", "x", "100 %")
     assert _row(table, "Closed-loop trials with a learned force ceiling, 4HMMs")[1:] == ("COMBINED 0/3 (none)", "x", "0 %")
+    one = et.behaviour_table(speeds, metrics.with_columns(force_ceiling=pl.Series(
+        ["rotation:16.725" if m == "4HMMs" and k == 0 else "" for m, k in zip(metrics["method"], [0, 1, 2] * (metrics.height // 3))])), None)
+    assert _row(one, "Closed-loop trials with a learned force ceiling, 4HMMs")[1:] == ("COMBINED 1/3 (16.73 N)", "x", "33 %")
 
 
 def test_tests_table_names_its_family_and_marks_from_holm():
