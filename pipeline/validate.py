@@ -206,6 +206,7 @@ def validate(sim: SequenceSet, real: SequenceSet, config: HmmTrainingConfig, sta
     real_test = _windows(real, real_conditions, ("test",))
 
     trained: dict[tuple[int, int], dict] = {}  # (id of the training windows, states) → models, trained once
+    two_sample = _two_sample_all(sim_train, real_all, seed)
 
     def rows(train: Windows, test: Windows, name: str) -> list[dict]:
         out = []
@@ -226,17 +227,10 @@ def validate(sim: SequenceSet, real: SequenceSet, config: HmmTrainingConfig, sta
         "sim_to_real": rows(sim_train, real_all, "sim->real"),
         "real_to_sim": rows(real_all, sim_test, "real->sim"),
         "real_to_real": rows(real_train, real_test, "real->real"),
-        "two_sample": {
-            "mean_sd_range": two_sample_accuracy(sim_train.all(), real_all.all(), seed),
-            "mean_sd_range_steps": two_sample_accuracy(sim_train.all(), real_all.all(), seed, with_steps=True),
-        },
+        "two_sample": two_sample["pooled"],
         # One intent at a time: pooled, an error of opposite sign in the two intents (say Fx varying too
         # much in rotation windows and too little in translation ones) cancels in the pooled statistics
-        "two_sample_by_intent": {intent: {
-            "mean_sd_range": two_sample_accuracy(sim_train.by_intent[intent], real_all.by_intent[intent], seed),
-            "mean_sd_range_steps": two_sample_accuracy(sim_train.by_intent[intent], real_all.by_intent[intent], seed,
-                                                       with_steps=True),
-        } for intent in INTENTS},
+        "two_sample_by_intent": {intent: two_sample[intent] for intent in INTENTS},
         "statistics": _statistics(sim_train, real_all, sim.features),
         "targets": TARGETS,
         "config": config.to_json_dict(),
@@ -250,7 +244,24 @@ def validate(sim: SequenceSet, real: SequenceSet, config: HmmTrainingConfig, sta
         document["sim_to_real_held_out"] = rows(sim_train, real_test, "sim->real held out")
     else:  # the out-of-sample column: calibration reads the real train split only (pipeline.calibration)
         document["sim_to_real_test_split"] = rows(sim_train, real_test, "sim->real test split")
+        # What a change to the simulator may be judged on: the same checks against the real train
+        # split alone (with given test files, "every real window" above already is the train split)
+        document["train_split_only"] = {
+            "sim_to_real": rows(sim_train, real_train, "sim->real train split"),
+            "two_sample": _two_sample_all(sim_train, real_train, seed),
+        }
     return document
+
+
+def _two_sample_all(sim: Windows, real: Windows, seed: int) -> dict:
+    """The two-sample classifier pooled and one intent at a time, without and with the steps."""
+    out = {"pooled": {"mean_sd_range": two_sample_accuracy(sim.all(), real.all(), seed),
+                      "mean_sd_range_steps": two_sample_accuracy(sim.all(), real.all(), seed, with_steps=True)}}
+    for intent in INTENTS:
+        out[intent] = {"mean_sd_range": two_sample_accuracy(sim.by_intent[intent], real.by_intent[intent], seed),
+                       "mean_sd_range_steps": two_sample_accuracy(sim.by_intent[intent], real.by_intent[intent], seed,
+                                                                  with_steps=True)}
+    return out
 
 
 def _subject_checks(data: SequenceSet, real_all: Windows, real_models: Mapping[int, dict], config: HmmTrainingConfig,
@@ -326,6 +337,16 @@ def validation_table(document: dict) -> Table:
     for intent, one in (document.get("two_sample_by_intent") or {}).items():
         body.append((f"  {intent} windows only: mean, sd, range / plus |tick-to-tick change| (%)",
                      f"{_pct(one['mean_sd_range'])} / {_pct(one['mean_sd_range_steps'])}", *blank, ""))
+    train_only = document.get("train_split_only")
+    if train_only:
+        two_train = train_only["two_sample"]
+        body += [
+            ("The real train split only (what a change to the simulator may be judged on): sim→real (%)",
+             *[_pct(r["accuracy"]) for r in train_only["sim_to_real"]], ""),
+            ("  two-sample, pooled; rotation windows; translation windows: mean, sd, range / plus steps (%)",
+             "; ".join(f"{_pct(two_train[k]['mean_sd_range'])} / {_pct(two_train[k]['mean_sd_range_steps'])}"
+                       for k in ("pooled", *INTENTS)), *blank, ""),
+        ]
     subjects = document.get("subjects") or {}
     if subjects:
         people = list(subjects.values())
@@ -354,7 +375,8 @@ def validation_table(document: dict) -> Table:
         "Targets are issue 13's acceptance levels. Nothing here is fed back into the simulator by the pipeline; "
         "calibration (table_sim_calibration) reads the real train split only. The test-split row was meant as the "
         "out-of-sample one, but this table was looked at while v0.8's person model was chosen, so for v0.8 and later "
-        "it is not untouched.",
+        "it is not untouched. The rows on the real train split only are the ones a change to the simulator is to be "
+        "judged on from v0.9.5 on (the windows of every other row include the real test split).",
     )
     if subjects:
         ids = ", ".join(subjects)

@@ -189,3 +189,26 @@ def test_errors_of_opposite_sign_in_the_two_intents_cancel_pooled_but_not_one_in
         assert document["two_sample_by_intent"][intent]["mean_sd_range"] > 0.9, intent
     rows = {row[0]: row for row in validation_table(document).rows}
     assert rows["  rotation windows only: mean, sd, range / plus |tick-to-tick change| (%)"][1].count(" / ") == 1
+
+
+def test_the_train_split_rows_never_see_the_real_test_split(tmp_path):
+    """A real test split that differs wildly (white noise) moves the pooled rows but not the train-split ones."""
+    rng = np.random.default_rng(6)
+    sim = read_sequences(simulated(tmp_path, rng, smooth=True))
+
+    def real_with(test_smooth: bool) -> Path:
+        local = np.random.default_rng(7)  # the same train windows both times
+        windows = {("rottra", intent, "train"): smooth_windows(local, 30, 1.0 if intent == "rotation" else -1.0)
+                   for intent in ("rotation", "translation")}
+        for intent in ("rotation", "translation"):
+            windows[("rottra", intent, "test")] = smooth_windows(local, 15, 1.0 if intent == "rotation" else -1.0,
+                                                                smooth=test_smooth)
+        return write_sequences(tmp_path / f"real_{test_smooth}.parquet", windows)
+
+    like, unlike = (validate(sim, read_sequences(real_with(flag)), FAST, [2], seed=5) for flag in (True, False))
+    assert like["train_split_only"] == unlike["train_split_only"]
+    assert like["two_sample"]["mean_sd_range_steps"] != unlike["two_sample"]["mean_sd_range_steps"]
+    rows = {row[0]: row for row in validation_table(like).rows}
+    assert "The real train split only (what a change to the simulator may be judged on): sim→real (%)" in rows
+    held = validate(sim, read_sequences(real(tmp_path, rng, split_rule=GIVEN_TEST_FILES)), FAST, [2], seed=5)
+    assert "train_split_only" not in held  # there every real window already is the train split
