@@ -269,12 +269,13 @@ def _subject_checks(data: SequenceSet, real_all: Windows, real_models: Mapping[i
     """sim→real, real→sim (the real windows' models, trained once) and the two-sample classifier for one simulated person."""
     train = _balanced_windows(data, SIM_CONDITIONS, ("train",), seed)
     test = _balanced_windows(data, SIM_CONDITIONS, ("test",), seed)
+    two_sample = _two_sample_all(train, real_all, seed)
     return {
         "windows": {"train": train.counts(), "test": test.counts()},
         "sim_to_real": [cross_recognition(train, real_all, n, config, f"validation {name}/{n} states").accuracy for n in states],
         "real_to_sim": [cross_recognition(real_all, test, n, config, "", real_models[n]).accuracy for n in states],
-        "two_sample": {"mean_sd_range": two_sample_accuracy(train.all(), real_all.all(), seed),
-                       "mean_sd_range_steps": two_sample_accuracy(train.all(), real_all.all(), seed, with_steps=True)},
+        "two_sample": two_sample["pooled"],
+        "two_sample_by_intent": {intent: two_sample[intent] for intent in INTENTS},
     }
 
 
@@ -360,6 +361,10 @@ def validation_table(document: dict) -> Table:
             ("  the same plus mean |tick-to-tick change| (%)",
              _spread([p["two_sample"]["mean_sd_range_steps"] for p in people]), *blank, ""),
         ]
+        body += [(f"  two-sample, {intent} windows only: mean, sd, range / plus steps (%)",
+                  f"{_spread([p['two_sample_by_intent'][intent]['mean_sd_range'] for p in people])} / "
+                  f"{_spread([p['two_sample_by_intent'][intent]['mean_sd_range_steps'] for p in people])}", *blank, "")
+                 for intent in INTENTS if all("two_sample_by_intent" in p for p in people)]
     counts = {k: " / ".join(str(v[i]) for i in INTENTS) for k, v in document["windows"].items()}
     held = (f" Held-out real files (never used elsewhere): {counts['real_held_out']}." if "real_held_out" in counts else "")
     notes = (

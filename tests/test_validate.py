@@ -155,6 +155,9 @@ def test_each_simulated_person_gets_the_checks_and_the_table_their_spread(tmp_pa
     steps = sorted(100 * p["two_sample"]["mean_sd_range_steps"] for p in document["subjects"].values())
     assert spread[1] == f"{np.median(steps):.1f} ({steps[0]:.1f}–{steps[1]:.1f})"
     assert any(name.startswith("Across the cross-subject campaign's 2 simulated people") for name in rows)
+    by_intent = rows["  two-sample, rotation windows only: mean, sd, range / plus steps (%)"][1]
+    one = sorted(100 * p["two_sample_by_intent"]["rotation"]["mean_sd_range"] for p in document["subjects"].values())
+    assert by_intent.startswith(f"{np.median(one):.1f} ({one[0]:.1f}–{one[1]:.1f}) / ")
     # through the verb: the folder names the person
     out = tmp_path / "out"
     result = subprocess.run([sys.executable, "-m", "pipeline", "validate-sim", "--sim-sequences", people["s01"],
