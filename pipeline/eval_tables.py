@@ -236,6 +236,7 @@ def behaviour_table(speeds: pl.DataFrame, closed: pl.DataFrame, force_mu_sigma: 
         rows.append((f"Closed-loop trials completed, {method}", ", ".join(parts), "all",
                      f"{100 * done / sub.height:.0f} %"))
     if "force_ceiling" in closed.columns:
+        from .trial import force_ceilings  # not at import: the workflow's DAG imports this module
         # how often the person learned to keep a turn's push under one that had worked (pipeline.sim.person)
         for method in METHOD_ORDER:
             sub = closed.filter(pl.col("method") == method)
@@ -244,7 +245,7 @@ def behaviour_table(speeds: pl.DataFrame, closed: pl.DataFrame, force_mu_sigma: 
             learned = sub.filter(pl.col("force_ceiling") != "")
             parts = [f"{task} {learned.filter(pl.col('task') == task).height}/{sub.filter(pl.col('task') == task).height}"
                      for task in TASKS if sub.filter(pl.col("task") == task).height]
-            values = [float(item.split(":")[1]) for v in learned["force_ceiling"].to_list() for item in v.split(",")]
+            values = [n for v in learned["force_ceiling"].to_list() for n in force_ceilings(v).values()]
             spread = ("none" if not values else f"{_f(min(values))} N" if _f(min(values)) == _f(max(values))
                       else f"{_f(min(values))}–{_f(max(values))} N")
             rows.append((f"Closed-loop trials with a learned force ceiling, {method}", f"{', '.join(parts)} ({spread})", "x",

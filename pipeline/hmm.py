@@ -371,6 +371,21 @@ def _fit_once(
 EXTRA_RESTARTS = 2  # further seeded restarts of a fit whose configured restarts all degenerated
 
 
+def restarts_done(restart: int, n_restarts: int, found: bool, label: str, what: str) -> bool:
+    """Whether to stop before ``restart`` of a loop over ``range(n_restarts + EXTRA_RESTARTS)``.
+
+    The configured ``n_restarts`` always run; after them, further seeded ones only while none has
+    given a usable fit (``found`` false; hmmlearn can leave a state that is never left with a zero
+    transmat row), each with a warning naming the fit (``what``): one unlucky initialisation must
+    not stop a whole search.
+    """
+    if restart < n_restarts:
+        return False
+    if not found:
+        log.warning("%s: no usable %s in %d restart(s); trying restart %d", label, what, restart, restart)
+    return found
+
+
 def train_hmm(
     sequences: np.ndarray, n_states: int, config: HmmTrainingConfig, *, label: str = "hmm"
 ) -> TrainedHmm:
@@ -402,15 +417,9 @@ def train_hmm(
     n_states = int(n_states)
     best: tuple[int, tuple[HmmParams, float, int, bool, list[str]]] | None = None
     all_events: list[str] = []
-    # While none of the configured restarts has given a usable fit (hmmlearn can leave a state that
-    # is never left with a zero transmat row), the next seeded restarts are tried, up to
-    # EXTRA_RESTARTS more: one unlucky initialisation must not stop a whole search
     for restart in range(config.n_restarts + EXTRA_RESTARTS):
-        if restart >= config.n_restarts:
-            if best is not None:
-                break
-            log.warning("%s: no usable fit with %d states in %d restart(s); trying restart %d",
-                        label, n_states, restart, restart)
+        if restarts_done(restart, config.n_restarts, best is not None, label, f"fit with {n_states} states"):
+            break
         # hmmlearn makes thousands of tiny LAPACK calls (3x3 triangular solves); with a
         # multi-threaded OpenBLAS each one costs ~30x more than single-threaded (measured:
         # 360 us vs 11 us on 2 cores). One thread also keeps the arithmetic order fixed.

@@ -76,6 +76,11 @@ SIMULATION_VALUES: dict[str, re.Pattern] = {
     "force_ceiling": re.compile(r"(?:(?:rotation|translation):[0-9]+\.[0-9]+(?:,(?:rotation|translation):[0-9]+\.[0-9]+)*)?"),
 }
 _CHECKED = {**METADATA_VALUES, **SIMULATION_VALUES}
+
+
+def force_ceilings(value: str) -> dict[str, float]:
+    """The simulator's ``force_ceiling`` value (``rotation:11.067``; "" = none) as {intent: newtons}."""
+    return {intent: float(newtons) for intent, newtons in (item.split(":") for item in value.split(",") if item)}
 _EXTRA_KEY = re.compile(r"[A-Za-z_][A-Za-z0-9_.\-]*")  # other keys become frame columns meta_<key>
 _CONTROL = re.compile(r"[\x00-\x1f\x7f]")
 

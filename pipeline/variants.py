@@ -51,7 +51,7 @@ import numpy as np
 from .catalog import CV_METHOD  # the fifth method: the 2-HMM recognizer chosen by cross-validation on real windows
 from .atomic import write_bytes_atomic
 from .errors import PipelineError
-from .hmm import EXTRA_RESTARTS, HmmTrainingConfig, _floor_covariance, kmeans_initial_params, train_hmm
+from .hmm import EXTRA_RESTARTS, HmmTrainingConfig, _floor_covariance, kmeans_initial_params, restarts_done, train_hmm
 from .kuka2016 import GIVEN_TEST_FILES, overlap_groups
 from .model_file import HmmModel, HmmParams, TrainingRecord, array_sha256, json_sha256, write_model
 from .scoring import score_sequences
@@ -230,15 +230,9 @@ def _train_hmmlearn(windows: np.ndarray, n_states: int, covariance: str, config:
 
     n_seq, length, n_features = windows.shape
     best: tuple[float, HmmParams, int, int, bool] | None = None
-    # While none of the configured restarts has given a usable fit (hmmlearn can leave a state that
-    # is never left with a zero transmat row), the next seeded restarts are tried, up to
-    # EXTRA_RESTARTS more: one unlucky initialisation of one candidate must not stop the search
     for restart in range(config.n_restarts + EXTRA_RESTARTS):
-        if restart >= config.n_restarts:
-            if best is not None:
-                break
-            log.warning("%s: no usable %s fit with %d states in %d restart(s); trying restart %d",
-                        label, covariance, n_states, restart, restart)
+        if restarts_done(restart, config.n_restarts, best is not None, label, f"{covariance} fit with {n_states} states"):
+            break
         rng = np.random.default_rng(np.random.SeedSequence([config.seed, restart]))
         try:
             initial, labels, _ = kmeans_initial_params(windows, n_states, rng, config.covariance_floor, config.kmeans_iter)

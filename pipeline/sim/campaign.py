@@ -346,7 +346,7 @@ def simulate_trial(spec: TrialSpec, cfg: SimConfig, seed: int, hook: Hook | None
         "retries": ",".join(str(n) for n in person.retries),  # relax-and-retry cycles per attempt
         "start_effort": ",".join(f"{e:.3f}" for e in person.efforts),  # 1 = unescalated; > 1: learned
         # the force the person learned to keep under, per intent, after a harder push moved the board
-        # the wrong way ("" when it never did)
+        # the wrong way (so far: a turn that slid; "" when it never happened)
         "force_ceiling": ",".join(f"{k}:{v:.3f}" for k, v in sorted(person.ceilings.items())),
         "n_attempts": str(len(spec.attempts)),
         "speeds": ",".join(f"{a.speed:.4f}" for a in spec.attempts),

@@ -395,10 +395,10 @@ class Person:
         self._sway = _NoiseBank(np.random.default_rng(sway_ss), [math.sqrt(1 - phi * phi)], [1.0, -phi], 1,
                                 warm_up=False)
         self._learned = 1.0  # the effort that last got the board going again
-        # The hardest push that has moved the board as the person meant it to, per intent (the mean
-        # force felt over a stretch of progress); and the ceiling learned from it once a harder push
-        # made a turning board slide instead (_learn_ceiling)
-        self._working: dict[str, float] = {}
+        # The hardest push that has turned the board as the person meant it to (the mean force felt
+        # over a stretch of a turn's progress; None before any); and the ceiling learned from it once a
+        # harder push made the turning board slide instead (_learn_ceiling)
+        self._hardest_turn: float | None = None
         self.ceilings: dict[str, float] = {}
         self._felt_sum = self._felt_n = 0.0  # force felt (as seen, delayed) since the last progress mark
         self._mark_pose = None  # the board's pose (seen) at the last progress mark
@@ -475,8 +475,8 @@ class Person:
         """
         mx, my, myaw = self._mark_pose
         if abs(-(seen[0] - mx) * math.sin(myaw) + (seen[1] - my) * math.cos(myaw)) > self._tolerance:
-            working = self._working["rotation"]
-            self.ceilings["rotation"] = min(self.ceilings.get("rotation", working), working)
+            worked = self._hardest_turn
+            self.ceilings["rotation"] = min(self.ceilings.get("rotation", worked), worked)
 
     def initial_lift(self) -> float:
         """Vertical force (N) the hand already applies when the recording starts."""
@@ -550,13 +550,13 @@ class Person:
                     if self._since_mark <= self.subject.retry_after:  # a board that creeps is not following
                         self._no_progress = 0.0
                     self._mark, self._stalled, self._since_mark = progress, 0.0, 0.0
-                    if self._segment is not None:
+                    if self._segment == "rotation":
                         felt = self._felt_sum / self._felt_n
-                        self._working[self._segment] = max(felt, self._working.get(self._segment, felt))
+                        self._hardest_turn = felt if self._hardest_turn is None else max(felt, self._hardest_turn)
                     self._felt_sum = self._felt_n = 0.0
                     self._mark_pose = seen[:3]
-                elif (self._segment == "rotation" and "rotation" in self._working
-                      and self._felt_sum / self._felt_n > self._working["rotation"]):
+                elif (self._segment == "rotation" and self._hardest_turn is not None
+                      and self._felt_sum / self._felt_n > self._hardest_turn):
                     self._learn_ceiling(seen)
             if self._stalled > 0.5:  # saturating escalation while the board does not follow
                 self._effort += dt * self.subject.effort_rate * (self.subject.effort_cap - self._effort)
