@@ -248,6 +248,8 @@ def validate(sim: SequenceSet, real: SequenceSet, config: HmmTrainingConfig, sta
         # split alone (with given test files, "every real window" above already is the train split)
         document["train_split_only"] = {
             "sim_to_real": rows(sim_train, real_train, "sim->real train split"),
+            # the real train split's models are real→real's, trained once
+            "real_to_sim": rows(real_train, sim_test, "real train split->sim"),
             "two_sample": _two_sample_all(sim_train, real_train, seed),
         }
     return document
@@ -344,6 +346,7 @@ def validation_table(document: dict) -> Table:
         body += [
             ("The real train split only (what a change to the simulator may be judged on): sim→real (%)",
              *[_pct(r["accuracy"]) for r in train_only["sim_to_real"]], ""),
+            ("  real→sim, trained on the real train split (%)", *[_pct(r["accuracy"]) for r in train_only["real_to_sim"]], ""),
             ("  two-sample, pooled; rotation windows; translation windows: mean, sd, range / plus steps (%)",
              "; ".join(f"{_pct(two_train[k]['mean_sd_range'])} / {_pct(two_train[k]['mean_sd_range_steps'])}"
                        for k in ("pooled", *INTENTS)), *blank, ""),

@@ -213,5 +213,7 @@ def test_the_train_split_rows_never_see_the_real_test_split(tmp_path):
     assert like["two_sample"]["mean_sd_range_steps"] != unlike["two_sample"]["mean_sd_range_steps"]
     rows = {row[0]: row for row in validation_table(like).rows}
     assert "The real train split only (what a change to the simulator may be judged on): sim→real (%)" in rows
+    assert rows["  real→sim, trained on the real train split (%)"][1] == f"{100 * like['train_split_only']['real_to_sim'][0]['accuracy']:.1f}"
+    assert like["train_split_only"]["real_to_sim"][0]["n_test"] == like["real_to_sim"][0]["n_test"]  # the same simulated test windows
     held = validate(sim, read_sequences(real(tmp_path, rng, split_rule=GIVEN_TEST_FILES)), FAST, [2], seed=5)
     assert "train_split_only" not in held  # there every real window already is the train split
