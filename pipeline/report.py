@@ -155,9 +155,9 @@ THESIS_ITEMS: tuple[ReportItem, ...] = (
                "fast_slow"),
     ReportItem("table", "table_sim_validation", "Simulated windows against the real kuka2016 windows", "validation"),
     ReportItem("figure", "figure_sim_validation", "Window statistics, simulated beside real", "validation",
-               caption="Window mean, window sd and lag-1 autocorrelation inside a window per feature and intent: "
+               caption="Window mean, |mean|, sd and lag-1 autocorrelation inside a window per feature and intent: "
                        "simulated (rotation- and translation-mode training campaigns) beside the real kuka2016 windows."),
-    ReportItem("table", "table_sim_validation_statistics", "Window statistics, simulated beside real (medians)",
+    ReportItem("table", "table_sim_validation_statistics", "Window statistics, simulated beside real (medians, quartiles)",
                "validation"),
     ReportItem("table", "table_sim_calibration", "Where the simulated person's and sensor's values come from, "
                "beside what the recordings give", "validation"),

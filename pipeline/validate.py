@@ -227,6 +227,8 @@ def validate(sim: SequenceSet, real: SequenceSet, config: HmmTrainingConfig, sta
         "sim_to_real": rows(sim_train, real_all, "sim->real"),
         "real_to_sim": rows(real_all, sim_test, "real->sim"),
         "real_to_real": rows(real_train, real_test, "real->real"),
+        # where the real windows' HMMs misjudge the simulated ones: by the robot mode each was recorded in
+        "real_to_sim_by_mode": [_recall_by_mode(trained[(id(real_all), n)], sim, n) for n in states],
         "two_sample": two_sample["pooled"],
         # One intent at a time: pooled, an error of opposite sign in the two intents (say Fx varying too
         # much in rotation windows and too little in translation ones) cancels in the pooled statistics
@@ -253,6 +255,20 @@ def validate(sim: SequenceSet, real: SequenceSet, config: HmmTrainingConfig, sta
             "two_sample": _two_sample_all(sim_train, real_train, seed),
         }
     return document
+
+
+def _recall_by_mode(models: dict, sim: SequenceSet, n_states: int) -> dict:
+    """Recall of every simulated test window of each (intent, robot mode), not balanced: the board follows the
+    intent when the two agree (rotation intent in rotation mode) and is held where they differ."""
+    recall, n_test = {}, {}
+    for mode in SIM_CONDITIONS:
+        for intent in INTENTS:
+            windows = sim.select(conditions=[mode], split="test", intent=intent)
+            if len(windows):  # (a small configuration may have none)
+                key = f"{intent}@{mode}"
+                rotation = score_sequences(models["rotation"], windows) > score_sequences(models["translation"], windows)
+                recall[key], n_test[key] = float(np.mean(rotation if intent == "rotation" else ~rotation)), int(len(windows))
+    return {"n_states": n_states, "recall": recall, "n_test": n_test}
 
 
 def _two_sample_all(sim: Windows, real: Windows, seed: int) -> dict:
@@ -291,7 +307,9 @@ def _statistics(sim: Windows, real: Windows, features: Sequence[str]) -> dict:
     out = {}
     for intent in INTENTS:
         for source, windows in (("sim", sim.by_intent[intent]), ("real", real.by_intent[intent])):
-            values = {"mean": windows.mean(axis=1), "sd": windows.std(axis=1), "lag1": lag1_autocorrelation(windows)}
+            # |mean| beside the mean: a feature that flips sign with the direction (tz) has a two-humped mean
+            values = {"mean": windows.mean(axis=1), "abs_mean": np.abs(windows.mean(axis=1)), "sd": windows.std(axis=1),
+                      "lag1": lag1_autocorrelation(windows)}
             for stat, array in values.items():
                 for f, feature in enumerate(features):
                     column = array[:, f]
@@ -328,6 +346,16 @@ def validation_table(document: dict) -> Table:
         ("real→sim: trained on real, tested on simulated test windows (%)", *[_pct(r["accuracy"]) for r in document["real_to_sim"]],
          f"≥ {TARGETS['real_to_sim']:.0f}"),
         ("  balanced accuracy (%)", *[_pct(r["balanced_accuracy"]) for r in document["real_to_sim"]], ""),
+    ]
+    by_mode = document.get("real_to_sim_by_mode") or []
+    for mode in SIM_CONDITIONS:
+        for intent in INTENTS:
+            key = f"{intent}@{mode}"
+            if by_mode and all(key in r["recall"] for r in by_mode):
+                moving = "the board follows" if intent == mode else "the board held"
+                body.append((f"  recall, {intent} intent in {mode} mode ({moving}; every simulated test window, %)",
+                             *[_pct(r["recall"][key]) for r in by_mode], ""))
+    body += [
         ("real→real: real train split, real test split (reference, %)", *[_pct(r["accuracy"]) for r in document["real_to_real"]], ""),
     ]
     blank = [""] * (len(states) - 1)
@@ -402,8 +430,9 @@ def validation_table(document: dict) -> Table:
 
 
 def statistics_table(document: dict) -> Table:
-    header = ("Statistic (median over windows)", "Feature", "Intent", "Simulated", "Real", "Simulated vs real")
-    names = {"mean": "window mean", "sd": "window sd", "lag1": "lag-1 autocorrelation"}
+    header = ("Statistic (median over windows)", "Feature", "Intent", "Simulated", "Real", "Simulated vs real",
+              "Simulated, q25–q75", "Real, q25–q75")
+    names = {"mean": "window mean", "abs_mean": "window |mean|", "sd": "window sd", "lag1": "lag-1 autocorrelation"}
     body = []
     for stat, per_feature in document["statistics"].items():
         for feature, per_intent in per_feature.items():
@@ -414,20 +443,24 @@ def statistics_table(document: dict) -> Table:
                     versus = f"{sim - real:+.3f}"
                 else:
                     versus = f"×{sim / real:.2f}" if real != 0 else "–"
-                body.append((names[stat], feature, intent, f"{sim:.3f}", f"{real:.3f}", versus))
-    notes = ("Units: N·m for ty, tz; N for fx; the autocorrelation is dimensionless. Last column: simulated − real for "
-             "means, simulated / real for the others. Simulated: train split of the rotation- and translation-mode "
-             "campaigns; real: the kuka2016 windows of the sim→real column. Figure: figure_sim_validation.",)
+                spread = [f"{pair[source]['q25']:.3f} – {pair[source]['q75']:.3f}" for source in ("sim", "real")]
+                body.append((names.get(stat, stat), feature, intent, f"{sim:.3f}", f"{real:.3f}", versus, *spread))
+    notes = ("Units: N·m for ty, tz; N for fx; the autocorrelation is dimensionless. Last columns: simulated − real for "
+             "means, simulated / real for the others; the quartiles over windows. The window mean of a feature that "
+             "flips sign with the movement's direction (tz) has one hump per direction, so its median says little: "
+             "the |mean| rows compare its level, and their quartiles how much it varies from window to window. "
+             "Simulated: train split of the rotation- and translation-mode campaigns; real: the kuka2016 windows of "
+             "the sim→real column. Figure: figure_sim_validation.",)
     return Table(None, "sim_validation_statistics", "Window statistics, simulated beside real", header, tuple(body), notes)
 
 
 def validation_figure(sim: Windows, real: Windows, features: Sequence[str]):
-    """3 × F panels (window mean, window sd, lag-1 autocorrelation per feature): boxes sim vs real per intent."""
+    """4 × F panels (window mean, |mean|, sd, lag-1 autocorrelation per feature): boxes sim vs real per intent."""
     from matplotlib.figure import Figure
 
-    stats = (("window mean", lambda w: w.mean(axis=1)), ("window sd", lambda w: w.std(axis=1)),
-             ("lag-1 autocorrelation", lag1_autocorrelation))
-    fig = Figure(figsize=(3.4 * len(features) + 0.6, 8.2), layout="constrained")
+    stats = (("window mean", lambda w: w.mean(axis=1)), ("window |mean|", lambda w: np.abs(w.mean(axis=1))),
+             ("window sd", lambda w: w.std(axis=1)), ("lag-1 autocorrelation", lag1_autocorrelation))
+    fig = Figure(figsize=(3.4 * len(features) + 0.6, 10.6), layout="constrained")
     axes = fig.subplots(len(stats), len(features), squeeze=False)
     colours = {"sim": "#1F77B4", "real": "#D62728"}
     for r, (name, fn) in enumerate(stats):

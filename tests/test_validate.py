@@ -217,3 +217,50 @@ def test_the_train_split_rows_never_see_the_real_test_split(tmp_path):
     assert like["train_split_only"]["real_to_sim"][0]["n_test"] == like["real_to_sim"][0]["n_test"]  # the same simulated test windows
     held = validate(sim, read_sequences(real(tmp_path, rng, split_rule=GIVEN_TEST_FILES)), FAST, [2], seed=5)
     assert "train_split_only" not in held  # there every real window already is the train split
+
+
+def test_real_to_sim_recall_by_robot_mode_finds_the_mode_whose_windows_are_off(tmp_path):
+    """Only the rotation-mode rotation windows are unlike the real ones (they look like translation): the
+    by-mode rows say so, where the pooled real→sim row only drops."""
+    rng = np.random.default_rng(8)
+    windows = {}
+    for condition in ("rotation", "translation"):
+        for intent in ("rotation", "translation"):
+            for split, n in (("train", 30), ("test", 20)):
+                offset = 1.0 if intent == "rotation" else -1.0
+                if (condition, intent) == ("rotation", "rotation"):
+                    offset = -1.0
+                windows[(condition, intent, split)] = smooth_windows(rng, n, offset)
+    sim = read_sequences(write_sequences(tmp_path / "sim.parquet", windows))
+    document = validate(sim, read_sequences(real(tmp_path, rng)), FAST, [2], seed=5)
+    (row,) = document["real_to_sim_by_mode"]
+    assert row["n_test"] == {"rotation@rotation": 20, "translation@rotation": 20, "rotation@translation": 20,
+                             "translation@translation": 20}
+    assert row["recall"]["rotation@rotation"] < 0.2
+    assert min(row["recall"][k] for k in ("translation@rotation", "rotation@translation", "translation@translation")) > 0.9
+    rows = {r[0]: r for r in validation_table(document).rows}
+    assert rows["  recall, rotation intent in rotation mode (the board follows; every simulated test window, %)"][1] == \
+        f"{100 * row['recall']['rotation@rotation']:.1f}"
+
+
+def test_the_window_level_is_compared_without_its_sign(tmp_path):
+    """Windows at ±3 by direction, in both sources: the medians of the mean sit anywhere between, the |mean| at 3."""
+    rng = np.random.default_rng(9)
+
+    def two_directions(n: int) -> np.ndarray:
+        w = smooth_windows(rng, n, 0.0) * 0.1
+        w[:, :, 1] += np.where(np.arange(n) % 2 == 0, 3.0, -3.0)[:, None]
+        return w
+
+    windows = {(c, i, s): two_directions(n) for c in ("rotation", "translation") for i in ("rotation", "translation")
+               for s, n in (("train", 30), ("test", 10))}
+    sim = read_sequences(write_sequences(tmp_path / "sim.parquet", windows))
+    real_windows = {("rottra", i, s): two_directions(n) for i in ("rotation", "translation") for s, n in (("train", 31), ("test", 10))}
+    document = validate(sim, read_sequences(write_sequences(tmp_path / "real.parquet", real_windows)), FAST, [2], seed=5)
+    level = document["statistics"]["abs_mean"]["tz"]["rotation"]
+    assert level["sim"]["median"] == pytest.approx(3.0, abs=0.1) and level["real"]["median"] == pytest.approx(3.0, abs=0.1)
+    from pipeline.validate import statistics_table
+    table = statistics_table(document)
+    (abs_row,) = [r for r in table.rows if r[0] == "window |mean|" and r[1] == "tz" and r[2] == "rotation"]
+    assert abs_row[5] == f"×{level['sim']['median'] / level['real']['median']:.2f}"
+    assert abs_row[6] == f"{level['sim']['q25']:.3f} – {level['sim']['q75']:.3f}"
