@@ -327,6 +327,28 @@ def _pct(value: float) -> str:
     return f"{100 * value:.1f}"
 
 
+def wilson_half_width(accuracy: float, n: int, confidence: float = 0.95) -> float:
+    """Half the width of the Wilson interval of an accuracy over ``n`` independent windows (in points of %)."""
+    from scipy.stats import binomtest
+
+    interval = binomtest(round(accuracy * n), n).proportion_ci(confidence_level=confidence, method="wilson")
+    return 50.0 * (interval.high - interval.low)
+
+
+def _sampling_note(document: dict) -> str:
+    """How far a row's accuracy may move by the draw of its test windows alone."""
+    parts = []
+    for key, name in (("sim_to_real", "sim→real"), ("real_to_sim", "real→sim"), ("real_to_real", "real→real")):
+        rows = document[key]
+        n = sum(rows[0]["n_test"].values())
+        accuracy = float(np.median([r["accuracy"] for r in rows]))
+        parts.append(f"{name} ±{wilson_half_width(accuracy, n):.1f} points ({n} windows at {100 * accuracy:.1f} %)")
+    return ("Sampling: a 95 % Wilson interval about each row's median accuracy, windows taken as independent, spans "
+            + "; ".join(parts) + ". Windows of one trial (or one overlap group of the real files) are correlated, "
+            "so the true intervals are wider; a difference smaller than these is not a finding. How much the "
+            "simulated person's draw moves the rows: the cross-subject rows below, and other seeds.")
+
+
 def validation_table(document: dict) -> Table:
     states = [row["n_states"] for row in document["sim_to_real"]]
     header = ("Check", *[f"{n} states" for n in states], "Target")
@@ -413,6 +435,7 @@ def validation_table(document: dict) -> Table:
         "out-of-sample one, but this table was looked at while v0.8's person model was chosen, so for v0.8 and later "
         "it is not untouched. The rows on the real train split only are the ones a change to the simulator is to be "
         "judged on from v0.9.5 on (the windows of every other row include the real test split).",
+        _sampling_note(document),
     )
     if subjects:
         ids = ", ".join(subjects)

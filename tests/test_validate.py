@@ -264,3 +264,17 @@ def test_the_window_level_is_compared_without_its_sign(tmp_path):
     (abs_row,) = [r for r in table.rows if r[0] == "window |mean|" and r[1] == "tz" and r[2] == "rotation"]
     assert abs_row[5] == f"×{level['sim']['median'] / level['real']['median']:.2f}"
     assert abs_row[6] == f"{level['sim']['q25']:.3f} – {level['sim']['q75']:.3f}"
+
+
+def test_the_sampling_note_gives_the_wilson_interval_of_each_cross_recognition_row(tmp_path):
+    from pipeline.validate import wilson_half_width
+    # 170 of 200: the Wilson score interval (p + z²/2n ± z·sqrt(p(1−p)/n + z²/4n²)) / (1 + z²/n), z = 1.96,
+    # is 0.7939–0.8929 by hand: half-width 4.95 points
+    assert wilson_half_width(0.85, 200) == pytest.approx(4.946, abs=0.001)
+    assert wilson_half_width(0.85, 800) < wilson_half_width(0.85, 200) / 1.9  # about 1/sqrt(n)
+    rng = np.random.default_rng(10)
+    document = validate(read_sequences(simulated(tmp_path, rng, smooth=True)), read_sequences(real(tmp_path, rng)),
+                        FAST, [2], seed=5)
+    note = validation_table(document).notes[-1]
+    n = sum(document["real_to_sim"][0]["n_test"].values())
+    assert f"real→sim ±{wilson_half_width(document['real_to_sim'][0]['accuracy'], n):.1f} points ({n} windows" in note
