@@ -239,7 +239,9 @@ def validate(sim: SequenceSet, real: SequenceSet, config: HmmTrainingConfig, sta
     }
     if subjects:
         real_models = {n: trained[(id(real_all), n)] for n in states}
-        document["subjects"] = {name: _subject_checks(data, real_all, real_models, config, states, seed, name)
+        # the train-split checks for each person too (with given test files, real_all already is the train split)
+        train_split = None if held_out else (real_train, {n: trained[(id(real_train), n)] for n in states})
+        document["subjects"] = {name: _subject_checks(data, real_all, real_models, config, states, seed, name, train_split)
                                 for name, data in sorted(subjects.items())}
     if held_out:
         document["windows"]["real_held_out"] = real_test.counts()
@@ -283,18 +285,29 @@ def _two_sample_all(sim: Windows, real: Windows, seed: int) -> dict:
 
 
 def _subject_checks(data: SequenceSet, real_all: Windows, real_models: Mapping[int, dict], config: HmmTrainingConfig,
-                    states: Sequence[int], seed: int, name: str) -> dict:
-    """sim→real, real→sim (the real windows' models, trained once) and the two-sample classifier for one simulated person."""
+                    states: Sequence[int], seed: int, name: str,
+                    train_split: tuple[Windows, Mapping[int, dict]] | None = None) -> dict:
+    """sim→real, real→sim (the real windows' models, trained once) and the two-sample classifier for one simulated
+    person; with ``train_split`` (the real train split's windows and models), the same against those alone."""
     train = _balanced_windows(data, SIM_CONDITIONS, ("train",), seed)
     test = _balanced_windows(data, SIM_CONDITIONS, ("test",), seed)
     two_sample = _two_sample_all(train, real_all, seed)
-    return {
+    own = {n: train_pair(train, n, config, f"validation {name}/{n} states") for n in states}  # the person's HMMs
+    out = {
         "windows": {"train": train.counts(), "test": test.counts()},
-        "sim_to_real": [cross_recognition(train, real_all, n, config, f"validation {name}/{n} states").accuracy for n in states],
+        "sim_to_real": [cross_recognition(train, real_all, n, config, "", own[n]).accuracy for n in states],
         "real_to_sim": [cross_recognition(real_all, test, n, config, "", real_models[n]).accuracy for n in states],
         "two_sample": two_sample["pooled"],
         "two_sample_by_intent": {intent: two_sample[intent] for intent in INTENTS},
     }
+    if train_split is not None:
+        real_train, train_models = train_split
+        out["train_split_only"] = {
+            "sim_to_real": [cross_recognition(train, real_train, n, config, "", own[n]).accuracy for n in states],
+            "real_to_sim": [cross_recognition(real_train, test, n, config, "", train_models[n]).accuracy for n in states],
+            "two_sample": _two_sample_all(train, real_train, seed),
+        }
+    return out
 
 
 def _spread(values: Sequence[float]) -> str:
@@ -418,6 +431,18 @@ def validation_table(document: dict) -> Table:
                   f"{_spread([p['two_sample_by_intent'][intent]['mean_sd_range'] for p in people])} / "
                   f"{_spread([p['two_sample_by_intent'][intent]['mean_sd_range_steps'] for p in people])}", *blank, "")
                  for intent in INTENTS if all("two_sample_by_intent" in p for p in people)]
+        if all("train_split_only" in p for p in people):
+            split = [p["train_split_only"] for p in people]
+            body += [
+                ("  the real train split only: sim→real (%)",
+                 *[_spread([q["sim_to_real"][k] for q in split]) for k in range(len(states))], ""),
+                ("  the real train split only: real→sim (%)",
+                 *[_spread([q["real_to_sim"][k] for q in split]) for k in range(len(states))], ""),
+            ]
+            body += [(f"  the real train split only: two-sample, {part}: mean, sd, range / plus steps (%)",
+                      f"{_spread([q['two_sample'][part]['mean_sd_range'] for q in split])} / "
+                      f"{_spread([q['two_sample'][part]['mean_sd_range_steps'] for q in split])}", *blank, "")
+                     for part in ("pooled", *INTENTS)]
     counts = {k: " / ".join(str(v[i]) for i in INTENTS) for k, v in document["windows"].items()}
     held = (f" Held-out real files (never used elsewhere): {counts['real_held_out']}." if "real_held_out" in counts else "")
     notes = (

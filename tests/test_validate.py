@@ -208,15 +208,26 @@ def test_the_train_split_rows_never_see_the_real_test_split(tmp_path):
                                                                 smooth=test_smooth)
         return write_sequences(tmp_path / f"real_{test_smooth}.parquet", windows)
 
-    like, unlike = (validate(sim, read_sequences(real_with(flag)), FAST, [2], seed=5) for flag in (True, False))
+    (tmp_path / "s02").mkdir()
+    people = {"s01": sim, "s02": read_sequences(simulated(tmp_path / "s02", rng, smooth=True))}
+    like, unlike = (validate(sim, read_sequences(real_with(flag)), FAST, [2], seed=5, subjects=people)
+                    for flag in (True, False))
     assert like["train_split_only"] == unlike["train_split_only"]
+    for name in people:  # each simulated person's train-split rows too
+        assert like["subjects"][name]["train_split_only"] == unlike["subjects"][name]["train_split_only"]
+        assert (like["subjects"][name]["two_sample"]["mean_sd_range_steps"]
+                != unlike["subjects"][name]["two_sample"]["mean_sd_range_steps"])  # the pooled ones move
     assert like["two_sample"]["mean_sd_range_steps"] != unlike["two_sample"]["mean_sd_range_steps"]
     rows = {row[0]: row for row in validation_table(like).rows}
     assert "The real train split only (what a change to the simulator may be judged on): sim→real (%)" in rows
+    values = sorted(100 * like["subjects"][n]["train_split_only"]["real_to_sim"][0] for n in people)
+    assert rows["  the real train split only: real→sim (%)"][1] == f"{np.median(values):.1f} ({values[0]:.1f}–{values[1]:.1f})"
     assert rows["  real→sim, trained on the real train split (%)"][1] == f"{100 * like['train_split_only']['real_to_sim'][0]['accuracy']:.1f}"
     assert like["train_split_only"]["real_to_sim"][0]["n_test"] == like["real_to_sim"][0]["n_test"]  # the same simulated test windows
-    held = validate(sim, read_sequences(real(tmp_path, rng, split_rule=GIVEN_TEST_FILES)), FAST, [2], seed=5)
+    held = validate(sim, read_sequences(real(tmp_path, rng, split_rule=GIVEN_TEST_FILES)), FAST, [2], seed=5,
+                    subjects=people)
     assert "train_split_only" not in held  # there every real window already is the train split
+    assert all("train_split_only" not in p for p in held["subjects"].values())
 
 
 def test_real_to_sim_recall_by_robot_mode_finds_the_mode_whose_windows_are_off(tmp_path):
