@@ -228,7 +228,7 @@ def validate(sim: SequenceSet, real: SequenceSet, config: HmmTrainingConfig, sta
         "real_to_sim": rows(real_all, sim_test, "real->sim"),
         "real_to_real": rows(real_train, real_test, "real->real"),
         # where the real windows' HMMs misjudge the simulated ones: by the robot mode each was recorded in
-        "real_to_sim_by_mode": [_recall_by_mode(trained[(id(real_all), n)], sim, n) for n in states],
+        "real_to_sim_by_mode": [_recall_by_mode(trained[(id(real_all), n)], sim, n, config) for n in states],
         "two_sample": two_sample["pooled"],
         # One intent at a time: pooled, an error of opposite sign in the two intents (say Fx varying too
         # much in rotation windows and too little in translation ones) cancels in the pooled statistics
@@ -259,17 +259,17 @@ def validate(sim: SequenceSet, real: SequenceSet, config: HmmTrainingConfig, sta
     return document
 
 
-def _recall_by_mode(models: dict, sim: SequenceSet, n_states: int) -> dict:
+def _recall_by_mode(models: dict, sim: SequenceSet, n_states: int, config: HmmTrainingConfig) -> dict:
     """Recall of every simulated test window of each (intent, robot mode), not balanced: the board follows the
     intent when the two agree (rotation intent in rotation mode) and is held where they differ."""
     recall, n_test = {}, {}
     for mode in SIM_CONDITIONS:
+        test = Windows({intent: sim.select(conditions=[mode], split="test", intent=intent) for intent in INTENTS})
+        if min(test.counts().values()) == 0:  # a small configuration may have none
+            continue
+        result = cross_recognition(test, test, n_states, config, "", models)
         for intent in INTENTS:
-            windows = sim.select(conditions=[mode], split="test", intent=intent)
-            if len(windows):  # (a small configuration may have none)
-                key = f"{intent}@{mode}"
-                rotation = score_sequences(models["rotation"], windows) > score_sequences(models["translation"], windows)
-                recall[key], n_test[key] = float(np.mean(rotation if intent == "rotation" else ~rotation)), int(len(windows))
+            recall[f"{intent}@{mode}"], n_test[f"{intent}@{mode}"] = result.recall[intent], result.n_test[intent]
     return {"n_states": n_states, "recall": recall, "n_test": n_test}
 
 
@@ -321,8 +321,8 @@ def _statistics(sim: Windows, real: Windows, features: Sequence[str]) -> dict:
     for intent in INTENTS:
         for source, windows in (("sim", sim.by_intent[intent]), ("real", real.by_intent[intent])):
             # |mean| beside the mean: a feature that flips sign with the direction (tz) has a two-humped mean
-            values = {"mean": windows.mean(axis=1), "abs_mean": np.abs(windows.mean(axis=1)), "sd": windows.std(axis=1),
-                      "lag1": lag1_autocorrelation(windows)}
+            means = windows.mean(axis=1)
+            values = {"mean": means, "abs_mean": np.abs(means), "sd": windows.std(axis=1), "lag1": lag1_autocorrelation(windows)}
             for stat, array in values.items():
                 for f, feature in enumerate(features):
                     column = array[:, f]

@@ -14,7 +14,8 @@ import pytest
 
 from pipeline.hmm import HmmTrainingConfig
 from pipeline.select import read_sequences
-from pipeline.validate import GIVEN_TEST_FILES, lag1_autocorrelation, two_sample_accuracy, validate, validation_table
+from pipeline.validate import (GIVEN_TEST_FILES, lag1_autocorrelation, statistics_table, two_sample_accuracy, validate,
+                               validation_table, wilson_half_width)
 
 FEATURES = ("ty", "tz", "fx")
 FAST = HmmTrainingConfig(n_iter=15, tol=1e-2, n_restarts=1, seed=3)
@@ -270,7 +271,6 @@ def test_the_window_level_is_compared_without_its_sign(tmp_path):
     document = validate(sim, read_sequences(write_sequences(tmp_path / "real.parquet", real_windows)), FAST, [2], seed=5)
     level = document["statistics"]["abs_mean"]["tz"]["rotation"]
     assert level["sim"]["median"] == pytest.approx(3.0, abs=0.1) and level["real"]["median"] == pytest.approx(3.0, abs=0.1)
-    from pipeline.validate import statistics_table
     table = statistics_table(document)
     (abs_row,) = [r for r in table.rows if r[0] == "window |mean|" and r[1] == "tz" and r[2] == "rotation"]
     assert abs_row[5] == f"×{level['sim']['median'] / level['real']['median']:.2f}"
@@ -278,7 +278,6 @@ def test_the_window_level_is_compared_without_its_sign(tmp_path):
 
 
 def test_the_sampling_note_gives_the_wilson_interval_of_each_cross_recognition_row(tmp_path):
-    from pipeline.validate import wilson_half_width
     # 170 of 200: the Wilson score interval (p + z²/2n ± z·sqrt(p(1−p)/n + z²/4n²)) / (1 + z²/n), z = 1.96,
     # is 0.7939–0.8929 by hand: half-width 4.95 points
     assert wilson_half_width(0.85, 200) == pytest.approx(4.946, abs=0.001)
