@@ -17,7 +17,13 @@ features and window length the recognizers use:
   from real windows, 5-fold stratified cross-validation, classes balanced by a seeded subsample
   of the larger one; 50 % means indistinguishable;
 - per feature and intent, the median over windows of the window mean, the window sd and the
-  lag-1 autocorrelation inside a window, simulated beside real (the figure shows their spread).
+  lag-1 autocorrelation inside a window, simulated beside real (the figure shows their spread);
+- sim→real and real→sim once more with the simulated windows **cut as the real ones were**: the real
+  files hold no window whose |mean Tz| is below that of their weakest train window (they were cut
+  from established pushes), while the simulated windows cover whole labelled runs, starts and ends
+  included; so the simulated windows weaker than every real train window are left out
+  (:func:`weakest_push`, :func:`as_cut`). These rows compare like with like; the target rows stay
+  the ones on every simulated window.
 
 Nothing here feeds back into the simulator: these are results, reported whatever they say.
 """
@@ -27,10 +33,11 @@ from __future__ import annotations
 import json
 import logging
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
+import polars as pl
 
 from .atomic import write_bytes_atomic
 from .hmm import HmmTrainingConfig, train_hmm
@@ -47,6 +54,9 @@ SIM_CONDITIONS = ("rotation", "translation")  # the rotation- and translation-mo
 UNITS = {"fx": "N", "fy": "N", "fz": "N", "tx": "N·m", "ty": "N·m", "tz": "N·m"}
 # The issue's acceptance levels (issue 13, "Done when"), printed beside each check.
 TARGETS = {"sim_to_real": 90.0, "real_to_sim": 85.0, "two_sample": 70.0}
+# Fewer simulated training windows per intent than this left after the cut: no "as cut" rows (the HMMs
+# would measure the count, not the windows)
+MIN_CUT_WINDOWS = 20
 
 
 @dataclass(frozen=True)
@@ -83,6 +93,26 @@ def _balanced_windows(data: SequenceSet, conditions: Sequence[str], splits: Sequ
             drawn.append(part[np.sort(rng.choice(len(part), n, replace=False))])
         by_intent[intent] = np.concatenate(drawn)
     return Windows(by_intent)
+
+
+def weakest_push(real_train: Windows, features: Sequence[str]) -> float | None:
+    """The smallest |window mean Tz| among the real train windows (None without a Tz feature).
+
+    The train split only: the threshold is calibration, and the real test split is held out.
+    """
+    if "tz" not in features:
+        return None
+    i = list(features).index("tz")
+    return float(min(np.abs(w[:, :, i].mean(axis=1)).min() for w in real_train.by_intent.values()))
+
+
+def as_cut(data: SequenceSet, threshold: float) -> SequenceSet:
+    """The windows whose |mean Tz| is at least ``threshold``: those a real window could have been.
+
+    Cut before the modes are balanced (:func:`_balanced_windows`), so each intent keeps as many from each mode.
+    """
+    keep = np.abs(data.arrays[:, :, data.features.index("tz")].mean(axis=1)) >= threshold
+    return replace(data, arrays=data.arrays[keep], frame=data.frame.filter(pl.Series(keep)))
 
 
 def _conditions(data: SequenceSet) -> list[str]:
@@ -237,11 +267,29 @@ def validate(sim: SequenceSet, real: SequenceSet, config: HmmTrainingConfig, sta
         "targets": TARGETS,
         "config": config.to_json_dict(),
     }
+    cut = weakest_push(real_train, sim.features)
+    if cut is not None:
+        sim_cut = as_cut(sim, cut)
+        train_cut = _balanced_windows(sim_cut, SIM_CONDITIONS, ("train",), seed)
+        test_cut = _balanced_windows(sim_cut, SIM_CONDITIONS, ("test",), seed)
+        if min(train_cut.counts().values()) >= MIN_CUT_WINDOWS and min(test_cut.counts().values()) > 0:
+            document["as_cut"] = {
+                "feature": "tz", "threshold": cut,
+                "windows": {"sim_train": train_cut.counts(), "sim_test": test_cut.counts()},
+                "sim_to_real": rows(train_cut, real_all, "sim as cut->real"),
+                "real_to_sim": rows(real_all, test_cut, "real->sim as cut"),
+            }
+            if not held_out:
+                document["as_cut"]["train_split_only"] = {
+                    "sim_to_real": rows(train_cut, real_train, "sim as cut->real train split"),
+                    "real_to_sim": rows(real_train, test_cut, "real train split->sim as cut"),
+                }
     if subjects:
         real_models = {n: trained[(id(real_all), n)] for n in states}
         # the train-split checks for each person too (with given test files, real_all already is the train split)
         train_split = None if held_out else (real_train, {n: trained[(id(real_train), n)] for n in states})
-        document["subjects"] = {name: _subject_checks(data, real_all, real_models, config, states, seed, name, train_split)
+        document["subjects"] = {name: _subject_checks(data, real_all, real_models, config, states, seed, name, train_split,
+                                                      cut)
                                 for name, data in sorted(subjects.items())}
     if held_out:
         document["windows"]["real_held_out"] = real_test.counts()
@@ -286,9 +334,10 @@ def _two_sample_all(sim: Windows, real: Windows, seed: int) -> dict:
 
 def _subject_checks(data: SequenceSet, real_all: Windows, real_models: Mapping[int, dict], config: HmmTrainingConfig,
                     states: Sequence[int], seed: int, name: str,
-                    train_split: tuple[Windows, Mapping[int, dict]] | None = None) -> dict:
+                    train_split: tuple[Windows, Mapping[int, dict]] | None = None, cut: float | None = None) -> dict:
     """sim→real, real→sim (the real windows' models, trained once) and the two-sample classifier for one simulated
-    person; with ``train_split`` (the real train split's windows and models), the same against those alone."""
+    person; with ``train_split`` (the real train split's windows and models), the same against those alone, and
+    with ``cut`` (:func:`weakest_push`) real→sim on the person's test windows cut as the real ones were."""
     train = _balanced_windows(data, SIM_CONDITIONS, ("train",), seed)
     test = _balanced_windows(data, SIM_CONDITIONS, ("test",), seed)
     two_sample = _two_sample_all(train, real_all, seed)
@@ -307,6 +356,10 @@ def _subject_checks(data: SequenceSet, real_all: Windows, real_models: Mapping[i
             "real_to_sim": [cross_recognition(real_train, test, n, config, "", train_models[n]).accuracy for n in states],
             "two_sample": _two_sample_all(train, real_train, seed),
         }
+        cut_test = _balanced_windows(as_cut(data, cut), SIM_CONDITIONS, ("test",), seed) if cut is not None else None
+        if cut_test is not None and min(cut_test.counts().values()) > 0:
+            out["train_split_only"]["real_to_sim_as_cut"] = [
+                cross_recognition(real_train, cut_test, n, config, "", train_models[n]).accuracy for n in states]
     return out
 
 
@@ -382,6 +435,14 @@ def validation_table(document: dict) -> Table:
          f"≥ {TARGETS['real_to_sim']:.0f}"),
         ("  balanced accuracy (%)", *[_pct(r["balanced_accuracy"]) for r in document["real_to_sim"]], ""),
     ]
+    cut = document.get("as_cut")
+    if cut:
+        body += [
+            (f"  simulated windows cut as the real ones (|mean Tz| ≥ {cut['threshold']:.2f} N·m): real→sim (%)",
+             *[_pct(r["accuracy"]) for r in cut["real_to_sim"]], ""),
+            ("  the same cut: sim→real, trained on the cut simulated windows (%)",
+             *[_pct(r["accuracy"]) for r in cut["sim_to_real"]], ""),
+        ]
     by_mode = document.get("real_to_sim_by_mode") or []
     for mode in SIM_CONDITIONS:
         for intent in INTENTS:
@@ -410,6 +471,15 @@ def validation_table(document: dict) -> Table:
             ("The real train split only (what a change to the simulator may be judged on): sim→real (%)",
              *[_pct(r["accuracy"]) for r in train_only["sim_to_real"]], ""),
             ("  real→sim, trained on the real train split (%)", *[_pct(r["accuracy"]) for r in train_only["real_to_sim"]], ""),
+        ]
+        if cut and "train_split_only" in cut:
+            body += [
+                ("  real→sim, simulated windows cut as the real ones (%)",
+                 *[_pct(r["accuracy"]) for r in cut["train_split_only"]["real_to_sim"]], ""),
+                ("  sim→real, trained on the cut simulated windows (%)",
+                 *[_pct(r["accuracy"]) for r in cut["train_split_only"]["sim_to_real"]], ""),
+            ]
+        body += [
             ("  two-sample, pooled; rotation windows; translation windows: mean, sd, range / plus steps (%)",
              "; ".join(f"{_pct(two_train[k]['mean_sd_range'])} / {_pct(two_train[k]['mean_sd_range_steps'])}"
                        for k in ("pooled", *INTENTS)), *blank, ""),
@@ -439,6 +509,9 @@ def validation_table(document: dict) -> Table:
                 ("  the real train split only: real→sim (%)",
                  *[_spread([q["real_to_sim"][k] for q in split]) for k in range(len(states))], ""),
             ]
+            if all("real_to_sim_as_cut" in q for q in split):
+                body.append(("  the real train split only: real→sim, test windows cut as the real ones (%)",
+                             *[_spread([q["real_to_sim_as_cut"][k] for q in split]) for k in range(len(states))], ""))
             body += [(f"  the real train split only: two-sample, {part}: mean, sd, range / plus steps (%)",
                       f"{_spread([q['two_sample'][part]['mean_sd_range'] for q in split])} / "
                       f"{_spread([q['two_sample'][part]['mean_sd_range_steps'] for q in split])}", *blank, "")
@@ -462,6 +535,14 @@ def validation_table(document: dict) -> Table:
         "judged on from v0.9.5 on (the windows of every other row include the real test split).",
         _sampling_note(document),
     )
+    if cut:
+        kept = " and ".join(f"{part} {' / '.join(str(cut['windows'][key][i]) for i in INTENTS)}"
+                            for part, key in (("train", "sim_train"), ("test", "sim_test")))
+        notes += (f"Cut as the real ones: the real files hold no window whose |mean Tz| is below their weakest train "
+                  f"window's, {cut['threshold']:.2f} N·m (the thesis extracted them from the movements and does not say how), while the simulated "
+                  "windows cover whole labelled runs, their starts and ends included. These rows leave out the simulated "
+                  f"windows weaker than that (cut before the modes are balanced; kept: {kept}), so they compare like "
+                  "with like; the target rows stay the ones on every simulated window.",)
     if subjects:
         ids = ", ".join(subjects)
         per_person = int(np.median([np.mean(list(p["windows"]["train"].values())) for p in subjects.values()]))

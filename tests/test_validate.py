@@ -214,6 +214,9 @@ def test_the_train_split_rows_never_see_the_real_test_split(tmp_path):
     like, unlike = (validate(sim, read_sequences(real_with(flag)), FAST, [2], seed=5, subjects=people)
                     for flag in (True, False))
     assert like["train_split_only"] == unlike["train_split_only"]
+    # the cut's threshold comes from the real train split alone, and so do the cut train-split rows
+    assert like["as_cut"]["threshold"] == unlike["as_cut"]["threshold"]
+    assert like["as_cut"]["train_split_only"] == unlike["as_cut"]["train_split_only"]
     for name in people:  # each simulated person's train-split rows too
         assert like["subjects"][name]["train_split_only"] == unlike["subjects"][name]["train_split_only"]
         assert (like["subjects"][name]["two_sample"]["mean_sd_range_steps"]
@@ -229,6 +232,49 @@ def test_the_train_split_rows_never_see_the_real_test_split(tmp_path):
                     subjects=people)
     assert "train_split_only" not in held  # there every real window already is the train split
     assert all("train_split_only" not in p for p in held["subjects"].values())
+    assert "train_split_only" not in held["as_cut"]
+
+
+def test_simulated_windows_weaker_than_every_real_train_window_are_left_out_of_the_cut_rows(tmp_path):
+    """Real pushes all have |mean Tz| near 3 N·m; the simulated rotation-mode rotation windows include weak ones
+    (Tz near 0, the rest like a translation), which the real HMMs take for translation. The cut rows leave out
+    exactly the simulated windows below the weakest real train window, and real→sim recovers there."""
+    rng = np.random.default_rng(12)
+
+    def pushes(n: int, intent: str) -> np.ndarray:
+        w = smooth_windows(rng, n, 1.0 if intent == "rotation" else -1.0)
+        w[:, :, 1] += -2.0 if intent == "rotation" else 2.0  # Tz about ∓3
+        return w
+
+    real_windows = {("rottra", intent, split): pushes(n, intent)
+                    for intent in ("rotation", "translation") for split, n in (("train", 30), ("test", 15))}
+    sim_windows = {(condition, intent, split): pushes(n, intent) for condition in ("rotation", "translation")
+                   for intent in ("rotation", "translation") for split, n in (("train", 40), ("test", 20))}
+    for split, n in (("train", 12), ("test", 8)):
+        weak = smooth_windows(rng, n, -1.0)  # translation-like Ty and Fx ...
+        weak[:, :, 1] = 0.1 * rng.normal(size=weak[:, :, 1].shape)  # ... and no turning push
+        sim_windows[("rotation", "rotation", split)] = np.concatenate([sim_windows[("rotation", "rotation", split)], weak])
+    sim = read_sequences(write_sequences(tmp_path / "sim.parquet", sim_windows))
+    real_set = read_sequences(write_sequences(tmp_path / "real.parquet", real_windows))
+    document = validate(sim, real_set, FAST, [2], seed=5)
+
+    def level(w: np.ndarray) -> np.ndarray:
+        return np.abs(w[:, :, 1].mean(axis=1))
+
+    threshold = min(level(real_windows[("rottra", i, "train")]).min() for i in ("rotation", "translation"))
+    cut = document["as_cut"]
+    assert cut["threshold"] == pytest.approx(threshold) and threshold > 1.0
+    for intent in ("rotation", "translation"):  # per intent, as many from each mode: the scarcer mode's count
+        kept = min(int(np.sum(level(sim_windows[(c, intent, "test")]) >= threshold)) for c in ("rotation", "translation"))
+        assert cut["windows"]["sim_test"][intent] == 2 * kept
+    assert document["windows"]["sim_test"]["rotation"] == 40  # 20 per mode before the cut (the weak ones drawn in or not)
+    assert document["real_to_sim_by_mode"][0]["recall"]["rotation@rotation"] < 0.9  # the weak ones are misjudged
+    assert cut["real_to_sim"][0]["accuracy"] > document["real_to_sim"][0]["accuracy"]
+    table = validation_table(document)
+    rows = {r[0]: r for r in table.rows}
+    name = f"  simulated windows cut as the real ones (|mean Tz| ≥ {threshold:.2f} N·m): real→sim (%)"
+    assert rows[name][1] == f"{100 * cut['real_to_sim'][0]['accuracy']:.1f}"
+    assert any(f"{threshold:.2f} N·m" in note and "like with like" in note for note in table.notes)
 
 
 def test_real_to_sim_recall_by_robot_mode_finds_the_mode_whose_windows_are_off(tmp_path):
@@ -285,6 +331,6 @@ def test_the_sampling_note_gives_the_wilson_interval_of_each_cross_recognition_r
     rng = np.random.default_rng(10)
     document = validate(read_sequences(simulated(tmp_path, rng, smooth=True)), read_sequences(real(tmp_path, rng)),
                         FAST, [2], seed=5)
-    note = validation_table(document).notes[-1]
+    (note,) = [n for n in validation_table(document).notes if n.startswith("Sampling:")]
     n = sum(document["real_to_sim"][0]["n_test"].values())
     assert f"real→sim ±{wilson_half_width(document['real_to_sim'][0]['accuracy'], n):.1f} points ({n} windows" in note
