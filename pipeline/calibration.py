@@ -151,7 +151,6 @@ class Grasp:
 
     rotation_inward_share: float  # push towards the grip per newton of sideways force, turning
     moving_pull_n: float  # pull towards the person while moving
-    translation_lift_n: float  # extra vertical force at the hand while translating
 
 
 def grasp_from_windows(by_intent: dict[str, np.ndarray], features: tuple[str, ...], lever_m: float,
@@ -160,21 +159,36 @@ def grasp_from_windows(by_intent: dict[str, np.ndarray], features: tuple[str, ..
 
     Turning: mean Fx = a − s·|mean Tz|, and |Tz| = lever × sideways force, so the inward share is
     s × lever. At |Tz| → 0 both intents' Fx is the pull plus the sensor's residual: their mean
-    intercept less ``residual_fx_n``. Translating, the hand's extra lift is the drop of the Ty
-    intercept from the rotation windows' to the translation windows', over the lever (Ty = −lever × Fz).
+    intercept less ``residual_fx_n``. (The hand's lift while moving is fitted through the simulation
+    instead: :func:`ty_levels`.)
     """
-    ty_i, tz_i, fx_i = (features.index(f) for f in ("ty", "tz", "fx"))
+    tz_i, fx_i = (features.index(f) for f in ("tz", "fx"))
     lines = {}
     for intent, windows in by_intent.items():
         means = windows.mean(axis=1)
         push = np.abs(means[:, tz_i])
         if len(push) < 3 or np.ptp(push) == 0:  # no line through one |Tz|
-            return Grasp(math.nan, math.nan, math.nan)
-        lines[intent] = (np.polyfit(push, means[:, fx_i], 1), np.polyfit(push, means[:, ty_i], 1))
-    (fx_rot, ty_rot), (fx_tra, ty_tra) = lines["rotation"], lines["translation"]
+            return Grasp(math.nan, math.nan)
+        lines[intent] = np.polyfit(push, means[:, fx_i], 1)
+    fx_rot, fx_tra = lines["rotation"], lines["translation"]
     return Grasp(rotation_inward_share=float(-fx_rot[0] * lever_m),
-                 moving_pull_n=float((fx_rot[1] + fx_tra[1]) / 2 - residual_fx_n),
-                 translation_lift_n=float((ty_rot[1] - ty_tra[1]) / lever_m))
+                 moving_pull_n=float((fx_rot[1] + fx_tra[1]) / 2 - residual_fx_n))
+
+
+def ty_levels(by_intent: dict[str, np.ndarray], features: tuple[str, ...]) -> dict[str, float]:
+    """Median window mean Ty per intent: the level that person.moving_lift_n and translation_lift_n were fitted to."""
+    i = features.index("ty")
+    return {intent: float(np.median(windows[..., i].mean(axis=1))) for intent, windows in by_intent.items()}
+
+
+def _lift_source(real: SequenceSet | None) -> str:
+    if real is None or "ty" not in real.features:
+        return "kuka2016 training windows (train split): median window mean Ty (no real windows here)"
+    levels = ty_levels(train_windows_by_intent(real), real.features)
+    return ("kuka2016 training windows (train split): the simulated windows' median window mean Ty matched to theirs, "
+            f"rotation {levels['rotation']:+.2f} / translation {levels['translation']:+.2f} N·m, with "
+            "person.moving_lift_n and person.translation_lift_n together (an offline fit through the simulation, "
+            "see pipeline/sim/config.py)")
 
 
 def _grasp(cfg: SimConfig, name: str) -> Callable[[Evidence], float]:
@@ -266,9 +280,9 @@ def calibration_rows(cfg: SimConfig, ev: Evidence) -> list[tuple[str, str, str, 
                  f"{windows}: rotation windows' mean Fx on |mean Tz|, × the lever", _grasp(cfg, "rotation_inward_share")))
     rows.append(("person.moving_pull_n", p.moving_pull_n,
                  f"{windows}: mean Fx at |Tz| → 0, both intents, less sensor.residual[fx]", _grasp(cfg, "moving_pull_n")))
-    rows.append(("person.translation_lift_n", p.translation_lift_n,
-                 f"{windows}: mean Ty at |Tz| → 0, rotation less translation windows, over the lever",
-                 _grasp(cfg, "translation_lift_n")))
+    lift = _lift_source(ev.real)
+    rows.append(("person.moving_lift_n", p.moving_lift_n, lift, None))
+    rows.append(("person.translation_lift_n", p.translation_lift_n, lift, None))
     rows.append(("person.lift_sway, lift_sway_tau_s", f"{_range(p.lift_sway)}, {p.lift_sway_tau_s:g} s",
                  "the kuka2016 DataRecord log (a diagnostic fit, not pipeline identify): calibrated Ty's window rms while the flange translates (> 5 cm/s, |yaw rate| < 0.05 rad/s), "
                  "4–75 ticks, where it follows Fz (the hand's vertical force); an AR(1) sway fitted off-line beside the "

@@ -99,8 +99,8 @@ def test_run_reads_real_files_when_they_exist(tmp_path):
 
 def test_the_grasp_is_read_off_the_windows_means():
     """Windows built from a known grasp: turning, mean Fx = 3.9 − 1.2 |mean Tz|; translating, flat at 3.9;
-    Ty at |Tz| → 0 lower by 1.1 N·m in translation. The fit gives the shares back."""
-    from pipeline.calibration import grasp_from_windows
+    Ty lower by 1.1 N·m in translation. The fit gives the shares back, and the Ty levels."""
+    from pipeline.calibration import grasp_from_windows, ty_levels
 
     rng = np.random.default_rng(5)
     lever, residual = 0.571, 2.9
@@ -115,6 +115,8 @@ def test_the_grasp_is_read_off_the_windows_means():
     grasp = grasp_from_windows({"rotation": windows(400, True), "translation": windows(400, False)}, FEATURES, lever, residual)
     assert grasp.rotation_inward_share == pytest.approx(1.2 * lever, rel=0.03)
     assert grasp.moving_pull_n == pytest.approx(3.9 - residual, abs=0.05)
-    assert grasp.translation_lift_n == pytest.approx(1.1 / lever, rel=0.05)
+    # the level the hand's lift was fitted to: the median window mean Ty of each intent
+    levels = ty_levels({"rotation": windows(400, True), "translation": windows(400, False)}, FEATURES)
+    assert levels["translation"] - levels["rotation"] == pytest.approx(-1.1, abs=0.05)
     flat = np.zeros((5, 25, 3))
     assert np.isnan(grasp_from_windows({"rotation": flat, "translation": flat}, FEATURES, lever, residual).moving_pull_n)

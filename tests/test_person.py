@@ -262,16 +262,23 @@ def test_turning_the_board_the_hand_pushes_towards_the_grip_with_its_sideways_fo
     assert np.abs(plain[late, 1]).min() > 1.0  # there is a sideways push to follow
 
 
-def test_moving_the_board_the_hand_keeps_it_taut_and_translating_lifts_more():
+def test_moving_the_board_the_hand_keeps_it_taut_lifts_more_and_translating_more_still():
     cfg = SimConfig()
     late = slice(150, None)
     for path in ("rotation", "translation"):
-        plain = _steps(_quiet_subject(cfg, rotation_inward_share=0.0, moving_pull=0.0, translation_lift=0.0), path, 2.0, cfg)
-        grasp = _steps(_quiet_subject(cfg, rotation_inward_share=0.0, moving_pull=1.0, translation_lift=2.0), path, 2.0, cfg)
+        plain = _steps(_quiet_subject(cfg, rotation_inward_share=0.0, moving_pull=0.0, translation_lift=0.0,
+                                      moving_lift=0.0), path, 2.0, cfg)
+        grasp = _steps(_quiet_subject(cfg, rotation_inward_share=0.0, moving_pull=1.0, translation_lift=2.0,
+                                      moving_lift=0.5), path, 2.0, cfg)
         np.testing.assert_allclose(grasp[late, 0] - plain[late, 0], 1.0, rtol=0.01)  # towards the person
-        # vertical: the extra lift while translating, plus the forearm's share of the pull
-        expected = (2.0 if path == "translation" else 0.0) + draw_subject("s01", SEED, cfg.person).forearm_slope * 1.0
+        # vertical: the extra lift while moving, more while translating, plus the forearm's share of the pull
+        expected = 0.5 + (2.0 if path == "translation" else 0.0) + draw_subject("s01", SEED, cfg.person).forearm_slope * 1.0
         np.testing.assert_allclose(grasp[late, 2] - plain[late, 2], expected, atol=0.02, err_msg=path)
+    # holding the board still, no extra lift: a person with no attempts only rests
+    resting = [Person(_quiet_subject(cfg, moving_lift=lift), [], 2.0, cfg.board, cfg.protocol,
+                      np.random.default_rng(SEED), 0.01) for lift in (0.0, 0.5)]
+    vertical = [[p.step(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)[0][2] for _ in range(150)] for p in resting]
+    assert vertical[0] == vertical[1]
 
 
 def test_while_moving_the_carried_weight_sways_slowly_as_the_real_log_shows():

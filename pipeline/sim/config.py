@@ -247,13 +247,26 @@ class PersonConfig:
     # their hand travels), by this share of the hand's sideways force (rotation windows: mean Fx falls
     # by 1.17 N per N·m of |mean Tz|, × the 0.571 m lever: 0.67); moving it either way, they pull it
     # towards themselves (mean Fx at |Tz| → 0: 3.9 N in both intents, 2.9 N of it the sensor's
-    # residual: 1.0 N); translating it, they carry more of its weight (mean Ty at |Tz| → 0 is 1.1 N·m
-    # lower in translation windows than in rotation ones: 1.9 N more at the hand). Without the
-    # residual the push towards the grip passes the ±3 N dead zone and drags R 15 cm in rotation mode
-    # (the thesis' R stood); with it, the unheld robot creeps when the drift adds to it.
+    # residual: 1.0 N). Without the residual the push towards the grip passes the ±3 N dead zone and
+    # drags R 15 cm in rotation mode (the thesis' R stood); with it, the unheld robot creeps when the
+    # drift adds to it.
     rotation_inward_share: Range = (0.55, 0.75)
     moving_pull_n: Range = (0.7, 1.3)
-    translation_lift_n: Range = (1.5, 2.5)
+    # Moving the board, the person carries more of its weight than when holding it still (the log's
+    # still Fz gives the 0.49 share of weight_share), and more still translating it: extra vertical force
+    # at the hand while moving (moving_lift, both intents) and while translating (translation_lift, on
+    # top). Fitted so that the simulated windows' level of Ty matches the kuka2016 train windows' (median
+    # window mean Ty: rotation +0.03, translation -1.24 N·m), offline (subjects cal1..cal5 at seed 2016,
+    # the rotation- and translation-mode training campaigns, modes balanced): with neither, +0.19 and
+    # -0.68; each newton of moving_lift lowers them by 0.49 and 0.59 N·m, each of translation_lift the
+    # translation windows' by 0.47 (measured in the simulation; not the 0.571 m lever), so moving_lift
+    # 0.33 N and translation_lift 2.78 N, which give +0.04 and -1.26.
+    # (Through the lever alone the windows' Ty drop from rotation to translation gave 1.9 N.) Before
+    # this (v0.9.10) the simulated Ty level was the weight share's: over 9 seeds x 8 cross-subject
+    # people, the share went with real->sim and sim->real (Spearman +0.31, +0.46) more than any other
+    # drawn parameter, and matched the real level only at 0.51-0.55. Ranges: the old spread about them.
+    translation_lift_n: Range = (2.28, 3.28)
+    moving_lift_n: Range = (0.08, 0.58)
     # While moving, the weight the hand carries sways slowly (relative sd, low-pass with time constant
     # lift_sway_tau_s). Fitted on the real kuka2016 log (DataRecord.txt, calibrated Ty, stretches where
     # the flange translates faster than 5 cm/s with |yaw rate| < 0.05 rad/s): there Ty varies with Fz

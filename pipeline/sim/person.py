@@ -4,7 +4,7 @@ A model, not a script of forces (issue 3, item 4):
 - the hand is a spring–damper around an equilibrium point that moves along the intended path
   with a minimum-jerk profile (Flash & Hogan, 1985); its force is saturated, the wrist adds a
   small saturated torque towards the intended orientation, and the hand carries a share of
-  the board's weight;
+  the board's weight (more while the board moves, more still while it translates);
 - the person sees the board with a delay and waits for it: the equilibrium point advances
   more slowly, then stops, as the hand is stretched ahead of the perceived board end H; an
   attempt is given up when the board has not got on along the path (the grip's displacement on
@@ -79,6 +79,7 @@ class Subject:
     rotation_inward_share: float
     moving_pull: float
     translation_lift: float
+    moving_lift: float
 
 
 def draw_subject(subject_id: str, seed: int, cfg: PersonConfig) -> Subject:
@@ -125,6 +126,7 @@ def draw_subject(subject_id: str, seed: int, cfg: PersonConfig) -> Subject:
         rotation_inward_share=u(cfg.rotation_inward_share),
         moving_pull=u(cfg.moving_pull_n),
         translation_lift=u(cfg.translation_lift_n),
+        moving_lift=u(cfg.moving_lift_n),  # drawn last, so that every earlier draw stays as it was
     )
 
 
@@ -665,5 +667,6 @@ class Person:
         # the grasp: force along the board (towards the person) comes with a vertical share
         sway = self._sway.row()[0]
         lift = (self._lift * (1.0 + self.subject.lift_sway * self._correcting * sway) + self._slope * (fx * cy + fy * sy)
-                + self.subject.vertical_correction * k * e * sub[3] + self.subject.translation_lift * self._sliding)
+                + self.subject.vertical_correction * k * e * sub[3] + self.subject.translation_lift * self._sliding
+                + self.subject.moving_lift * self._correcting)
         return (fx + amp * tremor[0], fy + amp * tremor[1], lift + amp * tremor[2]), tau, intent
