@@ -15,28 +15,36 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
+import polars as pl
 
+from .atomic import write_bytes_atomic
 from .catalog import TICK_S
-from .config import AXES
+from .config import AXES, DatasetConfig, SegmentConfig
 from .errors import PipelineError
 from .eval_tables import THESIS_FORCE
-from .identify import RESIDUAL_AXES, carried_share, smooth_autocorrelation
+from .identify import RESIDUAL_AXES, SIM_DATASET, carried_share, smooth_autocorrelation
+from .ingest import resample
+from .segment import windows as cut_windows
 from .select import SequenceSet, read_sequences
+from .sim import fixed_mode, simulate_trial, trial_spec
+from .sim.campaign import campaign_trial_ids
 from .sim.config import SimConfig
 from .tables import Table, write_table
 
 
 @dataclass(frozen=True)
 class Evidence:
-    """What the recordings say: the identification document and the real training windows (either may be absent)."""
+    """What the recordings say: the identification document, the real training windows and the lift fit
+    through the simulation (:func:`fit_lift`; any may be absent)."""
 
     identification: dict | None
     real: SequenceSet | None
+    lift: dict | None = None
 
 
 def _range(value) -> str:
@@ -187,8 +195,8 @@ def _lift_source(real: SequenceSet | None) -> str:
     levels = ty_levels(train_windows_by_intent(real), real.features)
     return ("kuka2016 training windows (train split): the simulated windows' median window mean Ty matched to theirs, "
             f"rotation {levels['rotation']:+.2f} / translation {levels['translation']:+.2f} N·m, with "
-            "person.moving_lift_n and person.translation_lift_n together (an offline fit through the simulation, "
-            "see pipeline/sim/config.py)")
+            "person.moving_lift_n and person.translation_lift_n together (pipeline fit-lift: a fit through the "
+            "simulation, its own people; the fitted centre is shown)")
 
 
 def _grasp(cfg: SimConfig, name: str) -> Callable[[Evidence], float]:
@@ -281,8 +289,9 @@ def calibration_rows(cfg: SimConfig, ev: Evidence) -> list[tuple[str, str, str, 
     rows.append(("person.moving_pull_n", p.moving_pull_n,
                  f"{windows}: mean Fx at |Tz| → 0, both intents, less sensor.residual[fx]", _grasp(cfg, "moving_pull_n")))
     lift = _lift_source(ev.real)
-    rows.append(("person.moving_lift_n", p.moving_lift_n, lift, None))
-    rows.append(("person.translation_lift_n", p.translation_lift_n, lift, None))
+    for name in ("moving_lift_n", "translation_lift_n"):
+        rows.append((f"person.{name}", getattr(p, name), lift,
+                     lambda ev, name=name: float(ev.lift[name]) if ev.lift is not None else math.nan))
     rows.append(("person.lift_sway, lift_sway_tau_s", f"{_range(p.lift_sway)}, {p.lift_sway_tau_s:g} s",
                  "the kuka2016 DataRecord log (a diagnostic fit, not pipeline identify): calibrated Ty's window rms while the flange translates (> 5 cm/s, |yaw rate| < 0.05 rad/s), "
                  "4–75 ticks, where it follows Fz (the hand's vertical force); an AR(1) sway fitted off-line beside the "
@@ -344,8 +353,20 @@ def _identification_values(document: dict) -> list[float]:
     return values
 
 
+def _read_lift_fit(path: str | Path) -> dict:
+    """pipeline fit-lift's JSON, checked: the two fitted centres as finite numbers."""
+    try:
+        document = json.loads(Path(path).read_text())
+        values = [float(document[name]) for name in ("moving_lift_n", "translation_lift_n")]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise PipelineError(path, "moving_lift_n, translation_lift_n", f"expected pipeline fit-lift's JSON ({exc!r})") from None
+    if not all(math.isfinite(v) for v in values):
+        raise PipelineError(path, "moving_lift_n, translation_lift_n", f"expected finite numbers, got {values}")
+    return document
+
+
 def run(sim_cfg: SimConfig, identification: str | Path | None, real_sequences: str | Path | None,
-        table_stem: str | Path) -> Table:
+        table_stem: str | Path, lift_fit: str | Path | None = None) -> Table:
     """Read the evidence that exists, write ``<table_stem>.{md,tex,csv}``."""
     document = None
     if identification is not None:
@@ -355,6 +376,105 @@ def run(sim_cfg: SimConfig, identification: str | Path | None, real_sequences: s
         except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
             raise PipelineError(identification, "identification", f"expected pipeline identify's JSON ({exc!r})") from None
     real = read_sequences(real_sequences) if real_sequences is not None else None
-    table = calibration_table(sim_cfg, Evidence(document, real))
+    lift = _read_lift_fit(lift_fit) if lift_fit is not None else None
+    table = calibration_table(sim_cfg, Evidence(document, real, lift))
     write_table(table, Path(table_stem))
     return table
+
+
+
+# --- the hand's lift while moving, fitted through the simulation ----------------------------------
+
+LIFT_FIT_SUBJECTS = tuple(f"cal{k}" for k in range(1, 6))  # names no run draws: the fit's people are its own
+
+
+@dataclass(frozen=True)
+class LiftFit:
+    """person.moving_lift_n and translation_lift_n (range centres) fitted to the real windows' Ty level.
+
+    ``target``: the real train split's median window mean Ty per intent; ``in_use``: the simulation's
+    with the values in use; ``per_moving``: its change per newton of moving lift, per intent;
+    ``per_translation``: the translation windows' change per newton of translation lift; ``check``: the
+    simulation's with the fitted values (each range keeps its width about the fitted centre).
+    """
+
+    target: dict[str, float]
+    in_use: dict[str, float]
+    per_moving: dict[str, float]
+    per_translation: float
+    moving_lift_n: float
+    translation_lift_n: float
+    check: dict[str, float]
+
+
+def simulated_ty_levels(sim_cfg: SimConfig, seed: int, features: tuple[str, ...], window: int) -> dict[str, float]:
+    """Median window mean Ty per intent of the rotation- and translation-mode training campaigns, as the
+    pipeline ingests and cuts them; per intent as many windows from each mode (the first ones)."""
+    dataset, cut = DatasetConfig.from_dict("sim", SIM_DATASET), SegmentConfig(window, features, window)
+    means: dict[tuple[str, str], list[float]] = {}
+    for mode in ("rotation", "translation"):
+        campaign = f"train_{mode}"
+        for trial_id in campaign_trial_ids(campaign, sim_cfg):
+            trial = simulate_trial(trial_spec(campaign, trial_id, sim_cfg, seed), sim_cfg, seed, fixed_mode(mode))
+            level = (cut_windows(resample(trial, dataset), cut).group_by(["seq_id", "intent"], maintain_order=True)
+                     .agg(pl.col("ty").mean()))
+            for intent in ("rotation", "translation"):
+                means.setdefault((intent, mode), []).extend(level.filter(pl.col("intent") == intent)["ty"].to_list())
+    out = {}
+    for intent in ("rotation", "translation"):
+        parts = [means.get((intent, mode), []) for mode in ("rotation", "translation")]
+        n = min(len(p) for p in parts)
+        if n == 0:
+            raise ValueError(f"no simulated {intent} window in one of the training campaigns")
+        out[intent] = float(np.median(np.concatenate([p[:n] for p in parts])))
+    return out
+
+
+def _with_lifts(cfg: SimConfig, moving: float, translation: float, widths: tuple[float, float]) -> SimConfig:
+    """``cfg`` with the two lifts' ranges centred on ``moving`` and ``translation`` (widths kept; zero: no lift)."""
+    def about(centre: float, half: float) -> tuple[float, float]:
+        return (0.0, 0.0) if centre == 0.0 else (centre - half, centre + half)
+    return replace(cfg, person=replace(cfg.person, moving_lift_n=about(moving, widths[0]),
+                                       translation_lift_n=about(translation, widths[1])))
+
+
+def fit_lift(sim_cfg: SimConfig, real: SequenceSet, seed: int) -> LiftFit:
+    """Fit the two lifts so that the simulated windows' Ty level (:func:`simulated_ty_levels`) matches the
+    real train split's (:func:`ty_levels`): the level is nearly linear in both, so three runs give the
+    slopes about the values in use (those; a newton more of moving lift; one more of translation lift),
+    one step solves for both, and a fourth run checks the solution."""
+    if "ty" not in real.features:
+        raise ValueError(f"the real windows have no ty feature (features {list(real.features)})")
+    target = ty_levels(train_windows_by_intent(real), real.features)
+    p = sim_cfg.person
+    widths = ((p.moving_lift_n[1] - p.moving_lift_n[0]) / 2, (p.translation_lift_n[1] - p.translation_lift_n[0]) / 2)
+
+    def level(moving: float, translation: float) -> dict[str, float]:
+        return simulated_ty_levels(_with_lifts(sim_cfg, moving, translation, widths), seed, real.features, real.window)
+
+    # about the values in use (one Newton step from them: the level is nearly, not exactly, linear)
+    m0, t0 = sum(p.moving_lift_n) / 2, sum(p.translation_lift_n) / 2
+    at, moving, translating = level(m0, t0), level(m0 + 1.0, t0), level(m0, t0 + 1.0)
+    per_moving = {i: moving[i] - at[i] for i in at}
+    per_translation = translating["translation"] - at["translation"]
+    d_moving = (target["rotation"] - at["rotation"]) / per_moving["rotation"]
+    d_translation = (target["translation"] - at["translation"] - per_moving["translation"] * d_moving) / per_translation
+    moving_lift, translation_lift = m0 + d_moving, t0 + d_translation
+    return LiftFit(target, at, per_moving, per_translation, moving_lift, translation_lift,
+                   level(moving_lift, translation_lift))
+
+
+def run_lift_fit(sim_cfg: SimConfig, real_sequences: str | Path, seed: int, subjects: Sequence[str],
+                 trials_per_intent: int, output: str | Path) -> LiftFit:
+    """The fit on ``subjects`` (their own people, not a run's), ``trials_per_intent`` training trials per
+    robot mode and intent; the result as JSON."""
+    cfg = replace(sim_cfg, protocol=replace(sim_cfg.protocol, subjects=tuple(subjects),
+                                            train_trials_per_intent=trials_per_intent))
+    fit = fit_lift(cfg, read_sequences(real_sequences), seed)
+    document = {"what": "person.moving_lift_n and translation_lift_n fitted to the real train split's Ty level",
+                "seed": seed, "subjects": list(subjects), "train_trials_per_intent": trials_per_intent,
+                "ranges_in_use": {"moving_lift_n": list(sim_cfg.person.moving_lift_n),
+                                  "translation_lift_n": list(sim_cfg.person.translation_lift_n)},
+                **asdict(fit)}
+    write_bytes_atomic(Path(output), (json.dumps(document, indent=2, sort_keys=True) + "\n").encode("utf-8"))
+    return fit

@@ -16,7 +16,7 @@ from pathlib import Path
 from . import __version__
 from .catalog import METHOD_ORDER
 from .config import DatasetConfig, SegmentConfig, load_json_arg
-from .errors import PipelineError
+from .errors import ConfigError, PipelineError
 
 VERBS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], None]]] = {}
 
@@ -628,6 +628,7 @@ def _calibration_args(p):
     p.add_argument("--identification", help="processed/kuka2016/robot_identification.json (optional)")
     p.add_argument("--real-sequences", help="processed/kuka2016/sequences.parquet (optional; its train split only)")
     p.add_argument("--table-stem", required=True, help="<stem>.md, .tex, .csv")
+    p.add_argument("--lift-fit", help="pipeline fit-lift's JSON (optional)")
 
 
 @verb("calibration-table", "where each value of the simulated person and sensor comes from, beside what the "
@@ -640,6 +641,31 @@ def _calibration_table(args):
                 args.real_sequences, args.table_stem)
     disagree = [row[0] for row in table.rows if row[4] == "no"]
     print(f"{args.table_stem}.md: {len(table.rows)} parameters; disagreeing with the recordings: {disagree or 'none'}")
+
+
+def _fit_lift_args(p):
+    p.add_argument("--sim-config", required=True, help="the sim: config section as JSON")
+    p.add_argument("--real-sequences", required=True, help="processed/kuka2016/sequences.parquet (its train split only)")
+    p.add_argument("--seed", type=int, required=True, help="the config seed")
+    p.add_argument("--subjects", type=int, default=5, help="the fit's own simulated people, cal1..calN")
+    p.add_argument("--trials-per-intent", type=int, default=5, help="training trials per robot mode and intent")
+    p.add_argument("--output", required=True, help="the fit as JSON")
+
+
+@verb("fit-lift", "fit person.moving_lift_n and translation_lift_n so the simulated windows' Ty level matches the "
+      "real train split's → JSON", _fit_lift_args)
+def _fit_lift(args):
+    from .calibration import run_lift_fit
+    from .sim.config import sim_config_from_dict
+
+    if args.subjects < 1 or args.trials_per_intent < 1:
+        raise ConfigError("command line", "--subjects, --trials-per-intent", f"expected at least 1, got {args.subjects}, {args.trials_per_intent}")
+    fit = run_lift_fit(sim_config_from_dict(load_json_arg(args.sim_config, "--sim-config")), args.real_sequences,
+                       args.seed, [f"cal{k}" for k in range(1, args.subjects + 1)], args.trials_per_intent, args.output)
+    print(f"{args.output}: moving_lift {fit.moving_lift_n:.3f} N, translation_lift {fit.translation_lift_n:.3f} N; "
+          f"Ty level rotation {fit.check['rotation']:+.3f} / translation {fit.check['translation']:+.3f} N·m "
+          f"(real {fit.target['rotation']:+.3f} / {fit.target['translation']:+.3f}; in use "
+          f"{fit.in_use['rotation']:+.3f} / {fit.in_use['translation']:+.3f})")
 
 
 def _select_variants_args(p):

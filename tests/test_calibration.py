@@ -120,3 +120,47 @@ def test_the_grasp_is_read_off_the_windows_means():
     assert levels["translation"] - levels["rotation"] == pytest.approx(-1.1, abs=0.05)
     flat = np.zeros((5, 25, 3))
     assert np.isnan(grasp_from_windows({"rotation": flat, "translation": flat}, FEATURES, lever, residual).moving_pull_n)
+
+
+def _level_windows(path, levels: dict[str, float]) -> None:
+    """Train and test windows whose Ty sits at ``levels[intent]`` (a real file's contract)."""
+    rows = []
+    for k in range(24):
+        intent, split = ("rotation", "translation")[k % 2], "train" if k < 18 else "test"
+        for i in range(25):
+            rows.append({"seq_id": k, "trial_id": f"t{k}", "condition": "pooled", "intent": intent, "split": split,
+                         "k": i, "ty": levels[intent] + 0.01 * ((i % 3) - 1), "tz": 3.0, "fx": 1.0})
+    write_parquet(pl.DataFrame(rows), path, {"features": list(FEATURES), "window": 25})
+
+
+def test_the_lift_fit_recovers_the_lifts_of_a_simulated_level(tmp_path):
+    """Real windows at the Ty level the simulation itself gives with known lifts (moving 0.8 N, translating
+    1.6 N): the fit, started from the values in use, finds those lifts again and reaches the level."""
+    from pipeline.calibration import _with_lifts, fit_lift, simulated_ty_levels
+
+    base = SimConfig()
+    cfg = dataclasses.replace(base, protocol=dataclasses.replace(base.protocol, subjects=("cal1",), train_trials_per_intent=1,
+                                                                 train_attempts_per_trial=2))
+    known = simulated_ty_levels(_with_lifts(cfg, 0.8, 1.6, (0.25, 0.5)), 7, FEATURES, 25)
+    assert known["translation"] < known["rotation"]  # the extra lift while translating lowers Ty
+    _level_windows(tmp_path / "real.parquet", known)
+    fit = fit_lift(cfg, read_sequences(tmp_path / "real.parquet"), 7)
+    assert fit.target == pytest.approx(known, abs=0.02)
+    assert fit.moving_lift_n == pytest.approx(0.8, abs=0.15)
+    assert fit.translation_lift_n == pytest.approx(1.6, abs=0.25)
+    assert fit.check == pytest.approx(known, abs=0.06)
+    assert fit.per_moving["rotation"] < 0 and fit.per_translation < 0
+
+
+def test_the_calibration_table_shows_the_lift_fit_and_refuses_a_bad_one(tmp_path):
+    from pipeline.errors import PipelineError
+
+    good = tmp_path / "lift.json"
+    good.write_text(json.dumps({"moving_lift_n": 0.35, "translation_lift_n": 4.5}))
+    rows = {r[0]: r for r in run(SimConfig(), None, None, tmp_path / "a", lift_fit=good).rows}
+    assert rows["person.moving_lift_n"][3:] == ("0.35", "yes")  # inside 0.08–0.58
+    assert rows["person.translation_lift_n"][3:] == ("4.5", "no")  # outside 2.28–3.28
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"moving_lift_n": "x"}))
+    with pytest.raises(PipelineError, match="bad.json"):
+        run(SimConfig(), None, None, tmp_path / "b", lift_fit=bad)

@@ -27,12 +27,32 @@ rule validate_sim:
         " --hmm-config {params.hmm:q} --seed {params.seed} --subject-sequences {input.subjects:q} > {log:q} 2>&1"
 
 
+# The hand's lift while moving, fitted through the simulation (its own people) to the real windows' Ty level.
+rule fit_lift:
+    input:
+        real=f"processed/{REAL}/sequences.parquet",
+    output:
+        "processed/validation/lift_fit.json",
+    log:
+        "logs/validate/lift_fit.log",
+    params:
+        sim=lambda w: sim_json(),
+        seed=config["seed"],
+        version=PIPELINE_VERSION,
+    conda:
+        ENV
+    shell:
+        "pipeline fit-lift --sim-config {params.sim:q} --real-sequences {input.real:q} --seed {params.seed}"
+        " --output {output:q} > {log:q} 2>&1"
+
+
 # Where each value of the simulated person and sensor comes from (issue 13, item 4), beside what the
 # real log and the real training windows give for it.
 rule calibration_table:
     input:
         identification=f"processed/{REAL}/robot_identification.json",
         real=f"processed/{REAL}/sequences.parquet",
+        lift="processed/validation/lift_fit.json",
     output:
         multiext("reports/tables/table_sim_calibration", ".md", ".tex", ".csv"),
     log:
@@ -44,4 +64,5 @@ rule calibration_table:
         ENV
     shell:
         "pipeline calibration-table --sim-config {params.sim:q} --identification {input.identification:q}"
-        " --real-sequences {input.real:q} --table-stem reports/tables/table_sim_calibration > {log:q} 2>&1"
+        " --real-sequences {input.real:q} --lift-fit {input.lift:q} --table-stem reports/tables/table_sim_calibration"
+        " > {log:q} 2>&1"
