@@ -638,7 +638,7 @@ def _calibration_table(args):
     from .sim.config import sim_config_from_dict
 
     table = run(sim_config_from_dict(load_json_arg(args.sim_config, "--sim-config")), args.identification,
-                args.real_sequences, args.table_stem)
+                args.real_sequences, args.table_stem, args.lift_fit)
     disagree = [row[0] for row in table.rows if row[4] == "no"]
     print(f"{args.table_stem}.md: {len(table.rows)} parameters; disagreeing with the recordings: {disagree or 'none'}")
 

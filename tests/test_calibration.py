@@ -81,10 +81,15 @@ def test_cli_writes_the_table_and_refuses_a_bad_identification(tmp_path):
     ident = tmp_path / "ident.json"
     ident.write_text(json.dumps(_identification(SimConfig(), SimConfig().sensor.white_sd[0])))
     stem = tmp_path / "t" / "table_sim_calibration"
+    lift = tmp_path / "lift.json"
+    lift.write_text(json.dumps({"moving_lift_n": 0.3456, "translation_lift_n": 2.5}))
     ok = subprocess.run([sys.executable, "-m", "pipeline", "calibration-table", "--sim-config", "{}",
-                         "--identification", str(ident), "--table-stem", str(stem)], capture_output=True, text=True)
+                         "--identification", str(ident), "--lift-fit", str(lift), "--table-stem", str(stem)],
+                        capture_output=True, text=True)
     assert ok.returncode == 0, ok.stderr
     assert all(stem.with_suffix(ext).exists() for ext in (".md", ".tex", ".csv"))
+    assert "| person.moving_lift_n | 0.08–0.58 |" in stem.with_suffix(".md").read_text()
+    assert "| 0.3456 | yes |" in stem.with_suffix(".md").read_text()  # the fitted centre, inside the range
     bad = tmp_path / "bad.json"
     bad.write_text('{"what": 1}')
     out = subprocess.run([sys.executable, "-m", "pipeline", "calibration-table", "--sim-config", "{}",
@@ -164,3 +169,14 @@ def test_the_calibration_table_shows_the_lift_fit_and_refuses_a_bad_one(tmp_path
     bad.write_text(json.dumps({"moving_lift_n": "x"}))
     with pytest.raises(PipelineError, match="bad.json"):
         run(SimConfig(), None, None, tmp_path / "b", lift_fit=bad)
+
+
+def test_fit_lift_verb_refuses_bad_arguments_in_one_line(tmp_path):
+    base = [sys.executable, "-m", "pipeline", "fit-lift", "--sim-config", "{}", "--seed", "1", "--output", str(tmp_path / "f.json")]
+    none = subprocess.run(base + ["--real-sequences", str(tmp_path / "missing.parquet")], capture_output=True, text=True)
+    assert none.returncode != 0 and "missing.parquet" in none.stderr and len(none.stderr.strip().splitlines()) == 1
+    _level_windows(tmp_path / "real.parquet", {"rotation": 0.0, "translation": -1.2})
+    zero = subprocess.run(base + ["--real-sequences", str(tmp_path / "real.parquet"), "--subjects", "0"],
+                          capture_output=True, text=True)
+    assert zero.returncode == 2 and "--subjects" in zero.stderr and len(zero.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "f.json").exists()
