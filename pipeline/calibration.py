@@ -382,10 +382,11 @@ def run(sim_cfg: SimConfig, identification: str | Path | None, real_sequences: s
     return table
 
 
-
 # --- the hand's lift while moving, fitted through the simulation ----------------------------------
 
-LIFT_FIT_SUBJECTS = tuple(f"cal{k}" for k in range(1, 6))  # names no run draws: the fit's people are its own
+def lift_fit_subjects(n: int) -> tuple[str, ...]:
+    """The fit's own people, cal1 … cal<n>: names no run draws."""
+    return tuple(f"cal{k}" for k in range(1, n + 1))
 
 
 @dataclass(frozen=True)
@@ -431,11 +432,9 @@ def simulated_ty_levels(sim_cfg: SimConfig, seed: int, features: tuple[str, ...]
 
 
 def _with_lifts(cfg: SimConfig, moving: float, translation: float, widths: tuple[float, float]) -> SimConfig:
-    """``cfg`` with the two lifts' ranges centred on ``moving`` and ``translation`` (widths kept; zero: no lift)."""
-    def about(centre: float, half: float) -> tuple[float, float]:
-        return (0.0, 0.0) if centre == 0.0 else (centre - half, centre + half)
-    return replace(cfg, person=replace(cfg.person, moving_lift_n=about(moving, widths[0]),
-                                       translation_lift_n=about(translation, widths[1])))
+    """``cfg`` with the two lifts' ranges centred on ``moving`` and ``translation`` (half widths ``widths``)."""
+    return replace(cfg, person=replace(cfg.person, moving_lift_n=(moving - widths[0], moving + widths[0]),
+                                       translation_lift_n=(translation - widths[1], translation + widths[1])))
 
 
 def fit_lift(sim_cfg: SimConfig, real: SequenceSet, seed: int) -> LiftFit:

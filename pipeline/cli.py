@@ -655,13 +655,13 @@ def _fit_lift_args(p):
 @verb("fit-lift", "fit person.moving_lift_n and translation_lift_n so the simulated windows' Ty level matches the "
       "real train split's → JSON", _fit_lift_args)
 def _fit_lift(args):
-    from .calibration import run_lift_fit
+    from .calibration import lift_fit_subjects, run_lift_fit
     from .sim.config import sim_config_from_dict
 
     if args.subjects < 1 or args.trials_per_intent < 1:
         raise ConfigError("command line", "--subjects, --trials-per-intent", f"expected at least 1, got {args.subjects}, {args.trials_per_intent}")
     fit = run_lift_fit(sim_config_from_dict(load_json_arg(args.sim_config, "--sim-config")), args.real_sequences,
-                       args.seed, [f"cal{k}" for k in range(1, args.subjects + 1)], args.trials_per_intent, args.output)
+                       args.seed, lift_fit_subjects(args.subjects), args.trials_per_intent, args.output)
     print(f"{args.output}: moving_lift {fit.moving_lift_n:.3f} N, translation_lift {fit.translation_lift_n:.3f} N; "
           f"Ty level rotation {fit.check['rotation']:+.3f} / translation {fit.check['translation']:+.3f} N·m "
           f"(real {fit.target['rotation']:+.3f} / {fit.target['translation']:+.3f}; in use "

@@ -19,9 +19,9 @@ features and window length the recognizers use:
 - per feature and intent, the median over windows of the window mean, the window sd and the
   lag-1 autocorrelation inside a window, simulated beside real (the figure shows their spread);
 - sim→real and real→sim once more with the simulated windows **cut as the real ones were**: the real
-  files hold no window whose |mean Tz| is below that of their weakest train window (they were cut
-  from established pushes), while the simulated windows cover whole labelled runs, starts and ends
-  included; so the simulated windows weaker than every real train window are left out
+  files hold no window whose |mean Tz| is below that of their weakest train window (the thesis
+  extracted them from the movements and does not say how), while the simulated windows cover whole
+  labelled runs, starts and ends included; so the simulated windows weaker than every real train window are left out
   (:func:`weakest_push`, :func:`as_cut`). These rows compare like with like; the target rows stay
   the ones on every simulated window.
 
@@ -95,6 +95,11 @@ def _balanced_windows(data: SequenceSet, conditions: Sequence[str], splits: Sequ
     return Windows(by_intent)
 
 
+def _push(windows: np.ndarray, features: Sequence[str]) -> np.ndarray:
+    """|window mean Tz| of each window: how hard the board is pushed sideways."""
+    return np.abs(windows[:, :, list(features).index("tz")].mean(axis=1))
+
+
 def weakest_push(real_train: Windows, features: Sequence[str]) -> float | None:
     """The smallest |window mean Tz| among the real train windows (None without a Tz feature).
 
@@ -102,8 +107,7 @@ def weakest_push(real_train: Windows, features: Sequence[str]) -> float | None:
     """
     if "tz" not in features:
         return None
-    i = list(features).index("tz")
-    return float(min(np.abs(w[:, :, i].mean(axis=1)).min() for w in real_train.by_intent.values()))
+    return float(min(_push(w, features).min() for w in real_train.by_intent.values()))
 
 
 def as_cut(data: SequenceSet, threshold: float) -> SequenceSet:
@@ -111,7 +115,7 @@ def as_cut(data: SequenceSet, threshold: float) -> SequenceSet:
 
     Cut before the modes are balanced (:func:`_balanced_windows`), so each intent keeps as many from each mode.
     """
-    keep = np.abs(data.arrays[:, :, data.features.index("tz")].mean(axis=1)) >= threshold
+    keep = _push(data.arrays, data.features) >= threshold
     return replace(data, arrays=data.arrays[keep], frame=data.frame.filter(pl.Series(keep)))
 
 
@@ -356,10 +360,11 @@ def _subject_checks(data: SequenceSet, real_all: Windows, real_models: Mapping[i
             "real_to_sim": [cross_recognition(real_train, test, n, config, "", train_models[n]).accuracy for n in states],
             "two_sample": _two_sample_all(train, real_train, seed),
         }
-        cut_test = _balanced_windows(as_cut(data, cut), SIM_CONDITIONS, ("test",), seed) if cut is not None else None
-        if cut_test is not None and min(cut_test.counts().values()) > 0:
-            out["train_split_only"]["real_to_sim_as_cut"] = [
-                cross_recognition(real_train, cut_test, n, config, "", train_models[n]).accuracy for n in states]
+        if cut is not None:
+            cut_test = _balanced_windows(as_cut(data, cut), SIM_CONDITIONS, ("test",), seed)
+            if min(cut_test.counts().values()) > 0:
+                out["train_split_only"]["real_to_sim_as_cut"] = [
+                    cross_recognition(real_train, cut_test, n, config, "", train_models[n]).accuracy for n in states]
     return out
 
 

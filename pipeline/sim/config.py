@@ -256,11 +256,12 @@ class PersonConfig:
     # still Fz gives the 0.49 share of weight_share), and more still translating it: extra vertical force
     # at the hand while moving (moving_lift, both intents) and while translating (translation_lift, on
     # top). Fitted so that the simulated windows' level of Ty matches the kuka2016 train windows' (median
-    # window mean Ty: rotation +0.03, translation -1.24 N·m), offline (subjects cal1..cal5 at seed 2016,
-    # the rotation- and translation-mode training campaigns, modes balanced): with neither, +0.19 and
-    # -0.68; each newton of moving_lift lowers them by 0.49 and 0.59 N·m, each of translation_lift the
-    # translation windows' by 0.47 (measured in the simulation; not the 0.571 m lever), so moving_lift
-    # 0.33 N and translation_lift 2.78 N, which give +0.04 and -1.26.
+    # window mean Ty: rotation +0.03, translation -1.24 N·m), on subjects cal1..cal5 at seed 2016 (the
+    # rotation- and translation-mode training campaigns, modes balanced): with no moving lift and the old
+    # 2.0 N translation lift, +0.19 and -0.68; each newton of moving_lift lowers them by 0.49 and 0.59 N·m,
+    # each of translation_lift the translation windows' by 0.47 (measured in the simulation; not the
+    # 0.571 m lever), so moving_lift 0.33 N and translation_lift 2.78 N, which give +0.04 and -1.26.
+    # `pipeline fit-lift` redoes the fit in every run (its JSON and the calibration table).
     # (Through the lever alone the windows' Ty drop from rotation to translation gave 1.9 N.) Before
     # this (v0.9.10) the simulated Ty level was the weight share's: over 9 seeds x 8 cross-subject
     # people, the share went with real->sim and sim->real (Spearman +0.31, +0.46) more than any other
