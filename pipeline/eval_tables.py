@@ -1,9 +1,10 @@
 """Thesis-style result tables (Tables 5–7, 9–11, 13–24), rounded as the thesis rounds.
 
-Every table built from per-trial metrics says how the trials ended: a trial is ``completed`` or
-``abandoned`` (the simulated person gave up; :func:`pipeline.metrics.trial_ending`). Per-trial
-tables show it as a row; summary tables count completions and report means and deviations over
-the completed trials, with the all-trials values beside them.
+Every table built from per-trial metrics says how the trials ended: a trial is ``completed``,
+``abandoned`` (the simulated person gave up) or ``timed_out`` (the simulator's cap on a trial's
+duration stopped it; :func:`pipeline.metrics.trial_ending`). Per-trial tables show it as a row;
+summary tables count completions and report means and deviations over the completed trials, with
+the all-trials values beside them.
 
 The verbs' entry points are here too (``run_tables``: Tables 5–7, 9–11, 13–24 of the simulated
 study; ``run_replay_agreement_table``: an unlabelled recording's replay; ``run_recorded_tables``: a
@@ -20,7 +21,7 @@ import numpy as np
 import polars as pl
 
 from .catalog import METHOD_ORDER, PER_TRIAL_TABLES, TASKS
-from .stats import OVERALL, completed_only, summarize
+from .stats import COMPLETED, OVERALL, completed_only, summarize
 from .tables import Table, table_stem, write_table
 
 
@@ -48,9 +49,14 @@ EVAL_TABLES: dict[str, Placement | None] = {
 SIM_NOTE = "Simulated closed-loop trials (MuJoCo testbed), the recognizer deciding the robot's mode at 25 Hz."
 RUN_NOTE = ("Run: from intent onset (the first tick whose protocol intent is not rest: when the person's planned motion "
             "starts, not when the board starts moving, which usually follows) to the last such tick, both included; an "
-            "abandoned trial's run ends where the person gave up (the intent turns to rest there).")
-ENDED_NOTE = ("Ended: completed, or abandoned (the simulated person gave up after making no progress; "
-              "'abandoned at' gives the trial clock, s since the recording's first tick, when the intent turned to rest).")
+            "abandoned trial's run ends where the person gave up (the intent turns to rest there), a timed-out trial's "
+            "where the simulator's cap stopped the recording.")
+ENDED_NOTE = ("Ended: completed (every attempt's path done), abandoned (the simulated person gave up after making no "
+              "progress; 'abandoned at' gives the trial clock, s since the recording's first tick, when the intent turned "
+              "to rest), or timed out (the simulator stops a trial at a cap on its duration, 3 × each attempt's nominal "
+              "duration plus its pauses, settling and the longest patience, plus 5 s; 'timed out at' gives the cap: the "
+              "person had not finished).")
+STOPPED_SHORT = {"abandoned": "abandoned", "timed_out": "timed out"}
 
 
 def _f(value: float, decimals: int = 2) -> str:
@@ -62,10 +68,35 @@ def _n_completed(rows: pl.DataFrame) -> int:
 
 
 def _ended_cell(row: dict) -> str:
-    if row.get("ended", "completed") == "completed":
-        return "completed"
-    at = row.get("abandoned_at_s")
-    return f"abandoned at {at:.2f} s" if at is not None and np.isfinite(at) else "abandoned"
+    ended = row.get("ended", COMPLETED)
+    if ended == COMPLETED:
+        return COMPLETED
+    label = STOPPED_SHORT.get(ended, ended)
+    at = row.get("stopped_at_s")
+    return f"{label} at {at:.2f} s" if at is not None and np.isfinite(at) else label
+
+
+def stopped_short_note(metrics: pl.DataFrame) -> tuple[str, ...]:
+    """How many trials stopped short and why (per method and task), with the caps of those timed out; () when none."""
+    if "ended" not in metrics.columns:
+        return ()
+    short = metrics.filter(pl.col("ended") != COMPLETED)
+    if not short.height:
+        return ()
+    parts = []
+    for ended, label in STOPPED_SHORT.items():
+        rows = short.filter(pl.col("ended") == ended).sort("method", "task", "trial_id")
+        if not rows.height:
+            continue
+        where = ", ".join(f"{r['method']} {r['task']} {r['trial_id']}" for r in rows.iter_rows(named=True))
+        caps = ""
+        if ended == "timed_out" and "stopped_at_s" in rows.columns:
+            at = rows["stopped_at_s"].drop_nans().drop_nulls()
+            if at.len():
+                caps = (f"; caps {_f(at.min())} s" if _f(at.min()) == _f(at.max())
+                        else f"; caps {_f(at.min())}–{_f(at.max())} s")
+        parts.append(f"{label}: {rows.height} ({where}{caps})")
+    return ("Trials that stopped short — " + "; ".join(parts) + ". They are not counted as completed.",)
 
 
 def _pooled_note(tasks: Sequence[str]) -> str:
@@ -76,7 +107,7 @@ def per_trial_table(metrics: pl.DataFrame, method: str, task: str, extra_notes: 
     """Tables 5–7, 9–11, 13–18: one column per trial, then the average over all trials and over the completed ones.
 
     Rows: switches, run time, error duration, accuracy, and how each trial ended (``ended``,
-    ``abandoned_at_s`` of :func:`pipeline.evaluate.trial_metrics_table`; without those columns
+    ``stopped_at_s`` of :func:`pipeline.evaluate.trial_metrics_table`; without those columns
     every trial counts as completed).
     """
     rows = metrics.filter((pl.col("method") == method) & (pl.col("task") == task)).sort("trial_id")
@@ -140,8 +171,10 @@ def summary_table(metrics: pl.DataFrame, value: str, number: int, slug: str, cap
             row += [f"{n_done}/{n_all}", _f(mean, decimals), _f(sd, decimals), _f(mean_all, decimals), _f(sd_all, decimals)]
         body.append(tuple(row))
     how = ("Completed: trials completed / all trials. Mean and deviation (sample SD) over the completed trials; "
-           "'(all trials)' also counts the abandoned ones, whose run was cut short when the person gave up.")
-    return Table(number, slug, caption, tuple(header), tuple(body), (*notes, how, RUN_NOTE, _pooled_note(tasks)))
+           "'(all trials)' also counts the trials that stopped short: abandoned (the person gave up) or timed out (the "
+           "simulator's cap on a trial's duration stopped it before the person finished).")
+    return Table(number, slug, caption, tuple(header), tuple(body),
+                 (*notes, how, *stopped_short_note(metrics), RUN_NOTE, _pooled_note(tasks)))
 
 
 def speeds_table(speeds: pl.DataFrame) -> Table:
@@ -164,11 +197,11 @@ def speeds_table(speeds: pl.DataFrame) -> Table:
               "Fast rotation deviation", "Fast rotation n", "Slow translation mean", "Slow translation deviation",
               "Slow translation n")
 
-    def abandoned(task, setting):
+    def stopped_short(task, setting):
         sub = speeds.filter((pl.col("task") == task) & (pl.col("setting") == setting))
-        return sub.filter(pl.col("ended") != "completed").height if "ended" in sub.columns else 0
+        return sub.filter(pl.col("ended") != COMPLETED).height if "ended" in sub.columns else 0
 
-    counts = ", ".join(f"{task.lower()} {label}: {abandoned(task, setting)}"
+    counts = ", ".join(f"{task.lower()} {label}: {stopped_short(task, setting)}"
                        for task, setting, label in (("ROTATION", "self_selected", "self-selected"),
                                                     ("TRANSLATION", "self_selected", "self-selected"),
                                                     ("ROTATION", "fast", "fast"), ("TRANSLATION", "slow", "slow")))
@@ -176,7 +209,7 @@ def speeds_table(speeds: pl.DataFrame) -> Table:
              "first and last tick (intent onset to the last non-rest tick) / run time. n counts runs: self-selected = the "
              "closed-loop ROTATION and TRANSLATION trials run once by each method (a trial run by five methods is five runs); "
              "fast/slow = the fixed-mode trials (robot held in the matching mode), one run each.",
-             f"Every run is included, abandoned ones too (abandoned runs — {counts}).")
+             f"Every run is included, those that stopped short too (abandoned or timed out — {counts}).")
     return Table(21, "speeds", "Self-selected speeds and fast rotation/ slow translation speed", header, body, notes)
 
 
@@ -231,8 +264,11 @@ def behaviour_table(speeds: pl.DataFrame, closed: pl.DataFrame, force_mu_sigma: 
         for task in TASKS:
             t = sub.filter(pl.col("task") == task)
             if t.height:
-                parts.append(f"{task} {t.filter(pl.col('ended') == 'completed').height}/{t.height}")
-        done = sub.filter(pl.col("ended") == "completed").height
+                short = [f"{t.filter(pl.col('ended') == ended).height} {label}" for ended, label in STOPPED_SHORT.items()
+                         if t.filter(pl.col("ended") == ended).height]
+                parts.append(f"{task} {t.filter(pl.col('ended') == COMPLETED).height}/{t.height}"
+                             + (f" ({', '.join(short)})" if short else ""))
+        done = sub.filter(pl.col("ended") == COMPLETED).height
         rows.append((f"Closed-loop trials completed, {method}", ", ".join(parts), "all",
                      f"{100 * done / sub.height:.0f} %"))
     if "force_ceiling" in closed.columns:
@@ -250,7 +286,7 @@ def behaviour_table(speeds: pl.DataFrame, closed: pl.DataFrame, force_mu_sigma: 
                       else f"{_f(min(values))}–{_f(max(values))} N")
             rows.append((f"Closed-loop trials with a learned force ceiling, {method}", f"{', '.join(parts)} ({spread})", "x",
                          f"{100 * learned.height / sub.height:.0f} %"))
-    notes = ("Speeds as in Table 21 (every run, abandoned ones too); |F| over the labelled ticks of the campaigns "
+    notes = ("Speeds as in Table 21 (every run, those that stopped short too); |F| over the labelled ticks of the campaigns "
              "SwitchFunc is fitted on; the thesis' values: Table 21 and section 4.5. The thesis' person completed every "
              "trial, in 6-12 s. Last column: simulated / thesis − 1, or the share of trials completed.",
              "The simulated person's speeds are drawn around Table 21 as intentions; these are the speeds the board "
@@ -354,7 +390,7 @@ def latency_table(latencies: pl.DataFrame, hold_s: float = 0.2, extra_notes: Seq
              "(e.g. a ROTATION onset while the recognizer already says rotation from its initial decision) are counted under "
              "'No change needed' and have no latency.",
              f"Latency: from the change to the first decision that matches the new intent and holds for ≥ {hold_s:g} s within that "
-             "intent's stretch; undetected changes are left out of mean/SD/median. All trials, abandoned ones included.",
+             "intent's stretch; undetected changes are left out of mean/SD/median. All trials, those that stopped short included.",
              RUN_NOTE, *extra_notes)
     return Table(None, slug, caption, header, tuple(body), notes)
 

@@ -113,6 +113,7 @@ def load_recognizer(method: str, models_dir: str | Path | None, cfg: RecognizerC
 
 RECOGNIZER_COLUMN = "meta_recognizer"  # who decided the robot's mode in a simulated recording
 END_REASON_COLUMN = "meta_end_reason"  # the simulator's end reason per attempt (path_done / patience)
+ATTEMPTS_COLUMN = "meta_n_attempts"  # the attempts the simulated trial planned (fewer reasons: the cap stopped it)
 CEILING_COLUMN = "meta_force_ceiling"  # the force the simulated person learned to keep under ("" = none)
 
 
@@ -123,16 +124,23 @@ def recording_keys(frames: pl.DataFrame) -> list[str]:
 
 
 def _trial_info(frames: pl.DataFrame) -> dict[str, list[dict]]:
-    """trial_id → one dict per recording of it: ``recognizer, task, speed, end_reason, force_ceiling`` (None where absent)."""
+    """trial_id → one dict per recording of it: ``recognizer, task, speed, end_reason, n_attempts, force_ceiling``
+    (None where absent)."""
     keys = recording_keys(frames)
-    columns = [c for c in ("task", "speed", END_REASON_COLUMN, CEILING_COLUMN) if c in frames.columns]
+    columns = [c for c in ("task", "speed", END_REASON_COLUMN, ATTEMPTS_COLUMN, CEILING_COLUMN) if c in frames.columns]
     grouped = frames.group_by(keys, maintain_order=True).agg(*[pl.col(c).cast(pl.String).first() for c in columns])
     info: dict[str, list[dict]] = {}
     for row in grouped.iter_rows(named=True):
         info.setdefault(row["trial_id"], []).append({"recognizer": row.get(RECOGNIZER_COLUMN), "task": row.get("task"),
                                                      "speed": row.get("speed"), "end_reason": row.get(END_REASON_COLUMN),
+                                                     "n_attempts": _attempts(row.get(ATTEMPTS_COLUMN)),
                                                      "force_ceiling": row.get(CEILING_COLUMN)})
     return info
+
+
+def _attempts(value: str | None) -> int | None:
+    """The planned attempts of a recording's metadata (validated as digits on ingest); None when absent."""
+    return int(value) if value else None
 
 
 def _recording_of(info: dict[str, list[dict]], method: str, trial_id: str) -> dict:
@@ -157,16 +165,17 @@ def trial_metrics_table(predictions: pl.DataFrame, frames: pl.DataFrame, hold_s:
         The predictions contract (``method, trial_id, tick, t_s, predicted, truth``).
     frames : polars.DataFrame
         Frames of the recordings the predictions were made on (task, speed, and the simulator's
-        ``meta_end_reason`` / ``meta_recognizer`` where present; a trial without an end reason,
-        e.g. real data, counts as completed).
+        ``meta_end_reason`` / ``meta_n_attempts`` / ``meta_recognizer`` where present; a trial
+        without an end reason, e.g. real data, counts as completed).
 
     Returns
     -------
     metrics : polars.DataFrame
         Per (method, trial): ``method, task, speed, trial_id, n_switches, run_time_s, error_s,
-        accuracy, ended, abandoned_at_s, force_ceiling`` — ``ended`` is ``completed`` or ``abandoned``
-        (the person gave up), ``abandoned_at_s`` the trial clock (s) when the intent then turned to
-        rest, NaN when completed (:func:`pipeline.metrics.trial_ending`); ``force_ceiling`` the
+        accuracy, ended, stopped_at_s, force_ceiling`` — ``ended`` is ``completed``, ``abandoned``
+        (the person gave up) or ``timed_out`` (the simulator's duration cap stopped the recording);
+        ``stopped_at_s`` the trial clock (s) when the intent then turned to rest, or when the cap
+        stopped it; NaN when completed (:func:`pipeline.metrics.trial_ending`); ``force_ceiling`` the
         simulated person's learned ceiling (``rotation:11.067``; "" when none or not simulated).
     changes : polars.DataFrame
         ``method, task, trial_id, change, intent, change_needed, latency_s``: every intent change
@@ -181,17 +190,17 @@ def trial_metrics_table(predictions: pl.DataFrame, frames: pl.DataFrame, hold_s:
         intent = group["truth"].to_numpy()
         m = trial_metrics(decided, intent, hold_s)
         meta = _recording_of(info, method, trial_id)
-        ended, abandoned_at = trial_ending(meta.get("end_reason"), intent, group["t_s"].to_numpy())
+        ended, stopped_at = trial_ending(meta.get("end_reason"), intent, group["t_s"].to_numpy(), meta.get("n_attempts"))
         task = meta.get("task") or ""
         rows.append({"method": method, "task": task, "speed": meta.get("speed") or "", "trial_id": trial_id,
                      "n_switches": m.n_switches, "run_time_s": m.run_time_s, "error_s": m.error_s, "accuracy": m.accuracy,
-                     "ended": ended, "abandoned_at_s": abandoned_at, "force_ceiling": meta.get("force_ceiling") or ""})
+                     "ended": ended, "stopped_at_s": stopped_at, "force_ceiling": meta.get("force_ceiling") or ""})
         for k, change in enumerate(m.changes):
             latencies.append({"method": method, "task": task, "trial_id": trial_id, "change": k, "intent": change.intent,
                               "change_needed": change.change_needed, "latency_s": change.latency_s})
     schema_m = {"method": pl.String, "task": pl.String, "speed": pl.String, "trial_id": pl.String, "n_switches": pl.Int64,
                 "run_time_s": pl.Float64, "error_s": pl.Float64, "accuracy": pl.Float64, "ended": pl.String,
-                "abandoned_at_s": pl.Float64, "force_ceiling": pl.String}
+                "stopped_at_s": pl.Float64, "force_ceiling": pl.String}
     schema_l = {"method": pl.String, "task": pl.String, "trial_id": pl.String, "change": pl.Int64, "intent": pl.String,
                 "change_needed": pl.Boolean, "latency_s": pl.Float64}
     return pl.DataFrame(rows, schema=schema_m), pl.DataFrame(latencies, schema=schema_l)
@@ -291,7 +300,8 @@ def measured_speeds(frames: pl.DataFrame) -> pl.DataFrame:
         else:
             speed = float(np.hypot(active["x"][-1] - active["x"][0], active["y"][-1] - active["y"][0])) / duration
         reason = trial[END_REASON_COLUMN][0] if END_REASON_COLUMN in trial.columns else None
-        ended, _ = trial_ending(reason, trial["intent"].cast(pl.String).to_numpy(), trial["t_s"].to_numpy())
+        attempts = _attempts(trial[ATTEMPTS_COLUMN][0]) if ATTEMPTS_COLUMN in trial.columns else None
+        ended, _ = trial_ending(reason, trial["intent"].cast(pl.String).to_numpy(), trial["t_s"].to_numpy(), attempts)
         rows.append({"trial_id": trial["trial_id"][0],
                      "recognizer": trial[RECOGNIZER_COLUMN][0] if RECOGNIZER_COLUMN in trial.columns else None,
                      "task": task, "setting": trial["speed"][0], "ended": ended, "speed": speed})

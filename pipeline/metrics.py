@@ -22,9 +22,11 @@ Definitions used throughout:
   time from the change to the first tick whose decision matches the new intent and keeps
   matching for at least ``hold_s``, searched within that intent's stretch; NaN if never.
   Changes that need no change of decision get no latency (NaN, flagged).
-- how a trial **ended** (:func:`trial_ending`): ``completed``, or ``abandoned`` when the
-  simulated person gave up (the recording's end reason ``patience``), with the time the intent
-  turned to rest.
+- how a trial **ended** (:func:`trial_ending`): ``completed`` only when every attempt ended with
+  its path done; ``abandoned`` when the simulated person gave up (the recording's end reason
+  ``patience``), with the time the intent turned to rest; ``timed_out`` when the simulator's cap
+  on a trial's duration stopped the recording before every attempt had ended, with the time it
+  stopped (the cap). A recording without end reasons (real data) counts as completed.
 
 An ``unknown`` intent (a recorded tick that no label covers) counts as rest everywhere: such a
 tick is not scored, and a run starts at the first labelled tick, not at the recording's first.
@@ -39,9 +41,9 @@ import numpy as np
 
 from .catalog import TICK_S
 
-COMPLETED, ABANDONED = "completed", "abandoned"
-# The simulator's end reason of an attempt whose person gave up (pipeline/sim/person.py).
-GAVE_UP = "patience"
+COMPLETED, ABANDONED, TIMED_OUT = "completed", "abandoned", "timed_out"
+# The simulator's end reasons of an attempt (pipeline/sim/person.py): its path done, or the person gave up.
+PATH_DONE, GAVE_UP = "path_done", "patience"
 
 
 @dataclass(frozen=True)
@@ -176,36 +178,44 @@ def trial_metrics(decided: np.ndarray, intent: np.ndarray, hold_s: float = 0.2, 
 
 
 def trial_ending(end_reasons: str | Sequence[str] | None, intent: np.ndarray, t_s: np.ndarray,
-                 tick_s: float = TICK_S) -> tuple[str, float]:
-    """How a trial ended: ``("completed", nan)`` or ``("abandoned", t)``.
+                 n_attempts: int | None = None, tick_s: float = TICK_S) -> tuple[str, float]:
+    """How a trial ended: ``("completed", nan)``, ``("abandoned", t)`` or ``("timed_out", t)``.
 
     Parameters
     ----------
     end_reasons : str, sequence of str or None
-        The recording's end reason per attempt (the simulator's ``end_reason`` metadata,
-        comma-separated: ``path_done`` or ``patience``). None or empty (a recording without
-        one, e.g. real data) counts as completed.
+        The recording's end reason per attempt that ended (the simulator's ``end_reason``
+        metadata, comma-separated: ``path_done`` or ``patience``). None (a recording without one,
+        e.g. real data) counts as completed. An attempt the recording stopped in has no reason.
     intent : ndarray, shape (n_ticks,)
     t_s : ndarray, shape (n_ticks,)
         The trial clock (s) of each tick.
+    n_attempts : int, optional
+        Attempts the trial planned (the simulator's ``n_attempts``); None: at least one.
 
     Returns
     -------
     ended : str
-        ``abandoned`` if any attempt ended by ``patience``, else ``completed``.
-    abandoned_at_s : float
-        Trial clock (s) when the intent turned to rest at the end of the first abandoned attempt:
-        ``t_s`` of that attempt's last non-rest tick + one tick. Attempts are matched in order to
-        the stretches of non-rest intent; when the recording has fewer stretches than end
-        reasons, the run's end is taken. NaN for a completed trial.
+        ``abandoned`` if any attempt ended by ``patience``; else ``timed_out`` if fewer attempts
+        ended than were planned (the simulator's duration cap stopped the recording first); else
+        ``completed``.
+    stopped_at_s : float
+        Abandoned: the trial clock (s) when the intent turned to rest at the end of the first
+        abandoned attempt, ``t_s`` of that attempt's last non-rest tick + one tick (attempts are
+        matched in order to the stretches of non-rest intent; when the recording has fewer
+        stretches than end reasons, the run's end is taken). Timed out: the recording's end, its
+        last tick + one tick (the cap). NaN for a completed trial.
     """
     if end_reasons is None:
         return COMPLETED, float("nan")
     reasons = [r.strip() for r in (end_reasons.split(",") if isinstance(end_reasons, str) else end_reasons)]
     reasons = [r for r in reasons if r]
+    t_s = np.asarray(t_s, dtype=float)
     if GAVE_UP not in reasons:
-        return COMPLETED, float("nan")
-    intent, t_s = _labels(intent), np.asarray(t_s, dtype=float)
+        if len(reasons) >= max(1, n_attempts or 1) and all(r == PATH_DONE for r in reasons):
+            return COMPLETED, float("nan")
+        return TIMED_OUT, round(float(t_s[-1]) + tick_s, 9) if len(t_s) else float("nan")
+    intent = _labels(intent)
     active = intent != "rest"
     ends = np.flatnonzero(active & ~np.append(active[1:], False))  # last tick of each non-rest stretch
     if len(ends) == 0:

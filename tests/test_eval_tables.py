@@ -22,7 +22,7 @@ def _metrics() -> pl.DataFrame:
                          "n_switches": 0 if abandoned else k + 1, "run_time_s": 2.0 if abandoned else 8.0 + k,
                          "error_s": 1.0, "accuracy": 0.5 if abandoned else 0.9 - 0.1 * k,
                          "ended": "abandoned" if abandoned else "completed",
-                         "abandoned_at_s": 4.2 + k if abandoned else float("nan")})
+                         "stopped_at_s": 4.2 + k if abandoned else float("nan")})
     return pl.DataFrame(rows)
 
 
@@ -37,6 +37,34 @@ def test_per_trial_table_has_an_ended_row_and_a_completed_average():
     switches = _row(table, "No. of switching")
     assert switches[1:4] == ("1", "2", "0") and switches[4] == "1.00" and switches[5] == "1.50"
     assert any("intent onset" in note for note in table.notes)
+
+
+def _timed_out(metrics: pl.DataFrame) -> pl.DataFrame:
+    """2HMMs_RotTra's second trial stopped by the simulator's cap at 82.44 s (run long, accuracy low)."""
+    hit = (pl.col("method") == "2HMMs_RotTra") & (pl.col("trial_id") == "c1")
+    return metrics.with_columns(ended=pl.when(hit).then(pl.lit("timed_out")).otherwise(pl.col("ended")),
+                                stopped_at_s=pl.when(hit).then(82.44).otherwise(pl.col("stopped_at_s")),
+                                accuracy=pl.when(hit).then(0.2).otherwise(pl.col("accuracy")))
+
+
+def test_a_timed_out_trial_is_not_counted_completed_anywhere():
+    metrics = _timed_out(_metrics())
+    per_trial = et.per_trial_table(metrics, "2HMMs_RotTra", "COMBINED")
+    assert _row(per_trial, "Ended")[1:] == ("completed", "timed out at 82.44 s", "completed", "2/3 completed", "")
+    summary = et.summary_table(metrics, "accuracy", 20, "accuracy", "Accuracy", 100, 1)
+    header = list(summary.header)
+    rottra = _row(summary, "2HMMs_RotTra")
+    assert rottra[header.index("COMBINED completed")] == "2/3"
+    assert rottra[header.index("COMBINED mean")] == f"{100 * np.mean([0.9, 0.7]):.1f}"  # the capped trial left out
+    assert rottra[header.index("COMBINED mean (all trials)")] == f"{100 * np.mean([0.9, 0.2, 0.7]):.1f}"
+    stopped = next(note for note in summary.notes if note.startswith("Trials that stopped short"))
+    assert "timed out: 1 (2HMMs_RotTra COMBINED c1; caps 82.44 s)" in stopped
+    assert "abandoned: 4 (4HMMs COMBINED c2, SwitchFunc COMBINED c0" in stopped
+    behaviour = et.behaviour_table(pl.DataFrame({"task": ["ROTATION"], "setting": ["self_selected"], "ended": ["completed"],
+                                                 "speed": [0.3]}), metrics, None)
+    assert _row(behaviour, "Closed-loop trials completed, 2HMMs_RotTra")[1:] == ("COMBINED 2/3 (1 timed out)", "all", "67 %")
+    # and the tests between methods leave it out, as they leave the abandoned ones out
+    assert completed_only(metrics).filter(pl.col("method") == "2HMMs_RotTra").height == 2
 
 
 def test_summary_counts_completions_and_ranks_on_completed_trials():
@@ -77,7 +105,7 @@ def test_behaviour_table_holds_speeds_force_and_completions_against_the_thesis()
     assert translation[2] == "15.83 ± 1.73" and translation[3] == f"{100 * (12 / 15.83 - 1):+.0f} %"
     assert _row(table, "Self-selected rotation speed (rad/s)")[1:] == ("x", "0.34 ± 0.05", "x")  # no runs
     assert _row(table, "|F| mu, training campaigns (N)")[1:] == ("10.00", "9.13", "+10 %")
-    assert _row(table, "Closed-loop trials completed, 4HMMs")[1:] == ("COMBINED 2/3", "all", "67 %")
+    assert _row(table, "Closed-loop trials completed, 4HMMs")[1:] == ("COMBINED 2/3 (1 abandoned)", "all", "67 %")
     assert _row(table, "Closed-loop trials completed, SwitchFunc")[3] == "0 %"
     assert not any(row[0].startswith("|F|") for row in et.behaviour_table(speeds, _metrics(), None).rows)
     # Each method's own runs: where a pooled speed falls short comes out.
@@ -133,7 +161,7 @@ def test_latency_table_counts_changes_that_needed_no_new_decision_apart():
 
 
 def test_tables_without_end_reasons_count_every_trial_completed():
-    metrics = _metrics().drop("ended", "abandoned_at_s")
+    metrics = _metrics().drop("ended", "stopped_at_s")
     table = et.summary_table(metrics, "accuracy", 20, "accuracy", "Accuracy", 100, 1)
     assert _row(table, "SwitchFunc")[table.header.index("COMBINED completed")] == "3/3"
     assert _row(et.per_trial_table(metrics, "SwitchFunc", "COMBINED"), "Ended")[1:4] == ("completed",) * 3

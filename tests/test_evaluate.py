@@ -163,9 +163,9 @@ def test_trial_metrics_table_says_how_each_run_ended():
                              _predictions("SwitchFunc", "c0", gave_up, [R] * 16)])
     metrics, changes = trial_metrics_table(predictions, frames)
     rows = {r["method"]: r for r in metrics.iter_rows(named=True)}
-    assert rows["4HMMs"]["ended"] == "completed" and np.isnan(rows["4HMMs"]["abandoned_at_s"])
+    assert rows["4HMMs"]["ended"] == "completed" and np.isnan(rows["4HMMs"]["stopped_at_s"])
     assert rows["SwitchFunc"]["ended"] == "abandoned"
-    assert rows["SwitchFunc"]["abandoned_at_s"] == pytest.approx(1.0 + 6 * 0.04)  # intent rest from tick 6
+    assert rows["SwitchFunc"]["stopped_at_s"] == pytest.approx(1.0 + 6 * 0.04)  # intent rest from tick 6
     assert rows["SwitchFunc"]["run_time_s"] == pytest.approx(0.16)
     assert (rows["4HMMs"]["force_ceiling"], rows["SwitchFunc"]["force_ceiling"]) == ("", "rotation:11.067")
     assert changes.filter(pl.col("method") == "4HMMs")["change_needed"].to_list() == [True, True]
@@ -242,3 +242,34 @@ def test_switchfunc_campaigns_are_config_validated():
     config["recognizers"]["switchfunc"]["campaigns"] = []
     with pytest.raises(ConfigError, match="recognizers.switchfunc.campaigns"):
         validate_config(config, schema)
+
+
+@pytest.mark.slow
+def test_a_trial_the_simulators_cap_stopped_is_timed_out(tmp_path, seed, monkeypatch):
+    # A real MuJoCo ROTATION trial whose duration cap is set below what the turn takes (180° at the
+    # person's speed takes several seconds): the recording stops mid-turn, the attempt gets no end
+    # reason, and the metrics must say timed_out at the cap, never completed.
+    from pipeline.mcap_trial import write_trial
+    from pipeline.sim import campaign
+
+    cap_s = 4.0
+    monkeypatch.setattr(campaign, "_max_duration", lambda spec, cfg: cap_s)
+    cfg = sim_config_from_dict({})
+    spec = campaign.trial_spec("eval_rotation", "eval_rotation_00", cfg, seed)
+    trial = campaign.simulate_trial(spec, cfg, seed, campaign.fixed_mode("rotation"))
+    assert trial.metadata["end_reason"] == "" and trial.metadata["n_attempts"] == "1"
+    write_trial(tmp_path / "eval_rotation_00.mcap", trial)
+    dataset = DatasetConfig.from_dict("sim", SIM_DATASET)
+    frames = ingest([tmp_path / "eval_rotation_00.mcap"], tmp_path / "frames.parquet", dataset)
+    predictions = frames.select("trial_id", "tick", "t_s", predicted=pl.col("mode").cast(pl.String),
+                                truth=pl.col("intent").cast(pl.String)).with_columns(method=pl.lit("4HMMs"))
+    write_parquet(predictions, tmp_path / "pred.parquet", {})
+    metrics = run_evaluate([tmp_path / "pred.parquet"], [tmp_path / "frames.parquet"], tmp_path / "m.parquet",
+                           tmp_path / "l.parquet", tmp_path / "t.parquet")
+    row = metrics.row(0, named=True)
+    assert row["ended"] == "timed_out"
+    assert row["stopped_at_s"] == pytest.approx(frames["t_s"].max() + 0.04)
+    assert row["stopped_at_s"] == pytest.approx(cap_s, abs=0.05)
+    assert frames["intent"].cast(pl.String)[-1] == "rotation"  # still turning when the cap stopped it
+    speeds = measured_speeds(frames.with_columns(pl.col("intent").cast(pl.String)))
+    assert speeds["ended"].to_list() == ["timed_out"]

@@ -101,7 +101,7 @@ def campaign(rng: np.random.Generator, n_trials: int = 4):
                 m = trial_metrics(pred["predicted"].to_numpy(), pred["truth"].to_numpy())
                 metric_rows.append({"method": method, "task": task, "speed": speed, "trial_id": trial_id,
                                     "n_switches": m.n_switches, "run_time_s": m.run_time_s, "error_s": m.error_s,
-                                    "accuracy": m.accuracy, "ended": "completed", "abandoned_at_s": float("nan")})
+                                    "accuracy": m.accuracy, "ended": "completed", "stopped_at_s": float("nan")})
                 for change, c in enumerate(m.changes):
                     latency_rows.append({"method": method, "task": task, "trial_id": trial_id, "change": change,
                                          "intent": c.intent, "change_needed": c.change_needed, "latency_s": c.latency_s})

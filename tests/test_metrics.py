@@ -89,7 +89,6 @@ def test_trial_ending_from_the_end_reason():
     t_s = 10.0 + np.arange(12) * 0.04
     assert trial_ending("path_done", intent, t_s)[0] == "completed"
     assert trial_ending(None, intent, t_s)[0] == "completed"  # real data: no end reason
-    assert trial_ending("", intent, t_s)[0] == "completed"
     ended, at = trial_ending("patience", intent, t_s)
     # the intent turns to rest at tick 8 (last non-rest tick 7 + one tick)
     assert ended == "abandoned" and at == pytest.approx(10.0 + 8 * 0.04)
@@ -98,6 +97,21 @@ def test_trial_ending_from_the_end_reason():
     intent2 = np.array([S] * 2 + [R] * 3 + [S] * 2 + [R] * 4 + [S] * 2)
     ended, at = trial_ending("path_done,patience", intent2, np.arange(13) * 0.04)
     assert ended == "abandoned" and at == pytest.approx(11 * 0.04)
+
+
+def test_a_trial_the_cap_stopped_is_timed_out_not_completed():
+    # The simulator writes an end reason per attempt that ended; the cap stops the recording mid-attempt,
+    # so the stopped attempt has none: fewer reasons than planned attempts.
+    intent = np.array([S] * 3 + [R] * 9)  # still moving at the recording's last tick
+    t_s = 5.0 + np.arange(12) * 0.04
+    for reasons, n_attempts in (("", 1), ("", None), ("path_done", 2), ("path_done,path_done", 3), ([], 1)):
+        ended, at = trial_ending(reasons, intent, t_s, n_attempts)
+        assert ended == "timed_out", (reasons, n_attempts)
+        assert at == pytest.approx(5.0 + 12 * 0.04)  # the recording's end: its last tick + one tick
+    assert trial_ending("path_done,path_done", intent, t_s, 2) == ("completed", pytest.approx(float("nan"), nan_ok=True))
+    # a give-up before the cap is what stopped the trial first
+    assert trial_ending("patience", intent, t_s, 2)[0] == "abandoned"
+    assert trial_ending(None, intent, t_s, 2)[0] == "completed"  # no end reasons known (real data)
 
 
 def test_no_motion_gives_nan_accuracy():
