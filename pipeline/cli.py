@@ -428,6 +428,27 @@ def _eval_tables(args):
     print(f"{args.out_dir}: {len(paths)} files")
 
 
+def _findings_args(p):
+    p.add_argument("--out-dir", required=True, help="folder receiving table_findings and table_findings_claims")
+    for name, what in (("closed-metrics", "closed_loop_metrics.parquet"), ("closed-tests", "closed_loop_tests.parquet"),
+                       ("fixed-metrics", "fixed_metrics.parquet"), ("fixed-tests", "fixed_tests.parquet")):
+        p.add_argument(f"--{name}", required=True, help=f"the evaluation's {what} (pipeline evaluate)")
+    p.add_argument("--switchfunc", help="SwitchFunc's params.json: its |F| fit and thresholds, said beside its findings")
+    p.add_argument("--real-cells", nargs="*", default=[], help="cell.json files of Table 8 on the real kuka2016 windows")
+    p.add_argument("--real-predictions", help="the real log's replay (processed/<dataset>/eval/predictions.parquet)")
+    p.add_argument("--real-name", default="kuka2016", help="the real dataset's name, as the rows say it")
+
+
+@verb("findings", "hold every claim the thesis' chapters 4–5 test against this run: a verdict per comparison and per claim",
+      _findings_args)
+def _findings(args):
+    from .findings import run_findings
+
+    paths = run_findings(args.out_dir, args.closed_metrics, args.closed_tests, args.fixed_metrics, args.fixed_tests,
+                         args.switchfunc, args.real_cells, args.real_predictions, args.real_name)
+    print(" ".join(str(p) for p in paths))
+
+
 @verb("replay-table", "table of an open-loop replay: switches, agreement with recorded decisions",
       lambda p: (p.add_argument("--predictions", required=True), p.add_argument("--out-dir", required=True),
                  p.add_argument("--dataset", required=True)))

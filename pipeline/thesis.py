@@ -27,6 +27,17 @@ UNITS: dict[str, str] = {
 }
 # What the thesis prints where a value was not measured (Table 21's "x").
 NOT_MEASURED = "x"
+# How close a value of this run must come to a published one to count as near it (the report's
+# cell comparisons; the findings' published-value claims).
+NEAR_RULE = "within ±5 points (percentages) or ±10 % of the thesis' value (other units; ±0.1 where it is 0)"
+
+
+def near_tolerance(published: float, unit: str) -> float:
+    """The largest |this run − published| that is near (:data:`NEAR_RULE`), in the unit of ``published``
+    (percentages in points)."""
+    if unit == "%":
+        return 5.0
+    return 0.1 * abs(published) if published else 0.1
 
 
 @dataclass(frozen=True)

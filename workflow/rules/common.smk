@@ -157,6 +157,12 @@ def eval_table_files():
     return [f"reports/tables/{stem}{ext}" for stem in EVAL_TABLES for ext in (".md", ".tex", ".csv")]
 
 
+def findings_files():
+    from pipeline.findings import FINDINGS_TABLES
+
+    return [f"reports/tables/{stem}{ext}" for stem in FINDINGS_TABLES for ext in (".md", ".tex", ".csv")]
+
+
 # --- report ---------------------------------------------------------------------------------
 
 FIGURES = ["figure_29_translation_4hmms", "figure_30_rotation_4hmms", "figure_31_combined_4hmms",

@@ -100,9 +100,35 @@ rule draw_figures:
         " {params.real} > {log:q} 2>&1"
 
 
+# What this run finds: every claim of the thesis' chapters 4–5 against this run's tests, with a verdict.
+rule findings:
+    input:
+        closed_metrics=rules.evaluate_closed_loop.output.metrics,
+        closed_tests=rules.evaluate_closed_loop.output.tests,
+        fixed_metrics=rules.evaluate_fixed.output.metrics,
+        fixed_tests=rules.evaluate_fixed.output.tests,
+        switchfunc=SWITCHFUNC_PARAMS,
+        real_cells=grid_cells(REAL, "2HMMs_RotTra") if REAL else [],
+        real_predictions=[f"processed/{REAL}/eval/predictions.parquet"] if REAL else [],
+    output:
+        findings_files(),
+    log:
+        "logs/tables/findings.log",
+    params:
+        real=lambda w, input: (f"--real-cells {' '.join(input.real_cells)} --real-predictions {input.real_predictions[0]}"
+                               f" --real-name {REAL}" if input.real_cells else ""),
+        version=PIPELINE_VERSION,
+    conda:
+        ENV
+    shell:
+        "pipeline findings --out-dir reports/tables --closed-metrics {input.closed_metrics:q}"
+        " --closed-tests {input.closed_tests:q} --fixed-metrics {input.fixed_metrics:q} --fixed-tests {input.fixed_tests:q}"
+        " --switchfunc {input.switchfunc:q} {params.real} > {log:q} 2>&1"
+
+
 rule write_report:
     input:
-        tables=eval_table_files() + grid_targets(SIM, [4, 8, 12]),
+        tables=eval_table_files() + findings_files() + grid_targets(SIM, [4, 8, 12]),
         figures=figure_files(),
         rerun=rerun_dirs(),
         kuka2016=reference_products() + [t for name in KUKA2016 for t in kuka2016_targets(name)],
