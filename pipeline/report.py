@@ -34,9 +34,10 @@ from .fileio import atomic_path, sha256_file
 from .catalog import METHOD_ABOUT, METHOD_COLOURS
 from .figures import METHODS
 from .sim.config import SimConfig
-from .thesis import THESIS_VALUES, UNITS, ThesisValue
+from .thesis import NEAR_RULE, THESIS_VALUES, UNITS, ThesisValue, near_tolerance
 
 SECTIONS: tuple[tuple[str, str], ...] = (
+    ("findings", "What this run finds"),
     ("setup", "Setup and parameters"),
     ("selection", "Model selection"),
     ("methods", "Results per method"),
@@ -123,7 +124,11 @@ def _f(number: int, section: str, subsection: str = "") -> ReportItem:
 _PER_METHOD = (("2HMMs_OnlyImp (thesis 4.1)", (5, 6, 7)), ("2HMMs_RotTra (thesis 4.2)", (9, 10, 11)),
                ("4HMMs (thesis 4.3)", (13, 14, 15)), ("SwitchFunc (thesis 4.4)", (16, 17, 18)))
 
+FINDINGS_CLAIMS = "table_findings_claims"
+SIM_VERDICT = "table_sim_validation_verdict"  # pipeline.validate: the out-of-sample checks, a sentence first  # pipeline.findings: one row per claim, its verdict and sentence
 THESIS_ITEMS: tuple[ReportItem, ...] = (
+    ReportItem("table", FINDINGS_CLAIMS, "The thesis' claims, one by one", "findings", thesis_values=False),
+    ReportItem("table", "table_findings", "Every comparison behind the claims", "findings", thesis_values=False),
     _t(4, "selection", "2HMMs_OnlyImp: states × sequence length"),
     ReportItem("figure", "figure_selection_onlyimp_states_lengths", "Heatmap of Table 4", "selection",
                "2HMMs_OnlyImp: states × sequence length"),
@@ -153,6 +158,7 @@ THESIS_ITEMS: tuple[ReportItem, ...] = (
     _t(24, "fast_slow"),
     ReportItem("table", "table_welch_tests_fast_slow", "Tests between methods, fast rotation and slow translation",
                "fast_slow"),
+    ReportItem("table", SIM_VERDICT, "Out-of-sample checks of the simulation", "validation"),
     ReportItem("table", "table_sim_validation", "Simulated windows against the real kuka2016 windows", "validation"),
     ReportItem("figure", "figure_sim_validation", "Window statistics, simulated beside real", "validation",
                caption="Window mean, |mean|, sd and lag-1 autocorrelation inside a window per feature and intent: "
@@ -392,6 +398,8 @@ figcaption{font-size:.85em;color:#444}
 code{background:#f4f4f4;padding:0 .25em;border-radius:3px}
 .swatch{display:inline-block;width:.9em;height:.9em;border-radius:2px;vertical-align:-.1em;margin-right:.35em}
 nav ol{columns:2}
+.scroll{overflow-x:auto;max-width:100%}
+.findings li{margin:.3em 0}
 """
 
 
@@ -406,7 +414,9 @@ def _anchor(text: str) -> str:
 def render_table(table: TableContent, anchor: str = "") -> str:
     """An HTML table with a caption and the notes under it."""
     numeric = re.compile(r"^[\s\-−+]?[\d.,]+\s*%?$|^x$|^—$|^$")
-    out = [f'<table id="{_e(anchor)}">' if anchor else "<table>", f"<caption>{_e(table.title)}</caption>", "<thead><tr>"]
+    # in a box of its own that scrolls sideways: a wide table (Tables 19, 20: 21 columns) stays on the page
+    out = ['<div class="scroll">', f'<table id="{_e(anchor)}">' if anchor else "<table>",
+           f"<caption>{_e(table.title)}</caption>", "<thead><tr>"]
     out += [f"<th>{_e(cell)}</th>" for cell in table.header]
     out.append("</tr></thead><tbody>")
     for row in table.rows:
@@ -415,7 +425,7 @@ def render_table(table: TableContent, anchor: str = "") -> str:
             style = "" if k == 0 or numeric.match(cell) else ' style="text-align:left"'
             cells.append(f"<td{style}>{_e(cell)}</td>")
         out.append("<tr>" + "".join(cells) + "</tr>")
-    out.append("</tbody></table>")
+    out.append("</tbody></table></div>")
     if table.notes:
         out.append('<p class="notes">' + "<br>".join(_e(note) for note in table.notes) + "</p>")
     return "\n".join(out)
@@ -434,7 +444,7 @@ def _missing(item: ReportItem) -> str:
     return f'<p class="missing">{_e(item.label)}: not produced (expected <code>{_e(where + item.name + ext)}</code>)</p>'
 
 
-NOT_REPRODUCED = "not reproduced"
+NOT_REPRODUCED = "not produced"  # a published cell this run's table does not have
 _NUMBER = re.compile(r"^[+-]?\d+(?:\.\d+)?$")
 _TABLE_NUMBER = re.compile(r"^table_(\d{2})_")
 # What stands beside the thesis' cells, where a reader could take another column for it.
@@ -507,6 +517,15 @@ def compare_cells(entries: Sequence[ThesisValue], table: TableContent | None) ->
     return tuple(out)
 
 
+def is_near(comparison: CellComparison) -> bool | None:
+    """Whether this run's cell is near the thesis' (:data:`NEAR_RULE`); None when there is no difference to judge."""
+    if comparison.difference is None:
+        return None
+    tolerance = near_tolerance(float(comparison.entry.text), comparison.entry.unit)
+    # on the printed digits, so that 92.0 vs 87.0 is exactly 5 points
+    return abs(Decimal(comparison.difference)) <= Decimal(str(round(tolerance, 9)))
+
+
 def _unit_cell(unit: str) -> str:
     return unit if UNITS[unit] == unit else f"{unit} (difference in {UNITS[unit]})"
 
@@ -517,16 +536,22 @@ def render_comparison(number: int, comparisons: Sequence[CellComparison], anchor
     # One unit goes into the headings; a table of several (Table 21, the per-trial averages) gets a column.
     one = units[0] if len(units) == 1 else None
     header = ("Row", "Column", f"Thesis ({one})" if one else "Thesis", f"This run ({one})" if one else "This run",
-              f"This run − thesis ({UNITS[one]})" if one else "This run − thesis", *(() if one else ("Unit",)))
+              f"This run − thesis ({UNITS[one]})" if one else "This run − thesis", *(() if one else ("Unit",)), "Near")
+    near = [is_near(c) for c in comparisons]
     rows = tuple((c.entry.row, c.entry.column, c.entry.text, NOT_REPRODUCED if c.reproduced is None else c.reproduced,
-                  "–" if c.difference is None else c.difference, *(() if one else (_unit_cell(c.entry.unit),)))
-                 for c in comparisons)
+                  "–" if c.difference is None else c.difference, *(() if one else (_unit_cell(c.entry.unit),)),
+                  {True: "yes", False: "no", None: "–"}[k])
+                 for c, k in zip(comparisons, near))
     lines = sorted({c.entry.line for c in comparisons})
-    found = sum(c.reproduced is not None for c in comparisons)
+    compared = sum(k is not None for k in near)
     where = f"line {lines[0]}" if len(lines) == 1 else f"lines {lines[0]}–{lines[-1]}"
-    notes = [f"{found} of {len(comparisons)} published cells reproduced. Thesis: as printed in Table {number} "
-             f"(reference/nguyen2016-thesis.txt, {where}); this run: the cell of the same row and column in the table "
-             "above; difference = this run − thesis in the table's unit, percentages in percentage points."]
+    absent = len(comparisons) - sum(c.reproduced is not None for c in comparisons)
+    notes = [f"{compared} cells compared, {sum(k is True for k in near)} {NEAR_RULE}"
+             + (f"; {absent} published cells not produced by this run" if absent else "") + ". "
+             f"Thesis: as printed in Table {number} (reference/nguyen2016-thesis.txt, {where}); this run: the cell of the "
+             "same row and column in the table above; difference = this run − thesis in the table's unit, percentages in "
+             "percentage points. Near is closeness only: whether a difference is a finding is for the tests "
+             "(table_findings)."]
     if number in _COMPARISON_NOTES:
         notes.append(_COMPARISON_NOTES[number])
     content = TableContent(f"Table {number}: the thesis' published values beside this run's", header, rows, tuple(notes))
@@ -598,15 +623,19 @@ def build_report(
             else:
                 out.append("<p>No recorded dataset with a <code>study:</code> section in this run's configuration "
                            "(README: bringing your own robot's bags).</p>")
+        if key == "findings":
+            out.append(_findings_section(_produced(expected, resolved, tables, FINDINGS_CLAIMS)))
         if key == "validation":
+            verdict = _produced(expected, resolved, tables, SIM_VERDICT)
             out.append("<p>Every simulated number above stands on the simulated person and sensor. Here their "
                        "windows are held against the real 2016 ones with the recognizers' own features and window "
                        "length: HMMs trained on one side and tested on the other, a classifier asked to tell them "
                        "apart, and the statistics the two differ in. The simulator's values come from the real "
-                       "train split and published facts (the calibration table below), not from this table; but "
-                       "while v0.8's person was being chosen (its grasp, sub-movement depth and tremor), this table "
-                       "was looked at, and its rows pool the real test split, so its test-split row is not an "
-                       "untouched held-out number for v0.8 and later.</p>")
+                       "train split and published facts (the calibration table below); the checks that judge it are "
+                       "on the real test split, which fed no calibration. Rows on the windows the person was "
+                       "calibrated on say so (in-sample).</p>")
+            if verdict is not None and verdict.notes:
+                out.append(f"<p><strong>{_e(verdict.notes[0])}</strong></p>")
         if key == "cross_subject":
             out.append(_cross_subject_section())
         if key == "rerun":
@@ -635,6 +664,33 @@ def build_report(
                                              anchor=f"{stem or _anchor(item.label)}-thesis"))
     out.append("</body></html>")
     return "\n".join(out) + "\n"
+
+
+def _produced(expected: Sequence[ReportItem], resolved: Mapping[ReportItem, str | None],
+              tables: Mapping[str, TableContent], name: str) -> TableContent | None:
+    """The content of the expected table item named ``name``, when it was produced."""
+    stem = next((resolved.get(item) for item in expected if item.name == name), None)
+    return tables.get(stem) if stem else None
+
+
+def _findings_section(claims: TableContent | None) -> str:
+    """The report's first words: how many of the thesis' claims this run reproduces, then one sentence per
+    claim it does not, with its likely cause (all from ``table_findings_claims``)."""
+    if claims is None:
+        return ('<p class="missing">The findings (table_findings_claims) were not produced: this page cannot say which of '
+                "the thesis' claims this run reproduces.</p>")
+    col = {name: claims.header.index(name) for name in ("Claim", "Thesis line", "Data", "Verdict", "What this run finds")}
+    verdicts = [row[col["Verdict"]] for row in claims.rows]
+    tally = ", ".join(f"{verdicts.count(v)} {v}" for v in dict.fromkeys(verdicts))
+    out = [f"<p>This run tests {len(claims.rows)} claims that the thesis' chapters 4 and 5 make: {_e(tally)}. "
+           "Where it disagrees with the thesis:</p>", '<ul class="findings">']
+    off = [row for row in claims.rows if row[col["Verdict"]] != "reproduced"]
+    out += [f"<li><strong>{_e(row[col['Claim']])}</strong> (thesis line {_e(row[col['Thesis line']])}; "
+            f"{_e(row[col['Data']])}): {_e(row[col['Verdict']])}. {_e(row[col['What this run finds']])}</li>" for row in off]
+    if not off:
+        out.append("<li>nowhere: every claim tested is reproduced.</li>")
+    out.append("</ul>")
+    return "\n".join(out)
 
 
 def _cross_subject_section() -> str:

@@ -159,10 +159,23 @@ def test_comparison_pairs_cells_by_row_and_column_name_and_says_what_is_missing(
 
     page = report.render_comparison(20, found, anchor="t20")
     rows = _cells(page, "t20")
-    assert rows[0] == ["4HMMs", "ROTATION mean", "92.0", "90.5", "-1.5"]
-    assert rows[1][3:] == ["–", "–"]
+    assert rows[0] == ["4HMMs", "ROTATION mean", "92.0", "90.5", "-1.5", "yes"]
+    assert rows[1][3:] == ["–", "–", "–"]
     assert rows[2][3] == rows[3][3] == rows[4][3] == report.NOT_REPRODUCED
-    assert "2 of 5 published cells reproduced" in page and "percentage points" in page
+    # a cell merely present is never called reproduced: it is compared, and near or not by the stated rule
+    assert "1 cells compared, 1 within ±5 points" in page and "3 published cells not produced" in page
+    assert "reproduced" not in page and "percentage points" in page
+
+
+def test_a_cell_is_near_the_thesis_only_within_the_stated_tolerance():
+    def near(text, reproduced, unit):
+        entry = thesis.ThesisValue(20, "r", "c", text, unit, 1)
+        return report.is_near(report.CellComparison(entry, reproduced, report.cell_difference(reproduced, text)))
+
+    assert near("100", "56.1", "%") is False and near("92.0", "87.0", "%") is True and near("92.0", "86.9", "%") is False
+    assert near("0.00", "13.50", "switches") is False and near("0.00", "0.10", "switches") is True
+    assert near("11.54", "12.69", "s") is True and near("11.54", "12.70", "s") is False  # ±10 % = 1.154 s
+    assert near("95.8", "–", "%") is None
 
 
 def test_differences_come_from_the_printed_digits():
@@ -183,7 +196,7 @@ def test_the_report_shows_the_thesis_values_beside_a_reproduced_table_and_for_a_
     assert len(rows) == len(registered)
     by_row = {row[0]: row for row in rows}
     five = next(e for e in registered if e.row == "5")
-    assert by_row["5"][2:] == [five.text, "90.6", f"{90.6 - five.value:+.1f}"]
+    assert by_row["5"][2:] == [five.text, "90.6", f"{90.6 - five.value:+.1f}", "no"]
     assert "8" not in by_row and by_row["3"][3] == report.NOT_REPRODUCED
     # Table 22 was not produced: its published cells are still listed, each one not reproduced.
     missing = _cells(page, "table-22-thesis")
@@ -248,3 +261,35 @@ def test_every_evaluation_table_has_a_place_on_the_page(monkeypatch, tmp_path):
     page = out.read_text(encoding="utf-8")
     summaries = page.split('id="summaries"', 1)[1].split("<h2", 1)[0]
     assert "<caption>Switches per minute</caption>" in summaries
+
+
+def test_the_page_opens_with_what_this_run_finds(products):
+    from pipeline import findings as fd
+
+    def finding(claim, verdict, cause):
+        return fd.Finding(claim, 919, "simulated", "A = SwitchFunc, B = 4HMMs", "accuracy", "A higher, p < 0.05",
+                          "54.4 % vs 91.6 %", "Welch", 3e-8, verdict, "switchfunc", "SwitchFunc 54.4 % vs 4HMMs 91.6 %", cause)
+
+    rows = [finding("SwitchFunc is the most accurate", fd.REVERSED, "The thesis' person practised first."),
+            finding("2HMMs_RotTra and 4HMMs do not differ", fd.REPRODUCED, "")]
+    write_table(fd.claims_table(rows, 0.05), products / "tables" / "table_findings_claims")
+    page = _build(products, products / "report.html")
+    headings = re.findall(r'<h2 id="([a-z_]+)">', page)
+    assert headings[0] == "findings" and headings[1] == "setup"
+    first = page.split('<h2 id="findings">', 1)[1].split("<h2", 1)[0]
+    assert "This run tests 2 claims" in first and "1 reversed, 1 reproduced" in first
+    # one sentence per disagreement, with its likely cause; none for the claim reproduced
+    items = re.findall(r"<li>(.*?)</li>", first, re.S)
+    assert len(items) == 1 and "SwitchFunc is the most accurate" in items[0]
+    assert "Likely cause: The thesis&#x27; person practised first." in items[0]
+    assert "<caption>What this run finds, claim by claim</caption>" in first
+    assert first.index("<ul") < first.index("<table")  # the sentences come before the tables
+    # the per-comparison table is expected too: listed as not produced where it is missing
+    assert "Every comparison behind the claims: not produced" in first
+
+
+def test_wide_tables_scroll_in_their_own_box():
+    table = report.TableContent("Table 20", tuple(f"c{k}" for k in range(21)), (tuple("1" * 21),))
+    rendered = report.render_table(table)
+    assert rendered.startswith('<div class="scroll">') and "</table></div>" in rendered
+    assert ".scroll{overflow-x:auto" in report.CSS
