@@ -16,7 +16,7 @@ TICK_HZ = 1000 / TICK_MS
 # The recognition methods: one entry each, and everything the package and the workflow need to know
 # of a method follows from it (its colour and words, the files its recognizer loads, how those files
 # are made, how its recognizer is built). The thesis' four (Table 3), then the fifth: the 2-HMM
-# variant chosen by grouped cross-validation on the real kuka2016 windows (issue 17).
+# variant chosen by grouped cross-validation on the real kuka2016 windows.
 
 
 @dataclass(frozen=True)

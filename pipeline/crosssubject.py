@@ -1,4 +1,4 @@
-"""Cross-subject evaluation (issue 16, item 3): leave one simulated subject out, against within-subject.
+"""Cross-subject evaluation: leave one simulated subject out, against within-subject.
 
 The thesis had one person; the default study simulates one (``sim.protocol.subjects``). This
 module adds a separate campaign of ``crosssubject.subjects`` simulated people (``s01`` … ``sNN``,

@@ -341,7 +341,8 @@ def switchfunc_cause(closed: pl.DataFrame, params=None) -> str:
         evidence += (f"; its |F| has μ = {params.mu:.2f} N, σ = {params.sigma:.2f} N, where the thesis' person had 9.13 N "
                      "and 5.33 N")
     return ("The thesis' person practised first and \"figured out how translation and rotation switches work\" (lines 666, "
-            "921); the simulated person starts fresh every trial and never learns where the switch lies" + evidence + ".")
+            "921); the simulated person starts fresh every trial and learns only within it (after a turn slid under a "
+            "hard push, they keep later turns under that push)" + evidence + ".")
 
 
 ONLYIMP_CAUSE = ("The thesis' cause (line 917) is that the robot behaves differently once it switches modes than in the "

@@ -12,7 +12,7 @@ same decisions on the same stream (tested).
   decision changes only if that pair agrees (the switch block, thesis Fig. 26 and section 3.3.2).
 - ``SwitchFunc``: F = sqrt(fx² + fy²); rotation while F < f0, translation once F > f0 + δ,
   otherwise the decision holds (Karayiannidis et al. 2014; thesis section 3.4).
-- ``2HMMs_CV`` (beyond the thesis, issue 17): a 2-HMM recognizer whose features, covariance,
+- ``2HMMs_CV`` (beyond the thesis): a 2-HMM recognizer whose features, covariance,
   states, window and decision rule were chosen by grouped cross-validation on the real kuka2016
   train split (:mod:`pipeline.variants`). Its features may include first differences
   (``d_<axis>``, 0 at a trial's first tick) and the torque magnitude ``norm_ty_tz``; its rule

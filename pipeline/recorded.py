@@ -1,4 +1,4 @@
-"""What a recorded dataset brings besides its MCAP files (issue 14): rosbag2 folders, an annotation
+"""What a recorded dataset brings besides its MCAP files: rosbag2 folders, an annotation
 CSV of intent intervals and a CSV of per-trial metadata, all by configuration.
 
 - **Trials** (:func:`discover_trials`): every ``*.mcap`` in ``raw/<dataset>/`` and every rosbag2

@@ -1,4 +1,4 @@
-"""Recognizer variants on real windows, selected honestly (issue 17, items 1 and 2).
+"""Recognizer variants on real windows, selected honestly.
 
 Every variant is a member of the 2HMMs family: two class-conditional Gaussian HMMs (one per
 intent) scored by the project's batched scorer (:func:`pipeline.scoring.score_sequences`), a
@@ -518,7 +518,7 @@ def run_variants(data: SequenceSet, config: HmmTrainingConfig, *, grid: Sequence
     }
 
 
-# --- the selected variant as a recognizer (issue 17, item 3) -----------------------------------------------
+# --- the selected variant as a recognizer -----------------------------------------------
 
 CV_FORMAT = "pipeline.cv_variant/1"
 # The 2HMMs_RotTra family: trained on the rotation- and translation-mode windows (kuka2016: pooled files).

@@ -44,7 +44,7 @@ metrics:
   hold_s: 0.2                # detection latency: the decision must hold this long (s)
   alpha: 0.05                # significance level of the Welch t-tests
 
-# Cross-subject evaluation (issue 16; pipeline/crosssubject.py): a campaign of its own beside the
+# Cross-subject evaluation (pipeline/crosssubject.py): a campaign of its own beside the
 # default study's one subject (sim.protocol.subjects, as in the thesis). Subjects s01 ... sNN, each drawn
 # from sim.person's ranges by the seed and the subject id (s01 is the default study's person), each with
 # training trials in impedance, rotation and translation mode, split into train/test trials per subject
@@ -55,7 +55,7 @@ metrics:
 # of CPU (one job, ~0.15 s a trial) and the 16 folds train and score in ~20 s: ~55 s of CPU in all. More
 # subjects or trials: less noisy per-subject accuracies, at about that cost per trial.
 crosssubject:
-  subjects: 8                # at least 2 (issue 16 asks for 8 or more); ids s01 ... s08
+  subjects: 8                # at least 2; ids s01 ... s08
   trials_per_intent: 3       # per subject and robot mode: trials of each intent (>= 2)
   attempts_per_trial: 4      # movements per trial, alternating directions (the default study's campaigns: 6)
 

@@ -2,7 +2,7 @@
 
 Every physical value has a unit in its name's comment. The defaults follow the thesis
 (sections 3.1–3.5, 4.5; Table 2, Table 21) and the kuka2016 README; the servo lag and the
-sensor noise are PROVISIONAL until they are identified from the real log (issue 3, item 6).
+sensor noise come from the real log (``pipeline identify``; the calibration table shows both).
 
 ``sim_config_from_dict`` turns the ``sim:`` section of ``workflow/config.yaml`` into a
 :class:`SimConfig`; nested mappings mirror the dataclasses (``board``, ``robot``, ``servo``,
@@ -149,7 +149,7 @@ class SensorConfig:
     smooth_tau_s: tuple[float, float, float, float, float, float] = (0.1174, 0.2035, 0.3783, 0.1854, 0.2217, 0.1718)
     drift_sd: tuple[float, float, float, float, float, float] = (2.253, 1.799, 0.7493, 0.247, 0.4157, 0.6792)
     drift_tau_s: float = 300.0
-    # While the robot moves, the estimate vibrates (issue 13). Found in the real kuka2016 logs: at rest
+    # While the robot moves, the estimate vibrates. Found in the real kuka2016 logs: at rest
     # the 25 Hz roughness r = w[k] - (w[k-1] + w[k+1])/2 of Fx has an sd of 0.19 N, with the flange
     # moving faster than 5 cm/s 1.05 N (Fy 0.17 -> 0.88 N; DataRecord.txt, pipeline identify,
     # MotionVibration). It follows the motion, not the force: in the 100 Hz online log of the same

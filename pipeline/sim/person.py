@@ -1,6 +1,6 @@
 """The human partner: a one-handed grasp whose arm pulls the board's end H along an intended path.
 
-A model, not a script of forces (issue 3, item 4):
+A model, not a script of forces:
 - the hand is a spring–damper around an equilibrium point that moves along the intended path
   with a minimum-jerk profile (Flash & Hogan, 1985); its force is saturated, the wrist adds a
   small saturated torque towards the intended orientation, and the hand carries a share of

@@ -6,7 +6,7 @@ frame (x along the board towards the person, z up). The sensor model then adds c
 offsets (undone by the kuka2016 calibration but for the residual the real log shows), noise in three parts per axis (white; a smooth
 part, white noise through a critically damped second-order low-pass; a slow Ornstein–Uhlenbeck
 drift) and a Ty bias that depends on joint 7 (the inverse of the Running2HMMs correction).
-While the robot moves, the estimate also carries a vibration (issue 13; the real log is smooth at
+While the robot moves, the estimate also carries a vibration (the real log is smooth at
 rest and rough as soon as the flange moves, whatever the force): two narrow-band sources along the
 flange's x and y, scaled by how fast the flange moves (:func:`motion_gain`), each with its share in
 the other axes (``vibration_from_fx`` / ``vibration_from_fy``).

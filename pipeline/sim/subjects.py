@@ -1,4 +1,4 @@
-"""The cross-subject campaign (issue 16, item 3): several simulated people, each with training trials.
+"""The cross-subject campaign: several simulated people, each with training trials.
 
 The default study simulates one person (``sim.protocol.subjects``, as in the thesis). This
 campaign simulates ``crosssubject.subjects`` of them, ``s01`` … ``sNN``, each drawn from

@@ -1,4 +1,4 @@
-# A 1,000-trial study (issue 16): ten simulated subjects (their parameters drawn from the person
+# A 1,000-trial study: ten simulated subjects (their parameters drawn from the person
 # model's ranges, pipeline/sim/config.py PersonConfig) and every campaign scaled up.
 #   snakemake --cores all --configfile workflow/configs/large.yaml
 # Run it in its own clone: it writes the same raw/, processed/ and reports/ as the default.

@@ -1,4 +1,4 @@
-# The large study at a tenth of its size (issue 16: the cost per trial from 100 to 1,000 trials).
+# The large study at a tenth of its size (to measure the cost per trial from 100 to 1,000 trials).
 #   snakemake --cores all --configfile workflow/configs/medium.yaml
 # Simulated trials: training 3 × 10, closed loop 3 × 4 × 5, fixed mode 2 × 4: 98.
 sim:

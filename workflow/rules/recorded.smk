@@ -1,4 +1,4 @@
-# The study of a labelled recorded dataset (issue 14, item 3; config datasets.<name>.study): its own
+# The study of a labelled recorded dataset (config datasets.<name>.study): its own
 # grids (Tables 8, 12 on its windows, through train.smk's rules), SwitchFunc fitted on its train-split
 # trials, then every listed method replayed over its test-split trials (the trials its own models never
 # saw) with its own models and/or the simulation's (sim-to-real), evaluated against its labels, and

@@ -1,4 +1,4 @@
-# Beyond the thesis on real data (issue 17, items 1 and 2): recognizer variants on the kuka2016
+# Beyond the thesis on real data: recognizer variants on the kuka2016
 # windows of the reference kuka2016 dataset (REAL), chosen by grouped cross-validation on the train split, scored once on the test split;
 # only when the real data are present.
 
@@ -25,7 +25,7 @@ rule select_variants:
         " --dataset {params.name} --hmm-config {params.hmm:q} --seed {params.seed} > {log:q} 2>&1"
 
 
-# The selected variant as the fifth method (issue 17, item 3): fitted on each dataset's train
+# The selected variant as the fifth method: fitted on each dataset's train
 # split of rotation- and translation-mode windows, as 2HMMs_RotTra is.
 
 

@@ -1,4 +1,4 @@
-# SLURM profile (issue 16): snakemake --workflow-profile workflow/profiles/slurm
+# SLURM profile: snakemake --workflow-profile workflow/profiles/slurm
 # Needs the cluster extra: pip install -c constraints.txt -e ".[cluster]" (snakemake-executor-plugin-slurm).
 # Tested by tests/cluster/test_slurm.py on a one-node SLURM (tests/cluster/start_slurm.sh): the small
 # config's outputs through this profile are identical to a local run's. README, "Running on a cluster".
