@@ -323,44 +323,43 @@ def switchfunc_cause(closed: pl.DataFrame, params=None) -> str:
     from .trial import force_ceilings
 
     sf = closed.filter(pl.col("method") == SWITCHFUNC)
-    parts = []
+    evidence = []
     for task in ("ROTATION", "TRANSLATION", "COMBINED"):
         t = sf.filter(pl.col("task") == task)
-        short = t.filter(pl.col("ended") != "completed").height if "ended" in t.columns else 0
-        if t.height and short:
-            parts.append(f"{short} of its {t.height} {task} trials stopped short")
-    evidence = f" ({', '.join(parts)})" if parts else ""
+        counts = [f"{t.filter(pl.col('ended') == ended).height} {label}" for ended, label in
+                  (("timed_out", "timed out"), ("abandoned", "abandoned")) if "ended" in t.columns
+                  and t.filter(pl.col("ended") == ended).height]
+        if counts:
+            evidence.append(f"of its {t.height} {task} trials {' and '.join(counts)}")
     if params is not None:
         rotation = sf.filter(pl.col("task") == "ROTATION")
         if "force_ceiling" in rotation.columns and rotation.height:
             up = params.f0 + params.delta
             ceilings = [force_ceilings(v).get("rotation") for v in rotation["force_ceiling"].to_list()]
             above = sum(c is None or c > up for c in ceilings)
-            evidence += (f"; in {above} of its {rotation.height} ROTATION trials the push the person learned to keep under "
-                         f"stayed above the switch to translation, f0 + δ = {up:.2f} N (or was never learned)")
-        evidence += (f"; its |F| has μ = {params.mu:.2f} N, σ = {params.sigma:.2f} N, where the thesis' person had 9.13 N "
-                     "and 5.33 N")
-    return ("The thesis' person practised first and \"figured out how translation and rotation switches work\" (lines 666, "
-            "921); the simulated person starts fresh every trial and learns only within it (after a turn slid under a "
-            "hard push, they keep later turns under that push)" + evidence + ".")
+            evidence.append(f"in {above} of its {rotation.height} ROTATION trials the push the person learned to keep under "
+                            f"stayed above the switch to translation (f0 + δ = {up:.2f} N)")
+        evidence.append(f"its |F| (μ {params.mu:.2f} N, σ {params.sigma:.2f} N) is larger and wider than the thesis' "
+                        "(9.13 N, 5.33 N)")
+    return ("The thesis' person practised first and learned how SwitchFunc switches (lines 666, 921); the simulated person "
+            "starts fresh every trial and learns only within it" + (". Here " + "; ".join(evidence) if evidence else "") + ".")
 
 
-ONLYIMP_CAUSE = ("The thesis' cause (line 917) is that the robot behaves differently once it switches modes than in the "
-                 "impedance mode its training data came from; the simulated person's hand reacts to the board's motion "
-                 "the same way in every mode, which may leave the impedance-mode windows closer to the switched ones "
-                 "than the real ones were. This run does not test that.")
-TABLE8_CAUSE = ("The thesis' held-out test files are not published; this run's held-out split is a seeded 2:1 split of the "
-                "training files over groups of overlapping windows (80 windows), so the two numbers are on different "
-                "windows, and windows of one group are correlated.")
-FAST_SLOW_CAUSE = ("The thesis' explanation (line 921) is that the HMMs were trained at self-selected speed; the simulated "
-                   "fast and slow trials are replays with the robot held in the matching mode, where the board follows "
-                   "the intent, while the closed loop's errors come mostly from the robot in the wrong mode.")
+ONLYIMP_CAUSE = ("Not tested here. The thesis' cause (line 917): the robot behaves differently once it switches than in the "
+                 "impedance mode the training data came from; the simulated hand reacts to the board alike in every mode, "
+                 "which may leave impedance-mode windows more like the switched ones than the real ones were.")
+TABLE8_CAUSE = ("Other windows: the thesis' held-out files are not published; this run's 80 held-out windows are a seeded "
+                "2:1 split of the training files, correlated within groups of overlapping windows.")
+FAST_SLOW_CAUSE = ("The fast and slow trials are replays with the robot held in the matching mode, so the board follows the "
+                   "intent; the thesis' cause (line 921) is training at self-selected speed.")
+NO_CAUSE = "None shown by this run."
+CAUSE_SEPARATOR = "\n"  # between a claim's causes in one cell (the Markdown table shows a space)
 
 
 def with_causes(findings: Sequence[Finding], closed: pl.DataFrame, switchfunc=None) -> list[Finding]:
     """Each finding that is not reproduced gets the likely cause this run shows (or says it shows none)."""
     causes = {"switchfunc": switchfunc_cause(closed, switchfunc), "onlyimp": ONLYIMP_CAUSE, "table8": TABLE8_CAUSE,
-              "fast_slow": FAST_SLOW_CAUSE, "none": "This run shows no cause."}
+              "fast_slow": FAST_SLOW_CAUSE, "none": NO_CAUSE}
     return [replace(f, cause="" if f.verdict == REPRODUCED else causes[f.topic]) for f in findings]
 
 
@@ -407,8 +406,8 @@ class ClaimSummary:
     line: int
     data: str
     verdict: str
-    counts: str  # "3 of 3 reversed" / "5 of 6 reproduced, 1 differs"
-    sentence: str  # what this run finds, plainly, with the likely cause where it shows one
+    this_run: str  # "3 of 3 reversed: SwitchFunc 58.7 % vs 2HMMs_OnlyImp 90.9 % (Holm p = 2e-07); ..."
+    cause: str  # the likely causes this run shows, CAUSE_SEPARATOR between them ("" when reproduced)
 
 
 def summarize_claims(findings: Sequence[Finding]) -> list[ClaimSummary]:
@@ -417,25 +416,21 @@ def summarize_claims(findings: Sequence[Finding]) -> list[ClaimSummary]:
     for claim in dict.fromkeys(f.claim for f in findings):
         rows = [f for f in findings if f.claim == claim]
         overall = claim_verdict([f.verdict for f in rows])
-        tally = {v: sum(f.verdict == v for f in rows) for v in VERDICTS}
-        counts = ", ".join(f"{n} of {len(rows)} {v}" for v, n in tally.items() if n)
-        if overall == REPRODUCED:
-            sentence = f"Reproduced ({counts})."
-        else:
-            off = [f for f in rows if f.verdict != REPRODUCED]
-            details = "; ".join(f"{f.brief}, {f.verdict}" + (f" (Holm p = {_p_text(f.p_holm)})" if math.isfinite(f.p_holm) else "")
-                                for f in off)
-            causes = " ".join(dict.fromkeys(f.cause for f in off if f.cause))
-            sentence = f"Not reproduced ({counts}): {details}. Likely cause: {causes}"
-        out.append(ClaimSummary(claim, rows[0].line, rows[0].data, overall, counts, sentence))
+        tally = ", ".join(f"{n} of {len(rows)} {v}" for v, n in
+                          ((v, sum(f.verdict == v for f in rows)) for v in VERDICTS) if n)
+        shown = rows if overall == REPRODUCED else [f for f in rows if f.verdict != REPRODUCED]
+        details = "; ".join(f"{f.brief}" + (f" ({f.verdict})" if len(set(f.verdict for f in shown)) > 1 else "")
+                            + (f", Holm p = {_p_text(f.p_holm)}" if math.isfinite(f.p_holm) else "") for f in shown)
+        causes = CAUSE_SEPARATOR.join(dict.fromkeys(f.cause for f in shown if f.cause))
+        out.append(ClaimSummary(claim, rows[0].line, rows[0].data, overall, f"{tally}: {details}", causes))
     return out
 
 
 def claims_table(findings: Sequence[Finding], alpha: float) -> Table:
-    """One row per claim: its verdict over its comparisons and one plain sentence of what this run finds."""
+    """One row per claim: its verdict over its comparisons, what this run measured, and the likely cause of a disagreement."""
     summaries = summarize_claims(findings)
-    header = ("Claim", "Thesis line", "Data", "Verdict", "Comparisons", "What this run finds")
-    body = tuple((c.claim, str(c.line), c.data, c.verdict, c.counts, c.sentence) for c in summaries)
+    header = ("Claim", "Thesis line", "Data", "Verdict", "This run", "Likely cause")
+    body = tuple((c.claim, str(c.line), c.data, c.verdict, c.this_run, c.cause) for c in summaries)
     agree = sum(c.verdict == REPRODUCED for c in summaries)
     notes = (f"{agree} of {len(summaries)} claims reproduced. A claim is reproduced only when every comparison it rests on "
              "is (table_findings: one row per comparison); otherwise its verdict is the strongest disagreement among them "

@@ -33,6 +33,7 @@ from .errors import PipelineError
 from .fileio import atomic_path, sha256_file
 from .catalog import METHOD_ABOUT, METHOD_COLOURS
 from .figures import METHODS
+from .findings import CAUSE_SEPARATOR
 from .sim.config import SimConfig
 from .thesis import NEAR_RULE, THESIS_VALUES, UNITS, ThesisValue, near_tolerance
 
@@ -674,22 +675,31 @@ def _produced(expected: Sequence[ReportItem], resolved: Mapping[ReportItem, str 
 
 
 def _findings_section(claims: TableContent | None) -> str:
-    """The report's first words: how many of the thesis' claims this run reproduces, then one sentence per
-    claim it does not, with its likely cause (all from ``table_findings_claims``)."""
+    """The report's first words: how many of the thesis' claims this run reproduces, one sentence per claim it
+    does not, and each likely cause once, numbered (all from ``table_findings_claims``)."""
     if claims is None:
         return ('<p class="missing">The findings (table_findings_claims) were not produced: this page cannot say which of '
                 "the thesis' claims this run reproduces.</p>")
-    col = {name: claims.header.index(name) for name in ("Claim", "Thesis line", "Data", "Verdict", "What this run finds")}
+    col = {name: claims.header.index(name) for name in ("Claim", "Thesis line", "Data", "Verdict", "This run", "Likely cause")}
     verdicts = [row[col["Verdict"]] for row in claims.rows]
     tally = ", ".join(f"{verdicts.count(v)} {v}" for v in dict.fromkeys(verdicts))
-    out = [f"<p>This run tests {len(claims.rows)} claims that the thesis' chapters 4 and 5 make: {_e(tally)}. "
-           "Where it disagrees with the thesis:</p>", '<ul class="findings">']
     off = [row for row in claims.rows if row[col["Verdict"]] != "reproduced"]
-    out += [f"<li><strong>{_e(row[col['Claim']])}</strong> (thesis line {_e(row[col['Thesis line']])}; "
-            f"{_e(row[col['Data']])}): {_e(row[col['Verdict']])}. {_e(row[col['What this run finds']])}</li>" for row in off]
+    causes = list(dict.fromkeys(cause for row in off for cause in row[col["Likely cause"]].split(CAUSE_SEPARATOR) if cause))
+    out = [f"<p>This run tests {len(claims.rows)} claims that the thesis' chapters 4 and 5 make: {_e(tally)}.</p>"]
     if not off:
-        out.append("<li>nowhere: every claim tested is reproduced.</li>")
+        out.append("<p>It reproduces every claim it tests.</p>")
+        return "\n".join(out)
+    out.append('<p>Where it disagrees with the thesis:</p><ul class="findings">')
+    for row in off:
+        refs = [f"({causes.index(cause) + 1})" for cause in row[col["Likely cause"]].split(CAUSE_SEPARATOR) if cause]
+        ref = f" Likely cause{'s' if len(refs) > 1 else ''}: {', '.join(refs)}." if refs else ""
+        out.append(f"<li><strong>{_e(row[col['Claim']])}</strong> (thesis line {_e(row[col['Thesis line']])}, "
+                   f"{_e(row[col['Data']])}) — {_e(row[col['Verdict']])}: {_e(row[col['This run']])}.{_e(ref)}</li>")
     out.append("</ul>")
+    if causes:
+        out.append('<p>Likely causes, where this run shows one:</p><ol class="findings">')
+        out += [f"<li>{_e(cause)}</li>" for cause in causes]
+        out.append("</ol>")
     return "\n".join(out)
 
 

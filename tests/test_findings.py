@@ -143,6 +143,7 @@ def test_the_verb_writes_rows_checkable_against_the_tests_file(tmp_path, rng):
         assert math.isclose(float(r["p (Holm)"]), p, rel_tol=1e-2)
     claims = list(csv.DictReader((tmp_path / "tables" / "table_findings_claims.csv").open(encoding="utf-8")))
     best = next(c for c in claims if c["Claim"].startswith("SwitchFunc is the most accurate"))
-    assert best["Verdict"] == fd.REVERSED and "Likely cause: The thesis' person practised first" in best["What this run finds"]
+    assert best["Verdict"] == fd.REVERSED and best["Likely cause"].startswith("The thesis' person practised first")
+    assert best["This run"].startswith("3 of 3 reversed: SwitchFunc ")
     assert next(c for c in claims if c["Claim"].startswith("The HMM methods are less accurate"))["Verdict"] == fd.REPRODUCED
     assert np.isfinite([float(r["p (Holm)"]) for r in rows if r["p (Holm)"] != "–"]).all()

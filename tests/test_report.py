@@ -279,9 +279,11 @@ def test_the_page_opens_with_what_this_run_finds(products):
     first = page.split('<h2 id="findings">', 1)[1].split("<h2", 1)[0]
     assert "This run tests 2 claims" in first and "1 reversed, 1 reproduced" in first
     # one sentence per disagreement, with its likely cause; none for the claim reproduced
-    items = re.findall(r"<li>(.*?)</li>", first, re.S)
-    assert len(items) == 1 and "SwitchFunc is the most accurate" in items[0]
-    assert "Likely cause: The thesis&#x27; person practised first." in items[0]
+    disagreements = first.split('<ul class="findings">', 1)[1].split("</ul>", 1)[0]
+    items = re.findall(r"<li>(.*?)</li>", disagreements, re.S)
+    assert len(items) == 1 and "SwitchFunc is the most accurate" in items[0] and "Likely cause: (1)." in items[0]
+    causes = first.split('<ol class="findings">', 1)[1].split("</ol>", 1)[0]
+    assert re.findall(r"<li>(.*?)</li>", causes) == ["The thesis&#x27; person practised first."]
     assert "<caption>What this run finds, claim by claim</caption>" in first
     assert first.index("<ul") < first.index("<table")  # the sentences come before the tables
     # the per-comparison table is expected too: listed as not produced where it is missing
