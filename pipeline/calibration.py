@@ -323,11 +323,15 @@ def calibration_rows(cfg: SimConfig, ev: Evidence) -> list[tuple[str, str, str, 
     for name in ("damping_n_s_m", "tolerance_m", "stall_extra_m", "retry_after_s", "relax_s", "effort_rate_per_s",
                  "effort_cap", "learning", "correction_sd_m", "along_board_share"):
         rows.append((f"person.{name}", getattr(p, name), "modelling choice (see pipeline/sim/config.py)", None))
+    outside = {f"person.{name}": bounds for name, bounds in (ev.lift or {}).get("proposed_ranges", {}).items()
+               if name in (ev.lift or {}).get("outside", [])}
     out = []
     for name, value, source, fit in rows:
         fitted = fit(ev) if fit is not None else math.nan
-        out.append((name, _range(value), source, f"{fitted:.4g}" if math.isfinite(fitted) else "",
-                    _inside(value, fitted) if fit is not None else ""))
+        agrees = _inside(value, fitted) if fit is not None else ""
+        if name in outside:  # the fit proposed a range no lift can have: said, not used
+            agrees = f"no: the fitted range {outside[name][0]:.3g}–{outside[name][1]:.3g} N leaves the valid one (≥ 0 N)"
+        out.append((name, _range(value), source, f"{fitted:.4g}" if math.isfinite(fitted) else "", agrees))
     return out
 
 
@@ -358,6 +362,8 @@ def _read_lift_fit(path: str | Path) -> dict:
     try:
         document = json.loads(Path(path).read_text())
         values = [float(document[name]) for name in ("moving_lift_n", "translation_lift_n")]
+        for name in document.get("outside", []):
+            values += [float(v) for v in document["proposed_ranges"][name]]
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise PipelineError(path, "moving_lift_n, translation_lift_n", f"expected pipeline fit-lift's JSON ({exc!r})") from None
     if not all(math.isfinite(v) for v in values):
@@ -396,7 +402,9 @@ class LiftFit:
     ``target``: the real train split's median window mean Ty per intent; ``in_use``: the simulation's
     with the values in use; ``per_moving``: its change per newton of moving lift, per intent;
     ``per_translation``: the translation windows' change per newton of translation lift; ``check``: the
-    simulation's with the fitted values (each range keeps its width about the fitted centre).
+    simulation's with the fitted values (each range keeps its width about the fitted centre), None when a
+    fitted range would leave the valid one (a lift below 0 N): ``outside`` names those, and the run goes
+    on, since the fit is a diagnostic (nothing feeds its values back into the simulation).
     """
 
     target: dict[str, float]
@@ -405,7 +413,9 @@ class LiftFit:
     per_translation: float
     moving_lift_n: float
     translation_lift_n: float
-    check: dict[str, float]
+    check: dict[str, float] | None
+    proposed_ranges: dict[str, list[float]]
+    outside: list[str]
 
 
 def simulated_ty_levels(sim_cfg: SimConfig, seed: int, features: tuple[str, ...], window: int) -> dict[str, float]:
@@ -459,8 +469,11 @@ def fit_lift(sim_cfg: SimConfig, real: SequenceSet, seed: int) -> LiftFit:
     d_moving = (target["rotation"] - at["rotation"]) / per_moving["rotation"]
     d_translation = (target["translation"] - at["translation"] - per_moving["translation"] * d_moving) / per_translation
     moving_lift, translation_lift = m0 + d_moving, t0 + d_translation
-    return LiftFit(target, at, per_moving, per_translation, moving_lift, translation_lift,
-                   level(moving_lift, translation_lift))
+    proposed = {"moving_lift_n": [moving_lift - widths[0], moving_lift + widths[0]],
+                "translation_lift_n": [translation_lift - widths[1], translation_lift + widths[1]]}
+    outside = [name for name, (low, _) in proposed.items() if low < 0]  # a lift is an upward force: 0 N or more
+    check = None if outside else level(moving_lift, translation_lift)
+    return LiftFit(target, at, per_moving, per_translation, moving_lift, translation_lift, check, proposed, outside)
 
 
 def run_lift_fit(sim_cfg: SimConfig, real_sequences: str | Path, seed: int, subjects: Sequence[str],

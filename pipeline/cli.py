@@ -449,6 +449,29 @@ def _findings(args):
     print(" ".join(str(p) for p in paths))
 
 
+def _seeds_args(p):
+    p.add_argument("--seeds", nargs="+", type=int, required=True, help="the seeds to run the whole study at")
+    p.add_argument("--out-dir", default="runs", help="each seed's run goes to <out-dir>/seed_<N>/; the spread table beside")
+    p.add_argument("--cores", default="all", help="Snakemake's --cores for each seed's run")
+    p.add_argument("--configfile", nargs="*", default=[], help="config files over workflow/config.yaml (as snakemake's)")
+    p.add_argument("--project", default=".", help="the project root (its Snakefile and workflow/)")
+    p.add_argument("snakemake_args", nargs="*", help="more Snakemake arguments for each run, after --")
+
+
+@verb("seeds", "run the whole study at several seeds, each in its own folder, and tabulate the spread of the rows a change "
+      "is judged on", _seeds_args)
+def _seeds(args):
+    from .seeds import run
+
+    runs, stem = run(Path(args.project), Path(args.out_dir), args.seeds, args.cores, [Path(f) for f in args.configfile],
+                     args.snakemake_args)
+    print(f"{stem}.md: {sum(r.returncode == 0 for r in runs)} of {len(runs)} seeds completed")
+    failed = [r for r in runs if r.returncode != 0]
+    if failed:
+        raise PipelineError(failed[0].folder / "snakemake.log", "", f"the run at seed {failed[0].seed} failed "
+                            f"(exit {failed[0].returncode}); seeds failed: {[r.seed for r in failed]}")
+
+
 @verb("replay-table", "table of an open-loop replay: switches, agreement with recorded decisions",
       lambda p: (p.add_argument("--predictions", required=True), p.add_argument("--out-dir", required=True),
                  p.add_argument("--dataset", required=True)))
@@ -683,10 +706,13 @@ def _fit_lift(args):
         raise ConfigError("command line", "--subjects, --trials-per-intent", f"expected at least 1, got {args.subjects}, {args.trials_per_intent}")
     fit = run_lift_fit(sim_config_from_dict(load_json_arg(args.sim_config, "--sim-config")), args.real_sequences,
                        args.seed, lift_fit_subjects(args.subjects), args.trials_per_intent, args.output)
-    print(f"{args.output}: moving_lift {fit.moving_lift_n:.3f} N, translation_lift {fit.translation_lift_n:.3f} N; "
-          f"Ty level rotation {fit.check['rotation']:+.3f} / translation {fit.check['translation']:+.3f} N·m "
-          f"(real {fit.target['rotation']:+.3f} / {fit.target['translation']:+.3f}; in use "
-          f"{fit.in_use['rotation']:+.3f} / {fit.in_use['translation']:+.3f})")
+    levels = ("not simulated: " + ", ".join(f"{name} would leave the valid range ({low:.3f}–{high:.3f} N)"
+                                            for name, (low, high) in fit.proposed_ranges.items() if name in fit.outside)
+              if fit.check is None else f"Ty level rotation {fit.check['rotation']:+.3f} / translation "
+              f"{fit.check['translation']:+.3f} N·m")
+    print(f"{args.output}: moving_lift {fit.moving_lift_n:.3f} N, translation_lift {fit.translation_lift_n:.3f} N; {levels} "
+          f"(real {fit.target['rotation']:+.3f} / {fit.target['translation']:+.3f}; in use {fit.in_use['rotation']:+.3f} / "
+          f"{fit.in_use['translation']:+.3f})")
 
 
 def _select_variants_args(p):

@@ -180,3 +180,33 @@ def test_fit_lift_verb_refuses_bad_arguments_in_one_line(tmp_path):
                           capture_output=True, text=True)
     assert zero.returncode == 2 and "--subjects" in zero.stderr and len(zero.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "f.json").exists()
+
+
+def test_a_lift_fit_that_leaves_the_valid_range_is_said_and_stops_nothing(tmp_path):
+    """Real windows whose translation Ty sits 2 N·m above what the simulation gives: the fit would need a
+    translation lift below 0 N. It records that range and "outside", simulates no check with it, and the
+    verb and the calibration table go on, saying so (the fit is a diagnostic: nothing feeds it back)."""
+    from pipeline.calibration import _with_lifts, simulated_ty_levels
+
+    base = SimConfig()
+    cfg = dataclasses.replace(base, protocol=dataclasses.replace(base.protocol, subjects=("cal1",), train_trials_per_intent=1,
+                                                                 train_attempts_per_trial=2))
+    p = base.person
+    centres = (sum(p.moving_lift_n) / 2, sum(p.translation_lift_n) / 2)
+    widths = ((p.moving_lift_n[1] - p.moving_lift_n[0]) / 2, (p.translation_lift_n[1] - p.translation_lift_n[0]) / 2)
+    level = simulated_ty_levels(_with_lifts(cfg, *centres, widths), 7, FEATURES, 25)
+    _level_windows(tmp_path / "real.parquet", {"rotation": level["rotation"], "translation": level["translation"] + 2.0})
+    out = tmp_path / "lift.json"
+    result = subprocess.run([sys.executable, "-m", "pipeline", "fit-lift", "--sim-config", "{}", "--seed", "7",
+                             "--subjects", "1", "--trials-per-intent", "1", "--real-sequences", str(tmp_path / "real.parquet"),
+                             "--output", str(out)], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert "not simulated: translation_lift_n would leave the valid range" in result.stdout
+    document = json.loads(out.read_text())
+    assert document["outside"] == ["translation_lift_n"] and document["check"] is None
+    low, high = document["proposed_ranges"]["translation_lift_n"]
+    assert low < 0 and high - low == pytest.approx(2 * widths[1])
+    rows = {r[0]: r for r in run(SimConfig(), None, None, tmp_path / "table", lift_fit=out).rows}
+    assert rows["person.translation_lift_n"][4] == (f"no: the fitted range {low:.3g}–{high:.3g} N leaves the valid one "
+                                                    "(≥ 0 N)")
+    assert rows["person.moving_lift_n"][4] in ("yes", "no")
