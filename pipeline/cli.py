@@ -461,6 +461,8 @@ def _identify_args(p):
     p.add_argument("--table-stem", required=True, help="reports/tables/table_robot_identification")
     p.add_argument("--sim-config", default="{}", help="the sim: config section as JSON (the simulator compared)")
     p.add_argument("--seed", type=int, required=True)
+    p.add_argument("--real-sequences", help="sequences.parquet of windows that may have been cut from this log "
+                   "(kuka2016): the log's ticks in its test split's windows are left out of every estimator")
 
 
 @verb("identify", "identify servo lag and sensor noise from a real log; compare with the simulator", _identify_args)
@@ -469,10 +471,14 @@ def _identify(args):
     from .sim.config import sim_config_from_dict
 
     sim_cfg = sim_config_from_dict(load_json_arg(args.sim_config, "--sim-config"))
-    document = run(args.frames, args.output, args.table_stem, True, args.seed, sim_cfg=sim_cfg)
+    document = run(args.frames, args.output, args.table_stem, True, args.seed, sim_cfg=sim_cfg,
+                   real_sequences=args.real_sequences)
     failed = [c["quantity"] for c in document["comparison"] if c["within_25_percent"] is False]
+    left = document["left_out"]
+    left_text = (f"; left out {left['ticks_left_out']} ticks of {left['windows_found'].get('test', 0)} test-split windows"
+                 if left else "")
     print(f"{args.output}: proposed {json.dumps(document['proposed_sim_config'], sort_keys=True)}; "
-          f"outside 25 %: {failed or 'none'}")
+          f"outside 25 %: {failed or 'none'}{left_text}")
 
 
 def _record_args(p):

@@ -1,4 +1,4 @@
-"""The robot as it really behaved: servo lag and sensor noise identified from a real log (issue 3, item 6).
+"""The robot as it really behaved: servo lag and sensor noise identified from a real log.
 
 The 2016 program set, every 10 ms, a SmartServo destination relative to the MEASURED pose,
 displaced by the admittance velocity × dt (Table 2 law, eqs. 17–19, dead zone ±3 N on Fx, Fy);
@@ -37,8 +37,10 @@ import dataclasses
 import json
 import logging
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import polars as pl
@@ -50,12 +52,23 @@ from .errors import TrialFormatError
 from .sim.config import RobotConfig
 from .sim.person import GRAVITY
 
+if TYPE_CHECKING:
+    from .select import SequenceSet
+
 log = logging.getLogger(__name__)
 
 REQUIRED_COLUMNS = ("trial_id", "tick", "t_s", *AXES, "x", "y", "yaw")
 PREDICTION_PREFIX = "predicted_"
 MODE_CODES = {"rotation": "rotation", "translation": "translation", "impedance": "impedance"}
 RESIDUAL_AXES = ("fx", "fy")  # horizontal forces: a level board's weight does not reach them (Tz: see SensorConfig)
+# Ticks to leave out of every estimator, by the frames' trial id (see windows_in_log)
+LeaveOut = Mapping[str, np.ndarray]
+# A window's observation is found at a tick when every feature agrees to this much: the Jahmm files print
+# six decimals (rounding ≤ 5e-7); on the kuka2016 log every tolerance from 5e-7 to 1e-3 finds the same windows
+WINDOW_TOLERANCE = 1e-5
+# ... and the window is found when more than half of its observations are (the 25 Hz as-of resampling drops
+# a log row when two fall within one tick: up to 9 of 25 on the kuka2016 log)
+WINDOW_MIN_SHARE = 0.5
 
 
 # ----------------------------------------------------------------------------- configuration
@@ -370,6 +383,100 @@ def _plain(value):
     return value
 
 
+# ----------------------------------------------------------------------------- windows cut from the log
+
+
+@dataclass(frozen=True)
+class WindowInLog:
+    """A labelled window found in the log: ``first_tick`` … ``last_tick`` of trial ``trial_id`` carry its observations.
+
+    ``n_observations``: how many of its observations were found there (the rest fell between two ticks of the
+    25 Hz resampling).
+    """
+
+    window: str  # the window's trial id in the sequences file
+    intent: str
+    split: str
+    trial_id: str
+    first_tick: int
+    last_tick: int
+    n_observations: int
+
+
+@dataclass(frozen=True)
+class WindowsInLog:
+    """Which labelled windows were cut from the log, and where (:func:`windows_in_log`)."""
+
+    sequences: str  # the sequences file's name
+    tolerance: float
+    min_observations: int
+    n_windows: dict[str, int]  # searched, by split
+    found: tuple[WindowInLog, ...]
+
+    def count(self, split: str) -> int:
+        return sum(1 for w in self.found if w.split == split)
+
+    def ticks(self, split: str = "test") -> dict[str, np.ndarray]:
+        """The ticks that carry the windows of ``split``, by trial id (sorted, unique): each window's first to
+        last tick, so also a tick that repeats one of its rows."""
+        spans: dict[str, list[np.ndarray]] = {}
+        for w in self.found:
+            if w.split == split:
+                spans.setdefault(w.trial_id, []).append(np.arange(w.first_tick, w.last_tick + 1))
+        return {trial: np.unique(np.concatenate(parts)) for trial, parts in sorted(spans.items())}
+
+    def to_dict(self) -> dict:
+        return _plain(dataclasses.asdict(self))
+
+
+def windows_in_log(frames: pl.DataFrame, sequences: SequenceSet, tolerance: float = WINDOW_TOLERANCE,
+                   min_share: float = WINDOW_MIN_SHARE) -> WindowsInLog:
+    """Find each labelled window of ``sequences`` in ``frames``: the ticks whose features (calibrated, the
+    contract's frame, as in the windows) equal its observations.
+
+    Per observation, every tick where each feature agrees within ``tolerance``; the ticks found for one
+    window must lie within one window length of their median offset (tick − observation index), and the
+    window counts as found when more than ``min_share`` of its observations were (a window cut from the
+    log is 25 consecutive log rows; the resampling shows most of them). Deterministic, exact arithmetic on
+    the stored values; a window found nowhere is simply not in the log.
+    """
+    _check_frames(frames)
+    features = list(sequences.features)
+    missing = [f for f in features if f not in frames.columns]
+    if missing:
+        raise TrialFormatError(sequences.source, "metadata.features",
+                               f"expected features the frames have ({list(AXES)}), got {missing}")
+    length = sequences.window
+    need = int(math.floor(min_share * length)) + 1
+    found: list[WindowInLog] = []
+    ordered = frames.sort("trial_id", "tick")
+    trial_ids = ordered["trial_id"].cast(pl.String).to_numpy()
+    ticks = ordered["tick"].to_numpy()
+    values = ordered.select(features).to_numpy().astype(np.float64)
+    order = np.argsort(values[:, 0], kind="stable")
+    key = values[order, 0]
+    meta = sequences.frame
+    for i, window in enumerate(sequences.arrays):
+        pairs = []  # (observation index, row of the frames)
+        for k, observation in enumerate(window):
+            lo, hi = np.searchsorted(key, observation[0] - tolerance, "left"), np.searchsorted(key, observation[0] + tolerance, "right")
+            rows = order[lo:hi]
+            rows = np.sort(rows[np.all(np.abs(values[rows] - observation) <= tolerance, axis=1)])
+            pairs += [(k, int(r)) for r in rows]
+        if not pairs:
+            continue
+        offset = float(np.median([r - k for k, r in pairs]))
+        kept = [(k, r) for k, r in pairs if abs(r - k - offset) <= length]
+        rows = [r for _, r in kept]
+        if len({k for k, _ in kept}) < need or len(set(trial_ids[rows])) != 1:
+            continue
+        found.append(WindowInLog(str(meta["trial_id"][i]), str(meta["intent"][i]), str(meta["split"][i]),
+                                 str(trial_ids[rows[0]]), int(ticks[min(rows)]), int(ticks[max(rows)]),
+                                 len({k for k, _ in kept})))
+    n_windows = {split: int(n) for split, n in sorted(meta.group_by("split").len().iter_rows())}
+    return WindowsInLog(Path(sequences.source).name, tolerance, need, n_windows, tuple(found))
+
+
 # ----------------------------------------------------------------------------- per-trial kinematics
 
 
@@ -412,30 +519,45 @@ def _check_frames(frames: pl.DataFrame) -> None:
         raise ValueError("frames must not be empty (got 0 rows)")
 
 
-def _trials(frames: pl.DataFrame, cfg: IdentifyConfig) -> list[_Trial]:
+def _trials(frames: pl.DataFrame, cfg: IdentifyConfig, leave_out: LeaveOut | None = None) -> list[_Trial]:
+    """Each trial's arrays; with ``leave_out`` (ticks by trial id) those ticks are dropped and the trial is cut
+    there into segments (``<trial_id>#1``, ``#2``, …), each of which starts as after a gap: no estimator sees
+    a left-out tick, nor a difference, a filter state or a stretch across one."""
     out = []
     prediction_columns = [c for c in frames.columns if c.startswith(PREDICTION_PREFIX)]
     for (trial_id,), part in frames.sort("trial_id", "tick").group_by(["trial_id"], maintain_order=True):
-        t = part["t_s"].to_numpy().astype(np.float64)
-        wrench = part.select(AXES).to_numpy().astype(np.float64)
-        x, y = part["x"].to_numpy().astype(np.float64), part["y"].to_numpy().astype(np.float64)
-        yaw = np.unwrap(part["yaw"].to_numpy().astype(np.float64))
-        n = len(t)
-        values = np.column_stack([wrench, x, y, yaw])
-        fresh = np.r_[True, (np.diff(values, axis=0) != 0).any(axis=1)]
-        gap = np.zeros(n, dtype=bool)
-        for a, b in _runs(~fresh):
-            if b - a >= cfg.gap_min_held_ticks:
-                gap[max(a - 1, 0):min(b + 1, n)] = True  # the last fresh sample was held too
-        # ticks since the last gap tick (large before the first gap)
-        last_gap = np.where(gap, np.arange(n), -10**9)
-        last_gap = np.maximum.accumulate(last_gap)
-        tick_s = float(np.median(np.diff(t))) if n > 1 else 0.04
-        settled = (np.arange(n) - last_gap) * tick_s >= cfg.settle_after_gap_s
-        v_long, v_lat, rate = _velocities(t, x, y, yaw, gap)
-        predictions = {c[len(PREDICTION_PREFIX):]: part[c].cast(pl.String).to_numpy() for c in prediction_columns}
-        out.append(_Trial(str(trial_id), t, wrench, yaw, v_long, v_lat, rate, fresh, gap, settled, predictions))
+        ticks = (leave_out or {}).get(str(trial_id))
+        if ticks is None or not len(ticks):
+            out.append(_trial(part, str(trial_id), cfg, prediction_columns))
+            continue
+        dropped = part["tick"].is_in(np.asarray(ticks).tolist()).to_numpy()
+        for j, (a, b) in enumerate(_runs(~dropped)):
+            out.append(_trial(part[int(a):int(b)], f"{trial_id}#{j + 1}", cfg, prediction_columns, after_cut=a > 0))
     return out
+
+
+def _trial(part: pl.DataFrame, trial_id: str, cfg: IdentifyConfig, prediction_columns: list[str],
+           after_cut: bool = False) -> _Trial:
+    """One trial's (or segment's) arrays; ``after_cut``: it starts right after left-out ticks, as after a gap."""
+    t = part["t_s"].to_numpy().astype(np.float64)
+    wrench = part.select(AXES).to_numpy().astype(np.float64)
+    x, y = part["x"].to_numpy().astype(np.float64), part["y"].to_numpy().astype(np.float64)
+    yaw = np.unwrap(part["yaw"].to_numpy().astype(np.float64))
+    n = len(t)
+    values = np.column_stack([wrench, x, y, yaw])
+    fresh = np.r_[True, (np.diff(values, axis=0) != 0).any(axis=1)]
+    gap = np.zeros(n, dtype=bool)
+    for a, b in _runs(~fresh):
+        if b - a >= cfg.gap_min_held_ticks:
+            gap[max(a - 1, 0):min(b + 1, n)] = True  # the last fresh sample was held too
+    # ticks since the last gap tick (large before the first gap; a cut is a gap just before the segment)
+    last_gap = np.where(gap, np.arange(n), -1 if after_cut else -10**9)
+    last_gap = np.maximum.accumulate(last_gap)
+    tick_s = float(np.median(np.diff(t))) if n > 1 else 0.04
+    settled = (np.arange(n) - last_gap) * tick_s >= cfg.settle_after_gap_s
+    v_long, v_lat, rate = _velocities(t, x, y, yaw, gap)
+    predictions = {c[len(PREDICTION_PREFIX):]: part[c].cast(pl.String).to_numpy() for c in prediction_columns}
+    return _Trial(trial_id, t, wrench, yaw, v_long, v_lat, rate, fresh, gap, settled, predictions)
 
 
 def _velocities(t, x, y, yaw, gap) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -462,14 +584,16 @@ def _tick_s(trials: list[_Trial]) -> float:
 # ----------------------------------------------------------------------------- (a) rest noise
 
 
-def rest_noise(frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig(), still_only: bool = True) -> RestNoise:
+def rest_noise(frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig(), still_only: bool = True,
+               leave_out: LeaveOut | None = None) -> RestNoise:
     """Rest noise over still stretches (see :class:`RestNoise`). ``frames``: the frames contract.
 
     ``still_only=False`` takes every gap-free tick instead (each trial one stretch): for runs
-    known to be at rest, such as a simulation with nobody at the board.
+    known to be at rest, such as a simulation with nobody at the board. ``leave_out``: ticks no
+    estimator sees (:func:`_trials`), here and in every estimator below.
     """
     _check_frames(frames)
-    return _rest_noise(_trials(frames, cfg), cfg, still_only)
+    return _rest_noise(_trials(frames, cfg, leave_out), cfg, still_only)
 
 
 def _rest_noise(trials: list[_Trial], cfg: IdentifyConfig, still_only: bool = True, fit: bool = True) -> RestNoise:
@@ -687,10 +811,11 @@ def _robust_line(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
     return float(coef[1]), r2
 
 
-def grip_offset(frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig()) -> GripOffset:
+def grip_offset(frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig(),
+                leave_out: LeaveOut | None = None) -> GripOffset:
     """The grip's mounting offset below the sensor (see :class:`GripOffset`)."""
     _check_frames(frames)
-    return _grip_offset(_trials(frames, cfg), cfg)
+    return _grip_offset(_trials(frames, cfg, leave_out), cfg)
 
 
 def _grip_offset(trials: list[_Trial], cfg: IdentifyConfig) -> GripOffset:
@@ -708,16 +833,18 @@ def _grip_offset(trials: list[_Trial], cfg: IdentifyConfig) -> GripOffset:
 # ----------------------------------------------------------------------------- (b) force–velocity
 
 
-def sideways_relation(frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig()) -> BinnedRelation:
+def sideways_relation(frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig(),
+                      leave_out: LeaveOut | None = None) -> BinnedRelation:
     """|Fy| (N) against sideways flange speed (m/s) over sideways translation stretches."""
     _check_frames(frames)
-    return _sideways(_trials(frames, cfg), cfg)
+    return _sideways(_trials(frames, cfg, leave_out), cfg)
 
 
-def yaw_relation(frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig()) -> BinnedRelation:
+def yaw_relation(frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig(),
+                 leave_out: LeaveOut | None = None) -> BinnedRelation:
     """|Tz| (N·m) against yaw rate (rad/s) over rotating stretches."""
     _check_frames(frames)
-    return _yaw(_trials(frames, cfg), cfg)
+    return _yaw(_trials(frames, cfg, leave_out), cfg)
 
 
 def _sideways(trials: list[_Trial], cfg: IdentifyConfig) -> BinnedRelation:
@@ -903,12 +1030,13 @@ def _lag(fraction: float, control_dt: float) -> float:
     return -control_dt / math.log1p(-fraction)
 
 
-def servo_fit(frames: pl.DataFrame, kind: str, cfg: IdentifyConfig = IdentifyConfig()) -> LagFit:
+def servo_fit(frames: pl.DataFrame, kind: str, cfg: IdentifyConfig = IdentifyConfig(),
+              leave_out: LeaveOut | None = None) -> LagFit:
     """Fit the servo fraction for ``kind`` = ``"xy"`` (one lag for x and y) or ``"yaw"``."""
     _check_frames(frames)
     if kind not in ("xy", "yaw"):
         raise ValueError(f"kind must be 'xy' or 'yaw' (got {kind!r})")
-    return _servo_fit(_trials(frames, cfg), kind, cfg)
+    return _servo_fit(_trials(frames, cfg, leave_out), kind, cfg)
 
 
 def _servo_fit(trials: list[_Trial], kind: str, cfg: IdentifyConfig) -> LagFit:
@@ -943,10 +1071,11 @@ def _servo_fit(trials: list[_Trial], kind: str, cfg: IdentifyConfig) -> LagFit:
         r2_zero_latency=fits[zero][1], r2_by_latency=tuple(f[1] for f in fits), mode_hypotheses=hypotheses)
 
 
-def motion_vibration(frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig()) -> MotionVibration | None:
+def motion_vibration(frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig(),
+                     leave_out: LeaveOut | None = None) -> MotionVibration | None:
     """:class:`MotionVibration` of ``frames`` (None when too few moving ticks)."""
     _check_frames(frames)
-    return _motion_vibration(_trials(frames, cfg))
+    return _motion_vibration(_trials(frames, cfg, leave_out))
 
 
 def _motion_vibration(trials: list[_Trial]) -> MotionVibration | None:
@@ -1004,7 +1133,8 @@ def _motion_vibration(trials: list[_Trial]) -> MotionVibration | None:
 # ----------------------------------------------------------------------------- identify
 
 
-def identify(frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig()) -> RobotIdentification:
+def identify(frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig(),
+             leave_out: LeaveOut | None = None) -> RobotIdentification:
     """Rest noise, force–velocity relations and servo lags of the robot in ``frames``.
 
     Parameters
@@ -1014,13 +1144,16 @@ def identify(frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig()) -> Ro
         flange frame) and the flange pose ``x, y`` (m), ``yaw`` (rad) in the base frame, at a
         fixed tick (25 Hz). Optional ``predicted_*`` columns are tried as the robot's mode.
     cfg : IdentifyConfig
+    leave_out : mapping of trial id to ticks, optional
+        Ticks no estimator sees: the trial is cut there (:func:`_trials`), e.g. the log rows that
+        lie in windows of a held-out test split (:func:`windows_in_log`).
 
     Returns
     -------
     RobotIdentification
     """
     _check_frames(frames)
-    trials = _trials(frames, cfg)
+    trials = _trials(frames, cfg, leave_out)
     servo_xy = _servo_fit(trials, "xy", cfg)
     return RobotIdentification(
         n_ticks=int(frames.height),
@@ -1129,7 +1262,8 @@ def replay_forces(trials: list[_Trial], sim_cfg, scene=None) -> list[_Trial]:
 
 def simulate_check(ident: RobotIdentification, frames: pl.DataFrame, seed: int = 2016,
                    cfg: IdentifyConfig = IdentifyConfig(), sim_cfg=None,
-                   sideways_speeds_m_s: tuple[float, ...] = (0.1, 0.15, 0.1, 0.15)) -> SimCheck:
+                   sideways_speeds_m_s: tuple[float, ...] = (0.1, 0.15, 0.1, 0.15),
+                   leave_out: LeaveOut | None = None) -> SimCheck:
     """Simulate the identified robot and estimate the same quantities as from the real log.
 
     - replay (``frames``: the real log the identification came from): its forces drive the simulated robot
@@ -1142,7 +1276,8 @@ def simulate_check(ident: RobotIdentification, frames: pl.DataFrame, seed: int =
       ``sideways_speeds_m_s`` (intended; one attempt each, alternating directions);
     - yaw: a rotation-mode trial at the protocol's self-selected rotation speed;
     - grip offset: an impedance-mode trial of the simulated person.
-    ``sim_cfg``: the SimConfig to run (default: :func:`sim_config_for` ``ident``).
+    ``sim_cfg``: the SimConfig to run (default: :func:`sim_config_for` ``ident``); ``leave_out``: the
+    ticks the identification left out, left out of the replay too.
     """
     from .config import DatasetConfig
     from .ingest import resample
@@ -1192,7 +1327,7 @@ def simulate_check(ident: RobotIdentification, frames: pl.DataFrame, seed: int =
     rotation_frames, rotation_s = trial_frames("train_rotation", "rotation", None)
     sideways_trials, rotation_trials = _trials(sideways_frames, cfg), _trials(rotation_frames, cfg)
     impedance_frames, _ = trial_frames("train_impedance", "impedance", None)
-    real_trials = _trials(frames, cfg)
+    real_trials = _trials(frames, cfg, leave_out)
     replayed = replay_forces(real_trials, sim_cfg, scene)
     # the dead time is a controller setting (no new scene): the identified one, on x and y
     dead_time = ident.servo_xy.latency_s
@@ -1300,8 +1435,9 @@ def _noise_note(rest: RestNoise) -> str:
             "autocorrelation within still stretches (each stretch's mean removed).")
 
 
-def comparison_table(ident: RobotIdentification, check: SimCheck | None, log_sha256: str):
-    """Real vs simulated force–velocity relations and rest noise, with a "within 25 %" column."""
+def comparison_table(ident: RobotIdentification, check: SimCheck | None, log_sha256: str, left_out: dict | None = None):
+    """Real vs simulated force–velocity relations and rest noise, with a "within 25 %" column; ``left_out``:
+    :func:`left_out_summary` (a note says what was left out)."""
     from .tables import Table
 
     rows = []
@@ -1316,6 +1452,7 @@ def comparison_table(ident: RobotIdentification, check: SimCheck | None, log_sha
     notes = (
         f"Real: kuka2016 DataRecord log (sha256 {log_sha256[:16]}…); simulated: pipeline.sim as configured "
         "(the workflow's sim: section; its defaults are these identified values, except the yaw lag and the x/y dead time, see pipeline/sim/config.py).",
+        _left_out_note(left_out),
         "\"robot, the log's forces\": the log's calibrated forces drive the simulated controller and servo "
         "(impedance mode, nobody at the board), estimated on the log's own ticks; the robot alone. "
         "\"robot with the identified dead time\": the same with the fitted latency added on x and y, which the "
@@ -1346,17 +1483,59 @@ def comparison_table(ident: RobotIdentification, check: SimCheck | None, log_sha
                  align="llrrrc")
 
 
+def left_out_summary(frames: pl.DataFrame, found: WindowsInLog, cfg: IdentifyConfig = IdentifyConfig()) -> dict:
+    """What the identification left out of ``frames``: the ticks of the test split's windows found in the log
+    (:func:`windows_in_log`), how many of them the flange moved on, and into how many pieces the log was cut."""
+    leave_out = found.ticks("test")
+    kept = _trials(frames, cfg, leave_out)
+    moving = left_moving = 0
+    for tr in _trials(frames, cfg):
+        fast = np.hypot(tr.v_long, tr.v_lat) >= cfg.fit_min_speed_m_s  # NaN → False
+        moving += int(fast.sum())
+        ticks = leave_out.get(tr.trial_id)
+        if ticks is not None:
+            left_moving += int(fast[np.isin(np.arange(len(tr.t)), ticks)].sum())
+    return {
+        "rule": "every tick of the log that carries a window of the real test split is left out of every estimator; "
+                "the log is cut there, and each piece after a cut starts as after a gap",
+        "sequences": found.sequences, "tolerance": found.tolerance, "min_observations": found.min_observations,
+        "windows_searched": found.n_windows,
+        "windows_found": {split: found.count(split) for split in sorted(found.n_windows)},
+        "ticks": int(frames.height),
+        "ticks_left_out": int(sum(len(t) for t in leave_out.values())),
+        "moving_ticks": moving, "moving_ticks_left_out": left_moving,
+        "pieces": len(kept),
+        "windows": [dataclasses.asdict(w) for w in found.found],
+    }
+
+
+def _left_out_note(left_out: dict | None) -> str:
+    if left_out is None:
+        return "Every tick of the log is used (no labelled windows were given to leave out)."
+    found = left_out["windows_found"]
+    return (f"Left out: the {left_out['ticks_left_out']} ticks of the log ({left_out['moving_ticks_left_out']} of the "
+            f"{left_out['moving_ticks']} where the flange moves faster than 3 cm/s) that carry the "
+            f"{found.get('test', 0)} windows of the real test split found in it ({found.get('train', 0)} of the "
+            f"train split's windows were found too, and kept); the log is cut there into {left_out['pieces']} pieces, "
+            "each starting as after a gap.")
+
+
 def run(frames_path: str | Path, out_json: str | Path, table_stem: str | Path | None, sim_check: bool = True,
-        seed: int = 2016, cfg: IdentifyConfig = IdentifyConfig(), sim_cfg=None) -> dict:
+        seed: int = 2016, cfg: IdentifyConfig = IdentifyConfig(), sim_cfg=None,
+        real_sequences: str | Path | None = None) -> dict:
     """Identify from ``frames_path``; write ``out_json`` and (if ``table_stem``) the comparison table.
 
     The JSON carries the identified values, the proposed ``sim:`` overrides, the source hashes
     (the frames' ``sources`` metadata, and the original log's sha256 where the frames carry it)
     and, with ``sim_check``, the simulated values and the comparison. ``sim_cfg``: the simulator
     to compare (the workflow's ``sim:`` config); default: the identified values put into SimConfig().
+    ``real_sequences``: labelled windows (``sequences.parquet``) that may have been cut from this log;
+    the ticks of its test split's windows are left out of everything (:func:`windows_in_log`), and
+    ``left_out`` in the JSON says how many.
     """
     from .fileio import read_parquet
     from .atomic import write_bytes_atomic
+    from .select import read_sequences
     from .tables import write_table
 
     frames, metadata = read_parquet(frames_path, REQUIRED_COLUMNS)
@@ -1370,8 +1549,15 @@ def run(frames_path: str | Path, out_json: str | Path, table_stem: str | Path | 
     if "meta_source_sha256" in frames.columns:
         values = frames["meta_source_sha256"].unique().to_list()
         log_sha256 = values[0] if len(values) == 1 else None
-    ident = identify(frames, cfg)
-    check = simulate_check(ident, frames, seed, cfg, sim_cfg) if sim_check else None
+    left_out = leave_out = None
+    if real_sequences is not None:
+        found = windows_in_log(frames, read_sequences(real_sequences))
+        leave_out = found.ticks("test")
+        left_out = left_out_summary(frames, found, cfg)
+        log.info("%s: %d test-split windows found in the log, %d ticks left out", real_sequences,
+                 found.count("test"), left_out["ticks_left_out"])
+    ident = identify(frames, cfg, leave_out)
+    check = simulate_check(ident, frames, seed, cfg, sim_cfg, leave_out=leave_out) if sim_check else None
     hash_for_table = log_sha256 or next(iter(sources.values()))
     comparison = [
         {"quantity": name, "unit": unit, "real": real, "simulated": simulated,
@@ -1379,12 +1565,13 @@ def run(frames_path: str | Path, out_json: str | Path, table_stem: str | Path | 
                                else abs(simulated - real) <= TOLERANCE * abs(real))}
         for name, unit, real, simulated in _comparisons(ident, check)]
     document = _plain({
-        "what": "robot identification from a real log (issue 3, item 6)",
+        "what": "robot identification from a real log",
         "frames": Path(frames_path).name,
         "dataset": metadata.get("dataset"),
         "frame": metadata.get("frame"),
         "sources": sources,
         "log_sha256": log_sha256,
+        "left_out": left_out,
         "identification": ident.to_dict(),
         "proposed_sim_config": ident.sim_overrides(),
         "sim_check": check.to_dict() if check else None,
@@ -1392,6 +1579,6 @@ def run(frames_path: str | Path, out_json: str | Path, table_stem: str | Path | 
     })
     text = json.dumps(document, indent=2, sort_keys=True, ensure_ascii=False) + "\n"
     if table_stem is not None:
-        write_table(comparison_table(ident, check, hash_for_table), table_stem)
+        write_table(comparison_table(ident, check, hash_for_table, left_out), table_stem)
     write_bytes_atomic(Path(out_json), text.encode("utf-8"))
     return document

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import polars as pl
@@ -14,7 +15,7 @@ import yaml
 from pipeline.config import AXES, DatasetConfig
 from pipeline.fileio import read_parquet, write_parquet
 from pipeline.identify import (SIM_DATASET, IdentifyConfig, admittance_velocity, identify, rest_noise, run,
-                               servo_fit, sideways_relation)
+                               servo_fit, sideways_relation, windows_in_log)
 from pipeline.ingest import resample
 
 from conftest import KUKA2016, ROOT
@@ -147,6 +148,75 @@ def test_missing_columns_are_named():
         identify(pl.DataFrame({"trial_id": ["a"], "tick": [0], "t_s": [0.0]}))
 
 
+# ----------------------------------------------------------------------------- windows cut from the log
+
+
+def _window_set(windows: dict[str, tuple[str, np.ndarray]], features=("ty", "tz", "fx")):
+    """A SequenceSet of ``windows`` (trial id → (split, array (L, F))), as a Jahmm file would give them."""
+    from pipeline.select import SequenceSet
+
+    names = list(windows)
+    frame = pl.DataFrame({"seq_id": np.arange(len(names), dtype=np.int64), "trial_id": names,
+                          "condition": ["rottra"] * len(names), "intent": ["translation"] * len(names),
+                          "split": [windows[n][0] for n in names]})
+    arrays = np.stack([windows[n][1] for n in names])
+    return SequenceSet(arrays, frame, tuple(features), arrays.shape[1], "", Path("sequences.parquet"))
+
+
+def _planted(rng, frames: pl.DataFrame):
+    """Windows cut from ``frames`` (trial "synthetic") and printed with six decimals as the Jahmm files are:
+    a test window of ticks 1000–1024, a test window of ticks 2000–2023 with one observation the frames never
+    show (a log row the 25 Hz resampling dropped), a train window of ticks 500–524; and windows from elsewhere."""
+    values = frames.filter(pl.col("trial_id") == "synthetic").sort("tick").select("ty", "tz", "fx").to_numpy()
+    dropped = np.concatenate([values[2000:2012], rng.normal(0, 5, (1, 3)), values[2012:2024]])
+    windows = {"test_a": ("test", values[1000:1025]), "test_b": ("test", dropped), "train_a": ("train", values[500:525])}
+    windows |= {f"other_{k}": ("test" if k % 2 else "train", rng.normal(0, 5, (25, 3))) for k in range(6)}
+    return _window_set({name: (split, np.round(w, 6)) for name, (split, w) in windows.items()})
+
+
+def test_windows_cut_from_the_log_are_found_and_exactly_their_ticks_left_out(rng):
+    frames = synthetic_moving(rng, 0.25, 1.9, n_ticks=3000, gaps=False)
+    found = windows_in_log(frames, _planted(rng, frames))
+    assert found.n_windows == {"test": 5, "train": 4}
+    assert (found.count("test"), found.count("train")) == (2, 1)
+    spans = {w.window: (w.first_tick, w.last_tick, w.n_observations) for w in found.found}
+    assert spans == {"test_a": (1000, 1024, 25), "test_b": (2000, 2023, 24), "train_a": (500, 524, 25)}
+    (trial, ticks), = found.ticks("test").items()
+    assert trial == "synthetic" and ticks.tolist() == [*range(1000, 1025), *range(2000, 2024)]
+    assert found.ticks("train")["synthetic"].tolist() == list(range(500, 525))  # found, but the train split may serve
+    # the six decimals need the tolerance; nothing weaker than a match finds a window
+    assert windows_in_log(frames, _planted(rng, frames), tolerance=1e-9).found == ()
+
+
+def test_windows_of_features_the_frames_lack_are_refused_naming_the_file(rng):
+    frames = synthetic_moving(rng, 0.25, 1.9, n_ticks=100, gaps=False)
+    with pytest.raises(Exception, match=r"sequences.parquet: metadata.features: .*'speed'"):
+        windows_in_log(frames, _window_set({"w": ("test", np.zeros((25, 3)))}, features=("ty", "tz", "speed")))
+
+
+def test_left_out_ticks_move_no_estimator_and_cut_the_stretches(rng):
+    """Whatever the left-out rows hold, identify gives the same; without leaving them out it does not."""
+    moving = synthetic_moving(rng, 0.25, 1.9, n_ticks=3000)
+    frames = pl.concat([moving, synthetic_rest(rng, np.full(6, 0.3), np.full(6, 1.0), n_stretches=6)],
+                       how="diagonal_relaxed")
+    leave_out = windows_in_log(frames, _planted(rng, frames)).ticks("test")
+    leave_out["rest_02"] = np.arange(70, 80)  # a still stretch of 150 ticks: cut into 70 and 70
+    left = pl.DataFrame([(trial, int(tick)) for trial, ticks in leave_out.items() for tick in ticks],
+                        schema={"trial_id": pl.String, "tick": pl.Int32}, orient="row").with_columns(left=pl.lit(True))
+    marked = frames.join(left, on=["trial_id", "tick"], how="left", maintain_order="left")
+    garbage = marked.with_columns(*[pl.when(pl.col("left")).then(pl.lit(float(v))).otherwise(pl.col(c)).alias(c)
+                                    for c, v in zip((*AXES, "x", "y", "yaw"), rng.normal(0, 50, len(AXES) + 3))]
+                                  ).drop("left")
+    changed = frames.join(garbage, on=["trial_id", "tick"]).filter(pl.col("fx") != pl.col("fx_right")).height
+    assert changed == sum(len(t) for t in leave_out.values())  # exactly the left-out rows hold garbage
+    clean, dirty = identify(frames, leave_out=leave_out), identify(garbage, leave_out=leave_out)
+    assert clean.to_dict() == dirty.to_dict()
+    assert identify(garbage).to_dict() != clean.to_dict()
+    assert rest_noise(frames, leave_out=leave_out).n_stretches == rest_noise(frames).n_stretches + 1
+    # the servo fit sees fewer ticks: the left-out ones and the settling after each cut
+    assert servo_fit(frames, "xy", leave_out=leave_out).n_ticks < servo_fit(frames, "xy").n_ticks - 2 * 49
+
+
 # ----------------------------------------------------------------------------- simulated trial
 
 
@@ -259,6 +329,37 @@ def real_frames_path(tmp_path_factory):
     return folder / "frames.parquet"
 
 
+@pytest.fixture(scope="module")
+def real_sequences_path(real_frames_path):
+    """The kuka2016 Jahmm windows with the workflow's seeded 2:1 split (beside the frames)."""
+    from pipeline.config import SegmentConfig
+    from pipeline.kuka2016 import run_jahmm
+
+    config = yaml.safe_load((ROOT / "workflow" / "config.yaml").read_text())
+    section = {**config["datasets"]["kuka2016"], "path": str(KUKA2016)}
+    path = real_frames_path.parent / "sequences.parquet"
+    run_jahmm(DatasetConfig.from_dict("kuka2016", section), SegmentConfig.from_dict(config["segment"], config["seed"]), path)
+    return path
+
+
+def test_the_real_test_splits_windows_are_found_in_the_log(real_frames_path, real_sequences_path):
+    """60 of the 120 translation windows were cut from DataRecord.txt (none of the rotation ones): 17 of them lie in
+    the test split. The six printed decimals need a tolerance; any from 5e-7 to 1e-3 finds the same windows."""
+    from pipeline.select import read_sequences
+
+    frames, _ = read_parquet(real_frames_path)
+    windows = read_sequences(real_sequences_path)
+    found = windows_in_log(frames, windows)
+    assert (found.count("test"), found.count("train")) == (17, 43)
+    assert {w.intent for w in found.found} == {"translation"}
+    assert min(w.n_observations for w in found.found) >= 16  # the rest fell between two 25 Hz ticks
+    first = {w.window: (w.first_tick, w.last_tick) for w in found.found}
+    assert first["dataTrainTra_001"][1] - first["dataTrainTra_001"][0] == 24
+    for tolerance in (5e-7, 1e-3):
+        assert windows_in_log(frames, windows, tolerance=tolerance).found == found.found
+    assert 250 <= sum(len(t) for t in found.ticks("test").values()) <= 320
+
+
 def test_real_log_identification_is_plausible(real_frames_path):
     frames, _ = read_parquet(real_frames_path)
     ident = identify(frames)
@@ -284,9 +385,14 @@ def test_real_log_identification_is_plausible(real_frames_path):
     assert max(ident.servo_xy.mode_hypotheses.values()) == ident.servo_xy.mode_hypotheses["impedance"]
 
 
-def test_real_log_run_with_sim_check(real_frames_path, tmp_path):
-    document = run(real_frames_path, tmp_path / "robot_identification.json", tmp_path / "table", sim_check=True)
+def test_real_log_run_with_sim_check(real_frames_path, real_sequences_path, tmp_path):
+    document = run(real_frames_path, tmp_path / "robot_identification.json", tmp_path / "table", sim_check=True,
+                   real_sequences=real_sequences_path)
     assert document["log_sha256"] and len(document["log_sha256"]) == 64
+    left = document["left_out"]  # the log's ticks in the real test split's windows
+    assert left["windows_found"] == {"test": 17, "train": 43} and left["windows_searched"] == {"test": 80, "train": 160}
+    assert 250 <= left["ticks_left_out"] <= 320 and left["pieces"] > 1
+    assert f"the {left['ticks_left_out']} ticks of the log" in (tmp_path / "table.md").read_text()
     rows = {row["quantity"]: row for row in document["comparison"]}
     for name in ("rest sd Fx", "rest sd Fy", "rest sd Tz", "rest tick-to-tick change sd Fx", "rest tick-to-tick change sd Ty",
                  "rest tick-to-tick change sd Tz", "rest lag-1 autocorrelation Fx (25 Hz)", "rest lag-1 autocorrelation Ty (25 Hz)",

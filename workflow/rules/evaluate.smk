@@ -220,7 +220,9 @@ rule replay_agreement_table:
 
 rule identify_robot:
     input:
-        f"processed/{REAL}/frames.parquet",
+        frames=f"processed/{REAL}/frames.parquet",
+        # the log's ticks in the real test split's windows are left out of the identification
+        real=f"processed/{REAL}/sequences.parquet",
     output:
         json=f"processed/{REAL}/robot_identification.json",
         table=multiext("reports/tables/table_robot_identification", ".md", ".tex", ".csv"),
@@ -234,5 +236,5 @@ rule identify_robot:
     conda:
         ENV
     shell:
-        "pipeline identify --frames {input:q} --output {output.json:q} --table-stem {params.stem:q}"
-        " --sim-config {params.sim:q} --seed {params.seed} > {log:q} 2>&1"
+        "pipeline identify --frames {input.frames:q} --real-sequences {input.real:q} --output {output.json:q}"
+        " --table-stem {params.stem:q} --sim-config {params.sim:q} --seed {params.seed} > {log:q} 2>&1"
