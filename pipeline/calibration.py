@@ -1,4 +1,4 @@
-"""Where every value of the simulated person and sensor comes from (issue 13, item 4).
+"""Where every value of the simulated person and sensor comes from.
 
 One row per parameter: the value the simulation runs with, its source (the real 2016 log through
 ``pipeline identify``, the kuka2016 training windows, a published fact of the thesis, the motor
@@ -8,7 +8,9 @@ these sources; nothing here feeds back into a run, and the closed-loop and selec
 (results) are never a source.
 
 The kuka2016 windows serve only through their train split (the seeded 2:1 split, or every line of
-the training files when held-out files are given): the test split is the validation's.
+the training files when held-out files are given): the test split is the validation's. Some of the
+windows were cut from the DataRecord log, so ``pipeline identify`` leaves the log's ticks in the test
+split's windows out (its JSON's ``left_out``); the rows say so.
 """
 
 from __future__ import annotations
@@ -246,10 +248,25 @@ LITERATURE = {
 }
 
 
+def _left_out(ev: Evidence) -> dict | None:
+    """The identification's ``left_out`` (the log's ticks in real test-split windows), None when it has none."""
+    return ev.identification.get("left_out") if ev.identification is not None else None
+
+
+def _log_source(ev: Evidence) -> str:
+    """How the rows name the log as ``pipeline identify`` read it."""
+    left = _left_out(ev)
+    if ev.identification is None:
+        return "the kuka2016 DataRecord log (pipeline identify)"
+    if left is None:
+        return "the kuka2016 DataRecord log (pipeline identify, every tick: the real test split's windows included)"
+    return "the kuka2016 DataRecord log, its ticks in real test-split windows left out (pipeline identify)"
+
+
 def calibration_rows(cfg: SimConfig, ev: Evidence) -> list[tuple[str, str, str, str, str]]:
     """(parameter, value in use, source, what the recordings give, agrees) in table order."""
     s, p, b, pr, v = cfg.sensor, cfg.person, cfg.board, cfg.protocol, cfg.servo
-    log = "the kuka2016 DataRecord log (pipeline identify)"
+    log = _log_source(ev)
     rows: list[tuple[str, object, str, Callable[[Evidence], float] | None]] = []
     for i, axis in enumerate(AXES):
         rows.append((f"sensor.white_sd[{axis}]", s.white_sd[i], f"{log}: still stretches", _noise("white_sd", i)))
@@ -293,9 +310,10 @@ def calibration_rows(cfg: SimConfig, ev: Evidence) -> list[tuple[str, str, str, 
         rows.append((f"person.{name}", getattr(p, name), lift,
                      lambda ev, name=name: float(ev.lift[name]) if ev.lift is not None else math.nan))
     rows.append(("person.lift_sway, lift_sway_tau_s", f"{_range(p.lift_sway)}, {p.lift_sway_tau_s:g} s",
-                 "the kuka2016 DataRecord log (a diagnostic fit, not pipeline identify): calibrated Ty's window rms while the flange translates (> 5 cm/s, |yaw rate| < 0.05 rad/s), "
-                 "4–75 ticks, where it follows Fz (the hand's vertical force); an AR(1) sway fitted off-line beside the "
-                 "simulation's other parts (see pipeline/sim/config.py)", None))
+                 "the kuka2016 DataRecord log, fitted off-line once on the whole log, the real test split's windows "
+                 "included (in-sample; not pipeline identify): calibrated Ty's window rms while the flange translates "
+                 "(> 5 cm/s, |yaw rate| < 0.05 rad/s), 4–75 ticks, where it follows Fz (the hand's vertical force); an "
+                 "AR(1) sway fitted beside the simulation's other parts (see pipeline/sim/config.py)", None))
     rows.append(("person.max_force_n", p.max_force_n,
                  f"thesis section 4.5: |F| mu = {THESIS_FORCE[0]} N, sigma = {THESIS_FORCE[1]} N (mu + 2 sigma = "
                  f"{THESIS_FORCE[0] + 2 * THESIS_FORCE[1]:.1f} N), at the person's own speed; an attempt asked to go "
@@ -331,12 +349,29 @@ def calibration_rows(cfg: SimConfig, ev: Evidence) -> list[tuple[str, str, str, 
     return out
 
 
+def _left_out_note(ev: Evidence) -> str:
+    left = _left_out(ev)
+    if ev.identification is None:
+        return "No identification of the log was given."
+    if left is None:
+        return ("The log was identified on every tick: its stretches cut into windows of the real test split are "
+                "included (in-sample).")
+    found = left["windows_found"]
+    return (f"{found.get('test', 0)} of the real test split's {left['windows_searched'].get('test', 0)} windows were cut "
+            f"from the DataRecord log (found in it tick by tick; {found.get('train', 0)} of the train split's "
+            f"{left['windows_searched'].get('train', 0)} too): the values from pipeline identify are identified "
+            f"without those {left['ticks_left_out']} ticks ({left['moving_ticks_left_out']} of the "
+            f"{left['moving_ticks']} where the flange moves), the log cut there. The lift sway alone was fitted on "
+            "the whole log.")
+
+
 def calibration_table(cfg: SimConfig, ev: Evidence) -> Table:
     notes = ("Value in use: the simulation's configuration (ranges are the intervals subjects are drawn from). "
              "From the recordings: what the real 2016 data give for it, recomputed on this run; agrees: the value "
              "lies in the range in use (or within 25 % of a single value).",
              "The kuka2016 windows serve only through their train split; closed-loop and selection tables are results, "
-             "never a source. The sensor's Fz noise is taken from the stretches where nobody held the board.")
+             "never a source. The sensor's Fz noise is taken from the stretches where nobody held the board.",
+             _left_out_note(ev))
     return Table(None, "sim_calibration", "Where the simulated person's and sensor's values come from",
                  ("Parameter", "Value in use", "Source", "From the recordings", "Agrees"),
                  tuple(calibration_rows(cfg, ev)), notes, align="lllrc")
@@ -350,6 +385,10 @@ def _identification_values(document: dict) -> list[float]:
     if model is not None:
         values.append(float(model["drift_tau_s"]))
         values += [float(v) for key in ("white_sd", "smooth_sd", "smooth_tau_s") for v in model[key]]
+    left = document.get("left_out")
+    if left is not None:  # what the identification left out of the log (pipeline.identify.left_out_summary)
+        values += [int(left[key]) for key in ("ticks_left_out", "moving_ticks_left_out", "moving_ticks")]
+        values += [int(v) for key in ("windows_found", "windows_searched") for v in dict(left[key]).values()]
     return values
 
 

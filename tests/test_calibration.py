@@ -63,6 +63,28 @@ def test_rows_say_the_source_and_whether_the_recordings_agree(tmp_path):
     assert not any(row[3] for row in calibration_table(cfg, Evidence(None, None)).rows)
 
 
+def test_the_rows_say_what_the_identification_left_out_of_the_log(tmp_path):
+    cfg = SimConfig()
+    every = _identification(cfg, cfg.sensor.white_sd[0])
+    left = {**every, "left_out": {"ticks_left_out": 291, "moving_ticks_left_out": 247, "moving_ticks": 3298,
+                                  "windows_found": {"test": 17, "train": 43}, "windows_searched": {"test": 80, "train": 160}}}
+    masked = calibration_table(cfg, Evidence(left, None))
+    rows = {row[0]: row for row in masked.rows}
+    assert "its ticks in real test-split windows left out (pipeline identify)" in rows["servo.lag_s"][2]
+    assert any(note.startswith("17 of the real test split's 80 windows were cut from the DataRecord log")
+               and "without those 291 ticks" in note for note in masked.notes)
+    assert "in-sample" in rows["person.lift_sway, lift_sway_tau_s"][2] and "whole log" in rows["person.lift_sway, lift_sway_tau_s"][2]
+    whole = calibration_table(cfg, Evidence(every, None))  # an identification that left nothing out says so
+    assert "the real test split's windows included" in {row[0]: row for row in whole.rows}["servo.lag_s"][2]
+    assert any("included (in-sample)" in note for note in whole.notes)
+    bad = tmp_path / "ident.json"
+    bad.write_text(json.dumps({**every, "left_out": {"ticks_left_out": "many"}}))
+    from pipeline.errors import PipelineError
+
+    with pytest.raises(PipelineError, match="ident.json: identification"):
+        run(cfg, bad, None, tmp_path / "t")
+
+
 def test_only_the_train_split_of_the_real_windows_is_read(tmp_path):
     rng = np.random.default_rng(7)
     cfg = SimConfig()
