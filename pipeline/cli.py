@@ -608,7 +608,8 @@ def _validate_sim_args(p):
     p.add_argument("--sim-sequences", required=True, help="processed/sim/sequences.parquet")
     p.add_argument("--real-sequences", required=True, help="processed/kuka2016/sequences.parquet")
     p.add_argument("--output", required=True, help="the checks as JSON")
-    p.add_argument("--table-dir", required=True, help="receives table_sim_validation[_statistics].{md,tex,csv}")
+    p.add_argument("--table-dir", required=True,
+                   help="receives table_sim_validation[_verdict, _statistics].{md,tex,csv}")
     p.add_argument("--figure-stem", required=True, help="<stem>.png and <stem>.svg")
     p.add_argument("--states", type=int, nargs="+", required=True, help="numbers of states of the cross-recognition")
     p.add_argument("--hmm-config", required=True, help="the hmm: config section as JSON")
@@ -618,15 +619,14 @@ def _validate_sim_args(p):
 
 
 @verb("validate-sim", "hold the simulated windows against the real ones: cross-recognition, a two-sample "
-      "classifier, window statistics → table_sim_validation, figure_sim_validation", _validate_sim_args)
+      "classifier, window statistics; the out-of-sample verdict → table_sim_validation[_verdict], figure_sim_validation",
+      _validate_sim_args)
 def _validate_sim(args):
     from .validate import run
 
     document = run(args.sim_sequences, args.real_sequences, args.output, args.table_dir, args.figure_stem,
                    _hmm_config(args), args.states, args.seed, args.subject_sequences)
-    accuracy = ", ".join(f"{r['n_states']}: {100 * r['accuracy']:.1f}" for r in document["sim_to_real"])
-    print(f"{args.output}: sim→real accuracy by states {accuracy} %; two-sample classifier "
-          f"{100 * document['two_sample']['mean_sd_range']:.1f} %")
+    print(f"{args.output}: {document['verdict']['sentence']}")
 
 
 def _calibration_args(p):

@@ -184,8 +184,8 @@ def reference_products():
         return []
     return (kuka2016_targets(REAL)
             + [f"reports/tables/table_robot_identification{ext}" for ext in (".md", ".tex", ".csv")]
-            + [f"reports/tables/{s}.md" for s in ("table_sim_validation", "table_sim_validation_statistics",
-                                                  "table_sim_calibration")]
+            + [f"reports/tables/{s}.md" for s in ("table_sim_validation", "table_sim_validation_verdict",
+                                                  "table_sim_validation_statistics", "table_sim_calibration")]
             + ["reports/figures/figure_sim_validation.png"]
             + [f"reports/tables/table_variants_{REAL}.md", f"reports/figures/figure_variants_window_{REAL}.png"])
 

@@ -1,5 +1,5 @@
-# Is the simulation real enough? (issue 13, item 5): the simulated windows held against the real
-# windows of the reference kuka2016 dataset (REAL); only when it is present.
+# Is the simulation real enough? The simulated windows held against the real windows of the reference
+# kuka2016 dataset (REAL), the verdict on its test split; only when it is present.
 
 
 rule validate_sim:
@@ -10,6 +10,7 @@ rule validate_sim:
     output:
         json="processed/validation/sim_validation.json",
         tables=multiext("reports/tables/table_sim_validation", ".md", ".tex", ".csv")
+        + multiext("reports/tables/table_sim_validation_verdict", ".md", ".tex", ".csv")
         + multiext("reports/tables/table_sim_validation_statistics", ".md", ".tex", ".csv"),
         figure=multiext("reports/figures/figure_sim_validation", ".png", ".svg"),
     log:
@@ -46,8 +47,8 @@ rule fit_lift:
         " --output {output:q} > {log:q} 2>&1"
 
 
-# Where each value of the simulated person and sensor comes from (issue 13, item 4), beside what the
-# real log and the real training windows give for it.
+# Where each value of the simulated person and sensor comes from, beside what the real log and the
+# real training windows give for it.
 rule calibration_table:
     input:
         identification=f"processed/{REAL}/robot_identification.json",
