@@ -392,6 +392,11 @@ def _counts(counts: Mapping[str, int]) -> str:
     return " / ".join(str(counts[i]) for i in INTENTS)
 
 
+def _percent(fraction: float) -> float:
+    """A fraction in %, rounded far below the shown digit so that 72 / 80 is 90 % exactly against a target."""
+    return round(100 * fraction, 9)
+
+
 def verdict(document: Mapping) -> dict:
     """The out-of-sample checks, each against its target, and one plain sentence; computed from ``document``
     (:func:`validate`'s ``out_of_sample``, ``windows``, ``targets``, ``real_test_split``).
@@ -410,7 +415,7 @@ def verdict(document: Mapping) -> dict:
             ("real_to_sim", "real→sim: HMMs trained on the real windows recognise the simulated ones",
              f"trained on {real}, {_counts(windows['real_test'])}; tested on the simulated test windows, "
              f"{_counts(windows['sim_test'])}")):
-        values = [100 * r["accuracy"] for r in oos[key]]
+        values = [_percent(r["accuracy"]) for r in oos[key]]
         target = targets[key]
         passing = sum(v >= target for v in values)
         median = float(np.median(values))
@@ -418,7 +423,7 @@ def verdict(document: Mapping) -> dict:
                        "passes": bool(median >= target), "per_state_count": values,
                        "state_counts": [r["n_states"] for r in oos[key]], "state_counts_passing": int(passing)})
     for intent in INTENTS:
-        value = 100 * oos["two_sample"][intent]["mean_sd_range"]
+        value = _percent(oos["two_sample"][intent]["mean_sd_range"])
         target = targets["two_sample"]
         checks.append({"key": f"two_sample_{intent}", "intent": intent,
                        "check": f"two-sample classifier, {intent} windows: tells simulated from real (window mean, sd, "
@@ -619,8 +624,8 @@ def validation_table(document: dict) -> Table:
     ]
     two = oos["two_sample"]
     for intent in INTENTS:
-        body.append((f"Two-sample classifier, {intent} windows, {real_test.replace('the ', '', 1)}: mean, sd, range "
-                     "(%, 50 = indistinguishable)", _pct(two[intent]["mean_sd_range"]), *blank,
+        body.append((f"Two-sample classifier, {intent} windows, the real test split ({document['windows']['real_test'][intent]} "
+                     "windows): mean, sd, range (%, 50 = indistinguishable)", _pct(two[intent]["mean_sd_range"]), *blank,
                      f"≤ {TARGETS['two_sample']:.0f}"))
     body += [
         ("  both intents pooled (errors of opposite sign in the two intents cancel: not a check, %)",

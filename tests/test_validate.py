@@ -214,7 +214,7 @@ def test_errors_of_opposite_sign_in_the_two_intents_cancel_pooled_but_not_one_in
     for intent in ("rotation", "translation"):
         assert two[intent]["mean_sd_range"] > 0.9, intent
     rows = {row[0]: row for row in validation_table(document).rows}
-    name = "Two-sample classifier, rotation windows, real test split (40 / 40): mean, sd, range (%, 50 = indistinguishable)"
+    name = "Two-sample classifier, rotation windows, the real test split (40 windows): mean, sd, range (%, 50 = indistinguishable)"
     assert rows[name][1] == f"{100 * two['rotation']['mean_sd_range']:.1f}" and rows[name][-1] == "≤ 70"
     # the verdict checks one intent at a time: both fail though the pooled classifier would pass
     checks = {c["key"]: c for c in document["verdict"]["checks"]}
