@@ -505,6 +505,8 @@ def _identify_args(p):
     p.add_argument("--table-stem", required=True, help="reports/tables/table_robot_identification")
     p.add_argument("--sim-config", default="{}", help="the sim: config section as JSON (the simulator compared)")
     p.add_argument("--seed", type=int, required=True)
+    p.add_argument("--real-sequences", help="sequences.parquet of windows that may have been cut from this log "
+                   "(kuka2016): the log's ticks in its test split's windows are left out of every estimator")
 
 
 @verb("identify", "identify servo lag and sensor noise from a real log; compare with the simulator", _identify_args)
@@ -513,10 +515,14 @@ def _identify(args):
     from .sim.config import sim_config_from_dict
 
     sim_cfg = sim_config_from_dict(load_json_arg(args.sim_config, "--sim-config"))
-    document = run(args.frames, args.output, args.table_stem, True, args.seed, sim_cfg=sim_cfg)
+    document = run(args.frames, args.output, args.table_stem, True, args.seed, sim_cfg=sim_cfg,
+                   real_sequences=args.real_sequences)
     failed = [c["quantity"] for c in document["comparison"] if c["within_25_percent"] is False]
+    left = document["left_out"]
+    left_text = (f"; left out {left['ticks_left_out']} ticks of {left['windows_found'].get('test', 0)} test-split windows"
+                 if left else "")
     print(f"{args.output}: proposed {json.dumps(document['proposed_sim_config'], sort_keys=True)}; "
-          f"outside 25 %: {failed or 'none'}")
+          f"outside 25 %: {failed or 'none'}{left_text}")
 
 
 def _record_args(p):
@@ -646,7 +652,8 @@ def _validate_sim_args(p):
     p.add_argument("--sim-sequences", required=True, help="processed/sim/sequences.parquet")
     p.add_argument("--real-sequences", required=True, help="processed/kuka2016/sequences.parquet")
     p.add_argument("--output", required=True, help="the checks as JSON")
-    p.add_argument("--table-dir", required=True, help="receives table_sim_validation[_statistics].{md,tex,csv}")
+    p.add_argument("--table-dir", required=True,
+                   help="receives table_sim_validation[_verdict, _statistics].{md,tex,csv}")
     p.add_argument("--figure-stem", required=True, help="<stem>.png and <stem>.svg")
     p.add_argument("--states", type=int, nargs="+", required=True, help="numbers of states of the cross-recognition")
     p.add_argument("--hmm-config", required=True, help="the hmm: config section as JSON")
@@ -656,15 +663,14 @@ def _validate_sim_args(p):
 
 
 @verb("validate-sim", "hold the simulated windows against the real ones: cross-recognition, a two-sample "
-      "classifier, window statistics → table_sim_validation, figure_sim_validation", _validate_sim_args)
+      "classifier, window statistics; the out-of-sample verdict → table_sim_validation[_verdict], figure_sim_validation",
+      _validate_sim_args)
 def _validate_sim(args):
     from .validate import run
 
     document = run(args.sim_sequences, args.real_sequences, args.output, args.table_dir, args.figure_stem,
                    _hmm_config(args), args.states, args.seed, args.subject_sequences)
-    accuracy = ", ".join(f"{r['n_states']}: {100 * r['accuracy']:.1f}" for r in document["sim_to_real"])
-    print(f"{args.output}: sim→real accuracy by states {accuracy} %; two-sample classifier "
-          f"{100 * document['two_sample']['mean_sd_range']:.1f} %")
+    print(f"{args.output}: {document['verdict']['sentence']}")
 
 
 def _calibration_args(p):
