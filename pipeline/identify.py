@@ -44,6 +44,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import polars as pl
+from scipy.ndimage import binary_dilation
 from scipy.optimize import least_squares, minimize_scalar, nnls
 from scipy.signal import lfilter
 
@@ -278,7 +279,7 @@ class LagFit:
 
 @dataclass(frozen=True)
 class MotionVibration:
-    """The wrench estimate's roughness while the robot moves (issue 13), from the log's 25 Hz ticks.
+    """The wrench estimate's roughness while the robot moves, from the log's 25 Hz ticks.
 
     At rest the estimate is smooth; as soon as the flange moves it carries a vibration, in every
     axis, that follows the motion and not the force (pipeline/sim/config.py, SensorConfig).
@@ -505,10 +506,11 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
 
 
 def _dilate(mask: np.ndarray, ticks: int) -> np.ndarray:
+    """``mask`` widened by ``ticks`` on each side, same length (also for a piece shorter than the widening:
+    the log cut around test-split windows leaves such pieces)."""
     if ticks <= 0 or not mask.any():
         return mask.copy()
-    kernel = np.ones(2 * ticks + 1)
-    return np.convolve(mask.astype(float), kernel, mode="same") > 0
+    return binary_dilation(mask, structure=np.ones(2 * ticks + 1, dtype=bool))
 
 
 def _check_frames(frames: pl.DataFrame) -> None:

@@ -125,8 +125,8 @@ def _f(number: int, section: str, subsection: str = "") -> ReportItem:
 _PER_METHOD = (("2HMMs_OnlyImp (thesis 4.1)", (5, 6, 7)), ("2HMMs_RotTra (thesis 4.2)", (9, 10, 11)),
                ("4HMMs (thesis 4.3)", (13, 14, 15)), ("SwitchFunc (thesis 4.4)", (16, 17, 18)))
 
-FINDINGS_CLAIMS = "table_findings_claims"
-SIM_VERDICT = "table_sim_validation_verdict"  # pipeline.validate: the out-of-sample checks, a sentence first  # pipeline.findings: one row per claim, its verdict and sentence
+FINDINGS_CLAIMS = "table_findings_claims"  # pipeline.findings: one row per claim, its verdict and sentence
+SIM_VERDICT = "table_sim_validation_verdict"  # pipeline.validate: the out-of-sample checks, a sentence first
 THESIS_ITEMS: tuple[ReportItem, ...] = (
     ReportItem("table", FINDINGS_CLAIMS, "The thesis' claims, one by one", "findings", thesis_values=False),
     ReportItem("table", "table_findings", "Every comparison behind the claims", "findings", thesis_values=False),

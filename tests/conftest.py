@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 import os
+import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from pipeline.trial import LabelSeries, PoseSeries, TrialData, WrenchSeries
 
@@ -32,6 +36,34 @@ def kuka2016_dir() -> Path:
     if not KUKA2016.is_dir():
         pytest.skip(f"real 2016 recordings not found at {KUKA2016} (a clone without ../shared)")
     return KUKA2016
+
+
+def copy_project(work: Path) -> Path:
+    """A new project folder holding a copy of this project's Snakefile and workflow/."""
+    work.mkdir(parents=True)
+    shutil.copy(ROOT / "Snakefile", work)
+    shutil.copytree(ROOT / "workflow", work / "workflow")
+    return work
+
+
+SMALL_SEEDS = (2016, 7, 11)  # the default seed first
+
+
+@pytest.fixture(scope="session")
+def small_study_at_three_seeds(tmp_path_factory) -> tuple[Path, subprocess.CompletedProcess]:
+    """``pipeline seeds`` on tests/config_small.yaml at :data:`SMALL_SEEDS`, each seed's whole study in
+    ``<project>/runs/seed_<N>/`` (with the real kuka2016 data where it is present, so that identify,
+    the lift fit, the validation and the findings on the real windows run too). Shared by the
+    three-seed test and the byte-identical rerun, which compares its own run with seed 2016's."""
+    work = copy_project(tmp_path_factory.mktemp("seeds") / "project")
+    small = yaml.safe_load((ROOT / "tests" / "config_small.yaml").read_text())
+    if KUKA2016.is_dir():
+        small["datasets"] = {"kuka2016": {"path": str(KUKA2016)}}
+    (work / "small.yaml").write_text(yaml.safe_dump(small))
+    result = subprocess.run([sys.executable, "-m", "pipeline", "seeds", "--seeds", *map(str, SMALL_SEEDS),
+                             "--out-dir", "runs", "--cores", "2", "--configfile", "small.yaml", "--project", "."],
+                            cwd=work, capture_output=True, text=True)
+    return work, result
 
 
 def make_trial(t_ns, force=None, torque=None, trial_id="t001", intents=(("rest", 0),), modes=(("impedance", 0),),

@@ -363,11 +363,11 @@ def test_the_real_test_splits_windows_are_found_in_the_log(real_frames_path, rea
 def test_real_log_identification_is_plausible(real_frames_path):
     frames, _ = read_parquet(real_frames_path)
     ident = identify(frames)
-    assert 3.0 <= ident.sideways.at_reference <= 9.0  # issue 3: about 5–6 N at 0.1 m/s
+    assert 3.0 <= ident.sideways.at_reference <= 9.0  # the log shows about 5–6 N at 0.1 m/s
     for axis in (0, 1):
-        assert 1.0 <= ident.rest.total_sd[axis] <= 4.0  # issue 3: about 2 N
+        assert 1.0 <= ident.rest.total_sd[axis] <= 4.0  # the log shows about 2 N
     assert 0.1 <= ident.servo_xy.lag_s <= 0.5 and ident.servo_xy.r2 > 0.7
-    # the real rest noise is smooth, not white (issue 13): high lag-1 autocorrelation at 25 Hz
+    # the real rest noise is smooth, not white: high lag-1 autocorrelation at 25 Hz
     assert min(ident.rest.lag1[i] for i in (0, 1, 3, 4, 5)) > 0.85
     model = ident.rest.model
     assert all(w < s for w, s in zip(model.white_sd, model.smooth_sd))
@@ -421,3 +421,16 @@ def test_real_log_is_rough_while_moving_and_the_sensor_config_says_so(real_frame
         assert vibration_sd_from_excess(cfg, found.excess[i]) == pytest.approx(cfg.vibration_sd[i], rel=0.02)
     assert found.from_fx[4] == pytest.approx(cfg.vibration_from_fx[4], abs=0.005)
     assert found.from_fy[5] == pytest.approx(cfg.vibration_from_fy[5], abs=0.005)
+
+
+def test_a_piece_of_log_shorter_than_the_fit_margin_keeps_its_length():
+    # Leaving the test-split windows out cuts the log into pieces; one may be shorter than the margin
+    # the fit widens its moving ticks by (seed 7's split left a 10-tick piece against a 27-tick widening).
+    from pipeline.identify import _dilate
+
+    short = np.zeros(10, dtype=bool)
+    short[3] = True
+    assert _dilate(short, 13).tolist() == [True] * 10
+    long = np.zeros(40, dtype=bool)
+    long[20] = True
+    assert np.flatnonzero(_dilate(long, 2)).tolist() == [18, 19, 20, 21, 22]

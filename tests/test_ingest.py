@@ -268,7 +268,7 @@ def test_frames_parquet_is_byte_identical_to_the_per_message_path(tmp_path, rng,
     assert (tmp_path / "bulk.parquet").read_bytes() == (tmp_path / "per_message.parquet").read_bytes()
 
 
-# ----------------------------------------------------------------------------- nothing silent (issue 15)
+# ----------------------------------------------------------------------------- nothing silent
 
 
 @pytest.mark.parametrize("metadata, match", [
@@ -452,7 +452,7 @@ def test_the_calibration_joint_is_checked(case, match):
         resample(trial, _cfg(**_TY), "bad.mcap")
 
 
-# ----------------------------------------------------------------------------- files without trial metadata (issue 14)
+# ----------------------------------------------------------------------------- files without trial metadata
 
 
 def _bag_without_trial_record(path):

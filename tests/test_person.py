@@ -1,4 +1,4 @@
-"""The simulated partner's behaviours (issue 13, item 1), each on a short run of the real loop.
+"""The simulated partner's behaviours, each on a short run of the real loop.
 
 MuJoCo, the admittance controller and the sensor are real; the robot's mode decides whether the
 board can follow (held in translation mode it cannot turn), so the person meets a board that

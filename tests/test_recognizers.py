@@ -190,7 +190,7 @@ def test_step_refuses_a_sample_of_the_wrong_shape(rng):
         four.step(np.zeros(3))
 
 
-# --- the fifth method's faces: derived features and fitted decision rules (issue 17) ----------------
+# --- the fifth method's faces: derived features and fitted decision rules ----------------
 
 DERIVED = ("ty", "tz", "fx", "d_ty", "d_tz", "d_fx", "norm_ty_tz")
 

@@ -1,4 +1,4 @@
-"""Recorded datasets by configuration alone (issue 14): rosbag2 folders written by rosbags (an
+"""Recorded datasets by configuration alone: rosbag2 folders written by rosbags (an
 independent writer), annotation CSVs of intent intervals and per-trial metadata tables."""
 
 from __future__ import annotations

@@ -245,7 +245,7 @@ def test_run_writes_one_rrd_per_trial(tmp_path, rng):
 
 
 # --------------------------------------------------------------------------------------------
-# As a reviewer opens them (issue 14, item 6): each checked in the real viewer once, here by what it rests on.
+# As a reviewer opens them: each checked in the real viewer once, here by what it rests on.
 
 DARK_PLOT = (18, 18, 18)  # the viewer's plot background (0.41, dark theme), measured on a screenshot
 

@@ -253,7 +253,7 @@ def test_table_writer_formats_and_escapes(tmp_path: Path) -> None:
         Table(number=1, slug="x", caption="c", header=("a", "b"), rows=(("1",),))
 
 
-# --- class balance (issue 12) ----------------------------------------------------------------
+# --- class balance ----------------------------------------------------------------
 
 
 def _counted_cell(column: str, n_states: int, rotation: tuple[int, int], translation: tuple[int, int]) -> dict:

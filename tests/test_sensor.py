@@ -1,4 +1,4 @@
-"""The sensor's noise model and the grip's mounting offset (issue 13): the simulated rest noise has
+"""The sensor's noise model and the grip's mounting offset: the simulated rest noise has
 the configured tick-to-tick change and lag-1 autocorrelation, the identification recovers known
 noise parameters and a known offset, and the noise is a function of the seed alone."""
 

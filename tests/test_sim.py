@@ -1,4 +1,4 @@
-"""Checks of the MuJoCo testbed (issue 3): statics, dead zone, modes, damping, determinism,
+"""Checks of the MuJoCo testbed: statics, dead zone, modes, damping, determinism,
 intent labels against the person's phases, and the recognizer hook with fixed modes."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Recognizer variants (issue 17): the selection sees the train split only, and the rest of the contract."""
+"""Recognizer variants: the selection sees the train split only, and the rest of the contract."""
 
 from __future__ import annotations
 
@@ -228,7 +228,7 @@ def poisoned_real_cv(data: SequenceSet, config: HmmTrainingConfig, grid) -> list
     return [r["cv_accuracy"] for r in run_variants(poisoned(data), config, grid=grid, n_folds=3)["variants"]]
 
 
-# --- the selected variant as the fifth method (issue 17, item 3) --------------------------------------------
+# --- the selected variant as the fifth method --------------------------------------------
 
 
 @pytest.mark.parametrize("decision", ["ll", "threshold", "logistic"])

@@ -16,18 +16,14 @@ import polars as pl
 import pytest
 import yaml
 
-from conftest import ROOT, make_trial
+from conftest import KUKA2016, ROOT, SMALL_SEEDS, copy_project, make_trial
 from pipeline.mcap_trial import write_trial
 
 MS = 1_000_000
 
 
 def _project(tmp_path: Path, name: str = "project") -> Path:
-    work = tmp_path / name
-    work.mkdir()
-    shutil.copy(ROOT / "Snakefile", work)
-    shutil.copytree(ROOT / "workflow", work / "workflow")
-    return work
+    return copy_project(tmp_path / name)
 
 
 def _snakemake(work: Path, *args: str) -> subprocess.CompletedProcess:
@@ -103,33 +99,38 @@ def _killed_mid_run(work: Path, *args: str, after: str, timeout_s: float = 300.0
 
 
 @pytest.mark.slow
-def test_small_config_end_to_end_is_byte_identical(tmp_path):
-    """The whole default job on a small config (simulation → report), twice in clean folders.
+def test_small_config_end_to_end_is_byte_identical(tmp_path, small_study_at_three_seeds):
+    """The whole default job on a small config (simulation → report), twice in clean folders: seed 2016's
+    run of the three-seed study, and here a second run with the same config files.
 
     The second run is killed (Snakemake and its running jobs, SIGKILL) while it trains the
     selection grids, then resumed the documented way (``--unlock``, then ``--rerun-incomplete``):
     no half-written file may be taken as done, so its products must equal the first run's.
     """
-    runs = []
-    for name in ("first", "second"):
-        work = _project(tmp_path, name)
-        shutil.copy(ROOT / "tests" / "config_small.yaml", work / "small.yaml")
-        if name == "second":
-            _killed_mid_run(work, "--cores", "2", "--configfile", "small.yaml", after="logs/train/sim/*/*.log")
-            assert not (work / "reports/report.html").exists()  # it did stop half-way
-            assert _snakemake(work, "--unlock", "--configfile", "small.yaml").returncode == 0
-            result = _snakemake(work, "--cores", "2", "--configfile", "small.yaml", "--rerun-incomplete")
-        else:
-            result = _snakemake(work, "--cores", "2", "--configfile", "small.yaml")
-        assert result.returncode == 0, result.stderr[-4000:]
-        runs.append((work, _products(work)))
-    (work, first), (_, second) = runs
+    seeds_project, seeds_result = small_study_at_three_seeds
+    assert seeds_result.returncode == 0, seeds_result.stderr[-4000:]
+    first_work = seeds_project / f"runs/seed_{SMALL_SEEDS[0]}"
+    work = _project(tmp_path, "second")
+    shutil.copy(seeds_project / "small.yaml", work / "small.yaml")
+    shutil.copy(first_work / "seed.yaml", work / "seed.yaml")  # seed 2016, the dataset paths made absolute
+    configs = ("--configfile", "small.yaml", "seed.yaml")
+    _killed_mid_run(work, "--cores", "2", *configs, after="logs/train/sim/*/*.log")
+    assert not (work / "reports/report.html").exists()  # it did stop half-way
+    assert _snakemake(work, "--unlock", *configs).returncode == 0
+    result = _snakemake(work, "--cores", "2", *configs, "--rerun-incomplete")
+    assert result.returncode == 0, result.stderr[-4000:]
+    first, second = _products(first_work), _products(work)
     for table in ("table_04_onlyimp_states_lengths", "table_08_rottra_states", "table_12_4hmms_states",
-                  "table_19_switches", "table_20_accuracy", "table_22_fast_slow_accuracy", "table_24_slow_translation"):
+                  "table_19_switches", "table_20_accuracy", "table_22_fast_slow_accuracy", "table_24_slow_translation",
+                  "table_findings", "table_findings_claims"):
         assert f"reports/tables/{table}.md" in first, table
     metrics = pl.read_parquet(work / "processed/sim/eval/closed_loop_metrics.parquet")
-    assert sorted(set(metrics["method"])) == ["2HMMs_OnlyImp", "2HMMs_RotTra", "4HMMs", "SwitchFunc"]
-    assert metrics.height == 4 * 3 * 2  # methods × tasks × trials
+    methods = ["2HMMs_OnlyImp", "2HMMs_RotTra", "4HMMs", "SwitchFunc"]
+    if KUKA2016.is_dir():  # the fifth method is chosen on the real windows
+        methods = sorted([*methods, "2HMMs_CV"])
+        assert "reports/tables/table_sim_validation_verdict.md" in first
+    assert sorted(set(metrics["method"])) == methods
+    assert metrics.height == len(methods) * 3 * 2  # methods × tasks × trials
     # In the loop the recognizer decided on raw samples; replayed offline it must decide the same.
     for path in work.glob("processed/sim/eval/closed_loop/*/*.parquet"):
         predictions = pl.read_parquet(path)

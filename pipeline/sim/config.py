@@ -262,8 +262,8 @@ class PersonConfig:
     # each of translation_lift the translation windows' by 0.47 (measured in the simulation; not the
     # 0.571 m lever), so moving_lift 0.33 N and translation_lift 2.78 N, which give +0.04 and -1.26.
     # `pipeline fit-lift` redoes the fit in every run (its JSON and the calibration table).
-    # (Through the lever alone the windows' Ty drop from rotation to translation gave 1.9 N.) Before
-    # this (v0.9.10) the simulated Ty level was the weight share's: over 9 seeds x 8 cross-subject
+    # (Through the lever alone the windows' Ty drop from rotation to translation gave 1.9 N.) Without the
+    # two lifts the simulated Ty level was the weight share's: over 9 seeds x 8 cross-subject
     # people, the share went with real->sim and sim->real (Spearman +0.31, +0.46) more than any other
     # drawn parameter, and matched the real level only at 0.51-0.55. Ranges: the old spread about them.
     translation_lift_n: Range = (2.28, 3.28)

@@ -9,7 +9,7 @@ makes many tiny LAPACK calls, which a multi-threaded OpenBLAS slows down a lot o
 machine, so one thread is its best; the batched scorer calls no BLAS on its hot path. The two
 are measured in alternating rounds (same model, same windows, same process), each side's best
 time over the rounds is kept, and the ratio of the best rates is the figure of merit; the
-lowest per-round ratio is printed too. Target (issue 11): a ratio of at least 500.
+lowest per-round ratio is printed too. Target: a ratio of at least 500.
 Also prints the largest absolute difference of the log-likelihoods and the cost of one
 streaming push. ``main()`` returns the headline numbers as a dict.
 """

@@ -9,7 +9,7 @@ Four Gaussian HMMs (full covariance, features ty tz fx) are trained with
 ``FourHMMs`` recognizer (warm-up ``zeros``, as the workflow's config) steps through a stream of
 ``--ticks`` calibrated samples in which the person alternates rotation and translation pushes.
 Every ``step`` is timed on its own (``perf_counter_ns``, garbage collector left on); the median,
-p99 and max are printed in microseconds. Target (issue 11): p99 <= 100 µs. On a shared machine
+p99 and max are printed in microseconds. Target: p99 <= 100 µs. On a shared machine
 the p99 is mostly what other processes do to the loop (preemption, caches evicted): a busy loop
 as long as a median step is timed the same way as a reference for that tail.
 

@@ -1,4 +1,4 @@
-"""Fuzzing the ingest of MCAP trials (issue 15: nothing silent).
+"""Fuzzing the ingest of MCAP trials (nothing silent).
 
 Seeded mutants of a small trial written by the pipeline's own writer (``write_trial``, once zstd-
 and once un-compressed) go through ``pipeline.ingest.ingest`` in a worker process, one at a time

@@ -16,7 +16,7 @@ default-resources:
   mem_mb: 1000
   runtime: 10  # minutes
   cpus_per_task: 1
-# Per rule, from measured peaks: v0.7.0, the default config (workflow/config.yaml, ../shared beside),
+# Per rule, from measured peaks at version 0.7.0 (not redone since), the default config (workflow/config.yaml, ../shared beside),
 # 76 jobs, run once locally and once through this profile on tests/cluster/start_slurm.sh's node, and
 # once more locally with the cross-subject rules (87 jobs), by tests/cluster/measure_resources.py: a wrapper around every `pipeline` verb reads the verb's peak RSS
 # from wait4 (ru_maxrss: the kernel's high-water mark, not sampled) and its wall time; inside a SLURM
