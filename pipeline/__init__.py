@@ -1,3 +1,3 @@
 """Intent recognition in human-robot co-manipulation: a log-centric pipeline (see DESIGN.md)."""
 
-__version__ = "0.9.11"
+__version__ = "0.10.0"
