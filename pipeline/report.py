@@ -33,7 +33,7 @@ from .errors import PipelineError
 from .fileio import atomic_path, sha256_file
 from .catalog import METHOD_ABOUT, METHOD_COLOURS
 from .figures import METHODS
-from .findings import CAUSE_SEPARATOR
+from .findings import CAUSE_SEPARATOR, NO_CAUSE
 from .sim.config import SimConfig
 from .thesis import NEAR_RULE, THESIS_VALUES, UNITS, ThesisValue, near_tolerance
 
@@ -684,15 +684,18 @@ def _findings_section(claims: TableContent | None) -> str:
     verdicts = [row[col["Verdict"]] for row in claims.rows]
     tally = ", ".join(f"{verdicts.count(v)} {v}" for v in dict.fromkeys(verdicts))
     off = [row for row in claims.rows if row[col["Verdict"]] != "reproduced"]
-    causes = list(dict.fromkeys(cause for row in off for cause in row[col["Likely cause"]].split(CAUSE_SEPARATOR) if cause))
+    def causes_of(row) -> list[str]:  # a claim's causes; "none shown" is said in its line, not numbered
+        return [cause for cause in row[col["Likely cause"]].split(CAUSE_SEPARATOR) if cause and cause != NO_CAUSE]
+
+    causes = list(dict.fromkeys(cause for row in off for cause in causes_of(row)))
     out = [f"<p>This run tests {len(claims.rows)} claims that the thesis' chapters 4 and 5 make: {_e(tally)}.</p>"]
     if not off:
         out.append("<p>It reproduces every claim it tests.</p>")
         return "\n".join(out)
     out.append('<p>Where it disagrees with the thesis:</p><ul class="findings">')
     for row in off:
-        refs = [f"({causes.index(cause) + 1})" for cause in row[col["Likely cause"]].split(CAUSE_SEPARATOR) if cause]
-        ref = f" Likely cause{'s' if len(refs) > 1 else ''}: {', '.join(refs)}." if refs else ""
+        refs = [f"({causes.index(cause) + 1})" for cause in causes_of(row)]
+        ref = f" Likely cause{'s' if len(refs) > 1 else ''}: {', '.join(refs)}." if refs else " This run shows no likely cause."
         out.append(f"<li><strong>{_e(row[col['Claim']])}</strong> (thesis line {_e(row[col['Thesis line']])}, "
                    f"{_e(row[col['Data']])}) — {_e(row[col['Verdict']])}: {_e(row[col['This run']])}.{_e(ref)}</li>")
     out.append("</ul>")

@@ -271,17 +271,19 @@ def test_the_page_opens_with_what_this_run_finds(products):
                           "54.4 % vs 91.6 %", "Welch", 3e-8, verdict, "switchfunc", "SwitchFunc 54.4 % vs 4HMMs 91.6 %", cause)
 
     rows = [finding("SwitchFunc is the most accurate", fd.REVERSED, "The thesis' person practised first."),
-            finding("2HMMs_RotTra and 4HMMs do not differ", fd.REPRODUCED, "")]
+            finding("2HMMs_RotTra and 4HMMs do not differ", fd.REPRODUCED, ""),
+            finding("The HMM methods beat SwitchFunc", fd.NOT_SIGNIFICANT, fd.NO_CAUSE)]
     write_table(fd.claims_table(rows, 0.05), products / "tables" / "table_findings_claims")
     page = _build(products, products / "report.html")
     headings = re.findall(r'<h2 id="([a-z_]+)">', page)
     assert headings[0] == "findings" and headings[1] == "setup"
     first = page.split('<h2 id="findings">', 1)[1].split("<h2", 1)[0]
-    assert "This run tests 2 claims" in first and "1 reversed, 1 reproduced" in first
+    assert "This run tests 3 claims" in first and "1 reversed, 1 reproduced, 1 not significant" in first
     # one sentence per disagreement, with its likely cause; none for the claim reproduced
     disagreements = first.split('<ul class="findings">', 1)[1].split("</ul>", 1)[0]
     items = re.findall(r"<li>(.*?)</li>", disagreements, re.S)
-    assert len(items) == 1 and "SwitchFunc is the most accurate" in items[0] and "Likely cause: (1)." in items[0]
+    assert len(items) == 2 and "SwitchFunc is the most accurate" in items[0] and "Likely cause: (1)." in items[0]
+    assert "beat SwitchFunc" in items[1] and "This run shows no likely cause." in items[1]  # "none" is not numbered
     causes = first.split('<ol class="findings">', 1)[1].split("</ol>", 1)[0]
     assert re.findall(r"<li>(.*?)</li>", causes) == ["The thesis&#x27; person practised first."]
     assert "<caption>What this run finds, claim by claim</caption>" in first
