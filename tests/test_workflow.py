@@ -39,13 +39,13 @@ def _demo_trials(work: Path, n_trials: int = 4):
         write_trial(work / "raw" / "demo" / f"demo{i}.mcap", trial)
 
 
-@pytest.mark.slow
-def test_small_workflow_runs_then_has_nothing_to_do(tmp_path):
+def test_dropped_in_trials_run_then_have_nothing_to_do(tmp_path):
     work = _project(tmp_path)
     _demo_trials(work)
     small = yaml.safe_load((ROOT / "tests" / "config_small.yaml").read_text())
     (work / "small.yaml").write_text(yaml.safe_dump({**small, "datasets": {"demo": {"max_gap_ms": 200}}}))
-    first = _snakemake(work, "--cores", "2", "--configfile", "small.yaml")
+    targets = ("processed/demo/frames.parquet", "processed/demo/sequences.parquet")
+    first = _snakemake(work, *targets, "--cores", "2", "--configfile", "small.yaml")  # --configfile takes every word after it
     assert first.returncode == 0, first.stderr[-3000:]
     assert "kuka2016: skipped (folder ../shared/data/kuka2016 not found)" in first.stderr
     frames = pl.read_parquet(work / "processed/demo/frames.parquet")
@@ -54,10 +54,22 @@ def test_small_workflow_runs_then_has_nothing_to_do(tmp_path):
     # 6 s of labelled motion per trial → 6 windows of 25 ticks each.
     assert seq["seq_id"].n_unique() == 4 * 6
     assert set(seq["split"]) == {"train", "test"}
-    second = _snakemake(work, "--cores", "2", "--configfile", "small.yaml")
+    second = _snakemake(work, *targets, "--cores", "2", "--configfile", "small.yaml")
     assert second.returncode == 0 and "Nothing to be done" in second.stderr
-    # The same workflow also wrote the simulated default's products and its report.
-    assert (work / "reports/report.html").is_file() and (work / "reports/tables/table_20_accuracy.md").is_file()
+    # the whole job would also build the simulated default and the report (a dry run lists them)
+    plan = _snakemake(work, "--dry-run", "--configfile", "small.yaml")
+    assert plan.returncode == 0 and "write_report" in plan.stdout + plan.stderr
+
+
+@pytest.mark.slow
+def test_a_finished_study_has_nothing_to_do(small_study_at_three_seeds):
+    """Seed 2016's whole small study, run again with the same config files: nothing to redo."""
+    seeds_project, seeds_result = small_study_at_three_seeds
+    assert seeds_result.returncode == 0, seeds_result.stderr[-4000:]
+    folder = seeds_project / f"runs/seed_{SMALL_SEEDS[0]}"
+    again = _snakemake(folder, "--cores", "2", "--configfile", str(seeds_project / "small.yaml"), "seed.yaml")
+    assert again.returncode == 0 and "Nothing to be done" in again.stderr, again.stderr[-3000:]
+    assert (folder / "reports/report.html").is_file() and (folder / "reports/tables/table_20_accuracy.md").is_file()
 
 
 def test_bad_config_value_names_the_key(tmp_path):
