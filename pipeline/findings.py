@@ -123,7 +123,8 @@ class PairClaim:
 def _claims_between_methods() -> tuple[PairClaim, ...]:
     """The thesis' claims between methods (chapter 4 and its discussion, chapter 5)."""
     least = "2HMMs_OnlyImp is the least accurate (p < 0.05)"
-    fewer = "2HMMs_RotTra and 4HMMs switch less than 2HMMs_OnlyImp (p < 0.05)"
+    # line 917 gives p < 0.05 for OnlyImp's accuracy only; the fewer switches that follow carry none
+    fewer = "2HMMs_RotTra and 4HMMs switch less than 2HMMs_OnlyImp"
     same = "2HMMs_RotTra and 4HMMs do not differ significantly in accuracy"
     best = "SwitchFunc is the most accurate at self-selected speeds (p < 0.05)"
     fewest = "SwitchFunc switches least at self-selected speeds (p < 0.05)"
@@ -131,11 +132,11 @@ def _claims_between_methods() -> tuple[PairClaim, ...]:
     return (
         *(PairClaim(least, 917, "accuracy", "2HMMs_OnlyImp", other, -1, True,
                     "switchfunc" if other == SWITCHFUNC else "onlyimp") for other in ("2HMMs_RotTra", "4HMMs", SWITCHFUNC)),
-        *(PairClaim(fewer, 830, "n_switches", method, "2HMMs_OnlyImp", -1, True, "onlyimp") for method in ("2HMMs_RotTra", "4HMMs")),
+        *(PairClaim(fewer, 917, "n_switches", method, "2HMMs_OnlyImp", -1, False, "onlyimp") for method in ("2HMMs_RotTra", "4HMMs")),
         PairClaim(same, 919, "accuracy", "2HMMs_RotTra", "4HMMs", 0, False, "none"),
         *(PairClaim(best, 919, "accuracy", SWITCHFUNC, other, +1, True, "switchfunc") for other in HMM_METHODS),
         *(PairClaim(fewest, 919, "n_switches", SWITCHFUNC, other, -1, True, "switchfunc") for other in HMM_METHODS),
-        *(PairClaim(fast, 858, "accuracy", method, SWITCHFUNC, +1, True, "none", task, "fixed")
+        *(PairClaim(fast, 921, "accuracy", method, SWITCHFUNC, +1, True, "none", task, "fixed")
           for task in FAST_SLOW for method in HMM_METHODS),
     )
 

@@ -5,11 +5,13 @@ from __future__ import annotations
 
 import csv
 import math
+import re
 
 import numpy as np
 import polars as pl
 import pytest
 
+from conftest import ROOT
 from pipeline import findings as fd
 from pipeline.fileio import write_parquet
 from pipeline.stats import pairwise_tests
@@ -147,3 +149,20 @@ def test_the_verb_writes_rows_checkable_against_the_tests_file(tmp_path, rng):
     assert best["This run"].startswith("3 of 3 reversed: SwitchFunc ")
     assert next(c for c in claims if c["Claim"].startswith("The HMM methods are less accurate"))["Verdict"] == fd.REPRODUCED
     assert np.isfinite([float(r["p (Holm)"]) for r in rows if r["p (Holm)"] != "–"]).all()
+
+
+THESIS_TEXT = ROOT.parent / "shared" / "reference" / "nguyen2016-thesis.txt"
+
+
+@pytest.mark.skipif(not THESIS_TEXT.is_file(), reason=f"the thesis text is not at {THESIS_TEXT}")
+def test_each_claim_between_methods_cites_a_line_that_makes_it():
+    """The cited line speaks of the claim's metric; a claim held to p < 0.05 has it in that line or in the
+    caption of a figure the line names (the thesis' Figures 33–35 mark p < 0.05 with stars)."""
+    lines = THESIS_TEXT.read_text(encoding="utf-8").splitlines()
+    captions = {m.group(1): line for line in lines if (m := re.match(r"Figure (\d+): ", line))}
+    for claim in fd._claims_between_methods():
+        text = lines[claim.line - 1]
+        assert re.search("switch" if claim.metric == "n_switches" else "accura|perform", text, re.I), claim
+        if claim.significance_claimed:
+            figures = re.findall(r"Figure (\d+)", text)
+            assert "p < 0.05" in text or any("p < 0.05" in captions.get(f, "") for f in figures), claim
