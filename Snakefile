@@ -25,6 +25,13 @@ include: "workflow/rules/variants.smk"
 include: "workflow/rules/recorded.smk"
 
 
+onerror:
+    # each failed job's one-line error where the user looks, and nothing kept that was built from its outputs
+    from pipeline.failures import after_failure
+
+    after_failure(log)
+
+
 rule all:
     input:
         all_targets(),

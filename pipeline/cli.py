@@ -94,6 +94,17 @@ def _inspect(args):
     print(describe(args.mcap))
 
 
+@verb("after-failure", "after a failed Snakemake run: print each failed job's one-line error with its log, and remove "
+      "the products built from its outputs so that the next run redoes them (the Snakefile's onerror handler)",
+      lambda p: (p.add_argument("snakemake_log", nargs="+", help="Snakemake's log of the failed run "
+                                "(.snakemake/log/<time>.snakemake.log)"),
+                 p.add_argument("--root", default=".", help="the project folder Snakemake ran in")))
+def _after_failure(args):
+    from .failures import after_failure
+
+    after_failure(args.snakemake_log, Path(args.root))
+
+
 @verb("import-datarecord", "turn a 2016 DataRecord.txt log into one MCAP trial",
       lambda p: (_dataset_args(p), p.add_argument("--input", required=True), p.add_argument("--output", required=True)))
 def _import_datarecord(args):

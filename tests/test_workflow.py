@@ -61,6 +61,34 @@ def test_dropped_in_trials_run_then_have_nothing_to_do(tmp_path):
     assert plan.returncode == 0 and "write_report" in plan.stdout + plan.stderr
 
 
+def test_a_failed_stage_leaves_nothing_a_later_run_takes_as_current(tmp_path):
+    """A good config builds the dataset; a bad annotation CSV makes its ingest fail: the console shows the
+    pipeline's one-line error with its log, and the sequences built from the old frames are gone, so the
+    same command fails again (never "Nothing to be done" over stale outputs); fixed, it rebuilds."""
+    work = _project(tmp_path)
+    _demo_trials(work)
+    small = yaml.safe_load((ROOT / "tests" / "config_small.yaml").read_text())
+    (work / "small.yaml").write_text(yaml.safe_dump(
+        {**small, "datasets": {"demo": {"max_gap_ms": 200, "annotations": "annotations.csv"}}}))
+    good = "trial,start_s,end_s,intent\n" + "".join(f"demo{i},1.0,7.0,{('rotation', 'translation')[i % 2]}\n"
+                                                    for i in range(4))
+    (work / "annotations.csv").write_text(good)
+    command = ("processed/demo/sequences.parquet", "--cores", "2", "--configfile", "small.yaml")
+    assert _snakemake(work, *command).returncode == 0
+    (work / "annotations.csv").write_text("trial,begin,end,intent\ndemo0,1.0,7.0,rotation\n")
+    for attempt in range(2):
+        failed = _snakemake(work, *command)
+        assert failed.returncode != 0 and "Nothing to be done" not in failed.stderr, attempt
+        assert ("failed: rule ingest_recorded: error: annotations.csv: line 1: expected columns "
+                "['trial', 'start_s', 'end_s', 'intent']") in failed.stderr and "(log: logs/ingest/demo.log)" in failed.stderr
+        assert not (work / "processed/demo/frames.parquet").exists()
+        assert not (work / "processed/demo/sequences.parquet").exists()  # built from the failed stage's old output
+    (work / "annotations.csv").write_text(good)
+    fixed = _snakemake(work, *command)
+    assert fixed.returncode == 0, fixed.stderr[-3000:]
+    assert pl.read_parquet(work / "processed/demo/sequences.parquet")["seq_id"].n_unique() == 4 * 6
+
+
 @pytest.mark.slow
 def test_a_finished_study_has_nothing_to_do(small_study_at_three_seeds):
     """Seed 2016's whole small study, run again with the same config files: nothing to redo."""
