@@ -19,6 +19,7 @@ import sys
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TextIO
 
 METADATA_DIR = Path(".snakemake") / "metadata"
 
@@ -116,11 +117,11 @@ def dependents(failed_outputs: Iterable[str], inputs_of: Mapping[str, Sequence[s
     return sorted(found)
 
 
-def after_failure(snakemake_logs: Sequence[str | Path], root: Path = Path("."), out=sys.stderr) -> list[str]:
-    """Print each failed job's one-line error with its log, and remove the products built from its outputs.
-
-    Returns the paths removed (relative to ``root``)."""
+def after_failure(snakemake_logs: Sequence[str | Path], root: Path = Path("."), out: TextIO | None = None) -> list[str]:
+    """Print each failed job's one-line error with its log (to ``out``, standard error by default), and
+    remove the products built from its outputs. Returns the paths removed (relative to ``root``)."""
     root = Path(root)
+    out = out or sys.stderr
     jobs = [job for log in snakemake_logs for job in failed_jobs(Path(log))]
     for job in jobs:
         for log in job.logs or ("",):

@@ -86,3 +86,15 @@ def test_after_a_failure_the_dependents_go_and_the_error_is_printed(tmp_path):
     assert ("failed: rule ingest_recorded: error: annotations.csv: line 1: expected columns "
             "(log: logs/ingest/demo.log)") in printed
     assert "removed 1 file(s)" in printed
+
+
+def test_the_verb_does_the_same_from_the_command_line(tmp_path, capsys):
+    from pipeline.cli import main
+
+    (tmp_path / "run.log").write_text(LOG)
+    _record(tmp_path / ".snakemake/metadata", "processed/demo/sequences.parquet", ["processed/demo/frames.parquet"])
+    (tmp_path / "processed/demo").mkdir(parents=True)
+    (tmp_path / "processed/demo/sequences.parquet").write_bytes(b"PAR1")
+    main(["after-failure", str(tmp_path / "run.log"), "--root", str(tmp_path)])
+    assert not (tmp_path / "processed/demo/sequences.parquet").exists()
+    assert "failed: rule ingest_recorded:" in capsys.readouterr().err
