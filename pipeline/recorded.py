@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import TrialFormatError
+from .errors import ConfigError, TrialFormatError
 from .trial import INTENTS, metadata_problem
 
 log = logging.getLogger(__name__)
@@ -158,6 +158,23 @@ def read_trial_table(path: str | Path) -> dict[str, dict[str, str]]:
             raise TrialFormatError(path, f"line {line}, column {problem[0]}", problem[1])
         out[trial] = values
     return out
+
+
+def check_at_start(name: str, section: Mapping) -> None:
+    """What a recorded dataset's config can be checked for before any job runs: its keys and
+    ``trial_metadata`` values (:class:`DatasetConfig`), and its annotation and trial-table files (there,
+    readable, their header and cells). Raises ConfigError or TrialFormatError naming the key or file."""
+    from .config import DatasetConfig
+
+    cfg = DatasetConfig.from_dict(name, dict(section))
+    for key, path, reader in (("annotations", cfg.annotations, read_annotations),
+                              ("trial_table", cfg.trial_table, read_trial_table)):
+        if path is None:
+            continue
+        if not Path(path).is_file():
+            raise ConfigError("config", f"datasets.{name}.{key}", f"expected a CSV file (from the project root), "
+                              f"{path} not found")
+        reader(path)
 
 
 def check_known_trials(path: str | Path, named: Mapping[str, object], trial_ids: Sequence[str]) -> None:

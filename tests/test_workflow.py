@@ -62,9 +62,10 @@ def test_dropped_in_trials_run_then_have_nothing_to_do(tmp_path):
 
 
 def test_a_failed_stage_leaves_nothing_a_later_run_takes_as_current(tmp_path):
-    """A good config builds the dataset; a bad annotation CSV makes its ingest fail: the console shows the
-    pipeline's one-line error with its log, and the sequences built from the old frames are gone, so the
-    same command fails again (never "Nothing to be done" over stale outputs); fixed, it rebuilds."""
+    """A good config builds the dataset; an annotation CSV naming a trial the dataset does not have makes
+    its ingest fail: the console shows the pipeline's one-line error with its log, and the sequences built
+    from the old frames are gone, so the same command fails again (never "Nothing to be done" over stale
+    outputs); fixed, it rebuilds."""
     work = _project(tmp_path)
     _demo_trials(work)
     small = yaml.safe_load((ROOT / "tests" / "config_small.yaml").read_text())
@@ -75,18 +76,35 @@ def test_a_failed_stage_leaves_nothing_a_later_run_takes_as_current(tmp_path):
     (work / "annotations.csv").write_text(good)
     command = ("processed/demo/sequences.parquet", "--cores", "2", "--configfile", "small.yaml")
     assert _snakemake(work, *command).returncode == 0
-    (work / "annotations.csv").write_text("trial,begin,end,intent\ndemo0,1.0,7.0,rotation\n")
+    (work / "annotations.csv").write_text(good + "demo9,1.0,7.0,rotation\n")  # only the ingest knows the trials
     for attempt in range(2):
         failed = _snakemake(work, *command)
         assert failed.returncode != 0 and "Nothing to be done" not in failed.stderr, attempt
-        assert ("failed: rule ingest_recorded: error: annotations.csv: line 1: expected columns "
-                "['trial', 'start_s', 'end_s', 'intent']") in failed.stderr and "(log: logs/ingest/demo.log)" in failed.stderr
+        assert ("failed: rule ingest_recorded: error: annotations.csv: trial: names trials that are not in the "
+                "dataset: ['demo9']") in failed.stderr and "(log: logs/ingest/demo.log)" in failed.stderr
         assert not (work / "processed/demo/frames.parquet").exists()
         assert not (work / "processed/demo/sequences.parquet").exists()  # built from the failed stage's old output
     (work / "annotations.csv").write_text(good)
     fixed = _snakemake(work, *command)
     assert fixed.returncode == 0, fixed.stderr[-3000:]
     assert pl.read_parquet(work / "processed/demo/sequences.parquet")["seq_id"].n_unique() == 4 * 6
+
+
+def test_a_recorded_datasets_metadata_and_csv_files_are_checked_before_any_job(tmp_path):
+    work = _project(tmp_path)
+    _demo_trials(work)
+    (work / "annotations.csv").write_text("trial,begin,end,intent\ndemo0,1.0,7.0,rotation\n")
+    for section, expected in (
+            ({"trial_metadata": {"task": "Combined"}},
+             "error: config: datasets.demo.trial_metadata.task: expected one of ['ROTATION', 'TRANSLATION', 'COMBINED', "
+             "'free'] (or empty), got 'Combined'"),
+            ({"annotations": "labels.csv"},
+             "error: config: datasets.demo.annotations: expected a CSV file (from the project root), labels.csv not found"),
+            ({"annotations": "annotations.csv"},
+             "error: annotations.csv: line 1: expected columns ['trial', 'start_s', 'end_s', 'intent'], missing")):
+        (work / "c.yaml").write_text(yaml.safe_dump({"datasets": {"demo": section}}))
+        result = _snakemake(work, "processed/demo/sequences.parquet", "--dry-run", "--configfile", "c.yaml")
+        assert result.returncode != 0 and expected in result.stderr, (section, result.stderr[-2000:])
 
 
 @pytest.mark.slow

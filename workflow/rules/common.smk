@@ -38,6 +38,17 @@ for _name in datasets_of_kind(config, "kuka2016"):
         print(f"{_name}: skipped (folder {config['datasets'][_name]['path']} not found)", file=sys.stderr)
 
 
+# A recorded dataset's trial_metadata and CSV files are checked before any job (not inside the ingest).
+from pipeline.errors import PipelineError
+from pipeline.recorded import check_at_start
+
+for _name in datasets_of_kind(config, "mcap"):
+    try:
+        check_at_start(_name, config["datasets"][_name])
+    except PipelineError as exc:
+        sys.exit(f"error: {exc}")
+
+
 def kuka2016_enabled():
     """Whether a reference kuka2016 dataset is present (validation, calibration, the fifth method)."""
     return REAL is not None
