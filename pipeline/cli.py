@@ -87,11 +87,15 @@ def _segment_args(p):
 
 
 @verb("inspect", "print a JSON summary of an MCAP trial (topics, types, counts, metadata)",
-      lambda p: p.add_argument("mcap"))
+      lambda p: p.add_argument("mcap", help="an MCAP trial file, or a rosbag2 folder (its storage file)"))
 def _inspect(args):
     from .mcap_trial import describe
+    from .recorded import bag_storage_files
 
-    print(describe(args.mcap))
+    path = Path(args.mcap)
+    if path.is_dir():  # a rosbag2 folder: its one storage file
+        path = bag_storage_files(path)[0]
+    print(describe(path))
 
 
 @verb("after-failure", "after a failed Snakemake run: print each failed job's one-line error with its log, and remove "
@@ -130,7 +134,8 @@ def _ingest_args(p):
     source.add_argument("--inputs", nargs="+", help="MCAP trial files (all go into the one --output)")
     source.add_argument("--input-dir", nargs="+", help="folders: every *.mcap in each and every rosbag2 folder's storage "
                         "file, in name order; one --output per folder")
-    p.add_argument("--output", nargs="+", required=True)
+    p.add_argument("--output", nargs="+", required=True,
+                   help="the frames.parquet to write: one for --inputs, one per folder of --input-dir")
 
 
 @verb("ingest", "resample MCAP trials onto the 25 Hz grid → frames.parquet", _ingest_args)

@@ -1284,7 +1284,8 @@ def _read_records(path: Path) -> tuple[dict[str, RawTopic], dict[str, dict[str, 
     if not data.startswith(_MAGIC):
         raise TrialFormatError(path, "", "expected an MCAP file (magic bytes), got something else")
     if not data.endswith(_MAGIC) or len(data) < 16:
-        raise TrialFormatError(path, "", "truncated MCAP (no closing magic: the writer did not finish); rejected")
+        raise TrialFormatError(path, "", "truncated MCAP (no closing magic: the writer did not finish); rejected "
+                               f"(the mcap CLI's 'mcap recover {path.name} -o recovered.mcap' keeps what it can read)")
     layout = _layout(path, data)
     try:
         if not layout.messages_outside_chunks:
@@ -1345,7 +1346,9 @@ def _typed(source: Path, raw: dict[str, RawTopic], topic: str, role: str, requir
     found = raw.get(topic)
     if found is None:
         if required:
-            raise TrialFormatError(source, topic, f"required topic missing (expected {ROLE_TYPES[role]})")
+            has = ", ".join(f"{t} ({r.msg_type})" for t, r in sorted(raw.items())) or "none"
+            raise TrialFormatError(source, topic, f"required topic missing (expected {ROLE_TYPES[role]}; the file has: "
+                                   f"{has}; set datasets.<name>.topics.{role} to the one that carries it)")
         return None
     if found.msg_type != ROLE_TYPES[role]:
         raise TrialFormatError(source, topic, f"expected message type {ROLE_TYPES[role]}, got {found.msg_type}")

@@ -96,7 +96,8 @@ def _rows(path: Path, required: Sequence[str], exact: bool) -> list[tuple[int, d
         raise TrialFormatError(path, "line 1", f"expected the columns {list(required)} once each, got {header}")
     for line, row in rows:
         if None in row or any(v is None for v in row.values()):
-            raise TrialFormatError(path, f"line {line}", f"expected {len(header)} cells, got another number")
+            got = sum(v is not None for k, v in row.items() if k is not None) + len(row.get(None) or [])
+            raise TrialFormatError(path, f"line {line}", f"expected {len(header)} cells, got {got}")
     return rows
 
 
@@ -181,7 +182,9 @@ def check_known_trials(path: str | Path, named: Mapping[str, object], trial_ids:
     """Every trial a CSV names must be one of the dataset's (a misspelt id would label nothing)."""
     unknown = sorted(set(named) - set(trial_ids))
     if unknown:
-        raise TrialFormatError(path, "trial", f"names trials that are not in the dataset: {unknown[:5]} "
+        lines = sorted(v[0].line for t in unknown if isinstance(v := named[t], list) and v and isinstance(v[0], Interval))
+        where = f"line {lines[0]}, column trial" if lines else "trial"
+        raise TrialFormatError(path, where, f"names trials that are not in the dataset: {unknown[:5]} "
                                f"(its trials: {sorted(trial_ids)[:5]}{' …' if len(trial_ids) > 5 else ''})")
 
 

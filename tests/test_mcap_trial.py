@@ -83,8 +83,11 @@ def test_topic_names_come_from_config(tmp_path, rng):
     write_trial(tmp_path / "a.mcap", trial, topics)
     back = read_trial(tmp_path / "a.mcap", topics)
     assert np.array_equal(back.wrench.force, trial.wrench.force) and back.intent == trial.intent
-    with pytest.raises(TrialFormatError, match="/robot/wrench: required topic missing"):
+    with pytest.raises(TrialFormatError, match="/robot/wrench: required topic missing") as refused:
         read_trial(tmp_path / "a.mcap")
+    # it lists the topics the file has, and the key that names the right one
+    assert "/iiwa/ft (geometry_msgs/msg/WrenchStamped)" in str(refused.value)
+    assert "datasets.<name>.topics.wrench" in str(refused.value)
 
 
 def test_writer_refuses_missing_fields():
@@ -274,7 +277,8 @@ def _per_message_records(path):
     if not data.startswith(b"\x89MCAP0\r\n"):
         return ("error", f"{path}: expected an MCAP file (magic bytes), got something else")
     if not data.endswith(b"\x89MCAP0\r\n") or len(data) < 16:
-        return ("error", f"{path}: truncated MCAP (no closing magic: the writer did not finish); rejected")
+        return ("error", f"{path}: truncated MCAP (no closing magic: the writer did not finish); rejected "
+                f"(the mcap CLI's 'mcap recover {path.name} -o recovered.mcap' keeps what it can read)")
     groups = {}
     try:
         reader = make_reader(io.BytesIO(data), validate_crcs=True)

@@ -248,7 +248,8 @@ def test_csvs_must_name_the_dataset_s_trials_and_bags_one_storage_file(tmp_path,
     write_bag(raw / "session_a", seconds=3.0, late=False)
     (tmp_path / "a.csv").write_text("trial,start_s,end_s,intent\nsesion_a,0,1,rest\n")  # misspelt
     cfg = DatasetConfig.from_dict("bags", bags_config(tmp_path, annotations=str(tmp_path / "a.csv")))
-    with pytest.raises(TrialFormatError, match=r"names trials that are not in the dataset: \['sesion_a'\]"):
+    with pytest.raises(TrialFormatError, match=r"a.csv: line 2, column trial: names trials that are not in the dataset: "
+                                               r"\['sesion_a'\]"):
         ingest(discover_trials(raw), cfg)
     # through the CLI: one line, exit 2, nothing written
     out = tmp_path / "frames.parquet"
@@ -326,3 +327,23 @@ def test_datasets_by_kind():
     assert datasets_of_kind(config, "kuka2016") == ["robot"]
     assert DatasetConfig.from_dict("bags", {}).kind == "mcap"
     assert DatasetConfig.from_dict("robot", {"kind": "kuka2016"}).kind == "kuka2016"
+
+
+def test_a_short_or_long_csv_row_says_how_many_cells_it_has(tmp_path):
+    path = tmp_path / "a.csv"
+    path.write_text("trial,start_s,end_s,intent\nsession_a,0,1\n")
+    with pytest.raises(TrialFormatError, match="line 2: expected 4 cells, got 3"):
+        read_annotations(path)
+    path.write_text("trial,start_s,end_s,intent\nsession_a,0,1,rest,extra,more\n")
+    with pytest.raises(TrialFormatError, match="line 2: expected 4 cells, got 6"):
+        read_annotations(path)
+
+
+def test_inspect_takes_a_rosbag2_folder_and_the_verbs_explain_their_arguments(tmp_path, capsys):
+    write_bag(tmp_path / "session_a", seconds=3.0, late=False)
+    assert main(["inspect", str(tmp_path / "session_a")]) == 0
+    assert '"topics"' in capsys.readouterr().out
+    for verb, text in (("ingest", "the frames.parquet to write"), ("inspect", "a rosbag2 folder")):
+        with pytest.raises(SystemExit):
+            main([verb, "--help"])
+        assert text in capsys.readouterr().out

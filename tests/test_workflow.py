@@ -80,7 +80,7 @@ def test_a_failed_stage_leaves_nothing_a_later_run_takes_as_current(tmp_path):
     for attempt in range(2):
         failed = _snakemake(work, *command)
         assert failed.returncode != 0 and "Nothing to be done" not in failed.stderr, attempt
-        assert ("failed: rule ingest_recorded: error: annotations.csv: trial: names trials that are not in the "
+        assert ("failed: rule ingest_recorded: error: annotations.csv: line 6, column trial: names trials that are not in the "
                 "dataset: ['demo9']") in failed.stderr and "(log: logs/ingest/demo.log)" in failed.stderr
         assert not (work / "processed/demo/frames.parquet").exists()
         assert not (work / "processed/demo/sequences.parquet").exists()  # built from the failed stage's old output
