@@ -57,6 +57,9 @@ ENDED_NOTE = ("Ended: completed (every attempt's path done), abandoned (the simu
               "duration plus its pauses, settling and the longest patience, plus 5 s; 'timed out at' gives the cap: the "
               "person had not finished).")
 STOPPED_SHORT = {"abandoned": "abandoned", "timed_out": "timed out"}
+# The same for recorded trials, in their own words: a recording is scored as it was recorded.
+RECORDED_RUN_NOTE = ("Run: from the first tick the labels give a non-rest intent to the last, both included; a recorded "
+                     "trial is scored whole, as it was recorded.")
 
 
 def _f(value: float, decimals: int = 2) -> str:
@@ -100,6 +103,8 @@ def stopped_short_note(metrics: pl.DataFrame) -> tuple[str, ...]:
 
 
 def _pooled_note(tasks: Sequence[str]) -> str:
+    if len(tasks) == 1:
+        return f"Overall holds the trials of the one task ({tasks[0]}): the same trials again, not a further task."
     return f"Overall pools the trials of the {len(tasks)} tasks ({', '.join(tasks)}), so it is not a further independent task."
 
 
@@ -139,7 +144,8 @@ def per_trial_table(metrics: pl.DataFrame, method: str, task: str, extra_notes: 
 
 
 def summary_table(metrics: pl.DataFrame, value: str, number: int, slug: str, caption: str, scale: float, decimals: int,
-                  tasks=TASKS, group: str = "task", labels: dict[str, str] | None = None, notes=(SIM_NOTE,)) -> Table:
+                  tasks=TASKS, group: str = "task", labels: dict[str, str] | None = None, notes=(SIM_NOTE,),
+                  simulated: bool = True) -> Table:
     """Tables 19, 20, 22: per method and task (and overall) the completed trials, mean and deviation
     (sample SD) of ``value`` over them, and mean and deviation over all trials beside them.
 
@@ -170,11 +176,16 @@ def summary_table(metrics: pl.DataFrame, value: str, number: int, slug: str, cap
             n_all, mean_all, sd_all = cell(every, method, task)
             row += [f"{n_done}/{n_all}", _f(mean, decimals), _f(sd, decimals), _f(mean_all, decimals), _f(sd_all, decimals)]
         body.append(tuple(row))
-    how = ("Completed: trials completed / all trials. Mean and deviation (sample SD) over the completed trials; "
-           "'(all trials)' also counts the trials that stopped short: abandoned (the person gave up) or timed out (the "
-           "simulator's cap on a trial's duration stopped it before the person finished).")
-    return Table(number, slug, caption, tuple(header), tuple(body),
-                 (*notes, how, *stopped_short_note(metrics), RUN_NOTE, _pooled_note(tasks)))
+    if simulated:
+        how = ("Completed: trials completed / all trials. Mean and deviation (sample SD) over the completed trials; "
+               "'(all trials)' also counts the trials that stopped short: abandoned (the person gave up) or timed out (the "
+               "simulator's cap on a trial's duration stopped it before the person finished).")
+        endings = (*stopped_short_note(metrics), RUN_NOTE)
+    else:
+        how = ("Completed: trials scored / all trials (every recorded trial is scored whole, so the two agree). Mean and "
+               "deviation (sample SD) over the trials.")
+        endings = (RECORDED_RUN_NOTE,)
+    return Table(number, slug, caption, tuple(header), tuple(body), (*notes, how, *endings, _pooled_note(tasks)))
 
 
 def speeds_table(speeds: pl.DataFrame) -> Table:
@@ -324,7 +335,8 @@ def _p(value: float) -> str:
     return "–" if value is None or not np.isfinite(value) else f"{value:.3g}"
 
 
-def tests_table(tests: pl.DataFrame, slug: str, caption: str, family: str, tasks: Sequence[str], alpha: float = 0.05) -> Table:
+def tests_table(tests: pl.DataFrame, slug: str, caption: str, family: str, tasks: Sequence[str], alpha: float = 0.05,
+                simulated: bool = True) -> Table:
     """The tests between methods (:func:`pipeline.stats.pairwise_tests`), raw and Holm-corrected p beside each other.
 
     ``family`` names the evaluation the tests belong to (e.g. "closed-loop"); Holm's families
@@ -350,8 +362,10 @@ def tests_table(tests: pl.DataFrame, slug: str, caption: str, family: str, tasks
                         f"{', '.join(sub['task'].unique(maintain_order=True).to_list())}), of which with a p-value "
                         + ", ".join(f"{name} {k}" for name, k in finite.items()))
     notes = (
-        "Tests on the completed trials only (n A, n B: completed trials of each method; Pairs: trial ids completed by both, "
-        "the same simulated person facing both methods).",
+        ("Tests on the completed trials only (n A, n B: completed trials of each method; Pairs: trial ids completed by "
+         "both, the same simulated person facing both methods)." if simulated else
+         "Tests over the recorded trials (n A, n B: trials of each method; Pairs: the same recorded trial replayed "
+         "through both methods)."),
         "Welch's t-test (unequal variances, scipy.stats.ttest_ind), paired t-test (scipy.stats.ttest_rel) and Wilcoxon "
         "signed-rank test (scipy.stats.wilcoxon, zero differences dropped), all two-sided; '–' where a test is undefined "
         "(fewer than 2 values or pairs, or no variance and no difference).",
@@ -363,7 +377,8 @@ def tests_table(tests: pl.DataFrame, slug: str, caption: str, family: str, tasks
 
 
 def latency_table(latencies: pl.DataFrame, hold_s: float = 0.2, extra_notes: Sequence[str] = (),
-                  slug: str = "detection_latency", caption: str = "Detection latency per method and task") -> Table:
+                  slug: str = "detection_latency", caption: str = "Detection latency per method and task",
+                  simulated: bool = True) -> Table:
     """Detection latency (not in the thesis) per method and task, over the intent changes that needed a change of decision.
 
     ``latencies``: ``method, task, intent, latency_s`` and ``change_needed`` (absent: every row
@@ -390,8 +405,9 @@ def latency_table(latencies: pl.DataFrame, hold_s: float = 0.2, extra_notes: Seq
              "(e.g. a ROTATION onset while the recognizer already says rotation from its initial decision) are counted under "
              "'No change needed' and have no latency.",
              f"Latency: from the change to the first decision that matches the new intent and holds for ≥ {hold_s:g} s within that "
-             "intent's stretch; undetected changes are left out of mean/SD/median. All trials, those that stopped short included.",
-             RUN_NOTE, *extra_notes)
+             "intent's stretch; undetected changes are left out of mean/SD/median. "
+             + ("All trials, those that stopped short included." if simulated else "All trials."),
+             RUN_NOTE if simulated else RECORDED_RUN_NOTE, *extra_notes)
     return Table(None, slug, caption, header, tuple(body), notes)
 
 
@@ -518,12 +534,14 @@ def run_recorded_tables(metrics_path: str | Path, latencies_path: str | Path, te
     tables = [
         summary_table(metrics, "accuracy", None, f"replay_accuracy_{source}",
                          f"{dataset}: accuracy of every method's decisions against the labels ({source} models)", 100, 1,
-                         tasks=tasks, notes=where),
+                         tasks=tasks, notes=where, simulated=False),
         summary_table(metrics, "n_switches", None, f"replay_switches_{source}",
-                         f"{dataset}: mode switches of every method ({source} models)", 1, 2, tasks=tasks, notes=where),
+                         f"{dataset}: mode switches of every method ({source} models)", 1, 2, tasks=tasks, notes=where,
+                         simulated=False),
         tests_table(tests, f"replay_tests_{source}", f"{dataset}: tests between methods ({source} models; Welch, "
-                       "paired t, Wilcoxon; Holm-corrected)", f"{dataset} replay", tasks, float(tests_meta.get("alpha", 0.05))),
+                       "paired t, Wilcoxon; Holm-corrected)", f"{dataset} replay", tasks, float(tests_meta.get("alpha", 0.05)),
+                       simulated=False),
         latency_table(latencies, float(latency_meta.get("hold_s", 0.2)), where, f"replay_latency_{source}",
-                         f"{dataset}: detection latency per method and task ({source} models)"),
+                         f"{dataset}: detection latency per method and task ({source} models)", simulated=False),
     ]
     return write_all(tables, out_dir, dataset)

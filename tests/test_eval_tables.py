@@ -142,7 +142,10 @@ def test_tests_table_names_its_family_and_marks_from_holm():
     assert "closed-loop tests of one metric" in family and "accuracy: 12 tests (6 pairs × 2 groups" in family
     switchfunc_rows = [row for row in table.rows if "SwitchFunc" in row[2:4]]
     assert all(row[-1] == "no" for row in switchfunc_rows)
-    assert any("Overall pools" in note for note in table.notes)
+    # one task: Overall is the same trials again, said so (not "the trials of the 1 tasks")
+    assert any("Overall holds the trials of the one task (COMBINED)" in note for note in table.notes)
+    two = et.tests_table(tests, "welch_tests", "Tests", "closed-loop", ("ROTATION", "COMBINED"))
+    assert any("Overall pools the trials of the 2 tasks" in note for note in two.notes)
 
 
 def test_latency_table_counts_changes_that_needed_no_new_decision_apart():

@@ -191,6 +191,11 @@ def test_a_labelled_rosbag2_dataset_goes_through_the_whole_study(tmp_path):
         assert set(metrics["trial_id"]) == test_trials  # the trials its own models never saw
         table = (work / f"reports/tables/table_replay_accuracy_{source}_bags.md").read_text()
         assert "bags" in table and "COMBINED" in table
+        # recorded trials in their own words: no simulated person, no simulator's cap, no "the 1 tasks"
+        for kind in ("accuracy", "switches", "tests", "latency"):
+            text = (work / f"reports/tables/table_replay_{kind}_{source}_bags.md").read_text()
+            for words in ("simulated person", "gave up", "simulator", "the 1 tasks"):
+                assert words not in text, (kind, words)
     own = pl.read_parquet(work / "processed/bags/eval/own/metrics.parquet")
     # forces that differ this much by intent: the dataset's own 2-HMM pair gets most ticks right
     assert own.filter(pl.col("method") == "2HMMs_RotTra")["accuracy"].mean() > 0.8
