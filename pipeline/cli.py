@@ -144,6 +144,7 @@ def _ingest(args):
     from .ingest import run
     from .recorded import discover_trials
 
+    cfg = _dataset(args)
     if args.inputs:
         if len(args.output) != 1:
             raise PipelineError("command line", "--output", f"expected one file for --inputs, got {len(args.output)}")
@@ -153,11 +154,10 @@ def _ingest(args):
         for folder, output in _pairs(args, "input_dir", "output"):
             if not Path(folder).is_dir():
                 raise TrialFormatError(folder, "--input-dir", "expected a folder of *.mcap trials, it does not exist")
-            inputs = discover_trials(folder)
+            inputs = discover_trials(folder, cfg.exclude)
             if not inputs:
                 raise TrialFormatError(folder, "", "expected *.mcap trials or rosbag2 folders in this folder, found none")
             units.append((inputs, output))
-    cfg = _dataset(args)
 
     def one(i: int) -> None:
         inputs, output = units[i]

@@ -75,7 +75,7 @@ class Calibration:
 # the Snakefile (which files to import, which campaigns to segment), not by the stage code.
 DATASET_KEYS = frozenset({"kind", "topics", "calibration", "max_gap_ms", "max_force_n", "max_torque_nm", "max_position_m", "frame",
                           "path", "sequences", "test_sequences", "datarecord", "training_campaigns", "trial_metadata",
-                          "time_base", "annotations", "trial_table", "study"})
+                          "time_base", "annotations", "trial_table", "study", "exclude"})
 
 
 @dataclass(frozen=True)
@@ -112,6 +112,8 @@ class DatasetConfig:
     # metadata per trial for files without a "trial" record.
     annotations: str | None = None
     trial_table: str | None = None
+    # Trial ids left out of the dataset (a damaged recording, a trial to drop): never read.
+    exclude: tuple[str, ...] = ()
 
     @staticmethod
     def from_dict(name: str, d: dict) -> "DatasetConfig":
@@ -175,7 +177,15 @@ class DatasetConfig:
             time_base=time_base,
             annotations=_get(d, "annotations", where, str, None),
             trial_table=_get(d, "trial_table", where, str, None),
+            exclude=_exclude(d, where),
         )
+
+
+def _exclude(d: dict, where: str) -> tuple[str, ...]:
+    ids = _get(d, "exclude", where, list, [])
+    if not all(isinstance(i, str) and i for i in ids) or len(set(ids)) != len(ids):
+        raise ConfigError("config", f"{where}.exclude", f"expected distinct trial ids (file or bag folder names), got {ids!r}")
+    return tuple(ids)
 
 
 @dataclass(frozen=True)

@@ -1285,7 +1285,8 @@ def _read_records(path: Path) -> tuple[dict[str, RawTopic], dict[str, dict[str, 
         raise TrialFormatError(path, "", "expected an MCAP file (magic bytes), got something else")
     if not data.endswith(_MAGIC) or len(data) < 16:
         raise TrialFormatError(path, "", "truncated MCAP (no closing magic: the writer did not finish); rejected "
-                               f"(the mcap CLI's 'mcap recover {path.name} -o recovered.mcap' keeps what it can read)")
+                               f"(the mcap CLI's 'mcap recover {path.name} -o recovered.mcap' keeps what it can read; or leave the trial "
+                               f"out: datasets.<name>.exclude: [{path.stem}])")
     layout = _layout(path, data)
     try:
         if not layout.messages_outside_chunks:

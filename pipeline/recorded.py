@@ -63,12 +63,21 @@ def bag_storage_files(folder: Path) -> list[Path]:
     return paths
 
 
-def discover_trials(folder: str | Path) -> list[Path]:
-    """Trial files of a recorded dataset's folder: its ``*.mcap`` files, then its rosbag2 folders' (name order)."""
+def discover_trials(folder: str | Path, exclude: Sequence[str] = ()) -> list[Path]:
+    """Trial files of a recorded dataset's folder: its ``*.mcap`` files, then its rosbag2 folders' (name order),
+    without the trial ids in ``exclude`` (never opened: a damaged recording can be left out this way)."""
     folder = Path(folder)
-    found = sorted(folder.glob("*.mcap"))
-    for bag in sorted(p.parent for p in folder.glob(f"*/{BAG_METADATA}")):
-        found += bag_storage_files(bag)
+    left_out = set(exclude)
+    files = sorted(folder.glob("*.mcap"))
+    bags = sorted(p.parent for p in folder.glob(f"*/{BAG_METADATA}"))
+    unknown = sorted(left_out - {p.stem for p in files} - {b.name for b in bags})
+    if unknown:
+        raise TrialFormatError(folder, "exclude", f"names trials that are not in this folder: {unknown[:5]} (a trial id "
+                               "is an MCAP file's name without .mcap, or a rosbag2 folder's name)")
+    found = [p for p in files if p.stem not in left_out]
+    for bag in bags:
+        if bag.name not in left_out:
+            found += bag_storage_files(bag)
     return found
 
 
@@ -168,6 +177,8 @@ def check_at_start(name: str, section: Mapping) -> None:
     from .config import DatasetConfig
 
     cfg = DatasetConfig.from_dict(name, dict(section))
+    if cfg.exclude and Path("raw", name).is_dir():
+        discover_trials(Path("raw", name), cfg.exclude)  # every excluded id names a trial there
     for key, path, reader in (("annotations", cfg.annotations, read_annotations),
                               ("trial_table", cfg.trial_table, read_trial_table)):
         if path is None:

@@ -278,7 +278,8 @@ def _per_message_records(path):
         return ("error", f"{path}: expected an MCAP file (magic bytes), got something else")
     if not data.endswith(b"\x89MCAP0\r\n") or len(data) < 16:
         return ("error", f"{path}: truncated MCAP (no closing magic: the writer did not finish); rejected "
-                f"(the mcap CLI's 'mcap recover {path.name} -o recovered.mcap' keeps what it can read)")
+                f"(the mcap CLI's 'mcap recover {path.name} -o recovered.mcap' keeps what it can read; or leave the trial "
+                f"out: datasets.<name>.exclude: [{path.stem}])")
     groups = {}
     try:
         reader = make_reader(io.BytesIO(data), validate_crcs=True)

@@ -4,6 +4,8 @@ independent writer), annotation CSVs of intent intervals and per-trial metadata 
 from __future__ import annotations
 
 import json
+import re
+import shlex
 import shutil
 import subprocess
 import sys
@@ -14,6 +16,7 @@ import polars as pl
 import pytest
 import yaml
 
+from conftest import ROOT, copy_project
 from pipeline.cli import main
 from pipeline.config import DatasetConfig
 from pipeline.errors import TrialFormatError
@@ -21,7 +24,6 @@ from pipeline.ingest import ingest
 from pipeline.recorded import discover_trials, read_annotations, read_trial_table
 
 MS = 1_000_000
-ROOT = Path(__file__).resolve().parents[1]
 T0 = 1_700_000_000_000_000_000
 TOPICS = {"wrench": "/ft_sensor/wrench", "pose": "/iiwa/ee_pose", "mode": "/experiment/mode"}
 
@@ -138,20 +140,14 @@ def test_a_rosbag2_dataset_goes_to_sequences_through_snakemake(tmp_path):
     assert "ingest_recorded" in dry.stdout + dry.stderr
 
 
-def test_a_labelled_rosbag2_dataset_goes_through_the_whole_study(tmp_path):
-    """Six bags, three held in rotation mode and three in translation mode, each a translation then a
-    rotation (annotation CSV), whose forces differ by intent as a person's would (translating: a
-    sideways push and a pull; turning: a torque): its own grids (Tables 8 and 12), SwitchFunc fitted
-    on its train trials, and every method replayed over its test trials against the labels, with its
-    own models and the simulation's; the tables name the dataset."""
-    work = tmp_path / "project"
-    work.mkdir()
-    shutil.copy(ROOT / "Snakefile", work)
-    shutil.copytree(ROOT / "workflow", work / "workflow")
-    shutil.copy(ROOT / "tests" / "config_small.yaml", work / "small.yaml")
+def _labelled_bags(work: Path, dataset: str, n: int = 6) -> None:
+    """``n`` bags in ``raw/<dataset>/``, alternately held in rotation and translation mode, each a translation
+    then a rotation (``annotations.csv``, ``trials.csv`` with each bag's condition, at the project root),
+    whose forces differ by intent as a person's would (translating: a sideways push and a pull; turning: a
+    torque)."""
     rng = np.random.default_rng(14)
     rows = ["trial,condition"]
-    for k in range(6):
+    for k in range(n):
         name, mode = f"session_{k}", ("rotation", "translation")[k % 2]
         noise = rng.normal(0.0, 0.3, (800, 6)).cumsum(axis=0) * 0.1  # a smooth wander
 
@@ -164,11 +160,45 @@ def test_a_labelled_rosbag2_dataset_goes_through_the_whole_study(tmp_path):
             else:
                 base = (3.6, -3.0, 0.0, 0.0, 0.0, 0.0)
             return tuple(float(b + e) for b, e in zip(base, noise[i]))
-        write_bag(work / "raw" / "bags" / name, mode=mode, wrench_of=wrench_of)
+        write_bag(work / "raw" / dataset / name, mode=mode, wrench_of=wrench_of)
         rows.append(f"{name},{mode}")
     (work / "trials.csv").write_text("\n".join(rows) + "\n")
     (work / "annotations.csv").write_text("trial,start_s,end_s,intent\n" + "".join(
-        f"session_{k},1,4,translation\nsession_{k},4,7,rotation\n" for k in range(6)))
+        f"session_{k},1,4,translation\nsession_{k},4,7,rotation\n" for k in range(n)))
+
+
+def test_the_example_config_and_the_readmes_command_run_as_printed(tmp_path):
+    """workflow/configs/my_bags.example.yaml copied as the README says, bags where it says, and the README's
+    step-5 command run word for word: the dataset's sequences, both splits; the whole run plans its study."""
+    work = copy_project(tmp_path / "project")
+    shutil.copy(work / "workflow/configs/my_bags.example.yaml", work / "my_bags.yaml")
+    _labelled_bags(work, "mybags")
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    step = re.search(r"^5\. `(snakemake [^`]+)`", readme, re.M)
+    assert step, "the README's step 5 is a command in backquotes"
+    command = step.group(1).replace("<name>", "mybags")
+    assert command == "snakemake processed/mybags/sequences.parquet --cores all --configfile my_bags.yaml"
+    result = subprocess.run([sys.executable, "-m", *shlex.split(command)], cwd=work, capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr[-3000:]
+    sequences = pl.read_parquet(work / "processed/mybags/sequences.parquet")
+    assert set(sequences["split"]) == {"train", "test"} and set(sequences["trial_id"]) == {f"session_{k}" for k in range(6)}
+    frames = pl.read_parquet(work / "processed/mybags/frames.parquet")
+    assert set(frames["meta_intent_from"]) == {"annotations"}  # the labels came from the CSV the example names
+    plan = subprocess.run([sys.executable, "-m", "snakemake", "--dry-run", "--configfile", "my_bags.yaml"], cwd=work,
+                          capture_output=True, text=True)
+    assert plan.returncode == 0, plan.stderr[-3000:]
+    assert "reports/tables/table_replay_accuracy_own_mybags.md" in plan.stdout + plan.stderr
+
+
+def test_a_labelled_rosbag2_dataset_goes_through_the_whole_study(tmp_path):
+    """Six bags, three held in rotation mode and three in translation mode, each a translation then a
+    rotation (annotation CSV), whose forces differ by intent as a person's would (translating: a
+    sideways push and a pull; turning: a torque): its own grids (Tables 8 and 12), SwitchFunc fitted
+    on its train trials, and every method replayed over its test trials against the labels, with its
+    own models and the simulation's; the tables name the dataset."""
+    work = copy_project(tmp_path / "project")
+    shutil.copy(ROOT / "tests" / "config_small.yaml", work / "small.yaml")
+    _labelled_bags(work, "bags")
     bags = {**bags_config(work), "trial_metadata": {"task": "COMBINED"}, "trial_table": "trials.csv",
             "annotations": "annotations.csv",
             "calibration": {"offsets": {"fx": -3.6, "fy": 3.0}},

@@ -107,6 +107,31 @@ def test_a_recorded_datasets_metadata_and_csv_files_are_checked_before_any_job(t
         assert result.returncode != 0 and expected in result.stderr, (section, result.stderr[-2000:])
 
 
+def test_a_damaged_trial_is_named_with_its_way_out_and_can_be_left_out(tmp_path):
+    work = _project(tmp_path)
+    _demo_trials(work)
+    whole = (work / "raw/demo/demo0.mcap").read_bytes()
+    (work / "raw/demo/demo9.mcap").write_bytes(whole[: len(whole) // 2])  # a recording cut short by a crash
+    small = yaml.safe_load((ROOT / "tests" / "config_small.yaml").read_text())
+    command = ("processed/demo/frames.parquet", "--cores", "1", "--configfile", "small.yaml")
+    for exclude, returncode in (([], 1), (["demo9"], 0)):
+        (work / "small.yaml").write_text(yaml.safe_dump({**small, "datasets": {"demo": {"exclude": exclude}}}))
+        result = _snakemake(work, *command)
+        assert result.returncode == returncode, result.stderr[-3000:]
+    frames = pl.read_parquet(work / "processed/demo/frames.parquet")
+    assert sorted(set(frames["trial_id"])) == ["demo0", "demo1", "demo2", "demo3"]
+    # the failed run's line on the console named both ways out
+    (work / "small.yaml").write_text(yaml.safe_dump({**small, "datasets": {"demo": {}}}))
+    failed = _snakemake(work, *command)
+    assert failed.returncode != 0
+    assert "raw/demo/demo9.mcap: truncated MCAP" in failed.stderr and "mcap recover demo9.mcap" in failed.stderr
+    assert "datasets.<name>.exclude: [demo9]" in failed.stderr
+    # an id that is not a trial of the dataset is refused before any job
+    (work / "small.yaml").write_text(yaml.safe_dump({**small, "datasets": {"demo": {"exclude": ["demo7"]}}}))
+    refused = _snakemake(work, *command, "--dry-run")
+    assert refused.returncode != 0 and "exclude: names trials that are not in this folder: ['demo7']" in refused.stderr
+
+
 @pytest.mark.slow
 def test_a_finished_study_has_nothing_to_do(small_study_at_three_seeds):
     """Seed 2016's whole small study, run again with the same config files: nothing to redo."""

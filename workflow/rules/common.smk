@@ -89,7 +89,7 @@ def recorded_trials(wildcards):
     """A recorded dataset's trial files: its *.mcap files and its rosbag2 folders' storage files."""
     from pipeline.recorded import discover_trials
 
-    found = discover_trials(Path("raw", wildcards.dataset))
+    found = discover_trials(Path("raw", wildcards.dataset), config["datasets"][wildcards.dataset].get("exclude", []))
     if not found:
         raise ValueError(f"raw/{wildcards.dataset}: no *.mcap trials or rosbag2 folders for dataset {wildcards.dataset}")
     return [str(p) for p in found]

@@ -102,6 +102,10 @@ $defs:
         description: "metadata (contract keys: task, condition, subject, ...) of files that have no 'trial' Metadata record, as real ROS 2 bags; the trial id is the file's name"
       annotations: {type: string, description: "CSV of intent intervals (trial, start_s, end_s, intent; seconds from the trial's first tick), relative to the project root"}
       trial_table: {type: string, description: "CSV of metadata per trial (a trial column, then contract keys) for files without a 'trial' record, relative to the project root"}
+      exclude:
+        type: array
+        items: {type: string}
+        description: "trial ids (an MCAP file's or a rosbag2 folder's name) left out of the dataset, e.g. a damaged recording; never read"
       time_base:
         enum: [log_time, header_stamp]
         description: "time of a stamped message (wrench, pose, joint states): its MCAP log_time (default) or its header.stamp (the sensor's clock); String topics have no header and keep log_time"
