@@ -33,7 +33,7 @@ from .errors import PipelineError
 from .fileio import atomic_path, sha256_file
 from .catalog import METHOD_ABOUT, METHOD_COLOURS
 from .figures import METHODS
-from .findings import CAUSE_SEPARATOR, NO_CAUSE
+from .findings import CAUSE_SEPARATOR, NO_CAUSE, REPRODUCED
 from .sim.config import SimConfig
 from .thesis import NEAR_RULE, THESIS_VALUES, UNITS, ThesisValue, near_tolerance
 
@@ -445,7 +445,7 @@ def _missing(item: ReportItem) -> str:
     return f'<p class="missing">{_e(item.label)}: not produced (expected <code>{_e(where + item.name + ext)}</code>)</p>'
 
 
-NOT_REPRODUCED = "not produced"  # a published cell this run's table does not have
+NOT_PRODUCED = "not produced"  # a published cell this run's table does not have
 _NUMBER = re.compile(r"^[+-]?\d+(?:\.\d+)?$")
 _TABLE_NUMBER = re.compile(r"^table_(\d{2})_")
 # What stands beside the thesis' cells, where a reader could take another column for it.
@@ -539,7 +539,7 @@ def render_comparison(number: int, comparisons: Sequence[CellComparison], anchor
     header = ("Row", "Column", f"Thesis ({one})" if one else "Thesis", f"This run ({one})" if one else "This run",
               f"This run − thesis ({UNITS[one]})" if one else "This run − thesis", *(() if one else ("Unit",)), "Near")
     near = [is_near(c) for c in comparisons]
-    rows = tuple((c.entry.row, c.entry.column, c.entry.text, NOT_REPRODUCED if c.reproduced is None else c.reproduced,
+    rows = tuple((c.entry.row, c.entry.column, c.entry.text, NOT_PRODUCED if c.reproduced is None else c.reproduced,
                   "–" if c.difference is None else c.difference, *(() if one else (_unit_cell(c.entry.unit),)),
                   {True: "yes", False: "no", None: "–"}[k])
                  for c, k in zip(comparisons, near))
@@ -683,7 +683,8 @@ def _findings_section(claims: TableContent | None) -> str:
     col = {name: claims.header.index(name) for name in ("Claim", "Thesis line", "Data", "Verdict", "This run", "Likely cause")}
     verdicts = [row[col["Verdict"]] for row in claims.rows]
     tally = ", ".join(f"{verdicts.count(v)} {v}" for v in dict.fromkeys(verdicts))
-    off = [row for row in claims.rows if row[col["Verdict"]] != "reproduced"]
+    off = [row for row in claims.rows if row[col["Verdict"]] != REPRODUCED]
+
     def causes_of(row) -> list[str]:  # a claim's causes; "none shown" is said in its line, not numbered
         return [cause for cause in row[col["Likely cause"]].split(CAUSE_SEPARATOR) if cause and cause != NO_CAUSE]
 

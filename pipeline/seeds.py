@@ -28,6 +28,7 @@ import numpy as np
 import yaml
 
 from .errors import PipelineError
+from .findings import REPRODUCED
 from .tables import Table, write_table
 
 SPREAD_STEM = "table_seed_spread"
@@ -54,12 +55,9 @@ def _absolute_paths(config: dict, root: Path) -> dict:
 
 
 def _merged(files: Sequence[Path]) -> dict:
-    """The configs in order, later keys over earlier ones (nested mappings merged, as Snakemake merges them)."""
-    def merge(base: dict, over: dict) -> dict:
-        out = dict(base)
-        for key, value in over.items():
-            out[key] = merge(out[key], value) if isinstance(value, dict) and isinstance(out.get(key), dict) else value
-        return out
+    """The configs in order, later keys over earlier ones (nested mappings merged by Snakemake's own
+    ``update_config``, as ``--configfile`` merges them)."""
+    from snakemake.utils import update_config
 
     config: dict = {}
     for path in files:
@@ -69,7 +67,7 @@ def _merged(files: Sequence[Path]) -> dict:
             raise PipelineError(path, "", f"expected a YAML config file, got {exc.__class__.__name__}: {exc}") from None
         if not isinstance(loaded, dict):
             raise PipelineError(path, "", f"expected a mapping of config keys, got {type(loaded).__name__}")
-        config = merge(config, loaded)
+        update_config(config, loaded)
     return config
 
 
@@ -148,7 +146,7 @@ def _claims_reproduced(folder: Path) -> dict[str, float]:
     if not path.is_file():
         return {}
     rows = list(csv.DictReader(path.open(encoding="utf-8")))
-    return {f"thesis claims reproduced (of {len(rows)})": float(sum(r["Verdict"] == "reproduced" for r in rows))}
+    return {f"thesis claims reproduced (of {len(rows)})": float(sum(r["Verdict"] == REPRODUCED for r in rows))}
 
 
 def seed_rows(folder: Path) -> dict[str, float]:

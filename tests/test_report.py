@@ -161,7 +161,7 @@ def test_comparison_pairs_cells_by_row_and_column_name_and_says_what_is_missing(
     rows = _cells(page, "t20")
     assert rows[0] == ["4HMMs", "ROTATION mean", "92.0", "90.5", "-1.5", "yes"]
     assert rows[1][3:] == ["–", "–", "–"]
-    assert rows[2][3] == rows[3][3] == rows[4][3] == report.NOT_REPRODUCED
+    assert rows[2][3] == rows[3][3] == rows[4][3] == report.NOT_PRODUCED
     # a cell merely present is never called reproduced: it is compared, and near or not by the stated rule
     assert "1 cells compared, 1 within ±5 points" in page and "3 published cells not produced" in page
     assert "reproduced" not in page and "percentage points" in page
@@ -197,10 +197,10 @@ def test_the_report_shows_the_thesis_values_beside_a_reproduced_table_and_for_a_
     by_row = {row[0]: row for row in rows}
     five = next(e for e in registered if e.row == "5")
     assert by_row["5"][2:] == [five.text, "90.6", f"{90.6 - five.value:+.1f}", "no"]
-    assert "8" not in by_row and by_row["3"][3] == report.NOT_REPRODUCED
+    assert "8" not in by_row and by_row["3"][3] == report.NOT_PRODUCED
     # Table 22 was not produced: its published cells are still listed, each one not reproduced.
     missing = _cells(page, "table-22-thesis")
-    assert len(missing) == len(thesis.values_of(22)) and {row[3] for row in missing} == {report.NOT_REPRODUCED}
+    assert len(missing) == len(thesis.values_of(22)) and {row[3] for row in missing} == {report.NOT_PRODUCED}
     # The kuka2016 variant of Table 8 (matching no registered row label here) gets its own comparison.
     assert len(_cells(page, "table_08_rottra_states_kuka2016-thesis")) == len(registered)
 
