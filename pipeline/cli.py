@@ -168,11 +168,13 @@ def _ingest(args):
 
 
 @verb("segment", "cut labelled windows with a per-trial train/test split → sequences.parquet",
-      lambda p: (_segment_args(p), p.add_argument("--inputs", nargs="+", required=True), p.add_argument("--output", required=True)))
+      lambda p: (_segment_args(p), p.add_argument("--inputs", nargs="+", required=True), p.add_argument("--output", required=True),
+                 p.add_argument("--test-trials", nargs="+", help="the test split chosen by hand: these trial ids "
+                                "test, the others train (default: the seeded split per stratum)")))
 def _segment_verb(args):
     from .segment import run
 
-    sequences = run(args.inputs, args.output, _segment(args))
+    sequences = run(args.inputs, args.output, _segment(args), args.test_trials)
     print(f"{args.output}: {sequences['seq_id'].n_unique()} sequences")
 
 
@@ -570,11 +572,11 @@ def _record(args):
         else:
             raise PipelineError("command line", "--" + name.replace("_", "-"), f"expected 1 or {n} values (one per --out-dir), got {len(values)}")
 
-    topics = None
+    dataset = None
     if args.dataset_config:
         from .config import DatasetConfig
 
-        topics = DatasetConfig.from_dict(args.dataset, load_json_arg(args.dataset_config, "--dataset-config")).topics
+        dataset = DatasetConfig.from_dict(args.dataset, load_json_arg(args.dataset_config, "--dataset-config"))
     trials = _split_trials(args)
 
     def one(i: int) -> None:
@@ -586,7 +588,7 @@ def _record(args):
         mcaps = args.mcaps or sorted(Path(folder).glob("*.mcap"))
         if trials is not None:  # the split's trials only (those the predictions cover)
             mcaps = [m for m in mcaps if trial_id_of(Path(m)) in trials]
-        paths = run(mcaps, columns["frames"][i], columns["predictions"][i], args.out_dir[i], columns["method"][i], topics)
+        paths = run(mcaps, columns["frames"][i], columns["predictions"][i], args.out_dir[i], columns["method"][i], dataset)
         print(f"{args.out_dir[i]}: {len(paths)} recording(s)")
 
     _all_or_nothing([Path(d) for d in args.out_dir], one)

@@ -75,7 +75,7 @@ class Calibration:
 # the Snakefile (which files to import, which campaigns to segment), not by the stage code.
 DATASET_KEYS = frozenset({"kind", "topics", "calibration", "max_gap_ms", "max_force_n", "max_torque_nm", "max_position_m", "frame",
                           "path", "sequences", "test_sequences", "datarecord", "training_campaigns", "trial_metadata",
-                          "time_base", "annotations", "trial_table", "study", "exclude"})
+                          "time_base", "annotations", "trial_table", "study", "exclude", "test_trials"})
 
 
 @dataclass(frozen=True)
@@ -114,6 +114,8 @@ class DatasetConfig:
     trial_table: str | None = None
     # Trial ids left out of the dataset (a damaged recording, a trial to drop): never read.
     exclude: tuple[str, ...] = ()
+    # The test split chosen by hand (trial ids), instead of the seeded stratified one; None: seeded.
+    test_trials: tuple[str, ...] | None = None
 
     @staticmethod
     def from_dict(name: str, d: dict) -> "DatasetConfig":
@@ -177,14 +179,19 @@ class DatasetConfig:
             time_base=time_base,
             annotations=_get(d, "annotations", where, str, None),
             trial_table=_get(d, "trial_table", where, str, None),
-            exclude=_exclude(d, where),
+            exclude=_trial_ids(d, where, "exclude"),
+            test_trials=_trial_ids(d, where, "test_trials") if "test_trials" in d else None,
         )
 
 
-def _exclude(d: dict, where: str) -> tuple[str, ...]:
-    ids = _get(d, "exclude", where, list, [])
+def _trial_ids(d: dict, where: str, key: str) -> tuple[str, ...]:
+    ids = _get(d, key, where, list, [])
     if not all(isinstance(i, str) and i for i in ids) or len(set(ids)) != len(ids):
-        raise ConfigError("config", f"{where}.exclude", f"expected distinct trial ids (file or bag folder names), got {ids!r}")
+        raise ConfigError("config", f"{where}.{key}", f"expected distinct trial ids (file or bag folder names), got {ids!r}")
+    if key == "test_trials" and not ids:
+        raise ConfigError("config", f"{where}.{key}", "expected at least one trial id (leave the key out for the seeded split)")
+    if key == "test_trials" and set(ids) & set(d.get("exclude") or ()):
+        raise ConfigError("config", f"{where}.{key}", f"names trials that exclude leaves out: {sorted(set(ids) & set(d['exclude']))}")
     return tuple(ids)
 
 

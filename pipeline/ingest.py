@@ -18,7 +18,8 @@ from .config import AXES, FRAME_SIGNS, FRAME_YAW, Calibration, DatasetConfig
 from .errors import TrialFormatError
 from .fileio import sha256_file, write_parquet
 from .mcap_trial import read_trial
-from .recorded import annotated_intents, check_known_trials, read_annotations, read_trial_table, trial_id_of
+from .recorded import (annotated_intents, check_known_trials, default_metadata, read_annotations, read_trial_table,
+                       trial_id_of)
 from .trial import INTENTS, METADATA_KEYS, MODES, PREDICTIONS, LabelSeries, TrialData, metadata_problem
 
 log = logging.getLogger(__name__)
@@ -243,8 +244,8 @@ def ingest(paths: Sequence[Path], cfg: DatasetConfig) -> pl.DataFrame:
     for path in paths:
         default_id = trial_id_of(path)
         row = table.get(default_id)
-        default = {**(cfg.trial_metadata or {}), **(row or {})} if (cfg.trial_metadata is not None or row is not None) else None
-        trial = read_trial(path, cfg.topics, required=("wrench", "pose"), default_metadata=default,
+        trial = read_trial(path, cfg.topics, required=("wrench", "pose"),
+                           default_metadata=default_metadata(cfg.trial_metadata, table, path),
                            time_base=cfg.time_base, default_trial_id=default_id)
         if row is not None and trial.metadata.get("metadata_from") != "config":
             raise TrialFormatError(cfg.trial_table, "trial", f"row {default_id!r} is for {path}, which has its own "

@@ -170,6 +170,17 @@ def read_trial_table(path: str | Path) -> dict[str, dict[str, str]]:
     return out
 
 
+def default_metadata(trial_metadata: Mapping[str, str] | None, table: Mapping[str, Mapping[str, str]],
+                     path: Path) -> dict[str, str] | None:
+    """The metadata a trial file without a ``trial`` record takes: the dataset's ``trial_metadata`` under
+    its trial-table row (None when the dataset has neither: such a file is refused). The ingest and the
+    recording stage both read a trial through this, so they say the same of where its metadata came from."""
+    row = table.get(trial_id_of(path))
+    if trial_metadata is None and row is None:
+        return None
+    return {**(trial_metadata or {}), **(row or {})}
+
+
 def check_at_start(name: str, section: Mapping) -> None:
     """What a recorded dataset's config can be checked for before any job runs: its keys and
     ``trial_metadata`` values (:class:`DatasetConfig`), and its annotation and trial-table files (there,

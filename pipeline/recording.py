@@ -70,6 +70,7 @@ import uuid
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import polars as pl
@@ -82,6 +83,9 @@ from .errors import TrialFormatError
 from .fileio import atomic_path
 from .mcap_trial import read_trial
 from .trial import TrialData
+
+if TYPE_CHECKING:
+    from .config import DatasetConfig
 
 log = logging.getLogger(__name__)
 
@@ -649,13 +653,18 @@ def write_recording(path: str | Path, trial: TrialData | None, frames: pl.DataFr
 
 
 def run(mcap_paths: Sequence[str | Path], frames_path: str | Path, predictions_path: str | Path | None,
-        out_dir: str | Path, method: str | None, topics: dict[str, str] | None = None) -> list[Path]:
+        out_dir: str | Path, method: str | None, dataset: "DatasetConfig | None" = None) -> list[Path]:
     """One ``<out_dir>/<trial_id>.rrd`` per MCAP trial; one method per call (give each method its own folder).
 
     Every trial must have frames, and predictions of ``method`` when ``predictions_path`` is given.
+    ``dataset``: a recorded dataset's config, whose topics, time base, ``trial_metadata`` and trial table
+    the trials are read with, as the ingest read them (None: the contract's topics, metadata records).
     """
     from .fileio import read_parquet, sha256_file
-    from .recorded import trial_id_of
+    from .recorded import default_metadata, read_trial_table, trial_id_of
+
+    topics = dataset.topics if dataset is not None else None
+    table = read_trial_table(dataset.trial_table) if dataset is not None and dataset.trial_table else {}
 
     frames_all, _ = read_parquet(frames_path, FRAMES_REQUIRED)
     predictions_all = None
@@ -678,9 +687,10 @@ def run(mcap_paths: Sequence[str | Path], frames_path: str | Path, predictions_p
     if predictions_path is not None:
         shared_sources[Path(predictions_path).name] = sha256_file(predictions_path)
     for mcap_path in map(Path, mcap_paths):
-        # the ingest has already refused or completed missing metadata by the dataset's config;
-        # the trial id is then the file's (or its rosbag2 folder's) name, as there
-        trial = read_trial(mcap_path, topics, required=("wrench", "pose"), default_metadata={},
+        # the trial read as the ingest read it: the same topics, time base and metadata sources
+        trial = read_trial(mcap_path, topics, required=("wrench", "pose"),
+                           default_metadata=default_metadata(dataset.trial_metadata, table, mcap_path) if dataset else {},
+                           time_base=dataset.time_base if dataset else "log_time",
                            default_trial_id=trial_id_of(mcap_path))
         trial_id = trial.metadata.get("trial_id") or trial_id_of(mcap_path)
         frames = frames_by_trial.get((trial_id,))

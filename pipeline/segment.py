@@ -7,12 +7,14 @@ configured order. Key-value metadata: ``features`` (JSON list) and ``window`` (L
 A window is cut only where intent and robot mode are constant over all L ticks and the
 intent is not ``rest``; windows start every ``stride`` ticks within such a run. The
 train/test split is drawn per trial (never per window), stratified by (condition, intents
-of the trial), deterministic from the seed.
+of the trial), deterministic from the seed; or a recorded dataset's ``test_trials`` name the test
+trials by hand.
 """
 
 from __future__ import annotations
 
 import hashlib
+import logging
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -22,6 +24,8 @@ import polars as pl
 from .config import SegmentConfig
 from .errors import TrialFormatError
 from .fileio import read_parquet, sha256_file, write_parquet
+
+log = logging.getLogger(__name__)
 
 SEQUENCE_COLUMNS = ("seq_id", "trial_id", "condition", "intent", "split", "k")
 LABELLED_INTENTS = ("rotation", "translation")
@@ -33,23 +37,31 @@ def stable_rng(seed: int, *keys: str) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([seed, *words]))
 
 
-def windows(frames: pl.DataFrame, cfg: SegmentConfig) -> pl.DataFrame:
-    """Cut every window of length L (no split yet): columns of the contract except ``split``."""
-    L, stride = cfg.window, cfg.stride
-    pieces = []
+def _runs(frames: pl.DataFrame, L: int):
+    """Per trial, its runs of constant (intent, mode) of a labelled intent and at least L ticks:
+    ``(trial_id, trial frame, start, end)``. A window must lie inside one run."""
     for (trial_id,), trial in frames.sort("trial_id", "tick", maintain_order=True).group_by("trial_id", maintain_order=True):
         intent = trial["intent"].cast(pl.String).to_numpy()
         mode = trial["mode"].cast(pl.String).to_numpy()
-        values = trial.select(cfg.features).to_numpy()
-        # Runs of constant (intent, mode): a window must lie inside one run.
         change = np.r_[True, (intent[1:] != intent[:-1]) | (mode[1:] != mode[:-1])]
         run_start = np.flatnonzero(change)
         run_end = np.r_[run_start[1:], len(intent)]
         for a, b in zip(run_start, run_end):
-            if intent[a] not in LABELLED_INTENTS or b - a < L:
-                continue
-            for s in range(a, b - L + 1, stride):
-                pieces.append((trial_id, mode[a], intent[a], values[s:s + L]))
+            if intent[a] in LABELLED_INTENTS and b - a >= L:
+                yield trial_id, trial, mode[a], intent[a], int(a), int(b)
+
+
+def windows(frames: pl.DataFrame, cfg: SegmentConfig) -> pl.DataFrame:
+    """Cut every window of length L (no split yet): columns of the contract except ``split``."""
+    L, stride = cfg.window, cfg.stride
+    pieces = []
+    values_of: dict[str, np.ndarray] = {}
+    for trial_id, trial, mode, intent, a, b in _runs(frames, L):
+        if trial_id not in values_of:
+            values_of = {trial_id: trial.select(cfg.features).to_numpy()}
+        values = values_of[trial_id]
+        for s in range(a, b - L + 1, stride):
+            pieces.append((trial_id, mode, intent, values[s:s + L]))
     if not pieces:
         return pl.DataFrame(schema={"trial_id": pl.String, "condition": pl.String, "intent": pl.String,
                                     "seq_id": pl.Int64, "k": pl.Int32, **{f: pl.Float64 for f in cfg.features}})
@@ -63,6 +75,45 @@ def windows(frames: pl.DataFrame, cfg: SegmentConfig) -> pl.DataFrame:
         "k": np.tile(np.arange(L, dtype=np.int32), n),
         **{f: block[:, i] for i, f in enumerate(cfg.features)},
     })
+
+
+def window_counts(frames: pl.DataFrame, cfg: SegmentConfig) -> pl.DataFrame:
+    """How many windows :func:`windows` cuts per trial, condition (robot mode) and intent, without
+    cutting them: ``trial_id, condition, intent, n_windows`` (pairs with none are absent)."""
+    counts: dict[tuple[str, str, str], int] = {}
+    for trial_id, _, mode, intent, a, b in _runs(frames, cfg.window):
+        key = (trial_id, mode, intent)
+        counts[key] = counts.get(key, 0) + len(range(a, b - cfg.window + 1, cfg.stride))
+    return pl.DataFrame([(*k, n) for k, n in counts.items()], orient="row",
+                        schema={"trial_id": pl.String, "condition": pl.String, "intent": pl.String, "n_windows": pl.Int64})
+
+
+def trial_strata(pairs: pl.DataFrame) -> pl.DataFrame:
+    """``trial_id, stratum`` from rows ``trial_id, condition, intent`` (a window each, or a count each):
+    a trial's stratum is its conditions and its intents, so the split keeps their mix in both parts."""
+    return pairs.group_by("trial_id").agg(
+        (pl.col("condition").unique().sort().str.join("+") + "|" + pl.col("intent").unique().sort().str.join("+")).alias("stratum"))
+
+
+def split_trials(pairs: pl.DataFrame, cfg: SegmentConfig, test_trials: Sequence[str] | None = None,
+                 source: str = "segment") -> dict[str, str]:
+    """``trial_id → "train"/"test"`` for the trials of ``pairs`` (rows ``trial_id, condition, intent``):
+    the seeded stratified split (:func:`assign_split`), or ``test_trials`` chosen by hand (every
+    other trial trains; an id that is not a trial with windows is refused)."""
+    if test_trials is None:
+        return assign_split(trial_strata(pairs), cfg.test_fraction, cfg.seed)
+    ids = set(pairs["trial_id"].to_list())
+    unknown = sorted(set(test_trials) - ids)
+    if unknown:
+        raise TrialFormatError(source, "test_trials", f"names trials that have no windows: {unknown[:5]} (trials "
+                               f"with windows: {sorted(ids)[:5]}{' …' if len(ids) > 5 else ''})")
+    chosen = set(test_trials)
+    return {t: "test" if t in chosen else "train" for t in sorted(ids)}
+
+
+def hand_split_rule(test_trials: Sequence[str]) -> str:
+    """The ``split_rule`` a sequences file records when its test trials were chosen by hand."""
+    return f"test trials chosen by hand (test_trials): {', '.join(sorted(test_trials))}"
 
 
 def assign_split(trials: pl.DataFrame, test_fraction: float, seed: int) -> dict[str, str]:
@@ -115,12 +166,15 @@ def assign_group_split(units: pl.DataFrame, test_fraction: float, seed: int) -> 
     return split
 
 
-def segment(frames: pl.DataFrame, cfg: SegmentConfig) -> pl.DataFrame:
+def segment(frames: pl.DataFrame, cfg: SegmentConfig, test_trials: Sequence[str] | None = None) -> pl.DataFrame:
     """Frames of one or more trials → labelled sequences with a per-trial split."""
     cut = windows(frames, cfg)
-    strata = (cut.group_by("trial_id").agg(
-        (pl.col("condition").unique().sort().str.join("+") + "|" + pl.col("intent").unique().sort().str.join("+")).alias("stratum")))
-    split = assign_split(strata, cfg.test_fraction, cfg.seed)
+    split = split_trials(cut.filter(pl.col("k") == 0), cfg, test_trials)
+    for part in ("train", "test"):
+        if split and part not in split.values():
+            log.warning("no trial is in the %s split (%d trials with windows; a stratum needs two trials for one to "
+                        "test): nothing downstream can %s on these sequences", part, len(split),
+                        "train" if part == "train" else "score")
     return cut.with_columns(pl.col("trial_id").replace_strict(split, return_dtype=pl.String).alias("split")).select(
         *SEQUENCE_COLUMNS, *cfg.features)
 
@@ -131,8 +185,10 @@ def sequence_metadata(cfg: SegmentConfig, sources: dict[str, str], extra: dict |
             "sources": sources, **(extra or {})}
 
 
-def run(inputs: Sequence[str | Path], output: str | Path, cfg: SegmentConfig) -> pl.DataFrame:
-    """Read frames files, cut and split sequences, write ``sequences.parquet``."""
+def run(inputs: Sequence[str | Path], output: str | Path, cfg: SegmentConfig,
+        test_trials: Sequence[str] | None = None) -> pl.DataFrame:
+    """Read frames files, cut and split sequences (``test_trials``: the test split chosen by hand),
+    write ``sequences.parquet``."""
     frames, seen = [], {}
     for path in inputs:
         frame, _ = read_parquet(path, ("trial_id", "tick", "intent", "mode", *cfg.features))
@@ -143,6 +199,7 @@ def run(inputs: Sequence[str | Path], output: str | Path, cfg: SegmentConfig) ->
         frames.append(frame.select("trial_id", "tick", pl.col("intent").cast(pl.String), pl.col("mode").cast(pl.String), *cfg.features))
     if not frames:
         raise TrialFormatError("segment", "inputs", "expected at least one frames file")
-    sequences = segment(pl.concat(frames), cfg)
-    write_parquet(sequences, output, sequence_metadata(cfg, {Path(p).name: sha256_file(p) for p in inputs}))
+    sequences = segment(pl.concat(frames), cfg, test_trials)
+    extra = {"split_rule": hand_split_rule(test_trials)} if test_trials is not None else None
+    write_parquet(sequences, output, sequence_metadata(cfg, {Path(p).name: sha256_file(p) for p in inputs}, extra))
     return sequences

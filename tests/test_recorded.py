@@ -172,6 +172,10 @@ def test_the_example_config_and_the_readmes_command_run_as_printed(tmp_path):
     step-5 command run word for word: the dataset's sequences, both splits; the whole run plans its study."""
     work = copy_project(tmp_path / "project")
     shutil.copy(work / "workflow/configs/my_bags.example.yaml", work / "my_bags.yaml")
+    example = (work / "my_bags.yaml").read_text(encoding="utf-8")
+    schema = yaml.safe_load((ROOT / "workflow/schemas/config.schema.yaml").read_text())
+    for key in schema["$defs"]["mcap_dataset"]["properties"]:  # every key a recorded dataset takes, shown
+        assert re.search(rf"^\s*#?\s*{key}:", example, re.M), key
     _labelled_bags(work, "mybags")
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     step = re.search(r"^5\. `(snakemake [^`]+)`", readme, re.M)
@@ -304,7 +308,7 @@ def test_csvs_must_name_the_dataset_s_trials_and_bags_one_storage_file(tmp_path,
 
 
 def test_a_table_row_for_a_file_with_its_own_record_is_refused(tmp_path):
-    from tests.conftest import make_trial
+    from conftest import make_trial
     from pipeline.mcap_trial import write_trial
 
     t = np.arange(0, 2000, 10) * MS
@@ -382,3 +386,123 @@ def test_inspect_takes_a_rosbag2_folder_and_the_verbs_explain_their_arguments(tm
         with pytest.raises(SystemExit):
             main([verb, "--help"])
         assert text in capsys.readouterr().out
+
+
+def _bags_of(work: Path, dataset: str, spans: dict[str, tuple[str, list[tuple[float, float, str]]]]) -> dict:
+    """Bags ``name → (robot mode, annotation intervals)``, their annotation CSV at the project root, and the
+    dataset's config section."""
+    rows = []
+    for name, (mode, intervals) in spans.items():
+        write_bag(work / "raw" / dataset / name, mode=mode)
+        rows += [f"{name},{a},{b},{intent}\n" for a, b, intent in intervals]
+    (work / f"{dataset}.csv").write_text("trial,start_s,end_s,intent\n" + "".join(rows))
+    return {**bags_config(work), "annotations": f"{dataset}.csv"}
+
+
+BOTH = [(1, 4, "translation"), (4, 7, "rotation")]
+
+
+def test_too_few_trials_are_refused_before_any_job_with_the_counts_and_what_to_do(tmp_path):
+    """One bag per robot mode, each with both intents: the seeded split puts a stratum of one trial in train,
+    so Table 8 has no test windows and no replay has a trial. A dry run refuses it, before any job, with the
+    trials per mode and intent in each split and the ways out; the test trials chosen by hand let it run."""
+    work = copy_project(tmp_path / "project")
+    section = _bags_of(work, "few", {"one": ("rotation", BOTH), "two": ("translation", BOTH)})
+    study = {"grids": [8], "own_methods": ["2HMMs_RotTra", "SwitchFunc"], "sim_methods": ["SwitchFunc"]}
+    (work / "few.yaml").write_text(yaml.safe_dump({"datasets": {"few": {**section, "study": study}}}))
+    plan = subprocess.run([sys.executable, "-m", "snakemake", "--dry-run", "--configfile", "few.yaml"], cwd=work,
+                          capture_output=True, text=True)
+    assert plan.returncode != 0
+    assert ("error: datasets.few: too few trials for its study: study.grids 8 (2HMMs_RotTra) needs test-split windows "
+            "of both intents in robot mode rotation or translation; replaying study.own_methods and study.sim_methods "
+            "needs trials in the test split, there are none") in plan.stderr, plan.stderr[-3000:]
+    assert ("mode rotation × intent rotation 1/0; mode rotation × intent translation 1/0; mode translation × intent "
+            "rotation 1/0; mode translation × intent translation 1/0") in plan.stderr
+    assert "datasets.few.test_trials: [trial ids]" in plan.stderr and "two trials at least" in plan.stderr
+    assert not (work / "processed").exists() or not any((work / "processed").rglob("*.json"))  # no job ran
+    # the test split chosen by hand: "one" tests, "two" trains; Table 8 then has windows of both intents in both
+    (work / "few.yaml").write_text(yaml.safe_dump({"datasets": {"few": {**section, "study": study, "test_trials": ["one"]}}}))
+    run = subprocess.run([sys.executable, "-m", "snakemake", "processed/few/sequences.parquet", "--cores", "1",
+                          "--configfile", "few.yaml"], cwd=work, capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr[-3000:]
+    assert "few: 2 trials with windows, 1 in the test split (chosen by hand, test_trials)" in run.stderr
+    sequences = pl.read_parquet(work / "processed/few/sequences.parquet")
+    assert dict(sequences.select("trial_id", "split").unique().iter_rows()) == {"one": "test", "two": "train"}
+    from pipeline.select import read_sequences
+    assert read_sequences(work / "processed/few/sequences.parquet").split_note.startswith("test trials chosen by hand")
+
+
+def test_a_dataset_whose_mode_is_its_intent_is_told_what_it_can_train(tmp_path, monkeypatch):
+    """Closed-loop recordings: the robot's mode always the intent. No mode has both intents, so neither grid can
+    train; the error says so and names what the dataset can still do."""
+    from pipeline.config import SegmentConfig
+    from pipeline.datasize import census_at_start
+
+    monkeypatch.chdir(tmp_path)  # the CSV paths are from the project root
+    spans = {f"s{k}": (mode, [(1, 7, mode)]) for k, mode in enumerate(["rotation", "translation"] * 3)}
+    section = {**_bags_of(tmp_path, "loop", spans), "study": {"grids": [12], "sim_methods": ["4HMMs"]}}
+    lines, problems = census_at_start("loop", section, SegmentConfig(), raw_root=tmp_path / "raw", cache_dir=None)
+    assert problems == [f"study.grids 12 (4HMMs) needs {split}-split windows of both intents in robot mode rotation "
+                        f"and in translation" for split in ("train", "test")]
+    text = "\n".join(lines)
+    assert "6 trials with windows, 2 in the test split (seeded" in text
+    assert "mode rotation × intent rotation 2/1; mode rotation × intent translation 0/0" in text
+    assert "no robot mode holds windows of both intents" in text and "study.sim_methods: [2HMMs_RotTra, 4HMMs, SwitchFunc]" in text
+    # a study that only replays the simulation's models runs on it
+    replay_only = {**section, "study": {"sim_methods": ["4HMMs"]}}
+    assert census_at_start("loop", replay_only, SegmentConfig(), raw_root=tmp_path / "raw", cache_dir=None)[1] == []
+
+
+def test_the_census_is_counted_once_per_dataset_state_and_a_hand_split_is_checked(tmp_path, monkeypatch):
+    from pipeline.config import SegmentConfig
+    from pipeline.datasize import census_at_start
+    from pipeline.errors import ConfigError
+
+    monkeypatch.chdir(tmp_path)
+    section = _bags_of(tmp_path, "c", {"a": ("rotation", BOTH), "b": ("rotation", BOTH), "c": ("rotation", BOTH)})
+    where = {"raw_root": tmp_path / "raw", "cache_dir": tmp_path / "cache"}
+    lines, problems = census_at_start("c", section, SegmentConfig(), **where)
+    assert problems == [] and "mode rotation × intent rotation 2/1; mode rotation × intent translation 2/1" in lines[1]
+    cached = json.loads((tmp_path / "cache/c.json").read_text())
+    assert cached["format"] == "pipeline.census/1" and len(cached["counts"]) == 6
+    (tmp_path / "cache/c.json").write_text(json.dumps({**cached, "counts": [["a", "rotation", "rotation", 1]]}))
+    assert "1 trials with windows" in census_at_start("c", section, SegmentConfig(), **where)[0][0]  # read from the cache
+    # the labels changed: counted again
+    (tmp_path / "c.csv").write_text("trial,start_s,end_s,intent\n" + "".join(f"{t},1,7,rotation\n" for t in "abc"))
+    lines = census_at_start("c", section, SegmentConfig(), **where)[0]
+    assert "3 trials with windows" in lines[0] and "mode rotation × intent translation 0/0" in lines[1]
+    # no study, no test trial: said, not refused
+    (tmp_path / "c.csv").write_text("trial,start_s,end_s,intent\na,1,4,translation\na,4,7,rotation\n")
+    lines, problems = census_at_start("c", {**section, "exclude": ["b", "c"]}, SegmentConfig(), **where)
+    assert problems == [] and "note: no trial is in the test split" in lines[-1]
+    with pytest.raises(TrialFormatError, match=r"test_trials: names trials that have no windows: \['z'\]"):
+        census_at_start("c", {**section, "test_trials": ["z"]}, SegmentConfig(), **where)
+    with pytest.raises(ConfigError, match="test_trials: names trials that exclude leaves out"):
+        DatasetConfig.from_dict("c", {**section, "test_trials": ["a"], "exclude": ["a"]})
+
+
+def test_the_recording_stage_reads_a_bag_as_the_ingest_did(tmp_path, monkeypatch, caplog):
+    """The same metadata sources (trial_metadata under the trial-table row), topics and time base: the
+    recording stage's log line on where a bag's metadata came from is the ingest's, word for word."""
+    from pipeline import recording
+    from pipeline.fileio import write_parquet
+
+    monkeypatch.chdir(tmp_path)
+    section = _bags_of(tmp_path, "r", {"s0": ("rotation", BOTH)})
+    (tmp_path / "trials.csv").write_text("trial,subject\ns0,p07\n")
+    cfg = DatasetConfig.from_dict("r", {**section, "trial_table": "trials.csv"})
+    paths = discover_trials(tmp_path / "raw/r")
+
+    def metadata_lines() -> list[str]:
+        lines = [r.getMessage() for r in caplog.records if "Metadata record" in r.getMessage()]
+        caplog.clear()
+        return lines
+
+    with caplog.at_level("WARNING"):
+        frames = ingest(paths, cfg)
+        from_ingest = metadata_lines()
+        write_parquet(frames, tmp_path / "frames.parquet", {"contract": "frames"})
+        recording.run(paths, tmp_path / "frames.parquet", None, tmp_path / "rrd", None, cfg)
+        from_recording = metadata_lines()
+    assert from_ingest == from_recording and len(from_ingest) == 1
+    assert "condition='translation', subject='p07', task='TRANSLATION'" in from_ingest[0]

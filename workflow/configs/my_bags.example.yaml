@@ -33,6 +33,8 @@ datasets:
     annotations: annotations.csv  # labels: rows trial,start_s,end_s,intent (seconds from the trial's first
                                 # tick; rest, rotation or translation; no overlaps), from the project root
     exclude: []                 # trial ids left out, never read (e.g. a recording cut short: [session_3])
+    # test_trials: [session_1, session_4]  # the test split chosen by hand (the others train); default: a
+                                # seeded split, round(n/3) of each stratum's n trials (README, "How many trials")
     study:                      # optional: the thesis' grids and replays on this dataset (its test split)
       grids: [8, 12]            # Table 8 (2HMMs_RotTra) and/or Table 12 (4HMMs) trained on its train split
       own_methods: [2HMMs_RotTra, 4HMMs, SwitchFunc]   # replayed with models trained on this dataset

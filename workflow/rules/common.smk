@@ -48,6 +48,21 @@ for _name in datasets_of_kind(config, "mcap"):
     except PipelineError as exc:
         sys.exit(f"error: {exc}")
 
+# ...and its size against what its study needs: trials per robot mode and intent in each split.
+from pipeline.config import SegmentConfig
+from pipeline.datasize import census_at_start
+
+for _name in datasets_of_kind(config, "mcap"):
+    try:
+        _lines, _problems = census_at_start(_name, config["datasets"][_name],
+                                            SegmentConfig.from_dict(config["segment"], config["seed"]))
+    except PipelineError as exc:
+        sys.exit(f"error: {exc}")
+    if _problems:
+        sys.exit("\n".join([f"error: datasets.{_name}: too few trials for its study: " + "; ".join(_problems)] + _lines))
+    if _lines:
+        print("\n".join(_lines), file=sys.stderr)
+
 
 def kuka2016_enabled():
     """Whether a reference kuka2016 dataset is present (validation, calibration, the fifth method)."""
@@ -66,6 +81,14 @@ def recorded_datasets():
 
 def dataset_json(name):
     return json.dumps(config["datasets"][name], sort_keys=True)
+
+
+def test_trials_args(name):
+    """The segment verb's --test-trials for a dataset whose test split is chosen by hand (else nothing)."""
+    import shlex
+
+    chosen = config["datasets"][name].get("test_trials")
+    return "--test-trials " + " ".join(map(shlex.quote, chosen)) if chosen else ""
 
 
 def segment_json():

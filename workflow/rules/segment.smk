@@ -14,11 +14,12 @@ rule segment_recorded:
     params:
         segment=lambda w: segment_json(),
         seed=config["seed"],
+        test_trials=lambda w: test_trials_args(w.dataset),
         version=PIPELINE_VERSION,
     conda:
         ENV
     shell:
-        "pipeline segment --segment-config {params.segment:q} --seed {params.seed}"
+        "pipeline segment --segment-config {params.segment:q} --seed {params.seed} {params.test_trials}"
         " --inputs {input:q} --output {output:q} > {log:q} 2>&1"
 
 

@@ -106,6 +106,11 @@ $defs:
         type: array
         items: {type: string}
         description: "trial ids (an MCAP file's or a rosbag2 folder's name) left out of the dataset, e.g. a damaged recording; never read"
+      test_trials:
+        type: array
+        minItems: 1
+        items: {type: string}
+        description: "the test split chosen by hand: these trial ids test, every other trial trains (instead of the seeded stratified 2:1 split per condition and intents)"
       time_base:
         enum: [log_time, header_stamp]
         description: "time of a stamped message (wrench, pose, joint states): its MCAP log_time (default) or its header.stamp (the sensor's clock); String topics have no header and keep log_time"
