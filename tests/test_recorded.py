@@ -203,11 +203,12 @@ def test_a_labelled_rosbag2_dataset_goes_through_the_whole_study(tmp_path):
     work = copy_project(tmp_path / "project")
     shutil.copy(ROOT / "tests" / "config_small.yaml", work / "small.yaml")
     _labelled_bags(work, "bags")
-    bags = {**bags_config(work), "trial_metadata": {"task": "COMBINED"}, "trial_table": "trials.csv",
-            "annotations": "annotations.csv",
-            "calibration": {"offsets": {"fx": -3.6, "fy": 3.0}},
-            "study": {"grids": [8, 12], "own_methods": ["2HMMs_RotTra", "4HMMs", "SwitchFunc"],
-                      "sim_methods": ["2HMMs_RotTra", "SwitchFunc"]}}
+    # the example config's section, edited as a user would: their task, their sensor's offsets
+    example = yaml.safe_load((ROOT / "workflow/configs/my_bags.example.yaml").read_text())["datasets"]["mybags"]
+    bags = {**example, "trial_metadata": {**example["trial_metadata"], "task": "COMBINED"},
+            "calibration": {**example["calibration"], "offsets": {**example["calibration"]["offsets"], "fx": -3.6, "fy": 3.0}}}
+    assert bags["study"] == {"grids": [8, 12], "own_methods": ["2HMMs_RotTra", "4HMMs", "SwitchFunc"],
+                             "sim_methods": ["2HMMs_RotTra", "SwitchFunc"]}
     (work / "bags.yaml").write_text(yaml.safe_dump({"datasets": {"bags": bags}}))
     targets = [f"reports/tables/table_{t}_{s}_bags.md" for t in ("replay_accuracy", "replay_switches", "replay_tests",
                                                                 "replay_latency") for s in ("own", "sim")]
