@@ -13,10 +13,10 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
-from . import __version__
-from .catalog import METHOD_ORDER
-from .config import DatasetConfig, SegmentConfig, load_json_arg
-from .errors import ConfigError, PipelineError
+from pipeline import __version__
+from pipeline.core.catalog import METHOD_ORDER
+from pipeline.core.config import DatasetConfig, SegmentConfig, load_json_arg
+from pipeline.core.errors import ConfigError, PipelineError
 
 VERBS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], None]]] = {}
 
@@ -89,8 +89,8 @@ def _segment_args(p):
 @verb("inspect", "print a JSON summary of an MCAP trial (topics, types, counts, metadata)",
       lambda p: p.add_argument("mcap", help="an MCAP trial file, or a rosbag2 folder (its storage file)"))
 def _inspect(args):
-    from .mcap_trial import describe
-    from .recorded import bag_storage_files
+    from pipeline.io.mcap_trial import describe
+    from pipeline.io.recorded import bag_storage_files
 
     path = Path(args.mcap)
     if path.is_dir():  # a rosbag2 folder: its one storage file
@@ -104,7 +104,7 @@ def _inspect(args):
                                 "(.snakemake/log/<time>.snakemake.log)"),
                  p.add_argument("--root", default=".", help="the project folder Snakemake ran in")))
 def _after_failure(args):
-    from .failures import after_failure
+    from pipeline.failures import after_failure
 
     after_failure(args.snakemake_log, Path(args.root))
 
@@ -112,7 +112,7 @@ def _after_failure(args):
 @verb("import-datarecord", "turn a 2016 DataRecord.txt log into one MCAP trial",
       lambda p: (_dataset_args(p), p.add_argument("--input", required=True), p.add_argument("--output", required=True)))
 def _import_datarecord(args):
-    from .kuka2016 import run_datarecord
+    from pipeline.io.kuka2016 import run_datarecord
 
     trial = run_datarecord(args.input, args.output, _dataset(args), __version__)
     skipped = trial.metadata["skipped_lines"]
@@ -122,7 +122,7 @@ def _import_datarecord(args):
 @verb("import-jahmm", "turn a dataset's Jahmm sequence files into sequences.parquet",
       lambda p: (_dataset_args(p), _segment_args(p), p.add_argument("--output", required=True)))
 def _import_jahmm(args):
-    from .kuka2016 import run_jahmm
+    from pipeline.io.kuka2016 import run_jahmm
 
     sequences = run_jahmm(_dataset(args), _segment(args), args.output)
     print(f"{args.output}: {sequences['seq_id'].n_unique()} sequences")
@@ -140,9 +140,9 @@ def _ingest_args(p):
 
 @verb("ingest", "resample MCAP trials onto the 25 Hz grid → frames.parquet", _ingest_args)
 def _ingest(args):
-    from .errors import TrialFormatError
-    from .ingest import run
-    from .recorded import discover_trials
+    from pipeline.core.errors import TrialFormatError
+    from pipeline.io.ingest import run
+    from pipeline.io.recorded import discover_trials
 
     cfg = _dataset(args)
     if args.inputs:
@@ -172,7 +172,7 @@ def _ingest(args):
                  p.add_argument("--test-trials", nargs="+", help="the test split chosen by hand: these trial ids "
                                 "test, the others train (default: the seeded split per stratum)")))
 def _segment_verb(args):
-    from .segment import run
+    from pipeline.io.segment import run
 
     sequences = run(args.inputs, args.output, _segment(args), args.test_trials)
     print(f"{args.output}: {sequences['seq_id'].n_unique()} sequences")
@@ -188,8 +188,8 @@ def _simulate_args(p):
 
 @verb("simulate", "simulate a campaign of the thesis protocol in MuJoCo → one MCAP file per trial", _simulate_args)
 def _simulate(args):
-    from .sim.campaign import CAMPAIGNS, run_campaign
-    from .sim.config import sim_config_from_dict
+    from pipeline.sim.campaign import CAMPAIGNS, run_campaign
+    from pipeline.sim.config import sim_config_from_dict
 
     if args.campaign not in CAMPAIGNS:
         raise PipelineError("command line", "--campaign", f"expected one of {sorted(CAMPAIGNS)}, got {args.campaign!r}")
@@ -203,7 +203,7 @@ def _crosssubject_args(p):
 
 
 def _crosssubject_config(args):
-    from .sim.subjects import CrossSubjectConfig
+    from pipeline.sim.subjects import CrossSubjectConfig
 
     return CrossSubjectConfig.from_dict(load_json_arg(args.crosssubject_config, "--crosssubject-config"))
 
@@ -215,8 +215,8 @@ def _crosssubject_config(args):
                  p.add_argument("--sim-config", default="{}", help="the sim: config section as JSON"),
                  p.add_argument("--seed", type=int, required=True, help="the config seed"), _crosssubject_args(p)))
 def _simulate_subjects(args):
-    from .sim.subjects import run_subject
-    from .sim.config import sim_config_from_dict
+    from pipeline.sim.subjects import run_subject
+    from pipeline.sim.config import sim_config_from_dict
 
     units = _pairs(args, "subject", "out_dir")
     cfg, cross = sim_config_from_dict(load_json_arg(args.sim_config, "--sim-config")), _crosssubject_config(args)
@@ -245,9 +245,9 @@ def _cross_subject_args(p):
 @verb("cross-subject", "leave-one-subject-out against within-subject training for every method, Welch's t-test of "
       "the gap → table_cross_subject, figure_cross_subject", _cross_subject_args)
 def _cross_subject(args):
-    from .crosssubject import run
-    from .evaluate import RecognizerConfig
-    from .sim.config import sim_config_from_dict
+    from pipeline.studies.crosssubject import run
+    from pipeline.recognize.factory import RecognizerConfig
+    from pipeline.sim.config import sim_config_from_dict
 
     section = load_json_arg(args.recognizer_config, "--recognizer-config")
     campaigns = section.get("switchfunc", {}).get("campaigns", ["train_rotation", "train_translation"])
@@ -259,7 +259,7 @@ def _cross_subject(args):
 
 
 def _hmm_config(args):
-    from .hmm import HmmTrainingConfig
+    from pipeline.models.hmm import HmmTrainingConfig
 
     section = load_json_arg(args.hmm_config, "--hmm-config")
     keys = ("n_iter", "tol", "n_restarts", "covariance_floor", "kmeans_iter", "backend")
@@ -279,7 +279,7 @@ def _train_grid_args(p):
 @verb("train-grid", "train and score the HMM pairs of one selection-grid column (one cell per number of states)",
       _train_grid_args)
 def _train_grid(args):
-    from .select import run_cells
+    from pipeline.models.select import run_cells
 
     cells = run_cells(Path(args.sequences), Path(args.out_root), method=args.method, column=args.column,
                       states=args.states, config=_hmm_config(args))
@@ -295,7 +295,7 @@ def _select_args(p):
 
 @verb("select-models", "pick a method's model(s) from its grid and install them", _select_args)
 def _select_models(args):
-    from .select import run_select
+    from pipeline.models.select import run_select
 
     print(run_select([Path(c) for c in args.cells], Path(args.out_dir), rule=args.rule, per_column=args.per_column))
 
@@ -310,7 +310,7 @@ def _grid_table_args(p):
 
 @verb("grid-table", "write a model-selection grid as Markdown, LaTeX and CSV", _grid_table_args)
 def _grid_table(args):
-    from .select import THESIS_GRID_TABLES, run_table
+    from pipeline.models.select import THESIS_GRID_TABLES, run_table
 
     paths = run_table([Path(c) for c in args.cells], Path(args.out_stem), spec=THESIS_GRID_TABLES[args.table],
                       selection=Path(args.selection) if args.selection else None, notes=args.note)
@@ -327,7 +327,7 @@ def _recognizer_args(p, models=True):
 
 
 def _recognizer_setup(args):
-    from .evaluate import THESIS_SWITCHFUNC, RecognizerConfig, read_switchfunc
+    from pipeline.recognize.factory import THESIS_SWITCHFUNC, RecognizerConfig, read_switchfunc
 
     cfg = RecognizerConfig.from_dict(load_json_arg(args.recognizer_config, "--recognizer-config"))
     return cfg, (THESIS_SWITCHFUNC if args.switchfunc_thesis else read_switchfunc(args.switchfunc))
@@ -339,7 +339,7 @@ def _split_args(p, default: str) -> None:
 
 
 def _split_trials(args):
-    from .evaluate import split_trials
+    from pipeline.io.sequences import split_trials
 
     return split_trials(args.split_of, args.split) if args.split_of else None
 
@@ -349,7 +349,7 @@ def _split_trials(args):
                                 help="processed/sim/<campaign>/frames.parquet of the campaigns to fit on (recorded by folder name)"),
                  p.add_argument("--output", required=True), _split_args(p, "train")))
 def _fit_switchfunc(args):
-    from .evaluate import run_fit_switchfunc
+    from pipeline.recognize.factory import run_fit_switchfunc
 
     params = run_fit_switchfunc(args.frames, args.output, _split_trials(args))
     print(f"{args.output}: mu={params.mu:.3f} N, sigma={params.sigma:.3f} N, f0={params.f0:.3f} N, delta={params.delta:.3f} N")
@@ -367,8 +367,8 @@ def _closed_loop_args(p):
 
 @verb("closed-loop", "simulate an evaluation campaign with a recognizer deciding the robot's mode", _closed_loop_args)
 def _closed_loop(args):
-    from .closed_loop import run_closed_loop
-    from .sim.config import sim_config_from_dict
+    from pipeline.sim.closed_loop import run_closed_loop
+    from pipeline.sim.config import sim_config_from_dict
 
     rec_cfg, switchfunc = _recognizer_setup(args)
     units = _pairs(args, "campaign", "out_dir")
@@ -393,8 +393,8 @@ def _replay_args(p):
 
 @verb("replay", "run recognizers offline over frames → per-tick predictions", _replay_args)
 def _replay(args):
-    from .evaluate import recognizers_for
-    from .replay import run_replay
+    from pipeline.recognize.factory import recognizers_for
+    from pipeline.recognize.replay import run_replay
 
     rec_cfg, switchfunc = _recognizer_setup(args)
     recognizers = recognizers_for(args.methods, args.models_root, rec_cfg, switchfunc)
@@ -422,7 +422,7 @@ def _evaluate_args(p):
 @verb("evaluate", "per-trial metrics (with how each trial ended), intent changes with detection latencies, and tests "
       "between methods on the completed trials (Welch, paired t, Wilcoxon; Holm per metric)", _evaluate_args)
 def _evaluate(args):
-    from .evaluate import run_evaluate
+    from pipeline.evaluation.evaluate import run_evaluate
 
     metrics = run_evaluate(args.predictions, args.frames, args.metrics, args.latencies, args.tests, args.hold_s, args.alpha)
     print(f"{args.metrics}: {metrics.height} (method, trial) rows")
@@ -439,7 +439,7 @@ def _eval_tables_args(p):
 
 @verb("eval-tables", "write Tables 5–7, 9–11, 13–24, the tests between methods and latencies", _eval_tables_args)
 def _eval_tables(args):
-    from .eval_tables import run_tables
+    from pipeline.report.eval_tables import run_tables
 
     paths = run_tables(args.out_dir, args.closed_metrics, args.closed_latencies, args.closed_tests,
                        args.fixed_metrics, args.fixed_tests, args.speed_frames, args.switchfunc, args.cv_variant)
@@ -460,7 +460,7 @@ def _findings_args(p):
 @verb("findings", "hold every claim the thesis' chapters 4–5 test against this run: a verdict per comparison and per claim",
       _findings_args)
 def _findings(args):
-    from .findings import run_findings
+    from pipeline.evaluation.findings import run_findings
 
     paths = run_findings(args.out_dir, args.closed_metrics, args.closed_tests, args.fixed_metrics, args.fixed_tests,
                          args.switchfunc, args.real_cells, args.real_predictions, args.real_name)
@@ -479,7 +479,7 @@ def _seeds_args(p):
 @verb("seeds", "run the whole study at several seeds, each in its own folder, and tabulate the spread of the rows a change "
       "is judged on", _seeds_args)
 def _seeds(args):
-    from .seeds import run
+    from pipeline.studies.seeds import run
 
     runs, stem = run(Path(args.project), Path(args.out_dir), args.seeds, args.cores, [Path(f) for f in args.configfile],
                      args.snakemake_args)
@@ -494,7 +494,7 @@ def _seeds(args):
       lambda p: (p.add_argument("--predictions", required=True), p.add_argument("--out-dir", required=True),
                  p.add_argument("--dataset", required=True)))
 def _replay_table(args):
-    from .eval_tables import run_replay_agreement_table
+    from pipeline.report.eval_tables import run_replay_agreement_table
 
     print(" ".join(str(p) for p in run_replay_agreement_table(args.predictions, args.out_dir, args.dataset)))
 
@@ -511,7 +511,7 @@ def _recorded_tables_args(p):
 @verb("recorded-tables", "tables of a labelled recorded dataset replayed through the methods: accuracy, switches, "
       "tests between methods, detection latency", _recorded_tables_args)
 def _recorded_tables(args):
-    from .eval_tables import run_recorded_tables
+    from pipeline.report.eval_tables import run_recorded_tables
 
     print(" ".join(str(p) for p in run_recorded_tables(args.metrics, args.latencies, args.tests, args.out_dir,
                                                         args.dataset, args.source)))
@@ -529,8 +529,8 @@ def _identify_args(p):
 
 @verb("identify", "identify servo lag and sensor noise from a real log; compare with the simulator", _identify_args)
 def _identify(args):
-    from .identify import run
-    from .sim.config import sim_config_from_dict
+    from pipeline.studies.identify import run
+    from pipeline.sim.config import sim_config_from_dict
 
     sim_cfg = sim_config_from_dict(load_json_arg(args.sim_config, "--sim-config"))
     document = run(args.frames, args.output, args.table_stem, True, args.seed, sim_cfg=sim_cfg,
@@ -559,7 +559,7 @@ def _record_args(p):
 @verb("record", "write Rerun recordings (.rrd, with a default blueprint) of trials; several --out-dir make "
       "several sets, each other option given once (shared) or once per --out-dir", _record_args)
 def _record(args):
-    from .recording import run
+    from pipeline.report.recording import run
 
     n = len(args.out_dir)
     columns = {}
@@ -574,13 +574,13 @@ def _record(args):
 
     dataset = None
     if args.dataset_config:
-        from .config import DatasetConfig
+        from pipeline.core.config import DatasetConfig
 
         dataset = DatasetConfig.from_dict(args.dataset, load_json_arg(args.dataset_config, "--dataset-config"))
     trials = _split_trials(args)
 
     def one(i: int) -> None:
-        from .recorded import trial_id_of
+        from pipeline.io.recorded import trial_id_of
 
         folder = columns["mcap_dir"][i]
         if folder is not None and not Path(folder).is_dir():
@@ -615,7 +615,7 @@ def _figures_args(p):
 
 @verb("figures", "draw Figures 29–35, the selection heatmaps and the latency distributions (PNG + SVG)", _figures_args)
 def _figures(args):
-    from .figures import run_figures
+    from pipeline.report.figures import run_figures
 
     grids = {n: getattr(args, f"grid_{n}") for n in (4, 8, 12) if getattr(args, f"grid_{n}")}
     selections = {n: [getattr(args, f"selection_{n}")] for n in (4, 8, 12) if getattr(args, f"selection_{n}")}
@@ -642,10 +642,10 @@ def _report_args(p):
 def _report(args):
     import datetime
 
-    from .config import config_hash, dataset_kind
-    from .fileio import read_parquet
-    from .report import THESIS_ITEMS, eval_table_items, real_items, recorded_items, run_report
-    from .sim.config import sim_config_from_dict
+    from pipeline.core.config import config_hash, dataset_kind
+    from pipeline.core.fileio import read_parquet
+    from pipeline.report.report import THESIS_ITEMS, eval_table_items, real_items, recorded_items, run_report
+    from pipeline.sim.config import sim_config_from_dict
 
     config = load_json_arg(args.config_json, "--config-json")
     sim_cfg = sim_config_from_dict(config.get("sim", {}))
@@ -684,7 +684,7 @@ def _validate_sim_args(p):
       "classifier, window statistics; the out-of-sample verdict → table_sim_validation[_verdict], figure_sim_validation",
       _validate_sim_args)
 def _validate_sim(args):
-    from .validate import run
+    from pipeline.studies.validate import run
 
     document = run(args.sim_sequences, args.real_sequences, args.output, args.table_dir, args.figure_stem,
                    _hmm_config(args), args.states, args.seed, args.subject_sequences)
@@ -702,8 +702,8 @@ def _calibration_args(p):
 @verb("calibration-table", "where each value of the simulated person and sensor comes from, beside what the "
       "recordings give → table_sim_calibration", _calibration_args)
 def _calibration_table(args):
-    from .calibration import run
-    from .sim.config import sim_config_from_dict
+    from pipeline.studies.calibration import run
+    from pipeline.sim.config import sim_config_from_dict
 
     table = run(sim_config_from_dict(load_json_arg(args.sim_config, "--sim-config")), args.identification,
                 args.real_sequences, args.table_stem, args.lift_fit)
@@ -723,8 +723,8 @@ def _fit_lift_args(p):
 @verb("fit-lift", "fit person.moving_lift_n and translation_lift_n so the simulated windows' Ty level matches the "
       "real train split's → JSON", _fit_lift_args)
 def _fit_lift(args):
-    from .calibration import lift_fit_subjects, run_lift_fit
-    from .sim.config import sim_config_from_dict
+    from pipeline.studies.calibration import lift_fit_subjects, run_lift_fit
+    from pipeline.sim.config import sim_config_from_dict
 
     if args.subjects < 1 or args.trials_per_intent < 1:
         raise ConfigError("command line", "--subjects, --trials-per-intent", f"expected at least 1, got {args.subjects}, {args.trials_per_intent}")
@@ -753,7 +753,7 @@ def _select_variants_args(p):
 @verb("select-variants", "recognizer variants (features, covariance, states, window, decision) selected by grouped "
       "cross-validation on the train split, scored once on the test split → table_variants_<dataset>", _select_variants_args)
 def _select_variants(args):
-    from .variants import run
+    from pipeline.studies.variants import run
 
     document = run(args.sequences, args.output, args.table_stem, args.figure_stem, _hmm_config(args),
                    n_folds=args.folds, dataset=args.dataset)
@@ -773,7 +773,7 @@ def _train_variant_args(p):
 @verb("train-variant", "the variant select-variants chose (2HMMs_CV), fitted on a dataset's train split → its model "
       "files and decision rule", _train_variant_args)
 def _train_variant(args):
-    from .variants import run_train_variant
+    from pipeline.studies.variants import run_train_variant
 
     out = Path(args.out_dir)
     files = [out / name for name in ("rotation.json", "translation.json", "rule.json", "selection.json")]

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import yaml
 
-from pipeline.trial import LabelSeries, PoseSeries, TrialData, WrenchSeries
+from pipeline.core.trial import LabelSeries, PoseSeries, TrialData, WrenchSeries
 
 ROOT = Path(__file__).resolve().parents[1]
 KUKA2016 = ROOT.parent / "shared" / "data" / "kuka2016"

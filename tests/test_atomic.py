@@ -7,7 +7,7 @@ import stat
 
 import pytest
 
-from pipeline.atomic import atomic_path, write_bytes_atomic
+from pipeline.core.atomic import atomic_path, write_bytes_atomic
 
 
 @pytest.mark.parametrize("umask", [0o022, 0o077, 0o002])

@@ -12,8 +12,8 @@ import pytest
 from mcap.writer import CompressionType
 
 from conftest import make_trial
-from pipeline.mcap_trial import TrialWriter, _write_stamped, write_trial
-from pipeline.trial import DEFAULT_TOPICS, LabelSeries, PoseSeries, WrenchSeries
+from pipeline.io.mcap_trial import TrialWriter, _write_stamped, write_trial
+from pipeline.core.trial import DEFAULT_TOPICS, LabelSeries, PoseSeries, WrenchSeries
 
 MS = 1_000_000
 DATASET = json.dumps({"max_gap_ms": 200})

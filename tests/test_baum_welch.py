@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from threadpoolctl import threadpool_limits
 
-from pipeline import baum_welch
-from pipeline.hmm import HmmTrainingConfig, kmeans_initial_params, to_hmmlearn, train_hmm
-from pipeline.model_file import HmmParams
+from pipeline.models import baum_welch
+from pipeline.models.hmm import HmmTrainingConfig, kmeans_initial_params, to_hmmlearn, train_hmm
+from pipeline.models.model_file import HmmParams
 
 RTOL = 1e-9
 FLOOR = 1e-4
@@ -148,7 +148,7 @@ def test_train_hmm_backends_agree_and_record_which() -> None:
 
 
 def test_unknown_backend_is_refused() -> None:
-    from pipeline.errors import ConfigError
+    from pipeline.core.errors import ConfigError
 
     with pytest.raises(ConfigError, match="backend"):
         HmmTrainingConfig(backend="gpu")

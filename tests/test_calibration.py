@@ -11,9 +11,9 @@ import numpy as np
 import polars as pl
 import pytest
 
-from pipeline.calibration import Evidence, calibration_table, forearm_slope_from_windows, run
-from pipeline.fileio import write_parquet
-from pipeline.select import read_sequences
+from pipeline.studies.calibration import Evidence, calibration_table, forearm_slope_from_windows, run
+from pipeline.core.fileio import write_parquet
+from pipeline.io.sequences import read_sequences
 from pipeline.sim.config import SimConfig
 
 FEATURES = ("ty", "tz", "fx")
@@ -79,7 +79,7 @@ def test_the_rows_say_what_the_identification_left_out_of_the_log(tmp_path):
     assert any("included (in-sample)" in note for note in whole.notes)
     bad = tmp_path / "ident.json"
     bad.write_text(json.dumps({**every, "left_out": {"ticks_left_out": "many"}}))
-    from pipeline.errors import PipelineError
+    from pipeline.core.errors import PipelineError
 
     with pytest.raises(PipelineError, match="ident.json: identification"):
         run(cfg, bad, None, tmp_path / "t")
@@ -127,7 +127,7 @@ def test_run_reads_real_files_when_they_exist(tmp_path):
 def test_the_grasp_is_read_off_the_windows_means():
     """Windows built from a known grasp: turning, mean Fx = 3.9 − 1.2 |mean Tz|; translating, flat at 3.9;
     Ty lower by 1.1 N·m in translation. The fit gives the shares back, and the Ty levels."""
-    from pipeline.calibration import grasp_from_windows, ty_levels
+    from pipeline.studies.calibration import grasp_from_windows, ty_levels
 
     rng = np.random.default_rng(5)
     lever, residual = 0.571, 2.9
@@ -163,7 +163,7 @@ def _level_windows(path, levels: dict[str, float]) -> None:
 def test_the_lift_fit_recovers_the_lifts_of_a_simulated_level(tmp_path):
     """Real windows at the Ty level the simulation itself gives with known lifts (moving 0.8 N, translating
     1.6 N): the fit, started from the values in use, finds those lifts again and reaches the level."""
-    from pipeline.calibration import _with_lifts, fit_lift, simulated_ty_levels
+    from pipeline.studies.calibration import _with_lifts, fit_lift, simulated_ty_levels
 
     base = SimConfig()
     cfg = dataclasses.replace(base, protocol=dataclasses.replace(base.protocol, subjects=("cal1",), train_trials_per_intent=1,
@@ -180,7 +180,7 @@ def test_the_lift_fit_recovers_the_lifts_of_a_simulated_level(tmp_path):
 
 
 def test_the_calibration_table_shows_the_lift_fit_and_refuses_a_bad_one(tmp_path):
-    from pipeline.errors import PipelineError
+    from pipeline.core.errors import PipelineError
 
     good = tmp_path / "lift.json"
     good.write_text(json.dumps({"moving_lift_n": 0.35, "translation_lift_n": 4.5}))
@@ -208,7 +208,7 @@ def test_a_lift_fit_that_leaves_the_valid_range_is_said_and_stops_nothing(tmp_pa
     """Real windows whose translation Ty sits 2 N·m above what the simulation gives: the fit would need a
     translation lift below 0 N. It records that range and "outside", simulates no check with it, and the
     verb and the calibration table go on, saying so (the fit is a diagnostic: nothing feeds it back)."""
-    from pipeline.calibration import _with_lifts, simulated_ty_levels
+    from pipeline.studies.calibration import _with_lifts, simulated_ty_levels
 
     base = SimConfig()
     cfg = dataclasses.replace(base, protocol=dataclasses.replace(base.protocol, subjects=("cal1",), train_trials_per_intent=1,

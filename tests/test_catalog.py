@@ -11,7 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from pipeline import catalog, report, thesis
+from pipeline.core import catalog, thesis
+from pipeline.report import report
 
 
 def test_every_method_has_a_colour_a_description_and_a_recorded_column():
@@ -24,12 +25,12 @@ def test_every_method_has_a_colour_a_description_and_a_recorded_column():
 
 def test_the_catalog_imports_nothing_heavy():
     # Snakemake reads it while it builds the DAG.
-    code = "import sys, pipeline.catalog; print(sorted(m for m in ('numpy', 'polars', 'scipy', 'mujoco') if m in sys.modules))"
+    code = "import sys, pipeline.core.catalog; print(sorted(m for m in ('numpy', 'polars', 'scipy', 'mujoco') if m in sys.modules))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
     assert out == "[]"
 
 
-# --- the thesis' published values (pipeline.thesis) ------------------------------------------------
+# --- the thesis' published values (pipeline.core.thesis) ------------------------------------------------
 
 THESIS_TEXT = Path(__file__).resolve().parents[1].parent / "shared" / "reference" / "nguyen2016-thesis.txt"
 # A header line of a thesis table starts with one of these (the two-line headers of Tables 19–22 end in "\tMean").
@@ -131,6 +132,6 @@ def test_spot_values_read_from_the_thesis_text(thesis_lines):
 
 
 def test_the_thesis_registry_imports_nothing_heavy():
-    code = "import sys, pipeline.thesis; print(sorted(m for m in ('numpy', 'polars', 'scipy', 'mujoco') if m in sys.modules))"
+    code = "import sys, pipeline.core.thesis; print(sorted(m for m in ('numpy', 'polars', 'scipy', 'mujoco') if m in sys.modules))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
     assert out == "[]"

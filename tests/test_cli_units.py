@@ -16,8 +16,8 @@ import numpy as np
 import polars as pl
 
 from conftest import make_trial
-from pipeline.mcap_trial import write_trial
-from pipeline.recording import content_digest
+from pipeline.io.mcap_trial import write_trial
+from pipeline.report.recording import content_digest
 
 DATASET = json.dumps({"max_gap_ms": 1000})
 

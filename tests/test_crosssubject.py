@@ -19,14 +19,14 @@ import yaml
 from scipy import stats as scipy_stats
 
 from conftest import ROOT
-from pipeline import crosssubject as xs
-from pipeline.config import DatasetConfig, SegmentConfig
-from pipeline.errors import PipelineError
-from pipeline.hmm import HmmTrainingConfig
-from pipeline.ingest import run as ingest
-from pipeline.recognizers import SwitchFunc, SwitchFuncParams
-from pipeline.segment import run as segment
-from pipeline.select import SequenceSet
+from pipeline.studies import crosssubject as xs
+from pipeline.core.config import DatasetConfig, SegmentConfig
+from pipeline.core.errors import PipelineError
+from pipeline.models.hmm import HmmTrainingConfig
+from pipeline.io.ingest import run as ingest
+from pipeline.recognize.recognizers import SwitchFunc, SwitchFuncParams
+from pipeline.io.segment import run as segment
+from pipeline.io.sequences import SequenceSet
 from pipeline.sim.config import SimConfig
 from pipeline.sim.person import draw_subject
 from pipeline.sim.subjects import CrossSubjectConfig, run_subject, subject_trial_ids, subject_trial_specs
@@ -180,7 +180,7 @@ def test_switchfunc_decides_each_window_at_its_last_tick_on_the_stream(subjects)
     score = xs.score_switchfunc(fold, SF_CONDITIONS, "rotation", SIM_SEED)
     # Recount with the streaming face, one tick at a time from the start of each trial.
     frame = fold.windows.frame.with_columns(pl.Series("end_tick", fold.end_tick))
-    from pipeline.select import balance_windows
+    from pipeline.models.select import balance_windows
 
     chosen = set(balance_windows(fold.windows.frame, SF_CONDITIONS, SIM_SEED).seq_ids["test"].tolist())
     correct = 0

@@ -6,8 +6,8 @@ import numpy as np
 import polars as pl
 import pytest
 
-from pipeline import eval_tables as et
-from pipeline.stats import completed_only, pairwise_tests
+from pipeline.report import eval_tables as et
+from pipeline.evaluation.stats import completed_only, pairwise_tests
 
 METHODS = ("2HMMs_OnlyImp", "2HMMs_RotTra", "4HMMs", "SwitchFunc")
 

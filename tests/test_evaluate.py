@@ -9,27 +9,17 @@ import numpy as np
 import polars as pl
 import pytest
 
-from pipeline.config import DatasetConfig
-from pipeline.errors import PipelineError
-from pipeline.evaluate import (
-    RecognizerConfig,
-    fit_switchfunc,
-    load_recognizer,
-    measured_speeds,
-    read_switchfunc,
-    run_evaluate,
-    run_fit_switchfunc,
-    switchfunc_note,
-    trial_metrics_table,
-    write_switchfunc,
-)
-from pipeline.closed_loop import run_closed_loop
-from pipeline.fileio import write_parquet
-from pipeline.replay import run_replay
-from pipeline.stats import welch
-from pipeline.ingest import run as ingest
-from pipeline.model_file import HmmModel, HmmParams, TrainingRecord, json_sha256, write_model
-from pipeline.recognizers import SwitchFuncParams
+from pipeline.core.config import DatasetConfig
+from pipeline.core.errors import PipelineError
+from pipeline.recognize.factory import RecognizerConfig, fit_switchfunc, load_recognizer, read_switchfunc, run_fit_switchfunc, switchfunc_note, write_switchfunc
+from pipeline.evaluation.evaluate import measured_speeds, run_evaluate, trial_metrics_table
+from pipeline.sim.closed_loop import run_closed_loop
+from pipeline.core.fileio import write_parquet
+from pipeline.recognize.replay import run_replay
+from pipeline.evaluation.stats import welch
+from pipeline.io.ingest import run as ingest
+from pipeline.models.model_file import HmmModel, HmmParams, TrainingRecord, json_sha256, write_model
+from pipeline.recognize.recognizers import SwitchFuncParams
 from pipeline.sim.config import sim_config_from_dict
 
 SIM_DATASET = {"calibration": {"offsets": {"fx": -3.6, "fy": 3.0, "fz": -14.5}, "ty_correction": "running2hmms"}}
@@ -45,8 +35,8 @@ def _model(rng, intent, mean):
 
 def _cv_models(rng, folder: Path) -> None:
     """2HMMs_CV's files: models on ty, tz, fx and their tick-to-tick changes, and a threshold rule."""
-    from pipeline.atomic import write_bytes_atomic
-    from pipeline.recognizers import LikelihoodRule, rule_to_bytes
+    from pipeline.core.atomic import write_bytes_atomic
+    from pipeline.recognize.recognizers import LikelihoodRule, rule_to_bytes
 
     n, features = 2, ("ty", "tz", "fx", "d_ty", "d_tz", "d_fx")
     for intent, mean in (("rotation", [0.0, 2.0, 0.0]), ("translation", [0.0, 0.0, -3.0])):
@@ -228,8 +218,8 @@ def test_switchfunc_file_records_campaigns_and_the_note_states_them(tmp_path):
 def test_switchfunc_campaigns_are_config_validated():
     import yaml
 
-    from pipeline.config import validate_config
-    from pipeline.errors import ConfigError
+    from pipeline.core.config import validate_config
+    from pipeline.core.errors import ConfigError
 
     root = Path(__file__).resolve().parents[1]
     schema = root / "workflow" / "schemas" / "config.schema.yaml"
@@ -249,7 +239,7 @@ def test_a_trial_the_simulators_cap_stopped_is_timed_out(tmp_path, seed, monkeyp
     # A real MuJoCo ROTATION trial whose duration cap is set below what the turn takes (180° at the
     # person's speed takes several seconds): the recording stops mid-turn, the attempt gets no end
     # reason, and the metrics must say timed_out at the cap, never completed.
-    from pipeline.mcap_trial import write_trial
+    from pipeline.io.mcap_trial import write_trial
     from pipeline.sim import campaign
 
     cap_s = 4.0

@@ -10,11 +10,11 @@ import numpy as np
 import polars as pl
 import pytest
 
-from pipeline import figures
-from pipeline.errors import PipelineError
-from pipeline.fileio import write_parquet
-from pipeline.select import CELL_FORMAT, THESIS_GRID_TABLES, format_percent
-from pipeline.stats import pairwise_tests
+from pipeline.report import figures
+from pipeline.core.errors import PipelineError
+from pipeline.core.fileio import write_parquet
+from pipeline.models.select import CELL_FORMAT, THESIS_GRID_TABLES, format_percent
+from pipeline.evaluation.stats import pairwise_tests
 
 TICK_S = 0.04
 INTENT_DTYPE = pl.Enum(["rotation", "translation", "rest", "unknown"])
@@ -85,7 +85,7 @@ ERROR_RATE = {"2HMMs_OnlyImp": 0.2, "2HMMs_RotTra": 0.1, "4HMMs": 0.1, "SwitchFu
 
 def campaign(rng: np.random.Generator, n_trials: int = 4):
     """Frames, predictions, metrics and latencies of a small evaluation (self-selected + fast/slow)."""
-    from pipeline.metrics import trial_metrics
+    from pipeline.evaluation.metrics import trial_metrics
 
     frames, predictions, metric_rows, latency_rows = [], [], [], []
     specs = [(task, "self_selected") for task in figures.TASKS] + [("ROTATION", "fast"), ("TRANSLATION", "slow")]

@@ -12,9 +12,9 @@ import polars as pl
 import pytest
 
 from conftest import ROOT
-from pipeline import findings as fd
-from pipeline.fileio import write_parquet
-from pipeline.stats import pairwise_tests
+from pipeline.evaluation import findings as fd
+from pipeline.core.fileio import write_parquet
+from pipeline.evaluation.stats import pairwise_tests
 
 METHODS = ("2HMMs_OnlyImp", "2HMMs_RotTra", "4HMMs", "SwitchFunc")
 

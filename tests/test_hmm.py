@@ -8,17 +8,10 @@ import numpy as np
 import pytest
 from hmmlearn.hmm import GaussianHMM
 
-from pipeline.errors import ConfigError, PipelineError
-from pipeline.hmm import (
-    HmmTrainingConfig,
-    count_transitions,
-    from_hmmlearn,
-    kmeans_initial_params,
-    to_hmmlearn,
-    train_hmm,
-)
-from pipeline.model_file import HmmModel, model_to_bytes
-from pipeline.scoring import score_sequences
+from pipeline.core.errors import ConfigError, PipelineError
+from pipeline.models.hmm import HmmTrainingConfig, count_transitions, from_hmmlearn, kmeans_initial_params, to_hmmlearn, train_hmm
+from pipeline.models.model_file import HmmModel, model_to_bytes
+from pipeline.models.scoring import score_sequences
 
 FAST = HmmTrainingConfig(n_iter=20, tol=1e-3, n_restarts=2, seed=7)
 
@@ -104,7 +97,7 @@ def test_degenerate_feature_triggers_the_floor(seed: int, caplog: pytest.LogCapt
     sequences = sample_sequences(seed)
     sequences[:, :, 2] = 1.5  # a feature that never varies: every covariance is singular
     config = HmmTrainingConfig(n_iter=10, tol=1e-3, n_restarts=1, seed=1, covariance_floor=1e-3)
-    with caplog.at_level(logging.WARNING, logger="pipeline.hmm"):
+    with caplog.at_level(logging.WARNING, logger="pipeline.models.hmm"):
         trained = train_hmm(sequences, 2, config, label="constant-fx")
     assert trained.record.floor_events, "the floor should have acted"
     assert any("raised to the floor" in r.getMessage() and "constant-fx" in r.getMessage() for r in caplog.records)
@@ -129,7 +122,7 @@ def test_fewer_distinct_vectors_than_states_is_a_clear_error(seed: int) -> None:
 
 
 def test_every_restart_degenerate_is_a_clear_error(seed: int, monkeypatch: pytest.MonkeyPatch) -> None:
-    import pipeline.hmm as hmm
+    import pipeline.models.hmm as hmm
 
     monkeypatch.setattr(hmm, "_fit_once", lambda *args, **kwargs: None)
     with pytest.raises(PipelineError, match="raise covariance_floor"):
@@ -138,7 +131,7 @@ def test_every_restart_degenerate_is_a_clear_error(seed: int, monkeypatch: pytes
 
 def test_restarts_that_all_degenerate_get_further_seeded_ones(seed: int, monkeypatch: pytest.MonkeyPatch) -> None:
     """Seed 7 of the default study hit a fit whose every configured restart left a zero transmat row."""
-    import pipeline.hmm as hmm
+    import pipeline.models.hmm as hmm
 
     real_fit_once, tried = hmm._fit_once, []
 
@@ -176,8 +169,8 @@ def test_config_is_checked(kwargs: dict, field: str) -> None:
 def test_baum_welch_keeps_the_zeros_the_labels_give_and_cells_count_them(rng) -> None:
     # Two far-apart clusters and sequences that each stay in one: the k-means labels never show
     # 0 → 1 or 1 → 0, so those transitions start at exactly 0, and Baum–Welch never revives them.
-    from pipeline.model_file import HmmParams
-    from pipeline.select import probability_zeros
+    from pipeline.models.model_file import HmmParams
+    from pipeline.models.select import probability_zeros
 
     low = rng.normal(0.0, 0.3, size=(10, 12, 3))
     high = rng.normal(10.0, 0.3, size=(10, 12, 3))
@@ -195,7 +188,7 @@ def test_baum_welch_keeps_the_zeros_the_labels_give_and_cells_count_them(rng) ->
 
 
 def test_module_doc_says_how_the_initialisation_differs_from_jahmm() -> None:
-    import pipeline.hmm
+    import pipeline.models.hmm
 
-    doc = pipeline.hmm.__doc__
+    doc = pipeline.models.hmm.__doc__
     assert "Viterbi" in doc and "9 iterations" in doc and "without Viterbi re-labelling" in doc

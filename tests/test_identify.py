@@ -12,11 +12,10 @@ import polars as pl
 import pytest
 import yaml
 
-from pipeline.config import AXES, DatasetConfig
-from pipeline.fileio import read_parquet, write_parquet
-from pipeline.identify import (SIM_DATASET, IdentifyConfig, admittance_velocity, identify, rest_noise, run,
-                               servo_fit, sideways_relation, windows_in_log)
-from pipeline.ingest import resample
+from pipeline.core.config import AXES, DatasetConfig
+from pipeline.core.fileio import read_parquet, write_parquet
+from pipeline.studies.identify import SIM_DATASET, IdentifyConfig, admittance_velocity, identify, rest_noise, run, servo_fit, sideways_relation, windows_in_log
+from pipeline.io.ingest import resample
 
 from conftest import KUKA2016, ROOT
 
@@ -106,7 +105,7 @@ def test_servo_fit_does_not_depend_on_the_sign_convention_of_fy_and_tz(rng):
 
 
 def test_sideways_pushes_are_counted_with_their_duration_speed_and_force():
-    from pipeline.identify import _pushes, _trials
+    from pipeline.studies.identify import _pushes, _trials
 
     n = 200
     t = np.arange(n) * TICK
@@ -153,7 +152,7 @@ def test_missing_columns_are_named():
 
 def _window_set(windows: dict[str, tuple[str, np.ndarray]], features=("ty", "tz", "fx")):
     """A SequenceSet of ``windows`` (trial id → (split, array (L, F))), as a Jahmm file would give them."""
-    from pipeline.select import SequenceSet
+    from pipeline.io.sequences import SequenceSet
 
     names = list(windows)
     frame = pl.DataFrame({"seq_id": np.arange(len(names), dtype=np.int64), "trial_id": names,
@@ -241,7 +240,7 @@ def test_fit_recovers_the_simulators_lag_from_an_ingested_trial(seed):
 
 
 def test_fit_recovers_the_simulators_dead_time_and_the_replay_carries_it(seed):
-    from pipeline.identify import IdentifyConfig, _servo_fit, _trials, replay_forces
+    from pipeline.studies.identify import IdentifyConfig, _servo_fit, _trials, replay_forces
     from pipeline.sim.config import sim_config_from_dict
 
     delayed = sim_config_from_dict({"servo": {"lag_s": 0.2, "lag_yaw_s": 0.5, "dead_time_s": 0.12}})
@@ -259,7 +258,7 @@ def test_fit_recovers_the_simulators_dead_time_and_the_replay_carries_it(seed):
 def test_replaying_a_trials_own_forces_reproduces_its_motion(seed):
     """The replay drives the simulated robot with recorded forces: fed a simulated trial's own
     (25 Hz) forces, the robot moves as it did in that trial, and the fit recovers the lag."""
-    from pipeline.identify import IdentifyConfig, _servo_fit, _trials, replay_forces
+    from pipeline.studies.identify import IdentifyConfig, _servo_fit, _trials, replay_forces
     from pipeline.sim.config import sim_config_from_dict
 
     sim_cfg = sim_config_from_dict({"servo": {"lag_s": 0.2, "lag_yaw_s": 0.5}})
@@ -318,8 +317,8 @@ def test_run_refuses_frames_without_sources(tmp_path, rng):
 def real_frames_path(tmp_path_factory):
     if not KUKA2016.is_dir():
         pytest.skip(f"real 2016 recordings not found at {KUKA2016} (a clone without ../shared)")
-    from pipeline import ingest
-    from pipeline.kuka2016 import run_datarecord
+    from pipeline.io import ingest
+    from pipeline.io.kuka2016 import run_datarecord
 
     section = yaml.safe_load((ROOT / "workflow" / "config.yaml").read_text())["datasets"]["kuka2016"]
     cfg = DatasetConfig.from_dict("kuka2016", section)
@@ -332,8 +331,8 @@ def real_frames_path(tmp_path_factory):
 @pytest.fixture(scope="module")
 def real_sequences_path(real_frames_path):
     """The kuka2016 Jahmm windows with the workflow's seeded 2:1 split (beside the frames)."""
-    from pipeline.config import SegmentConfig
-    from pipeline.kuka2016 import run_jahmm
+    from pipeline.core.config import SegmentConfig
+    from pipeline.io.kuka2016 import run_jahmm
 
     config = yaml.safe_load((ROOT / "workflow" / "config.yaml").read_text())
     section = {**config["datasets"]["kuka2016"], "path": str(KUKA2016)}
@@ -345,7 +344,7 @@ def real_sequences_path(real_frames_path):
 def test_the_real_test_splits_windows_are_found_in_the_log(real_frames_path, real_sequences_path):
     """60 of the 120 translation windows were cut from DataRecord.txt (none of the rotation ones): 17 of them lie in
     the test split. The six printed decimals need a tolerance; any from 5e-7 to 1e-3 finds the same windows."""
-    from pipeline.select import read_sequences
+    from pipeline.io.sequences import read_sequences
 
     frames, _ = read_parquet(real_frames_path)
     windows = read_sequences(real_sequences_path)
@@ -407,7 +406,7 @@ def test_real_log_run_with_sim_check(real_frames_path, real_sequences_path, tmp_
 
 def test_real_log_is_rough_while_moving_and_the_sensor_config_says_so(real_frames_path):
     """The real estimate vibrates with the flange's speed, not its yaw rate; the simulator's values are the fit."""
-    from pipeline.identify import motion_vibration
+    from pipeline.studies.identify import motion_vibration
     from pipeline.sim.config import SensorConfig
     from pipeline.sim.sensor import vibration_sd_from_excess
 
@@ -426,7 +425,7 @@ def test_real_log_is_rough_while_moving_and_the_sensor_config_says_so(real_frame
 def test_a_piece_of_log_shorter_than_the_fit_margin_keeps_its_length():
     # Leaving the test-split windows out cuts the log into pieces; one may be shorter than the margin
     # the fit widens its moving ticks by (seed 7's split left a 10-tick piece against a 27-tick widening).
-    from pipeline.identify import _dilate
+    from pipeline.studies.identify import _dilate
 
     short = np.zeros(10, dtype=bool)
     short[3] = True

@@ -10,10 +10,10 @@ import polars as pl
 import pytest
 
 from conftest import make_trial
-from pipeline.config import Calibration, DatasetConfig
-from pipeline.errors import TrialFormatError
-from pipeline.ingest import calibrate, resample, run
-from pipeline.mcap_trial import write_trial
+from pipeline.core.config import Calibration, DatasetConfig
+from pipeline.core.errors import TrialFormatError
+from pipeline.io.ingest import calibrate, resample, run
+from pipeline.io.mcap_trial import write_trial
 
 MS = 1_000_000
 
@@ -134,7 +134,7 @@ def test_other_flange_frames_are_turned_into_the_contract_frame():
 
 
 def test_dataset_config_refuses_unknown_keys():
-    from pipeline.errors import ConfigError
+    from pipeline.core.errors import ConfigError
 
     with pytest.raises(ConfigError, match=r"datasets.test.max_gap: unknown key"):
         DatasetConfig.from_dict("test", {"max_gap": 200})
@@ -151,7 +151,7 @@ def test_two_files_of_one_trial_are_refused(tmp_path):
 
 def test_asof_equals_polars_join_asof(rng):
     """The searchsorted as-of must give what polars' join_asof gives: ties, nulls, labels, unsorted samples."""
-    from pipeline.ingest import _asof
+    from pipeline.io.ingest import _asof
 
     def polars_asof(grid, samples, columns):
         right = pl.DataFrame({"t_ns": samples, **columns})
@@ -184,7 +184,7 @@ def _per_message_read_records(path):
 
     from mcap.reader import make_reader
 
-    from pipeline import mcap_trial
+    from pipeline.io import mcap_trial
 
     groups = {}
     with open(path, "rb") as f:
@@ -200,8 +200,8 @@ def _per_message_read_records(path):
 def _per_message_joints(source, topic, raw):
     from mcap_ros2.decoder import DecoderFactory
 
-    from pipeline import mcap_trial
-    from pipeline.trial import JointSeries
+    from pipeline.io import mcap_trial
+    from pipeline.core.trial import JointSeries
 
     decoder = DecoderFactory().decoder_for("cdr", mcap_trial._schema_stub(raw.msg_type))
     decoded = [decoder(p) for p in raw.payloads]
@@ -213,7 +213,7 @@ def _per_message_stamped(blocks, n, width, source, topic):
     """WrenchStamped (6 floats) / PoseStamped (7) payloads decoded one by one by mcap-ros2's decoder."""
     from mcap_ros2.decoder import DecoderFactory
 
-    from pipeline import mcap_trial
+    from pipeline.io import mcap_trial
 
     msg_type = {6: "geometry_msgs/msg/WrenchStamped", 7: "geometry_msgs/msg/PoseStamped"}[width]
     decoder = DecoderFactory().decoder_for("cdr", mcap_trial._schema_stub(msg_type))
@@ -240,8 +240,8 @@ def test_frames_parquet_is_byte_identical_to_the_per_message_path(tmp_path, rng,
     decoder and polars' join_asof: the same Parquet bytes."""
     from mcap.writer import CompressionType
 
-    from pipeline import ingest, mcap_trial
-    from pipeline.trial import JointSeries, LabelSeries, PoseSeries
+    from pipeline.io import ingest, mcap_trial
+    from pipeline.core.trial import JointSeries, LabelSeries, PoseSeries
 
     paths = []
     for k, compression in enumerate([CompressionType.ZSTD, CompressionType.NONE, CompressionType.LZ4]):
@@ -331,7 +331,7 @@ def test_wrench_beyond_the_plausibility_limits_is_refused():
 
 @pytest.mark.parametrize("value", [0, -5, float("nan"), float("inf"), True, "500"])
 def test_dataset_config_refuses_bad_limits(value):
-    from pipeline.errors import ConfigError
+    from pipeline.core.errors import ConfigError
 
     with pytest.raises(ConfigError, match=r"datasets.test.max_torque_nm: expected"):
         DatasetConfig.from_dict("test", {"max_torque_nm": value})
@@ -344,7 +344,7 @@ def test_dataset_config_limits_default_to_500_n_and_100_nm():
 
 def test_pose_beyond_the_plausibility_limit_is_refused():
     # A flipped exponent in a position (x = 1e250 m) was accepted; a real arm stays within ~1 m.
-    from pipeline.trial import PoseSeries
+    from pipeline.core.trial import PoseSeries
 
     t = np.arange(10) * 10 * MS
     trial = make_trial(t)
@@ -366,7 +366,7 @@ def test_pose_beyond_the_plausibility_limit_is_refused():
     (("rotation", "translation"), (5, 0), r"/intent/predicted/hmm2: time goes backwards at message 1"),
 ])
 def test_predicted_labels_are_checked_like_mode_and_intent(values, times, match):
-    from pipeline.trial import LabelSeries
+    from pipeline.core.trial import LabelSeries
 
     t = np.arange(10) * 10 * MS
     predicted = {"hmm2": LabelSeries(np.array(times, dtype=np.int64) * 10 * MS, values)}
@@ -379,7 +379,7 @@ def test_predicted_labels_are_checked_like_mode_and_intent(values, times, match)
     ((0.0, 0.0, 0.0, 1.25), r"/robot/pose orientation: expected a unit quaternion, got norm 1.25 .* at message 6"),
 ])
 def test_a_pose_that_is_not_one_is_refused(quaternion, match):
-    from pipeline.trial import PoseSeries
+    from pipeline.core.trial import PoseSeries
 
     t = np.arange(10) * 10 * MS
     trial = make_trial(t)
@@ -391,7 +391,7 @@ def test_a_pose_that_is_not_one_is_refused(quaternion, match):
 
 
 def _with_joints(trial, t, names, position):
-    from pipeline.trial import JointSeries
+    from pipeline.core.trial import JointSeries
 
     return type(trial)(**{**trial.__dict__, "joints": JointSeries(t, names, position)})
 
@@ -403,8 +403,8 @@ def test_joint_states_in_another_order_are_read_by_name(tmp_path, rng):
     """A JointState whose names come in another order after the first message: J7 is still J7 (it was J1)."""
     from mcap.writer import CompressionType
 
-    from pipeline import mcap_trial
-    from pipeline.trial import DEFAULT_TOPICS
+    from pipeline.io import mcap_trial
+    from pipeline.core.trial import DEFAULT_TOPICS
 
     t = np.arange(0, 1000, 10) * MS
     j = np.column_stack([rng.uniform(-1, 1, len(t)), rng.uniform(-2, 0.5, len(t))])  # J1, J7
@@ -457,8 +457,8 @@ def test_the_calibration_joint_is_checked(case, match):
 
 def _bag_without_trial_record(path):
     """A trial file as a ROS 2 bag is: wrench and pose, no 'trial' Metadata record."""
-    from pipeline.mcap_trial import TrialWriter, _write_stamped
-    from pipeline.trial import DEFAULT_TOPICS
+    from pipeline.io.mcap_trial import TrialWriter, _write_stamped
+    from pipeline.core.trial import DEFAULT_TOPICS
 
     trial = make_trial(np.arange(0, 1000, 10) * MS)
     with open(path, "wb") as f:
@@ -486,7 +486,7 @@ def test_a_file_without_trial_metadata_takes_it_from_the_dataset_config(tmp_path
                                           ({"task": "ROTATIOM"}, "trial_metadata.task"),
                                           ({"seed": 7}, "trial_metadata.seed")])
 def test_trial_metadata_in_the_config_is_validated(section, key):
-    from pipeline.errors import ConfigError
+    from pipeline.core.errors import ConfigError
 
     with pytest.raises(ConfigError, match=key):
         _cfg(trial_metadata=section)
@@ -562,7 +562,7 @@ def test_header_stamp_time_base_takes_the_sensor_clock(tmp_path):
 
 
 def test_time_base_is_validated():
-    from pipeline.errors import ConfigError
+    from pipeline.core.errors import ConfigError
 
     with pytest.raises(ConfigError, match="time_base: expected log_time or header_stamp, got 'sensor'"):
         _cfg(time_base="sensor")
@@ -571,8 +571,8 @@ def test_time_base_is_validated():
 def test_messages_written_late_are_read_in_log_time_order(tmp_path):
     """A bag may write some wrench messages late (log time going back in file order): read in log-time
     order the file is fine, and gives the frames of the same trial written in order."""
-    from pipeline.mcap_trial import TrialWriter, _write_stamped
-    from pipeline.trial import DEFAULT_TOPICS, WrenchSeries
+    from pipeline.io.mcap_trial import TrialWriter, _write_stamped
+    from pipeline.core.trial import DEFAULT_TOPICS, WrenchSeries
 
     t = np.arange(0, 1000, 10) * MS
     trial = make_trial(t, force=np.column_stack([np.arange(100.0), np.zeros(100), np.zeros(100)]))

@@ -10,12 +10,12 @@ import polars as pl
 import pyarrow.parquet as pq
 import pytest
 
-from pipeline.config import DatasetConfig, SegmentConfig
-from pipeline.errors import TrialFormatError
-from pipeline.ingest import run as ingest
-from pipeline.kuka2016 import overlap_groups, parse_datarecord, parse_jahmm, run_datarecord, run_jahmm
-from pipeline.mcap_trial import read_trial
-from pipeline.segment import assign_split
+from pipeline.core.config import DatasetConfig, SegmentConfig
+from pipeline.core.errors import TrialFormatError
+from pipeline.io.ingest import run as ingest
+from pipeline.io.kuka2016 import overlap_groups, parse_datarecord, parse_jahmm, run_datarecord, run_jahmm
+from pipeline.io.mcap_trial import read_trial
+from pipeline.io.segment import assign_split
 
 KUKA = {"max_gap_ms": 600, "calibration": {"offsets": {"fx": -3.6, "fy": 3.0, "fz": -14.5}, "ty_correction": "running2hmms"},
         "sequences": {"rotation": "dataTrainRot.txt", "translation": "dataTrainTra.txt"}}
@@ -177,8 +177,8 @@ def test_split_over_overlap_groups_cannot_leak(tmp_path, rng, seed):
 
 
 def test_a_jahmm_line_of_another_length_is_refused_by_line(tmp_path):
-    from pipeline.errors import TrialFormatError
-    from pipeline.kuka2016 import parse_jahmm
+    from pipeline.core.errors import TrialFormatError
+    from pipeline.io.kuka2016 import parse_jahmm
 
     path = tmp_path / "ragged.txt"
     path.write_text("\n[1 2 3]; [1 2 3]; [1 2 3]; \n[1 2 3]; [1 2 3]; \n")

@@ -11,10 +11,11 @@ from mcap.writer import CompressionType, Writer
 from mcap_ros2.decoder import DecoderFactory
 
 from conftest import make_trial
-from pipeline import __version__, mcap_trial
-from pipeline.errors import TrialFormatError
-from pipeline.mcap_trial import ChunkedWriter, TrialWriter, encode_stamped, read_trial, write_trial
-from pipeline.trial import DEFAULT_TOPICS, JointSeries, LabelSeries, PoseSeries, WrenchSeries
+from pipeline import __version__
+from pipeline.io import mcap_trial
+from pipeline.core.errors import TrialFormatError
+from pipeline.io.mcap_trial import ChunkedWriter, TrialWriter, encode_stamped, read_trial, write_trial
+from pipeline.core.trial import DEFAULT_TOPICS, JointSeries, LabelSeries, PoseSeries, WrenchSeries
 
 
 def _random_trial(rng, n=500):
@@ -110,7 +111,7 @@ def test_series_refuse_bad_shapes():
 def test_bulk_joint_state_encoding_equals_mcap_ros2(names, rng):
     from mcap_ros2._dynamic import serialize_dynamic
 
-    from pipeline.mcap_trial import MSGDEFS, encode_joint_states
+    from pipeline.io.mcap_trial import MSGDEFS, encode_joint_states
 
     encode = serialize_dynamic("sensor_msgs/msg/JointState", MSGDEFS["sensor_msgs/msg/JointState"])["sensor_msgs/msg/JointState"]
     t = np.array([0, 1_500_000_000, 7_000_000_123])

@@ -7,8 +7,8 @@ import polars as pl
 import pytest
 from scipy import stats
 
-from pipeline.metrics import change_latencies, count_switches, detection_latencies, trial_ending, trial_metrics
-from pipeline.stats import pairwise_tests, summarize, welch
+from pipeline.evaluation.metrics import change_latencies, count_switches, detection_latencies, trial_ending, trial_metrics
+from pipeline.evaluation.stats import pairwise_tests, summarize, welch
 
 R, T, S = "rotation", "translation", "rest"
 

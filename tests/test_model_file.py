@@ -8,16 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pipeline.errors import ModelFileError
-from pipeline.model_file import (
-    HmmModel,
-    HmmParams,
-    TrainingRecord,
-    json_sha256,
-    model_to_bytes,
-    read_model,
-    write_model,
-)
+from pipeline.core.errors import ModelFileError
+from pipeline.models.model_file import HmmModel, HmmParams, TrainingRecord, json_sha256, model_to_bytes, read_model, write_model
 
 
 
@@ -84,7 +76,7 @@ def _set(doc: dict, dotted: str, value) -> dict:
 
 
 BAD_DOCUMENTS = {
-    "wrong format": (lambda d: _set(d, "format", "pipeline.hmm/0"), "format"),
+    "wrong format": (lambda d: _set(d, "format", "pipeline.models.hmm/0"), "format"),
     "unknown key": (lambda d: _set(d, "pickle", "gASV"), "pickle"),
     "missing key": (lambda d: (d.pop("transmat"), d)[1], "transmat"),
     "shape": (lambda d: _set(d, "means", d["means"][:2]), "means"),

@@ -10,8 +10,8 @@ import numpy as np
 import polars as pl
 import pytest
 
-from pipeline.model_file import HmmModel, HmmParams, TrainingRecord
-from pipeline.recognizers import FourHMMs, SwitchFunc, SwitchFuncParams, TwoHMMs
+from pipeline.models.model_file import HmmModel, HmmParams, TrainingRecord
+from pipeline.recognize.recognizers import FourHMMs, SwitchFunc, SwitchFuncParams, TwoHMMs
 
 R, T = "rotation", "translation"
 
@@ -106,8 +106,8 @@ _CENTRES = {(R, R): (2.0, -1.0, 0.5), (R, T): (0.3, 0.2, 3.0), (T, R): (1.6, -0.
 
 @pytest.fixture(scope="module")
 def trained_pairs():
-    """Four small HMMs trained with pipeline.hmm.train_hmm, one per (robot mode, intent)."""
-    from pipeline.hmm import HmmTrainingConfig, train_hmm
+    """Four small HMMs trained with pipeline.models.hmm.train_hmm, one per (robot mode, intent)."""
+    from pipeline.models.hmm import HmmTrainingConfig, train_hmm
 
     rng = np.random.default_rng(2016)
     config = HmmTrainingConfig(n_iter=30, n_restarts=1, seed=3)
@@ -157,7 +157,7 @@ def test_streaming_faces_run_without_polars(tmp_path, rng):
     # A robot loads model files and steps 4HMMs and the others: no polars (nor mujoco) needed.
     from dataclasses import replace
 
-    from pipeline.model_file import json_sha256, write_model
+    from pipeline.models.model_file import json_sha256, write_model
 
     paths = []
     for k, intent in enumerate((R, T, R, T)):
@@ -168,8 +168,8 @@ def test_streaming_faces_run_without_polars(tmp_path, rng):
     code = """
 import sys
 import numpy as np
-import pipeline.recognizers as rec
-from pipeline.model_file import read_model
+import pipeline.recognize.recognizers as rec
+from pipeline.models.model_file import read_model
 
 m = [read_model(p) for p in sys.argv[1:]]
 recognizers = [rec.FourHMMs({"rotation": (m[0], m[1]), "translation": (m[2], m[3])}, warmup="zeros"),
@@ -196,7 +196,7 @@ DERIVED = ("ty", "tz", "fx", "d_ty", "d_tz", "d_fx", "norm_ty_tz")
 
 
 def test_derived_features_streaming_equal_batch_and_their_definitions():
-    from pipeline.recognizers import FeatureStream
+    from pipeline.recognize.recognizers import FeatureStream
 
     rng = np.random.default_rng(4)
     wrench = rng.normal(size=(50, 6))
@@ -225,7 +225,7 @@ def _random_derived_model(rng, intent, features, window=8, shift=0.0):
 
 @pytest.mark.parametrize("rule_kind", ["ll", "threshold", "logistic"])
 def test_two_hmms_with_derived_features_and_a_fitted_rule_streaming_equals_batch(rule_kind):
-    from pipeline.recognizers import LikelihoodRule
+    from pipeline.recognize.recognizers import LikelihoodRule
 
     rng = np.random.default_rng(8)
     features = ("ty", "fx", "d_ty", "d_fx")
@@ -248,8 +248,8 @@ def test_two_hmms_with_derived_features_and_a_fitted_rule_streaming_equals_batch
 
 
 def test_rule_file_round_trip_and_refusals(tmp_path):
-    from pipeline.errors import ModelFileError
-    from pipeline.recognizers import LikelihoodRule, read_rule, rule_to_bytes
+    from pipeline.core.errors import ModelFileError
+    from pipeline.recognize.recognizers import LikelihoodRule, read_rule, rule_to_bytes
 
     path = tmp_path / "rule.json"
     rule = LikelihoodRule("logistic", coef=(1.0, -2.0), intercept=0.5, centre=(1.0, 2.0), scale=(1.0, 3.0))
@@ -266,7 +266,7 @@ def test_rule_file_round_trip_and_refusals(tmp_path):
         '{"format": "pipeline.likelihood_rule/1", "kind": "threshold", "method": "m", "window": 20, "threshold_per_tick": "0"}':
             "must be finite",
         '[1, 2]': "expected a JSON object",
-        '{"format": "pipeline.hmm/1"}': "format: expected 'pipeline.likelihood_rule/1'",
+        '{"format": "pipeline.models.hmm/1"}': "format: expected 'pipeline.likelihood_rule/1'",
     }
     for text, message in cases.items():
         path.write_text(text)
@@ -277,10 +277,10 @@ def test_rule_file_round_trip_and_refusals(tmp_path):
 def test_a_registered_method_is_built_from_the_folder_it_names(tmp_path, rng, monkeypatch):
     """A catalog entry is all a method needs when it reuses a recognizer: its builder, and the folder
     it reads (here 2HMMs_RotTra's); an unknown name is refused naming the registered ones."""
-    from pipeline import catalog
-    from pipeline.errors import ConfigError
-    from pipeline.evaluate import RecognizerConfig, recognizers_for
-    from pipeline.model_file import json_sha256, write_model
+    from pipeline.core import catalog
+    from pipeline.core.errors import ConfigError
+    from pipeline.recognize.factory import RecognizerConfig, recognizers_for
+    from pipeline.models.model_file import json_sha256, write_model
 
     folder = tmp_path / "2HMMs_RotTra"
     folder.mkdir()

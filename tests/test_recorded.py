@@ -18,10 +18,10 @@ import yaml
 
 from conftest import ROOT, copy_project
 from pipeline.cli import main
-from pipeline.config import DatasetConfig
-from pipeline.errors import TrialFormatError
-from pipeline.ingest import ingest
-from pipeline.recorded import discover_trials, read_annotations, read_trial_table
+from pipeline.core.config import DatasetConfig
+from pipeline.core.errors import TrialFormatError
+from pipeline.io.ingest import ingest
+from pipeline.io.recorded import discover_trials, read_annotations, read_trial_table
 
 MS = 1_000_000
 T0 = 1_700_000_000_000_000_000
@@ -310,7 +310,7 @@ def test_csvs_must_name_the_dataset_s_trials_and_bags_one_storage_file(tmp_path,
 
 def test_a_table_row_for_a_file_with_its_own_record_is_refused(tmp_path):
     from conftest import make_trial
-    from pipeline.mcap_trial import write_trial
+    from pipeline.io.mcap_trial import write_trial
 
     t = np.arange(0, 2000, 10) * MS
     write_trial(tmp_path / "t001.mcap", make_trial(t, trial_id="t001"))
@@ -327,8 +327,8 @@ def test_a_table_row_for_a_file_with_its_own_record_is_refused(tmp_path):
     ({"own_methods": ["2HMMs_OnlyImp"]}, "datasets.bags.study.own_methods.0", "is not one of"),
 ])
 def test_a_study_that_cannot_run_is_refused_by_key(study, key, message):
-    from pipeline.config import validate_config
-    from pipeline.errors import ConfigError
+    from pipeline.core.config import validate_config
+    from pipeline.core.errors import ConfigError
 
     config = yaml.safe_load((ROOT / "workflow" / "config.yaml").read_text())
     config["datasets"]["bags"] = {**bags_config(Path(".")), "study": study}
@@ -347,8 +347,8 @@ def test_a_study_that_cannot_run_is_refused_by_key(study, key, message):
      "'training_campaigns' was unexpected"),
 ])
 def test_dataset_kinds_are_checked_by_key(change, key, message):
-    from pipeline.config import validate_config
-    from pipeline.errors import ConfigError
+    from pipeline.core.config import validate_config
+    from pipeline.core.errors import ConfigError
 
     config = yaml.safe_load((ROOT / "workflow" / "config.yaml").read_text())
     change(config["datasets"])
@@ -358,7 +358,7 @@ def test_dataset_kinds_are_checked_by_key(change, key, message):
 
 
 def test_datasets_by_kind():
-    from pipeline.config import DatasetConfig, datasets_of_kind, recorded_dataset_names, simulated_dataset
+    from pipeline.core.config import DatasetConfig, datasets_of_kind, recorded_dataset_names, simulated_dataset
 
     config = {"datasets": {"lab": {"kind": "simulated"}, "bags": {}, "robot": {"kind": "kuka2016"},
                            "more": {"kind": "mcap"}}}
@@ -429,15 +429,15 @@ def test_too_few_trials_are_refused_before_any_job_with_the_counts_and_what_to_d
     assert "few: 2 trials with windows, 1 in the test split (chosen by hand, test_trials)" in run.stderr
     sequences = pl.read_parquet(work / "processed/few/sequences.parquet")
     assert dict(sequences.select("trial_id", "split").unique().iter_rows()) == {"one": "test", "two": "train"}
-    from pipeline.select import read_sequences
+    from pipeline.io.sequences import read_sequences
     assert read_sequences(work / "processed/few/sequences.parquet").split_note.startswith("test trials chosen by hand")
 
 
 def test_a_dataset_whose_mode_is_its_intent_is_told_what_it_can_train(tmp_path, monkeypatch):
     """Closed-loop recordings: the robot's mode always the intent. No mode has both intents, so neither grid can
     train; the error says so and names what the dataset can still do."""
-    from pipeline.config import SegmentConfig
-    from pipeline.datasize import census_at_start
+    from pipeline.core.config import SegmentConfig
+    from pipeline.io.datasize import census_at_start
 
     monkeypatch.chdir(tmp_path)  # the CSV paths are from the project root
     spans = {f"s{k}": (mode, [(1, 7, mode)]) for k, mode in enumerate(["rotation", "translation"] * 3)}
@@ -455,9 +455,9 @@ def test_a_dataset_whose_mode_is_its_intent_is_told_what_it_can_train(tmp_path, 
 
 
 def test_the_census_is_counted_once_per_dataset_state_and_a_hand_split_is_checked(tmp_path, monkeypatch):
-    from pipeline.config import SegmentConfig
-    from pipeline.datasize import census_at_start
-    from pipeline.errors import ConfigError
+    from pipeline.core.config import SegmentConfig
+    from pipeline.io.datasize import census_at_start
+    from pipeline.core.errors import ConfigError
 
     monkeypatch.chdir(tmp_path)
     section = _bags_of(tmp_path, "c", {"a": ("rotation", BOTH), "b": ("rotation", BOTH), "c": ("rotation", BOTH)})
@@ -485,8 +485,8 @@ def test_the_census_is_counted_once_per_dataset_state_and_a_hand_split_is_checke
 def test_the_recording_stage_reads_a_bag_as_the_ingest_did(tmp_path, monkeypatch, caplog):
     """The same metadata sources (trial_metadata under the trial-table row), topics and time base: the
     recording stage's log line on where a bag's metadata came from is the ingest's, word for word."""
-    from pipeline import recording
-    from pipeline.fileio import write_parquet
+    from pipeline.report import recording
+    from pipeline.core.fileio import write_parquet
 
     monkeypatch.chdir(tmp_path)
     section = _bags_of(tmp_path, "r", {"s0": ("rotation", BOTH)})

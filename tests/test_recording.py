@@ -10,14 +10,14 @@ import polars as pl
 import pytest
 
 from conftest import make_trial
-from pipeline import recording
-from pipeline.config import DatasetConfig
-from pipeline.errors import TrialFormatError
-from pipeline.fileio import write_parquet
-from pipeline.ingest import resample
-from pipeline.ingest import run as ingest_run
-from pipeline.mcap_trial import read_trial, write_trial
-from pipeline.trial import PoseSeries, WrenchSeries
+from pipeline.report import recording
+from pipeline.core.config import DatasetConfig
+from pipeline.core.errors import TrialFormatError
+from pipeline.core.fileio import write_parquet
+from pipeline.io.ingest import resample
+from pipeline.io.ingest import run as ingest_run
+from pipeline.io.mcap_trial import read_trial, write_trial
+from pipeline.core.trial import PoseSeries, WrenchSeries
 
 MS = 1_000_000
 T0 = 250 * MS  # the trial clock does not start at 0: sim_time must

@@ -10,9 +10,10 @@ from pathlib import Path
 
 import pytest
 
-from pipeline import figures, report, thesis
-from pipeline.select import THESIS_GRID_TABLES
-from pipeline.tables import Table, write_table
+from pipeline.report import figures, report
+from pipeline.core import thesis
+from pipeline.models.select import THESIS_GRID_TABLES
+from pipeline.core.tables import Table, write_table
 
 from test_figures import grid_cells
 
@@ -207,7 +208,7 @@ def test_the_report_shows_the_thesis_values_beside_a_reproduced_table_and_for_a_
 
 def test_a_recorded_dataset_s_tables_go_to_its_section_only(tmp_path):
     """The simulated Table 8's pattern does not take a dataset's Table 8, which its own item does."""
-    from pipeline.report import find_products, recorded_items
+    from pipeline.report.report import find_products, recorded_items
 
     tables = tmp_path / "tables"
     tables.mkdir()
@@ -241,9 +242,9 @@ def test_the_real_data_section_follows_the_reference_dataset_s_name(tmp_path):
 
 
 def test_every_evaluation_table_has_a_place_on_the_page(monkeypatch, tmp_path):
-    """A table of pipeline.eval_tables.EVAL_TABLES is shown where THESIS_ITEMS puts it or where its own
+    """A table of pipeline.report.eval_tables.EVAL_TABLES is shown where THESIS_ITEMS puts it or where its own
     entry says: a new one needs its entry only."""
-    from pipeline import eval_tables
+    from pipeline.report import eval_tables
 
     for stem, placed in eval_tables.EVAL_TABLES.items():
         named = [item for item in report.THESIS_ITEMS if item.kind == "table" and item.matches(stem)]
@@ -264,7 +265,7 @@ def test_every_evaluation_table_has_a_place_on_the_page(monkeypatch, tmp_path):
 
 
 def test_the_page_opens_with_what_this_run_finds(products):
-    from pipeline import findings as fd
+    from pipeline.evaluation import findings as fd
 
     def finding(claim, verdict, cause):
         return fd.Finding(claim, 919, "simulated", "A = SwitchFunc, B = 4HMMs", "accuracy", "A higher, p < 0.05",

@@ -7,15 +7,8 @@ import numpy as np
 import pytest
 from hmmlearn.hmm import GaussianHMM
 
-from pipeline.model_file import HmmParams
-from pipeline.scoring import (
-    StreamingScorer,
-    StreamingScorers,
-    log_emission_densities,
-    score_sequences,
-    score_stream,
-    score_windows,
-)
+from pipeline.models.model_file import HmmParams
+from pipeline.models.scoring import StreamingScorer, StreamingScorers, log_emission_densities, score_sequences, score_stream, score_windows
 
 
 

@@ -10,9 +10,9 @@ import pytest
 import yaml
 
 from conftest import KUKA2016, SMALL_SEEDS, copy_project
-from pipeline.errors import PipelineError
-from pipeline.mcap_trial import describe
-from pipeline.seeds import SeedRun, prepare_seed, spread_table
+from pipeline.core.errors import PipelineError
+from pipeline.io.mcap_trial import describe
+from pipeline.studies.seeds import SeedRun, prepare_seed, spread_table
 
 
 def test_a_seed_folder_links_the_project_and_makes_dataset_paths_absolute(tmp_path):

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import polars as pl
 
-from pipeline.config import SegmentConfig
-from pipeline.segment import assign_group_split, assign_split, segment
+from pipeline.core.config import SegmentConfig
+from pipeline.io.segment import assign_group_split, assign_split, segment
 
 
 def _frames(trial_id, intents, modes=None, start=0.0):

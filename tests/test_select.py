@@ -12,27 +12,13 @@ import pyarrow.parquet as pq
 import pytest
 from hmmlearn.hmm import GaussianHMM
 
-from pipeline.errors import PipelineError
-from pipeline.fileio import sha256_file
-from pipeline.hmm import HmmTrainingConfig
-from pipeline.model_file import array_sha256, json_sha256, read_model
-from pipeline.select import (
-    THESIS_GRID_TABLES,
-    balance_windows,
-    balanced_accuracy,
-    format_percent,
-    grid_table,
-    id_ranges,
-    load_sequences,
-    parse_id_ranges,
-    read_sequences,
-    run_cell,
-    run_cells,
-    run_select,
-    run_table,
-    select_cells,
-)
-from pipeline.tables import Table, table_stem, to_csv, to_latex, to_markdown, write_table
+from pipeline.core.errors import PipelineError
+from pipeline.core.fileio import sha256_file
+from pipeline.models.hmm import HmmTrainingConfig
+from pipeline.models.model_file import array_sha256, json_sha256, read_model
+from pipeline.models.select import THESIS_GRID_TABLES, balance_windows, balanced_accuracy, format_percent, grid_table, id_ranges, parse_id_ranges, run_cell, run_cells, run_select, run_table, select_cells
+from pipeline.io.sequences import load_sequences, read_sequences
+from pipeline.core.tables import Table, table_stem, to_csv, to_latex, to_markdown, write_table
 
 FEATURES = ("ty", "tz", "fx")
 FAST = HmmTrainingConfig(n_iter=15, tol=1e-2, n_restarts=1, seed=3)

@@ -9,22 +9,13 @@ import math
 import numpy as np
 import pytest
 
-from pipeline.errors import ConfigError
-from pipeline.sim import (
-    CAMPAIGNS,
-    SimConfig,
-    campaign_trial_ids,
-    fixed_mode,
-    run_loop,
-    sim_config_from_dict,
-    simulate_trial,
-    trial_spec,
-)
+from pipeline.core.errors import ConfigError
+from pipeline.sim import CAMPAIGNS, SimConfig, campaign_trial_ids, fixed_mode, run_loop, sim_config_from_dict, simulate_trial, trial_spec
 from pipeline.sim.controller import AdmittanceController, dead_zone
 from pipeline.sim.person import IntendedPath, min_jerk, stable_hash
 from pipeline.sim.scene import build_scene
 from pipeline.sim.sensor import SensorModel, ty_bias
-from pipeline.trial import METADATA_KEYS
+from pipeline.core.trial import METADATA_KEYS
 
 G = 9.81
 
@@ -444,7 +435,7 @@ def test_sim_config_from_dict(cfg):
 
 
 def test_run_campaign_writes_mcap_trials(tmp_path, cfg, seed):
-    mcap_trial = pytest.importorskip("pipeline.mcap_trial")
+    mcap_trial = pytest.importorskip("pipeline.io.mcap_trial")
     from pipeline.sim import run_campaign
 
     small = dataclasses.replace(cfg, protocol=dataclasses.replace(cfg.protocol, eval_trials=2))

@@ -7,7 +7,7 @@ import polars as pl
 import pytest
 from scipy import stats as sps
 
-from pipeline.stats import completed_only, holm, paired, pairwise_tests, welch
+from pipeline.evaluation.stats import completed_only, holm, paired, pairwise_tests, welch
 
 
 def test_holm_against_a_hand_computation():

@@ -12,10 +12,9 @@ import polars as pl
 import pyarrow.parquet as pq
 import pytest
 
-from pipeline.hmm import HmmTrainingConfig
-from pipeline.select import read_sequences
-from pipeline.validate import (GIVEN_TEST_FILES, TARGETS, lag1_autocorrelation, statistics_table, two_sample_accuracy,
-                               validate, validation_table, verdict, verdict_table, wilson_half_width)
+from pipeline.models.hmm import HmmTrainingConfig
+from pipeline.io.sequences import read_sequences
+from pipeline.studies.validate import GIVEN_TEST_FILES, TARGETS, lag1_autocorrelation, statistics_table, two_sample_accuracy, validate, validation_table, verdict, verdict_table, wilson_half_width
 
 FEATURES = ("ty", "tz", "fx")
 FAST = HmmTrainingConfig(n_iter=15, tol=1e-2, n_restarts=1, seed=3)

@@ -10,25 +10,13 @@ import numpy as np
 import polars as pl
 import pytest
 
-from pipeline import variants
+from pipeline.studies import variants
 from pipeline.cli import main
-from pipeline.config import DatasetConfig, SegmentConfig
-from pipeline.hmm import HmmTrainingConfig
-from pipeline.model_file import model_to_bytes
-from pipeline.select import SequenceSet, read_sequences
-from pipeline.variants import (
-    TABLE_COLUMNS,
-    GridBlock,
-    HmmKey,
-    LikelihoodRule,
-    Scaler,
-    fit_decision,
-    fit_pair,
-    grouped_folds,
-    run_variants,
-    train_windows,
-    variants_table,
-)
+from pipeline.core.config import DatasetConfig, SegmentConfig
+from pipeline.models.hmm import HmmTrainingConfig
+from pipeline.models.model_file import model_to_bytes
+from pipeline.io.sequences import SequenceSet, read_sequences
+from pipeline.studies.variants import TABLE_COLUMNS, GridBlock, HmmKey, LikelihoodRule, Scaler, fit_decision, fit_pair, grouped_folds, run_variants, train_windows, variants_table
 
 FAST = HmmTrainingConfig(n_iter=8, tol=1e-2, n_restarts=1, seed=3)
 GRID = (
@@ -153,7 +141,7 @@ def test_table_columns_and_one_selected_row(document, tmp_path):
     assert len(table.rows) == len(document["variants"]) == 2 * 2 * 2 + 2
     assert [row[-1] for row in table.rows].count("yes") == 1
     assert any("95.8 %" in note for note in table.notes) and any("Held out" in note for note in table.notes)
-    from pipeline.tables import write_table
+    from pipeline.core.tables import write_table
 
     _, _, csv_path = write_table(table, tmp_path / "table_variants_kuka2016")
     with csv_path.open() as f:
@@ -194,7 +182,7 @@ def real_sequences(tmp_path: Path) -> Path:
     """The kuka2016 Jahmm windows as sequences.parquet (skips the test in a clone without ../shared)."""
     if not KUKA2016.is_dir():
         pytest.skip(f"real 2016 recordings not found at {KUKA2016} (a clone without ../shared)")
-    from pipeline.kuka2016 import run_jahmm
+    from pipeline.io.kuka2016 import run_jahmm
 
     cfg = DatasetConfig.from_dict("kuka2016", {"path": str(KUKA2016), "max_gap_ms": 600, "frame": "x_base_z_down",
                                                "sequences": {"rotation": "dataTrainRot.txt", "translation": "dataTrainTra.txt"}})
@@ -263,7 +251,7 @@ def test_the_test_split_does_not_train_the_fifth_method(data):
 
 def test_train_variant_on_the_real_windows_gives_the_selection_s_test_accuracy_and_a_recognizer(tmp_path, capsys):
     """CLI on the real kuka2016 windows: the stored recognizer decides each held-out window as the selection scored it."""
-    from pipeline.evaluate import RecognizerConfig, load_recognizer
+    from pipeline.recognize.factory import RecognizerConfig, load_recognizer
 
     sequences = real_sequences(tmp_path)
     data = read_sequences(sequences)
@@ -302,8 +290,8 @@ def test_a_variant_fit_whose_restarts_all_degenerate_gets_further_seeded_restart
     study hit it in one cross-validation fold): the next seeded restarts are tried before giving up."""
     from hmmlearn.hmm import GaussianHMM
 
-    from pipeline.errors import PipelineError
-    from pipeline.hmm import HmmTrainingConfig
+    from pipeline.core.errors import PipelineError
+    from pipeline.models.hmm import HmmTrainingConfig
 
     rng = np.random.default_rng(7)
     windows = np.concatenate([rng.normal(0.0, 1.0, (20, 10, 2)), rng.normal(3.0, 1.0, (20, 10, 2))])

@@ -17,7 +17,7 @@ import pytest
 import yaml
 
 from conftest import KUKA2016, ROOT, SMALL_SEEDS, copy_project, make_trial
-from pipeline.mcap_trial import write_trial
+from pipeline.io.mcap_trial import write_trial
 
 MS = 1_000_000
 
@@ -271,7 +271,7 @@ METHODS["2HMMs_RotTra_b"] = Method("2HMMs_RotTra_b", "#999999", "a test method: 
 
 
 def test_a_method_added_to_the_catalog_runs_through_every_stage(tmp_path):
-    """Adding a method is one entry in pipeline/catalog.py: the workflow then simulates its closed loop,
+    """Adding a method is one entry in pipeline/core/catalog.py: the workflow then simulates its closed loop,
     replays, evaluates and records it, with no other file changed."""
     work = _project(tmp_path)
     shutil.copytree(ROOT / "pipeline", work / "pipeline", ignore=shutil.ignore_patterns("__pycache__"))

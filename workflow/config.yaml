@@ -44,7 +44,7 @@ metrics:
   hold_s: 0.2                # detection latency: the decision must hold this long (s)
   alpha: 0.05                # significance level of the Welch t-tests
 
-# Cross-subject evaluation (pipeline/crosssubject.py): a campaign of its own beside the
+# Cross-subject evaluation (pipeline/studies/crosssubject.py): a campaign of its own beside the
 # default study's one subject (sim.protocol.subjects, as in the thesis). Subjects s01 ... sNN, each drawn
 # from sim.person's ranges by the seed and the subject id (s01 is the default study's person), each with
 # training trials in impedance, rotation and translation mode, split into train/test trials per subject

@@ -25,15 +25,15 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from .. import __version__
-from ..catalog import TICK_HZ
-from ..errors import ConfigError
-from ..trial import JointSeries, LabelSeries, PoseSeries, TrialData, WrenchSeries
-from .config import SimConfig
-from .controller import MODES, AdmittanceController
-from .person import Attempt, Person, draw_subject, seed_sequence, trial_variant
-from .scene import Scene, build_scene
-from .sensor import SensorModel, joint7
+from pipeline import __version__
+from pipeline.core.catalog import TICK_HZ
+from pipeline.core.errors import ConfigError
+from pipeline.core.trial import JointSeries, LabelSeries, PoseSeries, TrialData, WrenchSeries
+from pipeline.sim.config import SimConfig
+from pipeline.sim.controller import MODES, AdmittanceController
+from pipeline.sim.person import Attempt, Person, draw_subject, seed_sequence, trial_variant
+from pipeline.sim.scene import Scene, build_scene
+from pipeline.sim.sensor import SensorModel, joint7
 
 log = logging.getLogger(__name__)
 
@@ -398,7 +398,7 @@ def run_campaign(name: str, out_dir: Path, cfg: SimConfig, seed: int, trial_ids:
     the robot in one mode) the robot is held in the campaign's mode, ``impedance`` for the
     closed-loop ones until recognizers exist. Each file is written atomically.
     """
-    from ..mcap_trial import write_trial
+    from pipeline.io.mcap_trial import write_trial
 
     all_ids = campaign_trial_ids(name, cfg)
     ids = all_ids if trial_ids is None else list(trial_ids)

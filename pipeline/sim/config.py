@@ -15,8 +15,8 @@ import dataclasses
 import typing
 from dataclasses import dataclass, field
 
-from ..config import config_hash
-from ..errors import ConfigError
+from pipeline.core.config import config_hash
+from pipeline.core.errors import ConfigError
 
 Range = tuple[float, float]
 
@@ -124,7 +124,7 @@ class SensorConfig:
     second-order low-pass of time constant ``smooth_tau_s``); and a slow Ornstein–Uhlenbeck drift
     (``drift_sd``, ``drift_tau_s``). All identified from the still stretches of the real kuka2016
     log (DataRecord.txt sha256 7e9c32cc5914c6b354f8b59a64e509dcd5174e56e37184f87314988f6ce79503,
-    ``pipeline identify``, :class:`pipeline.identify.NoiseFit`): a least-squares fit of the
+    ``pipeline identify``, :class:`pipeline.studies.identify.NoiseFit`): a least-squares fit of the
     model's expected autocovariance at 25 Hz lags 0–12 within stretches, tick-to-tick change and
     1-s window means; Fz from the unheld stretches only, since the held ones carry the person's
     share of the weight. The real noise is smooth, not white: tick-to-tick change sd 0.29 N (Fx),
@@ -242,7 +242,7 @@ class PersonConfig:
     # masked, the hand drags the robot to its workspace limit while trying to translate)
     along_board_share: Range = (0.1, 0.3)
     # The one-handed grasp while the board moves, from the kuka2016 train windows' means (train split;
-    # pipeline.calibration.grasp_from_windows, the calibration table recomputes them): turning it, the
+    # pipeline.studies.calibration.grasp_from_windows, the calibration table recomputes them): turning it, the
     # person pushes the board towards the robot's grip as well as around it (they stand off the circle
     # their hand travels), by this share of the hand's sideways force (rotation windows: mean Fx falls
     # by 1.17 N per N·m of |mean Tz|, × the 0.571 m lever: 0.67); moving it either way, they pull it
@@ -463,7 +463,7 @@ def _from_dict(cls, d: dict, where: str):
 def sim_config_from_dict(d: dict | None) -> SimConfig:
     """Build a :class:`SimConfig` from the ``sim:`` config section (missing keys take defaults).
 
-    Raises :class:`~pipeline.errors.ConfigError` naming the key ("sim.sensor.white_sd") on a
+    Raises :class:`~pipeline.core.errors.ConfigError` naming the key ("sim.sensor.white_sd") on a
     wrong type, a wrong length, an unknown key or an invalid value.
     """
     return _from_dict(SimConfig, dict(d or {}), "sim")

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from collections import deque
 
-from .config import RobotConfig, ServoConfig
+from pipeline.sim.config import RobotConfig, ServoConfig
 
 MODES = ("impedance", "rotation", "translation")
 

@@ -22,7 +22,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.signal import lfilter
 
-from .config import BoardConfig, PersonConfig, ProtocolConfig
+from pipeline.sim.config import BoardConfig, PersonConfig, ProtocolConfig
 
 GRAVITY = 9.81
 INTENT_PATHS = ("rotation", "translation", "combined")

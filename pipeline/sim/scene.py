@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import mujoco
 
-from .config import SimConfig
+from pipeline.sim.config import SimConfig
 
 
 def board_inertia(cfg: SimConfig) -> tuple[float, float, float]:

@@ -8,7 +8,7 @@ with the thesis' training trials in the three robot modes (``train_impedance``,
 ``train_rotation``, ``train_translation``). It reuses the campaign code as it is:
 :func:`pipeline.sim.campaign.trial_spec` plans each trial with the protocol's subject list and
 trial counts replaced, :func:`pipeline.sim.campaign.simulate_trial` runs it. Trial ids are
-``<subject>_<campaign>_<k>``. :mod:`pipeline.crosssubject` evaluates the result.
+``<subject>_<campaign>_<k>``. :mod:`pipeline.studies.crosssubject` evaluates the result.
 
 Importing this module does not import MuJoCo (the workflow reads the subject ids at start).
 """
@@ -23,11 +23,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..errors import ConfigError
-from .config import SimConfig
+from pipeline.core.errors import ConfigError
+from pipeline.sim.config import SimConfig
 
 if TYPE_CHECKING:
-    from .campaign import TrialSpec
+    from pipeline.sim.campaign import TrialSpec
 
 log = logging.getLogger(__name__)
 
@@ -99,7 +99,7 @@ def plan_seed(seed: int, subject: str) -> int:
     id (``train_rotation_03``), which every subject shares; drawn from the config seed and the
     subject id instead, subjects do not all get the same plans.
     """
-    from .person import seed_sequence
+    from pipeline.sim.person import seed_sequence
 
     return int(seed_sequence(seed, f"crosssubject-plan:{subject}").generate_state(1, dtype=np.uint32)[0])
 
@@ -115,7 +115,7 @@ def subject_trial_specs(subject: str, sim: SimConfig, seed: int, cfg: CrossSubje
     Each is the campaign's own plan (even k rotation, odd k translation, alternating
     directions), drawn with :func:`plan_seed`, under the subject's trial id.
     """
-    from .campaign import trial_spec
+    from pipeline.sim.campaign import trial_spec
 
     subject_cfg = subject_sim_config(sim, subject, cfg)
     specs = []
@@ -132,9 +132,9 @@ def run_subject(subject: str, out_dir: str | Path, sim: SimConfig, seed: int, cf
     The person is :func:`pipeline.sim.person.draw_subject` of ``subject`` under the config
     ``seed`` (as in the default study); each trial's noise comes from the seed and its trial id.
     """
-    from ..mcap_trial import write_trial
-    from .campaign import simulate_trial
-    from .scene import build_scene
+    from pipeline.io.mcap_trial import write_trial
+    from pipeline.sim.campaign import simulate_trial
+    from pipeline.sim.scene import build_scene
 
     if subject not in cfg.subject_ids:
         raise ConfigError("command line", "--subject", f"expected one of {list(cfg.subject_ids)}, got {subject!r}")

@@ -28,8 +28,8 @@ from threadpoolctl import threadpool_limits
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
-from pipeline.model_file import HmmParams  # noqa: E402
-from pipeline.scoring import StreamingScorer, score_windows  # noqa: E402
+from pipeline.models.model_file import HmmParams  # noqa: E402
+from pipeline.models.scoring import StreamingScorer, score_windows  # noqa: E402
 
 TARGET_RATIO = 500.0
 

@@ -5,7 +5,7 @@ Run from the repository root::
     python tests/benchmarks/bench_streaming.py [--ticks 10000] [--states 5] [--window 25] [--pin]
 
 Four Gaussian HMMs (full covariance, features ty tz fx) are trained with
-``pipeline.hmm.train_hmm`` on synthetic pushes, one per (robot mode, intent), and a
+``pipeline.models.hmm.train_hmm`` on synthetic pushes, one per (robot mode, intent), and a
 ``FourHMMs`` recognizer (warm-up ``zeros``, as the workflow's config) steps through a stream of
 ``--ticks`` calibrated samples in which the person alternates rotation and translation pushes.
 Every ``step`` is timed on its own (``perf_counter_ns``, garbage collector left on); the median,
@@ -36,9 +36,9 @@ from threadpoolctl import threadpool_limits
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
-from pipeline.hmm import HmmTrainingConfig, to_hmmlearn, train_hmm  # noqa: E402
-from pipeline.model_file import HmmModel  # noqa: E402
-from pipeline.recognizers import FourHMMs  # noqa: E402
+from pipeline.models.hmm import HmmTrainingConfig, to_hmmlearn, train_hmm  # noqa: E402
+from pipeline.models.model_file import HmmModel  # noqa: E402
+from pipeline.recognize.recognizers import FourHMMs  # noqa: E402
 
 TARGET_P99_US = 100.0
 AXES = ("fx", "fy", "fz", "tx", "ty", "tz")

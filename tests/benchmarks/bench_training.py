@@ -22,8 +22,8 @@ from threadpoolctl import threadpool_limits
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
-from pipeline import baum_welch  # noqa: E402
-from pipeline.hmm import kmeans_initial_params, to_hmmlearn  # noqa: E402
+from pipeline.models import baum_welch  # noqa: E402
+from pipeline.models.hmm import kmeans_initial_params, to_hmmlearn  # noqa: E402
 
 FLOOR = 1e-4
 

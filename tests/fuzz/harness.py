@@ -1,10 +1,10 @@
 """Fuzzing the ingest of MCAP trials (nothing silent).
 
 Seeded mutants of a small trial written by the pipeline's own writer (``write_trial``, once zstd-
-and once un-compressed) go through ``pipeline.ingest.ingest`` in a worker process, one at a time
+and once un-compressed) go through ``pipeline.io.ingest.ingest`` in a worker process, one at a time
 with a time limit each; every outcome is classified:
 
-- ``refused``: the project's own error (:class:`pipeline.errors.PipelineError`), one line;
+- ``refused``: the project's own error (:class:`pipeline.core.errors.PipelineError`), one line;
 - ``identical``: accepted, frames equal to the unmutated trial's;
 - ``explained``: accepted with a change the mutation explains: only for ``payload`` mutants (the
   file rewritten consistently, CRCs recomputed), and only the columns the flipped message feeds
@@ -64,7 +64,7 @@ MEMORY_LIMIT = 3 << 30  # address space of the worker: a runaway allocation fail
 
 def base_trial():
     """A small trial with every topic of the contract: 2 s of 100 Hz wrench, pose and joint states, labels."""
-    from pipeline.trial import JointSeries, LabelSeries, PoseSeries, TrialData, WrenchSeries
+    from pipeline.core.trial import JointSeries, LabelSeries, PoseSeries, TrialData, WrenchSeries
 
     rng = np.random.default_rng(15)
     n = 200
@@ -114,7 +114,7 @@ def _u(data, at, size):
 
 
 def describe_file(name: str, data: bytes) -> Base:
-    from pipeline.mcap_trial import _layout
+    from pipeline.io.mcap_trial import _layout
 
     layout = _layout(Path(name), data)
     chunks = [(c.offset, c.offset + c.length) for c in layout.chunks]
@@ -127,7 +127,7 @@ def describe_file(name: str, data: bytes) -> Base:
         indexes.append((end, pos))
     summary_start = _u(data, len(data) - 8 - 29 + 9, 8)
     base = Base(name, data, chunks, indexes, summary_start - 13)
-    from pipeline.mcap_trial import _opcode_name
+    from pipeline.io.mcap_trial import _opcode_name
 
     pos = 8
     while pos < len(data) - 8:
@@ -159,7 +159,7 @@ def describe_file(name: str, data: bytes) -> Base:
 def write_bases(workdir: Path) -> dict[str, Base]:
     from mcap.writer import CompressionType
 
-    from pipeline import mcap_trial
+    from pipeline.io import mcap_trial
 
     trial = base_trial()
     bases = {}
@@ -178,10 +178,10 @@ def write_bases(workdir: Path) -> dict[str, Base]:
 
 
 def _write_trial_records(writer, trial) -> None:
-    """``write_trial``'s sequence of records for ``trial`` (pipeline/mcap_trial.py), on a given writer."""
-    from pipeline import mcap_trial
-    from pipeline.mcap_trial import DEFAULT_TOPICS as topics
-    from pipeline.mcap_trial import ROLE_TYPES
+    """``write_trial``'s sequence of records for ``trial`` (pipeline/io/mcap_trial.py), on a given writer."""
+    from pipeline.io import mcap_trial
+    from pipeline.io.mcap_trial import DEFAULT_TOPICS as topics
+    from pipeline.io.mcap_trial import ROLE_TYPES
 
     writer.write_metadata("trial", dict(trial.metadata))
     mcap_trial._write_stamped(writer, topics["wrench"], ROLE_TYPES["wrench"], trial.wrench)
@@ -227,7 +227,7 @@ def _recrc(data: bytearray, base: Base, chunk_number: int) -> None:
 
 
 def _role(topic: str) -> str:
-    from pipeline.trial import DEFAULT_TOPICS
+    from pipeline.core.trial import DEFAULT_TOPICS
 
     for role, name in DEFAULT_TOPICS.items():
         if topic == name or (role == "predicted" and topic.startswith(name + "/")):
@@ -296,7 +296,7 @@ def make_mutant(mutant_id: int, kind: str, k: int, count: int, seed: int, bases:
 
 
 def _frames_of(path: Path, cfg):
-    from pipeline.ingest import ingest
+    from pipeline.io.ingest import ingest
 
     return ingest([path], cfg)
 
@@ -333,8 +333,8 @@ def _worker(conn, bases: dict[str, bytes], workdir: str) -> None:
     import resource
 
     resource.setrlimit(resource.RLIMIT_AS, (MEMORY_LIMIT, MEMORY_LIMIT))
-    from pipeline.config import DatasetConfig
-    from pipeline.errors import PipelineError
+    from pipeline.core.config import DatasetConfig
+    from pipeline.core.errors import PipelineError
 
     cfg = DatasetConfig.from_dict("fuzz", DATASET)
     folder = Path(workdir)
@@ -434,7 +434,7 @@ class Report:
     def failures(self) -> list[tuple[Mutant, str, tuple[str, ...]]]:
         """What must not happen: an escape, a hang, a silent change in a file as the pipeline writes it, or in the
         file without a data section CRC a silent change of anything but metadata (there undetectable)."""
-        from pipeline.ingest import _METADATA_COLUMNS
+        from pipeline.io.ingest import _METADATA_COLUMNS
 
         metadata = set(_METADATA_COLUMNS) | {"trial_id"}
         bad = self.of("escaped") + self.of("hang")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import harness
 
-from pipeline.ingest import _METADATA_COLUMNS
+from pipeline.io.ingest import _METADATA_COLUMNS
 
 
 def test_no_damage_is_accepted_silently_and_nothing_else_escapes(tmp_path, seed):

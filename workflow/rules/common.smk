@@ -4,8 +4,8 @@ import sys
 from pathlib import Path
 
 import pipeline
-from pipeline.config import validate_config
-from pipeline.errors import ConfigError
+from pipeline.core.config import validate_config
+from pipeline.core.errors import ConfigError
 
 # One line naming the bad key, rather than the schema dump of snakemake.utils.validate.
 try:
@@ -26,21 +26,21 @@ PIPELINE_VERSION = pipeline.__version__
 ENV = "../envs/pipeline.yaml"
 
 
-# Datasets by kind (pipeline.config.DATASET_KINDS), never by name: the one simulated dataset, the
+# Datasets by kind (pipeline.core.config.DATASET_KINDS), never by name: the one simulated dataset, the
 # kuka2016 ones whose folder is present (the first is the simulation's reference), the recorded MCAP ones.
-from pipeline.config import datasets_of_kind, present_kuka2016, simulated_dataset
+from pipeline.core.config import datasets_of_kind, present_kuka2016, simulated_dataset
 
 SIM = simulated_dataset(config)
 KUKA2016 = present_kuka2016(config)
-REAL = KUKA2016[0] if KUKA2016 else None  # pipeline.config.reference_dataset
+REAL = KUKA2016[0] if KUKA2016 else None  # pipeline.core.config.reference_dataset
 for _name in datasets_of_kind(config, "kuka2016"):
     if _name not in KUKA2016:
         print(f"{_name}: skipped (folder {config['datasets'][_name]['path']} not found)", file=sys.stderr)
 
 
 # A recorded dataset's trial_metadata and CSV files are checked before any job (not inside the ingest).
-from pipeline.errors import PipelineError
-from pipeline.recorded import check_at_start
+from pipeline.core.errors import PipelineError
+from pipeline.io.recorded import check_at_start
 
 for _name in datasets_of_kind(config, "mcap"):
     try:
@@ -49,8 +49,8 @@ for _name in datasets_of_kind(config, "mcap"):
         sys.exit(f"error: {exc}")
 
 # ...and its size against what its study needs: trials per robot mode and intent in each split.
-from pipeline.config import SegmentConfig
-from pipeline.datasize import census_at_start
+from pipeline.core.config import SegmentConfig
+from pipeline.io.datasize import census_at_start
 
 for _name in datasets_of_kind(config, "mcap"):
     try:
@@ -110,7 +110,7 @@ def kuka2016_sequence_files(wildcards):
 
 def recorded_trials(wildcards):
     """A recorded dataset's trial files: its *.mcap files and its rosbag2 folders' storage files."""
-    from pipeline.recorded import discover_trials
+    from pipeline.io.recorded import discover_trials
 
     found = discover_trials(Path("raw", wildcards.dataset), config["datasets"][wildcards.dataset].get("exclude", []))
     if not found:
@@ -144,7 +144,7 @@ def switchfunc_frames(wildcards=None):
 
 # --- evaluation (Tables 5–24) ----------------------------------------------------------------
 
-from pipeline.catalog import CV_METHOD, GRID_METHODS, METHODS as METHOD_SPECS, methods_to_run
+from pipeline.core.catalog import CV_METHOD, GRID_METHODS, METHODS as METHOD_SPECS, methods_to_run
 
 # Every registered method; the fifth is chosen on the reference kuka2016 windows and runs only with them.
 METHODS = methods_to_run(kuka2016_enabled())
@@ -159,7 +159,7 @@ def recognizer_json():
 
 
 def model_inputs(dataset, method):
-    """The files of a method's model folder its jobs depend on (pipeline.catalog.Method.model_files)."""
+    """The files of a method's model folder its jobs depend on (pipeline.core.catalog.Method.model_files)."""
     spec = METHOD_SPECS[method]
     return [f"{models_dir(dataset, spec.folder)}/{name}" for name in spec.model_files]
 
@@ -185,14 +185,14 @@ def fixed_frames(wildcards=None):
 
 
 def eval_table_files():
-    # The evaluation's own list (pipeline.eval_tables.EVAL_TABLES): a table is added in that module alone.
-    from pipeline.eval_tables import EVAL_TABLES
+    # The evaluation's own list (pipeline.report.eval_tables.EVAL_TABLES): a table is added in that module alone.
+    from pipeline.report.eval_tables import EVAL_TABLES
 
     return [f"reports/tables/{stem}{ext}" for stem in EVAL_TABLES for ext in (".md", ".tex", ".csv")]
 
 
 def findings_files():
-    from pipeline.findings import FINDINGS_TABLES
+    from pipeline.evaluation.findings import FINDINGS_TABLES
 
     return [f"reports/tables/{stem}{ext}" for stem in FINDINGS_TABLES for ext in (".md", ".tex", ".csv")]
 

@@ -1,4 +1,4 @@
-# Cross-subject evaluation (pipeline/crosssubject.py): a campaign of its own with
+# Cross-subject evaluation (pipeline/studies/crosssubject.py): a campaign of its own with
 # crosssubject.subjects simulated people, each with training trials in the three robot modes, through
 # the simulate → ingest → segment stages (one split per subject), then leave-one-subject-out against
 # within-subject training for every method → table_cross_subject, figure_cross_subject. All subjects

@@ -136,12 +136,12 @@ $defs:
         type: array
         uniqueItems: true
         items: {type: string}
-        description: "replayed with models trained on this dataset (pipeline.catalog.OWN_TRAINABLE: 2HMMs_RotTra, which needs grid 8, 4HMMs grid 12, SwitchFunc fitted on its labelled ticks)"
+        description: "replayed with models trained on this dataset (pipeline.core.catalog.OWN_TRAINABLE: 2HMMs_RotTra, which needs grid 8, 4HMMs grid 12, SwitchFunc fitted on its labelled ticks)"
       sim_methods:
         type: array
         uniqueItems: true
         items: {type: string}
-        description: "replayed with the simulation's models (sim-to-real): any method of pipeline.catalog.METHODS; 2HMMs_CV only when the kuka2016 data are present"
+        description: "replayed with the simulation's models (sim-to-real): any method of pipeline.core.catalog.METHODS; 2HMMs_CV only when the kuka2016 data are present"
 properties:
   seed:
     type: integer
@@ -173,7 +173,7 @@ properties:
       n_restarts: {type: integer, minimum: 1, description: "seeded initialisations; best training LL kept"}
       covariance_floor: {type: number, exclusiveMinimum: 0, description: "smallest covariance eigenvalue"}
       kmeans_iter: {type: integer, minimum: 1, description: "Lloyd iterations of the k-means initialisation"}
-      backend: {enum: [batched, hmmlearn], description: "who runs Baum-Welch: the batched E/M-steps (pipeline/baum_welch.py) or hmmlearn's fit"}
+      backend: {enum: [batched, hmmlearn], description: "who runs Baum-Welch: the batched E/M-steps (pipeline/models/baum_welch.py) or hmmlearn's fit"}
       selection_rule: {enum: [best_accuracy_fewest_states, same_states_best_mean_accuracy], description: "how a grid picks its model; both rules rank cells by balanced accuracy (mean per-intent recall), each cell trained and tested on windows balanced per intent, drawn from the seed"}
       grids:
         type: object
@@ -230,7 +230,7 @@ properties:
       alpha: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, description: "significance level"}
   crosssubject:
     type: object
-    description: Cross-subject evaluation (pipeline/crosssubject.py), a simulated campaign of its own; leave-one-subject-out against within-subject training.
+    description: Cross-subject evaluation (pipeline/studies/crosssubject.py), a simulated campaign of its own; leave-one-subject-out against within-subject training.
     additionalProperties: false
     required: [subjects, trials_per_intent, attempts_per_trial]
     properties:

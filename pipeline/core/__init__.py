@@ -1,0 +1,1 @@
+"""The vocabulary every layer shares: errors, atomic file writes, Parquet I/O, the trial contract, the config, the catalog of methods and campaigns, the thesis' published numbers, and the table writer. Imports nothing of the package above it."""

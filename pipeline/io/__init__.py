@@ -1,0 +1,1 @@
+"""Data in and out of the contracts: MCAP trials (read and written), the ingest to 25 Hz frames, segmentation into sequences, recorded datasets' bags and CSVs, the kuka2016 importers, and the readers of the frames and sequences files."""

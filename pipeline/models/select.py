@@ -1,0 +1,883 @@
+"""Model-selection grids (thesis 4.1–4.3, Tables 4, 8, 12): train, score, select, tabulate.
+
+Three steps, each with a thin ``run_*`` edge so a workflow can fan out:
+
+1. :func:`run_cell` (or :func:`run_cells` for a few at once) — one grid cell (a method, a column of the table, a number of states):
+   trains the rotation and the translation model on the ``train`` split of the cell's training
+   conditions and scores the ``test`` split of the same conditions, both **balanced per intent**
+   (:func:`balance_windows`: as many windows of each intent, drawn seeded within each split and
+   condition, as the thesis used 60 + 30 sequences per intent). A test window is right when its
+   higher-likelihood model has its intent (rotation only when ``LL(O|λ_R) > LL(O|λ_T)``, as the
+   recognizers decide); the cell records accuracy, balanced accuracy, per-intent recall, the
+   majority-class baseline, the windows used (counts, ``seq_id`` ranges and their hash) and the
+   zeros of each model's π and A. Writes ``cell.json``, ``model_rotation.json`` and
+   ``model_translation.json`` into the cell's folder. The sequences file stays the full data.
+2. :func:`run_select` — reads the cells of one method, applies the selection rule (ranking by
+   balanced accuracy) and copies the chosen model files (validated on the way) to the method's
+   model folder.
+3. :func:`run_table` — the thesis-style table of a set of cells (balanced accuracy in the
+   thesis' layout, then rows of per-intent recall, majority-class baseline and window counts).
+
+Methods and the robot modes their training data comes from (thesis Table 3):
+``2HMMs_OnlyImp`` ← impedance; ``2HMMs_RotTra`` ← rotation and translation pooled (``rottra``
+for the kuka2016 files, which are pooled already); ``4HMMs`` ← one pair per mode, the table's
+columns being the modes.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+from dataclasses import dataclass
+from decimal import ROUND_HALF_UP, Decimal
+from fractions import Fraction
+from pathlib import Path
+from typing import Any, Literal, Mapping, Sequence
+
+import numpy as np
+import polars as pl
+
+from pipeline.core.errors import ConfigError, PipelineError
+from pipeline.core.fileio import sha256_file
+from pipeline.models.hmm import HmmTrainingConfig, library_versions, train_hmm
+from pipeline.models.model_file import INTENTS, HmmModel, HmmParams, canonical_json, json_sha256, model_to_bytes, read_model, write_bytes_atomic
+from pipeline.models.scoring import score_sequences
+from pipeline.io.sequences import SPLITS, SequenceSet, read_sequences
+from pipeline.io.segment import stable_rng
+from pipeline.core.tables import Table, write_table
+
+log = logging.getLogger(__name__)
+
+METHODS: tuple[str, ...] = ("2HMMs_OnlyImp", "2HMMs_RotTra", "4HMMs")
+CELL_FORMAT = "pipeline.grid_cell/2"
+SELECTION_FORMAT = "pipeline.selection/1"
+CELL_FILE = "cell.json"
+SelectionRule = Literal["best_accuracy_fewest_states", "same_states_best_mean_accuracy"]
+SELECTION_RULES: tuple[str, ...] = ("best_accuracy_fewest_states", "same_states_best_mean_accuracy")
+
+
+
+def model_file_name(intent: str) -> str:
+    """File name of a cell's model for ``intent``: ``model_<intent>.json``."""
+    return f"model_{intent}.json"
+
+
+def default_conditions(method: str, column: str | None = None, *, pooled_name: str | None = None) -> tuple[str, ...]:
+    """Training conditions of a method (thesis Table 3).
+
+    Parameters
+    ----------
+    method : str
+        One of :data:`METHODS`.
+    column : str, optional
+        For ``4HMMs``, the robot mode of the pair (``"rotation"`` or ``"translation"``).
+    pooled_name : str, optional
+        For ``2HMMs_RotTra`` on a dataset whose files are pooled already (kuka2016: ``"rottra"``).
+    """
+    if method == "2HMMs_OnlyImp":
+        return ("impedance",)
+    if method == "2HMMs_RotTra":
+        return (pooled_name,) if pooled_name else ("rotation", "translation")
+    if method == "4HMMs":
+        if column not in ("rotation", "translation"):
+            raise ConfigError("4HMMs", "column", f"expected the robot mode 'rotation' or 'translation', got {column!r}")
+        return (column,)
+    raise ConfigError("select", "method", f"expected one of {METHODS}, got {method!r}")
+
+
+# --- one grid cell --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class GridCell:
+    """Where a cell sits in its table, and what it trains on.
+
+    Attributes
+    ----------
+    method : str
+        One of :data:`METHODS`.
+    column : str
+        The table column: the window length for Table 4 (``"25"``), the mode for Table 12
+        (``"rotation"``), any fixed key for a one-column table (Table 8: ``"25"``).
+    n_states : int
+    conditions : tuple of str
+        Training (and test) conditions, see :func:`default_conditions`.
+    """
+
+    method: str
+    column: str
+    n_states: int
+    conditions: tuple[str, ...]
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ConfigError("grid cell", "method", f"expected one of {METHODS}, got {self.method!r}")
+        if not self.column:
+            raise ConfigError("grid cell", "column", "expected a non-empty key")
+        if isinstance(self.n_states, bool) or not isinstance(self.n_states, int) or self.n_states < 1:
+            raise ConfigError("grid cell", "n_states", f"expected a positive integer, got {self.n_states!r}")
+        if not self.conditions:
+            raise ConfigError("grid cell", "conditions", "expected at least one condition")
+
+    @property
+    def label(self) -> str:
+        return f"{self.method}/{self.column}/{self.n_states} states"
+
+
+@dataclass(frozen=True, eq=False)
+class CellOutcome:
+    """A trained cell: its result document (``cell.json``) and its two models."""
+
+    result: dict[str, Any]
+    models: dict[str, HmmModel]
+
+
+# --- balancing and test metrics -------------------------------------------------------------
+
+BALANCE_RULE = (
+    "balanced per intent: in each split and condition every intent keeps as many windows as the rarest intent "
+    "has there, a seeded draw without replacement (stable_rng(seed, 'balance', condition, split, intent)) from "
+    "that split's windows, so the per-trial split is kept"
+)
+# Transition or start probabilities below this are reported as negligible in cell.json: a factor
+# of 1e-10 costs a window 23 nats, more than any decision margin seen in the grids.
+NEGLIGIBLE_PROBABILITY = 1e-10
+
+
+def id_ranges(ids: Sequence[int]) -> str:
+    """Sorted distinct integers as ranges: ``[0, 1, 2, 5, 7, 8] → "0-2,5,7-8"`` (``""`` for none)."""
+    values = [int(v) for v in ids]
+    if any(b <= a for a, b in zip(values, values[1:])):
+        raise ValueError("ids must be sorted and distinct")
+    parts: list[str] = []
+    i = 0
+    while i < len(values):
+        j = i
+        while j + 1 < len(values) and values[j + 1] == values[j] + 1:
+            j += 1
+        parts.append(str(values[i]) if i == j else f"{values[i]}-{values[j]}")
+        i = j + 1
+    return ",".join(parts)
+
+
+def parse_id_ranges(text: str) -> list[int]:
+    """Inverse of :func:`id_ranges`."""
+    ids: list[int] = []
+    for part in filter(None, text.split(",")):
+        first, _, last = part.partition("-")
+        ids.extend(range(int(first), int(last or first) + 1))
+    return ids
+
+
+@dataclass(frozen=True, eq=False)
+class BalancedWindows:
+    """The windows one cell trains and tests on, after balancing per intent.
+
+    Attributes
+    ----------
+    seq_ids : dict of str to ndarray of int64
+        Per split (``"train"``, ``"test"``), the sorted ``seq_id`` of every window used.
+    available, used : dict
+        ``{split: {condition: {intent: count}}}`` before and after balancing.
+    seed : int
+        The config seed the draws come from.
+    """
+
+    seq_ids: dict[str, np.ndarray]
+    available: dict[str, dict[str, dict[str, int]]]
+    used: dict[str, dict[str, dict[str, int]]]
+    seed: int
+
+    def per_intent(self, which: str, split: str) -> dict[str, int]:
+        """``available`` or ``used`` counts of one split summed over the conditions, per intent."""
+        counts = getattr(self, which)[split]
+        return {intent: sum(by_intent[intent] for by_intent in counts.values()) for intent in INTENTS}
+
+    def to_json_dict(self) -> dict[str, Any]:
+        ids = {split: [int(i) for i in self.seq_ids[split]] for split in SPLITS}
+        return {
+            "rule": BALANCE_RULE,
+            "seed": self.seed,
+            "available": self.available,
+            "used": self.used,
+            "seq_ids": {split: id_ranges(ids[split]) for split in SPLITS},
+            # json_sha256 of {"test": [...], "train": [...]}: the seq_ids of the sequences file used.
+            "seq_ids_sha256": json_sha256(ids),
+        }
+
+
+def balance_windows(frame: pl.DataFrame, conditions: Sequence[str], seed: int) -> BalancedWindows:
+    """Draw, per split and condition, the same number of windows of every intent (pure).
+
+    The thesis trained and tested each intent on as many sequences (60 + 30 per intent, section
+    3.3.1); an imbalanced test split lets "always the majority intent" look accurate. In each
+    (split, condition) every intent keeps ``min`` over intents of its count there: the rarest
+    intent keeps all its windows, the others a draw without replacement from
+    ``stable_rng(seed, "balance", condition, split, intent)``. Windows are drawn within their split,
+    so a window of a test trial never enters training; every cell of a grid column (any number
+    of states) draws the same windows, and a condition draws the same windows in every method.
+
+    Parameters
+    ----------
+    frame : polars.DataFrame
+        One row per window: ``seq_id, condition, intent, split`` (:attr:`SequenceSet.frame`).
+    conditions : sequence of str
+        The cell's conditions; windows of other conditions are not used.
+    seed : int
+    """
+    available: dict[str, dict[str, dict[str, int]]] = {}
+    used: dict[str, dict[str, dict[str, int]]] = {}
+    seq_ids: dict[str, np.ndarray] = {}
+    ids_all = frame["seq_id"].to_numpy()
+    condition_all = frame["condition"].to_numpy()
+    intent_all = frame["intent"].to_numpy()
+    split_all = frame["split"].to_numpy()
+    for split in SPLITS:
+        available[split], used[split] = {}, {}
+        chosen: list[np.ndarray] = []
+        for condition in conditions:
+            pools = {
+                intent: np.sort(ids_all[(condition_all == condition) & (split_all == split) & (intent_all == intent)])
+                for intent in INTENTS
+            }
+            n_keep = min(len(pool) for pool in pools.values())
+            available[split][condition] = {intent: int(len(pool)) for intent, pool in pools.items()}
+            used[split][condition] = {intent: int(n_keep) for intent in INTENTS}
+            for intent, pool in pools.items():
+                if len(pool) > n_keep:
+                    order = stable_rng(seed, "balance", condition, split, intent).permutation(len(pool))
+                    pool = pool[order[:n_keep]]
+                chosen.append(pool)
+        seq_ids[split] = np.sort(np.concatenate(chosen)) if chosen else np.empty(0, dtype=np.int64)
+    return BalancedWindows(seq_ids=seq_ids, available=available, used=used, seed=int(seed))
+
+
+def intent_metrics(truth: np.ndarray, predicted: np.ndarray) -> dict[str, Any]:
+    """Accuracy, balanced accuracy, per-intent recall and the majority-class baseline (pure).
+
+    ``truth`` and ``predicted`` hold intents, shape (n,). Balanced accuracy is the mean recall
+    over the intents present in ``truth``; the majority-class baseline is the accuracy of always
+    answering the most frequent intent of ``truth`` (ties: the first of :data:`INTENTS`).
+    Shares are floats of the exact fractions.
+    """
+    truth, predicted = np.asarray(truth), np.asarray(predicted)
+    correct = predicted == truth
+    per_intent: dict[str, dict[str, Any]] = {}
+    for intent in INTENTS:
+        n = int(np.sum(truth == intent))
+        k = int(np.sum(correct & (truth == intent)))
+        per_intent[intent] = {"n_test": n, "n_correct": k, "recall": float(Fraction(k, n)) if n else None}
+    n_test = int(len(truth))
+    counts = {intent: per_intent[intent]["n_test"] for intent in INTENTS}
+    majority = max(INTENTS, key=lambda intent: (counts[intent], -INTENTS.index(intent)))
+    recalls = [Fraction(v["n_correct"], v["n_test"]) for v in per_intent.values() if v["n_test"]]
+    return {
+        "n_test": n_test,
+        "n_correct": int(np.sum(correct)),
+        "accuracy": float(Fraction(int(np.sum(correct)), n_test)) if n_test else None,
+        "balanced_accuracy": float(sum(recalls, Fraction(0)) / len(recalls)) if recalls else None,
+        "majority_intent": majority,
+        "majority_baseline": float(Fraction(counts[majority], n_test)) if n_test else None,
+        "intents": per_intent,
+    }
+
+
+def probability_zeros(params: HmmParams) -> dict[str, int]:
+    """Exact zeros and negligible entries (< :data:`NEGLIGIBLE_PROBABILITY`, zeros included) of π and A.
+
+    A transition the k-means labels never showed is counted as 0 at initialisation, and
+    Baum–Welch never revives a zero (see :mod:`pipeline.models.hmm`), so most of a many-state model's
+    transition matrix can be structurally zero.
+    """
+    transmat, startprob = np.asarray(params.transmat), np.asarray(params.startprob)
+    return {
+        "transmat_entries": int(transmat.size),
+        "transmat_zeros": int(np.count_nonzero(transmat == 0)),
+        "transmat_negligible": int(np.count_nonzero(transmat < NEGLIGIBLE_PROBABILITY)),
+        "startprob_entries": int(startprob.size),
+        "startprob_zeros": int(np.count_nonzero(startprob == 0)),
+        "startprob_negligible": int(np.count_nonzero(startprob < NEGLIGIBLE_PROBABILITY)),
+    }
+
+
+def train_cell(data: SequenceSet, cell: GridCell, config: HmmTrainingConfig) -> CellOutcome:
+    """Train the intent pair of one cell on balanced windows and score it (pure: no files written).
+
+    The cell's windows are balanced per intent by :func:`balance_windows` (seeded by
+    ``config.seed``); the models train on the balanced ``train`` windows and are scored on the
+    balanced ``test`` windows, whose accuracy (``n_correct / n_test``) then equals the balanced
+    accuracy. ``all_test_windows`` in the result scores every test window of the cell's
+    conditions as well, with its own balanced accuracy and majority-class baseline.
+
+    Raises
+    ------
+    PipelineError
+        If the cell's conditions have no train or no test sequences of an intent, before or
+        after balancing.
+    """
+    for split in SPLITS:
+        for intent in INTENTS:
+            n = len(data.select(conditions=cell.conditions, split=split, intent=intent))
+            if n == 0:
+                present = sorted(set(data.frame["condition"].unique().to_list()))
+                raise PipelineError(
+                    data.source,
+                    "condition",
+                    f"expected {split} sequences of intent {intent!r} in condition(s) {list(cell.conditions)} "
+                    f"for {cell.label}, got none (conditions present: {present})",
+                )
+    windows = balance_windows(data.frame, cell.conditions, config.seed)
+    for split in SPLITS:
+        if not len(windows.seq_ids[split]):
+            raise PipelineError(
+                data.source,
+                "condition",
+                f"expected {split} sequences of both intents in one of the condition(s) {list(cell.conditions)} "
+                f"for {cell.label}, got none after balancing per condition (available: {windows.available[split]})",
+            )
+    seq_id = data.frame["seq_id"].to_numpy()
+    intent_of = data.frame["intent"].to_numpy()
+    used = {split: np.isin(seq_id, windows.seq_ids[split]) for split in SPLITS}
+    versions = library_versions()
+    models: dict[str, HmmModel] = {}
+    for intent in INTENTS:
+        train = data.arrays[used["train"] & (intent_of == intent)]
+        trained = train_hmm(train, cell.n_states, config, label=f"{data.source}: {cell.label}: {intent}")
+        models[intent] = HmmModel(
+            params=trained.params,
+            features=data.features,
+            window=data.window,
+            intent=intent,
+            conditions=cell.conditions,
+            method=cell.method,
+            training=trained.record,
+            library_versions=versions,
+        )
+
+    def decide(arrays: np.ndarray) -> np.ndarray:
+        ll_rotation = score_sequences(models["rotation"].params, arrays)
+        ll_translation = score_sequences(models["translation"].params, arrays)
+        # The recognizers' rule (DESIGN.md): rotation only when LL(O|λ_R) > LL(O|λ_T).
+        return np.where(ll_rotation > ll_translation, "rotation", "translation")
+
+    scored = intent_metrics(intent_of[used["test"]], decide(data.arrays[used["test"]]))
+    all_test = data.frame["condition"].is_in(list(cell.conditions)).to_numpy() & (data.frame["split"] == "test").to_numpy()
+    everything = intent_metrics(intent_of[all_test], decide(data.arrays[all_test]))
+    per_intent = {
+        intent: {
+            **scored["intents"][intent],
+            "n_train": int(np.sum(used["train"] & (intent_of == intent))),
+            "train_log_likelihood": models[intent].training.log_likelihood,
+            "converged": models[intent].training.converged,
+            "n_iter": models[intent].training.n_iter,
+            "restart": models[intent].training.restart,
+            "floor_events": len(models[intent].training.floor_events),
+            **probability_zeros(models[intent].params),
+        }
+        for intent in INTENTS
+    }
+    result = {
+        "format": CELL_FORMAT,
+        "method": cell.method,
+        "column": cell.column,
+        "n_states": cell.n_states,
+        "conditions": list(cell.conditions),
+        "window": data.window,
+        "features": list(data.features),
+        "n_test": scored["n_test"],
+        "n_correct": scored["n_correct"],
+        "accuracy": scored["accuracy"],
+        "balanced_accuracy": scored["balanced_accuracy"],
+        "majority_intent": scored["majority_intent"],
+        "majority_baseline": scored["majority_baseline"],
+        "intents": per_intent,
+        "windows": windows.to_json_dict(),
+        "all_test_windows": everything,
+        "negligible_probability": NEGLIGIBLE_PROBABILITY,
+        "sequences_file": data.source.name,
+        "split": data.split_note or f"split column of {data.source.name}",
+        "config": config.to_json_dict(),
+        "config_sha256": config.sha256(),
+        "library_versions": versions,
+    }
+    return CellOutcome(result=result, models=models)
+
+
+def run_cell(
+    sequences: Path,
+    out_dir: Path,
+    *,
+    method: str,
+    column: str,
+    n_states: int,
+    config: HmmTrainingConfig,
+    conditions: Sequence[str] | None = None,
+) -> Path:
+    """Train and score one grid cell; write ``cell.json`` and the two model files.
+
+    Parameters
+    ----------
+    sequences : Path
+        A ``sequences.parquet`` (for Table 4, the file of this cell's window length).
+    out_dir : Path
+        The cell's folder; receives ``cell.json``, ``model_rotation.json``,
+        ``model_translation.json`` (suggested: ``processed/<dataset>/grid/<method>/<column>/states_<n>``).
+    method, column, n_states
+        See :class:`GridCell`.
+    config : HmmTrainingConfig
+    conditions : sequence of str, optional
+        Training conditions; default :func:`default_conditions` (``column`` is the mode for
+        4HMMs; for 2HMMs_RotTra a file whose only condition is ``rottra`` uses that).
+
+    Returns
+    -------
+    Path
+        ``out_dir / "cell.json"`` (written last, so its presence means the cell is complete).
+    """
+    data = read_sequences(sequences)
+    if conditions is None:
+        present = set(data.frame["condition"].unique().to_list())
+        # Files that are pooled already (kuka2016) name their condition "rottra".
+        pooled = "rottra" if method == "2HMMs_RotTra" and present == {"rottra"} else None
+        conditions = default_conditions(method, column, pooled_name=pooled)
+    cell = GridCell(method=method, column=str(column), n_states=int(n_states), conditions=tuple(conditions))
+    outcome = train_cell(data, cell, config)
+    # With the seq_ids in the cell, this pins the exact windows the cell used.
+    outcome.result["sequences_sha256"] = sha256_file(sequences)
+    out_dir = Path(out_dir)
+    for intent, model in outcome.models.items():
+        data = model_to_bytes(model)
+        write_bytes_atomic(out_dir / model_file_name(intent), data)
+    cell_path = out_dir / CELL_FILE
+    write_bytes_atomic(cell_path, canonical_json(outcome.result).encode("utf-8"))
+    log.info("%s: %s: accuracy %d/%d", sequences, cell.label, outcome.result["n_correct"], outcome.result["n_test"])
+    return cell_path
+
+
+def run_cells(
+    sequences: Path,
+    out_root: Path,
+    *,
+    method: str,
+    column: str,
+    states: Sequence[int],
+    config: HmmTrainingConfig,
+    conditions: Sequence[str] | None = None,
+) -> list[Path]:
+    """:func:`run_cell` for several numbers of states of one column (one job for a small group).
+
+    Cell ``n`` goes to ``out_root / f"states_{n}"``; returns the ``cell.json`` paths in ``states`` order.
+    """
+    if not states or len(set(states)) != len(states):
+        raise ConfigError("select", "states", f"expected distinct numbers of states, got {list(states)}")
+    return [
+        run_cell(sequences, Path(out_root) / f"states_{n}", method=method, column=column, n_states=n,
+                 config=config, conditions=conditions)
+        for n in states
+    ]
+
+
+# --- selection ------------------------------------------------------------------------------
+
+
+def read_cell(path: Path | str) -> dict[str, Any]:
+    """Read a ``cell.json`` and check the fields selection and tables rely on.
+
+    Required: ``method, column, n_states, window, n_test, n_correct``. The per-intent counts
+    (``intents.<intent>.n_test``, ``n_correct``) that balanced accuracy needs are checked when
+    present; a cell without them ranks by its accuracy.
+    """
+    path = Path(path)
+    try:
+        result = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise PipelineError(path, "", f"expected a grid-cell JSON file, got {exc.__class__.__name__}: {exc}") from None
+    if not isinstance(result, dict) or result.get("format") != CELL_FORMAT:
+        raise PipelineError(path, "format", f"expected {CELL_FORMAT!r}, got {result.get('format') if isinstance(result, dict) else result!r}")
+    for key, kind in (("method", str), ("column", str), ("n_states", int), ("window", int), ("n_test", int), ("n_correct", int)):
+        if not isinstance(result.get(key), kind) or isinstance(result.get(key), bool):
+            raise PipelineError(path, key, f"expected {kind.__name__}, got {result.get(key)!r}")
+    if not 0 < result["n_test"] or not 0 <= result["n_correct"] <= result["n_test"]:
+        raise PipelineError(path, "n_correct", f"expected 0..n_test ({result['n_test']}), got {result['n_correct']}")
+    if "intents" in result:
+        intents = result["intents"]
+        if not isinstance(intents, dict) or set(intents) != set(INTENTS):
+            raise PipelineError(path, "intents", f"expected a mapping of {list(INTENTS)}, got {intents!r:.80}")
+        for intent in INTENTS:
+            counts = intents[intent]
+            n, k = (counts.get("n_test"), counts.get("n_correct")) if isinstance(counts, dict) else (None, None)
+            if any(not isinstance(v, int) or isinstance(v, bool) for v in (n, k)) or not 0 <= k <= n:
+                raise PipelineError(path, f"intents.{intent}.n_correct", f"expected integers 0 <= n_correct <= n_test, got {n!r}, {k!r}")
+        if sum(intents[i]["n_test"] for i in INTENTS) != result["n_test"] or sum(intents[i]["n_correct"] for i in INTENTS) != result["n_correct"]:
+            raise PipelineError(path, "intents", "expected per-intent counts that add up to n_test and n_correct")
+    return result
+
+
+def _has_intent_counts(cell: Mapping[str, Any]) -> bool:
+    intents = cell.get("intents")
+    return isinstance(intents, Mapping) and all(
+        isinstance(intents.get(intent), Mapping) and "n_test" in intents[intent] and "n_correct" in intents[intent]
+        for intent in INTENTS
+    )
+
+
+def _recall(cell: Mapping[str, Any], intent: str) -> Fraction | None:
+    counts = cell["intents"][intent]
+    return Fraction(counts["n_correct"], counts["n_test"]) if counts["n_test"] else None
+
+
+def balanced_accuracy(cell: Mapping[str, Any]) -> Fraction:
+    """Mean recall over the intents with test windows, exactly; a cell without per-intent counts: its accuracy.
+
+    Exact, so that equal accuracies from different test-set sizes tie exactly. On the balanced
+    test windows a cell is scored on (:func:`train_cell`) this equals ``n_correct / n_test``.
+    """
+    if not _has_intent_counts(cell):
+        return Fraction(cell["n_correct"], cell["n_test"])
+    recalls = [r for r in (_recall(cell, intent) for intent in INTENTS) if r is not None]
+    return sum(recalls, Fraction(0)) / len(recalls)
+
+
+def _majority_baseline(cell: Mapping[str, Any]) -> Fraction:
+    counts = [cell["intents"][intent]["n_test"] for intent in INTENTS]
+    return Fraction(max(counts), sum(counts))
+
+
+def select_cells(
+    cells: Sequence[Mapping[str, Any]], *, rule: SelectionRule, per_column: bool, column_order: Sequence[str] | None = None
+) -> dict[str | None, Mapping[str, Any]]:
+    """Choose cells by the selection rule (pure).
+
+    Parameters
+    ----------
+    cells : sequence of cell result mappings (``cell.json`` contents), one method
+    rule : {"best_accuracy_fewest_states", "same_states_best_mean_accuracy"}
+        ``best_accuracy_fewest_states`` — the thesis' rule: highest test accuracy; ties go to
+        fewer states, then the shorter window, then the earlier column.
+        ``same_states_best_mean_accuracy`` — one number of states for every column (with
+        ``per_column``): the highest mean accuracy over the columns, ties to fewer states. This
+        is what the thesis did for 4HMMs in the end ("three state models are used for all").
+        Both rules keep the thesis' names but rank by :func:`balanced_accuracy` (mean recall
+        over the intents), so a cell cannot win by favouring the more frequent intent.
+    per_column : bool
+        Select one cell per column (4HMMs: one pair per robot mode) instead of one overall.
+    column_order : sequence of str, optional
+        Column order for tie-breaking; default: order of first appearance.
+
+    Returns
+    -------
+    dict
+        ``{column: cell}`` when ``per_column``, else ``{None: cell}``.
+    """
+    if rule not in SELECTION_RULES:
+        raise ConfigError("select", "rule", f"expected one of {SELECTION_RULES}, got {rule!r}")
+    if not cells:
+        raise ValueError("cells must not be empty")
+    methods = {cell["method"] for cell in cells}
+    if len(methods) != 1:
+        raise ValueError(f"cells must belong to one method (got {sorted(methods)})")
+    order = list(column_order) if column_order is not None else list(dict.fromkeys(cell["column"] for cell in cells))
+    seen: set[tuple[str, int]] = set()
+    for cell in cells:
+        key = (cell["column"], cell["n_states"])
+        if key in seen:
+            raise ValueError(f"cells must be unique per (column, n_states) (got {key} twice)")
+        seen.add(key)
+
+    def rank(cell: Mapping[str, Any]) -> tuple:
+        return (-balanced_accuracy(cell), cell["n_states"], cell["window"], order.index(cell["column"]))
+
+    groups: dict[str | None, list[Mapping[str, Any]]] = {}
+    for cell in cells:
+        groups.setdefault(cell["column"] if per_column else None, []).append(cell)
+    if rule == "best_accuracy_fewest_states" or not per_column:
+        if rule == "same_states_best_mean_accuracy":
+            raise ConfigError("select", "rule", "same_states_best_mean_accuracy needs per_column selection")
+        return {group: min(members, key=rank) for group, members in sorted(groups.items(), key=lambda g: order.index(g[0]) if g[0] is not None else 0)}
+    states = sorted({cell["n_states"] for cell in cells})
+    complete = [s for s in states if all(any(c["n_states"] == s for c in members) for members in groups.values())]
+    if not complete:
+        raise ValueError("no number of states has a cell in every column")
+    mean = {s: sum(balanced_accuracy(c) for c in cells if c["n_states"] == s) / len(groups) for s in complete}
+    chosen = min(complete, key=lambda s: (-mean[s], s))
+    return {
+        group: next(c for c in members if c["n_states"] == chosen)
+        for group, members in sorted(groups.items(), key=lambda g: order.index(g[0]))
+    }
+
+
+def run_select(
+    cells: Sequence[Path],
+    out_dir: Path,
+    *,
+    rule: SelectionRule = "best_accuracy_fewest_states",
+    per_column: bool = False,
+) -> Path:
+    """Select among a method's grid cells and install the chosen models.
+
+    Parameters
+    ----------
+    cells : sequence of Path
+        ``cell.json`` files of one method (their folders hold the model files).
+    out_dir : Path
+        The method's model folder (``processed/<dataset>/models/<method>/``). Receives ``<intent>.json``
+        for each intent, or ``<column>/<intent>.json`` with ``per_column`` (4HMMs:
+        ``rotation/translation.json`` is λ_T_inR), plus ``selection.json``.
+    rule, per_column
+        See :func:`select_cells`.
+
+    Returns
+    -------
+    Path
+        ``out_dir / "selection.json"`` (written last).
+    """
+    cell_paths = [Path(path) for path in cells]
+    results = [read_cell(path) for path in cell_paths]
+    by_identity = {id(result): path for result, path in zip(results, cell_paths)}
+    chosen = select_cells(results, rule=rule, per_column=per_column)
+    out_dir = Path(out_dir)
+    installed: dict[str, Any] = {}
+    # Validate every chosen model before installing any, so a bad one leaves nothing half-done.
+    pending: list[tuple[Path, bytes]] = []
+    for group, cell in chosen.items():
+        cell_dir = by_identity[id(cell)].parent
+        target_dir = out_dir / group if group is not None else out_dir
+        models: dict[str, str] = {}
+        for intent in INTENTS:
+            source = cell_dir / model_file_name(intent)
+            model = read_model(source)  # refuse to install anything that does not validate
+            if model.n_states != cell["n_states"] or model.intent != intent or model.window != cell["window"]:
+                raise PipelineError(source, "n_states", f"does not match its cell.json ({cell['n_states']} states, {intent})")
+            pending.append((target_dir / f"{intent}.json", source.read_bytes()))
+            models[intent] = str((target_dir / f"{intent}.json").relative_to(out_dir))
+        installed[group if group is not None else "all"] = {
+            "column": cell["column"],
+            "n_states": cell["n_states"],
+            "window": cell["window"],
+            "accuracy": cell["accuracy"],
+            "balanced_accuracy": float(balanced_accuracy(cell)),
+            "models": models,
+        }
+    selection = {
+        "format": SELECTION_FORMAT,
+        "method": results[0]["method"],
+        "rule": rule,
+        "ranked_by": "balanced_accuracy",
+        "per_column": per_column,
+        "selected": installed,
+        "candidates": sorted(
+            ({"column": r["column"], "n_states": r["n_states"], "window": r["window"], "accuracy": r["accuracy"],
+              "balanced_accuracy": float(balanced_accuracy(r))} for r in results),
+            key=lambda r: (r["column"], r["n_states"]),
+        ),
+    }
+    for target, data in pending:
+        write_bytes_atomic(target, data)
+    path = out_dir / "selection.json"
+    write_bytes_atomic(path, canonical_json(selection).encode("utf-8"))
+    for group, entry in installed.items():
+        log.info("%s %s: selected %d states, length %d (balanced accuracy %.4f)", selection["method"], group,
+                 entry["n_states"], entry["window"], entry["balanced_accuracy"])
+    return path
+
+
+# --- tables ---------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class GridTableSpec:
+    """Layout of a selection-grid table.
+
+    Attributes
+    ----------
+    number : int
+        Thesis table number (4, 8, 12).
+    slug : str
+        File-name part (``table_NN_<slug>``).
+    caption : str
+    corner : str
+        Heading of the row-label column (the thesis' corner cell).
+    columns : tuple of (key, heading)
+        Cell ``column`` keys in table order, with their headings.
+    """
+
+    number: int
+    slug: str
+    caption: str
+    corner: str
+    columns: tuple[tuple[str, str], ...]
+
+
+THESIS_GRID_TABLES: dict[int, GridTableSpec] = {
+    4: GridTableSpec(
+        4,
+        "onlyimp_states_lengths",
+        "Accuracy of predictions with different number of states and sequence lengths",
+        "No. of States\\length",
+        tuple((str(length), str(length)) for length in (10, 15, 20, 25, 30, 35)),
+    ),
+    8: GridTableSpec(
+        8,
+        "rottra_states",
+        "Accuracy when using HMMs with different number of states",
+        "Number of states",
+        (("25", "Accuracy (%)"),),
+    ),
+    12: GridTableSpec(
+        12,
+        "4hmms_states",
+        "Accuracy when using HMMs with different number of states",
+        "No. of States\\Cases",
+        (("rotation", "HMMs in Rotation mode"), ("translation", "HMMs in Translation mode")),
+    ),
+}
+
+
+def format_percent(fraction: float | Fraction, decimals: int = 1) -> str:
+    """``77/80 → "96.3"``: percent with ``decimals`` places, rounded half up from the exact value.
+
+    Pass a :class:`fractions.Fraction` (correct / total) to round the exact share, as a person
+    reading the counts would; a float is rounded from its binary value.
+    """
+    if isinstance(fraction, float) and not math.isfinite(fraction):
+        raise ValueError(f"fraction must be finite (got {fraction!r})")
+    exact = Fraction(fraction) * 100
+    quantum = Decimal(1).scaleb(-decimals)
+    value = (Decimal(exact.numerator) / Decimal(exact.denominator)).quantize(quantum, rounding=ROUND_HALF_UP)
+    return f"{value:.{decimals}f}"
+
+
+def grid_table(cells: Sequence[Mapping[str, Any]], spec: GridTableSpec, notes: Sequence[str] = ()) -> Table:
+    """The table of a complete grid: rows = numbers of states, columns = the cells' columns (pure).
+
+    Each cell shows :func:`balanced_accuracy` in %. Columns come in ``spec.columns`` order with
+    its headings; a column the spec does not name (a grid configured with other window lengths)
+    follows, headed by its key. When the cells carry per-intent counts (every cell
+    :func:`train_cell` writes), rows follow the thesis' rows: ``<n> states: recall R / T`` (recall
+    of rotation / translation, %), ``Majority class`` (accuracy of always answering the more
+    frequent intent of the test windows, %), ``Train windows per intent`` and ``Test windows per
+    intent`` (one number when the intents have as many, else ``R / T``). A value that differs
+    between the cells of a column lists each. Raises ``ValueError`` if a (states, column) cell is
+    missing or doubled.
+    """
+    headings = dict(spec.columns)
+    present = {cell["column"] for cell in cells}
+    others = sorted(present - set(headings), key=lambda k: (not k.isdigit(), int(k) if k.isdigit() else 0, k))
+    keys = [key for key, _ in spec.columns if key in present] + others
+    grid: dict[tuple[int, str], Mapping[str, Any]] = {}
+    for cell in cells:
+        key = (cell["n_states"], cell["column"])
+        if key in grid:
+            raise ValueError(f"two cells for {key[0]} states, column {key[1]!r}")
+        grid[key] = cell
+    states = sorted({n for n, _ in grid})
+    missing = [(n, k) for n in states for k in keys if (n, k) not in grid]
+    if missing:
+        raise ValueError(f"missing cells (states, column): {missing}")
+    rows = [(str(n), *(format_percent(balanced_accuracy(grid[(n, k)])) for k in keys)) for n in states]
+    if cells and all(_has_intent_counts(cell) for cell in cells):
+
+        def recalls(cell: Mapping[str, Any]) -> str:
+            return " / ".join("–" if r is None else format_percent(r) for r in (_recall(cell, i) for i in INTENTS))
+
+        def per_intent(field: str):
+            def text(cell: Mapping[str, Any]) -> str:
+                counts = {cell["intents"][intent][field] for intent in INTENTS}
+                return str(counts.pop()) if len(counts) == 1 else " / ".join(str(cell["intents"][i][field]) for i in INTENTS)
+            return text
+
+        def per_column(text) -> tuple[str, ...]:
+            values = [list(dict.fromkeys(text(grid[(n, k)]) for n in states)) for k in keys]
+            return tuple(v[0] if len(v) == 1 else ", ".join(v) for v in values)
+
+        rows += [(f"{n} states: recall R / T", *(recalls(grid[(n, k)]) for k in keys)) for n in states]
+        rows.append(("Majority class", *per_column(lambda cell: format_percent(_majority_baseline(cell)))))
+        if all("n_train" in cell["intents"][intent] for cell in cells for intent in INTENTS):
+            rows.append(("Train windows per intent", *per_column(per_intent("n_train"))))
+        rows.append(("Test windows per intent", *per_column(per_intent("n_test"))))
+    return Table(
+        number=spec.number,
+        slug=spec.slug,
+        caption=spec.caption,
+        header=(spec.corner, *(headings.get(k, k) for k in keys)),
+        rows=tuple(rows),
+        notes=tuple(notes),
+    )
+
+
+def balance_note(cells: Sequence[Mapping[str, Any]]) -> str:
+    """The table note on balancing: rule, seed and windows per intent before balancing (per column).
+
+    Empty when the cells do not record their windows (``windows`` of :func:`train_cell`).
+    """
+    if not cells or not all(isinstance(cell.get("windows"), Mapping) for cell in cells):
+        return ""
+    seeds = sorted({cell["windows"]["seed"] for cell in cells})
+    by_column: dict[str, str] = {}
+    for cell in sorted(cells, key=lambda c: (c["n_states"], c["column"])):
+        counts = []
+        for split in SPLITS:
+            available = cell["windows"]["available"][split]
+            totals = [sum(by_intent[intent] for by_intent in available.values()) for intent in INTENTS]
+            counts.append(f"{split} {' / '.join(map(str, totals))}")
+        by_column.setdefault(cell["column"], ", ".join(counts))
+    if len(set(by_column.values())) == 1:
+        listed = next(iter(by_column.values()))
+    else:
+        listed = "; ".join(f"{column}: {text}" for column, text in by_column.items())
+    return (
+        "Balanced per intent, as the thesis' 60 training and 30 test sequences per intent: in each split and "
+        "condition a cell keeps as many windows of every intent as the rarest intent has there, drawn within "
+        f"the split (seed {'/'.join(map(str, seeds))}; no window of a test trial is trained on); windows before "
+        f"balancing, rotation / translation: {listed}."
+    )
+
+
+def run_table(
+    cells: Sequence[Path],
+    out_stem: Path,
+    *,
+    spec: GridTableSpec,
+    selection: Path | None = None,
+    notes: Sequence[str] = (),
+) -> tuple[Path, Path, Path]:
+    """Write a grid table as ``<out_stem>.md``, ``.tex`` and ``.csv``.
+
+    Parameters
+    ----------
+    cells : sequence of Path
+        Every ``cell.json`` of the grid.
+    out_stem : Path
+        E.g. ``reports/tables/table_08_rottra_states`` (see :func:`pipeline.core.tables.table_stem`).
+    spec : GridTableSpec
+        Usually ``THESIS_GRID_TABLES[number]``.
+    selection : Path, optional
+        The method's ``selection.json``; adds a note naming the selected model(s).
+    notes : sequence of str
+        Extra lines (e.g. the data source). Notes on what the numbers are, on balancing
+        (:func:`balance_note`), on the test split used and the test-set sizes are always added.
+    """
+    results = [read_cell(path) for path in cells]
+    splits = sorted({result.get("split", "") for result in results})
+    sizes = sorted({result["n_test"] for result in results})
+    all_notes = list(notes)
+    if all(_has_intent_counts(result) for result in results):
+        all_notes.append(
+            "Accuracy (%): balanced accuracy, the mean of the per-intent recalls (on the balanced test windows equal "
+            "to plain accuracy); recall R / T: of rotation / translation windows; majority class: always answering "
+            "the more frequent intent of the test windows."
+        )
+    balancing = balance_note(results)
+    if balancing:
+        all_notes.append(balancing)
+    all_notes.append(f"Test split: {'; '.join(splits)}; {'/'.join(map(str, sizes))} test sequences per cell.")
+    if selection is not None:
+        chosen = json.loads(Path(selection).read_text(encoding="utf-8"))
+        parts = []
+        for group, entry in chosen["selected"].items():
+            prefix = "" if group == "all" else f"{group}: "
+            parts.append(f"{prefix}{entry['n_states']} states, length {entry['window']}")
+        ranked = chosen.get("ranked_by", "accuracy").replace("_", " ")
+        all_notes.append(f"Selected ({chosen['rule'].replace('_', ' ')}, ranked by {ranked}): {'; '.join(parts)}.")
+    return write_table(grid_table(results, spec, all_notes), out_stem)
