@@ -250,7 +250,9 @@ def _cross_subject(args):
     from pipeline.sim.config import sim_config_from_dict
 
     section = load_json_arg(args.recognizer_config, "--recognizer-config")
-    campaigns = section.get("switchfunc", {}).get("campaigns", ["train_rotation", "train_translation"])
+    from pipeline.core.catalog import SWITCHFUNC_CAMPAIGNS
+
+    campaigns = section.get("switchfunc", {}).get("campaigns", list(SWITCHFUNC_CAMPAIGNS))
     results = run(args.sequences, args.frames, args.selection, output=args.output, table_stem=args.table_stem,
                   figure_stem=args.figure_stem, config=_hmm_config(args), switchfunc_campaigns=campaigns,
                   initial=RecognizerConfig.from_dict(section).initial,

@@ -108,6 +108,54 @@ def methods_to_run(reference_present: bool) -> list[str]:
     return [name for name, m in METHODS.items() if reference_present or not m.needs_reference]
 
 
+# The thesis' model-selection grids (sections 4.1–4.3): each selects one method's models; its columns
+# are window lengths (Table 4), the configured window alone (Table 8) or the robot modes (Table 12), its
+# numbers of states come from config hmm.grids.<config_key>, and Table 12 selects per column.
+@dataclass(frozen=True)
+class Grid:
+    number: int
+    slug: str  # table_<number>_<slug>[_<dataset>]
+    method: str
+    config_key: str
+    columns: str  # "lengths" | "window" | "modes"
+    per_column: bool = False
+
+
+GRIDS: dict[int, Grid] = {g.number: g for g in (
+    Grid(4, "onlyimp_states_lengths", "2HMMs_OnlyImp", "onlyimp", "lengths"),
+    Grid(8, "rottra_states", "2HMMs_RotTra", "rottra", "window"),
+    Grid(12, "4hmms_states", "4HMMs", "fourhmms", "modes", per_column=True),
+)}
+GRID_OF_METHOD = {g.method: g for g in GRIDS.values()}
+assert GRID_METHODS == {n: g.method for n, g in GRIDS.items()}, "a grid method must say its grid (Method.trained_by)"
+
+# The protocol's campaigns (thesis section 3.4): name → Campaign. Training campaigns hold the robot in
+# one mode; closed-loop ones let the recognizer decide; fixed-mode ones hold it at a set speed (Table 24).
+@dataclass(frozen=True)
+class Campaign:
+    name: str
+    kind: str  # "train" | "eval"
+    task: str
+    mode: str | None  # the robot mode held; None: the recognizer decides (closed loop)
+    speed: str
+
+
+CAMPAIGNS: dict[str, Campaign] = {c.name: c for c in (
+    Campaign("train_impedance", "train", "TRAINING", "impedance", "self_selected"),
+    Campaign("train_rotation", "train", "TRAINING", "rotation", "self_selected"),
+    Campaign("train_translation", "train", "TRAINING", "translation", "self_selected"),
+    Campaign("eval_rotation", "eval", "ROTATION", None, "self_selected"),
+    Campaign("eval_translation", "eval", "TRANSLATION", None, "self_selected"),
+    Campaign("eval_combined", "eval", "COMBINED", None, "self_selected"),
+    Campaign("fast_rotation", "eval", "ROTATION", "rotation", "fast"),
+    Campaign("slow_translation", "eval", "TRANSLATION", "translation", "slow"),
+)}
+TRAINING_CAMPAIGNS = tuple(n for n, c in CAMPAIGNS.items() if c.kind == "train")
+CLOSED_LOOP_CAMPAIGNS = tuple(n for n, c in CAMPAIGNS.items() if c.kind == "eval" and c.mode is None)
+FIXED_CAMPAIGNS = tuple(n for n, c in CAMPAIGNS.items() if c.kind == "eval" and c.mode is not None)
+# The thesis fitted SwitchFunc on its rotation- and translation-mode recordings (section 4.4).
+SWITCHFUNC_CAMPAIGNS = ("train_rotation", "train_translation")
+
 TASKS = ("ROTATION", "TRANSLATION", "COMBINED")
 # (method, task) → thesis table number of the per-trial tables (Tables 5–7, 9–11, 13–18)
 PER_TRIAL_TABLES = {

@@ -26,7 +26,7 @@ import mujoco
 import numpy as np
 
 from pipeline import __version__
-from pipeline.core.catalog import TICK_HZ
+from pipeline.core.catalog import CAMPAIGNS as CATALOG_CAMPAIGNS, TICK_HZ
 from pipeline.core.errors import ConfigError
 from pipeline.core.trial import JointSeries, LabelSeries, PoseSeries, TrialData, WrenchSeries
 from pipeline.sim.config import SimConfig
@@ -43,17 +43,9 @@ Hook = Callable[[float, np.ndarray, str, float], str]
 HookFactory = Callable[[str], Hook]
 
 
-# name -> (kind, task, robot mode held or None for closed loop, speed setting)
+# name -> (kind, task, robot mode held or None for closed loop, speed setting): the catalog's campaigns
 CAMPAIGNS: dict[str, tuple[str, str, str | None, str]] = {
-    "train_impedance": ("train", "TRAINING", "impedance", "self_selected"),
-    "train_rotation": ("train", "TRAINING", "rotation", "self_selected"),
-    "train_translation": ("train", "TRAINING", "translation", "self_selected"),
-    "eval_rotation": ("eval", "ROTATION", None, "self_selected"),
-    "eval_translation": ("eval", "TRANSLATION", None, "self_selected"),
-    "eval_combined": ("eval", "COMBINED", None, "self_selected"),
-    "fast_rotation": ("eval", "ROTATION", "rotation", "fast"),
-    "slow_translation": ("eval", "TRANSLATION", "translation", "slow"),
-}
+    name: (c.kind, c.task, c.mode, c.speed) for name, c in CATALOG_CAMPAIGNS.items()}
 
 
 def fixed_mode(mode: str) -> Hook:

@@ -25,6 +25,7 @@ import numpy as np
 
 from pipeline.core.errors import ConfigError
 from pipeline.sim.config import SimConfig
+from pipeline.core.catalog import TRAINING_CAMPAIGNS as CATALOG_TRAINING_CAMPAIGNS
 
 if TYPE_CHECKING:
     from pipeline.sim.campaign import TrialSpec
@@ -32,7 +33,7 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 # The thesis' training conditions (section 3.3): the robot held in each mode.
-TRAINING_CAMPAIGNS: tuple[str, ...] = ("train_impedance", "train_rotation", "train_translation")
+TRAINING_CAMPAIGNS: tuple[str, ...] = CATALOG_TRAINING_CAMPAIGNS
 
 
 # --- configuration ----------------------------------------------------------------------------

@@ -28,11 +28,11 @@ ENV = "../envs/pipeline.yaml"
 
 # Datasets by kind (pipeline.core.config.DATASET_KINDS), never by name: the one simulated dataset, the
 # kuka2016 ones whose folder is present (the first is the simulation's reference), the recorded MCAP ones.
-from pipeline.core.config import datasets_of_kind, present_kuka2016, simulated_dataset
+from pipeline.core.config import datasets_of_kind, present_kuka2016, reference_dataset, simulated_dataset
 
 SIM = simulated_dataset(config)
 KUKA2016 = present_kuka2016(config)
-REAL = KUKA2016[0] if KUKA2016 else None  # pipeline.core.config.reference_dataset
+REAL = reference_dataset(config)
 for _name in datasets_of_kind(config, "kuka2016"):
     if _name not in KUKA2016:
         print(f"{_name}: skipped (folder {config['datasets'][_name]['path']} not found)", file=sys.stderr)
@@ -62,6 +62,12 @@ for _name in datasets_of_kind(config, "mcap"):
         sys.exit("\n".join([f"error: datasets.{_name}: too few trials for its study: " + "; ".join(_problems)] + _lines))
     if _lines:
         print("\n".join(_lines), file=sys.stderr)
+
+
+# The cross-subject campaign's subject ids (s01 … sNN).
+from pipeline.sim.subjects import subject_ids
+
+CROSSSUBJECT_SUBJECTS = list(subject_ids(config["crosssubject"]["subjects"]))
 
 
 def kuka2016_enabled():
@@ -132,24 +138,23 @@ def sim_training_frames(wildcards=None):
     return [f"processed/{SIM}/{c}/frames.parquet" for c in config["datasets"][SIM]["training_campaigns"]]
 
 
-# The thesis fitted SwitchFunc on its rotation- and translation-mode recordings (section 4.4).
-SWITCHFUNC_CAMPAIGNS_DEFAULT = ["train_rotation", "train_translation"]
-
-
 def switchfunc_frames(wildcards=None):
     """Frames whose labelled ticks SwitchFunc is fitted on (config recognizers.switchfunc.campaigns)."""
-    campaigns = config["recognizers"].get("switchfunc", {}).get("campaigns", SWITCHFUNC_CAMPAIGNS_DEFAULT)
+    from pipeline.core.catalog import SWITCHFUNC_CAMPAIGNS
+
+    campaigns = config["recognizers"].get("switchfunc", {}).get("campaigns", list(SWITCHFUNC_CAMPAIGNS))
     return [f"processed/{SIM}/{c}/frames.parquet" for c in campaigns]
 
 
 # --- evaluation (Tables 5–24) ----------------------------------------------------------------
 
-from pipeline.core.catalog import CV_METHOD, GRID_METHODS, METHODS as METHOD_SPECS, methods_to_run
+from pipeline.core.catalog import (CLOSED_LOOP_CAMPAIGNS, CV_METHOD, FIXED_CAMPAIGNS as FIXED_CAMPAIGN_NAMES,
+                                   GRID_METHODS, GRID_OF_METHOD, GRIDS, METHODS as METHOD_SPECS, methods_to_run)
 
 # Every registered method; the fifth is chosen on the reference kuka2016 windows and runs only with them.
 METHODS = methods_to_run(kuka2016_enabled())
-EVAL_CAMPAIGNS = ["eval_rotation", "eval_translation", "eval_combined"]
-FIXED_CAMPAIGNS = ["fast_rotation", "slow_translation"]
+EVAL_CAMPAIGNS = list(CLOSED_LOOP_CAMPAIGNS)
+FIXED_CAMPAIGNS = list(FIXED_CAMPAIGN_NAMES)
 SWITCHFUNC_PARAMS = f"processed/{SIM}/models/SwitchFunc/params.json"
 EVAL = f"processed/{SIM}/eval"  # the simulated study's predictions, metrics and tests
 
@@ -305,7 +310,7 @@ def study_targets(name):
 # --- model selection grids (Tables 4, 8, 12) -------------------------------------------------
 
 GRID_TABLES = GRID_METHODS  # table number → the method selected from that grid
-TABLE_SLUGS = {4: "onlyimp_states_lengths", 8: "rottra_states", 12: "4hmms_states"}
+TABLE_SLUGS = {number: grid.slug for number, grid in GRIDS.items()}
 
 
 def hmm_json():
@@ -313,17 +318,17 @@ def hmm_json():
 
 
 def grid_columns(dataset, method):
-    """Grid columns of a method: window lengths (Tables 4, 8) or robot modes (Table 12)."""
-    if method == "2HMMs_OnlyImp":
-        return [str(n) for n in config["hmm"]["grids"]["onlyimp"]["lengths"]]
-    if method == "2HMMs_RotTra":
+    """Grid columns of a method: window lengths (Table 4), the configured window (Table 8) or robot modes (Table 12)."""
+    grid = GRID_OF_METHOD[method]
+    if grid.columns == "lengths":
+        return [str(n) for n in config["hmm"]["grids"][grid.config_key]["lengths"]]
+    if grid.columns == "window":
         return [str(config["segment"]["window"])]
     return ["rotation", "translation"]
 
 
 def grid_states(method):
-    key = {"2HMMs_OnlyImp": "onlyimp", "2HMMs_RotTra": "rottra", "4HMMs": "fourhmms"}[method]
-    return config["hmm"]["grids"][key]["states"]
+    return config["hmm"]["grids"][GRID_OF_METHOD[method].config_key]["states"]
 
 
 def grid_cells(dataset, method):
@@ -343,7 +348,7 @@ def column_cells(method):
 
 def grid_sequences(dataset, method, column):
     """The sequences a grid column trains on: Table 4 columns are window lengths."""
-    if method == "2HMMs_OnlyImp" and column != str(config["segment"]["window"]):
+    if GRID_OF_METHOD[method].columns == "lengths" and column != str(config["segment"]["window"]):
         return f"processed/{dataset}/sequences_L{column}.parquet"
     return f"processed/{dataset}/sequences.parquet"
 

@@ -3,10 +3,6 @@
 # the simulate → ingest → segment stages (one split per subject), then leave-one-subject-out against
 # within-subject training for every method → table_cross_subject, figure_cross_subject. All subjects
 # are simulated in one job and ingested in one (a job per subject would spend ~1.5 s importing MuJoCo each).
-from pipeline.sim.subjects import subject_ids
-
-# The subject ids (s01 … sNN); DAG Python that belongs in common.smk.
-CROSSSUBJECT_SUBJECTS = list(subject_ids(config["crosssubject"]["subjects"]))
 
 
 rule simulate_subjects:

@@ -70,7 +70,7 @@ rule select_models:
     params:
         out_dir=lambda w: f"processed/{w.dataset}/models/{w.method}",
         rule=config["hmm"]["selection_rule"],
-        per_column=lambda w: "--per-column" if w.method == "4HMMs" else "",
+        per_column=lambda w: "--per-column" if GRID_OF_METHOD[w.method].per_column else "",
         version=PIPELINE_VERSION,
     conda:
         ENV
