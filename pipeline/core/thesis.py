@@ -17,6 +17,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+# The board (line 664): 571 × 89 × 50 mm, 2.0 kg; its length is the grip-to-grip lever L (line 461).
+BOARD_LENGTH_M = 0.571
+BOARD_MASS_KG = 2.0
+# The 2016 program's online calibration, added to the raw forces before the dead zone (N; the kuka2016
+# README: Fx_cal = Fx − 3.6, Fy_cal = Fy + 3, Fz_cal = Fz − 14.5).
+CALIBRATION_2016_N = {"fx": -3.6, "fy": 3.0, "fz": -14.5}
+
 # Unit of a registered value → unit of a difference between two such values.
 UNITS: dict[str, str] = {
     "%": "percentage points",

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
-from pipeline.core.catalog import METHOD_ORDER
+from pipeline.core.catalog import METHOD_ORDER, TICK_S
 from pipeline.core.errors import PipelineError
 from pipeline.core.fileio import read_parquet
 from pipeline.io.frames import read_frames
@@ -164,7 +164,7 @@ def measured_speeds(frames: pl.DataFrame) -> pl.DataFrame:
         active = trial.filter(pl.col("intent").is_in(["rotation", "translation"]))
         if active.height < 2:
             continue
-        duration = (active["t_s"][-1] - active["t_s"][0]) + 0.04
+        duration = (active["t_s"][-1] - active["t_s"][0]) + TICK_S  # the last tick lasts one tick too
         task = trial["task"][0]
         if task == "ROTATION":
             speed = abs(active["yaw"][-1] - active["yaw"][0]) / duration

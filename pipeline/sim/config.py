@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 from pipeline.core.config import config_hash
 from pipeline.core.errors import ConfigError
+from pipeline.core.thesis import BOARD_LENGTH_M, BOARD_MASS_KG, CALIBRATION_2016_N
 
 Range = tuple[float, float]
 
@@ -25,10 +26,10 @@ Range = tuple[float, float]
 class BoardConfig:
     """The weighted wood board of section 3.5: R at one end (robot), H at the other (person)."""
 
-    length_m: float = 0.571  # grip-to-grip lever L; the board is 571 mm long
+    length_m: float = BOARD_LENGTH_M  # grip-to-grip lever L; the board is 571 mm long
     width_m: float = 0.089
     thickness_m: float = 0.050
-    mass_kg: float = 2.0
+    mass_kg: float = BOARD_MASS_KG
     height_m: float = 0.625  # height of R above the base (the real log's Z ≈ 625 mm)
     # The board's axis (its centre of mass and the person's grip H) lies this far below the
     # sensor's origin R along the flange's z (a gripper between flange and board), so a force
@@ -53,9 +54,9 @@ class RobotConfig:
     control_hz: float = 100.0  # SmartServo destination updates; the admittance Euler step
     max_speed_m_s: float = 1.5  # end-effector speed limit (section 3.1)
     # Calibration the 2016 program applied online before the dead zone (kuka2016 README).
-    calibration_fx: float = -3.6
-    calibration_fy: float = 3.0
-    calibration_fz: float = -14.5
+    calibration_fx: float = CALIBRATION_2016_N["fx"]
+    calibration_fy: float = CALIBRATION_2016_N["fy"]
+    calibration_fz: float = CALIBRATION_2016_N["fz"]
     # Workspace of R in the base frame around the home pose (m, rad); the destination is clamped.
     workspace_x: Range = (-0.45, 0.45)
     workspace_y: Range = (-0.6, 0.6)
@@ -136,7 +137,8 @@ class SensorConfig:
     """
 
     kind: str = "model"
-    offset: tuple[float, float, float, float, float, float] = (3.6, -3.0, 14.5, 0.0, 0.0, 0.0)
+    offset: tuple[float, float, float, float, float, float] = (
+        -CALIBRATION_2016_N["fx"], -CALIBRATION_2016_N["fy"], -CALIBRATION_2016_N["fz"], 0.0, 0.0, 0.0)
     # What the calibration leaves, on the horizontal forces (which a level board's weight does not
     # reach): the medians of the real log's still stretches nobody held (calibrated, contract frame).
     # Tz is left at 0 although the log gives 0.19 N·m: Tz has no dead zone, and with the simulated yaw

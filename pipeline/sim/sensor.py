@@ -19,6 +19,7 @@ import math
 import numpy as np
 from scipy.signal import lfilter
 
+from pipeline.core.catalog import TICK_S
 from pipeline.sim.config import SensorConfig
 
 CHUNK = 1024  # samples of noise drawn at a time; draws are in a fixed order, so deterministic
@@ -59,7 +60,7 @@ def ar2_autocorrelation(a1: float, a2: float, lags: int) -> np.ndarray:
     return rho
 
 
-def roughness_gain(cfg: SensorConfig, sample_dt_s: float, tick_s: float = 0.04) -> float:
+def roughness_gain(cfg: SensorConfig, sample_dt_s: float, tick_s: float = TICK_S) -> float:
     """var(r)/var(x) of the vibration x seen at the recognizer's ticks, r = x_k − (x_{k−1} + x_{k+1})/2.
 
     The identification measures the log's excess roughness r (``pipeline.studies.identify.MotionVibration``);
