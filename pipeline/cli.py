@@ -14,7 +14,8 @@ from collections.abc import Callable
 from pathlib import Path
 
 from pipeline import __version__
-from pipeline.core.catalog import METHOD_ORDER
+from pipeline.core.atomic import outputs_or_nothing
+from pipeline.core.catalog import CV_METHOD, METHOD_ORDER, METHODS
 from pipeline.core.config import DatasetConfig, SegmentConfig, load_json_arg
 from pipeline.core.errors import ConfigError, PipelineError
 
@@ -33,13 +34,8 @@ def _dataset(args) -> DatasetConfig:
 
 
 def _segment(args) -> SegmentConfig:
-    section = load_json_arg(args.segment_config, "--segment-config")
-    if getattr(args, "window", None):
-        # Another window length (Table 4's grid) keeps the configured overlap ratio.
-        window = section.get("window", 25)
-        stride = max(1, round(args.window * section.get("stride", window) / window))
-        section = {**section, "window": args.window, "stride": stride}
-    return SegmentConfig.from_dict(section, args.seed)
+    return SegmentConfig.with_window(load_json_arg(args.segment_config, "--segment-config"), args.seed,
+                                     getattr(args, "window", None))
 
 
 def _pairs(args, first: str, second: str) -> list[tuple]:
@@ -52,27 +48,10 @@ def _pairs(args, first: str, second: str) -> list[tuple]:
 
 
 def _all_or_nothing(outputs: list[Path], work: Callable[[int], None]) -> None:
-    """Run ``work(i)`` for each output; on an error remove the outputs this call made, then re-raise.
-
-    One job may write several outputs (e.g. a method's three campaigns): a failure in the last
-    must not leave the first behind as if complete.
-    """
-    import shutil
-
-    existed = [Path(o).exists() for o in outputs]
-    try:
+    """``work(i)`` for each output, all or nothing (:func:`pipeline.core.atomic.outputs_or_nothing`)."""
+    with outputs_or_nothing(outputs):
         for i in range(len(outputs)):
             work(i)
-    except BaseException:
-        for output, was_there in zip(outputs, existed):
-            output = Path(output)
-            if was_there:
-                continue
-            if output.is_dir():
-                shutil.rmtree(output, ignore_errors=True)
-            elif output.exists():
-                output.unlink()
-        raise
 
 
 def _dataset_args(p):
@@ -704,12 +683,12 @@ def _calibration_args(p):
 @verb("calibration-table", "where each value of the simulated person and sensor comes from, beside what the "
       "recordings give → table_sim_calibration", _calibration_args)
 def _calibration_table(args):
-    from pipeline.studies.calibration import run
     from pipeline.sim.config import sim_config_from_dict
+    from pipeline.studies.calibration import disagreeing, run
 
     table = run(sim_config_from_dict(load_json_arg(args.sim_config, "--sim-config")), args.identification,
                 args.real_sequences, args.table_stem, args.lift_fit)
-    disagree = [row[0] for row in table.rows if row[4] == "no"]
+    disagree = disagreeing(table)
     print(f"{args.table_stem}.md: {len(table.rows)} parameters; disagreeing with the recordings: {disagree or 'none'}")
 
 
@@ -778,14 +757,8 @@ def _train_variant(args):
     from pipeline.studies.variants import run_train_variant
 
     out = Path(args.out_dir)
-    files = [out / name for name in ("rotation.json", "translation.json", "rule.json", "selection.json")]
-    summary: dict = {}
-
-    def work(i: int) -> None:
-        if i == 0:
-            summary.update(run_train_variant(args.variants, args.sequences, out, _hmm_config(args)))
-
-    _all_or_nothing(files, work)
+    with outputs_or_nothing([out / name for name in METHODS[CV_METHOD].model_files]):
+        summary = run_train_variant(args.variants, args.sequences, out, _hmm_config(args))
     accuracy = summary["test_accuracy"]
     print(f"{out}: {summary['method']} = {summary['variant']} on {args.sequences}; test split "
           + ("–" if accuracy is None else f"{100 * accuracy:.1f} %"))

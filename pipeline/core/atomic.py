@@ -37,3 +37,24 @@ def write_bytes_atomic(path: str | Path, data: bytes) -> None:
     """Write ``data`` to ``path`` atomically."""
     with atomic_path(path) as tmp:
         tmp.write_bytes(data)
+
+
+@contextlib.contextmanager
+def outputs_or_nothing(outputs: list[Path]) -> Iterator[None]:
+    """On an error inside the block, remove those of ``outputs`` (files or folders) the block made, then
+    re-raise: one job that writes several outputs (a method's three campaigns) must not leave the first
+    behind as if complete when a later one fails."""
+    import shutil
+
+    existed = [Path(o).exists() for o in outputs]
+    try:
+        yield
+    except BaseException:
+        for output, was_there in zip(map(Path, outputs), existed):
+            if was_there:
+                continue
+            if output.is_dir():
+                shutil.rmtree(output, ignore_errors=True)
+            elif output.exists():
+                output.unlink()
+        raise

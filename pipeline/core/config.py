@@ -206,6 +206,15 @@ class SegmentConfig:
     seed: int = 0
 
     @staticmethod
+    def with_window(d: dict, seed: int, window: int | None) -> "SegmentConfig":
+        """The ``segment:`` section at another window length (Table 4's grid), keeping its overlap ratio."""
+        if window:
+            configured = d.get("window", 25)
+            stride = max(1, round(window * d.get("stride", configured) / configured))
+            d = {**d, "window": window, "stride": stride}
+        return SegmentConfig.from_dict(d, seed)
+
+    @staticmethod
     def from_dict(d: dict, seed: int) -> "SegmentConfig":
         window = _get(d, "window", "segment", int, 25)
         stride = _get(d, "stride", "segment", int, window)

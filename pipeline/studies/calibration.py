@@ -427,6 +427,12 @@ def run(sim_cfg: SimConfig, identification: str | Path | None, real_sequences: s
     return table
 
 
+def disagreeing(table: Table) -> list[str]:
+    """The parameters whose value in use the recordings contradict (the table's Agrees column "no")."""
+    agrees = table.header.index("Agrees")
+    return [row[0] for row in table.rows if row[agrees] == "no"]
+
+
 # --- the hand's lift while moving, fitted through the simulation ----------------------------------
 
 def lift_fit_subjects(n: int) -> tuple[str, ...]:
