@@ -89,12 +89,22 @@ def dataset_json(name):
     return json.dumps(config["datasets"][name], sort_keys=True)
 
 
-def test_trials_args(name):
-    """The segment verb's --test-trials for a dataset whose test split is chosen by hand (else nothing)."""
+def option(flag, *values):
+    """A command-line option with its values (shell-quoted), or nothing when it has none."""
     import shlex
 
-    chosen = config["datasets"][name].get("test_trials")
-    return "--test-trials " + " ".join(map(shlex.quote, chosen)) if chosen else ""
+    return " ".join([flag, *(shlex.quote(str(v)) for v in values)]) if values else ""
+
+
+def options(*pairs):
+    """Several (flag, values) options: each one left out when it has no values."""
+    return " ".join(filter(None, (option(flag, *([values] if isinstance(values, str) else values))
+                                  for flag, values in pairs)))
+
+
+def test_trials_args(name):
+    """The segment verb's --test-trials for a dataset whose test split is chosen by hand."""
+    return option("--test-trials", *config["datasets"][name].get("test_trials", []))
 
 
 def segment_json():

@@ -164,7 +164,7 @@ rule eval_tables:
     log:
         "logs/tables/evaluation.log",
     params:
-        cv_variant=lambda w, input: f"--cv-variant {input.cv_variant[0]}" if input.cv_variant else "",
+        cv_variant=lambda w, input: option("--cv-variant", *input.cv_variant),
         version=PIPELINE_VERSION,
     conda:
         ENV

@@ -39,8 +39,8 @@ rule replay_recorded:
     params:
         methods=lambda w: " ".join(study_methods(w.dataset, w.source)),
         root=lambda w: models_root(w.dataset if w.source == "own" else SIM),
-        switchfunc=lambda w: (f"--switchfunc {study_switchfunc(w.dataset, w.source)}"
-                              if "SwitchFunc" in study_methods(w.dataset, w.source) else ""),
+        switchfunc=lambda w: option("--switchfunc", *[study_switchfunc(w.dataset, w.source)]
+                                    if "SwitchFunc" in study_methods(w.dataset, w.source) else []),
         recognizers=lambda w: recognizer_json(),
         version=PIPELINE_VERSION,
     conda:

@@ -85,8 +85,8 @@ rule draw_figures:
     log:
         "logs/report/figures.log",
     params:
-        real=lambda w, input: (f"--grid-real {' '.join(input.grid_real)} --selection-real {input.selection_real}"
-                               f" --real-name {REAL}" if input.grid_real else ""),
+        real=lambda w, input: options(("--grid-real", input.grid_real), ("--selection-real", input.selection_real),
+                                      ("--real-name", [REAL] if input.grid_real else [])),
         version=PIPELINE_VERSION,
     conda:
         ENV
@@ -115,8 +115,8 @@ rule findings:
     log:
         "logs/tables/findings.log",
     params:
-        real=lambda w, input: (f"--real-cells {' '.join(input.real_cells)} --real-predictions {input.real_predictions[0]}"
-                               f" --real-name {REAL}" if input.real_cells else ""),
+        real=lambda w, input: options(("--real-cells", input.real_cells), ("--real-predictions", input.real_predictions),
+                                      ("--real-name", [REAL] if input.real_cells else [])),
         version=PIPELINE_VERSION,
     conda:
         ENV
@@ -140,7 +140,8 @@ rule write_report:
         "logs/report/report.log",
     params:
         config=lambda w: config_json(),
-        real=lambda w: f"--real-frames processed/{REAL}/frames.parquet --reference {REAL}" if REAL else "",
+        real=lambda w: options(("--real-frames", [f"processed/{REAL}/frames.parquet"] if REAL else []),
+                               ("--reference", [REAL] if REAL else [])),
         version=PIPELINE_VERSION,
     conda:
         ENV
