@@ -14,7 +14,11 @@ import yaml
 
 from pipeline.core.config import AXES, DatasetConfig
 from pipeline.core.fileio import read_parquet, write_parquet
-from pipeline.studies.identify import SIM_DATASET, IdentifyConfig, admittance_velocity, identify, rest_noise, run, servo_fit, sideways_relation, windows_in_log
+from pipeline.studies.identify import identify, run
+from pipeline.studies.identify_estimators import admittance_velocity, rest_noise, servo_fit, sideways_relation
+from pipeline.studies.identify_log import windows_in_log
+from pipeline.studies.identify_resim import SIM_DATASET
+from pipeline.studies.identify_results import IdentifyConfig
 from pipeline.io.ingest import resample
 
 from conftest import KUKA2016, ROOT
@@ -105,7 +109,8 @@ def test_servo_fit_does_not_depend_on_the_sign_convention_of_fy_and_tz(rng):
 
 
 def test_sideways_pushes_are_counted_with_their_duration_speed_and_force():
-    from pipeline.studies.identify import _pushes, _trials
+    from pipeline.studies.identify_estimators import _pushes
+    from pipeline.studies.identify_log import _trials
 
     n = 200
     t = np.arange(n) * TICK
@@ -240,7 +245,10 @@ def test_fit_recovers_the_simulators_lag_from_an_ingested_trial(seed):
 
 
 def test_fit_recovers_the_simulators_dead_time_and_the_replay_carries_it(seed):
-    from pipeline.studies.identify import IdentifyConfig, _servo_fit, _trials, replay_forces
+    from pipeline.studies.identify_estimators import _servo_fit
+    from pipeline.studies.identify_log import _trials
+    from pipeline.studies.identify_resim import replay_forces
+    from pipeline.studies.identify_results import IdentifyConfig
     from pipeline.sim.config import sim_config_from_dict
 
     delayed = sim_config_from_dict({"servo": {"lag_s": 0.2, "lag_yaw_s": 0.5, "dead_time_s": 0.12}})
@@ -258,7 +266,10 @@ def test_fit_recovers_the_simulators_dead_time_and_the_replay_carries_it(seed):
 def test_replaying_a_trials_own_forces_reproduces_its_motion(seed):
     """The replay drives the simulated robot with recorded forces: fed a simulated trial's own
     (25 Hz) forces, the robot moves as it did in that trial, and the fit recovers the lag."""
-    from pipeline.studies.identify import IdentifyConfig, _servo_fit, _trials, replay_forces
+    from pipeline.studies.identify_estimators import _servo_fit
+    from pipeline.studies.identify_log import _trials
+    from pipeline.studies.identify_resim import replay_forces
+    from pipeline.studies.identify_results import IdentifyConfig
     from pipeline.sim.config import sim_config_from_dict
 
     sim_cfg = sim_config_from_dict({"servo": {"lag_s": 0.2, "lag_yaw_s": 0.5}})
@@ -406,7 +417,7 @@ def test_real_log_run_with_sim_check(real_frames_path, real_sequences_path, tmp_
 
 def test_real_log_is_rough_while_moving_and_the_sensor_config_says_so(real_frames_path):
     """The real estimate vibrates with the flange's speed, not its yaw rate; the simulator's values are the fit."""
-    from pipeline.studies.identify import motion_vibration
+    from pipeline.studies.identify_estimators import motion_vibration
     from pipeline.sim.config import SensorConfig
     from pipeline.sim.sensor import vibration_sd_from_excess
 
@@ -425,7 +436,7 @@ def test_real_log_is_rough_while_moving_and_the_sensor_config_says_so(real_frame
 def test_a_piece_of_log_shorter_than_the_fit_margin_keeps_its_length():
     # Leaving the test-split windows out cuts the log into pieces; one may be shorter than the margin
     # the fit widens its moving ticks by (seed 7's split left a 10-tick piece against a 27-tick widening).
-    from pipeline.studies.identify import _dilate
+    from pipeline.studies.identify_log import _dilate
 
     short = np.zeros(10, dtype=bool)
     short[3] = True

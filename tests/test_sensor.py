@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from pipeline.studies.identify import _Moments, grip_offset, rest_noise, smooth_autocorrelation
+from pipeline.studies.identify_estimators import _Moments, grip_offset, rest_noise, smooth_autocorrelation
 from pipeline.sim import SimConfig, fixed_mode, run_loop
 from pipeline.sim.scene import build_scene
 from pipeline.sim.sensor import SensorModel
@@ -193,7 +193,7 @@ def test_motion_vibration_identification_recovers_a_known_speed_scale_and_excess
     """Synthetic frames: the simulated sensor on a flange whose speed steps through 0–20 cm/s."""
     import polars as pl
 
-    from pipeline.studies.identify import motion_vibration
+    from pipeline.studies.identify_estimators import motion_vibration
 
     cfg = quiet_bias(SimConfig().sensor)
     parts = []

@@ -124,7 +124,7 @@ class SensorConfig:
     second-order low-pass of time constant ``smooth_tau_s``); and a slow Ornstein–Uhlenbeck drift
     (``drift_sd``, ``drift_tau_s``). All identified from the still stretches of the real kuka2016
     log (DataRecord.txt sha256 7e9c32cc5914c6b354f8b59a64e509dcd5174e56e37184f87314988f6ce79503,
-    ``pipeline identify``, :class:`pipeline.studies.identify.NoiseFit`): a least-squares fit of the
+    ``pipeline identify``, :class:`pipeline.studies.identify_results.NoiseFit`): a least-squares fit of the
     model's expected autocovariance at 25 Hz lags 0–12 within stretches, tick-to-tick change and
     1-s window means; Fz from the unheld stretches only, since the held ones carry the person's
     share of the weight. The real noise is smooth, not white: tick-to-tick change sd 0.29 N (Fx),

@@ -62,7 +62,7 @@ def ar2_autocorrelation(a1: float, a2: float, lags: int) -> np.ndarray:
 def roughness_gain(cfg: SensorConfig, sample_dt_s: float, tick_s: float = 0.04) -> float:
     """var(r)/var(x) of the vibration x seen at the recognizer's ticks, r = x_k − (x_{k−1} + x_{k+1})/2.
 
-    The identification measures the log's excess roughness r (``pipeline.studies.identify.MotionVibration``);
+    The identification measures the log's excess roughness r (``pipeline.studies.identify_results.MotionVibration``);
     the vibration's sd is that over this gain (:func:`vibration_sd_from_excess`).
     """
     step = max(1, round(tick_s / sample_dt_s))

@@ -29,7 +29,10 @@ from pipeline.core.catalog import TICK_S
 from pipeline.core.config import AXES, DatasetConfig, SegmentConfig
 from pipeline.core.errors import PipelineError
 from pipeline.report.eval_tables import THESIS_FORCE
-from pipeline.studies.identify import RESIDUAL_AXES, SIM_DATASET, carried_share, smooth_autocorrelation
+from pipeline.studies.identify_estimators import smooth_autocorrelation
+from pipeline.studies.identify_resim import SIM_DATASET
+from pipeline.studies.identify_results import RESIDUAL_AXES
+from pipeline.studies.identify_table import carried_share
 from pipeline.io.ingest import resample
 from pipeline.io.segment import windows as cut_windows
 from pipeline.io.sequences import SequenceSet, read_sequences
@@ -105,7 +108,7 @@ def _weight_share(cfg: SimConfig) -> Callable[[Evidence], float]:
 
 
 def _vibration(cfg: SimConfig, key: str, index: int = 0) -> Callable[[Evidence], float]:
-    """A value of the identification's motion vibration (pipeline.studies.identify.MotionVibration), as the config holds it."""
+    """A value of the identification's motion vibration (pipeline.studies.identify_results.MotionVibration), as the config holds it."""
     def fitted(ev: Evidence) -> float:
         found = ev.identification["identification"].get("vibration") if ev.identification else None
         if not found:
@@ -390,7 +393,7 @@ def _identification_values(document: dict) -> list[float]:
         values.append(float(model["drift_tau_s"]))
         values += [float(v) for key in ("white_sd", "smooth_sd", "smooth_tau_s") for v in model[key]]
     left = document.get("left_out")
-    if left is not None:  # what the identification left out of the log (pipeline.studies.identify.left_out_summary)
+    if left is not None:  # what the identification left out of the log (pipeline.studies.identify_log.left_out_summary)
         values += [int(left[key]) for key in ("ticks_left_out", "moving_ticks_left_out", "moving_ticks")]
         values += [int(v) for key in ("windows_found", "windows_searched") for v in dict(left[key]).values()]
     return values
