@@ -12,7 +12,7 @@ import pytest
 from mcap.writer import CompressionType
 
 from conftest import make_trial
-from pipeline.io.mcap_trial import TrialWriter, _write_stamped, write_trial
+from pipeline.io.mcap_writer import TrialWriter, _write_stamped, write_trial
 from pipeline.core.trial import DEFAULT_TOPICS, LabelSeries, PoseSeries, WrenchSeries
 
 MS = 1_000_000

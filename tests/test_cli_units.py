@@ -16,7 +16,7 @@ import numpy as np
 import polars as pl
 
 from conftest import make_trial
-from pipeline.io.mcap_trial import write_trial
+from pipeline.io.mcap_writer import write_trial
 from pipeline.report.recording import content_digest
 
 DATASET = json.dumps({"max_gap_ms": 1000})

@@ -239,7 +239,7 @@ def test_a_trial_the_simulators_cap_stopped_is_timed_out(tmp_path, seed, monkeyp
     # A real MuJoCo ROTATION trial whose duration cap is set below what the turn takes (180° at the
     # person's speed takes several seconds): the recording stops mid-turn, the attempt gets no end
     # reason, and the metrics must say timed_out at the cap, never completed.
-    from pipeline.io.mcap_trial import write_trial
+    from pipeline.io.mcap_writer import write_trial
     from pipeline.sim import campaign
 
     cap_s = 4.0

@@ -13,7 +13,7 @@ from conftest import make_trial
 from pipeline.core.config import Calibration, DatasetConfig
 from pipeline.core.errors import TrialFormatError
 from pipeline.io.ingest import calibrate, resample, run
-from pipeline.io.mcap_trial import write_trial
+from pipeline.io.mcap_writer import write_trial
 
 MS = 1_000_000
 
@@ -184,7 +184,7 @@ def _per_message_read_records(path):
 
     from mcap.reader import make_reader
 
-    from pipeline.io import mcap_trial
+    from pipeline.io import mcap_messages
 
     groups = {}
     with open(path, "rb") as f:
@@ -194,16 +194,16 @@ def _per_message_read_records(path):
             entry[1].append(message.log_time)
             entry[2].append(message.data)
         metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
-    return {t: mcap_trial.RawTopic.from_payloads(m, ts, p) for t, (m, ts, p) in groups.items()}, metadata
+    return {t: mcap_messages.RawTopic.from_payloads(m, ts, p) for t, (m, ts, p) in groups.items()}, metadata
 
 
 def _per_message_joints(source, topic, raw):
     from mcap_ros2.decoder import DecoderFactory
 
-    from pipeline.io import mcap_trial
+    from pipeline.io import mcap_messages
     from pipeline.core.trial import JointSeries
 
-    decoder = DecoderFactory().decoder_for("cdr", mcap_trial._schema_stub(raw.msg_type))
+    decoder = DecoderFactory().decoder_for("cdr", mcap_messages._schema_stub(raw.msg_type))
     decoded = [decoder(p) for p in raw.payloads]
     names = tuple(decoded[0].name)
     return JointSeries(raw.t_ns, names, np.array([list(d.position) for d in decoded]).reshape(len(decoded), len(names)))
@@ -213,10 +213,10 @@ def _per_message_stamped(blocks, n, width, source, topic):
     """WrenchStamped (6 floats) / PoseStamped (7) payloads decoded one by one by mcap-ros2's decoder."""
     from mcap_ros2.decoder import DecoderFactory
 
-    from pipeline.io import mcap_trial
+    from pipeline.io import mcap_messages
 
     msg_type = {6: "geometry_msgs/msg/WrenchStamped", 7: "geometry_msgs/msg/PoseStamped"}[width]
-    decoder = DecoderFactory().decoder_for("cdr", mcap_trial._schema_stub(msg_type))
+    decoder = DecoderFactory().decoder_for("cdr", mcap_messages._schema_stub(msg_type))
     out = np.empty((n, width))
     for rows, data in blocks.values():
         for row, payload in zip(rows.tolist(), data):
@@ -403,21 +403,21 @@ def test_joint_states_in_another_order_are_read_by_name(tmp_path, rng):
     """A JointState whose names come in another order after the first message: J7 is still J7 (it was J1)."""
     from mcap.writer import CompressionType
 
-    from pipeline.io import mcap_trial
+    from pipeline.io import mcap_messages, mcap_writer
     from pipeline.core.trial import DEFAULT_TOPICS
 
     t = np.arange(0, 1000, 10) * MS
     j = np.column_stack([rng.uniform(-1, 1, len(t)), rng.uniform(-2, 0.5, len(t))])  # J1, J7
     trial = make_trial(t, rng.normal(size=(len(t), 3)), rng.normal(size=(len(t), 3)))
     write_trial(tmp_path / "ordered.mcap", _with_joints(trial, t, ("J1", "J7"), j))
-    payloads = mcap_trial.encode_joint_states(t, ("J1", "J7"), j)
-    swapped = mcap_trial.encode_joint_states(t, ("J7", "J1"), j[:, ::-1])
+    payloads = mcap_messages.encode_joint_states(t, ("J1", "J7"), j)
+    swapped = mcap_messages.encode_joint_states(t, ("J7", "J1"), j[:, ::-1])
     payloads[40:] = swapped[40:]  # same size: the names and positions change places from message 40 on
     with open(tmp_path / "swapped.mcap", "wb") as f:
-        writer = mcap_trial.TrialWriter(f, dict(DEFAULT_TOPICS), CompressionType.ZSTD)
+        writer = mcap_writer.TrialWriter(f, dict(DEFAULT_TOPICS), CompressionType.ZSTD)
         writer.write_metadata("trial", dict(trial.metadata))
-        mcap_trial._write_stamped(writer, DEFAULT_TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped", trial.wrench)
-        mcap_trial._write_stamped(writer, DEFAULT_TOPICS["pose"], "geometry_msgs/msg/PoseStamped", trial.pose)
+        mcap_writer._write_stamped(writer, DEFAULT_TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped", trial.wrench)
+        mcap_writer._write_stamped(writer, DEFAULT_TOPICS["pose"], "geometry_msgs/msg/PoseStamped", trial.pose)
         writer.write_dict(DEFAULT_TOPICS["mode"], "std_msgs/msg/String", 0, {"data": "impedance"})
         writer.write_dict(DEFAULT_TOPICS["intent"], "std_msgs/msg/String", 0, {"data": "rest"})
         writer.write_payloads(DEFAULT_TOPICS["joints"], "sensor_msgs/msg/JointState", t, payloads)
@@ -457,7 +457,7 @@ def test_the_calibration_joint_is_checked(case, match):
 
 def _bag_without_trial_record(path):
     """A trial file as a ROS 2 bag is: wrench and pose, no 'trial' Metadata record."""
-    from pipeline.io.mcap_trial import TrialWriter, _write_stamped
+    from pipeline.io.mcap_writer import TrialWriter, _write_stamped
     from pipeline.core.trial import DEFAULT_TOPICS
 
     trial = make_trial(np.arange(0, 1000, 10) * MS)
@@ -571,7 +571,7 @@ def test_time_base_is_validated():
 def test_messages_written_late_are_read_in_log_time_order(tmp_path):
     """A bag may write some wrench messages late (log time going back in file order): read in log-time
     order the file is fine, and gives the frames of the same trial written in order."""
-    from pipeline.io.mcap_trial import TrialWriter, _write_stamped
+    from pipeline.io.mcap_writer import TrialWriter, _write_stamped
     from pipeline.core.trial import DEFAULT_TOPICS, WrenchSeries
 
     t = np.arange(0, 1000, 10) * MS

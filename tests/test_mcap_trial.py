@@ -7,14 +7,17 @@ import io
 import numpy as np
 import pytest
 from mcap.reader import make_reader
+from mcap.records import Channel, Schema
 from mcap.writer import CompressionType, Writer
 from mcap_ros2.decoder import DecoderFactory
 
 from conftest import make_trial
 from pipeline import __version__
-from pipeline.io import mcap_trial
+from pipeline.io import mcap_messages, mcap_records, mcap_structure, mcap_writer
 from pipeline.core.errors import TrialFormatError
-from pipeline.io.mcap_trial import ChunkedWriter, TrialWriter, encode_stamped, read_trial, write_trial
+from pipeline.io.mcap_messages import encode_stamped
+from pipeline.io.mcap_trial import read_trial
+from pipeline.io.mcap_writer import ChunkedWriter, TrialWriter, write_trial
 from pipeline.core.trial import DEFAULT_TOPICS, JointSeries, LabelSeries, PoseSeries, WrenchSeries
 
 
@@ -111,7 +114,7 @@ def test_series_refuse_bad_shapes():
 def test_bulk_joint_state_encoding_equals_mcap_ros2(names, rng):
     from mcap_ros2._dynamic import serialize_dynamic
 
-    from pipeline.io.mcap_trial import MSGDEFS, encode_joint_states
+    from pipeline.io.mcap_messages import MSGDEFS, encode_joint_states
 
     encode = serialize_dynamic("sensor_msgs/msg/JointState", MSGDEFS["sensor_msgs/msg/JointState"])["sensor_msgs/msg/JointState"]
     t = np.array([0, 1_500_000_000, 7_000_000_123])
@@ -164,7 +167,7 @@ def test_write_trial_is_byte_for_byte_mcaps_writer(tmp_path, rng, monkeypatch, c
         trial = type(trial)(**{**trial.__dict__, "wrench": WrenchSeries(empty, np.zeros((0, 3)), np.zeros((0, 3))),
                                "pose": PoseSeries.planar(empty, [], [], [])})
     write_trial(tmp_path / "bulk.mcap", trial, compression=compression)
-    monkeypatch.setattr(mcap_trial, "TrialWriter", _LibraryTrialWriter)
+    monkeypatch.setattr(mcap_writer, "TrialWriter", _LibraryTrialWriter)
     write_trial(tmp_path / "library.mcap", trial, compression=compression)
     assert (tmp_path / "bulk.mcap").read_bytes() == (tmp_path / "library.mcap").read_bytes()
     if n:  # (a file without wrench messages is refused by the reader, as before)
@@ -190,7 +193,7 @@ def test_chunking_indexes_and_summary_match_mcaps_writer(rng, chunk_size, compre
         writer.write_payloads("/robot/wrench", "geometry_msgs/msg/WrenchStamped", t[:7][::-1].copy(),
                               encode_stamped(t[:7], "flange", rng.normal(size=(7, 6))))  # out of time order
         writer.write_payloads("/robot/joint_states", "sensor_msgs/msg/JointState", t[:5],
-                              mcap_trial.encode_joint_states(t[:5], ("J7",), rng.normal(size=(5, 1))))
+                              mcap_messages.encode_joint_states(t[:5], ("J7",), rng.normal(size=(5, 1))))
         writer.write_dict("/intent/truth", "std_msgs/msg/String", 0, {"data": "rest"})
         writer.finish()
 
@@ -226,8 +229,8 @@ def test_chunk_closes_exactly_where_mcaps_writer_closes_it(delta, k, data_crcs):
     section CRC on or off as ``Writer(enable_data_crcs=...)`` writes it."""
     payloads = np.arange(20 * 40, dtype=np.uint64).astype(np.uint8).reshape(20, 40)
     t = np.arange(20, dtype=np.int64) * 1000
-    header = len(mcap_trial._record(mcap_trial.Schema(1, b"x", "ros2msg", "a"))) + len(
-        mcap_trial._record(mcap_trial.Channel(1, "/a", "cdr", {}, 1)))
+    header = len(mcap_writer._record(Schema(1, b"x", "ros2msg", "a"))) + len(
+        mcap_writer._record(Channel(1, "/a", "cdr", {}, 1)))
     chunk_size = header + k * (31 + 40) + delta
     outputs = []
     for cls in (ChunkedWriter, Writer):
@@ -256,7 +259,7 @@ def test_chunked_writer_on_an_unbuffered_file_writes_the_same_bytes(tmp_path, rn
         for out in (raw, stream):
             writer = TrialWriter(out, dict(DEFAULT_TOPICS))
             writer.write_metadata("trial", dict(trial.metadata))
-            mcap_trial._write_stamped(writer, DEFAULT_TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped", trial.wrench)
+            mcap_writer._write_stamped(writer, DEFAULT_TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped", trial.wrench)
             writer.finish()
     assert (tmp_path / "raw.mcap").read_bytes() == stream.getvalue()
     assert len(read_trial(tmp_path / "raw.mcap", required=("wrench",)).wrench) == 40
@@ -305,7 +308,7 @@ def _per_message_records(path):
 
 def _bulk_records(path):
     try:
-        raw, metadata = mcap_trial._read_records(path)
+        raw, metadata = mcap_records._read_records(path)
     except TrialFormatError as exc:
         return ("error", str(exc))
     for topic in raw.values():
@@ -324,8 +327,8 @@ def _interleaved_file(path, rng, compression=CompressionType.NONE, enable_crcs=T
                         use_chunking=use_chunking)
         writer.start("ros2", "test")
         wrench = writer.register_schema("geometry_msgs/msg/WrenchStamped", "ros2msg",
-                                        mcap_trial.MSGDEFS["geometry_msgs/msg/WrenchStamped"].encode())
-        string = writer.register_schema("std_msgs/msg/String", "ros2msg", mcap_trial.MSGDEFS["std_msgs/msg/String"].encode())
+                                        mcap_messages.MSGDEFS["geometry_msgs/msg/WrenchStamped"].encode())
+        string = writer.register_schema("std_msgs/msg/String", "ros2msg", mcap_messages.MSGDEFS["std_msgs/msg/String"].encode())
         robot = writer.register_channel("/robot/wrench", "cdr", wrench)
         human = writer.register_channel("/human/wrench", "cdr", wrench)
         robot2 = writer.register_channel("/robot/wrench", "cdr", wrench, metadata={"second": "channel"})
@@ -371,9 +374,9 @@ def test_bulk_reader_refuses_what_mcaps_reader_refuses(tmp_path, rng):
                 writer = TrialWriter(f, dict(DEFAULT_TOPICS), compression, chunk_size=1500, enable_data_crcs=data_crcs)
                 trial = _random_trial(rng, n=40)
                 writer.write_metadata("trial", dict(trial.metadata))
-                mcap_trial._write_stamped(writer, DEFAULT_TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped", trial.wrench)
+                mcap_writer._write_stamped(writer, DEFAULT_TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped", trial.wrench)
                 writer.write_dict(DEFAULT_TOPICS["intent"], "std_msgs/msg/String", 5, {"data": "rest"})
-                mcap_trial._write_stamped(writer, DEFAULT_TOPICS["pose"], "geometry_msgs/msg/PoseStamped", trial.pose)
+                mcap_writer._write_stamped(writer, DEFAULT_TOPICS["pose"], "geometry_msgs/msg/PoseStamped", trial.pose)
                 writer.finish()
     flipped = tmp_path / "flipped.mcap"
     refused = stricter = 0
@@ -409,7 +412,7 @@ def test_bulk_reader_refuses_a_record_that_overruns_its_chunk(tmp_path, rng):
     path.write_bytes(bytes(data))
     assert _per_message_records(path)[0] == "ok"  # what mcap does with it
     with pytest.raises(TrialFormatError, match=rf"no_crcs.mcap: damaged MCAP \(ChunkRecordError: record of {size + 1_000_000} bytes"):
-        mcap_trial._read_records(path)
+        mcap_records._read_records(path)
 
 
 def test_message_on_a_channel_missing_from_the_summary_is_refused_by_name(tmp_path):
@@ -459,9 +462,9 @@ def test_stamped_payloads_are_checked_one_by_one_in_the_bulk_decode(tmp_path, rn
             writer.finish()
         with pytest.raises(TrialFormatError, match=f"bad.mcap: /robot/wrench: {problem}"):
             read_trial(bad, required=("wrench",))
-        raw = mcap_trial._read_records(bad)[0][DEFAULT_TOPICS["wrench"]]
+        raw = mcap_records._read_records(bad)[0][DEFAULT_TOPICS["wrench"]]
         with pytest.raises(TrialFormatError, match=problem):  # the per-message form refuses the same
-            mcap_trial.decode_stamped(raw.payloads, 6, "bad.mcap", DEFAULT_TOPICS["wrench"])
+            mcap_messages.decode_stamped(raw.payloads, 6, "bad.mcap", DEFAULT_TOPICS["wrench"])
 
 
 def _joint_states_file(path, messages):
@@ -469,7 +472,7 @@ def _joint_states_file(path, messages):
     from mcap_ros2.writer import Writer as Ros2Writer
 
     with open(path, "wb") as f, Ros2Writer(f) as writer:
-        schema = writer.register_msgdef("sensor_msgs/msg/JointState", mcap_trial.MSGDEFS["sensor_msgs/msg/JointState"])
+        schema = writer.register_msgdef("sensor_msgs/msg/JointState", mcap_messages.MSGDEFS["sensor_msgs/msg/JointState"])
         for i, message in enumerate(messages):
             stamp = {"sec": i, "nanosec": 7 * i}
             message = dict(message)
@@ -484,8 +487,8 @@ def _per_message_joints(path):
     """The reference: every JointState decoded by mcap-ros2's decoder (the reader before the bulk path)."""
     from mcap_ros2.decoder import DecoderFactory as Factory
 
-    raw = mcap_trial._read_records(path)[0][DEFAULT_TOPICS["joints"]]
-    decoder = Factory().decoder_for("cdr", mcap_trial._schema_stub(raw.msg_type))
+    raw = mcap_records._read_records(path)[0][DEFAULT_TOPICS["joints"]]
+    decoder = Factory().decoder_for("cdr", mcap_messages._schema_stub(raw.msg_type))
     decoded = [decoder(p) for p in raw.payloads]
     names = tuple(decoded[0].name)
     return names, np.array([list(d.position) for d in decoded]).reshape(len(decoded), len(names))
@@ -555,7 +558,7 @@ def test_malformed_joint_states_are_refused_by_message(tmp_path, rng, case, prob
 
 def test_undecodable_joint_state_is_refused_by_name(tmp_path):
     t = np.array([0, 1000], dtype=np.int64)
-    payloads = mcap_trial.encode_joint_states(t, ("J7",), np.array([[0.5], [0.25]]))
+    payloads = mcap_messages.encode_joint_states(t, ("J7",), np.array([[0.5], [0.25]]))
     payloads[:, 20:24] = np.frombuffer((1000).to_bytes(4, "little"), np.uint8)  # 1000 names in a 52-byte message
     path = tmp_path / "joints.mcap"
     with open(path, "wb") as f:
@@ -576,8 +579,8 @@ def _small_trial_file(path, rng, compression=CompressionType.NONE, **writer):
     with open(path, "wb") as f:
         w = TrialWriter(f, dict(DEFAULT_TOPICS), compression, chunk_size=1500, **writer)
         w.write_metadata("trial", dict(trial.metadata))
-        mcap_trial._write_stamped(w, DEFAULT_TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped", trial.wrench)
-        mcap_trial._write_stamped(w, DEFAULT_TOPICS["pose"], "geometry_msgs/msg/PoseStamped", trial.pose)
+        mcap_writer._write_stamped(w, DEFAULT_TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped", trial.wrench)
+        mcap_writer._write_stamped(w, DEFAULT_TOPICS["pose"], "geometry_msgs/msg/PoseStamped", trial.pose)
         w.write_dict(DEFAULT_TOPICS["intent"], "std_msgs/msg/String", 5, {"data": "rest"})
         w.finish()
     return path
@@ -688,11 +691,11 @@ def _damage(case, data, layout):
 def test_damaged_structure_is_refused_by_name(tmp_path, rng, case, problem):
     good = _small_trial_file(tmp_path / "good.mcap", rng, CompressionType.ZSTD if case == "chunk_size" else CompressionType.NONE)
     data = bytearray(good.read_bytes())
-    _damage(case, data, mcap_trial._layout(good, bytes(data)))
+    _damage(case, data, mcap_structure._layout(good, bytes(data)))
     bad = tmp_path / "bad.mcap"
     bad.write_bytes(bytes(data))
     with pytest.raises(TrialFormatError, match=rf"^{bad}: {problem}"):
-        mcap_trial._read_records(bad)
+        mcap_records._read_records(bad)
 
 
 def test_files_without_crcs_still_read_and_zeroed_crcs_are_not_checked(tmp_path, rng):
@@ -729,7 +732,7 @@ def test_two_trial_metadata_records_are_refused(tmp_path):
         writer = TrialWriter(f, dict(DEFAULT_TOPICS))
         writer.write_metadata("trial", {"trial_id": "a"})
         writer.write_metadata("trial", {"trial_id": "b"})
-        mcap_trial._write_stamped(writer, DEFAULT_TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped",
+        mcap_writer._write_stamped(writer, DEFAULT_TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped",
                                   WrenchSeries(t, np.zeros((3, 3)), np.zeros((3, 3))))
         writer.finish()
     with pytest.raises(TrialFormatError, match=r"two.mcap: Metadata record at byte \d+: a second Metadata record named 'trial'"):
@@ -742,7 +745,7 @@ def test_a_payload_without_a_cdr_encapsulation_header_is_refused(tmp_path):
     with open(path, "wb") as f:
         writer = TrialWriter(f, dict(DEFAULT_TOPICS))
         writer.write_metadata("trial", {"trial_id": "x"})
-        mcap_trial._write_stamped(writer, DEFAULT_TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped",
+        mcap_writer._write_stamped(writer, DEFAULT_TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped",
                                   WrenchSeries(t, np.zeros((3, 3)), np.zeros((3, 3))))
         writer.write_dict(DEFAULT_TOPICS["intent"], "std_msgs/msg/String", 0, {"data": "rest"})
         writer._writer.add_message(writer._channel(DEFAULT_TOPICS["intent"], "std_msgs/msg/String"), 2,
@@ -768,7 +771,7 @@ def test_string_payloads_must_be_one_nul_terminated_string(tmp_path, payload, ac
     with open(path, "wb") as f:
         writer = TrialWriter(f, dict(DEFAULT_TOPICS))
         writer.write_metadata("trial", {"trial_id": "x"})
-        mcap_trial._write_stamped(writer, DEFAULT_TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped",
+        mcap_writer._write_stamped(writer, DEFAULT_TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped",
                                   WrenchSeries(t, np.zeros((3, 3)), np.zeros((3, 3))))
         writer.write_dict(DEFAULT_TOPICS["intent"], "std_msgs/msg/String", 0, {"data": "rest"})
         writer._writer.add_message(writer._channel(DEFAULT_TOPICS["intent"], "std_msgs/msg/String"), 2, payload, 2, 1)

@@ -310,7 +310,7 @@ def test_csvs_must_name_the_dataset_s_trials_and_bags_one_storage_file(tmp_path,
 
 def test_a_table_row_for_a_file_with_its_own_record_is_refused(tmp_path):
     from conftest import make_trial
-    from pipeline.io.mcap_trial import write_trial
+    from pipeline.io.mcap_writer import write_trial
 
     t = np.arange(0, 2000, 10) * MS
     write_trial(tmp_path / "t001.mcap", make_trial(t, trial_id="t001"))

@@ -16,7 +16,8 @@ from pipeline.core.errors import TrialFormatError
 from pipeline.core.fileio import write_parquet
 from pipeline.io.ingest import resample
 from pipeline.io.ingest import run as ingest_run
-from pipeline.io.mcap_trial import read_trial, write_trial
+from pipeline.io.mcap_trial import read_trial
+from pipeline.io.mcap_writer import write_trial
 from pipeline.core.trial import PoseSeries, WrenchSeries
 
 MS = 1_000_000

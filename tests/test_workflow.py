@@ -17,7 +17,7 @@ import pytest
 import yaml
 
 from conftest import KUKA2016, ROOT, SMALL_SEEDS, copy_project, make_trial
-from pipeline.io.mcap_trial import write_trial
+from pipeline.io.mcap_writer import write_trial
 
 MS = 1_000_000
 

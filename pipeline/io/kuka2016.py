@@ -24,7 +24,7 @@ import polars as pl
 from pipeline.core.config import FRAME_SIGNS, DatasetConfig, SegmentConfig
 from pipeline.core.errors import TrialFormatError
 from pipeline.core.fileio import sha256_file, write_parquet
-from pipeline.io.mcap_trial import write_trial
+from pipeline.io.mcap_writer import write_trial
 from pipeline.io.segment import SEQUENCE_COLUMNS, assign_group_split, sequence_metadata
 from pipeline.core.trial import JointSeries, LabelSeries, PoseSeries, TrialData, WrenchSeries
 

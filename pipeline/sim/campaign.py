@@ -398,7 +398,7 @@ def run_campaign(name: str, out_dir: Path, cfg: SimConfig, seed: int, trial_ids:
     the robot in one mode) the robot is held in the campaign's mode, ``impedance`` for the
     closed-loop ones until recognizers exist. Each file is written atomically.
     """
-    from pipeline.io.mcap_trial import write_trial
+    from pipeline.io.mcap_writer import write_trial
 
     all_ids = campaign_trial_ids(name, cfg)
     ids = all_ids if trial_ids is None else list(trial_ids)

@@ -132,7 +132,7 @@ def run_subject(subject: str, out_dir: str | Path, sim: SimConfig, seed: int, cf
     The person is :func:`pipeline.sim.person.draw_subject` of ``subject`` under the config
     ``seed`` (as in the default study); each trial's noise comes from the seed and its trial id.
     """
-    from pipeline.io.mcap_trial import write_trial
+    from pipeline.io.mcap_writer import write_trial
     from pipeline.sim.campaign import simulate_trial
     from pipeline.sim.scene import build_scene
 

@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from conftest import make_trial  # noqa: E402
 from pipeline.core.config import DatasetConfig  # noqa: E402
 from pipeline.io.ingest import run  # noqa: E402
-from pipeline.io.mcap_trial import write_trial  # noqa: E402
+from pipeline.io.mcap_writer import write_trial  # noqa: E402
 
 
 def best_of(fn, repeats=3) -> float:

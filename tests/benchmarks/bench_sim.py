@@ -23,7 +23,7 @@ import mujoco
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
-from pipeline.io.mcap_trial import write_trial  # noqa: E402
+from pipeline.io.mcap_writer import write_trial  # noqa: E402
 from pipeline.sim import SimConfig, campaign_trial_ids, simulate_trial, trial_spec  # noqa: E402
 from pipeline.sim.scene import build_scene  # noqa: E402
 

@@ -114,7 +114,7 @@ def _u(data, at, size):
 
 
 def describe_file(name: str, data: bytes) -> Base:
-    from pipeline.io.mcap_trial import _layout
+    from pipeline.io.mcap_structure import _layout
 
     layout = _layout(Path(name), data)
     chunks = [(c.offset, c.offset + c.length) for c in layout.chunks]
@@ -127,7 +127,7 @@ def describe_file(name: str, data: bytes) -> Base:
         indexes.append((end, pos))
     summary_start = _u(data, len(data) - 8 - 29 + 9, 8)
     base = Base(name, data, chunks, indexes, summary_start - 13)
-    from pipeline.io.mcap_trial import _opcode_name
+    from pipeline.io.mcap_structure import _opcode_name
 
     pos = 8
     while pos < len(data) - 8:
@@ -159,14 +159,15 @@ def describe_file(name: str, data: bytes) -> Base:
 def write_bases(workdir: Path) -> dict[str, Base]:
     from mcap.writer import CompressionType
 
-    from pipeline.io import mcap_trial
+    from pipeline.core.trial import DEFAULT_TOPICS
+    from pipeline.io import mcap_writer
 
     trial = base_trial()
     bases = {}
     for name, compression in (("zstd", CompressionType.ZSTD), ("none", CompressionType.NONE)):
         path = workdir / f"base_{name}.mcap"
         with open(path, "wb") as f:  # write_trial's records, in chunks of 4 KiB so that there are several
-            writer = mcap_trial.TrialWriter(f, dict(mcap_trial.DEFAULT_TOPICS), compression, chunk_size=4096)
+            writer = mcap_writer.TrialWriter(f, dict(DEFAULT_TOPICS), compression, chunk_size=4096)
             _write_trial_records(writer, trial)
         bases[name] = describe_file(str(path), path.read_bytes())
     data = bytearray(bases["zstd"].data)
@@ -178,22 +179,22 @@ def write_bases(workdir: Path) -> dict[str, Base]:
 
 
 def _write_trial_records(writer, trial) -> None:
-    """``write_trial``'s sequence of records for ``trial`` (pipeline/io/mcap_trial.py), on a given writer."""
-    from pipeline.io import mcap_trial
-    from pipeline.io.mcap_trial import DEFAULT_TOPICS as topics
-    from pipeline.io.mcap_trial import ROLE_TYPES
+    """``write_trial``'s sequence of records for ``trial`` (pipeline/io/mcap_writer.py), on a given writer."""
+    from pipeline.core.trial import DEFAULT_TOPICS as topics
+    from pipeline.io import mcap_writer
+    from pipeline.io.mcap_messages import ROLE_TYPES
 
     writer.write_metadata("trial", dict(trial.metadata))
-    mcap_trial._write_stamped(writer, topics["wrench"], ROLE_TYPES["wrench"], trial.wrench)
-    mcap_trial._write_stamped(writer, topics["pose"], ROLE_TYPES["pose"], trial.pose)
-    mcap_trial._write_stamped(writer, topics["human_wrench"], ROLE_TYPES["human_wrench"], trial.human_wrench)
-    mcap_trial._write_stamped(writer, topics["object_pose"], ROLE_TYPES["object_pose"], trial.object_pose)
+    mcap_writer._write_stamped(writer, topics["wrench"], ROLE_TYPES["wrench"], trial.wrench)
+    mcap_writer._write_stamped(writer, topics["pose"], ROLE_TYPES["pose"], trial.pose)
+    mcap_writer._write_stamped(writer, topics["human_wrench"], ROLE_TYPES["human_wrench"], trial.human_wrench)
+    mcap_writer._write_stamped(writer, topics["object_pose"], ROLE_TYPES["object_pose"], trial.object_pose)
     labels = [(topics["mode"], trial.mode), (topics["intent"], trial.intent)]
-    labels += [(mcap_trial._labels_topic(topics, name), s) for name, s in sorted(trial.predicted.items())]
+    labels += [(mcap_writer._labels_topic(topics, name), s) for name, s in sorted(trial.predicted.items())]
     for topic, series in labels:
         for seq, (t, value) in enumerate(zip(series.t_ns.tolist(), series.values)):
             writer.write_dict(topic, "std_msgs/msg/String", t, {"data": value}, seq)
-    mcap_trial._write_joints(writer, topics["joints"], trial.joints)
+    mcap_writer._write_joints(writer, topics["joints"], trial.joints)
     writer.finish()
 
 
