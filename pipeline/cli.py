@@ -14,7 +14,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from pipeline import __version__
-from pipeline.core.catalog import METHOD_ORDER
+from pipeline.core.catalog import HMM_METHODS, METHOD_ORDER
 from pipeline.core.config import DatasetConfig, SegmentConfig, load_json_arg
 from pipeline.core.errors import ConfigError, PipelineError
 
@@ -269,7 +269,7 @@ def _hmm_config(args):
 def _train_grid_args(p):
     p.add_argument("--sequences", required=True, help="sequences.parquet (for Table 4: the file of this length)")
     p.add_argument("--out-root", required=True, help="folder receiving states_<n>/cell.json and model files")
-    p.add_argument("--method", required=True, choices=["2HMMs_OnlyImp", "2HMMs_RotTra", "4HMMs"])
+    p.add_argument("--method", required=True, choices=list(HMM_METHODS))
     p.add_argument("--column", required=True, help="grid column: window length (Tables 4, 8) or robot mode (Table 12)")
     p.add_argument("--states", type=int, nargs="+", required=True, help="numbers of states to train")
     p.add_argument("--hmm-config", required=True, help="the hmm: config section as JSON")
@@ -279,7 +279,7 @@ def _train_grid_args(p):
 @verb("train-grid", "train and score the HMM pairs of one selection-grid column (one cell per number of states)",
       _train_grid_args)
 def _train_grid(args):
-    from pipeline.models.select import run_cells
+    from pipeline.models.grid import run_cells
 
     cells = run_cells(Path(args.sequences), Path(args.out_root), method=args.method, column=args.column,
                       states=args.states, config=_hmm_config(args))
@@ -295,7 +295,7 @@ def _select_args(p):
 
 @verb("select-models", "pick a method's model(s) from its grid and install them", _select_args)
 def _select_models(args):
-    from pipeline.models.select import run_select
+    from pipeline.models.selection import run_select
 
     print(run_select([Path(c) for c in args.cells], Path(args.out_dir), rule=args.rule, per_column=args.per_column))
 
@@ -310,7 +310,7 @@ def _grid_table_args(p):
 
 @verb("grid-table", "write a model-selection grid as Markdown, LaTeX and CSV", _grid_table_args)
 def _grid_table(args):
-    from pipeline.models.select import THESIS_GRID_TABLES, run_table
+    from pipeline.report.grid_tables import THESIS_GRID_TABLES, run_table
 
     paths = run_table([Path(c) for c in args.cells], Path(args.out_stem), spec=THESIS_GRID_TABLES[args.table],
                       selection=Path(args.selection) if args.selection else None, notes=args.note)

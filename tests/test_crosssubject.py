@@ -180,7 +180,7 @@ def test_switchfunc_decides_each_window_at_its_last_tick_on_the_stream(subjects)
     score = xs.score_switchfunc(fold, SF_CONDITIONS, "rotation", SIM_SEED)
     # Recount with the streaming face, one tick at a time from the start of each trial.
     frame = fold.windows.frame.with_columns(pl.Series("end_tick", fold.end_tick))
-    from pipeline.models.select import balance_windows
+    from pipeline.models.grid import balance_windows
 
     chosen = set(balance_windows(fold.windows.frame, SF_CONDITIONS, SIM_SEED).seq_ids["test"].tolist())
     correct = 0

@@ -13,7 +13,8 @@ import pytest
 from pipeline.report import figures
 from pipeline.core.errors import PipelineError
 from pipeline.core.fileio import write_parquet
-from pipeline.models.select import CELL_FORMAT, THESIS_GRID_TABLES, format_percent
+from pipeline.models.grid import CELL_FORMAT
+from pipeline.report.grid_tables import THESIS_GRID_TABLES, format_percent
 from pipeline.evaluation.stats import pairwise_tests
 
 TICK_S = 0.04

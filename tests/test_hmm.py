@@ -170,7 +170,7 @@ def test_baum_welch_keeps_the_zeros_the_labels_give_and_cells_count_them(rng) ->
     # Two far-apart clusters and sequences that each stay in one: the k-means labels never show
     # 0 → 1 or 1 → 0, so those transitions start at exactly 0, and Baum–Welch never revives them.
     from pipeline.models.model_file import HmmParams
-    from pipeline.models.select import probability_zeros
+    from pipeline.models.grid import probability_zeros
 
     low = rng.normal(0.0, 0.3, size=(10, 12, 3))
     high = rng.normal(10.0, 0.3, size=(10, 12, 3))

@@ -12,7 +12,7 @@ import pytest
 
 from pipeline.report import figures, report
 from pipeline.core import thesis
-from pipeline.models.select import THESIS_GRID_TABLES
+from pipeline.report.grid_tables import THESIS_GRID_TABLES
 from pipeline.core.tables import Table, write_table
 
 from test_figures import grid_cells

@@ -16,7 +16,9 @@ from pipeline.core.errors import PipelineError
 from pipeline.core.fileio import sha256_file
 from pipeline.models.hmm import HmmTrainingConfig
 from pipeline.models.model_file import array_sha256, json_sha256, read_model
-from pipeline.models.select import THESIS_GRID_TABLES, balance_windows, balanced_accuracy, format_percent, grid_table, id_ranges, parse_id_ranges, run_cell, run_cells, run_select, run_table, select_cells
+from pipeline.models.grid import balance_windows, balanced_accuracy, id_ranges, parse_id_ranges, run_cell, run_cells
+from pipeline.models.selection import run_select, select_cells
+from pipeline.report.grid_tables import THESIS_GRID_TABLES, format_percent, grid_table, run_table
 from pipeline.io.sequences import load_sequences, read_sequences
 from pipeline.core.tables import Table, table_stem, to_csv, to_latex, to_markdown, write_table
 

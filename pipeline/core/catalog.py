@@ -35,7 +35,7 @@ class Method:
         The decision column of a recording made elsewhere (kuka2016) that its replay is compared with.
     trained_by : str
         How its model folder ``processed/<dataset>/models/<name>/`` is made: ``grid:<table>`` (selected
-        from that thesis selection grid, :mod:`pipeline.models.select`), ``switchfunc`` (f0, δ fitted on
+        from that thesis selection grid, :mod:`pipeline.models.selection`), ``switchfunc`` (f0, δ fitted on
         labelled ticks, ``params.json``), ``variant`` (:mod:`pipeline.studies.variants`, from the reference
         dataset's cross-validation).
     model_files : tuple of str
@@ -98,6 +98,9 @@ METHOD_ABOUT = {name: m.about for name, m in METHODS.items()}
 RECORDED_COLUMN = {name: m.recorded_column for name, m in METHODS.items()}
 # Thesis selection grid → the method selected from it (Tables 4, 8, 12).
 GRID_METHODS = {m.grid: name for name, m in METHODS.items() if m.grid is not None and m.models_from is None}
+# The thesis' HMM methods, each an intent pair (or two) selected from its own grid, in catalog order:
+# 2HMMs_OnlyImp, 2HMMs_RotTra, 4HMMs (thesis Table 3). 2HMMs_CV has HMMs too but no grid.
+HMM_METHODS: tuple[str, ...] = tuple(name for name, m in METHODS.items() if m.grid is not None and m.models_from is None)
 # What a recorded dataset's study can train on its own windows (datasets.<name>.study.own_methods):
 # the methods selected from grids 8 and 12 (rotation-/translation-mode windows) and SwitchFunc.
 OWN_TRAINABLE = tuple(name for name, m in METHODS.items() if m.grid in (8, 12) or m.trained_by == "switchfunc")

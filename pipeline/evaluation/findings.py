@@ -445,7 +445,7 @@ def run_findings(out_dir: str | Path, closed_metrics: str | Path, closed_tests: 
     """Read the evaluation's files (and the real dataset's Table 8 cells and replay, when given), write ``table_findings``."""
     from pipeline.recognize.factory import read_switchfunc
     from pipeline.core.fileio import read_parquet
-    from pipeline.models.select import read_cell
+    from pipeline.models.grid import read_cell
 
     closed = read_parquet(closed_metrics)[0]
     fixed = read_parquet(fixed_metrics)[0]

@@ -3,7 +3,7 @@
 The split is drawn per trial: the seeded split puts ``round(n/3)`` of a stratum's ``n`` trials (a
 stratum: the trial's robot modes and intents) in the test split, at least one when it has two or
 more, so a stratum of one trial only trains. The HMM pairs of Tables 8 and 12 train and are scored
-on windows of *both* intents in one robot mode (:func:`pipeline.models.select.balance_windows`), in each
+on windows of *both* intents in one robot mode (:func:`pipeline.models.grid.balance_windows`), in each
 split; a replay scores the test-split trials; SwitchFunc is fitted on the train split's labelled
 ticks. :func:`study_problems` checks a dataset's window counts per trial, condition and intent
 (:func:`pipeline.io.segment.window_counts`) against those needs under the split the segment stage

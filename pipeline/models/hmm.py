@@ -31,7 +31,7 @@ Baum–Welch never revives a zero probability (its expected count is proportiona
 many-state model therefore keeps much of A at exactly zero (or underflowing towards it): the
 7-state 2HMMs_RotTra models of the default run have 22–28 of their 49 transitions exactly 0
 and 25–29 below 1e-10 (26–27 and 29–31 before the grids were balanced per intent).
-:func:`pipeline.models.select.train_cell` records both counts per model, and those of π, in each
+:func:`pipeline.models.grid.train_cell` records both counts per model, and those of π, in each
 ``cell.json`` (``intents.<intent>.transmat_zeros``, ``transmat_negligible``, ``startprob_…``).
 
 Two backends run the same EM (``HmmTrainingConfig.backend``): ``"hmmlearn"`` wraps hmmlearn's

@@ -47,7 +47,8 @@ from pipeline.core.errors import PipelineError
 from pipeline.core.fileio import atomic_path, read_parquet
 from pipeline.core.catalog import TICK_S
 from pipeline.evaluation.metrics import trial_metrics
-from pipeline.models.select import THESIS_GRID_TABLES, GridTableSpec, balanced_accuracy, format_percent, read_cell
+from pipeline.models.grid import balanced_accuracy, read_cell
+from pipeline.report.grid_tables import THESIS_GRID_TABLES, GridTableSpec, format_percent
 from pipeline.evaluation.stats import OVERALL, completed_only, pairwise_tests
 
 log = logging.getLogger(__name__)
@@ -742,7 +743,7 @@ def run_figures(
     welch_fast_slow : Path, optional
         The same for the fast/slow trials (accuracy); computed from ``metrics`` when not given.
     grids : mapping of table number → cell.json paths
-        Tables 4, 8, 12 (:data:`pipeline.models.select.THESIS_GRID_TABLES`).
+        Tables 4, 8, 12 (:data:`pipeline.report.grid_tables.THESIS_GRID_TABLES`).
     selections : mapping of table number → selection.json paths, optional
         Outlines the selected cells.
     grid_real, selection_real, real_name

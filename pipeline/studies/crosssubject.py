@@ -22,7 +22,7 @@ Stages, each with a CLI verb:
      dropped from that fold), so within and cross differ only in whose data trained them.
 
    HMM methods train and score exactly as a selection-grid cell does
-   (:func:`pipeline.models.select.train_cell`: windows balanced per intent within each split and
+   (:func:`pipeline.models.grid.train_cell`: windows balanced per intent within each split and
    condition, seeded; the training conditions of thesis Table 3; a window is right when its
    higher-likelihood model has its intent), with the numbers of states the default run selected
    (``processed/<simulated dataset>/models/<method>/selection.json``; 4HMMs one pair per robot mode) at the
@@ -56,6 +56,7 @@ import numpy as np
 import polars as pl
 import pyarrow.parquet as pq
 
+from pipeline.core.catalog import HMM_METHODS
 from pipeline.core.config import SegmentConfig
 from pipeline.core.errors import ConfigError, PipelineError
 from pipeline.recognize.factory import fit_switchfunc
@@ -64,7 +65,8 @@ from pipeline.models.hmm import HmmTrainingConfig
 from pipeline.models.model_file import INTENTS, HmmModel
 from pipeline.recognize.recognizers import SwitchFunc, SwitchFuncParams
 from pipeline.io.segment import windows as cut_windows
-from pipeline.models.select import GridCell, balance_windows, default_conditions, format_percent, parse_id_ranges, train_cell
+from pipeline.models.grid import GridCell, balance_windows, default_conditions, parse_id_ranges, train_cell
+from pipeline.report.grid_tables import format_percent
 from pipeline.io.sequences import SequenceSet, read_sequences
 from pipeline.sim.config import SimConfig
 from pipeline.sim.subjects import TRAINING_CAMPAIGNS, CrossSubjectConfig, run_subject, subject_ids  # noqa: F401 (re-exported)
@@ -73,7 +75,6 @@ from pipeline.core.tables import Table, write_table
 
 log = logging.getLogger(__name__)
 
-HMM_METHODS: tuple[str, ...] = ("2HMMs_OnlyImp", "2HMMs_RotTra", "4HMMs")
 METHODS: tuple[str, ...] = (*HMM_METHODS, "SwitchFunc")
 PROTOCOLS: tuple[str, ...] = ("within", "cross")
 FOUR_HMM_MODES: tuple[str, ...] = ("rotation", "translation")
@@ -249,7 +250,7 @@ def _columns(method: str, states: Mapping[str, int], window: int) -> list[tuple[
 
 
 def score_hmm(fold: Fold, method: str, states: Mapping[str, int], config: HmmTrainingConfig) -> MethodScore:
-    """Train and test one HMM method on a fold as a selection-grid cell does (:func:`pipeline.models.select.train_cell`).
+    """Train and test one HMM method on a fold as a selection-grid cell does (:func:`pipeline.models.grid.train_cell`).
 
     ``states``: ``{"all": n}`` for the 2HMMs methods, ``{"rotation": n, "translation": n}`` for
     4HMMs (its pairs' test windows pooled).
@@ -281,7 +282,7 @@ def score_switchfunc(fold: Fold, conditions: Sequence[str], initial: str, seed: 
 
     Fitted on every tick of the ``train``-side trials whose trial condition is in ``conditions``
     and whose intent is not rest (:func:`pipeline.recognize.factory.fit_switchfunc`); tested on the
-    balanced ``test`` windows of ``conditions`` (:func:`pipeline.models.select.balance_windows`, as
+    balanced ``test`` windows of ``conditions`` (:func:`pipeline.models.grid.balance_windows`, as
     the HMMs), each decided by the state SwitchFunc is in at the window's last tick, having run
     causally over its whole trial from ``initial``.
     """

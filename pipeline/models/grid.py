@@ -1,22 +1,20 @@
-"""Model-selection grids (thesis 4.1–4.3, Tables 4, 8, 12): train, score, select, tabulate.
+"""Model-selection grid cells (thesis 4.1–4.3, Tables 4, 8, 12): balance, train, score, read.
 
-Three steps, each with a thin ``run_*`` edge so a workflow can fan out:
+A grid cell is one method, one column of its table (a window length for Table 4, a robot mode for
+Table 12) and one number of states. :func:`run_cell` (or :func:`run_cells` for a few at once, so a
+workflow job covers a small group) trains the rotation and the translation model on the ``train``
+split of the cell's training conditions and scores the ``test`` split of the same conditions, both
+**balanced per intent** (:func:`balance_windows`: as many windows of each intent, drawn seeded within
+each split and condition, as the thesis used 60 + 30 sequences per intent, section 3.3.1). A test
+window is right when its higher-likelihood model has its intent (rotation only when
+``LL(O|λ_R) > LL(O|λ_T)``, as the recognizers decide); the cell records accuracy, balanced accuracy,
+per-intent recall, the majority-class baseline, the windows used (counts, ``seq_id`` ranges and
+their hash) and the zeros of each model's π and A. It writes ``cell.json``, ``model_rotation.json``
+and ``model_translation.json`` into the cell's folder; the sequences file stays the full data.
 
-1. :func:`run_cell` (or :func:`run_cells` for a few at once) — one grid cell (a method, a column of the table, a number of states):
-   trains the rotation and the translation model on the ``train`` split of the cell's training
-   conditions and scores the ``test`` split of the same conditions, both **balanced per intent**
-   (:func:`balance_windows`: as many windows of each intent, drawn seeded within each split and
-   condition, as the thesis used 60 + 30 sequences per intent). A test window is right when its
-   higher-likelihood model has its intent (rotation only when ``LL(O|λ_R) > LL(O|λ_T)``, as the
-   recognizers decide); the cell records accuracy, balanced accuracy, per-intent recall, the
-   majority-class baseline, the windows used (counts, ``seq_id`` ranges and their hash) and the
-   zeros of each model's π and A. Writes ``cell.json``, ``model_rotation.json`` and
-   ``model_translation.json`` into the cell's folder. The sequences file stays the full data.
-2. :func:`run_select` — reads the cells of one method, applies the selection rule (ranking by
-   balanced accuracy) and copies the chosen model files (validated on the way) to the method's
-   model folder.
-3. :func:`run_table` — the thesis-style table of a set of cells (balanced accuracy in the
-   thesis' layout, then rows of per-intent recall, majority-class baseline and window counts).
+:func:`read_cell` reads a ``cell.json`` back and :func:`balanced_accuracy` is the number a cell is
+ranked by, for the selection rule (:mod:`pipeline.models.selection`) and the grid tables
+(:mod:`pipeline.report.grid_tables`).
 
 Methods and the robot modes their training data comes from (thesis Table 3):
 ``2HMMs_OnlyImp`` ← impedance; ``2HMMs_RotTra`` ← rotation and translation pooled (``rottra``
@@ -28,34 +26,27 @@ from __future__ import annotations
 
 import json
 import logging
-import math
 from dataclasses import dataclass
-from decimal import ROUND_HALF_UP, Decimal
 from fractions import Fraction
 from pathlib import Path
-from typing import Any, Literal, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 import polars as pl
 
+from pipeline.core.catalog import HMM_METHODS
 from pipeline.core.errors import ConfigError, PipelineError
 from pipeline.core.fileio import sha256_file
 from pipeline.models.hmm import HmmTrainingConfig, library_versions, train_hmm
-from pipeline.models.model_file import INTENTS, HmmModel, HmmParams, canonical_json, json_sha256, model_to_bytes, read_model, write_bytes_atomic
+from pipeline.models.model_file import INTENTS, HmmModel, HmmParams, canonical_json, json_sha256, model_to_bytes, write_bytes_atomic
 from pipeline.models.scoring import score_sequences
 from pipeline.io.sequences import SPLITS, SequenceSet, read_sequences
 from pipeline.io.segment import stable_rng
-from pipeline.core.tables import Table, write_table
 
 log = logging.getLogger(__name__)
 
-METHODS: tuple[str, ...] = ("2HMMs_OnlyImp", "2HMMs_RotTra", "4HMMs")
 CELL_FORMAT = "pipeline.grid_cell/2"
-SELECTION_FORMAT = "pipeline.selection/1"
 CELL_FILE = "cell.json"
-SelectionRule = Literal["best_accuracy_fewest_states", "same_states_best_mean_accuracy"]
-SELECTION_RULES: tuple[str, ...] = ("best_accuracy_fewest_states", "same_states_best_mean_accuracy")
-
 
 
 def model_file_name(intent: str) -> str:
@@ -69,7 +60,7 @@ def default_conditions(method: str, column: str | None = None, *, pooled_name: s
     Parameters
     ----------
     method : str
-        One of :data:`METHODS`.
+        One of :data:`pipeline.core.catalog.HMM_METHODS`.
     column : str, optional
         For ``4HMMs``, the robot mode of the pair (``"rotation"`` or ``"translation"``).
     pooled_name : str, optional
@@ -83,7 +74,7 @@ def default_conditions(method: str, column: str | None = None, *, pooled_name: s
         if column not in ("rotation", "translation"):
             raise ConfigError("4HMMs", "column", f"expected the robot mode 'rotation' or 'translation', got {column!r}")
         return (column,)
-    raise ConfigError("select", "method", f"expected one of {METHODS}, got {method!r}")
+    raise ConfigError("select", "method", f"expected one of {HMM_METHODS}, got {method!r}")
 
 
 # --- one grid cell --------------------------------------------------------------------------
@@ -96,7 +87,7 @@ class GridCell:
     Attributes
     ----------
     method : str
-        One of :data:`METHODS`.
+        One of :data:`pipeline.core.catalog.HMM_METHODS`.
     column : str
         The table column: the window length for Table 4 (``"25"``), the mode for Table 12
         (``"rotation"``), any fixed key for a one-column table (Table 8: ``"25"``).
@@ -111,8 +102,8 @@ class GridCell:
     conditions: tuple[str, ...]
 
     def __post_init__(self) -> None:
-        if self.method not in METHODS:
-            raise ConfigError("grid cell", "method", f"expected one of {METHODS}, got {self.method!r}")
+        if self.method not in HMM_METHODS:
+            raise ConfigError("grid cell", "method", f"expected one of {HMM_METHODS}, got {self.method!r}")
         if not self.column:
             raise ConfigError("grid cell", "column", "expected a non-empty key")
         if isinstance(self.n_states, bool) or not isinstance(self.n_states, int) or self.n_states < 1:
@@ -478,7 +469,7 @@ def run_cells(
     ]
 
 
-# --- selection ------------------------------------------------------------------------------
+# --- reading cells --------------------------------------------------------------------------
 
 
 def read_cell(path: Path | str) -> dict[str, Any]:
@@ -514,7 +505,8 @@ def read_cell(path: Path | str) -> dict[str, Any]:
     return result
 
 
-def _has_intent_counts(cell: Mapping[str, Any]) -> bool:
+def has_intent_counts(cell: Mapping[str, Any]) -> bool:
+    """Whether a cell records ``n_test`` and ``n_correct`` per intent (every cell :func:`train_cell` writes)."""
     intents = cell.get("intents")
     return isinstance(intents, Mapping) and all(
         isinstance(intents.get(intent), Mapping) and "n_test" in intents[intent] and "n_correct" in intents[intent]
@@ -522,7 +514,8 @@ def _has_intent_counts(cell: Mapping[str, Any]) -> bool:
     )
 
 
-def _recall(cell: Mapping[str, Any], intent: str) -> Fraction | None:
+def intent_recall(cell: Mapping[str, Any], intent: str) -> Fraction | None:
+    """Share of a cell's ``intent`` test windows it recognised, exactly; None when it has none."""
     counts = cell["intents"][intent]
     return Fraction(counts["n_correct"], counts["n_test"]) if counts["n_test"] else None
 
@@ -533,351 +526,7 @@ def balanced_accuracy(cell: Mapping[str, Any]) -> Fraction:
     Exact, so that equal accuracies from different test-set sizes tie exactly. On the balanced
     test windows a cell is scored on (:func:`train_cell`) this equals ``n_correct / n_test``.
     """
-    if not _has_intent_counts(cell):
+    if not has_intent_counts(cell):
         return Fraction(cell["n_correct"], cell["n_test"])
-    recalls = [r for r in (_recall(cell, intent) for intent in INTENTS) if r is not None]
+    recalls = [r for r in (intent_recall(cell, intent) for intent in INTENTS) if r is not None]
     return sum(recalls, Fraction(0)) / len(recalls)
-
-
-def _majority_baseline(cell: Mapping[str, Any]) -> Fraction:
-    counts = [cell["intents"][intent]["n_test"] for intent in INTENTS]
-    return Fraction(max(counts), sum(counts))
-
-
-def select_cells(
-    cells: Sequence[Mapping[str, Any]], *, rule: SelectionRule, per_column: bool, column_order: Sequence[str] | None = None
-) -> dict[str | None, Mapping[str, Any]]:
-    """Choose cells by the selection rule (pure).
-
-    Parameters
-    ----------
-    cells : sequence of cell result mappings (``cell.json`` contents), one method
-    rule : {"best_accuracy_fewest_states", "same_states_best_mean_accuracy"}
-        ``best_accuracy_fewest_states`` — the thesis' rule: highest test accuracy; ties go to
-        fewer states, then the shorter window, then the earlier column.
-        ``same_states_best_mean_accuracy`` — one number of states for every column (with
-        ``per_column``): the highest mean accuracy over the columns, ties to fewer states. This
-        is what the thesis did for 4HMMs in the end ("three state models are used for all").
-        Both rules keep the thesis' names but rank by :func:`balanced_accuracy` (mean recall
-        over the intents), so a cell cannot win by favouring the more frequent intent.
-    per_column : bool
-        Select one cell per column (4HMMs: one pair per robot mode) instead of one overall.
-    column_order : sequence of str, optional
-        Column order for tie-breaking; default: order of first appearance.
-
-    Returns
-    -------
-    dict
-        ``{column: cell}`` when ``per_column``, else ``{None: cell}``.
-    """
-    if rule not in SELECTION_RULES:
-        raise ConfigError("select", "rule", f"expected one of {SELECTION_RULES}, got {rule!r}")
-    if not cells:
-        raise ValueError("cells must not be empty")
-    methods = {cell["method"] for cell in cells}
-    if len(methods) != 1:
-        raise ValueError(f"cells must belong to one method (got {sorted(methods)})")
-    order = list(column_order) if column_order is not None else list(dict.fromkeys(cell["column"] for cell in cells))
-    seen: set[tuple[str, int]] = set()
-    for cell in cells:
-        key = (cell["column"], cell["n_states"])
-        if key in seen:
-            raise ValueError(f"cells must be unique per (column, n_states) (got {key} twice)")
-        seen.add(key)
-
-    def rank(cell: Mapping[str, Any]) -> tuple:
-        return (-balanced_accuracy(cell), cell["n_states"], cell["window"], order.index(cell["column"]))
-
-    groups: dict[str | None, list[Mapping[str, Any]]] = {}
-    for cell in cells:
-        groups.setdefault(cell["column"] if per_column else None, []).append(cell)
-    if rule == "best_accuracy_fewest_states" or not per_column:
-        if rule == "same_states_best_mean_accuracy":
-            raise ConfigError("select", "rule", "same_states_best_mean_accuracy needs per_column selection")
-        return {group: min(members, key=rank) for group, members in sorted(groups.items(), key=lambda g: order.index(g[0]) if g[0] is not None else 0)}
-    states = sorted({cell["n_states"] for cell in cells})
-    complete = [s for s in states if all(any(c["n_states"] == s for c in members) for members in groups.values())]
-    if not complete:
-        raise ValueError("no number of states has a cell in every column")
-    mean = {s: sum(balanced_accuracy(c) for c in cells if c["n_states"] == s) / len(groups) for s in complete}
-    chosen = min(complete, key=lambda s: (-mean[s], s))
-    return {
-        group: next(c for c in members if c["n_states"] == chosen)
-        for group, members in sorted(groups.items(), key=lambda g: order.index(g[0]))
-    }
-
-
-def run_select(
-    cells: Sequence[Path],
-    out_dir: Path,
-    *,
-    rule: SelectionRule = "best_accuracy_fewest_states",
-    per_column: bool = False,
-) -> Path:
-    """Select among a method's grid cells and install the chosen models.
-
-    Parameters
-    ----------
-    cells : sequence of Path
-        ``cell.json`` files of one method (their folders hold the model files).
-    out_dir : Path
-        The method's model folder (``processed/<dataset>/models/<method>/``). Receives ``<intent>.json``
-        for each intent, or ``<column>/<intent>.json`` with ``per_column`` (4HMMs:
-        ``rotation/translation.json`` is λ_T_inR), plus ``selection.json``.
-    rule, per_column
-        See :func:`select_cells`.
-
-    Returns
-    -------
-    Path
-        ``out_dir / "selection.json"`` (written last).
-    """
-    cell_paths = [Path(path) for path in cells]
-    results = [read_cell(path) for path in cell_paths]
-    by_identity = {id(result): path for result, path in zip(results, cell_paths)}
-    chosen = select_cells(results, rule=rule, per_column=per_column)
-    out_dir = Path(out_dir)
-    installed: dict[str, Any] = {}
-    # Validate every chosen model before installing any, so a bad one leaves nothing half-done.
-    pending: list[tuple[Path, bytes]] = []
-    for group, cell in chosen.items():
-        cell_dir = by_identity[id(cell)].parent
-        target_dir = out_dir / group if group is not None else out_dir
-        models: dict[str, str] = {}
-        for intent in INTENTS:
-            source = cell_dir / model_file_name(intent)
-            model = read_model(source)  # refuse to install anything that does not validate
-            if model.n_states != cell["n_states"] or model.intent != intent or model.window != cell["window"]:
-                raise PipelineError(source, "n_states", f"does not match its cell.json ({cell['n_states']} states, {intent})")
-            pending.append((target_dir / f"{intent}.json", source.read_bytes()))
-            models[intent] = str((target_dir / f"{intent}.json").relative_to(out_dir))
-        installed[group if group is not None else "all"] = {
-            "column": cell["column"],
-            "n_states": cell["n_states"],
-            "window": cell["window"],
-            "accuracy": cell["accuracy"],
-            "balanced_accuracy": float(balanced_accuracy(cell)),
-            "models": models,
-        }
-    selection = {
-        "format": SELECTION_FORMAT,
-        "method": results[0]["method"],
-        "rule": rule,
-        "ranked_by": "balanced_accuracy",
-        "per_column": per_column,
-        "selected": installed,
-        "candidates": sorted(
-            ({"column": r["column"], "n_states": r["n_states"], "window": r["window"], "accuracy": r["accuracy"],
-              "balanced_accuracy": float(balanced_accuracy(r))} for r in results),
-            key=lambda r: (r["column"], r["n_states"]),
-        ),
-    }
-    for target, data in pending:
-        write_bytes_atomic(target, data)
-    path = out_dir / "selection.json"
-    write_bytes_atomic(path, canonical_json(selection).encode("utf-8"))
-    for group, entry in installed.items():
-        log.info("%s %s: selected %d states, length %d (balanced accuracy %.4f)", selection["method"], group,
-                 entry["n_states"], entry["window"], entry["balanced_accuracy"])
-    return path
-
-
-# --- tables ---------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class GridTableSpec:
-    """Layout of a selection-grid table.
-
-    Attributes
-    ----------
-    number : int
-        Thesis table number (4, 8, 12).
-    slug : str
-        File-name part (``table_NN_<slug>``).
-    caption : str
-    corner : str
-        Heading of the row-label column (the thesis' corner cell).
-    columns : tuple of (key, heading)
-        Cell ``column`` keys in table order, with their headings.
-    """
-
-    number: int
-    slug: str
-    caption: str
-    corner: str
-    columns: tuple[tuple[str, str], ...]
-
-
-THESIS_GRID_TABLES: dict[int, GridTableSpec] = {
-    4: GridTableSpec(
-        4,
-        "onlyimp_states_lengths",
-        "Accuracy of predictions with different number of states and sequence lengths",
-        "No. of States\\length",
-        tuple((str(length), str(length)) for length in (10, 15, 20, 25, 30, 35)),
-    ),
-    8: GridTableSpec(
-        8,
-        "rottra_states",
-        "Accuracy when using HMMs with different number of states",
-        "Number of states",
-        (("25", "Accuracy (%)"),),
-    ),
-    12: GridTableSpec(
-        12,
-        "4hmms_states",
-        "Accuracy when using HMMs with different number of states",
-        "No. of States\\Cases",
-        (("rotation", "HMMs in Rotation mode"), ("translation", "HMMs in Translation mode")),
-    ),
-}
-
-
-def format_percent(fraction: float | Fraction, decimals: int = 1) -> str:
-    """``77/80 → "96.3"``: percent with ``decimals`` places, rounded half up from the exact value.
-
-    Pass a :class:`fractions.Fraction` (correct / total) to round the exact share, as a person
-    reading the counts would; a float is rounded from its binary value.
-    """
-    if isinstance(fraction, float) and not math.isfinite(fraction):
-        raise ValueError(f"fraction must be finite (got {fraction!r})")
-    exact = Fraction(fraction) * 100
-    quantum = Decimal(1).scaleb(-decimals)
-    value = (Decimal(exact.numerator) / Decimal(exact.denominator)).quantize(quantum, rounding=ROUND_HALF_UP)
-    return f"{value:.{decimals}f}"
-
-
-def grid_table(cells: Sequence[Mapping[str, Any]], spec: GridTableSpec, notes: Sequence[str] = ()) -> Table:
-    """The table of a complete grid: rows = numbers of states, columns = the cells' columns (pure).
-
-    Each cell shows :func:`balanced_accuracy` in %. Columns come in ``spec.columns`` order with
-    its headings; a column the spec does not name (a grid configured with other window lengths)
-    follows, headed by its key. When the cells carry per-intent counts (every cell
-    :func:`train_cell` writes), rows follow the thesis' rows: ``<n> states: recall R / T`` (recall
-    of rotation / translation, %), ``Majority class`` (accuracy of always answering the more
-    frequent intent of the test windows, %), ``Train windows per intent`` and ``Test windows per
-    intent`` (one number when the intents have as many, else ``R / T``). A value that differs
-    between the cells of a column lists each. Raises ``ValueError`` if a (states, column) cell is
-    missing or doubled.
-    """
-    headings = dict(spec.columns)
-    present = {cell["column"] for cell in cells}
-    others = sorted(present - set(headings), key=lambda k: (not k.isdigit(), int(k) if k.isdigit() else 0, k))
-    keys = [key for key, _ in spec.columns if key in present] + others
-    grid: dict[tuple[int, str], Mapping[str, Any]] = {}
-    for cell in cells:
-        key = (cell["n_states"], cell["column"])
-        if key in grid:
-            raise ValueError(f"two cells for {key[0]} states, column {key[1]!r}")
-        grid[key] = cell
-    states = sorted({n for n, _ in grid})
-    missing = [(n, k) for n in states for k in keys if (n, k) not in grid]
-    if missing:
-        raise ValueError(f"missing cells (states, column): {missing}")
-    rows = [(str(n), *(format_percent(balanced_accuracy(grid[(n, k)])) for k in keys)) for n in states]
-    if cells and all(_has_intent_counts(cell) for cell in cells):
-
-        def recalls(cell: Mapping[str, Any]) -> str:
-            return " / ".join("–" if r is None else format_percent(r) for r in (_recall(cell, i) for i in INTENTS))
-
-        def per_intent(field: str):
-            def text(cell: Mapping[str, Any]) -> str:
-                counts = {cell["intents"][intent][field] for intent in INTENTS}
-                return str(counts.pop()) if len(counts) == 1 else " / ".join(str(cell["intents"][i][field]) for i in INTENTS)
-            return text
-
-        def per_column(text) -> tuple[str, ...]:
-            values = [list(dict.fromkeys(text(grid[(n, k)]) for n in states)) for k in keys]
-            return tuple(v[0] if len(v) == 1 else ", ".join(v) for v in values)
-
-        rows += [(f"{n} states: recall R / T", *(recalls(grid[(n, k)]) for k in keys)) for n in states]
-        rows.append(("Majority class", *per_column(lambda cell: format_percent(_majority_baseline(cell)))))
-        if all("n_train" in cell["intents"][intent] for cell in cells for intent in INTENTS):
-            rows.append(("Train windows per intent", *per_column(per_intent("n_train"))))
-        rows.append(("Test windows per intent", *per_column(per_intent("n_test"))))
-    return Table(
-        number=spec.number,
-        slug=spec.slug,
-        caption=spec.caption,
-        header=(spec.corner, *(headings.get(k, k) for k in keys)),
-        rows=tuple(rows),
-        notes=tuple(notes),
-    )
-
-
-def balance_note(cells: Sequence[Mapping[str, Any]]) -> str:
-    """The table note on balancing: rule, seed and windows per intent before balancing (per column).
-
-    Empty when the cells do not record their windows (``windows`` of :func:`train_cell`).
-    """
-    if not cells or not all(isinstance(cell.get("windows"), Mapping) for cell in cells):
-        return ""
-    seeds = sorted({cell["windows"]["seed"] for cell in cells})
-    by_column: dict[str, str] = {}
-    for cell in sorted(cells, key=lambda c: (c["n_states"], c["column"])):
-        counts = []
-        for split in SPLITS:
-            available = cell["windows"]["available"][split]
-            totals = [sum(by_intent[intent] for by_intent in available.values()) for intent in INTENTS]
-            counts.append(f"{split} {' / '.join(map(str, totals))}")
-        by_column.setdefault(cell["column"], ", ".join(counts))
-    if len(set(by_column.values())) == 1:
-        listed = next(iter(by_column.values()))
-    else:
-        listed = "; ".join(f"{column}: {text}" for column, text in by_column.items())
-    return (
-        "Balanced per intent, as the thesis' 60 training and 30 test sequences per intent: in each split and "
-        "condition a cell keeps as many windows of every intent as the rarest intent has there, drawn within "
-        f"the split (seed {'/'.join(map(str, seeds))}; no window of a test trial is trained on); windows before "
-        f"balancing, rotation / translation: {listed}."
-    )
-
-
-def run_table(
-    cells: Sequence[Path],
-    out_stem: Path,
-    *,
-    spec: GridTableSpec,
-    selection: Path | None = None,
-    notes: Sequence[str] = (),
-) -> tuple[Path, Path, Path]:
-    """Write a grid table as ``<out_stem>.md``, ``.tex`` and ``.csv``.
-
-    Parameters
-    ----------
-    cells : sequence of Path
-        Every ``cell.json`` of the grid.
-    out_stem : Path
-        E.g. ``reports/tables/table_08_rottra_states`` (see :func:`pipeline.core.tables.table_stem`).
-    spec : GridTableSpec
-        Usually ``THESIS_GRID_TABLES[number]``.
-    selection : Path, optional
-        The method's ``selection.json``; adds a note naming the selected model(s).
-    notes : sequence of str
-        Extra lines (e.g. the data source). Notes on what the numbers are, on balancing
-        (:func:`balance_note`), on the test split used and the test-set sizes are always added.
-    """
-    results = [read_cell(path) for path in cells]
-    splits = sorted({result.get("split", "") for result in results})
-    sizes = sorted({result["n_test"] for result in results})
-    all_notes = list(notes)
-    if all(_has_intent_counts(result) for result in results):
-        all_notes.append(
-            "Accuracy (%): balanced accuracy, the mean of the per-intent recalls (on the balanced test windows equal "
-            "to plain accuracy); recall R / T: of rotation / translation windows; majority class: always answering "
-            "the more frequent intent of the test windows."
-        )
-    balancing = balance_note(results)
-    if balancing:
-        all_notes.append(balancing)
-    all_notes.append(f"Test split: {'; '.join(splits)}; {'/'.join(map(str, sizes))} test sequences per cell.")
-    if selection is not None:
-        chosen = json.loads(Path(selection).read_text(encoding="utf-8"))
-        parts = []
-        for group, entry in chosen["selected"].items():
-            prefix = "" if group == "all" else f"{group}: "
-            parts.append(f"{prefix}{entry['n_states']} states, length {entry['window']}")
-        ranked = chosen.get("ranked_by", "accuracy").replace("_", " ")
-        all_notes.append(f"Selected ({chosen['rule'].replace('_', ' ')}, ranked by {ranked}): {'; '.join(parts)}.")
-    return write_table(grid_table(results, spec, all_notes), out_stem)
