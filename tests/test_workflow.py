@@ -275,7 +275,7 @@ def test_a_method_added_to_the_catalog_runs_through_every_stage(tmp_path):
     replays, evaluates and records it, with no other file changed."""
     work = _project(tmp_path)
     shutil.copytree(ROOT / "pipeline", work / "pipeline", ignore=shutil.ignore_patterns("__pycache__"))
-    catalog = work / "pipeline" / "catalog.py"
+    catalog = work / "pipeline" / "core" / "catalog.py"
     text = catalog.read_text()
     anchor = "THESIS_METHODS = tuple("
     catalog.write_text(text.replace(anchor, NEW_METHOD + anchor, 1))
