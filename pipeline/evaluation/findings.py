@@ -37,12 +37,12 @@ import polars as pl
 
 from pipeline.evaluation.stats import OVERALL, completed_only, holm, welch
 from pipeline.core.tables import Table, table_stem, write_table
+from pipeline.core.catalog import HMM_METHODS  # the thesis' HMM methods (Table 3)
 from pipeline.core.thesis import NEAR_RULE, near_tolerance
 
 REPRODUCED, NOT_SIGNIFICANT, INCONCLUSIVE, REVERSED, DIFFERS, NOT_TESTABLE = (
     "reproduced", "not significant", "inconclusive", "reversed", "differs", "not testable")
 VERDICTS = (REPRODUCED, NOT_SIGNIFICANT, INCONCLUSIVE, REVERSED, DIFFERS, NOT_TESTABLE)
-HMM_METHODS = ("2HMMs_OnlyImp", "2HMMs_RotTra", "4HMMs")  # the thesis' HMM methods (Table 3)
 SWITCHFUNC = "SwitchFunc"
 THESIS_TRIALS = 10  # trials per method and task in the thesis' Tables 5–18
 FAST_SLOW = {"ROTATION": "fast rotation", "TRANSLATION": "slow translation"}
