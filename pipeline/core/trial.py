@@ -25,6 +25,8 @@ DEFAULT_TOPICS: dict[str, str] = {
 
 MODES = ("impedance", "rotation", "translation")
 INTENTS = ("rotation", "translation", "rest")
+# The two intents a recognizer tells apart: every window, model pair and accuracy is over these.
+LABELLED_INTENTS = ("rotation", "translation")
 # A recognizer's decision recorded online (/intent/predicted[/<name>]): the admittance mode it put the robot in.
 PREDICTIONS = MODES
 

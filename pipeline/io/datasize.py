@@ -25,7 +25,8 @@ import polars as pl
 
 from pipeline.core.catalog import GRID_METHODS, METHODS
 from pipeline.core.config import DatasetConfig, SegmentConfig
-from pipeline.io.segment import LABELLED_INTENTS, split_trials, window_counts
+from pipeline.core.trial import LABELLED_INTENTS
+from pipeline.io.segment import split_trials, window_counts
 
 CACHE_FORMAT = "pipeline.census/1"
 MODES = ("impedance", "rotation", "translation")

@@ -24,11 +24,11 @@ import polars as pl
 from pipeline.core.config import SegmentConfig
 from pipeline.core.errors import TrialFormatError
 from pipeline.core.fileio import read_parquet, sha256_file, write_parquet
+from pipeline.core.trial import LABELLED_INTENTS
 
 log = logging.getLogger(__name__)
 
 SEQUENCE_COLUMNS = ("seq_id", "trial_id", "condition", "intent", "split", "k")
-LABELLED_INTENTS = ("rotation", "translation")
 
 
 def stable_rng(seed: int, *keys: str) -> np.random.Generator:

@@ -13,7 +13,7 @@ import polars as pl
 import pyarrow.parquet as pq
 
 from pipeline.core.errors import PipelineError
-from pipeline.io.segment import LABELLED_INTENTS as INTENTS
+from pipeline.core.trial import LABELLED_INTENTS
 
 SPLITS: tuple[str, ...] = ("train", "test")
 _SEQUENCE_COLUMNS = ("seq_id", "trial_id", "condition", "intent", "split")
@@ -142,7 +142,7 @@ def read_sequences(path: Path | str) -> SequenceSet:
             raise PipelineError(path, column, f"expected no nulls, got {nulls}")
     if frame.height == 0:
         raise PipelineError(path, "", "expected sequences, got an empty file")
-    for column, allowed in (("intent", INTENTS), ("split", SPLITS)):
+    for column, allowed in (("intent", LABELLED_INTENTS), ("split", SPLITS)):
         bad = sorted(set(frame[column].unique().to_list()) - set(allowed))
         if bad:
             raise PipelineError(path, column, f"expected one of {list(allowed)}, got {bad[:5]}")

@@ -38,10 +38,11 @@ from pipeline.core.catalog import HMM_METHODS
 from pipeline.core.errors import ConfigError, PipelineError
 from pipeline.core.fileio import sha256_file
 from pipeline.models.hmm import HmmTrainingConfig, library_versions, train_hmm
-from pipeline.models.model_file import INTENTS, HmmModel, HmmParams, canonical_json, json_sha256, model_to_bytes, write_bytes_atomic
+from pipeline.models.model_file import HmmModel, HmmParams, canonical_json, json_sha256, model_to_bytes, write_bytes_atomic
 from pipeline.models.scoring import score_sequences
 from pipeline.io.sequences import SPLITS, SequenceSet, read_sequences
 from pipeline.io.segment import stable_rng
+from pipeline.core.trial import LABELLED_INTENTS
 
 log = logging.getLogger(__name__)
 
@@ -183,7 +184,7 @@ class BalancedWindows:
     def per_intent(self, which: str, split: str) -> dict[str, int]:
         """``available`` or ``used`` counts of one split summed over the conditions, per intent."""
         counts = getattr(self, which)[split]
-        return {intent: sum(by_intent[intent] for by_intent in counts.values()) for intent in INTENTS}
+        return {intent: sum(by_intent[intent] for by_intent in counts.values()) for intent in LABELLED_INTENTS}
 
     def to_json_dict(self) -> dict[str, Any]:
         ids = {split: [int(i) for i in self.seq_ids[split]] for split in SPLITS}
@@ -230,11 +231,11 @@ def balance_windows(frame: pl.DataFrame, conditions: Sequence[str], seed: int) -
         for condition in conditions:
             pools = {
                 intent: np.sort(ids_all[(condition_all == condition) & (split_all == split) & (intent_all == intent)])
-                for intent in INTENTS
+                for intent in LABELLED_INTENTS
             }
             n_keep = min(len(pool) for pool in pools.values())
             available[split][condition] = {intent: int(len(pool)) for intent, pool in pools.items()}
-            used[split][condition] = {intent: int(n_keep) for intent in INTENTS}
+            used[split][condition] = {intent: int(n_keep) for intent in LABELLED_INTENTS}
             for intent, pool in pools.items():
                 if len(pool) > n_keep:
                     order = stable_rng(seed, "balance", condition, split, intent).permutation(len(pool))
@@ -249,19 +250,19 @@ def intent_metrics(truth: np.ndarray, predicted: np.ndarray) -> dict[str, Any]:
 
     ``truth`` and ``predicted`` hold intents, shape (n,). Balanced accuracy is the mean recall
     over the intents present in ``truth``; the majority-class baseline is the accuracy of always
-    answering the most frequent intent of ``truth`` (ties: the first of :data:`INTENTS`).
+    answering the most frequent intent of ``truth`` (ties: the first of :data:`LABELLED_INTENTS`).
     Shares are floats of the exact fractions.
     """
     truth, predicted = np.asarray(truth), np.asarray(predicted)
     correct = predicted == truth
     per_intent: dict[str, dict[str, Any]] = {}
-    for intent in INTENTS:
+    for intent in LABELLED_INTENTS:
         n = int(np.sum(truth == intent))
         k = int(np.sum(correct & (truth == intent)))
         per_intent[intent] = {"n_test": n, "n_correct": k, "recall": float(Fraction(k, n)) if n else None}
     n_test = int(len(truth))
-    counts = {intent: per_intent[intent]["n_test"] for intent in INTENTS}
-    majority = max(INTENTS, key=lambda intent: (counts[intent], -INTENTS.index(intent)))
+    counts = {intent: per_intent[intent]["n_test"] for intent in LABELLED_INTENTS}
+    majority = max(LABELLED_INTENTS, key=lambda intent: (counts[intent], -LABELLED_INTENTS.index(intent)))
     recalls = [Fraction(v["n_correct"], v["n_test"]) for v in per_intent.values() if v["n_test"]]
     return {
         "n_test": n_test,
@@ -308,7 +309,7 @@ def train_cell(data: SequenceSet, cell: GridCell, config: HmmTrainingConfig) -> 
         after balancing.
     """
     for split in SPLITS:
-        for intent in INTENTS:
+        for intent in LABELLED_INTENTS:
             n = len(data.select(conditions=cell.conditions, split=split, intent=intent))
             if n == 0:
                 present = sorted(set(data.frame["condition"].unique().to_list()))
@@ -332,7 +333,7 @@ def train_cell(data: SequenceSet, cell: GridCell, config: HmmTrainingConfig) -> 
     used = {split: np.isin(seq_id, windows.seq_ids[split]) for split in SPLITS}
     versions = library_versions()
     models: dict[str, HmmModel] = {}
-    for intent in INTENTS:
+    for intent in LABELLED_INTENTS:
         train = data.arrays[used["train"] & (intent_of == intent)]
         trained = train_hmm(train, cell.n_states, config, label=f"{data.source}: {cell.label}: {intent}")
         models[intent] = HmmModel(
@@ -366,7 +367,7 @@ def train_cell(data: SequenceSet, cell: GridCell, config: HmmTrainingConfig) -> 
             "floor_events": len(models[intent].training.floor_events),
             **probability_zeros(models[intent].params),
         }
-        for intent in INTENTS
+        for intent in LABELLED_INTENTS
     }
     result = {
         "format": CELL_FORMAT,
@@ -493,14 +494,14 @@ def read_cell(path: Path | str) -> dict[str, Any]:
         raise PipelineError(path, "n_correct", f"expected 0..n_test ({result['n_test']}), got {result['n_correct']}")
     if "intents" in result:
         intents = result["intents"]
-        if not isinstance(intents, dict) or set(intents) != set(INTENTS):
-            raise PipelineError(path, "intents", f"expected a mapping of {list(INTENTS)}, got {intents!r:.80}")
-        for intent in INTENTS:
+        if not isinstance(intents, dict) or set(intents) != set(LABELLED_INTENTS):
+            raise PipelineError(path, "intents", f"expected a mapping of {list(LABELLED_INTENTS)}, got {intents!r:.80}")
+        for intent in LABELLED_INTENTS:
             counts = intents[intent]
             n, k = (counts.get("n_test"), counts.get("n_correct")) if isinstance(counts, dict) else (None, None)
             if any(not isinstance(v, int) or isinstance(v, bool) for v in (n, k)) or not 0 <= k <= n:
                 raise PipelineError(path, f"intents.{intent}.n_correct", f"expected integers 0 <= n_correct <= n_test, got {n!r}, {k!r}")
-        if sum(intents[i]["n_test"] for i in INTENTS) != result["n_test"] or sum(intents[i]["n_correct"] for i in INTENTS) != result["n_correct"]:
+        if sum(intents[i]["n_test"] for i in LABELLED_INTENTS) != result["n_test"] or sum(intents[i]["n_correct"] for i in LABELLED_INTENTS) != result["n_correct"]:
             raise PipelineError(path, "intents", "expected per-intent counts that add up to n_test and n_correct")
     return result
 
@@ -510,7 +511,7 @@ def has_intent_counts(cell: Mapping[str, Any]) -> bool:
     intents = cell.get("intents")
     return isinstance(intents, Mapping) and all(
         isinstance(intents.get(intent), Mapping) and "n_test" in intents[intent] and "n_correct" in intents[intent]
-        for intent in INTENTS
+        for intent in LABELLED_INTENTS
     )
 
 
@@ -528,5 +529,5 @@ def balanced_accuracy(cell: Mapping[str, Any]) -> Fraction:
     """
     if not has_intent_counts(cell):
         return Fraction(cell["n_correct"], cell["n_test"])
-    recalls = [r for r in (intent_recall(cell, intent) for intent in INTENTS) if r is not None]
+    recalls = [r for r in (intent_recall(cell, intent) for intent in LABELLED_INTENTS) if r is not None]
     return sum(recalls, Fraction(0)) / len(recalls)

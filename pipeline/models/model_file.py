@@ -31,9 +31,9 @@ import numpy as np
 
 from pipeline.core.atomic import write_bytes_atomic
 from pipeline.core.errors import ModelFileError
+from pipeline.core.trial import LABELLED_INTENTS
 
 FORMAT = "pipeline.models.hmm/1"
-INTENTS = ("rotation", "translation")
 
 # Row sums of stochastic vectors may be off by rounding only; anything beyond is a broken file.
 STOCHASTIC_TOL = 1e-6
@@ -246,8 +246,8 @@ class HmmModel:
             raise ValueError(f"features must be non-empty strings (got {list(self.features)})")
         if isinstance(self.window, bool) or not isinstance(self.window, int) or self.window < 1:
             raise ValueError(f"window must be a positive integer (got {self.window!r})")
-        if self.intent not in INTENTS:
-            raise ValueError(f"intent must be one of {INTENTS} (got {self.intent!r})")
+        if self.intent not in LABELLED_INTENTS:
+            raise ValueError(f"intent must be one of {LABELLED_INTENTS} (got {self.intent!r})")
         if not self.conditions or not all(isinstance(c, str) and c for c in self.conditions):
             raise ValueError(f"conditions must be a non-empty list of names (got {list(self.conditions)})")
         if not isinstance(self.method, str) or not self.method:

@@ -16,7 +16,8 @@ from typing import Any, Literal, Mapping, Sequence
 
 from pipeline.core.errors import ConfigError, PipelineError
 from pipeline.models.grid import balanced_accuracy, model_file_name, read_cell
-from pipeline.models.model_file import INTENTS, canonical_json, read_model, write_bytes_atomic
+from pipeline.models.model_file import canonical_json, read_model, write_bytes_atomic
+from pipeline.core.trial import LABELLED_INTENTS
 
 log = logging.getLogger(__name__)
 
@@ -126,7 +127,7 @@ def run_select(
         cell_dir = by_identity[id(cell)].parent
         target_dir = out_dir / group if group is not None else out_dir
         models: dict[str, str] = {}
-        for intent in INTENTS:
+        for intent in LABELLED_INTENTS:
             source = cell_dir / model_file_name(intent)
             model = read_model(source)  # refuse to install anything that does not validate
             if model.n_states != cell["n_states"] or model.intent != intent or model.window != cell["window"]:

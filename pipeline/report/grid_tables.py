@@ -22,7 +22,7 @@ from typing import Any, Mapping, Sequence
 from pipeline.core.tables import Table, write_table
 from pipeline.io.sequences import SPLITS
 from pipeline.models.grid import balanced_accuracy, has_intent_counts, intent_recall, read_cell
-from pipeline.models.model_file import INTENTS
+from pipeline.core.trial import LABELLED_INTENTS
 
 
 @dataclass(frozen=True)
@@ -90,7 +90,7 @@ def format_percent(fraction: float | Fraction, decimals: int = 1) -> str:
 
 def _majority_baseline(cell: Mapping[str, Any]) -> Fraction:
     """Share of a cell's test windows of its more frequent intent, exactly."""
-    counts = [cell["intents"][intent]["n_test"] for intent in INTENTS]
+    counts = [cell["intents"][intent]["n_test"] for intent in LABELLED_INTENTS]
     return Fraction(max(counts), sum(counts))
 
 
@@ -126,12 +126,12 @@ def grid_table(cells: Sequence[Mapping[str, Any]], spec: GridTableSpec, notes: S
     if cells and all(has_intent_counts(cell) for cell in cells):
 
         def recalls(cell: Mapping[str, Any]) -> str:
-            return " / ".join("–" if r is None else format_percent(r) for r in (intent_recall(cell, i) for i in INTENTS))
+            return " / ".join("–" if r is None else format_percent(r) for r in (intent_recall(cell, i) for i in LABELLED_INTENTS))
 
         def per_intent(field: str):
             def text(cell: Mapping[str, Any]) -> str:
-                counts = {cell["intents"][intent][field] for intent in INTENTS}
-                return str(counts.pop()) if len(counts) == 1 else " / ".join(str(cell["intents"][i][field]) for i in INTENTS)
+                counts = {cell["intents"][intent][field] for intent in LABELLED_INTENTS}
+                return str(counts.pop()) if len(counts) == 1 else " / ".join(str(cell["intents"][i][field]) for i in LABELLED_INTENTS)
             return text
 
         def per_column(text) -> tuple[str, ...]:
@@ -140,7 +140,7 @@ def grid_table(cells: Sequence[Mapping[str, Any]], spec: GridTableSpec, notes: S
 
         rows += [(f"{n} states: recall R / T", *(recalls(grid[(n, k)]) for k in keys)) for n in states]
         rows.append(("Majority class", *per_column(lambda cell: format_percent(_majority_baseline(cell)))))
-        if all("n_train" in cell["intents"][intent] for cell in cells for intent in INTENTS):
+        if all("n_train" in cell["intents"][intent] for cell in cells for intent in LABELLED_INTENTS):
             rows.append(("Train windows per intent", *per_column(per_intent("n_train"))))
         rows.append(("Test windows per intent", *per_column(per_intent("n_test"))))
     return Table(
@@ -167,7 +167,7 @@ def balance_note(cells: Sequence[Mapping[str, Any]]) -> str:
         counts = []
         for split in SPLITS:
             available = cell["windows"]["available"][split]
-            totals = [sum(by_intent[intent] for by_intent in available.values()) for intent in INTENTS]
+            totals = [sum(by_intent[intent] for by_intent in available.values()) for intent in LABELLED_INTENTS]
             counts.append(f"{split} {' / '.join(map(str, totals))}")
         by_column.setdefault(cell["column"], ", ".join(counts))
     if len(set(by_column.values())) == 1:

@@ -62,7 +62,7 @@ from pipeline.core.errors import ConfigError, PipelineError
 from pipeline.recognize.factory import fit_switchfunc
 from pipeline.core.fileio import read_parquet, sha256_file, write_parquet
 from pipeline.models.hmm import HmmTrainingConfig
-from pipeline.models.model_file import INTENTS, HmmModel
+from pipeline.models.model_file import HmmModel
 from pipeline.recognize.recognizers import SwitchFunc, SwitchFuncParams
 from pipeline.io.segment import windows as cut_windows
 from pipeline.models.grid import GridCell, balance_windows, default_conditions, parse_id_ranges, train_cell
@@ -72,6 +72,7 @@ from pipeline.sim.config import SimConfig
 from pipeline.sim.subjects import TRAINING_CAMPAIGNS, CrossSubjectConfig, run_subject, subject_ids  # noqa: F401 (re-exported)
 from pipeline.evaluation.stats import paired, welch
 from pipeline.core.tables import Table, write_table
+from pipeline.core.trial import LABELLED_INTENTS
 
 log = logging.getLogger(__name__)
 
@@ -267,7 +268,7 @@ def score_hmm(fold: Fold, method: str, states: Mapping[str, int], config: HmmTra
         result = outcome.result
         n_test += result["n_test"]
         n_correct += result["n_correct"]
-        n_train += sum(result["intents"][intent]["n_train"] for intent in INTENTS)
+        n_train += sum(result["intents"][intent]["n_train"] for intent in LABELLED_INTENTS)
         for split, into in (("train", train_trials), ("test", test_trials)):
             used = np.isin(data.frame["seq_id"].to_numpy(), parse_id_ranges(result["windows"]["seq_ids"][split]))
             into.update(trial_of[used].tolist())
@@ -291,7 +292,7 @@ def score_switchfunc(fold: Fold, conditions: Sequence[str], initial: str, seed: 
     train_trials = set(frame.filter(pl.col("split") == "train")["trial_id"].to_list())
     fit_frames = fold.frames.filter(pl.col("trial_id").is_in(sorted(train_trials)) & pl.col("condition").is_in(list(conditions)))
     params = fit_switchfunc(fit_frames)
-    fit_ticks = int(fit_frames.filter(pl.col("intent").is_in(list(INTENTS))).height)
+    fit_ticks = int(fit_frames.filter(pl.col("intent").is_in(list(LABELLED_INTENTS))).height)
     chosen = balance_windows(frame, conditions, seed).seq_ids["test"]
     if not len(chosen):
         raise PipelineError(f"{fold.protocol} fold of {fold.subject}", "condition",
