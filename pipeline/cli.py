@@ -644,7 +644,8 @@ def _report(args):
 
     from pipeline.core.config import config_hash, dataset_kind
     from pipeline.core.fileio import read_parquet
-    from pipeline.report.report import THESIS_ITEMS, eval_table_items, real_items, recorded_items, run_report
+    from pipeline.report.report import run_report
+    from pipeline.report.report_items import THESIS_ITEMS, eval_table_items, real_items, recorded_items
     from pipeline.sim.config import sim_config_from_dict
 
     config = load_json_arg(args.config_json, "--config-json")

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from pipeline.core import catalog, thesis
-from pipeline.report import report
+from pipeline.report import report_items
 
 
 def test_every_method_has_a_colour_a_description_and_a_recorded_column():
@@ -71,7 +71,7 @@ def _caption_below(lines: list[str], row_line: int) -> int:
 
 
 def test_every_registered_value_has_a_report_item_a_known_unit_and_a_finite_value():
-    table_items = {int(match.group(1)) for item in report.THESIS_ITEMS
+    table_items = {int(match.group(1)) for item in report_items.THESIS_ITEMS
                    if item.kind == "table" and (match := re.match(r"table_(\d{2})_", item.name))}
     cells = [(entry.table, entry.row, entry.column) for entry in thesis.THESIS_VALUES]
     assert len(cells) == len(set(cells)), "a cell is registered twice"

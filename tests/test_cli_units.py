@@ -17,7 +17,7 @@ import polars as pl
 
 from conftest import make_trial
 from pipeline.io.mcap_trial import write_trial
-from pipeline.report.recording import content_digest
+from pipeline.report.recording_readback import content_digest
 
 DATASET = json.dumps({"max_gap_ms": 1000})
 

@@ -10,7 +10,8 @@ import numpy as np
 import polars as pl
 import pytest
 
-from pipeline.report import figures
+from pipeline.core import catalog
+from pipeline.report import figure_style, figures, selection_figures, summary_figures, trial_figures
 from pipeline.core.errors import PipelineError
 from pipeline.core.fileio import write_parquet
 from pipeline.models.select import CELL_FORMAT, THESIS_GRID_TABLES, format_percent
@@ -88,13 +89,13 @@ def campaign(rng: np.random.Generator, n_trials: int = 4):
     from pipeline.evaluation.metrics import trial_metrics
 
     frames, predictions, metric_rows, latency_rows = [], [], [], []
-    specs = [(task, "self_selected") for task in figures.TASKS] + [("ROTATION", "fast"), ("TRANSLATION", "slow")]
+    specs = [(task, "self_selected") for task in summary_figures.TASKS] + [("ROTATION", "fast"), ("TRANSLATION", "slow")]
     for task, speed in specs:
         for k in range(n_trials):
             trial_id = f"{task.lower()}_{speed}_{k:02d}"
             trial = trial_frames(trial_id, task, rng, speed)
             frames.append(trial)
-            for method in figures.METHODS:
+            for method in figure_style.METHODS:
                 rate = ERROR_RATE[method] if speed == "self_selected" or method != "SwitchFunc" else 0.9
                 pred = decisions(trial, method, rng, rate)
                 predictions.append(pred)
@@ -137,22 +138,22 @@ def self_selected(metrics: pl.DataFrame) -> pl.DataFrame:
 
 def test_grip_paths_person_is_a_board_length_from_the_robot_along_flange_x():
     frames = pl.DataFrame({"x": [0.0, 0.1], "y": [0.0, 0.2], "yaw": [0.0, np.pi / 2]})
-    robot, person = figures.grip_paths(frames)
+    robot, person = trial_figures.grip_paths(frames)
     np.testing.assert_allclose(robot, [[0.0, 0.0], [0.1, 0.2]])
     np.testing.assert_allclose(person, [[0.571, 0.0], [0.1, 0.771]], atol=1e-12)
 
 
 def test_every_method_has_one_colour():
-    assert set(figures.METHOD_COLOURS) == set(figures.METHODS)
-    assert len(set(figures.METHOD_COLOURS.values())) == len(figures.METHODS)
+    assert set(catalog.METHOD_COLOURS) == set(figure_style.METHODS)
+    assert len(set(catalog.METHOD_COLOURS.values())) == len(figure_style.METHODS)
 
 
-@pytest.mark.parametrize("task", figures.TASKS)
+@pytest.mark.parametrize("task", summary_figures.TASKS)
 def test_trial_figure_has_wrench_decision_and_path_panels(evaluation, task):
     frames, predictions, metrics, _ = evaluation
     trial_id = figures.representative_trial(self_selected(metrics), task=task, speed="self_selected",
                                             methods=("4HMMs",))
-    fig = figures.figure_trial(frames, predictions, trial_id)
+    fig = trial_figures.figure_trial(frames, predictions, trial_id)
     labels = [(ax.get_xlabel(), ax.get_ylabel()) for ax in fig.axes]
     assert ("", "force (N)") in labels and ("", "torque (N·m)") in labels
     assert ("time (s)", "") in labels
@@ -164,17 +165,17 @@ def test_trial_figure_has_wrench_decision_and_path_panels(evaluation, task):
 def test_trial_figure_names_the_missing_trial(evaluation):
     frames, predictions, _, _ = evaluation
     with pytest.raises(ValueError, match="no frames of trial 'nope'"):
-        figures.figure_trial(frames, predictions, "nope")
+        trial_figures.figure_trial(frames, predictions, "nope")
 
 
 def test_fast_slow_figure_stacks_one_row_per_method(evaluation):
     frames, predictions, metrics, _ = evaluation
     cases = {"Fast rotation": (frames, predictions, "rotation_fast_00"),
              "Slow translation": (frames, predictions, "translation_slow_00")}
-    fig = figures.figure_fast_slow(cases)
-    assert len(fig.axes) == 2 * len(figures.METHODS)
+    fig = trial_figures.figure_fast_slow(cases)
+    assert len(fig.axes) == 2 * len(figure_style.METHODS)
     titles = [ax.get_title(loc="left") for ax in fig.axes]
-    for method in figures.METHODS:
+    for method in figure_style.METHODS:
         assert sum(title.startswith(f"{method}: accuracy") for title in titles) == 2
 
 
@@ -188,7 +189,7 @@ def test_bar_brackets_only_for_significant_pairs():
     welch = pairwise_tests(metrics, "accuracy", ["2HMMs_OnlyImp", "4HMMs", "SwitchFunc"])
     significant = welch.filter(pl.col("significant") & (pl.col("task") == "ROTATION")).height
     assert significant == 2  # SwitchFunc against each of the others
-    fig = figures.figure_summary_bars(metrics, "accuracy", welch, groups=[("ROTATION", "ROTATION")],
+    fig = summary_figures.figure_summary_bars(metrics, "accuracy", welch, groups=[("ROTATION", "ROTATION")],
                                       ylabel="accuracy (%)", title="t", scale=100)
     marks = [t.get_text() for t in fig.axes[0].texts]
     assert len(marks) == significant and all(set(mark) == {"*"} for mark in marks)
@@ -199,9 +200,9 @@ def test_bar_stars_come_from_the_holm_corrected_p():
                             "trial_id": ["r0", "r1"] * 2, "accuracy": [0.5, 0.6, 0.9, 0.95]})
     welch = pl.DataFrame({"metric": ["accuracy"], "task": ["ROTATION"], "method_a": ["4HMMs"], "method_b": ["SwitchFunc"],
                           "p": [0.004], "p_holm": [0.2]})
-    fig = figures.figure_summary_bars(metrics, "accuracy", welch, groups=[("ROTATION", "ROTATION")], ylabel="a", title="t")
+    fig = summary_figures.figure_summary_bars(metrics, "accuracy", welch, groups=[("ROTATION", "ROTATION")], ylabel="a", title="t")
     assert [t.get_text() for t in fig.axes[0].texts] == []  # raw p = 0.004 would have given "**"
-    fig = figures.figure_summary_bars(metrics, "accuracy", welch.with_columns(pl.lit(0.004).alias("p_holm")),
+    fig = summary_figures.figure_summary_bars(metrics, "accuracy", welch.with_columns(pl.lit(0.004).alias("p_holm")),
                                       groups=[("ROTATION", "ROTATION")], ylabel="a", title="t")
     assert [t.get_text() for t in fig.axes[0].texts] == ["**"]
 
@@ -215,7 +216,7 @@ def test_bars_leave_out_a_method_with_no_completed_trial():
         "ended": ["completed", "completed", "completed", "abandoned"] + ["abandoned"] * 4})
     welch = pairwise_tests(metrics, "n_switches", ["4HMMs", "SwitchFunc"])  # all trials: p ≈ 0.04
     assert welch.filter(pl.col("task") == "COMBINED")["p_holm"][0] < 0.1
-    fig = figures.figure_summary_bars(metrics, "n_switches", welch, groups=[("COMBINED", "COMBINED")], ylabel="n",
+    fig = summary_figures.figure_summary_bars(metrics, "n_switches", welch, groups=[("COMBINED", "COMBINED")], ylabel="n",
                                       title="t", better="lower", brackets="best")
     ax = fig.axes[0]
     heights = [patch.get_height() for patch in ax.patches]
@@ -229,16 +230,16 @@ def test_bars_leave_out_a_method_with_no_completed_trial():
 def test_a_bar_of_mean_zero_is_drawn_as_a_line():
     metrics = pl.DataFrame({"method": ["4HMMs"] * 2 + ["SwitchFunc"] * 2, "task": ["TRANSLATION"] * 4,
                             "trial_id": ["t0", "t1"] * 2, "accuracy": [0.5, 0.6, 0.0, 0.0]})
-    fig = figures.figure_summary_bars(metrics, "accuracy", pl.DataFrame({"task": [], "method_a": [], "method_b": [], "p": []}),
+    fig = summary_figures.figure_summary_bars(metrics, "accuracy", pl.DataFrame({"task": [], "method_a": [], "method_b": [], "p": []}),
                                       groups=[("TRANSLATION", "TRANSLATION")], ylabel="a", title="t", scale=100)
     lines = [c for c in fig.axes[0].collections if c.get_linewidth()[0] == 3.0]
     assert len(lines) == 1 and lines[0].get_colors()[0][:3] == pytest.approx(
-        tuple(int(figures.METHOD_COLOURS["SwitchFunc"][i:i + 2], 16) / 255 for i in (1, 3, 5)))
+        tuple(int(catalog.METHOD_COLOURS["SwitchFunc"][i:i + 2], 16) / 255 for i in (1, 3, 5)))
 
 
 def test_bracket_levels_do_not_overlap():
     pairs = [(0, 1), (0, 3), (1, 2), (2, 3), (0, 2)]
-    levels = figures._bracket_levels(pairs)
+    levels = summary_figures._bracket_levels(pairs)
     for i in range(len(pairs)):
         for j in range(i + 1, len(pairs)):
             if levels[i] == levels[j]:
@@ -249,7 +250,7 @@ def test_bracket_levels_do_not_overlap():
 @pytest.mark.parametrize("number", [4, 8, 12])
 def test_selection_heatmap_prints_every_cell_as_the_table_rounds(rng, number):
     cells = grid_cells(number, rng)
-    fig = figures.figure_selection_grid(cells, THESIS_GRID_TABLES[number], selected=[(3, cells[0]["column"])])
+    fig = selection_figures.figure_selection_grid(cells, THESIS_GRID_TABLES[number], selected=[(3, cells[0]["column"])])
     texts = [t.get_text() for t in fig.axes[0].texts]
     assert sorted(texts) == sorted(format_percent(Fraction(c["n_correct"], c["n_test"])) for c in cells)
     assert fig.axes[0].get_ylabel() == "number of states"
@@ -259,7 +260,7 @@ def test_latency_figure_counts_missed_changes():
     latencies = pl.DataFrame({"method": ["4HMMs"] * 3 + ["SwitchFunc"] * 3,
                               "intent": ["rotation", "rotation", "translation"] * 2,
                               "latency_s": [0.2, float("nan"), 0.4, 0.1, 0.3, 0.5]})
-    fig = figures.figure_latencies(latencies)
+    fig = summary_figures.figure_latencies(latencies)
     ticks = [t.get_text() for t in fig.axes[0].get_xticklabels()]
     assert ticks == ["4HMMs\nn = 2\nmissed 1", "SwitchFunc\nn = 2"]
     assert fig.axes[0].get_ylabel() == "detection latency (s)"
@@ -268,7 +269,7 @@ def test_latency_figure_counts_missed_changes():
 def test_latency_figure_counts_changes_needing_no_new_decision_apart():
     latencies = pl.DataFrame({"method": ["4HMMs"] * 3, "intent": ["rotation"] * 3,
                               "change_needed": [True, False, False], "latency_s": [0.4, float("nan"), float("nan")]})
-    fig = figures.figure_latencies(latencies)
+    fig = summary_figures.figure_latencies(latencies)
     assert [t.get_text() for t in fig.axes[0].get_xticklabels()] == ["4HMMs\nn = 1\nno change\nneeded 2"]
 
 
@@ -277,8 +278,8 @@ def test_latency_figure_counts_changes_needing_no_new_decision_apart():
 
 def test_save_figure_is_byte_identical_and_drops_volatile_metadata(tmp_path, rng):
     cells = grid_cells(12, rng)
-    first = figures.save_figure(figures.figure_selection_grid(cells, THESIS_GRID_TABLES[12]), tmp_path / "a" / "f")
-    second = figures.save_figure(figures.figure_selection_grid(cells, THESIS_GRID_TABLES[12]), tmp_path / "b" / "f")
+    first = figure_style.save_figure(selection_figures.figure_selection_grid(cells, THESIS_GRID_TABLES[12]), tmp_path / "a" / "f")
+    second = figure_style.save_figure(selection_figures.figure_selection_grid(cells, THESIS_GRID_TABLES[12]), tmp_path / "b" / "f")
     for one, two in zip(first, second):
         assert one.read_bytes() == two.read_bytes()
     png, svg = first

@@ -10,7 +10,7 @@ import polars as pl
 import pytest
 
 from conftest import make_trial
-from pipeline.report import recording
+from pipeline.report import recording, recording_readback, recording_view
 from pipeline.core.config import DatasetConfig
 from pipeline.core.errors import TrialFormatError
 from pipeline.core.fileio import write_parquet
@@ -34,7 +34,7 @@ def _sim_trial(rng, trial_id="t001", seconds=6.0, yaw=np.pi / 2):
     x, y = np.linspace(0.0, 0.3, n), np.zeros(n)
     yaws = np.full(n, yaw)
     pose = PoseSeries.planar(t, x, y, yaws, z=0.8)
-    half = recording.BOARD_SIZE_M[0] / 2
+    half = recording_view.BOARD_SIZE_M[0] / 2
     board = PoseSeries.planar(t, x + half * np.cos(yaws), y + half * np.sin(yaws), yaws, z=0.8)
     human = WrenchSeries(t, np.tile([0.0, 2.0, 0.0], (n, 1)), np.zeros((n, 3)), frame_id="world")
     return dataclasses.replace(trial, pose=pose, object_pose=board, human_wrench=human)
@@ -68,7 +68,7 @@ POSE_ENTITIES = ["/world/board", "/world/force_person", "/world/grip_person", "/
 def test_recording_reads_back_with_entities_rows_and_values(tmp_path, sim):
     trial, frames, predictions = sim
     path = recording.write_recording(tmp_path / "t001.rrd", trial, frames, predictions, "4HMMs")
-    summary = recording.read_back_summary(path)
+    summary = recording_readback.read_back_summary(path)
 
     assert summary["application_id"] == "comanip_intent"
     assert summary["recording_id"] == recording.recording_id("t001", "4HMMs")
@@ -83,17 +83,17 @@ def test_recording_reads_back_with_entities_rows_and_values(tmp_path, sim):
     assert all(e["timelines"] == ["sim_time", "tick"] for e in summary["entities"].values())
     assert {"/world", "/world/board", "/world/path/grip_robot", "/world/path/grip_person"} <= set(summary["static_entities"])
 
-    ticks, fx = recording.read_column(path, "/wrench/fx", "Scalars:scalars")
+    ticks, fx = recording_readback.read_column(path, "/wrench/fx", "Scalars:scalars")
     np.testing.assert_array_equal(ticks, frames["tick"].to_numpy())
     np.testing.assert_allclose([v[0] for v in fx], frames["fx"].to_numpy())
     # sim_time is the frames' t_s (seconds from the first wrench sample), not the trial clock.
-    times, _ = recording.read_column(path, "/wrench/fx", "Scalars:scalars", timeline="sim_time")
+    times, _ = recording_readback.read_column(path, "/wrench/fx", "Scalars:scalars", timeline="sim_time")
     np.testing.assert_allclose(times / 1e9, frames["t_s"].to_numpy(), atol=1e-9)
 
-    _, decided = recording.read_column(path, "/decision/predicted", "Scalars:scalars")
+    _, decided = recording_readback.read_column(path, "/decision/predicted", "Scalars:scalars")
     expected = np.where(predictions["predicted"].to_numpy() == "rotation", 1.0, 0.0)
     np.testing.assert_array_equal([v[0] for v in decided], expected)
-    _, intent = recording.read_column(path, "/decision/intent", "Scalars:scalars")
+    _, intent = recording_readback.read_column(path, "/decision/intent", "Scalars:scalars")
     intent = np.array([v[0] for v in intent])
     assert np.isnan(intent[0]) and intent[30] == 1.0 and intent[-1] == 0.0  # rest, rotation, translation
 
@@ -101,13 +101,13 @@ def test_recording_reads_back_with_entities_rows_and_values(tmp_path, sim):
 def test_sensed_force_is_rotated_into_the_world_by_the_flange_yaw(tmp_path, sim):
     trial, frames, predictions = sim  # flange yaw = 90°: flange +x is world +y
     path = recording.write_recording(tmp_path / "t.rrd", trial, frames, predictions, "4HMMs")
-    _, vectors = recording.read_column(path, "/world/force_robot", "Arrows3D:vectors")
+    _, vectors = recording_readback.read_column(path, "/world/force_robot", "Arrows3D:vectors")
     vectors = np.array([v[0] for v in vectors])
     scale = recording.FORCE_SCALE_M_PER_N
     np.testing.assert_allclose(vectors[:, 1], scale * frames["fx"].to_numpy(), atol=1e-6)
     np.testing.assert_allclose(vectors[:, 0], -scale * frames["fy"].to_numpy(), atol=1e-6)
-    _, origins = recording.read_column(path, "/world/force_person", "Arrows3D:origins")
-    half = recording.BOARD_SIZE_M[0]
+    _, origins = recording_readback.read_column(path, "/world/force_person", "Arrows3D:origins")
+    half = recording_view.BOARD_SIZE_M[0]
     # H is the far end of the board: R + 0.571 m along world +y.
     np.testing.assert_allclose(origins[0][0], [0.0, half, 0.8], atol=1e-6)
 
@@ -116,12 +116,12 @@ def test_board_is_placed_from_the_flange_pose_without_object_pose(tmp_path, rng)
     trial = dataclasses.replace(_sim_trial(rng, yaw=0.3), object_pose=None, human_wrench=None)
     frames = resample(trial, DatasetConfig.from_dict("test", {}))
     path = recording.write_recording(tmp_path / "t.rrd", trial, frames)
-    summary = recording.read_back_summary(path)
+    summary = recording_readback.read_back_summary(path)
     assert "/world/force_person" not in summary["entities"]
     assert "/likelihood/rotation" not in summary["entities"] and "/decision/predicted" not in summary["entities"]
     assert summary["properties"]["replay"]["scene_source"] == "flange pose"
-    _, centres = recording.read_column(path, "/world/board", "Transform3D:translation")
-    _, persons = recording.read_column(path, "/world/grip_person", "Points3D:positions")
+    _, centres = recording_readback.read_column(path, "/world/board", "Transform3D:translation")
+    _, persons = recording_readback.read_column(path, "/world/grip_person", "Points3D:positions")
     direction = np.array([np.cos(0.3), np.sin(0.3), 0.0])
     start = trial.pose.position[0]
     np.testing.assert_allclose(centres[0][0], start + 0.571 / 2 * direction, atol=1e-6)
@@ -131,10 +131,10 @@ def test_board_is_placed_from_the_flange_pose_without_object_pose(tmp_path, rng)
 def test_frames_alone_draw_the_scene_at_25_hz(tmp_path, sim):
     _, frames, predictions = sim
     path = recording.write_recording(tmp_path / "t.rrd", None, frames, predictions, "4HMMs")
-    summary = recording.read_back_summary(path)
+    summary = recording_readback.read_back_summary(path)
     assert summary["entities"]["/world/grip_robot"]["rows"] == frames.height
     assert summary["properties"]["trial"]["task"] == "ROTATION"  # from the frames' metadata columns
-    _, positions = recording.read_column(path, "/world/grip_robot", "Points3D:positions")
+    _, positions = recording_readback.read_column(path, "/world/grip_robot", "Points3D:positions")
     np.testing.assert_allclose(positions[-1][0][:2], frames.select("x", "y").row(-1), atol=1e-6)
 
 
@@ -142,14 +142,14 @@ def test_method_without_likelihood_draws_none(tmp_path, sim):
     trial, frames, _ = sim
     path = recording.write_recording(tmp_path / "t.rrd", trial, frames, _predictions(frames, "SwitchFunc", False),
                                      "SwitchFunc")
-    entities = recording.read_back_summary(path)["entities"]
+    entities = recording_readback.read_back_summary(path)["entities"]
     assert "/likelihood/rotation" not in entities and entities["/decision/predicted"]["rows"] == frames.height
 
 
 def test_metadata_are_recording_properties(tmp_path, sim):
     trial, frames, predictions = sim
     path = recording.write_recording(tmp_path / "t.rrd", trial, frames, predictions, "4HMMs")
-    properties = recording.read_back_summary(path)["properties"]
+    properties = recording_readback.read_back_summary(path)["properties"]
     assert properties["recording"]["RecordingInfo:name"] == "t001 · 4HMMs"
     assert properties["trial"] == trial.metadata
     assert properties["replay"]["method"] == "4HMMs" and properties["replay"]["n_ticks"] == frames.height
@@ -158,7 +158,7 @@ def test_metadata_are_recording_properties(tmp_path, sim):
 def test_blueprint_lays_out_the_plane_and_the_thesis_series(tmp_path, sim):
     trial, frames, predictions = sim
     path = recording.write_recording(tmp_path / "t.rrd", trial, frames, predictions, "4HMMs")
-    layout = recording.blueprint_layout(path)
+    layout = recording_readback.blueprint_layout(path)
 
     def views(node):
         if "view" in node:
@@ -178,12 +178,12 @@ def test_two_writes_of_the_same_input_have_the_same_content(tmp_path, sim):
     trial, frames, predictions = sim
     first = recording.write_recording(tmp_path / "a.rrd", trial, frames, predictions, "4HMMs")
     second = recording.write_recording(tmp_path / "b.rrd", trial, frames, predictions, "4HMMs")
-    assert recording.read_back_summary(first) == recording.read_back_summary(second)
-    assert recording.content_digest(first) == recording.content_digest(second)
+    assert recording_readback.read_back_summary(first) == recording_readback.read_back_summary(second)
+    assert recording_readback.content_digest(first) == recording_readback.content_digest(second)
     # ... and the digest does see a change of one value.
     changed = frames.with_columns(pl.when(pl.col("tick") == 7).then(pl.col("ty") + 1e-3).otherwise(pl.col("ty")).alias("ty"))
     third = recording.write_recording(tmp_path / "c.rrd", trial, changed, predictions, "4HMMs")
-    assert recording.content_digest(third) != recording.content_digest(first)
+    assert recording_readback.content_digest(third) != recording_readback.content_digest(first)
 
 
 def test_a_failed_write_leaves_nothing_behind(tmp_path, sim, monkeypatch):
@@ -229,7 +229,7 @@ def test_run_writes_one_rrd_per_trial(tmp_path, rng):
     assert [p.name for p in written] == ["t001.rrd", "t002.rrd"]
     assert sorted(p.name for p in out.iterdir()) == ["t001.rrd", "t002.rrd"]  # no temporary files left
     for path, trial_id in zip(written, ("t001", "t002")):
-        summary = recording.read_back_summary(path)
+        summary = recording_readback.read_back_summary(path)
         assert summary["recording_id"] == recording.recording_id(trial_id, "4HMMs")
         n_ticks = frames.filter(pl.col("trial_id") == trial_id).height
         assert summary["entities"]["/wrench/fx"]["rows"] == n_ticks
@@ -285,13 +285,13 @@ def _views(node):
 
 
 def _view(path, origin):
-    found = [v for v in _views(recording.blueprint_layout(path)["root"]) if v["origin"] == origin]
+    found = [v for v in _views(recording_readback.blueprint_layout(path)["root"]) if v["origin"] == origin]
     return found[0] if found else None
 
 
-def _eye(path) -> recording.Eye:
+def _eye(path) -> recording_view.Eye:
     props = _view(path, "/world")["properties"]["EyeControls3D"]
-    return recording.Eye(tuple(props["EyeControls3D:position"][0]), tuple(props["EyeControls3D:look_target"][0]),
+    return recording_view.Eye(tuple(props["EyeControls3D:position"][0]), tuple(props["EyeControls3D:look_target"][0]),
                          (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
 
 
@@ -310,7 +310,7 @@ def test_the_3d_eye_frames_both_grips_paths_the_board_and_the_force_arrows(tmp_p
     n = len(trial.pose)
     x = np.linspace(0.0, x_end, n)
     y = 0.4 * np.sin(np.linspace(0, np.pi, n))
-    half = recording.BOARD_SIZE_M[0] / 2
+    half = recording_view.BOARD_SIZE_M[0] / 2
     yaws = np.full(n, yaw)
     trial = dataclasses.replace(
         trial, pose=PoseSeries.planar(trial.pose.t_ns, x, y, yaws, z=0.8),
@@ -321,27 +321,27 @@ def test_the_3d_eye_frames_both_grips_paths_the_board_and_the_force_arrows(tmp_p
 
     robot = np.array(_static(path, "/world/path/grip_robot", "LineStrips3D:strips")[0])
     person = np.array(_static(path, "/world/path/grip_person", "LineStrips3D:strips")[0])
-    _, origins = recording.read_column(path, "/world/force_robot", "Arrows3D:origins")
-    _, vectors = recording.read_column(path, "/world/force_robot", "Arrows3D:vectors")
+    _, origins = recording_readback.read_column(path, "/world/force_robot", "Arrows3D:origins")
+    _, vectors = recording_readback.read_column(path, "/world/force_robot", "Arrows3D:vectors")
     tips = np.array([o[0] for o in origins]) + np.array([v[0] for v in vectors])
     assert len(robot) == len(person) == frames.height
     assert np.ptp(robot[:, 0]) > 0.9 * x_end  # the paths are the whole trial's
-    assert recording.in_frame(eye, robot).all() and recording.in_frame(eye, person).all()
-    assert recording.in_frame(eye, tips).mean() >= 0.99
+    assert recording_view.in_frame(eye, robot).all() and recording_view.in_frame(eye, person).all()
+    assert recording_view.in_frame(eye, tips).mean() >= 0.99
     # ... looking at the scene's middle, from above, and no farther than it needs (the scene fills the view).
     centre = (np.vstack([robot, person]).min(axis=0) + np.vstack([robot, person]).max(axis=0)) / 2
     assert np.linalg.norm(np.subtract(eye.look_target, centre)) < 0.25 * np.ptp(np.vstack([robot, person]), axis=0).max()
     assert eye.position[2] > eye.look_target[2]
-    assert not recording.in_frame(eye, centre + 2.5 * (np.vstack([robot, person]) - centre)).all()
+    assert not recording_view.in_frame(eye, centre + 2.5 * (np.vstack([robot, person]) - centre)).all()
 
 
 def test_in_frame_refuses_points_outside_the_view_and_behind_the_eye():
-    eye = recording.scene_eye(np.array([[0.0, 0.0, 0.0], [1.0, 1.0, 0.0]]))
+    eye = recording_view.scene_eye(np.array([[0.0, 0.0, 0.0], [1.0, 1.0, 0.0]]))
     target, position = np.array(eye.look_target), np.array(eye.position)
-    assert recording.in_frame(eye, target[None]).all()
-    assert not recording.in_frame(eye, (position + (position - target))[None]).any()  # behind
+    assert recording_view.in_frame(eye, target[None]).all()
+    assert not recording_view.in_frame(eye, (position + (position - target))[None]).any()  # behind
     right = np.cross(target - position, (0, 0, 1))
-    assert not recording.in_frame(eye, (target + 10 * right)[None]).any()  # far to the side
+    assert not recording_view.in_frame(eye, (target + 10 * right)[None]).any()  # far to the side
 
 
 def test_a_method_without_likelihoods_has_no_likelihood_view(tmp_path, sim):
@@ -351,14 +351,14 @@ def test_a_method_without_likelihoods_has_no_likelihood_view(tmp_path, sim):
                                            _predictions(frames, "SwitchFunc", False), "SwitchFunc")
     assert _view(with_ll, "/likelihood") is not None
     assert _view(switchfunc, "/likelihood") is None
-    assert not any(e.startswith("/likelihood") for e in recording.read_back_summary(switchfunc)["entities"])
+    assert not any(e.startswith("/likelihood") for e in recording_readback.read_back_summary(switchfunc)["entities"])
 
 
 def test_every_series_is_readable_on_the_dark_plots_the_intent_most(tmp_path, sim):
     trial, frames, predictions = sim
     path = recording.write_recording(tmp_path / "t.rrd", trial, _kuka_like(frames).with_columns(
         frames["mode"], frames["intent"]), predictions, "4HMMs")
-    series = [e for e in recording.read_back_summary(path)["entities"]
+    series = [e for e in recording_readback.read_back_summary(path)["entities"]
               if e.startswith(("/wrench", "/likelihood", "/decision", "/mode"))]
     assert len(series) == 11
     for entity in series:
@@ -385,13 +385,13 @@ def test_a_series_not_recorded_is_said_not_drawn_empty(tmp_path, sim):
     trial, frames, predictions = sim
     path = recording.write_recording(tmp_path / "t.rrd", trial, _kuka_like(frames), _predictions(frames, "2HMMs_RotTra"),
                                      "2HMMs_RotTra")
-    summary = recording.read_back_summary(path)
+    summary = recording_readback.read_back_summary(path)
     assert "/mode" not in summary["entities"] and "/decision/intent" not in summary["entities"]
     assert {"/decision/online_hmm2", "/decision/online_switchfunc", "/decision/predicted"} <= set(summary["entities"])
-    text = _static(path, recording.NOTES_ENTITY, "TextDocument:text")[0]
+    text = _static(path, recording_view.NOTES_ENTITY, "TextDocument:text")[0]
     assert "robot mode: not recorded" in text and "intent: not recorded" in text
-    mode_slot = _views(recording.blueprint_layout(path)["root"])[1]
-    assert (mode_slot["view"], mode_slot["origin"]) == ("TextDocument", recording.NOTES_ENTITY)
+    mode_slot = _views(recording_readback.blueprint_layout(path)["root"])[1]
+    assert (mode_slot["view"], mode_slot["origin"]) == ("TextDocument", recording_view.NOTES_ENTITY)
     assert "not recorded" in mode_slot["name"]
     assert "intent not recorded" in _view(path, "/decision")["name"]
     assert json.loads(summary["properties"]["replay"]["not_recorded"]) == {
@@ -399,7 +399,7 @@ def test_a_series_not_recorded_is_said_not_drawn_empty(tmp_path, sim):
 
     # A trial with everything recorded: no note, the mode plotted, the decision view says "vs intent".
     full = recording.write_recording(tmp_path / "full.rrd", trial, frames, predictions, "4HMMs")
-    assert recording.NOTES_ENTITY not in recording.read_back_summary(full)["static_entities"]
+    assert recording_view.NOTES_ENTITY not in recording_readback.read_back_summary(full)["static_entities"]
     assert _view(full, "/mode")["view"] == "TimeSeries" and "vs intent" in _view(full, "/decision")["name"]
 
 
@@ -422,5 +422,5 @@ def test_the_whole_path_is_thinner_and_paler_than_the_trail(tmp_path, sim):
         (trail_colour,) = _static(path, f"/world/trail/{grip}", "LineStrips3D:colors")
         # Opaque (the viewer does not blend a line's alpha), so paleness must be in the colour itself.
         assert path_colour & 0xFF == 255
-        background = recording.BACKGROUND_3D
+        background = recording_view.BACKGROUND_3D
         assert _contrast(_rgb(path_colour), background) - 1 < 0.5 * (_contrast(_rgb(trail_colour), background) - 1)

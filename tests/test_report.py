@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from pipeline.report import figures, report
+from pipeline.report import figure_style, report, report_html, report_items, selection_figures, thesis_comparison
 from pipeline.core import thesis
 from pipeline.models.select import THESIS_GRID_TABLES
 from pipeline.core.tables import Table, write_table
@@ -29,15 +29,15 @@ def _tables(tables_dir: Path) -> None:
 
 
 # The thesis' items and the reference kuka2016 dataset's; its files end in _kuka2016.
-ITEMS = report.THESIS_ITEMS + report.real_items("kuka2016")
+ITEMS = report_items.THESIS_ITEMS + report_items.real_items("kuka2016")
 DATASETS = ("kuka2016",)
 
 
 def _figures(figures_dir: Path, rng) -> None:
     cells = grid_cells(12, rng)
-    figures.save_figure(figures.figure_selection_grid(cells, THESIS_GRID_TABLES[12]),
+    figure_style.save_figure(selection_figures.figure_selection_grid(cells, THESIS_GRID_TABLES[12]),
                         figures_dir / "figure_selection_4hmms_states")
-    figures.save_figure(figures.figure_selection_grid(grid_cells(8, rng), THESIS_GRID_TABLES[8]),
+    figure_style.save_figure(selection_figures.figure_selection_grid(grid_cells(8, rng), THESIS_GRID_TABLES[8]),
                         figures_dir / "figure_selection_rottra_states_kuka2016")
 
 
@@ -111,7 +111,7 @@ def test_figures_are_embedded_not_linked(products):
 def test_sections_follow_chapter_4_and_rerun_files_are_listed(products):
     page = _build(products, products / "report.html")
     headings = re.findall(r'<h2 id="([a-z_]+)">', page)
-    assert headings == [key for key, _ in report.SECTIONS]
+    assert headings == [key for key, _ in report_items.SECTIONS]
     assert '<a href="rerun/4HMMs/combined_01.rrd">' in page and "rerun &lt;file&gt;" in page
     assert "abc123" in page and "2016-07-01" in page
     for package in ("numpy", "polars", "matplotlib", "rerun-sdk"):
@@ -120,7 +120,7 @@ def test_sections_follow_chapter_4_and_rerun_files_are_listed(products):
 
 
 def test_build_report_is_pure_and_needs_the_expected_list():
-    item = report.ReportItem("figure", "figure_99_x", "Figure 99", "summaries")
+    item = report_items.ReportItem("figure", "figure_99_x", "Figure 99", "summaries")
     page = report.build_report([item], tables={}, figures={}, resolved={item: None}, rerun_files=[],
                                setup=[("a", "b", "c")], provenance=report.Provenance("h", "d", {"numpy": "1"}))
     assert "Figure 99: not produced" in page
@@ -130,7 +130,7 @@ def test_build_report_is_pure_and_needs_the_expected_list():
 
 def test_report_item_refuses_an_unknown_section():
     with pytest.raises(ValueError, match="section must be one of"):
-        report.ReportItem("table", "table_04_*", "Table 4", "appendix")
+        report_items.ReportItem("table", "table_04_*", "Table 4", "appendix")
 
 
 # --- the thesis' values beside the reproduced tables --------------------------------------------
@@ -151,18 +151,18 @@ def test_comparison_pairs_cells_by_row_and_column_name_and_says_what_is_missing(
                  thesis.ThesisValue(20, "SwitchFunc", "ROTATION mean", "100", "%", 848),
                  thesis.ThesisValue(20, "2HMMs_RotTra", "ROTATION mean", "92.9", "%", 846))
     # Columns in another order than the thesis', one row absent, one column absent, a cell without a value, an empty cell.
-    table = report.TableContent("Table 20", ("Methods", "ROTATION deviation", "ROTATION mean"),
+    table = report_html.TableContent("Table 20", ("Methods", "ROTATION deviation", "ROTATION mean"),
                                 (("2HMMs_RotTra", "1.0", ""), ("4HMMs", "–", "90.5")))
-    found = report.compare_cells(published, table)
+    found = thesis_comparison.compare_cells(published, table)
     assert [c.reproduced for c in found] == ["90.5", "–", None, None, None]
     assert found[0].difference == f"{90.5 - 92.0:+.1f}" and found[1].difference is None
-    assert all(c.reproduced is None for c in report.compare_cells(published, None))
+    assert all(c.reproduced is None for c in thesis_comparison.compare_cells(published, None))
 
-    page = report.render_comparison(20, found, anchor="t20")
+    page = thesis_comparison.render_comparison(20, found, anchor="t20")
     rows = _cells(page, "t20")
     assert rows[0] == ["4HMMs", "ROTATION mean", "92.0", "90.5", "-1.5", "yes"]
     assert rows[1][3:] == ["–", "–", "–"]
-    assert rows[2][3] == rows[3][3] == rows[4][3] == report.NOT_PRODUCED
+    assert rows[2][3] == rows[3][3] == rows[4][3] == thesis_comparison.NOT_PRODUCED
     # a cell merely present is never called reproduced: it is compared, and near or not by the stated rule
     assert "1 cells compared, 1 within ±5 points" in page and "3 published cells not produced" in page
     assert "reproduced" not in page and "percentage points" in page
@@ -171,7 +171,7 @@ def test_comparison_pairs_cells_by_row_and_column_name_and_says_what_is_missing(
 def test_a_cell_is_near_the_thesis_only_within_the_stated_tolerance():
     def near(text, reproduced, unit):
         entry = thesis.ThesisValue(20, "r", "c", text, unit, 1)
-        return report.is_near(report.CellComparison(entry, reproduced, report.cell_difference(reproduced, text)))
+        return thesis_comparison.is_near(thesis_comparison.CellComparison(entry, reproduced, thesis_comparison.cell_difference(reproduced, text)))
 
     assert near("100", "56.1", "%") is False and near("92.0", "87.0", "%") is True and near("92.0", "86.9", "%") is False
     assert near("0.00", "13.50", "switches") is False and near("0.00", "0.10", "switches") is True
@@ -180,11 +180,11 @@ def test_a_cell_is_near_the_thesis_only_within_the_stated_tolerance():
 
 
 def test_differences_come_from_the_printed_digits():
-    assert report.cell_difference("98.3", "100") == "-1.7"
-    assert report.cell_difference("0.00", "0") == "0.00"  # no "-0.00", no float residue
-    assert report.cell_difference("0.3", "0.1") == "+0.2"
+    assert thesis_comparison.cell_difference("98.3", "100") == "-1.7"
+    assert thesis_comparison.cell_difference("0.00", "0") == "0.00"  # no "-0.00", no float residue
+    assert thesis_comparison.cell_difference("0.3", "0.1") == "+0.2"
     for text in ("–", "x", "85.1 / 93.1", ""):
-        assert report.cell_difference(text, "95.8") is None
+        assert thesis_comparison.cell_difference(text, "95.8") is None
 
 
 def test_the_report_shows_the_thesis_values_beside_a_reproduced_table_and_for_a_missing_one(products):
@@ -198,17 +198,18 @@ def test_the_report_shows_the_thesis_values_beside_a_reproduced_table_and_for_a_
     by_row = {row[0]: row for row in rows}
     five = next(e for e in registered if e.row == "5")
     assert by_row["5"][2:] == [five.text, "90.6", f"{90.6 - five.value:+.1f}", "no"]
-    assert "8" not in by_row and by_row["3"][3] == report.NOT_PRODUCED
+    assert "8" not in by_row and by_row["3"][3] == thesis_comparison.NOT_PRODUCED
     # Table 22 was not produced: its published cells are still listed, each one not reproduced.
     missing = _cells(page, "table-22-thesis")
-    assert len(missing) == len(thesis.values_of(22)) and {row[3] for row in missing} == {report.NOT_PRODUCED}
+    assert len(missing) == len(thesis.values_of(22)) and {row[3] for row in missing} == {thesis_comparison.NOT_PRODUCED}
     # The kuka2016 variant of Table 8 (matching no registered row label here) gets its own comparison.
     assert len(_cells(page, "table_08_rottra_states_kuka2016-thesis")) == len(registered)
 
 
 def test_a_recorded_dataset_s_tables_go_to_its_section_only(tmp_path):
     """The simulated Table 8's pattern does not take a dataset's Table 8, which its own item does."""
-    from pipeline.report.report import find_products, recorded_items
+    from pipeline.report.report import find_products
+    from pipeline.report.report_items import recorded_items
 
     tables = tmp_path / "tables"
     tables.mkdir()
@@ -218,7 +219,7 @@ def test_a_recorded_dataset_s_tables_go_to_its_section_only(tmp_path):
     items = recorded_items(config)
     assert [i.name for i in items][:2] == ["table_08_rottra_states_bags", "table_replay_accuracy_own_bags"]
     assert all(i.section == "recorded" and not i.thesis_values for i in items)
-    simulated = next(i for i in report.THESIS_ITEMS if i.label == "Table 8")
+    simulated = next(i for i in report_items.THESIS_ITEMS if i.label == "Table 8")
     found = find_products((simulated, *items), tables, tmp_path / "figures", datasets=("bags",))
     assert found[simulated] is None
     assert found[items[0]].name == "table_08_rottra_states_bags" and found[items[1]].name == "table_replay_accuracy_own_bags"
@@ -231,10 +232,10 @@ def test_the_real_data_section_follows_the_reference_dataset_s_name(tmp_path):
     tables.mkdir()
     for stem in ("table_08_rottra_states", "table_08_rottra_states_lab2016", "table_replay_agreement_lab2016"):
         (tables / f"{stem}.csv").write_text("a,b\n1,2\n")
-    items = report.real_items("lab2016")
-    assert report.real_items(None) == ()
+    items = report_items.real_items("lab2016")
+    assert report_items.real_items(None) == ()
     assert all(item.section == "real" for item in items)
-    found = report.find_products(report.THESIS_ITEMS + items, tables, tmp_path / "figures", datasets=("lab2016",))
+    found = report.find_products(report_items.THESIS_ITEMS + items, tables, tmp_path / "figures", datasets=("lab2016",))
     by_name = {item.name: stem.name if stem else None for item, stem in found.items()}
     assert by_name["table_08_*_lab2016"] == "table_08_rottra_states_lab2016"
     assert by_name["table_replay_agreement_lab2016"] == "table_replay_agreement_lab2016"
@@ -247,17 +248,17 @@ def test_every_evaluation_table_has_a_place_on_the_page(monkeypatch, tmp_path):
     from pipeline.report import eval_tables
 
     for stem, placed in eval_tables.EVAL_TABLES.items():
-        named = [item for item in report.THESIS_ITEMS if item.kind == "table" and item.matches(stem)]
+        named = [item for item in report_items.THESIS_ITEMS if item.kind == "table" and item.matches(stem)]
         assert (len(named) == 1) == (placed is None), stem
     monkeypatch.setitem(eval_tables.EVAL_TABLES, "table_switch_rate",
                         eval_tables.Placement("Switches per minute", "summaries", "Mode switches"))
-    (extra,) = report.eval_table_items()
+    (extra,) = report_items.eval_table_items()
     assert (extra.name, extra.section, extra.subsection) == ("table_switch_rate", "summaries", "Mode switches")
     tables = tmp_path / "tables"
     write_table(Table(None, "switch_rate", "Switches per minute", ("Method", "per min"), (("4HMMs", "2.0"),)),
                 tables / "table_switch_rate")
     out = tmp_path / "report.html"
-    report.run_report(out, tables, tmp_path / "figures", tmp_path / "rerun", expected=report.THESIS_ITEMS + (extra,),
+    report.run_report(out, tables, tmp_path / "figures", tmp_path / "rerun", expected=report_items.THESIS_ITEMS + (extra,),
                       config_hash="abc", data_date="test")
     page = out.read_text(encoding="utf-8")
     summaries = page.split('id="summaries"', 1)[1].split("<h2", 1)[0]
@@ -294,7 +295,7 @@ def test_the_page_opens_with_what_this_run_finds(products):
 
 
 def test_wide_tables_scroll_in_their_own_box():
-    table = report.TableContent("Table 20", tuple(f"c{k}" for k in range(21)), (tuple("1" * 21),))
-    rendered = report.render_table(table)
+    table = report_html.TableContent("Table 20", tuple(f"c{k}" for k in range(21)), (tuple("1" * 21),))
+    rendered = report_html.render_table(table)
     assert rendered.startswith('<div class="scroll">') and "</table></div>" in rendered
-    assert ".scroll{overflow-x:auto" in report.CSS
+    assert ".scroll{overflow-x:auto" in report_html.CSS

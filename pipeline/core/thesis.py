@@ -7,7 +7,7 @@ came out tab-separated and legible); every entry keeps the line it was read from
 difference is computed from the printed digits, not from a binary float.
 
 Each entry names its cell as the *reproduced* table's CSV does (row label in the first column,
-column heading), so that :mod:`pipeline.report.report` can find the pipeline's value for it.
+column heading), so that :mod:`pipeline.report.thesis_comparison` can find the pipeline's value for it.
 Imports nothing heavy (Snakemake may read it while it builds the DAG, as it reads
 :mod:`pipeline.core.catalog`).
 """

@@ -27,8 +27,8 @@ from pipeline.core.tables import Table, table_stem, write_table
 
 @dataclass(frozen=True)
 class Placement:
-    """Where the report shows a table its own item list (pipeline.report.report.THESIS_ITEMS) does not name:
-    at the end of ``section`` (a key of pipeline.report.report.SECTIONS), named ``label``."""
+    """Where the report shows a table its own item list (pipeline.report.report_items.THESIS_ITEMS) does not name:
+    at the end of ``section`` (a key of pipeline.report.report_items.SECTIONS), named ``label``."""
 
     label: str
     section: str

@@ -432,7 +432,7 @@ def figure_cross_subject(results: pl.DataFrame, tests: pl.DataFrame):
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    from pipeline.report.figures import STYLE, method_colour, stars
+    from pipeline.report.figure_style import STYLE, method_colour, stars
 
     with rc_context(STYLE):
         fig = Figure(figsize=(7.5, 4.2), layout="constrained")
@@ -506,7 +506,7 @@ def run(sequences: Sequence[str | Path], frames: Sequence[str | Path], selection
         output: str | Path, table_stem: str | Path, figure_stem: str | Path, config: HmmTrainingConfig,
         switchfunc_campaigns: Sequence[str], initial: str = "rotation", sim: SimConfig | None = None) -> pl.DataFrame:
     """Read every subject's sequences and frames (paired lists), evaluate, write the Parquet, table and figure."""
-    from pipeline.report.figures import save_figure
+    from pipeline.report.figure_style import save_figure
 
     if len(sequences) != len(frames) or not sequences:
         raise PipelineError("command line", "--frames", f"expected one frames file per sequences file ({len(sequences)}), got {len(frames)}")

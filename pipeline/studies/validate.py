@@ -803,7 +803,7 @@ def run(sim_sequences: str | Path, real_sequences: str | Path, out_json: str | P
     ``subject_sequences``: the cross-subject campaign's ``processed/crosssubject/<id>/sequences.parquet``
     (the folder names the person).
     """
-    from pipeline.report.figures import save_figure
+    from pipeline.report.figure_style import save_figure
 
     sim, real = read_sequences(sim_sequences), read_sequences(real_sequences)
     subjects = {Path(p).parent.name: read_sequences(p) for p in subject_sequences}

@@ -732,7 +732,7 @@ def variants_figure(document: dict):
 def run(sequences: str | Path, out_json: str | Path, table_stem: str | Path, figure_stem: str | Path,
         config: HmmTrainingConfig, *, n_folds: int = 3, dataset: str = "kuka2016") -> dict:
     """Read the sequences, run :func:`run_variants`, write the JSON, the table and the figure."""
-    from pipeline.report.figures import save_figure
+    from pipeline.report.figure_style import save_figure
 
     import re
 

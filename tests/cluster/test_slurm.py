@@ -77,9 +77,9 @@ def _finish(process: subprocess.Popen, work: Path, start: float) -> tuple[int, s
 
 def _outputs(work: Path) -> dict[str, bytes | str]:
     """Every output by relative path: its bytes; for a Rerun recording its content digest, since
-    rerun-sdk writes random chunk, row and blueprint ids into every file (pipeline/report/recording.py,
-    "Determinism"; the digest covers every entity, timeline, value, property and the layout)."""
-    from pipeline.report.recording import content_digest
+    rerun-sdk writes random chunk, row and blueprint ids into every file (pipeline/report/recording_readback.py,
+    "Why a digest and not the bytes"; the digest covers every entity, timeline, value, property and the layout)."""
+    from pipeline.report.recording_readback import content_digest
 
     files = {}
     for folder in OUTPUT_DIRS:
