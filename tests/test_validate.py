@@ -14,7 +14,10 @@ import pytest
 
 from pipeline.models.hmm import HmmTrainingConfig
 from pipeline.io.sequences import read_sequences
-from pipeline.studies.validate import GIVEN_TEST_FILES, TARGETS, lag1_autocorrelation, statistics_table, two_sample_accuracy, validate, validation_table, verdict, verdict_table, wilson_half_width
+from pipeline.io.kuka2016 import GIVEN_TEST_FILES
+from pipeline.studies.validate import validate, verdict
+from pipeline.studies.validate_tables import statistics_table, validation_table, verdict_table, wilson_half_width
+from pipeline.studies.validate_windows import TARGETS, lag1_autocorrelation, two_sample_accuracy
 
 FEATURES = ("ty", "tz", "fx")
 FAST = HmmTrainingConfig(n_iter=15, tol=1e-2, n_restarts=1, seed=3)
