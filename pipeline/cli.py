@@ -773,7 +773,7 @@ def _train_variant_args(p):
 @verb("train-variant", "the variant select-variants chose (2HMMs_CV), fitted on a dataset's train split → its model "
       "files and decision rule", _train_variant_args)
 def _train_variant(args):
-    from pipeline.studies.variants import run_train_variant
+    from pipeline.studies.train_variant import run_train_variant
 
     out = Path(args.out_dir)
     files = [out / name for name in ("rotation.json", "translation.json", "rule.json", "selection.json")]

@@ -10,13 +10,17 @@ import numpy as np
 import polars as pl
 import pytest
 
-from pipeline.studies import variants
+from pipeline.studies import train_variant, variant_family, variants
 from pipeline.cli import main
 from pipeline.core.config import DatasetConfig, SegmentConfig
+from pipeline.core.errors import PipelineError
 from pipeline.models.hmm import HmmTrainingConfig
 from pipeline.models.model_file import model_to_bytes
+from pipeline.models.scoring import score_sequences
 from pipeline.io.sequences import SequenceSet, read_sequences
-from pipeline.studies.variants import TABLE_COLUMNS, GridBlock, HmmKey, LikelihoodRule, Scaler, fit_decision, fit_pair, grouped_folds, run_variants, train_windows, variants_table
+from pipeline.recognize.recognizers import LikelihoodRule
+from pipeline.studies.variant_family import GridBlock, HmmKey, Scaler, fit_decision, fit_pair
+from pipeline.studies.variants import TABLE_COLUMNS, grouped_folds, run_variants, train_windows, variants_table
 
 FAST = HmmTrainingConfig(n_iter=8, tol=1e-2, n_restarts=1, seed=3)
 GRID = (
@@ -108,8 +112,8 @@ def test_standardisation_is_fitted_on_training_windows_only(data, document):
     assert not np.allclose(pair.scaler.mean, everything.mean(axis=0))
     # The final models' scaler is the train split's (the poisoned test split leaves it alone).
     selected = next(r for r in document["variants"] if r["selected"])
-    derived = variants.FEATURE_SETS[selected["features"]].windows(train.raw, selected["window"])
-    expected = Scaler.fit(derived, variants.FEATURE_SETS[selected["features"]].standardise)
+    derived = variant_family.FEATURE_SETS[selected["features"]].windows(train.raw, selected["window"])
+    expected = Scaler.fit(derived, variant_family.FEATURE_SETS[selected["features"]].standardise)
     assert document["selected"]["scaler"]["mean"] == pytest.approx(list(expected.mean), abs=1e-12)
     assert run_variants(poisoned(data), FAST, grid=GRID, n_folds=3)["selected"]["scaler"] == document["selected"]["scaler"]
     # Not standardised: the identity.
@@ -147,12 +151,12 @@ def test_table_columns_and_one_selected_row(document, tmp_path):
     with csv_path.open() as f:
         assert next(csv.reader(f)) == list(TABLE_COLUMNS)
     # A window the features cannot have (first differences need the tick before the window) is skipped.
-    keys = {v.hmm for v in variants.expand_grid(variants.DEFAULT_GRID, 25)}
+    keys = {v.hmm for v in variant_family.expand_grid(variant_family.DEFAULT_GRID, 25)}
     assert HmmKey("z", "full", 5, 25) in keys and not any(k.features == "z_diff" and k.window == 25 for k in keys)
 
 
 def test_selection_ties_go_to_the_simpler_variant():
-    vs = variants.expand_grid([GridBlock(("z",), ("full", "diag"), (2, 3), (10, 20), ("ll",))], 25)
+    vs = variant_family.expand_grid([GridBlock(("z",), ("full", "diag"), (2, 3), (10, 20), ("ll",))], 25)
     cv = {v.name: 0.9 for v in vs}
     assert variants.select_variant(vs, cv).name == "z/diag/S2/L10/ll"
     cv["z/full/S3/L20/ll"] = 0.95
@@ -171,7 +175,7 @@ def test_bad_input_is_one_line(tmp_path, capsys):
 
 
 def test_folds_need_enough_groups(data):
-    with pytest.raises(variants.PipelineError, match="groups"):
+    with pytest.raises(PipelineError, match="groups"):
         grouped_folds(train_windows(data), 7, 0)
 
 
@@ -222,8 +226,8 @@ def poisoned_real_cv(data: SequenceSet, config: HmmTrainingConfig, grid) -> list
 @pytest.mark.parametrize("decision", ["ll", "threshold", "logistic"])
 def test_folded_models_decide_as_the_standardised_pair(data, decision):
     """The models stored for raw features (standardisation folded in) give the z-space pair's decisions."""
-    variant = variants.Variant(HmmKey("z_diff", "full", 2, 12), decision)
-    trained = variants.train_selected(variant, data, FAST, seed=3)
+    variant = variant_family.Variant(HmmKey("z_diff", "full", 2, 12), decision)
+    trained = train_variant.train_selected(variant, data, FAST, seed=3)
     train = train_windows(data)
     pair = fit_pair(variant.hmm, train.raw, train.intents, FAST)
     rule = fit_decision(decision, pair.log_likelihoods(train.raw), train.intents, 3)
@@ -231,20 +235,20 @@ def test_folded_models_decide_as_the_standardised_pair(data, decision):
     expected = rule.rotation(pair.log_likelihoods(data.arrays[test]))
     np.testing.assert_array_equal(trained.decide(data.arrays[test]), expected)
     # Each window's LL differs by −L · Σ log sd, the same for both models.
-    x_raw = variants.FEATURE_SETS["z_diff"].windows(data.arrays[test], 12)
+    x_raw = variant_family.FEATURE_SETS["z_diff"].windows(data.arrays[test], 12)
     shift = 12 * np.sum(np.log(pair.scaler.sd))
-    for intent in variants.INTENTS:
-        np.testing.assert_allclose(variants.score_sequences(trained.models[intent].params, x_raw),
-                                   variants.score_sequences(pair.models[intent], pair.features(data.arrays[test])) - shift,
+    for intent in variant_family.INTENTS:
+        np.testing.assert_allclose(score_sequences(trained.models[intent].params, x_raw),
+                                   score_sequences(pair.models[intent], pair.features(data.arrays[test])) - shift,
                                    rtol=1e-9, atol=1e-6)
     assert trained.models["rotation"].features == ("ty", "tz", "fx", "d_ty", "d_tz", "d_fx")
-    assert trained.test_accuracy == float(variants.balanced_accuracy(data.frame["intent"].to_numpy()[test], expected))
+    assert trained.test_accuracy == float(variant_family.balanced_accuracy(data.frame["intent"].to_numpy()[test], expected))
 
 
 def test_the_test_split_does_not_train_the_fifth_method(data):
-    variant = variants.Variant(HmmKey("z_diff", "full", 2, 12), "threshold")
-    clean, dirty = variants.train_selected(variant, data, FAST, 3), variants.train_selected(variant, poisoned(data), FAST, 3)
-    for intent in variants.INTENTS:
+    variant = variant_family.Variant(HmmKey("z_diff", "full", 2, 12), "threshold")
+    clean, dirty = train_variant.train_selected(variant, data, FAST, 3), train_variant.train_selected(variant, poisoned(data), FAST, 3)
+    for intent in variant_family.INTENTS:
         assert model_to_bytes(clean.models[intent]) == model_to_bytes(dirty.models[intent])
     assert clean.rule == dirty.rule and clean.test_accuracy != dirty.test_accuracy
 
@@ -255,7 +259,7 @@ def test_train_variant_on_the_real_windows_gives_the_selection_s_test_accuracy_a
 
     sequences = real_sequences(tmp_path)
     data = read_sequences(sequences)
-    config = HmmTrainingConfig(seed=2016, **variants.VARIANT_TRAINING)
+    config = HmmTrainingConfig(seed=2016, **variant_family.VARIANT_TRAINING)
     document = run_variants(data, config, grid=(GridBlock(("z_diff",), ("full",), (3,), (20,), ("ll",)),), n_folds=3)
     (tmp_path / "variants.json").write_text(json.dumps(document))
     out = tmp_path / "models"
@@ -273,7 +277,7 @@ def test_train_variant_on_the_real_windows_gives_the_selection_s_test_accuracy_a
         frames = pl.DataFrame({"fx": window[:, 2], "fy": zeros, "fz": zeros, "tx": zeros, "ty": window[:, 0], "tz": window[:, 1]})
         decided.append(recognizer.batch(frames)["predicted"][-1] == "rotation")
     truth = data.frame["intent"].to_numpy()[test]
-    assert float(variants.balanced_accuracy(truth, np.array(decided))) == document["selected"]["test_accuracy"]
+    assert float(variant_family.balanced_accuracy(truth, np.array(decided))) == document["selected"]["test_accuracy"]
     # A document without a selected row is refused in one line, and nothing is left behind.
     document["variants"] = [dict(r, selected=False) for r in document["variants"]]
     (tmp_path / "none.json").write_text(json.dumps(document))
@@ -307,11 +311,11 @@ def test_a_variant_fit_whose_restarts_all_degenerate_gets_further_seeded_restart
         return fit
 
     monkeypatch.setattr(GaussianHMM, "fit", failing_first(2))  # restart 0: both implementations
-    params, record = variants._train_hmmlearn(windows, 2, "diag", config, "cell")
+    params, record = variant_family._train_hmmlearn(windows, 2, "diag", config, "cell")
     assert record.restart == 1 and len(calls) == 3
     assert np.allclose(np.asarray(params.transmat).sum(axis=1), 1.0)
     calls.clear()
     monkeypatch.setattr(GaussianHMM, "fit", failing_first(10**6))
     with pytest.raises(PipelineError, match="every one of 3 restarts"):
-        variants._train_hmmlearn(windows, 2, "diag", config, "cell")
+        variant_family._train_hmmlearn(windows, 2, "diag", config, "cell")
     assert len(calls) == 6

@@ -36,7 +36,7 @@ class Method:
     trained_by : str
         How its model folder ``processed/<dataset>/models/<name>/`` is made: ``grid:<table>`` (selected
         from that thesis selection grid, :mod:`pipeline.models.select`), ``switchfunc`` (f0, δ fitted on
-        labelled ticks, ``params.json``), ``variant`` (:mod:`pipeline.studies.variants`, from the reference
+        labelled ticks, ``params.json``), ``variant`` (:mod:`pipeline.studies.train_variant`, from the reference
         dataset's cross-validation).
     model_files : tuple of str
         The files of that folder its workflow jobs depend on (``()``: SwitchFunc's parameters are an

@@ -203,7 +203,7 @@ def count_transitions(labels: np.ndarray, n_states: int) -> tuple[np.ndarray, np
     return start_counts / start_counts.sum(), transmat
 
 
-def _floor_covariance(cov: np.ndarray, floor: float) -> tuple[np.ndarray, float]:
+def floor_covariance(cov: np.ndarray, floor: float) -> tuple[np.ndarray, float]:
     """Symmetrise and raise eigenvalues below ``floor``; return (matrix, smallest eigenvalue before)."""
     cov = 0.5 * (cov + cov.T)
     eigenvalues, vectors = np.linalg.eigh(cov)
@@ -269,7 +269,7 @@ def kmeans_initial_params(
             cov = pooled
         else:
             cov = np.cov(members, rowvar=False).reshape(n_features, n_features)
-        cov, smallest = _floor_covariance(cov, covariance_floor)
+        cov, smallest = floor_covariance(cov, covariance_floor)
         if smallest < covariance_floor:
             events.append(
                 f"k-means state {state}: smallest covariance eigenvalue {smallest!r} raised to the floor {covariance_floor!r}"
@@ -347,7 +347,7 @@ def _fit_once(
     covars = np.array(params.covars)
     floored = False
     for state in range(n_states):
-        covars[state], smallest = _floor_covariance(covars[state], config.covariance_floor)
+        covars[state], smallest = floor_covariance(covars[state], config.covariance_floor)
         if smallest < config.covariance_floor:
             floored = True
             events.append(
