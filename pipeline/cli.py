@@ -755,7 +755,7 @@ def _train_variant_args(p):
 @verb("train-variant", "the variant select-variants chose (2HMMs_CV), fitted on a dataset's train split → its model "
       "files and decision rule", _train_variant_args)
 def _train_variant(args):
-    from pipeline.studies.variants import run_train_variant
+    from pipeline.studies.train_variant import run_train_variant
 
     out = Path(args.out_dir)
     with outputs_or_nothing([out / name for name in METHODS[CV_METHOD].model_files]):
