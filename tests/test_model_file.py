@@ -76,7 +76,7 @@ def _set(doc: dict, dotted: str, value) -> dict:
 
 
 BAD_DOCUMENTS = {
-    "wrong format": (lambda d: _set(d, "format", "pipeline.models.hmm/0"), "format"),
+    "wrong format": (lambda d: _set(d, "format", "pipeline.hmm/0"), "format"),
     "unknown key": (lambda d: _set(d, "pickle", "gASV"), "pickle"),
     "missing key": (lambda d: (d.pop("transmat"), d)[1], "transmat"),
     "shape": (lambda d: _set(d, "means", d["means"][:2]), "means"),

@@ -266,7 +266,7 @@ def test_rule_file_round_trip_and_refusals(tmp_path):
         '{"format": "pipeline.likelihood_rule/1", "kind": "threshold", "method": "m", "window": 20, "threshold_per_tick": "0"}':
             "must be finite",
         '[1, 2]': "expected a JSON object",
-        '{"format": "pipeline.models.hmm/1"}': "format: expected 'pipeline.likelihood_rule/1'",
+        '{"format": "pipeline.hmm/1"}': "format: expected 'pipeline.likelihood_rule/1'",
     }
     for text, message in cases.items():
         path.write_text(text)

@@ -5,10 +5,10 @@ This is the lowest layer of the HMM code: ``HmmParams`` (validated numbers) and 
 (:mod:`pipeline.models.scoring`) and the trainer (:mod:`pipeline.models.hmm`) build on it; it does not import
 hmmlearn, so a robot-side scorer can load models without it.
 
-File format ``pipeline.models.hmm/1`` (UTF-8 JSON, keys sorted, floats written with ``repr`` so they
+File format ``pipeline.hmm/1`` (UTF-8 JSON, keys sorted, floats written with ``repr`` so they
 round-trip exactly, one trailing newline)::
 
-    {"format": "pipeline.models.hmm/1", "kind": "GaussianHMM", "covariance_type": "full",
+    {"format": "pipeline.hmm/1", "kind": "GaussianHMM", "covariance_type": "full",
      "method": "2HMMs_RotTra", "intent": "rotation", "conditions": ["rotation", "translation"],
      "features": ["ty", "tz", "fx"], "window": 25, "n_states": 3,
      "startprob": [S], "transmat": [S][S], "means": [S][F], "covars": [S][F][F],
@@ -33,7 +33,7 @@ from pipeline.core.atomic import write_bytes_atomic
 from pipeline.core.errors import ModelFileError
 from pipeline.core.trial import LABELLED_INTENTS
 
-FORMAT = "pipeline.models.hmm/1"
+FORMAT = "pipeline.hmm/1"
 
 # Row sums of stochastic vectors may be off by rounding only; anything beyond is a broken file.
 STOCHASTIC_TOL = 1e-6
@@ -305,7 +305,7 @@ def model_to_bytes(model: HmmModel) -> bytes:
 
 
 def write_model(model: HmmModel, path: Path) -> Path:
-    """Write ``model`` as a ``pipeline.models.hmm/1`` JSON file (atomically); return the path."""
+    """Write ``model`` as a ``pipeline.hmm/1`` JSON file (atomically); return the path."""
     write_bytes_atomic(Path(path), model_to_bytes(model))
     return Path(path)
 

@@ -48,7 +48,7 @@ log = logging.getLogger(__name__)
 
 THESIS_STATES, THESIS_WINDOW = 5, 25
 # The "format" of a select-variants document (train-variant checks it)
-VARIANTS_FORMAT = "pipeline.studies.variants/1"
+VARIANTS_FORMAT = "pipeline.variants/1"
 
 
 # --- the data the selection may see -------------------------------------------------------------------------
