@@ -282,7 +282,7 @@ def test_moving_the_board_the_hand_keeps_it_taut_lifts_more_and_translating_more
 
 
 def test_while_moving_the_carried_weight_sways_slowly_as_the_real_log_shows():
-    """The kuka2016 log's Ty, translating, keeps growing in window rms from 0.16 s to 3 s (config.py):
+    """The kuka2016 log's Ty, translating, keeps growing in window rms from 0.16 s to 3 s (docs/calibration.md):
     the hand's vertical force wanders on a second's scale and by about a fifth of the weight it carries."""
     cfg = SimConfig()
     subject = dataclasses.replace(draw_subject("s01", SEED, cfg.person), max_force=500.0, correction_sd=0.0,

@@ -59,7 +59,7 @@ crosssubject:
   trials_per_intent: 3       # per subject and robot mode: trials of each intent (>= 2)
   attempts_per_trial: 4      # movements per trial, alternating directions (the default study's campaigns: 6)
 
-# The simulated testbed (pipeline/sim/config.py holds every default and documents it).
+# The simulated testbed (pipeline/sim/config.py holds every default; docs/calibration.md how each was chosen).
 # Put overrides here, e.g. `sim: {servo: {lag_s: 0.1}, sensor: {kind: perfect}}`.
 sim: {}
 

@@ -77,7 +77,7 @@ def vibration_sd_from_excess(cfg: SensorConfig, excess: float, sample_dt_s: floa
 
 
 def motion_gain(cfg: SensorConfig, speed_m_s: float) -> float:
-    """Share of the full vibration at flange speed |v|: 1 − exp(−|v|/v0) (the yaw rate adds none: see SensorConfig)."""
+    """Share of the full vibration at flange speed |v|: 1 − exp(−|v|/v0) (the yaw rate adds none: see docs/calibration.md)."""
     return 1.0 - math.exp(-abs(speed_m_s) / cfg.vibration_speed_scale_m_s)
 
 

@@ -160,7 +160,7 @@ def train_windows_by_intent(real: SequenceSet) -> dict[str, np.ndarray]:
 
 @dataclass(frozen=True)
 class Grasp:
-    """The one-handed grasp while the board moves, read off the real windows' means (see PersonConfig)."""
+    """The one-handed grasp while the board moves, read off the real windows' means (docs/calibration.md)."""
 
     rotation_inward_share: float  # push towards the grip per newton of sideways force, turning
     moving_pull_n: float  # pull towards the person while moving

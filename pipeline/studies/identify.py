@@ -2,7 +2,7 @@
 
 The simulated testbed (:mod:`pipeline.sim`, thesis sections 3.1–3.5) takes its x/y servo lag, sensor
 noise, grip offset and motion vibration from the real kuka2016 log (DataRecord.txt; see
-``pipeline/sim/config.py``, and the calibration table, :mod:`pipeline.studies.calibration`, for where each
+``pipeline/sim/config.py``, docs/calibration.md and the calibration table, :mod:`pipeline.studies.calibration`, for where each
 value comes from). :func:`identify` estimates them
 from the log's frames, the ticks of the real test split's windows left out; :func:`run` is the stage:
 it writes ``robot_identification.json`` (the identified values, the ``sim:`` section they propose, the

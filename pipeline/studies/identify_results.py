@@ -21,7 +21,7 @@ from pipeline.core.config import AXES
 from pipeline.sim.config import RobotConfig, SensorConfig
 from pipeline.sim.sensor import vibration_sd_from_excess
 
-RESIDUAL_AXES = ("fx", "fy")  # horizontal forces: a level board's weight does not reach them (Tz: see SensorConfig)
+RESIDUAL_AXES = ("fx", "fy")  # horizontal forces: a level board's weight does not reach them (Tz: see docs/calibration.md, the sensor's residual)
 
 
 # ----------------------------------------------------------------------------- configuration
@@ -234,7 +234,7 @@ class MotionVibration:
     """The wrench estimate's roughness while the robot moves, from the log's 25 Hz ticks.
 
     At rest the estimate is smooth; as soon as the flange moves it carries a vibration, in every
-    axis, that follows the motion and not the force (pipeline/sim/config.py, SensorConfig).
+    axis, that follows the motion and not the force (docs/calibration.md, the sensor's vibration).
     Per tick with fresh neighbours, the roughness r = w_k − (w_{k−1} + w_{k+1})/2 per axis; its
     variance is modelled as still + excess · g², g = 1 − exp(−|v|/speed_scale) with |v| the
     flange speed; the scale by a grid (least squares on r² of Fx and Fy, each over its still
@@ -303,7 +303,7 @@ class RobotIdentification:
             sensor["residual"] = [_round(self.rest.unheld_median[i]) if axis in RESIDUAL_AXES else 0.0
                                   for i, axis in enumerate(AXES)]
         if self.vibration is not None:
-            spectrum = SensorConfig()  # the vibration's spectrum is not identified here (Results_SF.txt, see SensorConfig)
+            spectrum = SensorConfig()  # the vibration's spectrum is not identified here (Results_SF.txt, see docs/calibration.md)
             sensor["vibration_sd"] = [_round(vibration_sd_from_excess(spectrum, self.vibration.excess[i])) for i in (0, 1)]
             sensor["vibration_speed_scale_m_s"] = _round(self.vibration.speed_scale_m_s)
             sensor["vibration_from_fx"] = [_round(v) for v in self.vibration.from_fx]
