@@ -186,7 +186,7 @@ def overlap_groups(sequences: list[np.ndarray]) -> np.ndarray:
     duplicate); no line repeats a vector and no vector is in both files. So one identical
     vector (three values printed with six decimals) already means "the same stretch of
     recording", and nothing weaker than identity is needed: Rot falls into 57 groups (largest 7
-    lines), Tra into 49 (largest 13). The old split per line put 20 of 40 rotation and 22 of 40
+    lines), Tra into 49 (largest 13). A split per line put 20 of 40 rotation and 22 of 40
     translation test lines beside a training line sharing at least 10 of their 25 observations
     (28 and 30 shared at least one).
 

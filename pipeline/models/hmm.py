@@ -30,7 +30,7 @@ In both, a transition (or first state) that the labels never show is counted as 
 Baum–Welch never revives a zero probability (its expected count is proportional to it). A
 many-state model therefore keeps much of A at exactly zero (or underflowing towards it): the
 7-state 2HMMs_RotTra models of the default run have 22–28 of their 49 transitions exactly 0
-and 25–29 below 1e-10 (26–27 and 29–31 before the grids were balanced per intent).
+and 25–29 below 1e-10.
 :func:`pipeline.models.select.train_cell` records both counts per model, and those of π, in each
 ``cell.json`` (``intents.<intent>.transmat_zeros``, ``transmat_negligible``, ``startprob_…``).
 

@@ -108,7 +108,7 @@ def draw_subject(subject_id: str, seed: int, cfg: PersonConfig) -> Subject:
         tremor_gain=u(cfg.tremor_gain),
         left_hand_scale=u(cfg.left_hand_scale),
         speed_factor=float(max(0.5, rng.normal(1.0, cfg.speed_factor_sd))),
-        # drawn after the others, so that adding them left every earlier draw as it was
+        # drawn after the others, so that every earlier draw stays as it was
         retry_after=u(cfg.retry_after_s),
         relax=u(cfg.relax_s),
         effort_rate=u(cfg.effort_rate_per_s),

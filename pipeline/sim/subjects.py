@@ -46,7 +46,7 @@ class CrossSubjectConfig:
     Attributes
     ----------
     subjects : int
-        Number of simulated subjects, ``s01`` … (at least 2; the issue asks for 8 or more).
+        Number of simulated subjects, ``s01`` … (at least 2).
     trials_per_intent : int
         Per subject and training condition: trials of each intent (at least 2, so the segment
         stage's split leaves each subject a train and a test trial per condition and intent).
