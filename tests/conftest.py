@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import subprocess
@@ -88,3 +89,41 @@ def make_trial(t_ns, force=None, torque=None, trial_id="t001", intents=(("rest",
         intent=labels(intents),
         predicted=predicted or {},
     )
+
+
+# --- simulated hands for the testbed's tests (tests/sim, tests/studies) -------------------------
+
+
+def sensor_for(cfg, seed: int = 0):
+    """The testbed's sensor model of ``cfg`` with its own generator, at the control rate."""
+    from pipeline.sim.sensor import SensorModel
+
+    return SensorModel(cfg.sensor, np.random.default_rng(seed), 1.0 / cfg.robot.control_hz)
+
+
+class Hold:
+    """A hand that only lifts (N, upwards) at H."""
+
+    finished = False
+
+    def __init__(self, lift: float):
+        self.lift = lift
+
+    def initial_lift(self) -> float:
+        return self.lift
+
+    def step(self, x, y, yaw, vx, vy, wz):
+        return (0.0, 0.0, self.lift), 0.0, "rest"
+
+
+class LateralPush(Hold):
+    """A constant push (N) at H along the board's lateral axis (flange y), after ``start_s``."""
+
+    def __init__(self, push: float, lift: float = 0.0, start_s: float = 0.2, dt: float = 0.01):
+        super().__init__(lift)
+        self.push, self.start_s, self.dt, self.t = push, start_s, dt, 0.0
+
+    def step(self, x, y, yaw, vx, vy, wz):
+        self.t += self.dt
+        f = self.push if self.t >= self.start_s else 0.0
+        return (-math.sin(yaw) * f, math.cos(yaw) * f, self.lift), 0.0, "rest"

@@ -2,7 +2,7 @@
 
 Transcribed by hand from ``../shared/reference/nguyen2016-thesis.txt`` (an OCR'd text whose tables
 came out tab-separated and legible); every entry keeps the line it was read from, and
-``tests/test_catalog.py`` checks each one against that line. Values are kept as printed
+``tests/core/test_catalog.py`` checks each one against that line. Values are kept as printed
 (``"100"``, ``"0.00"``, ``"2.520"``) so that the report shows what the thesis shows, and a
 difference is computed from the printed digits, not from a binary float.
 

@@ -5,7 +5,7 @@ then each chunk is decompressed and CRC-checked and its Message records are view
 records, run by run (:func:`_message_runs`, :func:`_read_chunks`), its message indexes must list
 exactly its messages, and the summary's Statistics must count what was read. A valid file gives
 what mcap's ``iter_messages`` gives; what mcap refuses is refused too, and more: damage mcap
-passes over silently is refused naming the record and field (tests/test_mcap_trial.py,
+passes over silently is refused naming the record and field (tests/io/test_mcap_trial.py,
 tests/fuzz/). The result is one :class:`RawTopic` per topic, in file order, and the file's
 Metadata records; turning them into a trial is pipeline/io/mcap_trial.py's job.
 """

@@ -5,7 +5,7 @@ written, every record and length-prefixed field within its section and record (:
 absurd sizes refused before allocating (:data:`MAX_CHUNK_BYTES`), the Header's profile the
 contract's (:data:`PROFILE`), and the summary's chunk and metadata indexes naming exactly the
 file's Chunk and Metadata records. What mcap's readers pass over silently (a short read, a field
-running into the next record) is refused here naming the record and field (tests/test_mcap_trial.py,
+running into the next record) is refused here naming the record and field (tests/io/test_mcap_trial.py,
 tests/fuzz/). The chunks' contents are read afterwards, by pipeline/io/mcap_records.py.
 """
 

@@ -2,7 +2,7 @@
 
 :class:`ChunkedWriter` builds mcap's records with mcap's own record classes, the Message records
 of a topic in bulk with numpy; its output is byte-for-byte that of ``mcap.writer.Writer`` with
-``enable_data_crcs=True`` (tests/test_mcap_trial.py). :class:`TrialWriter` adds the contract on
+``enable_data_crcs=True`` (tests/io/test_mcap_trial.py). :class:`TrialWriter` adds the contract on
 top: the ``ros2`` profile, one ``ros2msg`` schema per message type, CDR channels. WrenchStamped,
 PoseStamped and JointState payloads come from the bulk encoders of pipeline/io/mcap_messages.py;
 the few String messages are encoded one by one by mcap-ros2's ``serialize_dynamic``, imported
@@ -61,7 +61,7 @@ class ChunkedWriter:
     other record with mcap's own record classes, and follows ``Writer`` step by step otherwise
     (``chunk_size``, when a chunk is closed, indexes, statistics, summary, CRCs), so that its
     files are byte-for-byte those of ``Writer(stream, compression=..., enable_crcs=True,
-    enable_data_crcs=...)`` called message by message (tests/test_mcap_trial.py checks this
+    enable_data_crcs=...)`` called message by message (tests/io/test_mcap_trial.py checks this
     against mcap's writer). ``enable_data_crcs`` (default on) writes the CRC of the whole data
     section into the DataEnd record, as mcap's ``Writer(enable_data_crcs=True)`` does; the reader
     checks it, so a flipped bit outside the chunks (Header, Metadata, message indexes) is refused.

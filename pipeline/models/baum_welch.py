@@ -17,7 +17,7 @@ The M-step is hmmlearn's closed form for full covariances with its priors (Diric
 1 on start and transitions, no mean prior, ``covars_prior`` added to the scatter,
 ``covars_weight`` = 1), and the loop, the log-likelihood history and the convergence test are
 those of hmmlearn's ``fit`` and ``ConvergenceMonitor``. hmmlearn stays the reference:
-``tests/test_baum_welch.py`` runs both from the same initial model and compares every
+``tests/models/test_baum_welch.py`` runs both from the same initial model and compares every
 iteration's parameters and log-likelihood.
 """
 

@@ -37,7 +37,7 @@ and 25–29 below 1e-10.
 Two backends run the same EM (``HmmTrainingConfig.backend``): ``"hmmlearn"`` wraps hmmlearn's
 ``GaussianHMM.fit``; ``"batched"`` (the default) is :mod:`pipeline.models.baum_welch`, the same
 E- and M-steps vectorised over the equal-length windows, which agrees with hmmlearn to rounding
-(``tests/test_baum_welch.py``) at a fraction of its cost.
+(``tests/models/test_baum_welch.py``) at a fraction of its cost.
 
 Degenerate fits are guarded by one number, ``covariance_floor`` (feature units squared):
 

@@ -214,7 +214,7 @@ def test_motion_vibration_identification_recovers_a_known_speed_scale_and_excess
 
 def test_a_moving_flange_makes_the_reading_rough_in_the_loop():
     """A short MuJoCo run: the lateral push that translates the board makes the 25 Hz Fx rough."""
-    from test_sim import LateralPush, sensor_for
+    from conftest import LateralPush, sensor_for
 
     cfg = SimConfig()
     for vibration, expect_rough in (((0.0, 0.0), False), (cfg.sensor.vibration_sd, True)):

@@ -179,7 +179,7 @@ def test_folds_need_enough_groups(data):
         grouped_folds(train_windows(data), 7, 0)
 
 
-KUKA2016 = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "kuka2016"
+KUKA2016 = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "kuka2016"
 
 
 def real_sequences(tmp_path: Path) -> Path:

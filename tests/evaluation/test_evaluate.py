@@ -221,7 +221,7 @@ def test_switchfunc_campaigns_are_config_validated():
     from pipeline.core.config import validate_config
     from pipeline.core.errors import ConfigError
 
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     schema = root / "workflow" / "schemas" / "config.schema.yaml"
     config = yaml.safe_load((root / "workflow" / "config.yaml").read_text())
     assert config["recognizers"]["switchfunc"]["campaigns"] == ["train_rotation", "train_translation"]

@@ -32,7 +32,7 @@ def test_the_catalog_imports_nothing_heavy():
 
 # --- the thesis' published values (pipeline.core.thesis) ------------------------------------------------
 
-THESIS_TEXT = Path(__file__).resolve().parents[1].parent / "shared" / "reference" / "nguyen2016-thesis.txt"
+THESIS_TEXT = Path(__file__).resolve().parents[2].parent / "shared" / "reference" / "nguyen2016-thesis.txt"
 # A header line of a thesis table starts with one of these (the two-line headers of Tables 19–22 end in "\tMean").
 HEADER_STARTS = ("No. of States", "Number of states", "Evaluation\\Trial", "\tMean")
 # Table 21's task headings as the thesis prints them → as the pipeline's CSV names them.

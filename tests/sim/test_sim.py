@@ -14,8 +14,10 @@ from pipeline.sim import CAMPAIGNS, SimConfig, campaign_trial_ids, fixed_mode, r
 from pipeline.sim.controller import AdmittanceController, dead_zone
 from pipeline.sim.person import IntendedPath, min_jerk, stable_hash
 from pipeline.sim.scene import build_scene
-from pipeline.sim.sensor import SensorModel, ty_bias
+from pipeline.sim.sensor import ty_bias
 from pipeline.core.trial import METADATA_KEYS
+
+from conftest import Hold, LateralPush, sensor_for
 
 G = 9.81
 
@@ -39,38 +41,6 @@ def seed(request) -> int:
 
 def same_labels(a, b) -> bool:
     return a.values == b.values and np.array_equal(a.t_ns, b.t_ns)
-
-
-def sensor_for(cfg: SimConfig, seed: int = 0) -> SensorModel:
-    return SensorModel(cfg.sensor, np.random.default_rng(seed), 1.0 / cfg.robot.control_hz)
-
-
-class Hold:
-    """A hand that only lifts (N, upwards) at H."""
-
-    finished = False
-
-    def __init__(self, lift: float):
-        self.lift = lift
-
-    def initial_lift(self) -> float:
-        return self.lift
-
-    def step(self, x, y, yaw, vx, vy, wz):
-        return (0.0, 0.0, self.lift), 0.0, "rest"
-
-
-class LateralPush(Hold):
-    """A constant push (N) at H along the board's lateral axis (flange y), after ``start_s``."""
-
-    def __init__(self, push: float, lift: float = 0.0, start_s: float = 0.2, dt: float = 0.01):
-        super().__init__(lift)
-        self.push, self.start_s, self.dt, self.t = push, start_s, dt, 0.0
-
-    def step(self, x, y, yaw, vx, vy, wz):
-        self.t += self.dt
-        f = self.push if self.t >= self.start_s else 0.0
-        return (-math.sin(yaw) * f, math.cos(yaw) * f, self.lift), 0.0, "rest"
 
 
 # ----------------------------------------------------------------------------- statics
