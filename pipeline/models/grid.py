@@ -263,12 +263,12 @@ def intent_metrics(truth: np.ndarray, predicted: np.ndarray) -> dict[str, Any]:
     n_test = int(len(truth))
     counts = {intent: per_intent[intent]["n_test"] for intent in LABELLED_INTENTS}
     majority = max(LABELLED_INTENTS, key=lambda intent: (counts[intent], -LABELLED_INTENTS.index(intent)))
-    recalls = [Fraction(v["n_correct"], v["n_test"]) for v in per_intent.values() if v["n_test"]]
+    present = [(v["n_correct"], v["n_test"]) for v in per_intent.values() if v["n_test"]]
     return {
         "n_test": n_test,
         "n_correct": int(np.sum(correct)),
         "accuracy": float(Fraction(int(np.sum(correct)), n_test)) if n_test else None,
-        "balanced_accuracy": float(sum(recalls, Fraction(0)) / len(recalls)) if recalls else None,
+        "balanced_accuracy": float(mean_recall(present)) if present else None,
         "majority_intent": majority,
         "majority_baseline": float(Fraction(counts[majority], n_test)) if n_test else None,
         "intents": per_intent,
@@ -521,6 +521,13 @@ def intent_recall(cell: Mapping[str, Any], intent: str) -> Fraction | None:
     return Fraction(counts["n_correct"], counts["n_test"]) if counts["n_test"] else None
 
 
+def mean_recall(hits_and_totals) -> Fraction:
+    """The balanced accuracy, exactly: the mean over intents of hits / windows, over the intents that have
+    windows (``(hits, total)`` pairs). Every balanced accuracy of the package is this one."""
+    recalls = [Fraction(hits, total) for hits, total in hits_and_totals if total]
+    return sum(recalls, Fraction(0)) / len(recalls)
+
+
 def balanced_accuracy(cell: Mapping[str, Any]) -> Fraction:
     """Mean recall over the intents with test windows, exactly; a cell without per-intent counts: its accuracy.
 
@@ -529,5 +536,5 @@ def balanced_accuracy(cell: Mapping[str, Any]) -> Fraction:
     """
     if not has_intent_counts(cell):
         return Fraction(cell["n_correct"], cell["n_test"])
-    recalls = [r for r in (intent_recall(cell, intent) for intent in LABELLED_INTENTS) if r is not None]
-    return sum(recalls, Fraction(0)) / len(recalls)
+    counts = cell["intents"]
+    return mean_recall((counts[i]["n_correct"], counts[i]["n_test"]) for i in LABELLED_INTENTS)

@@ -31,7 +31,7 @@ from pipeline.models.scoring import score_sequences
 from pipeline.models.variant_file import CV_FORMAT
 from pipeline.recognize.recognizers import LikelihoodRule
 from pipeline.studies.variant_family import (COVARIANCES, DECISIONS, FEATURE_SETS, INTENTS, RAW_FEATURES, VARIANT_TRAINING,
-                                             HmmKey, Scaler, Variant, balanced_accuracy, fit_decision, fit_pair)
+                                             HmmKey, Scaler, Variant, balanced_accuracy_of_decisions, fit_decision, fit_pair)
 from pipeline.studies.variants import VARIANTS_FORMAT
 
 log = logging.getLogger(__name__)
@@ -128,7 +128,7 @@ def train_selected(variant: Variant, data: SequenceSet, config: HmmTrainingConfi
     test = in_family & (split == "test")
     if min(counts["test"].values()) < 1:
         return trained
-    accuracy = balanced_accuracy(intents[test], trained.decide(data.arrays[test]))
+    accuracy = balanced_accuracy_of_decisions(intents[test], trained.decide(data.arrays[test]))
     return replace(trained, test_accuracy=float(accuracy))
 
 

@@ -44,6 +44,7 @@ from pipeline.models.hmm import EXTRA_RESTARTS, TIE_RTOL, HmmTrainingConfig, flo
 from pipeline.models.model_file import HmmParams, TrainingRecord, array_sha256, json_sha256
 from pipeline.models.scoring import score_sequences
 from pipeline.recognize.recognizers import DIFF_PREFIX, TORQUE_NORM, LikelihoodRule
+from pipeline.models.grid import mean_recall
 
 log = logging.getLogger(__name__)
 
@@ -302,15 +303,11 @@ def fit_pair(key: HmmKey, raw: np.ndarray, intents: np.ndarray, config: HmmTrain
 # --- the discriminative step ---------------------------------------------------------------------------
 
 
-def balanced_accuracy(truth: np.ndarray, rotation: np.ndarray) -> Fraction:
-    """Mean recall over the intents present (exact)."""
-    recalls = []
-    for intent in INTENTS:
-        mask = truth == intent
-        if mask.any():
-            hits = rotation[mask] if intent == "rotation" else ~rotation[mask]
-            recalls.append(Fraction(int(hits.sum()), int(mask.sum())))
-    return sum(recalls, Fraction(0)) / len(recalls)
+def balanced_accuracy_of_decisions(truth: np.ndarray, rotation: np.ndarray) -> Fraction:
+    """The balanced accuracy (:func:`pipeline.models.grid.mean_recall`) of "rotation?" decisions against the
+    windows' intents."""
+    return mean_recall((int((rotation[truth == intent] if intent == "rotation" else ~rotation[truth == intent]).sum()),
+                        int((truth == intent).sum())) for intent in INTENTS)
 
 
 def fit_decision(kind: str, ll: np.ndarray, intents: np.ndarray, seed: int) -> LikelihoodRule:
@@ -342,4 +339,4 @@ def fit_decision(kind: str, ll: np.ndarray, intents: np.ndarray, seed: int) -> L
     raise PipelineError("variants", "decision", f"expected one of {list(DECISIONS)}, got {kind!r}")
 
 
-__all__ = ["DEFAULT_GRID", "FEATURE_SETS", "GridBlock", "HmmKey", "Variant", "balanced_accuracy", "expand_grid", "fit_decision", "fit_pair"]
+__all__ = ["DEFAULT_GRID", "FEATURE_SETS", "GridBlock", "HmmKey", "Variant", "balanced_accuracy_of_decisions", "expand_grid", "fit_decision", "fit_pair"]

@@ -41,7 +41,7 @@ from pipeline.models.hmm import HmmTrainingConfig
 from pipeline.models.model_file import HmmParams
 from pipeline.models.variant_file import THESIS_ACCURACY, pct
 from pipeline.studies.variant_family import (DECISIONS, DEFAULT_GRID, FEATURE_SETS, INTENTS, RAW_FEATURES, VARIANT_TRAINING,
-                                             GridBlock, HmmKey, Variant, balanced_accuracy, expand_grid, fit_decision,
+                                             GridBlock, HmmKey, Variant, balanced_accuracy_of_decisions, expand_grid, fit_decision,
                                              fit_pair)
 
 log = logging.getLogger(__name__)
@@ -125,7 +125,7 @@ def cross_validate(variants: Sequence[Variant], train: TrainWindows, folds: Sequ
                 decision = fit_decision(v.decision, ll_fit, train.intents[fit], seed)
                 rotation[v.name][held] = decision.rotation(ll_held)
         for v in members:
-            out[v.name] = balanced_accuracy(train.intents, rotation[v.name])
+            out[v.name] = balanced_accuracy_of_decisions(train.intents, rotation[v.name])
     return out
 
 
@@ -147,7 +147,7 @@ def score_test_split(variants: Sequence[Variant], train: TrainWindows, test_raw:
         ll_train, ll_test = pair.log_likelihoods(train.raw), pair.log_likelihoods(test_raw)
         for v in members:
             decision = fit_decision(v.decision, ll_train, train.intents, seed)
-            accuracy[v.name] = balanced_accuracy(test_intents, decision.rotation(ll_test))
+            accuracy[v.name] = balanced_accuracy_of_decisions(test_intents, decision.rotation(ll_test))
             fitted[v.name] = {"scaler": {"mean": list(pair.scaler.mean), "sd": list(pair.scaler.sd)},
                               "decision": decision.to_json_dict(), "pair": pair}
     return accuracy, fitted

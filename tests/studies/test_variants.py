@@ -242,7 +242,7 @@ def test_folded_models_decide_as_the_standardised_pair(data, decision):
                                    score_sequences(pair.models[intent], pair.features(data.arrays[test])) - shift,
                                    rtol=1e-9, atol=1e-6)
     assert trained.models["rotation"].features == ("ty", "tz", "fx", "d_ty", "d_tz", "d_fx")
-    assert trained.test_accuracy == float(variant_family.balanced_accuracy(data.frame["intent"].to_numpy()[test], expected))
+    assert trained.test_accuracy == float(variant_family.balanced_accuracy_of_decisions(data.frame["intent"].to_numpy()[test], expected))
 
 
 def test_the_test_split_does_not_train_the_fifth_method(data):
@@ -277,7 +277,7 @@ def test_train_variant_on_the_real_windows_gives_the_selection_s_test_accuracy_a
         frames = pl.DataFrame({"fx": window[:, 2], "fy": zeros, "fz": zeros, "tx": zeros, "ty": window[:, 0], "tz": window[:, 1]})
         decided.append(recognizer.batch(frames)["predicted"][-1] == "rotation")
     truth = data.frame["intent"].to_numpy()[test]
-    assert float(variant_family.balanced_accuracy(truth, np.array(decided))) == document["selected"]["test_accuracy"]
+    assert float(variant_family.balanced_accuracy_of_decisions(truth, np.array(decided))) == document["selected"]["test_accuracy"]
     # A document without a selected row is refused in one line, and nothing is left behind.
     document["variants"] = [dict(r, selected=False) for r in document["variants"]]
     (tmp_path / "none.json").write_text(json.dumps(document))
