@@ -132,6 +132,32 @@ GRIDS: dict[int, Grid] = {g.number: g for g in (
 GRID_OF_METHOD = {g.method: g for g in GRIDS.values()}
 assert GRID_METHODS == {n: g.method for n, g in GRIDS.items()}, "a grid method must say its grid (Method.trained_by)"
 
+# The figures of the thesis' chapter 4 the study draws (Figs. 29–35) and the latency distributions,
+# by what they show; then a heatmap per selection grid (``figure_selection_<slug>[_<dataset>]``).
+FIGURE_STEMS: dict[str, str] = {
+    "TRANSLATION": "figure_29_translation_4hmms",
+    "ROTATION": "figure_30_rotation_4hmms",
+    "COMBINED": "figure_31_combined_4hmms",
+    "fast_slow": "figure_32_fast_rotation_slow_translation",
+    "switches": "figure_33_switches",
+    "accuracy": "figure_34_accuracy",
+    "fast_slow_accuracy": "figure_35_fast_slow_accuracy",
+    "latencies": "figure_latency_distributions",
+}
+
+
+def selection_figure_stem(slug: str, dataset: str | None = None) -> str:
+    """``figure_selection_<slug>[_<dataset>]``: the heatmap of a selection-grid table."""
+    return f"figure_selection_{slug}" + (f"_{dataset}" if dataset else "")
+
+
+# Every figure of the simulated study, in the report's order.
+STUDY_FIGURES: tuple[str, ...] = (
+    *(stem for key, stem in FIGURE_STEMS.items() if key != "latencies"),
+    *(selection_figure_stem(g.slug) for g in GRIDS.values()),
+    FIGURE_STEMS["latencies"],
+)
+
 # The protocol's campaigns (thesis section 3.4): name → Campaign. Training campaigns hold the robot in
 # one mode; closed-loop ones let the recognizer decide; fixed-mode ones hold it at a set speed (Table 24).
 @dataclass(frozen=True)

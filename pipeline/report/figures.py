@@ -50,27 +50,18 @@ from pipeline.report.figure_style import METHODS, as_text, save_figure
 from pipeline.report.selection_figures import figure_selection_grid
 from pipeline.report.summary_figures import figure_accuracy, figure_fast_slow_accuracy, figure_latencies, figure_switches
 from pipeline.report.trial_figures import figure_fast_slow, figure_trial
+from pipeline.core.catalog import FIGURE_STEMS, selection_figure_stem
 
 log = logging.getLogger(__name__)
 
 SELF_SELECTED, FAST, SLOW = "self_selected", "fast", "slow"  # the campaigns' speed settings
 
-FIGURE_STEMS: dict[str, str] = {
-    "TRANSLATION": "figure_29_translation_4hmms",
-    "ROTATION": "figure_30_rotation_4hmms",
-    "COMBINED": "figure_31_combined_4hmms",
-    "fast_slow": "figure_32_fast_rotation_slow_translation",
-    "switches": "figure_33_switches",
-    "accuracy": "figure_34_accuracy",
-    "fast_slow_accuracy": "figure_35_fast_slow_accuracy",
-    "latencies": "figure_latency_distributions",
-}
 FIGURE_NUMBERS = {"TRANSLATION": 29, "ROTATION": 30, "COMBINED": 31}
 
 
 def selection_stem(spec: GridTableSpec, variant: str | None = None) -> str:
     """``figure_selection_<slug>[_<variant>]``: the heatmap of a selection-grid table."""
-    return f"figure_selection_{spec.slug}" + (f"_{variant}" if variant else "")
+    return selection_figure_stem(spec.slug, variant)
 
 
 def _selected_cells(selection: Mapping[str, Any]) -> list[tuple[int, str]]:

@@ -23,6 +23,7 @@ from pipeline.core.tables import Table, write_table
 from pipeline.io.sequences import SPLITS
 from pipeline.models.grid import balanced_accuracy, has_intent_counts, intent_recall, read_cell
 from pipeline.core.trial import LABELLED_INTENTS
+from pipeline.core.catalog import GRIDS
 
 
 @dataclass(frozen=True)
@@ -52,21 +53,21 @@ class GridTableSpec:
 THESIS_GRID_TABLES: dict[int, GridTableSpec] = {
     4: GridTableSpec(
         4,
-        "onlyimp_states_lengths",
+        GRIDS[4].slug,
         "Accuracy of predictions with different number of states and sequence lengths",
         "No. of States\\length",
         tuple((str(length), str(length)) for length in (10, 15, 20, 25, 30, 35)),
     ),
     8: GridTableSpec(
         8,
-        "rottra_states",
+        GRIDS[8].slug,
         "Accuracy when using HMMs with different number of states",
         "Number of states",
         (("25", "Accuracy (%)"),),
     ),
     12: GridTableSpec(
         12,
-        "4hmms_states",
+        GRIDS[12].slug,
         "Accuracy when using HMMs with different number of states",
         "No. of States\\Cases",
         (("rotation", "HMMs in Rotation mode"), ("translation", "HMMs in Translation mode")),

@@ -15,6 +15,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Literal
 
+from pipeline.core.catalog import GRIDS, selection_figure_stem
+
 SECTIONS: tuple[tuple[str, str], ...] = (
     ("findings", "What this run finds"),
     ("setup", "Setup and parameters"),
@@ -106,12 +108,12 @@ THESIS_ITEMS: tuple[ReportItem, ...] = (
     ReportItem("table", FINDINGS_CLAIMS, "The thesis' claims, one by one", "findings", thesis_values=False),
     ReportItem("table", "table_findings", "Every comparison behind the claims", "findings", thesis_values=False),
     _t(4, "selection", "2HMMs_OnlyImp: states × sequence length"),
-    ReportItem("figure", "figure_selection_onlyimp_states_lengths", "Heatmap of Table 4", "selection",
+    ReportItem("figure", selection_figure_stem(GRIDS[4].slug), "Heatmap of Table 4", "selection",
                "2HMMs_OnlyImp: states × sequence length"),
     _t(8, "selection", "2HMMs_RotTra: states"),
-    ReportItem("figure", "figure_selection_rottra_states", "Heatmap of Table 8", "selection", "2HMMs_RotTra: states"),
+    ReportItem("figure", selection_figure_stem(GRIDS[8].slug), "Heatmap of Table 8", "selection", "2HMMs_RotTra: states"),
     _t(12, "selection", "4HMMs: states per robot mode"),
-    ReportItem("figure", "figure_selection_4hmms_states", "Heatmap of Table 12", "selection",
+    ReportItem("figure", selection_figure_stem(GRIDS[12].slug), "Heatmap of Table 12", "selection",
                "4HMMs: states per robot mode"),
     _f(29, "methods", "Examples with 4HMMs"),
     _f(30, "methods", "Examples with 4HMMs"),
@@ -171,7 +173,7 @@ def real_items(name: str | None) -> tuple[ReportItem, ...]:
     return (
         ReportItem("table", f"table_08_*_{name}", f"Table 8 on the {name} sequences", "real",
                    "Model selection on the recorded 2016 sequences"),
-        ReportItem("figure", f"figure_selection_rottra_states_{name}", f"Heatmap of Table 8 ({name})", "real",
+        ReportItem("figure", selection_figure_stem(GRIDS[8].slug, name), f"Heatmap of Table 8 ({name})", "real",
                    "Model selection on the recorded 2016 sequences"),
         ReportItem("table", f"table_replay_agreement_{name}", f"{name} replay: agreement with the online decisions",
                    "real", "Replay of the recorded 2016 log"),
@@ -200,7 +202,7 @@ def recorded_items(config: Mapping) -> tuple[ReportItem, ...]:
         study = section.get("study") if isinstance(section, Mapping) else None
         if not study:
             continue
-        for number, slug in ((8, "rottra_states"), (12, "4hmms_states")):
+        for number, slug in ((n, GRIDS[n].slug) for n in (8, 12)):
             if number in study.get("grids", []):
                 items.append(ReportItem("table", f"table_{number:02d}_{slug}_{name}", f"Table {number} on {name}",
                                         "recorded", f"{name}: model selection on its windows", thesis_values=False))

@@ -214,14 +214,11 @@ def findings_files():
 
 # --- report ---------------------------------------------------------------------------------
 
-FIGURES = ["figure_29_translation_4hmms", "figure_30_rotation_4hmms", "figure_31_combined_4hmms",
-           "figure_32_fast_rotation_slow_translation", "figure_33_switches", "figure_34_accuracy",
-           "figure_35_fast_slow_accuracy", "figure_selection_onlyimp_states_lengths",
-           "figure_selection_rottra_states", "figure_selection_4hmms_states", "figure_latency_distributions"]
+from pipeline.core.catalog import STUDY_FIGURES, selection_figure_stem
 
 
 def figure_files():
-    stems = FIGURES + ([f"figure_selection_rottra_states_{REAL}"] if REAL else [])
+    stems = list(STUDY_FIGURES) + ([selection_figure_stem(GRIDS[8].slug, REAL)] if REAL else [])
     return [f"reports/figures/{stem}{ext}" for stem in stems for ext in (".png", ".svg")]
 
 
