@@ -7,6 +7,7 @@ from pathlib import Path
 
 from pipeline.core.catalog import CV_METHOD
 from pipeline.core.errors import PipelineError
+from pipeline.core.catalog import TICK_MS
 
 CV_FORMAT = "pipeline.cv_variant/1"
 THESIS_ACCURACY = 95.8  # Table 8: 2HMMs_RotTra, 5 states, L = 25, features ty, tz, fx
@@ -28,7 +29,7 @@ def cv_variant_note(path: str | Path) -> str:
         n_train = sum(trained["windows"]["train"].values())
         test = body["test_accuracy"]
         text = (f"{CV_METHOD} (beyond the thesis): the variant {body['variant']} (features {', '.join(body['features'])}; "
-                f"window L = {body['window']} ticks = {body['window'] * 40} ms; the thesis' L = 25 ticks = 1 s), "
+                f"window L = {body['window']} ticks = {body['window'] * TICK_MS} ms; the thesis' L = 25 ticks = 1 s), "
                 f"selected by grouped cross-validation on the kuka2016 train split (cv {pct(selected['cv_accuracy'])} %, "
                 f"held-out real windows {pct(selected['test_accuracy'])} %; thesis Table 8: {THESIS_ACCURACY} % with L = 25), "
                 f"then fitted on the {n_train} train-split windows of {Path(trained['file']).parent.name} in the "

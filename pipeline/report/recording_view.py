@@ -22,8 +22,9 @@ import polars as pl
 import rerun.blueprint as rrb
 
 from pipeline.core.trial import TrialData
+from pipeline.core.thesis import BOARD_LENGTH_M
 
-BOARD_SIZE_M = (0.571, 0.089, 0.050)  # thesis section 3.1: 571 x 89 x 50 mm
+BOARD_SIZE_M = (BOARD_LENGTH_M, 0.089, 0.050)  # the thesis' board: 571 x 89 x 50 mm
 NOTES_ENTITY = "/notes/not_recorded"
 # The 3D eye: looking at the centre of the scene's extent from this direction (robot's base frame:
 # from behind-left of the robot, above), as close as keeps every corner of the extent in frame for the

@@ -17,10 +17,11 @@ from matplotlib.figure import Figure
 from pipeline.core.catalog import TICK_S
 from pipeline.evaluation.metrics import trial_metrics
 from pipeline.report.figure_style import METHODS, as_text, method_colour, styled
+from pipeline.core.thesis import BOARD_LENGTH_M
 
 # The thesis' time-series figures code the decision as 0 = translation, 1 = rotation.
 DECISION_CODE: dict[str, float] = {"translation": 0.0, "rotation": 1.0}
-LEVER_M = 0.571  # R to H along the board (thesis section 3.1: the board is 571 mm long)
+LEVER_M = BOARD_LENGTH_M  # R to H along the board
 # Grips and wrench features: the colours of the Rerun recordings (pipeline.report.recording).
 COLOUR_ROBOT = "#1F77B4"
 COLOUR_PERSON = "#FF7F0E"

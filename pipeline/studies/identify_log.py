@@ -25,6 +25,7 @@ from scipy.ndimage import binary_dilation
 from pipeline.core.config import AXES
 from pipeline.core.errors import TrialFormatError
 from pipeline.studies.identify_results import IdentifyConfig, _plain
+from pipeline.core.catalog import TICK_S
 
 if TYPE_CHECKING:
     from pipeline.io.sequences import SequenceSet
@@ -119,7 +120,7 @@ def _trial(part: pl.DataFrame, trial_id: str, cfg: IdentifyConfig, prediction_co
     # ticks since the last gap tick (large before the first gap; a cut is a gap just before the segment)
     last_gap = np.where(gap, np.arange(n), -1 if after_cut else -10**9)
     last_gap = np.maximum.accumulate(last_gap)
-    tick_s = float(np.median(np.diff(t))) if n > 1 else 0.04
+    tick_s = float(np.median(np.diff(t))) if n > 1 else TICK_S
     settled = (np.arange(n) - last_gap) * tick_s >= cfg.settle_after_gap_s
     v_long, v_lat, rate = _velocities(t, x, y, yaw, gap)
     predictions = {c[len(PREDICTION_PREFIX):]: part[c].cast(pl.String).to_numpy() for c in prediction_columns}
@@ -143,7 +144,7 @@ def _velocities(t, x, y, yaw, gap) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def _tick_s(trials: list[_Trial]) -> float:
-    steps = np.concatenate([np.diff(tr.t) for tr in trials if len(tr.t) > 1] or [np.array([0.04])])
+    steps = np.concatenate([np.diff(tr.t) for tr in trials if len(tr.t) > 1] or [np.array([TICK_S])])
     return float(np.median(steps))
 
 

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 import polars as pl
 
+from pipeline.core.thesis import CALIBRATION_2016_N
 from pipeline.core.config import DatasetConfig
 from pipeline.io.ingest import resample
 from pipeline.sim.campaign import fixed_mode, held_rest, run_loop, simulate_trial, to_trial_data, trial_spec
@@ -59,7 +60,7 @@ class SimCheck:
         return _plain(dataclasses.asdict(self))
 
 
-SIM_DATASET = {"max_gap_ms": 200, "calibration": {"offsets": {"fx": -3.6, "fy": 3.0, "fz": -14.5},
+SIM_DATASET = {"max_gap_ms": 200, "calibration": {"offsets": dict(CALIBRATION_2016_N),
                                                   "ty_correction": "running2hmms", "joint7_name": "J7"}}
 
 

@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline.core.catalog import TICK_MS
 from pipeline.core.atomic import write_bytes_atomic
 from pipeline.core.errors import PipelineError
 from pipeline.core.tables import Table, write_table
@@ -225,7 +226,7 @@ def variants_table(document: dict, dataset: str = "kuka2016") -> Table:
                        and r["states"] == THESIS_STATES and r["window"] == THESIS_WINDOW and r["decision"] == "ll"), None)
     notes = [
         f"Selected by cross-validation on the train split only: {sel['variant']}, window L = {sel['window']} ticks "
-        f"({sel['window'] * 40} ms), cv accuracy {pct(sel['cv_accuracy'])} %, accuracy on the held-out windows "
+        f"({sel['window'] * TICK_MS} ms), cv accuracy {pct(sel['cv_accuracy'])} %, accuracy on the held-out windows "
         f"{pct(sel['test_accuracy'])} % (thesis, Table 8: {THESIS_ACCURACY} % with 5 states, L = 25, ty, tz, fx).",
         f"Held out: {document['held_out']} ({document['split']}); test windows rotation / translation "
         f"{w['test']['rotation']} / {w['test']['translation']}, touched once, after the selection, for test_accuracy; "
