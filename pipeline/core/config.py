@@ -14,7 +14,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from pipeline.core.catalog import TICK_MS
+from pipeline.core.catalog import SWITCHFUNC_CAMPAIGNS, TICK_MS
 from pipeline.core.errors import ConfigError
 from pipeline.core.trial import DEFAULT_TOPICS, metadata_problem
 
@@ -313,6 +313,12 @@ def reference_dataset(config: dict, root: Path | None = None) -> str | None:
 def recorded_dataset_names(config: dict) -> list[str]:
     """The recorded MCAP datasets of a workflow config, in its order."""
     return datasets_of_kind(config, "mcap")
+
+
+def switchfunc_campaigns(recognizers: dict) -> list[str]:
+    """The training campaigns SwitchFunc is fitted on: ``switchfunc.campaigns`` of the ``recognizers:``
+    section, by default the rotation- and translation-mode ones (thesis section 4.4)."""
+    return recognizers.get("switchfunc", {}).get("campaigns", list(SWITCHFUNC_CAMPAIGNS))
 
 
 def _check_study(name: str, study: dict) -> None:

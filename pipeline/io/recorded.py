@@ -4,6 +4,7 @@ CSV of intent intervals and a CSV of per-trial metadata, all by configuration.
 - **Trials** (:func:`discover_trials`): every ``*.mcap`` in ``raw/<dataset>/`` and every rosbag2
   folder in it (a folder with ``metadata.yaml``: its MCAP storage files, as the metadata lists
   them). A bag's trial id is its folder's name (ROS 2 names the storage file ``<bag>_0.mcap``).
+  :func:`trial_file`, :func:`folder_trials` and :func:`mcap_files` find the trials the verbs are given.
 - **Annotations** (``annotations: <csv>``): rows ``trial, start_s, end_s, intent`` (seconds from
   the trial's first tick, the frames' ``t_s``; intent rest, rotation or translation). A tick with
   ``start_s <= t_s < end_s`` takes the row's intent; ticks no row covers keep the intent the bag
@@ -20,13 +21,13 @@ from __future__ import annotations
 import csv
 import logging
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from pipeline.core.errors import ConfigError, TrialFormatError
+from pipeline.core.errors import ConfigError, PipelineError, TrialFormatError
 from pipeline.core.trial import INTENTS, metadata_problem
 
 log = logging.getLogger(__name__)
@@ -84,6 +85,34 @@ def discover_trials(folder: str | Path, exclude: Sequence[str] = ()) -> list[Pat
 def trial_id_of(path: Path) -> str:
     """A file's default trial id: its rosbag2 folder's name, or its own name."""
     return path.parent.name if (path.parent / BAG_METADATA).is_file() else path.stem
+
+
+def trial_file(path: str | Path) -> Path:
+    """The MCAP file of a trial: ``path`` itself, or a rosbag2 folder's (first) storage file."""
+    path = Path(path)
+    return bag_storage_files(path)[0] if path.is_dir() else path
+
+
+def folder_trials(folder: str | Path, exclude: Sequence[str] = ()) -> list[Path]:
+    """:func:`discover_trials` of a folder that must exist and hold at least one trial (``--input-dir``)."""
+    if not Path(folder).is_dir():
+        raise TrialFormatError(folder, "--input-dir", "expected a folder of *.mcap trials, it does not exist")
+    found = discover_trials(folder, exclude)
+    if not found:
+        raise TrialFormatError(folder, "", "expected *.mcap trials or rosbag2 folders in this folder, found none")
+    return found
+
+
+def mcap_files(files: Sequence[str | Path] | None, folder: str | Path | None,
+               trials: Collection[str] | None = None) -> list[str | Path]:
+    """The MCAP trials named by ``files``, or else every ``*.mcap`` in ``folder`` (name order, ``--mcap-dir``);
+    of ``trials`` only when given (a split's trials: those its predictions cover)."""
+    if folder is not None and not Path(folder).is_dir():
+        raise PipelineError(folder, "--mcap-dir", "expected a folder of *.mcap trials, it does not exist")
+    found = files or sorted(Path(folder).glob("*.mcap"))
+    if trials is not None:
+        found = [m for m in found if trial_id_of(Path(m)) in trials]
+    return found
 
 
 # --- CSV files ---------------------------------------------------------------------------------------

@@ -133,6 +133,12 @@ class HmmTrainingConfig:
         if self.backend not in BACKENDS:
             raise ConfigError("HmmTrainingConfig", "backend", f"expected one of {list(BACKENDS)}, got {self.backend!r}")
 
+    @staticmethod
+    def from_dict(d: dict, seed: int) -> "HmmTrainingConfig":
+        """The ``hmm:`` config section (the keys it sets; the others keep their defaults) at the config seed."""
+        keys = ("n_iter", "tol", "n_restarts", "covariance_floor", "kmeans_iter", "backend")
+        return HmmTrainingConfig(seed=seed, **{k: d[k] for k in keys if k in d})
+
     def to_json_dict(self) -> dict[str, float | int]:
         return {key: (float(value) if key in ("tol", "covariance_floor") else value) for key, value in asdict(self).items()}
 

@@ -18,6 +18,7 @@ prose (findings, setup, validation, cross-subject, Rerun, provenance) and assemb
 from __future__ import annotations
 
 import csv
+import datetime
 import importlib.metadata
 import io
 import os
@@ -29,7 +30,7 @@ from pathlib import Path
 
 from pipeline import __version__
 from pipeline.core.errors import PipelineError
-from pipeline.core.fileio import atomic_path, sha256_file
+from pipeline.core.fileio import atomic_path, read_parquet, sha256_file
 from pipeline.core.catalog import METHOD_ABOUT, METHOD_COLOURS
 from pipeline.report.figure_style import METHODS
 from pipeline.evaluation.findings import CAUSE_SEPARATOR, NO_CAUSE, REPRODUCED
@@ -378,6 +379,20 @@ def _provenance_section(provenance: Provenance) -> str:
 # --- the edge ---------------------------------------------------------------------------------
 
 
+def data_date_text(config: Mapping, sim: SimConfig, real_frames: str | Path | None, reference: str | None) -> str:
+    """The date of the data, never the wall clock (the page must be reproducible): the simulated trials'
+    seed and simulator config hash, and, given the frames of the real recording ``reference``
+    (default kuka2016), the time (UTC) it started."""
+    date = f"simulated trials: seed {config.get('seed')}, simulator config {sim.hash()}"
+    if real_frames:
+        frames, _ = read_parquet(real_frames)
+        if "meta_start_unix_ms" in frames.columns:
+            start = int(frames["meta_start_unix_ms"][0])
+            day = datetime.datetime.fromtimestamp(start / 1000, tz=datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+            date += f"; real recording {reference or 'kuka2016'} started {day}"
+    return date
+
+
 def run_report(
     out_html: Path,
     tables_dir: Path,
@@ -402,15 +417,17 @@ def run_report(
         ``reports/tables``, ``reports/figures``, ``reports/rerun`` (absent folders are fine:
         their items are listed as not produced).
     expected : sequence of ReportItem
-        What the page should show; :data:`~pipeline.report.report_items.THESIS_ITEMS` for the thesis' chapter 4.
+        What the page should show; :data:`~pipeline.report.report_items.THESIS_ITEMS` for the thesis' chapter 4,
+        :func:`~pipeline.report.report_items.expected_items` for a run's config.
     config_hash, data_date : str
-        Shown as given (``data_date`` from the data, e.g. MCAP metadata, never the clock).
+        Shown as given (``data_date`` from the data, e.g. MCAP metadata, never the clock; :func:`data_date_text`).
     sim : SimConfig, optional
         The testbed configuration for the setup table; the defaults when not given.
     data_files : sequence of Path
         Files whose sha256 identify the data (e.g. the frames Parquet files).
     datasets : sequence of str
-        The recorded datasets' names (see :func:`find_products`).
+        The recorded datasets' names (see :func:`find_products`;
+        :func:`~pipeline.report.report_items.suffixed_datasets` of a run's config).
     """
     out_html = Path(out_html)
     resolved_paths = find_products(expected, Path(tables_dir), Path(figures_dir), datasets)

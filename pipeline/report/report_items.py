@@ -4,8 +4,8 @@ Every table and figure the page should hold is named up front by a :class:`Repor
 section of :data:`SECTIONS` (the order of the thesis' chapter 4): :data:`THESIS_ITEMS` is the list
 of DESIGN.md, with the thesis' figure captions (chapters 4 and 5); :func:`real_items`,
 :func:`recorded_items` and :func:`eval_table_items` add what a reference kuka2016 dataset, the
-recorded datasets' studies and the evaluation's own tables bring. :mod:`pipeline.report.report`
-finds their files and writes the page.
+recorded datasets' studies and the evaluation's own tables bring; :func:`expected_items` is all of
+them for a run's config. :mod:`pipeline.report.report` finds their files and writes the page.
 """
 
 from __future__ import annotations
@@ -218,3 +218,16 @@ def recorded_names(config: Mapping) -> tuple[str, ...]:
     from pipeline.core.config import recorded_dataset_names
 
     return tuple(recorded_dataset_names(config))
+
+
+def expected_items(config: Mapping, reference: str | None) -> tuple[ReportItem, ...]:
+    """Every item the page of a run of ``config`` should show: :data:`THESIS_ITEMS`, the evaluation's own
+    tables, the reference kuka2016 dataset's (``reference``; None: none) and the recorded datasets' studies'."""
+    return THESIS_ITEMS + eval_table_items() + real_items(reference) + recorded_items(config)
+
+
+def suffixed_datasets(config: Mapping) -> list[str]:
+    """The datasets whose files carry a ``_<dataset>`` suffix: every one but the simulated one."""
+    from pipeline.core.config import dataset_kind
+
+    return [name for name, section in (config.get("datasets") or {}).items() if dataset_kind(section) != "simulated"]

@@ -538,3 +538,15 @@ def run_lift_fit(sim_cfg: SimConfig, real_sequences: str | Path, seed: int, subj
                 **asdict(fit)}
     write_bytes_atomic(Path(output), (json.dumps(document, indent=2, sort_keys=True) + "\n").encode("utf-8"))
     return fit
+
+
+def lift_fit_summary(fit: LiftFit) -> str:
+    """One line of a lift fit: the fitted lifts; the simulated Ty levels with them, or which fitted range
+    would leave the valid one; the real train split's levels and the simulation's with the values in use."""
+    levels = ("not simulated: " + ", ".join(f"{name} would leave the valid range ({low:.3f}–{high:.3f} N)"
+                                            for name, (low, high) in fit.proposed_ranges.items() if name in fit.outside)
+              if fit.check is None else f"Ty level rotation {fit.check['rotation']:+.3f} / translation "
+              f"{fit.check['translation']:+.3f} N·m")
+    return (f"moving_lift {fit.moving_lift_n:.3f} N, translation_lift {fit.translation_lift_n:.3f} N; {levels} "
+            f"(real {fit.target['rotation']:+.3f} / {fit.target['translation']:+.3f}; in use {fit.in_use['rotation']:+.3f} / "
+            f"{fit.in_use['translation']:+.3f})")

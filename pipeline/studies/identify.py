@@ -6,7 +6,8 @@ noise, grip offset and motion vibration from the real kuka2016 log (DataRecord.t
 value comes from). :func:`identify` estimates them
 from the log's frames, the ticks of the real test split's windows left out; :func:`run` is the stage:
 it writes ``robot_identification.json`` (the identified values, the ``sim:`` section they propose, the
-re-simulation's values and the comparison) and ``table_robot_identification``.
+re-simulation's values and the comparison) and ``table_robot_identification``;
+:func:`identification_summary` says in one line what it found.
 
 The stage in modules:
 
@@ -137,3 +138,14 @@ def run(frames_path: str | Path, out_json: str | Path, table_stem: str | Path | 
         write_table(comparison_table(ident, check, hash_for_table, left_out), table_stem)
     write_bytes_atomic(Path(out_json), text.encode("utf-8"))
     return document
+
+
+def identification_summary(document: dict) -> str:
+    """One line of what :func:`run` found: the proposed ``sim:`` overrides, the quantities whose
+    re-simulation is outside 25 % of the real value, and how many ticks the test split left out."""
+    failed = [c["quantity"] for c in document["comparison"] if c["within_25_percent"] is False]
+    left = document["left_out"]
+    left_text = (f"; left out {left['ticks_left_out']} ticks of {left['windows_found'].get('test', 0)} test-split windows"
+                 if left else "")
+    return (f"proposed {json.dumps(document['proposed_sim_config'], sort_keys=True)}; "
+            f"outside 25 %: {failed or 'none'}{left_text}")

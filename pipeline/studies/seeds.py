@@ -10,7 +10,7 @@ a seed's folder finds the real kuka2016 files where the project does.
 row, each seed's value, the median and the range (min–max) over the seeds that produced it. The rows
 are the ones a change to the simulated person or sensor is judged on: Table 20's overall accuracy per
 method (completed trials), the validation's out-of-sample checks, and how many of the thesis'
-claims each seed reproduces.
+claims each seed reproduces. :func:`check_completed` refuses the study when a seed's run failed.
 """
 
 from __future__ import annotations
@@ -186,3 +186,11 @@ def run(project: Path, out_dir: Path, seeds: Sequence[int], cores: str = "all", 
     stem = Path(out_dir) / SPREAD_STEM
     write_table(spread_table(runs), stem)
     return runs, stem
+
+
+def check_completed(runs: Sequence[SeedRun]) -> None:
+    """Refuse a study in which a seed's run failed, naming the first one's log and every failed seed."""
+    failed = [r for r in runs if r.returncode != 0]
+    if failed:
+        raise PipelineError(failed[0].folder / "snakemake.log", "", f"the run at seed {failed[0].seed} failed "
+                            f"(exit {failed[0].returncode}); seeds failed: {[r.seed for r in failed]}")

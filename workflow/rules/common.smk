@@ -150,10 +150,9 @@ def sim_training_frames(wildcards=None):
 
 def switchfunc_frames(wildcards=None):
     """Frames whose labelled ticks SwitchFunc is fitted on (config recognizers.switchfunc.campaigns)."""
-    from pipeline.core.catalog import SWITCHFUNC_CAMPAIGNS
+    from pipeline.core.config import switchfunc_campaigns
 
-    campaigns = config["recognizers"].get("switchfunc", {}).get("campaigns", list(SWITCHFUNC_CAMPAIGNS))
-    return [f"processed/{SIM}/{c}/frames.parquet" for c in campaigns]
+    return [f"processed/{SIM}/{c}/frames.parquet" for c in switchfunc_campaigns(config["recognizers"])]
 
 
 # --- evaluation (Tables 5–24) ----------------------------------------------------------------
