@@ -31,14 +31,6 @@ from pipeline.core.errors import PipelineError
 
 VERBS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], None]]] = {}
 
-# The order ``pipeline --help`` lists the verbs in; every registered verb is in it, and only those.
-VERB_ORDER = (
-    "inspect", "after-failure", "import-datarecord", "import-jahmm", "ingest", "segment", "simulate", "simulate-subjects",
-    "cross-subject", "train-grid", "select-models", "grid-table", "fit-switchfunc", "closed-loop", "replay", "evaluate",
-    "eval-tables", "findings", "seeds", "replay-table", "recorded-tables", "identify", "record", "figures", "report",
-    "validate-sim", "calibration-table", "fit-lift", "select-variants", "train-variant",
-)
-
 
 def verb(name: str, help: str, arguments: Callable[[argparse.ArgumentParser], None]):
     """Register the decorated function as ``pipeline <name>``, its options added by ``arguments``."""
@@ -145,14 +137,11 @@ def all_or_nothing(outputs: list[Path], work: Callable[[int], None]) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    if set(VERBS) != set(VERB_ORDER):
-        raise RuntimeError(f"verbs registered but not in VERB_ORDER, or the reverse: {sorted(set(VERBS) ^ set(VERB_ORDER))}")
     parser = argparse.ArgumentParser(prog="pipeline", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"pipeline {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress (INFO)")
     sub = parser.add_subparsers(dest="verb", required=True, metavar="VERB")
-    for name in VERB_ORDER:
-        help, arguments, fn = VERBS[name]
+    for name, (help, arguments, fn) in VERBS.items():  # grouped by the layer they drive (the modules' order below)
         p = sub.add_parser(name, help=help, description=help)
         arguments(p)
         p.set_defaults(func=fn)
