@@ -37,7 +37,7 @@ def _field(line: str, name: str) -> tuple[str, ...] | None:
     text = line.strip()
     if not text.startswith(prefix):
         return None
-    text = text[len(prefix):].split(" (check log file(s)", 1)[0]
+    text = text[len(prefix) :].split(" (check log file(s)", 1)[0]
     return tuple(p for p in (part.strip() for part in text.split(", ")) if p)
 
 
@@ -51,10 +51,10 @@ def failed_jobs(snakemake_log: Path) -> list[FailedJob]:
     for i, line in enumerate(lines):
         if not line.startswith("Error in rule ") or not line.rstrip().endswith(":"):
             continue
-        rule = line[len("Error in rule "):].rstrip().rstrip(":")
+        rule = line[len("Error in rule ") :].rstrip().rstrip(":")
         outputs: tuple[str, ...] = ()
         logs: tuple[str, ...] = ()
-        for block_line in lines[i + 1:]:
+        for block_line in lines[i + 1 :]:
             if not block_line.startswith("    "):
                 break
             outputs = _field(block_line, "output") or outputs
@@ -139,7 +139,10 @@ def after_failure(snakemake_logs: Sequence[str | Path], root: Path = Path("."), 
             continue
         removed.append(path)
     if removed:
-        print(f"removed {len(removed)} file(s) built from the failed jobs' outputs, so that the next run redoes "
-              f"them instead of taking them as current: {', '.join(removed[:5])}"
-              f"{', …' if len(removed) > 5 else ''}", file=out)
+        print(
+            f"removed {len(removed)} file(s) built from the failed jobs' outputs, so that the next run redoes "
+            f"them instead of taking them as current: {', '.join(removed[:5])}"
+            f"{', …' if len(removed) > 5 else ''}",
+            file=out,
+        )
     return removed

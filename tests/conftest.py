@@ -61,22 +61,52 @@ def small_study_at_three_seeds(tmp_path_factory) -> tuple[Path, subprocess.Compl
     if KUKA2016.is_dir():
         small["datasets"] = {"kuka2016": {"path": str(KUKA2016)}}
     (work / "small.yaml").write_text(yaml.safe_dump(small))
-    result = subprocess.run([sys.executable, "-m", "pipeline", "seeds", "--seeds", *map(str, SMALL_SEEDS),
-                             "--out-dir", "runs", "--cores", "2", "--configfile", "small.yaml", "--project", "."],
-                            cwd=work, capture_output=True, text=True)
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pipeline",
+            "seeds",
+            "--seeds",
+            *map(str, SMALL_SEEDS),
+            "--out-dir",
+            "runs",
+            "--cores",
+            "2",
+            "--configfile",
+            "small.yaml",
+            "--project",
+            ".",
+        ],
+        cwd=work,
+        capture_output=True,
+        text=True,
+    )
     return work, result
 
 
-def make_trial(t_ns, force=None, torque=None, trial_id="t001", intents=(("rest", 0),), modes=(("impedance", 0),),
-               metadata=None, predicted=None) -> TrialData:
+def make_trial(
+    t_ns, force=None, torque=None, trial_id="t001", intents=(("rest", 0),), modes=(("impedance", 0),), metadata=None, predicted=None
+) -> TrialData:
     """A trial with the given wrench sample times; labels as (value, t_ns) pairs."""
     t_ns = np.asarray(t_ns, dtype=np.int64)
     n = len(t_ns)
     force = np.zeros((n, 3)) if force is None else np.asarray(force, dtype=float)
     torque = np.zeros((n, 3)) if torque is None else np.asarray(torque, dtype=float)
-    meta = {"dataset": "test", "trial_id": trial_id, "task": "ROTATION", "condition": "impedance", "subject": "s1",
-            "hand": "right", "direction": "forward", "speed": "self_selected", "seed": "1",
-            "config_hash": "0", "software_version": "test", **(metadata or {})}
+    meta = {
+        "dataset": "test",
+        "trial_id": trial_id,
+        "task": "ROTATION",
+        "condition": "impedance",
+        "subject": "s1",
+        "hand": "right",
+        "direction": "forward",
+        "speed": "self_selected",
+        "seed": "1",
+        "config_hash": "0",
+        "software_version": "test",
+        **(metadata or {}),
+    }
 
     def labels(pairs):
         return LabelSeries(np.array([t for _, t in pairs], dtype=np.int64), tuple(v for v, _ in pairs))

@@ -35,8 +35,13 @@ def _trial_dir(folder: Path, seed: int, n_trials: int = 2) -> Path:
     folder.mkdir(parents=True)
     for i in range(n_trials):
         t = np.cumsum(rng.integers(8_000_000, 12_000_000, size=300)).astype(np.int64)
-        trial = make_trial(t, rng.normal(size=(300, 3)), rng.normal(size=(300, 3)), trial_id=f"{folder.name}_{i}",
-                           intents=(("rest", 0), ("rotation", int(t[50])), ("rest", int(t[250]))))
+        trial = make_trial(
+            t,
+            rng.normal(size=(300, 3)),
+            rng.normal(size=(300, 3)),
+            trial_id=f"{folder.name}_{i}",
+            intents=(("rest", 0), ("rotation", int(t[50])), ("rest", int(t[250]))),
+        )
         write_trial(folder / f"{folder.name}_{i}.mcap", trial)
     return folder
 
@@ -97,14 +102,12 @@ def test_path_errors_are_one_line(tmp_path):
     a = _trial_dir(tmp_path / "a", 8)
     blocker = tmp_path / "blocker"
     blocker.write_text("a file where a folder is expected")
-    result = _pipeline("ingest", "--dataset", "t", "--dataset-config", DATASET, "--input-dir", a,
-                       "--output", blocker / "frames.parquet")
+    result = _pipeline("ingest", "--dataset", "t", "--dataset-config", DATASET, "--input-dir", a, "--output", blocker / "frames.parquet")
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
     assert lines == [f"error: {blocker}: expected a folder (for an output file), found a file"], result.stderr
     missing = tmp_path / "no_such_folder"
-    result = _pipeline("ingest", "--dataset", "t", "--dataset-config", DATASET, "--input-dir", missing,
-                       "--output", tmp_path / "f.parquet")
+    result = _pipeline("ingest", "--dataset", "t", "--dataset-config", DATASET, "--input-dir", missing, "--output", tmp_path / "f.parquet")
     assert result.returncode == 2
     assert result.stderr.strip() == f"error: {missing}: --input-dir: expected a folder of *.mcap trials, it does not exist"
     result = _pipeline("record", "--mcap-dir", missing, "--frames", tmp_path / "f.parquet", "--out-dir", tmp_path / "r")

@@ -30,7 +30,7 @@ Shutting down, this might take some time.
 
 def _record(root: Path, output: str, inputs: list[str], split: int | None = None) -> None:
     encoded = base64.urlsafe_b64encode(output.encode()).decode()
-    parts = [encoded[i:i + split] for i in range(0, len(encoded), split)] if split else [encoded]
+    parts = [encoded[i : i + split] for i in range(0, len(encoded), split)] if split else [encoded]
     path = root.joinpath(*parts)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps({"rule": "r", "input": inputs, "record_format_version": 6}))
@@ -64,8 +64,11 @@ def test_everything_built_from_a_failed_output_is_found_through_the_records(tmp_
     inputs = recorded_inputs(meta)
     assert inputs["processed/demo/models/x/rotation.json"] == ("processed/demo/sequences.parquet",)  # a split name
     assert dependents(["processed/demo/frames.parquet"], inputs) == [
-        "processed/demo/models/x/rotation.json", "processed/demo/sequences.parquet", "reports/report.html",
-        "reports/rerun/demo"]
+        "processed/demo/models/x/rotation.json",
+        "processed/demo/sequences.parquet",
+        "reports/report.html",
+        "reports/rerun/demo",
+    ]
     assert dependents(["processed/other.parquet"], inputs) == []
 
 
@@ -83,8 +86,7 @@ def test_after_a_failure_the_dependents_go_and_the_error_is_printed(tmp_path):
     assert not (tmp_path / "processed/demo/sequences.parquet").exists()
     assert (tmp_path / "processed/sim/sequences.parquet").exists()  # not built from a failed output
     printed = out.getvalue()
-    assert ("failed: rule ingest_recorded: error: annotations.csv: line 1: expected columns "
-            "(log: logs/ingest/demo.log)") in printed
+    assert ("failed: rule ingest_recorded: error: annotations.csv: line 1: expected columns (log: logs/ingest/demo.log)") in printed
     assert "removed 1 file(s)" in printed
 
 

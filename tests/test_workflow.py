@@ -34,8 +34,9 @@ def _demo_trials(work: Path, n_trials: int = 4):
     t = np.arange(0, 8000, 10) * MS
     for i in range(n_trials):
         intent = ("rotation", "translation")[i % 2]
-        trial = make_trial(t, np.full((len(t), 3), float(i)), trial_id=f"demo{i}",
-                           intents=(("rest", 0), (intent, 1000 * MS), ("rest", 7000 * MS)))
+        trial = make_trial(
+            t, np.full((len(t), 3), float(i)), trial_id=f"demo{i}", intents=(("rest", 0), (intent, 1000 * MS), ("rest", 7000 * MS))
+        )
         write_trial(work / "raw" / "demo" / f"demo{i}.mcap", trial)
 
 
@@ -69,10 +70,8 @@ def test_a_failed_stage_leaves_nothing_a_later_run_takes_as_current(tmp_path):
     work = _project(tmp_path)
     _demo_trials(work)
     small = yaml.safe_load((ROOT / "tests" / "config_small.yaml").read_text())
-    (work / "small.yaml").write_text(yaml.safe_dump(
-        {**small, "datasets": {"demo": {"max_gap_ms": 200, "annotations": "annotations.csv"}}}))
-    good = "trial,start_s,end_s,intent\n" + "".join(f"demo{i},1.0,7.0,{('rotation', 'translation')[i % 2]}\n"
-                                                    for i in range(4))
+    (work / "small.yaml").write_text(yaml.safe_dump({**small, "datasets": {"demo": {"max_gap_ms": 200, "annotations": "annotations.csv"}}}))
+    good = "trial,start_s,end_s,intent\n" + "".join(f"demo{i},1.0,7.0,{('rotation', 'translation')[i % 2]}\n" for i in range(4))
     (work / "annotations.csv").write_text(good)
     command = ("processed/demo/sequences.parquet", "--cores", "2", "--configfile", "small.yaml")
     assert _snakemake(work, *command).returncode == 0
@@ -80,8 +79,10 @@ def test_a_failed_stage_leaves_nothing_a_later_run_takes_as_current(tmp_path):
     for attempt in range(2):
         failed = _snakemake(work, *command)
         assert failed.returncode != 0 and "Nothing to be done" not in failed.stderr, attempt
-        assert ("failed: rule ingest_recorded: error: annotations.csv: line 6, column trial: names trials that are not in the "
-                "dataset: ['demo9']") in failed.stderr and "(log: logs/ingest/demo.log)" in failed.stderr
+        assert (
+            "failed: rule ingest_recorded: error: annotations.csv: line 6, column trial: names trials that are not in the "
+            "dataset: ['demo9']"
+        ) in failed.stderr and "(log: logs/ingest/demo.log)" in failed.stderr
         assert not (work / "processed/demo/frames.parquet").exists()
         assert not (work / "processed/demo/sequences.parquet").exists()  # built from the failed stage's old output
     (work / "annotations.csv").write_text(good)
@@ -95,13 +96,20 @@ def test_a_recorded_datasets_metadata_and_csv_files_are_checked_before_any_job(t
     _demo_trials(work)
     (work / "annotations.csv").write_text("trial,begin,end,intent\ndemo0,1.0,7.0,rotation\n")
     for section, expected in (
-            ({"trial_metadata": {"task": "Combined"}},
-             "error: config: datasets.demo.trial_metadata.task: expected one of ['ROTATION', 'TRANSLATION', 'COMBINED', "
-             "'free'] (or empty), got 'Combined'"),
-            ({"annotations": "labels.csv"},
-             "error: config: datasets.demo.annotations: expected a CSV file (from the project root), labels.csv not found"),
-            ({"annotations": "annotations.csv"},
-             "error: annotations.csv: line 1: expected columns ['trial', 'start_s', 'end_s', 'intent'], missing")):
+        (
+            {"trial_metadata": {"task": "Combined"}},
+            "error: config: datasets.demo.trial_metadata.task: expected one of ['ROTATION', 'TRANSLATION', 'COMBINED', "
+            "'free'] (or empty), got 'Combined'",
+        ),
+        (
+            {"annotations": "labels.csv"},
+            "error: config: datasets.demo.annotations: expected a CSV file (from the project root), labels.csv not found",
+        ),
+        (
+            {"annotations": "annotations.csv"},
+            "error: annotations.csv: line 1: expected columns ['trial', 'start_s', 'end_s', 'intent'], missing",
+        ),
+    ):
         (work / "c.yaml").write_text(yaml.safe_dump({"datasets": {"demo": section}}))
         result = _snakemake(work, "processed/demo/sequences.parquet", "--dry-run", "--configfile", "c.yaml")
         assert result.returncode != 0 and expected in result.stderr, (section, result.stderr[-2000:])
@@ -168,8 +176,9 @@ def _products(work: Path) -> dict[str, bytes]:
 
 def _killed_mid_run(work: Path, *args: str, after: str, timeout_s: float = 300.0) -> None:
     """Start Snakemake, SIGKILL it and every job it started once ``after`` (a glob) exists."""
-    process = subprocess.Popen([sys.executable, "-m", "snakemake", *args], cwd=work, stdout=subprocess.DEVNULL,
-                               stderr=subprocess.DEVNULL, start_new_session=True)
+    process = subprocess.Popen(
+        [sys.executable, "-m", "snakemake", *args], cwd=work, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
+    )
     deadline = time.monotonic() + timeout_s
     try:
         while not list(work.glob(after)):
@@ -203,9 +212,17 @@ def test_small_config_end_to_end_is_byte_identical(tmp_path, small_study_at_thre
     result = _snakemake(work, "--cores", "2", *configs, "--rerun-incomplete")
     assert result.returncode == 0, result.stderr[-4000:]
     first, second = _products(first_work), _products(work)
-    for table in ("table_04_onlyimp_states_lengths", "table_08_rottra_states", "table_12_4hmms_states",
-                  "table_19_switches", "table_20_accuracy", "table_22_fast_slow_accuracy", "table_24_slow_translation",
-                  "table_findings", "table_findings_claims"):
+    for table in (
+        "table_04_onlyimp_states_lengths",
+        "table_08_rottra_states",
+        "table_12_4hmms_states",
+        "table_19_switches",
+        "table_20_accuracy",
+        "table_22_fast_slow_accuracy",
+        "table_24_slow_translation",
+        "table_findings",
+        "table_findings_claims",
+    ):
         assert f"reports/tables/{table}.md" in first, table
     metrics = pl.read_parquet(work / "processed/sim/eval/closed_loop_metrics.parquet")
     methods = ["2HMMs_OnlyImp", "2HMMs_RotTra", "4HMMs", "SwitchFunc"]
@@ -238,15 +255,22 @@ def test_datasets_are_known_by_kind_not_by_name(tmp_path):
     result = _snakemake(work, "--dry-run", "--printshellcmds", "--cores", "1")
     assert result.returncode == 0, result.stderr[-3000:]
     plan = result.stdout
-    for expected in ("raw/testbed/train_rotation --dataset testbed", "--dataset testbed --dataset-config",
-                     "processed/testbed/sequences.parquet",
-                     "processed/testbed/models/4HMMs/selection.json", "processed/testbed/models/SwitchFunc/params.json",
-                     "processed/testbed/models/2HMMs_CV/rule.json", "--models-root processed/testbed/models",
-                     "raw/thesis_robot/datarecord.mcap", "processed/thesis_robot/models/2HMMs_RotTra/selection.json",
-                     "reports/tables/table_08_rottra_states_thesis_robot.md",
-                     "reports/tables/table_replay_agreement_thesis_robot.md",
-                     "reports/tables/table_variants_thesis_robot.md", "--reference thesis_robot",
-                     "figure_selection_rottra_states_thesis_robot"):
+    for expected in (
+        "raw/testbed/train_rotation --dataset testbed",
+        "--dataset testbed --dataset-config",
+        "processed/testbed/sequences.parquet",
+        "processed/testbed/models/4HMMs/selection.json",
+        "processed/testbed/models/SwitchFunc/params.json",
+        "processed/testbed/models/2HMMs_CV/rule.json",
+        "--models-root processed/testbed/models",
+        "raw/thesis_robot/datarecord.mcap",
+        "processed/thesis_robot/models/2HMMs_RotTra/selection.json",
+        "reports/tables/table_08_rottra_states_thesis_robot.md",
+        "reports/tables/table_replay_agreement_thesis_robot.md",
+        "reports/tables/table_variants_thesis_robot.md",
+        "--reference thesis_robot",
+        "figure_selection_rottra_states_thesis_robot",
+    ):
         assert expected in plan, expected
     # No file is named after the built-in datasets (rules are named after the kinds, which stay).
     assert not re.search(r"(processed|raw|rerun|eval)/(kuka2016|sim)/|_kuka2016\b|processed/models/", plan)
@@ -263,11 +287,11 @@ def test_a_config_without_its_simulated_dataset_is_refused(tmp_path):
     assert "datasets.sim" in result.stderr.strip().splitlines()[-1] or "kind simulated" in result.stderr
 
 
-NEW_METHOD = '''
+NEW_METHOD = """
 METHODS["2HMMs_RotTra_b"] = Method("2HMMs_RotTra_b", "#999999", "a test method: 2HMMs_RotTra's models, its own name",
                                    "predicted_hmm2", "grid:8", ("selection.json",), "two_hmms",
                                    models_from="2HMMs_RotTra", thesis=False)
-'''
+"""
 
 
 def test_a_method_added_to_the_catalog_runs_through_every_stage(tmp_path):
@@ -279,8 +303,13 @@ def test_a_method_added_to_the_catalog_runs_through_every_stage(tmp_path):
     text = catalog.read_text()
     anchor = "THESIS_METHODS = tuple("
     catalog.write_text(text.replace(anchor, NEW_METHOD + anchor, 1))
-    result = subprocess.run([sys.executable, "-m", "snakemake", "--dry-run", "--printshellcmds", "--cores", "1"],
-                            cwd=work, capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(work)})
+    result = subprocess.run(
+        [sys.executable, "-m", "snakemake", "--dry-run", "--printshellcmds", "--cores", "1"],
+        cwd=work,
+        capture_output=True,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(work)},
+    )
     assert result.returncode == 0, result.stderr[-3000:]
     plan = result.stdout
     assert "--method 2HMMs_RotTra_b --out-dir raw/sim/eval_rotation/2HMMs_RotTra_b" in plan

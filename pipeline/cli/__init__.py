@@ -34,9 +34,11 @@ VERBS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None], Callable[
 
 def verb(name: str, help: str, arguments: Callable[[argparse.ArgumentParser], None]):
     """Register the decorated function as ``pipeline <name>``, its options added by ``arguments``."""
+
     def register(fn):
         VERBS[name] = (help, arguments, fn)
         return fn
+
     return register
 
 
@@ -48,8 +50,7 @@ def dataset_config(args) -> DatasetConfig:
 
 
 def segment_config(args) -> SegmentConfig:
-    return SegmentConfig.with_window(load_json_arg(args.segment_config, "--segment-config"), args.seed,
-                                     getattr(args, "window", None))
+    return SegmentConfig.with_window(load_json_arg(args.segment_config, "--segment-config"), args.seed, getattr(args, "window", None))
 
 
 def hmm_config(args):
@@ -121,8 +122,11 @@ def once_or_each(args, names: tuple[str, ...], per: str) -> dict[str, list]:
         elif len(values) in (1, n):
             columns[name] = values * n if len(values) == 1 else values
         else:
-            raise PipelineError("command line", "--" + name.replace("_", "-"),
-                                f"expected 1 or {n} values (one per --{per.replace('_', '-')}), got {len(values)}")
+            raise PipelineError(
+                "command line",
+                "--" + name.replace("_", "-"),
+                f"expected 1 or {n} values (one per --{per.replace('_', '-')}), got {len(values)}",
+            )
     return columns
 
 
@@ -150,8 +154,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
-                        format="%(levelname)s %(name)s: %(message)s")
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     try:
         args.func(args)
     except PipelineError as exc:

@@ -8,15 +8,27 @@ from __future__ import annotations
 from pathlib import Path
 
 from pipeline import __version__
-from pipeline.cli import (add_dataset_args, add_recognizer_args, add_segment_args, all_or_nothing, dataset_config, pairs,
-                          recognizer_setup, segment_config, verb)
+from pipeline.cli import (
+    add_dataset_args,
+    add_recognizer_args,
+    add_segment_args,
+    all_or_nothing,
+    dataset_config,
+    pairs,
+    recognizer_setup,
+    segment_config,
+    verb,
+)
 from pipeline.core.catalog import METHOD_ORDER
 from pipeline.core.config import load_json_arg
 from pipeline.core.errors import PipelineError
 
 
-@verb("inspect", "print a JSON summary of an MCAP trial (topics, types, counts, metadata)",
-      lambda p: p.add_argument("mcap", help="an MCAP trial file, or a rosbag2 folder (its storage file)"))
+@verb(
+    "inspect",
+    "print a JSON summary of an MCAP trial (topics, types, counts, metadata)",
+    lambda p: p.add_argument("mcap", help="an MCAP trial file, or a rosbag2 folder (its storage file)"),
+)
 def _inspect(args):
     from pipeline.io.mcap_trial import describe
     from pipeline.io.recorded import trial_file
@@ -24,8 +36,11 @@ def _inspect(args):
     print(describe(trial_file(args.mcap)))
 
 
-@verb("import-datarecord", "turn a 2016 DataRecord.txt log into one MCAP trial",
-      lambda p: (add_dataset_args(p), p.add_argument("--input", required=True), p.add_argument("--output", required=True)))
+@verb(
+    "import-datarecord",
+    "turn a 2016 DataRecord.txt log into one MCAP trial",
+    lambda p: (add_dataset_args(p), p.add_argument("--input", required=True), p.add_argument("--output", required=True)),
+)
 def _import_datarecord(args):
     from pipeline.io.kuka2016 import run_datarecord
 
@@ -34,8 +49,11 @@ def _import_datarecord(args):
     print(f"{args.input}: {len(trial.wrench)} rows kept" + (f"; skipped line(s) {skipped}" if skipped else ""))
 
 
-@verb("import-jahmm", "turn a dataset's Jahmm sequence files into sequences.parquet",
-      lambda p: (add_dataset_args(p), add_segment_args(p), p.add_argument("--output", required=True)))
+@verb(
+    "import-jahmm",
+    "turn a dataset's Jahmm sequence files into sequences.parquet",
+    lambda p: (add_dataset_args(p), add_segment_args(p), p.add_argument("--output", required=True)),
+)
 def _import_jahmm(args):
     from pipeline.io.kuka2016 import run_jahmm
 
@@ -47,10 +65,14 @@ def _ingest_args(p):
     add_dataset_args(p)
     source = p.add_mutually_exclusive_group(required=True)
     source.add_argument("--inputs", nargs="+", help="MCAP trial files (all go into the one --output)")
-    source.add_argument("--input-dir", nargs="+", help="folders: every *.mcap in each and every rosbag2 folder's storage "
-                        "file, in name order; one --output per folder")
-    p.add_argument("--output", nargs="+", required=True,
-                   help="the frames.parquet to write: one for --inputs, one per folder of --input-dir")
+    source.add_argument(
+        "--input-dir",
+        nargs="+",
+        help="folders: every *.mcap in each and every rosbag2 folder's storage file, in name order; one --output per folder",
+    )
+    p.add_argument(
+        "--output", nargs="+", required=True, help="the frames.parquet to write: one for --inputs, one per folder of --input-dir"
+    )
 
 
 @verb("ingest", "resample MCAP trials onto the 25 Hz grid → frames.parquet", _ingest_args)
@@ -74,10 +96,20 @@ def _ingest(args):
     all_or_nothing([Path(output) for _, output in units], one)
 
 
-@verb("segment", "cut labelled windows with a per-trial train/test split → sequences.parquet",
-      lambda p: (add_segment_args(p), p.add_argument("--inputs", nargs="+", required=True), p.add_argument("--output", required=True),
-                 p.add_argument("--test-trials", nargs="+", help="the test split chosen by hand: these trial ids "
-                                "test, the others train (default: the seeded split per stratum)")))
+@verb(
+    "segment",
+    "cut labelled windows with a per-trial train/test split → sequences.parquet",
+    lambda p: (
+        add_segment_args(p),
+        p.add_argument("--inputs", nargs="+", required=True),
+        p.add_argument("--output", required=True),
+        p.add_argument(
+            "--test-trials",
+            nargs="+",
+            help="the test split chosen by hand: these trial ids test, the others train (default: the seeded split per stratum)",
+        ),
+    ),
+)
 def _segment_verb(args):
     from pipeline.io.segment import run
 
@@ -115,12 +147,18 @@ def _crosssubject_config(args):
     return CrossSubjectConfig.from_dict(load_json_arg(args.crosssubject_config, "--crosssubject-config"))
 
 
-@verb("simulate-subjects", "simulate subjects of the cross-subject campaign (training trials in the three robot "
-      "modes) → one MCAP file per trial, one folder per subject",
-      lambda p: (p.add_argument("--subject", nargs="+", required=True, help="s01, s02, … (crosssubject.subjects of them)"),
-                 p.add_argument("--out-dir", nargs="+", required=True, help="raw/crosssubject/<subject>, one per --subject"),
-                 p.add_argument("--sim-config", default="{}", help="the sim: config section as JSON"),
-                 p.add_argument("--seed", type=int, required=True, help="the config seed"), _crosssubject_args(p)))
+@verb(
+    "simulate-subjects",
+    "simulate subjects of the cross-subject campaign (training trials in the three robot "
+    "modes) → one MCAP file per trial, one folder per subject",
+    lambda p: (
+        p.add_argument("--subject", nargs="+", required=True, help="s01, s02, … (crosssubject.subjects of them)"),
+        p.add_argument("--out-dir", nargs="+", required=True, help="raw/crosssubject/<subject>, one per --subject"),
+        p.add_argument("--sim-config", default="{}", help="the sim: config section as JSON"),
+        p.add_argument("--seed", type=int, required=True, help="the config seed"),
+        _crosssubject_args(p),
+    ),
+)
 def _simulate_subjects(args):
     from pipeline.sim.subjects import run_subject
     from pipeline.sim.config import sim_config_from_dict

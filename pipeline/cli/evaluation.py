@@ -14,8 +14,7 @@ from pipeline.core.catalog import METHOD_ORDER
 def _replay_args(p):
     p.add_argument("--frames", nargs="+", required=True)
     p.add_argument("--methods", nargs="+", required=True, choices=METHOD_ORDER)
-    p.add_argument("--output", nargs="+", required=True,
-                   help="predictions.parquet: one for all --frames, or one per --frames file")
+    p.add_argument("--output", nargs="+", required=True, help="predictions.parquet: one for all --frames, or one per --frames file")
     add_recognizer_args(p)
     add_split_args(p, "test")
 
@@ -48,8 +47,12 @@ def _evaluate_args(p):
     p.add_argument("--alpha", type=float, default=0.05)
 
 
-@verb("evaluate", "per-trial metrics (with how each trial ended), intent changes with detection latencies, and tests "
-      "between methods on the completed trials (Welch, paired t, Wilcoxon; Holm per metric)", _evaluate_args)
+@verb(
+    "evaluate",
+    "per-trial metrics (with how each trial ended), intent changes with detection latencies, and tests "
+    "between methods on the completed trials (Welch, paired t, Wilcoxon; Holm per metric)",
+    _evaluate_args,
+)
 def _evaluate(args):
     from pipeline.evaluation.evaluate import run_evaluate
 
@@ -70,15 +73,28 @@ def _eval_tables_args(p):
 def _eval_tables(args):
     from pipeline.report.eval_tables import run_tables
 
-    paths = run_tables(args.out_dir, args.closed_metrics, args.closed_latencies, args.closed_tests,
-                       args.fixed_metrics, args.fixed_tests, args.speed_frames, args.switchfunc, args.cv_variant)
+    paths = run_tables(
+        args.out_dir,
+        args.closed_metrics,
+        args.closed_latencies,
+        args.closed_tests,
+        args.fixed_metrics,
+        args.fixed_tests,
+        args.speed_frames,
+        args.switchfunc,
+        args.cv_variant,
+    )
     print(f"{args.out_dir}: {len(paths)} files")
 
 
 def _findings_args(p):
     p.add_argument("--out-dir", required=True, help="folder receiving table_findings and table_findings_claims")
-    for name, what in (("closed-metrics", "closed_loop_metrics.parquet"), ("closed-tests", "closed_loop_tests.parquet"),
-                       ("fixed-metrics", "fixed_metrics.parquet"), ("fixed-tests", "fixed_tests.parquet")):
+    for name, what in (
+        ("closed-metrics", "closed_loop_metrics.parquet"),
+        ("closed-tests", "closed_loop_tests.parquet"),
+        ("fixed-metrics", "fixed_metrics.parquet"),
+        ("fixed-tests", "fixed_tests.parquet"),
+    ):
         p.add_argument(f"--{name}", required=True, help=f"the evaluation's {what} (pipeline evaluate)")
     p.add_argument("--switchfunc", help="SwitchFunc's params.json: its |F| fit and thresholds, said beside its findings")
     p.add_argument("--real-cells", nargs="*", default=[], help="cell.json files of Table 8 on the real kuka2016 windows")
@@ -86,19 +102,33 @@ def _findings_args(p):
     p.add_argument("--real-name", default="kuka2016", help="the real dataset's name, as the rows say it")
 
 
-@verb("findings", "hold every claim the thesis' chapters 4–5 test against this run: a verdict per comparison and per claim",
-      _findings_args)
+@verb("findings", "hold every claim the thesis' chapters 4–5 test against this run: a verdict per comparison and per claim", _findings_args)
 def _findings(args):
     from pipeline.evaluation.findings import run_findings
 
-    paths = run_findings(args.out_dir, args.closed_metrics, args.closed_tests, args.fixed_metrics, args.fixed_tests,
-                         args.switchfunc, args.real_cells, args.real_predictions, args.real_name)
+    paths = run_findings(
+        args.out_dir,
+        args.closed_metrics,
+        args.closed_tests,
+        args.fixed_metrics,
+        args.fixed_tests,
+        args.switchfunc,
+        args.real_cells,
+        args.real_predictions,
+        args.real_name,
+    )
     print(" ".join(str(p) for p in paths))
 
 
-@verb("replay-table", "table of an open-loop replay: switches, agreement with recorded decisions",
-      lambda p: (p.add_argument("--predictions", required=True), p.add_argument("--out-dir", required=True),
-                 p.add_argument("--dataset", required=True)))
+@verb(
+    "replay-table",
+    "table of an open-loop replay: switches, agreement with recorded decisions",
+    lambda p: (
+        p.add_argument("--predictions", required=True),
+        p.add_argument("--out-dir", required=True),
+        p.add_argument("--dataset", required=True),
+    ),
+)
 def _replay_table(args):
     from pipeline.report.eval_tables import run_replay_agreement_table
 

@@ -22,13 +22,13 @@ def _train_grid_args(p):
     p.add_argument("--seed", type=int, required=True, help="the config seed")
 
 
-@verb("train-grid", "train and score the HMM pairs of one selection-grid column (one cell per number of states)",
-      _train_grid_args)
+@verb("train-grid", "train and score the HMM pairs of one selection-grid column (one cell per number of states)", _train_grid_args)
 def _train_grid(args):
     from pipeline.models.grid import run_cells
 
-    cells = run_cells(Path(args.sequences), Path(args.out_root), method=args.method, column=args.column,
-                      states=args.states, config=hmm_config(args))
+    cells = run_cells(
+        Path(args.sequences), Path(args.out_root), method=args.method, column=args.column, states=args.states, config=hmm_config(args)
+    )
     print(f"{args.out_root}: {len(cells)} cell(s)")
 
 
@@ -58,15 +58,30 @@ def _grid_table_args(p):
 def _grid_table(args):
     from pipeline.report.grid_tables import THESIS_GRID_TABLES, run_table
 
-    paths = run_table([Path(c) for c in args.cells], Path(args.out_stem), spec=THESIS_GRID_TABLES[args.table],
-                      selection=Path(args.selection) if args.selection else None, notes=args.note)
+    paths = run_table(
+        [Path(c) for c in args.cells],
+        Path(args.out_stem),
+        spec=THESIS_GRID_TABLES[args.table],
+        selection=Path(args.selection) if args.selection else None,
+        notes=args.note,
+    )
     print(" ".join(str(p) for p in paths))
 
 
-@verb("fit-switchfunc", "f0 = μ − σ/2 and δ = σ of F = sqrt(fx² + fy²) over the labelled ticks of the frames (thesis eqs. 24–26)",
-      lambda p: (p.add_argument("--frames", nargs="+", required=True,
-                                help="processed/sim/<campaign>/frames.parquet of the campaigns to fit on (recorded by folder name)"),
-                 p.add_argument("--output", required=True), add_split_args(p, "train")))
+@verb(
+    "fit-switchfunc",
+    "f0 = μ − σ/2 and δ = σ of F = sqrt(fx² + fy²) over the labelled ticks of the frames (thesis eqs. 24–26)",
+    lambda p: (
+        p.add_argument(
+            "--frames",
+            nargs="+",
+            required=True,
+            help="processed/sim/<campaign>/frames.parquet of the campaigns to fit on (recorded by folder name)",
+        ),
+        p.add_argument("--output", required=True),
+        add_split_args(p, "train"),
+    ),
+)
 def _fit_switchfunc(args):
     from pipeline.recognize.factory import run_fit_switchfunc
 
@@ -82,8 +97,11 @@ def _train_variant_args(p):
     p.add_argument("--seed", type=int, required=True, help="the config seed")
 
 
-@verb("train-variant", "the variant select-variants chose (2HMMs_CV), fitted on a dataset's train split → its model "
-      "files and decision rule", _train_variant_args)
+@verb(
+    "train-variant",
+    "the variant select-variants chose (2HMMs_CV), fitted on a dataset's train split → its model files and decision rule",
+    _train_variant_args,
+)
 def _train_variant(args):
     from pipeline.studies.train_variant import run_train_variant
 
@@ -91,5 +109,7 @@ def _train_variant(args):
     with outputs_or_nothing([out / name for name in METHODS[CV_METHOD].model_files]):
         summary = run_train_variant(args.variants, args.sequences, out, hmm_config(args))
     accuracy = summary["test_accuracy"]
-    print(f"{out}: {summary['method']} = {summary['variant']} on {args.sequences}; test split "
-          + ("–" if accuracy is None else f"{100 * accuracy:.1f} %"))
+    print(
+        f"{out}: {summary['method']} = {summary['variant']} on {args.sequences}; test split "
+        + ("–" if accuracy is None else f"{100 * accuracy:.1f} %")
+    )

@@ -19,13 +19,15 @@ def _recorded_tables_args(p):
     p.add_argument("--source", required=True, choices=("own", "sim"), help="whose models: the dataset's own or the simulation's")
 
 
-@verb("recorded-tables", "tables of a labelled recorded dataset replayed through the methods: accuracy, switches, "
-      "tests between methods, detection latency", _recorded_tables_args)
+@verb(
+    "recorded-tables",
+    "tables of a labelled recorded dataset replayed through the methods: accuracy, switches, tests between methods, detection latency",
+    _recorded_tables_args,
+)
 def _recorded_tables(args):
     from pipeline.report.eval_tables import run_recorded_tables
 
-    print(" ".join(str(p) for p in run_recorded_tables(args.metrics, args.latencies, args.tests, args.out_dir,
-                                                        args.dataset, args.source)))
+    print(" ".join(str(p) for p in run_recorded_tables(args.metrics, args.latencies, args.tests, args.out_dir, args.dataset, args.source)))
 
 
 def _record_args(p):
@@ -41,8 +43,12 @@ def _record_args(p):
     add_split_args(p, "test")
 
 
-@verb("record", "write Rerun recordings (.rrd, with a default blueprint) of trials; several --out-dir make "
-      "several sets, each other option given once (shared) or once per --out-dir", _record_args)
+@verb(
+    "record",
+    "write Rerun recordings (.rrd, with a default blueprint) of trials; several --out-dir make "
+    "several sets, each other option given once (shared) or once per --out-dir",
+    _record_args,
+)
 def _record(args):
     from pipeline.io.recorded import mcap_files
     from pipeline.report.recording import run
@@ -84,11 +90,22 @@ def _figures(args):
 
     grids = {n: getattr(args, f"grid_{n}") for n in (4, 8, 12) if getattr(args, f"grid_{n}")}
     selections = {n: [getattr(args, f"selection_{n}")] for n in (4, 8, 12) if getattr(args, f"selection_{n}")}
-    paths = run_figures(Path(args.out_dir), frames=args.frames, predictions=args.predictions, metrics=args.metrics,
-                        fast_slow_frames=args.fast_slow_frames, fast_slow_predictions=args.fast_slow_predictions,
-                        latencies=args.latencies, welch=args.welch, welch_fast_slow=args.welch_fast_slow,
-                        grids=grids, selections=selections, grid_real=args.grid_real,
-                        selection_real=args.selection_real, real_name=args.real_name)
+    paths = run_figures(
+        Path(args.out_dir),
+        frames=args.frames,
+        predictions=args.predictions,
+        metrics=args.metrics,
+        fast_slow_frames=args.fast_slow_frames,
+        fast_slow_predictions=args.fast_slow_predictions,
+        latencies=args.latencies,
+        welch=args.welch,
+        welch_fast_slow=args.welch_fast_slow,
+        grids=grids,
+        selections=selections,
+        grid_real=args.grid_real,
+        selection_real=args.selection_real,
+        real_name=args.real_name,
+    )
     print(f"{args.out_dir}: {len(paths)} files")
 
 
@@ -113,7 +130,16 @@ def _report(args):
     config = load_json_arg(args.config_json, "--config-json")
     sim_cfg = sim_config_from_dict(config.get("sim", {}))
     date, datasets = data_date_text(config, sim_cfg, args.real_frames, args.reference), suffixed_datasets(config)
-    out = run_report(Path(args.output), Path(args.tables_dir), Path(args.figures_dir), Path(args.rerun_dir),
-                     expected=expected_items(config, args.reference), config_hash=config_hash(config), data_date=date,
-                     sim=sim_cfg, data_files=args.data_files, datasets=datasets)
+    out = run_report(
+        Path(args.output),
+        Path(args.tables_dir),
+        Path(args.figures_dir),
+        Path(args.rerun_dir),
+        expected=expected_items(config, args.reference),
+        config_hash=config_hash(config),
+        data_date=date,
+        sim=sim_cfg,
+        data_files=args.data_files,
+        datasets=datasets,
+    )
     print(out)

@@ -12,11 +12,15 @@ from pipeline.core.config import load_json_arg, switchfunc_campaigns
 from pipeline.core.errors import ConfigError
 
 
-@verb("after-failure", "after a failed Snakemake run: print each failed job's one-line error with its log, and remove "
-      "the products built from its outputs so that the next run redoes them (the Snakefile's onerror handler)",
-      lambda p: (p.add_argument("snakemake_log", nargs="+", help="Snakemake's log of the failed run "
-                                "(.snakemake/log/<time>.snakemake.log)"),
-                 p.add_argument("--root", default=".", help="the project folder Snakemake ran in")))
+@verb(
+    "after-failure",
+    "after a failed Snakemake run: print each failed job's one-line error with its log, and remove "
+    "the products built from its outputs so that the next run redoes them (the Snakefile's onerror handler)",
+    lambda p: (
+        p.add_argument("snakemake_log", nargs="+", help="Snakemake's log of the failed run (.snakemake/log/<time>.snakemake.log)"),
+        p.add_argument("--root", default=".", help="the project folder Snakemake ran in"),
+    ),
+)
 def _after_failure(args):
     from pipeline.failures import after_failure
 
@@ -26,7 +30,12 @@ def _after_failure(args):
 def _cross_subject_args(p):
     p.add_argument("--sequences", nargs="+", required=True, help="processed/crosssubject/<subject>/sequences.parquet, one per subject")
     p.add_argument("--frames", nargs="+", required=True, help="the same subjects' frames.parquet, in the same order")
-    p.add_argument("--selection", nargs="+", required=True, help="processed/<dataset>/models/<method>/selection.json of the HMM methods (numbers of states)")
+    p.add_argument(
+        "--selection",
+        nargs="+",
+        required=True,
+        help="processed/<dataset>/models/<method>/selection.json of the HMM methods (numbers of states)",
+    )
     p.add_argument("--output", required=True, help="processed/crosssubject/cross_subject.parquet")
     p.add_argument("--table-stem", required=True, help="reports/tables/table_cross_subject")
     p.add_argument("--figure-stem", required=True, help="reports/figures/figure_cross_subject")
@@ -36,8 +45,12 @@ def _cross_subject_args(p):
     p.add_argument("--seed", type=int, required=True, help="the config seed")
 
 
-@verb("cross-subject", "leave-one-subject-out against within-subject training for every method, Welch's t-test of "
-      "the gap → table_cross_subject, figure_cross_subject", _cross_subject_args)
+@verb(
+    "cross-subject",
+    "leave-one-subject-out against within-subject training for every method, Welch's t-test of "
+    "the gap → table_cross_subject, figure_cross_subject",
+    _cross_subject_args,
+)
 def _cross_subject(args):
     from pipeline.recognize.factory import RecognizerConfig
     from pipeline.sim.config import sim_config_from_dict
@@ -45,10 +58,18 @@ def _cross_subject(args):
 
     section = load_json_arg(args.recognizer_config, "--recognizer-config")
     campaigns = switchfunc_campaigns(section)
-    results = run(args.sequences, args.frames, args.selection, output=args.output, table_stem=args.table_stem,
-                  figure_stem=args.figure_stem, config=hmm_config(args), switchfunc_campaigns=campaigns,
-                  initial=RecognizerConfig.from_dict(section).initial,
-                  sim=sim_config_from_dict(load_json_arg(args.sim_config, "--sim-config")))
+    results = run(
+        args.sequences,
+        args.frames,
+        args.selection,
+        output=args.output,
+        table_stem=args.table_stem,
+        figure_stem=args.figure_stem,
+        config=hmm_config(args),
+        switchfunc_campaigns=campaigns,
+        initial=RecognizerConfig.from_dict(section).initial,
+        sim=sim_config_from_dict(load_json_arg(args.sim_config, "--sim-config")),
+    )
     print(f"{args.output}: {results.height} (protocol, subject, method) rows")
 
 
@@ -61,13 +82,17 @@ def _seeds_args(p):
     p.add_argument("snakemake_args", nargs="*", help="more Snakemake arguments for each run, after --")
 
 
-@verb("seeds", "run the whole study at several seeds, each in its own folder, and tabulate the spread of the rows a change "
-      "is judged on", _seeds_args)
+@verb(
+    "seeds",
+    "run the whole study at several seeds, each in its own folder, and tabulate the spread of the rows a change is judged on",
+    _seeds_args,
+)
 def _seeds(args):
     from pipeline.studies.seeds import check_completed, run
 
-    runs, stem = run(Path(args.project), Path(args.out_dir), args.seeds, args.cores, [Path(f) for f in args.configfile],
-                     args.snakemake_args)
+    runs, stem = run(
+        Path(args.project), Path(args.out_dir), args.seeds, args.cores, [Path(f) for f in args.configfile], args.snakemake_args
+    )
     print(f"{stem}.md: {sum(r.returncode == 0 for r in runs)} of {len(runs)} seeds completed")
     check_completed(runs)
 
@@ -78,8 +103,11 @@ def _identify_args(p):
     p.add_argument("--table-stem", required=True, help="reports/tables/table_robot_identification")
     p.add_argument("--sim-config", default="{}", help="the sim: config section as JSON (the simulator compared)")
     p.add_argument("--seed", type=int, required=True)
-    p.add_argument("--real-sequences", help="sequences.parquet of windows that may have been cut from this log "
-                   "(kuka2016): the log's ticks in its test split's windows are left out of every estimator")
+    p.add_argument(
+        "--real-sequences",
+        help="sequences.parquet of windows that may have been cut from this log "
+        "(kuka2016): the log's ticks in its test split's windows are left out of every estimator",
+    )
 
 
 @verb("identify", "identify servo lag and sensor noise from a real log; compare with the simulator", _identify_args)
@@ -88,8 +116,7 @@ def _identify(args):
     from pipeline.studies.identify import identification_summary, run
 
     sim_cfg = sim_config_from_dict(load_json_arg(args.sim_config, "--sim-config"))
-    document = run(args.frames, args.output, args.table_stem, True, args.seed, sim_cfg=sim_cfg,
-                   real_sequences=args.real_sequences)
+    document = run(args.frames, args.output, args.table_stem, True, args.seed, sim_cfg=sim_cfg, real_sequences=args.real_sequences)
     print(f"{args.output}: {identification_summary(document)}")
 
 
@@ -97,24 +124,39 @@ def _validate_sim_args(p):
     p.add_argument("--sim-sequences", required=True, help="processed/sim/sequences.parquet")
     p.add_argument("--real-sequences", required=True, help="processed/kuka2016/sequences.parquet")
     p.add_argument("--output", required=True, help="the checks as JSON")
-    p.add_argument("--table-dir", required=True,
-                   help="receives table_sim_validation[_verdict, _statistics].{md,tex,csv}")
+    p.add_argument("--table-dir", required=True, help="receives table_sim_validation[_verdict, _statistics].{md,tex,csv}")
     p.add_argument("--figure-stem", required=True, help="<stem>.png and <stem>.svg")
     p.add_argument("--states", type=int, nargs="+", required=True, help="numbers of states of the cross-recognition")
     p.add_argument("--hmm-config", required=True, help="the hmm: config section as JSON")
     p.add_argument("--seed", type=int, required=True, help="the config seed")
-    p.add_argument("--subject-sequences", nargs="*", default=[],
-                   help="processed/crosssubject/<id>/sequences.parquet of each simulated person (optional)")
+    p.add_argument(
+        "--subject-sequences",
+        nargs="*",
+        default=[],
+        help="processed/crosssubject/<id>/sequences.parquet of each simulated person (optional)",
+    )
 
 
-@verb("validate-sim", "hold the simulated windows against the real ones: cross-recognition, a two-sample "
-      "classifier, window statistics; the out-of-sample verdict → table_sim_validation[_verdict], figure_sim_validation",
-      _validate_sim_args)
+@verb(
+    "validate-sim",
+    "hold the simulated windows against the real ones: cross-recognition, a two-sample "
+    "classifier, window statistics; the out-of-sample verdict → table_sim_validation[_verdict], figure_sim_validation",
+    _validate_sim_args,
+)
 def _validate_sim(args):
     from pipeline.studies.validate import run
 
-    document = run(args.sim_sequences, args.real_sequences, args.output, args.table_dir, args.figure_stem,
-                   hmm_config(args), args.states, args.seed, args.subject_sequences)
+    document = run(
+        args.sim_sequences,
+        args.real_sequences,
+        args.output,
+        args.table_dir,
+        args.figure_stem,
+        hmm_config(args),
+        args.states,
+        args.seed,
+        args.subject_sequences,
+    )
     print(f"{args.output}: {document['verdict']['sentence']}")
 
 
@@ -126,14 +168,22 @@ def _calibration_args(p):
     p.add_argument("--lift-fit", help="pipeline fit-lift's JSON (optional)")
 
 
-@verb("calibration-table", "where each value of the simulated person and sensor comes from, beside what the "
-      "recordings give → table_sim_calibration", _calibration_args)
+@verb(
+    "calibration-table",
+    "where each value of the simulated person and sensor comes from, beside what the recordings give → table_sim_calibration",
+    _calibration_args,
+)
 def _calibration_table(args):
     from pipeline.sim.config import sim_config_from_dict
     from pipeline.studies.calibration import disagreeing, run
 
-    table = run(sim_config_from_dict(load_json_arg(args.sim_config, "--sim-config")), args.identification,
-                args.real_sequences, args.table_stem, args.lift_fit)
+    table = run(
+        sim_config_from_dict(load_json_arg(args.sim_config, "--sim-config")),
+        args.identification,
+        args.real_sequences,
+        args.table_stem,
+        args.lift_fit,
+    )
     disagree = disagreeing(table)
     print(f"{args.table_stem}.md: {len(table.rows)} parameters; disagreeing with the recordings: {disagree or 'none'}")
 
@@ -147,16 +197,27 @@ def _fit_lift_args(p):
     p.add_argument("--output", required=True, help="the fit as JSON")
 
 
-@verb("fit-lift", "fit person.moving_lift_n and translation_lift_n so the simulated windows' Ty level matches the "
-      "real train split's → JSON", _fit_lift_args)
+@verb(
+    "fit-lift",
+    "fit person.moving_lift_n and translation_lift_n so the simulated windows' Ty level matches the real train split's → JSON",
+    _fit_lift_args,
+)
 def _fit_lift(args):
     from pipeline.sim.config import sim_config_from_dict
     from pipeline.studies.calibration import lift_fit_subjects, lift_fit_summary, run_lift_fit
 
     if args.subjects < 1 or args.trials_per_intent < 1:
-        raise ConfigError("command line", "--subjects, --trials-per-intent", f"expected at least 1, got {args.subjects}, {args.trials_per_intent}")
-    fit = run_lift_fit(sim_config_from_dict(load_json_arg(args.sim_config, "--sim-config")), args.real_sequences,
-                       args.seed, lift_fit_subjects(args.subjects), args.trials_per_intent, args.output)
+        raise ConfigError(
+            "command line", "--subjects, --trials-per-intent", f"expected at least 1, got {args.subjects}, {args.trials_per_intent}"
+        )
+    fit = run_lift_fit(
+        sim_config_from_dict(load_json_arg(args.sim_config, "--sim-config")),
+        args.real_sequences,
+        args.seed,
+        lift_fit_subjects(args.subjects),
+        args.trials_per_intent,
+        args.output,
+    )
     print(f"{args.output}: {lift_fit_summary(fit)}")
 
 
@@ -171,13 +232,20 @@ def _select_variants_args(p):
     p.add_argument("--seed", type=int, required=True, help="the config seed")
 
 
-@verb("select-variants", "recognizer variants (features, covariance, states, window, decision) selected by grouped "
-      "cross-validation on the train split, scored once on the test split → table_variants_<dataset>", _select_variants_args)
+@verb(
+    "select-variants",
+    "recognizer variants (features, covariance, states, window, decision) selected by grouped "
+    "cross-validation on the train split, scored once on the test split → table_variants_<dataset>",
+    _select_variants_args,
+)
 def _select_variants(args):
     from pipeline.studies.variants import run
 
-    document = run(args.sequences, args.output, args.table_stem, args.figure_stem, hmm_config(args),
-                   n_folds=args.folds, dataset=args.dataset)
+    document = run(
+        args.sequences, args.output, args.table_stem, args.figure_stem, hmm_config(args), n_folds=args.folds, dataset=args.dataset
+    )
     chosen = document["selected"]
-    print(f"{args.output}: {len(document['variants'])} variants; selected {chosen['variant']} (cv "
-          f"{100 * chosen['cv_accuracy']:.1f} %, test {100 * chosen['test_accuracy']:.1f} %)")
+    print(
+        f"{args.output}: {len(document['variants'])} variants; selected {chosen['variant']} (cv "
+        f"{100 * chosen['cv_accuracy']:.1f} %, test {100 * chosen['test_accuracy']:.1f} %)"
+    )

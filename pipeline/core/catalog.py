@@ -74,22 +74,60 @@ class Method:
         return int(self.trained_by.split(":")[1]) if self.trained_by.startswith("grid:") else None
 
 
-METHODS: dict[str, Method] = {m.name: m for m in (
-    Method("2HMMs_OnlyImp", "#E69F00", "two HMMs trained on data recorded in impedance mode", "predicted_hmm2",
-           "grid:4", ("selection.json",), "two_hmms"),
-    Method("2HMMs_RotTra", "#0072B2", "two HMMs trained on rotation- and translation-mode data pooled", "predicted_hmm2",
-           "grid:8", ("selection.json",), "two_hmms"),
-    Method("4HMMs", "#009E73", "a pair of HMMs per robot mode, switching only when the other pair agrees",
-           "predicted_hmm2", "grid:12", ("selection.json",), "four_hmms"),
-    Method("SwitchFunc", "#CC79A7", "force-magnitude switching function with hysteresis (Karayiannidis et al. 2014)",
-           "predicted_switchfunc", "switchfunc", (), "switch_func"),
-    Method("2HMMs_CV", "#D55E00",
-           "beyond the thesis: two HMMs whose features, covariance, states, window and decision rule were chosen "
-           "by grouped cross-validation on the real kuka2016 train split (table_variants_kuka2016), retrained on "
-           "each dataset's rotation- and translation-mode windows; runs only when the kuka2016 data are present",
-           "predicted_hmm2", "variant", ("rotation.json", "translation.json", "rule.json", "selection.json"),
-           "two_hmms_with_rule", needs_reference=True, thesis=False),
-)}
+METHODS: dict[str, Method] = {
+    m.name: m
+    for m in (
+        Method(
+            "2HMMs_OnlyImp",
+            "#E69F00",
+            "two HMMs trained on data recorded in impedance mode",
+            "predicted_hmm2",
+            "grid:4",
+            ("selection.json",),
+            "two_hmms",
+        ),
+        Method(
+            "2HMMs_RotTra",
+            "#0072B2",
+            "two HMMs trained on rotation- and translation-mode data pooled",
+            "predicted_hmm2",
+            "grid:8",
+            ("selection.json",),
+            "two_hmms",
+        ),
+        Method(
+            "4HMMs",
+            "#009E73",
+            "a pair of HMMs per robot mode, switching only when the other pair agrees",
+            "predicted_hmm2",
+            "grid:12",
+            ("selection.json",),
+            "four_hmms",
+        ),
+        Method(
+            "SwitchFunc",
+            "#CC79A7",
+            "force-magnitude switching function with hysteresis (Karayiannidis et al. 2014)",
+            "predicted_switchfunc",
+            "switchfunc",
+            (),
+            "switch_func",
+        ),
+        Method(
+            "2HMMs_CV",
+            "#D55E00",
+            "beyond the thesis: two HMMs whose features, covariance, states, window and decision rule were chosen "
+            "by grouped cross-validation on the real kuka2016 train split (table_variants_kuka2016), retrained on "
+            "each dataset's rotation- and translation-mode windows; runs only when the kuka2016 data are present",
+            "predicted_hmm2",
+            "variant",
+            ("rotation.json", "translation.json", "rule.json", "selection.json"),
+            "two_hmms_with_rule",
+            needs_reference=True,
+            thesis=False,
+        ),
+    )
+}
 THESIS_METHODS = tuple(name for name, m in METHODS.items() if m.thesis)
 CV_METHOD = "2HMMs_CV"
 METHOD_ORDER = tuple(METHODS)
@@ -124,11 +162,14 @@ class Grid:
     per_column: bool = False
 
 
-GRIDS: dict[int, Grid] = {g.number: g for g in (
-    Grid(4, "onlyimp_states_lengths", "2HMMs_OnlyImp", "onlyimp", "lengths"),
-    Grid(8, "rottra_states", "2HMMs_RotTra", "rottra", "window"),
-    Grid(12, "4hmms_states", "4HMMs", "fourhmms", "modes", per_column=True),
-)}
+GRIDS: dict[int, Grid] = {
+    g.number: g
+    for g in (
+        Grid(4, "onlyimp_states_lengths", "2HMMs_OnlyImp", "onlyimp", "lengths"),
+        Grid(8, "rottra_states", "2HMMs_RotTra", "rottra", "window"),
+        Grid(12, "4hmms_states", "4HMMs", "fourhmms", "modes", per_column=True),
+    )
+}
 GRID_OF_METHOD = {g.method: g for g in GRIDS.values()}
 assert GRID_METHODS == {n: g.method for n, g in GRIDS.items()}, "a grid method must say its grid (Method.trained_by)"
 
@@ -158,6 +199,7 @@ STUDY_FIGURES: tuple[str, ...] = (
     FIGURE_STEMS["latencies"],
 )
 
+
 # The protocol's campaigns (thesis section 3.4): name → Campaign. Training campaigns hold the robot in
 # one mode; closed-loop ones let the recognizer decide; fixed-mode ones hold it at a set speed (Table 24).
 @dataclass(frozen=True)
@@ -169,16 +211,19 @@ class Campaign:
     speed: str
 
 
-CAMPAIGNS: dict[str, Campaign] = {c.name: c for c in (
-    Campaign("train_impedance", "train", "TRAINING", "impedance", "self_selected"),
-    Campaign("train_rotation", "train", "TRAINING", "rotation", "self_selected"),
-    Campaign("train_translation", "train", "TRAINING", "translation", "self_selected"),
-    Campaign("eval_rotation", "eval", "ROTATION", None, "self_selected"),
-    Campaign("eval_translation", "eval", "TRANSLATION", None, "self_selected"),
-    Campaign("eval_combined", "eval", "COMBINED", None, "self_selected"),
-    Campaign("fast_rotation", "eval", "ROTATION", "rotation", "fast"),
-    Campaign("slow_translation", "eval", "TRANSLATION", "translation", "slow"),
-)}
+CAMPAIGNS: dict[str, Campaign] = {
+    c.name: c
+    for c in (
+        Campaign("train_impedance", "train", "TRAINING", "impedance", "self_selected"),
+        Campaign("train_rotation", "train", "TRAINING", "rotation", "self_selected"),
+        Campaign("train_translation", "train", "TRAINING", "translation", "self_selected"),
+        Campaign("eval_rotation", "eval", "ROTATION", None, "self_selected"),
+        Campaign("eval_translation", "eval", "TRANSLATION", None, "self_selected"),
+        Campaign("eval_combined", "eval", "COMBINED", None, "self_selected"),
+        Campaign("fast_rotation", "eval", "ROTATION", "rotation", "fast"),
+        Campaign("slow_translation", "eval", "TRANSLATION", "translation", "slow"),
+    )
+}
 TRAINING_CAMPAIGNS = tuple(n for n, c in CAMPAIGNS.items() if c.kind == "train")
 CLOSED_LOOP_CAMPAIGNS = tuple(n for n, c in CAMPAIGNS.items() if c.kind == "eval" and c.mode is None)
 FIXED_CAMPAIGNS = tuple(n for n, c in CAMPAIGNS.items() if c.kind == "eval" and c.mode is not None)
@@ -188,8 +233,16 @@ SWITCHFUNC_CAMPAIGNS = ("train_rotation", "train_translation")
 TASKS = ("ROTATION", "TRANSLATION", "COMBINED")
 # (method, task) → thesis table number of the per-trial tables (Tables 5–7, 9–11, 13–18)
 PER_TRIAL_TABLES = {
-    ("2HMMs_OnlyImp", "ROTATION"): 5, ("2HMMs_OnlyImp", "TRANSLATION"): 6, ("2HMMs_OnlyImp", "COMBINED"): 7,
-    ("2HMMs_RotTra", "ROTATION"): 9, ("2HMMs_RotTra", "TRANSLATION"): 10, ("2HMMs_RotTra", "COMBINED"): 11,
-    ("4HMMs", "ROTATION"): 13, ("4HMMs", "TRANSLATION"): 14, ("4HMMs", "COMBINED"): 15,
-    ("SwitchFunc", "ROTATION"): 16, ("SwitchFunc", "TRANSLATION"): 17, ("SwitchFunc", "COMBINED"): 18,
+    ("2HMMs_OnlyImp", "ROTATION"): 5,
+    ("2HMMs_OnlyImp", "TRANSLATION"): 6,
+    ("2HMMs_OnlyImp", "COMBINED"): 7,
+    ("2HMMs_RotTra", "ROTATION"): 9,
+    ("2HMMs_RotTra", "TRANSLATION"): 10,
+    ("2HMMs_RotTra", "COMBINED"): 11,
+    ("4HMMs", "ROTATION"): 13,
+    ("4HMMs", "TRANSLATION"): 14,
+    ("4HMMs", "COMBINED"): 15,
+    ("SwitchFunc", "ROTATION"): 16,
+    ("SwitchFunc", "TRANSLATION"): 17,
+    ("SwitchFunc", "COMBINED"): 18,
 }

@@ -73,9 +73,30 @@ class Calibration:
 
 # Keys a dataset section may hold (the schema documents each); the workflow-only ones are read by
 # the Snakefile (which files to import, which campaigns to segment), not by the stage code.
-DATASET_KEYS = frozenset({"kind", "topics", "calibration", "max_gap_ms", "max_force_n", "max_torque_nm", "max_position_m", "frame",
-                          "path", "sequences", "test_sequences", "datarecord", "training_campaigns", "trial_metadata",
-                          "time_base", "annotations", "trial_table", "study", "exclude", "test_trials"})
+DATASET_KEYS = frozenset(
+    {
+        "kind",
+        "topics",
+        "calibration",
+        "max_gap_ms",
+        "max_force_n",
+        "max_torque_nm",
+        "max_position_m",
+        "frame",
+        "path",
+        "sequences",
+        "test_sequences",
+        "datarecord",
+        "training_campaigns",
+        "trial_metadata",
+        "time_base",
+        "annotations",
+        "trial_table",
+        "study",
+        "exclude",
+        "test_trials",
+    }
+)
 
 
 @dataclass(frozen=True)
@@ -156,8 +177,7 @@ class DatasetConfig:
         trial_metadata = _get(d, "trial_metadata", where, dict, None)
         if trial_metadata is not None:
             if "trial_id" in trial_metadata:
-                raise ConfigError("config", f"{where}.trial_metadata.trial_id",
-                                  "expected no trial_id (each file's trial id is its name)")
+                raise ConfigError("config", f"{where}.trial_metadata.trial_id", "expected no trial_id (each file's trial id is its name)")
             bad = [k for k, v in trial_metadata.items() if not isinstance(k, str) or not isinstance(v, str)]
             if bad:
                 raise ConfigError("config", f"{where}.trial_metadata.{bad[0]}", "expected text values (quote numbers)")
@@ -300,8 +320,7 @@ def simulated_dataset(config: dict) -> str:
 
 def present_kuka2016(config: dict, root: Path | None = None) -> list[str]:
     """The kuka2016 datasets whose folder exists (relative to ``root``), in the config's order."""
-    return [name for name in datasets_of_kind(config, "kuka2016")
-            if resolve(config["datasets"][name]["path"], root).is_dir()]
+    return [name for name in datasets_of_kind(config, "kuka2016") if resolve(config["datasets"][name]["path"], root).is_dir()]
 
 
 def reference_dataset(config: dict, root: Path | None = None) -> str | None:
@@ -334,7 +353,8 @@ def _check_study(name: str, study: dict) -> None:
     for method in study.get("own_methods", []):
         grid = METHODS[method].grid
         if grid is not None and grid not in grids:
-            raise ConfigError("config", f"datasets.{name}.study.own_methods",
-                              f"{method} needs its models from grid {grid}: add {grid} to study.grids")
+            raise ConfigError(
+                "config", f"datasets.{name}.study.own_methods", f"{method} needs its models from grid {grid}: add {grid} to study.grids"
+            )
     if not study.get("own_methods") and not study.get("sim_methods") and not grids:
         raise ConfigError("config", f"datasets.{name}.study", "expected grids, own_methods or sim_methods")

@@ -31,8 +31,7 @@ def write_parquet(frame: pl.DataFrame, path: str | Path, metadata: dict[str, obj
     Written through pyarrow; no timestamps go into the file, so reruns are byte-identical.
     """
     table = frame.to_arrow()
-    kv = {key: json.dumps(value, sort_keys=True) if not isinstance(value, str) else value
-          for key, value in metadata.items()}
+    kv = {key: json.dumps(value, sort_keys=True) if not isinstance(value, str) else value for key, value in metadata.items()}
     kv["pipeline_version"] = __version__
     table = table.replace_schema_metadata({**(table.schema.metadata or {}), **{k.encode(): v.encode() for k, v in kv.items()}})
     with atomic_path(path) as tmp:

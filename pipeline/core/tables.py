@@ -104,7 +104,9 @@ def to_markdown(table: Table) -> str:
         lines.append("| " + " | ".join(_markdown_cell(cell) for cell in row) + " |")
     if table.notes:
         lines.append("")
-        lines.extend(f"*{_markdown_cell(note)}*  " if i < len(table.notes) - 1 else f"*{_markdown_cell(note)}*" for i, note in enumerate(table.notes))
+        lines.extend(
+            f"*{_markdown_cell(note)}*  " if i < len(table.notes) - 1 else f"*{_markdown_cell(note)}*" for i, note in enumerate(table.notes)
+        )
     return "\n".join(lines) + "\n"
 
 

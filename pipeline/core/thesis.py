@@ -87,16 +87,14 @@ class ThesisValue:
         return float(self.text)
 
 
-def _rows(table: int, columns: tuple[str, ...], unit: str,
-          rows: tuple[tuple[int, str, str], ...]) -> tuple[ThesisValue, ...]:
+def _rows(table: int, columns: tuple[str, ...], unit: str, rows: tuple[tuple[int, str, str], ...]) -> tuple[ThesisValue, ...]:
     """Entries of a block of (line, row label, the line's values separated by spaces); ``x`` is skipped."""
     out = []
     for line, row, printed in rows:
         cells = printed.split()
         if len(cells) != len(columns):
             raise ValueError(f"Table {table}, line {line}: {len(columns)} values expected (got {len(cells)})")
-        out += [ThesisValue(table, row, column, text, unit, line)
-                for column, text in zip(columns, cells) if text != NOT_MEASURED]
+        out += [ThesisValue(table, row, column, text, unit, line) for column, text in zip(columns, cells) if text != NOT_MEASURED]
     return tuple(out)
 
 
@@ -106,47 +104,70 @@ def _averages(table: int, first_line: int, switches: str, run_time: str, error: 
     Only the average: the reproduced trials are other trials, so trial i of the thesis and trial i
     of the run have nothing in common but their number.
     """
-    return (ThesisValue(table, "No. of switching", "Avg.", switches, "switches", first_line),
-            ThesisValue(table, "Run time (second)", "Avg.", run_time, "s", first_line + 1),
-            ThesisValue(table, "Duration of Prediction Error (second)", "Avg.", error, "s", first_line + 2))
+    return (
+        ThesisValue(table, "No. of switching", "Avg.", switches, "switches", first_line),
+        ThesisValue(table, "Run time (second)", "Avg.", run_time, "s", first_line + 1),
+        ThesisValue(table, "Duration of Prediction Error (second)", "Avg.", error, "s", first_line + 2),
+    )
 
 
-_SUMMARY_COLUMNS = tuple(f"{task} {stat}" for task in ("ROTATION", "TRANSLATION", "COMBINED", "Overall")
-                         for stat in ("mean", "deviation"))
-_FAST_SLOW_COLUMNS = tuple(f"{task} {stat}" for task in ("Fast rotation", "Slow translation", "Overall")
-                           for stat in ("mean", "deviation"))
+_SUMMARY_COLUMNS = tuple(f"{task} {stat}" for task in ("ROTATION", "TRANSLATION", "COMBINED", "Overall") for stat in ("mean", "deviation"))
+_FAST_SLOW_COLUMNS = tuple(f"{task} {stat}" for task in ("Fast rotation", "Slow translation", "Overall") for stat in ("mean", "deviation"))
 # Table 21's columns (its "x" cells, not measured, are left out of the rows)
-_SPEED_COLUMNS = tuple(f"{setting} {stat}" for setting in ("Self-selected", "Fast rotation", "Slow translation")
-                       for stat in ("mean", "deviation"))
+_SPEED_COLUMNS = tuple(
+    f"{setting} {stat}" for setting in ("Self-selected", "Fast rotation", "Slow translation") for stat in ("mean", "deviation")
+)
 _ERROR_ROW = "Duration of Prediction Error (second): "
 
 THESIS_VALUES: tuple[ThesisValue, ...] = (
     # Table 4 (lines 708–712): 2HMMs_OnlyImp test accuracy (%), states × sequence length. Row 5 prints
     # 86.6 and 91.6 where its other cells round (52/60 and 55/60 of the test windows would round to
     # 86.7 and 91.7); kept as printed.
-    *_rows(4, ("10", "15", "20", "25", "30", "35"), "%", (
-        (709, "2", "88.3 90.0 95.0 96.7 96.7 96.7"),
-        (710, "3", "90.0 93.3 93.3 95.0 95.0 95.0"),
-        (711, "4", "88.3 88.3 95.0 95.0 95.0 95.0"),
-        (712, "5", "86.6 91.6 96.7 95.0 95.0 95.0"),
-    )),
+    *_rows(
+        4,
+        ("10", "15", "20", "25", "30", "35"),
+        "%",
+        (
+            (709, "2", "88.3 90.0 95.0 96.7 96.7 96.7"),
+            (710, "3", "90.0 93.3 93.3 95.0 95.0 95.0"),
+            (711, "4", "88.3 88.3 95.0 95.0 95.0 95.0"),
+            (712, "5", "86.6 91.6 96.7 95.0 95.0 95.0"),
+        ),
+    ),
     # Tables 5–7 (lines 717–733): 2HMMs_OnlyImp per trial, the Avg. column.
     *_averages(5, 717, "2.50", "8.74", "1.39"),
     *_averages(6, 724, "4.50", "8.28", "1.88"),
     *_averages(7, 731, "7.6", "11.86", "3.46"),
     # Table 8 (lines 741–747): 2HMMs_RotTra test accuracy (%) per number of states, L = 25.
-    *_rows(8, ("Accuracy (%)",), "%", (
-        (742, "2", "93.3"), (743, "3", "93.3"), (744, "4", "93.3"),
-        (745, "5", "95.8"), (746, "6", "95.0"), (747, "7", "95.0"),
-    )),
+    *_rows(
+        8,
+        ("Accuracy (%)",),
+        "%",
+        (
+            (742, "2", "93.3"),
+            (743, "3", "93.3"),
+            (744, "4", "93.3"),
+            (745, "5", "95.8"),
+            (746, "6", "95.0"),
+            (747, "7", "95.0"),
+        ),
+    ),
     # Tables 9–11 (lines 752–768): 2HMMs_RotTra per trial, the Avg. column (Table 9 heads its row "Run Time").
     *_averages(9, 752, "1.8", "8.3", "0.62"),
     *_averages(10, 759, "2.9", "7.40", "1.42"),
     *_averages(11, 766, "4.1", "10.18", "1.20"),
     # Table 12 (lines 776–780): 4HMMs test accuracy (%) per number of states and robot mode.
-    *_rows(12, ("HMMs in Rotation mode", "HMMs in Translation mode"), "%", (
-        (777, "2", "98.3 93.3"), (778, "3", "98.3 96.7"), (779, "4", "95.0 95.0"), (780, "5", "95.0 95.0"),
-    )),
+    *_rows(
+        12,
+        ("HMMs in Rotation mode", "HMMs in Translation mode"),
+        "%",
+        (
+            (777, "2", "98.3 93.3"),
+            (778, "3", "98.3 96.7"),
+            (779, "4", "95.0 95.0"),
+            (780, "5", "95.0 95.0"),
+        ),
+    ),
     # Tables 13–15 (lines 785–801): 4HMMs per trial; Tables 16–18 (lines 810–826): SwitchFunc per trial.
     *_averages(13, 785, "1.2", "9.25", "0.78"),
     *_averages(14, 792, "2.3", "7.77", "1.61"),
@@ -155,50 +176,71 @@ THESIS_VALUES: tuple[ThesisValue, ...] = (
     *_averages(17, 817, "2", "6.24", "0.73"),
     *_averages(18, 824, "2.2", "9.93", "0.68"),
     # Table 19 (lines 832–838): number of mode switches, mean and deviation per task and overall.
-    *_rows(19, _SUMMARY_COLUMNS, "switches", (
-        (835, "2HMMs_OnlyImp", "2.50 1.72 4.50 2.55 7.60 4.17 4.87 3.59"),
-        (836, "2HMMs_RotTra", "1.80 1.03 2.90 1.73 4.10 1.97 2.93 1.84"),
-        (837, "4HMMs", "1.20 1.32 2.30 0.95 3.00 1.05 2.17 1.31"),
-        (838, "SwitchFunc", "0.00 0.00 2.00 0.00 2.20 0.63 1.40 1.07"),
-    )),
+    *_rows(
+        19,
+        _SUMMARY_COLUMNS,
+        "switches",
+        (
+            (835, "2HMMs_OnlyImp", "2.50 1.72 4.50 2.55 7.60 4.17 4.87 3.59"),
+            (836, "2HMMs_RotTra", "1.80 1.03 2.90 1.73 4.10 1.97 2.93 1.84"),
+            (837, "4HMMs", "1.20 1.32 2.30 0.95 3.00 1.05 2.17 1.31"),
+            (838, "SwitchFunc", "0.00 0.00 2.00 0.00 2.20 0.63 1.40 1.07"),
+        ),
+    ),
     # Table 20 (lines 842–848): accuracy (%). 2HMMs_OnlyImp ROTATION prints 84.8 where the prose
     # (line 706) says 84.7 %; Table 5's trials give 84.79, so the table's 84.8 is kept.
-    *_rows(20, _SUMMARY_COLUMNS, "%", (
-        (845, "2HMMs_OnlyImp", "84.8 10.9 78.1 6.5 73.1 12.5 78.7 11.0"),
-        (846, "2HMMs_RotTra", "92.9 5.8 81.6 9.4 88.0 5.0 87.5 8.2"),
-        (847, "4HMMs", "92.0 10.8 80.6 10.1 88.1 7.2 86.9 10.3"),
-        (848, "SwitchFunc", "100 0 88.2 2.3 93.7 3.1 93.9 5.3"),
-    )),
+    *_rows(
+        20,
+        _SUMMARY_COLUMNS,
+        "%",
+        (
+            (845, "2HMMs_OnlyImp", "84.8 10.9 78.1 6.5 73.1 12.5 78.7 11.0"),
+            (846, "2HMMs_RotTra", "92.9 5.8 81.6 9.4 88.0 5.0 87.5 8.2"),
+            (847, "4HMMs", "92.0 10.8 80.6 10.1 88.1 7.2 86.9 10.3"),
+            (848, "SwitchFunc", "100 0 88.2 2.3 93.7 3.1 93.9 5.3"),
+        ),
+    ),
     # Table 21 (lines 865–868): speeds; "x" (not measured) is left out.
-    *_rows(21, _SPEED_COLUMNS, "rad/s", (
-        (867, "Rotation (rad/s)", "0.34 0.05 0.76 0.04 x x"),
-    )),
-    *_rows(21, _SPEED_COLUMNS, "cm/s", (
-        (868, "Translation (cm/s)", "15.83 1.73 x x 7.42 0.58"),
-    )),
+    *_rows(21, _SPEED_COLUMNS, "rad/s", ((867, "Rotation (rad/s)", "0.34 0.05 0.76 0.04 x x"),)),
+    *_rows(21, _SPEED_COLUMNS, "cm/s", ((868, "Translation (cm/s)", "15.83 1.73 x x 7.42 0.58"),)),
     # Table 22 (lines 872–879, a blank line inside): accuracy (%) in fast rotation and slow translation.
-    *_rows(22, _FAST_SLOW_COLUMNS, "%", (
-        (875, "2HMMs_OnlyImp", "90.4 12.9 43.3 23.7 67.0 30.4"),
-        (876, "2HMMs_RotTra", "93.7 4.7 62.9 14.5 78.3 19.0"),
-        (878, "4HMMs", "92.9 8.6 69.7 20.1 81.3 19.2"),
-        (879, "SwitchFunc", "10.7 4.0 2.0 4.5 6.4 6.0"),
-    )),
+    *_rows(
+        22,
+        _FAST_SLOW_COLUMNS,
+        "%",
+        (
+            (875, "2HMMs_OnlyImp", "90.4 12.9 43.3 23.7 67.0 30.4"),
+            (876, "2HMMs_RotTra", "93.7 4.7 62.9 14.5 78.3 19.0"),
+            (878, "4HMMs", "92.9 8.6 69.7 20.1 81.3 19.2"),
+            (879, "SwitchFunc", "10.7 4.0 2.0 4.5 6.4 6.0"),
+        ),
+    ),
     # Tables 23 (lines 883–888) and 24 (lines 892–897): run time and each method's error duration,
     # the Avg. column only (the trials are other trials, as in Tables 5–18).
-    *_rows(23, ("Avg.",), "s", (
-        (884, "Run time (second)", "4.02"),
-        (885, _ERROR_ROW + "2HMMs_OnlyImp", "0.40"),
-        (886, _ERROR_ROW + "2HMMs_RotTra", "0.25"),
-        (887, _ERROR_ROW + "4HMMs", "0.29"),
-        (888, _ERROR_ROW + "SwitchFunc", "3.58"),
-    )),
-    *_rows(24, ("Avg.",), "s", (
-        (893, "Run time (second)", "7.69"),
-        (894, _ERROR_ROW + "2HMMs_OnlyImp", "4.36"),
-        (895, _ERROR_ROW + "2HMMs_RotTra", "2.83"),
-        (896, _ERROR_ROW + "4HMMs", "2.23"),
-        (897, _ERROR_ROW + "SwitchFunc", "7.53"),
-    )),
+    *_rows(
+        23,
+        ("Avg.",),
+        "s",
+        (
+            (884, "Run time (second)", "4.02"),
+            (885, _ERROR_ROW + "2HMMs_OnlyImp", "0.40"),
+            (886, _ERROR_ROW + "2HMMs_RotTra", "0.25"),
+            (887, _ERROR_ROW + "4HMMs", "0.29"),
+            (888, _ERROR_ROW + "SwitchFunc", "3.58"),
+        ),
+    ),
+    *_rows(
+        24,
+        ("Avg.",),
+        "s",
+        (
+            (893, "Run time (second)", "7.69"),
+            (894, _ERROR_ROW + "2HMMs_OnlyImp", "4.36"),
+            (895, _ERROR_ROW + "2HMMs_RotTra", "2.83"),
+            (896, _ERROR_ROW + "4HMMs", "2.23"),
+            (897, _ERROR_ROW + "SwitchFunc", "7.53"),
+        ),
+    ),
 )
 
 

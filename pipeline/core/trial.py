@@ -83,6 +83,8 @@ _CHECKED = {**METADATA_VALUES, **SIMULATION_VALUES}
 def force_ceilings(value: str) -> dict[str, float]:
     """The simulator's ``force_ceiling`` value (``rotation:11.067``; "" = none) as {intent: newtons}."""
     return {intent: float(newtons) for intent, newtons in (item.split(":") for item in value.split(",") if item)}
+
+
 _EXTRA_KEY = re.compile(r"[A-Za-z_][A-Za-z0-9_.\-]*")  # other keys become frame columns meta_<key>
 _CONTROL = re.compile(r"[\x00-\x1f\x7f]")
 
@@ -104,8 +106,7 @@ def metadata_problem(metadata: dict[str, str]) -> tuple[str, str] | None:
         if allowed is None:
             if not _EXTRA_KEY.fullmatch(key):
                 return key, "expected a key of letters, digits, '_', '.' or '-'"
-            near = [k for k in _CHECKED if k not in metadata and len(k) == len(key)
-                    and sum(a != b for a, b in zip(k, key)) == 1]
+            near = [k for k in _CHECKED if k not in metadata and len(k) == len(key) and sum(a != b for a, b in zip(k, key)) == 1]
             if near:
                 return key, f"not a contract key, and {near[0]!r} is missing: a damaged key?"
             if _CONTROL.search(value):
@@ -117,7 +118,8 @@ def metadata_problem(metadata: dict[str, str]) -> tuple[str, str] | None:
                 return key, f"expected one of {list(allowed)} (or empty), got {value!r}"
         elif not allowed.fullmatch(value):
             kind = {"seed": "an integer", "config_hash": "a hexadecimal hash"}.get(
-                key, f"{'a name' if allowed is _NAME else 'text'} matching {allowed.pattern}")
+                key, f"{'a name' if allowed is _NAME else 'text'} matching {allowed.pattern}"
+            )
             return key, f"expected {kind}, got {value!r}"
     return None
 

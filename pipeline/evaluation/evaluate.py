@@ -43,10 +43,16 @@ def _trial_info(frames: pl.DataFrame) -> dict[str, list[dict]]:
     grouped = frames.group_by(keys, maintain_order=True).agg(*[pl.col(c).cast(pl.String).first() for c in columns])
     info: dict[str, list[dict]] = {}
     for row in grouped.iter_rows(named=True):
-        info.setdefault(row["trial_id"], []).append({"recognizer": row.get(RECOGNIZER_COLUMN), "task": row.get("task"),
-                                                     "speed": row.get("speed"), "end_reason": row.get(END_REASON_COLUMN),
-                                                     "n_attempts": _attempts(row.get(ATTEMPTS_COLUMN)),
-                                                     "force_ceiling": row.get(CEILING_COLUMN)})
+        info.setdefault(row["trial_id"], []).append(
+            {
+                "recognizer": row.get(RECOGNIZER_COLUMN),
+                "task": row.get("task"),
+                "speed": row.get("speed"),
+                "end_reason": row.get(END_REASON_COLUMN),
+                "n_attempts": _attempts(row.get(ATTEMPTS_COLUMN)),
+                "force_ceiling": row.get(CEILING_COLUMN),
+            }
+        )
     return info
 
 
@@ -63,8 +69,11 @@ def _recording_of(info: dict[str, list[dict]], method: str, trial_id: str) -> di
         return candidates[0] if candidates else {}
     mine = [c for c in candidates if c["recognizer"] == method]
     if len(mine) != 1:
-        raise PipelineError("frames", "trial_id", f"expected one recording of trial {trial_id!r} by {method!r} "
-                            f"among {len(candidates)} with that id, got {len(mine)}")
+        raise PipelineError(
+            "frames",
+            "trial_id",
+            f"expected one recording of trial {trial_id!r} by {method!r} among {len(candidates)} with that id, got {len(mine)}",
+        )
     return mine[0]
 
 
@@ -104,25 +113,71 @@ def trial_metrics_table(predictions: pl.DataFrame, frames: pl.DataFrame, hold_s:
         meta = _recording_of(info, method, trial_id)
         ended, stopped_at = trial_ending(meta.get("end_reason"), intent, group["t_s"].to_numpy(), meta.get("n_attempts"))
         task = meta.get("task") or ""
-        rows.append({"method": method, "task": task, "speed": meta.get("speed") or "", "trial_id": trial_id,
-                     "n_switches": m.n_switches, "run_time_s": m.run_time_s, "error_s": m.error_s, "accuracy": m.accuracy,
-                     "ended": ended, "stopped_at_s": stopped_at, "force_ceiling": meta.get("force_ceiling") or ""})
+        rows.append(
+            {
+                "method": method,
+                "task": task,
+                "speed": meta.get("speed") or "",
+                "trial_id": trial_id,
+                "n_switches": m.n_switches,
+                "run_time_s": m.run_time_s,
+                "error_s": m.error_s,
+                "accuracy": m.accuracy,
+                "ended": ended,
+                "stopped_at_s": stopped_at,
+                "force_ceiling": meta.get("force_ceiling") or "",
+            }
+        )
         for k, change in enumerate(m.changes):
-            latencies.append({"method": method, "task": task, "trial_id": trial_id, "change": k, "intent": change.intent,
-                              "change_needed": change.change_needed, "latency_s": change.latency_s})
-    schema_m = {"method": pl.String, "task": pl.String, "speed": pl.String, "trial_id": pl.String, "n_switches": pl.Int64,
-                "run_time_s": pl.Float64, "error_s": pl.Float64, "accuracy": pl.Float64, "ended": pl.String,
-                "stopped_at_s": pl.Float64, "force_ceiling": pl.String}
-    schema_l = {"method": pl.String, "task": pl.String, "trial_id": pl.String, "change": pl.Int64, "intent": pl.String,
-                "change_needed": pl.Boolean, "latency_s": pl.Float64}
+            latencies.append(
+                {
+                    "method": method,
+                    "task": task,
+                    "trial_id": trial_id,
+                    "change": k,
+                    "intent": change.intent,
+                    "change_needed": change.change_needed,
+                    "latency_s": change.latency_s,
+                }
+            )
+    schema_m = {
+        "method": pl.String,
+        "task": pl.String,
+        "speed": pl.String,
+        "trial_id": pl.String,
+        "n_switches": pl.Int64,
+        "run_time_s": pl.Float64,
+        "error_s": pl.Float64,
+        "accuracy": pl.Float64,
+        "ended": pl.String,
+        "stopped_at_s": pl.Float64,
+        "force_ceiling": pl.String,
+    }
+    schema_l = {
+        "method": pl.String,
+        "task": pl.String,
+        "trial_id": pl.String,
+        "change": pl.Int64,
+        "intent": pl.String,
+        "change_needed": pl.Boolean,
+        "latency_s": pl.Float64,
+    }
     return pl.DataFrame(rows, schema=schema_m), pl.DataFrame(latencies, schema=schema_l)
 
 
 # --- stage entry points (the CLI verbs call these) --------------------------------------------
 
 
-def run_evaluate(predictions_paths, frames_paths, out_metrics: str | Path, out_latencies: str | Path,
-                 out_tests: str | Path, hold_s: float = 0.2, alpha: float = 0.05, group: str = "task") -> pl.DataFrame:
+def run_evaluate(
+    predictions_paths,
+    frames_paths,
+    out_metrics: str | Path,
+    out_latencies: str | Path,
+    out_tests: str | Path,
+    hold_s: float = 0.2,
+    alpha: float = 0.05,
+    group: str = "task",
+) -> pl.DataFrame:
     """Per-trial metrics, intent changes with latencies, and tests between methods of predictions files.
 
     The tests (:func:`pipeline.evaluation.stats.pairwise_tests`: Welch, paired t, Wilcoxon; accuracy and
@@ -132,15 +187,19 @@ def run_evaluate(predictions_paths, frames_paths, out_metrics: str | Path, out_l
     from pipeline.core.fileio import write_parquet
     from pipeline.evaluation.stats import completed_only, pairwise_tests
 
-    predictions = pl.concat([read_parquet(p, ("method", "trial_id", "tick", "t_s", "predicted", "truth"))[0]
-                             for p in predictions_paths])
+    predictions = pl.concat([read_parquet(p, ("method", "trial_id", "tick", "t_s", "predicted", "truth"))[0] for p in predictions_paths])
     frames = read_frames(frames_paths)
     metrics, latencies = trial_metrics_table(predictions, frames, hold_s)
     methods = [m for m in METHOD_ORDER if m in set(metrics["method"])]
     completed = completed_only(metrics)
     tests = pl.concat([pairwise_tests(completed, value, methods, group, alpha) for value in ("accuracy", "n_switches")])
-    meta = {"hold_s": hold_s, "alpha": alpha, "tested": "completed trials", "correction": "holm per metric",
-            "predictions": [Path(p).as_posix() for p in predictions_paths]}
+    meta = {
+        "hold_s": hold_s,
+        "alpha": alpha,
+        "tested": "completed trials",
+        "correction": "holm per metric",
+        "predictions": [Path(p).as_posix() for p in predictions_paths],
+    }
     write_parquet(metrics, out_metrics, {"contract": "trial_metrics", **meta})
     write_parquet(latencies, out_latencies, {"contract": "latencies", **meta})
     write_parquet(tests, out_tests, {"contract": "method_tests", **meta})
@@ -173,8 +232,24 @@ def measured_speeds(frames: pl.DataFrame) -> pl.DataFrame:
         reason = trial[END_REASON_COLUMN][0] if END_REASON_COLUMN in trial.columns else None
         attempts = _attempts(trial[ATTEMPTS_COLUMN][0]) if ATTEMPTS_COLUMN in trial.columns else None
         ended, _ = trial_ending(reason, trial["intent"].cast(pl.String).to_numpy(), trial["t_s"].to_numpy(), attempts)
-        rows.append({"trial_id": trial["trial_id"][0],
-                     "recognizer": trial[RECOGNIZER_COLUMN][0] if RECOGNIZER_COLUMN in trial.columns else None,
-                     "task": task, "setting": trial["speed"][0], "ended": ended, "speed": speed})
-    return pl.DataFrame(rows, schema={"trial_id": pl.String, "recognizer": pl.String, "task": pl.String,
-                                      "setting": pl.String, "ended": pl.String, "speed": pl.Float64})
+        rows.append(
+            {
+                "trial_id": trial["trial_id"][0],
+                "recognizer": trial[RECOGNIZER_COLUMN][0] if RECOGNIZER_COLUMN in trial.columns else None,
+                "task": task,
+                "setting": trial["speed"][0],
+                "ended": ended,
+                "speed": speed,
+            }
+        )
+    return pl.DataFrame(
+        rows,
+        schema={
+            "trial_id": pl.String,
+            "recognizer": pl.String,
+            "task": pl.String,
+            "setting": pl.String,
+            "ended": pl.String,
+            "speed": pl.Float64,
+        },
+    )

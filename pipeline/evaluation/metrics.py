@@ -114,8 +114,7 @@ def intent_changes(intent: np.ndarray) -> list[int]:
     return [first] + [i for i in range(first + 1, last + 1) if intent[i] != intent[i - 1] and intent[i] != "rest"]
 
 
-def change_latencies(decided: np.ndarray, intent: np.ndarray, hold_s: float = 0.2,
-                     tick_s: float = TICK_S) -> list[IntentChange]:
+def change_latencies(decided: np.ndarray, intent: np.ndarray, hold_s: float = 0.2, tick_s: float = TICK_S) -> list[IntentChange]:
     """Every intent change of the run, whether it needed a change of decision, and its latency (module docstring)."""
     decided, intent = np.asarray(decided), _labels(intent)
     changes = intent_changes(intent)
@@ -133,10 +132,10 @@ def change_latencies(decided: np.ndarray, intent: np.ndarray, hold_s: float = 0.
         end = start
         while end + 1 <= last and intent[end + 1] == target:
             end += 1
-        match = decided[start:end + 1] == target
+        match = decided[start : end + 1] == target
         found = float("nan")
         for i in range(len(match) - hold + 1):
-            if match[i:i + hold].all():
+            if match[i : i + hold].all():
                 found = i * tick_s
                 break
         out.append(IntentChange(start, str(target), True, found))
@@ -163,7 +162,7 @@ def trial_metrics(decided: np.ndarray, intent: np.ndarray, hold_s: float = 0.2, 
     if bounds is None:
         return TrialMetrics(0, 0.0, 0.0, float("nan"), ())
     first, last = bounds
-    d, i = decided[first:last + 1], intent[first:last + 1]
+    d, i = decided[first : last + 1], intent[first : last + 1]
     run_time = (last - first + 1) * tick_s
     error = float(((d != i) & (i != "rest")).sum()) * tick_s
     changes = tuple(change_latencies(decided, intent, hold_s, tick_s))
@@ -177,8 +176,9 @@ def trial_metrics(decided: np.ndarray, intent: np.ndarray, hold_s: float = 0.2, 
     )
 
 
-def trial_ending(end_reasons: str | Sequence[str] | None, intent: np.ndarray, t_s: np.ndarray,
-                 n_attempts: int | None = None, tick_s: float = TICK_S) -> tuple[str, float]:
+def trial_ending(
+    end_reasons: str | Sequence[str] | None, intent: np.ndarray, t_s: np.ndarray, n_attempts: int | None = None, tick_s: float = TICK_S
+) -> tuple[str, float]:
     """How a trial ended: ``("completed", nan)``, ``("abandoned", t)`` or ``("timed_out", t)``.
 
     Parameters

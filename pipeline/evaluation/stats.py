@@ -23,8 +23,7 @@ import polars as pl
 OVERALL = "Overall"
 COMPLETED = "completed"  # pipeline.evaluation.metrics.COMPLETED (kept here so figures need not import metrics)
 # Test → (its raw p column, its Holm-corrected p column)
-P_COLUMNS = {"welch": ("p", "p_holm"), "paired_t": ("p_paired", "p_paired_holm"),
-             "wilcoxon": ("p_wilcoxon", "p_wilcoxon_holm")}
+P_COLUMNS = {"welch": ("p", "p_holm"), "paired_t": ("p_paired", "p_paired_holm"), "wilcoxon": ("p_wilcoxon", "p_wilcoxon_holm")}
 
 
 def completed_only(metrics: pl.DataFrame) -> pl.DataFrame:
@@ -38,9 +37,11 @@ def summarize(metrics: pl.DataFrame, value: str, group: str = "task") -> pl.Data
     Returns ``method, <group>, mean, sd, n``; the ``Overall`` rows pool every group's rows of the method.
     """
     per_group = metrics.group_by("method", group).agg(
-        pl.col(value).mean().alias("mean"), pl.col(value).std(ddof=1).alias("sd"), pl.len().alias("n"))
+        pl.col(value).mean().alias("mean"), pl.col(value).std(ddof=1).alias("sd"), pl.len().alias("n")
+    )
     overall = metrics.group_by("method").agg(
-        pl.lit(OVERALL).alias(group), pl.col(value).mean().alias("mean"), pl.col(value).std(ddof=1).alias("sd"), pl.len().alias("n"))
+        pl.lit(OVERALL).alias(group), pl.col(value).mean().alias("mean"), pl.col(value).std(ddof=1).alias("sd"), pl.len().alias("n")
+    )
     return pl.concat([per_group, overall.select(per_group.columns)]).sort("method", group)
 
 
@@ -113,8 +114,7 @@ def holm(p_values: Sequence[float]) -> np.ndarray:
     return adjusted
 
 
-def pairwise_tests(metrics: pl.DataFrame, value: str, methods: Sequence[str], group: str = "task",
-                   alpha: float = 0.05) -> pl.DataFrame:
+def pairwise_tests(metrics: pl.DataFrame, value: str, methods: Sequence[str], group: str = "task", alpha: float = 0.05) -> pl.DataFrame:
     """Welch, paired t and Wilcoxon tests of ``value`` for every pair of methods, per group and overall.
 
     ``metrics`` holds one row per (method, trial) with ``method, <group>, trial_id, <value>``
@@ -140,24 +140,72 @@ def pairwise_tests(metrics: pl.DataFrame, value: str, methods: Sequence[str], gr
             xa, xb = rows_a[value].to_numpy().astype(float), rows_b[value].to_numpy().astype(float)
             t, p = welch(xa, xb)
             both = rows_a.join(rows_b, on="trial_id", suffix="_b").sort("trial_id")
-            n_pairs, t_paired, p_paired, w, p_w = paired(both[value].to_numpy().astype(float),
-                                                         both[f"{value}_b"].to_numpy().astype(float))
-            rows.append({"metric": value, group: g, "method_a": a, "method_b": b, "n_a": len(xa), "n_b": len(xb),
-                         "mean_a": float(np.nanmean(xa)) if np.isfinite(xa).any() else np.nan,
-                         "mean_b": float(np.nanmean(xb)) if np.isfinite(xb).any() else np.nan,
-                         "t": t, "p": p, "n_pairs": n_pairs, "t_paired": t_paired, "p_paired": p_paired,
-                         "w": w, "p_wilcoxon": p_w})
-    schema = {"metric": pl.String, group: pl.String, "method_a": pl.String, "method_b": pl.String,
-              "n_a": pl.Int64, "n_b": pl.Int64, "mean_a": pl.Float64, "mean_b": pl.Float64, "t": pl.Float64,
-              "p": pl.Float64, "n_pairs": pl.Int64, "t_paired": pl.Float64, "p_paired": pl.Float64,
-              "w": pl.Float64, "p_wilcoxon": pl.Float64}
+            n_pairs, t_paired, p_paired, w, p_w = paired(both[value].to_numpy().astype(float), both[f"{value}_b"].to_numpy().astype(float))
+            rows.append(
+                {
+                    "metric": value,
+                    group: g,
+                    "method_a": a,
+                    "method_b": b,
+                    "n_a": len(xa),
+                    "n_b": len(xb),
+                    "mean_a": float(np.nanmean(xa)) if np.isfinite(xa).any() else np.nan,
+                    "mean_b": float(np.nanmean(xb)) if np.isfinite(xb).any() else np.nan,
+                    "t": t,
+                    "p": p,
+                    "n_pairs": n_pairs,
+                    "t_paired": t_paired,
+                    "p_paired": p_paired,
+                    "w": w,
+                    "p_wilcoxon": p_w,
+                }
+            )
+    schema = {
+        "metric": pl.String,
+        group: pl.String,
+        "method_a": pl.String,
+        "method_b": pl.String,
+        "n_a": pl.Int64,
+        "n_b": pl.Int64,
+        "mean_a": pl.Float64,
+        "mean_b": pl.Float64,
+        "t": pl.Float64,
+        "p": pl.Float64,
+        "n_pairs": pl.Int64,
+        "t_paired": pl.Float64,
+        "p_paired": pl.Float64,
+        "w": pl.Float64,
+        "p_wilcoxon": pl.Float64,
+    }
     tests = pl.DataFrame(rows, schema=schema)
     adjusted = {holm_col: holm(tests[raw].to_numpy()) for raw, holm_col in P_COLUMNS.values()}
     tests = tests.with_columns(
         *[pl.Series(col, values) for col, values in adjusted.items()],
-        pl.lit(int(np.isfinite(tests["p"].to_numpy()).sum()), dtype=pl.Int64).alias("family_size"))
+        pl.lit(int(np.isfinite(tests["p"].to_numpy()).sum()), dtype=pl.Int64).alias("family_size"),
+    )
     tests = tests.with_columns(
-        pl.Series("significant", np.isfinite(adjusted["p_holm"]) & (np.nan_to_num(adjusted["p_holm"], nan=1.0) < alpha)))
-    order = ["metric", group, "method_a", "method_b", "n_a", "n_b", "mean_a", "mean_b", "t", "p", "p_holm", "n_pairs",
-             "t_paired", "p_paired", "p_paired_holm", "w", "p_wilcoxon", "p_wilcoxon_holm", "family_size", "significant"]
+        pl.Series("significant", np.isfinite(adjusted["p_holm"]) & (np.nan_to_num(adjusted["p_holm"], nan=1.0) < alpha))
+    )
+    order = [
+        "metric",
+        group,
+        "method_a",
+        "method_b",
+        "n_a",
+        "n_b",
+        "mean_a",
+        "mean_b",
+        "t",
+        "p",
+        "p_holm",
+        "n_pairs",
+        "t_paired",
+        "p_paired",
+        "p_paired_holm",
+        "w",
+        "p_wilcoxon",
+        "p_wilcoxon_holm",
+        "family_size",
+        "significant",
+    ]
     return tests.select(order)

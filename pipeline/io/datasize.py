@@ -61,8 +61,9 @@ def study_needs(study: Mapping) -> list[Need]:
     return needs
 
 
-def _trials(counts: pl.DataFrame, split: Mapping[str, str], which: str, condition: str | None = None,
-            intent: str | None = None) -> set[str]:
+def _trials(
+    counts: pl.DataFrame, split: Mapping[str, str], which: str, condition: str | None = None, intent: str | None = None
+) -> set[str]:
     rows = counts.filter(pl.col("trial_id").replace_strict(split, default="") == which)
     if condition is not None:
         rows = rows.filter(pl.col("condition") == condition)
@@ -87,8 +88,7 @@ def study_problems(counts: pl.DataFrame, split: Mapping[str, str], needs: Sequen
             for which in ("train", "test"):
                 met = [c for c in need.conditions if _has_pair(counts, split, which, c)]
                 if (not met) if need.any_of else len(met) < len(need.conditions):
-                    where = (" or ".join(need.conditions) if need.any_of
-                             else " and in ".join(c for c in need.conditions if c not in met))
+                    where = " or ".join(need.conditions) if need.any_of else " and in ".join(c for c in need.conditions if c not in met)
                     problems.append(f"{need.what} needs {which}-split windows of both intents in robot mode {where}")
     return problems
 
@@ -101,9 +101,11 @@ def trainable_pairs(counts: pl.DataFrame) -> list[str]:
 
 def census_lines(name: str, counts: pl.DataFrame, split: Mapping[str, str], hand_split: bool) -> list[str]:
     """What the dataset has: trials per robot mode and intent, in each split."""
-    lines = [f"{name}: {len(split)} trials with windows, {sum(v == 'test' for v in split.values())} in the test split "
-             f"({'chosen by hand, test_trials' if hand_split else 'seeded: round(n/3) of the n trials of each stratum, the trials of one mix of robot modes and intents'}); "
-             "trials with windows per robot mode and intent, train/test:"]
+    lines = [
+        f"{name}: {len(split)} trials with windows, {sum(v == 'test' for v in split.values())} in the test split "
+        f"({'chosen by hand, test_trials' if hand_split else 'seeded: round(n/3) of the n trials of each stratum, the trials of one mix of robot modes and intents'}); "
+        "trials with windows per robot mode and intent, train/test:"
+    ]
     cells = []
     for condition in sorted(set(counts["condition"].to_list()), key=lambda c: (MODES + (c,)).index(c)):
         for intent in LABELLED_INTENTS:
@@ -119,15 +121,19 @@ def advice(name: str, counts: pl.DataFrame, needs: Sequence[Need]) -> list[str]:
     modes = trainable_pairs(counts)
     lines = []
     if any(n.kind == "pair" for n in needs) and not modes:
-        lines.append("  no robot mode holds windows of both intents: the mode always equals the intent (as in a "
-                     "closed-loop recording), so neither HMM grid can train on this dataset (2HMMs_RotTra and 4HMMs "
-                     "learn both intents within one mode). It can replay the simulation's models "
-                     "(study.sim_methods: [2HMMs_RotTra, 4HMMs, SwitchFunc]) and fit SwitchFunc (study.own_methods: "
-                     "[SwitchFunc]); drop study.grids and the HMM methods of study.own_methods")
-    lines.append(f"  what to do: record more trials (each mode × intent a grid needs in two trials at least, one "
-                 f"for each split; three give the thesis' 2:1), choose the test trials by hand "
-                 f"(datasets.{name}.test_trials: [trial ids]; the others train), or drop what cannot run from "
-                 f"datasets.{name}.study")
+        lines.append(
+            "  no robot mode holds windows of both intents: the mode always equals the intent (as in a "
+            "closed-loop recording), so neither HMM grid can train on this dataset (2HMMs_RotTra and 4HMMs "
+            "learn both intents within one mode). It can replay the simulation's models "
+            "(study.sim_methods: [2HMMs_RotTra, 4HMMs, SwitchFunc]) and fit SwitchFunc (study.own_methods: "
+            "[SwitchFunc]); drop study.grids and the HMM methods of study.own_methods"
+        )
+    lines.append(
+        f"  what to do: record more trials (each mode × intent a grid needs in two trials at least, one "
+        f"for each split; three give the thesis' 2:1), choose the test trials by hand "
+        f"(datasets.{name}.test_trials: [trial ids]; the others train), or drop what cannot run from "
+        f"datasets.{name}.study"
+    )
     return lines
 
 
@@ -145,8 +151,9 @@ def _cache_key(cfg: DatasetConfig, section: Mapping, seg: SegmentConfig, paths: 
         return [p.as_posix(), s.st_size, s.st_mtime_ns]
 
     files = [stat(p) for p in paths] + [stat(Path(p)) for p in (cfg.annotations, cfg.trial_table) if p]
-    text = json.dumps({"version": __version__, "dataset": section, "segment": [seg.window, seg.stride], "files": files},
-                      sort_keys=True, default=str)
+    text = json.dumps(
+        {"version": __version__, "dataset": section, "segment": [seg.window, seg.stride], "files": files}, sort_keys=True, default=str
+    )
     return hashlib.sha256(text.encode()).hexdigest()
 
 
@@ -158,12 +165,18 @@ def _read_cache(path: Path, key: str) -> pl.DataFrame | None:
         rows = [(str(t), str(c), str(i), int(n)) for t, c, i, n in data["counts"]]
     except (OSError, ValueError, TypeError, KeyError, AttributeError):
         return None  # a damaged cache is counted again, never trusted
-    return pl.DataFrame(rows, orient="row", schema={"trial_id": pl.String, "condition": pl.String,
-                                                    "intent": pl.String, "n_windows": pl.Int64})
+    return pl.DataFrame(
+        rows, orient="row", schema={"trial_id": pl.String, "condition": pl.String, "intent": pl.String, "n_windows": pl.Int64}
+    )
 
 
-def dataset_counts(name: str, section: Mapping, seg: SegmentConfig, raw_root: Path = Path("raw"),
-                   cache_dir: Path | None = Path(".snakemake", "pipeline_census")) -> pl.DataFrame | None:
+def dataset_counts(
+    name: str,
+    section: Mapping,
+    seg: SegmentConfig,
+    raw_root: Path = Path("raw"),
+    cache_dir: Path | None = Path(".snakemake", "pipeline_census"),
+) -> pl.DataFrame | None:
     """Window counts of a recorded dataset's trials (``trial_id, condition, intent, n_windows``), read
     through the ingest; None when ``raw/<name>/`` holds no trial yet. Raises the ingest's own errors."""
     from pipeline.core.atomic import write_bytes_atomic
@@ -213,6 +226,8 @@ def census_at_start(name: str, section: Mapping, seg: SegmentConfig, **where) ->
     if problems:
         lines += advice(name, counts, needs)
     elif not needs and not any(v == "test" for v in split.values()):
-        lines.append(f"  note: no trial is in the test split (a stratum needs two trials for one to test); "
-                     f"datasets.{name}.test_trials chooses them by hand")
+        lines.append(
+            f"  note: no trial is in the test split (a stratum needs two trials for one to test); "
+            f"datasets.{name}.test_trials chooses them by hand"
+        )
     return lines, problems

@@ -30,8 +30,16 @@ MODE_DTYPE = pl.Enum(list(MODES) + [UNKNOWN])
 INTENT_DTYPE = pl.Enum(list(INTENTS) + [UNKNOWN])
 
 UNITS = {
-    "t_s": "s", "fx": "N", "fy": "N", "fz": "N", "tx": "N·m", "ty": "N·m", "tz": "N·m",
-    "x": "m", "y": "m", "yaw": "rad",
+    "t_s": "s",
+    "fx": "N",
+    "fy": "N",
+    "fz": "N",
+    "tx": "N·m",
+    "ty": "N·m",
+    "tz": "N·m",
+    "x": "m",
+    "y": "m",
+    "yaw": "rad",
 }
 # Metadata keys that become frame columns; the rest of the record is kept as meta_<key>.
 _METADATA_COLUMNS = tuple(k for k in METADATA_KEYS if k not in ("trial_id", "config_hash", "software_version"))
@@ -76,17 +84,23 @@ def _check_wrench(wrench, source: Path, topic: str, cfg: DatasetConfig, max_gap_
     bad = ~np.isfinite(values)
     if bad.any():
         row, col = np.argwhere(bad)[0]
-        raise TrialFormatError(source, f"{topic} {('force', 'torque')[col // 3]}.{'xyz'[col % 3]}",
-                               f"expected finite values, got {values[row, col]} at message {row} (t={t[row]} ns)")
-    for part, vectors, key, limit, unit in (("force", wrench.force, "max_force_n", cfg.max_force_n, "N"),
-                                            ("torque", wrench.torque, "max_torque_nm", cfg.max_torque_nm, "N·m")):
+        raise TrialFormatError(
+            source,
+            f"{topic} {('force', 'torque')[col // 3]}.{'xyz'[col % 3]}",
+            f"expected finite values, got {values[row, col]} at message {row} (t={t[row]} ns)",
+        )
+    for part, vectors, key, limit, unit in (
+        ("force", wrench.force, "max_force_n", cfg.max_force_n, "N"),
+        ("torque", wrench.torque, "max_torque_nm", cfg.max_torque_nm, "N·m"),
+    ):
         with np.errstate(over="ignore"):
             length = np.hypot(np.hypot(vectors[:, 0], vectors[:, 1]), vectors[:, 2])
         if (length > limit).any():
             i = int(np.argmax(length > limit))
             parts = ", ".join(f"{a}={v:.6g}" for a, v in zip("xyz", vectors[i].tolist()))
-            raise TrialFormatError(source, f"{topic} {part}", f"|{part[0].upper()}| = {length[i]:.6g} {unit} at {_at(t, i)} "
-                                   f"exceeds {key}={limit:g} ({parts})")
+            raise TrialFormatError(
+                source, f"{topic} {part}", f"|{part[0].upper()}| = {length[i]:.6g} {unit} at {_at(t, i)} exceeds {key}={limit:g} ({parts})"
+            )
     steps = np.diff(t)
     if (steps <= 0).any():
         i = int(np.argmax(steps <= 0))
@@ -109,13 +123,19 @@ def _check_pose(pose, source: Path, where: str, cfg: DatasetConfig) -> None:
         distance = np.hypot(np.hypot(pose.position[:, 0], pose.position[:, 1]), pose.position[:, 2])
     if (distance > cfg.max_position_m).any():
         i = int(np.argmax(distance > cfg.max_position_m))
-        raise TrialFormatError(source, f"{where} position", f"|p| = {distance[i]:.6g} m at {_at(pose.t_ns, i)} exceeds "
-                               f"max_position_m={cfg.max_position_m:g} ({pose.position[i].tolist()})")
+        raise TrialFormatError(
+            source,
+            f"{where} position",
+            f"|p| = {distance[i]:.6g} m at {_at(pose.t_ns, i)} exceeds max_position_m={cfg.max_position_m:g} ({pose.position[i].tolist()})",
+        )
     norm = np.linalg.norm(pose.orientation, axis=1)
     if (np.abs(norm - 1) > UNIT_QUATERNION_TOLERANCE).any():
         i = int(np.argmax(np.abs(norm - 1) > UNIT_QUATERNION_TOLERANCE))
-        raise TrialFormatError(source, f"{where} orientation", f"expected a unit quaternion, got norm {norm[i]:.6g} "
-                               f"({pose.orientation[i].tolist()}) at {_at(pose.t_ns, i)}")
+        raise TrialFormatError(
+            source,
+            f"{where} orientation",
+            f"expected a unit quaternion, got norm {norm[i]:.6g} ({pose.orientation[i].tolist()}) at {_at(pose.t_ns, i)}",
+        )
 
 
 def check_trial(trial: TrialData, source: Path, cfg: DatasetConfig) -> None:
@@ -162,8 +182,9 @@ def _joint7(trial: TrialData, source: Path, cfg: DatasetConfig) -> np.ndarray:
     bad = ~(np.abs(angle) <= MAX_JOINT_RAD)  # NaN too
     if bad.any():
         i = int(np.argmax(bad))
-        raise TrialFormatError(source, f"{topic} {name}", f"expected a finite joint angle within ±2π rad, got "
-                               f"{float(angle[i])!r} at {_at(joints.t_ns, i)}")
+        raise TrialFormatError(
+            source, f"{topic} {name}", f"expected a finite joint angle within ±2π rad, got {float(angle[i])!r} at {_at(joints.t_ns, i)}"
+        )
     # The program corrected each sample with the joint angle it read in the same cycle.
     joint7 = _asof(trial.wrench.t_ns, joints.t_ns, {"j7": angle})["j7"].to_numpy()
     if np.isnan(joint7).any():
@@ -181,8 +202,9 @@ def _asof(grid_ns: np.ndarray, sample_ns: np.ndarray, columns: dict[str, object]
     """
     if len(sample_ns) and len(grid_ns) and sample_ns[0] <= grid_ns[0] and not (np.diff(sample_ns) < 0).any():
         at = np.searchsorted(sample_ns, grid_ns, side="right") - 1
-        return pl.DataFrame({name: values[at] if isinstance(values, np.ndarray) else pl.Series(name, values).gather(at)
-                             for name, values in columns.items()})
+        return pl.DataFrame(
+            {name: values[at] if isinstance(values, np.ndarray) else pl.Series(name, values).gather(at) for name, values in columns.items()}
+        )
     left = pl.DataFrame({"t_ns": grid_ns})
     right = pl.DataFrame({"t_ns": sample_ns, **columns})
     return left.join_asof(right, on="t_ns", strategy="backward").drop("t_ns")
@@ -219,9 +241,14 @@ def resample(trial: TrialData, cfg: DatasetConfig, source: Path | str = "<memory
         pl.Series("tick", np.arange(len(grid), dtype=np.int32)),
         pl.Series("t_s", (grid - t0) / 1e9),
     ]
-    frame = pl.DataFrame(columns).hstack(frame).hstack(pose).with_columns(
-        _labels(grid, trial.mode, "mode", MODE_DTYPE),
-        _labels(grid, trial.intent, "intent", INTENT_DTYPE),
+    frame = (
+        pl.DataFrame(columns)
+        .hstack(frame)
+        .hstack(pose)
+        .with_columns(
+            _labels(grid, trial.mode, "mode", MODE_DTYPE),
+            _labels(grid, trial.intent, "intent", INTENT_DTYPE),
+        )
     )
     for name, series in sorted(trial.predicted.items()):
         label = f"predicted_{name}" if name else "predicted"
@@ -243,12 +270,20 @@ def ingest(paths: Sequence[Path], cfg: DatasetConfig) -> pl.DataFrame:
     for path in paths:
         default_id = trial_id_of(path)
         row = table.get(default_id)
-        trial = read_trial(path, cfg.topics, required=("wrench", "pose"),
-                           default_metadata=default_metadata(cfg.trial_metadata, table, path),
-                           time_base=cfg.time_base, default_trial_id=default_id)
+        trial = read_trial(
+            path,
+            cfg.topics,
+            required=("wrench", "pose"),
+            default_metadata=default_metadata(cfg.trial_metadata, table, path),
+            time_base=cfg.time_base,
+            default_trial_id=default_id,
+        )
         if row is not None and trial.metadata.get("metadata_from") != "config":
-            raise TrialFormatError(cfg.trial_table, "trial", f"row {default_id!r} is for {path}, which has its own "
-                                   "'trial' Metadata record (the table is for files without one)")
+            raise TrialFormatError(
+                cfg.trial_table,
+                "trial",
+                f"row {default_id!r} is for {path}, which has its own 'trial' Metadata record (the table is for files without one)",
+            )
         frame = resample(trial, cfg, path)
         trial_id = frame["trial_id"][0]
         if trial_id in seen:
@@ -269,27 +304,42 @@ def ingest(paths: Sequence[Path], cfg: DatasetConfig) -> pl.DataFrame:
 def _annotate(frame: pl.DataFrame, intervals, csv_path: str, source: Path) -> pl.DataFrame:
     """The trial's intent from its annotation intervals (uncovered ticks keep the recorded intent)."""
     intents, covered = annotated_intents(frame["t_s"].to_numpy(), frame["intent"].cast(pl.String).to_list(), intervals)
-    log.warning("%s: %d of %d ticks labelled by %s (%d interval(s)); the others keep the recorded intent",
-                source, covered, frame.height, csv_path, len(intervals))
-    return frame.with_columns(pl.Series("intent", intents, dtype=INTENT_DTYPE),
-                              pl.lit("annotations" if intervals else "recording", dtype=pl.String).alias("meta_intent_from"))
+    log.warning(
+        "%s: %d of %d ticks labelled by %s (%d interval(s)); the others keep the recorded intent",
+        source,
+        covered,
+        frame.height,
+        csv_path,
+        len(intervals),
+    )
+    return frame.with_columns(
+        pl.Series("intent", intents, dtype=INTENT_DTYPE),
+        pl.lit("annotations" if intervals else "recording", dtype=pl.String).alias("meta_intent_from"),
+    )
 
 
 def run(inputs: Sequence[str | Path], output: str | Path, cfg: DatasetConfig) -> pl.DataFrame:
     """Read MCAP trials, write ``frames.parquet`` with units, calibration and source hashes."""
     paths = [Path(p) for p in inputs]
     frames = ingest(paths, cfg)
-    write_parquet(frames, output, {
-        "contract": "frames",
-        "dataset": cfg.name,
-        "tick_ms": cfg.tick_ms,
-        "units": UNITS,
-        "calibration": {"offsets": cfg.calibration.offsets, "ty_correction": cfg.calibration.ty_correction},
-        "frame": f"flange x towards the person, z up (recorded {cfg.frame})",
-        "resampling": "causal as-of (latest sample at or before each tick)",
-        "time_base": cfg.time_base,
-        "sources": {p.name: sha256_file(p) for p in paths},
-        **{key: {"file": Path(value).as_posix(), "sha256": sha256_file(value)}
-           for key, value in (("annotations", cfg.annotations), ("trial_table", cfg.trial_table)) if value},
-    })
+    write_parquet(
+        frames,
+        output,
+        {
+            "contract": "frames",
+            "dataset": cfg.name,
+            "tick_ms": cfg.tick_ms,
+            "units": UNITS,
+            "calibration": {"offsets": cfg.calibration.offsets, "ty_correction": cfg.calibration.ty_correction},
+            "frame": f"flange x towards the person, z up (recorded {cfg.frame})",
+            "resampling": "causal as-of (latest sample at or before each tick)",
+            "time_base": cfg.time_base,
+            "sources": {p.name: sha256_file(p) for p in paths},
+            **{
+                key: {"file": Path(value).as_posix(), "sha256": sha256_file(value)}
+                for key, value in (("annotations", cfg.annotations), ("trial_table", cfg.trial_table))
+                if value
+            },
+        },
+    )
     return frames

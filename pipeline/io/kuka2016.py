@@ -76,8 +76,11 @@ def parse_datarecord(path: str | Path) -> DataRecord:
     times = values[:, 0]
     if (np.diff(times) <= 0).any():
         i = int(np.argmax(np.diff(times) <= 0))
-        raise TrialFormatError(path, f"line {numbers[i + 1]}, column 1 (time_ms)",
-                               f"expected increasing times, got {times[i + 1]:.0f} after {times[i]:.0f} (line {numbers[i]})")
+        raise TrialFormatError(
+            path,
+            f"line {numbers[i + 1]}, column 1 (time_ms)",
+            f"expected increasing times, got {times[i + 1]:.0f} after {times[i]:.0f} (line {numbers[i]})",
+        )
     return DataRecord(values, tuple(skipped))
 
 
@@ -86,12 +89,14 @@ def _kuka_zyx_quaternion(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndar
     ca, sa = np.cos(a / 2), np.sin(a / 2)
     cb, sb = np.cos(b / 2), np.sin(b / 2)
     cc, sc = np.cos(c / 2), np.sin(c / 2)
-    return np.column_stack([
-        ca * cb * sc - sa * sb * cc,
-        ca * sb * cc + sa * cb * sc,
-        sa * cb * cc - ca * sb * sc,
-        ca * cb * cc + sa * sb * sc,
-    ])
+    return np.column_stack(
+        [
+            ca * cb * sc - sa * sb * cc,
+            ca * sb * cc + sa * cb * sc,
+            sa * cb * cc - ca * sb * sc,
+            ca * cb * cc + sa * sb * sc,
+        ]
+    )
 
 
 def datarecord_trial(record: DataRecord, source: Path, software_version: str = "") -> TrialData:
@@ -108,15 +113,33 @@ def datarecord_trial(record: DataRecord, source: Path, software_version: str = "
         return LabelSeries(t_ns[keep], tuple(_PREDICTION[int(c)] for c in column[keep]))
 
     metadata = {
-        "dataset": "kuka2016", "trial_id": source.stem, "task": "free", "condition": "unknown",
-        "subject": "kuka2016", "hand": "unknown", "direction": "unknown", "speed": "self_selected",
-        "seed": "", "config_hash": "", "software_version": software_version,
-        "recorded": "real", "intent_labels": "none", "robot_mode": "not recorded",
-        "start_unix_ms": str(int(t_ms[0])), "source_sha256": sha256_file(source),
+        "dataset": "kuka2016",
+        "trial_id": source.stem,
+        "task": "free",
+        "condition": "unknown",
+        "subject": "kuka2016",
+        "hand": "unknown",
+        "direction": "unknown",
+        "speed": "self_selected",
+        "seed": "",
+        "config_hash": "",
+        "software_version": software_version,
+        "recorded": "real",
+        "intent_labels": "none",
+        "robot_mode": "not recorded",
+        "start_unix_ms": str(int(t_ms[0])),
+        "source_sha256": sha256_file(source),
         "skipped_lines": ",".join(str(n) for n, _ in record.skipped),
     }
-    return TrialData(metadata, wrench, pose, mode=None, intent=None,
-                     predicted={"hmm2": changes(v[:, 15]), "switchfunc": changes(v[:, 16])}, joints=joints)
+    return TrialData(
+        metadata,
+        wrench,
+        pose,
+        mode=None,
+        intent=None,
+        predicted={"hmm2": changes(v[:, 15]), "switchfunc": changes(v[:, 16])},
+        joints=joints,
+    )
 
 
 def run_datarecord(source: str | Path, output: str | Path, cfg: DatasetConfig, software_version: str = "") -> TrialData:
@@ -160,8 +183,11 @@ def parse_jahmm(path: str | Path, n_features: int) -> list[np.ndarray]:
                 raise TrialFormatError(path, f"line {number}", "expected finite values")
             if sequences and len(array) != len(sequences[0]):
                 # A line cut short (or run together) would make a window of another length.
-                raise TrialFormatError(path, f"line {number}", f"expected {len(sequences[0])} observations as on the "
-                                       f"file's first sequence line (line {first_line}), got {len(array)}")
+                raise TrialFormatError(
+                    path,
+                    f"line {number}",
+                    f"expected {len(sequences[0])} observations as on the file's first sequence line (line {first_line}), got {len(array)}",
+                )
             if not sequences:
                 first_line = number
             sequences.append(array)
@@ -228,15 +254,17 @@ def _long(sequences: list[tuple[str, str, str, np.ndarray]], features: tuple[str
     (L,) = lengths
     n = len(sequences)
     block = np.concatenate([s[3] for s in sequences])
-    return pl.DataFrame({
-        "seq_id": np.repeat(np.arange(n, dtype=np.int64), L),
-        "trial_id": np.repeat([s[0] for s in sequences], L),
-        "condition": np.repeat(["rottra"] * n, L),
-        "intent": np.repeat([s[1] for s in sequences], L),
-        "split": np.repeat([s[2] for s in sequences], L),
-        "k": np.tile(np.arange(L, dtype=np.int32), n),
-        **{f: block[:, i] for i, f in enumerate(features)},
-    }).select(*SEQUENCE_COLUMNS, *features)
+    return pl.DataFrame(
+        {
+            "seq_id": np.repeat(np.arange(n, dtype=np.int64), L),
+            "trial_id": np.repeat([s[0] for s in sequences], L),
+            "condition": np.repeat(["rottra"] * n, L),
+            "intent": np.repeat([s[1] for s in sequences], L),
+            "split": np.repeat([s[2] for s in sequences], L),
+            "k": np.tile(np.arange(L, dtype=np.int32), n),
+            **{f: block[:, i] for i, f in enumerate(features)},
+        }
+    ).select(*SEQUENCE_COLUMNS, *features)
 
 
 def run_jahmm(cfg: DatasetConfig, seg: SegmentConfig, output: str | Path, base: Path = Path(".")) -> pl.DataFrame:
@@ -273,8 +301,7 @@ def run_jahmm(cfg: DatasetConfig, seg: SegmentConfig, output: str | Path, base: 
         rows = [(t, i, s or "train", q) for t, i, s, q in rows]
         extra = {}
     else:
-        units = pl.DataFrame({"trial_id": [r[0] for r in rows], "group": [groups[r[0]] for r in rows],
-                              "stratum": [r[1] for r in rows]})
+        units = pl.DataFrame({"trial_id": [r[0] for r in rows], "group": [groups[r[0]] for r in rows], "stratum": [r[1] for r in rows]})
         split = assign_group_split(units, seg.test_fraction, seg.seed)
         n_groups = {intent: units.filter(pl.col("stratum") == intent)["group"].n_unique() for intent in ("rotation", "translation")}
         split_rule = (
@@ -288,8 +315,11 @@ def run_jahmm(cfg: DatasetConfig, seg: SegmentConfig, output: str | Path, base: 
     signs = np.array([FRAME_SIGNS[cfg.frame].get(f, 1.0) for f in features])
     rows = [(t, i, s, q * signs) for t, i, s, q in rows]
     sequences = _long(rows, features)
-    metadata = sequence_metadata(seg, sources, {"dataset": cfg.name, "split_rule": split_rule, **extra,
-                                                "frame": f"flange x towards the person, z up (recorded {cfg.frame})"})
+    metadata = sequence_metadata(
+        seg,
+        sources,
+        {"dataset": cfg.name, "split_rule": split_rule, **extra, "frame": f"flange x towards the person, z up (recorded {cfg.frame})"},
+    )
     metadata["window"] = str(rows[0][3].shape[0])
     write_parquet(sequences, output, metadata)
     return sequences

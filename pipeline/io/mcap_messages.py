@@ -151,8 +151,7 @@ def decode_stamped(payloads: list[bytes], width: int, source: str, topic: str) -
     return _decode_stamped_blocks(_blocks_of(payloads), len(payloads), width, source, topic)
 
 
-def _decode_stamped_blocks(blocks: dict[int, tuple[np.ndarray, np.ndarray]], n: int, width: int,
-                           source: str, topic: str) -> np.ndarray:
+def _decode_stamped_blocks(blocks: dict[int, tuple[np.ndarray, np.ndarray]], n: int, width: int, source: str, topic: str) -> np.ndarray:
     """``decode_stamped`` of payloads held by size (``RawTopic.blocks``), sizes in ascending order.
 
     Every payload is checked: little-endian CDR encapsulation, and a frame_id string whose length
@@ -177,6 +176,7 @@ def encode_joint_states(t_ns: np.ndarray, names: tuple[str, ...], position: np.n
 
     With the names fixed every message has the same layout, so all are encoded at once.
     """
+
     def align(offset: int, to: int) -> int:
         return -(-offset // to) * to
 
@@ -209,10 +209,11 @@ def encode_joint_states(t_ns: np.ndarray, names: tuple[str, ...], position: np.n
     sec, nanosec = np.divmod(t_ns, 1_000_000_000)
     out[:, 4:8] = sec.astype("<i4").view(np.uint8).reshape(n, 4)
     out[:, 8:12] = nanosec.astype("<u4").view(np.uint8).reshape(n, 4)
-    out[:, 12:4 + float_at] = np.frombuffer(bytes(head), dtype=np.uint8)
-    out[:, 4 + float_at:4 + float_at + 8 * len(names)] = (
-        np.ascontiguousarray(position, dtype="<f8").view(np.uint8).reshape(n, 8 * len(names)))
-    out[:, 4 + float_at + 8 * len(names):] = np.frombuffer(tail, dtype=np.uint8)
+    out[:, 12 : 4 + float_at] = np.frombuffer(bytes(head), dtype=np.uint8)
+    out[:, 4 + float_at : 4 + float_at + 8 * len(names)] = (
+        np.ascontiguousarray(position, dtype="<f8").view(np.uint8).reshape(n, 8 * len(names))
+    )
+    out[:, 4 + float_at + 8 * len(names) :] = np.frombuffer(tail, dtype=np.uint8)
     return out
 
 
@@ -259,8 +260,12 @@ def _check_encapsulation(source: Path, topic: str, raw: RawTopic) -> None:
         if bad.any():
             i = int(np.argmax(bad))
             row = int(rows[i])
-            raise TrialFormatError(source, topic, f"message {row} (log time {int(raw.t_ns[row])} ns): expected a CDR "
-                                   f"encapsulation header 00 00 or 00 01, got {block[i, :4].tobytes().hex(' ')}")
+            raise TrialFormatError(
+                source,
+                topic,
+                f"message {row} (log time {int(raw.t_ns[row])} ns): expected a CDR "
+                f"encapsulation header 00 00 or 00 01, got {block[i, :4].tobytes().hex(' ')}",
+            )
 
 
 def _decode_strings(source: Path, topic: str, raw: RawTopic) -> LabelSeries:
@@ -281,8 +286,12 @@ def _decode_strings(source: Path, topic: str, raw: RawTopic) -> LabelSeries:
         if bad.any():
             i = int(np.argmax(bad))
             row = int(rows[i])
-            raise TrialFormatError(source, topic, f"message {row} (log time {int(raw.t_ns[row])} ns): expected one "
-                                   f"NUL-terminated string filling the payload, got {block[i].tobytes()[4:]!r}")
+            raise TrialFormatError(
+                source,
+                topic,
+                f"message {row} (log time {int(raw.t_ns[row])} ns): expected one "
+                f"NUL-terminated string filling the payload, got {block[i].tobytes()[4:]!r}",
+            )
     decoder = DecoderFactory().decoder_for("cdr", _schema_stub(raw.msg_type))
     try:
         values = tuple(decoder(p).data for p in raw.payloads)
@@ -305,7 +314,7 @@ def _joint_state_arrays(payload: np.ndarray) -> list[tuple[int, int]] | None:
         offset = aligned(offset, 4)
         if offset + 4 > size:
             raise IndexError
-        return int.from_bytes(raw[offset:offset + 4], "little"), offset + 4
+        return int.from_bytes(raw[offset : offset + 4], "little"), offset + 4
 
     try:
         length, at = count_at(4 + 8)  # frame_id, after the stamp
@@ -348,8 +357,9 @@ def _decode_joint_states(source: Path, topic: str, raw: RawTopic) -> JointSeries
         try:
             return decoder(payload)
         except Exception as exc:
-            raise TrialFormatError(source, topic, f"{where(row)}: undecodable sensor_msgs/JointState "
-                                   f"({type(exc).__name__}: {exc})") from None
+            raise TrialFormatError(
+                source, topic, f"{where(row)}: undecodable sensor_msgs/JointState ({type(exc).__name__}: {exc})"
+            ) from None
 
     def order(row: int, message, names: tuple[str, ...] | None) -> list[int]:
         """Where each of ``names`` (the first message's) is in this message's arrays."""
@@ -358,18 +368,19 @@ def _decode_joint_states(source: Path, topic: str, raw: RawTopic) -> JointSeries
             twice = next(name for name in own if own.count(name) > 1)
             raise TrialFormatError(source, topic, f"{where(row)}: joint {twice!r} named twice in {own}")
         if len(message.position) != len(own):
-            raise TrialFormatError(source, topic, f"{where(row)}: {len(message.position)} positions for the "
-                                   f"{len(own)} names {own}")
+            raise TrialFormatError(source, topic, f"{where(row)}: {len(message.position)} positions for the {len(own)} names {own}")
         for array in ("velocity", "effort"):
             k = len(getattr(message, array))
             if k not in (0, len(own)):
-                raise TrialFormatError(source, topic, f"{where(row)}: {k} {array} values for the {len(own)} names "
-                                       f"{own} (expected none or one per name)")
+                raise TrialFormatError(
+                    source, topic, f"{where(row)}: {k} {array} values for the {len(own)} names {own} (expected none or one per name)"
+                )
         names = tuple(own) if names is None else names
         if set(own) != set(names):
             missing, extra = [x for x in names if x not in own], [x for x in own if x not in names]
-            raise TrialFormatError(source, topic, f"{where(row)}: names {own} are not the first message's "
-                                   f"{list(names)} (missing {missing}, extra {extra})")
+            raise TrialFormatError(
+                source, topic, f"{where(row)}: names {own} are not the first message's {list(names)} (missing {missing}, extra {extra})"
+            )
         return [own.index(name) for name in names]
 
     n = len(raw.t_ns)
@@ -386,15 +397,16 @@ def _decode_joint_states(source: Path, topic: str, raw: RawTopic) -> JointSeries
         arrays = _joint_state_arrays(block[0]) if block[0, 1] & 1 else None  # little-endian CDR only
         same = np.zeros(len(rows), dtype=bool)
         if arrays is not None and all(
-                block[0, at:at + 8 * count].tobytes() == np.asarray(values, dtype="<f8").tobytes()
-                for (at, count), values in zip(arrays, (first.position, first.velocity, first.effort))):
+            block[0, at : at + 8 * count].tobytes() == np.asarray(values, dtype="<f8").tobytes()
+            for (at, count), values in zip(arrays, (first.position, first.velocity, first.effort))
+        ):
             fixed = np.ones(size, dtype=bool)
             fixed[4:12] = False  # stamp
             for at, count in arrays:
-                fixed[at:at + 8 * count] = False
+                fixed[at : at + 8 * count] = False
             same = (block[:, fixed] == block[0, fixed]).all(axis=1)
             at, count = arrays[0]
-            values = block[same, at:at + 8 * count].copy().view("<f8").reshape(int(same.sum()), count)
+            values = block[same, at : at + 8 * count].copy().view("<f8").reshape(int(same.sum()), count)
             position[rows[same]] = values[:, columns]
         for i in np.flatnonzero(~same).tolist():
             row = int(rows[i])
@@ -415,8 +427,11 @@ def _header_stamps(found: RawTopic, source: str, topic: str) -> np.ndarray:
         bad = (sec < 0) | (nanosec >= 1_000_000_000)
         if bad.any():
             i = int(rows[np.flatnonzero(bad)[0]])
-            raise TrialFormatError(source, f"{topic} header.stamp", f"expected sec >= 0 and nanosec < 1e9, got "
-                                   f"{int(sec[bad][0])} s {int(nanosec[bad][0])} ns at message {i}")
+            raise TrialFormatError(
+                source,
+                f"{topic} header.stamp",
+                f"expected sec >= 0 and nanosec < 1e9, got {int(sec[bad][0])} s {int(nanosec[bad][0])} ns at message {i}",
+            )
         out[rows] = sec * 1_000_000_000 + nanosec
     return out
 

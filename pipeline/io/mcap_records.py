@@ -46,8 +46,17 @@ class _ExactStream(ReadDataStream):
 @functools.lru_cache(maxsize=64)
 def _message_dtype(length: int) -> np.dtype:
     """One Message record (opcode, length, fields, data) whose content is ``length`` bytes."""
-    return np.dtype([("opcode", "u1"), ("length", "<u8"), ("channel_id", "<u2"), ("sequence", "<u4"),
-                     ("log_time", "<u8"), ("publish_time", "<u8"), ("data", "u1", (length - _MESSAGE_HEAD,))])
+    return np.dtype(
+        [
+            ("opcode", "u1"),
+            ("length", "<u8"),
+            ("channel_id", "<u2"),
+            ("sequence", "<u4"),
+            ("log_time", "<u8"),
+            ("publish_time", "<u8"),
+            ("data", "u1", (length - _MESSAGE_HEAD,)),
+        ]
+    )
 
 
 def _message_runs(buf: bytes, defined: list | None = None) -> list[list[int]]:
@@ -101,7 +110,7 @@ def _message_runs(buf: bytes, defined: list | None = None) -> list[list[int]]:
         else:
             run = None
             if opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
-                record = (Schema if opcode == Opcode.SCHEMA else Channel).read(_ExactStream(io.BytesIO(buf[pos + 9:end])))
+                record = (Schema if opcode == Opcode.SCHEMA else Channel).read(_ExactStream(io.BytesIO(buf[pos + 9 : end])))
                 if defined is not None:
                     defined.append(record)
             pos = end
@@ -110,7 +119,7 @@ def _message_runs(buf: bytes, defined: list | None = None) -> list[list[int]]:
 
 def _chunk_records(path: Path, data: bytes, chunk: _ChunkAt) -> bytes:
     """The records of one chunk, decompressed (at most ``uncompressed_size`` bytes) and CRC-checked."""
-    raw = data[chunk.records[0]:chunk.records[1]]
+    raw = data[chunk.records[0] : chunk.records[1]]
     try:
         if chunk.compression == "zstd":
             import zstandard
@@ -123,16 +132,21 @@ def _chunk_records(path: Path, data: bytes, chunk: _ChunkAt) -> bytes:
         else:
             buf = raw
     except Exception as exc:
-        raise TrialFormatError(path, f"{chunk.what} records", f"cannot {chunk.compression}-decompress "
-                               f"({type(exc).__name__}: {exc})") from None
+        raise TrialFormatError(
+            path, f"{chunk.what} records", f"cannot {chunk.compression}-decompress ({type(exc).__name__}: {exc})"
+        ) from None
     if len(buf) != chunk.uncompressed_size:
-        raise TrialFormatError(path, f"{chunk.what} uncompressed_size", f"{chunk.uncompressed_size} bytes, but the "
-                               f"records decompress to {len(buf)}")
+        raise TrialFormatError(
+            path, f"{chunk.what} uncompressed_size", f"{chunk.uncompressed_size} bytes, but the records decompress to {len(buf)}"
+        )
     if chunk.uncompressed_crc:
         actual = zlib.crc32(buf)
         if actual != chunk.uncompressed_crc:
-            raise TrialFormatError(path, f"{chunk.what} uncompressed_crc", f"crc validation failed (recorded "
-                                   f"0x{chunk.uncompressed_crc:08x}, the records give 0x{actual:08x})")
+            raise TrialFormatError(
+                path,
+                f"{chunk.what} uncompressed_crc",
+                f"crc validation failed (recorded 0x{chunk.uncompressed_crc:08x}, the records give 0x{actual:08x})",
+            )
     return buf
 
 
@@ -171,8 +185,9 @@ def _read_chunks(path: Path, data: bytes, layout: _Layout) -> tuple[dict[str, Ra
             raise TrialFormatError(path, chunk.what, f"a message on channel {channel_id}, which the summary does not define")
         schema = None if channel.schema_id == 0 else schemas.get(channel.schema_id)
         if channel.schema_id and schema is None:
-            raise TrialFormatError(path, f"summary Channel {channel.topic!r} schema_id",
-                                   f"{channel.schema_id}, which the summary does not define")
+            raise TrialFormatError(
+                path, f"summary Channel {channel.topic!r} schema_id", f"{channel.schema_id}, which the summary does not define"
+            )
         if channel.topic not in topics:
             topics.append(channel.topic)
             firsts.append((schema, channel))
@@ -197,8 +212,11 @@ def _read_chunks(path: Path, data: bytes, layout: _Layout) -> tuple[dict[str, Ra
             known = (schemas if isinstance(record, Schema) else channels).get(record.id)
             if known is not None and known != record:
                 kind = type(record).__name__
-                raise TrialFormatError(path, f"{chunk.what}", f"its {kind} record {record.id} differs from the "
-                                       f"summary's ({_describe(record)} vs {_describe(known)})")
+                raise TrialFormatError(
+                    path,
+                    f"{chunk.what}",
+                    f"its {kind} record {record.id} differs from the summary's ({_describe(record)} vs {_describe(known)})",
+                )
         if short:
             u8 = np.frombuffer(buf, dtype=np.uint8)
             for length, offsets in short.items():
@@ -217,8 +235,11 @@ def _read_chunks(path: Path, data: bytes, layout: _Layout) -> tuple[dict[str, Ra
             lo = min(int(records["log_time"].min()) for records, _ in groups)
             hi = max(int(records["log_time"].max()) for records, _ in groups)
             if lo < chunk.message_start_time or hi > chunk.message_end_time:
-                raise TrialFormatError(path, f"{chunk.what} message_start_time", f"messages at {lo} to {hi} ns lie outside "
-                                       f"the chunk's {chunk.message_start_time} to {chunk.message_end_time} ns")
+                raise TrialFormatError(
+                    path,
+                    f"{chunk.what} message_start_time",
+                    f"messages at {lo} to {hi} ns lie outside the chunk's {chunk.message_start_time} to {chunk.message_end_time} ns",
+                )
             t_min = lo if t_min is None else min(t_min, lo)
             t_max = hi if t_max is None else max(t_max, hi)
         if number in layout.message_indexes:
@@ -244,6 +265,7 @@ def _read_chunks(path: Path, data: bytes, layout: _Layout) -> tuple[dict[str, Ra
 
 def _check_message_indexes(path: Path, data: bytes, chunk: _ChunkAt, indexes, groups, base: int) -> None:
     """A chunk's MessageIndex records must list exactly its messages: (channel, offset, log_time) of each."""
+
     def ordered(key: np.ndarray, log_time: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if len(key) > 1 and not (key[1:] > key[:-1]).all():
             order = np.argsort(key, kind="stable")
@@ -252,8 +274,12 @@ def _check_message_indexes(path: Path, data: bytes, chunk: _ChunkAt, indexes, gr
 
     # key = channel id << 40 | offset in the chunk (a chunk is at most MAX_CHUNK_BYTES < 2**40)
     if groups:
-        key = np.concatenate([(records["channel_id"].astype(np.uint64) << np.uint64(40))
-                              | (positions - base).astype(np.uint64) for records, positions in groups])
+        key = np.concatenate(
+            [
+                (records["channel_id"].astype(np.uint64) << np.uint64(40)) | (positions - base).astype(np.uint64)
+                for records, positions in groups
+            ]
+        )
         held = ordered(key, np.concatenate([records["log_time"] for records, _ in groups]))
     else:
         held = (np.zeros(0, dtype=np.uint64), np.zeros(0, dtype=np.uint64))
@@ -264,8 +290,11 @@ def _check_message_indexes(path: Path, data: bytes, chunk: _ChunkAt, indexes, gr
         seen[channel_id] = at
         entries = np.frombuffer(data, dtype="<u8", count=(end - start) // 8, offset=start).reshape(-1, 2)
         if len(entries) and int(entries[:, 1].max()) >= chunk.uncompressed_size:
-            raise TrialFormatError(path, f"MessageIndex record at byte {at}", f"offset {int(entries[:, 1].max())} lies beyond "
-                                   f"the chunk's {chunk.uncompressed_size} bytes")
+            raise TrialFormatError(
+                path,
+                f"MessageIndex record at byte {at}",
+                f"offset {int(entries[:, 1].max())} lies beyond the chunk's {chunk.uncompressed_size} bytes",
+            )
         keys.append((np.uint64(channel_id) << np.uint64(40)) | entries[:, 1])
         times.append(entries[:, 0])
     listed = ordered(np.concatenate(keys), np.concatenate(times)) if keys else held[:0]
@@ -282,8 +311,12 @@ def _check_message_indexes(path: Path, data: bytes, chunk: _ChunkAt, indexes, gr
 
     channel_id = int((listed if k < len(listed[0]) else held)[0][k]) >> 40
     where = f"MessageIndex record at byte {seen[channel_id]}" if channel_id in seen else chunk.what
-    raise TrialFormatError(path, where, f"the index of channel {channel_id} does not list the chunk's messages "
-                           f"(it says {entry(listed, k)}, the chunk holds {entry(held, k)})")
+    raise TrialFormatError(
+        path,
+        where,
+        f"the index of channel {channel_id} does not list the chunk's messages "
+        f"(it says {entry(listed, k)}, the chunk holds {entry(held, k)})",
+    )
 
 
 def _describe(record) -> str:
@@ -309,7 +342,7 @@ def _topic_in_file_order(msg_type: str, parts: list[tuple[np.ndarray, np.ndarray
     start = 0
     for _, _, payload in parts:
         rows, datas = by_size.setdefault(payload.shape[1], ([], []))
-        rows.append(row_of[start:start + len(payload)])
+        rows.append(row_of[start : start + len(payload)])
         datas.append(payload)
         start += len(payload)
     blocks = {}
@@ -342,9 +375,13 @@ def _read_records(path: Path) -> tuple[dict[str, RawTopic], dict[str, dict[str, 
     if not data.startswith(_MAGIC):
         raise TrialFormatError(path, "", "expected an MCAP file (magic bytes), got something else")
     if not data.endswith(_MAGIC) or len(data) < 16:
-        raise TrialFormatError(path, "", "truncated MCAP (no closing magic: the writer did not finish); rejected "
-                               f"(the mcap CLI's 'mcap recover {path.name} -o recovered.mcap' keeps what it can read; or leave the trial "
-                               f"out: datasets.<name>.exclude: [{path.stem}])")
+        raise TrialFormatError(
+            path,
+            "",
+            "truncated MCAP (no closing magic: the writer did not finish); rejected "
+            f"(the mcap CLI's 'mcap recover {path.name} -o recovered.mcap' keeps what it can read; or leave the trial "
+            f"out: datasets.<name>.exclude: [{path.stem}])",
+        )
     layout = _layout(path, data)
     try:
         if not layout.messages_outside_chunks:
@@ -352,8 +389,7 @@ def _read_records(path: Path) -> tuple[dict[str, RawTopic], dict[str, dict[str, 
         else:  # messages outside chunks: mcap reads the file front to back, message by message
             groups: dict[str, tuple[str, list[int], list[bytes]]] = {}
             counts, times = {}, []
-            for schema, channel, message in NonSeekingReader(io.BytesIO(data), validate_crcs=True).iter_messages(
-                    log_time_order=False):
+            for schema, channel, message in NonSeekingReader(io.BytesIO(data), validate_crcs=True).iter_messages(log_time_order=False):
                 entry = groups.get(channel.topic)
                 if entry is None:
                     if schema is None or schema.encoding != "ros2msg" or channel.message_encoding != "cdr":
@@ -387,15 +423,23 @@ def _check_statistics(path: Path, layout: _Layout, counts: dict[int, int], t_min
         return
     n = sum(counts.values())
     recorded = {c: k for c, k in stats.channel_message_counts.items() if k}
-    for name, theirs, ours in (("message_count", stats.message_count, n),
-                               ("chunk_count", stats.chunk_count, len(layout.chunks)),
-                               ("metadata_count", stats.metadata_count, len(layout.metadata))):
+    for name, theirs, ours in (
+        ("message_count", stats.message_count, n),
+        ("chunk_count", stats.chunk_count, len(layout.chunks)),
+        ("metadata_count", stats.metadata_count, len(layout.metadata)),
+    ):
         if theirs != ours:
             raise TrialFormatError(path, f"summary Statistics {name}", f"{theirs}, but the file holds {ours}")
     if recorded != counts:
         channel = min(c for c in set(recorded) | set(counts) if recorded.get(c) != counts.get(c))
-        raise TrialFormatError(path, "summary Statistics channel_message_counts", f"channel {channel}: "
-                               f"{recorded.get(channel, 0)} messages, but the file holds {counts.get(channel, 0)}")
+        raise TrialFormatError(
+            path,
+            "summary Statistics channel_message_counts",
+            f"channel {channel}: {recorded.get(channel, 0)} messages, but the file holds {counts.get(channel, 0)}",
+        )
     if n and not stats.message_start_time <= t_min <= t_max <= stats.message_end_time:
-        raise TrialFormatError(path, "summary Statistics message_start_time", f"messages at {t_min} to {t_max} ns lie "
-                               f"outside the recorded {stats.message_start_time} to {stats.message_end_time} ns")
+        raise TrialFormatError(
+            path,
+            "summary Statistics message_start_time",
+            f"messages at {t_min} to {t_max} ns lie outside the recorded {stats.message_start_time} to {stats.message_end_time} ns",
+        )

@@ -34,10 +34,24 @@ COMPRESSIONS = ("", "zstd", "lz4")
 # recorders write chunks of about 1 MiB (mcap's writers, rosbag2), so 1 GiB is absurd, not large.
 MAX_CHUNK_BYTES = 1 << 30
 # Opcodes of records that belong to the data section only, or to the summary section only.
-_DATA_ONLY = (Opcode.HEADER, Opcode.MESSAGE, Opcode.CHUNK, Opcode.MESSAGE_INDEX, Opcode.ATTACHMENT, Opcode.METADATA,
-              Opcode.DATA_END, Opcode.FOOTER)
-_SUMMARY_ONLY = (Opcode.STATISTICS, Opcode.CHUNK_INDEX, Opcode.ATTACHMENT_INDEX, Opcode.METADATA_INDEX,
-                 Opcode.SUMMARY_OFFSET, Opcode.FOOTER)
+_DATA_ONLY = (
+    Opcode.HEADER,
+    Opcode.MESSAGE,
+    Opcode.CHUNK,
+    Opcode.MESSAGE_INDEX,
+    Opcode.ATTACHMENT,
+    Opcode.METADATA,
+    Opcode.DATA_END,
+    Opcode.FOOTER,
+)
+_SUMMARY_ONLY = (
+    Opcode.STATISTICS,
+    Opcode.CHUNK_INDEX,
+    Opcode.ATTACHMENT_INDEX,
+    Opcode.METADATA_INDEX,
+    Opcode.SUMMARY_OFFSET,
+    Opcode.FOOTER,
+)
 
 
 def _opcode_name(opcode: int) -> str:
@@ -66,7 +80,7 @@ class _Fields:
 
     def int(self, size: int, field: str) -> int:
         self._room(size, field, "a field of size")
-        value = int.from_bytes(self.data[self.pos:self.pos + size], "little")
+        value = int.from_bytes(self.data[self.pos : self.pos + size], "little")
         self.pos += size
         return value
 
@@ -124,8 +138,7 @@ def _schema_of(f: _Fields) -> Schema:
 def _channel_of(f: _Fields) -> Channel:
     channel_id, schema_id = f.int(2, "id"), f.int(2, "schema_id")
     topic, encoding = f.string("topic"), f.string("message_encoding")
-    return Channel(id=channel_id, schema_id=schema_id, topic=topic, message_encoding=encoding,
-                   metadata=f.string_map("metadata"))
+    return Channel(id=channel_id, schema_id=schema_id, topic=topic, message_encoding=encoding, metadata=f.string_map("metadata"))
 
 
 @dataclass(frozen=True)
@@ -166,11 +179,11 @@ def _chunk_at(path: Path, data: bytes, pos: int, end: int) -> _ChunkAt:
         if compression == "zstd":
             import zstandard
 
-            stored = zstandard.frame_content_size(data[records[0]:records[1]])
+            stored = zstandard.frame_content_size(data[records[0] : records[1]])
         elif compression == "lz4":
             import lz4.frame
 
-            stored = lz4.frame.get_frame_info(data[records[0]:records[1]])["content_size"] or -1
+            stored = lz4.frame.get_frame_info(data[records[0] : records[1]])["content_size"] or -1
     except Exception as exc:
         f.fail("records", f"not a {compression} frame ({type(exc).__name__}: {exc})")
     if stored != -1 and stored != size:
@@ -208,24 +221,40 @@ def _layout(path: Path, data: bytes) -> _Layout:
         raise TrialFormatError(path, "", f"truncated MCAP ({size} bytes cannot hold a header and a footer); rejected")
     opcode, length = _RECORD_HEAD.unpack_from(data, footer_at)
     if opcode != Opcode.FOOTER or length != _FOOTER_BYTES - 9:
-        raise TrialFormatError(path, "footer", f"expected a Footer record of {_FOOTER_BYTES - 9} bytes at byte {footer_at} "
-                               f"(before the closing magic), got {_opcode_name(opcode)} of {length} bytes")
+        raise TrialFormatError(
+            path,
+            "footer",
+            f"expected a Footer record of {_FOOTER_BYTES - 9} bytes at byte {footer_at} "
+            f"(before the closing magic), got {_opcode_name(opcode)} of {length} bytes",
+        )
     summary_start, summary_offset_start, summary_crc = struct.unpack_from("<QQI", data, footer_at + 9)
     if summary_start == 0:
         raise TrialFormatError(path, "", "MCAP without a summary section; rejected")
     if not len(_MAGIC) < summary_start <= footer_at:
-        where = ("beyond the end of the file" if summary_start >= size
-                 else "past the footer" if summary_start > footer_at else "into the magic bytes")
-        raise TrialFormatError(path, "footer summary_start",
-                               f"{summary_start} points {where} ({size}-byte file, footer at byte {footer_at})")
+        where = (
+            "beyond the end of the file"
+            if summary_start >= size
+            else "past the footer"
+            if summary_start > footer_at
+            else "into the magic bytes"
+        )
+        raise TrialFormatError(
+            path, "footer summary_start", f"{summary_start} points {where} ({size}-byte file, footer at byte {footer_at})"
+        )
     if summary_offset_start and not summary_start <= summary_offset_start <= footer_at:
-        raise TrialFormatError(path, "footer summary_offset_start", f"{summary_offset_start} lies outside the summary "
-                               f"section (bytes {summary_start} to {footer_at})")
+        raise TrialFormatError(
+            path,
+            "footer summary_offset_start",
+            f"{summary_offset_start} lies outside the summary section (bytes {summary_start} to {footer_at})",
+        )
     if summary_crc:
-        actual = zlib.crc32(data[footer_at:footer_at + _FOOTER_BYTES - 4], zlib.crc32(data[summary_start:footer_at]))
+        actual = zlib.crc32(data[footer_at : footer_at + _FOOTER_BYTES - 4], zlib.crc32(data[summary_start:footer_at]))
         if actual != summary_crc:
-            raise TrialFormatError(path, "footer summary_crc", f"incorrect summary CRC (the footer records "
-                                   f"0x{summary_crc:08x}, the summary section gives 0x{actual:08x})")
+            raise TrialFormatError(
+                path,
+                "footer summary_crc",
+                f"incorrect summary CRC (the footer records 0x{summary_crc:08x}, the summary section gives 0x{actual:08x})",
+            )
     # The data section CRC first, where the DataEnd record is where it belongs: damage anywhere in
     # the data section is then named as such before any of its fields is read.
     data_end = summary_start - _DATA_END_BYTES
@@ -240,16 +269,24 @@ def _layout(path: Path, data: bytes) -> _Layout:
     pos, limit = len(_MAGIC), summary_start
     while True:
         if pos >= limit:
-            raise TrialFormatError(path, "data section", f"no DataEnd record before byte {limit} (the footer's "
-                                   "summary_start): the data section is not closed")
+            raise TrialFormatError(
+                path, "data section", f"no DataEnd record before byte {limit} (the footer's summary_start): the data section is not closed"
+            )
         if limit - pos < 9:
-            raise TrialFormatError(path, f"record at byte {pos}", f"header cut short ({limit - pos} bytes before byte "
-                                   f"{limit}, where the footer's summary_start ends the data section)")
+            raise TrialFormatError(
+                path,
+                f"record at byte {pos}",
+                f"header cut short ({limit - pos} bytes before byte {limit}, where the footer's summary_start ends the data section)",
+            )
         opcode, length = _RECORD_HEAD.unpack_from(data, pos)
         what = f"{_opcode_name(opcode)} record at byte {pos}"
         if length > limit - pos - 9:
-            raise TrialFormatError(path, f"{what} length", f"{length} bytes run past the end of the data section "
-                                   f"({limit - pos - 9} bytes left before byte {limit}, the footer's summary_start)")
+            raise TrialFormatError(
+                path,
+                f"{what} length",
+                f"{length} bytes run past the end of the data section "
+                f"({limit - pos - 9} bytes left before byte {limit}, the footer's summary_start)",
+            )
         end = pos + 9 + length
         fields = _Fields(path, data, pos + 9, end, what)
         if pos == len(_MAGIC):
@@ -283,8 +320,9 @@ def _layout(path: Path, data: bytes) -> _Layout:
         elif opcode == Opcode.DATA_END:
             fields.int(4, "data_section_crc")
             if end != limit:
-                raise TrialFormatError(path, "footer summary_start", f"{limit} is not where the data section ends "
-                                       f"(its DataEnd record ends at byte {end})")
+                raise TrialFormatError(
+                    path, "footer summary_start", f"{limit} is not where the data section ends (its DataEnd record ends at byte {end})"
+                )
             _check_data_crc(path, data, pos)
             break
         elif opcode in _SUMMARY_ONLY or opcode == Opcode.HEADER:
@@ -300,8 +338,11 @@ def _layout(path: Path, data: bytes) -> _Layout:
         opcode, length = _RECORD_HEAD.unpack_from(data, pos)
         what = f"summary {_opcode_name(opcode)} record at byte {pos}"
         if length > footer_at - pos - 9:
-            raise TrialFormatError(path, f"{what} length", f"{length} bytes run past the end of the summary section "
-                                   f"({footer_at - pos - 9} bytes left before the footer)")
+            raise TrialFormatError(
+                path,
+                f"{what} length",
+                f"{length} bytes run past the end of the summary section ({footer_at - pos - 9} bytes left before the footer)",
+            )
         end = pos + 9 + length
         f = _Fields(path, data, pos + 9, end, what)
         if opcode == Opcode.SCHEMA:
@@ -316,29 +357,44 @@ def _layout(path: Path, data: bytes) -> _Layout:
             if summary.statistics is not None:
                 f.fail("", "a second Statistics record")
             summary.statistics = Statistics(
-                message_count=f.int(8, "message_count"), schema_count=f.int(2, "schema_count"),
-                channel_count=f.int(4, "channel_count"), attachment_count=f.int(4, "attachment_count"),
-                metadata_count=f.int(4, "metadata_count"), chunk_count=f.int(4, "chunk_count"),
-                message_start_time=f.int(8, "message_start_time"), message_end_time=f.int(8, "message_end_time"),
-                channel_message_counts=f.id_map("channel_message_counts"))
+                message_count=f.int(8, "message_count"),
+                schema_count=f.int(2, "schema_count"),
+                channel_count=f.int(4, "channel_count"),
+                attachment_count=f.int(4, "attachment_count"),
+                metadata_count=f.int(4, "metadata_count"),
+                chunk_count=f.int(4, "chunk_count"),
+                message_start_time=f.int(8, "message_start_time"),
+                message_end_time=f.int(8, "message_end_time"),
+                channel_message_counts=f.id_map("channel_message_counts"),
+            )
         elif opcode == Opcode.CHUNK_INDEX:
             start_time, end_time = f.int(8, "message_start_time"), f.int(8, "message_end_time")
             offset, chunk_length = f.int(8, "chunk_start_offset"), f.int(8, "chunk_length")
             offsets, index_length = f.id_map("message_index_offsets"), f.int(8, "message_index_length")
-            summary.chunk_indexes.append(ChunkIndex(
-                message_start_time=start_time, message_end_time=end_time, chunk_start_offset=offset,
-                chunk_length=chunk_length, message_index_offsets=offsets, message_index_length=index_length,
-                compression=f.string("compression"), compressed_size=f.int(8, "compressed_size"),
-                uncompressed_size=f.int(8, "uncompressed_size")))
+            summary.chunk_indexes.append(
+                ChunkIndex(
+                    message_start_time=start_time,
+                    message_end_time=end_time,
+                    chunk_start_offset=offset,
+                    chunk_length=chunk_length,
+                    message_index_offsets=offsets,
+                    message_index_length=index_length,
+                    compression=f.string("compression"),
+                    compressed_size=f.int(8, "compressed_size"),
+                    uncompressed_size=f.int(8, "uncompressed_size"),
+                )
+            )
         elif opcode == Opcode.METADATA_INDEX:
-            summary.metadata_indexes.append(MetadataIndex(offset=f.int(8, "offset"), length=f.int(8, "length"),
-                                                          name=f.string("name")))
+            summary.metadata_indexes.append(MetadataIndex(offset=f.int(8, "offset"), length=f.int(8, "length"), name=f.string("name")))
         elif opcode == Opcode.SUMMARY_OFFSET:
             f.int(1, "group_opcode")
             start, group_length = f.int(8, "group_start"), f.int(8, "group_length")
             if start < summary_start or start + group_length > footer_at:
-                f.fail("group_start", f"the group (bytes {start} to {start + group_length}) lies outside the summary "
-                       f"section (bytes {summary_start} to {footer_at})")
+                f.fail(
+                    "group_start",
+                    f"the group (bytes {start} to {start + group_length}) lies outside the summary "
+                    f"section (bytes {summary_start} to {footer_at})",
+                )
         elif opcode in _DATA_ONLY:
             raise TrialFormatError(path, what, "this record does not belong in the summary section")
         pos = end  # attachment indexes and unknown opcodes are skipped, as mcap does
@@ -356,18 +412,19 @@ def _layout(path: Path, data: bytes) -> _Layout:
             indexed.add(chunk.offset)
             records = message_indexes.get(number, [])
             for name, ours, theirs in (
-                    ("message_index_offsets", index.message_index_offsets, {c: at for at, _, c, _ in records}),
-                    ("message_index_length", index.message_index_length, sum(length for _, length, _, _ in records))):
+                ("message_index_offsets", index.message_index_offsets, {c: at for at, _, c, _ in records}),
+                ("message_index_length", index.message_index_length, sum(length for _, length, _, _ in records)),
+            ):
                 if ours != theirs:
-                    raise TrialFormatError(path, f"{what} {name}", f"{ours!r}, but the chunk's MessageIndex records "
-                                           f"give {theirs!r}")
+                    raise TrialFormatError(path, f"{what} {name}", f"{ours!r}, but the chunk's MessageIndex records give {theirs!r}")
             for field_name, ours, theirs in (
-                    ("chunk_length", index.chunk_length, chunk.length),
-                    ("compression", index.compression, chunk.compression),
-                    ("compressed_size", index.compressed_size, chunk.records[1] - chunk.records[0]),
-                    ("uncompressed_size", index.uncompressed_size, chunk.uncompressed_size),
-                    ("message_start_time", index.message_start_time, chunk.message_start_time),
-                    ("message_end_time", index.message_end_time, chunk.message_end_time)):
+                ("chunk_length", index.chunk_length, chunk.length),
+                ("compression", index.compression, chunk.compression),
+                ("compressed_size", index.compressed_size, chunk.records[1] - chunk.records[0]),
+                ("uncompressed_size", index.uncompressed_size, chunk.uncompressed_size),
+                ("message_start_time", index.message_start_time, chunk.message_start_time),
+                ("message_end_time", index.message_end_time, chunk.message_end_time),
+            ):
                 if ours != theirs:
                     raise TrialFormatError(path, f"{what} {field_name}", f"{ours!r} differs from the chunk's {theirs!r}")
         for chunk in chunks:
@@ -378,8 +435,9 @@ def _layout(path: Path, data: bytes) -> _Layout:
         found = sorted((offset, length, name) for offset, length, name, _ in metadata)
         if indexed != found:
             wrong = next((a, b) for a, b in zip(indexed + [None] * len(found), found + [None] * len(indexed)) if a != b)
-            raise TrialFormatError(path, "summary MetadataIndex", f"expected (offset, length, name) = {wrong[1]} as the "
-                                   f"data section holds, got {wrong[0]}")
+            raise TrialFormatError(
+                path, "summary MetadataIndex", f"expected (offset, length, name) = {wrong[1]} as the data section holds, got {wrong[0]}"
+            )
     return _Layout(metadata, chunks, messages, summary, message_indexes)
 
 
@@ -389,5 +447,8 @@ def _check_data_crc(path: Path, data: bytes, data_end: int) -> None:
     if recorded:
         actual = zlib.crc32(memoryview(data)[:data_end])
         if actual != recorded:
-            raise TrialFormatError(path, f"DataEnd record at byte {data_end} data_section_crc",
-                                   f"incorrect data section CRC (recorded 0x{recorded:08x}, the data section gives 0x{actual:08x})")
+            raise TrialFormatError(
+                path,
+                f"DataEnd record at byte {data_end} data_section_crc",
+                f"incorrect data section CRC (recorded 0x{recorded:08x}, the data section gives 0x{actual:08x})",
+            )

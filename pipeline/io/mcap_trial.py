@@ -47,8 +47,12 @@ def _typed(source: Path, raw: dict[str, RawTopic], topic: str, role: str, requir
     if found is None:
         if required:
             has = ", ".join(f"{t} ({r.msg_type})" for t, r in sorted(raw.items())) or "none"
-            raise TrialFormatError(source, topic, f"required topic missing (expected {ROLE_TYPES[role]}; the file has: "
-                                   f"{has}; set datasets.<name>.topics.{role} to the one that carries it)")
+            raise TrialFormatError(
+                source,
+                topic,
+                f"required topic missing (expected {ROLE_TYPES[role]}; the file has: "
+                f"{has}; set datasets.<name>.topics.{role} to the one that carries it)",
+            )
         return None
     if found.msg_type != ROLE_TYPES[role]:
         raise TrialFormatError(source, topic, f"expected message type {ROLE_TYPES[role]}, got {found.msg_type}")
@@ -58,9 +62,14 @@ def _typed(source: Path, raw: dict[str, RawTopic], topic: str, role: str, requir
 TIME_BASES = ("log_time", "header_stamp")
 
 
-def read_trial(path: str | Path, topics: dict[str, str] | None = None,
-               required: Iterable[str] = ("wrench", "pose"), default_metadata: dict[str, str] | None = None,
-               time_base: str = "log_time", default_trial_id: str | None = None) -> TrialData:
+def read_trial(
+    path: str | Path,
+    topics: dict[str, str] | None = None,
+    required: Iterable[str] = ("wrench", "pose"),
+    default_metadata: dict[str, str] | None = None,
+    time_base: str = "log_time",
+    default_trial_id: str | None = None,
+) -> TrialData:
     """Read one trial file back into a :class:`TrialData`.
 
     ``topics`` renames roles (a dataset's config); ``required`` lists roles that must be present.
@@ -78,24 +87,32 @@ def read_trial(path: str | Path, topics: dict[str, str] | None = None,
     topics = {**DEFAULT_TOPICS, **(topics or {})}
     raw, metadata = _read_records(path)
     if time_base == "header_stamp":
-        raw = {topic: replace(found, t_ns=_header_stamps(found, str(path), topic)) if found.msg_type in _STAMPED else found
-               for topic, found in raw.items()}
+        raw = {
+            topic: replace(found, t_ns=_header_stamps(found, str(path), topic)) if found.msg_type in _STAMPED else found
+            for topic, found in raw.items()
+        }
     if "trial" not in metadata:
         if default_metadata is None:
-            raise TrialFormatError(path, "metadata", "expected a Metadata record named 'trial' (or give the dataset "
-                                   "a trial_metadata section to take it from the config)")
+            raise TrialFormatError(
+                path,
+                "metadata",
+                "expected a Metadata record named 'trial' (or give the dataset a trial_metadata section to take it from the config)",
+            )
         trial_id = default_trial_id or path.stem
         metadata["trial"] = {"trial_id": trial_id, **default_metadata, "metadata_from": "config"}
-        log.warning("%s: no 'trial' Metadata record; trial_id %r and %s taken from the dataset's config", path,
-                    trial_id, ", ".join(f"{k}={v!r}" for k, v in sorted(default_metadata.items())) or "no other keys")
+        log.warning(
+            "%s: no 'trial' Metadata record; trial_id %r and %s taken from the dataset's config",
+            path,
+            trial_id,
+            ", ".join(f"{k}={v!r}" for k, v in sorted(default_metadata.items())) or "no other keys",
+        )
     required = set(required)
 
     def stamped(role: str):
         found = _typed(path, raw, topics[role], role, role in required)
         if found is None:
             return None
-        values = _decode_stamped_blocks(found.blocks, len(found.t_ns), _N_FLOATS[found.msg_type], str(path),
-                                        topics[role])
+        values = _decode_stamped_blocks(found.blocks, len(found.t_ns), _N_FLOATS[found.msg_type], str(path), topics[role])
         if role in ("wrench", "human_wrench"):
             return WrenchSeries(found.t_ns, values[:, :3], values[:, 3:])
         return PoseSeries(found.t_ns, values[:, :3], values[:, 3:])
@@ -109,7 +126,7 @@ def read_trial(path: str | Path, topics: dict[str, str] | None = None,
     predicted = {}
     for topic in sorted(raw):
         if topic == prefix or topic.startswith(prefix + "/"):
-            predicted[topic[len(prefix) + 1:]] = labels("predicted", topic)
+            predicted[topic[len(prefix) + 1 :]] = labels("predicted", topic)
 
     joints = None
     found = _typed(path, raw, topics["joints"], "joints", "joints" in required)

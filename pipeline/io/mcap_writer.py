@@ -67,8 +67,9 @@ class ChunkedWriter:
     checks it, so a flipped bit outside the chunks (Header, Metadata, message indexes) is refused.
     """
 
-    def __init__(self, stream, compression: CompressionType = CompressionType.ZSTD,
-                 chunk_size: int = 1024 * 1024, enable_data_crcs: bool = True):
+    def __init__(
+        self, stream, compression: CompressionType = CompressionType.ZSTD, chunk_size: int = 1024 * 1024, enable_data_crcs: bool = True
+    ):
         if compression == CompressionType.ZSTD:
             import zstandard
 
@@ -130,30 +131,38 @@ class ChunkedWriter:
         return schema.id
 
     def register_channel(self, topic: str, message_encoding: str, schema_id: int) -> int:
-        channel = Channel(id=len(self._channels) + 1, topic=topic, message_encoding=message_encoding,
-                          schema_id=schema_id, metadata={})
+        channel = Channel(id=len(self._channels) + 1, topic=topic, message_encoding=message_encoding, schema_id=schema_id, metadata={})
         self._channels.append(channel)
         self._add_to_chunk(_record(channel))
         return channel.id
 
-    def add_messages(self, channel_id: int, log_time: np.ndarray, payloads: np.ndarray,
-                     sequence: np.ndarray, publish_time: np.ndarray | None = None) -> None:
+    def add_messages(
+        self, channel_id: int, log_time: np.ndarray, payloads: np.ndarray, sequence: np.ndarray, publish_time: np.ndarray | None = None
+    ) -> None:
         """Add ``len(log_time)`` messages of one channel, in order; ``payloads`` (n, size) uint8 rows."""
         log_time = np.asarray(log_time, dtype=np.int64)
         publish_time = log_time if publish_time is None else np.asarray(publish_time, dtype=np.int64)
         sequence = np.asarray(sequence, dtype=np.int64)
         n = len(log_time)
-        if payloads.ndim != 2 or payloads.dtype != np.uint8 or len(payloads) != n or len(sequence) != n \
-                or len(publish_time) != n:
+        if payloads.ndim != 2 or payloads.dtype != np.uint8 or len(payloads) != n or len(sequence) != n or len(publish_time) != n:
             raise ValueError("add_messages: expected n times, n sequence numbers and (n, size) uint8 payloads")
         if n == 0:
             return
         if log_time.min() < 0 or publish_time.min() < 0 or sequence.min() < 0 or sequence.max() >= 2**32:
             raise ValueError("add_messages: times must be >= 0 ns and sequence numbers 32-bit unsigned")
         size = payloads.shape[1]
-        records = np.empty(n, dtype=[("opcode", "u1"), ("length", "<u8"), ("channel_id", "<u2"),
-                                     ("sequence", "<u4"), ("log_time", "<u8"), ("publish_time", "<u8"),
-                                     ("data", "u1", (size,))])
+        records = np.empty(
+            n,
+            dtype=[
+                ("opcode", "u1"),
+                ("length", "<u8"),
+                ("channel_id", "<u2"),
+                ("sequence", "<u4"),
+                ("log_time", "<u8"),
+                ("publish_time", "<u8"),
+                ("data", "u1", (size,)),
+            ],
+        )
         records["opcode"] = Opcode.MESSAGE
         records["length"] = 22 + size
         records["channel_id"] = channel_id
@@ -169,15 +178,14 @@ class ChunkedWriter:
             room = self._chunk_size - self._size  # bytes that may still be added without closing
             last = min(n - 1, first + max(0, room // step))  # the message after which it closes, if any
             closes = self._size + (last - first + 1) * step > self._chunk_size
-            self._add_block(channel_id, log_time[first:last + 1], raw[first * step:(last + 1) * step], step)
+            self._add_block(channel_id, log_time[first : last + 1], raw[first * step : (last + 1) * step], step)
             if closes:
                 self._finalize_chunk()
             first = last + 1
 
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int = 0) -> None:
         """One message (``mcap.writer.Writer.add_message``)."""
-        raw = _record(Message(channel_id=channel_id, log_time=log_time, data=data, publish_time=publish_time,
-                              sequence=sequence))
+        raw = _record(Message(channel_id=channel_id, log_time=log_time, data=data, publish_time=publish_time, sequence=sequence))
         self._add_block(channel_id, np.array([log_time], dtype=np.int64), raw, len(raw))
         if self._size > self._chunk_size:
             self._finalize_chunk()
@@ -185,8 +193,7 @@ class ChunkedWriter:
     def _add_block(self, channel_id: int, log_time: np.ndarray, raw: bytes, step: int) -> None:
         n = len(log_time)
         lo, hi = int(log_time.min()), int(log_time.max())
-        self._message_count, self._start_time = (
-            self._message_count + n, lo if self._message_count == 0 else min(self._start_time, lo))
+        self._message_count, self._start_time = (self._message_count + n, lo if self._message_count == 0 else min(self._start_time, lo))
         self._end_time = max(self._end_time, hi)
         self._counts[channel_id] = self._counts.get(channel_id, 0) + n
         self._chunk_start = lo if self._chunk_messages == 0 else min(self._chunk_start, lo)
@@ -205,23 +212,38 @@ class ChunkedWriter:
         data = b"".join(self._parts)
         compressed = self._compress(data) if self._compress is not None else data
         start = self._stream.tell()
-        chunk = _record(Chunk(compression=self._compression, data=compressed, message_start_time=self._chunk_start,
-                              message_end_time=self._chunk_end, uncompressed_crc=zlib.crc32(data),
-                              uncompressed_size=len(data)))
+        chunk = _record(
+            Chunk(
+                compression=self._compression,
+                data=compressed,
+                message_start_time=self._chunk_start,
+                message_end_time=self._chunk_end,
+                uncompressed_crc=zlib.crc32(data),
+                uncompressed_size=len(data),
+            )
+        )
         self._write(chunk)
         index_start = start + len(chunk)
         index_offsets, indexes = {}, []
         for channel_id, (times, offsets) in self._index.items():
             index_offsets[channel_id] = index_start + sum(len(b) for b in indexes)
             entries = np.column_stack([np.concatenate(times), np.concatenate(offsets)]).astype("<u8")
-            indexes.append(struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 6 + entries.nbytes, channel_id, entries.nbytes)
-                           + entries.tobytes())
+            indexes.append(struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 6 + entries.nbytes, channel_id, entries.nbytes) + entries.tobytes())
         raw = b"".join(indexes)
         self._write(raw)
-        self._chunk_indexes.append(ChunkIndex(
-            message_start_time=self._chunk_start, message_end_time=self._chunk_end, chunk_start_offset=start,
-            chunk_length=len(chunk), message_index_offsets=index_offsets, message_index_length=len(raw),
-            compression=self._compression, compressed_size=len(compressed), uncompressed_size=len(data)))
+        self._chunk_indexes.append(
+            ChunkIndex(
+                message_start_time=self._chunk_start,
+                message_end_time=self._chunk_end,
+                chunk_start_offset=start,
+                chunk_length=len(chunk),
+                message_index_offsets=index_offsets,
+                message_index_length=len(raw),
+                compression=self._compression,
+                compressed_size=len(compressed),
+                uncompressed_size=len(data),
+            )
+        )
         self._reset_chunk()
 
     def finish(self) -> None:
@@ -230,13 +252,24 @@ class ChunkedWriter:
         self._stream.write(_record(DataEnd(self._data_crc)))
         summary_start = self._stream.tell()
         statistics = Statistics(
-            attachment_count=0, channel_count=len(self._channels), channel_message_counts=dict(self._counts),
-            chunk_count=self._chunk_count, message_count=self._message_count, message_end_time=self._end_time,
-            message_start_time=self._start_time, metadata_count=len(self._metadata_indexes),
-            schema_count=len(self._schemas))
-        groups = [(Opcode.SCHEMA, self._schemas), (Opcode.CHANNEL, self._channels),
-                  (Opcode.STATISTICS, [statistics]), (Opcode.CHUNK_INDEX, self._chunk_indexes),
-                  (Opcode.ATTACHMENT_INDEX, []), (Opcode.METADATA_INDEX, self._metadata_indexes)]
+            attachment_count=0,
+            channel_count=len(self._channels),
+            channel_message_counts=dict(self._counts),
+            chunk_count=self._chunk_count,
+            message_count=self._message_count,
+            message_end_time=self._end_time,
+            message_start_time=self._start_time,
+            metadata_count=len(self._metadata_indexes),
+            schema_count=len(self._schemas),
+        )
+        groups = [
+            (Opcode.SCHEMA, self._schemas),
+            (Opcode.CHANNEL, self._channels),
+            (Opcode.STATISTICS, [statistics]),
+            (Opcode.CHUNK_INDEX, self._chunk_indexes),
+            (Opcode.ATTACHMENT_INDEX, []),
+            (Opcode.METADATA_INDEX, self._metadata_indexes),
+        ]
         summary, offsets = [], []
         at = summary_start
         for opcode, records in groups:
@@ -247,8 +280,7 @@ class ChunkedWriter:
         summary_offset_start = at
         summary.extend(_record(o) for o in offsets)
         data = b"".join(summary)
-        crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 8 + 8 + 4, summary_start, summary_offset_start),
-                         zlib.crc32(data))
+        crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 8 + 8 + 4, summary_start, summary_offset_start), zlib.crc32(data))
         footer = Footer(summary_start=summary_start, summary_offset_start=summary_offset_start, summary_crc=crc)
         self._stream.write(data + _record(footer) + MCAP0_MAGIC)
         if self._wrapped:
@@ -258,10 +290,15 @@ class ChunkedWriter:
 class TrialWriter:
     """Low-level writer of one trial file; ``write_trial`` is the usual entry point."""
 
-    def __init__(self, stream, topics: dict[str, str], compression: CompressionType = CompressionType.ZSTD,
-                 chunk_size: int = 1024 * 1024, enable_data_crcs: bool = True):
-        self._writer = ChunkedWriter(stream, compression=compression, chunk_size=chunk_size,
-                                     enable_data_crcs=enable_data_crcs)
+    def __init__(
+        self,
+        stream,
+        topics: dict[str, str],
+        compression: CompressionType = CompressionType.ZSTD,
+        chunk_size: int = 1024 * 1024,
+        enable_data_crcs: bool = True,
+    ):
+        self._writer = ChunkedWriter(stream, compression=compression, chunk_size=chunk_size, enable_data_crcs=enable_data_crcs)
         self._writer.start(profile="ros2", library=f"pipeline {__version__}")
         self._topics = topics
         self._schemas: dict[str, int] = {}
@@ -271,12 +308,8 @@ class TrialWriter:
     def _channel(self, topic: str, msg_type: str) -> int:
         if topic not in self._channels:
             if msg_type not in self._schemas:
-                self._schemas[msg_type] = self._writer.register_schema(
-                    name=msg_type, encoding="ros2msg", data=MSGDEFS[msg_type].encode()
-                )
-            self._channels[topic] = self._writer.register_channel(
-                topic=topic, message_encoding="cdr", schema_id=self._schemas[msg_type]
-            )
+                self._schemas[msg_type] = self._writer.register_schema(name=msg_type, encoding="ros2msg", data=MSGDEFS[msg_type].encode())
+            self._channels[topic] = self._writer.register_channel(topic=topic, message_encoding="cdr", schema_id=self._schemas[msg_type])
         return self._channels[topic]
 
     def write_payloads(self, topic: str, msg_type: str, t_ns: np.ndarray, payloads: np.ndarray) -> None:
@@ -291,8 +324,11 @@ class TrialWriter:
             self._encoders[msg_type] = serialize_dynamic(msg_type, MSGDEFS[msg_type])[msg_type]
         channel = self._channel(topic, msg_type)
         self._writer.add_message(
-            channel_id=channel, log_time=int(t_ns), data=self._encoders[msg_type](message),
-            publish_time=int(t_ns), sequence=sequence,
+            channel_id=channel,
+            log_time=int(t_ns),
+            data=self._encoders[msg_type](message),
+            publish_time=int(t_ns),
+            sequence=sequence,
         )
 
     def write_metadata(self, name: str, data: dict[str, str]) -> None:
@@ -306,8 +342,9 @@ def _labels_topic(topics: dict[str, str], name: str) -> str:
     return topics["predicted"] + (f"/{name}" if name else "")
 
 
-def write_trial(path: str | Path, trial: TrialData, topics: dict[str, str] | None = None,
-                compression: CompressionType = CompressionType.ZSTD) -> None:
+def write_trial(
+    path: str | Path, trial: TrialData, topics: dict[str, str] | None = None, compression: CompressionType = CompressionType.ZSTD
+) -> None:
     """Write ``trial`` to ``path`` atomically (temporary file in the same folder, then rename)."""
     topics = {**DEFAULT_TOPICS, **(topics or {})}
     with atomic_path(path) as tmp, open(tmp, "wb") as stream:

@@ -55,8 +55,9 @@ def bag_storage_files(folder: Path) -> list[Path]:
     if not isinstance(files, list) or not files or not all(isinstance(f, str) for f in files):
         raise TrialFormatError(meta_path, "relative_file_paths", f"expected a list of storage files, got {files!r}")
     if len(files) > 1:
-        raise TrialFormatError(meta_path, "relative_file_paths", f"expected one storage file per bag (one trial), got "
-                               f"{len(files)}: split bags are not joined")
+        raise TrialFormatError(
+            meta_path, "relative_file_paths", f"expected one storage file per bag (one trial), got {len(files)}: split bags are not joined"
+        )
     paths = [folder / f for f in files]
     for p in paths:
         if not p.is_file():
@@ -73,8 +74,12 @@ def discover_trials(folder: str | Path, exclude: Sequence[str] = ()) -> list[Pat
     bags = sorted(p.parent for p in folder.glob(f"*/{BAG_METADATA}"))
     unknown = sorted(left_out - {p.stem for p in files} - {b.name for b in bags})
     if unknown:
-        raise TrialFormatError(folder, "exclude", f"names trials that are not in this folder: {unknown[:5]} (a trial id "
-                               "is an MCAP file's name without .mcap, or a rosbag2 folder's name)")
+        raise TrialFormatError(
+            folder,
+            "exclude",
+            f"names trials that are not in this folder: {unknown[:5]} (a trial id "
+            "is an MCAP file's name without .mcap, or a rosbag2 folder's name)",
+        )
     found = [p for p in files if p.stem not in left_out]
     for bag in bags:
         if bag.name not in left_out:
@@ -103,8 +108,7 @@ def folder_trials(folder: str | Path, exclude: Sequence[str] = ()) -> list[Path]
     return found
 
 
-def mcap_files(files: Sequence[str | Path] | None, folder: str | Path | None,
-               trials: Collection[str] | None = None) -> list[str | Path]:
+def mcap_files(files: Sequence[str | Path] | None, folder: str | Path | None, trials: Collection[str] | None = None) -> list[str | Path]:
     """The MCAP trials named by ``files``, or else every ``*.mcap`` in ``folder`` (name order, ``--mcap-dir``);
     of ``trials`` only when given (a split's trials: those its predictions cover)."""
     if folder is not None and not Path(folder).is_dir():
@@ -174,8 +178,11 @@ def read_annotations(path: str | Path) -> dict[str, list[Interval]]:
         intervals.sort(key=lambda i: i.start_s)
         for a, b in zip(intervals, intervals[1:]):
             if b.start_s < a.end_s:
-                raise TrialFormatError(path, f"line {b.line}", f"trial {trial!r}: interval {b.start_s}-{b.end_s} s overlaps "
-                                       f"{a.start_s}-{a.end_s} s (line {a.line})")
+                raise TrialFormatError(
+                    path,
+                    f"line {b.line}",
+                    f"trial {trial!r}: interval {b.start_s}-{b.end_s} s overlaps {a.start_s}-{a.end_s} s (line {a.line})",
+                )
     return out
 
 
@@ -199,8 +206,7 @@ def read_trial_table(path: str | Path) -> dict[str, dict[str, str]]:
     return out
 
 
-def default_metadata(trial_metadata: Mapping[str, str] | None, table: Mapping[str, Mapping[str, str]],
-                     path: Path) -> dict[str, str] | None:
+def default_metadata(trial_metadata: Mapping[str, str] | None, table: Mapping[str, Mapping[str, str]], path: Path) -> dict[str, str] | None:
     """The metadata a trial file without a ``trial`` record takes: the dataset's ``trial_metadata`` under
     its trial-table row (None when the dataset has neither: such a file is refused). The ingest and the
     recording stage both read a trial through this, so they say the same of where its metadata came from."""
@@ -219,13 +225,11 @@ def check_at_start(name: str, section: Mapping) -> None:
     cfg = DatasetConfig.from_dict(name, dict(section))
     if cfg.exclude and Path("raw", name).is_dir():
         discover_trials(Path("raw", name), cfg.exclude)  # every excluded id names a trial there
-    for key, path, reader in (("annotations", cfg.annotations, read_annotations),
-                              ("trial_table", cfg.trial_table, read_trial_table)):
+    for key, path, reader in (("annotations", cfg.annotations, read_annotations), ("trial_table", cfg.trial_table, read_trial_table)):
         if path is None:
             continue
         if not Path(path).is_file():
-            raise ConfigError("config", f"datasets.{name}.{key}", f"expected a CSV file (from the project root), "
-                              f"{path} not found")
+            raise ConfigError("config", f"datasets.{name}.{key}", f"expected a CSV file (from the project root), {path} not found")
         reader(path)
 
 
@@ -235,8 +239,12 @@ def check_known_trials(path: str | Path, named: Mapping[str, object], trial_ids:
     if unknown:
         lines = sorted(v[0].line for t in unknown if isinstance(v := named[t], list) and v and isinstance(v[0], Interval))
         where = f"line {lines[0]}, column trial" if lines else "trial"
-        raise TrialFormatError(path, where, f"names trials that are not in the dataset: {unknown[:5]} "
-                               f"(its trials: {sorted(trial_ids)[:5]}{' …' if len(trial_ids) > 5 else ''})")
+        raise TrialFormatError(
+            path,
+            where,
+            f"names trials that are not in the dataset: {unknown[:5]} "
+            f"(its trials: {sorted(trial_ids)[:5]}{' …' if len(trial_ids) > 5 else ''})",
+        )
 
 
 def annotated_intents(t_s, recorded: Sequence[str], intervals: Sequence[Interval]) -> tuple[list[str], int]:

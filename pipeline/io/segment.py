@@ -61,20 +61,30 @@ def windows(frames: pl.DataFrame, cfg: SegmentConfig) -> pl.DataFrame:
             values_of = {trial_id: trial.select(cfg.features).to_numpy()}
         values = values_of[trial_id]
         for s in range(a, b - L + 1, stride):
-            pieces.append((trial_id, mode, intent, values[s:s + L]))
+            pieces.append((trial_id, mode, intent, values[s : s + L]))
     if not pieces:
-        return pl.DataFrame(schema={"trial_id": pl.String, "condition": pl.String, "intent": pl.String,
-                                    "seq_id": pl.Int64, "k": pl.Int32, **{f: pl.Float64 for f in cfg.features}})
+        return pl.DataFrame(
+            schema={
+                "trial_id": pl.String,
+                "condition": pl.String,
+                "intent": pl.String,
+                "seq_id": pl.Int64,
+                "k": pl.Int32,
+                **{f: pl.Float64 for f in cfg.features},
+            }
+        )
     block = np.concatenate([p[3] for p in pieces])
     n = len(pieces)
-    return pl.DataFrame({
-        "seq_id": np.repeat(np.arange(n, dtype=np.int64), L),
-        "trial_id": np.repeat([p[0] for p in pieces], L),
-        "condition": np.repeat([p[1] for p in pieces], L),
-        "intent": np.repeat([p[2] for p in pieces], L),
-        "k": np.tile(np.arange(L, dtype=np.int32), n),
-        **{f: block[:, i] for i, f in enumerate(cfg.features)},
-    })
+    return pl.DataFrame(
+        {
+            "seq_id": np.repeat(np.arange(n, dtype=np.int64), L),
+            "trial_id": np.repeat([p[0] for p in pieces], L),
+            "condition": np.repeat([p[1] for p in pieces], L),
+            "intent": np.repeat([p[2] for p in pieces], L),
+            "k": np.tile(np.arange(L, dtype=np.int32), n),
+            **{f: block[:, i] for i, f in enumerate(cfg.features)},
+        }
+    )
 
 
 def window_counts(frames: pl.DataFrame, cfg: SegmentConfig) -> pl.DataFrame:
@@ -84,19 +94,24 @@ def window_counts(frames: pl.DataFrame, cfg: SegmentConfig) -> pl.DataFrame:
     for trial_id, _, mode, intent, a, b in _runs(frames, cfg.window):
         key = (trial_id, mode, intent)
         counts[key] = counts.get(key, 0) + len(range(a, b - cfg.window + 1, cfg.stride))
-    return pl.DataFrame([(*k, n) for k, n in counts.items()], orient="row",
-                        schema={"trial_id": pl.String, "condition": pl.String, "intent": pl.String, "n_windows": pl.Int64})
+    return pl.DataFrame(
+        [(*k, n) for k, n in counts.items()],
+        orient="row",
+        schema={"trial_id": pl.String, "condition": pl.String, "intent": pl.String, "n_windows": pl.Int64},
+    )
 
 
 def trial_strata(pairs: pl.DataFrame) -> pl.DataFrame:
     """``trial_id, stratum`` from rows ``trial_id, condition, intent`` (a window each, or a count each):
     a trial's stratum is its conditions and its intents, so the split keeps their mix in both parts."""
     return pairs.group_by("trial_id").agg(
-        (pl.col("condition").unique().sort().str.join("+") + "|" + pl.col("intent").unique().sort().str.join("+")).alias("stratum"))
+        (pl.col("condition").unique().sort().str.join("+") + "|" + pl.col("intent").unique().sort().str.join("+")).alias("stratum")
+    )
 
 
-def split_trials(pairs: pl.DataFrame, cfg: SegmentConfig, test_trials: Sequence[str] | None = None,
-                 source: str = "segment") -> dict[str, str]:
+def split_trials(
+    pairs: pl.DataFrame, cfg: SegmentConfig, test_trials: Sequence[str] | None = None, source: str = "segment"
+) -> dict[str, str]:
     """``trial_id → "train"/"test"`` for the trials of ``pairs`` (rows ``trial_id, condition, intent``):
     the seeded stratified split (:func:`assign_split`), or ``test_trials`` chosen by hand (every
     other trial trains; an id that is not a trial with windows is refused)."""
@@ -105,8 +120,11 @@ def split_trials(pairs: pl.DataFrame, cfg: SegmentConfig, test_trials: Sequence[
     ids = set(pairs["trial_id"].to_list())
     unknown = sorted(set(test_trials) - ids)
     if unknown:
-        raise TrialFormatError(source, "test_trials", f"names trials that have no windows: {unknown[:5]} (trials "
-                               f"with windows: {sorted(ids)[:5]}{' …' if len(ids) > 5 else ''})")
+        raise TrialFormatError(
+            source,
+            "test_trials",
+            f"names trials that have no windows: {unknown[:5]} (trials with windows: {sorted(ids)[:5]}{' …' if len(ids) > 5 else ''})",
+        )
     chosen = set(test_trials)
     return {t: "test" if t in chosen else "train" for t in sorted(ids)}
 
@@ -172,21 +190,32 @@ def segment(frames: pl.DataFrame, cfg: SegmentConfig, test_trials: Sequence[str]
     split = split_trials(cut.filter(pl.col("k") == 0), cfg, test_trials)
     for part in ("train", "test"):
         if split and part not in split.values():
-            log.warning("no trial is in the %s split (%d trials with windows; a stratum needs two trials for one to "
-                        "test): nothing downstream can %s on these sequences", part, len(split),
-                        "train" if part == "train" else "score")
+            log.warning(
+                "no trial is in the %s split (%d trials with windows; a stratum needs two trials for one to "
+                "test): nothing downstream can %s on these sequences",
+                part,
+                len(split),
+                "train" if part == "train" else "score",
+            )
     return cut.with_columns(pl.col("trial_id").replace_strict(split, return_dtype=pl.String).alias("split")).select(
-        *SEQUENCE_COLUMNS, *cfg.features)
+        *SEQUENCE_COLUMNS, *cfg.features
+    )
 
 
 def sequence_metadata(cfg: SegmentConfig, sources: dict[str, str], extra: dict | None = None) -> dict:
-    return {"contract": "sequences", "features": list(cfg.features), "window": str(cfg.window),
-            "stride": cfg.stride, "test_fraction": cfg.test_fraction, "seed": cfg.seed,
-            "sources": sources, **(extra or {})}
+    return {
+        "contract": "sequences",
+        "features": list(cfg.features),
+        "window": str(cfg.window),
+        "stride": cfg.stride,
+        "test_fraction": cfg.test_fraction,
+        "seed": cfg.seed,
+        "sources": sources,
+        **(extra or {}),
+    }
 
 
-def run(inputs: Sequence[str | Path], output: str | Path, cfg: SegmentConfig,
-        test_trials: Sequence[str] | None = None) -> pl.DataFrame:
+def run(inputs: Sequence[str | Path], output: str | Path, cfg: SegmentConfig, test_trials: Sequence[str] | None = None) -> pl.DataFrame:
     """Read frames files, cut and split sequences (``test_trials``: the test split chosen by hand),
     write ``sequences.parquet``."""
     frames, seen = [], {}
@@ -194,7 +223,9 @@ def run(inputs: Sequence[str | Path], output: str | Path, cfg: SegmentConfig,
         frame, _ = read_parquet(path, ("trial_id", "tick", "intent", "mode", *cfg.features))
         for trial_id in frame["trial_id"].unique().to_list():
             if trial_id in seen:
-                raise TrialFormatError(path, "trial_id", f"expected trial ids unique across inputs, {trial_id!r} is also in {seen[trial_id]}")
+                raise TrialFormatError(
+                    path, "trial_id", f"expected trial ids unique across inputs, {trial_id!r} is also in {seen[trial_id]}"
+                )
             seen[trial_id] = path
         frames.append(frame.select("trial_id", "tick", pl.col("intent").cast(pl.String), pl.col("mode").cast(pl.String), *cfg.features))
     if not frames:

@@ -156,9 +156,7 @@ def read_sequences(path: Path | str) -> SequenceSet:
     ks = frame["k"].to_numpy().reshape(n_sequences, window)
     if np.any(seq_ids != seq_ids[:, :1]) or np.any(np.diff(seq_ids[:, 0]) <= 0):
         counts = frame.group_by("seq_id").len().filter(pl.col("len") != window)
-        raise PipelineError(
-            path, "seq_id", f"expected {window} rows per sequence, got e.g. {counts.head(3).rows()} (seq_id, rows)"
-        )
+        raise PipelineError(path, "seq_id", f"expected {window} rows per sequence, got e.g. {counts.head(3).rows()} (seq_id, rows)")
     if np.any(ks != np.arange(window)):
         bad_seq = int(seq_ids[np.flatnonzero(np.any(ks != np.arange(window), axis=1))[0], 0])
         raise PipelineError(path, "k", f"expected 0..{window - 1} in every sequence, got otherwise in seq_id {bad_seq}")
@@ -178,9 +176,7 @@ def read_sequences(path: Path | str) -> SequenceSet:
         )
     leaking = firsts.group_by("trial_id").agg(pl.col("split").n_unique().alias("n")).filter(pl.col("n") > 1)
     if leaking.height:
-        raise PipelineError(
-            path, "split", f"expected each trial on one side of the split, got trial {leaking['trial_id'][0]!r} on both"
-        )
+        raise PipelineError(path, "split", f"expected each trial on one side of the split, got trial {leaking['trial_id'][0]!r} on both")
     return SequenceSet(
         arrays=np.ascontiguousarray(arrays),
         frame=firsts,

@@ -161,9 +161,7 @@ def _estep_scaled(
     return log_lik, gamma, alpha, weighted, failed
 
 
-def _estep_log(
-    log_b: np.ndarray, startprob: np.ndarray, transmat: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _estep_log(log_b: np.ndarray, startprob: np.ndarray, transmat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Log-space forward–backward (hmmlearn's ``forward_log``/``backward_log``), windows batched.
 
     ``log_b`` has shape (L, W, S). Returns log-likelihoods (W,), posteriors (L, W, S) and the
@@ -187,8 +185,7 @@ def _estep_log(
     with np.errstate(under="ignore"):
         gamma = np.exp(log_gamma)
     if length > 1:
-        log_xi = (fwd[:-1, :, :, None] + log_trans[None, None] + (log_b[1:] + bwd[1:])[:, :, None, :]
-                  - log_lik[None, :, None, None])
+        log_xi = fwd[:-1, :, :, None] + log_trans[None, None] + (log_b[1:] + bwd[1:])[:, :, None, :] - log_lik[None, :, None, None]
         with np.errstate(under="ignore"):
             trans = np.exp(_logsumexp(log_xi.reshape(-1, n_states, n_states), axis=0))
     else:
@@ -196,9 +193,7 @@ def _estep_log(
     return log_lik, gamma, trans
 
 
-def _estep(
-    columns: np.ndarray, length: int, startprob: np.ndarray, transmat: np.ndarray, means: np.ndarray, covars: np.ndarray
-) -> _Stats:
+def _estep(columns: np.ndarray, length: int, startprob: np.ndarray, transmat: np.ndarray, means: np.ndarray, covars: np.ndarray) -> _Stats:
     """One E-step. ``columns`` (F, L·W) holds the windows tick-major: column ``t·W + w``."""
     n_features, n_ticks = columns.shape
     n_windows = n_ticks // length
@@ -295,12 +290,15 @@ def fit(
             scatter = np.empty((n_states, n_features, n_features))
             for state in range(n_states):
                 obs_mean = np.outer(stats.obs[state], means[state])
-                scatter[state] = (stats.obs_outer[state] - obs_mean - obs_mean.T
-                                  + np.outer(means[state], means[state]) * stats.post[state])
+                scatter[state] = stats.obs_outer[state] - obs_mean - obs_mean.T + np.outer(means[state], means[state]) * stats.post[state]
             covars = (covars_prior + scatter) / stats.post[:, None, None]
         if history and stats.log_prob - history[-1] < -_DECREASE_TOLERANCE:
-            log.warning("Model is not converging. Current: %r is not greater than %r. Delta is %r",
-                        stats.log_prob, history[-1], stats.log_prob - history[-1])
+            log.warning(
+                "Model is not converging. Current: %r is not greater than %r. Delta is %r",
+                stats.log_prob,
+                history[-1],
+                stats.log_prob - history[-1],
+            )
         history.append(stats.log_prob)
         converged = len(history) == n_iter or (len(history) >= 2 and history[-1] - history[-2] < tol)
         if converged:

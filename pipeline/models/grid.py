@@ -464,8 +464,7 @@ def run_cells(
     if not states or len(set(states)) != len(states):
         raise ConfigError("select", "states", f"expected distinct numbers of states, got {list(states)}")
     return [
-        run_cell(sequences, Path(out_root) / f"states_{n}", method=method, column=column, n_states=n,
-                 config=config, conditions=conditions)
+        run_cell(sequences, Path(out_root) / f"states_{n}", method=method, column=column, n_states=n, config=config, conditions=conditions)
         for n in states
     ]
 
@@ -486,7 +485,9 @@ def read_cell(path: Path | str) -> dict[str, Any]:
     except (OSError, ValueError) as exc:
         raise PipelineError(path, "", f"expected a grid-cell JSON file, got {exc.__class__.__name__}: {exc}") from None
     if not isinstance(result, dict) or result.get("format") != CELL_FORMAT:
-        raise PipelineError(path, "format", f"expected {CELL_FORMAT!r}, got {result.get('format') if isinstance(result, dict) else result!r}")
+        raise PipelineError(
+            path, "format", f"expected {CELL_FORMAT!r}, got {result.get('format') if isinstance(result, dict) else result!r}"
+        )
     for key, kind in (("method", str), ("column", str), ("n_states", int), ("window", int), ("n_test", int), ("n_correct", int)):
         if not isinstance(result.get(key), kind) or isinstance(result.get(key), bool):
             raise PipelineError(path, key, f"expected {kind.__name__}, got {result.get(key)!r}")
@@ -501,7 +502,10 @@ def read_cell(path: Path | str) -> dict[str, Any]:
             n, k = (counts.get("n_test"), counts.get("n_correct")) if isinstance(counts, dict) else (None, None)
             if any(not isinstance(v, int) or isinstance(v, bool) for v in (n, k)) or not 0 <= k <= n:
                 raise PipelineError(path, f"intents.{intent}.n_correct", f"expected integers 0 <= n_correct <= n_test, got {n!r}, {k!r}")
-        if sum(intents[i]["n_test"] for i in LABELLED_INTENTS) != result["n_test"] or sum(intents[i]["n_correct"] for i in LABELLED_INTENTS) != result["n_correct"]:
+        if (
+            sum(intents[i]["n_test"] for i in LABELLED_INTENTS) != result["n_test"]
+            or sum(intents[i]["n_correct"] for i in LABELLED_INTENTS) != result["n_correct"]
+        ):
             raise PipelineError(path, "intents", "expected per-intent counts that add up to n_test and n_correct")
     return result
 

@@ -277,9 +277,7 @@ def kmeans_initial_params(
             cov = np.cov(members, rowvar=False).reshape(n_features, n_features)
         cov, smallest = floor_covariance(cov, covariance_floor)
         if smallest < covariance_floor:
-            events.append(
-                f"k-means state {state}: smallest covariance eigenvalue {smallest!r} raised to the floor {covariance_floor!r}"
-            )
+            events.append(f"k-means state {state}: smallest covariance eigenvalue {smallest!r} raised to the floor {covariance_floor!r}")
         covars[state] = cov
     startprob, transmat = count_transitions(labels, n_states)
     return HmmParams(startprob, transmat, means, covars), labels, events
@@ -323,9 +321,7 @@ def _fit_once(
     rng = np.random.default_rng(_restart_seed(config.seed, restart))
     events: list[str] = []
     try:
-        initial, _, init_events = kmeans_initial_params(
-            sequences, n_states, rng, config.covariance_floor, config.kmeans_iter
-        )
+        initial, _, init_events = kmeans_initial_params(sequences, n_states, rng, config.covariance_floor, config.kmeans_iter)
     except (ValueError, np.linalg.LinAlgError) as exc:
         log.warning("%s: restart %d: k-means initialisation failed (%s); restart dropped", label, restart, exc)
         return None
@@ -392,9 +388,7 @@ def restarts_done(restart: int, n_restarts: int, found: bool, label: str, what: 
     return found
 
 
-def train_hmm(
-    sequences: np.ndarray, n_states: int, config: HmmTrainingConfig, *, label: str = "hmm"
-) -> TrainedHmm:
+def train_hmm(sequences: np.ndarray, n_states: int, config: HmmTrainingConfig, *, label: str = "hmm") -> TrainedHmm:
     """Train one Gaussian HMM (full covariance) on labelled sequences of one intent.
 
     Parameters

@@ -150,9 +150,7 @@ class HmmParams:
                 np.linalg.cholesky(cov)
             except np.linalg.LinAlgError:
                 eig = np.linalg.eigvalsh(cov)
-                raise ValueError(
-                    f"covars[{state}] must be positive definite (Cholesky failed; eigenvalues {eig.tolist()})"
-                ) from None
+                raise ValueError(f"covars[{state}] must be positive definite (Cholesky failed; eigenvalues {eig.tolist()})") from None
         for name, array in (("startprob", startprob), ("transmat", transmat), ("means", means), ("covars", covars)):
             array = array.copy()
             array.setflags(write=False)

@@ -403,13 +403,19 @@ class _StreamBank:
         self._views = []
         for src, dst in ((0, 1), (1, 0)):
             target = self._alpha[dst][1:]
-            self._views.append((
-                self._alpha[src][:length].transpose(2, 0, 1)[..., None],  # (s, k, m, 1)
-                target,
-                [target[..., i] for i in range(n_states)],
-                self._log_lik[src][:length], self._log_lik[dst][1:], self._log_lik[dst][length],
-                self._shift_sum[src][:length], self._shift_sum[dst][1:], self._shift_sum[dst][length],
-            ))
+            self._views.append(
+                (
+                    self._alpha[src][:length].transpose(2, 0, 1)[..., None],  # (s, k, m, 1)
+                    target,
+                    [target[..., i] for i in range(n_states)],
+                    self._log_lik[src][:length],
+                    self._log_lik[dst][1:],
+                    self._log_lik[dst][length],
+                    self._shift_sum[src][:length],
+                    self._shift_sum[dst][1:],
+                    self._shift_sum[dst][length],
+                )
+            )
         self._ring = [[0.0] * n_features for _ in range(length)]  # the last L ticks, for the fallback
         self._which, self._count = 0, 0
         self._nan_tick = [-length] * n_models
@@ -418,9 +424,15 @@ class _StreamBank:
                 zeros = [0.0] * n_features
                 for _ in range(length - 1):
                     self._advance(zeros)
-        self._start = ([a.copy() for a in self._alpha], [a.copy() for a in self._log_lik],
-                       [a.copy() for a in self._shift_sum], list(self._ring), self._which, self._count,
-                       list(self._nan_tick))
+        self._start = (
+            [a.copy() for a in self._alpha],
+            [a.copy() for a in self._log_lik],
+            [a.copy() for a in self._shift_sum],
+            list(self._ring),
+            self._which,
+            self._count,
+            list(self._nan_tick),
+        )
         self.ticks_seen = 0
 
     def reset(self) -> None:

@@ -77,7 +77,10 @@ def select_cells(
     if rule == "best_accuracy_fewest_states" or not per_column:
         if rule == "same_states_best_mean_accuracy":
             raise ConfigError("select", "rule", "same_states_best_mean_accuracy needs per_column selection")
-        return {group: min(members, key=rank) for group, members in sorted(groups.items(), key=lambda g: order.index(g[0]) if g[0] is not None else 0)}
+        return {
+            group: min(members, key=rank)
+            for group, members in sorted(groups.items(), key=lambda g: order.index(g[0]) if g[0] is not None else 0)
+        }
     states = sorted({cell["n_states"] for cell in cells})
     complete = [s for s in states if all(any(c["n_states"] == s for c in members) for members in groups.values())]
     if not complete:
@@ -150,8 +153,16 @@ def run_select(
         "per_column": per_column,
         "selected": installed,
         "candidates": sorted(
-            ({"column": r["column"], "n_states": r["n_states"], "window": r["window"], "accuracy": r["accuracy"],
-              "balanced_accuracy": float(balanced_accuracy(r))} for r in results),
+            (
+                {
+                    "column": r["column"],
+                    "n_states": r["n_states"],
+                    "window": r["window"],
+                    "accuracy": r["accuracy"],
+                    "balanced_accuracy": float(balanced_accuracy(r)),
+                }
+                for r in results
+            ),
             key=lambda r: (r["column"], r["n_states"]),
         ),
     }
@@ -160,6 +171,12 @@ def run_select(
     path = out_dir / "selection.json"
     write_bytes_atomic(path, canonical_json(selection).encode("utf-8"))
     for group, entry in installed.items():
-        log.info("%s %s: selected %d states, length %d (balanced accuracy %.4f)", selection["method"], group,
-                 entry["n_states"], entry["window"], entry["balanced_accuracy"])
+        log.info(
+            "%s %s: selected %d states, length %d (balanced accuracy %.4f)",
+            selection["method"],
+            group,
+            entry["n_states"],
+            entry["window"],
+            entry["balanced_accuracy"],
+        )
     return path

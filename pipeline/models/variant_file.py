@@ -28,12 +28,14 @@ def cv_variant_note(path: str | Path) -> str:
         selected, trained = body["selected_on"], body["trained_on"]
         n_train = sum(trained["windows"]["train"].values())
         test = body["test_accuracy"]
-        text = (f"{CV_METHOD} (beyond the thesis): the variant {body['variant']} (features {', '.join(body['features'])}; "
-                f"window L = {body['window']} ticks = {body['window'] * TICK_MS} ms; the thesis' L = 25 ticks = 1 s), "
-                f"selected by grouped cross-validation on the kuka2016 train split (cv {pct(selected['cv_accuracy'])} %, "
-                f"held-out real windows {pct(selected['test_accuracy'])} %; thesis Table 8: {THESIS_ACCURACY} % with L = 25), "
-                f"then fitted on the {n_train} train-split windows of {Path(trained['file']).parent.name} in the "
-                f"{' and '.join(trained['conditions'])} condition(s)")
+        text = (
+            f"{CV_METHOD} (beyond the thesis): the variant {body['variant']} (features {', '.join(body['features'])}; "
+            f"window L = {body['window']} ticks = {body['window'] * TICK_MS} ms; the thesis' L = 25 ticks = 1 s), "
+            f"selected by grouped cross-validation on the kuka2016 train split (cv {pct(selected['cv_accuracy'])} %, "
+            f"held-out real windows {pct(selected['test_accuracy'])} %; thesis Table 8: {THESIS_ACCURACY} % with L = 25), "
+            f"then fitted on the {n_train} train-split windows of {Path(trained['file']).parent.name} in the "
+            f"{' and '.join(trained['conditions'])} condition(s)"
+        )
     except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
         raise PipelineError(path, "", f"expected a train-variant summary ({CV_FORMAT}) ({exc})") from None
     return text + (f" (its test windows there: {pct(test)} %)." if test is not None else ".")

@@ -58,8 +58,9 @@ def fit_switchfunc(frames: pl.DataFrame) -> SwitchFuncParams:
     return SwitchFuncParams.from_forces(labelled["fx"].to_numpy(), labelled["fy"].to_numpy())
 
 
-def write_switchfunc(params: SwitchFuncParams, path: str | Path, source: str, campaigns: list[str] | None = None,
-                     n_ticks: int | None = None) -> None:
+def write_switchfunc(
+    params: SwitchFuncParams, path: str | Path, source: str, campaigns: list[str] | None = None, n_ticks: int | None = None
+) -> None:
     """The parameter file: f0, delta, mu, sigma (N), a ``source`` sentence, and, when fitted, the
     ``campaigns`` and the number of labelled ticks (``n_ticks``) they were fitted on."""
     body = {"f0": params.f0, "delta": params.delta, "mu": params.mu, "sigma": params.sigma, "source": source}
@@ -81,9 +82,11 @@ def switchfunc_note(path: str | Path) -> str:
         fitted = f"over the {ticks}labelled (non-rest) ticks of {', '.join(campaigns)} (config recognizers.switchfunc.campaigns)"
     else:
         fitted = f"({body.get('source', 'source not recorded')})"
-    return (f"SwitchFunc: f0 = μ − σ/2 = {params.f0:.2f} N, δ = σ = {params.delta:.2f} N (translation once F > "
-            f"f0 + δ = {params.f0 + params.delta:.2f} N, rotation once F < f0), from μ = {params.mu:.2f} N and "
-            f"σ = {params.sigma:.2f} N of F = √(fx² + fy²) {fitted}; the thesis had μ = 9.13 N, σ = 5.33 N, f0 + δ = 11.80 N.")
+    return (
+        f"SwitchFunc: f0 = μ − σ/2 = {params.f0:.2f} N, δ = σ = {params.delta:.2f} N (translation once F > "
+        f"f0 + δ = {params.f0 + params.delta:.2f} N, rotation once F < f0), from μ = {params.mu:.2f} N and "
+        f"σ = {params.sigma:.2f} N of F = √(fx² + fy²) {fitted}; the thesis had μ = 9.13 N, σ = 5.33 N, f0 + δ = 11.80 N."
+    )
 
 
 def read_switchfunc(path: str | Path) -> SwitchFuncParams:
@@ -97,8 +100,9 @@ def read_switchfunc(path: str | Path) -> SwitchFuncParams:
     return params
 
 
-def load_recognizer(method: str, models_dir: str | Path | None, cfg: RecognizerConfig,
-                    switchfunc: SwitchFuncParams | None = None) -> Recognizer:
+def load_recognizer(
+    method: str, models_dir: str | Path | None, cfg: RecognizerConfig, switchfunc: SwitchFuncParams | None = None
+) -> Recognizer:
     """The recognizer of ``method`` from its selected models (``processed/<dataset>/models/<method>``)."""
     return build_recognizer(method, models_dir, cfg.initial, cfg.warmup, switchfunc)
 

@@ -98,8 +98,7 @@ class LikelihoodRule:
         values = (self.threshold, self.intercept, *self.coef, *self.centre, *self.scale)
         if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in values):
             raise ValueError(f"threshold, coef, intercept, centre and scale must be finite numbers (got {values})")
-        if self.kind == "logistic" and not (len(self.coef) == len(self.centre) == len(self.scale) == 2
-                                            and all(v > 0 for v in self.scale)):
+        if self.kind == "logistic" and not (len(self.coef) == len(self.centre) == len(self.scale) == 2 and all(v > 0 for v in self.scale)):
             raise ValueError("a logistic rule needs two coef, centre and scale values, scale > 0")
 
     def rotation(self, ll_per_tick: np.ndarray) -> np.ndarray:
@@ -168,9 +167,14 @@ def read_rule(path: str | Path, window: int) -> LikelihoodRule:
     if body["window"] != window or isinstance(body["window"], bool):
         raise bad("window", f"expected the models' window {window}, got {body['window']!r}")
     try:
-        return LikelihoodRule(kind, threshold=body.get("threshold_per_tick", 0.0), coef=tuple(body.get("coef", ())),
-                              intercept=body.get("intercept", 0.0), centre=tuple(body.get("centre", ())),
-                              scale=tuple(body.get("scale", ())))
+        return LikelihoodRule(
+            kind,
+            threshold=body.get("threshold_per_tick", 0.0),
+            coef=tuple(body.get("coef", ())),
+            intercept=body.get("intercept", 0.0),
+            centre=tuple(body.get("centre", ())),
+            scale=tuple(body.get("scale", ())),
+        )
     except (TypeError, ValueError) as exc:
         raise bad(kind, str(exc)) from None
 
@@ -178,7 +182,7 @@ def read_rule(path: str | Path, window: int) -> LikelihoodRule:
 def check_features(features: tuple[str, ...]) -> None:
     """Every feature is a wrench axis, ``d_<axis>`` or ``norm_ty_tz``; raise ValueError otherwise."""
     for f in features:
-        base = f[len(DIFF_PREFIX):] if f.startswith(DIFF_PREFIX) else f
+        base = f[len(DIFF_PREFIX) :] if f.startswith(DIFF_PREFIX) else f
         if base not in AXES and f != TORQUE_NORM:
             raise ValueError(f"feature {f!r}: expected one of {list(AXES)}, d_<axis> or {TORQUE_NORM}")
 
@@ -200,7 +204,7 @@ class FeatureStream:
         if name == TORQUE_NORM:
             return math.hypot(values[AXES.index("ty")], values[AXES.index("tz")])
         if name.startswith(DIFF_PREFIX):
-            c = AXES.index(name[len(DIFF_PREFIX):])
+            c = AXES.index(name[len(DIFF_PREFIX) :])
             return values[c] - previous[c]
         return values[AXES.index(name)]
 
@@ -222,7 +226,7 @@ class FeatureStream:
             if f == TORQUE_NORM:
                 out.append(np.hypot(wrench[:, AXES.index("ty")], wrench[:, AXES.index("tz")]))
             elif f.startswith(DIFF_PREFIX):
-                c = AXES.index(f[len(DIFF_PREFIX):])
+                c = AXES.index(f[len(DIFF_PREFIX) :])
                 out.append(wrench[:, c] - previous[:, c])
             else:
                 out.append(wrench[:, AXES.index(f)])
@@ -298,8 +302,15 @@ class SwitchFunc(Recognizer):
 class TwoHMMs(Recognizer):
     """λ_R against λ_T over the last L ticks (by default the thesis' rule LL_R > LL_T)."""
 
-    def __init__(self, name: str, rotation: HmmModel, translation: HmmModel, initial: str = ROTATION, warmup: str = "wait",
-                 rule: LikelihoodRule = LL_RULE):
+    def __init__(
+        self,
+        name: str,
+        rotation: HmmModel,
+        translation: HmmModel,
+        initial: str = ROTATION,
+        warmup: str = "wait",
+        rule: LikelihoodRule = LL_RULE,
+    ):
         if rotation.features != translation.features or rotation.window != translation.window:
             raise ValueError(f"{name}: the two models need the same features and window")
         self.name, self.models, self.initial, self.warmup, self.rule = name, (rotation, translation), initial, warmup, rule
@@ -378,18 +389,19 @@ class FourHMMs(Recognizer):
     def batch(self, frames: pl.DataFrame) -> pl.DataFrame:
         self.reset()
         x = _wrench_matrix(frames)[:, self._columns]
-        streams = {mode: [score_stream(m.params, x, m.window, self.warmup).tolist() for m in pair]
-                   for mode, pair in self.pairs.items()}
+        streams = {mode: [score_stream(m.params, x, m.window, self.warmup).tolist() for m in pair] for mode, pair in self.pairs.items()}
         decisions = [self._decide({mode: (s[0][t], s[1][t]) for mode, s in streams.items()}) for t in range(len(x))]
         return _table(decisions)
 
 
 def _table(decisions: list[Decision]) -> pl.DataFrame:
-    return _polars().DataFrame({
-        "predicted": [d.decided for d in decisions],
-        "ll_rotation": np.array([d.ll_rotation for d in decisions], dtype=np.float64),
-        "ll_translation": np.array([d.ll_translation for d in decisions], dtype=np.float64),
-    })
+    return _polars().DataFrame(
+        {
+            "predicted": [d.decided for d in decisions],
+            "ll_rotation": np.array([d.ll_rotation for d in decisions], dtype=np.float64),
+            "ll_translation": np.array([d.ll_translation for d in decisions], dtype=np.float64),
+        }
+    )
 
 
 # --- building a method's recognizer from its model folder (pipeline.core.catalog.Method.build) ---------
@@ -422,12 +434,12 @@ def _switch_func(method: str, models_dir: Path | None, initial: str, warmup: str
     return SwitchFunc(switchfunc, initial)
 
 
-BUILDERS = {"two_hmms": _two_hmms, "two_hmms_with_rule": _two_hmms_with_rule, "four_hmms": _four_hmms,
-            "switch_func": _switch_func}
+BUILDERS = {"two_hmms": _two_hmms, "two_hmms_with_rule": _two_hmms_with_rule, "four_hmms": _four_hmms, "switch_func": _switch_func}
 
 
-def build_recognizer(method: str, models_dir: str | Path | None, initial: str = ROTATION, warmup: str = "zeros",
-                     switchfunc: SwitchFuncParams | None = None) -> Recognizer:
+def build_recognizer(
+    method: str, models_dir: str | Path | None, initial: str = ROTATION, warmup: str = "zeros", switchfunc: SwitchFuncParams | None = None
+) -> Recognizer:
     """The recognizer of a registered method (:data:`pipeline.core.catalog.METHODS`) from its model folder
     (``processed/<dataset>/models/<method>``; SwitchFunc takes its parameters instead)."""
     spec = METHODS.get(method)

@@ -20,7 +20,6 @@ from pipeline.recognize.recognizers import Recognizer
 PREDICTION_COLUMNS = ("method", "trial_id", "tick", "t_s", "predicted", "truth", "ll_rotation", "ll_translation", "recorded")
 
 
-
 def _recorded(trial: pl.DataFrame, method: str) -> pl.Series:
     # A closed-loop trial holds the method's own decisions under its name; a recording from
     # elsewhere (kuka2016) holds those of its online recognizers.
@@ -37,35 +36,49 @@ def replay(frames: pl.DataFrame, recognizers: Sequence[Recognizer]) -> pl.DataFr
     for _, trial in ordered.group_by("trial_id", maintain_order=True):
         for recognizer in recognizers:
             decided = recognizer.batch(trial)
-            out.append(pl.DataFrame({
-                "method": [recognizer.name] * trial.height,
-                "trial_id": trial["trial_id"], "tick": trial["tick"], "t_s": trial["t_s"],
-                "predicted": decided["predicted"], "truth": trial["intent"].cast(pl.String),
-                "ll_rotation": decided["ll_rotation"], "ll_translation": decided["ll_translation"],
-                "recorded": _recorded(trial, recognizer.name),
-            }))
+            out.append(
+                pl.DataFrame(
+                    {
+                        "method": [recognizer.name] * trial.height,
+                        "trial_id": trial["trial_id"],
+                        "tick": trial["tick"],
+                        "t_s": trial["t_s"],
+                        "predicted": decided["predicted"],
+                        "truth": trial["intent"].cast(pl.String),
+                        "ll_rotation": decided["ll_rotation"],
+                        "ll_translation": decided["ll_translation"],
+                        "recorded": _recorded(trial, recognizer.name),
+                    }
+                )
+            )
     return pl.concat(out).select(PREDICTION_COLUMNS)
 
 
 def agreement(predictions: pl.DataFrame) -> pl.DataFrame:
     """Per method and trial: decision switches and agreement with the recorded online decisions."""
-    return (predictions.sort("method", "trial_id", "tick")
-            .group_by("method", "trial_id", maintain_order=True)
-            .agg((pl.col("predicted") != pl.col("predicted").shift(1)).sum().alias("n_switches"),
-                 pl.len().alias("n_ticks"),
-                 pl.col("recorded").is_not_null().sum().alias("n_recorded"),
-                 ((pl.col("predicted") == pl.col("recorded")).sum() / pl.col("recorded").is_not_null().sum()).alias("agreement"),
-                 (pl.col("predicted") == "rotation").mean().alias("share_rotation")))
+    return (
+        predictions.sort("method", "trial_id", "tick")
+        .group_by("method", "trial_id", maintain_order=True)
+        .agg(
+            (pl.col("predicted") != pl.col("predicted").shift(1)).sum().alias("n_switches"),
+            pl.len().alias("n_ticks"),
+            pl.col("recorded").is_not_null().sum().alias("n_recorded"),
+            ((pl.col("predicted") == pl.col("recorded")).sum() / pl.col("recorded").is_not_null().sum()).alias("agreement"),
+            (pl.col("predicted") == "rotation").mean().alias("share_rotation"),
+        )
+    )
 
 
-def run_replay(frames_paths, output: str | Path, recognizers: list[Recognizer],
-               trials: Collection[str] | None = None) -> pl.DataFrame:
+def run_replay(frames_paths, output: str | Path, recognizers: list[Recognizer], trials: Collection[str] | None = None) -> pl.DataFrame:
     """Every recognizer over the frames (of ``trials`` only, if given) → the predictions file."""
     from pipeline.io.frames import read_frames
     from pipeline.core.fileio import write_parquet
 
     frames = read_frames(frames_paths, trials)
     predictions = replay(frames, recognizers)
-    write_parquet(predictions, output, {"contract": "predictions", "methods": [r.name for r in recognizers],
-                                        "frames": [Path(p).as_posix() for p in frames_paths]})
+    write_parquet(
+        predictions,
+        output,
+        {"contract": "predictions", "methods": [r.name for r in recognizers], "frames": [Path(p).as_posix() for p in frames_paths]},
+    )
     return predictions

@@ -80,9 +80,13 @@ def representative_trial(metrics: pl.DataFrame, *, task: str, speed: str | None,
     if speed is not None and "speed" in subset.columns:
         subset = subset.filter(pl.col("speed") == speed)
     subset = subset.filter(pl.col("method").is_in(list(methods)))
-    per_trial = (subset.group_by("trial_id").agg(pl.col("method").n_unique().alias("n"),
-                                                 pl.col("accuracy").mean().alias("accuracy"))
-                 .filter(pl.col("n") == len(set(methods))).drop_nans("accuracy").sort("trial_id"))
+    per_trial = (
+        subset.group_by("trial_id")
+        .agg(pl.col("method").n_unique().alias("n"), pl.col("accuracy").mean().alias("accuracy"))
+        .filter(pl.col("n") == len(set(methods)))
+        .drop_nans("accuracy")
+        .sort("trial_id")
+    )
     if per_trial.height == 0:
         raise ValueError(f"no {task} trial{f' at {speed} speed' if speed else ''} has metrics of {list(methods)}")
     median = float(per_trial["accuracy"].median())
@@ -107,9 +111,12 @@ def _unique_ticks(frames: pl.DataFrame, paths: Sequence[Path]) -> pl.DataFrame:
     doubled = frames.group_by("trial_id", "tick").len().filter(pl.col("len") > 1)
     if doubled.height:
         trial_id = doubled.sort("trial_id", "tick")["trial_id"][0]
-        raise PipelineError(", ".join(str(p) for p in paths), "trial_id",
-                            f"expected each (trial_id, tick) once, got trial {trial_id!r} in several files "
-                            "(closed-loop runs of different methods share trial ids: pass one method's frames)")
+        raise PipelineError(
+            ", ".join(str(p) for p in paths),
+            "trial_id",
+            f"expected each (trial_id, tick) once, got trial {trial_id!r} in several files "
+            "(closed-loop runs of different methods share trial ids: pass one method's frames)",
+        )
     return frames
 
 
@@ -198,9 +205,13 @@ def run_figures(
     methods = [m for m in METHODS if m in set(metrics_all["method"].unique().to_list())]
     self_selected = _speed_filter(metrics_all, (SELF_SELECTED,))
     fast_slow = _speed_filter(metrics_all, (FAST, SLOW)) if "speed" in metrics_all.columns else metrics_all.clear()
-    fast_slow = fast_slow.filter(((pl.col("task") == "ROTATION") & (pl.col("speed") == FAST))
-                                 | ((pl.col("task") == "TRANSLATION") & (pl.col("speed") == SLOW))) \
-        if fast_slow.height else fast_slow
+    fast_slow = (
+        fast_slow.filter(
+            ((pl.col("task") == "ROTATION") & (pl.col("speed") == FAST)) | ((pl.col("task") == "TRANSLATION") & (pl.col("speed") == SLOW))
+        )
+        if fast_slow.height
+        else fast_slow
+    )
 
     frame_columns = ("trial_id", "tick", "t_s", "fx", "ty", "tz", "x", "y", "yaw", "intent")
     prediction_columns = ("method", "trial_id", "tick", "predicted")
@@ -209,10 +220,14 @@ def run_figures(
         predictions_all = _read_all(predictions, "predictions", prediction_columns)
         for task in ("TRANSLATION", "ROTATION", "COMBINED"):
             try:
-                trial_id = trials.get(task) or representative_trial(self_selected, task=task, speed=SELF_SELECTED,
-                                                                    methods=("4HMMs",))
-                fig = figure_trial(frames_all, predictions_all, trial_id, method="4HMMs",
-                                   title=f"Figure {FIGURE_NUMBERS[task]}: {task} task with 4HMMs (trial {trial_id})")
+                trial_id = trials.get(task) or representative_trial(self_selected, task=task, speed=SELF_SELECTED, methods=("4HMMs",))
+                fig = figure_trial(
+                    frames_all,
+                    predictions_all,
+                    trial_id,
+                    method="4HMMs",
+                    title=f"Figure {FIGURE_NUMBERS[task]}: {task} task with 4HMMs (trial {trial_id})",
+                )
             except ValueError as exc:
                 log.warning("%s not drawn: %s", FIGURE_STEMS[task], exc)
                 continue
@@ -225,22 +240,23 @@ def run_figures(
             for label, task, speed in (("Fast rotation", "ROTATION", FAST), ("Slow translation", "TRANSLATION", SLOW)):
                 trial_id = trials.get(speed) or representative_trial(fast_slow, task=task, speed=speed, methods=methods)
                 cases[label] = (fs_frames, fs_predictions, trial_id)
-            emit(figure_fast_slow(cases, methods=methods, title="Figure 32: fast rotation and slow translation"),
-                 FIGURE_STEMS["fast_slow"])
+            emit(figure_fast_slow(cases, methods=methods, title="Figure 32: fast rotation and slow translation"), FIGURE_STEMS["fast_slow"])
         except ValueError as exc:
             log.warning("%s not drawn: %s", FIGURE_STEMS["fast_slow"], exc)
 
     if welch is not None:
         welch_self = _read_all([welch], "welch", ("metric", "task", "method_a", "method_b", "p"))
     else:
-        welch_self = pl.concat([pairwise_tests(completed_only(self_selected), value, methods)
-                                for value in ("accuracy", "n_switches")])
+        welch_self = pl.concat([pairwise_tests(completed_only(self_selected), value, methods) for value in ("accuracy", "n_switches")])
     if self_selected.height:
         emit(figure_switches(self_selected, welch_self), FIGURE_STEMS["switches"])
         emit(figure_accuracy(self_selected, welch_self), FIGURE_STEMS["accuracy"])
     if fast_slow.height:
-        welch_fs = (_read_all([welch_fast_slow], "welch_fast_slow", ("task", "method_a", "method_b", "p"))
-                    if welch_fast_slow is not None else pairwise_tests(completed_only(fast_slow), "accuracy", methods))
+        welch_fs = (
+            _read_all([welch_fast_slow], "welch_fast_slow", ("task", "method_a", "method_b", "p"))
+            if welch_fast_slow is not None
+            else pairwise_tests(completed_only(fast_slow), "accuracy", methods)
+        )
         emit(figure_fast_slow_accuracy(fast_slow, welch_fs), FIGURE_STEMS["fast_slow_accuracy"])
     else:
         log.warning("%s not drawn: no fast-rotation or slow-translation trials in the metrics", FIGURE_STEMS["fast_slow_accuracy"])
@@ -257,15 +273,24 @@ def run_figures(
         spec = THESIS_GRID_TABLES[number]
         cells = [read_cell(path) for path in paths]
         if cells:
-            emit(figure_selection_grid(cells, spec, selected=selected((selections or {}).get(number)),
-                                       title=f"Table {number}: balanced test accuracy of the {cells[0]['method']} grid"),
-                 selection_stem(spec))
+            emit(
+                figure_selection_grid(
+                    cells,
+                    spec,
+                    selected=selected((selections or {}).get(number)),
+                    title=f"Table {number}: balanced test accuracy of the {cells[0]['method']} grid",
+                ),
+                selection_stem(spec),
+            )
     if grid_real:
         spec = THESIS_GRID_TABLES[8]
         cells = [read_cell(path) for path in grid_real]
-        emit(figure_selection_grid(cells, spec, selected=selected(selection_real),
-                                   title=f"Table 8 on the real {real_name} sequences: balanced test accuracy"),
-             selection_stem(spec, real_name))
+        emit(
+            figure_selection_grid(
+                cells, spec, selected=selected(selection_real), title=f"Table 8 on the real {real_name} sequences: balanced test accuracy"
+            ),
+            selection_stem(spec, real_name),
+        )
 
     if latencies:
         latency_table = _read_all(latencies, "latencies", ("method", "intent", "latency_s"))

@@ -95,7 +95,6 @@ def _majority_baseline(cell: Mapping[str, Any]) -> Fraction:
     return Fraction(max(counts), sum(counts))
 
 
-
 def grid_table(cells: Sequence[Mapping[str, Any]], spec: GridTableSpec, notes: Sequence[str] = ()) -> Table:
     """The table of a complete grid: rows = numbers of states, columns = the cells' columns (pure).
 
@@ -133,6 +132,7 @@ def grid_table(cells: Sequence[Mapping[str, Any]], spec: GridTableSpec, notes: S
             def text(cell: Mapping[str, Any]) -> str:
                 counts = {cell["intents"][intent][field] for intent in LABELLED_INTENTS}
                 return str(counts.pop()) if len(counts) == 1 else " / ".join(str(cell["intents"][i][field]) for i in LABELLED_INTENTS)
+
             return text
 
         def per_column(text) -> tuple[str, ...]:

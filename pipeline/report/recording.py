@@ -71,8 +71,23 @@ from pipeline.core.fileio import atomic_path
 from pipeline.io.mcap_trial import read_trial
 from pipeline.core.trial import TrialData
 from pipeline.report.recording_view import (
-    BACKGROUND_3D, BOARD_SIZE_M, COLOR_BOARD, COLOR_DECISION, COLOR_INTENT, COLOR_MODE, COLOR_PERSON, COLOR_ROBOT,
-    COLORS_ONLINE, NOTES_ENTITY, WRENCH_COLORS, WRENCH_UNITS, Scene, build_blueprint, scene_eye, scene_points)
+    BACKGROUND_3D,
+    BOARD_SIZE_M,
+    COLOR_BOARD,
+    COLOR_DECISION,
+    COLOR_INTENT,
+    COLOR_MODE,
+    COLOR_PERSON,
+    COLOR_ROBOT,
+    COLORS_ONLINE,
+    NOTES_ENTITY,
+    WRENCH_COLORS,
+    WRENCH_UNITS,
+    Scene,
+    build_blueprint,
+    scene_eye,
+    scene_points,
+)
 
 if TYPE_CHECKING:
     from pipeline.core.config import DatasetConfig
@@ -116,8 +131,9 @@ def _rot_z(yaw: np.ndarray, vectors: np.ndarray) -> np.ndarray:
 
 def _robot_force_world(frames: pl.DataFrame) -> np.ndarray:
     """Calibrated sensed force, flange frame → world by the flange yaw."""
-    sensed = np.column_stack([frames["fx"].to_numpy(), frames["fy"].to_numpy(),
-                              frames["fz"].to_numpy() if "fz" in frames.columns else np.zeros(frames.height)])
+    sensed = np.column_stack(
+        [frames["fx"].to_numpy(), frames["fy"].to_numpy(), frames["fz"].to_numpy() if "fz" in frames.columns else np.zeros(frames.height)]
+    )
     return _rot_z(frames["yaw"].to_numpy(), sensed)
 
 
@@ -138,8 +154,9 @@ def not_recorded(frames: pl.DataFrame) -> dict[str, str]:
     """
     out: dict[str, str] = {}
     checks = [("mode", "mode", MODE_CODE, "robot mode"), ("intent", "intent", DECISION_CODE, "intent")]
-    checks += [(f"online_{_online_name(c)}", c, DECISION_CODE, f"decision on the robot ({_online_name(c)})")
-               for c in _online_columns(frames)]
+    checks += [
+        (f"online_{_online_name(c)}", c, DECISION_CODE, f"decision on the robot ({_online_name(c)})") for c in _online_columns(frames)
+    ]
     for key, column, code, label in checks:
         values = frames[column].cast(pl.String).to_list()
         if np.isfinite(_code(values, code)).any():
@@ -156,8 +173,7 @@ def has_likelihoods(predictions: pl.DataFrame | None) -> bool:
     """Whether the method's predictions carry any finite ln p(O | λ) (SwitchFunc has none)."""
     if predictions is None:
         return False
-    return any(np.isfinite(predictions[f"ll_{k}"].cast(pl.Float64).fill_null(np.nan).to_numpy()).any()
-               for k in ("rotation", "translation"))
+    return any(np.isfinite(predictions[f"ll_{k}"].cast(pl.Float64).fill_null(np.nan).to_numpy()).any() for k in ("rotation", "translation"))
 
 
 def _index(t_ns: np.ndarray, t0_ns: int, ticks: np.ndarray | None = None) -> list[rr.TimeColumn]:
@@ -165,8 +181,10 @@ def _index(t_ns: np.ndarray, t0_ns: int, ticks: np.ndarray | None = None) -> lis
     offset = np.asarray(t_ns, dtype=np.int64) - t0_ns
     if ticks is None:
         ticks = np.floor_divide(offset, TICK_NS)
-    return [rr.TimeColumn("sim_time", duration=offset.astype("timedelta64[ns]")),
-            rr.TimeColumn("tick", sequence=np.asarray(ticks, dtype=np.int64))]
+    return [
+        rr.TimeColumn("sim_time", duration=offset.astype("timedelta64[ns]")),
+        rr.TimeColumn("tick", sequence=np.asarray(ticks, dtype=np.int64)),
+    ]
 
 
 def _code(values: Iterable[str | None], code: dict[str, float]) -> np.ndarray:
@@ -186,34 +204,42 @@ def log_board(rec: rr.RecordingStream, scene: Scene, t0_ns: int) -> None:
     # No label: the box is plainly the board, and a label at its centre covers R's and H's when the eye
     # frames the whole scene.
     rec.log("/world/board", rr.Boxes3D(half_sizes=[half_sizes], colors=[COLOR_BOARD], fill_mode="solid"), static=True)
-    rec.send_columns("/world/board", indexes=_index(scene.board_t_ns, t0_ns),
-                     columns=rr.Transform3D.columns(translation=scene.board_centre, quaternion=scene.board_quaternion))
+    rec.send_columns(
+        "/world/board",
+        indexes=_index(scene.board_t_ns, t0_ns),
+        columns=rr.Transform3D.columns(translation=scene.board_centre, quaternion=scene.board_quaternion),
+    )
 
 
 def log_grips(rec: rr.RecordingStream, scene: Scene, t0_ns: int) -> None:
     for entity, t_ns, positions, color, label in (
-            ("/world/grip_robot", scene.robot_t_ns, scene.robot, COLOR_ROBOT, "R (robot)"),
-            ("/world/grip_person", scene.board_t_ns, scene.person, COLOR_PERSON, "H (person)")):
-        rec.log(entity, rr.Points3D.from_fields(colors=[color], radii=[0.015], labels=[label], show_labels=True),
-                static=True)
+        ("/world/grip_robot", scene.robot_t_ns, scene.robot, COLOR_ROBOT, "R (robot)"),
+        ("/world/grip_person", scene.board_t_ns, scene.person, COLOR_PERSON, "H (person)"),
+    ):
+        rec.log(entity, rr.Points3D.from_fields(colors=[color], radii=[0.015], labels=[label], show_labels=True), static=True)
         rec.send_columns(entity, indexes=_index(t_ns, t0_ns), columns=rr.Points3D.columns(positions=positions))
 
 
-def log_forces(rec: rr.RecordingStream, scene: Scene, trial: TrialData | None, frames: pl.DataFrame,
-               tick_ns: np.ndarray, t0_ns: int) -> None:
+def log_forces(
+    rec: rr.RecordingStream, scene: Scene, trial: TrialData | None, frames: pl.DataFrame, tick_ns: np.ndarray, t0_ns: int
+) -> None:
     """Sensed force at R (calibrated, flange frame → world by the flange yaw) and the person's at H."""
     world = _robot_force_world(frames)
     rec.log("/world/force_robot", rr.Arrows3D.from_fields(colors=[COLOR_ROBOT], radii=[0.004]), static=True)
-    rec.send_columns("/world/force_robot", indexes=_index(tick_ns, t0_ns, frames["tick"].to_numpy()),
-                     columns=rr.Arrows3D.columns(origins=scene.robot_at(tick_ns),
-                                                 vectors=FORCE_SCALE_M_PER_N * np.nan_to_num(world)))
+    rec.send_columns(
+        "/world/force_robot",
+        indexes=_index(tick_ns, t0_ns, frames["tick"].to_numpy()),
+        columns=rr.Arrows3D.columns(origins=scene.robot_at(tick_ns), vectors=FORCE_SCALE_M_PER_N * np.nan_to_num(world)),
+    )
     if trial is None or trial.human_wrench is None or not len(trial.human_wrench):
         return
     human = trial.human_wrench
     rec.log("/world/force_person", rr.Arrows3D.from_fields(colors=[COLOR_PERSON], radii=[0.004]), static=True)
-    rec.send_columns("/world/force_person", indexes=_index(human.t_ns, t0_ns),
-                     columns=rr.Arrows3D.columns(origins=scene.person_at(human.t_ns),
-                                                 vectors=FORCE_SCALE_M_PER_N * human.force))
+    rec.send_columns(
+        "/world/force_person",
+        indexes=_index(human.t_ns, t0_ns),
+        columns=rr.Arrows3D.columns(origins=scene.person_at(human.t_ns), vectors=FORCE_SCALE_M_PER_N * human.force),
+    )
 
 
 def log_paths(rec: rr.RecordingStream, scene: Scene, ticks: np.ndarray, tick_ns: np.ndarray, t0_ns: int) -> None:
@@ -224,15 +250,12 @@ def log_paths(rec: rr.RecordingStream, scene: Scene, ticks: np.ndarray, tick_ns:
     """
     keep = max(1, int(round(TRAIL_S * 1e9 / TICK_NS)))
     starts = np.maximum(np.arange(len(tick_ns)) - keep + 1, 0)
-    for name, positions_at, color in (("grip_robot", scene.robot_at, COLOR_ROBOT),
-                                      ("grip_person", scene.person_at, COLOR_PERSON)):
+    for name, positions_at, color in (("grip_robot", scene.robot_at, COLOR_ROBOT), ("grip_person", scene.person_at, COLOR_PERSON)):
         at_ticks = positions_at(tick_ns)
-        rec.log(f"/world/path/{name}", rr.LineStrips3D([at_ticks], colors=[path_color(color)], radii=[PATH_RADIUS]),
-                static=True)
-        strips = [at_ticks[s:i + 1] for i, s in enumerate(starts)]
+        rec.log(f"/world/path/{name}", rr.LineStrips3D([at_ticks], colors=[path_color(color)], radii=[PATH_RADIUS]), static=True)
+        strips = [at_ticks[s : i + 1] for i, s in enumerate(starts)]
         rec.log(f"/world/trail/{name}", rr.LineStrips3D.from_fields(colors=[color], radii=[TRAIL_RADIUS]), static=True)
-        rec.send_columns(f"/world/trail/{name}", indexes=_index(tick_ns, t0_ns, ticks),
-                         columns=rr.LineStrips3D.columns(strips=strips))
+        rec.send_columns(f"/world/trail/{name}", indexes=_index(tick_ns, t0_ns, ticks), columns=rr.LineStrips3D.columns(strips=strips))
 
 
 def path_color(color: tuple[int, ...]) -> tuple[int, int, int, int]:
@@ -240,16 +263,29 @@ def path_color(color: tuple[int, ...]) -> tuple[int, int, int, int]:
     return tuple(int(round(PATH_TINT * c + (1 - PATH_TINT) * b)) for c, b in zip(color[:3], BACKGROUND_3D)) + (255,)
 
 
-def _send_series(rec: rr.RecordingStream, entity: str, index: list[rr.TimeColumn], values: np.ndarray,
-                 name: str, color: tuple[int, ...], width: float = 1.5) -> None:
+def _send_series(
+    rec: rr.RecordingStream,
+    entity: str,
+    index: list[rr.TimeColumn],
+    values: np.ndarray,
+    name: str,
+    color: tuple[int, ...],
+    width: float = 1.5,
+) -> None:
     rec.log(entity, rr.SeriesLines(colors=[color], names=[name], widths=[width]), static=True)
     rec.send_columns(entity, indexes=index, columns=rr.Scalars.columns(scalars=values))
 
 
 def log_wrench(rec: rr.RecordingStream, frames: pl.DataFrame, index: list[rr.TimeColumn]) -> None:
     for axis in ("fx", "fy", "tz", "ty"):
-        _send_series(rec, f"/wrench/{axis}", index, frames[axis].to_numpy().astype(np.float64),
-                     f"{axis.capitalize()} ({WRENCH_UNITS[axis]})", WRENCH_COLORS[axis])
+        _send_series(
+            rec,
+            f"/wrench/{axis}",
+            index,
+            frames[axis].to_numpy().astype(np.float64),
+            f"{axis.capitalize()} ({WRENCH_UNITS[axis]})",
+            WRENCH_COLORS[axis],
+        )
 
 
 def log_likelihoods(rec: rr.RecordingStream, predictions: pl.DataFrame, t0_ns: int) -> bool:
@@ -268,9 +304,15 @@ def online_colors(frames: pl.DataFrame) -> dict[str, tuple[int, ...]]:
     return {c: COLORS_ONLINE[i % len(COLORS_ONLINE)] for i, c in enumerate(_online_columns(frames))}
 
 
-def log_decisions(rec: rr.RecordingStream, frames: pl.DataFrame, index: list[rr.TimeColumn],
-                  predictions: pl.DataFrame | None, method: str | None, t0_ns: int,
-                  missing: dict[str, str] | None = None) -> None:
+def log_decisions(
+    rec: rr.RecordingStream,
+    frames: pl.DataFrame,
+    index: list[rr.TimeColumn],
+    predictions: pl.DataFrame | None,
+    method: str | None,
+    t0_ns: int,
+    missing: dict[str, str] | None = None,
+) -> None:
     """Intent, the method's decision and each online decision; series in ``missing`` are not logged."""
     missing = missing or {}
     if "intent" not in missing:
@@ -278,25 +320,35 @@ def log_decisions(rec: rr.RecordingStream, frames: pl.DataFrame, index: list[rr.
         _send_series(rec, "/decision/intent", index, _code(intent, DECISION_CODE), "intent", COLOR_INTENT, INTENT_WIDTH)
     if predictions is not None:
         p_index = _index(_tick_ns(predictions, t0_ns), t0_ns, predictions["tick"].to_numpy())
-        _send_series(rec, "/decision/predicted", p_index, _code(predictions["predicted"].cast(pl.String).to_list(),
-                                                               DECISION_CODE), f"decision ({method})", COLOR_DECISION)
+        _send_series(
+            rec,
+            "/decision/predicted",
+            p_index,
+            _code(predictions["predicted"].cast(pl.String).to_list(), DECISION_CODE),
+            f"decision ({method})",
+            COLOR_DECISION,
+        )
     for column, color in online_colors(frames).items():
         name = _online_name(column)
         if f"online_{name}" in missing:
             continue
         # Wider than the replayed decision drawn over it: where the two agree (the closed loop's own
         # recognizer) the online line shows on both sides of the replayed one instead of under it.
-        _send_series(rec, f"/decision/online_{name}", index,
-                     _code(frames[column].cast(pl.String).to_list(), DECISION_CODE),
-                     f"decision on the robot ({name})", color, ONLINE_WIDTH)
+        _send_series(
+            rec,
+            f"/decision/online_{name}",
+            index,
+            _code(frames[column].cast(pl.String).to_list(), DECISION_CODE),
+            f"decision on the robot ({name})",
+            color,
+            ONLINE_WIDTH,
+        )
 
 
-def log_mode(rec: rr.RecordingStream, frames: pl.DataFrame, index: list[rr.TimeColumn],
-             missing: dict[str, str] | None = None) -> None:
+def log_mode(rec: rr.RecordingStream, frames: pl.DataFrame, index: list[rr.TimeColumn], missing: dict[str, str] | None = None) -> None:
     if "mode" in (missing or {}):
         return
-    _send_series(rec, "/mode", index, _code(frames["mode"].cast(pl.String).to_list(), MODE_CODE),
-                 "robot mode", COLOR_MODE, 2.0)
+    _send_series(rec, "/mode", index, _code(frames["mode"].cast(pl.String).to_list(), MODE_CODE), "robot mode", COLOR_MODE, 2.0)
 
 
 def log_notes(rec: rr.RecordingStream, missing: dict[str, str]) -> None:
@@ -346,9 +398,15 @@ def _check_predictions(predictions: pl.DataFrame, trial_id: str, method: str | N
         raise ValueError(f"{where}: predictions.tick must increase")
 
 
-def write_recording(path: str | Path, trial: TrialData | None, frames: pl.DataFrame,
-                    predictions: pl.DataFrame | None = None, method: str | None = None,
-                    application_id: str = APPLICATION_ID, sources: dict[str, str] | None = None) -> Path:
+def write_recording(
+    path: str | Path,
+    trial: TrialData | None,
+    frames: pl.DataFrame,
+    predictions: pl.DataFrame | None = None,
+    method: str | None = None,
+    application_id: str = APPLICATION_ID,
+    sources: dict[str, str] | None = None,
+) -> Path:
     """Write one trial (and optionally one method's replay of it) as a ``.rrd`` file, atomically.
 
     Parameters
@@ -376,8 +434,11 @@ def write_recording(path: str | Path, trial: TrialData | None, frames: pl.DataFr
         t0_ns = int(trial.wrench.t_ns[0])  # the frames' t_s = 0 (ingest: grid starts at the first wrench sample)
     else:
         t0_ns = 0
-    metadata = dict(trial.metadata) if trial is not None else {
-        c: str(frames[c][0]) for c in frames.columns if frames[c].dtype == pl.String and frames[c].n_unique() == 1}
+    metadata = (
+        dict(trial.metadata)
+        if trial is not None
+        else {c: str(frames[c][0]) for c in frames.columns if frames[c].dtype == pl.String and frames[c].n_unique() == 1}
+    )
 
     ticks = frames["tick"].to_numpy()
     tick_ns = _tick_ns(frames, t0_ns)
@@ -397,17 +458,26 @@ def write_recording(path: str | Path, trial: TrialData | None, frames: pl.DataFr
     rec.set_log_tick_enabled(False)
     with atomic_path(path) as tmp:
         try:
-            rec.save(tmp, default_blueprint=build_blueprint(
-                f"{trial_id}" + (f" · {method}" if method else ""),
-                with_likelihoods=with_likelihoods, eye=eye, not_recorded=missing))
+            rec.save(
+                tmp,
+                default_blueprint=build_blueprint(
+                    f"{trial_id}" + (f" · {method}" if method else ""), with_likelihoods=with_likelihoods, eye=eye, not_recorded=missing
+                ),
+            )
             rec.send_recording_name(f"{trial_id} · {method}" if method else trial_id)
             rec.send_property("trial", rr.AnyValues(**{k: metadata[k] for k in sorted(metadata)}))
-            rec.send_property("replay", rr.AnyValues(
-                method=method or "", pipeline_version=__version__, n_ticks=frames.height,
-                sources=json.dumps(sources or {}, sort_keys=True),
-                force_scale_m_per_n=FORCE_SCALE_M_PER_N,
-                scene_source="object_pose" if trial is not None and trial.object_pose is not None else "flange pose",
-                not_recorded=json.dumps(missing, sort_keys=True)))
+            rec.send_property(
+                "replay",
+                rr.AnyValues(
+                    method=method or "",
+                    pipeline_version=__version__,
+                    n_ticks=frames.height,
+                    sources=json.dumps(sources or {}, sort_keys=True),
+                    force_scale_m_per_n=FORCE_SCALE_M_PER_N,
+                    scene_source="object_pose" if trial is not None and trial.object_pose is not None else "flange pose",
+                    not_recorded=json.dumps(missing, sort_keys=True),
+                ),
+            )
 
             log_world(rec)
             log_board(rec, scene, t0_ns)
@@ -431,8 +501,14 @@ def write_recording(path: str | Path, trial: TrialData | None, frames: pl.DataFr
 # The edge: files in, one .rrd per trial out
 
 
-def run(mcap_paths: Sequence[str | Path], frames_path: str | Path, predictions_path: str | Path | None,
-        out_dir: str | Path, method: str | None, dataset: "DatasetConfig | None" = None) -> list[Path]:
+def run(
+    mcap_paths: Sequence[str | Path],
+    frames_path: str | Path,
+    predictions_path: str | Path | None,
+    out_dir: str | Path,
+    method: str | None,
+    dataset: "DatasetConfig | None" = None,
+) -> list[Path]:
     """One ``<out_dir>/<trial_id>.rrd`` per MCAP trial; one method per call (give each method its own folder).
 
     Every trial must have frames, and predictions of ``method`` when ``predictions_path`` is given.
@@ -460,17 +536,22 @@ def run(mcap_paths: Sequence[str | Path], frames_path: str | Path, predictions_p
     # Split once and hash once: a filter and a hash of the whole file per trial made the cost per
     # trial grow with the campaign (2.4x from 100 to 1,000 trials).
     frames_by_trial = frames_all.partition_by("trial_id", as_dict=True, maintain_order=True)
-    predictions_by_trial = (predictions_all.partition_by("trial_id", as_dict=True, maintain_order=True)
-                            if predictions_all is not None else {})
+    predictions_by_trial = (
+        predictions_all.partition_by("trial_id", as_dict=True, maintain_order=True) if predictions_all is not None else {}
+    )
     shared_sources = {Path(frames_path).name: sha256_file(frames_path)}
     if predictions_path is not None:
         shared_sources[Path(predictions_path).name] = sha256_file(predictions_path)
     for mcap_path in map(Path, mcap_paths):
         # the trial read as the ingest read it: the same topics, time base and metadata sources
-        trial = read_trial(mcap_path, topics, required=("wrench", "pose"),
-                           default_metadata=default_metadata(dataset.trial_metadata, table, mcap_path) if dataset else {},
-                           time_base=dataset.time_base if dataset else "log_time",
-                           default_trial_id=trial_id_of(mcap_path))
+        trial = read_trial(
+            mcap_path,
+            topics,
+            required=("wrench", "pose"),
+            default_metadata=default_metadata(dataset.trial_metadata, table, mcap_path) if dataset else {},
+            time_base=dataset.time_base if dataset else "log_time",
+            default_trial_id=trial_id_of(mcap_path),
+        )
         trial_id = trial.metadata.get("trial_id") or trial_id_of(mcap_path)
         frames = frames_by_trial.get((trial_id,))
         if frames is None:
@@ -480,8 +561,7 @@ def run(mcap_paths: Sequence[str | Path], frames_path: str | Path, predictions_p
         if predictions_all is not None:
             predictions = predictions_by_trial.get((trial_id,))
             if predictions is None:
-                raise TrialFormatError(predictions_path, "trial_id",
-                                       f"expected predictions of {method!r} for trial {trial_id!r}, got none")
+                raise TrialFormatError(predictions_path, "trial_id", f"expected predictions of {method!r} for trial {trial_id!r}, got none")
         try:
             out = write_recording(out_dir / f"{trial_id}.rrd", trial, frames, predictions, method, sources=sources)
         except ValueError as exc:

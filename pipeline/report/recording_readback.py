@@ -52,8 +52,7 @@ def read_back_summary(path: str | Path) -> dict:
         if chunk.entity_path.startswith("/__properties"):
             name = chunk.entity_path.removeprefix("/__properties").lstrip("/") or "recording"
             for row in _rows(chunk):
-                properties.setdefault(name, {}).update({k: v[0] if isinstance(v, list) and len(v) == 1 else v
-                                                        for k, v in row.items()})
+                properties.setdefault(name, {}).update({k: v[0] if isinstance(v, list) and len(v) == 1 else v for k, v in row.items()})
     return {
         "application_id": recordings[0].application_id,
         "recording_id": recordings[0].recording_id,
@@ -94,8 +93,7 @@ def _rows(chunk) -> list[dict]:
     keep = [n for n in batch.schema.names if n not in _DROP]
     batch = batch.select(keep)
     # Times as integer nanoseconds: to_pylist() refuses a duration that is not whole microseconds.
-    columns = [c.cast(pa.int64()) if pa.types.is_duration(c.type) or pa.types.is_timestamp(c.type) else c
-               for c in batch.columns]
+    columns = [c.cast(pa.int64()) if pa.types.is_duration(c.type) or pa.types.is_timestamp(c.type) else c for c in batch.columns]
     return pa.RecordBatch.from_arrays(columns, names=batch.schema.names).to_pylist()
 
 
@@ -114,24 +112,32 @@ def blueprint_layout(path: str | Path) -> dict:
     entities: dict[str, dict] = {}
     for chunk in RrdReader(path).stream(store=stores[0]).to_chunks():
         for row in _rows(chunk):
-            entities.setdefault(chunk.entity_path.lstrip("/"), {}).update(
-                {k: v for k, v in row.items() if v is not None})
+            entities.setdefault(chunk.entity_path.lstrip("/"), {}).update({k: v for k, v in row.items() if v is not None})
 
     def node(ref: str) -> dict:
         fields = entities.get(ref, {})
-        extras = {f"{sub.split('/')[-1]}": value for sub, value in sorted(entities.items())
-                  if sub.startswith(ref + "/")}
+        extras = {f"{sub.split('/')[-1]}": value for sub, value in sorted(entities.items()) if sub.startswith(ref + "/")}
         if ref.startswith("container/"):
-            return {"kind": _CONTAINER_KINDS.get(fields["ContainerBlueprint:container_kind"][0], "?"),
-                    "properties": {k: v for k, v in sorted(fields.items())
-                                   if k not in ("ContainerBlueprint:container_kind", "ContainerBlueprint:contents")},
-                    "contents": [node(child) for child in fields.get("ContainerBlueprint:contents", [])]}
-        return {"view": fields["ViewBlueprint:class_identifier"][0],
-                "name": (fields.get("ViewBlueprint:display_name") or [None])[0],
-                "origin": fields["ViewBlueprint:space_origin"][0],
-                "properties": {**{k: v for k, v in sorted(fields.items()) if not k.startswith("ViewBlueprint:class")
-                                  and k not in ("ViewBlueprint:display_name", "ViewBlueprint:space_origin")},
-                               **extras}}
+            return {
+                "kind": _CONTAINER_KINDS.get(fields["ContainerBlueprint:container_kind"][0], "?"),
+                "properties": {
+                    k: v for k, v in sorted(fields.items()) if k not in ("ContainerBlueprint:container_kind", "ContainerBlueprint:contents")
+                },
+                "contents": [node(child) for child in fields.get("ContainerBlueprint:contents", [])],
+            }
+        return {
+            "view": fields["ViewBlueprint:class_identifier"][0],
+            "name": (fields.get("ViewBlueprint:display_name") or [None])[0],
+            "origin": fields["ViewBlueprint:space_origin"][0],
+            "properties": {
+                **{
+                    k: v
+                    for k, v in sorted(fields.items())
+                    if not k.startswith("ViewBlueprint:class") and k not in ("ViewBlueprint:display_name", "ViewBlueprint:space_origin")
+                },
+                **extras,
+            },
+        }
 
     root = bytes(entities["viewport"]["ViewportBlueprint:root_container"][0])
     return {"root": node(f"container/{uuid.UUID(bytes=root)}"), "time_panel": entities.get("time_panel", {})}
@@ -149,8 +155,11 @@ def content_digest(path: str | Path) -> str:
 
     reader = RrdReader(path)
     rec = reader.recordings()[0]
-    rows = sorted(json.dumps([chunk.entity_path, chunk.is_static, row], sort_keys=True, default=str)
-                  for chunk in reader.stream().to_chunks() for row in _rows(chunk))
+    rows = sorted(
+        json.dumps([chunk.entity_path, chunk.is_static, row], sort_keys=True, default=str)
+        for chunk in reader.stream().to_chunks()
+        for row in _rows(chunk)
+    )
     digest = hashlib.sha256(f"{rec.application_id}\0{rec.recording_id}\0".encode())
     for row in rows:
         digest.update(row.encode() + b"\n")

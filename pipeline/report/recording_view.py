@@ -57,8 +57,9 @@ WRENCH_UNITS = {"fx": "N", "fy": "N", "tz": "N·m", "ty": "N·m"}
 # Blueprint
 
 
-def build_blueprint(title: str = "", with_likelihoods: bool = True, eye: "Eye | None" = None,
-                    not_recorded: dict[str, str] | None = None) -> rrb.Blueprint:
+def build_blueprint(
+    title: str = "", with_likelihoods: bool = True, eye: "Eye | None" = None, not_recorded: dict[str, str] | None = None
+) -> rrb.Blueprint:
     """The default layout: the plane on the left, the thesis' time series on the right.
 
     ``eye`` places the 3D view's camera (from :func:`scene_eye`; ``None`` leaves it to the viewer);
@@ -69,13 +70,15 @@ def build_blueprint(title: str = "", with_likelihoods: bool = True, eye: "Eye | 
     """
     not_recorded = not_recorded or {}
     decision_axis = rrb.ScalarAxis(range=(-0.1, 1.1), zoom_lock=True)
-    eye_controls = None if eye is None else rrb.EyeControls3D(
-        kind=rrb.Eye3DKind.Orbital, position=eye.position, look_target=eye.look_target, eye_up=(0.0, 0.0, 1.0))
+    eye_controls = (
+        None
+        if eye is None
+        else rrb.EyeControls3D(kind=rrb.Eye3DKind.Orbital, position=eye.position, look_target=eye.look_target, eye_up=(0.0, 0.0, 1.0))
+    )
     if "mode" in not_recorded:
         mode_view = rrb.TextDocumentView(name="Robot mode: not recorded", origin=NOTES_ENTITY)
     else:
-        mode_view = rrb.TimeSeriesView(name="Robot mode (0 translation, 0.5 impedance, 1 rotation)", origin="/mode",
-                                       axis_y=decision_axis)
+        mode_view = rrb.TimeSeriesView(name="Robot mode (0 translation, 0.5 impedance, 1 rotation)", origin="/mode", axis_y=decision_axis)
     decision_name = "Decision vs intent (0 = translation, 1 = rotation)"
     if "intent" in not_recorded:
         decision_name = "Decisions (0 = translation, 1 = rotation); intent not recorded"
@@ -95,8 +98,13 @@ def build_blueprint(title: str = "", with_likelihoods: bool = True, eye: "Eye | 
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
-                rrb.Spatial3DView(name=f"Plane {title}".strip(), origin="/world",
-                                  background=BACKGROUND_3D + (255,), line_grid=True, eye_controls=eye_controls),
+                rrb.Spatial3DView(
+                    name=f"Plane {title}".strip(),
+                    origin="/world",
+                    background=BACKGROUND_3D + (255,),
+                    line_grid=True,
+                    eye_controls=eye_controls,
+                ),
                 mode_view,
                 row_shares=[3, 1],
             ),
@@ -148,8 +156,7 @@ class Scene:
             self.board_centre = robot + half * np.column_stack([np.cos(yaw), np.sin(yaw), np.zeros_like(yaw)])
             self.board_quaternion = _planar_quaternion(yaw)
             board_yaw = yaw
-        self.person = self.board_centre + half * np.column_stack(
-            [np.cos(board_yaw), np.sin(board_yaw), np.zeros_like(board_yaw)])
+        self.person = self.board_centre + half * np.column_stack([np.cos(board_yaw), np.sin(board_yaw), np.zeros_like(board_yaw)])
 
     def robot_at(self, at_ns: np.ndarray) -> np.ndarray:
         return self.robot[_asof_index(self.robot_t_ns, at_ns)]

@@ -41,8 +41,20 @@ from pipeline.report.report_items import FINDINGS_CLAIMS, SECTIONS, SIM_VERDICT,
 from pipeline.report.thesis_comparison import compare_cells, render_comparison, thesis_table_number
 
 # Packages whose versions decide the numbers and the files (importlib.metadata names).
-PACKAGES: tuple[str, ...] = ("numpy", "scipy", "polars", "pyarrow", "hmmlearn", "scikit-learn", "mujoco", "mcap",
-                             "mcap-ros2-support", "matplotlib", "rerun-sdk", "snakemake")
+PACKAGES: tuple[str, ...] = (
+    "numpy",
+    "scipy",
+    "polars",
+    "pyarrow",
+    "hmmlearn",
+    "scikit-learn",
+    "mujoco",
+    "mcap",
+    "mcap-ros2-support",
+    "matplotlib",
+    "rerun-sdk",
+    "snakemake",
+)
 
 
 @dataclass(frozen=True)
@@ -99,8 +111,9 @@ def read_table(stem: Path) -> TableContent:
     return TableContent(title=title, header=tuple(rows[0]), rows=tuple(tuple(r) for r in rows[1:]), notes=tuple(notes))
 
 
-def find_products(expected: Sequence[ReportItem], tables_dir: Path, figures_dir: Path,
-                  datasets: Sequence[str] = ()) -> dict[ReportItem, Path | None]:
+def find_products(
+    expected: Sequence[ReportItem], tables_dir: Path, figures_dir: Path, datasets: Sequence[str] = ()
+) -> dict[ReportItem, Path | None]:
     """The file stem each expected item resolves to (the first match in name order), or None.
 
     ``datasets``: recorded datasets whose files end in ``_<name>``; such a file is matched only by
@@ -147,26 +160,47 @@ def setup_rows(sim: SimConfig) -> list[tuple[str, str, str]]:
         ("dead zone on Fx, Fy", f"± {r.dead_zone_n:g} N", "none on Tz; translation mode sets Tz = 0, rotation mode Fy = 0"),
         ("control rate", f"{r.control_hz:g} Hz", "Euler step of the admittance, position servo (SmartServo-like)"),
         ("servo lag x/y, yaw", f"{sim.servo.lag_s:g} s, {sim.servo.lag_yaw_s:g} s", "first-order lag of the servo set-point"),
-        ("servo dead time x/y, yaw", f"{sim.servo.dead_time_s:g} s, {sim.servo.dead_time_yaw_s:g} s",
-         "commanded steps take effect this much later"),
-        ("board", f"{1000 * b.length_m:.0f} × {1000 * b.width_m:.0f} × {1000 * b.thickness_m:.0f} mm, {b.mass_kg:g} kg",
-         "robot grips one end (R), the person the other (H)"),
+        (
+            "servo dead time x/y, yaw",
+            f"{sim.servo.dead_time_s:g} s, {sim.servo.dead_time_yaw_s:g} s",
+            "commanded steps take effect this much later",
+        ),
+        (
+            "board",
+            f"{1000 * b.length_m:.0f} × {1000 * b.width_m:.0f} × {1000 * b.thickness_m:.0f} mm, {b.mass_kg:g} kg",
+            "robot grips one end (R), the person the other (H)",
+        ),
         ("sensor", f"{s.kind}, white noise sd Fx/Fy {s.white_sd[0]:g} N", "wrench estimated from joint torques"),
         ("recognition rate", "25 Hz (40 ms ticks)", "causal as-of resampling of the 100 Hz streams"),
         ("TRANSLATION path", f"{100 * p.translation_m:.0f} cm straight line", "thesis section 3.5"),
         ("ROTATION path", f"{p.rotation_rad * 180 / 3.141592653589793:.0f}° about R", ""),
-        ("COMBINED path", f"{100 * p.translation_m:.0f} cm then {p.combined_rotation_rad * 180 / 3.141592653589793:.0f}°",
-         "without stopping"),
-        ("self-selected speeds", f"rotation {mean_sd(p.speed_rotation)} rad/s; translation "
-         f"{mean_sd(p.speed_translation, 100)} cm/s", "Table 21"),
-        ("fast rotation, slow translation", f"{mean_sd(p.speed_fast_rotation)} rad/s; "
-         f"{mean_sd(p.speed_slow_translation, 100)} cm/s", "Table 21; robot held in the matching mode"),
+        (
+            "COMBINED path",
+            f"{100 * p.translation_m:.0f} cm then {p.combined_rotation_rad * 180 / 3.141592653589793:.0f}°",
+            "without stopping",
+        ),
+        (
+            "self-selected speeds",
+            f"rotation {mean_sd(p.speed_rotation)} rad/s; translation {mean_sd(p.speed_translation, 100)} cm/s",
+            "Table 21",
+        ),
+        (
+            "fast rotation, slow translation",
+            f"{mean_sd(p.speed_fast_rotation)} rad/s; {mean_sd(p.speed_slow_translation, 100)} cm/s",
+            "Table 21; robot held in the matching mode",
+        ),
         ("trials per task", f"{p.eval_trials}", "closed loop, per method; half in each direction"),
         ("trials per fixed-mode campaign", f"{p.fixed_trials}", "fast rotation, slow translation; half in each direction"),
-        ("training trials", f"{2 * p.train_trials_per_intent} per robot mode, {p.train_attempts_per_trial} attempts each",
-         "half rotation, half translation"),
-        ("simulated subjects", f"{len(p.subjects)} ({', '.join(p.subjects[:3])}{', …' if len(p.subjects) > 3 else ''})",
-         "trials go to the subjects in turn"),
+        (
+            "training trials",
+            f"{2 * p.train_trials_per_intent} per robot mode, {p.train_attempts_per_trial} attempts each",
+            "half rotation, half translation",
+        ),
+        (
+            "simulated subjects",
+            f"{len(p.subjects)} ({', '.join(p.subjects[:3])}{', …' if len(p.subjects) > 3 else ''})",
+            "trials go to the subjects in turn",
+        ),
     ]
 
 
@@ -215,50 +249,67 @@ def build_report(
         item with registered cells is followed by them beside its own (or "not reproduced").
     """
     missing = [item for item in expected if resolved.get(item) is None]
-    out = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
-           '<meta name="viewport" content="width=device-width, initial-scale=1">',
-           f"<title>{escape(title)}</title>", f"<style>{CSS}</style>", "</head><body>", f"<h1>{escape(title)}</h1>",
-           f"<p>Regenerated thesis chapter 4 (Nguyen 2016). Configuration <code>{escape(provenance.config_hash)}</code>, "
-           f"data of {escape(provenance.data_date)}, pipeline {escape(provenance.versions.get('pipeline', __version__))}. "
-           f"{len(expected) - len(missing)} of {len(expected)} expected tables and figures present.</p>"]
-    out.append("<nav><ol>" + "".join(f'<li><a href="#{key}">{escape(heading)}</a></li>' for key, heading in SECTIONS)
-               + "</ol></nav>")
+    out = [
+        "<!DOCTYPE html>",
+        '<html lang="en"><head><meta charset="utf-8">',
+        '<meta name="viewport" content="width=device-width, initial-scale=1">',
+        f"<title>{escape(title)}</title>",
+        f"<style>{CSS}</style>",
+        "</head><body>",
+        f"<h1>{escape(title)}</h1>",
+        f"<p>Regenerated thesis chapter 4 (Nguyen 2016). Configuration <code>{escape(provenance.config_hash)}</code>, "
+        f"data of {escape(provenance.data_date)}, pipeline {escape(provenance.versions.get('pipeline', __version__))}. "
+        f"{len(expected) - len(missing)} of {len(expected)} expected tables and figures present.</p>",
+    ]
+    out.append("<nav><ol>" + "".join(f'<li><a href="#{key}">{escape(heading)}</a></li>' for key, heading in SECTIONS) + "</ol></nav>")
     if missing:
-        out.append('<div class="missing"><strong>Not produced:</strong> '
-                   + ", ".join(escape(item.label) for item in missing) + "</div>")
+        out.append('<div class="missing"><strong>Not produced:</strong> ' + ", ".join(escape(item.label) for item in missing) + "</div>")
 
     for key, heading in SECTIONS:
         out.append(f'<h2 id="{key}">{escape(heading)}</h2>')
         if key == "setup":
-            out.append("<p>The simulated testbed of thesis sections 3.1–3.5 (MuJoCo): a person and the robot carry a "
-                       "board; the robot decides from its wrist wrench alone whether the person wants to rotate the "
-                       "board about its grip R or translate it, and switches its admittance mode.</p>")
-            out.append(render_table(TableContent("Table 2 and the simulated testbed", ("parameter", "value", "note"),
-                                                 tuple(tuple(row) for row in setup))))
+            out.append(
+                "<p>The simulated testbed of thesis sections 3.1–3.5 (MuJoCo): a person and the robot carry a "
+                "board; the robot decides from its wrist wrench alone whether the person wants to rotate the "
+                "board about its grip R or translate it, and switches its admittance mode.</p>"
+            )
+            out.append(
+                render_table(
+                    TableContent("Table 2 and the simulated testbed", ("parameter", "value", "note"), tuple(tuple(row) for row in setup))
+                )
+            )
             out.append("<p>Methods (thesis Table 3), one colour each in every figure:</p><ul>")
             for method in METHODS:
-                out.append(f'<li><span class="swatch" style="background:{METHOD_COLOURS[method]}"></span>'
-                           f"<strong>{escape(method)}</strong>: {escape(METHOD_ABOUT[method])}</li>")
+                out.append(
+                    f'<li><span class="swatch" style="background:{METHOD_COLOURS[method]}"></span>'
+                    f"<strong>{escape(method)}</strong>: {escape(METHOD_ABOUT[method])}</li>"
+                )
             out.append("</ul>")
         if key == "recorded":
             if any(item.section == key for item in expected):
-                out.append("<p>Each recorded dataset with a <code>study:</code> section: the thesis' grids on its own "
-                           "windows, then its test-split trials (which its own models never saw) replayed offline "
-                           "through the methods, with its own models and/or the simulation's, against its labels.</p>")
+                out.append(
+                    "<p>Each recorded dataset with a <code>study:</code> section: the thesis' grids on its own "
+                    "windows, then its test-split trials (which its own models never saw) replayed offline "
+                    "through the methods, with its own models and/or the simulation's, against its labels.</p>"
+                )
             else:
-                out.append("<p>No recorded dataset with a <code>study:</code> section in this run's configuration "
-                           "(README: bringing your own robot's bags).</p>")
+                out.append(
+                    "<p>No recorded dataset with a <code>study:</code> section in this run's configuration "
+                    "(README: bringing your own robot's bags).</p>"
+                )
         if key == "findings":
             out.append(_findings_section(_produced(expected, resolved, tables, FINDINGS_CLAIMS)))
         if key == "validation":
             verdict = _produced(expected, resolved, tables, SIM_VERDICT)
-            out.append("<p>Every simulated number above stands on the simulated person and sensor. Here their "
-                       "windows are held against the real 2016 ones with the recognizers' own features and window "
-                       "length: HMMs trained on one side and tested on the other, a classifier asked to tell them "
-                       "apart, and the statistics the two differ in. The simulator's values come from the real "
-                       "train split and published facts (the calibration table below); the checks that judge it are "
-                       "on the real test split, which fed no calibration. Rows on the windows the person was "
-                       "calibrated on say so (in-sample).</p>")
+            out.append(
+                "<p>Every simulated number above stands on the simulated person and sensor. Here their "
+                "windows are held against the real 2016 ones with the recognizers' own features and window "
+                "length: HMMs trained on one side and tested on the other, a classifier asked to tell them "
+                "apart, and the statistics the two differ in. The simulator's values come from the real "
+                "train split and published facts (the calibration table below); the checks that judge it are "
+                "on the real test split, which fed no calibration. Rows on the windows the person was "
+                "calibrated on say so (in-sample).</p>"
+            )
             if verdict is not None and verdict.notes:
                 out.append(f"<p><strong>{escape(verdict.notes[0])}</strong></p>")
         if key == "cross_subject":
@@ -285,14 +336,18 @@ def build_report(
             published = [entry for entry in thesis_values if entry.table == number]
             if number is not None and published:
                 # Shown for a table that was not produced too: the reader still sees what the thesis had.
-                out.append(render_comparison(number, compare_cells(published, tables.get(stem) if stem else None),
-                                             anchor=f"{stem or _anchor(item.label)}-thesis"))
+                out.append(
+                    render_comparison(
+                        number, compare_cells(published, tables.get(stem) if stem else None), anchor=f"{stem or _anchor(item.label)}-thesis"
+                    )
+                )
     out.append("</body></html>")
     return "\n".join(out) + "\n"
 
 
-def _produced(expected: Sequence[ReportItem], resolved: Mapping[ReportItem, str | None],
-              tables: Mapping[str, TableContent], name: str) -> TableContent | None:
+def _produced(
+    expected: Sequence[ReportItem], resolved: Mapping[ReportItem, str | None], tables: Mapping[str, TableContent], name: str
+) -> TableContent | None:
     """The content of the expected table item named ``name``, when it was produced."""
     stem = next((resolved.get(item) for item in expected if item.name == name), None)
     return tables.get(stem) if stem else None
@@ -302,8 +357,10 @@ def _findings_section(claims: TableContent | None) -> str:
     """The report's first words: how many of the thesis' claims this run reproduces, one sentence per claim it
     does not, and each likely cause once, numbered (all from ``table_findings_claims``)."""
     if claims is None:
-        return ('<p class="missing">The findings (table_findings_claims) were not produced: this page cannot say which of '
-                "the thesis' claims this run reproduces.</p>")
+        return (
+            '<p class="missing">The findings (table_findings_claims) were not produced: this page cannot say which of '
+            "the thesis' claims this run reproduces.</p>"
+        )
     col = {name: claims.header.index(name) for name in ("Claim", "Thesis line", "Data", "Verdict", "This run", "Likely cause")}
     verdicts = [row[col["Verdict"]] for row in claims.rows]
     tally = ", ".join(f"{verdicts.count(v)} {v}" for v in dict.fromkeys(verdicts))
@@ -321,8 +378,10 @@ def _findings_section(claims: TableContent | None) -> str:
     for row in off:
         refs = [f"({causes.index(cause) + 1})" for cause in causes_of(row)]
         ref = f" Likely cause{'s' if len(refs) > 1 else ''}: {', '.join(refs)}." if refs else " This run shows no likely cause."
-        out.append(f"<li><strong>{escape(row[col['Claim']])}</strong> (thesis line {escape(row[col['Thesis line']])}, "
-                   f"{escape(row[col['Data']])}) — {escape(row[col['Verdict']])}: {escape(row[col['This run']])}.{escape(ref)}</li>")
+        out.append(
+            f"<li><strong>{escape(row[col['Claim']])}</strong> (thesis line {escape(row[col['Thesis line']])}, "
+            f"{escape(row[col['Data']])}) — {escape(row[col['Verdict']])}: {escape(row[col['This run']])}.{escape(ref)}</li>"
+        )
     out.append("</ul>")
     if causes:
         out.append('<p>Likely causes, where this run shows one:</p><ol class="findings">')
@@ -333,22 +392,26 @@ def _findings_section(claims: TableContent | None) -> str:
 
 def _cross_subject_section() -> str:
     """The cross-subject section's introduction (its table and figure follow as items)."""
-    return ("<p>The thesis had one person, and so has the default study. Here a campaign of its own simulates "
-            "several people, each drawn from the person model's ranges (arm stiffness, damping, force cap, "
-            "perception delay, weight share, speed preference, ...; the table's notes give their spread), each with "
-            "training trials in the three robot modes and a train/test split of its own. Every method is trained "
-            "within subject and leave-one-subject-out, and both are tested on the same windows of the subject's test "
-            "trials: how much a recognizer trained on other people loses on a new one "
-            "(<code>pipeline cross-subject</code>).</p>")
+    return (
+        "<p>The thesis had one person, and so has the default study. Here a campaign of its own simulates "
+        "several people, each drawn from the person model's ranges (arm stiffness, damping, force cap, "
+        "perception delay, weight share, speed preference, ...; the table's notes give their spread), each with "
+        "training trials in the three robot modes and a train/test split of its own. Every method is trained "
+        "within subject and leave-one-subject-out, and both are tested on the same windows of the subject's test "
+        "trials: how much a recognizer trained on other people loses on a new one "
+        "(<code>pipeline cross-subject</code>).</p>"
+    )
 
 
 def _rerun_section(rerun_files: Sequence[str], rerun_version: str) -> str:
     pin = f"=={rerun_version}" if rerun_version and rerun_version != "not installed" else ""
-    out = ["<p>Each <code>.rrd</code> file holds one trial: the board and both grips in the plane, the wrench, "
-           "both log-likelihoods, the decision against the intent and the robot mode, on the "
-           "<code>sim_time</code> and <code>tick</code> timelines. Open one with the Rerun viewer of the SDK that "
-           f"wrote it (<code>pip install rerun-sdk{escape(pin)}</code>), from the folder of this page:</p>",
-           "<pre><code>rerun &lt;file&gt;</code></pre>"]
+    out = [
+        "<p>Each <code>.rrd</code> file holds one trial: the board and both grips in the plane, the wrench, "
+        "both log-likelihoods, the decision against the intent and the robot mode, on the "
+        "<code>sim_time</code> and <code>tick</code> timelines. Open one with the Rerun viewer of the SDK that "
+        f"wrote it (<code>pip install rerun-sdk{escape(pin)}</code>), from the folder of this page:</p>",
+        "<pre><code>rerun &lt;file&gt;</code></pre>",
+    ]
     if not rerun_files:
         out.append('<p class="missing">Rerun recordings: not produced (no .rrd files found)</p>')
         return "\n".join(out)
@@ -357,22 +420,29 @@ def _rerun_section(rerun_files: Sequence[str], rerun_version: str) -> str:
     for path in rerun_files:
         groups.setdefault(os.path.dirname(path) or ".", []).append(path)
     for folder, paths in groups.items():
-        out.append(f"<details{' open' if len(groups) == 1 else ''}><summary><code>{escape(folder)}/</code> "
-                   f"({len(paths)})</summary><ul>")
+        out.append(f"<details{' open' if len(groups) == 1 else ''}><summary><code>{escape(folder)}/</code> ({len(paths)})</summary><ul>")
         out += [f'<li><a href="{escape(path)}"><code>{escape(os.path.basename(path))}</code></a></li>' for path in paths]
         out.append("</ul></details>")
     return "\n".join(out)
 
 
 def _provenance_section(provenance: Provenance) -> str:
-    out = [f"<p>Configuration hash <code>{escape(provenance.config_hash)}</code>; date of the data: "
-           f"{escape(provenance.data_date)}. The page holds no build time, so rebuilding from the same files gives "
-           "the same bytes.</p>"]
-    out.append(render_table(TableContent("Software versions", ("package", "version"),
-                                         tuple((name, version) for name, version in provenance.versions.items()))))
+    out = [
+        f"<p>Configuration hash <code>{escape(provenance.config_hash)}</code>; date of the data: "
+        f"{escape(provenance.data_date)}. The page holds no build time, so rebuilding from the same files gives "
+        "the same bytes.</p>"
+    ]
+    out.append(
+        render_table(
+            TableContent(
+                "Software versions", ("package", "version"), tuple((name, version) for name, version in provenance.versions.items())
+            )
+        )
+    )
     if provenance.data_files:
-        out.append(render_table(TableContent("Input data", ("file", "sha256"),
-                                             tuple((name, digest) for name, digest in provenance.data_files))))
+        out.append(
+            render_table(TableContent("Input data", ("file", "sha256"), tuple((name, digest) for name, digest in provenance.data_files)))
+        )
     return "\n".join(out)
 
 
@@ -446,10 +516,21 @@ def run_report(
     rrd = sorted(rerun_dir.rglob("*.rrd")) if rerun_dir.is_dir() else []
     base = out_html.parent.resolve()
     rerun_files = [Path(os.path.relpath(path.resolve(), base)).as_posix() for path in rrd]
-    provenance = Provenance(config_hash=config_hash, data_date=data_date, versions=software_versions(packages),
-                            data_files=tuple((Path(p).name, sha256_file(p)) for p in data_files))
-    page = build_report(expected, tables=tables, figures=figures, resolved=resolved, rerun_files=rerun_files,
-                        setup=setup_rows(sim or SimConfig()), provenance=provenance)
+    provenance = Provenance(
+        config_hash=config_hash,
+        data_date=data_date,
+        versions=software_versions(packages),
+        data_files=tuple((Path(p).name, sha256_file(p)) for p in data_files),
+    )
+    page = build_report(
+        expected,
+        tables=tables,
+        figures=figures,
+        resolved=resolved,
+        rerun_files=rerun_files,
+        setup=setup_rows(sim or SimConfig()),
+        provenance=provenance,
+    )
     with atomic_path(out_html) as tmp:
         tmp.write_bytes(page.encode("utf-8"))
     return out_html

@@ -11,6 +11,7 @@ import html
 import re
 from dataclasses import dataclass
 
+
 @dataclass(frozen=True)
 class TableContent:
     """A table as the page shows it: title line, header, body rows and notes (all text)."""
@@ -51,8 +52,12 @@ def render_table(table: TableContent, anchor: str = "") -> str:
     """An HTML table with a caption and the notes under it."""
     numeric = re.compile(r"^[\s\-−+]?[\d.,]+\s*%?$|^x$|^—$|^$")
     # in a box of its own that scrolls sideways: a wide table (Tables 19, 20: 21 columns) stays on the page
-    out = ['<div class="scroll">', f'<table id="{escape(anchor)}">' if anchor else "<table>",
-           f"<caption>{escape(table.title)}</caption>", "<thead><tr>"]
+    out = [
+        '<div class="scroll">',
+        f'<table id="{escape(anchor)}">' if anchor else "<table>",
+        f"<caption>{escape(table.title)}</caption>",
+        "<thead><tr>",
+    ]
     out += [f"<th>{escape(cell)}</th>" for cell in table.header]
     out.append("</tr></thead><tbody>")
     for row in table.rows:
@@ -70,5 +75,7 @@ def render_table(table: TableContent, anchor: str = "") -> str:
 def render_figure(png: bytes, caption: str, name: str, anchor: str = "") -> str:
     data = base64.b64encode(png).decode("ascii")
     ident = f' id="{escape(anchor)}"' if anchor else ""
-    return (f"<figure{ident}><img alt=\"{escape(caption)}\" src=\"data:image/png;base64,{data}\">"
-            f"<figcaption>{escape(caption)} <code>{escape(name)}.png</code> (SVG beside it)</figcaption></figure>")
+    return (
+        f'<figure{ident}><img alt="{escape(caption)}" src="data:image/png;base64,{data}">'
+        f"<figcaption>{escape(caption)} <code>{escape(name)}.png</code> (SVG beside it)</figcaption></figure>"
+    )

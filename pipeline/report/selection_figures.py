@@ -19,9 +19,11 @@ from pipeline.models.grid import balanced_accuracy
 from pipeline.report.grid_tables import GridTableSpec, format_percent
 from pipeline.report.figure_style import styled
 
+
 @styled
-def figure_selection_grid(cells: Sequence[Mapping[str, Any]], spec: GridTableSpec, *, title: str | None = None,
-                          selected: Sequence[tuple[int, str]] = ()) -> Figure:
+def figure_selection_grid(
+    cells: Sequence[Mapping[str, Any]], spec: GridTableSpec, *, title: str | None = None, selected: Sequence[tuple[int, str]] = ()
+) -> Figure:
     """Heatmap of a model-selection grid (thesis Tables 4, 8, 12): balanced test accuracy per cell, in %.
 
     Parameters
@@ -60,17 +62,24 @@ def figure_selection_grid(cells: Sequence[Mapping[str, Any]], spec: GridTableSpe
                 ax.text(c, r, "—", horizontalalignment="center", verticalalignment="center", color="#666666")
                 continue
             shade = (values[r, c] - low) / (high - low)
-            ax.text(c, r, format_percent(grid[(n, key)]), horizontalalignment="center", verticalalignment="center",
-                    fontsize=9, color="black" if shade > 0.55 else "white",
-                    fontweight="bold" if (n, key) in set(selected) else "normal")
+            ax.text(
+                c,
+                r,
+                format_percent(grid[(n, key)]),
+                horizontalalignment="center",
+                verticalalignment="center",
+                fontsize=9,
+                color="black" if shade > 0.55 else "white",
+                fontweight="bold" if (n, key) in set(selected) else "normal",
+            )
     for n, key in selected:
         if n in states and key in keys:
-            ax.add_patch(Rectangle((keys.index(key) - 0.5, states.index(n) - 0.5), 1, 1, fill=False,
-                                   edgecolor="#D62728", linewidth=2.5))
+            ax.add_patch(Rectangle((keys.index(key) - 0.5, states.index(n) - 0.5), 1, 1, fill=False, edgecolor="#D62728", linewidth=2.5))
     # Table 8 has one column headed "Accuracy (%)": on a heatmap its key (the window) says more.
     named = dict(spec.columns)
-    headings = [f"L = {key}" if named.get(key, "Accuracy").startswith("Accuracy") and spec.number == 8
-                else named.get(key, key) for key in keys]
+    headings = [
+        f"L = {key}" if named.get(key, "Accuracy").startswith("Accuracy") and spec.number == 8 else named.get(key, key) for key in keys
+    ]
     ax.set_xticks(range(len(keys)), headings)
     ax.set_yticks(range(len(states)), [str(n) for n in states])
     ax.set_ylabel("number of states")
@@ -79,8 +88,7 @@ def figure_selection_grid(cells: Sequence[Mapping[str, Any]], spec: GridTableSpe
     ax.spines[:].set_visible(False)
     bar = fig.colorbar(image, ax=ax, shrink=0.9)
     bar.set_label("balanced test accuracy (%)")
-    fig.suptitle(title or f"Table {spec.number}: balanced test accuracy", fontsize=10, x=0.02, horizontalalignment="left",
-                 wrap=True)
+    fig.suptitle(title or f"Table {spec.number}: balanced test accuracy", fontsize=10, x=0.02, horizontalalignment="left", wrap=True)
     if selected:
         ax.set_title("red box: selected model", loc="left", fontsize=8, color="#D62728")
     return fig

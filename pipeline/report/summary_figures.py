@@ -39,10 +39,20 @@ def _bracket_levels(pairs: Sequence[tuple[int, int]]) -> list[int]:
 
 
 @styled
-def figure_summary_bars(metrics: pl.DataFrame, value: str, welch: pl.DataFrame, *,
-                        groups: Sequence[tuple[str, str]], ylabel: str, title: str, scale: float = 1.0,
-                        better: Literal["higher", "lower"] = "higher", brackets: Literal["all", "best"] = "all",
-                        methods: Sequence[str] = METHODS, ylim: tuple[float, float] | None = None) -> Figure:
+def figure_summary_bars(
+    metrics: pl.DataFrame,
+    value: str,
+    welch: pl.DataFrame,
+    *,
+    groups: Sequence[tuple[str, str]],
+    ylabel: str,
+    title: str,
+    scale: float = 1.0,
+    better: Literal["higher", "lower"] = "higher",
+    brackets: Literal["all", "best"] = "all",
+    methods: Sequence[str] = METHODS,
+    ylim: tuple[float, float] | None = None,
+) -> Figure:
     """Bars of mean ± sd (ddof = 1) over the completed trials per group and method, with significance brackets.
 
     Only completed trials are drawn and compared (``ended == "completed"``; all trials when
@@ -105,9 +115,18 @@ def figure_summary_bars(metrics: pl.DataFrame, value: str, welch: pl.DataFrame, 
                 continue
             mean = float(np.mean(sample))
             sd = float(np.std(sample, ddof=1)) if len(sample) > 1 else 0.0
-            ax.bar(x, mean, width * 0.92, yerr=sd, color=method_colour(method), edgecolor="white", linewidth=0.5,
-                   error_kw={"elinewidth": 1.0, "capsize": 3, "capthick": 1.0, "ecolor": "#222222"},
-                   label=method if method not in legend_done else None, zorder=2)
+            ax.bar(
+                x,
+                mean,
+                width * 0.92,
+                yerr=sd,
+                color=method_colour(method),
+                edgecolor="white",
+                linewidth=0.5,
+                error_kw={"elinewidth": 1.0, "capsize": 3, "capthick": 1.0, "ecolor": "#222222"},
+                label=method if method not in legend_done else None,
+                zorder=2,
+            )
             legend_done.add(method)
             if mean == 0.0:
                 # a bar of height 0 draws nothing: a line in the method's colour shows it is there
@@ -130,7 +149,7 @@ def figure_summary_bars(metrics: pl.DataFrame, value: str, welch: pl.DataFrame, 
         best = (max if better == "higher" else min)(present, key=lambda m: means[(g, m)])
         pairs = []
         for i, a in enumerate(present):
-            for b in present[i + 1:]:
+            for b in present[i + 1 :]:
                 if brackets == "best" and best not in (a, b):
                     continue
                 mark = stars(p_values.get((key, methods[a], methods[b]), float("nan")))
@@ -141,19 +160,34 @@ def figure_summary_bars(metrics: pl.DataFrame, value: str, welch: pl.DataFrame, 
             xa = g + (a - (n_methods - 1) / 2) * width
             xb = g + (b - (n_methods - 1) / 2) * width
             y = base + level * step
-            ax.plot([xa, xa, xb, xb], [y - 0.25 * step, y, y, y - 0.25 * step], color="#222222", linewidth=0.8,
-                    zorder=3)
-            ax.text((xa + xb) / 2, y - 0.05 * step, mark, horizontalalignment="center", verticalalignment="bottom",
-                    fontsize=9, zorder=3)
+            ax.plot([xa, xa, xb, xb], [y - 0.25 * step, y, y, y - 0.25 * step], color="#222222", linewidth=0.8, zorder=3)
+            ax.text((xa + xb) / 2, y - 0.05 * step, mark, horizontalalignment="center", verticalalignment="bottom", fontsize=9, zorder=3)
             highest = max(highest, y + 0.6 * step)
     for x in empty:
-        ax.text(x, y_low + 0.03 * span, "no completed trial", rotation=90, horizontalalignment="center",
-                verticalalignment="bottom", fontsize=7, color="#555555", zorder=3)
+        ax.text(
+            x,
+            y_low + 0.03 * span,
+            "no completed trial",
+            rotation=90,
+            horizontalalignment="center",
+            verticalalignment="bottom",
+            fontsize=7,
+            color="#555555",
+            zorder=3,
+        )
     for x, label in partial:
         # on a light box: readable on every bar colour, and on a bar of height 0
-        ax.text(x, y_low + 0.02 * span, label, horizontalalignment="center", verticalalignment="bottom",
-                fontsize=6.5, color="#222222", zorder=4,
-                bbox={"boxstyle": "round,pad=0.15", "facecolor": "white", "edgecolor": "none", "alpha": 0.8})
+        ax.text(
+            x,
+            y_low + 0.02 * span,
+            label,
+            horizontalalignment="center",
+            verticalalignment="bottom",
+            fontsize=6.5,
+            color="#222222",
+            zorder=4,
+            bbox={"boxstyle": "round,pad=0.15", "facecolor": "white", "edgecolor": "none", "alpha": 0.8},
+        )
     ax.set_xticks(range(len(groups)), [label for _, label in groups])
     ax.set_xlim(-0.55, len(groups) - 0.45)
     ax.set_ylim(y_low, max(highest, ylim[1] if ylim else 0.0) + 0.05 * span)
@@ -165,12 +199,17 @@ def figure_summary_bars(metrics: pl.DataFrame, value: str, welch: pl.DataFrame, 
     ax.axhline(0.0, color="black", linewidth=0.8)
     handles, labels = ax.get_legend_handles_labels()
     ordered = sorted(zip(handles, labels), key=lambda hl: methods.index(hl[1]))
-    fig.legend([h for h, _ in ordered], [lab for _, lab in ordered], loc="outside right upper", title="method",
-               frameon=False)
-    fig.supxlabel("bars: mean ± sd over the completed trials; k/n at a bar's foot: completed of all trials\n"
-                  "a coloured line at 0: mean 0; no bar: no completed trial, not ranked\nbrackets: Welch's t-test, Holm-corrected per metric, "
-                  "* p < 0.05, ** p < 0.01, *** p < 0.001" + (" (pairs with the best method)" if brackets == "best" else ""),
-                  fontsize=7.5, color="#444444", x=0.99, horizontalalignment="right", multialignment="right")
+    fig.legend([h for h, _ in ordered], [lab for _, lab in ordered], loc="outside right upper", title="method", frameon=False)
+    fig.supxlabel(
+        "bars: mean ± sd over the completed trials; k/n at a bar's foot: completed of all trials\n"
+        "a coloured line at 0: mean 0; no bar: no completed trial, not ranked\nbrackets: Welch's t-test, Holm-corrected per metric, "
+        "* p < 0.05, ** p < 0.01, *** p < 0.001" + (" (pairs with the best method)" if brackets == "best" else ""),
+        fontsize=7.5,
+        color="#444444",
+        x=0.99,
+        horizontalalignment="right",
+        multialignment="right",
+    )
     ax.set_title(title, loc="left")
     return fig
 
@@ -178,32 +217,57 @@ def figure_summary_bars(metrics: pl.DataFrame, value: str, welch: pl.DataFrame, 
 def figure_switches(metrics: pl.DataFrame, welch: pl.DataFrame, **kwargs) -> Figure:
     """Thesis Fig. 33: mode switches per task and method (self-selected speed), completed trials (:func:`figure_summary_bars`)."""
     groups = [(task, task) for task in TASKS] + [(OVERALL, OVERALL)]
-    return figure_summary_bars(metrics, "n_switches", welch, groups=groups, ylabel="mode switches per trial",
-                               title="Number of mode switches with different methods", better="lower", **kwargs)
+    return figure_summary_bars(
+        metrics,
+        "n_switches",
+        welch,
+        groups=groups,
+        ylabel="mode switches per trial",
+        title="Number of mode switches with different methods",
+        better="lower",
+        **kwargs,
+    )
 
 
 def figure_accuracy(metrics: pl.DataFrame, welch: pl.DataFrame, **kwargs) -> Figure:
     """Thesis Fig. 34: accuracy per task and method (self-selected speed), in %, completed trials."""
     groups = [(task, task) for task in TASKS] + [(OVERALL, OVERALL)]
-    return figure_summary_bars(metrics, "accuracy", welch, groups=groups, ylabel="accuracy (%)", scale=100.0,
-                               title="Accuracy of recognition with different methods", better="higher",
-                               ylim=(0.0, 100.0), **kwargs)
+    return figure_summary_bars(
+        metrics,
+        "accuracy",
+        welch,
+        groups=groups,
+        ylabel="accuracy (%)",
+        scale=100.0,
+        title="Accuracy of recognition with different methods",
+        better="higher",
+        ylim=(0.0, 100.0),
+        **kwargs,
+    )
 
 
 def figure_fast_slow_accuracy(metrics: pl.DataFrame, welch: pl.DataFrame, **kwargs) -> Figure:
     """Thesis Fig. 35: accuracy in fast rotation (ROTATION trials) and slow translation (TRANSLATION), in %, completed trials."""
     groups = [("ROTATION", "Fast rotation"), ("TRANSLATION", "Slow translation"), (OVERALL, OVERALL)]
-    return figure_summary_bars(metrics, "accuracy", welch, groups=groups, ylabel="accuracy (%)", scale=100.0,
-                               title="Accuracy in fast rotation and slow translation", better="higher",
-                               ylim=(0.0, 100.0), **kwargs)
+    return figure_summary_bars(
+        metrics,
+        "accuracy",
+        welch,
+        groups=groups,
+        ylabel="accuracy (%)",
+        scale=100.0,
+        title="Accuracy in fast rotation and slow translation",
+        better="higher",
+        ylim=(0.0, 100.0),
+        **kwargs,
+    )
 
 
 # --- detection latencies ----------------------------------------------------------------------
 
 
 @styled
-def figure_latencies(latencies: pl.DataFrame, *, methods: Sequence[str] = METHODS,
-                     title: str | None = None) -> Figure:
+def figure_latencies(latencies: pl.DataFrame, *, methods: Sequence[str] = METHODS, title: str | None = None) -> Figure:
     """Detection latency per method, one panel per new intent: box plot with every change as a dot.
 
     Only the intent changes that needed a change of decision are drawn and counted in ``n``;
@@ -239,25 +303,38 @@ def figure_latencies(latencies: pl.DataFrame, *, methods: Sequence[str] = METHOD
             detected = values[np.isfinite(values)]
             colour = method_colour(method)
             if len(detected):
-                box = ax.boxplot([detected], positions=[m], widths=0.55, showfliers=False, patch_artist=True,
-                                 medianprops={"color": "black", "linewidth": 1.4})
+                box = ax.boxplot(
+                    [detected],
+                    positions=[m],
+                    widths=0.55,
+                    showfliers=False,
+                    patch_artist=True,
+                    medianprops={"color": "black", "linewidth": 1.4},
+                )
                 for patch in box["boxes"]:
                     patch.set(facecolor=colour, alpha=0.35, edgecolor=colour)
                 for part in ("whiskers", "caps"):
                     for line in box[part]:
                         line.set(color=colour)
-                ax.scatter(m + jitter.uniform(-0.18, 0.18, len(detected)), detected, s=9, color=colour,
-                           edgecolor="none", alpha=0.8, zorder=3)
+                ax.scatter(
+                    m + jitter.uniform(-0.18, 0.18, len(detected)), detected, s=9, color=colour, edgecolor="none", alpha=0.8, zorder=3
+                )
             missed = int(len(values) - len(detected))
-            labels.append(f"{method}\nn = {len(values)}" + (f"\nmissed {missed}" if missed else "")
-                          + (f"\nno change\nneeded {not_needed}" if not_needed else ""))
+            labels.append(
+                f"{method}\nn = {len(values)}"
+                + (f"\nmissed {missed}" if missed else "")
+                + (f"\nno change\nneeded {not_needed}" if not_needed else "")
+            )
         ax.set_xticks(range(len(methods)), labels)
         ax.set_xlim(-0.6, len(methods) - 0.4)
         ax.grid(axis="x", visible=False)
         ax.set_title(f"change to {intent}", loc="left")
         ax.set_ylim(0.0, top)
     axes[0].set_ylabel("detection latency (s)")
-    fig.suptitle(title or "Detection latency: from a change of intent that needed a new decision to a held correct "
-                 "decision", fontsize=11,
-                 x=0.01, horizontalalignment="left")
+    fig.suptitle(
+        title or "Detection latency: from a change of intent that needed a new decision to a held correct decision",
+        fontsize=11,
+        x=0.01,
+        horizontalalignment="left",
+    )
     return fig

@@ -22,13 +22,17 @@ _NUMBER = re.compile(r"^[+-]?\d+(?:\.\d+)?$")
 _TABLE_NUMBER = re.compile(r"^table_(\d{2})_")
 # What stands beside the thesis' cells, where a reader could take another column for it.
 _COMPARISON_NOTES: dict[int, str] = {
-    **{number: "This run: Avg. (mean over all its trials, as the thesis' Avg. is over its ten)." for number in
-       (5, 6, 7, 9, 10, 11, 13, 14, 15, 16, 17, 18, 23, 24)},
+    **{
+        number: "This run: Avg. (mean over all its trials, as the thesis' Avg. is over its ten)."
+        for number in (5, 6, 7, 9, 10, 11, 13, 14, 15, 16, 17, 18, 23, 24)
+    },
     8: "The thesis' Table 8 is tested on its held-out 2016 sequences (not in ../shared): beside the simulated table it "
-       "compares other data; beside the kuka2016 table, the thesis' training sequences split 2:1 by this pipeline "
-       "(unless the held-out files are given as test_sequences).",
-    **{number: "This run: mean and deviation (sample SD) over the completed trials; the thesis' person completed "
-               "every trial." for number in (19, 20, 22)},
+    "compares other data; beside the kuka2016 table, the thesis' training sequences split 2:1 by this pipeline "
+    "(unless the held-out files are given as test_sequences).",
+    **{
+        number: "This run: mean and deviation (sample SD) over the completed trials; the thesis' person completed every trial."
+        for number in (19, 20, 22)
+    },
     21: "The thesis measured no fast translation and no slow rotation ('x'); those cells are not registered.",
 }
 
@@ -108,23 +112,41 @@ def render_comparison(number: int, comparisons: Sequence[CellComparison], anchor
     units = sorted({c.entry.unit for c in comparisons})
     # One unit goes into the headings; a table of several (Table 21, the per-trial averages) gets a column.
     one = units[0] if len(units) == 1 else None
-    header = ("Row", "Column", f"Thesis ({one})" if one else "Thesis", f"This run ({one})" if one else "This run",
-              f"This run − thesis ({UNITS[one]})" if one else "This run − thesis", *(() if one else ("Unit",)), "Near")
+    header = (
+        "Row",
+        "Column",
+        f"Thesis ({one})" if one else "Thesis",
+        f"This run ({one})" if one else "This run",
+        f"This run − thesis ({UNITS[one]})" if one else "This run − thesis",
+        *(() if one else ("Unit",)),
+        "Near",
+    )
     near = [is_near(c) for c in comparisons]
-    rows = tuple((c.entry.row, c.entry.column, c.entry.text, NOT_PRODUCED if c.reproduced is None else c.reproduced,
-                  "–" if c.difference is None else c.difference, *(() if one else (_unit_cell(c.entry.unit),)),
-                  {True: "yes", False: "no", None: "–"}[k])
-                 for c, k in zip(comparisons, near))
+    rows = tuple(
+        (
+            c.entry.row,
+            c.entry.column,
+            c.entry.text,
+            NOT_PRODUCED if c.reproduced is None else c.reproduced,
+            "–" if c.difference is None else c.difference,
+            *(() if one else (_unit_cell(c.entry.unit),)),
+            {True: "yes", False: "no", None: "–"}[k],
+        )
+        for c, k in zip(comparisons, near)
+    )
     lines = sorted({c.entry.line for c in comparisons})
     compared = sum(k is not None for k in near)
     where = f"line {lines[0]}" if len(lines) == 1 else f"lines {lines[0]}–{lines[-1]}"
     absent = len(comparisons) - sum(c.reproduced is not None for c in comparisons)
-    notes = [f"{compared} cells compared, {sum(k is True for k in near)} {NEAR_RULE}"
-             + (f"; {absent} published cells not produced by this run" if absent else "") + ". "
-             f"Thesis: as printed in Table {number} (reference/nguyen2016-thesis.txt, {where}); this run: the cell of the "
-             "same row and column in the table above; difference = this run − thesis in the table's unit, percentages in "
-             "percentage points. Near is closeness only: whether a difference is a finding is for the tests "
-             "(table_findings)."]
+    notes = [
+        f"{compared} cells compared, {sum(k is True for k in near)} {NEAR_RULE}"
+        + (f"; {absent} published cells not produced by this run" if absent else "")
+        + ". "
+        f"Thesis: as printed in Table {number} (reference/nguyen2016-thesis.txt, {where}); this run: the cell of the "
+        "same row and column in the table above; difference = this run − thesis in the table's unit, percentages in "
+        "percentage points. Near is closeness only: whether a difference is a finding is for the tests "
+        "(table_findings)."
+    ]
     if number in _COMPARISON_NOTES:
         notes.append(_COMPARISON_NOTES[number])
     content = TableContent(f"Table {number}: the thesis' published values beside this run's", header, rows, tuple(notes))

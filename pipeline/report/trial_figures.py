@@ -56,20 +56,19 @@ def _trial_decisions(frames: pl.DataFrame, predictions: pl.DataFrame, method: st
     trial = as_text(frames.filter(pl.col("trial_id") == trial_id), "intent", "mode").sort("tick")
     if trial.height == 0:
         raise ValueError(f"no frames of trial {trial_id!r}")
-    decided = as_text(predictions.filter((pl.col("trial_id") == trial_id) & (pl.col("method") == method)),
-                       "predicted").select("tick", "predicted")
+    decided = as_text(predictions.filter((pl.col("trial_id") == trial_id) & (pl.col("method") == method)), "predicted").select(
+        "tick", "predicted"
+    )
     if decided.height == 0:
         raise ValueError(f"no predictions of {method!r} for trial {trial_id!r}")
     return trial.join(decided, on="tick", how="left", maintain_order="left")
 
 
-def _plot_decision(ax, t_s: np.ndarray, intent: Sequence[str], predicted: Sequence[str | None], colour: str,
-                   *, legend: bool) -> float:
+def _plot_decision(ax, t_s: np.ndarray, intent: Sequence[str], predicted: Sequence[str | None], colour: str, *, legend: bool) -> float:
     """Intent (thick grey) and decision (method colour) as steps; ticks in error shaded. Returns accuracy."""
     intent_code, decided_code = _code(intent), _code(predicted)
     wrong = np.isfinite(intent_code) & (decided_code != intent_code)
-    ax.fill_between(t_s, -0.12, 1.12, where=wrong, step="post", color=COLOUR_ERROR, alpha=0.15, linewidth=0,
-                    label="error")
+    ax.fill_between(t_s, -0.12, 1.12, where=wrong, step="post", color=COLOUR_ERROR, alpha=0.15, linewidth=0, label="error")
     ax.step(t_s, intent_code, where="post", color=COLOUR_INTENT, linewidth=3.2, alpha=0.35, label="intent")
     ax.step(t_s, decided_code, where="post", color=colour, linewidth=1.3, label="decision")
     ax.set_ylim(-0.15, 1.15)
@@ -82,8 +81,9 @@ def _plot_decision(ax, t_s: np.ndarray, intent: Sequence[str], predicted: Sequen
 
 
 @styled
-def figure_trial(frames: pl.DataFrame, predictions: pl.DataFrame, trial_id: str, *, method: str = "4HMMs",
-                 title: str | None = None) -> Figure:
+def figure_trial(
+    frames: pl.DataFrame, predictions: pl.DataFrame, trial_id: str, *, method: str = "4HMMs", title: str | None = None
+) -> Figure:
     """A trial with one method (thesis Figs. 29–31).
 
     Left, over time: the wrench features (Fx in N; Ty, Tz in N·m, calibrated, flange frame) and
@@ -114,16 +114,14 @@ def figure_trial(frames: pl.DataFrame, predictions: pl.DataFrame, trial_id: str,
     ax_force.plot(t_s, trial["fx"].to_numpy(), color=FEATURE_COLOURS["fx"], linewidth=1.0, label="Fx")
     ax_force.set_ylabel("force (N)")
     for feature in ("ty", "tz"):
-        ax_torque.plot(t_s, trial[feature].to_numpy(), color=FEATURE_COLOURS[feature], linewidth=1.0,
-                       label=feature.capitalize())
+        ax_torque.plot(t_s, trial[feature].to_numpy(), color=FEATURE_COLOURS[feature], linewidth=1.0, label=feature.capitalize())
     ax_torque.set_ylabel("torque (N·m)")
     for ax in (ax_force, ax_torque):
         ax.axhline(0.0, color="black", linewidth=0.6, alpha=0.5)
         ax.tick_params(labelbottom=False)
         # Legends above the panel, right-aligned: inside, they hid the data wherever they sat.
         ax.legend(loc="lower right", bbox_to_anchor=(1.0, 1.0), ncols=2, frameon=False, borderaxespad=0.1)
-    accuracy = _plot_decision(ax_decision, t_s, trial["intent"].to_list(), trial["predicted"].to_list(),
-                              method_colour(method), legend=True)
+    accuracy = _plot_decision(ax_decision, t_s, trial["intent"].to_list(), trial["predicted"].to_list(), method_colour(method), legend=True)
     ax_decision.set_xlabel("time (s)")
     ax_decision.set_xlim(t_s[0], t_s[-1])
     ax_force.set_title("Force at the robot's grip R (flange frame)", loc="left")
@@ -133,11 +131,17 @@ def figure_trial(frames: pl.DataFrame, predictions: pl.DataFrame, trial_id: str,
     robot, person = grip_paths(trial)
     every = max(1, int(round(1.0 / TICK_S)))
     for i in range(0, len(robot), every):
-        ax_path.plot([robot[i, 0], person[i, 0]], [robot[i, 1], person[i, 1]], color="#8C6D46", alpha=0.25,
-                     linewidth=0.8, zorder=1)
+        ax_path.plot([robot[i, 0], person[i, 0]], [robot[i, 1], person[i, 1]], color="#8C6D46", alpha=0.25, linewidth=0.8, zorder=1)
     for i, style in ((0, "-"), (len(robot) - 1, "--")):
-        ax_path.plot([robot[i, 0], person[i, 0]], [robot[i, 1], person[i, 1]], color="#8C6D46", linewidth=2.2,
-                     linestyle=style, zorder=2, label="board at start" if i == 0 else "board at end")
+        ax_path.plot(
+            [robot[i, 0], person[i, 0]],
+            [robot[i, 1], person[i, 1]],
+            color="#8C6D46",
+            linewidth=2.2,
+            linestyle=style,
+            zorder=2,
+            label="board at start" if i == 0 else "board at end",
+        )
     ax_path.plot(robot[:, 0], robot[:, 1], color=COLOUR_ROBOT, linewidth=1.6, label="robot grip R", zorder=3)
     ax_path.plot(person[:, 0], person[:, 1], color=COLOUR_PERSON, linewidth=1.6, label="person's grip H", zorder=3)
     for points, colour in ((robot, COLOUR_ROBOT), (person, COLOUR_PERSON)):
@@ -150,14 +154,14 @@ def figure_trial(frames: pl.DataFrame, predictions: pl.DataFrame, trial_id: str,
     # Below the plot: a legend inside sat on the board lines, whatever the path's shape.
     ax_path.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncols=2, frameon=False)
     task = str(trial["task"][0]) if "task" in trial.columns else ""
-    fig.suptitle(title or f"{task} task with {method}, trial {trial_id}".strip(), fontsize=11, x=0.01,
-                 horizontalalignment="left")
+    fig.suptitle(title or f"{task} task with {method}, trial {trial_id}".strip(), fontsize=11, x=0.01, horizontalalignment="left")
     return fig
 
 
 @styled
-def figure_fast_slow(cases: Mapping[str, tuple[pl.DataFrame, pl.DataFrame, str]], *,
-                     methods: Sequence[str] = METHODS, title: str | None = None) -> Figure:
+def figure_fast_slow(
+    cases: Mapping[str, tuple[pl.DataFrame, pl.DataFrame, str]], *, methods: Sequence[str] = METHODS, title: str | None = None
+) -> Figure:
     """The methods' decisions on the same trials, stacked (thesis Fig. 32).
 
     Parameters
@@ -178,11 +182,16 @@ def figure_fast_slow(cases: Mapping[str, tuple[pl.DataFrame, pl.DataFrame, str]]
         for ax, method in zip(axes, methods):
             trial = _trial_decisions(frames, predictions, method, trial_id)
             t_s = trial["t_s"].to_numpy()
-            accuracy = _plot_decision(ax, t_s, trial["intent"].to_list(), trial["predicted"].to_list(),
-                                      method_colour(method), legend=False)
+            accuracy = _plot_decision(ax, t_s, trial["intent"].to_list(), trial["predicted"].to_list(), method_colour(method), legend=False)
             # Method and accuracy as the panel's title: inside the axes they covered the steps.
-            ax.set_title(f"{method}: accuracy {100 * accuracy:.1f} %", loc="left", fontsize=8.5,
-                         color=method_colour(method), fontweight="bold", pad=2.0)
+            ax.set_title(
+                f"{method}: accuracy {100 * accuracy:.1f} %",
+                loc="left",
+                fontsize=8.5,
+                color=method_colour(method),
+                fontweight="bold",
+                pad=2.0,
+            )
             ax.set_xlim(t_s[0], t_s[-1])
             if column:
                 ax.tick_params(labelleft=False)
@@ -190,8 +199,6 @@ def figure_fast_slow(cases: Mapping[str, tuple[pl.DataFrame, pl.DataFrame, str]]
         panel.suptitle(f"{label} (trial {trial_id})", x=0.02, horizontalalignment="left", fontsize=10)
     handles, labels = first_axes.get_legend_handles_labels()
     relabel = {"error": "decision ≠ intent", "decision": "decision (colour of the method)"}
-    fig.legend(handles, [relabel.get(lab, lab) for lab in labels],
-               loc="outside lower center", ncols=3)
-    fig.suptitle(title or "Decisions of every method on the same trials", fontsize=11, x=0.01,
-                 horizontalalignment="left")
+    fig.legend(handles, [relabel.get(lab, lab) for lab in labels], loc="outside lower center", ncols=3)
+    fig.suptitle(title or "Decisions of every method on the same trials", fontsize=11, x=0.01, horizontalalignment="left")
     return fig

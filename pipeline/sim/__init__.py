@@ -9,8 +9,17 @@ The campaign names are imported on first use, so reading the configuration
 
 from pipeline.sim.config import SimConfig, sim_config_from_dict
 
-_FROM_CAMPAIGN = ("CAMPAIGNS", "TrialSpec", "campaign_trial_ids", "fixed_mode", "run_campaign", "run_loop",
-                  "simulate_trial", "trial_groups", "trial_spec")
+_FROM_CAMPAIGN = (
+    "CAMPAIGNS",
+    "TrialSpec",
+    "campaign_trial_ids",
+    "fixed_mode",
+    "run_campaign",
+    "run_loop",
+    "simulate_trial",
+    "trial_groups",
+    "trial_spec",
+)
 
 __all__ = ["SimConfig", "sim_config_from_dict", *_FROM_CAMPAIGN]
 

@@ -44,8 +44,7 @@ HookFactory = Callable[[str], Hook]
 
 
 # name -> (kind, task, robot mode held or None for closed loop, speed setting): the catalog's campaigns
-CAMPAIGNS: dict[str, tuple[str, str, str | None, str]] = {
-    name: (c.kind, c.task, c.mode, c.speed) for name, c in CATALOG_CAMPAIGNS.items()}
+CAMPAIGNS: dict[str, tuple[str, str, str | None, str]] = {name: (c.kind, c.task, c.mode, c.speed) for name, c in CATALOG_CAMPAIGNS.items()}
 
 
 def fixed_mode(mode: str) -> Hook:
@@ -133,10 +132,8 @@ def trial_spec(campaign: str, trial_id: str, cfg: SimConfig, seed: int) -> Trial
     def attempt(path: str, direction: int) -> Attempt:
         hand = "right" if direction > 0 else "left"
         if path == "combined":
-            return Attempt(path, direction, hand, _draw_speed(rng, p.speed_translation), pause(),
-                           _draw_speed(rng, p.speed_rotation))
-        return Attempt(path, direction, hand, _draw_speed(rng, speeds[(path, speed_setting)]), pause(),
-                       setting=speed_setting)
+            return Attempt(path, direction, hand, _draw_speed(rng, p.speed_translation), pause(), _draw_speed(rng, p.speed_rotation))
+        return Attempt(path, direction, hand, _draw_speed(rng, speeds[(path, speed_setting)]), pause(), setting=speed_setting)
 
     if kind == "train":
         path = "rotation" if index % 2 == 0 else "translation"
@@ -155,8 +152,21 @@ def trial_spec(campaign: str, trial_id: str, cfg: SimConfig, seed: int) -> Trial
     final_pause = pause()
     if kind == "train":  # drawn last, so that every earlier draw stays as it was
         attempts = tuple(replace(a, patience_s=float(rng.uniform(*p.train_patience_s))) for a in attempts)
-    return TrialSpec(campaign, trial_id, task, path, condition, held or "impedance", subject, hand,
-                     direction, speed_setting, start, attempts, final_pause)
+    return TrialSpec(
+        campaign,
+        trial_id,
+        task,
+        path,
+        condition,
+        held or "impedance",
+        subject,
+        hand,
+        direction,
+        speed_setting,
+        start,
+        attempts,
+        final_pause,
+    )
 
 
 # ----------------------------------------------------------------------------- the loop
@@ -189,9 +199,17 @@ class _Changes:
         return LabelSeries(np.asarray(self.t, dtype=np.int64), tuple(self.v))
 
 
-def run_loop(cfg: SimConfig, scene: Scene, start: tuple[float, float, float], actor, hook: Hook,
-             initial_mode: str, sensor: SensorModel, max_duration_s: float,
-             initial_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> LoopRecord:
+def run_loop(
+    cfg: SimConfig,
+    scene: Scene,
+    start: tuple[float, float, float],
+    actor,
+    hook: Hook,
+    initial_mode: str,
+    sensor: SensorModel,
+    max_duration_s: float,
+    initial_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0),
+) -> LoopRecord:
     """Run the closed loop until ``actor.finished`` or ``max_duration_s``.
 
     ``actor``: an object with ``step(x, y, yaw, vx, vy, wz) -> (force, wrist_torque, intent)``,
@@ -277,8 +295,7 @@ def run_loop(cfg: SimConfig, scene: Scene, start: tuple[float, float, float], ac
     )
 
 
-def held_rest(cfg: SimConfig, scene: Scene, start: tuple[float, float, float], sensor: SensorModel,
-              duration_s: float) -> LoopRecord:
+def held_rest(cfg: SimConfig, scene: Scene, start: tuple[float, float, float], sensor: SensorModel, duration_s: float) -> LoopRecord:
     """The robot holding its pose (no admittance), nobody at the board: what its sensor reads.
 
     The hanging board's wrench is static, so MuJoCo is evaluated once; the sensor model is read at
@@ -289,9 +306,15 @@ def held_rest(cfg: SimConfig, scene: Scene, start: tuple[float, float, float], s
     dt_ns = round(1e9 / cfg.robot.control_hz)
     wrench = np.array([sensor.read(data.sensordata, start[2]) for _ in range(n)], dtype=np.float64).reshape(n, 6)
     none = LabelSeries(np.zeros(1, dtype=np.int64), ("impedance",))
-    return LoopRecord(t_ns=np.arange(n, dtype=np.int64) * dt_ns, wrench_raw=wrench,
-                      pose=np.tile(np.asarray(start, dtype=np.float64), (n, 1)), human=np.zeros((n, 4)),
-                      mode=none, intent=LabelSeries(np.zeros(1, dtype=np.int64), ("rest",)), predicted=None)
+    return LoopRecord(
+        t_ns=np.arange(n, dtype=np.int64) * dt_ns,
+        wrench_raw=wrench,
+        pose=np.tile(np.asarray(start, dtype=np.float64), (n, 1)),
+        human=np.zeros((n, 4)),
+        mode=none,
+        intent=LabelSeries(np.zeros(1, dtype=np.int64), ("rest",)),
+        predicted=None,
+    )
 
 
 def _max_duration(spec: TrialSpec, cfg: SimConfig) -> float:
@@ -299,24 +322,24 @@ def _max_duration(spec: TrialSpec, cfg: SimConfig) -> float:
     total = spec.final_pause_s + 5.0
     for a in spec.attempts:
         nominal = {"rotation": p.rotation_rad / a.speed, "translation": p.translation_m / a.speed}.get(
-            a.path, p.translation_m / a.speed + p.combined_rotation_rad / max(a.rotation_speed, 1e-6))
+            a.path, p.translation_m / a.speed + p.combined_rotation_rad / max(a.rotation_speed, 1e-6)
+        )
         total += a.pause_before_s + 3 * nominal + p.done_settle_s + cfg.person.patience_s[1] + 5.0
     return total
 
 
-def simulate_trial(spec: TrialSpec, cfg: SimConfig, seed: int, hook: Hook | None = None,
-                   scene: Scene | None = None, dataset: str = "sim") -> TrialData:
+def simulate_trial(
+    spec: TrialSpec, cfg: SimConfig, seed: int, hook: Hook | None = None, scene: Scene | None = None, dataset: str = "sim"
+) -> TrialData:
     """Simulate one planned trial and return it in memory (the MCAP contract's content);
     ``dataset`` names the simulated dataset in its metadata (the config's, ``sim`` by default)."""
     scene = scene or build_scene(cfg)
     hook = hook or fixed_mode(spec.initial_mode)
     root = seed_sequence(seed, f"trial:{spec.trial_id}")
     variant_ss, sensor_ss, person_ss = root.spawn(3)
-    subject = trial_variant(draw_subject(spec.subject, seed, cfg.person),
-                            np.random.default_rng(variant_ss), cfg.person.trial_jitter)
+    subject = trial_variant(draw_subject(spec.subject, seed, cfg.person), np.random.default_rng(variant_ss), cfg.person.trial_jitter)
     dt = 1.0 / cfg.robot.control_hz
-    person = Person(subject, list(spec.attempts), spec.final_pause_s, cfg.board, cfg.protocol,
-                    np.random.default_rng(person_ss), dt)
+    person = Person(subject, list(spec.attempts), spec.final_pause_s, cfg.board, cfg.protocol, np.random.default_rng(person_ss), dt)
     sensor = SensorModel(cfg.sensor, np.random.default_rng(sensor_ss), dt)
     record = run_loop(cfg, scene, spec.start, person, hook, spec.initial_mode, sensor, _max_duration(spec, cfg))
     metadata = {
@@ -369,11 +392,12 @@ def to_trial_data(record: LoopRecord, metadata: dict[str, str], cfg: SimConfig) 
         mode=record.mode,
         intent=record.intent,
         predicted=predicted,
-        human_wrench=WrenchSeries(t[aux], record.human[aux, :3],
-                                  np.column_stack([np.zeros((len(t[aux]), 2)), record.human[aux, 3]]),
-                                  frame_id="base"),
-        object_pose=PoseSeries.planar(t[aux], pose[aux, 0] + half * np.cos(yaw[aux]),
-                                      pose[aux, 1] + half * np.sin(yaw[aux]), yaw[aux], z=z, frame_id="base"),
+        human_wrench=WrenchSeries(
+            t[aux], record.human[aux, :3], np.column_stack([np.zeros((len(t[aux]), 2)), record.human[aux, 3]]), frame_id="base"
+        ),
+        object_pose=PoseSeries.planar(
+            t[aux], pose[aux, 0] + half * np.cos(yaw[aux]), pose[aux, 1] + half * np.sin(yaw[aux]), yaw[aux], z=z, frame_id="base"
+        ),
         joints=JointSeries(t[aux], ("J7",), joint7(cfg.sensor, yaw[aux])[:, None]),
     )
 
@@ -381,8 +405,15 @@ def to_trial_data(record: LoopRecord, metadata: dict[str, str], cfg: SimConfig) 
 # ----------------------------------------------------------------------------- campaigns
 
 
-def run_campaign(name: str, out_dir: Path, cfg: SimConfig, seed: int, trial_ids: list[str] | None = None,
-                 hook_factory: HookFactory | None = None, dataset: str = "sim") -> list[Path]:
+def run_campaign(
+    name: str,
+    out_dir: Path,
+    cfg: SimConfig,
+    seed: int,
+    trial_ids: list[str] | None = None,
+    hook_factory: HookFactory | None = None,
+    dataset: str = "sim",
+) -> list[Path]:
     """Simulate campaign ``name`` (or the listed ``trial_ids`` of it) into ``out_dir/<trial_id>.mcap``.
 
     ``out_dir`` is the campaign's folder (``raw/sim/<campaign>``). ``hook_factory(trial_id)``
@@ -408,8 +439,15 @@ def run_campaign(name: str, out_dir: Path, cfg: SimConfig, seed: int, trial_ids:
         path = out_dir / f"{trial_id}.mcap"
         write_trial(path, trial)
         paths.append(path)
-        log.info("%s: %d/%d %s (%.1f s simulated, %s)", name, i, len(ids), trial_id,
-                 len(trial.wrench) / cfg.robot.control_hz, trial.metadata["end_reason"])
+        log.info(
+            "%s: %d/%d %s (%.1f s simulated, %s)",
+            name,
+            i,
+            len(ids),
+            trial_id,
+            len(trial.wrench) / cfg.robot.control_hz,
+            trial.metadata["end_reason"],
+        )
     return paths
 
 

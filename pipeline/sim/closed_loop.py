@@ -31,16 +31,22 @@ class RecognizerHook:
         recognizer.reset()
 
     def __call__(self, t_s: float, wrench_raw: np.ndarray, mode: str, joint7: float) -> str:
-        sample = calibrate(np.asarray(wrench_raw, dtype=np.float64)[None, :], self.dataset.calibration,
-                           np.array([joint7]))[0] * self._signs
+        sample = calibrate(np.asarray(wrench_raw, dtype=np.float64)[None, :], self.dataset.calibration, np.array([joint7]))[0] * self._signs
         return self.recognizer.step(sample).decided
 
 
-
-
-def run_closed_loop(campaign: str, method: str, out_dir: str | Path, sim_cfg, seed: int, dataset: DatasetConfig,
-                    models_root: str | Path, rec_cfg: RecognizerConfig, switchfunc: SwitchFuncParams | None,
-                    trial_ids: list[str] | None = None) -> list[Path]:
+def run_closed_loop(
+    campaign: str,
+    method: str,
+    out_dir: str | Path,
+    sim_cfg,
+    seed: int,
+    dataset: DatasetConfig,
+    models_root: str | Path,
+    rec_cfg: RecognizerConfig,
+    switchfunc: SwitchFuncParams | None,
+    trial_ids: list[str] | None = None,
+) -> list[Path]:
     """A closed-loop evaluation campaign with ``method`` deciding the robot's mode at 25 Hz.
 
     Every trial gets a fresh recognizer; the person's draws depend on the trial id only, so all
@@ -53,5 +59,3 @@ def run_closed_loop(campaign: str, method: str, out_dir: str | Path, sim_cfg, se
         return RecognizerHook(recognizer, dataset)
 
     return run_campaign(campaign, Path(out_dir), sim_cfg, seed, trial_ids, hook_factory=hook_factory, dataset=dataset.name)
-
-

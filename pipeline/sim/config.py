@@ -100,7 +100,13 @@ class SensorConfig:
     kind: str = "model"
     # N, N·m: the negation of the kuka2016 README's calibration (fx fy fz tx ty tz)
     offset: tuple[float, float, float, float, float, float] = (
-        -CALIBRATION_2016_N["fx"], -CALIBRATION_2016_N["fy"], -CALIBRATION_2016_N["fz"], 0.0, 0.0, 0.0)
+        -CALIBRATION_2016_N["fx"],
+        -CALIBRATION_2016_N["fy"],
+        -CALIBRATION_2016_N["fz"],
+        0.0,
+        0.0,
+        0.0,
+    )
     # N, N·m: what the calibration leaves on Fx, Fy (medians of the real log's unheld still
     # stretches; Tz left at 0, docs/calibration.md)
     residual: tuple[float, float, float, float, float, float] = (2.879, 0.1645, 0.0, 0.0, 0.0, 0.0)

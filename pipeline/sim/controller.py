@@ -47,9 +47,20 @@ class AdmittanceController:
         fraction = 1.0 - math.exp(-self.dt / servo_lag_s) if servo_lag_s > 0 else 1.0
         self.max_command_speed = cfg.max_speed_m_s / fraction
         # the constants of step() in one tuple: one unpack instead of a dozen attribute lookups
-        self._constants = (cfg.dead_zone_n, cfg.calibration_fx, cfg.calibration_fy, cfg.b_x, cfg.m_x,
-                           cfg.b_y, cfg.m_y, cfg.c_z, cfg.i_z, *cfg.workspace_x, *cfg.workspace_y,
-                           *cfg.workspace_yaw)
+        self._constants = (
+            cfg.dead_zone_n,
+            cfg.calibration_fx,
+            cfg.calibration_fy,
+            cfg.b_x,
+            cfg.m_x,
+            cfg.b_y,
+            cfg.m_y,
+            cfg.c_z,
+            cfg.i_z,
+            *cfg.workspace_x,
+            *cfg.workspace_y,
+            *cfg.workspace_yaw,
+        )
 
     def set_velocity(self, vx: float, vy: float, wz: float) -> None:
         """Start moving: the admittance state, and the steps already under way, at this velocity."""

@@ -182,8 +182,7 @@ class IntendedPath:
     that one minimum-jerk profile runs over the whole path without stopping at the joints.
     """
 
-    def __init__(self, segments: list[tuple[str, float]], r_x: float, r_y: float, yaw: float,
-                 lever: float, duration: float):
+    def __init__(self, segments: list[tuple[str, float]], r_x: float, r_y: float, yaw: float, lever: float, duration: float):
         self.lever = lever
         self.duration = duration
         self.pieces = []  # (kind, start arc, length, R x, R y, yaw at start, signed amount)
@@ -246,8 +245,9 @@ class IntendedPath:
         last = self.pieces[-1]
         return self._piece_done(last, r_x, r_y, yaw) >= last[2] - tolerance
 
-    def progress(self, r_x: float, r_y: float, yaw: float, arc: float, yaw_weight: float = 0.0,
-                 hand: tuple[float, float] | None = None) -> float:
+    def progress(
+        self, r_x: float, r_y: float, yaw: float, arc: float, yaw_weight: float = 0.0, hand: tuple[float, float] | None = None
+    ) -> float:
         """How far (m of H travel) the board at grip ``(r_x, r_y)``, ``yaw`` has come along the path.
 
         Each segment counts what the board did of that segment's own motion: a translation the
@@ -266,8 +266,9 @@ class IntendedPath:
             done += self._piece_done(piece, r_x, r_y, yaw, yaw_weight, hand)
         return done
 
-    def _piece_done(self, piece: tuple, r_x: float, r_y: float, yaw: float, yaw_weight: float = 0.0,
-                    hand: tuple[float, float] | None = None) -> float:
+    def _piece_done(
+        self, piece: tuple, r_x: float, r_y: float, yaw: float, yaw_weight: float = 0.0, hand: tuple[float, float] | None = None
+    ) -> float:
         """What the board did of one segment's own motion, clamped to its length (see :meth:`progress`)."""
         kind, _start, length, p_x, p_y, p_yaw, amount = piece
         sign = 1.0 if amount >= 0 else -1.0
@@ -281,8 +282,9 @@ class IntendedPath:
         return 0.0 if along < 0.0 else (length if along > length else along)
 
 
-def plan_path(attempt: Attempt, r_x: float, r_y: float, yaw: float, protocol: ProtocolConfig,
-              lever: float, speed_factor: float) -> IntendedPath:
+def plan_path(
+    attempt: Attempt, r_x: float, r_y: float, yaw: float, protocol: ProtocolConfig, lever: float, speed_factor: float
+) -> IntendedPath:
     """The intended path of ``attempt`` from the board's pose when it starts (section 3.5)."""
     d = attempt.direction
     sf = speed_factor
@@ -296,8 +298,7 @@ def plan_path(attempt: Attempt, r_x: float, r_y: float, yaw: float, protocol: Pr
         t_part = ("translation", d * protocol.translation_m)
         r_part = ("rotation", d * protocol.combined_rotation_rad)
         segments = [t_part, r_part] if d > 0 else [r_part, t_part]  # the way back is the reverse
-        duration = (protocol.translation_m / (attempt.speed * sf)
-                    + protocol.combined_rotation_rad / (attempt.rotation_speed * sf))
+        duration = protocol.translation_m / (attempt.speed * sf) + protocol.combined_rotation_rad / (attempt.rotation_speed * sf)
     else:
         raise ValueError(f"attempt.path must be one of {INTENT_PATHS} (got {attempt.path!r})")
     return IntendedPath(segments, r_x, r_y, yaw, lever, duration)
@@ -367,8 +368,16 @@ class Person:
     only a turn: the board slid instead).
     """
 
-    def __init__(self, subject: Subject, attempts: list[Attempt], final_pause_s: float,
-                 board: BoardConfig, protocol: ProtocolConfig, rng: np.random.Generator, dt: float):
+    def __init__(
+        self,
+        subject: Subject,
+        attempts: list[Attempt],
+        final_pause_s: float,
+        board: BoardConfig,
+        protocol: ProtocolConfig,
+        rng: np.random.Generator,
+        dt: float,
+    ):
         self.subject = subject
         self.attempts = list(attempts)
         self.final_pause_s = final_pause_s
@@ -390,12 +399,10 @@ class Person:
         # the draws: tremor first, then the sub-movements (speed, x, y, z corrections), each its own stream
         tremor_ss, sub_ss, sway_ss = np.random.SeedSequence(int(rng.integers(2**63))).spawn(3)
         self._tremor = _NoiseBank(np.random.default_rng(tremor_ss), *_narrow_band(subject.tremor_hz, dt, 2.0), 3)
-        self._sub = _NoiseBank(np.random.default_rng(sub_ss),
-                               *_narrow_band(subject.submovement_hz, dt, subject.submovement_bandwidth), 4)
+        self._sub = _NoiseBank(np.random.default_rng(sub_ss), *_narrow_band(subject.submovement_hz, dt, subject.submovement_bandwidth), 4)
         # the sway of the carried weight: AR(1) at the control rate, unit stationary sd, from rest
         phi = math.exp(-dt / subject.lift_sway_tau)
-        self._sway = _NoiseBank(np.random.default_rng(sway_ss), [math.sqrt(1 - phi * phi)], [1.0, -phi], 1,
-                                warm_up=False)
+        self._sway = _NoiseBank(np.random.default_rng(sway_ss), [math.sqrt(1 - phi * phi)], [1.0, -phi], 1, warm_up=False)
         self._learned = 1.0  # the effort that last got the board going again
         # The hardest push that has turned the board as the person meant it to (the mean force felt
         # over a stretch of a turn's progress; None before any); and the ceiling learned from it once a
@@ -538,10 +545,11 @@ class Person:
                 # near its planned angle (a board turned instead of moved is not there)
                 # or, the intention in the path's last segment, the board has done that segment (a
                 # turn left short before a translation cannot be made up in translation mode)
-                self._reached = (path.progress(seen[0], seen[1], seen[2], seen[3], 0.0) >= end
-                                 or (self._where >= end and abs(seen[2] - path.end[2]) < ANGLE_ACCEPTED_RAD)
-                                 or (seen[3] >= path.pieces[-1][1] > 0.0
-                                     and path.last_segment_done(seen[0], seen[1], seen[2], 2.0 * self._tolerance)))
+                self._reached = (
+                    path.progress(seen[0], seen[1], seen[2], seen[3], 0.0) >= end
+                    or (self._where >= end and abs(seen[2] - path.end[2]) < ANGLE_ACCEPTED_RAD)
+                    or (seen[3] >= path.pieces[-1][1] > 0.0 and path.last_segment_done(seen[0], seen[1], seen[2], 2.0 * self._tolerance))
+                )
                 self._felt_sum += seen[8]
                 self._felt_n += 1.0
                 if self._mark_pose is None:
@@ -557,8 +565,7 @@ class Person:
                         self._hardest_turn = felt if self._hardest_turn is None else max(felt, self._hardest_turn)
                     self._felt_sum = self._felt_n = 0.0
                     self._mark_pose = seen[:3]
-                elif (self._segment == "rotation" and self._hardest_turn is not None
-                      and self._felt_sum / self._felt_n > self._hardest_turn):
+                elif self._segment == "rotation" and self._hardest_turn is not None and self._felt_sum / self._felt_n > self._hardest_turn:
                     self._learn_ceiling(seen)
             if self._stalled > 0.5:  # saturating escalation while the board does not follow
                 self._effort += dt * self.subject.effort_rate * (self.subject.effort_cap - self._effort)
@@ -666,7 +673,11 @@ class Person:
         amp = self._tremor_base + self._tremor_gain * magnitude
         # the grasp: force along the board (towards the person) comes with a vertical share
         sway = self._sway.row()[0]
-        lift = (self._lift * (1.0 + self.subject.lift_sway * self._correcting * sway) + self._slope * (fx * cy + fy * sy)
-                + self.subject.vertical_correction * k * e * sub[3] + self.subject.translation_lift * self._sliding
-                + self.subject.moving_lift * self._correcting)
+        lift = (
+            self._lift * (1.0 + self.subject.lift_sway * self._correcting * sway)
+            + self._slope * (fx * cy + fy * sy)
+            + self.subject.vertical_correction * k * e * sub[3]
+            + self.subject.translation_lift * self._sliding
+            + self.subject.moving_lift * self._correcting
+        )
         return (fx + amp * tremor[0], fy + amp * tremor[1], lift + amp * tremor[2]), tau, intent

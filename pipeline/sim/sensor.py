@@ -190,6 +190,12 @@ class SensorModel:
             g = 1.0 - math.exp(-speed / self._v0)  # motion_gain(), inlined (speed >= 0)
             if g > 0.0:
                 b = self._vib
-                return (e[i] + g * b[i] - f0, e[i + 1] + g * b[i + 1] - f1, e[i + 2] + g * b[i + 2] - f2,
-                        e[i + 3] + g * b[i + 3] - t0, e[i + 4] + g * b[i + 4] - t1 + bias, e[i + 5] + g * b[i + 5] - t2)
+                return (
+                    e[i] + g * b[i] - f0,
+                    e[i + 1] + g * b[i + 1] - f1,
+                    e[i + 2] + g * b[i + 2] - f2,
+                    e[i + 3] + g * b[i + 3] - t0,
+                    e[i + 4] + g * b[i + 4] - t1 + bias,
+                    e[i + 5] + g * b[i + 5] - t2,
+                )
         return (e[i] - f0, e[i + 1] - f1, e[i + 2] - f2, e[i + 3] - t0, e[i + 4] - t1 + bias, e[i + 5] - t2)

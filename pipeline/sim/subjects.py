@@ -70,7 +70,9 @@ class CrossSubjectConfig:
     def from_dict(d: Mapping) -> "CrossSubjectConfig":
         unknown = sorted(set(d) - {"subjects", "trials_per_intent", "attempts_per_trial"})
         if unknown:
-            raise ConfigError("config", f"crosssubject.{unknown[0]}", "unknown key (expected subjects, trials_per_intent, attempts_per_trial)")
+            raise ConfigError(
+                "config", f"crosssubject.{unknown[0]}", "unknown key (expected subjects, trials_per_intent, attempts_per_trial)"
+            )
         return CrossSubjectConfig(**dict(d))
 
     @property
@@ -88,8 +90,9 @@ def subject_ids(n: int) -> tuple[str, ...]:
 
 def subject_sim_config(sim: SimConfig, subject: str, cfg: CrossSubjectConfig) -> SimConfig:
     """The simulator's config with ``subject`` as the protocol's only person and this campaign's trial counts."""
-    protocol = replace(sim.protocol, subjects=(subject,), train_trials_per_intent=cfg.trials_per_intent,
-                       train_attempts_per_trial=cfg.attempts_per_trial)
+    protocol = replace(
+        sim.protocol, subjects=(subject,), train_trials_per_intent=cfg.trials_per_intent, train_attempts_per_trial=cfg.attempts_per_trial
+    )
     return replace(sim, protocol=protocol)
 
 
@@ -148,6 +151,13 @@ def run_subject(subject: str, out_dir: str | Path, sim: SimConfig, seed: int, cf
         path = Path(out_dir) / f"{spec.trial_id}.mcap"
         write_trial(path, trial)
         paths.append(path)
-        log.info("%s: %d/%d %s (%.1f s simulated, %s)", subject, i, len(specs), spec.trial_id,
-                 len(trial.wrench) / subject_cfg.robot.control_hz, trial.metadata["end_reason"])
+        log.info(
+            "%s: %d/%d %s (%.1f s simulated, %s)",
+            subject,
+            i,
+            len(specs),
+            spec.trial_id,
+            len(trial.wrench) / subject_cfg.robot.control_hz,
+            trial.metadata["end_reason"],
+        )
     return paths

@@ -84,6 +84,7 @@ def _noise(kind: str, axis: int) -> Callable[[Evidence], float]:
             # Fz from the stretches nobody held (the held ones carry the person's share of the weight)
             model = ev.identification["identification"]["rest"].get("unheld_model") or model
         return float(model[kind][axis]) if model else math.nan
+
     return fitted
 
 
@@ -104,21 +105,25 @@ def _weight_share(cfg: SimConfig) -> Callable[[Evidence], float]:
         if held is None or unheld is None:
             return math.nan
         return carried_share(held, unheld, cfg.board.mass_kg)
+
     return fitted
 
 
 def _vibration(cfg: SimConfig, key: str, index: int = 0) -> Callable[[Evidence], float]:
     """A value of the identification's motion vibration (pipeline.studies.identify_results.MotionVibration), as the config holds it."""
+
     def fitted(ev: Evidence) -> float:
         found = ev.identification["identification"].get("vibration") if ev.identification else None
         if not found:
             return math.nan
         if key == "vibration_sd":
             from pipeline.sim.sensor import vibration_sd_from_excess
+
             return vibration_sd_from_excess(cfg.sensor, float(found["excess"][index]), 1.0 / cfg.robot.control_hz)
         if key == "speed_scale_m_s":
             return float(found[key])
         return float(found[key][index])
+
     return fitted
 
 
@@ -127,8 +132,7 @@ def train_windows(real: SequenceSet) -> np.ndarray:
     return np.concatenate(list(train_windows_by_intent(real).values()))
 
 
-def forearm_slope_from_windows(windows: np.ndarray, features: tuple[str, ...], grip_offset_m: float,
-                               lever_m: float) -> float:
+def forearm_slope_from_windows(windows: np.ndarray, features: tuple[str, ...], grip_offset_m: float, lever_m: float) -> float:
     """The forearm's vertical share of the force along the board, from the real windows' ty–fx coupling.
 
     Inside a window, ty = −(d + slope · L) · fx (the grip offset d below the sensor, and the hand's
@@ -146,16 +150,15 @@ def _forearm(cfg: SimConfig) -> Callable[[Evidence], float]:
     def fitted(ev: Evidence) -> float:
         if ev.real is None or not {"ty", "fx"} <= set(ev.real.features):
             return math.nan
-        return forearm_slope_from_windows(train_windows(ev.real), ev.real.features, cfg.board.grip_offset_m,
-                                          cfg.board.length_m)
+        return forearm_slope_from_windows(train_windows(ev.real), ev.real.features, cfg.board.grip_offset_m, cfg.board.length_m)
+
     return fitted
 
 
 def train_windows_by_intent(real: SequenceSet) -> dict[str, np.ndarray]:
     """The train split's windows per intent, (n, L, F) each."""
     conditions = sorted(set(real.frame["condition"].to_list()))
-    return {intent: real.select(conditions=conditions, split="train", intent=intent)
-            for intent in ("rotation", "translation")}
+    return {intent: real.select(conditions=conditions, split="train", intent=intent) for intent in ("rotation", "translation")}
 
 
 @dataclass(frozen=True)
@@ -166,8 +169,7 @@ class Grasp:
     moving_pull_n: float  # pull towards the person while moving
 
 
-def grasp_from_windows(by_intent: dict[str, np.ndarray], features: tuple[str, ...], lever_m: float,
-                       residual_fx_n: float) -> Grasp:
+def grasp_from_windows(by_intent: dict[str, np.ndarray], features: tuple[str, ...], lever_m: float, residual_fx_n: float) -> Grasp:
     """Lines through the windows' means against |mean Tz| (how hard the board is pushed sideways).
 
     Turning: mean Fx = a − s·|mean Tz|, and |Tz| = lever × sideways force, so the inward share is
@@ -184,8 +186,7 @@ def grasp_from_windows(by_intent: dict[str, np.ndarray], features: tuple[str, ..
             return Grasp(math.nan, math.nan)
         lines[intent] = np.polyfit(push, means[:, fx_i], 1)
     fx_rot, fx_tra = lines["rotation"], lines["translation"]
-    return Grasp(rotation_inward_share=float(-fx_rot[0] * lever_m),
-                 moving_pull_n=float((fx_rot[1] + fx_tra[1]) / 2 - residual_fx_n))
+    return Grasp(rotation_inward_share=float(-fx_rot[0] * lever_m), moving_pull_n=float((fx_rot[1] + fx_tra[1]) / 2 - residual_fx_n))
 
 
 def ty_levels(by_intent: dict[str, np.ndarray], features: tuple[str, ...]) -> dict[str, float]:
@@ -198,19 +199,23 @@ def _lift_source(real: SequenceSet | None) -> str:
     if real is None or "ty" not in real.features:
         return "kuka2016 training windows (train split): median window mean Ty (no real windows here)"
     levels = ty_levels(train_windows_by_intent(real), real.features)
-    return ("kuka2016 training windows (train split): the simulated windows' median window mean Ty matched to theirs, "
-            f"rotation {levels['rotation']:+.2f} / translation {levels['translation']:+.2f} N·m, with "
-            "person.moving_lift_n and person.translation_lift_n together (pipeline fit-lift: a fit through the "
-            "simulation, its own people; the fitted centre is shown)")
+    return (
+        "kuka2016 training windows (train split): the simulated windows' median window mean Ty matched to theirs, "
+        f"rotation {levels['rotation']:+.2f} / translation {levels['translation']:+.2f} N·m, with "
+        "person.moving_lift_n and person.translation_lift_n together (pipeline fit-lift: a fit through the "
+        "simulation, its own people; the fitted centre is shown)"
+    )
 
 
 def _grasp(cfg: SimConfig, name: str) -> Callable[[Evidence], float]:
     def fitted(ev: Evidence) -> float:
         if ev.real is None or not {"ty", "tz", "fx"} <= set(ev.real.features):
             return math.nan
-        grasp = grasp_from_windows(train_windows_by_intent(ev.real), ev.real.features, cfg.board.length_m,
-                                   cfg.sensor.residual[AXES.index("fx")])
+        grasp = grasp_from_windows(
+            train_windows_by_intent(ev.real), ev.real.features, cfg.board.length_m, cfg.sensor.residual[AXES.index("fx")]
+        )
         return getattr(grasp, name)
+
     return fitted
 
 
@@ -220,6 +225,7 @@ def _residual(axis: int) -> Callable[[Evidence], float]:
             return math.nan
         medians = ev.identification["identification"]["rest"].get("unheld_median") or ()
         return float(medians[axis]) if len(medians) > axis else math.nan
+
     return fitted
 
 
@@ -277,56 +283,109 @@ def calibration_rows(cfg: SimConfig, ev: Evidence) -> list[tuple[str, str, str, 
         rows.append((f"sensor.smooth_tau_s[{axis}]", s.smooth_tau_s[i], f"{log}: still stretches", _noise("smooth_tau_s", i)))
     for axis in RESIDUAL_AXES:
         i = AXES.index(axis)
-        rows.append((f"sensor.residual[{axis}]", s.residual[i], f"{log}: median of the still stretches nobody held",
-                     _residual(i)))
-    rows.append(("sensor.drift_tau_s", s.drift_tau_s, f"{log}: still stretches (10 s rejected by the fit)",
-                 lambda ev: float(_model(ev)["drift_tau_s"]) if _model(ev) else math.nan))
+        rows.append((f"sensor.residual[{axis}]", s.residual[i], f"{log}: median of the still stretches nobody held", _residual(i)))
+    rows.append(
+        (
+            "sensor.drift_tau_s",
+            s.drift_tau_s,
+            f"{log}: still stretches (10 s rejected by the fit)",
+            lambda ev: float(_model(ev)["drift_tau_s"]) if _model(ev) else math.nan,
+        )
+    )
     rough = f"{log}: 25 Hz roughness w[k] − (w[k−1] + w[k+1])/2, moving over still, g = 1 − exp(−|v|/v0)"
     for i, axis in enumerate(("fx", "fy")):
-        rows.append((f"sensor.vibration_sd[{axis}]", s.vibration_sd[i], f"{rough}: the excess over the AR(2)'s roughness gain",
-                     _vibration(cfg, "vibration_sd", i)))
+        rows.append(
+            (
+                f"sensor.vibration_sd[{axis}]",
+                s.vibration_sd[i],
+                f"{rough}: the excess over the AR(2)'s roughness gain",
+                _vibration(cfg, "vibration_sd", i),
+            )
+        )
     rows.append(("sensor.vibration_speed_scale_m_s", s.vibration_speed_scale_m_s, f"{rough}: v0", _vibration(cfg, "speed_scale_m_s")))
     for source, axes in (("fx", ("fz", "ty")), ("fy", ("tx", "tz"))):
         for axis in axes:
             i = AXES.index(axis)
-            rows.append((f"sensor.vibration_from_{source}[{axis}]", getattr(s, f"vibration_from_{source}")[i],
-                         f"{log}: slope of {axis}'s roughness on {source}'s, flange faster than 5 cm/s",
-                         _vibration(cfg, f"from_{source}", i)))
-    rows.append(("sensor.vibration_hz, vibration_bandwidth_hz", f"{s.vibration_hz:g} Hz, {s.vibration_bandwidth_hz:g} Hz",
-                 "the kuka2016 Results_SF.txt (fx, fy at 100 Hz, the same session): moving minus still spectrum, "
-                 "a hump 6–20 Hz, maximum near 11 Hz (see pipeline/sim/config.py)", None))
+            rows.append(
+                (
+                    f"sensor.vibration_from_{source}[{axis}]",
+                    getattr(s, f"vibration_from_{source}")[i],
+                    f"{log}: slope of {axis}'s roughness on {source}'s, flange faster than 5 cm/s",
+                    _vibration(cfg, f"from_{source}", i),
+                )
+            )
+    rows.append(
+        (
+            "sensor.vibration_hz, vibration_bandwidth_hz",
+            f"{s.vibration_hz:g} Hz, {s.vibration_bandwidth_hz:g} Hz",
+            "the kuka2016 Results_SF.txt (fx, fy at 100 Hz, the same session): moving minus still spectrum, "
+            "a hump 6–20 Hz, maximum near 11 Hz (see pipeline/sim/config.py)",
+            None,
+        )
+    )
     rows.append(("servo.lag_s", v.lag_s, f"{log}: x/y motion against the forces", _servo_lag))
     rows.append(("board.grip_offset_m", b.grip_offset_m, f"{log}: Tx on Fy", _grip))
     rows.append(("board.length_m, mass_kg", f"{b.length_m:g} m, {b.mass_kg:g} kg", "thesis section 3.5 (571 mm, 2.0 kg)", None))
-    rows.append(("person.weight_share", p.weight_share, f"{log}: still Fz with the hand on the board and let go",
-                 _weight_share(cfg)))
-    rows.append(("person.forearm_slope", p.forearm_slope,
-                 "kuka2016 training windows (train split): within-window ty on fx, less the grip offset, over the lever",
-                 _forearm(cfg)))
+    rows.append(("person.weight_share", p.weight_share, f"{log}: still Fz with the hand on the board and let go", _weight_share(cfg)))
+    rows.append(
+        (
+            "person.forearm_slope",
+            p.forearm_slope,
+            "kuka2016 training windows (train split): within-window ty on fx, less the grip offset, over the lever",
+            _forearm(cfg),
+        )
+    )
     windows = "kuka2016 training windows (train split)"
-    rows.append(("person.rotation_inward_share", p.rotation_inward_share,
-                 f"{windows}: rotation windows' mean Fx on |mean Tz|, × the lever", _grasp(cfg, "rotation_inward_share")))
-    rows.append(("person.moving_pull_n", p.moving_pull_n,
-                 f"{windows}: mean Fx at |Tz| → 0, both intents, less sensor.residual[fx]", _grasp(cfg, "moving_pull_n")))
+    rows.append(
+        (
+            "person.rotation_inward_share",
+            p.rotation_inward_share,
+            f"{windows}: rotation windows' mean Fx on |mean Tz|, × the lever",
+            _grasp(cfg, "rotation_inward_share"),
+        )
+    )
+    rows.append(
+        (
+            "person.moving_pull_n",
+            p.moving_pull_n,
+            f"{windows}: mean Fx at |Tz| → 0, both intents, less sensor.residual[fx]",
+            _grasp(cfg, "moving_pull_n"),
+        )
+    )
     lift = _lift_source(ev.real)
     for name in ("moving_lift_n", "translation_lift_n"):
-        rows.append((f"person.{name}", getattr(p, name), lift,
-                     lambda ev, name=name: float(ev.lift[name]) if ev.lift is not None else math.nan))
-    rows.append(("person.lift_sway, lift_sway_tau_s", f"{_range(p.lift_sway)}, {p.lift_sway_tau_s:g} s",
-                 "the kuka2016 DataRecord log, fitted off-line once on the whole log, the real test split's windows "
-                 "included (in-sample; not pipeline identify): calibrated Ty's window rms while the flange translates "
-                 "(> 5 cm/s, |yaw rate| < 0.05 rad/s), 4–75 ticks, where it follows Fz (the hand's vertical force); an "
-                 "AR(1) sway fitted beside the simulation's other parts (see pipeline/sim/config.py)", None))
-    rows.append(("person.max_force_n", p.max_force_n,
-                 f"thesis section 4.5: |F| mu = {THESIS_FORCE[0]} N, sigma = {THESIS_FORCE[1]} N (mu + 2 sigma = "
-                 f"{THESIS_FORCE[0] + 2 * THESIS_FORCE[1]:.1f} N), at the person's own speed; an attempt asked to go "
-                 "faster (Table 21's fast rotation) scales it, and the stretch accepted before waiting, by its speed over "
-                 "Table 21's self-selected mean (the robot's damping: force in proportion to speed)", None))
-    for name, (mean, sd), unit in (("speed_rotation", pr.speed_rotation, "rad/s"), ("speed_translation", pr.speed_translation, "m/s"),
-                                   ("speed_fast_rotation", pr.speed_fast_rotation, "rad/s"),
-                                   ("speed_slow_translation", pr.speed_slow_translation, "m/s")):
-        rows.append((f"protocol.{name}", f"{mean:g} ± {sd:g} {unit}", "thesis Table 21 (the intended speeds are drawn from it)",
-                     None))
+        rows.append(
+            (f"person.{name}", getattr(p, name), lift, lambda ev, name=name: float(ev.lift[name]) if ev.lift is not None else math.nan)
+        )
+    rows.append(
+        (
+            "person.lift_sway, lift_sway_tau_s",
+            f"{_range(p.lift_sway)}, {p.lift_sway_tau_s:g} s",
+            "the kuka2016 DataRecord log, fitted off-line once on the whole log, the real test split's windows "
+            "included (in-sample; not pipeline identify): calibrated Ty's window rms while the flange translates "
+            "(> 5 cm/s, |yaw rate| < 0.05 rad/s), 4–75 ticks, where it follows Fz (the hand's vertical force); an "
+            "AR(1) sway fitted beside the simulation's other parts (see pipeline/sim/config.py)",
+            None,
+        )
+    )
+    rows.append(
+        (
+            "person.max_force_n",
+            p.max_force_n,
+            f"thesis section 4.5: |F| mu = {THESIS_FORCE[0]} N, sigma = {THESIS_FORCE[1]} N (mu + 2 sigma = "
+            f"{THESIS_FORCE[0] + 2 * THESIS_FORCE[1]:.1f} N), at the person's own speed; an attempt asked to go "
+            "faster (Table 21's fast rotation) scales it, and the stretch accepted before waiting, by its speed over "
+            "Table 21's self-selected mean (the robot's damping: force in proportion to speed)",
+            None,
+        )
+    )
+    for name, (mean, sd), unit in (
+        ("speed_rotation", pr.speed_rotation, "rad/s"),
+        ("speed_translation", pr.speed_translation, "m/s"),
+        ("speed_fast_rotation", pr.speed_fast_rotation, "rad/s"),
+        ("speed_slow_translation", pr.speed_slow_translation, "m/s"),
+    ):
+        rows.append((f"protocol.{name}", f"{mean:g} ± {sd:g} {unit}", "thesis Table 21 (the intended speeds are drawn from it)", None))
     rows.append(("person.patience_s", p.patience_s, "thesis: every trial completed, in 6–12 s (chapter 4); well above", None))
     rows.append(("protocol.train_patience_s", pr.train_patience_s, "thesis section 3.3.2: data collected in each held mode", None))
     rows.append(("person.stiffness_n_m", p.stiffness_n_m, LITERATURE["stiffness"], None))
@@ -335,17 +394,42 @@ def calibration_rows(cfg: SimConfig, ev: Evidence) -> list[tuple[str, str, str, 
     rows.append(("person.submovement_hz", p.submovement_hz, LITERATURE["submovements"], None))
     rows.append(("person.wrist_max_nm", p.wrist_max_nm, "thesis section 3.5: one hand, so no large torque", None))
     modulation, steps = window_modulation(ev.real)
-    rows.append(("person.submovement_depth", p.submovement_depth,
-                 f"chosen by hand against the {windows}: |Tz| varies within a window by {modulation} of its mean "
-                 "(median window sd / |mean|); the hand–robot loop passes it on (see pipeline/sim/config.py)", None))
-    rows.append(("person.tremor_base_n, tremor_gain", f"{_range(p.tremor_base_n)} N, {_range(p.tremor_gain)}",
-                 f"chosen by hand against the {windows}: median mean |tick-to-tick change| of Ty {steps} N·m; the "
-                 f"sensor alone gives a tick-to-tick change sd of {_rest_step(s):.3f} at rest (see pipeline/sim/config.py)", None))
-    for name in ("damping_n_s_m", "tolerance_m", "stall_extra_m", "retry_after_s", "relax_s", "effort_rate_per_s",
-                 "effort_cap", "learning", "correction_sd_m", "along_board_share"):
+    rows.append(
+        (
+            "person.submovement_depth",
+            p.submovement_depth,
+            f"chosen by hand against the {windows}: |Tz| varies within a window by {modulation} of its mean "
+            "(median window sd / |mean|); the hand–robot loop passes it on (see pipeline/sim/config.py)",
+            None,
+        )
+    )
+    rows.append(
+        (
+            "person.tremor_base_n, tremor_gain",
+            f"{_range(p.tremor_base_n)} N, {_range(p.tremor_gain)}",
+            f"chosen by hand against the {windows}: median mean |tick-to-tick change| of Ty {steps} N·m; the "
+            f"sensor alone gives a tick-to-tick change sd of {_rest_step(s):.3f} at rest (see pipeline/sim/config.py)",
+            None,
+        )
+    )
+    for name in (
+        "damping_n_s_m",
+        "tolerance_m",
+        "stall_extra_m",
+        "retry_after_s",
+        "relax_s",
+        "effort_rate_per_s",
+        "effort_cap",
+        "learning",
+        "correction_sd_m",
+        "along_board_share",
+    ):
         rows.append((f"person.{name}", getattr(p, name), "modelling choice (see pipeline/sim/config.py)", None))
-    outside = {f"person.{name}": bounds for name, bounds in (ev.lift or {}).get("proposed_ranges", {}).items()
-               if name in (ev.lift or {}).get("outside", [])}
+    outside = {
+        f"person.{name}": bounds
+        for name, bounds in (ev.lift or {}).get("proposed_ranges", {}).items()
+        if name in (ev.lift or {}).get("outside", [])
+    }
     out = []
     for name, value, source, fit in rows:
         fitted = fit(ev) if fit is not None else math.nan
@@ -361,27 +445,36 @@ def _left_out_note(ev: Evidence) -> str:
     if ev.identification is None:
         return "No identification of the log was given."
     if left is None:
-        return ("The log was identified on every tick: its stretches cut into windows of the real test split are "
-                "included (in-sample).")
+        return "The log was identified on every tick: its stretches cut into windows of the real test split are included (in-sample)."
     found = left["windows_found"]
-    return (f"{found.get('test', 0)} of the real test split's {left['windows_searched'].get('test', 0)} windows were cut "
-            f"from the DataRecord log (found in it tick by tick; {found.get('train', 0)} of the train split's "
-            f"{left['windows_searched'].get('train', 0)} too): the values from pipeline identify are identified "
-            f"without those {left['ticks_left_out']} ticks ({left['moving_ticks_left_out']} of the "
-            f"{left['moving_ticks']} where the flange moves), the log cut there. The lift sway alone was fitted on "
-            "the whole log.")
+    return (
+        f"{found.get('test', 0)} of the real test split's {left['windows_searched'].get('test', 0)} windows were cut "
+        f"from the DataRecord log (found in it tick by tick; {found.get('train', 0)} of the train split's "
+        f"{left['windows_searched'].get('train', 0)} too): the values from pipeline identify are identified "
+        f"without those {left['ticks_left_out']} ticks ({left['moving_ticks_left_out']} of the "
+        f"{left['moving_ticks']} where the flange moves), the log cut there. The lift sway alone was fitted on "
+        "the whole log."
+    )
 
 
 def calibration_table(cfg: SimConfig, ev: Evidence) -> Table:
-    notes = ("Value in use: the simulation's configuration (ranges are the intervals subjects are drawn from). "
-             "From the recordings: what the real 2016 data give for it, recomputed on this run; agrees: the value "
-             "lies in the range in use (or within 25 % of a single value).",
-             "The kuka2016 windows serve only through their train split; closed-loop and selection tables are results, "
-             "never a source. The sensor's Fz noise is taken from the stretches where nobody held the board.",
-             _left_out_note(ev))
-    return Table(None, "sim_calibration", "Where the simulated person's and sensor's values come from",
-                 ("Parameter", "Value in use", "Source", "From the recordings", "Agrees"),
-                 tuple(calibration_rows(cfg, ev)), notes, align="lllrc")
+    notes = (
+        "Value in use: the simulation's configuration (ranges are the intervals subjects are drawn from). "
+        "From the recordings: what the real 2016 data give for it, recomputed on this run; agrees: the value "
+        "lies in the range in use (or within 25 % of a single value).",
+        "The kuka2016 windows serve only through their train split; closed-loop and selection tables are results, "
+        "never a source. The sensor's Fz noise is taken from the stretches where nobody held the board.",
+        _left_out_note(ev),
+    )
+    return Table(
+        None,
+        "sim_calibration",
+        "Where the simulated person's and sensor's values come from",
+        ("Parameter", "Value in use", "Source", "From the recordings", "Agrees"),
+        tuple(calibration_rows(cfg, ev)),
+        notes,
+        align="lllrc",
+    )
 
 
 def _identification_values(document: dict) -> list[float]:
@@ -413,8 +506,13 @@ def _read_lift_fit(path: str | Path) -> dict:
     return document
 
 
-def run(sim_cfg: SimConfig, identification: str | Path | None, real_sequences: str | Path | None,
-        table_stem: str | Path, lift_fit: str | Path | None = None) -> Table:
+def run(
+    sim_cfg: SimConfig,
+    identification: str | Path | None,
+    real_sequences: str | Path | None,
+    table_stem: str | Path,
+    lift_fit: str | Path | None = None,
+) -> Table:
     """Read the evidence that exists, write ``<table_stem>.{md,tex,csv}``."""
     document = None
     if identification is not None:
@@ -437,6 +535,7 @@ def disagreeing(table: Table) -> list[str]:
 
 
 # --- the hand's lift while moving, fitted through the simulation ----------------------------------
+
 
 def lift_fit_subjects(n: int) -> tuple[str, ...]:
     """The fit's own people, cal1 … cal<n>: names no run draws."""
@@ -475,8 +574,7 @@ def simulated_ty_levels(sim_cfg: SimConfig, seed: int, features: tuple[str, ...]
         campaign = f"train_{mode}"
         for trial_id in campaign_trial_ids(campaign, sim_cfg):
             trial = simulate_trial(trial_spec(campaign, trial_id, sim_cfg, seed), sim_cfg, seed, fixed_mode(mode))
-            level = (cut_windows(resample(trial, dataset), cut).group_by(["seq_id", "intent"], maintain_order=True)
-                     .agg(pl.col("ty").mean()))
+            level = cut_windows(resample(trial, dataset), cut).group_by(["seq_id", "intent"], maintain_order=True).agg(pl.col("ty").mean())
             for intent in ("rotation", "translation"):
                 means.setdefault((intent, mode), []).extend(level.filter(pl.col("intent") == intent)["ty"].to_list())
     out = {}
@@ -491,8 +589,14 @@ def simulated_ty_levels(sim_cfg: SimConfig, seed: int, features: tuple[str, ...]
 
 def _with_lifts(cfg: SimConfig, moving: float, translation: float, widths: tuple[float, float]) -> SimConfig:
     """``cfg`` with the two lifts' ranges centred on ``moving`` and ``translation`` (half widths ``widths``)."""
-    return replace(cfg, person=replace(cfg.person, moving_lift_n=(moving - widths[0], moving + widths[0]),
-                                       translation_lift_n=(translation - widths[1], translation + widths[1])))
+    return replace(
+        cfg,
+        person=replace(
+            cfg.person,
+            moving_lift_n=(moving - widths[0], moving + widths[0]),
+            translation_lift_n=(translation - widths[1], translation + widths[1]),
+        ),
+    )
 
 
 def fit_lift(sim_cfg: SimConfig, real: SequenceSet, seed: int) -> LiftFit:
@@ -517,25 +621,33 @@ def fit_lift(sim_cfg: SimConfig, real: SequenceSet, seed: int) -> LiftFit:
     d_moving = (target["rotation"] - at["rotation"]) / per_moving["rotation"]
     d_translation = (target["translation"] - at["translation"] - per_moving["translation"] * d_moving) / per_translation
     moving_lift, translation_lift = m0 + d_moving, t0 + d_translation
-    proposed = {"moving_lift_n": [moving_lift - widths[0], moving_lift + widths[0]],
-                "translation_lift_n": [translation_lift - widths[1], translation_lift + widths[1]]}
+    proposed = {
+        "moving_lift_n": [moving_lift - widths[0], moving_lift + widths[0]],
+        "translation_lift_n": [translation_lift - widths[1], translation_lift + widths[1]],
+    }
     outside = [name for name, (low, _) in proposed.items() if low < 0]  # a lift is an upward force: 0 N or more
     check = None if outside else level(moving_lift, translation_lift)
     return LiftFit(target, at, per_moving, per_translation, moving_lift, translation_lift, check, proposed, outside)
 
 
-def run_lift_fit(sim_cfg: SimConfig, real_sequences: str | Path, seed: int, subjects: Sequence[str],
-                 trials_per_intent: int, output: str | Path) -> LiftFit:
+def run_lift_fit(
+    sim_cfg: SimConfig, real_sequences: str | Path, seed: int, subjects: Sequence[str], trials_per_intent: int, output: str | Path
+) -> LiftFit:
     """The fit on ``subjects`` (their own people, not a run's), ``trials_per_intent`` training trials per
     robot mode and intent; the result as JSON."""
-    cfg = replace(sim_cfg, protocol=replace(sim_cfg.protocol, subjects=tuple(subjects),
-                                            train_trials_per_intent=trials_per_intent))
+    cfg = replace(sim_cfg, protocol=replace(sim_cfg.protocol, subjects=tuple(subjects), train_trials_per_intent=trials_per_intent))
     fit = fit_lift(cfg, read_sequences(real_sequences), seed)
-    document = {"what": "person.moving_lift_n and translation_lift_n fitted to the real train split's Ty level",
-                "seed": seed, "subjects": list(subjects), "train_trials_per_intent": trials_per_intent,
-                "ranges_in_use": {"moving_lift_n": list(sim_cfg.person.moving_lift_n),
-                                  "translation_lift_n": list(sim_cfg.person.translation_lift_n)},
-                **asdict(fit)}
+    document = {
+        "what": "person.moving_lift_n and translation_lift_n fitted to the real train split's Ty level",
+        "seed": seed,
+        "subjects": list(subjects),
+        "train_trials_per_intent": trials_per_intent,
+        "ranges_in_use": {
+            "moving_lift_n": list(sim_cfg.person.moving_lift_n),
+            "translation_lift_n": list(sim_cfg.person.translation_lift_n),
+        },
+        **asdict(fit),
+    }
     write_bytes_atomic(Path(output), (json.dumps(document, indent=2, sort_keys=True) + "\n").encode("utf-8"))
     return fit
 
@@ -543,10 +655,18 @@ def run_lift_fit(sim_cfg: SimConfig, real_sequences: str | Path, seed: int, subj
 def lift_fit_summary(fit: LiftFit) -> str:
     """One line of a lift fit: the fitted lifts; the simulated Ty levels with them, or which fitted range
     would leave the valid one; the real train split's levels and the simulation's with the values in use."""
-    levels = ("not simulated: " + ", ".join(f"{name} would leave the valid range ({low:.3f}–{high:.3f} N)"
-                                            for name, (low, high) in fit.proposed_ranges.items() if name in fit.outside)
-              if fit.check is None else f"Ty level rotation {fit.check['rotation']:+.3f} / translation "
-              f"{fit.check['translation']:+.3f} N·m")
-    return (f"moving_lift {fit.moving_lift_n:.3f} N, translation_lift {fit.translation_lift_n:.3f} N; {levels} "
-            f"(real {fit.target['rotation']:+.3f} / {fit.target['translation']:+.3f}; in use {fit.in_use['rotation']:+.3f} / "
-            f"{fit.in_use['translation']:+.3f})")
+    levels = (
+        "not simulated: "
+        + ", ".join(
+            f"{name} would leave the valid range ({low:.3f}–{high:.3f} N)"
+            for name, (low, high) in fit.proposed_ranges.items()
+            if name in fit.outside
+        )
+        if fit.check is None
+        else f"Ty level rotation {fit.check['rotation']:+.3f} / translation {fit.check['translation']:+.3f} N·m"
+    )
+    return (
+        f"moving_lift {fit.moving_lift_n:.3f} N, translation_lift {fit.translation_lift_n:.3f} N; {levels} "
+        f"(real {fit.target['rotation']:+.3f} / {fit.target['translation']:+.3f}; in use {fit.in_use['rotation']:+.3f} / "
+        f"{fit.in_use['translation']:+.3f})"
+    )

@@ -79,8 +79,19 @@ log = logging.getLogger(__name__)
 METHODS: tuple[str, ...] = (*HMM_METHODS, "SwitchFunc")
 PROTOCOLS: tuple[str, ...] = ("within", "cross")
 FOUR_HMM_MODES: tuple[str, ...] = ("rotation", "translation")
-RESULT_COLUMNS = ("protocol", "subject", "method", "n_states", "n_train", "n_test", "n_correct", "accuracy",
-                  "f0", "delta", "training_subjects")
+RESULT_COLUMNS = (
+    "protocol",
+    "subject",
+    "method",
+    "n_states",
+    "n_train",
+    "n_test",
+    "n_correct",
+    "accuracy",
+    "f0",
+    "delta",
+    "training_subjects",
+)
 TABLE_SLUG = "cross_subject"
 FIGURE_STEM = "figure_cross_subject"
 
@@ -91,7 +102,11 @@ def switchfunc_conditions(campaigns: Sequence[str]) -> tuple[str, ...]:
 
     bad = [c for c in campaigns if c not in TRAINING_CAMPAIGNS]
     if bad or not campaigns:
-        raise ConfigError("config", "recognizers.switchfunc.campaigns", f"expected training campaigns among {list(TRAINING_CAMPAIGNS)}, got {list(campaigns)}")
+        raise ConfigError(
+            "config",
+            "recognizers.switchfunc.campaigns",
+            f"expected training campaigns among {list(TRAINING_CAMPAIGNS)}, got {list(campaigns)}",
+        )
     return tuple(CAMPAIGNS[c][2] for c in campaigns)
 
 
@@ -137,19 +152,18 @@ def load_subject(sequences_path: str | Path, frames_path: str | Path) -> Subject
     """
     sequences_path, frames_path = Path(sequences_path), Path(frames_path)
     data = read_sequences(sequences_path)
-    frames, _ = read_parquet(frames_path, ("trial_id", "tick", "intent", "mode", "condition", "subject", "fx", "fy",
-                                           *data.features))
+    frames, _ = read_parquet(frames_path, ("trial_id", "tick", "intent", "mode", "condition", "subject", "fx", "fy", *data.features))
     subjects = frames["subject"].cast(pl.String).unique().sort().to_list()
     if len(subjects) != 1 or not subjects[0]:
         raise PipelineError(frames_path, "subject", f"expected the trials of one subject, got {subjects}")
     frames = frames.with_columns(pl.col(c).cast(pl.String) for c in ("intent", "mode", "condition")).sort("trial_id", "tick")
     carried = frames.with_columns(pl.col("tick").cast(pl.Float64).alias("_tick"))
-    cut = cut_windows(carried, SegmentConfig(window=data.window, features=(*data.features, "_tick"),
-                                             stride=_stride(sequences_path)))
+    cut = cut_windows(carried, SegmentConfig(window=data.window, features=(*data.features, "_tick"), stride=_stride(sequences_path)))
     n = data.frame.height
     if cut["seq_id"].n_unique() != n:
-        raise PipelineError(sequences_path, "seq_id", f"expected the {cut['seq_id'].n_unique()} windows cut from "
-                            f"{frames_path.name}, got {n}")
+        raise PipelineError(
+            sequences_path, "seq_id", f"expected the {cut['seq_id'].n_unique()} windows cut from {frames_path.name}, got {n}"
+        )
     firsts = cut.filter(pl.col("k") == 0)
     for column in ("trial_id", "condition", "intent"):
         if firsts[column].to_list() != data.frame[column].to_list():
@@ -216,10 +230,17 @@ def make_fold(subjects: Sequence[SubjectData], test_subject: str, protocol: str)
         streams.append(s.frames)
     frame = pl.concat(frames)
     frame = frame.with_columns(pl.Series("seq_id", np.arange(frame.height, dtype=np.int64))).select(
-        "seq_id", "trial_id", "condition", "intent", "split", "subject")
+        "seq_id", "trial_id", "condition", "intent", "split", "subject"
+    )
     first = subjects[names.index(test_subject)].windows
-    data = SequenceSet(arrays=np.ascontiguousarray(np.concatenate(arrays)), frame=frame, features=first.features,
-                       window=first.window, split_note=f"{protocol}: test subject {test_subject}", source=first.source)
+    data = SequenceSet(
+        arrays=np.ascontiguousarray(np.concatenate(arrays)),
+        frame=frame,
+        features=first.features,
+        window=first.window,
+        split_note=f"{protocol}: test subject {test_subject}",
+        source=first.source,
+    )
     return Fold(protocol, test_subject, data, np.concatenate(ticks), pl.concat(streams))
 
 
@@ -273,8 +294,11 @@ def score_hmm(fold: Fold, method: str, states: Mapping[str, int], config: HmmTra
             used = np.isin(data.frame["seq_id"].to_numpy(), parse_id_ranges(result["windows"]["seq_ids"][split]))
             into.update(trial_of[used].tolist())
         models[column] = dict(outcome.models)
-    label = ", ".join(f"{column} {n}" for column, n, _ in _columns(method, states, data.window)) if method == "4HMMs" \
+    label = (
+        ", ".join(f"{column} {n}" for column, n, _ in _columns(method, states, data.window))
+        if method == "4HMMs"
         else str(int(states["all"]))
+    )
     return MethodScore(method, label, n_train, n_test, n_correct, frozenset(train_trials), frozenset(test_trials), models)
 
 
@@ -295,8 +319,11 @@ def score_switchfunc(fold: Fold, conditions: Sequence[str], initial: str, seed: 
     fit_ticks = int(fit_frames.filter(pl.col("intent").is_in(list(LABELLED_INTENTS))).height)
     chosen = balance_windows(frame, conditions, seed).seq_ids["test"]
     if not len(chosen):
-        raise PipelineError(f"{fold.protocol} fold of {fold.subject}", "condition",
-                            f"expected test windows of both intents in {list(conditions)} for SwitchFunc, got none")
+        raise PipelineError(
+            f"{fold.protocol} fold of {fold.subject}",
+            "condition",
+            f"expected test windows of both intents in {list(conditions)} for SwitchFunc, got none",
+        )
     test = frame.with_columns(pl.Series("end_tick", fold.end_tick)).filter(pl.col("seq_id").is_in(chosen.tolist()))
     recognizer = SwitchFunc(params, initial)
     n_correct = 0
@@ -305,12 +332,27 @@ def score_switchfunc(fold: Fold, conditions: Sequence[str], initial: str, seed: 
         decided = dict(zip(stream["tick"].to_list(), recognizer.batch(stream)["predicted"].to_list()))
         n_correct += sum(decided[int(t)] == intent for t, intent in zip(windows["end_tick"], windows["intent"]))
     fitted_on = set(fit_frames["trial_id"].unique().to_list())
-    return MethodScore("SwitchFunc", "—", fit_ticks, test.height, int(n_correct), frozenset(fitted_on),
-                       frozenset(test["trial_id"].unique().to_list()), switchfunc=params, fit_ticks=fit_ticks)
+    return MethodScore(
+        "SwitchFunc",
+        "—",
+        fit_ticks,
+        test.height,
+        int(n_correct),
+        frozenset(fitted_on),
+        frozenset(test["trial_id"].unique().to_list()),
+        switchfunc=params,
+        fit_ticks=fit_ticks,
+    )
 
 
-def evaluate(subjects: Sequence[SubjectData], states: Mapping[str, Mapping[str, int]], config: HmmTrainingConfig, *,
-             switchfunc_conditions: Sequence[str], initial: str = "rotation") -> pl.DataFrame:
+def evaluate(
+    subjects: Sequence[SubjectData],
+    states: Mapping[str, Mapping[str, int]],
+    config: HmmTrainingConfig,
+    *,
+    switchfunc_conditions: Sequence[str],
+    initial: str = "rotation",
+) -> pl.DataFrame:
     """Every (protocol, test subject, method): one row of :data:`RESULT_COLUMNS` (pure).
 
     ``n_train`` counts training windows for the HMM methods (balanced, all pairs) and fitted
@@ -328,15 +370,35 @@ def evaluate(subjects: Sequence[SubjectData], states: Mapping[str, Mapping[str, 
             scores.append(score_switchfunc(fold, switchfunc_conditions, initial, config.seed))
             for score in scores:
                 sf = score.switchfunc
-                rows.append({"protocol": protocol, "subject": s.subject, "method": score.method,
-                             "n_states": score.n_states, "n_train": score.n_train, "n_test": score.n_test,
-                             "n_correct": score.n_correct, "accuracy": score.accuracy,
-                             "f0": sf.f0 if sf else float("nan"), "delta": sf.delta if sf else float("nan"),
-                             "training_subjects": training})
+                rows.append(
+                    {
+                        "protocol": protocol,
+                        "subject": s.subject,
+                        "method": score.method,
+                        "n_states": score.n_states,
+                        "n_train": score.n_train,
+                        "n_test": score.n_test,
+                        "n_correct": score.n_correct,
+                        "accuracy": score.accuracy,
+                        "f0": sf.f0 if sf else float("nan"),
+                        "delta": sf.delta if sf else float("nan"),
+                        "training_subjects": training,
+                    }
+                )
                 log.info("%s %s %s: %d/%d", protocol, s.subject, score.method, score.n_correct, score.n_test)
-    schema = {"protocol": pl.String, "subject": pl.String, "method": pl.String, "n_states": pl.String,
-              "n_train": pl.Int64, "n_test": pl.Int64, "n_correct": pl.Int64, "accuracy": pl.Float64,
-              "f0": pl.Float64, "delta": pl.Float64, "training_subjects": pl.String}
+    schema = {
+        "protocol": pl.String,
+        "subject": pl.String,
+        "method": pl.String,
+        "n_states": pl.String,
+        "n_train": pl.Int64,
+        "n_test": pl.Int64,
+        "n_correct": pl.Int64,
+        "accuracy": pl.Float64,
+        "f0": pl.Float64,
+        "delta": pl.Float64,
+        "training_subjects": pl.String,
+    }
     return pl.DataFrame(rows, schema=schema, orient="row")
 
 
@@ -360,11 +422,21 @@ def gap_tests(results: pl.DataFrame) -> pl.DataFrame:
             raise PipelineError("crosssubject", "subject", f"expected the same subjects in both protocols for {method}")
         t, p = welch(within, cross)
         _, t_paired, p_paired, _, _ = paired(within, cross)
-        rows.append({"method": method, "n_subjects": len(within),
-                     "mean_within": float(np.mean(within)), "sd_within": float(np.std(within, ddof=1)),
-                     "mean_cross": float(np.mean(cross)), "sd_cross": float(np.std(cross, ddof=1)),
-                     "gap": float(np.mean(within) - np.mean(cross)), "t": t, "p": p,
-                     "t_paired": t_paired, "p_paired": p_paired})
+        rows.append(
+            {
+                "method": method,
+                "n_subjects": len(within),
+                "mean_within": float(np.mean(within)),
+                "sd_within": float(np.std(within, ddof=1)),
+                "mean_cross": float(np.mean(cross)),
+                "sd_cross": float(np.std(cross, ddof=1)),
+                "gap": float(np.mean(within) - np.mean(cross)),
+                "t": t,
+                "p": p,
+                "t_paired": t_paired,
+                "p_paired": p_paired,
+            }
+        )
     return pl.DataFrame(rows)
 
 
@@ -393,11 +465,13 @@ def subject_spread(sim: SimConfig, subjects: Sequence[str], seed: int) -> str:
         values = [getattr(d, name) * scale for d in drawn]
         return f"{min(values):.{digits}f}–{max(values):.{digits}f}{unit}"
 
-    return (f"The {len(drawn)} simulated subjects' drawn parameters span: arm stiffness {span('stiffness', unit=' N/m')}, "
-            f"damping {span('damping', unit=' N·s/m')}, force cap {span('max_force', digits=1, unit=' N')}, perception delay "
-            f"{span('delay', 1000, unit=' ms')}, weight share {span('weight_share', digits=2)}, speed preference "
-            f"{span('speed_factor', digits=2)} × Table 21, along-board share {span('along_board_share', digits=2)}, "
-            f"sub-movements {span('submovement_hz', digits=1, unit=' Hz')} (ranges of PersonConfig, pipeline/sim/config.py).")
+    return (
+        f"The {len(drawn)} simulated subjects' drawn parameters span: arm stiffness {span('stiffness', unit=' N/m')}, "
+        f"damping {span('damping', unit=' N·s/m')}, force cap {span('max_force', digits=1, unit=' N')}, perception delay "
+        f"{span('delay', 1000, unit=' ms')}, weight share {span('weight_share', digits=2)}, speed preference "
+        f"{span('speed_factor', digits=2)} × Table 21, along-board share {span('along_board_share', digits=2)}, "
+        f"sub-movements {span('submovement_hz', digits=1, unit=' Hz')} (ranges of PersonConfig, pipeline/sim/config.py)."
+    )
 
 
 def cross_subject_table(results: pl.DataFrame, tests: pl.DataFrame, notes: Sequence[str] = ()) -> Table:
@@ -411,20 +485,42 @@ def cross_subject_table(results: pl.DataFrame, tests: pl.DataFrame, notes: Seque
         states = sorted(set(mine["n_states"].to_list()))
         cross = mine.filter(pl.col("protocol") == "cross")
         unit = " ticks" if method == "SwitchFunc" else ""
-        rows.append((
-            method, " / ".join(states), str(test["n_subjects"]), _windows_per_subject(within["n_test"].to_list()),
-            f"{within['n_train'].mean():.0f} / {cross['n_train'].mean():.0f}{unit}",
-            f"{_pct(test['mean_within'])} ± {_pct(test['sd_within'])}", f"{_pct(test['mean_cross'])} ± {_pct(test['sd_cross'])}",
-            f"{100 * test['gap']:+.1f}", f"{test['t']:.2f}" if np.isfinite(test["t"]) else "—", _p(test["p"]),
-            _p(test["p_paired"]),
-        ))
-    header = ("Method", "States", "Subjects", "Test windows per subject", "Training windows, within / cross (mean)",
-              "Within-subject accuracy (%)",
-              "Cross-subject accuracy (%)", "Within − cross (pp)", "Welch t", "Welch p", "Paired t p")
-    return Table(number=None, slug=TABLE_SLUG,
-                 caption="Cross-subject evaluation: leave-one-subject-out against within-subject, window accuracy "
-                         "(mean ± sd over subjects)",
-                 header=header, rows=tuple(rows), notes=tuple(notes))
+        rows.append(
+            (
+                method,
+                " / ".join(states),
+                str(test["n_subjects"]),
+                _windows_per_subject(within["n_test"].to_list()),
+                f"{within['n_train'].mean():.0f} / {cross['n_train'].mean():.0f}{unit}",
+                f"{_pct(test['mean_within'])} ± {_pct(test['sd_within'])}",
+                f"{_pct(test['mean_cross'])} ± {_pct(test['sd_cross'])}",
+                f"{100 * test['gap']:+.1f}",
+                f"{test['t']:.2f}" if np.isfinite(test["t"]) else "—",
+                _p(test["p"]),
+                _p(test["p_paired"]),
+            )
+        )
+    header = (
+        "Method",
+        "States",
+        "Subjects",
+        "Test windows per subject",
+        "Training windows, within / cross (mean)",
+        "Within-subject accuracy (%)",
+        "Cross-subject accuracy (%)",
+        "Within − cross (pp)",
+        "Welch t",
+        "Welch p",
+        "Paired t p",
+    )
+    return Table(
+        number=None,
+        slug=TABLE_SLUG,
+        caption="Cross-subject evaluation: leave-one-subject-out against within-subject, window accuracy (mean ± sd over subjects)",
+        header=header,
+        rows=tuple(rows),
+        notes=tuple(notes),
+    )
 
 
 def figure_cross_subject(results: pl.DataFrame, tests: pl.DataFrame):
@@ -448,16 +544,23 @@ def figure_cross_subject(results: pl.DataFrame, tests: pl.DataFrame):
                 values[protocol] = 100 * part["accuracy"].to_numpy().astype(float)
                 x = i + (j - 0.5) * 2 * offset
                 mean, sd = float(np.mean(values[protocol])), float(np.std(values[protocol], ddof=1))
-                ax.bar(x, mean, width=0.34, color=colour, alpha=0.85 if protocol == "within" else 0.35,
-                       edgecolor=colour, hatch=None if protocol == "within" else "//", linewidth=1.0)
+                ax.bar(
+                    x,
+                    mean,
+                    width=0.34,
+                    color=colour,
+                    alpha=0.85 if protocol == "within" else 0.35,
+                    edgecolor=colour,
+                    hatch=None if protocol == "within" else "//",
+                    linewidth=1.0,
+                )
                 ax.errorbar(x, mean, yerr=sd, color="#222222", capsize=3, linewidth=1.0, zorder=4)
             n = len(values["within"])
             # Subjects spread sideways by rank, not at random (the figure must be the same bytes on rerun).
             spread = (np.arange(n) - (n - 1) / 2) * (0.16 / max(n - 1, 1))
             xs_w, xs_c = i - offset + spread, i + offset + spread
             for k in range(n):
-                ax.plot([xs_w[k], xs_c[k]], [values["within"][k], values["cross"][k]], color="#555555", linewidth=0.5,
-                        alpha=0.6, zorder=5)
+                ax.plot([xs_w[k], xs_c[k]], [values["within"][k], values["cross"][k]], color="#555555", linewidth=0.5, alpha=0.6, zorder=5)
             ax.scatter(xs_w, values["within"], s=12, color="white", edgecolor="#222222", linewidth=0.7, zorder=6)
             ax.scatter(xs_c, values["cross"], s=12, color="#222222", linewidth=0.0, zorder=6)
             p = tests.filter(pl.col("method") == method)["p"][0]
@@ -474,8 +577,16 @@ def figure_cross_subject(results: pl.DataFrame, tests: pl.DataFrame):
         handles = [
             Patch(facecolor="#8C8C8C", alpha=0.85, edgecolor="#8C8C8C", label="within subject (mean ± sd)"),
             Patch(facecolor="#8C8C8C", alpha=0.35, edgecolor="#8C8C8C", hatch="//", label="leave-one-subject-out"),
-            Line2D([], [], marker="o", linestyle="", markersize=4, markerfacecolor="white", markeredgecolor="#222222",
-                   label="a subject, within"),
+            Line2D(
+                [],
+                [],
+                marker="o",
+                linestyle="",
+                markersize=4,
+                markerfacecolor="white",
+                markeredgecolor="#222222",
+                label="a subject, within",
+            ),
             Line2D([], [], marker="o", linestyle="", markersize=4, color="#222222", label="a subject, cross"),
         ]
         fig.legend(handles=handles, loc="outside lower center", ncols=4, frameon=False)
@@ -500,18 +611,32 @@ def read_selected_states(paths: Sequence[str | Path]) -> tuple[dict[str, dict[st
             raise PipelineError(path, "selected", f"expected a selection.json with selected n_states ({exc})") from None
         expected = {"rotation", "translation"} if method == "4HMMs" else {"all"}
         if method not in HMM_METHODS or set(states[method]) != expected:
-            raise PipelineError(path, "selected", f"expected {sorted(expected)} of one of {HMM_METHODS}, got {method}: {sorted(states[method])}")
+            raise PipelineError(
+                path, "selected", f"expected {sorted(expected)} of one of {HMM_METHODS}, got {method}: {sorted(states[method])}"
+            )
     return states, windows
 
 
-def run(sequences: Sequence[str | Path], frames: Sequence[str | Path], selections: Sequence[str | Path], *,
-        output: str | Path, table_stem: str | Path, figure_stem: str | Path, config: HmmTrainingConfig,
-        switchfunc_campaigns: Sequence[str], initial: str = "rotation", sim: SimConfig | None = None) -> pl.DataFrame:
+def run(
+    sequences: Sequence[str | Path],
+    frames: Sequence[str | Path],
+    selections: Sequence[str | Path],
+    *,
+    output: str | Path,
+    table_stem: str | Path,
+    figure_stem: str | Path,
+    config: HmmTrainingConfig,
+    switchfunc_campaigns: Sequence[str],
+    initial: str = "rotation",
+    sim: SimConfig | None = None,
+) -> pl.DataFrame:
     """Read every subject's sequences and frames (paired lists), evaluate, write the Parquet, table and figure."""
     from pipeline.report.figure_style import save_figure
 
     if len(sequences) != len(frames) or not sequences:
-        raise PipelineError("command line", "--frames", f"expected one frames file per sequences file ({len(sequences)}), got {len(frames)}")
+        raise PipelineError(
+            "command line", "--frames", f"expected one frames file per sequences file ({len(sequences)}), got {len(frames)}"
+        )
     subjects = [load_subject(s, f) for s, f in zip(sequences, frames)]
     subjects.sort(key=lambda s: s.subject)
     states, selected_windows = read_selected_states(selections)
@@ -540,19 +665,25 @@ def run(sequences: Sequence[str | Path], frames: Sequence[str | Path], selection
     ]
     other_lengths = sorted({f"{m} {w}" for m, by in selected_windows.items() for w in by.values() if w and w != window})
     if other_lengths:
-        notes.append(f"The default run selected other window lengths ({', '.join(other_lengths)} ticks); here every "
-                     f"method uses its number of states at L = {window} (segment.window).")
+        notes.append(
+            f"The default run selected other window lengths ({', '.join(other_lengths)} ticks); here every "
+            f"method uses its number of states at L = {window} (segment.window)."
+        )
     if sim is not None:
         notes.append(subject_spread(sim, names, config.seed))
-    write_parquet(results, output, {
-        "contract": "cross_subject_results",
-        "protocols": list(PROTOCOLS),
-        "methods": list(METHODS),
-        "hmm": config.to_json_dict(),
-        "states": states,
-        "switchfunc_conditions": list(conditions),
-        "sources": {str(Path(p).parent.name) + "/" + Path(p).name: sha256_file(p) for p in [*sequences, *frames]},
-    })
+    write_parquet(
+        results,
+        output,
+        {
+            "contract": "cross_subject_results",
+            "protocols": list(PROTOCOLS),
+            "methods": list(METHODS),
+            "hmm": config.to_json_dict(),
+            "states": states,
+            "switchfunc_conditions": list(conditions),
+            "sources": {str(Path(p).parent.name) + "/" + Path(p).name: sha256_file(p) for p in [*sequences, *frames]},
+        },
+    )
     write_table(cross_subject_table(results, tests, notes), table_stem)
     save_figure(figure_cross_subject(results, tests), figure_stem)
     return results

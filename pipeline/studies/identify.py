@@ -32,8 +32,16 @@ from pipeline.core.errors import TrialFormatError
 from pipeline.core.fileio import read_parquet
 from pipeline.core.tables import write_table
 from pipeline.io.sequences import read_sequences
-from pipeline.studies.identify_estimators import (_grip_offset, _motion_vibration, _pushes, _rest_noise, _servo_fit, _sideways,
-                                                  _sideways_model, _yaw)
+from pipeline.studies.identify_estimators import (
+    _grip_offset,
+    _motion_vibration,
+    _pushes,
+    _rest_noise,
+    _servo_fit,
+    _sideways,
+    _sideways_model,
+    _yaw,
+)
 from pipeline.studies.identify_log import REQUIRED_COLUMNS, LeaveOut, _check_frames, _tick_s, _trials, left_out_summary, windows_in_log
 from pipeline.studies.identify_resim import simulate_check
 from pipeline.studies.identify_results import IdentifyConfig, RobotIdentification, _plain
@@ -42,8 +50,7 @@ from pipeline.studies.identify_table import TOLERANCE, comparison_rows, comparis
 log = logging.getLogger(__name__)
 
 
-def identify(frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig(),
-             leave_out: LeaveOut | None = None) -> RobotIdentification:
+def identify(frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig(), leave_out: LeaveOut | None = None) -> RobotIdentification:
     """Rest noise, force–velocity relations and servo lags of the robot in ``frames``.
 
     Parameters
@@ -81,9 +88,16 @@ def identify(frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig(),
     )
 
 
-def run(frames_path: str | Path, out_json: str | Path, table_stem: str | Path | None, sim_check: bool = True,
-        seed: int = 2016, cfg: IdentifyConfig = IdentifyConfig(), sim_cfg=None,
-        real_sequences: str | Path | None = None) -> dict:
+def run(
+    frames_path: str | Path,
+    out_json: str | Path,
+    table_stem: str | Path | None,
+    sim_check: bool = True,
+    seed: int = 2016,
+    cfg: IdentifyConfig = IdentifyConfig(),
+    sim_cfg=None,
+    real_sequences: str | Path | None = None,
+) -> dict:
     """Identify from ``frames_path``; write ``out_json`` and (if ``table_stem``) the comparison table.
 
     The JSON carries the identified values, the proposed ``sim:`` overrides, the source hashes
@@ -110,29 +124,39 @@ def run(frames_path: str | Path, out_json: str | Path, table_stem: str | Path | 
         found = windows_in_log(frames, read_sequences(real_sequences))
         leave_out = found.ticks("test")
         left_out = left_out_summary(frames, found, cfg)
-        log.info("%s: %d test-split windows found in the log, %d ticks left out", real_sequences,
-                 found.count("test"), left_out["ticks_left_out"])
+        log.info(
+            "%s: %d test-split windows found in the log, %d ticks left out", real_sequences, found.count("test"), left_out["ticks_left_out"]
+        )
     ident = identify(frames, cfg, leave_out)
     check = simulate_check(ident, frames, seed, cfg, sim_cfg, leave_out=leave_out) if sim_check else None
     hash_for_table = log_sha256 or next(iter(sources.values()))
     comparison = [
-        {"quantity": name, "unit": unit, "real": real, "simulated": simulated,
-         "within_25_percent": (None if real is None or simulated is None or not real
-                               else abs(simulated - real) <= TOLERANCE * abs(real))}
-        for name, unit, real, simulated in comparison_rows(ident, check)]
-    document = _plain({
-        "what": "robot identification from a real log",
-        "frames": Path(frames_path).name,
-        "dataset": metadata.get("dataset"),
-        "frame": metadata.get("frame"),
-        "sources": sources,
-        "log_sha256": log_sha256,
-        "left_out": left_out,
-        "identification": ident.to_dict(),
-        "proposed_sim_config": ident.sim_overrides(),
-        "sim_check": check.to_dict() if check else None,
-        "comparison": comparison,
-    })
+        {
+            "quantity": name,
+            "unit": unit,
+            "real": real,
+            "simulated": simulated,
+            "within_25_percent": (
+                None if real is None or simulated is None or not real else abs(simulated - real) <= TOLERANCE * abs(real)
+            ),
+        }
+        for name, unit, real, simulated in comparison_rows(ident, check)
+    ]
+    document = _plain(
+        {
+            "what": "robot identification from a real log",
+            "frames": Path(frames_path).name,
+            "dataset": metadata.get("dataset"),
+            "frame": metadata.get("frame"),
+            "sources": sources,
+            "log_sha256": log_sha256,
+            "left_out": left_out,
+            "identification": ident.to_dict(),
+            "proposed_sim_config": ident.sim_overrides(),
+            "sim_check": check.to_dict() if check else None,
+            "comparison": comparison,
+        }
+    )
     text = json.dumps(document, indent=2, sort_keys=True, ensure_ascii=False) + "\n"
     if table_stem is not None:
         write_table(comparison_table(ident, check, hash_for_table, left_out), table_stem)
@@ -145,7 +169,5 @@ def identification_summary(document: dict) -> str:
     re-simulation is outside 25 % of the real value, and how many ticks the test split left out."""
     failed = [c["quantity"] for c in document["comparison"] if c["within_25_percent"] is False]
     left = document["left_out"]
-    left_text = (f"; left out {left['ticks_left_out']} ticks of {left['windows_found'].get('test', 0)} test-split windows"
-                 if left else "")
-    return (f"proposed {json.dumps(document['proposed_sim_config'], sort_keys=True)}; "
-            f"outside 25 %: {failed or 'none'}{left_text}")
+    left_text = f"; left out {left['ticks_left_out']} ticks of {left['windows_found'].get('test', 0)} test-split windows" if left else ""
+    return f"proposed {json.dumps(document['proposed_sim_config'], sort_keys=True)}; outside 25 %: {failed or 'none'}{left_text}"

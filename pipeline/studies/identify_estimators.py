@@ -45,8 +45,16 @@ from scipy.signal import lfilter
 
 from pipeline.core.config import AXES
 from pipeline.studies.identify_log import PREDICTION_PREFIX, LeaveOut, _check_frames, _dilate, _runs, _tick_s, _Trial, _trials
-from pipeline.studies.identify_results import (BinnedRelation, GripOffset, IdentifyConfig, LagFit, MotionVibration, NoiseFit, Pushes,
-                                               RestNoise)
+from pipeline.studies.identify_results import (
+    BinnedRelation,
+    GripOffset,
+    IdentifyConfig,
+    LagFit,
+    MotionVibration,
+    NoiseFit,
+    Pushes,
+    RestNoise,
+)
 
 log = logging.getLogger(__name__)
 
@@ -54,8 +62,9 @@ log = logging.getLogger(__name__)
 # ----------------------------------------------------------------------------- (a) rest noise
 
 
-def rest_noise(frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig(), still_only: bool = True,
-               leave_out: LeaveOut | None = None) -> RestNoise:
+def rest_noise(
+    frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig(), still_only: bool = True, leave_out: LeaveOut | None = None
+) -> RestNoise:
     """Rest noise over still stretches (see :class:`RestNoise`). ``frames``: the frames contract.
 
     ``still_only=False`` takes every gap-free tick instead (each trial one stretch): for runs
@@ -94,7 +103,7 @@ def _rest_noise(trials: list[_Trial], cfg: IdentifyConfig, still_only: bool = Tr
                 unheld_stretches.append(stretches[-1])
                 unheld_samples.append(values)
             for w0 in range(0, len(values) - window + 1, window):
-                chunk = values[w0:w0 + window]
+                chunk = values[w0 : w0 + window]
                 windows.append(chunk)
                 if unheld:
                     unheld_windows.append(chunk)
@@ -114,19 +123,29 @@ def _rest_noise(trials: list[_Trial], cfg: IdentifyConfig, still_only: bool = Tr
     if fit:
         model = _fit_noise(moments, tick_s, cfg)
         if unheld_windows:
-            unheld_model = _fit_noise(_Moments(unheld_stretches, cfg.noise_lags, window), tick_s, cfg,
-                                      drift_taus_s=(model.drift_tau_s,))
+            unheld_model = _fit_noise(_Moments(unheld_stretches, cfg.noise_lags, window), tick_s, cfg, drift_taus_s=(model.drift_tau_s,))
     held_fz = float(np.median(np.concatenate(fz_parts[False]))) if fz_parts[False] else math.nan
     unheld_fz = float(np.median(np.concatenate(fz_parts[True]))) if fz_parts[True] else math.nan
     unheld_median = tuple(float(v) for v in np.median(np.vstack(unheld_samples), axis=0)) if unheld_samples else ()
     return RestNoise(
-        n_ticks=len(pooled), n_stretches=len(samples), n_windows=len(windows),
+        n_ticks=len(pooled),
+        n_stretches=len(samples),
+        n_windows=len(windows),
         stretch_s=tuple(round(s, 3) for s in stretch_s),
         total_sd=tuple(float(v) for v in pooled.std(axis=0, ddof=1)),
-        fast_sd=fast, slow_sd=slow, unheld_n_ticks=unheld_n, unheld_fast_sd=unheld_fast, unheld_slow_sd=unheld_slow,
-        step_sd=tuple(math.sqrt(m[1]) for m in measured), lag1=tuple(float(m[0][1] / m[0][0]) for m in measured),
-        model=model, unheld_model=unheld_model, held_fz_n=held_fz, unheld_fz_n=unheld_fz,
-        unheld_median=unheld_median)
+        fast_sd=fast,
+        slow_sd=slow,
+        unheld_n_ticks=unheld_n,
+        unheld_fast_sd=unheld_fast,
+        unheld_slow_sd=unheld_slow,
+        step_sd=tuple(math.sqrt(m[1]) for m in measured),
+        lag1=tuple(float(m[0][1] / m[0][0]) for m in measured),
+        model=model,
+        unheld_model=unheld_model,
+        held_fz_n=held_fz,
+        unheld_fz_n=unheld_fz,
+        unheld_median=unheld_median,
+    )
 
 
 def _split(windows: list[np.ndarray]) -> tuple[tuple[float, ...], tuple[float, ...]]:
@@ -208,8 +227,7 @@ def smooth_autocorrelation(lag_s: np.ndarray, tau_s: float) -> np.ndarray:
     return (1 + t) * np.exp(-t)
 
 
-def _fit_noise(moments: _Moments, tick_s: float, cfg: IdentifyConfig,
-               drift_taus_s: tuple[float, ...] | None = None) -> NoiseFit:
+def _fit_noise(moments: _Moments, tick_s: float, cfg: IdentifyConfig, drift_taus_s: tuple[float, ...] | None = None) -> NoiseFit:
     """Least-squares fit of :class:`NoiseFit` to ``moments`` (see there)."""
     lag_s = np.arange(moments.max_lag + 2) * tick_s  # rho[1] is needed even for 1-tick stretches
     white = moments.expected((lag_s == 0).astype(float))
@@ -250,8 +268,7 @@ def _fit_noise(moments: _Moments, tick_s: float, cfg: IdentifyConfig,
         log_tau = float(grid[j])
         if refine:
             bounds = (float(grid[max(j - 1, 0)]), float(grid[min(j + 1, len(grid) - 1)]))
-            log_tau = float(minimize_scalar(lambda g: solve(axis, g, drift)[1], bounds=bounds, method="bounded",
-                                            options={"xatol": 1e-3}).x)
+            log_tau = float(minimize_scalar(lambda g: solve(axis, g, drift)[1], bounds=bounds, method="bounded", options={"xatol": 1e-3}).x)
         variances, residual = solve(axis, log_tau, drift)
         return log_tau, variances, residual
 
@@ -261,10 +278,15 @@ def _fit_noise(moments: _Moments, tick_s: float, cfg: IdentifyConfig,
     fits = [best(i, drifts[drift_tau], True) for i in range(len(AXES))]
     sd = np.sqrt(np.array([f[1] for f in fits]))
     return NoiseFit(
-        lags=moments.lags, drift_tau_s=float(drift_tau), white_sd=tuple(float(v) for v in sd[:, 0]),
-        smooth_sd=tuple(float(v) for v in sd[:, 1]), smooth_tau_s=tuple(math.exp(f[0]) for f in fits),
-        drift_sd=tuple(float(v) for v in sd[:, 2]), relative_residual=tuple(float(f[2]) for f in fits),
-        residual_by_drift_tau={f"{tau:g}": math.sqrt(v) for tau, v in by_tau.items()})
+        lags=moments.lags,
+        drift_tau_s=float(drift_tau),
+        white_sd=tuple(float(v) for v in sd[:, 0]),
+        smooth_sd=tuple(float(v) for v in sd[:, 1]),
+        smooth_tau_s=tuple(math.exp(f[0]) for f in fits),
+        drift_sd=tuple(float(v) for v in sd[:, 2]),
+        relative_residual=tuple(float(f[2]) for f in fits),
+        residual_by_drift_tau={f"{tau:g}": math.sqrt(v) for tau, v in by_tau.items()},
+    )
 
 
 # ----------------------------------------------------------------------------- (a'') grip offset
@@ -281,8 +303,7 @@ def _robust_line(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
     return float(coef[1]), r2
 
 
-def grip_offset(frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig(),
-                leave_out: LeaveOut | None = None) -> GripOffset:
+def grip_offset(frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig(), leave_out: LeaveOut | None = None) -> GripOffset:
     """The grip's mounting offset below the sensor (see :class:`GripOffset`)."""
     _check_frames(frames)
     return _grip_offset(_trials(frames, cfg, leave_out), cfg)
@@ -293,8 +314,10 @@ def _grip_offset(trials: list[_Trial], cfg: IdentifyConfig) -> GripOffset:
     fx, fy, tx, ty = wrench[:, 0], wrench[:, 1], wrench[:, 3], wrench[:, 4]
     side, along = np.abs(fy) >= cfg.offset_min_abs_force_n, np.abs(fx) >= cfg.offset_min_abs_force_n
     if side.sum() < 10 or along.sum() < 10:
-        raise ValueError(f"frames have too few ticks with |Fx| or |Fy| >= {cfg.offset_min_abs_force_n} N "
-                         f"for the grip offset (got {int(along.sum())}, {int(side.sum())}; expected >= 10)")
+        raise ValueError(
+            f"frames have too few ticks with |Fx| or |Fy| >= {cfg.offset_min_abs_force_n} N "
+            f"for the grip offset (got {int(along.sum())}, {int(side.sum())}; expected >= 10)"
+        )
     slope_tx, r2_tx = _robust_line(fy[side], tx[side])
     slope_ty, r2_ty = _robust_line(fx[along], ty[along])
     return GripOffset(int(side.sum()), int(along.sum()), slope_tx, -slope_ty, r2_tx, r2_ty, slope_tx)
@@ -303,15 +326,13 @@ def _grip_offset(trials: list[_Trial], cfg: IdentifyConfig) -> GripOffset:
 # ----------------------------------------------------------------------------- (b) force–velocity
 
 
-def sideways_relation(frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig(),
-                      leave_out: LeaveOut | None = None) -> BinnedRelation:
+def sideways_relation(frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig(), leave_out: LeaveOut | None = None) -> BinnedRelation:
     """|Fy| (N) against sideways flange speed (m/s) over sideways translation stretches."""
     _check_frames(frames)
     return _sideways(_trials(frames, cfg, leave_out), cfg)
 
 
-def yaw_relation(frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig(),
-                 leave_out: LeaveOut | None = None) -> BinnedRelation:
+def yaw_relation(frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig(), leave_out: LeaveOut | None = None) -> BinnedRelation:
     """|Tz| (N·m) against yaw rate (rad/s) over rotating stretches."""
     _check_frames(frames)
     return _yaw(_trials(frames, cfg, leave_out), cfg)
@@ -326,8 +347,9 @@ def _sideways(trials: list[_Trial], cfg: IdentifyConfig) -> BinnedRelation:
             ok &= np.abs(tr.yaw_rate) < cfg.sideways_max_yaw_rate_rad_s
         rates.append(lat[ok])
         efforts.append(np.abs(tr.wrench[ok, 1]))
-    return _binned(np.concatenate(rates), np.concatenate(efforts), cfg.speed_bins_m_s, cfg.reference_speed_m_s,
-                   "m/s", "N", cfg.min_bin_ticks)
+    return _binned(
+        np.concatenate(rates), np.concatenate(efforts), cfg.speed_bins_m_s, cfg.reference_speed_m_s, "m/s", "N", cfg.min_bin_ticks
+    )
 
 
 def _sideways_model(trials: list[_Trial], cfg: IdentifyConfig, fit: LagFit, latency_s: float) -> BinnedRelation:
@@ -341,16 +363,21 @@ def _sideways_model(trials: list[_Trial], cfg: IdentifyConfig, fit: LagFit, late
     lag_ticks = int(round(latency_s / tick_s))
     rates, efforts = [], []
     for tr in trials:
-        vx = _shift(_model_velocity(admittance_velocity(tr.wrench[:, 0], r.m_x, r.b_x, r.dead_zone_n, steps,
-                                                        control_dt), steps), lag_ticks) * fit.fraction
-        vy = _shift(_model_velocity(admittance_velocity(tr.wrench[:, 1], r.m_y, r.b_y, r.dead_zone_n, steps,
-                                                        control_dt), steps), lag_ticks) * fit.fraction
+        vx = (
+            _shift(_model_velocity(admittance_velocity(tr.wrench[:, 0], r.m_x, r.b_x, r.dead_zone_n, steps, control_dt), steps), lag_ticks)
+            * fit.fraction
+        )
+        vy = (
+            _shift(_model_velocity(admittance_velocity(tr.wrench[:, 1], r.m_y, r.b_y, r.dead_zone_n, steps, control_dt), steps), lag_ticks)
+            * fit.fraction
+        )
         lat = np.abs(vy)
         ok = np.isfinite(lat) & np.isfinite(tr.v_lat) & tr.settled & (np.abs(vx) <= cfg.sideways_max_long_ratio * lat)
         rates.append(lat[ok])
         efforts.append(np.abs(tr.wrench[ok, 1]))
-    return _binned(np.concatenate(rates), np.concatenate(efforts), cfg.speed_bins_m_s, cfg.reference_speed_m_s,
-                   "m/s", "N", cfg.min_bin_ticks)
+    return _binned(
+        np.concatenate(rates), np.concatenate(efforts), cfg.speed_bins_m_s, cfg.reference_speed_m_s, "m/s", "N", cfg.min_bin_ticks
+    )
 
 
 def _pushes(trials: list[_Trial], cfg: IdentifyConfig) -> Pushes:
@@ -377,8 +404,9 @@ def _yaw(trials: list[_Trial], cfg: IdentifyConfig) -> BinnedRelation:
         ok = np.isfinite(rate)
         rates.append(rate[ok])
         efforts.append(np.abs(tr.wrench[ok, 5]))
-    return _binned(np.concatenate(rates), np.concatenate(efforts), cfg.rate_bins_rad_s, cfg.reference_rate_rad_s,
-                   "rad/s", "N·m", cfg.min_bin_ticks)
+    return _binned(
+        np.concatenate(rates), np.concatenate(efforts), cfg.rate_bins_rad_s, cfg.reference_rate_rad_s, "rad/s", "N·m", cfg.min_bin_ticks
+    )
 
 
 def _binned(rate, effort, edges, reference, rate_unit, effort_unit, min_ticks) -> BinnedRelation:
@@ -398,15 +426,26 @@ def _binned(rate, effort, edges, reference, rate_unit, effort_unit, min_ticks) -
         at_ref = intercept + slope * reference
     elif len(use) == 1:
         log.warning("only one bin with >= %d ticks: no line through the %s relation", min_ticks, effort_unit)
-    return BinnedRelation(rate_unit, effort_unit, tuple(float(e) for e in edges), tuple(counts), tuple(medians),
-                          int(sum(counts)), intercept, slope, float(reference), at_ref)
+    return BinnedRelation(
+        rate_unit,
+        effort_unit,
+        tuple(float(e) for e in edges),
+        tuple(counts),
+        tuple(medians),
+        int(sum(counts)),
+        intercept,
+        slope,
+        float(reference),
+        at_ref,
+    )
 
 
 # ----------------------------------------------------------------------------- (c) servo lag
 
 
-def admittance_velocity(force: np.ndarray, mass: float, damping: float, dead_zone: float, steps_per_tick: int,
-                        control_dt: float) -> np.ndarray:
+def admittance_velocity(
+    force: np.ndarray, mass: float, damping: float, dead_zone: float, steps_per_tick: int, control_dt: float
+) -> np.ndarray:
     """Admittance velocity after each control step, shape (n_ticks · steps_per_tick,).
 
     ``force`` shape (n_ticks,): the calibrated force (N) or torque (N·m) of each tick, held for
@@ -500,8 +539,7 @@ def _lag(fraction: float, control_dt: float) -> float:
     return -control_dt / math.log1p(-fraction)
 
 
-def servo_fit(frames: pl.DataFrame, kind: str, cfg: IdentifyConfig = IdentifyConfig(),
-              leave_out: LeaveOut | None = None) -> LagFit:
+def servo_fit(frames: pl.DataFrame, kind: str, cfg: IdentifyConfig = IdentifyConfig(), leave_out: LeaveOut | None = None) -> LagFit:
     """Fit the servo fraction for ``kind`` = ``"xy"`` (one lag for x and y) or ``"yaw"``."""
     _check_frames(frames)
     if kind not in ("xy", "yaw"):
@@ -535,14 +573,25 @@ def _servo_fit(trials: list[_Trial], kind: str, cfg: IdentifyConfig) -> LagFit:
         p = np.concatenate([s * model_h[(a, best)] for a, s in zip(axes, signs)])
         hypotheses[f"mode_from_{PREDICTION_PREFIX}{name}"] = _lsq(m, p)[1]
     return LagFit(
-        axes=axes, n_ticks=int(n * len(axes)), fraction=fraction, lag_s=_lag(fraction, control_dt),
-        latency_s=float(cfg.latencies_s[best]), signs=signs, r2=r2, residual_sd=sd,
-        fraction_zero_latency=fits[zero][0], lag_zero_latency_s=_lag(fits[zero][0], control_dt),
-        r2_zero_latency=fits[zero][1], r2_by_latency=tuple(f[1] for f in fits), mode_hypotheses=hypotheses)
+        axes=axes,
+        n_ticks=int(n * len(axes)),
+        fraction=fraction,
+        lag_s=_lag(fraction, control_dt),
+        latency_s=float(cfg.latencies_s[best]),
+        signs=signs,
+        r2=r2,
+        residual_sd=sd,
+        fraction_zero_latency=fits[zero][0],
+        lag_zero_latency_s=_lag(fits[zero][0], control_dt),
+        r2_zero_latency=fits[zero][1],
+        r2_by_latency=tuple(f[1] for f in fits),
+        mode_hypotheses=hypotheses,
+    )
 
 
-def motion_vibration(frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig(),
-                     leave_out: LeaveOut | None = None) -> MotionVibration | None:
+def motion_vibration(
+    frames: pl.DataFrame, cfg: IdentifyConfig = IdentifyConfig(), leave_out: LeaveOut | None = None
+) -> MotionVibration | None:
     """:class:`MotionVibration` of ``frames`` (None when too few moving ticks)."""
     _check_frames(frames)
     return _motion_vibration(_trials(frames, cfg, leave_out))
@@ -592,9 +641,15 @@ def _motion_vibration(trials: list[_Trial]) -> MotionVibration | None:
     from_fx, from_fy = slopes[0].copy(), slopes[1].copy()
     from_fx[:2], from_fy[:2] = (1.0, 0.0), (0.0, 1.0)
     return MotionVibration(
-        n_ticks=int(len(r)), n_moving_ticks=int(m.sum()),
-        still_sd=tuple(float(x) for x in np.sqrt(still_var)), moving_sd=tuple(float(x) for x in r[m].std(axis=0)),
-        speed_scale_m_s=v0, excess=tuple(float(x) for x in np.maximum(coef[1], 0.0)),
-        yaw_scales_rad_s=yaw_scales, yaw_excess=tuple(yaw_excess),
-        from_fx=tuple(float(x) for x in from_fx), from_fy=tuple(float(x) for x in from_fy),
-        xy_corr=float(np.corrcoef(r[m, 0], r[m, 1])[0, 1]))
+        n_ticks=int(len(r)),
+        n_moving_ticks=int(m.sum()),
+        still_sd=tuple(float(x) for x in np.sqrt(still_var)),
+        moving_sd=tuple(float(x) for x in r[m].std(axis=0)),
+        speed_scale_m_s=v0,
+        excess=tuple(float(x) for x in np.maximum(coef[1], 0.0)),
+        yaw_scales_rad_s=yaw_scales,
+        yaw_excess=tuple(yaw_excess),
+        from_fx=tuple(float(x) for x in from_fx),
+        from_fy=tuple(float(x) for x in from_fy),
+        xy_corr=float(np.corrcoef(r[m, 0], r[m, 1])[0, 1]),
+    )

@@ -99,12 +99,11 @@ def _trials(frames: pl.DataFrame, cfg: IdentifyConfig, leave_out: LeaveOut | Non
             continue
         dropped = part["tick"].is_in(np.asarray(ticks).tolist()).to_numpy()
         for j, (a, b) in enumerate(_runs(~dropped)):
-            out.append(_trial(part[int(a):int(b)], f"{trial_id}#{j + 1}", cfg, prediction_columns, after_cut=a > 0))
+            out.append(_trial(part[int(a) : int(b)], f"{trial_id}#{j + 1}", cfg, prediction_columns, after_cut=a > 0))
     return out
 
 
-def _trial(part: pl.DataFrame, trial_id: str, cfg: IdentifyConfig, prediction_columns: list[str],
-           after_cut: bool = False) -> _Trial:
+def _trial(part: pl.DataFrame, trial_id: str, cfg: IdentifyConfig, prediction_columns: list[str], after_cut: bool = False) -> _Trial:
     """One trial's (or segment's) arrays; ``after_cut``: it starts right after left-out ticks, as after a gap."""
     t = part["t_s"].to_numpy().astype(np.float64)
     wrench = part.select(AXES).to_numpy().astype(np.float64)
@@ -116,14 +115,14 @@ def _trial(part: pl.DataFrame, trial_id: str, cfg: IdentifyConfig, prediction_co
     gap = np.zeros(n, dtype=bool)
     for a, b in _runs(~fresh):
         if b - a >= cfg.gap_min_held_ticks:
-            gap[max(a - 1, 0):min(b + 1, n)] = True  # the last fresh sample was held too
+            gap[max(a - 1, 0) : min(b + 1, n)] = True  # the last fresh sample was held too
     # ticks since the last gap tick (large before the first gap; a cut is a gap just before the segment)
-    last_gap = np.where(gap, np.arange(n), -1 if after_cut else -10**9)
+    last_gap = np.where(gap, np.arange(n), -1 if after_cut else -(10**9))
     last_gap = np.maximum.accumulate(last_gap)
     tick_s = float(np.median(np.diff(t))) if n > 1 else TICK_S
     settled = (np.arange(n) - last_gap) * tick_s >= cfg.settle_after_gap_s
     v_long, v_lat, rate = _velocities(t, x, y, yaw, gap)
-    predictions = {c[len(PREDICTION_PREFIX):]: part[c].cast(pl.String).to_numpy() for c in prediction_columns}
+    predictions = {c[len(PREDICTION_PREFIX) :]: part[c].cast(pl.String).to_numpy() for c in prediction_columns}
     return _Trial(trial_id, t, wrench, yaw, v_long, v_lat, rate, fresh, gap, settled, predictions)
 
 
@@ -194,8 +193,9 @@ class WindowsInLog:
         return _plain(dataclasses.asdict(self))
 
 
-def windows_in_log(frames: pl.DataFrame, sequences: SequenceSet, tolerance: float = WINDOW_TOLERANCE,
-                   min_share: float = WINDOW_MIN_SHARE) -> WindowsInLog:
+def windows_in_log(
+    frames: pl.DataFrame, sequences: SequenceSet, tolerance: float = WINDOW_TOLERANCE, min_share: float = WINDOW_MIN_SHARE
+) -> WindowsInLog:
     """Find each labelled window of ``sequences`` in ``frames``: the ticks whose features (calibrated, the
     contract's frame, as in the windows) equal its observations.
 
@@ -209,8 +209,7 @@ def windows_in_log(frames: pl.DataFrame, sequences: SequenceSet, tolerance: floa
     features = list(sequences.features)
     missing = [f for f in features if f not in frames.columns]
     if missing:
-        raise TrialFormatError(sequences.source, "metadata.features",
-                               f"expected features the frames have ({list(AXES)}), got {missing}")
+        raise TrialFormatError(sequences.source, "metadata.features", f"expected features the frames have ({list(AXES)}), got {missing}")
     length = sequences.window
     need = int(math.floor(min_share * length)) + 1
     found: list[WindowInLog] = []
@@ -235,9 +234,17 @@ def windows_in_log(frames: pl.DataFrame, sequences: SequenceSet, tolerance: floa
         rows = [r for _, r in kept]
         if len({k for k, _ in kept}) < need or len(set(trial_ids[rows])) != 1:
             continue
-        found.append(WindowInLog(str(meta["trial_id"][i]), str(meta["intent"][i]), str(meta["split"][i]),
-                                 str(trial_ids[rows[0]]), int(ticks[min(rows)]), int(ticks[max(rows)]),
-                                 len({k for k, _ in kept})))
+        found.append(
+            WindowInLog(
+                str(meta["trial_id"][i]),
+                str(meta["intent"][i]),
+                str(meta["split"][i]),
+                str(trial_ids[rows[0]]),
+                int(ticks[min(rows)]),
+                int(ticks[max(rows)]),
+                len({k for k, _ in kept}),
+            )
+        )
     n_windows = {split: int(n) for split, n in sorted(meta.group_by("split").len().iter_rows())}
     return WindowsInLog(Path(sequences.source).name, tolerance, need, n_windows, tuple(found))
 
@@ -256,13 +263,16 @@ def left_out_summary(frames: pl.DataFrame, found: WindowsInLog, cfg: IdentifyCon
             left_moving += int(fast[np.isin(np.arange(len(tr.t)), ticks)].sum())
     return {
         "rule": "every tick of the log that carries a window of the real test split is left out of every estimator; "
-                "the log is cut there, and each piece after a cut starts as after a gap",
-        "sequences": found.sequences, "tolerance": found.tolerance, "min_observations": found.min_observations,
+        "the log is cut there, and each piece after a cut starts as after a gap",
+        "sequences": found.sequences,
+        "tolerance": found.tolerance,
+        "min_observations": found.min_observations,
         "windows_searched": found.n_windows,
         "windows_found": {split: found.count(split) for split in sorted(found.n_windows)},
         "ticks": int(frames.height),
         "ticks_left_out": int(sum(len(t) for t in leave_out.values())),
-        "moving_ticks": moving, "moving_ticks_left_out": left_moving,
+        "moving_ticks": moving,
+        "moving_ticks_left_out": left_moving,
         "pieces": len(kept),
         "windows": [dataclasses.asdict(w) for w in found.found],
     }

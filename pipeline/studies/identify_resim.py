@@ -28,8 +28,16 @@ from pipeline.sim.scene import build_scene
 from pipeline.sim.sensor import SensorModel
 from pipeline.studies.identify_estimators import _grip_offset, _pushes, _rest_noise, _servo_fit, _sideways, _yaw
 from pipeline.studies.identify_log import LeaveOut, _tick_s, _Trial, _trials, _velocities
-from pipeline.studies.identify_results import (BinnedRelation, GripOffset, IdentifyConfig, LagFit, Pushes, RestNoise,
-                                               RobotIdentification, _plain)
+from pipeline.studies.identify_results import (
+    BinnedRelation,
+    GripOffset,
+    IdentifyConfig,
+    LagFit,
+    Pushes,
+    RestNoise,
+    RobotIdentification,
+    _plain,
+)
 
 
 @dataclass(frozen=True)
@@ -60,8 +68,10 @@ class SimCheck:
         return _plain(dataclasses.asdict(self))
 
 
-SIM_DATASET = {"max_gap_ms": 200, "calibration": {"offsets": dict(CALIBRATION_2016_N),
-                                                  "ty_correction": "running2hmms", "joint7_name": "J7"}}
+SIM_DATASET = {
+    "max_gap_ms": 200,
+    "calibration": {"offsets": dict(CALIBRATION_2016_N), "ty_correction": "running2hmms", "joint7_name": "J7"},
+}
 
 
 def sim_config_for(ident: RobotIdentification, base=None):
@@ -94,8 +104,7 @@ def replay_forces(trials: list[_Trial], sim_cfg, scene=None) -> list[_Trial]:
     real trial's ticks with its gaps, so the estimators see the same ticks as for the real log.
     """
     wide = (-1e3, 1e3)
-    sim_cfg = dataclasses.replace(sim_cfg, robot=dataclasses.replace(
-        sim_cfg.robot, workspace_x=wide, workspace_y=wide, workspace_yaw=wide))
+    sim_cfg = dataclasses.replace(sim_cfg, robot=dataclasses.replace(sim_cfg.robot, workspace_x=wide, workspace_y=wide, workspace_yaw=wide))
     scene = scene or build_scene(sim_cfg)
     r = sim_cfg.robot
     offsets = np.array([r.calibration_fx, r.calibration_fy, r.calibration_fz, 0.0, 0.0, 0.0])
@@ -103,8 +112,9 @@ def replay_forces(trials: list[_Trial], sim_cfg, scene=None) -> list[_Trial]:
     for tr in trials:
         steps = max(1, int(round(_tick_s([tr]) * r.control_hz)))
         rows = np.repeat(tr.wrench - offsets, steps, axis=0).tolist()
-        record = run_loop(sim_cfg, scene, (0.0, 0.0, 0.0), None, fixed_mode("impedance"), "impedance",
-                          _ReplaySensor(rows), len(rows) / r.control_hz)
+        record = run_loop(
+            sim_cfg, scene, (0.0, 0.0, 0.0), None, fixed_mode("impedance"), "impedance", _ReplaySensor(rows), len(rows) / r.control_hz
+        )
         pose = record.pose[::steps][: len(tr.t)]
         x, y, yaw = pose[:, 0], pose[:, 1], np.unwrap(pose[:, 2])
         v_long, v_lat, rate = _velocities(tr.t, x, y, yaw, tr.gap)
@@ -112,10 +122,15 @@ def replay_forces(trials: list[_Trial], sim_cfg, scene=None) -> list[_Trial]:
     return out
 
 
-def simulate_check(ident: RobotIdentification, frames: pl.DataFrame, seed: int = 2016,
-                   cfg: IdentifyConfig = IdentifyConfig(), sim_cfg=None,
-                   sideways_speeds_m_s: tuple[float, ...] = (0.1, 0.15, 0.1, 0.15),
-                   leave_out: LeaveOut | None = None) -> SimCheck:
+def simulate_check(
+    ident: RobotIdentification,
+    frames: pl.DataFrame,
+    seed: int = 2016,
+    cfg: IdentifyConfig = IdentifyConfig(),
+    sim_cfg=None,
+    sideways_speeds_m_s: tuple[float, ...] = (0.1, 0.15, 0.1, 0.15),
+    leave_out: LeaveOut | None = None,
+) -> SimCheck:
     """Simulate the identified robot and estimate the same quantities as from the real log.
 
     - replay (``frames``: the real log the identification came from): its forces drive the simulated robot
@@ -146,8 +161,16 @@ def simulate_check(ident: RobotIdentification, frames: pl.DataFrame, seed: int =
         rng_held, rng_admitting = (np.random.default_rng(s) for s in seed_sequence(seed, f"identify:rest:{k}").spawn(2))
         held = held_rest(sim_cfg, scene, (0.0, 0.0, 0.0), SensorModel(sim_cfg.sensor, rng_held, dt), duration + 0.2)
         held_frames.append(resample(to_trial_data(held, {"dataset": "sim", "trial_id": f"rest_{k:02d}"}, sim_cfg), dataset))
-        record = run_loop(sim_cfg, scene, (0.0, 0.0, 0.0), None, fixed_mode("impedance"), "impedance",
-                          SensorModel(sim_cfg.sensor, rng_admitting, dt), duration + 0.2)
+        record = run_loop(
+            sim_cfg,
+            scene,
+            (0.0, 0.0, 0.0),
+            None,
+            fixed_mode("impedance"),
+            "impedance",
+            SensorModel(sim_cfg.sensor, rng_admitting, dt),
+            duration + 0.2,
+        )
         trial = to_trial_data(record, {"dataset": "sim", "trial_id": f"rest_{k:02d}"}, sim_cfg)
         admitting_frames.append(resample(trial, dataset))
     rest = _rest_noise(_trials(pl.concat(held_frames, how="diagonal_relaxed"), cfg), cfg, still_only=False, fit=False)
@@ -161,8 +184,7 @@ def simulate_check(ident: RobotIdentification, frames: pl.DataFrame, seed: int =
         trial_id = f"{campaign}_00" if path == "rotation" else f"{campaign}_01"
         spec = trial_spec(campaign, trial_id, sim_cfg, seed)
         if speeds is not None:
-            attempts = tuple(dataclasses.replace(spec.attempts[i % len(spec.attempts)], speed=float(v))
-                             for i, v in enumerate(speeds))
+            attempts = tuple(dataclasses.replace(spec.attempts[i % len(spec.attempts)], speed=float(v)) for i, v in enumerate(speeds))
             spec = dataclasses.replace(spec, attempts=attempts)
         trial = simulate_trial(spec, sim_cfg, seed, scene=scene)
         frames = resample(trial, dataset)
@@ -180,9 +202,21 @@ def simulate_check(ident: RobotIdentification, frames: pl.DataFrame, seed: int =
     if sim_cfg.servo.dead_time_s != dead_time:  # a simulator configured with it needs no second replay
         delayed_cfg = dataclasses.replace(sim_cfg, servo=dataclasses.replace(sim_cfg.servo, dead_time_s=dead_time))
         replayed_delayed = replay_forces(real_trials, delayed_cfg, scene)
-    return SimCheck(ident.sim_overrides(), rest, _sideways(sideways_trials, cfg), _yaw(rotation_trials, cfg),
-                    _servo_fit(sideways_trials, "xy", cfg), _servo_fit(rotation_trials, "yaw", cfg),
-                    moving_share, sideways_s, rotation_s, _sideways(replayed, cfg),
-                    _servo_fit(replayed, "xy", cfg), _servo_fit(replayed, "yaw", cfg),
-                    dead_time, _sideways(replayed_delayed, cfg), _pushes(sideways_trials, cfg),
-                    _grip_offset(_trials(impedance_frames, cfg), cfg))
+    return SimCheck(
+        ident.sim_overrides(),
+        rest,
+        _sideways(sideways_trials, cfg),
+        _yaw(rotation_trials, cfg),
+        _servo_fit(sideways_trials, "xy", cfg),
+        _servo_fit(rotation_trials, "yaw", cfg),
+        moving_share,
+        sideways_s,
+        rotation_s,
+        _sideways(replayed, cfg),
+        _servo_fit(replayed, "xy", cfg),
+        _servo_fit(replayed, "yaw", cfg),
+        dead_time,
+        _sideways(replayed_delayed, cfg),
+        _pushes(sideways_trials, cfg),
+        _grip_offset(_trials(impedance_frames, cfg), cfg),
+    )

@@ -21,7 +21,10 @@ from pipeline.core.config import AXES
 from pipeline.sim.config import RobotConfig, SensorConfig
 from pipeline.sim.sensor import vibration_sd_from_excess
 
-RESIDUAL_AXES = ("fx", "fy")  # horizontal forces: a level board's weight does not reach them (Tz: see docs/calibration.md, the sensor's residual)
+RESIDUAL_AXES = (
+    "fx",
+    "fy",
+)  # horizontal forces: a level board's weight does not reach them (Tz: see docs/calibration.md, the sensor's residual)
 
 
 # ----------------------------------------------------------------------------- configuration
@@ -62,8 +65,17 @@ class IdentifyConfig:
     offset_min_abs_force_n: float = 3.0  # ticks with a sizeable force for the grip offset's regression
 
     def __post_init__(self):
-        for name in ("still_speed_m_s", "still_yaw_rate_rad_s", "still_min_s", "window_s", "reference_speed_m_s",
-                     "reference_rate_rad_s", "fit_min_speed_m_s", "fit_min_rate_rad_s", "min_push_s"):
+        for name in (
+            "still_speed_m_s",
+            "still_yaw_rate_rad_s",
+            "still_min_s",
+            "window_s",
+            "reference_speed_m_s",
+            "reference_rate_rad_s",
+            "fit_min_speed_m_s",
+            "fit_min_rate_rad_s",
+            "min_push_s",
+        ):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be > 0 (got {getattr(self, name)!r})")
         for name in ("speed_bins_m_s", "rate_bins_rad_s"):
@@ -300,8 +312,7 @@ class RobotIdentification:
                 sensor[key][2] = getattr(self.rest.unheld_model, key)[2]
         sensor = {key: [_round(v) for v in values] for key, values in sensor.items()}
         if self.rest.unheld_median:
-            sensor["residual"] = [_round(self.rest.unheld_median[i]) if axis in RESIDUAL_AXES else 0.0
-                                  for i, axis in enumerate(AXES)]
+            sensor["residual"] = [_round(self.rest.unheld_median[i]) if axis in RESIDUAL_AXES else 0.0 for i, axis in enumerate(AXES)]
         if self.vibration is not None:
             spectrum = SensorConfig()  # the vibration's spectrum is not identified here (Results_SF.txt, see docs/calibration.md)
             sensor["vibration_sd"] = [_round(vibration_sd_from_excess(spectrum, self.vibration.excess[i])) for i in (0, 1)]
@@ -309,9 +320,12 @@ class RobotIdentification:
             sensor["vibration_from_fx"] = [_round(v) for v in self.vibration.from_fx]
             sensor["vibration_from_fy"] = [_round(v) for v in self.vibration.from_fy]
         return {
-            "servo": {"lag_s": _round(self.servo_xy.lag_s), "lag_yaw_s": _round(self.servo_yaw.lag_s),
-                      "dead_time_s": _round(self.servo_xy.latency_s),
-                      "dead_time_yaw_s": _round(self.servo_yaw.latency_s)},
+            "servo": {
+                "lag_s": _round(self.servo_xy.lag_s),
+                "lag_yaw_s": _round(self.servo_yaw.lag_s),
+                "dead_time_s": _round(self.servo_xy.latency_s),
+                "dead_time_yaw_s": _round(self.servo_yaw.latency_s),
+            },
             "sensor": {**sensor, "drift_tau_s": _round(model.drift_tau_s)},
             "board": {"grip_offset_m": _round(self.grip.offset_m)},
         }

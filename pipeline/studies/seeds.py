@@ -88,14 +88,20 @@ def prepare_seed(project: Path, out_dir: Path, seed: int, configfiles: Sequence[
     files = [Path(f).resolve() for f in configfiles]
     config = _merged([project / "workflow" / "config.yaml", *files])
     overlay = {"seed": int(seed)}
-    if (paths := _absolute_paths(config, project)):
+    if paths := _absolute_paths(config, project):
         overlay["datasets"] = paths
     (folder / "seed.yaml").write_text(yaml.safe_dump(overlay, sort_keys=True), encoding="utf-8")
     return folder, [*files, folder / "seed.yaml"]
 
 
-def run_seeds(project: Path, out_dir: Path, seeds: Sequence[int], cores: str = "all",
-              configfiles: Sequence[Path] = (), snakemake_args: Sequence[str] = ()) -> list[SeedRun]:
+def run_seeds(
+    project: Path,
+    out_dir: Path,
+    seeds: Sequence[int],
+    cores: str = "all",
+    configfiles: Sequence[Path] = (),
+    snakemake_args: Sequence[str] = (),
+) -> list[SeedRun]:
     """Run the workflow at each seed in its own folder (one after another; each with ``cores``), its
     output in ``seed_<N>/snakemake.log``; a seed that fails does not stop the others."""
     if len(set(seeds)) != len(seeds):
@@ -103,13 +109,14 @@ def run_seeds(project: Path, out_dir: Path, seeds: Sequence[int], cores: str = "
     runs = []
     for seed in seeds:
         folder, files = prepare_seed(project, out_dir, seed, configfiles)
-        command = [sys.executable, "-m", "snakemake", "--cores", str(cores), "--configfile", *map(str, files),
-                   *snakemake_args]
+        command = [sys.executable, "-m", "snakemake", "--cores", str(cores), "--configfile", *map(str, files), *snakemake_args]
         with (folder / "snakemake.log").open("w", encoding="utf-8") as log:
             result = subprocess.run(command, cwd=folder, stdout=log, stderr=subprocess.STDOUT)
         runs.append(SeedRun(int(seed), folder, result.returncode))
-        print(f"seed {seed}: {'done' if result.returncode == 0 else f'failed (exit {result.returncode})'}, "
-              f"{folder / 'snakemake.log'}", flush=True)
+        print(
+            f"seed {seed}: {'done' if result.returncode == 0 else f'failed (exit {result.returncode})'}, {folder / 'snakemake.log'}",
+            flush=True,
+        )
     return runs
 
 
@@ -125,8 +132,7 @@ def _table20_overall(folder: Path) -> dict[str, float]:
     if not path.is_file():
         return {}
     summary = summarize(completed_only(read_parquet(path)[0]), "accuracy")
-    return {r["method"]: 100 * r["mean"] for r in summary.iter_rows(named=True)
-            if r["task"] == OVERALL and r["mean"] is not None}
+    return {r["method"]: 100 * r["mean"] for r in summary.iter_rows(named=True) if r["task"] == OVERALL and r["mean"] is not None}
 
 
 def _validation_checks(folder: Path) -> dict[str, float]:
@@ -169,18 +175,25 @@ def spread_table(runs: Sequence[SeedRun]) -> Table:
         cells = ["–" if v is None else f"{v:.1f}" for v in values]
         body.append((name, *cells, f"{np.median(found):.1f}", f"{found.min():.1f}–{found.max():.1f}", str(len(found))))
     failed = [run.seed for run in runs if run.returncode != 0]
-    notes = ("The same workflow and config at each seed (the seed draws the simulated person, the trials, the splits and "
-             "the HMM restarts); each seed's run in seed_<N>/. Rows: Table 20's overall accuracy per method over the "
-             "completed closed-loop trials; the validation's out-of-sample checks (sim_validation.json); how many of the "
-             "thesis' claims the run reproduces (table_findings_claims). Median and range over the seeds that produced "
-             "the row ('Seeds').",
-             f"Runs that failed: {', '.join(map(str, failed))} (their snakemake.log says why)." if failed
-             else "Every seed's run completed.")
+    notes = (
+        "The same workflow and config at each seed (the seed draws the simulated person, the trials, the splits and "
+        "the HMM restarts); each seed's run in seed_<N>/. Rows: Table 20's overall accuracy per method over the "
+        "completed closed-loop trials; the validation's out-of-sample checks (sim_validation.json); how many of the "
+        "thesis' claims the run reproduces (table_findings_claims). Median and range over the seeds that produced "
+        "the row ('Seeds').",
+        f"Runs that failed: {', '.join(map(str, failed))} (their snakemake.log says why)." if failed else "Every seed's run completed.",
+    )
     return Table(None, "seed_spread", "The study at several seeds: the rows a change is judged on", header, tuple(body), notes)
 
 
-def run(project: Path, out_dir: Path, seeds: Sequence[int], cores: str = "all", configfiles: Sequence[Path] = (),
-        snakemake_args: Sequence[str] = ()) -> tuple[list[SeedRun], Path]:
+def run(
+    project: Path,
+    out_dir: Path,
+    seeds: Sequence[int],
+    cores: str = "all",
+    configfiles: Sequence[Path] = (),
+    snakemake_args: Sequence[str] = (),
+) -> tuple[list[SeedRun], Path]:
     """Every seed's run, then ``<out>/table_seed_spread.{md,tex,csv}``."""
     runs = run_seeds(project, out_dir, seeds, cores, configfiles, snakemake_args)
     stem = Path(out_dir) / SPREAD_STEM
@@ -192,5 +205,8 @@ def check_completed(runs: Sequence[SeedRun]) -> None:
     """Refuse a study in which a seed's run failed, naming the first one's log and every failed seed."""
     failed = [r for r in runs if r.returncode != 0]
     if failed:
-        raise PipelineError(failed[0].folder / "snakemake.log", "", f"the run at seed {failed[0].seed} failed "
-                            f"(exit {failed[0].returncode}); seeds failed: {[r.seed for r in failed]}")
+        raise PipelineError(
+            failed[0].folder / "snakemake.log",
+            "",
+            f"the run at seed {failed[0].seed} failed (exit {failed[0].returncode}); seeds failed: {[r.seed for r in failed]}",
+        )

@@ -30,8 +30,20 @@ from pipeline.models.model_file import HmmModel, HmmParams, json_sha256, write_m
 from pipeline.models.scoring import score_sequences
 from pipeline.models.variant_file import CV_FORMAT
 from pipeline.recognize.recognizers import LikelihoodRule
-from pipeline.studies.variant_family import (COVARIANCES, DECISIONS, FEATURE_SETS, INTENTS, RAW_FEATURES, VARIANT_TRAINING,
-                                             HmmKey, Scaler, Variant, balanced_accuracy_of_decisions, fit_decision, fit_pair)
+from pipeline.studies.variant_family import (
+    COVARIANCES,
+    DECISIONS,
+    FEATURE_SETS,
+    INTENTS,
+    RAW_FEATURES,
+    VARIANT_TRAINING,
+    HmmKey,
+    Scaler,
+    Variant,
+    balanced_accuracy_of_decisions,
+    fit_decision,
+    fit_pair,
+)
 from pipeline.studies.variants import VARIANTS_FORMAT
 
 log = logging.getLogger(__name__)
@@ -42,6 +54,7 @@ CV_CONDITIONS = ("rotation", "translation", "rottra")
 
 def selected_variant(document: Any, source: str | Path) -> Variant:
     """The variant a ``select-variants`` document selected, checked against its own grid."""
+
     def bad(field: str, problem: str) -> PipelineError:
         return PipelineError(source, field, problem)
 
@@ -52,13 +65,19 @@ def selected_variant(document: Any, source: str | Path) -> Variant:
         raise bad("variants", f"expected exactly one selected variant, got {len(rows)}")
     row = rows[0]
     try:
-        variant = Variant(HmmKey(str(row["features"]), str(row["covariance"]), int(row["states"]), int(row["window"])),
-                          str(row["decision"]))
+        variant = Variant(
+            HmmKey(str(row["features"]), str(row["covariance"]), int(row["states"]), int(row["window"])), str(row["decision"])
+        )
     except (KeyError, TypeError, ValueError) as exc:
         raise bad("variants", f"expected features, covariance, states, window, decision of the selected row ({exc})") from None
-    checks = (("features", variant.hmm.features in FEATURE_SETS), ("covariance", variant.hmm.covariance in COVARIANCES),
-              ("decision", variant.decision in DECISIONS), ("states", variant.hmm.states >= 1),
-              ("window", variant.hmm.window >= 2), ("variant", row.get("variant") == variant.name))
+    checks = (
+        ("features", variant.hmm.features in FEATURE_SETS),
+        ("covariance", variant.hmm.covariance in COVARIANCES),
+        ("decision", variant.decision in DECISIONS),
+        ("states", variant.hmm.states >= 1),
+        ("window", variant.hmm.window >= 2),
+        ("variant", row.get("variant") == variant.name),
+    )
     for field, ok in checks:
         if not ok:
             raise bad(f"selected.{field}", f"expected a valid value, got {row.get(field)!r}")
@@ -109,21 +128,33 @@ def train_selected(variant: Variant, data: SequenceSet, config: HmmTrainingConfi
     in_family = data.frame["condition"].is_in(list(conditions)).to_numpy()
     counts = {s: {i: int(np.sum(in_family & (split == s) & (intents == i))) for i in INTENTS} for s in ("train", "test")}
     if min(counts["train"].values()) < 1:
-        raise PipelineError(data.source, "condition", f"expected train windows of both intents in conditions "
-                            f"{list(CV_CONDITIONS)}, got {counts['train']}")
+        raise PipelineError(
+            data.source, "condition", f"expected train windows of both intents in conditions {list(CV_CONDITIONS)}, got {counts['train']}"
+        )
     train = in_family & (split == "train")
     pair = fit_pair(variant.hmm, data.arrays[train], intents[train], config, label=CV_METHOD)
     rule_z = fit_decision(variant.decision, pair.log_likelihoods(data.arrays[train]), intents[train], seed)
     fs = FEATURE_SETS[variant.hmm.features]
-    standardisation = {"feature_set": fs.name, "features": list(fs.names), "mean": list(pair.scaler.mean),
-                       "sd": list(pair.scaler.sd), "note": "models trained on z = (x - mean) / sd, stored for x"}
+    standardisation = {
+        "feature_set": fs.name,
+        "features": list(fs.names),
+        "mean": list(pair.scaler.mean),
+        "sd": list(pair.scaler.sd),
+        "note": "models trained on z = (x - mean) / sd, stored for x",
+    }
     models = {}
     for intent in INTENTS:
         record = pair.records[intent]
         settings = {**record.config, "variant": variant.name, "standardisation": standardisation}
-        models[intent] = HmmModel(fold_standardisation(pair.models[intent], pair.scaler), fs.names, variant.hmm.window,
-                                  intent, conditions, CV_METHOD,
-                                  replace(record, config=settings, config_sha256=json_sha256(settings)))
+        models[intent] = HmmModel(
+            fold_standardisation(pair.models[intent], pair.scaler),
+            fs.names,
+            variant.hmm.window,
+            intent,
+            conditions,
+            CV_METHOD,
+            replace(record, config=settings, config_sha256=json_sha256(settings)),
+        )
     trained = TrainedVariant(variant, models, unstandardised_rule(rule_z, pair.scaler), conditions, counts, None)
     test = in_family & (split == "test")
     if min(counts["test"].values()) < 1:
@@ -132,8 +163,7 @@ def train_selected(variant: Variant, data: SequenceSet, config: HmmTrainingConfi
     return replace(trained, test_accuracy=float(accuracy))
 
 
-def run_train_variant(variants_path: str | Path, sequences: str | Path, out_dir: str | Path,
-                      config: HmmTrainingConfig) -> dict:
+def run_train_variant(variants_path: str | Path, sequences: str | Path, out_dir: str | Path, config: HmmTrainingConfig) -> dict:
     """The selected variant of ``variants_path`` trained on ``sequences``: model files, rule and summary in ``out_dir``."""
     from pipeline.recognize.recognizers import rule_to_bytes
 
@@ -151,19 +181,38 @@ def run_train_variant(variants_path: str | Path, sequences: str | Path, out_dir:
         write_model(model, out / f"{intent}.json")
     write_bytes_atomic(out / "rule.json", rule_to_bytes(trained.rule, CV_METHOD, variant.hmm.window))
     summary = {
-        "format": CV_FORMAT, "method": CV_METHOD, "variant": variant.name,
-        "features": list(FEATURE_SETS[variant.hmm.features].names), "covariance": variant.hmm.covariance,
-        "states": variant.hmm.states, "window": variant.hmm.window, "decision": variant.decision,
-        "selected_on": {"file": variants_path.as_posix(), "source": document.get("source"),
-                        "cv_accuracy": document["selected"]["cv_accuracy"],
-                        "test_accuracy": document["selected"]["test_accuracy"]},
-        "trained_on": {"file": Path(sequences).as_posix(), "conditions": list(trained.conditions), "split": "train",
-                       "windows": trained.windows},
+        "format": CV_FORMAT,
+        "method": CV_METHOD,
+        "variant": variant.name,
+        "features": list(FEATURE_SETS[variant.hmm.features].names),
+        "covariance": variant.hmm.covariance,
+        "states": variant.hmm.states,
+        "window": variant.hmm.window,
+        "decision": variant.decision,
+        "selected_on": {
+            "file": variants_path.as_posix(),
+            "source": document.get("source"),
+            "cv_accuracy": document["selected"]["cv_accuracy"],
+            "test_accuracy": document["selected"]["test_accuracy"],
+        },
+        "trained_on": {
+            "file": Path(sequences).as_posix(),
+            "conditions": list(trained.conditions),
+            "split": "train",
+            "windows": trained.windows,
+        },
         "test_accuracy": trained.test_accuracy,
-        "rule": trained.rule.to_json_dict(), "config": config.to_json_dict(),
+        "rule": trained.rule.to_json_dict(),
+        "config": config.to_json_dict(),
         "files": {"rotation": "rotation.json", "translation": "translation.json", "rule": "rule.json"},
     }
     write_bytes_atomic(out / "selection.json", (json.dumps(summary, indent=1, sort_keys=True) + "\n").encode("utf-8"))
-    log.info("%s: %s trained on %s (%s); test split accuracy %s", CV_METHOD, variant.name, sequences,
-             ", ".join(trained.conditions), "–" if trained.test_accuracy is None else f"{100 * trained.test_accuracy:.1f} %")
+    log.info(
+        "%s: %s trained on %s (%s); test split accuracy %s",
+        CV_METHOD,
+        variant.name,
+        sequences,
+        ", ".join(trained.conditions),
+        "–" if trained.test_accuracy is None else f"{100 * trained.test_accuracy:.1f} %",
+    )
     return summary

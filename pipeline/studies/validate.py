@@ -57,9 +57,20 @@ from pipeline.io.sequences import SequenceSet, read_sequences
 from pipeline.models.hmm import HmmTrainingConfig, train_hmm
 from pipeline.models.scoring import score_sequences
 from pipeline.studies.validate_tables import format_counts, statistics_table, validation_figure, validation_table, verdict_table
-from pipeline.studies.validate_windows import (INTENTS, SIM_CONDITIONS, TARGETS, Windows, as_cut, balanced_windows,
-                                               compared_windows, conditions_of, lag1_autocorrelation, two_sample_accuracy,
-                                               weakest_push, windows_of)
+from pipeline.studies.validate_windows import (
+    INTENTS,
+    SIM_CONDITIONS,
+    TARGETS,
+    Windows,
+    as_cut,
+    balanced_windows,
+    compared_windows,
+    conditions_of,
+    lag1_autocorrelation,
+    two_sample_accuracy,
+    weakest_push,
+    windows_of,
+)
 
 log = logging.getLogger(__name__)
 
@@ -84,12 +95,12 @@ class CrossResult:
 
 def train_pair(train: Windows, n_states: int, config: HmmTrainingConfig, label: str) -> dict:
     """One HMM per intent on ``train``."""
-    return {intent: train_hmm(train.by_intent[intent], n_states, config, label=f"{label}: {intent}").params
-            for intent in INTENTS}
+    return {intent: train_hmm(train.by_intent[intent], n_states, config, label=f"{label}: {intent}").params for intent in INTENTS}
 
 
-def cross_recognition(train: Windows, test: Windows, n_states: int, config: HmmTrainingConfig, label: str,
-                      models: dict | None = None) -> CrossResult:
+def cross_recognition(
+    train: Windows, test: Windows, n_states: int, config: HmmTrainingConfig, label: str, models: dict | None = None
+) -> CrossResult:
     """Train one HMM per intent on ``train`` (or take ``models``, trained so), decide each test window
     by the larger log-likelihood."""
     models = models or train_pair(train, n_states, config, label)
@@ -106,8 +117,14 @@ def cross_recognition(train: Windows, test: Windows, n_states: int, config: HmmT
 # --- the whole check --------------------------------------------------------------------------------
 
 
-def validate(sim: SequenceSet, real: SequenceSet, config: HmmTrainingConfig, states: Sequence[int], seed: int,
-             subjects: Mapping[str, SequenceSet] | None = None) -> dict:
+def validate(
+    sim: SequenceSet,
+    real: SequenceSet,
+    config: HmmTrainingConfig,
+    states: Sequence[int],
+    seed: int,
+    subjects: Mapping[str, SequenceSet] | None = None,
+) -> dict:
     """Every check of the module docstring and the :func:`verdict`; a JSON-ready document.
 
     ``out_of_sample``: the checks on the real test split (the targets); ``reference``: real→real;
@@ -117,8 +134,7 @@ def validate(sim: SequenceSet, real: SequenceSet, config: HmmTrainingConfig, sta
     for each, so the table can say how much the default study's one person is one draw among others.
     """
     if sim.features != real.features or sim.window != real.window:
-        raise ValueError(f"simulated and real windows differ: features {sim.features} vs {real.features}, "
-                         f"L {sim.window} vs {real.window}")
+        raise ValueError(f"simulated and real windows differ: features {sim.features} vs {real.features}, L {sim.window} vs {real.window}")
     real_conditions = conditions_of(real)
     held_out = real.split_note == GIVEN_TEST_FILES
     sim_train = balanced_windows(sim, SIM_CONDITIONS, ("train",), seed)
@@ -126,8 +142,12 @@ def validate(sim: SequenceSet, real: SequenceSet, config: HmmTrainingConfig, sta
     real_train = windows_of(real, real_conditions, ("train",))
     real_test = windows_of(real, real_conditions, ("test",))
     if min(real_test.counts().values()) == 0 or min(real_train.counts().values()) == 0:
-        raise PipelineError(real.source, "split", f"expected real windows of both intents in the train and the test "
-                            f"split, got train {real_train.counts()}, test {real_test.counts()}")
+        raise PipelineError(
+            real.source,
+            "split",
+            f"expected real windows of both intents in the train and the test "
+            f"split, got train {real_train.counts()}, test {real_test.counts()}",
+        )
 
     trained: dict[tuple[int, int], dict] = {}  # (id of the training windows, states) → models, trained once
 
@@ -141,8 +161,15 @@ def validate(sim: SequenceSet, real: SequenceSet, config: HmmTrainingConfig, sta
         out = []
         for n, pair in models(train, name).items():
             result = cross_recognition(train, test, n, config, f"validation {name}/{n} states", pair)
-            out.append({"n_states": n, "accuracy": result.accuracy, "balanced_accuracy": result.balanced_accuracy,
-                        "recall": dict(result.recall), "n_test": dict(result.n_test)})
+            out.append(
+                {
+                    "n_states": n,
+                    "accuracy": result.accuracy,
+                    "balanced_accuracy": result.balanced_accuracy,
+                    "recall": dict(result.recall),
+                    "n_test": dict(result.n_test),
+                }
+            )
         return out
 
     test_models = models(real_test, "real test split")
@@ -150,8 +177,12 @@ def validate(sim: SequenceSet, real: SequenceSet, config: HmmTrainingConfig, sta
         "features": list(sim.features),
         "window": sim.window,
         "real_test_split": "the held-out files" if held_out else "the seeded 2:1 split of the training files",
-        "windows": {"sim_train": sim_train.counts(), "sim_test": sim_test.counts(), "real_train": real_train.counts(),
-                    "real_test": real_test.counts()},
+        "windows": {
+            "sim_train": sim_train.counts(),
+            "sim_test": sim_test.counts(),
+            "real_train": real_train.counts(),
+            "real_test": real_test.counts(),
+        },
         # the targets: real windows never used for calibration
         "out_of_sample": {
             "sim_to_real": rows(sim_train, real_test, "sim->real test split"),
@@ -192,8 +223,11 @@ def validate(sim: SequenceSet, real: SequenceSet, config: HmmTrainingConfig, sta
         train_cut = balanced_windows(sim_cut, SIM_CONDITIONS, ("train",), seed)
         test_cut = balanced_windows(sim_cut, SIM_CONDITIONS, ("test",), seed)
         if min(train_cut.counts().values()) >= MIN_CUT_WINDOWS and min(test_cut.counts().values()) > 0:
-            document["as_cut"] = {"feature": "tz", "threshold": cut,
-                                  "windows": {"sim_train": train_cut.counts(), "sim_test": test_cut.counts()}}
+            document["as_cut"] = {
+                "feature": "tz",
+                "threshold": cut,
+                "windows": {"sim_train": train_cut.counts(), "sim_test": test_cut.counts()},
+            }
             document["out_of_sample"]["as_cut"] = {
                 "sim_to_real": rows(train_cut, real_test, "sim as cut->real test split"),
                 "real_to_sim": rows(real_test, test_cut, "real test split->sim as cut"),
@@ -204,9 +238,10 @@ def validate(sim: SequenceSet, real: SequenceSet, config: HmmTrainingConfig, sta
             }
     if subjects:
         train_models = models(real_train, "real train split")
-        document["subjects"] = {name: _subject_checks(data, (real_test, test_models), (real_train, train_models),
-                                                      config, states, seed, name, cut)
-                                for name, data in sorted(subjects.items())}
+        document["subjects"] = {
+            name: _subject_checks(data, (real_test, test_models), (real_train, train_models), config, states, seed, name, cut)
+            for name, data in sorted(subjects.items())
+        }
     document["verdict"] = verdict(document)
     return document
 
@@ -227,18 +262,30 @@ def _recall_by_mode(models: dict, sim: SequenceSet, n_states: int, config: HmmTr
 
 def _two_sample_all(sim: Windows, real: Windows, seed: int) -> dict:
     """The two-sample classifier pooled and one intent at a time, without and with the steps."""
-    out = {"pooled": {"mean_sd_range": two_sample_accuracy(sim.all(), real.all(), seed),
-                      "mean_sd_range_steps": two_sample_accuracy(sim.all(), real.all(), seed, with_steps=True)}}
+    out = {
+        "pooled": {
+            "mean_sd_range": two_sample_accuracy(sim.all(), real.all(), seed),
+            "mean_sd_range_steps": two_sample_accuracy(sim.all(), real.all(), seed, with_steps=True),
+        }
+    }
     for intent in INTENTS:
-        out[intent] = {"mean_sd_range": two_sample_accuracy(sim.by_intent[intent], real.by_intent[intent], seed),
-                       "mean_sd_range_steps": two_sample_accuracy(sim.by_intent[intent], real.by_intent[intent], seed,
-                                                                  with_steps=True)}
+        out[intent] = {
+            "mean_sd_range": two_sample_accuracy(sim.by_intent[intent], real.by_intent[intent], seed),
+            "mean_sd_range_steps": two_sample_accuracy(sim.by_intent[intent], real.by_intent[intent], seed, with_steps=True),
+        }
     return out
 
 
-def _subject_checks(data: SequenceSet, test_split: tuple[Windows, Mapping[int, dict]],
-                    train_split: tuple[Windows, Mapping[int, dict]], config: HmmTrainingConfig,
-                    states: Sequence[int], seed: int, name: str, cut: float | None = None) -> dict:
+def _subject_checks(
+    data: SequenceSet,
+    test_split: tuple[Windows, Mapping[int, dict]],
+    train_split: tuple[Windows, Mapping[int, dict]],
+    config: HmmTrainingConfig,
+    states: Sequence[int],
+    seed: int,
+    name: str,
+    cut: float | None = None,
+) -> dict:
     """One simulated person: sim→real, real→sim (the real windows' models, trained once) and the two-sample
     classifier against the real test split (``test_split``: its windows and models) and, in-sample, against
     the real train split; with ``cut`` (:func:`weakest_push`) real→sim on the person's test windows cut as
@@ -259,12 +306,14 @@ def _subject_checks(data: SequenceSet, test_split: tuple[Windows, Mapping[int, d
             "two_sample": _two_sample_all(train, real, seed),
         }
         if cut_test is not None:
-            out["real_to_sim_as_cut"] = [cross_recognition(real, cut_test, n, config, "", real_models[n]).accuracy
-                                         for n in states]
+            out["real_to_sim_as_cut"] = [cross_recognition(real, cut_test, n, config, "", real_models[n]).accuracy for n in states]
         return out
 
-    return {"windows": {"train": train.counts(), "test": test.counts()},
-            "out_of_sample": checks(*test_split), "in_sample": {"train_split": checks(*train_split)}}
+    return {
+        "windows": {"train": train.counts(), "test": test.counts()},
+        "out_of_sample": checks(*test_split),
+        "in_sample": {"train_split": checks(*train_split)},
+    }
 
 
 # --- the verdict -------------------------------------------------------------------------------------
@@ -288,51 +337,86 @@ def verdict(document: Mapping) -> dict:
     real = "the real test split"
     checks = []
     for key, name, where in (
-            ("sim_to_real", "sim→real: HMMs trained on the simulated windows recognise the real ones",
-             f"{real}, {format_counts(windows['real_test'])}"),
-            ("real_to_sim", "real→sim: HMMs trained on the real windows recognise the simulated ones",
-             f"trained on {real}, {format_counts(windows['real_test'])}; tested on the simulated test windows, "
-             f"{format_counts(windows['sim_test'])}")):
+        (
+            "sim_to_real",
+            "sim→real: HMMs trained on the simulated windows recognise the real ones",
+            f"{real}, {format_counts(windows['real_test'])}",
+        ),
+        (
+            "real_to_sim",
+            "real→sim: HMMs trained on the real windows recognise the simulated ones",
+            f"trained on {real}, {format_counts(windows['real_test'])}; tested on the simulated test windows, "
+            f"{format_counts(windows['sim_test'])}",
+        ),
+    ):
         values = [_percent(r["accuracy"]) for r in oos[key]]
         target = targets[key]
         passing = sum(v >= target for v in values)
         median = float(np.median(values))
-        checks.append({"key": key, "check": name, "windows": where, "value": median, "target": target, "at_least": True,
-                       "passes": bool(median >= target), "per_state_count": values,
-                       "state_counts": [r["n_states"] for r in oos[key]], "state_counts_passing": int(passing)})
+        checks.append(
+            {
+                "key": key,
+                "check": name,
+                "windows": where,
+                "value": median,
+                "target": target,
+                "at_least": True,
+                "passes": bool(median >= target),
+                "per_state_count": values,
+                "state_counts": [r["n_states"] for r in oos[key]],
+                "state_counts_passing": int(passing),
+            }
+        )
     for intent in INTENTS:
         value = _percent(oos["two_sample"][intent]["mean_sd_range"])
         target = targets["two_sample"]
-        checks.append({"key": f"two_sample_{intent}", "intent": intent,
-                       "check": f"two-sample classifier, {intent} windows: tells simulated from real (window mean, sd, "
-                                "range; 50 = indistinguishable)",
-                       "windows": f"{real}, {windows['real_test'][intent]} {intent} windows (against as many simulated)",
-                       "value": value, "target": target, "at_least": False, "passes": bool(value <= target)})
+        checks.append(
+            {
+                "key": f"two_sample_{intent}",
+                "intent": intent,
+                "check": f"two-sample classifier, {intent} windows: tells simulated from real (window mean, sd, "
+                "range; 50 = indistinguishable)",
+                "windows": f"{real}, {windows['real_test'][intent]} {intent} windows (against as many simulated)",
+                "value": value,
+                "target": target,
+                "at_least": False,
+                "passes": bool(value <= target),
+            }
+        )
     passed = sum(c["passes"] for c in checks)
     return {"checks": checks, "passed": int(passed), "n": len(checks), "sentence": _sentence(checks, passed)}
 
 
 def _sentence(checks: Sequence[Mapping], passed: int) -> str:
     n = len(checks)
-    head = (f"The simulation passes all {n} out-of-sample checks" if passed == n
-            else f"The simulation passes none of the {n} out-of-sample checks" if passed == 0
-            else f"The simulation passes {passed} of {n} out-of-sample checks")
+    head = (
+        f"The simulation passes all {n} out-of-sample checks"
+        if passed == n
+        else f"The simulation passes none of the {n} out-of-sample checks"
+        if passed == 0
+        else f"The simulation passes {passed} of {n} out-of-sample checks"
+    )
     failed = [c for c in checks if not c["passes"]]
     clauses = []
     by_key = {c["key"]: c for c in failed}
     if "sim_to_real" in by_key:
         c = by_key["sim_to_real"]
-        clauses.append(f"HMMs trained on simulated windows recognise {c['value']:.0f} % of the real test windows "
-                       f"(median over state counts; target ≥ {c['target']:.0f})")
+        clauses.append(
+            f"HMMs trained on simulated windows recognise {c['value']:.0f} % of the real test windows "
+            f"(median over state counts; target ≥ {c['target']:.0f})"
+        )
     if "real_to_sim" in by_key:
         c = by_key["real_to_sim"]
-        clauses.append(f"HMMs trained on the real test windows recognise {c['value']:.0f} % of the simulated ones "
-                       f"(median over state counts; target ≥ {c['target']:.0f})")
+        clauses.append(
+            f"HMMs trained on the real test windows recognise {c['value']:.0f} % of the simulated ones "
+            f"(median over state counts; target ≥ {c['target']:.0f})"
+        )
     two = [c for c in failed if c["key"].startswith("two_sample")]
     if two:
         at = " and ".join(f"{c['value']:.0f} % for {c['intent']} windows" for c in two)
-        clauses.append(f"a classifier tells simulated from real windows apart one intent at a time, at {at} "
-                       f"(target ≤ {two[0]['target']:.0f})")
+        clauses.append(
+            f"a classifier tells simulated from real windows apart one intent at a time, at {at} (target ≤ {two[0]['target']:.0f})"
+        )
     return head + ("; " + "; ".join(clauses) if clauses else "") + "."
 
 
@@ -351,17 +435,27 @@ def _statistics(sim: Windows, real: Windows, features: Sequence[str]) -> dict:
                     column = array[:, f]
                     column = column[np.isfinite(column)]
                     out.setdefault(stat, {}).setdefault(feature, {}).setdefault(intent, {})[source] = {
-                        "median": float(np.median(column)), "q25": float(np.percentile(column, 25)),
-                        "q75": float(np.percentile(column, 75))}
+                        "median": float(np.median(column)),
+                        "q25": float(np.percentile(column, 25)),
+                        "q75": float(np.percentile(column, 75)),
+                    }
     return out
 
 
 # --- files ----------------------------------------------------------------------------------------
 
 
-def run(sim_sequences: str | Path, real_sequences: str | Path, out_json: str | Path, table_dir: str | Path,
-        figure_stem: str | Path, config: HmmTrainingConfig, states: Sequence[int], seed: int,
-        subject_sequences: Sequence[str | Path] = ()) -> dict:
+def run(
+    sim_sequences: str | Path,
+    real_sequences: str | Path,
+    out_json: str | Path,
+    table_dir: str | Path,
+    figure_stem: str | Path,
+    config: HmmTrainingConfig,
+    states: Sequence[int],
+    seed: int,
+    subject_sequences: Sequence[str | Path] = (),
+) -> dict:
     """Read the sequence files, run :func:`validate`, write the JSON, three tables (the checks, the verdict,
     the window statistics) and the figure.
 

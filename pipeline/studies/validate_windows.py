@@ -40,8 +40,9 @@ class Windows:
 
 
 def windows_of(data: SequenceSet, conditions: Sequence[str], splits: Sequence[str]) -> Windows:
-    return Windows({intent: np.concatenate([data.select(conditions=conditions, split=s, intent=intent) for s in splits])
-                    for intent in INTENTS})
+    return Windows(
+        {intent: np.concatenate([data.select(conditions=conditions, split=s, intent=intent) for s in splits]) for intent in INTENTS}
+    )
 
 
 def balanced_windows(data: SequenceSet, conditions: Sequence[str], splits: Sequence[str], seed: int) -> Windows:
@@ -93,8 +94,7 @@ def conditions_of(data: SequenceSet) -> list[str]:
 def compared_windows(sim: SequenceSet, real: SequenceSet, seed: int) -> tuple[Windows, Windows]:
     """The two sides the window statistics and the figure compare: the simulated train split (modes balanced
     per intent) and the real train split, the real windows that may serve calibration."""
-    return (balanced_windows(sim, SIM_CONDITIONS, ("train",), seed),
-            windows_of(real, conditions_of(real), ("train",)))
+    return (balanced_windows(sim, SIM_CONDITIONS, ("train",), seed), windows_of(real, conditions_of(real), ("train",)))
 
 
 # --- per-window statistics ----------------------------------------------------------------------
@@ -120,8 +120,7 @@ def window_statistics(windows: np.ndarray, with_steps: bool = False) -> np.ndarr
     return np.concatenate(columns, axis=1)
 
 
-def two_sample_accuracy(simulated: np.ndarray, real: np.ndarray, seed: int, *, with_steps: bool = False,
-                        folds: int = 5) -> float:
+def two_sample_accuracy(simulated: np.ndarray, real: np.ndarray, seed: int, *, with_steps: bool = False, folds: int = 5) -> float:
     """Cross-validated accuracy of a logistic regression telling simulated from real windows.
 
     The larger class is subsampled (seeded) to the size of the smaller, so chance is 50 %.

@@ -40,7 +40,15 @@ import numpy as np
 
 from pipeline.core.errors import PipelineError
 from pipeline.io.segment import stable_rng
-from pipeline.models.hmm import EXTRA_RESTARTS, TIE_RTOL, HmmTrainingConfig, floor_covariance, kmeans_initial_params, restarts_done, train_hmm
+from pipeline.models.hmm import (
+    EXTRA_RESTARTS,
+    TIE_RTOL,
+    HmmTrainingConfig,
+    floor_covariance,
+    kmeans_initial_params,
+    restarts_done,
+    train_hmm,
+)
 from pipeline.models.model_file import HmmParams, TrainingRecord, array_sha256, json_sha256
 from pipeline.models.scoring import score_sequences
 from pipeline.recognize.recognizers import DIFF_PREFIX, TORQUE_NORM, LikelihoodRule
@@ -76,7 +84,7 @@ class FeatureSet:
         """(n, L_raw, 3) raw → (n, length, F) derived, from the last ``length`` (+ lag) ticks."""
         if length + self.lag > raw.shape[1]:
             raise ValueError(f"feature set {self.name}: window {length} needs {length + self.lag} ticks, got {raw.shape[1]}")
-        return self.derive(raw[:, raw.shape[1] - length - self.lag:])
+        return self.derive(raw[:, raw.shape[1] - length - self.lag :])
 
 
 def _raw(w: np.ndarray) -> np.ndarray:
@@ -155,8 +163,14 @@ class Variant:
 
     def simplicity(self) -> tuple:
         """Tie-break order: fewer parameters, shorter window, plainer decision, plainer features."""
-        return (self.hmm.n_parameters(), self.hmm.window, DECISIONS.index(self.decision),
-                FEATURE_SETS[self.hmm.features].rank, COVARIANCES.index(self.hmm.covariance), self.hmm.states)
+        return (
+            self.hmm.n_parameters(),
+            self.hmm.window,
+            DECISIONS.index(self.decision),
+            FEATURE_SETS[self.hmm.features].rank,
+            COVARIANCES.index(self.hmm.covariance),
+            self.hmm.states,
+        )
 
 
 @dataclass(frozen=True)
@@ -206,8 +220,9 @@ def expand_grid(blocks: Sequence[GridBlock], raw_window: int) -> list[Variant]:
 # --- one HMM pair ------------------------------------------------------------------------------------
 
 
-def _train_hmmlearn(windows: np.ndarray, n_states: int, covariance: str, config: HmmTrainingConfig,
-                    label: str) -> tuple[HmmParams, TrainingRecord]:
+def _train_hmmlearn(
+    windows: np.ndarray, n_states: int, covariance: str, config: HmmTrainingConfig, label: str
+) -> tuple[HmmParams, TrainingRecord]:
     """hmmlearn's GaussianHMM (diag or tied) from the thesis' k-means initialisation; best restart by LL."""
     from hmmlearn.hmm import GaussianHMM
     from threadpoolctl import threadpool_limits
@@ -232,9 +247,18 @@ def _train_hmmlearn(windows: np.ndarray, n_states: int, covariance: str, config:
             covars = np.tensordot(weights / weights.sum(), np.asarray(initial.covars), axes=1)
             prior = floor * np.eye(n_features)
         for implementation in ("scaling", "log"):
-            model = GaussianHMM(n_components=n_states, covariance_type=covariance, n_iter=config.n_iter, tol=config.tol,
-                                init_params="", params="stmc", implementation=implementation, min_covar=floor,
-                                covars_prior=prior, random_state=int(rng.integers(2**31 - 1)))
+            model = GaussianHMM(
+                n_components=n_states,
+                covariance_type=covariance,
+                n_iter=config.n_iter,
+                tol=config.tol,
+                init_params="",
+                params="stmc",
+                implementation=implementation,
+                min_covar=floor,
+                covars_prior=prior,
+                random_state=int(rng.integers(2**31 - 1)),
+            )
             model.n_features = n_features
             model.startprob_, model.transmat_ = np.array(initial.startprob), np.array(initial.transmat)
             model.means_, model.covars_ = np.array(initial.means), covars
@@ -255,13 +279,14 @@ def _train_hmmlearn(windows: np.ndarray, n_states: int, covariance: str, config:
         if best is None or ll > best[0] + TIE_RTOL * abs(best[0]):
             best = (ll, params, restart, int(model.monitor_.iter), bool(model.monitor_.converged))
     if best is None:
-        raise PipelineError(label, "covariance_floor",
-                            f"every one of {config.n_restarts + EXTRA_RESTARTS} restarts gave a degenerate {covariance} fit "
-                            f"with {n_states} states")
+        raise PipelineError(
+            label,
+            "covariance_floor",
+            f"every one of {config.n_restarts + EXTRA_RESTARTS} restarts gave a degenerate {covariance} fit with {n_states} states",
+        )
     ll, params, restart, n_iter, converged = best
     settings = {**config.to_json_dict(), "covariance_type": covariance, "library": "hmmlearn"}
-    return params, TrainingRecord(array_sha256(windows), int(n_seq), ll, restart, n_iter, converged, settings,
-                                  json_sha256(settings))
+    return params, TrainingRecord(array_sha256(windows), int(n_seq), ll, restart, n_iter, converged, settings, json_sha256(settings))
 
 
 @dataclass(frozen=True, eq=False)
@@ -306,8 +331,10 @@ def fit_pair(key: HmmKey, raw: np.ndarray, intents: np.ndarray, config: HmmTrain
 def balanced_accuracy_of_decisions(truth: np.ndarray, rotation: np.ndarray) -> Fraction:
     """The balanced accuracy (:func:`pipeline.models.grid.mean_recall`) of "rotation?" decisions against the
     windows' intents."""
-    return mean_recall((int((rotation[truth == intent] if intent == "rotation" else ~rotation[truth == intent]).sum()),
-                        int((truth == intent).sum())) for intent in INTENTS)
+    return mean_recall(
+        (int((rotation[truth == intent] if intent == "rotation" else ~rotation[truth == intent]).sum()), int((truth == intent).sum()))
+        for intent in INTENTS
+    )
 
 
 def fit_decision(kind: str, ll: np.ndarray, intents: np.ndarray, seed: int) -> LikelihoodRule:
@@ -332,11 +359,28 @@ def fit_decision(kind: str, ll: np.ndarray, intents: np.ndarray, seed: int) -> L
         y = (intents == "rotation").astype(int)
         if len(np.unique(y)) < 2:
             raise ValueError("logistic decision: training windows of both intents needed")
-        model = LogisticRegression(solver="newton-cholesky", max_iter=100, random_state=int(stable_rng(seed, "variants-logistic").integers(2**31 - 1)))
+        model = LogisticRegression(
+            solver="newton-cholesky", max_iter=100, random_state=int(stable_rng(seed, "variants-logistic").integers(2**31 - 1))
+        )
         model.fit((ll - centre) / scale, y)
-        return LikelihoodRule("logistic", coef=tuple(float(c) for c in model.coef_[0]), intercept=float(model.intercept_[0]),
-                        centre=tuple(float(c) for c in centre), scale=tuple(float(s) for s in scale))
+        return LikelihoodRule(
+            "logistic",
+            coef=tuple(float(c) for c in model.coef_[0]),
+            intercept=float(model.intercept_[0]),
+            centre=tuple(float(c) for c in centre),
+            scale=tuple(float(s) for s in scale),
+        )
     raise PipelineError("variants", "decision", f"expected one of {list(DECISIONS)}, got {kind!r}")
 
 
-__all__ = ["DEFAULT_GRID", "FEATURE_SETS", "GridBlock", "HmmKey", "Variant", "balanced_accuracy_of_decisions", "expand_grid", "fit_decision", "fit_pair"]
+__all__ = [
+    "DEFAULT_GRID",
+    "FEATURE_SETS",
+    "GridBlock",
+    "HmmKey",
+    "Variant",
+    "balanced_accuracy_of_decisions",
+    "expand_grid",
+    "fit_decision",
+    "fit_pair",
+]

@@ -41,9 +41,21 @@ from pipeline.io.sequences import SequenceSet, read_sequences
 from pipeline.models.hmm import HmmTrainingConfig
 from pipeline.models.model_file import HmmParams
 from pipeline.models.variant_file import THESIS_ACCURACY, pct
-from pipeline.studies.variant_family import (DECISIONS, DEFAULT_GRID, FEATURE_SETS, INTENTS, RAW_FEATURES, VARIANT_TRAINING,
-                                             GridBlock, HmmKey, Variant, balanced_accuracy_of_decisions, expand_grid, fit_decision,
-                                             fit_pair)
+from pipeline.studies.variant_family import (
+    DECISIONS,
+    DEFAULT_GRID,
+    FEATURE_SETS,
+    INTENTS,
+    RAW_FEATURES,
+    VARIANT_TRAINING,
+    GridBlock,
+    HmmKey,
+    Variant,
+    balanced_accuracy_of_decisions,
+    expand_grid,
+    fit_decision,
+    fit_pair,
+)
 
 log = logging.getLogger(__name__)
 
@@ -89,8 +101,12 @@ def window_groups(raw: np.ndarray, trial_ids: np.ndarray) -> np.ndarray:
 def train_windows(data: SequenceSet) -> TrainWindows:
     mask = (data.frame["split"] == "train").to_numpy()
     raw = data.arrays[mask]
-    return TrainWindows(raw, data.frame["intent"].to_numpy()[mask], window_groups(raw, data.frame["trial_id"].to_numpy()[mask]),
-                        data.frame["seq_id"].to_numpy()[mask])
+    return TrainWindows(
+        raw,
+        data.frame["intent"].to_numpy()[mask],
+        window_groups(raw, data.frame["trial_id"].to_numpy()[mask]),
+        data.frame["seq_id"].to_numpy()[mask],
+    )
 
 
 def grouped_folds(train: TrainWindows, n_folds: int, seed: int) -> list[np.ndarray]:
@@ -100,16 +116,18 @@ def grouped_folds(train: TrainWindows, n_folds: int, seed: int) -> list[np.ndarr
     n_groups = {i: len(np.unique(train.groups[train.intents == i])) for i in INTENTS}
     if min(n_groups.values()) < n_folds:
         raise PipelineError("variants", "folds", f"expected at least {n_folds} groups of train windows per intent, got {n_groups}")
-    splitter = StratifiedGroupKFold(n_splits=n_folds, shuffle=True,
-                                    random_state=int(stable_rng(seed, "variants-folds").integers(2**31 - 1)))
+    splitter = StratifiedGroupKFold(
+        n_splits=n_folds, shuffle=True, random_state=int(stable_rng(seed, "variants-folds").integers(2**31 - 1))
+    )
     return [held for _, held in splitter.split(np.zeros(len(train.intents)), train.intents, train.groups)]
 
 
 # --- cross-validation and selection (train split only) -----------------------------------------------------
 
 
-def cross_validate(variants: Sequence[Variant], train: TrainWindows, folds: Sequence[np.ndarray],
-                   config: HmmTrainingConfig, seed: int) -> dict[str, Fraction]:
+def cross_validate(
+    variants: Sequence[Variant], train: TrainWindows, folds: Sequence[np.ndarray], config: HmmTrainingConfig, seed: int
+) -> dict[str, Fraction]:
     """Balanced accuracy of pooled out-of-fold decisions for every variant (sees ``train`` only)."""
     by_key: dict[HmmKey, list[Variant]] = {}
     for v in variants:
@@ -135,8 +153,9 @@ def select_variant(variants: Sequence[Variant], cv: Mapping[str, Fraction]) -> V
     return min(variants, key=lambda v: (-cv[v.name], v.simplicity()))
 
 
-def score_test_split(variants: Sequence[Variant], train: TrainWindows, test_raw: np.ndarray, test_intents: np.ndarray,
-                    config: HmmTrainingConfig, seed: int) -> tuple[dict[str, Fraction], dict[str, dict]]:
+def score_test_split(
+    variants: Sequence[Variant], train: TrainWindows, test_raw: np.ndarray, test_intents: np.ndarray, config: HmmTrainingConfig, seed: int
+) -> tuple[dict[str, Fraction], dict[str, dict]]:
     """Each variant fitted on the whole train split, the test windows decided once."""
     by_key: dict[HmmKey, list[Variant]] = {}
     for v in variants:
@@ -149,18 +168,26 @@ def score_test_split(variants: Sequence[Variant], train: TrainWindows, test_raw:
         for v in members:
             decision = fit_decision(v.decision, ll_train, train.intents, seed)
             accuracy[v.name] = balanced_accuracy_of_decisions(test_intents, decision.rotation(ll_test))
-            fitted[v.name] = {"scaler": {"mean": list(pair.scaler.mean), "sd": list(pair.scaler.sd)},
-                              "decision": decision.to_json_dict(), "pair": pair}
+            fitted[v.name] = {
+                "scaler": {"mean": list(pair.scaler.mean), "sd": list(pair.scaler.sd)},
+                "decision": decision.to_json_dict(),
+                "pair": pair,
+            }
     return accuracy, fitted
 
 
 def _params_json(params: HmmParams) -> dict:
-    return {"startprob": np.asarray(params.startprob).tolist(), "transmat": np.asarray(params.transmat).tolist(),
-            "means": np.asarray(params.means).tolist(), "covars": np.asarray(params.covars).tolist()}
+    return {
+        "startprob": np.asarray(params.startprob).tolist(),
+        "transmat": np.asarray(params.transmat).tolist(),
+        "means": np.asarray(params.means).tolist(),
+        "covars": np.asarray(params.covars).tolist(),
+    }
 
 
-def run_variants(data: SequenceSet, config: HmmTrainingConfig, *, grid: Sequence[GridBlock] = DEFAULT_GRID,
-                 n_folds: int = 3, seed: int | None = None) -> dict:
+def run_variants(
+    data: SequenceSet, config: HmmTrainingConfig, *, grid: Sequence[GridBlock] = DEFAULT_GRID, n_folds: int = 3, seed: int | None = None
+) -> dict:
     """Cross-validate the grid on the train split, select, then score every variant on the test split once."""
     seed = config.seed if seed is None else seed
     if data.features != RAW_FEATURES:
@@ -179,10 +206,21 @@ def run_variants(data: SequenceSet, config: HmmTrainingConfig, *, grid: Sequence
     test_mask = split == "test"
     test, fitted = score_test_split(variants, train, data.arrays[test_mask], intents[test_mask], config, seed)
     chosen = fitted[selected.name]
-    rows = [{"variant": v.name, "features": v.hmm.features, "covariance": v.hmm.covariance, "states": v.hmm.states,
-             "window": v.hmm.window, "decision": v.decision, "n_parameters": v.hmm.n_parameters(),
-             "cv_accuracy": float(cv[v.name]), "test_accuracy": float(test[v.name]), "selected": v is selected}
-            for v in variants]
+    rows = [
+        {
+            "variant": v.name,
+            "features": v.hmm.features,
+            "covariance": v.hmm.covariance,
+            "states": v.hmm.states,
+            "window": v.hmm.window,
+            "decision": v.decision,
+            "n_parameters": v.hmm.n_parameters(),
+            "cv_accuracy": float(cv[v.name]),
+            "test_accuracy": float(test[v.name]),
+            "selected": v is selected,
+        }
+        for v in variants
+    ]
     return {
         "format": VARIANTS_FORMAT,
         "source": data.source.name,
@@ -191,25 +229,41 @@ def run_variants(data: SequenceSet, config: HmmTrainingConfig, *, grid: Sequence
         "raw_window": data.window,
         "features": list(data.features),
         "feature_sets": {k: fs.label for k, fs in FEATURE_SETS.items()},
-        "grid": [{"features": list(b.features), "covariances": list(b.covariances), "states": list(b.states),
-                  "windows": list(b.windows), "decisions": list(b.decisions)} for b in grid],
+        "grid": [
+            {
+                "features": list(b.features),
+                "covariances": list(b.covariances),
+                "states": list(b.states),
+                "windows": list(b.windows),
+                "decisions": list(b.decisions),
+            }
+            for b in grid
+        ],
         "n_folds": n_folds,
-        "folds": [{"seq_ids": train.seq_ids[held].tolist(),
-                   "n": {i: int(np.sum(train.intents[held] == i)) for i in INTENTS},
-                   "groups": int(len(np.unique(train.groups[held])))} for held in folds],
+        "folds": [
+            {
+                "seq_ids": train.seq_ids[held].tolist(),
+                "n": {i: int(np.sum(train.intents[held] == i)) for i in INTENTS},
+                "groups": int(len(np.unique(train.groups[held]))),
+            }
+            for held in folds
+        ],
         "windows": {s: {i: int(np.sum((split == s) & (intents == i))) for i in INTENTS} for s in ("train", "test")},
         "train_groups": {i: int(len(np.unique(train.groups[train.intents == i]))) for i in INTENTS},
         "seed": seed,
         "config": config.to_json_dict(),
         "variants": rows,
-        "selected": {"variant": selected.name, "cv_accuracy": float(cv[selected.name]),
-                     "test_accuracy": float(test[selected.name]), "window": selected.hmm.window,
-                     "scaler": chosen["scaler"], "decision": chosen["decision"],
-                     "models": {i: _params_json(chosen["pair"].models[i]) for i in INTENTS}},
-        "thesis": {"accuracy_percent": THESIS_ACCURACY, "states": THESIS_STATES, "window": THESIS_WINDOW,
-                   "table": 8},
+        "selected": {
+            "variant": selected.name,
+            "cv_accuracy": float(cv[selected.name]),
+            "test_accuracy": float(test[selected.name]),
+            "window": selected.hmm.window,
+            "scaler": chosen["scaler"],
+            "decision": chosen["decision"],
+            "models": {i: _params_json(chosen["pair"].models[i]) for i in INTENTS},
+        },
+        "thesis": {"accuracy_percent": THESIS_ACCURACY, "states": THESIS_STATES, "window": THESIS_WINDOW, "table": 8},
     }
-
 
 
 # --- table, figure, files ---------------------------------------------------------------------------------
@@ -218,12 +272,33 @@ TABLE_COLUMNS = ("variant", "features", "covariance", "states", "window", "cv_ac
 
 
 def variants_table(document: dict, dataset: str = "kuka2016") -> Table:
-    rows = tuple((r["variant"], r["features"], r["covariance"], str(r["states"]), str(r["window"]), pct(r["cv_accuracy"]),
-                  pct(r["test_accuracy"]), "yes" if r["selected"] else "") for r in document["variants"])
+    rows = tuple(
+        (
+            r["variant"],
+            r["features"],
+            r["covariance"],
+            str(r["states"]),
+            str(r["window"]),
+            pct(r["cv_accuracy"]),
+            pct(r["test_accuracy"]),
+            "yes" if r["selected"] else "",
+        )
+        for r in document["variants"]
+    )
     sel = document["selected"]
     w = document["windows"]
-    thesis_row = next((r for r in document["variants"] if r["features"] == "thesis" and r["covariance"] == "full"
-                       and r["states"] == THESIS_STATES and r["window"] == THESIS_WINDOW and r["decision"] == "ll"), None)
+    thesis_row = next(
+        (
+            r
+            for r in document["variants"]
+            if r["features"] == "thesis"
+            and r["covariance"] == "full"
+            and r["states"] == THESIS_STATES
+            and r["window"] == THESIS_WINDOW
+            and r["decision"] == "ll"
+        ),
+        None,
+    )
     notes = [
         f"Selected by cross-validation on the train split only: {sel['variant']}, window L = {sel['window']} ticks "
         f"({sel['window'] * TICK_MS} ms), cv accuracy {pct(sel['cv_accuracy'])} %, accuracy on the held-out windows "
@@ -249,11 +324,22 @@ def variants_table(document: dict, dataset: str = "kuka2016") -> Table:
         "sets are subsets and derivations of those three channels (no fy, fz, tx), and window length means the last L "
         f"ticks of each window, 5 to {document['raw_window']} (not 35); a set with first differences needs one tick "
         f"before its window, so its longest window is {document['raw_window'] - 1} (grid value 25 skipped)."
-        + (f" The thesis' setting (thesis/full/S5/L25/ll) scores cv {pct(thesis_row['cv_accuracy'])} %, "
-           f"test {pct(thesis_row['test_accuracy'])} % here." if thesis_row else ""),
+        + (
+            f" The thesis' setting (thesis/full/S5/L25/ll) scores cv {pct(thesis_row['cv_accuracy'])} %, "
+            f"test {pct(thesis_row['test_accuracy'])} % here."
+            if thesis_row
+            else ""
+        ),
     ]
-    return Table(None, f"variants_{dataset}", f"Recognizer variants on the {dataset} windows, selected by grouped "
-                 "cross-validation on the train split", TABLE_COLUMNS, rows, tuple(notes), align="lllrrrrl")
+    return Table(
+        None,
+        f"variants_{dataset}",
+        f"Recognizer variants on the {dataset} windows, selected by grouped cross-validation on the train split",
+        TABLE_COLUMNS,
+        rows,
+        tuple(notes),
+        align="lllrrrrl",
+    )
 
 
 def variants_figure(document: dict):
@@ -266,20 +352,29 @@ def variants_figure(document: dict):
     ax = fig.subplots()
     best_cv = [max(r["cv_accuracy"] for r in rows if r["window"] == w) for w in windows]
     # The test accuracy of each window's best-by-cv variant (chosen without the test split).
-    chosen = [min((r for r in rows if r["window"] == w), key=lambda r: (-r["cv_accuracy"], r["n_parameters"], DECISIONS.index(r["decision"]))) for w in windows]
+    chosen = [
+        min((r for r in rows if r["window"] == w), key=lambda r: (-r["cv_accuracy"], r["n_parameters"], DECISIONS.index(r["decision"])))
+        for w in windows
+    ]
     ax.plot(windows, [100 * v for v in best_cv], "o-", color="#1F77B4", label="best cv accuracy (train split)")
-    ax.plot(windows, [100 * r["test_accuracy"] for r in chosen], "s--", color="#D62728",
-            label="test accuracy of that variant (held out)")
-    thesis = [r for r in rows if r["features"] == "thesis" and r["covariance"] == "full" and r["states"] == THESIS_STATES
-              and r["decision"] == "ll"]
+    ax.plot(windows, [100 * r["test_accuracy"] for r in chosen], "s--", color="#D62728", label="test accuracy of that variant (held out)")
+    thesis = [
+        r
+        for r in rows
+        if r["features"] == "thesis" and r["covariance"] == "full" and r["states"] == THESIS_STATES and r["decision"] == "ll"
+    ]
     if thesis:
         thesis = sorted(thesis, key=lambda r: r["window"])
-        ax.plot([r["window"] for r in thesis], [100 * r["test_accuracy"] for r in thesis], "^:", color="#7F7F7F",
-                label="thesis setting (ty, tz, fx, full, 5 states, LL), test")
+        ax.plot(
+            [r["window"] for r in thesis],
+            [100 * r["test_accuracy"] for r in thesis],
+            "^:",
+            color="#7F7F7F",
+            label="thesis setting (ty, tz, fx, full, 5 states, LL), test",
+        )
     ax.axhline(THESIS_ACCURACY, color="black", lw=1, ls="-.", label=f"thesis Table 8: {THESIS_ACCURACY} % (L = 25)")
     sel = document["selected"]
-    ax.plot([sel["window"]], [100 * sel["test_accuracy"]], "*", ms=14, color="#2CA02C",
-            label=f"selected {sel['variant']}, test")
+    ax.plot([sel["window"]], [100 * sel["test_accuracy"]], "*", ms=14, color="#2CA02C", label=f"selected {sel['variant']}, test")
     ax.set_xlabel("window length L (ticks of 40 ms; lower bound of detection latency)")
     ax.set_ylabel("balanced accuracy (%)")
     ax.set_xticks(windows)
@@ -288,8 +383,16 @@ def variants_figure(document: dict):
     return fig
 
 
-def run(sequences: str | Path, out_json: str | Path, table_stem: str | Path, figure_stem: str | Path,
-        config: HmmTrainingConfig, *, n_folds: int = 3, dataset: str = "kuka2016") -> dict:
+def run(
+    sequences: str | Path,
+    out_json: str | Path,
+    table_stem: str | Path,
+    figure_stem: str | Path,
+    config: HmmTrainingConfig,
+    *,
+    n_folds: int = 3,
+    dataset: str = "kuka2016",
+) -> dict:
     """Read the sequences, run :func:`run_variants`, write the JSON, the table and the figure."""
     from pipeline.report.figure_style import save_figure
 

@@ -60,8 +60,13 @@ def main(argv: list[str] | None = None, n_wrench: int = 50_000) -> dict:
     print(f"pipeline ingest (decode + checks + resample + Parquet): {n_messages / ours:,.0f} msg/s ({ours:.3f} s)")
     print(f"mcap iter_decoded_messages (decode only):             {n_messages / baseline:,.0f} msg/s ({baseline:.3f} s)")
     print(f"ratio (ingest rate / baseline rate): {baseline / ours:.2f}x")
-    return {"messages": n_messages, "ours_msg_per_s": round(n_messages / ours), "baseline_msg_per_s": round(n_messages / baseline),
-            "ratio": round(baseline / ours, 2), "load_avg": [round(x, 2) for x in os.getloadavg()]}
+    return {
+        "messages": n_messages,
+        "ours_msg_per_s": round(n_messages / ours),
+        "baseline_msg_per_s": round(n_messages / baseline),
+        "ratio": round(baseline / ours, 2),
+        "load_avg": [round(x, 2) for x in os.getloadavg()],
+    }
 
 
 if __name__ == "__main__":

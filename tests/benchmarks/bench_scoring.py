@@ -71,7 +71,9 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--window", type=int, default=25)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--rounds", type=int, default=3, help="alternating rounds of both measurements")
-    parser.add_argument("--loop-windows", type=int, default=2000, help="windows the hmmlearn loop scores per round (its rate is per window)")
+    parser.add_argument(
+        "--loop-windows", type=int, default=2000, help="windows the hmmlearn loop scores per round (its rate is per window)"
+    )
     args = parser.parse_args(argv)
     load_before = load_average()
 
@@ -110,7 +112,9 @@ def main(argv: list[str] | None = None) -> dict:
     print(f"windows scored: {n_windows} (stream of {args.ticks} ticks); BLAS pinned to 1 thread for both sides")
     print(f"hmmlearn score() loop: {loop_rate:12.0f} windows/s ({n_loop} windows in {min(loop_times):.3f} s, best of {args.rounds} rounds)")
     print(f"batched scorer:        {batched_rate:12.0f} windows/s ({min(batched_times) * 1e3:.1f} ms, best of {5 * args.rounds})")
-    print(f"ratio:                 {ratio:12.1f} x (target >= {TARGET_RATIO:.0f}; per round: {', '.join(f'{r:.0f}' for r in round_ratios)})")
+    print(
+        f"ratio:                 {ratio:12.1f} x (target >= {TARGET_RATIO:.0f}; per round: {', '.join(f'{r:.0f}' for r in round_ratios)})"
+    )
     print(f"max |LL difference|:   {difference:.3e} over {n_loop} windows (max |LL| {np.max(np.abs(reference)):.1f})")
     print(f"streaming push:        {push_us:12.1f} us per tick (median of {pushes}, one model)")
     print(f"load average (1 min):  {load_before} before, {load_after} after ({os.cpu_count()} CPUs)")

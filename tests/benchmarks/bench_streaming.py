@@ -172,14 +172,21 @@ def main(argv: list[str] | None = None) -> dict:
     switches = sum(a != b for a, b in zip(decided, decided[1:]))
 
     print(f"4HMMs: four models of {args.states} states, features {' '.join(FEATURES)}, window L={args.window}, warm-up zeros")
-    print(f"stream: {args.ticks} ticks, {switches} decision switches; BLAS pinned to 1 thread for both sides"
-          + ("; process pinned to one core" if args.pin else ""))
-    print(f"4HMMs step:            median {median_us:8.1f} us   p99 {p99_us:8.1f} us   max {max_us:9.1f} us"
-          f"   (target p99 <= {TARGET_P99_US:.0f} us)")
-    print(f"hmmlearn, 4 x score(): median {base_median_us:8.1f} us   p99 {base_p99_us:8.1f} us   max {base_max_us:9.1f} us"
-          f"   ({n_base} ticks)")
-    print(f"busy loop (reference): median {busy_median_us:8.1f} us   p99 {busy_p99_us:8.1f} us"
-          "   (pure Python, no memory traffic: the tail this machine adds right now)")
+    print(
+        f"stream: {args.ticks} ticks, {switches} decision switches; BLAS pinned to 1 thread for both sides"
+        + ("; process pinned to one core" if args.pin else "")
+    )
+    print(
+        f"4HMMs step:            median {median_us:8.1f} us   p99 {p99_us:8.1f} us   max {max_us:9.1f} us"
+        f"   (target p99 <= {TARGET_P99_US:.0f} us)"
+    )
+    print(
+        f"hmmlearn, 4 x score(): median {base_median_us:8.1f} us   p99 {base_p99_us:8.1f} us   max {base_max_us:9.1f} us   ({n_base} ticks)"
+    )
+    print(
+        f"busy loop (reference): median {busy_median_us:8.1f} us   p99 {busy_p99_us:8.1f} us"
+        "   (pure Python, no memory traffic: the tail this machine adds right now)"
+    )
     print(f"ratio (baseline/step): median {base_median_us / median_us:8.1f} x  p99 {base_p99_us / p99_us:8.1f} x")
     print(f"decisions equal to the batch face: {same} ({args.ticks} ticks); max relative LL difference {ll_rel:.1e}")
     print(f"load average (1 min):  {load_before} before, {load_after} after ({os.cpu_count()} CPUs)")

@@ -59,13 +59,15 @@ def main(argv: list[str] | None = None) -> dict:
                 result = baum_welch.fit(sequences, initial, n_iter=args.iterations, tol=-np.inf, covars_prior=prior)
                 batched_s = min(batched_s, time.perf_counter() - start)
         reference = np.array(model.monitor_.history)
-        rows.append({
-            "states": n_states,
-            "hmmlearn_s": round(hmmlearn_s, 4),
-            "batched_s": round(batched_s, 4),
-            "ratio": round(hmmlearn_s / batched_s, 1),
-            "max_rel_ll_difference": float(np.max(np.abs(np.array(result.history) - reference) / np.abs(reference))),
-        })
+        rows.append(
+            {
+                "states": n_states,
+                "hmmlearn_s": round(hmmlearn_s, 4),
+                "batched_s": round(batched_s, 4),
+                "ratio": round(hmmlearn_s / batched_s, 1),
+                "max_rel_ll_difference": float(np.max(np.abs(np.array(result.history) - reference) / np.abs(reference))),
+            }
+        )
     summary = {
         "windows": args.windows,
         "iterations": args.iterations,

@@ -25,7 +25,7 @@ import tempfile
 import time
 from pathlib import Path
 
-SHIM = '''#!{python}
+SHIM = """#!{python}
 import json, os, resource, subprocess, sys, time
 start = time.perf_counter()
 code = subprocess.call([{python!r}, "-m", "pipeline", *sys.argv[1:]])
@@ -34,7 +34,7 @@ peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
 with open(os.environ["RULE_PEAKS_LOG"], "a") as log:
     log.write(json.dumps({{"args": sys.argv[1:], "wall_s": wall, "max_rss_kb": peak, "exit": code}}) + "\\n")
 sys.exit(code)
-'''
+"""
 
 
 def _jobs(root: Path) -> dict[str, str]:
@@ -80,15 +80,27 @@ def main(argv: list[str] | None = None) -> dict:
     for entry in entries:
         by_rule[_rule_of(entry["args"], commands)].append(entry)
     trials = len(list((root / "raw").rglob("*.mcap")))
-    rules = {rule: {"jobs": len(es), "total_s": round(sum(e["wall_s"] for e in es), 2),
-                    "max_s": round(max(e["wall_s"] for e in es), 2),
-                    "max_rss_mb": round(max(e["max_rss_kb"] for e in es) / 1024, 1)}
-             for rule, es in sorted(by_rule.items())}
-    result = {"wall_s": round(wall, 1), "trials": trials, "wall_s_per_trial": round(wall / max(trials, 1), 3),
-              "largest_rss_mb": max((r["max_rss_mb"] for r in rules.values()), default=0.0),
-              "config": args.configfile, "rules": rules}
-    print(f"wall {result['wall_s']} s for {trials} simulated trials ({result['wall_s_per_trial']} s per trial); "
-          f"largest RSS {result['largest_rss_mb']} MB")
+    rules = {
+        rule: {
+            "jobs": len(es),
+            "total_s": round(sum(e["wall_s"] for e in es), 2),
+            "max_s": round(max(e["wall_s"] for e in es), 2),
+            "max_rss_mb": round(max(e["max_rss_kb"] for e in es) / 1024, 1),
+        }
+        for rule, es in sorted(by_rule.items())
+    }
+    result = {
+        "wall_s": round(wall, 1),
+        "trials": trials,
+        "wall_s_per_trial": round(wall / max(trials, 1), 3),
+        "largest_rss_mb": max((r["max_rss_mb"] for r in rules.values()), default=0.0),
+        "config": args.configfile,
+        "rules": rules,
+    }
+    print(
+        f"wall {result['wall_s']} s for {trials} simulated trials ({result['wall_s_per_trial']} s per trial); "
+        f"largest RSS {result['largest_rss_mb']} MB"
+    )
     print("| rule | jobs | total s | max s | max RSS (MB) |\n| --- | ---: | ---: | ---: | ---: |")
     for rule, r in sorted(rules.items(), key=lambda kv: -kv[1]["total_s"]):
         print(f"| {rule} | {r['jobs']} | {r['total_s']} | {r['max_s']} | {r['max_rss_mb']} |")

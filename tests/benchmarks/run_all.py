@@ -28,16 +28,39 @@ import bench_training  # noqa: E402
 
 # (benchmark, what is measured, key of the subject's figure, baseline's, ratio's, target ratio, how the target reads)
 ROWS = (
-    ("training", "batched Baum-Welch vs hmmlearn fit (600 windows, 30 iterations, 2/5/7 states)",
-     bench_training, [], "ratio_min", "none set; the grids' share of a run"),
-    ("ingest", "pipeline ingest (decode+checks+resample+Parquet) vs mcap iter_decoded_messages",
-     bench_ingest, [], "ratio", "msg/s >= 500k"),
-    ("scoring", "batched window scorer vs hmmlearn score() loop",
-     bench_scoring, [], "min_round_ratio", ">= 500x in every round"),
-    ("streaming", "4HMMs step per tick, p99 over 10,000 ticks, vs hmmlearn score() of the same windows",
-     bench_streaming, [], "ratio", "p99 <= 100 us"),
-    ("simulation", "simulation loop + MCAP vs bare mj_step (real-time factors)",
-     bench_sim, ["--repeats", "2"], "loop_and_mcap_over_bare", "loop + MCAP >= 300x real time"),
+    (
+        "training",
+        "batched Baum-Welch vs hmmlearn fit (600 windows, 30 iterations, 2/5/7 states)",
+        bench_training,
+        [],
+        "ratio_min",
+        "none set; the grids' share of a run",
+    ),
+    (
+        "ingest",
+        "pipeline ingest (decode+checks+resample+Parquet) vs mcap iter_decoded_messages",
+        bench_ingest,
+        [],
+        "ratio",
+        "msg/s >= 500k",
+    ),
+    ("scoring", "batched window scorer vs hmmlearn score() loop", bench_scoring, [], "min_round_ratio", ">= 500x in every round"),
+    (
+        "streaming",
+        "4HMMs step per tick, p99 over 10,000 ticks, vs hmmlearn score() of the same windows",
+        bench_streaming,
+        [],
+        "ratio",
+        "p99 <= 100 us",
+    ),
+    (
+        "simulation",
+        "simulation loop + MCAP vs bare mj_step (real-time factors)",
+        bench_sim,
+        ["--repeats", "2"],
+        "loop_and_mcap_over_bare",
+        "loop + MCAP >= 300x real time",
+    ),
 )
 
 
@@ -55,22 +78,36 @@ def main(argv: list[str] | None = None) -> dict:
         captured = io.StringIO()
         with contextlib.redirect_stdout(captured):
             result = module.main(module_args)
-        results[name] = {"what": what, "target": target, "ratio_key": key, "load_before": load_before,
-                         "load_after": os.getloadavg()[0], "result": result}
+        results[name] = {
+            "what": what,
+            "target": target,
+            "ratio_key": key,
+            "load_before": load_before,
+            "load_after": os.getloadavg()[0],
+            "result": result,
+        }
     print("| benchmark | measured | ratio | headline | target | load (1 min) before → after |")
     print("| --- | --- | --- | --- | --- | --- |")
     for name, entry in results.items():
         result = entry["result"]
         headline = ", ".join(f"{k} {_short(result[k])}" for k in HEADLINES.get(name, ()) if k in result)
-        print(f"| {name} | {entry['what']} | {_short(result[entry['ratio_key']])} | {headline} | {entry['target']} "
-              f"| {entry['load_before']:.2f} → {entry['load_after']:.2f} |")
+        print(
+            f"| {name} | {entry['what']} | {_short(result[entry['ratio_key']])} | {headline} | {entry['target']} "
+            f"| {entry['load_before']:.2f} → {entry['load_after']:.2f} |"
+        )
     if args.json:
         args.json.write_text(json.dumps(results, indent=2, default=str) + "\n")
     return results
 
 
 def _short(value) -> str:
-    return f"{value:,.1f}" if isinstance(value, float) else f"{value:,}" if isinstance(value, int) and not isinstance(value, bool) else str(value)
+    return (
+        f"{value:,.1f}"
+        if isinstance(value, float)
+        else f"{value:,}"
+        if isinstance(value, int) and not isinstance(value, bool)
+        else str(value)
+    )
 
 
 # The numbers shown beside each ratio (keys of that benchmark's result).

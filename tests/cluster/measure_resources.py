@@ -25,7 +25,7 @@ import tempfile
 import time
 from pathlib import Path
 
-WRAPPER = r'''#!{python}
+WRAPPER = r"""#!{python}
 import json, os, re, sys, time
 real = {real!r}
 start = time.monotonic()
@@ -60,13 +60,18 @@ record = {{"verb": sys.argv[1] if len(sys.argv) > 1 else "", "log": log, "max_rs
 with open({out!r}, "a") as handle:
     handle.write(json.dumps(record) + "\n")
 sys.exit(record["status"] if record["status"] >= 0 else 1)
-'''
+"""
 
 
 def _rule_of_log(workdir: Path, args: list[str]) -> dict[str, str]:
     """Log path -> rule name, from a dry run of the same invocation."""
-    dry = subprocess.run([sys.executable, "-m", "snakemake", "--dry-run", "--printshellcmds", "--forceall",
-                          "--cores", "2", *args], cwd=workdir, capture_output=True, text=True, check=True)
+    dry = subprocess.run(
+        [sys.executable, "-m", "snakemake", "--dry-run", "--printshellcmds", "--forceall", "--cores", "2", *args],
+        cwd=workdir,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     mapping, rule = {}, None
     for line in (dry.stdout + dry.stderr).splitlines():
         match = re.match(r"^(?:local)?rule (\w+):", line.strip())

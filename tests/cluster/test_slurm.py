@@ -61,8 +61,13 @@ def _project(tmp_path: Path, name: str) -> Path:
 def _snakemake(work: Path, *args: str) -> subprocess.Popen:
     """Start Snakemake on the small config in ``work``; its output goes to ``work``/snakemake.log."""
     with open(work / "snakemake.log", "w") as log:
-        return subprocess.Popen([sys.executable, "-m", "snakemake", "--configfile", "small.yaml", *args], cwd=work,
-                                stdout=log, stderr=subprocess.STDOUT, text=True)
+        return subprocess.Popen(
+            [sys.executable, "-m", "snakemake", "--configfile", "small.yaml", *args],
+            cwd=work,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
 
 
 def _finish(process: subprocess.Popen, work: Path, start: float) -> tuple[int, str, float]:
@@ -91,8 +96,9 @@ def _outputs(work: Path) -> dict[str, bytes | str]:
 
 def _slurm_jobs(run_id: str) -> dict[str, str]:
     """SLURM job id -> state of every job of one Snakemake run (the plugin names its jobs by run id)."""
-    result = subprocess.run(["squeue", "--states=all", "--noheader", "--name", run_id, "--format=%i|%T"],
-                            capture_output=True, text=True, check=True)
+    result = subprocess.run(
+        ["squeue", "--states=all", "--noheader", "--name", run_id, "--format=%i|%T"], capture_output=True, text=True, check=True
+    )
     return dict(line.split("|", 1) for line in result.stdout.split())
 
 
@@ -109,8 +115,9 @@ def test_small_config_through_slurm_is_byte_identical_to_local(tmp_path):
     # The profile as it is, with two settings for this test's one-node SLURM: it has no slurmdbd, so
     # job states come from squeue (slurmctld keeps finished jobs for MinJobAge = 1 h), and its jobs
     # last seconds, so the first status check comes after 2 s rather than the profile's 10 s.
-    slurm = _snakemake(slurm_dir, "--workflow-profile", PROFILE, "--slurm-status-command", "squeue",
-                       "--slurm-init-seconds-before-status-checks", "2")
+    slurm = _snakemake(
+        slurm_dir, "--workflow-profile", PROFILE, "--slurm-status-command", "squeue", "--slurm-init-seconds-before-status-checks", "2"
+    )
     local_rc, local_log, local_s = _finish(local, local_dir, start)
     slurm_rc, slurm_log, slurm_s = _finish(slurm, slurm_dir, start)
     print(f"local run {local_s:.1f} s, SLURM run {slurm_s:.1f} s (side by side)")
@@ -130,6 +137,7 @@ def test_small_config_through_slurm_is_byte_identical_to_local(tmp_path):
     local_files, slurm_files = _outputs(local_dir), _outputs(slurm_dir)
     assert any(name.endswith(".parquet") for name in local_files) and "reports/report.html" in local_files
     assert sorted(local_files) == sorted(slurm_files), (
-        f"only local: {sorted(set(local_files) - set(slurm_files))}; only SLURM: {sorted(set(slurm_files) - set(local_files))}")
+        f"only local: {sorted(set(local_files) - set(slurm_files))}; only SLURM: {sorted(set(slurm_files) - set(local_files))}"
+    )
     differ = [name for name in local_files if local_files[name] != slurm_files[name]]
     assert not differ, f"{len(differ)} of {len(local_files)} outputs differ between the local and the SLURM run: {differ}"

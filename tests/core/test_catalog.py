@@ -36,8 +36,7 @@ THESIS_TEXT = Path(__file__).resolve().parents[2].parent / "shared" / "reference
 # A header line of a thesis table starts with one of these (the two-line headers of Tables 19–22 end in "\tMean").
 HEADER_STARTS = ("No. of States", "Number of states", "Evaluation\\Trial", "\tMean")
 # Table 21's task headings as the thesis prints them → as the pipeline's CSV names them.
-TABLE_21_TASKS = {"self-selected speeds": "self-selected", "fast rotation": "fast rotation",
-                  "slow translations": "slow translation"}
+TABLE_21_TASKS = {"self-selected speeds": "self-selected", "fast rotation": "fast rotation", "slow translations": "slow translation"}
 _NUMBER = re.compile(r"^\d+(\.\d+)?$")
 
 
@@ -71,8 +70,11 @@ def _caption_below(lines: list[str], row_line: int) -> int:
 
 
 def test_every_registered_value_has_a_report_item_a_known_unit_and_a_finite_value():
-    table_items = {int(match.group(1)) for item in report_items.THESIS_ITEMS
-                   if item.kind == "table" and (match := re.match(r"table_(\d{2})_", item.name))}
+    table_items = {
+        int(match.group(1))
+        for item in report_items.THESIS_ITEMS
+        if item.kind == "table" and (match := re.match(r"table_(\d{2})_", item.name))
+    }
     cells = [(entry.table, entry.row, entry.column) for entry in thesis.THESIS_VALUES]
     assert len(cells) == len(set(cells)), "a cell is registered twice"
     for entry in thesis.THESIS_VALUES:
@@ -112,22 +114,28 @@ def test_every_number_of_a_summary_or_grid_table_is_registered(thesis_lines, num
     k = caption - 1
     while not thesis_lines[k].startswith(HEADER_STARTS):
         k -= 1
-    printed = [field for line in thesis_lines[k + 1:caption] for field in line.split("\t")[1:] if _NUMBER.match(field)]
+    printed = [field for line in thesis_lines[k + 1 : caption] for field in line.split("\t")[1:] if _NUMBER.match(field)]
     assert len(printed) == len(thesis.values_of(number))
 
 
 def test_spot_values_read_from_the_thesis_text(thesis_lines):
     # (table, row label as printed, field, registered row, registered column): the field counted by hand.
-    spots = ((4, "5", 1, "5", "10"), (4, "2", 4, "2", "25"), (8, "5", 1, "5", "Accuracy (%)"),
-             (12, "3", 2, "3", "HMMs in Translation mode"), (19, "4HMMs", 5, "4HMMs", "COMBINED mean"),
-             (20, "SwitchFunc", 1, "SwitchFunc", "ROTATION mean"), (20, "2HMMs_RotTra", 4, "2HMMs_RotTra", "TRANSLATION deviation"),
-             (21, "Translation (cm/s)", 5, "Translation (cm/s)", "Slow translation mean"),
-             (22, "4HMMs", 4, "4HMMs", "Slow translation deviation"),
-             (24, "4HMMs", 12, "Duration of Prediction Error (second): 4HMMs", "Avg."))
+    spots = (
+        (4, "5", 1, "5", "10"),
+        (4, "2", 4, "2", "25"),
+        (8, "5", 1, "5", "Accuracy (%)"),
+        (12, "3", 2, "3", "HMMs in Translation mode"),
+        (19, "4HMMs", 5, "4HMMs", "COMBINED mean"),
+        (20, "SwitchFunc", 1, "SwitchFunc", "ROTATION mean"),
+        (20, "2HMMs_RotTra", 4, "2HMMs_RotTra", "TRANSLATION deviation"),
+        (21, "Translation (cm/s)", 5, "Translation (cm/s)", "Slow translation mean"),
+        (22, "4HMMs", 4, "4HMMs", "Slow translation deviation"),
+        (24, "4HMMs", 12, "Duration of Prediction Error (second): 4HMMs", "Avg."),
+    )
     registered = {(e.table, e.row, e.column): e.text for e in thesis.THESIS_VALUES}
     for table, label, field, row, column in spots:
         caption = next(k for k, line in enumerate(thesis_lines) if re.match(rf"^Table {table}: [^\t]*$", line))
-        line = next(line for line in reversed(thesis_lines[caption - 12:caption]) if label in line.split("\t")[:2])
+        line = next(line for line in reversed(thesis_lines[caption - 12 : caption]) if label in line.split("\t")[:2])
         assert registered[(table, row, column)] == line.split("\t")[field], (table, row, column)
 
 

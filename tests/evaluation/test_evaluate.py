@@ -11,7 +11,15 @@ import pytest
 
 from pipeline.core.config import DatasetConfig
 from pipeline.core.errors import PipelineError
-from pipeline.recognize.factory import RecognizerConfig, fit_switchfunc, load_recognizer, read_switchfunc, run_fit_switchfunc, switchfunc_note, write_switchfunc
+from pipeline.recognize.factory import (
+    RecognizerConfig,
+    fit_switchfunc,
+    load_recognizer,
+    read_switchfunc,
+    run_fit_switchfunc,
+    switchfunc_note,
+    write_switchfunc,
+)
 from pipeline.evaluation.evaluate import measured_speeds, run_evaluate, trial_metrics_table
 from pipeline.sim.closed_loop import run_closed_loop
 from pipeline.core.fileio import write_parquet
@@ -27,8 +35,12 @@ SIM_DATASET = {"calibration": {"offsets": {"fx": -3.6, "fy": 3.0, "fz": -14.5}, 
 
 def _model(rng, intent, mean):
     n = 2
-    params = HmmParams(np.full(n, 0.5), np.full((n, n), 0.5), np.array(mean, float) + rng.normal(scale=0.1, size=(n, 3)),
-                       np.tile(np.eye(3) * 4.0, (n, 1, 1)))
+    params = HmmParams(
+        np.full(n, 0.5),
+        np.full((n, n), 0.5),
+        np.array(mean, float) + rng.normal(scale=0.1, size=(n, 3)),
+        np.tile(np.eye(3) * 4.0, (n, 1, 1)),
+    )
     record = TrainingRecord("0" * 64, 1, 0.0, 0, 1, True, {}, json_sha256({}))
     return HmmModel(params, ("ty", "tz", "fx"), 25, intent, ("rotation", "translation"), "2HMMs_RotTra", record)
 
@@ -43,8 +55,7 @@ def _cv_models(rng, folder: Path) -> None:
         means = np.concatenate([np.array(mean, float) + rng.normal(scale=0.1, size=(n, 3)), np.zeros((n, 3))], axis=1)
         params = HmmParams(np.full(n, 0.5), np.full((n, n), 0.5), means, np.tile(np.diag([4.0] * 3 + [0.5] * 3), (n, 1, 1)))
         record = TrainingRecord("0" * 64, 1, 0.0, 0, 1, True, {}, json_sha256({}))
-        write_model(HmmModel(params, features, 20, intent, ("rotation", "translation"), "2HMMs_CV", record),
-                    folder / f"{intent}.json")
+        write_model(HmmModel(params, features, 20, intent, ("rotation", "translation"), "2HMMs_CV", record), folder / f"{intent}.json")
     write_bytes_atomic(folder / "rule.json", rule_to_bytes(LikelihoodRule("threshold", threshold=0.02), "2HMMs_CV", 20))
 
 
@@ -64,13 +75,17 @@ def test_closed_loop_trial_end_to_end(tmp_path, rng, seed, method):
     rec_cfg = RecognizerConfig()
     cfg = sim_config_from_dict({})
     out = tmp_path / "raw" / method
-    paths = run_closed_loop("eval_combined", method, out, cfg, seed, dataset, tmp_path / "models", rec_cfg, switchfunc,
-                            trial_ids=["eval_combined_00"])
+    paths = run_closed_loop(
+        "eval_combined", method, out, cfg, seed, dataset, tmp_path / "models", rec_cfg, switchfunc, trial_ids=["eval_combined_00"]
+    )
     assert [p.name for p in paths] == ["eval_combined_00.mcap"]
     frames = ingest(paths, tmp_path / "frames.parquet", dataset)
     assert (frames["predicted_" + method].is_not_null()).all()
-    predictions = run_replay([tmp_path / "frames.parquet"], tmp_path / "pred.parquet",
-                             [load_recognizer(method, models if method != "SwitchFunc" else None, rec_cfg, switchfunc)])
+    predictions = run_replay(
+        [tmp_path / "frames.parquet"],
+        tmp_path / "pred.parquet",
+        [load_recognizer(method, models if method != "SwitchFunc" else None, rec_cfg, switchfunc)],
+    )
     # The recognizer in the loop (streaming, on raw samples calibrated by the hook) and the
     # offline replay (batch, on the ingested frames) must decide the same at every tick.
     assert predictions["recorded"].null_count() == 0
@@ -78,8 +93,9 @@ def test_closed_loop_trial_end_to_end(tmp_path, rng, seed, method):
     assert (predictions["predicted"] == frames["mode"].cast(pl.String)).all()
     # (With these crude models the person may give up before the rotation part: that is physics.)
     assert "translation" in set(predictions["truth"])
-    metrics = run_evaluate([tmp_path / "pred.parquet"], [tmp_path / "frames.parquet"], tmp_path / "m.parquet",
-                           tmp_path / "l.parquet", tmp_path / "t.parquet")
+    metrics = run_evaluate(
+        [tmp_path / "pred.parquet"], [tmp_path / "frames.parquet"], tmp_path / "m.parquet", tmp_path / "l.parquet", tmp_path / "t.parquet"
+    )
     row = metrics.row(0, named=True)
     # a run lasts at least until the person gives up: patience is 2.5 s or more without progress
     assert row["task"] == "COMBINED" and row["method"] == method and 0 <= row["accuracy"] <= 1 and row["run_time_s"] > 2
@@ -88,20 +104,28 @@ def test_closed_loop_trial_end_to_end(tmp_path, rng, seed, method):
 
 
 def test_switchfunc_fit_uses_labelled_ticks_only():
-    frames = pl.DataFrame({"intent": ["rest", "rotation", "translation", "rest"], "fx": [100.0, 3.0, 0.0, 100.0],
-                           "fy": [0.0, 4.0, 10.0, 0.0]})
+    frames = pl.DataFrame(
+        {"intent": ["rest", "rotation", "translation", "rest"], "fx": [100.0, 3.0, 0.0, 100.0], "fy": [0.0, 4.0, 10.0, 0.0]}
+    )
     p = fit_switchfunc(frames)
     assert p.mu == pytest.approx(7.5) and p.sigma == pytest.approx(np.std([5.0, 10.0], ddof=1))
 
 
 def test_measured_speeds_per_task():
     t = np.arange(10) * 0.04
-    frames = pl.DataFrame({
-        "trial_id": ["r"] * 10 + ["t"] * 10, "tick": list(range(10)) * 2, "t_s": list(t) * 2,
-        "intent": ["rotation"] * 10 + ["translation"] * 10, "task": ["ROTATION"] * 10 + ["TRANSLATION"] * 10,
-        "speed": ["fast"] * 10 + ["slow"] * 10,
-        "yaw": list(np.linspace(0, 0.36, 10)) + [0.0] * 10, "x": [0.0] * 10 + list(np.linspace(0, 0.04, 10)),
-        "y": [0.0] * 20})
+    frames = pl.DataFrame(
+        {
+            "trial_id": ["r"] * 10 + ["t"] * 10,
+            "tick": list(range(10)) * 2,
+            "t_s": list(t) * 2,
+            "intent": ["rotation"] * 10 + ["translation"] * 10,
+            "task": ["ROTATION"] * 10 + ["TRANSLATION"] * 10,
+            "speed": ["fast"] * 10 + ["slow"] * 10,
+            "yaw": list(np.linspace(0, 0.36, 10)) + [0.0] * 10,
+            "x": [0.0] * 10 + list(np.linspace(0, 0.04, 10)),
+            "y": [0.0] * 20,
+        }
+    )
     speeds = measured_speeds(frames).sort("trial_id")
     assert speeds["speed"].to_list() == pytest.approx([0.36 / 0.4, 0.04 / 0.4])
     assert speeds["setting"].to_list() == ["fast", "slow"]
@@ -112,10 +136,21 @@ def test_measured_speeds_one_per_run_not_per_trial_id():
     # grouping by trial id merged them into one pseudo-trial (0.02 m from first to last tick).
     t = np.arange(10) * 0.04
     x = list(np.linspace(0, 0.10, 10)) + list(np.linspace(0, 0.02, 10))
-    frames = pl.DataFrame({
-        "trial_id": ["t"] * 20, "meta_recognizer": ["4HMMs"] * 10 + ["SwitchFunc"] * 10, "tick": list(range(10)) * 2,
-        "t_s": list(t) * 2, "intent": ["translation"] * 20, "task": ["TRANSLATION"] * 20, "speed": ["self_selected"] * 20,
-        "meta_end_reason": ["path_done"] * 10 + ["patience"] * 10, "yaw": [0.0] * 20, "x": x, "y": [0.0] * 20})
+    frames = pl.DataFrame(
+        {
+            "trial_id": ["t"] * 20,
+            "meta_recognizer": ["4HMMs"] * 10 + ["SwitchFunc"] * 10,
+            "tick": list(range(10)) * 2,
+            "t_s": list(t) * 2,
+            "intent": ["translation"] * 20,
+            "task": ["TRANSLATION"] * 20,
+            "speed": ["self_selected"] * 20,
+            "meta_end_reason": ["path_done"] * 10 + ["patience"] * 10,
+            "yaw": [0.0] * 20,
+            "x": x,
+            "y": [0.0] * 20,
+        }
+    )
     speeds = measured_speeds(frames).sort("recognizer")
     assert speeds.height == 2
     assert speeds["speed"].to_list() == pytest.approx([0.10 / 0.4, 0.02 / 0.4])
@@ -127,9 +162,17 @@ R, T, S = "rotation", "translation", "rest"
 
 def _recording(trial_id, recognizer, intent, end_reason, task="COMBINED", ceiling=None):
     n = len(intent)
-    frame = {"trial_id": [trial_id] * n, "tick": list(range(n)), "t_s": [1.0 + 0.04 * k for k in range(n)],
-             "intent": intent, "task": [task] * n, "speed": ["self_selected"] * n, "meta_recognizer": [recognizer] * n,
-             "mode": ["rotation"] * n, **{axis: [0.0] * n for axis in ("fx", "fy", "fz", "tx", "ty", "tz")}}
+    frame = {
+        "trial_id": [trial_id] * n,
+        "tick": list(range(n)),
+        "t_s": [1.0 + 0.04 * k for k in range(n)],
+        "intent": intent,
+        "task": [task] * n,
+        "speed": ["self_selected"] * n,
+        "meta_recognizer": [recognizer] * n,
+        "mode": ["rotation"] * n,
+        **{axis: [0.0] * n for axis in ("fx", "fy", "fz", "tx", "ty", "tz")},
+    }
     if end_reason is not None:
         frame["meta_end_reason"] = [end_reason] * n
     if ceiling is not None:
@@ -139,18 +182,31 @@ def _recording(trial_id, recognizer, intent, end_reason, task="COMBINED", ceilin
 
 def _predictions(method, trial_id, intent, decided):
     n = len(intent)
-    return pl.DataFrame({"method": [method] * n, "trial_id": [trial_id] * n, "tick": list(range(n)),
-                         "t_s": [1.0 + 0.04 * k for k in range(n)], "predicted": decided, "truth": intent})
+    return pl.DataFrame(
+        {
+            "method": [method] * n,
+            "trial_id": [trial_id] * n,
+            "tick": list(range(n)),
+            "t_s": [1.0 + 0.04 * k for k in range(n)],
+            "predicted": decided,
+            "truth": intent,
+        }
+    )
 
 
 def test_trial_metrics_table_says_how_each_run_ended():
     # The same trial id run by two methods: 4HMMs completes it, with SwitchFunc the person gives up.
     done = [S] * 2 + [T] * 6 + [R] * 6 + [S] * 2
     gave_up = [S] * 2 + [T] * 4 + [S] * 10
-    frames = pl.concat([_recording("c0", "4HMMs", done, "path_done", ceiling=""),
-                        _recording("c0", "SwitchFunc", gave_up, "patience", ceiling="rotation:11.067")])
-    predictions = pl.concat([_predictions("4HMMs", "c0", done, [R] * 2 + [T] * 6 + [R] * 8),
-                             _predictions("SwitchFunc", "c0", gave_up, [R] * 16)])
+    frames = pl.concat(
+        [
+            _recording("c0", "4HMMs", done, "path_done", ceiling=""),
+            _recording("c0", "SwitchFunc", gave_up, "patience", ceiling="rotation:11.067"),
+        ]
+    )
+    predictions = pl.concat(
+        [_predictions("4HMMs", "c0", done, [R] * 2 + [T] * 6 + [R] * 8), _predictions("SwitchFunc", "c0", gave_up, [R] * 16)]
+    )
     metrics, changes = trial_metrics_table(predictions, frames)
     rows = {r["method"]: r for r in metrics.iter_rows(named=True)}
     assert rows["4HMMs"]["ended"] == "completed" and np.isnan(rows["4HMMs"]["stopped_at_s"])
@@ -183,8 +239,9 @@ def test_tests_leave_abandoned_trials_out(tmp_path):
     for name, frame in (("frames", pl.concat(frames)), ("predictions", pl.concat(predictions))):
         paths[name] = tmp_path / f"{name}.parquet"
         write_parquet(frame, paths[name], {})
-    metrics = run_evaluate([paths["predictions"]], [paths["frames"]], tmp_path / "m.parquet", tmp_path / "l.parquet",
-                           tmp_path / "t.parquet")
+    metrics = run_evaluate(
+        [paths["predictions"]], [paths["frames"]], tmp_path / "m.parquet", tmp_path / "l.parquet", tmp_path / "t.parquet"
+    )
     assert metrics.filter(pl.col("method") == "SwitchFunc")["n_switches"].to_list() == [0, 0, 0, 0]
     assert metrics.filter(pl.col("method") == "4HMMs")["n_switches"].to_list() == [1, 3, 1, 3]
     assert welch([1, 3, 1, 3], [0, 0, 0, 0])[1] < 0.05  # what the old all-trials test reported
@@ -199,9 +256,21 @@ def test_tests_leave_abandoned_trials_out(tmp_path):
 def test_switchfunc_file_records_campaigns_and_the_note_states_them(tmp_path):
     paths = []
     for campaign, (fx, fy) in (("train_rotation", ([3.0, 0.0], [4.0, 6.0])), ("train_translation", ([8.0, 0.0], [6.0, 12.0]))):
-        frame = pl.DataFrame({"trial_id": ["a", "a"], "tick": [0, 1], "t_s": [0.0, 0.04], "fx": fx, "fy": fy,
-                              "fz": [0.0] * 2, "tx": [0.0] * 2, "ty": [0.0] * 2, "tz": [0.0] * 2,
-                              "intent": ["rotation", "translation"], "mode": ["rotation"] * 2})
+        frame = pl.DataFrame(
+            {
+                "trial_id": ["a", "a"],
+                "tick": [0, 1],
+                "t_s": [0.0, 0.04],
+                "fx": fx,
+                "fy": fy,
+                "fz": [0.0] * 2,
+                "tx": [0.0] * 2,
+                "ty": [0.0] * 2,
+                "tz": [0.0] * 2,
+                "intent": ["rotation", "translation"],
+                "mode": ["rotation"] * 2,
+            }
+        )
         path = tmp_path / campaign / "frames.parquet"
         write_parquet(frame, path, {})
         paths.append(path)
@@ -251,11 +320,13 @@ def test_a_trial_the_simulators_cap_stopped_is_timed_out(tmp_path, seed, monkeyp
     write_trial(tmp_path / "eval_rotation_00.mcap", trial)
     dataset = DatasetConfig.from_dict("sim", SIM_DATASET)
     frames = ingest([tmp_path / "eval_rotation_00.mcap"], tmp_path / "frames.parquet", dataset)
-    predictions = frames.select("trial_id", "tick", "t_s", predicted=pl.col("mode").cast(pl.String),
-                                truth=pl.col("intent").cast(pl.String)).with_columns(method=pl.lit("4HMMs"))
+    predictions = frames.select(
+        "trial_id", "tick", "t_s", predicted=pl.col("mode").cast(pl.String), truth=pl.col("intent").cast(pl.String)
+    ).with_columns(method=pl.lit("4HMMs"))
     write_parquet(predictions, tmp_path / "pred.parquet", {})
-    metrics = run_evaluate([tmp_path / "pred.parquet"], [tmp_path / "frames.parquet"], tmp_path / "m.parquet",
-                           tmp_path / "l.parquet", tmp_path / "t.parquet")
+    metrics = run_evaluate(
+        [tmp_path / "pred.parquet"], [tmp_path / "frames.parquet"], tmp_path / "m.parquet", tmp_path / "l.parquet", tmp_path / "t.parquet"
+    )
     row = metrics.row(0, named=True)
     assert row["ended"] == "timed_out"
     assert row["stopped_at_s"] == pytest.approx(frames["t_s"].max() + 0.04)

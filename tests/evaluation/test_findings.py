@@ -42,19 +42,30 @@ def _metrics(rng, means: dict[str, float], sd: float = 0.02, n: int = 10, task: 
     rows = []
     for method, mean in means.items():
         for k, value in enumerate(rng.normal(mean, sd, n)):
-            rows.append({"method": method, "task": task, "trial_id": f"t{k:02d}", "accuracy": float(value),
-                         "n_switches": int(k % 3), "ended": "completed"})
+            rows.append(
+                {
+                    "method": method,
+                    "task": task,
+                    "trial_id": f"t{k:02d}",
+                    "accuracy": float(value),
+                    "n_switches": int(k % 3),
+                    "ended": "completed",
+                }
+            )
     return pl.DataFrame(rows)
 
 
 LEAST = [c for c in fd._claims_between_methods() if c.line == 917]  # OnlyImp least accurate: three comparisons
 
 
-@pytest.mark.parametrize("means, expected", [
-    ({"2HMMs_OnlyImp": 0.70, "2HMMs_RotTra": 0.90, "4HMMs": 0.90, "SwitchFunc": 0.95}, fd.REPRODUCED),
-    ({"2HMMs_OnlyImp": 0.95, "2HMMs_RotTra": 0.70, "4HMMs": 0.70, "SwitchFunc": 0.70}, fd.REVERSED),
-    ({"2HMMs_OnlyImp": 0.90, "2HMMs_RotTra": 0.90, "4HMMs": 0.90, "SwitchFunc": 0.90}, fd.NOT_SIGNIFICANT),
-])
+@pytest.mark.parametrize(
+    "means, expected",
+    [
+        ({"2HMMs_OnlyImp": 0.70, "2HMMs_RotTra": 0.90, "4HMMs": 0.90, "SwitchFunc": 0.95}, fd.REPRODUCED),
+        ({"2HMMs_OnlyImp": 0.95, "2HMMs_RotTra": 0.70, "4HMMs": 0.70, "SwitchFunc": 0.70}, fd.REVERSED),
+        ({"2HMMs_OnlyImp": 0.90, "2HMMs_RotTra": 0.90, "4HMMs": 0.90, "SwitchFunc": 0.90}, fd.NOT_SIGNIFICANT),
+    ],
+)
 def test_a_hand_built_family_gives_each_verdict(rng, means, expected):
     tests = pairwise_tests(_metrics(rng, means), "accuracy", METHODS)
     found = fd.pair_findings(LEAST, {"closed": tests})
@@ -83,11 +94,14 @@ def test_a_claim_is_reproduced_only_when_every_comparison_is():
 def test_published_switch_counts_and_time_capped_trials():
     # SwitchFunc ROTATION: the thesis' 0 ± 0 switches; here 0 in every completed trial, and a timed-out trial
     # with 30 that must not count.
-    rows = [{"method": "SwitchFunc", "task": "ROTATION", "trial_id": f"r{k}", "n_switches": n, "accuracy": 0.9,
-             "ended": ended} for k, (n, ended) in enumerate([(0, "completed"), (0, "completed"), (0, "completed"),
-                                                              (0, "completed"), (30, "timed_out")])]
-    rows += [{"method": "SwitchFunc", "task": "TRANSLATION", "trial_id": f"t{k}", "n_switches": n, "accuracy": 0.8,
-              "ended": "completed"} for k, n in enumerate([4, 5, 4, 6, 5, 4])]
+    rows = [
+        {"method": "SwitchFunc", "task": "ROTATION", "trial_id": f"r{k}", "n_switches": n, "accuracy": 0.9, "ended": ended}
+        for k, (n, ended) in enumerate([(0, "completed"), (0, "completed"), (0, "completed"), (0, "completed"), (30, "timed_out")])
+    ]
+    rows += [
+        {"method": "SwitchFunc", "task": "TRANSLATION", "trial_id": f"t{k}", "n_switches": n, "accuracy": 0.8, "ended": "completed"}
+        for k, n in enumerate([4, 5, 4, 6, 5, 4])
+    ]
     found = {f.metric.split(", ")[1].split(" ")[0]: f for f in fd.switchfunc_switch_findings(pl.DataFrame(rows))}
     assert found["ROTATION"].verdict == fd.REPRODUCED and "(n = 4)" in found["ROTATION"].this_run
     assert found["TRANSLATION"].verdict == fd.DIFFERS and found["TRANSLATION"].p_holm < 0.05
@@ -99,10 +113,12 @@ def test_published_switch_counts_and_time_capped_trials():
 
 
 def test_table_8_on_real_windows_is_a_binomial_test_per_state_count():
-    cells = [{"n_states": 2, "column": "25", "n_correct": 75, "n_test": 80},  # 93.8 %: the thesis' 93.3 %
-             {"n_states": 5, "column": "25", "n_correct": 60, "n_test": 80},  # 75 %: far below 95.8 %
-             {"n_states": 4, "column": "25", "n_correct": 70, "n_test": 80},  # 87.5 %: 5.8 points below, not significantly
-             {"n_states": 3, "column": "20", "n_correct": 10, "n_test": 80}]  # another window length: not Table 8
+    cells = [
+        {"n_states": 2, "column": "25", "n_correct": 75, "n_test": 80},  # 93.8 %: the thesis' 93.3 %
+        {"n_states": 5, "column": "25", "n_correct": 60, "n_test": 80},  # 75 %: far below 95.8 %
+        {"n_states": 4, "column": "25", "n_correct": 70, "n_test": 80},  # 87.5 %: 5.8 points below, not significantly
+        {"n_states": 3, "column": "20", "n_correct": 10, "n_test": 80},
+    ]  # another window length: not Table 8
     found = fd.real_table8_findings(cells, "kuka2016")
     assert [f.comparison for f in found] == ["2 states, L = 25", "4 states, L = 25", "5 states, L = 25"]
     assert [f.verdict for f in found] == [fd.REPRODUCED, fd.INCONCLUSIVE, fd.DIFFERS]
@@ -119,10 +135,18 @@ def test_fast_and_slow_against_self_selected(rng):
 
 
 def test_the_verb_writes_rows_checkable_against_the_tests_file(tmp_path, rng):
-    closed = pl.concat([_metrics(rng, {"2HMMs_OnlyImp": 0.9, "2HMMs_RotTra": 0.9, "4HMMs": 0.9, "SwitchFunc": 0.5}, task=t)
-                        for t in ("ROTATION", "TRANSLATION", "COMBINED")])
-    fixed = pl.concat([_metrics(rng, {"2HMMs_OnlyImp": 0.8, "2HMMs_RotTra": 0.8, "4HMMs": 0.8, "SwitchFunc": 0.1}, task=t)
-                       for t in ("ROTATION", "TRANSLATION")])
+    closed = pl.concat(
+        [
+            _metrics(rng, {"2HMMs_OnlyImp": 0.9, "2HMMs_RotTra": 0.9, "4HMMs": 0.9, "SwitchFunc": 0.5}, task=t)
+            for t in ("ROTATION", "TRANSLATION", "COMBINED")
+        ]
+    )
+    fixed = pl.concat(
+        [
+            _metrics(rng, {"2HMMs_OnlyImp": 0.8, "2HMMs_RotTra": 0.8, "4HMMs": 0.8, "SwitchFunc": 0.1}, task=t)
+            for t in ("ROTATION", "TRANSLATION")
+        ]
+    )
     paths = {}
     for name, frame in (("closed_metrics", closed), ("fixed_metrics", fixed)):
         paths[name] = tmp_path / f"{name}.parquet"
@@ -131,8 +155,9 @@ def test_the_verb_writes_rows_checkable_against_the_tests_file(tmp_path, rng):
         paths[name] = tmp_path / f"{name}.parquet"
         tests = pl.concat([pairwise_tests(frame, value, METHODS) for value in ("accuracy", "n_switches")])
         write_parquet(tests, paths[name], {"alpha": 0.05})
-    written = fd.run_findings(tmp_path / "tables", paths["closed_metrics"], paths["closed_tests"], paths["fixed_metrics"],
-                              paths["fixed_tests"])
+    written = fd.run_findings(
+        tmp_path / "tables", paths["closed_metrics"], paths["closed_tests"], paths["fixed_metrics"], paths["fixed_tests"]
+    )
     assert sorted(p.name for p in written) == sorted(f"{s}{e}" for s in fd.FINDINGS_TABLES for e in (".md", ".tex", ".csv"))
     rows = list(csv.DictReader((tmp_path / "tables" / "table_findings.csv").open(encoding="utf-8")))
     best = [r for r in rows if r["Claim"].startswith("SwitchFunc is the most accurate")]
@@ -140,8 +165,12 @@ def test_the_verb_writes_rows_checkable_against_the_tests_file(tmp_path, rng):
     tests = pl.read_parquet(paths["closed_tests"])
     for r in best:
         other = r["Comparison"].split("B = ")[1]
-        p = tests.filter((pl.col("metric") == "accuracy") & (pl.col("task") == "Overall")
-                         & (pl.col("method_a") == other) & (pl.col("method_b") == "SwitchFunc"))["p_holm"][0]
+        p = tests.filter(
+            (pl.col("metric") == "accuracy")
+            & (pl.col("task") == "Overall")
+            & (pl.col("method_a") == other)
+            & (pl.col("method_b") == "SwitchFunc")
+        )["p_holm"][0]
         assert math.isclose(float(r["p (Holm)"]), p, rel_tol=1e-2)
     claims = list(csv.DictReader((tmp_path / "tables" / "table_findings_claims.csv").open(encoding="utf-8")))
     best = next(c for c in claims if c["Claim"].startswith("SwitchFunc is the most accurate"))

@@ -129,11 +129,13 @@ def test_welch_matches_scipy_and_handles_constant_samples():
 
 
 def test_pairwise_and_summary_tables():
-    metrics = pl.DataFrame({
-        "method": ["A"] * 4 + ["B"] * 4,
-        "task": ["ROTATION", "ROTATION", "TRANSLATION", "TRANSLATION"] * 2,
-        "accuracy": [0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.35],
-    })
+    metrics = pl.DataFrame(
+        {
+            "method": ["A"] * 4 + ["B"] * 4,
+            "task": ["ROTATION", "ROTATION", "TRANSLATION", "TRANSLATION"] * 2,
+            "accuracy": [0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.35],
+        }
+    )
     summary = summarize(metrics, "accuracy")
     overall_a = summary.filter((pl.col("method") == "A") & (pl.col("task") == "Overall"))
     assert overall_a["mean"][0] == pytest.approx(0.75) and overall_a["sd"][0] == pytest.approx(np.std([0.9, 0.8, 0.7, 0.6], ddof=1))

@@ -40,10 +40,14 @@ def test_paired_tests_match_scipy_and_drop_non_finite_pairs():
 def _metrics(values_a, values_b, trials_a=None, trials_b=None, task="ROTATION", ended_b=None):
     trials_a = trials_a or [f"r{i}" for i in range(len(values_a))]
     trials_b = trials_b or [f"r{i}" for i in range(len(values_b))]
-    frame = pl.DataFrame({"method": ["A"] * len(values_a) + ["B"] * len(values_b),
-                          "task": [task] * (len(values_a) + len(values_b)),
-                          "trial_id": trials_a + trials_b,
-                          "accuracy": [float(v) for v in (*values_a, *values_b)]})
+    frame = pl.DataFrame(
+        {
+            "method": ["A"] * len(values_a) + ["B"] * len(values_b),
+            "task": [task] * (len(values_a) + len(values_b)),
+            "trial_id": trials_a + trials_b,
+            "accuracy": [float(v) for v in (*values_a, *values_b)],
+        }
+    )
     if ended_b is not None:
         frame = frame.with_columns(pl.Series("ended", ["completed"] * len(values_a) + list(ended_b)))
     return frame
@@ -61,8 +65,7 @@ def test_paired_test_sees_a_consistent_difference_that_welch_misses():
 
 
 def test_pairs_are_the_trial_ids_present_for_both_methods():
-    tests = pairwise_tests(_metrics([0.9, 0.8, 0.7, 0.6], [0.5, 0.45, 0.4], trials_b=["r1", "r2", "r3"]),
-                           "accuracy", ["A", "B"])
+    tests = pairwise_tests(_metrics([0.9, 0.8, 0.7, 0.6], [0.5, 0.45, 0.4], trials_b=["r1", "r2", "r3"]), "accuracy", ["A", "B"])
     row = tests.filter(pl.col("task") == "ROTATION").row(0, named=True)
     assert (row["n_a"], row["n_b"], row["n_pairs"]) == (4, 3, 3)
     assert row["p_paired"] == pytest.approx(sps.ttest_rel([0.8, 0.7, 0.6], [0.5, 0.45, 0.4]).pvalue)
@@ -71,8 +74,7 @@ def test_pairs_are_the_trial_ids_present_for_both_methods():
 def test_significance_is_read_from_the_holm_corrected_welch_p():
     # Two groups: one raw p of about 0.03, the other ~0.5; with the Overall group, the family holds 3 tests.
     rot = _metrics([0.80, 0.82, 0.85, 0.79, 0.84], [0.84, 0.86, 0.88, 0.83, 0.90])
-    tra = _metrics([0.5, 0.6, 0.7], [0.52, 0.58, 0.71], task="TRANSLATION",
-                   trials_a=["t0", "t1", "t2"], trials_b=["t0", "t1", "t2"])
+    tra = _metrics([0.5, 0.6, 0.7], [0.52, 0.58, 0.71], task="TRANSLATION", trials_a=["t0", "t1", "t2"], trials_b=["t0", "t1", "t2"])
     tests = pairwise_tests(pl.concat([rot, tra]), "accuracy", ["A", "B"])
     row = tests.filter(pl.col("task") == "ROTATION").row(0, named=True)
     raw = welch([0.80, 0.82, 0.85, 0.79, 0.84], [0.84, 0.86, 0.88, 0.83, 0.90])[1]

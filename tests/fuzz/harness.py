@@ -52,8 +52,10 @@ WRITTEN = ("zstd", "none")  # as the pipeline writes them
 SHARES = {"flip": 0.3, "truncate": 0.1, "duplicate_chunk": 0.05, "payload": 0.3, "sweep": 0.25}
 OUTCOMES = ("refused", "identical", "explained", "silent", "escaped", "hang")
 MS = 1_000_000
-DATASET = {"max_gap_ms": 200, "calibration": {"offsets": {"fx": -3.6, "fy": 3.0, "fz": -14.5},
-                                               "ty_correction": "running2hmms", "joint7_name": "J7"}}
+DATASET = {
+    "max_gap_ms": 200,
+    "calibration": {"offsets": {"fx": -3.6, "fy": 3.0, "fz": -14.5}, "ty_correction": "running2hmms", "joint7_name": "J7"},
+}
 WRENCH = ("fx", "fy", "fz", "tx", "ty", "tz")
 EXPLAINS = {"wrench": WRENCH, "pose": ("x", "y", "yaw"), "joints": ("ty",)}  # role -> columns its payloads feed
 MEMORY_LIMIT = 3 << 30  # address space of the worker: a runaway allocation fails there, not on the machine
@@ -72,10 +74,21 @@ def base_trial():
     force = rng.normal(0, 5, size=(n, 3)) + [3.6, -3.0, 14.5]
     torque = rng.normal(0, 1, size=(n, 3))
     aux = t[::4]
-    metadata = {"dataset": "fuzz", "trial_id": "fuzz_00", "task": "COMBINED", "condition": "closed_loop",
-                "subject": "s01", "hand": "right", "direction": "forward", "speed": "self_selected", "seed": "2016",
-                "config_hash": "e44098f4ac87e924", "software_version": "0.4.0", "end_reason": "path_done",
-                "recognizer": "4HMMs"}
+    metadata = {
+        "dataset": "fuzz",
+        "trial_id": "fuzz_00",
+        "task": "COMBINED",
+        "condition": "closed_loop",
+        "subject": "s01",
+        "hand": "right",
+        "direction": "forward",
+        "speed": "self_selected",
+        "seed": "2016",
+        "config_hash": "e44098f4ac87e924",
+        "software_version": "0.4.0",
+        "end_reason": "path_done",
+        "recognizer": "4HMMs",
+    }
 
     def labels(pairs):
         return LabelSeries(np.array([k for _, k in pairs], dtype=np.int64) * 10 * MS, tuple(v for v, _ in pairs))
@@ -86,8 +99,7 @@ def base_trial():
         pose=PoseSeries.planar(t, np.linspace(0, 0.3, n), np.linspace(0, 0.1, n), np.linspace(0, 0.5, n)),
         mode=labels([("impedance", 0), ("rotation", 50), ("translation", 120)]),
         intent=labels([("rest", 0), ("rotation", 40), ("translation", 110), ("rest", 180)]),
-        predicted={"4HMMs": labels([("impedance", 0), ("rotation", 52), ("translation", 125)]),
-                   "": labels([("rotation", 30)])},
+        predicted={"4HMMs": labels([("impedance", 0), ("rotation", 52), ("translation", 125)]), "": labels([("rotation", 30)])},
         human_wrench=WrenchSeries(aux, rng.normal(size=(len(aux), 3)), rng.normal(size=(len(aux), 3)), "world"),
         object_pose=PoseSeries.planar(aux, rng.normal(size=len(aux)), rng.normal(size=len(aux)), rng.normal(size=len(aux))),
         joints=JointSeries(t, ("J1", "J7"), np.column_stack([np.linspace(-1, 1, n), np.linspace(-1.8, 0.6, n)])),
@@ -110,7 +122,7 @@ class Base:
 
 
 def _u(data, at, size):
-    return int.from_bytes(data[at:at + size], "little")
+    return int.from_bytes(data[at : at + size], "little")
 
 
 def describe_file(name: str, data: bytes) -> Base:
@@ -171,7 +183,7 @@ def write_bases(workdir: Path) -> dict[str, Base]:
             _write_trial_records(writer, trial)
         bases[name] = describe_file(str(path), path.read_bytes())
     data = bytearray(bases["zstd"].data)
-    data[bases["zstd"].data_end + 9:bases["zstd"].data_end + 13] = bytes(4)  # DataEnd.data_section_crc = 0: not written
+    data[bases["zstd"].data_end + 9 : bases["zstd"].data_end + 13] = bytes(4)  # DataEnd.data_section_crc = 0: not written
     path = workdir / "base_zstd_no_data_crc.mcap"
     path.write_bytes(bytes(data))
     bases["zstd_no_data_crc"] = describe_file(str(path), bytes(data))
@@ -222,9 +234,9 @@ def _recrc(data: bytearray, base: Base, chunk_number: int) -> None:
     """Recompute the CRC of one uncompressed chunk and the data section CRC (the summary CRC does not cover them)."""
     start, _ = base.chunks[chunk_number]
     records_len_at = start + 9 + 8 + 8 + 8 + 4 + 4  # compression "" (length 0), then the records' length
-    records = data[records_len_at + 8:records_len_at + 8 + _u(data, records_len_at, 8)]
-    data[start + 9 + 24:start + 9 + 28] = struct.pack("<I", zlib.crc32(records))
-    data[base.data_end + 9:base.data_end + 13] = struct.pack("<I", zlib.crc32(bytes(data[:base.data_end])))
+    records = data[records_len_at + 8 : records_len_at + 8 + _u(data, records_len_at, 8)]
+    data[start + 9 + 24 : start + 9 + 28] = struct.pack("<I", zlib.crc32(records))
+    data[base.data_end + 9 : base.data_end + 13] = struct.pack("<I", zlib.crc32(bytes(data[: base.data_end])))
 
 
 def _role(topic: str) -> str:
@@ -288,8 +300,9 @@ def make_mutant(mutant_id: int, kind: str, k: int, count: int, seed: int, bases:
         copy = data[start:index_end]
         insert_at = index_end if rng.integers(2) else base.data_end
         label = "after itself" if insert_at == index_end else "before DataEnd"
-        return Mutant(mutant_id, kind, name, f"chunk {c} (bytes {start}..{index_end}) copied {label}"), \
-            bytes(data[:insert_at] + copy + data[insert_at:])
+        return Mutant(mutant_id, kind, name, f"chunk {c} (bytes {start}..{index_end}) copied {label}"), bytes(
+            data[:insert_at] + copy + data[insert_at:]
+        )
     raise ValueError(kind)
 
 
@@ -452,16 +465,25 @@ class Report:
         widths = [max(len(str(x)) for x in column) for column in zip(head, *rows)]
         line = "| " + " | ".join(str(h).ljust(w) for h, w in zip(head, widths)) + " |"
         rule = "|" + "|".join("-" * (w + 2) for w in widths) + "|"
-        body = ["| " + " | ".join(str(x).rjust(w) if i else str(x).ljust(w) for i, (x, w) in enumerate(zip(r, widths))) + " |"
-                for r in rows]
+        body = [
+            "| " + " | ".join(str(x).rjust(w) if i else str(x).ljust(w) for i, (x, w) in enumerate(zip(r, widths))) + " |" for r in rows
+        ]
         return "\n".join([line, rule, *body])
 
     def text(self, examples: int = 6) -> str:
-        out = [f"{self.n} mutants, seed {self.seed}, {self.seconds:.0f} s, worker restarts {self.restarts}", "",
-               self.table(), "", self.table("file")]
+        out = [
+            f"{self.n} mutants, seed {self.seed}, {self.seconds:.0f} s, worker restarts {self.restarts}",
+            "",
+            self.table(),
+            "",
+            self.table("file"),
+        ]
         if self.by_base["zstd_no_data_crc"]["silent"]:
-            out += ["", "silent in zstd_no_data_crc: metadata changed in a file without a data section CRC, where a valid "
-                        "value flipped into another valid one cannot be detected (the pipeline's files have the CRC)"]
+            out += [
+                "",
+                "silent in zstd_no_data_crc: metadata changed in a file without a data section CRC, where a valid "
+                "value flipped into another valid one cannot be detected (the pipeline's files have the CRC)",
+            ]
         out += ["", f"failures (escaped, hung, or silent where it must not be): {len(self.failures())}"]
         for outcome in ("silent", "escaped", "hang", "explained", "identical"):
             items = self.of(outcome)
@@ -471,7 +493,7 @@ class Report:
                 if shown:
                     out += [f"  {k}  x{v}" for k, v in shown.most_common(examples)]
                 else:
-                    out += [f"  #{m.id} {m.kind}/{m.base}: {m.what}: {what}" for m, what, _ in items[:examples * 4]]
+                    out += [f"  #{m.id} {m.kind}/{m.base}: {m.what}: {what}" for m, what, _ in items[: examples * 4]]
         out += ["", "most frequent refusals per kind (numbers as N):"]
         for kind in KINDS:
             for message, k in self.refusals[kind].most_common(examples // 2):
@@ -495,8 +517,9 @@ def run(n: int, seed: int, workdir: Path, timeout: float = 10.0, progress=None) 
     runner = Runner(bases, workdir, timeout)
     jobs = plan(n, seed, bases)
     per_kind = Counter(kind for kind, _ in jobs)
-    report = Report(n, seed, {kind: Counter() for kind in KINDS}, {base: Counter() for base in BASES}, {},
-                    {kind: Counter() for kind in KINDS})
+    report = Report(
+        n, seed, {kind: Counter() for kind in KINDS}, {base: Counter() for base in BASES}, {}, {kind: Counter() for kind in KINDS}
+    )
     try:
         for mutant_id, (kind, k) in enumerate(jobs):
             mutant, data = make_mutant(mutant_id, kind, k, per_kind[kind], seed, bases)

@@ -37,13 +37,13 @@ def _footer(data):
 
 
 def _summary_start(data):
-    return int.from_bytes(data[_footer(data) + 9:_footer(data) + 17], "little")
+    return int.from_bytes(data[_footer(data) + 9 : _footer(data) + 17], "little")
 
 
 def _zero_data_crc(data):
     """Like a file written without a data section CRC (DataEnd holds 0): the checks behind it are reached."""
     start = _summary_start(data)
-    data[start - 4:start] = bytes(4)
+    data[start - 4 : start] = bytes(4)
 
 
 def _rewrite(src, dst, change, data_crc=True):
@@ -110,9 +110,19 @@ def _make(case, tmp_path):
             _write_stamped(writer, DEFAULT_TOPICS["pose"], "geometry_msgs/msg/PoseStamped", trial.pose)
             for i, ti in enumerate(t.tolist()):
                 stamp = {"sec": ti // 10**9, "nanosec": ti % 10**9}
-                writer.write_dict(DEFAULT_TOPICS["joints"], "sensor_msgs/msg/JointState", ti,
-                                  {"header": {"stamp": stamp, "frame_id": ""}, "name": ["J1", "J7"],
-                                   "position": [] if i == 30 else [0.1, 0.2], "velocity": [], "effort": []}, i)
+                writer.write_dict(
+                    DEFAULT_TOPICS["joints"],
+                    "sensor_msgs/msg/JointState",
+                    ti,
+                    {
+                        "header": {"stamp": stamp, "frame_id": ""},
+                        "name": ["J1", "J7"],
+                        "position": [] if i == 30 else [0.1, 0.2],
+                        "velocity": [],
+                        "effort": [],
+                    },
+                    i,
+                )
             writer.finish()
     elif case in ("human_wrench", "object_pose"):  # the auxiliary topics the Rerun recordings draw
         t = np.arange(0, 1000, 10) * MS
@@ -160,8 +170,7 @@ CASES = {
     "summary_topic": "footer summary_crc: incorrect summary CRC",
     "summary_start": "points beyond the end of the file",
     "header_length": "Header record at byte 8 length: 18446744073709551600 bytes run past the end of the data section",
-    "wrench_limit": "/robot/wrench force: |F| = 1.15e+251 N at message 50 (t=500000000 ns) exceeds max_force_n=500 "
-                    "(x=0, y=1.15e+251, z=0)",
+    "wrench_limit": "/robot/wrench force: |F| = 1.15e+251 N at message 50 (t=500000000 ns) exceeds max_force_n=500 (x=0, y=1.15e+251, z=0)",
     "torque_limit": "/robot/wrench torque: |T| = 250 N·m at message 7 (t=70000000 ns) exceeds max_torque_nm=100",
     "predicted": "/intent/predicted/hmm2: expected one of ['impedance', 'rotation', 'translation'], got 'roCation' at message 1",
     "metadata_task": "metadata task: expected one of ['ROTATION', 'TRANSLATION', 'COMBINED', 'free'] (or empty), got 'ROTATIOM'",
@@ -202,8 +211,7 @@ def test_malformed_jahmm_line_is_refused(tmp_path):
     tra.write_text(good + good.replace("[1.0 2.0 3.0]; [1.0", "[1.0 2.0]; [1.0", 1) + good)
     cfg = json.dumps({"path": str(tmp_path), "sequences": {"rotation": "rot.txt", "translation": "tra.txt"}})
     out = tmp_path / "seq.parquet"
-    result = _pipeline("import-jahmm", "--dataset", "x", "--dataset-config", cfg, "--segment-config", "{}",
-                       "--seed", 1, "--output", out)
+    result = _pipeline("import-jahmm", "--dataset", "x", "--dataset-config", cfg, "--segment-config", "{}", "--seed", 1, "--output", out)
     assert result.returncode == 2
     assert result.stderr.strip() == f"error: {tra}: line 2: expected 3 values per observation"
     assert not out.exists()

@@ -52,8 +52,12 @@ def test_no_future_sample_leaks_into_a_tick(rng):
 
 def test_labels_are_held_between_changes_and_metadata_becomes_columns():
     t = np.arange(0, 1000, 10) * MS
-    trial = make_trial(t, intents=(("rest", 0), ("rotation", 95 * MS), ("rest", 600 * MS)),
-                       modes=(("impedance", 0), ("rotation", 200 * MS)), metadata={"end_reason": "path_done"})
+    trial = make_trial(
+        t,
+        intents=(("rest", 0), ("rotation", 95 * MS), ("rest", 600 * MS)),
+        modes=(("impedance", 0), ("rotation", 200 * MS)),
+        metadata={"end_reason": "path_done"},
+    )
     frames = resample(trial, _cfg())
     intent = frames["intent"].cast(pl.String).to_list()
     assert intent[:3] == ["rest", "rest", "rest"] and intent[3] == "rotation"  # tick at 120 ms
@@ -74,13 +78,16 @@ def test_calibration_offsets_and_2016_ty_correction():
     np.testing.assert_allclose(calibrate(raw, four, j7)[:, 4], [1 - 0.4, 1 + 0.4 + 0.15, 1 + (-0.45 + 0.6), 1.0])
 
 
-@pytest.mark.parametrize("case, match", [
-    ("nan", r"force.x: expected finite values, got nan at message 3"),
-    ("inf", r"torque.z: expected finite values, got inf"),
-    ("backwards", r"time goes backwards at message 3"),
-    ("gap", r"gap of 240.0 ms after message 2 exceeds max_gap_ms=200"),
-    ("label", r"/intent/truth: expected one of \['rotation', 'translation', 'rest'\], got 'spin'"),
-])
+@pytest.mark.parametrize(
+    "case, match",
+    [
+        ("nan", r"force.x: expected finite values, got nan at message 3"),
+        ("inf", r"torque.z: expected finite values, got inf"),
+        ("backwards", r"time goes backwards at message 3"),
+        ("gap", r"gap of 240.0 ms after message 2 exceeds max_gap_ms=200"),
+        ("label", r"/intent/truth: expected one of \['rotation', 'translation', 'rest'\], got 'spin'"),
+    ],
+)
 def test_bad_streams_are_refused(case, match):
     t = np.arange(10) * 10 * MS
     force, torque = np.zeros((10, 3)), np.zeros((10, 3))
@@ -247,15 +254,24 @@ def test_frames_parquet_is_byte_identical_to_the_per_message_path(tmp_path, rng,
     for k, compression in enumerate([CompressionType.ZSTD, CompressionType.NONE, CompressionType.LZ4]):
         n = 4000 + 1000 * k
         t = np.cumsum(rng.integers(5 * MS, 15 * MS, size=n)).astype(np.int64)
-        trial = make_trial(t, rng.normal(size=(n, 3)), rng.normal(size=(n, 3)), trial_id=f"t{k}",
-                           intents=(("rest", 0), ("rotation", int(t[n // 4])), ("rest", int(t[n // 2]))),
-                           modes=(("impedance", int(t[0])), ("rotation", int(t[n // 3]))),
-                           metadata={"end_reason": "path_done"},
-                           predicted={"hmm2": LabelSeries(t[[3, 50, 51]], ("rotation", "translation", "rotation"))})
+        trial = make_trial(
+            t,
+            rng.normal(size=(n, 3)),
+            rng.normal(size=(n, 3)),
+            trial_id=f"t{k}",
+            intents=(("rest", 0), ("rotation", int(t[n // 4])), ("rest", int(t[n // 2]))),
+            modes=(("impedance", int(t[0])), ("rotation", int(t[n // 3]))),
+            metadata={"end_reason": "path_done"},
+            predicted={"hmm2": LabelSeries(t[[3, 50, 51]], ("rotation", "translation", "rotation"))},
+        )
         aux = slice(None, None, 4)
-        trial = type(trial)(**{**trial.__dict__,
-                               "pose": PoseSeries.planar(t[5::2], *rng.normal(size=(3, len(t[5::2])))),  # starts late
-                               "joints": JointSeries(t[aux], ("J1", "J7"), rng.normal(size=(len(t[aux]), 2)))})
+        trial = type(trial)(
+            **{
+                **trial.__dict__,
+                "pose": PoseSeries.planar(t[5::2], *rng.normal(size=(3, len(t[5::2])))),  # starts late
+                "joints": JointSeries(t[aux], ("J1", "J7"), rng.normal(size=(len(t[aux]), 2))),
+            }
+        )
         paths.append(tmp_path / f"t{k}.mcap")
         write_trial(paths[-1], trial, compression=compression)
     cfg = _cfg(calibration={"offsets": {"fx": -3.6}, "ty_correction": "running2hmms", "joint7_name": "J7"})
@@ -271,20 +287,26 @@ def test_frames_parquet_is_byte_identical_to_the_per_message_path(tmp_path, rng,
 # ----------------------------------------------------------------------------- nothing silent
 
 
-@pytest.mark.parametrize("metadata, match", [
-    ({"trial_id": ""}, r"metadata trial_id: required key missing or empty"),
-    ({"task": "roCation"}, r"metadata task: expected one of \['ROTATION', 'TRANSLATION', 'COMBINED', 'free'\] \(or empty\), "
-                           r"got 'roCation'"),
-    ({"seed": "2O16"}, r"metadata seed: expected an integer, got '2O16'"),
-    ({"hand": "rigjt"}, r"metadata hand: expected one of \['right', 'left', 'both', 'unknown'\]"),
-    ({"config_hash": "e44098f4ac87e92g"}, r"metadata config_hash: expected a hexadecimal hash"),
-    ({"trial_id": "t\x01001"}, r"metadata trial_id: expected a name matching"),
-    ({"comment": "path\x00done"}, r"metadata comment: expected text without control characters"),
-    ({"end_reason": "path_dtne"}, r"metadata end_reason: expected text matching \(\?:path_done\|patience\)"),
-    ({"dnd_reason": "path_done"}, r"metadata dnd_reason: not a contract key, and 'end_reason' is missing"),
-    ({"force_ceiling": "rotation:11,0"}, r"metadata force_ceiling: expected text matching"),
-    ({"bad key": "x"}, r"metadata bad key: expected a key of letters, digits"),
-])
+@pytest.mark.parametrize(
+    "metadata, match",
+    [
+        ({"trial_id": ""}, r"metadata trial_id: required key missing or empty"),
+        (
+            {"task": "roCation"},
+            r"metadata task: expected one of \['ROTATION', 'TRANSLATION', 'COMBINED', 'free'\] \(or empty\), "
+            r"got 'roCation'",
+        ),
+        ({"seed": "2O16"}, r"metadata seed: expected an integer, got '2O16'"),
+        ({"hand": "rigjt"}, r"metadata hand: expected one of \['right', 'left', 'both', 'unknown'\]"),
+        ({"config_hash": "e44098f4ac87e92g"}, r"metadata config_hash: expected a hexadecimal hash"),
+        ({"trial_id": "t\x01001"}, r"metadata trial_id: expected a name matching"),
+        ({"comment": "path\x00done"}, r"metadata comment: expected text without control characters"),
+        ({"end_reason": "path_dtne"}, r"metadata end_reason: expected text matching \(\?:path_done\|patience\)"),
+        ({"dnd_reason": "path_done"}, r"metadata dnd_reason: not a contract key, and 'end_reason' is missing"),
+        ({"force_ceiling": "rotation:11,0"}, r"metadata force_ceiling: expected text matching"),
+        ({"bad key": "x"}, r"metadata bad key: expected a key of letters, digits"),
+    ],
+)
 def test_metadata_outside_the_contract_is_refused(metadata, match):
     trial = make_trial(np.arange(10) * 10 * MS, metadata=metadata)
     with pytest.raises(TrialFormatError, match=rf"bad.mcap: {match}"):
@@ -304,12 +326,35 @@ def test_a_damaged_metadata_key_is_not_kept_as_an_extra_one():
 def test_metadata_of_the_recordings_is_accepted():
     """Keys may be absent or empty ("not recorded"), except trial_id; the kuka2016 importer's and the simulator's values."""
     t = np.arange(10) * 10 * MS
-    kuka = {"dataset": "kuka2016", "trial_id": "DataRecord", "task": "free", "condition": "unknown", "subject": "kuka2016",
-            "hand": "unknown", "direction": "unknown", "speed": "self_selected", "seed": "", "config_hash": "",
-            "software_version": "0.4.0", "robot_mode": "not recorded", "skipped_lines": "8011"}
-    sim = {"dataset": "sim", "trial_id": "eval_combined_03", "task": "COMBINED", "condition": "closed_loop", "subject": "s01",
-           "hand": "left", "direction": "back", "speed": "slow", "seed": "2016", "config_hash": "e44098f4ac87e924",
-           "end_reason": "path_done,path_done", "servo_lag_s": "0.2491"}
+    kuka = {
+        "dataset": "kuka2016",
+        "trial_id": "DataRecord",
+        "task": "free",
+        "condition": "unknown",
+        "subject": "kuka2016",
+        "hand": "unknown",
+        "direction": "unknown",
+        "speed": "self_selected",
+        "seed": "",
+        "config_hash": "",
+        "software_version": "0.4.0",
+        "robot_mode": "not recorded",
+        "skipped_lines": "8011",
+    }
+    sim = {
+        "dataset": "sim",
+        "trial_id": "eval_combined_03",
+        "task": "COMBINED",
+        "condition": "closed_loop",
+        "subject": "s01",
+        "hand": "left",
+        "direction": "back",
+        "speed": "slow",
+        "seed": "2016",
+        "config_hash": "e44098f4ac87e924",
+        "end_reason": "path_done,path_done",
+        "servo_lag_s": "0.2491",
+    }
     for metadata in (kuka, sim, {"trial_id": "x"}):
         trial = make_trial(t)
         frames = resample(type(trial)(**{**trial.__dict__, "metadata": metadata}), _cfg())
@@ -320,8 +365,11 @@ def test_wrench_beyond_the_plausibility_limits_is_refused():
     t = np.arange(10) * 10 * MS
     force, torque = np.zeros((10, 3)), np.zeros((10, 3))
     force[4] = [400.0, 300.0, 1.0]  # |F| = 500.001 N
-    with pytest.raises(TrialFormatError, match=r"bad.mcap: /robot/wrench force: \|F\| = 500.001 N at message 4 \(t=40000000 ns\) "
-                                               r"exceeds max_force_n=500 \(x=400, y=300, z=1\)"):
+    with pytest.raises(
+        TrialFormatError,
+        match=r"bad.mcap: /robot/wrench force: \|F\| = 500.001 N at message 4 \(t=40000000 ns\) "
+        r"exceeds max_force_n=500 \(x=400, y=300, z=1\)",
+    ):
         resample(make_trial(t, force, torque), _cfg(), "bad.mcap")
     assert resample(make_trial(t, force, torque), _cfg(max_force_n=600)).height == 3
     torque[9, 1] = 1.15e251
@@ -351,20 +399,30 @@ def test_pose_beyond_the_plausibility_limit_is_refused():
     x = np.linspace(0, 1, 10)
     x[6] = 1e250
     bad = type(trial)(**{**trial.__dict__, "pose": PoseSeries.planar(t, x, np.zeros(10), np.zeros(10))})
-    with pytest.raises(TrialFormatError, match=r"bad.mcap: /robot/pose position: \|p\| = 1e\+250 m at message 6 .* "
-                                               r"exceeds max_position_m=10"):
+    with pytest.raises(
+        TrialFormatError,
+        match=r"bad.mcap: /robot/pose position: \|p\| = 1e\+250 m at message 6 .* "
+        r"exceeds max_position_m=10",
+    ):
         resample(bad, _cfg(), "bad.mcap")
     x[6] = 20.0
     ok = type(trial)(**{**trial.__dict__, "pose": PoseSeries.planar(t, x, np.zeros(10), np.zeros(10))})
     assert resample(ok, _cfg(max_position_m=25)).height == 3
 
 
-@pytest.mark.parametrize("values, times, match", [
-    (("rotation", "rotation\x00"), (0, 5), r"/intent/predicted/hmm2: expected one of \['impedance', 'rotation', 'translation'\], "
-                                           r"got 'rotation\\x00' at message 1 \(t=50000000 ns\)"),
-    (("rotation", "roCation"), (0, 5), r"/intent/predicted/hmm2: expected one of .*, got 'roCation' at message 1"),
-    (("rotation", "translation"), (5, 0), r"/intent/predicted/hmm2: time goes backwards at message 1"),
-])
+@pytest.mark.parametrize(
+    "values, times, match",
+    [
+        (
+            ("rotation", "rotation\x00"),
+            (0, 5),
+            r"/intent/predicted/hmm2: expected one of \['impedance', 'rotation', 'translation'\], "
+            r"got 'rotation\\x00' at message 1 \(t=50000000 ns\)",
+        ),
+        (("rotation", "roCation"), (0, 5), r"/intent/predicted/hmm2: expected one of .*, got 'roCation' at message 1"),
+        (("rotation", "translation"), (5, 0), r"/intent/predicted/hmm2: time goes backwards at message 1"),
+    ],
+)
 def test_predicted_labels_are_checked_like_mode_and_intent(values, times, match):
     from pipeline.core.trial import LabelSeries
 
@@ -374,10 +432,13 @@ def test_predicted_labels_are_checked_like_mode_and_intent(values, times, match)
         resample(make_trial(t, predicted=predicted), _cfg(), "bad.mcap")
 
 
-@pytest.mark.parametrize("quaternion, match", [
-    ((0.0, 0.0, np.nan, 1.0), r"/robot/pose orientation: expected finite values, got \[0.0, 0.0, nan, 1.0\] at message 6"),
-    ((0.0, 0.0, 0.0, 1.25), r"/robot/pose orientation: expected a unit quaternion, got norm 1.25 .* at message 6"),
-])
+@pytest.mark.parametrize(
+    "quaternion, match",
+    [
+        ((0.0, 0.0, np.nan, 1.0), r"/robot/pose orientation: expected finite values, got \[0.0, 0.0, nan, 1.0\] at message 6"),
+        ((0.0, 0.0, 0.0, 1.25), r"/robot/pose orientation: expected a unit quaternion, got norm 1.25 .* at message 6"),
+    ],
+)
 def test_a_pose_that_is_not_one_is_refused(quaternion, match):
     from pipeline.core.trial import PoseSeries
 
@@ -428,12 +489,15 @@ def test_joint_states_in_another_order_are_read_by_name(tmp_path, rng):
     assert not resample(make_trial(t, trial.wrench.force, trial.wrench.torque), _cfg()).equals(ordered)  # ty corrected
 
 
-@pytest.mark.parametrize("case, match", [
-    ("nan", r"/robot/joint_states J7: expected a finite joint angle within ±2π rad, got nan at message 3 \(t=30000000 ns\)"),
-    ("absurd", r"/robot/joint_states J7: expected a finite joint angle within ±2π rad, got 1e\+200 at message 3"),
-    ("backwards", r"/robot/joint_states: time goes backwards at message 3"),
-    ("missing", r"/robot/joint_states: calibration needs joint 'J7', not recorded"),
-])
+@pytest.mark.parametrize(
+    "case, match",
+    [
+        ("nan", r"/robot/joint_states J7: expected a finite joint angle within ±2π rad, got nan at message 3 \(t=30000000 ns\)"),
+        ("absurd", r"/robot/joint_states J7: expected a finite joint angle within ±2π rad, got 1e\+200 at message 3"),
+        ("backwards", r"/robot/joint_states: time goes backwards at message 3"),
+        ("missing", r"/robot/joint_states: calibration needs joint 'J7', not recorded"),
+    ],
+)
 def test_the_calibration_joint_is_checked(case, match):
     t = np.arange(10) * 10 * MS
     position = np.zeros((10, 2))
@@ -482,9 +546,10 @@ def test_a_file_without_trial_metadata_takes_it_from_the_dataset_config(tmp_path
     assert "no 'trial' Metadata record" in caplog.text and "session_03" in caplog.text
 
 
-@pytest.mark.parametrize("section, key", [({"trial_id": "x"}, "trial_metadata.trial_id"),
-                                          ({"task": "ROTATIOM"}, "trial_metadata.task"),
-                                          ({"seed": 7}, "trial_metadata.seed")])
+@pytest.mark.parametrize(
+    "section, key",
+    [({"trial_id": "x"}, "trial_metadata.trial_id"), ({"task": "ROTATIOM"}, "trial_metadata.task"), ({"seed": 7}, "trial_metadata.seed")],
+)
 def test_trial_metadata_in_the_config_is_validated(section, key):
     from pipeline.core.errors import ConfigError
 
@@ -515,11 +580,11 @@ def _rosbags_bag(folder: Path, wrench_topic: str, pose_topic: str, wrench_delay_
         for i in range(n):
             t = T0_EPOCH + i * 10 * MS
             h = header(stamp=time(sec=t // 10**9, nanosec=t % 10**9), frame_id="flange")
-            msg = stamped_wrench(header=h, wrench=wrench(force=vector(x=float(i), y=2.0, z=3.0),
-                                                         torque=vector(x=0.1, y=0.2, z=0.3)))
+            msg = stamped_wrench(header=h, wrench=wrench(force=vector(x=float(i), y=2.0, z=3.0), torque=vector(x=0.1, y=0.2, z=0.3)))
             writer.write(wrench_conn, t + int(delays[i]) * MS, store.serialize_cdr(msg, stamped_wrench.__msgtype__))
-            msg = stamped_pose(header=h, pose=pose(position=point(x=0.001 * i, y=0.0, z=0.6),
-                                                   orientation=quaternion(x=0.0, y=0.0, z=0.0, w=1.0)))
+            msg = stamped_pose(
+                header=h, pose=pose(position=point(x=0.001 * i, y=0.0, z=0.6), orientation=quaternion(x=0.0, y=0.0, z=0.0, w=1.0))
+            )
             writer.write(pose_conn, t, store.serialize_cdr(msg, stamped_pose.__msgtype__))
 
 
@@ -585,8 +650,12 @@ def test_messages_written_late_are_read_in_log_time_order(tmp_path):
         writer = TrialWriter(f, dict(DEFAULT_TOPICS))
         writer.write_metadata("trial", dict(trial.metadata))
         for rows in (early_rows, late_rows):  # messages 50-59 come after 99 in the file
-            _write_stamped(writer, DEFAULT_TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped",
-                           WrenchSeries(w.t_ns[rows], w.force[rows], w.torque[rows]))
+            _write_stamped(
+                writer,
+                DEFAULT_TOPICS["wrench"],
+                "geometry_msgs/msg/WrenchStamped",
+                WrenchSeries(w.t_ns[rows], w.force[rows], w.torque[rows]),
+            )
         _write_stamped(writer, DEFAULT_TOPICS["pose"], "geometry_msgs/msg/PoseStamped", trial.pose)
         writer.finish()
     a = run([in_order], tmp_path / "a" / "frames.parquet", _cfg())

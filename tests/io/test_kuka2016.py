@@ -17,8 +17,11 @@ from pipeline.io.kuka2016 import overlap_groups, parse_datarecord, parse_jahmm, 
 from pipeline.io.mcap_trial import read_trial
 from pipeline.io.segment import assign_split
 
-KUKA = {"max_gap_ms": 600, "calibration": {"offsets": {"fx": -3.6, "fy": 3.0, "fz": -14.5}, "ty_correction": "running2hmms"},
-        "sequences": {"rotation": "dataTrainRot.txt", "translation": "dataTrainTra.txt"}}
+KUKA = {
+    "max_gap_ms": 600,
+    "calibration": {"offsets": {"fx": -3.6, "fy": 3.0, "fz": -14.5}, "ty_correction": "running2hmms"},
+    "sequences": {"rotation": "dataTrainRot.txt", "translation": "dataTrainTra.txt"},
+}
 
 
 def _row(t_ms, fx=1.0, j7=0.2, hmm=0, sf=1):
@@ -109,8 +112,9 @@ def test_given_test_split_is_used(kuka2016_dir, tmp_path):
     test_rot.write_text((kuka2016_dir / "dataTrainRot.txt").read_text().splitlines()[0] + "\n")
     test_tra = tmp_path / "testTra.txt"
     test_tra.write_text((kuka2016_dir / "dataTrainTra.txt").read_text().splitlines()[0] + "\n")
-    cfg = DatasetConfig.from_dict("kuka2016", {**KUKA, "path": str(kuka2016_dir),
-                                               "test_sequences": {"rotation": str(test_rot), "translation": str(test_tra)}})
+    cfg = DatasetConfig.from_dict(
+        "kuka2016", {**KUKA, "path": str(kuka2016_dir), "test_sequences": {"rotation": str(test_rot), "translation": str(test_tra)}}
+    )
     seq = run_jahmm(cfg, SegmentConfig(seed=2016), tmp_path / "seq.parquet")
     per_split = seq.group_by("split").agg(pl.col("seq_id").n_unique().alias("n")).sort("split")
     assert per_split["n"].to_list() == [2, 240]
@@ -121,12 +125,12 @@ def _test_lines_sharing_with_training(seq: pl.DataFrame) -> dict[str, int]:
     out = {}
     for intent in ("rotation", "translation"):
         rows = seq.filter(pl.col("intent") == intent)
-        vectors = {split: set(map(tuple, rows.filter(pl.col("split") == split).select("ty", "tz", "fx").rows()))
-                   for split in ("train", "test")}
+        vectors = {
+            split: set(map(tuple, rows.filter(pl.col("split") == split).select("ty", "tz", "fx").rows())) for split in ("train", "test")
+        }
         test = rows.filter(pl.col("split") == "test")
         out[intent] = sum(
-            bool(set(map(tuple, group.select("ty", "tz", "fx").rows())) & vectors["train"])
-            for _, group in test.group_by("seq_id")
+            bool(set(map(tuple, group.select("ty", "tz", "fx").rows())) & vectors["train"]) for _, group in test.group_by("seq_id")
         )
     return out
 
@@ -137,7 +141,7 @@ def _write_overlapping_lines(path, rng, n_recordings=6, shifts=(0, 5, 10), dupli
     for r in range(n_recordings):
         recording = np.round(rng.normal(size=(25 + max(shifts), 3)), 6)
         for shift in shifts:
-            window = recording[shift:shift + 25]
+            window = recording[shift : shift + 25]
             lines.append("".join(f"[{a:.6f} {b:.6f} {c:.6f}]; " for a, b, c in window))
             recording_of.append(r)
     if duplicate:
@@ -159,7 +163,9 @@ def test_overlap_groups_follow_the_recordings(tmp_path, rng):
 def test_split_over_overlap_groups_cannot_leak(tmp_path, rng, seed):
     recording_rot = _write_overlapping_lines(tmp_path / "rot.txt", rng)
     recording_tra = _write_overlapping_lines(tmp_path / "tra.txt", rng, duplicate=False)
-    cfg = DatasetConfig.from_dict("kuka2016", {**KUKA, "path": str(tmp_path), "sequences": {"rotation": "rot.txt", "translation": "tra.txt"}})
+    cfg = DatasetConfig.from_dict(
+        "kuka2016", {**KUKA, "path": str(tmp_path), "sequences": {"rotation": "rot.txt", "translation": "tra.txt"}}
+    )
     seq = run_jahmm(cfg, SegmentConfig(seed=seed), tmp_path / "seq.parquet")
     assert _test_lines_sharing_with_training(seq) == {"rotation": 0, "translation": 0}
     firsts = seq.filter(pl.col("k") == 0)
@@ -182,6 +188,9 @@ def test_a_jahmm_line_of_another_length_is_refused_by_line(tmp_path):
 
     path = tmp_path / "ragged.txt"
     path.write_text("\n[1 2 3]; [1 2 3]; [1 2 3]; \n[1 2 3]; [1 2 3]; \n")
-    with pytest.raises(TrialFormatError, match=r"ragged.txt: line 3: expected 3 observations as on the file's first "
-                                               r"sequence line \(line 2\), got 2"):
+    with pytest.raises(
+        TrialFormatError,
+        match=r"ragged.txt: line 3: expected 3 observations as on the file's first "
+        r"sequence line \(line 2\), got 2",
+    ):
         parse_jahmm(path, 3)

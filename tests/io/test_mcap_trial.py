@@ -23,10 +23,16 @@ from pipeline.core.trial import DEFAULT_TOPICS, JointSeries, LabelSeries, PoseSe
 
 def _random_trial(rng, n=500):
     t = np.cumsum(rng.integers(5_000_000, 15_000_000, size=n)).astype(np.int64)
-    trial = make_trial(t, rng.normal(size=(n, 3)), rng.normal(size=(n, 3)),
-                       intents=(("rest", 0), ("rotation", int(t[n // 5])), ("rest", int(t[4 * n // 5]))),
-                       predicted={"": LabelSeries(np.array([t[3]]), ("rotation",)),
-                                  "hmm2": LabelSeries(np.array([t[5], t[9]]), ("translation", "rotation"))})
+    trial = make_trial(
+        t,
+        rng.normal(size=(n, 3)),
+        rng.normal(size=(n, 3)),
+        intents=(("rest", 0), ("rotation", int(t[n // 5])), ("rest", int(t[4 * n // 5]))),
+        predicted={
+            "": LabelSeries(np.array([t[3]]), ("rotation",)),
+            "hmm2": LabelSeries(np.array([t[5], t[9]]), ("translation", "rotation")),
+        },
+    )
     return trial
 
 
@@ -122,8 +128,15 @@ def test_bulk_joint_state_encoding_equals_mcap_ros2(names, rng):
     ours = encode_joint_states(t, names, position)
     for i in range(3):
         stamp = {"sec": int(t[i] // 10**9), "nanosec": int(t[i] % 10**9)}
-        reference = encode({"header": {"stamp": stamp, "frame_id": ""}, "name": list(names),
-                            "position": position[i].tolist(), "velocity": [], "effort": []})
+        reference = encode(
+            {
+                "header": {"stamp": stamp, "frame_id": ""},
+                "name": list(names),
+                "position": position[i].tolist(),
+                "velocity": [],
+                "effort": [],
+            }
+        )
         assert ours[i].tobytes() == bytes(reference)
 
 
@@ -135,8 +148,7 @@ class _LibraryTrialWriter(TrialWriter):
     with the data section CRC on as ours writes it."""
 
     def __init__(self, stream, topics, compression=CompressionType.ZSTD, chunk_size=1024 * 1024):
-        self._writer = Writer(stream, compression=compression, enable_crcs=True, enable_data_crcs=True,
-                              chunk_size=chunk_size)
+        self._writer = Writer(stream, compression=compression, enable_crcs=True, enable_data_crcs=True, chunk_size=chunk_size)
         self._writer.start(profile="ros2", library=f"pipeline {__version__}")
         self._topics = topics
         self._schemas, self._channels, self._encoders = {}, {}, {}
@@ -151,10 +163,11 @@ def _full_trial(rng, n):
     trial = _random_trial(rng, n=n)
     t = trial.wrench.t_ns
     aux = slice(None, None, 4)
-    extra = {"joints": JointSeries(t[aux], ("J7",), rng.normal(size=(len(t[aux]), 1))),
-             "human_wrench": WrenchSeries(t[aux], rng.normal(size=(len(t[aux]), 3)), rng.normal(size=(len(t[aux]), 3))),
-             "object_pose": PoseSeries.planar(t[aux], rng.normal(size=len(t[aux])), rng.normal(size=len(t[aux])),
-                                              rng.normal(size=len(t[aux])))}
+    extra = {
+        "joints": JointSeries(t[aux], ("J7",), rng.normal(size=(len(t[aux]), 1))),
+        "human_wrench": WrenchSeries(t[aux], rng.normal(size=(len(t[aux]), 3)), rng.normal(size=(len(t[aux]), 3))),
+        "object_pose": PoseSeries.planar(t[aux], rng.normal(size=len(t[aux])), rng.normal(size=len(t[aux])), rng.normal(size=len(t[aux]))),
+    }
     return type(trial)(**{**trial.__dict__, **extra})
 
 
@@ -164,8 +177,13 @@ def test_write_trial_is_byte_for_byte_mcaps_writer(tmp_path, rng, monkeypatch, c
     trial = _random_trial(rng, n=max(n, 10)) if n == 0 else _full_trial(rng, n)
     if n == 0:  # no samples at all: empty series, labels only
         empty = np.zeros(0, dtype=np.int64)
-        trial = type(trial)(**{**trial.__dict__, "wrench": WrenchSeries(empty, np.zeros((0, 3)), np.zeros((0, 3))),
-                               "pose": PoseSeries.planar(empty, [], [], [])})
+        trial = type(trial)(
+            **{
+                **trial.__dict__,
+                "wrench": WrenchSeries(empty, np.zeros((0, 3)), np.zeros((0, 3))),
+                "pose": PoseSeries.planar(empty, [], [], []),
+            }
+        )
     write_trial(tmp_path / "bulk.mcap", trial, compression=compression)
     monkeypatch.setattr(mcap_writer, "TrialWriter", _LibraryTrialWriter)
     write_trial(tmp_path / "library.mcap", trial, compression=compression)
@@ -180,20 +198,26 @@ def test_write_trial_is_byte_for_byte_mcaps_writer(tmp_path, rng, monkeypatch, c
 def test_chunking_indexes_and_summary_match_mcaps_writer(rng, chunk_size, compression):
     """Chunks closed at the same messages (also right after a schema or channel record), interleaved
     topics, single dict messages between bulk ones, metadata mid-file, a topic written twice."""
+
     def script(writer):
         t = np.cumsum(rng.integers(1, 10_000_000, size=300)).astype(np.int64)
         writer.write_metadata("trial", {"trial_id": "x", "note": "first"})
         writer.write_dict("/robot/mode", "std_msgs/msg/String", 5, {"data": "impedance"})
-        writer.write_payloads("/robot/wrench", "geometry_msgs/msg/WrenchStamped", t,
-                              encode_stamped(t, "flange", rng.normal(size=(300, 6))))
+        writer.write_payloads("/robot/wrench", "geometry_msgs/msg/WrenchStamped", t, encode_stamped(t, "flange", rng.normal(size=(300, 6))))
         writer.write_dict("/robot/mode", "std_msgs/msg/String", int(t[10]), {"data": "rotation"}, 1)
         writer.write_metadata("extra", {"k": "v"})
-        writer.write_payloads("/robot/pose", "geometry_msgs/msg/PoseStamped", t[::3],
-                              encode_stamped(t[::3], "base", rng.normal(size=(100, 7))))
-        writer.write_payloads("/robot/wrench", "geometry_msgs/msg/WrenchStamped", t[:7][::-1].copy(),
-                              encode_stamped(t[:7], "flange", rng.normal(size=(7, 6))))  # out of time order
-        writer.write_payloads("/robot/joint_states", "sensor_msgs/msg/JointState", t[:5],
-                              mcap_messages.encode_joint_states(t[:5], ("J7",), rng.normal(size=(5, 1))))
+        writer.write_payloads(
+            "/robot/pose", "geometry_msgs/msg/PoseStamped", t[::3], encode_stamped(t[::3], "base", rng.normal(size=(100, 7)))
+        )
+        writer.write_payloads(
+            "/robot/wrench", "geometry_msgs/msg/WrenchStamped", t[:7][::-1].copy(), encode_stamped(t[:7], "flange", rng.normal(size=(7, 6)))
+        )  # out of time order
+        writer.write_payloads(
+            "/robot/joint_states",
+            "sensor_msgs/msg/JointState",
+            t[:5],
+            mcap_messages.encode_joint_states(t[:5], ("J7",), rng.normal(size=(5, 1))),
+        )
         writer.write_dict("/intent/truth", "std_msgs/msg/String", 0, {"data": "rest"})
         writer.finish()
 
@@ -229,16 +253,16 @@ def test_chunk_closes_exactly_where_mcaps_writer_closes_it(delta, k, data_crcs):
     section CRC on or off as ``Writer(enable_data_crcs=...)`` writes it."""
     payloads = np.arange(20 * 40, dtype=np.uint64).astype(np.uint8).reshape(20, 40)
     t = np.arange(20, dtype=np.int64) * 1000
-    header = len(mcap_writer._record(Schema(1, b"x", "ros2msg", "a"))) + len(
-        mcap_writer._record(Channel(1, "/a", "cdr", {}, 1)))
+    header = len(mcap_writer._record(Schema(1, b"x", "ros2msg", "a"))) + len(mcap_writer._record(Channel(1, "/a", "cdr", {}, 1)))
     chunk_size = header + k * (31 + 40) + delta
     outputs = []
     for cls in (ChunkedWriter, Writer):
         stream = io.BytesIO()
         writer = cls(stream, compression=CompressionType.NONE, chunk_size=chunk_size, enable_data_crcs=data_crcs)
         writer.start("ros2", "test")
-        channel = writer.register_channel(topic="/a", message_encoding="cdr",
-                                          schema_id=writer.register_schema(name="a", encoding="ros2msg", data=b"x"))
+        channel = writer.register_channel(
+            topic="/a", message_encoding="cdr", schema_id=writer.register_schema(name="a", encoding="ros2msg", data=b"x")
+        )
         if cls is ChunkedWriter:
             writer.add_messages(channel, t[:10], payloads[:10], np.arange(10))
             writer.add_message(channel, 10_000, payloads[10].tobytes(), 10_000, 10)
@@ -281,9 +305,12 @@ def _per_message_records(path):
     if not data.startswith(b"\x89MCAP0\r\n"):
         return ("error", f"{path}: expected an MCAP file (magic bytes), got something else")
     if not data.endswith(b"\x89MCAP0\r\n") or len(data) < 16:
-        return ("error", f"{path}: truncated MCAP (no closing magic: the writer did not finish); rejected "
-                f"(the mcap CLI's 'mcap recover {path.name} -o recovered.mcap' keeps what it can read; or leave the trial "
-                f"out: datasets.<name>.exclude: [{path.stem}])")
+        return (
+            "error",
+            f"{path}: truncated MCAP (no closing magic: the writer did not finish); rejected "
+            f"(the mcap CLI's 'mcap recover {path.name} -o recovered.mcap' keeps what it can read; or leave the trial "
+            f"out: datasets.<name>.exclude: [{path.stem}])",
+        )
     groups = {}
     try:
         reader = make_reader(io.BytesIO(data), validate_crcs=True)
@@ -316,18 +343,17 @@ def _bulk_records(path):
     return ("ok", {t: (r.msg_type, r.t_ns.tolist(), r.payloads) for t, r in raw.items()}, metadata)
 
 
-def _interleaved_file(path, rng, compression=CompressionType.NONE, enable_crcs=True, chunk_size=1500, n=120,
-                      use_chunking=True):
+def _interleaved_file(path, rng, compression=CompressionType.NONE, enable_crcs=True, chunk_size=1500, n=120, use_chunking=True):
     """mcap's own Writer, message by message: two WrenchStamped channels of one size interleaved, a third
     channel on one of their topics, frame ids of two lengths, String messages in between; then a run of
     one channel (long enough to be read in place, in one chunk) and the two channels interleaved again."""
     t = np.cumsum(rng.integers(5_000_000, 15_000_000, size=n)).astype(np.int64)
     with open(path, "wb") as f:
-        writer = Writer(f, compression=compression, enable_crcs=enable_crcs, chunk_size=chunk_size,
-                        use_chunking=use_chunking)
+        writer = Writer(f, compression=compression, enable_crcs=enable_crcs, chunk_size=chunk_size, use_chunking=use_chunking)
         writer.start("ros2", "test")
-        wrench = writer.register_schema("geometry_msgs/msg/WrenchStamped", "ros2msg",
-                                        mcap_messages.MSGDEFS["geometry_msgs/msg/WrenchStamped"].encode())
+        wrench = writer.register_schema(
+            "geometry_msgs/msg/WrenchStamped", "ros2msg", mcap_messages.MSGDEFS["geometry_msgs/msg/WrenchStamped"].encode()
+        )
         string = writer.register_schema("std_msgs/msg/String", "ros2msg", mcap_messages.MSGDEFS["std_msgs/msg/String"].encode())
         robot = writer.register_channel("/robot/wrench", "cdr", wrench)
         human = writer.register_channel("/human/wrench", "cdr", wrench)
@@ -347,8 +373,11 @@ def _interleaved_file(path, rng, compression=CompressionType.NONE, enable_crcs=T
 
 
 def test_bulk_reader_reads_what_mcaps_reader_reads(tmp_path, rng):
-    files = [_interleaved_file(tmp_path / f"interleaved_{c.name}.mcap", rng, compression=c, chunk_size=size)
-             for c in (CompressionType.NONE, CompressionType.ZSTD, CompressionType.LZ4) for size in (1, 700, 1 << 20)]
+    files = [
+        _interleaved_file(tmp_path / f"interleaved_{c.name}.mcap", rng, compression=c, chunk_size=size)
+        for c in (CompressionType.NONE, CompressionType.ZSTD, CompressionType.LZ4)
+        for size in (1, 700, 1 << 20)
+    ]
     files.append(_interleaved_file(tmp_path / "no_chunks.mcap", rng, use_chunking=False))
     files.append(_interleaved_file(tmp_path / "no_crcs.mcap", rng, enable_crcs=False))
     for compression in (CompressionType.ZSTD, CompressionType.NONE):
@@ -408,7 +437,7 @@ def test_bulk_reader_refuses_a_record_that_overruns_its_chunk(tmp_path, rng):
     size = 22 + encode_stamped(np.zeros(1, dtype=np.int64), "flange", np.zeros((1, 6))).shape[1]
     at = data.find(bytes([0x05]) + size.to_bytes(8, "little"))  # the first such WrenchStamped message record
     assert at > 0
-    data[at + 1:at + 9] = (size + 1_000_000).to_bytes(8, "little")
+    data[at + 1 : at + 9] = (size + 1_000_000).to_bytes(8, "little")
     path.write_bytes(bytes(data))
     assert _per_message_records(path)[0] == "ok"  # what mcap does with it
     with pytest.raises(TrialFormatError, match=rf"no_crcs.mcap: damaged MCAP \(ChunkRecordError: record of {size + 1_000_000} bytes"):
@@ -423,14 +452,14 @@ def test_message_on_a_channel_missing_from_the_summary_is_refused_by_name(tmp_pa
         writer.add_message(9, 0, b"\x00\x01\x00\x00", 0, 0)  # channel 9 was never registered
         writer.finish()
     assert _per_message_records(path) == ("error", f"{path}: damaged MCAP (KeyError: 9)")  # what mcap says
-    assert _bulk_records(path) == ("error", f"{path}: Chunk record at byte 33: a message on channel 9, which the "
-                                            "summary does not define")
+    assert _bulk_records(path) == ("error", f"{path}: Chunk record at byte 33: a message on channel 9, which the summary does not define")
 
 
 def _set(row, columns, value):
     def change(payloads):
         payloads[row, columns] = value
         return payloads
+
     return change
 
 
@@ -442,16 +471,20 @@ def test_stamped_payloads_are_checked_one_by_one_in_the_bulk_decode(tmp_path, rn
     back = read_trial(path, required=("wrench",))
     with open(path, "rb") as f:
         reader = make_reader(f, decoder_factories=[Factory()])
-        expected = [[m.wrench.force.x, m.wrench.force.y, m.wrench.force.z, m.wrench.torque.x, m.wrench.torque.y,
-                     m.wrench.torque.z] for _, _, _, m in reader.iter_decoded_messages(["/robot/wrench"], log_time_order=False)]
+        expected = [
+            [m.wrench.force.x, m.wrench.force.y, m.wrench.force.z, m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z]
+            for _, _, _, m in reader.iter_decoded_messages(["/robot/wrench"], log_time_order=False)
+        ]
     np.testing.assert_array_equal(np.hstack([back.wrench.force, back.wrench.torque]), expected)
 
     t = np.arange(5, dtype=np.int64) * 10_000_000
     good = encode_stamped(t, "flange", rng.normal(size=(5, 6)))
     for payloads, problem in [
         # one payload whose frame_id length puts the floats 8 bytes later than its size allows
-        (_set(2, slice(12, 16), np.frombuffer((15).to_bytes(4, "little"), np.uint8)),
-         f"payload of {good.shape[1]} bytes does not hold 6 float64 fields"),
+        (
+            _set(2, slice(12, 16), np.frombuffer((15).to_bytes(4, "little"), np.uint8)),
+            f"payload of {good.shape[1]} bytes does not hold 6 float64 fields",
+        ),
         (_set(3, 1, 0), r"expected little-endian CDR payloads \(encapsulation 00 01\)"),  # big-endian CDR
     ]:
         bad = tmp_path / "bad.mcap"
@@ -477,8 +510,9 @@ def _joint_states_file(path, messages):
             stamp = {"sec": i, "nanosec": 7 * i}
             message = dict(message)
             header = {"stamp": stamp, "frame_id": message.pop("frame_id", "")}
-            writer.write_message(DEFAULT_TOPICS["joints"], schema, {"header": header, **message},
-                                 log_time=i * 1000, publish_time=i * 1000, sequence=i)
+            writer.write_message(
+                DEFAULT_TOPICS["joints"], schema, {"header": header, **message}, log_time=i * 1000, publish_time=i * 1000, sequence=i
+            )
         writer.add_metadata("trial", {"trial_id": "j"})
     return path
 
@@ -521,21 +555,29 @@ def test_bulk_joint_state_decode_equals_mcap_ros2(tmp_path, rng, case):
         assert back.joints.names == names and back.joints.position.tobytes() == expected.tobytes()
 
 
-@pytest.mark.parametrize("case, problem", [
-    ("lengths_change", r"message 50 \(log time 50000 ns\): 1 positions for the 2 names \['J1', 'J7'\]"),
-    ("no_positions", r"message 51 \(log time 51000 ns\): 0 positions for the 2 names"),
-    ("three_positions", r"message 0 \(log time 0 ns\): 3 positions for the 2 names"),
-    ("names_change", r"message 9 \(log time 9000 ns\): names \['K1', 'K7'\] are not the first message's \['J1', 'J7'\] "
-                     r"\(missing \['J1', 'J7'\], extra \['K1', 'K7'\]\)"),
-    ("missing", r"message 4 \(log time 4000 ns\): names \['J1'\] are not the first message's \['J1', 'J7'\] "
-                r"\(missing \['J7'\], extra \[\]\)"),
-    ("duplicate", r"message 3 \(log time 3000 ns\): joint 'J7' named twice in \['J7', 'J7'\]"),
-    ("effort", r"message 8 \(log time 8000 ns\): 1 effort values for the 2 names"),
-])
+@pytest.mark.parametrize(
+    "case, problem",
+    [
+        ("lengths_change", r"message 50 \(log time 50000 ns\): 1 positions for the 2 names \['J1', 'J7'\]"),
+        ("no_positions", r"message 51 \(log time 51000 ns\): 0 positions for the 2 names"),
+        ("three_positions", r"message 0 \(log time 0 ns\): 3 positions for the 2 names"),
+        (
+            "names_change",
+            r"message 9 \(log time 9000 ns\): names \['K1', 'K7'\] are not the first message's \['J1', 'J7'\] "
+            r"\(missing \['J1', 'J7'\], extra \['K1', 'K7'\]\)",
+        ),
+        (
+            "missing",
+            r"message 4 \(log time 4000 ns\): names \['J1'\] are not the first message's \['J1', 'J7'\] "
+            r"\(missing \['J7'\], extra \[\]\)",
+        ),
+        ("duplicate", r"message 3 \(log time 3000 ns\): joint 'J7' named twice in \['J7', 'J7'\]"),
+        ("effort", r"message 8 \(log time 8000 ns\): 1 effort values for the 2 names"),
+    ],
+)
 def test_malformed_joint_states_are_refused_by_message(tmp_path, rng, case, problem):
     n = 60
-    messages = [{"name": ["J1", "J7"], "position": rng.normal(size=2).tolist(), "velocity": [], "effort": []}
-                for _ in range(n)]
+    messages = [{"name": ["J1", "J7"], "position": rng.normal(size=2).tolist(), "velocity": [], "effort": []} for _ in range(n)]
     if case == "lengths_change":
         messages[50]["position"] = messages[50]["position"][:1]
     elif case == "no_positions":
@@ -566,8 +608,11 @@ def test_undecodable_joint_state_is_refused_by_name(tmp_path):
         writer.write_metadata("trial", {"trial_id": "j"})
         writer.write_payloads(DEFAULT_TOPICS["joints"], "sensor_msgs/msg/JointState", t, payloads)
         writer.finish()
-    with pytest.raises(TrialFormatError, match=r"joints.mcap: /robot/joint_states: message 0 \(log time 0 ns\): "
-                                               r"undecodable sensor_msgs/JointState"):
+    with pytest.raises(
+        TrialFormatError,
+        match=r"joints.mcap: /robot/joint_states: message 0 \(log time 0 ns\): "
+        r"undecodable sensor_msgs/JointState",
+    ):
         read_trial(path, required=())
 
 
@@ -601,13 +646,13 @@ def _summary_records(data):
 
 
 def _put(data, at, value, size):
-    data[at:at + size] = int(value).to_bytes(size, "little")
+    data[at : at + size] = int(value).to_bytes(size, "little")
 
 
 def _without_crcs(data):
     """The same file with its summary and data section CRCs zeroed (not written), so that deeper checks are reached."""
     footer = len(data) - 8 - 29
-    summary_start = int.from_bytes(data[footer + 9:footer + 17], "little")
+    summary_start = int.from_bytes(data[footer + 9 : footer + 17], "little")
     _put(data, summary_start - 4, 0, 4)  # DataEnd.data_section_crc
     _put(data, footer + 25, 0, 4)  # Footer.summary_crc
 
@@ -616,7 +661,7 @@ def _summary_channel(data, topic):
     from mcap.opcode import Opcode
 
     for opcode, pos in _summary_records(data):
-        if opcode == Opcode.CHANNEL and data[pos + 17:pos + 17 + len(topic)] == topic.encode():
+        if opcode == Opcode.CHANNEL and data[pos + 17 : pos + 17 + len(topic)] == topic.encode():
             return pos
     raise AssertionError(topic)
 
@@ -652,12 +697,12 @@ def _damage(case, data, layout):
     elif case == "summary_start":
         _put(data, len(data) - 8 - 29 + 9, len(data) + 100, 8)
     elif case == "statistics":
-        _put(data, stats + 9, int.from_bytes(data[stats + 9:stats + 17], "little") + 1, 8)
+        _put(data, stats + 9, int.from_bytes(data[stats + 9 : stats + 17], "little") + 1, 8)
         _without_crcs(data)
     elif case == "message_index":  # the offset of a message index's first entry
         chunk = layout.chunks[0]
         at = chunk.offset + chunk.length + 9 + 2 + 4 + 8
-        _put(data, at, int.from_bytes(data[at:at + 8], "little") + 8, 8)
+        _put(data, at, int.from_bytes(data[at : at + 8], "little") + 8, 8)
         _without_crcs(data)
     elif case == "message_index_offset":  # a high bit of an entry's offset (it must not pass for another channel's)
         chunk = layout.chunks[0]
@@ -665,29 +710,41 @@ def _damage(case, data, layout):
         _without_crcs(data)
     elif case == "chunk_index":
         at = index + 9 + 16
-        _put(data, at, int.from_bytes(data[at:at + 8], "little") + 1, 8)
+        _put(data, at, int.from_bytes(data[at : at + 8], "little") + 1, 8)
         _without_crcs(data)
 
 
-@pytest.mark.parametrize("case, problem", [
-    ("summary_topic", r"footer summary_crc: incorrect summary CRC \(the footer records 0x[0-9a-f]{8}, the summary section"),
-    ("summary_topic_no_crcs", r"Chunk record at byte \d+: its Channel record \d+ differs from the summary's "
-                              r"\(topic '/intent/truth', .* vs topic '/intent/ttuth'"),
-    ("metadata_value", r"DataEnd record at byte \d+ data_section_crc: incorrect data section CRC"),
-    ("metadata_map_length", r"Metadata record at byte \d+ metadata"),
-    ("header_length", r"Header record at byte 8 length: 18446744073709551600 bytes run past the end of the data section"),
-    ("profile_length", r"Header record at byte 8 profile: length 4294967280 runs past the end of the record \(\d+ bytes left\)"),
-    ("profile", r"Header record at byte 8 profile: expected 'ros2' \(the trial contract\), got 'ros3'"),
-    ("chunk_size", r"Chunk record at byte \d+ uncompressed_size: 1099511627776 bytes is absurd \(limit 1073741824 = 1 GiB\); "
-                   r"refused before allocating"),
-    ("summary_start", r"footer summary_start: \d+ points beyond the end of the file \(\d+-byte file, footer at byte \d+\)"),
-    ("statistics", r"summary Statistics message_count: \d+, but the file holds \d+"),
-    ("chunk_index", r"summary ChunkIndex record for byte \d+: no Chunk record starts there"),
-    ("message_index_offset", r"MessageIndex record at byte \d+: offset 2199023\d+ lies beyond the chunk's \d+ bytes"),
-    ("message_index", r"MessageIndex record at byte \d+: the index of channel \d+ does not list the chunk's messages "
-                      r"\(it says \(log_time \d+, offset \d+\) on channel \d+, the chunk holds \(log_time \d+, offset \d+\) "
-                      r"on channel \d+\)"),
-])
+@pytest.mark.parametrize(
+    "case, problem",
+    [
+        ("summary_topic", r"footer summary_crc: incorrect summary CRC \(the footer records 0x[0-9a-f]{8}, the summary section"),
+        (
+            "summary_topic_no_crcs",
+            r"Chunk record at byte \d+: its Channel record \d+ differs from the summary's "
+            r"\(topic '/intent/truth', .* vs topic '/intent/ttuth'",
+        ),
+        ("metadata_value", r"DataEnd record at byte \d+ data_section_crc: incorrect data section CRC"),
+        ("metadata_map_length", r"Metadata record at byte \d+ metadata"),
+        ("header_length", r"Header record at byte 8 length: 18446744073709551600 bytes run past the end of the data section"),
+        ("profile_length", r"Header record at byte 8 profile: length 4294967280 runs past the end of the record \(\d+ bytes left\)"),
+        ("profile", r"Header record at byte 8 profile: expected 'ros2' \(the trial contract\), got 'ros3'"),
+        (
+            "chunk_size",
+            r"Chunk record at byte \d+ uncompressed_size: 1099511627776 bytes is absurd \(limit 1073741824 = 1 GiB\); "
+            r"refused before allocating",
+        ),
+        ("summary_start", r"footer summary_start: \d+ points beyond the end of the file \(\d+-byte file, footer at byte \d+\)"),
+        ("statistics", r"summary Statistics message_count: \d+, but the file holds \d+"),
+        ("chunk_index", r"summary ChunkIndex record for byte \d+: no Chunk record starts there"),
+        ("message_index_offset", r"MessageIndex record at byte \d+: offset 2199023\d+ lies beyond the chunk's \d+ bytes"),
+        (
+            "message_index",
+            r"MessageIndex record at byte \d+: the index of channel \d+ does not list the chunk's messages "
+            r"\(it says \(log_time \d+, offset \d+\) on channel \d+, the chunk holds \(log_time \d+, offset \d+\) "
+            r"on channel \d+\)",
+        ),
+    ],
+)
 def test_damaged_structure_is_refused_by_name(tmp_path, rng, case, problem):
     good = _small_trial_file(tmp_path / "good.mcap", rng, CompressionType.ZSTD if case == "chunk_size" else CompressionType.NONE)
     data = bytearray(good.read_bytes())
@@ -732,8 +789,9 @@ def test_two_trial_metadata_records_are_refused(tmp_path):
         writer = TrialWriter(f, dict(DEFAULT_TOPICS))
         writer.write_metadata("trial", {"trial_id": "a"})
         writer.write_metadata("trial", {"trial_id": "b"})
-        mcap_writer._write_stamped(writer, DEFAULT_TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped",
-                                  WrenchSeries(t, np.zeros((3, 3)), np.zeros((3, 3))))
+        mcap_writer._write_stamped(
+            writer, DEFAULT_TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped", WrenchSeries(t, np.zeros((3, 3)), np.zeros((3, 3)))
+        )
         writer.finish()
     with pytest.raises(TrialFormatError, match=r"two.mcap: Metadata record at byte \d+: a second Metadata record named 'trial'"):
         read_trial(path, required=("wrench",))
@@ -745,40 +803,52 @@ def test_a_payload_without_a_cdr_encapsulation_header_is_refused(tmp_path):
     with open(path, "wb") as f:
         writer = TrialWriter(f, dict(DEFAULT_TOPICS))
         writer.write_metadata("trial", {"trial_id": "x"})
-        mcap_writer._write_stamped(writer, DEFAULT_TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped",
-                                  WrenchSeries(t, np.zeros((3, 3)), np.zeros((3, 3))))
+        mcap_writer._write_stamped(
+            writer, DEFAULT_TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped", WrenchSeries(t, np.zeros((3, 3)), np.zeros((3, 3)))
+        )
         writer.write_dict(DEFAULT_TOPICS["intent"], "std_msgs/msg/String", 0, {"data": "rest"})
-        writer._writer.add_message(writer._channel(DEFAULT_TOPICS["intent"], "std_msgs/msg/String"), 2,
-                                   b"\x00\x11\x00\x00\x05\x00\x00\x00rest\x00", 2, 1)
+        writer._writer.add_message(
+            writer._channel(DEFAULT_TOPICS["intent"], "std_msgs/msg/String"), 2, b"\x00\x11\x00\x00\x05\x00\x00\x00rest\x00", 2, 1
+        )
         writer.finish()
-    with pytest.raises(TrialFormatError, match=r"labels.mcap: /intent/truth: message 1 \(log time 2 ns\): expected a CDR "
-                                               r"encapsulation header 00 00 or 00 01, got 00 11 00 00"):
+    with pytest.raises(
+        TrialFormatError,
+        match=r"labels.mcap: /intent/truth: message 1 \(log time 2 ns\): expected a CDR "
+        r"encapsulation header 00 00 or 00 01, got 00 11 00 00",
+    ):
         read_trial(path, required=("wrench",))
 
 
-@pytest.mark.parametrize("payload, accepted", [
-    (b"\x00\x01\x00\x00\x05\x00\x00\x00rest\x00", True),
-    (b"\x00\x01\x00\x00\x05\x00\x00\x00rest\x00\x00\x00\x00", True),  # padded to 4 bytes, as DDS does
-    (b"\x00\x00\x00\x00\x00\x00\x00\x05rest\x00", True),  # big-endian CDR
-    (b"\x00\x01\x00\x00\x05\x00\x00\x00rest\x01", False),  # no terminating NUL
-    (b"\x00\x01\x00\x00\x05\x00\x00\x00rest\x00\x00\x07\x00", False),  # padding that is not zero
-    (b"\x00\x01\x00\x00\x04\x00\x00\x00rest\x00", False),  # length one short: "res" and two bytes more
-    (b"\x00\x01\x00\x00\x01\x00\x00\x00rest\x00", False),
-])
+@pytest.mark.parametrize(
+    "payload, accepted",
+    [
+        (b"\x00\x01\x00\x00\x05\x00\x00\x00rest\x00", True),
+        (b"\x00\x01\x00\x00\x05\x00\x00\x00rest\x00\x00\x00\x00", True),  # padded to 4 bytes, as DDS does
+        (b"\x00\x00\x00\x00\x00\x00\x00\x05rest\x00", True),  # big-endian CDR
+        (b"\x00\x01\x00\x00\x05\x00\x00\x00rest\x01", False),  # no terminating NUL
+        (b"\x00\x01\x00\x00\x05\x00\x00\x00rest\x00\x00\x07\x00", False),  # padding that is not zero
+        (b"\x00\x01\x00\x00\x04\x00\x00\x00rest\x00", False),  # length one short: "res" and two bytes more
+        (b"\x00\x01\x00\x00\x01\x00\x00\x00rest\x00", False),
+    ],
+)
 def test_string_payloads_must_be_one_nul_terminated_string(tmp_path, payload, accepted):
     path = tmp_path / "labels.mcap"
     t = np.arange(3, dtype=np.int64)
     with open(path, "wb") as f:
         writer = TrialWriter(f, dict(DEFAULT_TOPICS))
         writer.write_metadata("trial", {"trial_id": "x"})
-        mcap_writer._write_stamped(writer, DEFAULT_TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped",
-                                  WrenchSeries(t, np.zeros((3, 3)), np.zeros((3, 3))))
+        mcap_writer._write_stamped(
+            writer, DEFAULT_TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped", WrenchSeries(t, np.zeros((3, 3)), np.zeros((3, 3)))
+        )
         writer.write_dict(DEFAULT_TOPICS["intent"], "std_msgs/msg/String", 0, {"data": "rest"})
         writer._writer.add_message(writer._channel(DEFAULT_TOPICS["intent"], "std_msgs/msg/String"), 2, payload, 2, 1)
         writer.finish()
     if accepted:
         assert read_trial(path, required=("wrench",)).intent.values == ("rest", "rest")
     else:
-        with pytest.raises(TrialFormatError, match=r"/intent/truth: message 1 \(log time 2 ns\): expected one NUL-terminated "
-                                                   r"string filling the payload"):
+        with pytest.raises(
+            TrialFormatError,
+            match=r"/intent/truth: message 1 \(log time 2 ns\): expected one NUL-terminated "
+            r"string filling the payload",
+        ):
             read_trial(path, required=("wrench",))

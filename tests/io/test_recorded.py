@@ -28,8 +28,9 @@ T0 = 1_700_000_000_000_000_000
 TOPICS = {"wrench": "/ft_sensor/wrench", "pose": "/iiwa/ee_pose", "mode": "/experiment/mode"}
 
 
-def write_bag(folder: Path, seconds: float = 8.0, force_x: float = 0.0, late: bool = True, mode: str = "translation",
-              wrench_of=None) -> None:
+def write_bag(
+    folder: Path, seconds: float = 8.0, force_x: float = 0.0, late: bool = True, mode: str = "translation", wrench_of=None
+) -> None:
     """A rosbag2 folder (metadata.yaml + one MCAP storage file) as a lab's robot would record it:
     other topic names, extra topics (/tf, /rosout), a String mode topic, Unix-epoch times, the
     wrench logged a few ms after its header stamp, some wrench messages written late, no 'trial' record.
@@ -51,40 +52,59 @@ def write_bag(folder: Path, seconds: float = 8.0, force_x: float = 0.0, late: bo
 
     wrench_msgs = []
     with Writer(folder, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-        conn = {name: writer.add_connection(topic, msgtype, typestore=store) for name, topic, msgtype in (
-            ("wrench", TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped"),
-            ("pose", TOPICS["pose"], "geometry_msgs/msg/PoseStamped"),
-            ("mode", TOPICS["mode"], "std_msgs/msg/String"),
-            ("tf", "/tf", "tf2_msgs/msg/TFMessage"),
-            ("rosout", "/rosout", "rcl_interfaces/msg/Log"))}
+        conn = {
+            name: writer.add_connection(topic, msgtype, typestore=store)
+            for name, topic, msgtype in (
+                ("wrench", TOPICS["wrench"], "geometry_msgs/msg/WrenchStamped"),
+                ("pose", TOPICS["pose"], "geometry_msgs/msg/PoseStamped"),
+                ("mode", TOPICS["mode"], "std_msgs/msg/String"),
+                ("tf", "/tf", "tf2_msgs/msg/TFMessage"),
+                ("rosout", "/rosout", "rcl_interfaces/msg/Log"),
+            )
+        }
         writer.write(conn["mode"], T0, cdr(ty["std_msgs/msg/String"](data=mode)))
         for i in range(n):
             t = T0 + i * 10 * MS
             fx, fy, fz, tx, ty_, tz = wrench_of(i) if wrench_of else (force_x + 0.01 * i, 1.0, 0.0, 0.0, 0.2, -0.1)
-            wrench = ty["geometry_msgs/msg/WrenchStamped"](header=h(t, "ft"), wrench=ty["geometry_msgs/msg/Wrench"](
-                force=vector(x=fx, y=fy, z=fz), torque=vector(x=tx, y=ty_, z=tz)))
+            wrench = ty["geometry_msgs/msg/WrenchStamped"](
+                header=h(t, "ft"), wrench=ty["geometry_msgs/msg/Wrench"](force=vector(x=fx, y=fy, z=fz), torque=vector(x=tx, y=ty_, z=tz))
+            )
             wrench_msgs.append((t + 4 * MS, cdr(wrench)))
-            pose = ty["geometry_msgs/msg/PoseStamped"](header=h(t, "base"), pose=ty["geometry_msgs/msg/Pose"](
-                position=ty["geometry_msgs/msg/Point"](x=0.0, y=0.0005 * i, z=0.6), orientation=quaternion(x=0.0, y=0.0, z=0.0, w=1.0)))
+            pose = ty["geometry_msgs/msg/PoseStamped"](
+                header=h(t, "base"),
+                pose=ty["geometry_msgs/msg/Pose"](
+                    position=ty["geometry_msgs/msg/Point"](x=0.0, y=0.0005 * i, z=0.6), orientation=quaternion(x=0.0, y=0.0, z=0.0, w=1.0)
+                ),
+            )
             writer.write(conn["pose"], t, cdr(pose))
             if i % 10 == 0:
-                tf = ty["geometry_msgs/msg/TransformStamped"](header=h(t, "base"), child_frame_id="flange",
-                                                                transform=ty["geometry_msgs/msg/Transform"](
-                                                                    translation=vector(x=0.0, y=0.0, z=0.6), rotation=quaternion(x=0.0, y=0.0, z=0.0, w=1.0)))
+                tf = ty["geometry_msgs/msg/TransformStamped"](
+                    header=h(t, "base"),
+                    child_frame_id="flange",
+                    transform=ty["geometry_msgs/msg/Transform"](
+                        translation=vector(x=0.0, y=0.0, z=0.6), rotation=quaternion(x=0.0, y=0.0, z=0.0, w=1.0)
+                    ),
+                )
                 writer.write(conn["tf"], t, cdr(ty["tf2_msgs/msg/TFMessage"](transforms=[tf])))
         order = list(range(n))
         if late:  # messages 100-119 written after the rest: log time goes back in file order
             order = order[:100] + order[120:] + order[100:120]
         for i in order:
             writer.write(conn["wrench"], *wrench_msgs[i])
-        log = ty["rcl_interfaces/msg/Log"](stamp=time(sec=T0 // 10**9, nanosec=0), level=20, name="logger", msg="done",
-                                            file="x.cpp", function="f", line=1)
+        log = ty["rcl_interfaces/msg/Log"](
+            stamp=time(sec=T0 // 10**9, nanosec=0), level=20, name="logger", msg="done", file="x.cpp", function="f", line=1
+        )
         writer.write(conn["rosout"], T0 + n * 10 * MS, cdr(log))
 
 
 def bags_config(tmp: Path, **extra) -> dict:
-    return {"topics": TOPICS, "max_gap_ms": 200, "time_base": "header_stamp",
-            "trial_metadata": {"task": "TRANSLATION", "condition": "translation"}, **extra}
+    return {
+        "topics": TOPICS,
+        "max_gap_ms": 200,
+        "time_base": "header_stamp",
+        "trial_metadata": {"task": "TRANSLATION", "condition": "translation"},
+        **extra,
+    }
 
 
 def test_rosbag2_folders_annotations_and_trial_table_by_config_alone(tmp_path):
@@ -92,13 +112,14 @@ def test_rosbag2_folders_annotations_and_trial_table_by_config_alone(tmp_path):
     for name, fx in (("session_a", 0.0), ("session_b", 5.0)):
         write_bag(raw / name, force_x=fx)
     (tmp_path / "annotations.csv").write_text(
-        "trial,start_s,end_s,intent\nsession_a,0,1,rest\nsession_a,1,6,translation\nsession_a,6,8,rest\n"
-        "session_b,2,5,rotation\n")
+        "trial,start_s,end_s,intent\nsession_a,0,1,rest\nsession_a,1,6,translation\nsession_a,6,8,rest\nsession_b,2,5,rotation\n"
+    )
     (tmp_path / "trials.csv").write_text("trial,subject,hand\nsession_a,p01,right\nsession_b,p02,left\n")
     found = discover_trials(raw)
     assert [p.parent.name for p in found] == ["session_a", "session_b"]
-    cfg = DatasetConfig.from_dict("bags", bags_config(tmp_path, annotations=str(tmp_path / "annotations.csv"),
-                                                      trial_table=str(tmp_path / "trials.csv")))
+    cfg = DatasetConfig.from_dict(
+        "bags", bags_config(tmp_path, annotations=str(tmp_path / "annotations.csv"), trial_table=str(tmp_path / "trials.csv"))
+    )
     frames = ingest(found, cfg)
     a = frames.filter(pl.col("trial_id") == "session_a")
     b = frames.filter(pl.col("trial_id") == "session_b")
@@ -123,20 +144,30 @@ def test_a_rosbag2_dataset_goes_to_sequences_through_snakemake(tmp_path):
     shutil.copytree(ROOT / "workflow", work / "workflow")
     for name in ("session_a", "session_b", "session_c"):
         write_bag(work / "raw" / "bags" / name)
-    (work / "annotations.csv").write_text("trial,start_s,end_s,intent\n" + "".join(
-        f"{s},1,4,translation\n{s},4,7,rotation\n" for s in ("session_a", "session_b", "session_c")))
+    (work / "annotations.csv").write_text(
+        "trial,start_s,end_s,intent\n"
+        + "".join(f"{s},1,4,translation\n{s},4,7,rotation\n" for s in ("session_a", "session_b", "session_c"))
+    )
     config = {"datasets": {"bags": {**bags_config(work), "annotations": "annotations.csv"}}}
     (work / "bags.yaml").write_text(yaml.safe_dump(config))
-    run = subprocess.run([sys.executable, "-m", "snakemake", "processed/bags/sequences.parquet", "--cores", "1",
-                          "--configfile", "bags.yaml"], cwd=work, capture_output=True, text=True)
+    run = subprocess.run(
+        [sys.executable, "-m", "snakemake", "processed/bags/sequences.parquet", "--cores", "1", "--configfile", "bags.yaml"],
+        cwd=work,
+        capture_output=True,
+        text=True,
+    )
     assert run.returncode == 0, run.stderr[-3000:]
     seq = pl.read_parquet(work / "processed/bags/sequences.parquet")
     assert set(seq["trial_id"]) == {"session_a", "session_b", "session_c"}
     assert set(seq["intent"].cast(pl.String)) == {"rotation", "translation"}
     # Changing the annotations reruns the ingest.
     (work / "annotations.csv").write_text("trial,start_s,end_s,intent\nsession_a,1,7,translation\n")
-    dry = subprocess.run([sys.executable, "-m", "snakemake", "processed/bags/sequences.parquet", "-n", "--cores", "1",
-                          "--configfile", "bags.yaml"], cwd=work, capture_output=True, text=True)
+    dry = subprocess.run(
+        [sys.executable, "-m", "snakemake", "processed/bags/sequences.parquet", "-n", "--cores", "1", "--configfile", "bags.yaml"],
+        cwd=work,
+        capture_output=True,
+        text=True,
+    )
     assert "ingest_recorded" in dry.stdout + dry.stderr
 
 
@@ -160,11 +191,13 @@ def _labelled_bags(work: Path, dataset: str, n: int = 6) -> None:
             else:
                 base = (3.6, -3.0, 0.0, 0.0, 0.0, 0.0)
             return tuple(float(b + e) for b, e in zip(base, noise[i]))
+
         write_bag(work / "raw" / dataset / name, mode=mode, wrench_of=wrench_of)
         rows.append(f"{name},{mode}")
     (work / "trials.csv").write_text("\n".join(rows) + "\n")
-    (work / "annotations.csv").write_text("trial,start_s,end_s,intent\n" + "".join(
-        f"session_{k},1,4,translation\nsession_{k},4,7,rotation\n" for k in range(n)))
+    (work / "annotations.csv").write_text(
+        "trial,start_s,end_s,intent\n" + "".join(f"session_{k},1,4,translation\nsession_{k},4,7,rotation\n" for k in range(n))
+    )
 
 
 def test_the_example_config_and_the_readmes_command_run_as_printed(tmp_path):
@@ -188,8 +221,9 @@ def test_the_example_config_and_the_readmes_command_run_as_printed(tmp_path):
     assert set(sequences["split"]) == {"train", "test"} and set(sequences["trial_id"]) == {f"session_{k}" for k in range(6)}
     frames = pl.read_parquet(work / "processed/mybags/frames.parquet")
     assert set(frames["meta_intent_from"]) == {"annotations"}  # the labels came from the CSV the example names
-    plan = subprocess.run([sys.executable, "-m", "snakemake", "--dry-run", "--configfile", "my_bags.yaml"], cwd=work,
-                          capture_output=True, text=True)
+    plan = subprocess.run(
+        [sys.executable, "-m", "snakemake", "--dry-run", "--configfile", "my_bags.yaml"], cwd=work, capture_output=True, text=True
+    )
     assert plan.returncode == 0, plan.stderr[-3000:]
     assert "reports/tables/table_replay_accuracy_own_mybags.md" in plan.stdout + plan.stderr
 
@@ -205,17 +239,34 @@ def test_a_labelled_rosbag2_dataset_goes_through_the_whole_study(tmp_path):
     _labelled_bags(work, "bags")
     # the example config's section, edited as a user would: their task, their sensor's offsets
     example = yaml.safe_load((ROOT / "workflow/configs/my_bags.example.yaml").read_text())["datasets"]["mybags"]
-    bags = {**example, "trial_metadata": {**example["trial_metadata"], "task": "COMBINED"},
-            "calibration": {**example["calibration"], "offsets": {**example["calibration"]["offsets"], "fx": -3.6, "fy": 3.0}}}
-    assert bags["study"] == {"grids": [8, 12], "own_methods": ["2HMMs_RotTra", "4HMMs", "SwitchFunc"],
-                             "sim_methods": ["2HMMs_RotTra", "SwitchFunc"]}
+    bags = {
+        **example,
+        "trial_metadata": {**example["trial_metadata"], "task": "COMBINED"},
+        "calibration": {**example["calibration"], "offsets": {**example["calibration"]["offsets"], "fx": -3.6, "fy": 3.0}},
+    }
+    assert bags["study"] == {
+        "grids": [8, 12],
+        "own_methods": ["2HMMs_RotTra", "4HMMs", "SwitchFunc"],
+        "sim_methods": ["2HMMs_RotTra", "SwitchFunc"],
+    }
     (work / "bags.yaml").write_text(yaml.safe_dump({"datasets": {"bags": bags}}))
-    targets = [f"reports/tables/table_{t}_{s}_bags.md" for t in ("replay_accuracy", "replay_switches", "replay_tests",
-                                                                "replay_latency") for s in ("own", "sim")]
-    targets += ["reports/tables/table_08_rottra_states_bags.md", "reports/tables/table_12_4hmms_states_bags.md",
-                "reports/rerun/bags/own", "reports/rerun/bags/sim"]
-    run = subprocess.run([sys.executable, "-m", "snakemake", *targets, "--cores", "2", "--configfile", "small.yaml", "bags.yaml"],
-                         cwd=work, capture_output=True, text=True)
+    targets = [
+        f"reports/tables/table_{t}_{s}_bags.md"
+        for t in ("replay_accuracy", "replay_switches", "replay_tests", "replay_latency")
+        for s in ("own", "sim")
+    ]
+    targets += [
+        "reports/tables/table_08_rottra_states_bags.md",
+        "reports/tables/table_12_4hmms_states_bags.md",
+        "reports/rerun/bags/own",
+        "reports/rerun/bags/sim",
+    ]
+    run = subprocess.run(
+        [sys.executable, "-m", "snakemake", *targets, "--cores", "2", "--configfile", "small.yaml", "bags.yaml"],
+        cwd=work,
+        capture_output=True,
+        text=True,
+    )
     assert run.returncode == 0, run.stderr[-3000:]
     sequences = pl.read_parquet(work / "processed/bags/sequences.parquet")
     test_trials = set(sequences.filter(pl.col("split") == "test")["trial_id"])
@@ -237,14 +288,36 @@ def test_a_labelled_rosbag2_dataset_goes_through_the_whole_study(tmp_path):
     # the report's section for the dataset: its grids and its replay tables, no thesis values beside them
     config = yaml.safe_load((ROOT / "workflow" / "config.yaml").read_text())
     config["datasets"]["bags"] = bags
-    report = subprocess.run([sys.executable, "-m", "pipeline", "report", "--output", "reports/report.html", "--tables-dir",
-                             "reports/tables", "--figures-dir", "reports/figures", "--rerun-dir", "reports/rerun",
-                             "--config-json", json.dumps(config)], cwd=work, capture_output=True, text=True)
+    report = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pipeline",
+            "report",
+            "--output",
+            "reports/report.html",
+            "--tables-dir",
+            "reports/tables",
+            "--figures-dir",
+            "reports/figures",
+            "--rerun-dir",
+            "reports/rerun",
+            "--config-json",
+            json.dumps(config),
+        ],
+        cwd=work,
+        capture_output=True,
+        text=True,
+    )
     assert report.returncode == 0, report.stderr[-3000:]
     page = (work / "reports/report.html").read_text()
-    section = page[page.index('<h2 id="recorded">'):page.index('<h2 id="validation">')]
-    for stem in ("table_08_rottra_states_bags", "table_12_4hmms_states_bags", "table_replay_accuracy_own_bags",
-                 "table_replay_tests_sim_bags"):
+    section = page[page.index('<h2 id="recorded">') : page.index('<h2 id="validation">')]
+    for stem in (
+        "table_08_rottra_states_bags",
+        "table_12_4hmms_states_bags",
+        "table_replay_accuracy_own_bags",
+        "table_replay_tests_sim_bags",
+    ):
         assert f'id="{stem}"' in section, stem
     assert "thesis' published values" not in section
     switchfunc = json.loads((work / "processed/bags/models/SwitchFunc/params.json").read_text())
@@ -255,16 +328,19 @@ def test_a_labelled_rosbag2_dataset_goes_through_the_whole_study(tmp_path):
             assert sorted(p.stem for p in (work / f"reports/rerun/bags/{source}/{method}").glob("*.rrd")) == sorted(test_trials)
 
 
-@pytest.mark.parametrize("text, message", [
-    ("trial,start_s,end_s\nx,0,1\n", "line 1: expected columns ['trial', 'start_s', 'end_s', 'intent']"),
-    ("trial,start_s,end_s,intent\nx,0,1,jump\n", "line 2, column intent: expected one of"),
-    ("trial,start_s,end_s,intent\nx,2,1,rest\n", "line 2: expected start_s < end_s"),
-    ("trial,start_s,end_s,intent\nx,0,nan,rest\n", "line 2, column end_s: expected finite seconds"),
-    ("trial,start_s,end_s,intent\nx,0,one,rest\n", "line 2, column end_s: expected seconds, got 'one'"),
-    ("trial,start_s,end_s,intent\nx,0,2,rest\nx,1,3,rotation\n", "line 3: trial 'x': interval 1.0-3.0 s overlaps"),
-    ("trial,start_s,end_s,intent\nx,0,2,rest,extra\n", "line 2: expected 4 cells"),
-    ("trial,start_s,end_s,intent,note\nx,0,2,rest,a\n", "line 1: expected the columns"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("trial,start_s,end_s\nx,0,1\n", "line 1: expected columns ['trial', 'start_s', 'end_s', 'intent']"),
+        ("trial,start_s,end_s,intent\nx,0,1,jump\n", "line 2, column intent: expected one of"),
+        ("trial,start_s,end_s,intent\nx,2,1,rest\n", "line 2: expected start_s < end_s"),
+        ("trial,start_s,end_s,intent\nx,0,nan,rest\n", "line 2, column end_s: expected finite seconds"),
+        ("trial,start_s,end_s,intent\nx,0,one,rest\n", "line 2, column end_s: expected seconds, got 'one'"),
+        ("trial,start_s,end_s,intent\nx,0,2,rest\nx,1,3,rotation\n", "line 3: trial 'x': interval 1.0-3.0 s overlaps"),
+        ("trial,start_s,end_s,intent\nx,0,2,rest,extra\n", "line 2: expected 4 cells"),
+        ("trial,start_s,end_s,intent,note\nx,0,2,rest,a\n", "line 1: expected the columns"),
+    ],
+)
 def test_annotation_csv_refusals_name_the_line(tmp_path, text, message):
     path = tmp_path / "a.csv"
     path.write_text(text)
@@ -274,10 +350,12 @@ def test_annotation_csv_refusals_name_the_line(tmp_path, text, message):
 
 def test_trial_table_refusals(tmp_path):
     path = tmp_path / "t.csv"
-    for text, message in (("trial,task\nx,JUMP\n", "line 2, column task: expected one of"),
-                          ("trial,subject\nx,a\nx,b\n", "line 3, column trial: expected one row per trial"),
-                          ("trial,trial_id\nx,y\n", "no trial_id column"),
-                          ("name,task\nx,ROTATION\n", "line 1: expected columns ['trial']")):
+    for text, message in (
+        ("trial,task\nx,JUMP\n", "line 2, column task: expected one of"),
+        ("trial,subject\nx,a\nx,b\n", "line 3, column trial: expected one row per trial"),
+        ("trial,trial_id\nx,y\n", "no trial_id column"),
+        ("name,task\nx,ROTATION\n", "line 1: expected columns ['trial']"),
+    ):
         path.write_text(text)
         with pytest.raises(TrialFormatError, match=message.replace("[", r"\[")):
             read_trial_table(path)
@@ -288,13 +366,25 @@ def test_csvs_must_name_the_dataset_s_trials_and_bags_one_storage_file(tmp_path,
     write_bag(raw / "session_a", seconds=3.0, late=False)
     (tmp_path / "a.csv").write_text("trial,start_s,end_s,intent\nsesion_a,0,1,rest\n")  # misspelt
     cfg = DatasetConfig.from_dict("bags", bags_config(tmp_path, annotations=str(tmp_path / "a.csv")))
-    with pytest.raises(TrialFormatError, match=r"a.csv: line 2, column trial: names trials that are not in the dataset: "
-                                               r"\['sesion_a'\]"):
+    with pytest.raises(
+        TrialFormatError,
+        match=r"a.csv: line 2, column trial: names trials that are not in the dataset: "
+        r"\['sesion_a'\]",
+    ):
         ingest(discover_trials(raw), cfg)
     # through the CLI: one line, exit 2, nothing written
     out = tmp_path / "frames.parquet"
-    args = ["ingest", "--dataset", "bags", "--dataset-config", __import__("json").dumps(
-        bags_config(tmp_path, annotations=str(tmp_path / "a.csv"))), "--input-dir", str(raw), "--output", str(out)]
+    args = [
+        "ingest",
+        "--dataset",
+        "bags",
+        "--dataset-config",
+        __import__("json").dumps(bags_config(tmp_path, annotations=str(tmp_path / "a.csv"))),
+        "--input-dir",
+        str(raw),
+        "--output",
+        str(out),
+    ]
     assert main(args) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len([line for line in err if line.startswith("error:")]) == 1 and "sesion_a" in err[-1]
@@ -320,12 +410,15 @@ def test_a_table_row_for_a_file_with_its_own_record_is_refused(tmp_path):
         ingest([tmp_path / "t001.mcap"], cfg)
 
 
-@pytest.mark.parametrize("study, key, message", [
-    ({"grids": [8], "own_methods": ["4HMMs"]}, "datasets.bags.study.own_methods", "4HMMs needs its models from grid 12"),
-    ({}, "datasets.bags.study", "expected grids, own_methods or sim_methods"),
-    ({"grids": [4]}, "datasets.bags.study.grids.0", "4 is not one of"),
-    ({"own_methods": ["2HMMs_OnlyImp"]}, "datasets.bags.study.own_methods.0", "is not one of"),
-])
+@pytest.mark.parametrize(
+    "study, key, message",
+    [
+        ({"grids": [8], "own_methods": ["4HMMs"]}, "datasets.bags.study.own_methods", "4HMMs needs its models from grid 12"),
+        ({}, "datasets.bags.study", "expected grids, own_methods or sim_methods"),
+        ({"grids": [4]}, "datasets.bags.study.grids.0", "4 is not one of"),
+        ({"own_methods": ["2HMMs_OnlyImp"]}, "datasets.bags.study.own_methods.0", "is not one of"),
+    ],
+)
 def test_a_study_that_cannot_run_is_refused_by_key(study, key, message):
     from pipeline.core.config import validate_config
     from pipeline.core.errors import ConfigError
@@ -337,15 +430,17 @@ def test_a_study_that_cannot_run_is_refused_by_key(study, key, message):
     assert key in str(caught.value)
 
 
-@pytest.mark.parametrize("change, key, message", [
-    (lambda d: d.update(second={**d["sim"]}), "datasets", "expected exactly one dataset of kind simulated, got 2"),
-    (lambda d: d.pop("sim"), "datasets", "expected exactly one dataset of kind simulated, got 0"),
-    (lambda d: d["kuka2016"].pop("path"), "datasets.kuka2016", "'path' is a required property"),
-    (lambda d: d.update(bags={"kind": "rosbag"}), "datasets.bags.kind", "'mcap' was expected"),
-    # A section that names no kind is a recorded MCAP dataset: the simulated dataset's keys are refused there.
-    (lambda d: d.update(bags={"training_campaigns": ["train_rotation"]}), "datasets.bags",
-     "'training_campaigns' was unexpected"),
-])
+@pytest.mark.parametrize(
+    "change, key, message",
+    [
+        (lambda d: d.update(second={**d["sim"]}), "datasets", "expected exactly one dataset of kind simulated, got 2"),
+        (lambda d: d.pop("sim"), "datasets", "expected exactly one dataset of kind simulated, got 0"),
+        (lambda d: d["kuka2016"].pop("path"), "datasets.kuka2016", "'path' is a required property"),
+        (lambda d: d.update(bags={"kind": "rosbag"}), "datasets.bags.kind", "'mcap' was expected"),
+        # A section that names no kind is a recorded MCAP dataset: the simulated dataset's keys are refused there.
+        (lambda d: d.update(bags={"training_campaigns": ["train_rotation"]}), "datasets.bags", "'training_campaigns' was unexpected"),
+    ],
+)
 def test_dataset_kinds_are_checked_by_key(change, key, message):
     from pipeline.core.config import validate_config
     from pipeline.core.errors import ConfigError
@@ -360,8 +455,7 @@ def test_dataset_kinds_are_checked_by_key(change, key, message):
 def test_datasets_by_kind():
     from pipeline.core.config import DatasetConfig, datasets_of_kind, recorded_dataset_names, simulated_dataset
 
-    config = {"datasets": {"lab": {"kind": "simulated"}, "bags": {}, "robot": {"kind": "kuka2016"},
-                           "more": {"kind": "mcap"}}}
+    config = {"datasets": {"lab": {"kind": "simulated"}, "bags": {}, "robot": {"kind": "kuka2016"}, "more": {"kind": "mcap"}}}
     assert simulated_dataset(config) == "lab"
     assert recorded_dataset_names(config) == ["bags", "more"]
     assert datasets_of_kind(config, "kuka2016") == ["robot"]
@@ -411,25 +505,35 @@ def test_too_few_trials_are_refused_before_any_job_with_the_counts_and_what_to_d
     section = _bags_of(work, "few", {"one": ("rotation", BOTH), "two": ("translation", BOTH)})
     study = {"grids": [8], "own_methods": ["2HMMs_RotTra", "SwitchFunc"], "sim_methods": ["SwitchFunc"]}
     (work / "few.yaml").write_text(yaml.safe_dump({"datasets": {"few": {**section, "study": study}}}))
-    plan = subprocess.run([sys.executable, "-m", "snakemake", "--dry-run", "--configfile", "few.yaml"], cwd=work,
-                          capture_output=True, text=True)
+    plan = subprocess.run(
+        [sys.executable, "-m", "snakemake", "--dry-run", "--configfile", "few.yaml"], cwd=work, capture_output=True, text=True
+    )
     assert plan.returncode != 0
-    assert ("error: datasets.few: too few trials for its study: study.grids 8 (2HMMs_RotTra) needs test-split windows "
-            "of both intents in robot mode rotation or translation; replaying study.own_methods and study.sim_methods "
-            "needs trials in the test split, there are none") in plan.stderr, plan.stderr[-3000:]
-    assert ("mode rotation × intent rotation 1/0; mode rotation × intent translation 1/0; mode translation × intent "
-            "rotation 1/0; mode translation × intent translation 1/0") in plan.stderr
+    assert (
+        "error: datasets.few: too few trials for its study: study.grids 8 (2HMMs_RotTra) needs test-split windows "
+        "of both intents in robot mode rotation or translation; replaying study.own_methods and study.sim_methods "
+        "needs trials in the test split, there are none"
+    ) in plan.stderr, plan.stderr[-3000:]
+    assert (
+        "mode rotation × intent rotation 1/0; mode rotation × intent translation 1/0; mode translation × intent "
+        "rotation 1/0; mode translation × intent translation 1/0"
+    ) in plan.stderr
     assert "datasets.few.test_trials: [trial ids]" in plan.stderr and "two trials at least" in plan.stderr
     assert not (work / "processed").exists() or not any((work / "processed").rglob("*.json"))  # no job ran
     # the test split chosen by hand: "one" tests, "two" trains; Table 8 then has windows of both intents in both
     (work / "few.yaml").write_text(yaml.safe_dump({"datasets": {"few": {**section, "study": study, "test_trials": ["one"]}}}))
-    run = subprocess.run([sys.executable, "-m", "snakemake", "processed/few/sequences.parquet", "--cores", "1",
-                          "--configfile", "few.yaml"], cwd=work, capture_output=True, text=True)
+    run = subprocess.run(
+        [sys.executable, "-m", "snakemake", "processed/few/sequences.parquet", "--cores", "1", "--configfile", "few.yaml"],
+        cwd=work,
+        capture_output=True,
+        text=True,
+    )
     assert run.returncode == 0, run.stderr[-3000:]
     assert "few: 2 trials with windows, 1 in the test split (chosen by hand, test_trials)" in run.stderr
     sequences = pl.read_parquet(work / "processed/few/sequences.parquet")
     assert dict(sequences.select("trial_id", "split").unique().iter_rows()) == {"one": "test", "two": "train"}
     from pipeline.io.sequences import read_sequences
+
     assert read_sequences(work / "processed/few/sequences.parquet").split_note.startswith("test trials chosen by hand")
 
 
@@ -443,8 +547,10 @@ def test_a_dataset_whose_mode_is_its_intent_is_told_what_it_can_train(tmp_path, 
     spans = {f"s{k}": (mode, [(1, 7, mode)]) for k, mode in enumerate(["rotation", "translation"] * 3)}
     section = {**_bags_of(tmp_path, "loop", spans), "study": {"grids": [12], "sim_methods": ["4HMMs"]}}
     lines, problems = census_at_start("loop", section, SegmentConfig(), raw_root=tmp_path / "raw", cache_dir=None)
-    assert problems == [f"study.grids 12 (4HMMs) needs {split}-split windows of both intents in robot mode rotation "
-                        f"and in translation" for split in ("train", "test")]
+    assert problems == [
+        f"study.grids 12 (4HMMs) needs {split}-split windows of both intents in robot mode rotation and in translation"
+        for split in ("train", "test")
+    ]
     text = "\n".join(lines)
     assert "6 trials with windows, 2 in the test split (seeded" in text
     assert "mode rotation × intent rotation 2/1; mode rotation × intent translation 0/0" in text

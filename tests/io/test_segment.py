@@ -11,10 +11,17 @@ from pipeline.io.segment import assign_group_split, assign_split, segment
 
 def _frames(trial_id, intents, modes=None, start=0.0):
     n = len(intents)
-    return pl.DataFrame({
-        "trial_id": [trial_id] * n, "tick": np.arange(n, dtype=np.int32),
-        "intent": intents, "mode": modes or ["impedance"] * n,
-        "ty": start + np.arange(n, dtype=float), "tz": np.zeros(n), "fx": -np.arange(n, dtype=float)})
+    return pl.DataFrame(
+        {
+            "trial_id": [trial_id] * n,
+            "tick": np.arange(n, dtype=np.int32),
+            "intent": intents,
+            "mode": modes or ["impedance"] * n,
+            "ty": start + np.arange(n, dtype=float),
+            "tz": np.zeros(n),
+            "fx": -np.arange(n, dtype=float),
+        }
+    )
 
 
 def test_windows_lie_inside_constant_labelled_runs():
@@ -37,8 +44,9 @@ def test_mode_change_cuts_a_run():
 
 
 def test_split_is_per_trial_stratified_and_deterministic():
-    frames = pl.concat([_frames(f"{intent[:3]}{i:02d}", [intent] * 30, start=100 * i)
-                        for intent in ("rotation", "translation") for i in range(9)])
+    frames = pl.concat(
+        [_frames(f"{intent[:3]}{i:02d}", [intent] * 30, start=100 * i) for intent in ("rotation", "translation") for i in range(9)]
+    )
     cfg = SegmentConfig(window=10, stride=10, test_fraction=1 / 3, seed=7)
     seq = segment(frames, cfg)
     per_trial = seq.group_by("trial_id").agg(pl.col("split").n_unique().alias("n"), pl.col("split").first(), pl.col("intent").first())
@@ -63,8 +71,7 @@ def test_group_split_keeps_groups_whole_and_hits_the_target():
         assert assign_group_split(units, 1 / 3, seed) == split
     # A split per trial (the old rule) would break groups for most seeds.
     broken = sum(
-        any(len({assign_split(units, 1 / 3, seed)[t] for t in trial_ids if t.startswith(g + "_")}) > 1 for g in sizes)
-        for seed in range(20)
+        any(len({assign_split(units, 1 / 3, seed)[t] for t in trial_ids if t.startswith(g + "_")}) > 1 for g in sizes) for seed in range(20)
     )
     assert broken > 10
     # Singletons only: exactly the target, as assign_split does.

@@ -97,11 +97,13 @@ def test_window_whose_scaling_underflows_is_done_in_log_space() -> None:
     # State 0 cannot reach states 1, 2; a window that starts near state 0 and jumps 100 sd away
     # leaves all its forward mass on a state whose density is below exp(-745) of the best one's.
     rng = np.random.default_rng(2)
-    sequences = np.concatenate([
-        rng.normal(size=(30, 20, 3)),
-        rng.normal(loc=(100.0, 0.0, 0.0), size=(30, 20, 3)),
-        rng.normal(loc=(100.0, 5.0, 0.0), size=(30, 20, 3)),
-    ])
+    sequences = np.concatenate(
+        [
+            rng.normal(size=(30, 20, 3)),
+            rng.normal(loc=(100.0, 0.0, 0.0), size=(30, 20, 3)),
+            rng.normal(loc=(100.0, 5.0, 0.0), size=(30, 20, 3)),
+        ]
+    )
     sequences[0, 10:] = rng.normal(loc=(100.0, 0.0, 0.0), size=(10, 3))
     initial = HmmParams(
         np.array([0.4, 0.3, 0.3]),
@@ -129,7 +131,8 @@ def test_empty_state_fails_as_hmmlearn_fails() -> None:
     prior = FLOOR * np.broadcast_to(np.eye(3), (3, 3, 3))
     with pytest.raises(ValueError):
         to_hmmlearn(initial, n_iter=5, tol=-np.inf, covars_prior=np.array(prior), params="stmc").fit(
-            sequences.reshape(-1, 3), np.full(60, 25))
+            sequences.reshape(-1, 3), np.full(60, 25)
+        )
     with pytest.raises(ValueError):
         baum_welch.fit(sequences, initial, n_iter=5, tol=-np.inf, covars_prior=prior)
 

@@ -16,7 +16,6 @@ from pipeline.models.scoring import score_sequences
 FAST = HmmTrainingConfig(n_iter=20, tol=1e-3, n_restarts=2, seed=7)
 
 
-
 def true_model() -> GaussianHMM:
     model = GaussianHMM(n_components=3, covariance_type="full")
     model.n_features = 3
@@ -178,13 +177,29 @@ def test_baum_welch_keeps_the_zeros_the_labels_give_and_cells_count_them(rng) ->
     trained = train_hmm(sequences, 2, HmmTrainingConfig(n_iter=30, n_restarts=1, seed=1))
     transmat = np.asarray(trained.params.transmat)
     assert transmat[0, 1] == 0.0 and transmat[1, 0] == 0.0
-    assert probability_zeros(trained.params) == {"transmat_entries": 4, "transmat_zeros": 2, "transmat_negligible": 2,
-                                                  "startprob_entries": 2, "startprob_zeros": 0, "startprob_negligible": 0}
+    assert probability_zeros(trained.params) == {
+        "transmat_entries": 4,
+        "transmat_zeros": 2,
+        "transmat_negligible": 2,
+        "startprob_entries": 2,
+        "startprob_zeros": 0,
+        "startprob_negligible": 0,
+    }
     # Negligible counts the underflowing entries too (zeros included).
-    params = HmmParams(np.array([1.0, 0.0, 0.0]), np.array([[1 - 1e-30, 1e-30, 0.0], [0.5, 0.5, 0.0], [0.2, 0.3, 0.5]]),
-                       np.zeros((3, 3)), np.stack([np.eye(3)] * 3))
-    assert probability_zeros(params) == {"transmat_entries": 9, "transmat_zeros": 2, "transmat_negligible": 3,
-                                         "startprob_entries": 3, "startprob_zeros": 2, "startprob_negligible": 2}
+    params = HmmParams(
+        np.array([1.0, 0.0, 0.0]),
+        np.array([[1 - 1e-30, 1e-30, 0.0], [0.5, 0.5, 0.0], [0.2, 0.3, 0.5]]),
+        np.zeros((3, 3)),
+        np.stack([np.eye(3)] * 3),
+    )
+    assert probability_zeros(params) == {
+        "transmat_entries": 9,
+        "transmat_zeros": 2,
+        "transmat_negligible": 3,
+        "startprob_entries": 3,
+        "startprob_zeros": 2,
+        "startprob_negligible": 2,
+    }
 
 
 def test_module_doc_says_how_the_initialisation_differs_from_jahmm() -> None:

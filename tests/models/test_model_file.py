@@ -12,7 +12,6 @@ from pipeline.core.errors import ModelFileError
 from pipeline.models.model_file import HmmModel, HmmParams, TrainingRecord, json_sha256, model_to_bytes, read_model, write_model
 
 
-
 def random_params(rng: np.random.Generator, n_states: int = 3, n_features: int = 3) -> HmmParams:
     factors = rng.normal(size=(n_states, n_features, n_features))
     covars = factors @ factors.transpose(0, 2, 1) + 0.1 * np.eye(n_features)

@@ -11,7 +11,6 @@ from pipeline.models.model_file import HmmParams
 from pipeline.models.scoring import StreamingScorer, StreamingScorers, log_emission_densities, score_sequences, score_stream, score_windows
 
 
-
 def random_params(rng: np.random.Generator, n_states: int, n_features: int, smallest_eigenvalue: float) -> HmmParams:
     covars = np.empty((n_states, n_features, n_features))
     for state in range(n_states):

@@ -26,7 +26,6 @@ FEATURES = ("ty", "tz", "fx")
 FAST = HmmTrainingConfig(n_iter=15, tol=1e-2, n_restarts=1, seed=3)
 
 
-
 def intent_model(intent: str, condition: str) -> GaussianHMM:
     # Rotation: torque-led (ty, tz); translation: force-led (fx). Mode shifts the means a bit.
     shift = {"impedance": 0.0, "rotation": 0.3, "translation": -0.3, "rottra": 0.0}[condition]
@@ -63,8 +62,15 @@ def write_sequences(
                     values, _ = model.sample(window, random_state=int(rng.integers(2**31 - 1)))
                     for k in range(window):
                         rows.append(
-                            {"seq_id": seq_id, "trial_id": trial_id, "condition": condition, "intent": intent,
-                             "split": split, "k": k, **dict(zip(FEATURES, values[k]))}
+                            {
+                                "seq_id": seq_id,
+                                "trial_id": trial_id,
+                                "condition": condition,
+                                "intent": intent,
+                                "split": split,
+                                "k": k,
+                                **dict(zip(FEATURES, values[k])),
+                            }
                         )
                     seq_id += 1
     frame = pl.DataFrame(rows).with_columns(pl.col("seq_id").cast(pl.Int64), pl.col("k").cast(pl.Int32))
@@ -101,12 +107,28 @@ BAD_FILES = {
     "missing column": (lambda f, m: f.drop("split"), "split"),
     "feature not float": (lambda f, m: f.with_columns(pl.col("tz").cast(pl.Float32)), "tz"),
     "wrong column order": (lambda f, m: f.select(["seq_id", "trial_id", "condition", "intent", "split", "k", "tz", "ty", "fx"]), "columns"),
-    "bad intent": (lambda f, m: f.with_columns(pl.when(pl.col("seq_id") == 3).then(pl.lit("rest")).otherwise(pl.col("intent")).alias("intent")), "intent"),
+    "bad intent": (
+        lambda f, m: f.with_columns(pl.when(pl.col("seq_id") == 3).then(pl.lit("rest")).otherwise(pl.col("intent")).alias("intent")),
+        "intent",
+    ),
     "missing row": (lambda f, m: f.filter(~((pl.col("seq_id") == 4) & (pl.col("k") == 7))), "k"),
-    "k gap": (lambda f, m: f.with_columns(pl.when((pl.col("seq_id") == 4) & (pl.col("k") == 7)).then(pl.lit(8, pl.Int32)).otherwise(pl.col("k")).alias("k")), "k"),
+    "k gap": (
+        lambda f, m: f.with_columns(
+            pl.when((pl.col("seq_id") == 4) & (pl.col("k") == 7)).then(pl.lit(8, pl.Int32)).otherwise(pl.col("k")).alias("k")
+        ),
+        "k",
+    ),
     "nan value": (lambda f, m: f.with_columns(pl.when(pl.col("seq_id") == 2).then(float("nan")).otherwise(pl.col("fx")).alias("fx")), "fx"),
-    "label varies in sequence": (lambda f, m: f.with_columns(pl.when((pl.col("seq_id") == 1) & (pl.col("k") == 0)).then(pl.lit("test")).otherwise(pl.col("split")).alias("split")), "split"),
-    "trial on both sides": (lambda f, m: f.with_columns(pl.when(pl.col("seq_id") == 0).then(pl.lit("test")).otherwise(pl.col("split")).alias("split")), "split"),
+    "label varies in sequence": (
+        lambda f, m: f.with_columns(
+            pl.when((pl.col("seq_id") == 1) & (pl.col("k") == 0)).then(pl.lit("test")).otherwise(pl.col("split")).alias("split")
+        ),
+        "split",
+    ),
+    "trial on both sides": (
+        lambda f, m: f.with_columns(pl.when(pl.col("seq_id") == 0).then(pl.lit("test")).otherwise(pl.col("split")).alias("split")),
+        "split",
+    ),
 }
 
 
@@ -131,8 +153,7 @@ def test_grid_cells_select_and_table_end_to_end(tmp_path: Path, seed: int) -> No
     sequences = write_sequences(tmp_path / "sequences_L10.parquet", seed, window=10)
     cells = []
     for mode in ("rotation", "translation"):
-        cells += run_cells(sequences, tmp_path / "grid" / "4HMMs" / mode, method="4HMMs", column=mode,
-                           states=[1, 2], config=FAST)
+        cells += run_cells(sequences, tmp_path / "grid" / "4HMMs" / mode, method="4HMMs", column=mode, states=[1, 2], config=FAST)
     assert cells[1] == tmp_path / "grid" / "4HMMs" / "rotation" / "states_2" / "cell.json"
     result = json.loads(cells[1].read_text())
     assert result["conditions"] == ["rotation"] and result["n_test"] == 2 * 2 * 3
@@ -163,8 +184,14 @@ def test_grid_cells_select_and_table_end_to_end(tmp_path: Path, seed: int) -> No
     csv_lines = paths[2].read_text().splitlines()
     assert csv_lines[0] == "No. of States\\Cases,HMMs in Rotation mode,HMMs in Translation mode"
     assert [line.split(",")[0] for line in csv_lines[1:]] == [
-        "1", "2", "1 states: recall R / T", "2 states: recall R / T", "Majority class",
-        "Train windows per intent", "Test windows per intent"]
+        "1",
+        "2",
+        "1 states: recall R / T",
+        "2 states: recall R / T",
+        "Majority class",
+        "Train windows per intent",
+        "Test windows per intent",
+    ]
     # Balanced already (write_sequences): 6 test and 12 train windows of each intent per mode.
     assert csv_lines[-3:] == ["Majority class,50.0,50.0", "Train windows per intent,12,12", "Test windows per intent,6,6"]
     first = [p.read_bytes() for p in paths]
@@ -178,14 +205,20 @@ def test_cell_without_its_condition_is_a_clear_error(tmp_path: Path, seed: int) 
     # The pooled kuka2016 condition is found by default, or named explicitly.
     path = run_cell(sequences, tmp_path / "cell", method="2HMMs_RotTra", column="25", n_states=1, config=FAST)
     assert json.loads(path.read_text())["conditions"] == ["rottra"]
-    path = run_cell(sequences, tmp_path / "cell2", method="2HMMs_RotTra", column="25", n_states=1, config=FAST,
-                    conditions=["rottra"])
+    path = run_cell(sequences, tmp_path / "cell2", method="2HMMs_RotTra", column="25", n_states=1, config=FAST, conditions=["rottra"])
     assert json.loads(path.read_text())["conditions"] == ["rottra"]
 
 
 def _cell(method: str, column: str, n_states: int, percent_of_60: int, window: int = 25) -> dict:
-    return {"method": method, "column": column, "n_states": n_states, "window": window,
-            "n_test": 60, "n_correct": percent_of_60, "accuracy": percent_of_60 / 60}
+    return {
+        "method": method,
+        "column": column,
+        "n_states": n_states,
+        "window": window,
+        "n_test": 60,
+        "n_correct": percent_of_60,
+        "accuracy": percent_of_60 / 60,
+    }
 
 
 def test_selection_rules_reproduce_the_thesis_choices() -> None:
@@ -217,19 +250,36 @@ def test_selection_rules_reproduce_the_thesis_choices() -> None:
 
 
 def test_split_note_comes_from_the_metadata(tmp_path: Path, seed: int) -> None:
-    path = write_sequences(tmp_path / "s.parquet", seed, conditions=("rottra",), trials_per_intent=3,
-                           metadata={b"split_rule": b"given test files"})
+    path = write_sequences(
+        tmp_path / "s.parquet", seed, conditions=("rottra",), trials_per_intent=3, metadata={b"split_rule": b"given test files"}
+    )
     assert read_sequences(path).split_note == "given test files"
-    path = write_sequences(tmp_path / "t.parquet", seed, conditions=("rottra",), trials_per_intent=3,
-                           metadata={b"test_fraction": b"0.3333333333333333", b"seed": b"0"})
+    path = write_sequences(
+        tmp_path / "t.parquet",
+        seed,
+        conditions=("rottra",),
+        trials_per_intent=3,
+        metadata={b"test_fraction": b"0.3333333333333333", b"seed": b"0"},
+    )
     assert read_sequences(path).split_note == "seeded split by trial, test fraction 0.333, seed 0"
 
 
 def test_table_writer_formats_and_escapes(tmp_path: Path) -> None:
-    table = Table(number=8, slug="rottra_states", caption="Accuracy & 100% of it_", header=("Number of states", "Accuracy (%)"),
-                  rows=(("2", "93.3"), ("3", "a|b")), notes=("Split: 2:1, seed 0.",))
+    table = Table(
+        number=8,
+        slug="rottra_states",
+        caption="Accuracy & 100% of it_",
+        header=("Number of states", "Accuracy (%)"),
+        rows=(("2", "93.3"), ("3", "a|b")),
+        notes=("Split: 2:1, seed 0.",),
+    )
     markdown = to_markdown(table)
-    assert markdown.splitlines()[:4] == ["**Table 8: Accuracy & 100% of it_**", "", "| Number of states | Accuracy (%) |", "| :--- | ---: |"]
+    assert markdown.splitlines()[:4] == [
+        "**Table 8: Accuracy & 100% of it_**",
+        "",
+        "| Number of states | Accuracy (%) |",
+        "| :--- | ---: |",
+    ]
     assert "a\\|b" in markdown
     latex = to_latex(table)
     assert r"\caption{Accuracy \& 100\% of it\_}" in latex and r"\toprule" in latex and r"\label{tab:08_rottra_states}" in latex
@@ -247,10 +297,19 @@ def test_table_writer_formats_and_escapes(tmp_path: Path) -> None:
 def _counted_cell(column: str, n_states: int, rotation: tuple[int, int], translation: tuple[int, int]) -> dict:
     """A cell from per-intent (n_correct, n_test) counts."""
     n_correct, n_test = rotation[0] + translation[0], rotation[1] + translation[1]
-    return {"method": "2HMMs_OnlyImp", "column": column, "n_states": n_states, "window": 25, "n_test": n_test,
-            "n_correct": n_correct, "accuracy": n_correct / n_test,
-            "intents": {"rotation": {"n_correct": rotation[0], "n_test": rotation[1]},
-                        "translation": {"n_correct": translation[0], "n_test": translation[1]}}}
+    return {
+        "method": "2HMMs_OnlyImp",
+        "column": column,
+        "n_states": n_states,
+        "window": 25,
+        "n_test": n_test,
+        "n_correct": n_correct,
+        "accuracy": n_correct / n_test,
+        "intents": {
+            "rotation": {"n_correct": rotation[0], "n_test": rotation[1]},
+            "translation": {"n_correct": translation[0], "n_test": translation[1]},
+        },
+    }
 
 
 def test_selection_ranks_by_balanced_accuracy_not_by_the_majority_intent() -> None:
@@ -287,10 +346,14 @@ def _window_frame() -> pl.DataFrame:
 def test_balance_windows_draws_equal_counts_within_each_split(seed: int) -> None:
     frame = _window_frame()
     drawn = balance_windows(frame, ["impedance"], seed)
-    assert drawn.available == {"train": {"impedance": {"rotation": 10, "translation": 3}},
-                               "test": {"impedance": {"rotation": 6, "translation": 2}}}
-    assert drawn.used == {"train": {"impedance": {"rotation": 3, "translation": 3}},
-                          "test": {"impedance": {"rotation": 2, "translation": 2}}}
+    assert drawn.available == {
+        "train": {"impedance": {"rotation": 10, "translation": 3}},
+        "test": {"impedance": {"rotation": 6, "translation": 2}},
+    }
+    assert drawn.used == {
+        "train": {"impedance": {"rotation": 3, "translation": 3}},
+        "test": {"impedance": {"rotation": 2, "translation": 2}},
+    }
     train, test = set(drawn.seq_ids["train"].tolist()), set(drawn.seq_ids["test"].tolist())
     assert {10, 11, 12} <= train and len(train) == 6 and train <= set(range(13))  # the rarest intent keeps all
     assert {30, 31} <= test and len(test) == 4 and test <= set(range(20, 32))  # only test windows in test
@@ -320,8 +383,7 @@ def test_cell_trains_and_tests_on_balanced_windows(tmp_path: Path, seed: int) ->
     # Drop translation windows: test keeps 1 of 2 translation trials (3 of 6 windows), train 2 of 4.
     dropped = {"impedance-translation-05", "impedance-translation-00", "impedance-translation-01"}
     sequences = _rewrite(full, lambda f, m: f.filter(~pl.col("trial_id").is_in(list(dropped))))
-    result = json.loads(run_cell(sequences, tmp_path / "cell", method="2HMMs_OnlyImp", column="10", n_states=2,
-                                 config=FAST).read_text())
+    result = json.loads(run_cell(sequences, tmp_path / "cell", method="2HMMs_OnlyImp", column="10", n_states=2, config=FAST).read_text())
     # The old cell scored all 9 test windows, 6 of them rotation: "always rotation" would score 66.7 %.
     assert result["all_test_windows"]["n_test"] == 9 and result["all_test_windows"]["majority_baseline"] == 6 / 9
     assert result["n_test"] == 6 and result["majority_baseline"] == 0.5

@@ -76,8 +76,10 @@ def test_streaming_equals_batch(rng, warmup):
     frames = _frames(rng)
     samples = frames.select("fx", "fy", "fz", "tx", "ty", "tz").to_numpy()
     two = TwoHMMs("2HMMs_RotTra", _random_model(rng, R, shift=-3), _random_model(rng, T, shift=3), warmup=warmup)
-    pairs = {R: (_random_model(rng, R, shift=-3), _random_model(rng, T, shift=3)),
-             T: (_random_model(rng, R, shift=-2), _random_model(rng, T, shift=2))}
+    pairs = {
+        R: (_random_model(rng, R, shift=-3), _random_model(rng, T, shift=3)),
+        T: (_random_model(rng, R, shift=-2), _random_model(rng, T, shift=2)),
+    }
     four = FourHMMs(pairs, warmup=warmup)
     sf = SwitchFunc(SwitchFuncParams(f0=1.0, delta=1.0))
     for recognizer in (two, four, sf):
@@ -217,10 +219,21 @@ def test_derived_features_streaming_equal_batch_and_their_definitions():
 def _random_derived_model(rng, intent, features, window=8, shift=0.0):
     n_states, f = 2, len(features)
     a = rng.normal(size=(n_states, f, f))
-    params = HmmParams(rng.dirichlet(np.ones(n_states)), rng.dirichlet(np.ones(n_states), size=n_states),
-                       rng.normal(size=(n_states, f)) + shift, a @ a.transpose(0, 2, 1) + 0.5 * np.eye(f))
-    return HmmModel(params, features, window, intent, ("rotation", "translation"), "2HMMs_CV",
-                    TrainingRecord("0" * 64, 1, 0.0, 0, 1, True, {}, "0" * 64))
+    params = HmmParams(
+        rng.dirichlet(np.ones(n_states)),
+        rng.dirichlet(np.ones(n_states), size=n_states),
+        rng.normal(size=(n_states, f)) + shift,
+        a @ a.transpose(0, 2, 1) + 0.5 * np.eye(f),
+    )
+    return HmmModel(
+        params,
+        features,
+        window,
+        intent,
+        ("rotation", "translation"),
+        "2HMMs_CV",
+        TrainingRecord("0" * 64, 1, 0.0, 0, 1, True, {}, "0" * 64),
+    )
 
 
 @pytest.mark.parametrize("rule_kind", ["ll", "threshold", "logistic"])
@@ -229,10 +242,18 @@ def test_two_hmms_with_derived_features_and_a_fitted_rule_streaming_equals_batch
 
     rng = np.random.default_rng(8)
     features = ("ty", "fx", "d_ty", "d_fx")
-    rules = {"ll": LikelihoodRule(), "threshold": LikelihoodRule("threshold", threshold=0.05),
-             "logistic": LikelihoodRule("logistic", coef=(1.5, -1.2), intercept=0.2, centre=(-6.0, -6.5), scale=(2.0, 2.5))}
-    rec = TwoHMMs("2HMMs_CV", _random_derived_model(rng, R, features, shift=-1.0),
-                  _random_derived_model(rng, T, features, shift=1.0), warmup="zeros", rule=rules[rule_kind])
+    rules = {
+        "ll": LikelihoodRule(),
+        "threshold": LikelihoodRule("threshold", threshold=0.05),
+        "logistic": LikelihoodRule("logistic", coef=(1.5, -1.2), intercept=0.2, centre=(-6.0, -6.5), scale=(2.0, 2.5)),
+    }
+    rec = TwoHMMs(
+        "2HMMs_CV",
+        _random_derived_model(rng, R, features, shift=-1.0),
+        _random_derived_model(rng, T, features, shift=1.0),
+        warmup="zeros",
+        rule=rules[rule_kind],
+    )
     frames = _frames(rng)
     batch = rec.batch(frames)
     wrench = frames.select("fx", "fy", "fz", "tx", "ty", "tz").to_numpy()
@@ -261,11 +282,9 @@ def test_rule_file_round_trip_and_refusals(tmp_path):
         '{"format": "pipeline.likelihood_rule/1", "kind": "median", "method": "m", "window": 20}': "kind: expected one of",
         '{"format": "pipeline.likelihood_rule/1", "kind": "threshold", "method": "m", "window": 20}': "threshold_per_tick: missing",
         '{"format": "pipeline.likelihood_rule/1", "kind": "ll", "method": "m", "window": 20, "x": 1}': "x: unknown key",
-        '{"format": "pipeline.likelihood_rule/1", "kind": "threshold", "method": "m", "window": 20, "threshold_per_tick": NaN}':
-            "must be finite",
-        '{"format": "pipeline.likelihood_rule/1", "kind": "threshold", "method": "m", "window": 20, "threshold_per_tick": "0"}':
-            "must be finite",
-        '[1, 2]': "expected a JSON object",
+        '{"format": "pipeline.likelihood_rule/1", "kind": "threshold", "method": "m", "window": 20, "threshold_per_tick": NaN}': "must be finite",
+        '{"format": "pipeline.likelihood_rule/1", "kind": "threshold", "method": "m", "window": 20, "threshold_per_tick": "0"}': "must be finite",
+        "[1, 2]": "expected a JSON object",
         '{"format": "pipeline.hmm/1"}': "format: expected 'pipeline.likelihood_rule/1'",
     }
     for text, message in cases.items():
@@ -288,8 +307,17 @@ def test_a_registered_method_is_built_from_the_folder_it_names(tmp_path, rng, mo
         model = _random_model(rng, intent, shift=shift)
         record = dataclasses.replace(model.training, config_sha256=json_sha256({}))
         write_model(dataclasses.replace(model, training=record), folder / f"{intent}.json")
-    extra = catalog.Method("2HMMs_RotTra_b", "#999999", "test", "predicted_hmm2", "grid:8", ("selection.json",),
-                           "two_hmms", models_from="2HMMs_RotTra", thesis=False)
+    extra = catalog.Method(
+        "2HMMs_RotTra_b",
+        "#999999",
+        "test",
+        "predicted_hmm2",
+        "grid:8",
+        ("selection.json",),
+        "two_hmms",
+        models_from="2HMMs_RotTra",
+        thesis=False,
+    )
     monkeypatch.setitem(catalog.METHODS, extra.name, extra)
     (built,) = recognizers_for([extra.name], tmp_path, RecognizerConfig(), None)
     (reference,) = recognizers_for(["2HMMs_RotTra"], tmp_path, RecognizerConfig(), None)

@@ -18,11 +18,20 @@ def _metrics() -> pl.DataFrame:
     for method in METHODS:
         for k in range(3):
             abandoned = method == "SwitchFunc" or (method == "4HMMs" and k == 2)
-            rows.append({"method": method, "task": "COMBINED", "speed": "self_selected", "trial_id": f"c{k}",
-                         "n_switches": 0 if abandoned else k + 1, "run_time_s": 2.0 if abandoned else 8.0 + k,
-                         "error_s": 1.0, "accuracy": 0.5 if abandoned else 0.9 - 0.1 * k,
-                         "ended": "abandoned" if abandoned else "completed",
-                         "stopped_at_s": 4.2 + k if abandoned else float("nan")})
+            rows.append(
+                {
+                    "method": method,
+                    "task": "COMBINED",
+                    "speed": "self_selected",
+                    "trial_id": f"c{k}",
+                    "n_switches": 0 if abandoned else k + 1,
+                    "run_time_s": 2.0 if abandoned else 8.0 + k,
+                    "error_s": 1.0,
+                    "accuracy": 0.5 if abandoned else 0.9 - 0.1 * k,
+                    "ended": "abandoned" if abandoned else "completed",
+                    "stopped_at_s": 4.2 + k if abandoned else float("nan"),
+                }
+            )
     return pl.DataFrame(rows)
 
 
@@ -42,9 +51,11 @@ def test_per_trial_table_has_an_ended_row_and_a_completed_average():
 def _timed_out(metrics: pl.DataFrame) -> pl.DataFrame:
     """2HMMs_RotTra's second trial stopped by the simulator's cap at 82.44 s (run long, accuracy low)."""
     hit = (pl.col("method") == "2HMMs_RotTra") & (pl.col("trial_id") == "c1")
-    return metrics.with_columns(ended=pl.when(hit).then(pl.lit("timed_out")).otherwise(pl.col("ended")),
-                                stopped_at_s=pl.when(hit).then(82.44).otherwise(pl.col("stopped_at_s")),
-                                accuracy=pl.when(hit).then(0.2).otherwise(pl.col("accuracy")))
+    return metrics.with_columns(
+        ended=pl.when(hit).then(pl.lit("timed_out")).otherwise(pl.col("ended")),
+        stopped_at_s=pl.when(hit).then(82.44).otherwise(pl.col("stopped_at_s")),
+        accuracy=pl.when(hit).then(0.2).otherwise(pl.col("accuracy")),
+    )
 
 
 def test_a_timed_out_trial_is_not_counted_completed_anywhere():
@@ -60,8 +71,9 @@ def test_a_timed_out_trial_is_not_counted_completed_anywhere():
     stopped = next(note for note in summary.notes if note.startswith("Trials that stopped short"))
     assert "timed out: 1 (2HMMs_RotTra COMBINED c1; caps 82.44 s)" in stopped
     assert "abandoned: 4 (4HMMs COMBINED c2, SwitchFunc COMBINED c0" in stopped
-    behaviour = et.behaviour_table(pl.DataFrame({"task": ["ROTATION"], "setting": ["self_selected"], "ended": ["completed"],
-                                                 "speed": [0.3]}), metrics, None)
+    behaviour = et.behaviour_table(
+        pl.DataFrame({"task": ["ROTATION"], "setting": ["self_selected"], "ended": ["completed"], "speed": [0.3]}), metrics, None
+    )
     assert _row(behaviour, "Closed-loop trials completed, 2HMMs_RotTra")[1:] == ("COMBINED 2/3 (1 timed out)", "all", "67 %")
     # and the tests between methods leave it out, as they leave the abandoned ones out
     assert completed_only(metrics).filter(pl.col("method") == "2HMMs_RotTra").height == 2
@@ -70,8 +82,9 @@ def test_a_timed_out_trial_is_not_counted_completed_anywhere():
 def test_summary_counts_completions_and_ranks_on_completed_trials():
     table = et.summary_table(_metrics(), "n_switches", 19, "switches", "Switches", 1, 2)
     header = list(table.header)
-    cols = {name: header.index(f"COMBINED {name}") for name in
-            ("completed", "mean", "deviation", "mean (all trials)", "deviation (all trials)")}
+    cols = {
+        name: header.index(f"COMBINED {name}") for name in ("completed", "mean", "deviation", "mean (all trials)", "deviation (all trials)")
+    }
     switchfunc = _row(table, "SwitchFunc")
     # the old table showed SwitchFunc's 0.00 ± 0.00 as its COMBINED result
     assert switchfunc[cols["completed"]] == "0/3" and switchfunc[cols["mean"]] == "–"
@@ -83,12 +96,16 @@ def test_summary_counts_completions_and_ranks_on_completed_trials():
 
 
 def test_speeds_table_states_n_runs():
-    speeds = pl.DataFrame({"trial_id": ["t0", "t0", "t1", "t1", "f0", "f1"],
-                           "recognizer": ["4HMMs", "SwitchFunc", "4HMMs", "SwitchFunc", "fixed", "fixed"],
-                           "task": ["TRANSLATION"] * 4 + ["ROTATION"] * 2,
-                           "setting": ["self_selected"] * 4 + ["fast"] * 2,
-                           "ended": ["completed", "abandoned", "completed", "completed", "completed", "completed"],
-                           "speed": [0.10, 0.02, 0.12, 0.11, 0.7, 0.72]})
+    speeds = pl.DataFrame(
+        {
+            "trial_id": ["t0", "t0", "t1", "t1", "f0", "f1"],
+            "recognizer": ["4HMMs", "SwitchFunc", "4HMMs", "SwitchFunc", "fixed", "fixed"],
+            "task": ["TRANSLATION"] * 4 + ["ROTATION"] * 2,
+            "setting": ["self_selected"] * 4 + ["fast"] * 2,
+            "ended": ["completed", "abandoned", "completed", "completed", "completed", "completed"],
+            "speed": [0.10, 0.02, 0.12, 0.11, 0.7, 0.72],
+        }
+    )
     table = et.speeds_table(speeds)
     translation = _row(table, "Translation (cm/s)")
     assert translation[1:4] == (f"{np.mean([10, 2, 12, 11]):.2f}", f"{np.std([10, 2, 12, 11], ddof=1):.2f}", "4")
@@ -97,8 +114,14 @@ def test_speeds_table_states_n_runs():
 
 
 def test_behaviour_table_holds_speeds_force_and_completions_against_the_thesis():
-    speeds = pl.DataFrame({"task": ["TRANSLATION"] * 3 + ["ROTATION"] * 2, "setting": ["self_selected"] * 3 + ["fast"] * 2,
-                           "ended": ["completed"] * 5, "speed": [0.10, 0.12, 0.14, 0.7, 0.72]})
+    speeds = pl.DataFrame(
+        {
+            "task": ["TRANSLATION"] * 3 + ["ROTATION"] * 2,
+            "setting": ["self_selected"] * 3 + ["fast"] * 2,
+            "ended": ["completed"] * 5,
+            "speed": [0.10, 0.12, 0.14, 0.7, 0.72],
+        }
+    )
     table = et.behaviour_table(speeds, _metrics(), (10.0, 5.0))
     translation = _row(table, "Self-selected translation speed (cm/s)")
     assert translation[1] == f"12.00 ± {np.std([10, 12, 14], ddof=1):.2f} (n = 3)"
@@ -109,27 +132,34 @@ def test_behaviour_table_holds_speeds_force_and_completions_against_the_thesis()
     assert _row(table, "Closed-loop trials completed, SwitchFunc")[3] == "0 %"
     assert not any(row[0].startswith("|F|") for row in et.behaviour_table(speeds, _metrics(), None).rows)
     # Each method's own runs: where a pooled speed falls short comes out.
-    by_method = et.behaviour_table(speeds.with_columns(recognizer=pl.Series(["4HMMs", "4HMMs", "SwitchFunc", None, None])),
-                                   _metrics(), None)
-    assert _row(by_method, "Self-selected translation speed, 4HMMs's runs (cm/s)")[1] == \
-        f"11.00 ± {np.std([10, 12], ddof=1):.2f} (n = 2)"
+    by_method = et.behaviour_table(
+        speeds.with_columns(recognizer=pl.Series(["4HMMs", "4HMMs", "SwitchFunc", None, None])), _metrics(), None
+    )
+    assert _row(by_method, "Self-selected translation speed, 4HMMs's runs (cm/s)")[1] == f"11.00 ± {np.std([10, 12], ddof=1):.2f} (n = 2)"
     assert _row(by_method, "Self-selected translation speed, SwitchFunc's runs (cm/s)")[1:] == ("x", "15.83 ± 1.73", "x")
     assert not any("2HMMs_OnlyImp's runs" in row[0] for row in by_method.rows)
 
 
 def test_behaviour_table_counts_the_learned_force_ceilings_per_method():
-    speeds = pl.DataFrame({"task": ["ROTATION"] * 2, "setting": ["self_selected"] * 2, "ended": ["completed"] * 2,
-                           "speed": [0.3, 0.32]})
+    speeds = pl.DataFrame({"task": ["ROTATION"] * 2, "setting": ["self_selected"] * 2, "ended": ["completed"] * 2, "speed": [0.3, 0.32]})
     metrics = _metrics()
     assert not any("force ceiling" in row[0] for row in et.behaviour_table(speeds, metrics, None).rows)  # older metrics
-    ceilings = ["rotation:11.067" if m == "SwitchFunc" and k < 2 else ("rotation:4.2" if m == "SwitchFunc" else "")
-                for m, k in zip(metrics["method"], [0, 1, 2] * (metrics.height // 3))]
+    ceilings = [
+        "rotation:11.067" if m == "SwitchFunc" and k < 2 else ("rotation:4.2" if m == "SwitchFunc" else "")
+        for m, k in zip(metrics["method"], [0, 1, 2] * (metrics.height // 3))
+    ]
     table = et.behaviour_table(speeds, metrics.with_columns(force_ceiling=pl.Series(ceilings)), None)
-    assert _row(table, "Closed-loop trials with a learned force ceiling, SwitchFunc")[1:] == \
-        ("COMBINED 3/3 (4.20–11.07 N)", "x", "100 %")
+    assert _row(table, "Closed-loop trials with a learned force ceiling, SwitchFunc")[1:] == ("COMBINED 3/3 (4.20–11.07 N)", "x", "100 %")
     assert _row(table, "Closed-loop trials with a learned force ceiling, 4HMMs")[1:] == ("COMBINED 0/3 (none)", "x", "0 %")
-    one = et.behaviour_table(speeds, metrics.with_columns(force_ceiling=pl.Series(
-        ["rotation:16.725" if m == "4HMMs" and k == 0 else "" for m, k in zip(metrics["method"], [0, 1, 2] * (metrics.height // 3))])), None)
+    one = et.behaviour_table(
+        speeds,
+        metrics.with_columns(
+            force_ceiling=pl.Series(
+                ["rotation:16.725" if m == "4HMMs" and k == 0 else "" for m, k in zip(metrics["method"], [0, 1, 2] * (metrics.height // 3))]
+            )
+        ),
+        None,
+    )
     assert _row(one, "Closed-loop trials with a learned force ceiling, 4HMMs")[1:] == ("COMBINED 1/3 (16.73 N)", "x", "33 %")
 
 
@@ -149,10 +179,15 @@ def test_tests_table_names_its_family_and_marks_from_holm():
 
 
 def test_latency_table_counts_changes_that_needed_no_new_decision_apart():
-    latencies = pl.DataFrame({"method": ["4HMMs"] * 4, "task": ["ROTATION", "ROTATION", "COMBINED", "COMBINED"],
-                              "intent": ["rotation", "rotation", "translation", "rotation"],
-                              "change_needed": [False, False, True, True],
-                              "latency_s": [float("nan"), float("nan"), 0.4, 0.8]})
+    latencies = pl.DataFrame(
+        {
+            "method": ["4HMMs"] * 4,
+            "task": ["ROTATION", "ROTATION", "COMBINED", "COMBINED"],
+            "intent": ["rotation", "rotation", "translation", "rotation"],
+            "change_needed": [False, False, True, True],
+            "latency_s": [float("nan"), float("nan"), 0.4, 0.8],
+        }
+    )
     table = et.latency_table(latencies)
     rotation = next(row for row in table.rows if row[:2] == ("4HMMs", "ROTATION"))
     # the old table counted both onsets as changes detected after 0.00 s

@@ -29,9 +29,14 @@ def _sim_trial(rng, trial_id="t001", seconds=6.0, yaw=np.pi / 2):
     n = int(seconds * 100)
     t = T0 + np.arange(n, dtype=np.int64) * 10 * MS
     force = rng.normal(size=(n, 3)) + [5.0, 0.0, 0.0]
-    trial = make_trial(t, force=force, torque=rng.normal(size=(n, 3)), trial_id=trial_id,
-                       intents=(("rest", T0), ("rotation", T0 + 1000 * MS), ("translation", T0 + 3000 * MS)),
-                       modes=(("impedance", T0), ("rotation", T0 + 2000 * MS)))
+    trial = make_trial(
+        t,
+        force=force,
+        torque=rng.normal(size=(n, 3)),
+        trial_id=trial_id,
+        intents=(("rest", T0), ("rotation", T0 + 1000 * MS), ("translation", T0 + 3000 * MS)),
+        modes=(("impedance", T0), ("rotation", T0 + 2000 * MS)),
+    )
     x, y = np.linspace(0.0, 0.3, n), np.zeros(n)
     yaws = np.full(n, yaw)
     pose = PoseSeries.planar(t, x, y, yaws, z=0.8)
@@ -45,12 +50,18 @@ def _predictions(frames: pl.DataFrame, method="4HMMs", with_ll=True) -> pl.DataF
     ticks = frames["tick"].to_numpy()
     ll = np.where(ticks % 50 < 25, 1.0, -1.0)
     nan = np.full(len(ticks), np.nan)
-    return pl.DataFrame({
-        "method": [method] * len(ticks), "trial_id": frames["trial_id"], "tick": frames["tick"], "t_s": frames["t_s"],
-        "predicted": np.where(ll > 0, "rotation", "translation"),
-        "truth": frames["intent"].cast(pl.String),
-        "ll_rotation": ll - 40.0 if with_ll else nan, "ll_translation": -ll - 40.0 if with_ll else nan,
-    })
+    return pl.DataFrame(
+        {
+            "method": [method] * len(ticks),
+            "trial_id": frames["trial_id"],
+            "tick": frames["tick"],
+            "t_s": frames["t_s"],
+            "predicted": np.where(ll > 0, "rotation", "translation"),
+            "truth": frames["intent"].cast(pl.String),
+            "ll_rotation": ll - 40.0 if with_ll else nan,
+            "ll_translation": -ll - 40.0 if with_ll else nan,
+        }
+    )
 
 
 @pytest.fixture
@@ -60,9 +71,20 @@ def sim(rng):
     return trial, frames, _predictions(frames)
 
 
-TICK_ENTITIES = ["/decision/intent", "/decision/predicted", "/likelihood/rotation", "/likelihood/translation",
-                 "/mode", "/world/force_robot", "/world/trail/grip_person", "/world/trail/grip_robot",
-                 "/wrench/fx", "/wrench/fy", "/wrench/ty", "/wrench/tz"]
+TICK_ENTITIES = [
+    "/decision/intent",
+    "/decision/predicted",
+    "/likelihood/rotation",
+    "/likelihood/translation",
+    "/mode",
+    "/world/force_robot",
+    "/world/trail/grip_person",
+    "/world/trail/grip_robot",
+    "/wrench/fx",
+    "/wrench/fy",
+    "/wrench/ty",
+    "/wrench/tz",
+]
 POSE_ENTITIES = ["/world/board", "/world/force_person", "/world/grip_person", "/world/grip_robot"]
 
 
@@ -141,8 +163,7 @@ def test_frames_alone_draw_the_scene_at_25_hz(tmp_path, sim):
 
 def test_method_without_likelihood_draws_none(tmp_path, sim):
     trial, frames, _ = sim
-    path = recording.write_recording(tmp_path / "t.rrd", trial, frames, _predictions(frames, "SwitchFunc", False),
-                                     "SwitchFunc")
+    path = recording.write_recording(tmp_path / "t.rrd", trial, frames, _predictions(frames, "SwitchFunc", False), "SwitchFunc")
     entities = recording_readback.read_back_summary(path)["entities"]
     assert "/likelihood/rotation" not in entities and entities["/decision/predicted"]["rows"] == frames.height
 
@@ -167,9 +188,15 @@ def test_blueprint_lays_out_the_plane_and_the_thesis_series(tmp_path, sim):
         return [v for child in node["contents"] for v in views(child)]
 
     assert views(layout["root"]) == [
-        ("3D", "/world"), ("TimeSeries", "/mode"), ("TimeSeries", "/wrench/fx"), ("TimeSeries", "/wrench/fy"),
-        ("TimeSeries", "/wrench/tz"), ("TimeSeries", "/wrench/ty"), ("TimeSeries", "/likelihood"),
-        ("TimeSeries", "/decision")]
+        ("3D", "/world"),
+        ("TimeSeries", "/mode"),
+        ("TimeSeries", "/wrench/fx"),
+        ("TimeSeries", "/wrench/fy"),
+        ("TimeSeries", "/wrench/tz"),
+        ("TimeSeries", "/wrench/ty"),
+        ("TimeSeries", "/likelihood"),
+        ("TimeSeries", "/decision"),
+    ]
     assert layout["root"]["kind"] == "Horizontal"
     assert layout["time_panel"]["TimePanelBlueprint:timeline"] == ["sim_time"]
 
@@ -200,11 +227,14 @@ def test_a_failed_write_leaves_nothing_behind(tmp_path, sim, monkeypatch):
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.parametrize("change, message", [
-    (lambda f, p: (f.drop("fy"), p), "frames lack column"),
-    (lambda f, p: (f, p.with_columns(pl.lit("rest").alias("predicted"))), "predictions.predicted"),
-    (lambda f, p: (f, p.with_columns(pl.lit("t999").alias("trial_id"))), "predictions.trial_id"),
-])
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (lambda f, p: (f.drop("fy"), p), "frames lack column"),
+        (lambda f, p: (f, p.with_columns(pl.lit("rest").alias("predicted"))), "predictions.predicted"),
+        (lambda f, p: (f, p.with_columns(pl.lit("t999").alias("trial_id"))), "predictions.trial_id"),
+    ],
+)
 def test_bad_input_is_refused_before_writing(tmp_path, sim, change, message):
     trial, frames, predictions = sim
     frames, predictions = change(frames, predictions)
@@ -292,17 +322,20 @@ def _view(path, origin):
 
 def _eye(path) -> recording_view.Eye:
     props = _view(path, "/world")["properties"]["EyeControls3D"]
-    return recording_view.Eye(tuple(props["EyeControls3D:position"][0]), tuple(props["EyeControls3D:look_target"][0]),
-                         (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    return recording_view.Eye(
+        tuple(props["EyeControls3D:position"][0]), tuple(props["EyeControls3D:look_target"][0]), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    )
 
 
 def _kuka_like(frames: pl.DataFrame) -> pl.DataFrame:
     """Frames as the real 2016 log gives them: no mode, no intent, two online decisions."""
     ticks = frames["tick"].to_numpy()
     return frames.with_columns(
-        pl.lit("unknown").alias("mode"), pl.lit("unknown").alias("intent"),
+        pl.lit("unknown").alias("mode"),
+        pl.lit("unknown").alias("intent"),
         pl.Series("predicted_hmm2", np.where(ticks % 40 < 20, "rotation", "translation")),
-        pl.Series("predicted_switchfunc", np.where(ticks % 30 < 10, "translation", "rotation")))
+        pl.Series("predicted_switchfunc", np.where(ticks % 30 < 10, "translation", "rotation")),
+    )
 
 
 @pytest.mark.parametrize("x_end, yaw", [(0.3, np.pi / 2), (1.5, 0.0)])
@@ -314,8 +347,10 @@ def test_the_3d_eye_frames_both_grips_paths_the_board_and_the_force_arrows(tmp_p
     half = recording_view.BOARD_SIZE_M[0] / 2
     yaws = np.full(n, yaw)
     trial = dataclasses.replace(
-        trial, pose=PoseSeries.planar(trial.pose.t_ns, x, y, yaws, z=0.8),
-        object_pose=PoseSeries.planar(trial.pose.t_ns, x + half * np.cos(yaws), y + half * np.sin(yaws), yaws, z=0.8))
+        trial,
+        pose=PoseSeries.planar(trial.pose.t_ns, x, y, yaws, z=0.8),
+        object_pose=PoseSeries.planar(trial.pose.t_ns, x + half * np.cos(yaws), y + half * np.sin(yaws), yaws, z=0.8),
+    )
     frames = resample(trial, DatasetConfig.from_dict("test", {}))
     path = recording.write_recording(tmp_path / "t.rrd", trial, frames, _predictions(frames), "4HMMs")
     eye = _eye(path)
@@ -348,8 +383,7 @@ def test_in_frame_refuses_points_outside_the_view_and_behind_the_eye():
 def test_a_method_without_likelihoods_has_no_likelihood_view(tmp_path, sim):
     trial, frames, predictions = sim
     with_ll = recording.write_recording(tmp_path / "a.rrd", trial, frames, predictions, "4HMMs")
-    switchfunc = recording.write_recording(tmp_path / "b.rrd", trial, frames,
-                                           _predictions(frames, "SwitchFunc", False), "SwitchFunc")
+    switchfunc = recording.write_recording(tmp_path / "b.rrd", trial, frames, _predictions(frames, "SwitchFunc", False), "SwitchFunc")
     assert _view(with_ll, "/likelihood") is not None
     assert _view(switchfunc, "/likelihood") is None
     assert not any(e.startswith("/likelihood") for e in recording_readback.read_back_summary(switchfunc)["entities"])
@@ -357,10 +391,12 @@ def test_a_method_without_likelihoods_has_no_likelihood_view(tmp_path, sim):
 
 def test_every_series_is_readable_on_the_dark_plots_the_intent_most(tmp_path, sim):
     trial, frames, predictions = sim
-    path = recording.write_recording(tmp_path / "t.rrd", trial, _kuka_like(frames).with_columns(
-        frames["mode"], frames["intent"]), predictions, "4HMMs")
-    series = [e for e in recording_readback.read_back_summary(path)["entities"]
-              if e.startswith(("/wrench", "/likelihood", "/decision", "/mode"))]
+    path = recording.write_recording(
+        tmp_path / "t.rrd", trial, _kuka_like(frames).with_columns(frames["mode"], frames["intent"]), predictions, "4HMMs"
+    )
+    series = [
+        e for e in recording_readback.read_back_summary(path)["entities"] if e.startswith(("/wrench", "/likelihood", "/decision", "/mode"))
+    ]
     assert len(series) == 11
     for entity in series:
         (packed,) = _static(path, entity, "SeriesLines:colors")
@@ -371,21 +407,21 @@ def test_every_series_is_readable_on_the_dark_plots_the_intent_most(tmp_path, si
 
 def test_each_decision_has_its_own_colour(tmp_path, sim):
     trial, frames, predictions = sim
-    path = recording.write_recording(tmp_path / "t.rrd", trial, _kuka_like(frames).with_columns(
-        frames["intent"]), _predictions(frames, "2HMMs_RotTra"), "2HMMs_RotTra")
+    path = recording.write_recording(
+        tmp_path / "t.rrd", trial, _kuka_like(frames).with_columns(frames["intent"]), _predictions(frames, "2HMMs_RotTra"), "2HMMs_RotTra"
+    )
     entities = ["/decision/intent", "/decision/predicted", "/decision/online_hmm2", "/decision/online_switchfunc"]
     colours = {e: _rgb(_static(path, e, "SeriesLines:colors")[0]) for e in entities}
     names = {e: _static(path, e, "SeriesLines:names")[0] for e in entities}
     assert names["/decision/online_hmm2"] == "decision on the robot (hmm2)"
     for i, a in enumerate(entities):
-        for b in entities[i + 1:]:
+        for b in entities[i + 1 :]:
             assert np.linalg.norm(np.subtract(colours[a], colours[b])) > 80, (a, b, colours[a], colours[b])
 
 
 def test_a_series_not_recorded_is_said_not_drawn_empty(tmp_path, sim):
     trial, frames, predictions = sim
-    path = recording.write_recording(tmp_path / "t.rrd", trial, _kuka_like(frames), _predictions(frames, "2HMMs_RotTra"),
-                                     "2HMMs_RotTra")
+    path = recording.write_recording(tmp_path / "t.rrd", trial, _kuka_like(frames), _predictions(frames, "2HMMs_RotTra"), "2HMMs_RotTra")
     summary = recording_readback.read_back_summary(path)
     assert "/mode" not in summary["entities"] and "/decision/intent" not in summary["entities"]
     assert {"/decision/online_hmm2", "/decision/online_switchfunc", "/decision/predicted"} <= set(summary["entities"])
@@ -396,7 +432,9 @@ def test_a_series_not_recorded_is_said_not_drawn_empty(tmp_path, sim):
     assert "not recorded" in mode_slot["name"]
     assert "intent not recorded" in _view(path, "/decision")["name"]
     assert json.loads(summary["properties"]["replay"]["not_recorded"]) == {
-        "intent": "intent: not recorded (every tick 'unknown')", "mode": "robot mode: not recorded (every tick 'unknown')"}
+        "intent": "intent: not recorded (every tick 'unknown')",
+        "mode": "robot mode: not recorded (every tick 'unknown')",
+    }
 
     # A trial with everything recorded: no note, the mode plotted, the decision view says "vs intent".
     full = recording.write_recording(tmp_path / "full.rrd", trial, frames, predictions, "4HMMs")
@@ -406,8 +444,7 @@ def test_a_series_not_recorded_is_said_not_drawn_empty(tmp_path, sim):
 
 def test_an_intent_of_rest_throughout_is_said_too(sim):
     _, frames, _ = sim
-    assert recording.not_recorded(frames.with_columns(pl.lit("rest").alias("intent"))) == {
-        "intent": "intent: nothing to plot (only rest)"}
+    assert recording.not_recorded(frames.with_columns(pl.lit("rest").alias("intent"))) == {"intent": "intent: nothing to plot (only rest)"}
     assert recording.not_recorded(frames) == {}
 
 

@@ -19,13 +19,27 @@ from test_figures import grid_cells
 
 
 def _tables(tables_dir: Path) -> None:
-    for number, slug, variant in ((4, "onlyimp_states_lengths", ""), (8, "rottra_states", ""),
-                                  (8, "rottra_states", "_kuka2016"), (20, "accuracy", "")):
-        write_table(Table(number, slug, f"Caption of table {number}{variant}", ("Methods", "Mean | sd"),
-                          (("4HMMs", "86.9"), ("SwitchFunc", "93.9")), notes=(f"Data: {variant or 'sim'}.",)),
-                    tables_dir / f"table_{number:02d}_{slug}{variant}")
-    write_table(Table(None, "welch_tests", "Welch's t-tests", ("metric", "task", "p"), (("accuracy", "Overall", "0.01"),)),
-                tables_dir / "table_welch_tests")
+    for number, slug, variant in (
+        (4, "onlyimp_states_lengths", ""),
+        (8, "rottra_states", ""),
+        (8, "rottra_states", "_kuka2016"),
+        (20, "accuracy", ""),
+    ):
+        write_table(
+            Table(
+                number,
+                slug,
+                f"Caption of table {number}{variant}",
+                ("Methods", "Mean | sd"),
+                (("4HMMs", "86.9"), ("SwitchFunc", "93.9")),
+                notes=(f"Data: {variant or 'sim'}.",),
+            ),
+            tables_dir / f"table_{number:02d}_{slug}{variant}",
+        )
+    write_table(
+        Table(None, "welch_tests", "Welch's t-tests", ("metric", "task", "p"), (("accuracy", "Overall", "0.01"),)),
+        tables_dir / "table_welch_tests",
+    )
 
 
 # The thesis' items and the reference kuka2016 dataset's; its files end in _kuka2016.
@@ -35,10 +49,13 @@ DATASETS = ("kuka2016",)
 
 def _figures(figures_dir: Path, rng) -> None:
     cells = grid_cells(12, rng)
-    figure_style.save_figure(selection_figures.figure_selection_grid(cells, THESIS_GRID_TABLES[12]),
-                        figures_dir / "figure_selection_4hmms_states")
-    figure_style.save_figure(selection_figures.figure_selection_grid(grid_cells(8, rng), THESIS_GRID_TABLES[8]),
-                        figures_dir / "figure_selection_rottra_states_kuka2016")
+    figure_style.save_figure(
+        selection_figures.figure_selection_grid(cells, THESIS_GRID_TABLES[12]), figures_dir / "figure_selection_4hmms_states"
+    )
+    figure_style.save_figure(
+        selection_figures.figure_selection_grid(grid_cells(8, rng), THESIS_GRID_TABLES[8]),
+        figures_dir / "figure_selection_rottra_states_kuka2016",
+    )
 
 
 @pytest.fixture
@@ -53,8 +70,16 @@ def products(tmp_path, rng):
 
 
 def _build(reports: Path, out: Path) -> str:
-    report.run_report(out, reports / "tables", reports / "figures", reports / "rerun", expected=ITEMS,
-                      config_hash="abc123", data_date="2016-07-01 (kuka2016 DataRecord)", datasets=DATASETS)
+    report.run_report(
+        out,
+        reports / "tables",
+        reports / "figures",
+        reports / "rerun",
+        expected=ITEMS,
+        config_hash="abc123",
+        data_date="2016-07-01 (kuka2016 DataRecord)",
+        datasets=DATASETS,
+    )
     return out.read_text(encoding="utf-8")
 
 
@@ -121,11 +146,25 @@ def test_sections_follow_chapter_4_and_rerun_files_are_listed(products):
 
 def test_build_report_is_pure_and_needs_the_expected_list():
     item = report_items.ReportItem("figure", "figure_99_x", "Figure 99", "summaries")
-    page = report.build_report([item], tables={}, figures={}, resolved={item: None}, rerun_files=[],
-                               setup=[("a", "b", "c")], provenance=report.Provenance("h", "d", {"numpy": "1"}))
+    page = report.build_report(
+        [item],
+        tables={},
+        figures={},
+        resolved={item: None},
+        rerun_files=[],
+        setup=[("a", "b", "c")],
+        provenance=report.Provenance("h", "d", {"numpy": "1"}),
+    )
     assert "Figure 99: not produced" in page
-    assert page == report.build_report([item], tables={}, figures={}, resolved={item: None}, rerun_files=[],
-                                       setup=[("a", "b", "c")], provenance=report.Provenance("h", "d", {"numpy": "1"}))
+    assert page == report.build_report(
+        [item],
+        tables={},
+        figures={},
+        resolved={item: None},
+        rerun_files=[],
+        setup=[("a", "b", "c")],
+        provenance=report.Provenance("h", "d", {"numpy": "1"}),
+    )
 
 
 def test_report_item_refuses_an_unknown_section():
@@ -140,19 +179,21 @@ def _cells(page: str, anchor: str) -> list[list[str]]:
     """The body rows of the table with this id, as unescaped cell texts."""
     body = re.search(rf'<table id="{re.escape(anchor)}">.*?<tbody>(.*?)</tbody>', page, re.S)
     assert body, anchor
-    return [[html.unescape(c) for c in re.findall(r"<td[^>]*>(.*?)</td>", row)]
-            for row in re.findall(r"<tr>(.*?)</tr>", body.group(1))]
+    return [[html.unescape(c) for c in re.findall(r"<td[^>]*>(.*?)</td>", row)] for row in re.findall(r"<tr>(.*?)</tr>", body.group(1))]
 
 
 def test_comparison_pairs_cells_by_row_and_column_name_and_says_what_is_missing():
-    published = (thesis.ThesisValue(20, "4HMMs", "ROTATION mean", "92.0", "%", 847),
-                 thesis.ThesisValue(20, "4HMMs", "ROTATION deviation", "10.8", "%", 847),
-                 thesis.ThesisValue(20, "4HMMs", "COMBINED mean", "88.1", "%", 847),
-                 thesis.ThesisValue(20, "SwitchFunc", "ROTATION mean", "100", "%", 848),
-                 thesis.ThesisValue(20, "2HMMs_RotTra", "ROTATION mean", "92.9", "%", 846))
+    published = (
+        thesis.ThesisValue(20, "4HMMs", "ROTATION mean", "92.0", "%", 847),
+        thesis.ThesisValue(20, "4HMMs", "ROTATION deviation", "10.8", "%", 847),
+        thesis.ThesisValue(20, "4HMMs", "COMBINED mean", "88.1", "%", 847),
+        thesis.ThesisValue(20, "SwitchFunc", "ROTATION mean", "100", "%", 848),
+        thesis.ThesisValue(20, "2HMMs_RotTra", "ROTATION mean", "92.9", "%", 846),
+    )
     # Columns in another order than the thesis', one row absent, one column absent, a cell without a value, an empty cell.
-    table = report_html.TableContent("Table 20", ("Methods", "ROTATION deviation", "ROTATION mean"),
-                                (("2HMMs_RotTra", "1.0", ""), ("4HMMs", "–", "90.5")))
+    table = report_html.TableContent(
+        "Table 20", ("Methods", "ROTATION deviation", "ROTATION mean"), (("2HMMs_RotTra", "1.0", ""), ("4HMMs", "–", "90.5"))
+    )
     found = thesis_comparison.compare_cells(published, table)
     assert [c.reproduced for c in found] == ["90.5", "–", None, None, None]
     assert found[0].difference == f"{90.5 - 92.0:+.1f}" and found[1].difference is None
@@ -171,7 +212,9 @@ def test_comparison_pairs_cells_by_row_and_column_name_and_says_what_is_missing(
 def test_a_cell_is_near_the_thesis_only_within_the_stated_tolerance():
     def near(text, reproduced, unit):
         entry = thesis.ThesisValue(20, "r", "c", text, unit, 1)
-        return thesis_comparison.is_near(thesis_comparison.CellComparison(entry, reproduced, thesis_comparison.cell_difference(reproduced, text)))
+        return thesis_comparison.is_near(
+            thesis_comparison.CellComparison(entry, reproduced, thesis_comparison.cell_difference(reproduced, text))
+        )
 
     assert near("100", "56.1", "%") is False and near("92.0", "87.0", "%") is True and near("92.0", "86.9", "%") is False
     assert near("0.00", "13.50", "switches") is False and near("0.00", "0.10", "switches") is True
@@ -189,8 +232,10 @@ def test_differences_come_from_the_printed_digits():
 
 def test_the_report_shows_the_thesis_values_beside_a_reproduced_table_and_for_a_missing_one(products):
     # A Table 8 as select.grid_table writes it, with a cell the registry does not have (8 states).
-    write_table(Table(8, "rottra_states", "Accuracy", ("Number of states", "Accuracy (%)"),
-                      (("2", "89.1"), ("5", "90.6"), ("8", "50.0"))), products / "tables" / "table_08_rottra_states")
+    write_table(
+        Table(8, "rottra_states", "Accuracy", ("Number of states", "Accuracy (%)"), (("2", "89.1"), ("5", "90.6"), ("8", "50.0"))),
+        products / "tables" / "table_08_rottra_states",
+    )
     page = _build(products, products / "report.html")
     registered = thesis.values_of(8)
     rows = _cells(page, "table_08_rottra_states-thesis")
@@ -250,16 +295,23 @@ def test_every_evaluation_table_has_a_place_on_the_page(monkeypatch, tmp_path):
     for stem, placed in eval_tables.EVAL_TABLES.items():
         named = [item for item in report_items.THESIS_ITEMS if item.kind == "table" and item.matches(stem)]
         assert (len(named) == 1) == (placed is None), stem
-    monkeypatch.setitem(eval_tables.EVAL_TABLES, "table_switch_rate",
-                        eval_tables.Placement("Switches per minute", "summaries", "Mode switches"))
+    monkeypatch.setitem(
+        eval_tables.EVAL_TABLES, "table_switch_rate", eval_tables.Placement("Switches per minute", "summaries", "Mode switches")
+    )
     (extra,) = report_items.eval_table_items()
     assert (extra.name, extra.section, extra.subsection) == ("table_switch_rate", "summaries", "Mode switches")
     tables = tmp_path / "tables"
-    write_table(Table(None, "switch_rate", "Switches per minute", ("Method", "per min"), (("4HMMs", "2.0"),)),
-                tables / "table_switch_rate")
+    write_table(Table(None, "switch_rate", "Switches per minute", ("Method", "per min"), (("4HMMs", "2.0"),)), tables / "table_switch_rate")
     out = tmp_path / "report.html"
-    report.run_report(out, tables, tmp_path / "figures", tmp_path / "rerun", expected=report_items.THESIS_ITEMS + (extra,),
-                      config_hash="abc", data_date="test")
+    report.run_report(
+        out,
+        tables,
+        tmp_path / "figures",
+        tmp_path / "rerun",
+        expected=report_items.THESIS_ITEMS + (extra,),
+        config_hash="abc",
+        data_date="test",
+    )
     page = out.read_text(encoding="utf-8")
     summaries = page.split('id="summaries"', 1)[1].split("<h2", 1)[0]
     assert "<caption>Switches per minute</caption>" in summaries
@@ -269,12 +321,27 @@ def test_the_page_opens_with_what_this_run_finds(products):
     from pipeline.evaluation import findings as fd
 
     def finding(claim, verdict, cause):
-        return fd.Finding(claim, 919, "simulated", "A = SwitchFunc, B = 4HMMs", "accuracy", "A higher, p < 0.05",
-                          "54.4 % vs 91.6 %", "Welch", 3e-8, verdict, "switchfunc", "SwitchFunc 54.4 % vs 4HMMs 91.6 %", cause)
+        return fd.Finding(
+            claim,
+            919,
+            "simulated",
+            "A = SwitchFunc, B = 4HMMs",
+            "accuracy",
+            "A higher, p < 0.05",
+            "54.4 % vs 91.6 %",
+            "Welch",
+            3e-8,
+            verdict,
+            "switchfunc",
+            "SwitchFunc 54.4 % vs 4HMMs 91.6 %",
+            cause,
+        )
 
-    rows = [finding("SwitchFunc is the most accurate", fd.REVERSED, "The thesis' person practised first."),
-            finding("2HMMs_RotTra and 4HMMs do not differ", fd.REPRODUCED, ""),
-            finding("The HMM methods beat SwitchFunc", fd.NOT_SIGNIFICANT, fd.NO_CAUSE)]
+    rows = [
+        finding("SwitchFunc is the most accurate", fd.REVERSED, "The thesis' person practised first."),
+        finding("2HMMs_RotTra and 4HMMs do not differ", fd.REPRODUCED, ""),
+        finding("The HMM methods beat SwitchFunc", fd.NOT_SIGNIFICANT, fd.NO_CAUSE),
+    ]
     write_table(fd.claims_table(rows, 0.05), products / "tables" / "table_findings_claims")
     page = _build(products, products / "report.html")
     headings = re.findall(r'<h2 id="([a-z_]+)">', page)

@@ -62,9 +62,17 @@ def test_effort_escalates_while_the_board_does_not_follow_and_saturates():
     """A robot that holds the board still; a soft arm, so the hand force is set by how far the
     person lets the hand get ahead of the board, which grows with the effort up to its cap."""
     cfg = SimConfig()
-    subject = dataclasses.replace(draw_subject("s01", SEED, cfg.person), stiffness=150.0, max_force=500.0,
-                                  patience=9.0, retry_after=20.0, effort_rate=0.6, effort_cap=2.0,
-                                  correction_sd=0.0, submovement_depth=0.0)
+    subject = dataclasses.replace(
+        draw_subject("s01", SEED, cfg.person),
+        stiffness=150.0,
+        max_force=500.0,
+        patience=9.0,
+        retry_after=20.0,
+        effort_rate=0.6,
+        effort_cap=2.0,
+        correction_sd=0.0,
+        submovement_depth=0.0,
+    )
     attempt = Attempt("rotation", 1, "right", 0.34, 0.0)
     dt = 0.01
     person = Person(subject, [attempt], 0.5, cfg.board, cfg.protocol, np.random.default_rng(SEED), dt)
@@ -76,7 +84,7 @@ def test_effort_escalates_while_the_board_does_not_follow_and_saturates():
     f = np.asarray(forces)
 
     def mean(a, b):
-        return f[int(a / dt):int(b / dt)].mean()
+        return f[int(a / dt) : int(b / dt)].mean()
 
     assert mean(3.0, 4.0) > 1.15 * mean(1.0, 2.0) and mean(6.0, 7.0) > mean(3.0, 4.0)  # harder and harder
     assert mean(8.0, 8.9) < 1.1 * mean(6.0, 7.0)  # saturating
@@ -164,7 +172,7 @@ def test_a_turn_that_slid_when_pushed_harder_is_pushed_less_hard_afterwards():
     assert 0.0 < ceiling < 11.0  # the hardest push that turned it was under the switch
     t, f = human_force(trial)
     over = np.flatnonzero(f > ceiling + 0.2)  # tremor rides on top of the clamped push
-    assert over.size and f[over[-1] + 1:].size > 200  # pushed harder before learning, then not again
+    assert over.size and f[over[-1] + 1 :].size > 200  # pushed harder before learning, then not again
     labels = trial.intent
     end = next(t_ns / 1e9 for t_ns, v in zip(labels.t_ns[::-1], labels.values[::-1]) if v == "rotation")
     assert end - attempt_start(trial) < 60.0
@@ -191,14 +199,13 @@ def test_sub_movements_modulate_the_force_smoothly():
         start = attempt_start(trial)
         force = force[(t > start + 1.0) & (t < start + 6.0)]
         trend = np.convolve(force, np.ones(25) / 25, mode="same")[12:-12]
-        r = (force[12:-12] - trend)
+        r = force[12:-12] - trend
         return r.std(), np.corrcoef(r[1:], r[:-1])[0, 1]
 
     spec = trial_spec("eval_rotation", "eval_rotation_00", config(), SEED)
     modulated = simulate_trial(spec, config(), SEED, fixed_mode("rotation"))
     plain_cfg = config(submovement_depth=(0.0, 0.0), correction_sd_m=(0.0, 0.0))
-    plain = simulate_trial(trial_spec("eval_rotation", "eval_rotation_00", plain_cfg, SEED), plain_cfg, SEED,
-                           fixed_mode("rotation"))
+    plain = simulate_trial(trial_spec("eval_rotation", "eval_rotation_00", plain_cfg, SEED), plain_cfg, SEED, fixed_mode("rotation"))
     sd_mod, ac_mod = residual(modulated)
     sd_plain, _ = residual(plain)
     assert sd_mod > 1.5 * sd_plain
@@ -240,14 +247,29 @@ def test_a_board_pulled_along_itself_while_translating_is_held_near_the_path():
 
 def _quiet_subject(cfg: SimConfig, **changes):
     """The subject with every random modulation off, so two persons differ only by ``changes``."""
-    return dataclasses.replace(draw_subject("s01", SEED, cfg.person), max_force=500.0, correction_sd=0.0,
-                               submovement_depth=0.0, tremor_base=0.0, tremor_gain=0.0, lift_sway=0.0, **changes)
+    return dataclasses.replace(
+        draw_subject("s01", SEED, cfg.person),
+        max_force=500.0,
+        correction_sd=0.0,
+        submovement_depth=0.0,
+        tremor_base=0.0,
+        tremor_gain=0.0,
+        lift_sway=0.0,
+        **changes,
+    )
 
 
 def _steps(subject, path: str, seconds: float, cfg: SimConfig) -> np.ndarray:
     """(force x, y, z) of each 10 ms step, the board held still at the origin (yaw 0)."""
-    person = Person(subject, [Attempt(path, 1, "right", 0.3 if path == "rotation" else 0.15, 0.0)], 0.5,
-                    cfg.board, cfg.protocol, np.random.default_rng(SEED), 0.01)
+    person = Person(
+        subject,
+        [Attempt(path, 1, "right", 0.3 if path == "rotation" else 0.15, 0.0)],
+        0.5,
+        cfg.board,
+        cfg.protocol,
+        np.random.default_rng(SEED),
+        0.01,
+    )
     return np.array([person.step(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)[0] for _ in range(int(seconds / 0.01))])
 
 
@@ -266,17 +288,21 @@ def test_moving_the_board_the_hand_keeps_it_taut_lifts_more_and_translating_more
     cfg = SimConfig()
     late = slice(150, None)
     for path in ("rotation", "translation"):
-        plain = _steps(_quiet_subject(cfg, rotation_inward_share=0.0, moving_pull=0.0, translation_lift=0.0,
-                                      moving_lift=0.0), path, 2.0, cfg)
-        grasp = _steps(_quiet_subject(cfg, rotation_inward_share=0.0, moving_pull=1.0, translation_lift=2.0,
-                                      moving_lift=0.5), path, 2.0, cfg)
+        plain = _steps(
+            _quiet_subject(cfg, rotation_inward_share=0.0, moving_pull=0.0, translation_lift=0.0, moving_lift=0.0), path, 2.0, cfg
+        )
+        grasp = _steps(
+            _quiet_subject(cfg, rotation_inward_share=0.0, moving_pull=1.0, translation_lift=2.0, moving_lift=0.5), path, 2.0, cfg
+        )
         np.testing.assert_allclose(grasp[late, 0] - plain[late, 0], 1.0, rtol=0.01)  # towards the person
         # vertical: the extra lift while moving, more while translating, plus the forearm's share of the pull
         expected = 0.5 + (2.0 if path == "translation" else 0.0) + draw_subject("s01", SEED, cfg.person).forearm_slope * 1.0
         np.testing.assert_allclose(grasp[late, 2] - plain[late, 2], expected, atol=0.02, err_msg=path)
     # holding the board still, no extra lift: a person with no attempts only rests
-    resting = [Person(_quiet_subject(cfg, moving_lift=lift), [], 2.0, cfg.board, cfg.protocol,
-                      np.random.default_rng(SEED), 0.01) for lift in (0.0, 0.5)]
+    resting = [
+        Person(_quiet_subject(cfg, moving_lift=lift), [], 2.0, cfg.board, cfg.protocol, np.random.default_rng(SEED), 0.01)
+        for lift in (0.0, 0.5)
+    ]
     vertical = [[p.step(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)[0][2] for _ in range(150)] for p in resting]
     assert vertical[0] == vertical[1]
 
@@ -285,10 +311,24 @@ def test_while_moving_the_carried_weight_sways_slowly_as_the_real_log_shows():
     """The kuka2016 log's Ty, translating, keeps growing in window rms from 0.16 s to 3 s (docs/calibration.md):
     the hand's vertical force wanders on a second's scale and by about a fifth of the weight it carries."""
     cfg = SimConfig()
-    subject = dataclasses.replace(draw_subject("s01", SEED, cfg.person), max_force=500.0, correction_sd=0.0,
-                                  submovement_depth=0.0, tremor_base=0.0, tremor_gain=0.0, forearm_slope=0.0)
-    person = Person(subject, [Attempt("translation", 1, "right", 0.15, 0.0, patience_s=1e3)], 0.5,
-                    cfg.board, cfg.protocol, np.random.default_rng(SEED), 0.01)
+    subject = dataclasses.replace(
+        draw_subject("s01", SEED, cfg.person),
+        max_force=500.0,
+        correction_sd=0.0,
+        submovement_depth=0.0,
+        tremor_base=0.0,
+        tremor_gain=0.0,
+        forearm_slope=0.0,
+    )
+    person = Person(
+        subject,
+        [Attempt("translation", 1, "right", 0.15, 0.0, patience_s=1e3)],
+        0.5,
+        cfg.board,
+        cfg.protocol,
+        np.random.default_rng(SEED),
+        0.01,
+    )
     lift = np.array([person.step(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)[0][2] for _ in range(6000)])[100:]
     carried = subject.weight_share * cfg.board.mass_kg * 9.81
     assert lift.std() > 0.1 * carried  # 0.127; 0.4 s and (0.05, 0.12) gave 0.064
@@ -300,8 +340,13 @@ def test_subject_draws_are_seeded_and_within_their_ranges():
     a, b = draw_subject("s01", SEED, cfg), draw_subject("s01", SEED, cfg)
     assert a == b
     assert draw_subject("s02", SEED, cfg) != a
-    for name, field in (("patience", "patience_s"), ("retry_after", "retry_after_s"), ("effort_cap", "effort_cap"),
-                        ("learning", "learning"), ("submovement_hz", "submovement_hz")):
+    for name, field in (
+        ("patience", "patience_s"),
+        ("retry_after", "retry_after_s"),
+        ("effort_cap", "effort_cap"),
+        ("learning", "learning"),
+        ("submovement_hz", "submovement_hz"),
+    ):
         low, high = getattr(cfg, field)
         assert low <= getattr(a, name) <= high
     # well above the 2016 run times (6-12 s), as real people finished every trial
@@ -320,8 +365,7 @@ def test_person_without_attempts_rests_and_finishes():
 
 def _held_board_force(attempt: Attempt, cfg: SimConfig, seconds: float = 2.0) -> np.ndarray:
     """|hand force| (horizontal) of each step, the board held still; a stiff arm that does not escalate."""
-    subject = dataclasses.replace(_quiet_subject(cfg, stiffness=2000.0, effort_rate=0.0), max_force=15.0,
-                                  stall_extra=10.0)
+    subject = dataclasses.replace(_quiet_subject(cfg, stiffness=2000.0, effort_rate=0.0), max_force=15.0, stall_extra=10.0)
     person = Person(subject, [attempt], 0.5, cfg.board, cfg.protocol, np.random.default_rng(SEED), 0.01)
     forces = [person.step(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)[0] for _ in range(int(seconds / 0.01))]
     return np.hypot(*np.array(forces)[:, :2].T)
@@ -334,8 +378,7 @@ def test_asked_to_go_fast_the_person_pushes_harder_in_proportion():
     own = cfg.protocol.speed_rotation[0]
     fast = _held_board_force(Attempt("rotation", 1, "right", 2 * own, 0.0, setting="fast"), cfg)
     self_selected = _held_board_force(Attempt("rotation", 1, "right", 2 * own, 0.0), cfg)
-    slow = _held_board_force(Attempt("translation", 1, "right", 0.5 * cfg.protocol.speed_translation[0], 0.0,
-                                     setting="slow"), cfg, 4.0)
+    slow = _held_board_force(Attempt("translation", 1, "right", 0.5 * cfg.protocol.speed_translation[0], 0.0, setting="slow"), cfg, 4.0)
     assert self_selected.max() == pytest.approx(15.0, abs=0.2)
     assert fast.max() == pytest.approx(30.0, abs=0.4)
     assert slow.max() == pytest.approx(15.0, abs=0.2)

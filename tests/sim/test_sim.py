@@ -52,8 +52,9 @@ def test_static_hanging_board_wrench_is_its_share_of_weight_and_moment(perfect, 
     b = perfect.board
     weight = b.mass_kg * G
     lift = lift_share * weight
-    rec = run_loop(perfect, build_scene(perfect), (0.1, -0.2, yaw), Hold(lift), fixed_mode("impedance"),
-                   "impedance", sensor_for(perfect), 1.0)
+    rec = run_loop(
+        perfect, build_scene(perfect), (0.1, -0.2, yaw), Hold(lift), fixed_mode("impedance"), "impedance", sensor_for(perfect), 1.0
+    )
     # robot convention: the board pulls the flange down (−z) and tips it about +y (flange frame)
     expected = [0.0, 0.0, -(weight - lift), 0.0, weight * b.length_m / 2 - lift * b.length_m, 0.0]
     np.testing.assert_allclose(rec.wrench_raw[-1] - perfect.sensor.offset, expected, atol=2e-3)
@@ -62,11 +63,14 @@ def test_static_hanging_board_wrench_is_its_share_of_weight_and_moment(perfect, 
 
 def test_sensor_offsets_are_undone_by_the_kuka2016_calibration(cfg):
     scene = build_scene(cfg)
-    calibrated = np.vstack([
-        run_loop(cfg, scene, (0.0, 0.0, 0.0), None, fixed_mode("translation"), "translation",
-                 sensor_for(cfg, noise_seed), 20.0).wrench_raw[:, :3]
-        for noise_seed in range(4)
-    ]) + [cfg.robot.calibration_fx, cfg.robot.calibration_fy, cfg.robot.calibration_fz]
+    calibrated = np.vstack(
+        [
+            run_loop(
+                cfg, scene, (0.0, 0.0, 0.0), None, fixed_mode("translation"), "translation", sensor_for(cfg, noise_seed), 20.0
+            ).wrench_raw[:, :3]
+            for noise_seed in range(4)
+        ]
+    ) + [cfg.robot.calibration_fx, cfg.robot.calibration_fy, cfg.robot.calibration_fz]
     weight = cfg.board.mass_kg * G
     mean = calibrated.mean(axis=0) - cfg.sensor.residual[:3]  # all but what the real calibration left too
     # 4 × 20 s of a drift with sd ≈ 2 N and τ = 10 s: the mean's standard error is ≈ 0.8 N.
@@ -134,33 +138,50 @@ def test_dead_time_delays_each_step_but_not_the_admittance():
     assert [d[2] for d in steps_delayed] == pytest.approx([d[2] for d in steps_plain])  # no yaw dead time
     started = AdmittanceController(robot, servo)
     started.set_velocity(0.0, 0.1, 0.0)  # a moving start: the steps under way move too
-    assert started.step([-robot.calibration_fx, -robot.calibration_fy, 0, 0, 0, 0], "impedance", 0, 0, 0)[1] == \
-        pytest.approx(0.1 * started.dt)
+    assert started.step([-robot.calibration_fx, -robot.calibration_fy, 0, 0, 0, 0], "impedance", 0, 0, 0)[1] == pytest.approx(
+        0.1 * started.dt
+    )
     with pytest.raises(ConfigError, match="dead_time_s"):
         sim_config_from_dict({"servo": {"dead_time_s": 0.015}})
 
 
 def test_no_person_robot_stays_put(cfg, perfect):
     for mode in ("impedance", "rotation", "translation"):
-        rec = run_loop(perfect, build_scene(perfect), (0.0, 0.0, 0.5), None, fixed_mode(mode), mode,
-                       sensor_for(perfect), 5.0)
+        rec = run_loop(perfect, build_scene(perfect), (0.0, 0.0, 0.5), None, fixed_mode(mode), mode, sensor_for(perfect), 5.0)
         np.testing.assert_allclose(rec.pose - rec.pose[0], 0.0, atol=1e-9)
     # Noise inside the dead zone on Fx, Fy (and none on Tz, which has no dead zone, Fig. 18) is
     # ignored. (With the identified rest noise of the real log, ~2 N slow drift against the ±3 N
     # dead zone and 0.7 N·m on Tz, an unheld robot does creep: that is what those numbers imply.)
     # (the calibration's residual, 2.9 N on Fx, is left out here: it would leave no room)
-    quiet = dataclasses.replace(cfg, sensor=dataclasses.replace(
-        cfg.sensor, residual=(0.0,) * 6, white_sd=(0.5, 0.5, 0.5, 0.05, 0.05, 0.0), smooth_sd=(0.0,) * 6, drift_sd=(0.2, 0.2, 0.2, 0.0, 0.0, 0.0)))
+    quiet = dataclasses.replace(
+        cfg,
+        sensor=dataclasses.replace(
+            cfg.sensor,
+            residual=(0.0,) * 6,
+            white_sd=(0.5, 0.5, 0.5, 0.05, 0.05, 0.0),
+            smooth_sd=(0.0,) * 6,
+            drift_sd=(0.2, 0.2, 0.2, 0.0, 0.0, 0.0),
+        ),
+    )
     for noise_seed in range(3):
-        rec = run_loop(quiet, build_scene(quiet), (0.0, 0.0, 0.0), None, fixed_mode("impedance"), "impedance",
-                       sensor_for(quiet, noise_seed), 10.0)
+        rec = run_loop(
+            quiet, build_scene(quiet), (0.0, 0.0, 0.0), None, fixed_mode("impedance"), "impedance", sensor_for(quiet, noise_seed), 10.0
+        )
         moved = np.abs(rec.pose - rec.pose[0]).max(axis=0)
         assert moved[0] < 1e-3 and moved[1] < 1e-3 and moved[2] < 1e-3, moved
 
 
 def test_translation_mode_lateral_push_translates_without_yaw(perfect):
-    rec = run_loop(perfect, build_scene(perfect), (0.0, -0.3, 0.0), LateralPush(8.0), fixed_mode("translation"),
-                   "translation", sensor_for(perfect), 3.0)
+    rec = run_loop(
+        perfect,
+        build_scene(perfect),
+        (0.0, -0.3, 0.0),
+        LateralPush(8.0),
+        fixed_mode("translation"),
+        "translation",
+        sensor_for(perfect),
+        3.0,
+    )
     moved = rec.pose[-1, 1] - rec.pose[0, 1]
     assert moved > 0.1
     # the servo's small deflection under the push's moment is taken over by the next destination
@@ -168,22 +189,33 @@ def test_translation_mode_lateral_push_translates_without_yaw(perfect):
     assert np.abs(rec.pose[:, 2]).max() < 0.015
     assert np.abs(rec.pose[:, 0]).max() < 5e-3
     assert np.abs(rec.wrench_raw[-1, 5]) > 2.0  # the push's moment is there, the mode ignores it
-    free = run_loop(perfect, build_scene(perfect), (0.0, -0.3, 0.0), LateralPush(8.0), fixed_mode("impedance"),
-                    "impedance", sensor_for(perfect), 3.0)
+    free = run_loop(
+        perfect, build_scene(perfect), (0.0, -0.3, 0.0), LateralPush(8.0), fixed_mode("impedance"), "impedance", sensor_for(perfect), 3.0
+    )
     assert abs(free.pose[-1, 2]) > 20 * np.abs(rec.pose[:, 2]).max()  # impedance mode turns the board
 
 
 def test_rotation_mode_rotates_purely_about_the_grip(perfect):
-    rec = run_loop(perfect, build_scene(perfect), (0.0, 0.0, -1.0), LateralPush(6.0), fixed_mode("rotation"),
-                   "rotation", sensor_for(perfect), 3.0)
+    rec = run_loop(
+        perfect, build_scene(perfect), (0.0, 0.0, -1.0), LateralPush(6.0), fixed_mode("rotation"), "rotation", sensor_for(perfect), 3.0
+    )
     assert rec.pose[-1, 2] - rec.pose[0, 2] > 0.3
     assert np.abs(rec.pose[:, :2] - rec.pose[0, :2]).max() < 5e-3  # R stays (it is the pivot)
 
 
 def test_no_person_moving_board_comes_to_rest(perfect):
     scene = build_scene(perfect)
-    rec = run_loop(perfect, scene, (0.0, 0.0, 0.0), None, fixed_mode("impedance"), "impedance",
-                   sensor_for(perfect), 6.0, initial_velocity=(0.4, -0.3, 0.8))
+    rec = run_loop(
+        perfect,
+        scene,
+        (0.0, 0.0, 0.0),
+        None,
+        fixed_mode("impedance"),
+        "impedance",
+        sensor_for(perfect),
+        6.0,
+        initial_velocity=(0.4, -0.3, 0.8),
+    )
     velocity = np.diff(rec.pose, axis=0) * perfect.robot.control_hz
     assert np.abs(velocity[:10]).max() > 0.01  # it did move
     np.testing.assert_allclose(velocity[-50:], 0.0, atol=1e-4)
@@ -201,29 +233,41 @@ def test_min_jerk_profile():
 
 def test_stable_hash_is_fixed():
     # pinned: the seeds of every campaign rest on it (Python's hash() changes per process)
-    assert stable_hash("eval_rotation_00") == 0x7df2c9fbda617284
+    assert stable_hash("eval_rotation_00") == 0x7DF2C9FBDA617284
 
 
 def test_campaign_trial_ids(cfg):
     assert len(campaign_trial_ids("eval_combined", cfg)) == 10
     assert len(campaign_trial_ids("train_rotation", cfg)) == 2 * cfg.protocol.train_trials_per_intent
-    assert set(CAMPAIGNS) >= {"train_impedance", "train_rotation", "train_translation", "eval_rotation",
-                              "eval_translation", "eval_combined", "fast_rotation", "slow_translation"}
+    assert set(CAMPAIGNS) >= {
+        "train_impedance",
+        "train_rotation",
+        "train_translation",
+        "eval_rotation",
+        "eval_translation",
+        "eval_combined",
+        "fast_rotation",
+        "slow_translation",
+    }
     with pytest.raises(ConfigError, match="campaign"):
         campaign_trial_ids("nope", cfg)
 
 
 def test_campaign_sizes_are_config():
-    sized = sim_config_from_dict({"protocol": {"eval_trials": 6, "fixed_trials": 4, "train_trials_per_intent": 3,
-                                               "subjects": ["a", "b", "c"]}})
+    sized = sim_config_from_dict(
+        {"protocol": {"eval_trials": 6, "fixed_trials": 4, "train_trials_per_intent": 3, "subjects": ["a", "b", "c"]}}
+    )
     assert len(campaign_trial_ids("eval_rotation", sized)) == 6
     assert campaign_trial_ids("fast_rotation", sized) == [f"fast_rotation_{k:02d}" for k in range(4)]
     assert len(campaign_trial_ids("slow_translation", sized)) == 4
     assert len(campaign_trial_ids("train_impedance", sized)) == 6
     # Trials go to the subjects in turn.
     assert [trial_spec("eval_rotation", f"eval_rotation_{k:02d}", sized, 1).subject for k in range(6)] == list("abcabc")
-    for bad, key in (({"fixed_trials": 3}, "protocol.fixed_trials"), ({"train_trials_per_intent": 0},
-                     "protocol.train_trials_per_intent"), ({"subjects": ["a", "a"]}, "protocol.subjects")):
+    for bad, key in (
+        ({"fixed_trials": 3}, "protocol.fixed_trials"),
+        ({"train_trials_per_intent": 0}, "protocol.train_trials_per_intent"),
+        ({"subjects": ["a", "a"]}, "protocol.subjects"),
+    ):
         with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
             sim_config_from_dict({"protocol": bad})
 
@@ -241,9 +285,11 @@ def test_determinism_and_seed_dependence(cfg, seed):
 
 def test_intent_labels_line_up_with_the_persons_phases(perfect, seed):
     cfg = perfect  # a quiet sensor, so that "the board rests" below is not sensor creep
-    for campaign, trial_id, labels in (("eval_combined", "eval_combined_00", ["rest", "translation", "rotation", "rest"]),
-                                       ("eval_combined", "eval_combined_01", ["rest", "rotation", "translation", "rest"]),
-                                       ("slow_translation", "slow_translation_00", ["rest", "translation", "rest"])):
+    for campaign, trial_id, labels in (
+        ("eval_combined", "eval_combined_00", ["rest", "translation", "rotation", "rest"]),
+        ("eval_combined", "eval_combined_01", ["rest", "rotation", "translation", "rest"]),
+        ("slow_translation", "slow_translation_00", ["rest", "translation", "rest"]),
+    ):
         spec = trial_spec(campaign, trial_id, cfg, seed)
         hook = fixed_mode("translation") if campaign == "slow_translation" else fixed_mode("impedance")
         trial = simulate_trial(spec, cfg, seed, hook)
@@ -374,8 +420,16 @@ def test_servo_executes_each_step_partly(perfect):
     admittance = (4.0 - perfect.robot.dead_zone_n) / perfect.robot.b_y  # eq. 18 at steady state
     for lag in (0.12, 0.2):
         config = dataclasses.replace(perfect, servo=dataclasses.replace(perfect.servo, lag_s=lag))
-        rec = run_loop(config, build_scene(config), (0.0, -0.3, 0.0), LateralPush(4.0, start_s=0.0),
-                       fixed_mode("translation"), "translation", sensor_for(config), 2.0)
+        rec = run_loop(
+            config,
+            build_scene(config),
+            (0.0, -0.3, 0.0),
+            LateralPush(4.0, start_s=0.0),
+            fixed_mode("translation"),
+            "translation",
+            sensor_for(config),
+            2.0,
+        )
         speed = (rec.pose[-1, 1] - rec.pose[-51, 1]) * 2  # m/s over the last 0.5 s
         assert speed == pytest.approx((1 - math.exp(-0.01 / lag)) * admittance, rel=0.1), lag
 
@@ -385,21 +439,32 @@ def test_table2_admittance_without_servo_lag_is_unstable(perfect):
     partial execution the loop diverges (section 3.2: the parameters "cannot be chosen too
     small in order to keep the system stable")."""
     config = dataclasses.replace(perfect, servo=dataclasses.replace(perfect.servo, lag_s=0.0))
-    rec = run_loop(config, build_scene(config), (0.0, -0.3, 0.0), LateralPush(4.0, start_s=0.0),
-                   fixed_mode("translation"), "translation", sensor_for(config), 1.0)
+    rec = run_loop(
+        config,
+        build_scene(config),
+        (0.0, -0.3, 0.0),
+        LateralPush(4.0, start_s=0.0),
+        fixed_mode("translation"),
+        "translation",
+        sensor_for(config),
+        1.0,
+    )
     assert np.abs(rec.wrench_raw[:, 1] - perfect.sensor.offset[1]).max() > 50.0
 
 
 def test_sim_config_from_dict(cfg):
     assert sim_config_from_dict({}) == cfg
     assert sim_config_from_dict(cfg.to_dict()) == cfg
-    changed = sim_config_from_dict({"servo": {"lag_s": 0.05}, "sensor": {"kind": "perfect"},
-                                    "protocol": {"subjects": ["a", "b"]}})
+    changed = sim_config_from_dict({"servo": {"lag_s": 0.05}, "sensor": {"kind": "perfect"}, "protocol": {"subjects": ["a", "b"]}})
     assert changed.servo.lag_s == 0.05 and changed.sensor.kind == "perfect" and changed.protocol.subjects == ("a", "b")
     assert changed.hash() != cfg.hash()
-    for bad, field in (({"servo": {"lag": 1}}, "sim.servo"), ({"robot": {"b_x": "x"}}, "sim.robot.b_x"),
-                       ({"sensor": {"white_sd": [1, 2]}}, "sim.sensor.white_sd"), ({"sensor": {"kind": "ideal"}}, "sim.sensor.kind"),
-                       ({"person": {"delay_s": [0.3, 0.1]}}, "sim.person.delay_s")):
+    for bad, field in (
+        ({"servo": {"lag": 1}}, "sim.servo"),
+        ({"robot": {"b_x": "x"}}, "sim.robot.b_x"),
+        ({"sensor": {"white_sd": [1, 2]}}, "sim.sensor.white_sd"),
+        ({"sensor": {"kind": "ideal"}}, "sim.sensor.kind"),
+        ({"person": {"delay_s": [0.3, 0.1]}}, "sim.person.delay_s"),
+    ):
         with pytest.raises(ConfigError, match=field.replace(".", r"\.")):
             sim_config_from_dict(bad)
 

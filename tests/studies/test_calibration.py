@@ -20,10 +20,20 @@ FEATURES = ("ty", "tz", "fx")
 
 
 def _identification(cfg: SimConfig, white_fx: float) -> dict:
-    model = {"white_sd": [white_fx, *cfg.sensor.white_sd[1:]], "smooth_sd": list(cfg.sensor.smooth_sd),
-             "smooth_tau_s": list(cfg.sensor.smooth_tau_s), "drift_sd": list(cfg.sensor.drift_sd), "drift_tau_s": 300.0}
-    return {"identification": {"rest": {"model": model, "unheld_model": None, "held_fz_n": 0.5, "unheld_fz_n": -9.3},
-                               "grip": {"offset_m": 0.0707}, "servo_xy": {"lag_s": 0.2491}}}
+    model = {
+        "white_sd": [white_fx, *cfg.sensor.white_sd[1:]],
+        "smooth_sd": list(cfg.sensor.smooth_sd),
+        "smooth_tau_s": list(cfg.sensor.smooth_tau_s),
+        "drift_sd": list(cfg.sensor.drift_sd),
+        "drift_tau_s": 300.0,
+    }
+    return {
+        "identification": {
+            "rest": {"model": model, "unheld_model": None, "held_fz_n": 0.5, "unheld_fz_n": -9.3},
+            "grip": {"offset_m": 0.0707},
+            "servo_xy": {"lag_s": 0.2491},
+        }
+    }
 
 
 def _sequences(path, slope: float, test_slope: float, rng) -> None:
@@ -34,9 +44,19 @@ def _sequences(path, slope: float, test_slope: float, rng) -> None:
         fx = rng.normal(0, 2, 25).cumsum() * 0.3
         ty = -(slope if split == "train" else test_slope) * fx + rng.normal(0, 0.01, 25)
         for i in range(25):
-            rows.append({"seq_id": k, "trial_id": f"t{k}", "condition": "pooled",
-                         "intent": ("rotation", "translation")[k % 2], "split": split, "k": i,
-                         "ty": ty[i], "tz": 0.0, "fx": fx[i]})
+            rows.append(
+                {
+                    "seq_id": k,
+                    "trial_id": f"t{k}",
+                    "condition": "pooled",
+                    "intent": ("rotation", "translation")[k % 2],
+                    "split": split,
+                    "k": i,
+                    "ty": ty[i],
+                    "tz": 0.0,
+                    "fx": fx[i],
+                }
+            )
     write_parquet(pl.DataFrame(rows), path, {"features": list(FEATURES), "window": 25})
 
 
@@ -66,13 +86,23 @@ def test_rows_say_the_source_and_whether_the_recordings_agree(tmp_path):
 def test_the_rows_say_what_the_identification_left_out_of_the_log(tmp_path):
     cfg = SimConfig()
     every = _identification(cfg, cfg.sensor.white_sd[0])
-    left = {**every, "left_out": {"ticks_left_out": 291, "moving_ticks_left_out": 247, "moving_ticks": 3298,
-                                  "windows_found": {"test": 17, "train": 43}, "windows_searched": {"test": 80, "train": 160}}}
+    left = {
+        **every,
+        "left_out": {
+            "ticks_left_out": 291,
+            "moving_ticks_left_out": 247,
+            "moving_ticks": 3298,
+            "windows_found": {"test": 17, "train": 43},
+            "windows_searched": {"test": 80, "train": 160},
+        },
+    }
     masked = calibration_table(cfg, Evidence(left, None))
     rows = {row[0]: row for row in masked.rows}
     assert "its ticks in real test-split windows left out (pipeline identify)" in rows["servo.lag_s"][2]
-    assert any(note.startswith("17 of the real test split's 80 windows were cut from the DataRecord log")
-               and "without those 291 ticks" in note for note in masked.notes)
+    assert any(
+        note.startswith("17 of the real test split's 80 windows were cut from the DataRecord log") and "without those 291 ticks" in note
+        for note in masked.notes
+    )
     assert "in-sample" in rows["person.lift_sway, lift_sway_tau_s"][2] and "whole log" in rows["person.lift_sway, lift_sway_tau_s"][2]
     whole = calibration_table(cfg, Evidence(every, None))  # an identification that left nothing out says so
     assert "the real test split's windows included" in {row[0]: row for row in whole.rows}["servo.lag_s"][2]
@@ -105,17 +135,46 @@ def test_cli_writes_the_table_and_refuses_a_bad_identification(tmp_path):
     stem = tmp_path / "t" / "table_sim_calibration"
     lift = tmp_path / "lift.json"
     lift.write_text(json.dumps({"moving_lift_n": 0.3456, "translation_lift_n": 2.5}))
-    ok = subprocess.run([sys.executable, "-m", "pipeline", "calibration-table", "--sim-config", "{}",
-                         "--identification", str(ident), "--lift-fit", str(lift), "--table-stem", str(stem)],
-                        capture_output=True, text=True)
+    ok = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pipeline",
+            "calibration-table",
+            "--sim-config",
+            "{}",
+            "--identification",
+            str(ident),
+            "--lift-fit",
+            str(lift),
+            "--table-stem",
+            str(stem),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert ok.returncode == 0, ok.stderr
     assert all(stem.with_suffix(ext).exists() for ext in (".md", ".tex", ".csv"))
     assert "| person.moving_lift_n | 0.08–0.58 |" in stem.with_suffix(".md").read_text()
     assert "| 0.3456 | yes |" in stem.with_suffix(".md").read_text()  # the fitted centre, inside the range
     bad = tmp_path / "bad.json"
     bad.write_text('{"what": 1}')
-    out = subprocess.run([sys.executable, "-m", "pipeline", "calibration-table", "--sim-config", "{}",
-                          "--identification", str(bad), "--table-stem", str(tmp_path / "x")], capture_output=True, text=True)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pipeline",
+            "calibration-table",
+            "--sim-config",
+            "{}",
+            "--identification",
+            str(bad),
+            "--table-stem",
+            str(tmp_path / "x"),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert out.returncode == 2 and str(bad) in out.stderr and len(out.stderr.strip().splitlines()) == 1
 
 
@@ -155,8 +214,19 @@ def _level_windows(path, levels: dict[str, float]) -> None:
     for k in range(24):
         intent, split = ("rotation", "translation")[k % 2], "train" if k < 18 else "test"
         for i in range(25):
-            rows.append({"seq_id": k, "trial_id": f"t{k}", "condition": "pooled", "intent": intent, "split": split,
-                         "k": i, "ty": levels[intent] + 0.01 * ((i % 3) - 1), "tz": 3.0, "fx": 1.0})
+            rows.append(
+                {
+                    "seq_id": k,
+                    "trial_id": f"t{k}",
+                    "condition": "pooled",
+                    "intent": intent,
+                    "split": split,
+                    "k": i,
+                    "ty": levels[intent] + 0.01 * ((i % 3) - 1),
+                    "tz": 3.0,
+                    "fx": 1.0,
+                }
+            )
     write_parquet(pl.DataFrame(rows), path, {"features": list(FEATURES), "window": 25})
 
 
@@ -166,8 +236,9 @@ def test_the_lift_fit_recovers_the_lifts_of_a_simulated_level(tmp_path):
     from pipeline.studies.calibration import _with_lifts, fit_lift, simulated_ty_levels
 
     base = SimConfig()
-    cfg = dataclasses.replace(base, protocol=dataclasses.replace(base.protocol, subjects=("cal1",), train_trials_per_intent=1,
-                                                                 train_attempts_per_trial=2))
+    cfg = dataclasses.replace(
+        base, protocol=dataclasses.replace(base.protocol, subjects=("cal1",), train_trials_per_intent=1, train_attempts_per_trial=2)
+    )
     known = simulated_ty_levels(_with_lifts(cfg, 0.8, 1.6, (0.25, 0.5)), 7, FEATURES, 25)
     assert known["translation"] < known["rotation"]  # the extra lift while translating lowers Ty
     _level_windows(tmp_path / "real.parquet", known)
@@ -198,8 +269,7 @@ def test_fit_lift_verb_refuses_bad_arguments_in_one_line(tmp_path):
     none = subprocess.run(base + ["--real-sequences", str(tmp_path / "missing.parquet")], capture_output=True, text=True)
     assert none.returncode != 0 and "missing.parquet" in none.stderr and len(none.stderr.strip().splitlines()) == 1
     _level_windows(tmp_path / "real.parquet", {"rotation": 0.0, "translation": -1.2})
-    zero = subprocess.run(base + ["--real-sequences", str(tmp_path / "real.parquet"), "--subjects", "0"],
-                          capture_output=True, text=True)
+    zero = subprocess.run(base + ["--real-sequences", str(tmp_path / "real.parquet"), "--subjects", "0"], capture_output=True, text=True)
     assert zero.returncode == 2 and "--subjects" in zero.stderr and len(zero.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "f.json").exists()
 
@@ -211,17 +281,37 @@ def test_a_lift_fit_that_leaves_the_valid_range_is_said_and_stops_nothing(tmp_pa
     from pipeline.studies.calibration import _with_lifts, simulated_ty_levels
 
     base = SimConfig()
-    cfg = dataclasses.replace(base, protocol=dataclasses.replace(base.protocol, subjects=("cal1",), train_trials_per_intent=1,
-                                                                 train_attempts_per_trial=2))
+    cfg = dataclasses.replace(
+        base, protocol=dataclasses.replace(base.protocol, subjects=("cal1",), train_trials_per_intent=1, train_attempts_per_trial=2)
+    )
     p = base.person
     centres = (sum(p.moving_lift_n) / 2, sum(p.translation_lift_n) / 2)
     widths = ((p.moving_lift_n[1] - p.moving_lift_n[0]) / 2, (p.translation_lift_n[1] - p.translation_lift_n[0]) / 2)
     level = simulated_ty_levels(_with_lifts(cfg, *centres, widths), 7, FEATURES, 25)
     _level_windows(tmp_path / "real.parquet", {"rotation": level["rotation"], "translation": level["translation"] + 2.0})
     out = tmp_path / "lift.json"
-    result = subprocess.run([sys.executable, "-m", "pipeline", "fit-lift", "--sim-config", "{}", "--seed", "7",
-                             "--subjects", "1", "--trials-per-intent", "1", "--real-sequences", str(tmp_path / "real.parquet"),
-                             "--output", str(out)], capture_output=True, text=True)
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pipeline",
+            "fit-lift",
+            "--sim-config",
+            "{}",
+            "--seed",
+            "7",
+            "--subjects",
+            "1",
+            "--trials-per-intent",
+            "1",
+            "--real-sequences",
+            str(tmp_path / "real.parquet"),
+            "--output",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert result.returncode == 0, result.stderr
     assert "not simulated: translation_lift_n would leave the valid range" in result.stdout
     document = json.loads(out.read_text())
@@ -229,6 +319,5 @@ def test_a_lift_fit_that_leaves_the_valid_range_is_said_and_stops_nothing(tmp_pa
     low, high = document["proposed_ranges"]["translation_lift_n"]
     assert low < 0 and high - low == pytest.approx(2 * widths[1])
     rows = {r[0]: r for r in run(SimConfig(), None, None, tmp_path / "table", lift_fit=out).rows}
-    assert rows["person.translation_lift_n"][4] == (f"no: the fitted range {low:.3g}–{high:.3g} N leaves the valid one "
-                                                    "(≥ 0 N)")
+    assert rows["person.translation_lift_n"][4] == (f"no: the fitted range {low:.3g}–{high:.3g} N leaves the valid one (≥ 0 N)")
     assert rows["person.moving_lift_n"][4] in ("yes", "no")

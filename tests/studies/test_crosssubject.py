@@ -224,13 +224,27 @@ def test_run_writes_one_row_per_method_and_the_same_bytes_twice(simulated, tmp_p
     outputs = []
     for name in ("a", "b"):
         out = tmp_path / name
-        results = xs.run(sequences, frames, selections, output=out / "cross_subject.parquet",
-                         table_stem=out / "table_cross_subject", figure_stem=out / "figure_cross_subject",
-                         config=_hmm(), switchfunc_campaigns=["train_rotation", "train_translation"], sim=SimConfig())
+        results = xs.run(
+            sequences,
+            frames,
+            selections,
+            output=out / "cross_subject.parquet",
+            table_stem=out / "table_cross_subject",
+            figure_stem=out / "figure_cross_subject",
+            config=_hmm(),
+            switchfunc_campaigns=["train_rotation", "train_translation"],
+            sim=SimConfig(),
+        )
         outputs.append({p.name: p.read_bytes() for p in sorted(out.iterdir())})
     assert outputs[0] == outputs[1]
-    assert set(outputs[0]) == {"cross_subject.parquet", "table_cross_subject.md", "table_cross_subject.tex",
-                               "table_cross_subject.csv", "figure_cross_subject.png", "figure_cross_subject.svg"}
+    assert set(outputs[0]) == {
+        "cross_subject.parquet",
+        "table_cross_subject.md",
+        "table_cross_subject.tex",
+        "table_cross_subject.csv",
+        "figure_cross_subject.png",
+        "figure_cross_subject.svg",
+    }
     assert results.height == 2 * 3 * len(xs.METHODS)
     assert results.filter(pl.col("protocol") == "cross")["training_subjects"].to_list()[:4] == ["s02,s03"] * 4
     table = pl.read_csv(tmp_path / "a" / "table_cross_subject.csv", infer_schema=False)
@@ -246,11 +260,33 @@ def test_run_writes_one_row_per_method_and_the_same_bytes_twice(simulated, tmp_p
 
 def test_cli_refuses_unpaired_inputs_in_one_line(simulated, tmp_path):
     result = subprocess.run(
-        [sys.executable, "-m", "pipeline", "cross-subject", "--sequences", str(simulated / "s01" / "sequences.parquet"),
-         str(simulated / "s02" / "sequences.parquet"), "--frames", str(simulated / "s01" / "frames.parquet"),
-         "--selection", *map(str, _selections(tmp_path)), "--output", str(tmp_path / "x.parquet"),
-         "--table-stem", str(tmp_path / "t"), "--figure-stem", str(tmp_path / "f"), "--hmm-config", "{}", "--seed", "1"],
-        capture_output=True, text=True, cwd=ROOT)
+        [
+            sys.executable,
+            "-m",
+            "pipeline",
+            "cross-subject",
+            "--sequences",
+            str(simulated / "s01" / "sequences.parquet"),
+            str(simulated / "s02" / "sequences.parquet"),
+            "--frames",
+            str(simulated / "s01" / "frames.parquet"),
+            "--selection",
+            *map(str, _selections(tmp_path)),
+            "--output",
+            str(tmp_path / "x.parquet"),
+            "--table-stem",
+            str(tmp_path / "t"),
+            "--figure-stem",
+            str(tmp_path / "f"),
+            "--hmm-config",
+            "{}",
+            "--seed",
+            "1",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     assert result.returncode == 2
     assert result.stderr.strip().count("\n") == 0 and "--frames: expected one frames file per sequences file" in result.stderr
     assert not (tmp_path / "x.parquet").exists()

@@ -28,9 +28,17 @@ STEPS = 4  # control steps (10 ms) per 25 Hz tick
 
 
 def _frames(t, wrench, x, y, yaw, trial_id="synthetic") -> pl.DataFrame:
-    return pl.DataFrame({
-        "trial_id": [trial_id] * len(t), "tick": np.arange(len(t), dtype=np.int32), "t_s": t,
-        **{a: wrench[:, i] for i, a in enumerate(AXES)}, "x": x, "y": y, "yaw": yaw})
+    return pl.DataFrame(
+        {
+            "trial_id": [trial_id] * len(t),
+            "tick": np.arange(len(t), dtype=np.int32),
+            "t_s": t,
+            **{a: wrench[:, i] for i, a in enumerate(AXES)},
+            "x": x,
+            "y": y,
+            "yaw": yaw,
+        }
+    )
 
 
 def _pushes(rng, n_ticks, amplitude, hold_ticks=25):
@@ -59,16 +67,14 @@ def synthetic_moving(rng, lag_xy, lag_yaw, n_ticks=6000, sign_y=1.0, sign_yaw=1.
     y = np.cumsum(np.r_[0.0, (s * vx + c * vy)[:-1]]) * dt
     every = slice(None, None, STEPS)  # pose measured at each tick's start, force of that tick
     noise = rng.normal(0.0, 0.3, (n_ticks, 6))
-    wrench = np.column_stack([fx, sign_y * fy, np.zeros(n_ticks), np.zeros(n_ticks), np.zeros(n_ticks),
-                              sign_yaw * tz]) + noise
-    frames = _frames(np.arange(n_ticks) * TICK, wrench, x[every] + rng.normal(0, 2e-5, n_ticks),
-                     y[every], yaw[every])
+    wrench = np.column_stack([fx, sign_y * fy, np.zeros(n_ticks), np.zeros(n_ticks), np.zeros(n_ticks), sign_yaw * tz]) + noise
+    frames = _frames(np.arange(n_ticks) * TICK, wrench, x[every] + rng.normal(0, 2e-5, n_ticks), y[every], yaw[every])
     if gaps:  # a logger that missed cycles: the as-of join repeats the last sample
         rows = frames.to_dict(as_series=False)
         for start in rng.choice(n_ticks - 20, 30, replace=False):
             length = int(rng.integers(2, 12))
             for key in (*AXES, "x", "y", "yaw"):
-                rows[key][start + 1:start + 1 + length] = [rows[key][start]] * length
+                rows[key][start + 1 : start + 1 + length] = [rows[key][start]] * length
         frames = pl.DataFrame(rows)
     return frames
 
@@ -79,8 +85,7 @@ def synthetic_rest(rng, fast_sd, slow_sd, n_stretches=40, stretch_s=6.0) -> pl.D
     n = int(stretch_s / TICK)
     for k in range(n_stretches):
         wrench = rng.normal(0, 1, 6) * slow_sd + rng.normal(0, 1, (n, 6)) * fast_sd
-        parts.append(_frames(np.arange(n) * TICK, wrench, np.full(n, 0.3), np.full(n, 0.1), np.full(n, 1.0),
-                             trial_id=f"rest_{k:02d}"))
+        parts.append(_frames(np.arange(n) * TICK, wrench, np.full(n, 0.3), np.full(n, 0.1), np.full(n, 1.0), trial_id=f"rest_{k:02d}"))
     return pl.concat(parts)
 
 
@@ -143,8 +148,7 @@ def test_rest_noise_splits_fast_and_slow_parts(rng):
 
 def test_rest_noise_needs_still_stretches(rng):
     with pytest.raises(ValueError, match="no still stretch"):
-        rest_noise(synthetic_moving(rng, 0.25, 1.9, n_ticks=200, gaps=False).with_columns(
-            pl.col("x") + pl.col("t_s") * 0.1))
+        rest_noise(synthetic_moving(rng, 0.25, 1.9, n_ticks=200, gaps=False).with_columns(pl.col("x") + pl.col("t_s") * 0.1))
 
 
 def test_missing_columns_are_named():
@@ -160,9 +164,15 @@ def _window_set(windows: dict[str, tuple[str, np.ndarray]], features=("ty", "tz"
     from pipeline.io.sequences import SequenceSet
 
     names = list(windows)
-    frame = pl.DataFrame({"seq_id": np.arange(len(names), dtype=np.int64), "trial_id": names,
-                          "condition": ["rottra"] * len(names), "intent": ["translation"] * len(names),
-                          "split": [windows[n][0] for n in names]})
+    frame = pl.DataFrame(
+        {
+            "seq_id": np.arange(len(names), dtype=np.int64),
+            "trial_id": names,
+            "condition": ["rottra"] * len(names),
+            "intent": ["translation"] * len(names),
+            "split": [windows[n][0] for n in names],
+        }
+    )
     arrays = np.stack([windows[n][1] for n in names])
     return SequenceSet(arrays, frame, tuple(features), arrays.shape[1], "", Path("sequences.parquet"))
 
@@ -185,7 +195,7 @@ def test_windows_cut_from_the_log_are_found_and_exactly_their_ticks_left_out(rng
     assert (found.count("test"), found.count("train")) == (2, 1)
     spans = {w.window: (w.first_tick, w.last_tick, w.n_observations) for w in found.found}
     assert spans == {"test_a": (1000, 1024, 25), "test_b": (2000, 2023, 24), "train_a": (500, 524, 25)}
-    (trial, ticks), = found.ticks("test").items()
+    ((trial, ticks),) = found.ticks("test").items()
     assert trial == "synthetic" and ticks.tolist() == [*range(1000, 1025), *range(2000, 2024)]
     assert found.ticks("train")["synthetic"].tolist() == list(range(500, 525))  # found, but the train split may serve
     # the six decimals need the tolerance; nothing weaker than a match finds a window
@@ -201,16 +211,21 @@ def test_windows_of_features_the_frames_lack_are_refused_naming_the_file(rng):
 def test_left_out_ticks_move_no_estimator_and_cut_the_stretches(rng):
     """Whatever the left-out rows hold, identify gives the same; without leaving them out it does not."""
     moving = synthetic_moving(rng, 0.25, 1.9, n_ticks=3000)
-    frames = pl.concat([moving, synthetic_rest(rng, np.full(6, 0.3), np.full(6, 1.0), n_stretches=6)],
-                       how="diagonal_relaxed")
+    frames = pl.concat([moving, synthetic_rest(rng, np.full(6, 0.3), np.full(6, 1.0), n_stretches=6)], how="diagonal_relaxed")
     leave_out = windows_in_log(frames, _planted(rng, frames)).ticks("test")
     leave_out["rest_02"] = np.arange(70, 80)  # a still stretch of 150 ticks: cut into 70 and 70
-    left = pl.DataFrame([(trial, int(tick)) for trial, ticks in leave_out.items() for tick in ticks],
-                        schema={"trial_id": pl.String, "tick": pl.Int32}, orient="row").with_columns(left=pl.lit(True))
+    left = pl.DataFrame(
+        [(trial, int(tick)) for trial, ticks in leave_out.items() for tick in ticks],
+        schema={"trial_id": pl.String, "tick": pl.Int32},
+        orient="row",
+    ).with_columns(left=pl.lit(True))
     marked = frames.join(left, on=["trial_id", "tick"], how="left", maintain_order="left")
-    garbage = marked.with_columns(*[pl.when(pl.col("left")).then(pl.lit(float(v))).otherwise(pl.col(c)).alias(c)
-                                    for c, v in zip((*AXES, "x", "y", "yaw"), rng.normal(0, 50, len(AXES) + 3))]
-                                  ).drop("left")
+    garbage = marked.with_columns(
+        *[
+            pl.when(pl.col("left")).then(pl.lit(float(v))).otherwise(pl.col(c)).alias(c)
+            for c, v in zip((*AXES, "x", "y", "yaw"), rng.normal(0, 50, len(AXES) + 3))
+        ]
+    ).drop("left")
     changed = frames.join(garbage, on=["trial_id", "tick"]).filter(pl.col("fx") != pl.col("fx_right")).height
     assert changed == sum(len(t) for t in leave_out.values())  # exactly the left-out rows hold garbage
     clean, dirty = identify(frames, leave_out=leave_out), identify(garbage, leave_out=leave_out)
@@ -281,7 +296,7 @@ def test_replaying_a_trials_own_forces_reproduces_its_motion(seed):
     assert ok.sum() > 100 and np.abs(original.v_lat[ok]).max() > 0.05
     # the same motion up to the 25 Hz hold of the forces (the trial itself used 100 Hz samples)
     err = np.abs(replayed.v_lat[ok] - original.v_lat[ok])
-    assert np.sqrt(np.mean(err ** 2)) < 0.05 * np.abs(original.v_lat[ok]).max()  # a 0.3 s lag gives 0.095
+    assert np.sqrt(np.mean(err**2)) < 0.05 * np.abs(original.v_lat[ok]).max()  # a 0.3 s lag gives 0.095
     assert np.corrcoef(replayed.yaw_rate[ok], original.yaw_rate[ok])[0, 1] > 0.95
     assert replayed.gap.tolist() == original.gap.tolist()  # the log's own ticks and gaps
     assert _servo_fit([replayed], "xy", cfg).lag_s == pytest.approx(0.2, rel=0.1)
@@ -291,9 +306,11 @@ def test_run_writes_json_with_the_source_hash_and_a_table(tmp_path, seed, rng):
     from pipeline.sim.config import SimConfig
 
     # still stretches from synthetic rest: whether the simulated person rests still is not the point here
-    frames = pl.concat([_sim_frames(SimConfig(), "train_impedance", trial_id, seed)
-                        for trial_id in ("train_impedance_00", "train_impedance_01")]
-                       + [synthetic_rest(rng, np.full(6, 0.3), np.full(6, 1.0), n_stretches=4)], how="diagonal_relaxed")
+    frames = pl.concat(
+        [_sim_frames(SimConfig(), "train_impedance", trial_id, seed) for trial_id in ("train_impedance_00", "train_impedance_01")]
+        + [synthetic_rest(rng, np.full(6, 0.3), np.full(6, 1.0), n_stretches=4)],
+        how="diagonal_relaxed",
+    )
     path = tmp_path / "frames.parquet"
     write_parquet(frames, path, {"contract": "frames", "dataset": "sim", "sources": {"t.mcap": "ab" * 32}})
     stem = tmp_path / "tables" / "table_robot_identification"
@@ -396,19 +413,28 @@ def test_real_log_identification_is_plausible(real_frames_path):
 
 
 def test_real_log_run_with_sim_check(real_frames_path, real_sequences_path, tmp_path):
-    document = run(real_frames_path, tmp_path / "robot_identification.json", tmp_path / "table", sim_check=True,
-                   real_sequences=real_sequences_path)
+    document = run(
+        real_frames_path, tmp_path / "robot_identification.json", tmp_path / "table", sim_check=True, real_sequences=real_sequences_path
+    )
     assert document["log_sha256"] and len(document["log_sha256"]) == 64
     left = document["left_out"]  # the log's ticks in the real test split's windows
     assert left["windows_found"] == {"test": 17, "train": 43} and left["windows_searched"] == {"test": 80, "train": 160}
     assert 250 <= left["ticks_left_out"] <= 320 and left["pieces"] > 1
     assert f"the {left['ticks_left_out']} ticks of the log" in (tmp_path / "table.md").read_text()
     rows = {row["quantity"]: row for row in document["comparison"]}
-    for name in ("rest sd Fx", "rest sd Fy", "rest sd Tz", "rest tick-to-tick change sd Fx", "rest tick-to-tick change sd Ty",
-                 "rest tick-to-tick change sd Tz", "rest lag-1 autocorrelation Fx (25 Hz)", "rest lag-1 autocorrelation Ty (25 Hz)",
-                 "grip offset below the sensor (Tx on Fy)",
-                 "robot, the log's forces: yaw rate per Tz (fit: fraction/c)",
-                 "robot, the log's forces: x/y speed per force beyond dead zone (fit: fraction/b)"):
+    for name in (
+        "rest sd Fx",
+        "rest sd Fy",
+        "rest sd Tz",
+        "rest tick-to-tick change sd Fx",
+        "rest tick-to-tick change sd Ty",
+        "rest tick-to-tick change sd Tz",
+        "rest lag-1 autocorrelation Fx (25 Hz)",
+        "rest lag-1 autocorrelation Ty (25 Hz)",
+        "grip offset below the sensor (Tx on Fy)",
+        "robot, the log's forces: yaw rate per Tz (fit: fraction/c)",
+        "robot, the log's forces: x/y speed per force beyond dead zone (fit: fraction/b)",
+    ):
         assert rows[name]["within_25_percent"], rows[name]
     # the identified command structure, dead time included, reproduces the log's sideways relation
     delayed = [row for name, row in rows.items() if name.startswith("robot with the identified 0.12 s dead time")]

@@ -33,8 +33,9 @@ def test_a_seed_folder_links_the_project_and_makes_dataset_paths_absolute(tmp_pa
 
 def _fake_seed(folder: Path, checks: list[tuple[str, float]], verdicts: list[str]) -> None:
     (folder / "processed/validation").mkdir(parents=True)
-    (folder / "processed/validation/sim_validation.json").write_text(json.dumps(
-        {"verdict": {"checks": [{"check": c, "target": 90.0, "value": v} for c, v in checks]}}))
+    (folder / "processed/validation/sim_validation.json").write_text(
+        json.dumps({"verdict": {"checks": [{"check": c, "target": 90.0, "value": v} for c, v in checks]}})
+    )
     (folder / "reports/tables").mkdir(parents=True)
     with (folder / "reports/tables/table_findings_claims.csv").open("w", newline="") as f:
         writer = csv.writer(f)
@@ -72,8 +73,9 @@ def test_the_small_config_reaches_the_report_at_three_seeds(small_study_at_three
         assert (folder / "reports/tables/table_sim_calibration.md").is_file(), seed  # the lift fit did not stop it
         trial = json.loads(describe(folder / "raw/sim/train_rotation/train_rotation_00.mcap"))["metadata"]["trial"]
         assert trial["seed"] == str(seed)
-        validations[seed] = {c["check"]: c for c in
-                             json.loads((folder / "processed/validation/sim_validation.json").read_text())["verdict"]["checks"]}
+        validations[seed] = {
+            c["check"]: c for c in json.loads((folder / "processed/validation/sim_validation.json").read_text())["verdict"]["checks"]
+        }
     table = list(csv.reader((work / "runs/table_seed_spread.csv").open(encoding="utf-8")))
     header, body = table[0], {row[0]: row for row in table[1:]}
     assert header[1:4] == [f"seed {s}" for s in seeds]

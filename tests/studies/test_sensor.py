@@ -29,9 +29,17 @@ def rest_frames(sensor_cfg, seed: int, n_stretches: int, stretch_s: float):
     zero = np.zeros(6)
     for k in range(n_stretches):
         sensor = SensorModel(sensor_cfg, np.random.default_rng([seed, k]), TICK / STEPS)
-        samples = np.array([sensor.read(zero, 0.0) for _ in range(n * STEPS)])[STEPS - 1::STEPS]
-        parts.append(_frames(np.arange(n) * TICK, samples - sensor_cfg.offset, np.full(n, 0.3), np.full(n, 0.1),
-                             np.full(n, 1.0), trial_id=f"rest_{k:02d}"))
+        samples = np.array([sensor.read(zero, 0.0) for _ in range(n * STEPS)])[STEPS - 1 :: STEPS]
+        parts.append(
+            _frames(
+                np.arange(n) * TICK,
+                samples - sensor_cfg.offset,
+                np.full(n, 0.3),
+                np.full(n, 0.1),
+                np.full(n, 1.0),
+                trial_id=f"rest_{k:02d}",
+            )
+        )
     return pl.concat(parts)
 
 
@@ -52,18 +60,27 @@ def test_rest_noise_has_the_configured_tick_to_tick_change_and_lag1():
     moments = _Moments([(np.zeros((n, 6)), np.ones(n, bool))] * 24, 1, 25)
     lag = np.arange(n + 1) * TICK
     for i in (0, 4, 5):
-        parts = [white[i]**2 * moments.expected((lag == 0).astype(float)),
-                 smooth[i]**2 * moments.expected(smooth_autocorrelation(lag, cfg.smooth_tau_s[i])),
-                 drift[i]**2 * moments.expected(np.exp(-lag / cfg.drift_tau_s))]
+        parts = [
+            white[i] ** 2 * moments.expected((lag == 0).astype(float)),
+            smooth[i] ** 2 * moments.expected(smooth_autocorrelation(lag, cfg.smooth_tau_s[i])),
+            drift[i] ** 2 * moments.expected(np.exp(-lag / cfg.drift_tau_s)),
+        ]
         total = sum(parts)
         assert rest.lag1[i] == pytest.approx(total[1] / total[0], abs=0.02), i
         assert rest.lag1[i] > 0.8  # smooth like the real log's (0.92–0.97), not white
 
 
 def test_identification_recovers_known_noise_parameters():
-    cfg = quiet_bias(dataclasses.replace(
-        SimConfig().sensor, white_sd=(0.3, 0.2, 0.3, 0.03, 0.02, 0.03), smooth_sd=(0.9, 0.8, 1.0, 0.12, 0.18, 0.25),
-        smooth_tau_s=(0.12, 0.2, 0.3, 0.15, 0.25, 0.4), drift_sd=(2.0, 1.5, 1.0, 0.25, 0.4, 0.6), drift_tau_s=100.0))
+    cfg = quiet_bias(
+        dataclasses.replace(
+            SimConfig().sensor,
+            white_sd=(0.3, 0.2, 0.3, 0.03, 0.02, 0.03),
+            smooth_sd=(0.9, 0.8, 1.0, 0.12, 0.18, 0.25),
+            smooth_tau_s=(0.12, 0.2, 0.3, 0.15, 0.25, 0.4),
+            drift_sd=(2.0, 1.5, 1.0, 0.25, 0.4, 0.6),
+            drift_tau_s=100.0,
+        )
+    )
     model = rest_noise(rest_frames(cfg, 2, n_stretches=80, stretch_s=8.0)).model
     assert model.drift_tau_s in (100.0, 300.0)  # stretches of 8 s cannot tell these apart
     np.testing.assert_allclose(model.white_sd, cfg.white_sd, rtol=0.15)
@@ -111,8 +128,16 @@ def test_board_hangs_below_the_sensor_so_a_push_along_it_makes_a_ty():
 
     scene = build_scene(perfect)
     for along, side, mode in ((8.0, 0.0, "translation"), (0.0, 6.0, "translation")):
-        rec = run_loop(perfect, scene, (0.0, 0.0, 0.4), Push(along, side), fixed_mode(mode), mode,
-                       SensorModel(perfect.sensor, np.random.default_rng(0), 0.01), 1.5)
+        rec = run_loop(
+            perfect,
+            scene,
+            (0.0, 0.0, 0.4),
+            Push(along, side),
+            fixed_mode(mode),
+            mode,
+            SensorModel(perfect.sensor, np.random.default_rng(0), 0.01),
+            1.5,
+        )
         fx, fy, _, tx, ty, tz = rec.wrench_raw[-1] - perfect.sensor.offset
         assert tx == pytest.approx(d * fy, abs=1e-3)
         assert ty == pytest.approx(weight * cfg.board.length_m / 2 - d * fx, abs=1e-3)  # the weight's moment as before
@@ -124,8 +149,9 @@ def test_board_hangs_below_the_sensor_so_a_push_along_it_makes_a_ty():
 @pytest.mark.parametrize("kind, offset, rel", [("perfect", 0.03, 0.05), ("model", 0.07, 0.15)])
 def test_offset_identification_recovers_the_simulators_offset(seed, kind, offset, rel):
     cfg = SimConfig()
-    cfg = dataclasses.replace(cfg, board=dataclasses.replace(cfg.board, grip_offset_m=offset),
-                              sensor=dataclasses.replace(cfg.sensor, kind=kind))
+    cfg = dataclasses.replace(
+        cfg, board=dataclasses.replace(cfg.board, grip_offset_m=offset), sensor=dataclasses.replace(cfg.sensor, kind=kind)
+    )
     frames = _sim_frames(cfg, "train_impedance", "train_impedance_01", seed)
     grip = grip_offset(frames)
     assert grip.n_tx > 50
@@ -141,7 +167,7 @@ def _ticks(sensor_cfg, speed: float, seed: int = 3, seconds: float = 120.0) -> n
     sensor = SensorModel(quiet_bias(sensor_cfg), np.random.default_rng(seed), TICK / STEPS)
     zero = np.zeros(6)
     n = int(round(seconds / TICK)) * STEPS
-    return np.array([sensor.read(zero, 0.0, speed) for _ in range(n)])[STEPS - 1::STEPS]
+    return np.array([sensor.read(zero, 0.0, speed) for _ in range(n)])[STEPS - 1 :: STEPS]
 
 
 def _roughness(ticks: np.ndarray) -> np.ndarray:
@@ -206,6 +232,7 @@ def test_motion_vibration_identification_recovers_a_known_speed_scale_and_excess
     found = motion_vibration(pl.concat(parts))
     assert found.speed_scale_m_s == pytest.approx(cfg.vibration_speed_scale_m_s, rel=0.3)
     from pipeline.sim.sensor import vibration_sd_from_excess
+
     for i in (0, 1):
         assert vibration_sd_from_excess(cfg, found.excess[i], TICK / STEPS) == pytest.approx(cfg.vibration_sd[i], rel=0.1)
     assert found.from_fx[4] == pytest.approx(cfg.vibration_from_fx[4], abs=0.02)
@@ -219,8 +246,7 @@ def test_a_moving_flange_makes_the_reading_rough_in_the_loop():
     cfg = SimConfig()
     for vibration, expect_rough in (((0.0, 0.0), False), (cfg.sensor.vibration_sd, True)):
         c = dataclasses.replace(cfg, sensor=dataclasses.replace(cfg.sensor, vibration_sd=vibration))
-        rec = run_loop(c, build_scene(c), (0.0, -0.3, 0.0), LateralPush(8.0), fixed_mode("translation"), "translation",
-                       sensor_for(c), 3.0)
+        rec = run_loop(c, build_scene(c), (0.0, -0.3, 0.0), LateralPush(8.0), fixed_mode("translation"), "translation", sensor_for(c), 3.0)
         ticks = rec.wrench_raw[::STEPS]
         moving = np.hypot(*np.gradient(rec.pose[::STEPS, :2], TICK, axis=0).T) > 0.05
         r = _roughness(ticks[:, 0])[moving[1:-1]]

@@ -38,8 +38,17 @@ def write_sequences(path: Path, windows: dict[tuple[str, str, str], np.ndarray],
     for (condition, intent, split), arrays in windows.items():
         for array in arrays:
             for k, values in enumerate(array):
-                rows.append({"seq_id": seq_id, "trial_id": f"{condition}-{intent}-{seq_id}", "condition": condition,
-                             "intent": intent, "split": split, "k": k, **dict(zip(FEATURES, values))})
+                rows.append(
+                    {
+                        "seq_id": seq_id,
+                        "trial_id": f"{condition}-{intent}-{seq_id}",
+                        "condition": condition,
+                        "intent": intent,
+                        "split": split,
+                        "k": k,
+                        **dict(zip(FEATURES, values)),
+                    }
+                )
             seq_id += 1
     frame = pl.DataFrame(rows).with_columns(pl.col("seq_id").cast(pl.Int64), pl.col("k").cast(pl.Int32))
     meta = {b"features": json.dumps(list(FEATURES)).encode(), b"window": b"25"}
@@ -50,15 +59,21 @@ def write_sequences(path: Path, windows: dict[tuple[str, str, str], np.ndarray],
 
 
 def simulated(tmp_path: Path, rng, smooth: bool) -> Path:
-    windows = {(condition, intent, split): smooth_windows(rng, n, 1.0 if intent == "rotation" else -1.0, smooth=smooth)
-               for condition in ("rotation", "translation", "impedance")
-               for intent in ("rotation", "translation") for split, n in (("train", 30), ("test", 15))}
+    windows = {
+        (condition, intent, split): smooth_windows(rng, n, 1.0 if intent == "rotation" else -1.0, smooth=smooth)
+        for condition in ("rotation", "translation", "impedance")
+        for intent in ("rotation", "translation")
+        for split, n in (("train", 30), ("test", 15))
+    }
     return write_sequences(tmp_path / "sim.parquet", windows)
 
 
 def real(tmp_path: Path, rng, split_rule: str = "") -> Path:
-    windows = {("rottra", intent, split): smooth_windows(rng, n, 1.0 if intent == "rotation" else -1.0)
-               for intent in ("rotation", "translation") for split, n in (("train", 30), ("test", 15))}
+    windows = {
+        ("rottra", intent, split): smooth_windows(rng, n, 1.0 if intent == "rotation" else -1.0)
+        for intent in ("rotation", "translation")
+        for split, n in (("train", 30), ("test", 15))
+    }
     return write_sequences(tmp_path / "real.parquet", windows, split_rule)
 
 
@@ -94,13 +109,20 @@ def test_simulation_like_the_real_windows_passes_and_white_noise_fails(tmp_path)
     assert good["verdict"]["checks"][0]["passes"] and good["verdict"] == verdict(good)
     bad = validate(read_sequences(simulated(tmp_path, rng, smooth=False)), real_set, FAST, [2], seed=5)
     assert bad["out_of_sample"]["two_sample"]["pooled"]["mean_sd_range_steps"] > 0.9
-    assert bad["statistics"]["lag1"]["ty"]["rotation"]["sim"]["median"] < 0.3 < bad["statistics"]["lag1"]["ty"]["rotation"]["real"]["median"]
+    assert (
+        bad["statistics"]["lag1"]["ty"]["rotation"]["sim"]["median"] < 0.3 < bad["statistics"]["lag1"]["ty"]["rotation"]["real"]["median"]
+    )
 
 
 def test_held_out_real_files_are_the_out_of_sample_windows_and_stay_out_of_the_in_sample_rows(tmp_path):
     rng = np.random.default_rng(2)
-    document = validate(read_sequences(simulated(tmp_path, rng, smooth=True)),
-                        read_sequences(real(tmp_path, rng, split_rule=GIVEN_TEST_FILES)), FAST, [2], seed=5)
+    document = validate(
+        read_sequences(simulated(tmp_path, rng, smooth=True)),
+        read_sequences(real(tmp_path, rng, split_rule=GIVEN_TEST_FILES)),
+        FAST,
+        [2],
+        seed=5,
+    )
     assert document["windows"]["real_train"] == {"rotation": 30, "translation": 30}
     assert document["windows"]["real_test"] == {"rotation": 15, "translation": 15}
     assert [r["n_test"] for r in document["out_of_sample"]["sim_to_real"]] == [{"rotation": 15, "translation": 15}]
@@ -113,8 +135,10 @@ def test_without_held_out_files_the_real_test_split_gets_the_target_rows(tmp_pat
     rng = np.random.default_rng(4)
     real_set = read_sequences(real(tmp_path, rng))
     document = validate(read_sequences(simulated(tmp_path, rng, smooth=True)), real_set, FAST, [2], seed=5)
-    test_counts = {i: len(real_set.select(conditions=sorted(set(real_set.frame["condition"].to_list())), split="test",
-                                          intent=i)) for i in ("rotation", "translation")}
+    test_counts = {
+        i: len(real_set.select(conditions=sorted(set(real_set.frame["condition"].to_list())), split="test", intent=i))
+        for i in ("rotation", "translation")
+    }
     assert [r["n_test"] for r in document["out_of_sample"]["sim_to_real"]] == [test_counts]
     rows = {row[0]: row for row in validation_table(document).rows}
     target = "sim→real: trained on simulated, tested on the real test split (15 / 15), out of sample (%)"
@@ -131,16 +155,49 @@ def test_verb_writes_tables_figure_and_json_deterministically(tmp_path):
     outputs = []
     for run in ("a", "b"):
         out = tmp_path / run
-        result = subprocess.run([sys.executable, "-m", "pipeline", "validate-sim", "--sim-sequences", sim, "--real-sequences", rea,
-                                 "--output", out / "v.json", "--table-dir", out, "--figure-stem", out / "figure_sim_validation",
-                                 "--states", "2", "3", "--hmm-config", hmm, "--seed", "7"], capture_output=True, text=True)
+        result = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "pipeline",
+                "validate-sim",
+                "--sim-sequences",
+                sim,
+                "--real-sequences",
+                rea,
+                "--output",
+                out / "v.json",
+                "--table-dir",
+                out,
+                "--figure-stem",
+                out / "figure_sim_validation",
+                "--states",
+                "2",
+                "3",
+                "--hmm-config",
+                hmm,
+                "--seed",
+                "7",
+            ],
+            capture_output=True,
+            text=True,
+        )
         assert result.returncode == 0, result.stderr
         outputs.append({p.name: p.read_bytes() for p in sorted(out.iterdir())})
-    assert sorted(outputs[0]) == ["figure_sim_validation.png", "figure_sim_validation.svg", "table_sim_validation.csv",
-                                  "table_sim_validation.md", "table_sim_validation.tex", "table_sim_validation_statistics.csv",
-                                  "table_sim_validation_statistics.md", "table_sim_validation_statistics.tex",
-                                  "table_sim_validation_verdict.csv", "table_sim_validation_verdict.md",
-                                  "table_sim_validation_verdict.tex", "v.json"]
+    assert sorted(outputs[0]) == [
+        "figure_sim_validation.png",
+        "figure_sim_validation.svg",
+        "table_sim_validation.csv",
+        "table_sim_validation.md",
+        "table_sim_validation.tex",
+        "table_sim_validation_statistics.csv",
+        "table_sim_validation_statistics.md",
+        "table_sim_validation_statistics.tex",
+        "table_sim_validation_verdict.csv",
+        "table_sim_validation_verdict.md",
+        "table_sim_validation_verdict.tex",
+        "v.json",
+    ]
     assert outputs[0] == outputs[1]
     markdown = outputs[0]["table_sim_validation.md"].decode()
     assert "| sim→real: trained on simulated, tested on the real test split (15 / 15), out of sample (%) |" in markdown
@@ -149,8 +206,11 @@ def test_verb_writes_tables_figure_and_json_deterministically(tmp_path):
     assert set(document["verdict"]) == {"checks", "passed", "n", "sentence"} and document["verdict"]["n"] == 4
     assert all({"check", "windows", "value", "target", "passes"} <= set(c) for c in document["verdict"]["checks"])
     assert document["verdict"]["sentence"] in outputs[0]["table_sim_validation_verdict.md"].decode()
-    for text in (outputs[0]["table_sim_validation.md"].decode(), outputs[0]["table_sim_validation_verdict.md"].decode(),
-                 outputs[0]["v.json"].decode()):
+    for text in (
+        outputs[0]["table_sim_validation.md"].decode(),
+        outputs[0]["table_sim_validation_verdict.md"].decode(),
+        outputs[0]["v.json"].decode(),
+    ):
         assert "issue" not in text.lower() and "v0." not in text  # no development history where users read
 
 
@@ -165,8 +225,9 @@ def test_each_simulated_person_gets_the_checks_and_the_table_their_spread(tmp_pa
         folder.mkdir()
         people[name] = simulated(folder, rng, smooth=smooth)
     subjects = {name: read_sequences(path) for name, path in people.items()}
-    document = validate(read_sequences(simulated(tmp_path, rng, smooth=True)), read_sequences(real_path), FAST, [2, 3],
-                        seed=5, subjects=subjects)
+    document = validate(
+        read_sequences(simulated(tmp_path, rng, smooth=True)), read_sequences(real_path), FAST, [2, 3], seed=5, subjects=subjects
+    )
     assert sorted(document["subjects"]) == ["s01", "s02"]
     like, white = (document["subjects"][name]["out_of_sample"] for name in ("s01", "s02"))
     assert document["subjects"]["s01"]["windows"]["train"] == {"rotation": 60, "translation": 60}
@@ -177,18 +238,41 @@ def test_each_simulated_person_gets_the_checks_and_the_table_their_spread(tmp_pa
     spread = rows["  two-sample, both intents pooled: mean, sd, range / plus steps (%)"]
     steps = sorted(100 * p["out_of_sample"]["two_sample"]["pooled"]["mean_sd_range_steps"] for p in document["subjects"].values())
     assert spread[1].endswith(f" / {np.median(steps):.1f} ({steps[0]:.1f}–{steps[1]:.1f})")
-    assert any(name.startswith("Across the cross-subject campaign's 2 simulated people") and "the real test split" in name
-               for name in rows)
+    assert any(name.startswith("Across the cross-subject campaign's 2 simulated people") and "the real test split" in name for name in rows)
     by_intent = rows["  two-sample, rotation windows: mean, sd, range / plus steps (%)"][1]
     one = sorted(100 * p["out_of_sample"]["two_sample"]["rotation"]["mean_sd_range"] for p in document["subjects"].values())
     assert by_intent.startswith(f"{np.median(one):.1f} ({one[0]:.1f}–{one[1]:.1f}) / ")
     # through the verb: the folder names the person
     out = tmp_path / "out"
-    result = subprocess.run([sys.executable, "-m", "pipeline", "validate-sim", "--sim-sequences", people["s01"],
-                             "--real-sequences", real_path, "--output", out / "v.json", "--table-dir", out,
-                             "--figure-stem", out / "figure", "--states", "2",
-                             "--hmm-config", json.dumps({"n_iter": 15, "tol": 0.01, "n_restarts": 1}), "--seed", "7",
-                             "--subject-sequences", people["s01"], people["s02"]], capture_output=True, text=True)
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pipeline",
+            "validate-sim",
+            "--sim-sequences",
+            people["s01"],
+            "--real-sequences",
+            real_path,
+            "--output",
+            out / "v.json",
+            "--table-dir",
+            out,
+            "--figure-stem",
+            out / "figure",
+            "--states",
+            "2",
+            "--hmm-config",
+            json.dumps({"n_iter": 15, "tol": 0.01, "n_restarts": 1}),
+            "--seed",
+            "7",
+            "--subject-sequences",
+            people["s01"],
+            people["s02"],
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert result.returncode == 0, result.stderr
     assert sorted(json.loads((out / "v.json").read_text())["subjects"]) == ["s01", "s02"]
 
@@ -203,13 +287,23 @@ def test_errors_of_opposite_sign_in_the_two_intents_cancel_pooled_but_not_one_in
         return offset * np.array([1.0, -1.0, 2.0]) + scale * (smooth_windows(rng, n, 0.0))
 
     sim_scale, real_scale = {"rotation": 2.0, "translation": 1.0}, {"rotation": 1.0, "translation": 2.0}
-    sim = write_sequences(tmp_path / "sim.parquet", {
-        (condition, intent, split): windows(n, intent, sim_scale[intent])
-        for condition in ("rotation", "translation") for intent in ("rotation", "translation")
-        for split, n in (("train", 60), ("test", 15))})
-    real_set = write_sequences(tmp_path / "real.parquet", {
-        ("rottra", intent, split): windows(n, intent, real_scale[intent])
-        for intent in ("rotation", "translation") for split, n in (("train", 80), ("test", 40))})
+    sim = write_sequences(
+        tmp_path / "sim.parquet",
+        {
+            (condition, intent, split): windows(n, intent, sim_scale[intent])
+            for condition in ("rotation", "translation")
+            for intent in ("rotation", "translation")
+            for split, n in (("train", 60), ("test", 15))
+        },
+    )
+    real_set = write_sequences(
+        tmp_path / "real.parquet",
+        {
+            ("rottra", intent, split): windows(n, intent, real_scale[intent])
+            for intent in ("rotation", "translation")
+            for split, n in (("train", 80), ("test", 40))
+        },
+    )
     document = validate(read_sequences(sim), read_sequences(real_set), FAST, [2], seed=5)
     two = document["out_of_sample"]["two_sample"]
     assert two["pooled"]["mean_sd_range"] < 0.65
@@ -226,8 +320,11 @@ def test_errors_of_opposite_sign_in_the_two_intents_cancel_pooled_but_not_one_in
 def _real_with(tmp_path: Path, white: str | None) -> Path:
     """Real windows like the simulated ones; the split named by ``white`` replaced by white noise (its own draw)."""
     local = np.random.default_rng(7)  # the same windows every time
-    windows = {("rottra", intent, split): smooth_windows(local, n, 1.0 if intent == "rotation" else -1.0)
-               for split, n in (("train", 30), ("test", 15)) for intent in ("rotation", "translation")}
+    windows = {
+        ("rottra", intent, split): smooth_windows(local, n, 1.0 if intent == "rotation" else -1.0)
+        for split, n in (("train", 30), ("test", 15))
+        for intent in ("rotation", "translation")
+    }
     noise = np.random.default_rng(8)
     for key in windows:
         if key[2] == white:
@@ -239,8 +336,11 @@ def _target_rows(document: dict) -> dict:
     oos = document["out_of_sample"]
     rows = {key: oos[key] for key in ("sim_to_real", "real_to_sim", "real_to_sim_by_mode", "two_sample")}
     people = {name: p["out_of_sample"] for name, p in (document.get("subjects") or {}).items()}
-    return {**rows, "verdict": document["verdict"], "people": {n: {k: v for k, v in p.items() if "as_cut" not in k}
-                                                                 for n, p in people.items()}}
+    return {
+        **rows,
+        "verdict": document["verdict"],
+        "people": {n: {k: v for k, v in p.items() if "as_cut" not in k} for n, p in people.items()},
+    }
 
 
 def test_the_target_rows_use_the_real_test_split_only(tmp_path):
@@ -249,8 +349,9 @@ def test_the_target_rows_use_the_real_test_split_only(tmp_path):
     rng = np.random.default_rng(6)
     sim = read_sequences(simulated(tmp_path, rng, smooth=True))
     people = {"s01": sim}
-    base, train_noise, test_noise = (validate(sim, read_sequences(_real_with(tmp_path, white)), FAST, [2], seed=5,
-                                              subjects=people) for white in (None, "train", "test"))
+    base, train_noise, test_noise = (
+        validate(sim, read_sequences(_real_with(tmp_path, white)), FAST, [2], seed=5, subjects=people) for white in (None, "train", "test")
+    )
     assert _target_rows(train_noise) == _target_rows(base)
     assert train_noise["in_sample"]["train_split"] != base["in_sample"]["train_split"]
     moved = _target_rows(test_noise)
@@ -271,12 +372,16 @@ def test_the_train_split_rows_are_labelled_in_sample_and_the_held_out_files_have
     like = validate(sim, read_sequences(_real_with(tmp_path, None)), FAST, [2], seed=5, subjects=people)
     rows = {row[0]: row for row in validation_table(like).rows}
     train = like["in_sample"]["train_split"]
-    assert rows["  real→sim, trained on the real train split, in-sample (calibration windows) (%)"][1] == \
-        f"{100 * train['real_to_sim'][0]['accuracy']:.1f}"
+    assert (
+        rows["  real→sim, trained on the real train split, in-sample (calibration windows) (%)"][1]
+        == f"{100 * train['real_to_sim'][0]['accuracy']:.1f}"
+    )
     assert train["real_to_sim"][0]["n_test"] == like["out_of_sample"]["real_to_sim"][0]["n_test"]  # the same simulated windows
     values = sorted(100 * like["subjects"][n]["in_sample"]["train_split"]["real_to_sim"][0] for n in people)
-    assert rows["  the real train split, in-sample (calibration windows): real→sim (%)"][1] == \
-        f"{np.median(values):.1f} ({values[0]:.1f}–{values[1]:.1f})"
+    assert (
+        rows["  the real train split, in-sample (calibration windows): real→sim (%)"][1]
+        == f"{np.median(values):.1f} ({values[0]:.1f}–{values[1]:.1f})"
+    )
     held = validate(sim, read_sequences(real(tmp_path, rng, split_rule=GIVEN_TEST_FILES)), FAST, [2], seed=5)
     assert "every_window" not in held["in_sample"]  # the held-out files are the test split: no pooled rows then
     assert not any("every real window" in row[0] for row in validation_table(held).rows)
@@ -285,21 +390,29 @@ def test_the_train_split_rows_are_labelled_in_sample_and_the_held_out_files_have
 # --- the verdict, on hand-built documents ---------------------------------------------------------------
 
 
-def _document(sim_to_real: list[float], real_to_sim: list[float], rotation: float, translation: float,
-              pooled: float = 0.6) -> dict:
+def _document(sim_to_real: list[float], real_to_sim: list[float], rotation: float, translation: float, pooled: float = 0.6) -> dict:
     """A validation document with only what the verdict reads (accuracies as fractions)."""
+
     def rows(values):
         return [{"n_states": n, "accuracy": a} for n, a in zip(range(2, 2 + len(values)), values)]
 
     def two(value):
         return {"mean_sd_range": value, "mean_sd_range_steps": value}
 
-    return {"targets": TARGETS, "real_test_split": "the seeded 2:1 split of the training files",
-            "windows": {"real_test": {"rotation": 40, "translation": 40}, "sim_test": {"rotation": 100, "translation": 102},
-                        "sim_train": {"rotation": 162, "translation": 168}},
-            "out_of_sample": {"sim_to_real": rows(sim_to_real), "real_to_sim": rows(real_to_sim),
-                              "two_sample": {"rotation": two(rotation), "translation": two(translation),
-                                             "pooled": two(pooled)}}}
+    return {
+        "targets": TARGETS,
+        "real_test_split": "the seeded 2:1 split of the training files",
+        "windows": {
+            "real_test": {"rotation": 40, "translation": 40},
+            "sim_test": {"rotation": 100, "translation": 102},
+            "sim_train": {"rotation": 162, "translation": 168},
+        },
+        "out_of_sample": {
+            "sim_to_real": rows(sim_to_real),
+            "real_to_sim": rows(real_to_sim),
+            "two_sample": {"rotation": two(rotation), "translation": two(translation), "pooled": two(pooled)},
+        },
+    }
 
 
 def test_the_verdict_passes_when_every_check_meets_its_target():
@@ -323,7 +436,8 @@ def test_the_verdict_counts_the_checks_and_the_state_counts_that_pass():
     assert found["sentence"] == (
         "The simulation passes 2 of 4 out-of-sample checks; HMMs trained on simulated windows recognise 88 % of the "
         "real test windows (median over state counts; target ≥ 90); a classifier tells simulated from real windows "
-        "apart one intent at a time, at 84 % for rotation windows (target ≤ 70).")
+        "apart one intent at a time, at 84 % for rotation windows (target ≤ 70)."
+    )
     document["verdict"] = found
     table = verdict_table(document)
     assert table.notes[0] == found["sentence"]
@@ -344,8 +458,9 @@ def test_the_median_over_state_counts_decides_and_a_pooled_pass_does_not_count()
     assert checks["sim_to_real"]["passes"] and checks["sim_to_real"]["state_counts_passing"] == 2
     assert not checks["real_to_sim"]["passes"] and checks["real_to_sim"]["state_counts_passing"] == 1
     assert found["passed"] == 1
-    assert found["sentence"].startswith("The simulation passes 1 of 4 out-of-sample checks; HMMs trained on the real "
-                                        "test windows recognise 84 % of the simulated ones")
+    assert found["sentence"].startswith(
+        "The simulation passes 1 of 4 out-of-sample checks; HMMs trained on the real test windows recognise 84 % of the simulated ones"
+    )
     assert found["sentence"].endswith("at 95 % for rotation windows and 91 % for translation windows (target ≤ 70).")
     none = verdict(_document([0.5, 0.5], [0.5, 0.5], 0.99, 0.99))
     assert none["passed"] == 0 and none["sentence"].startswith("The simulation passes none of the 4 out-of-sample checks;")
@@ -362,10 +477,15 @@ def test_simulated_windows_weaker_than_every_real_train_window_are_left_out_of_t
         w[:, :, 1] += -2.0 if intent == "rotation" else 2.0  # Tz about ∓3
         return w
 
-    real_windows = {("rottra", intent, split): pushes(n, intent)
-                    for intent in ("rotation", "translation") for split, n in (("train", 30), ("test", 15))}
-    sim_windows = {(condition, intent, split): pushes(n, intent) for condition in ("rotation", "translation")
-                   for intent in ("rotation", "translation") for split, n in (("train", 40), ("test", 20))}
+    real_windows = {
+        ("rottra", intent, split): pushes(n, intent) for intent in ("rotation", "translation") for split, n in (("train", 30), ("test", 15))
+    }
+    sim_windows = {
+        (condition, intent, split): pushes(n, intent)
+        for condition in ("rotation", "translation")
+        for intent in ("rotation", "translation")
+        for split, n in (("train", 40), ("test", 20))
+    }
     for split, n in (("train", 12), ("test", 8)):
         weak = smooth_windows(rng, n, -1.0)  # translation-like Ty and Fx ...
         weak[:, :, 1] = 0.1 * rng.normal(size=weak[:, :, 1].shape)  # ... and no turning push
@@ -389,8 +509,7 @@ def test_simulated_windows_weaker_than_every_real_train_window_are_left_out_of_t
     assert oos["as_cut"]["real_to_sim"][0]["accuracy"] > oos["real_to_sim"][0]["accuracy"]
     table = validation_table(document)
     rows = {r[0]: r for r in table.rows}
-    name = (f"  simulated windows cut as the real ones (|mean Tz| ≥ {threshold:.2f} N·m): real→sim, the real test split's "
-            "HMMs (%)")
+    name = f"  simulated windows cut as the real ones (|mean Tz| ≥ {threshold:.2f} N·m): real→sim, the real test split's HMMs (%)"
     assert rows[name][1] == f"{100 * oos['as_cut']['real_to_sim'][0]['accuracy']:.1f}"
     assert any(f"{threshold:.2f} N·m" in note and "like with like" in note for note in table.notes)
 
@@ -410,8 +529,7 @@ def test_real_to_sim_recall_by_robot_mode_finds_the_mode_whose_windows_are_off(t
     sim = read_sequences(write_sequences(tmp_path / "sim.parquet", windows))
     document = validate(sim, read_sequences(real(tmp_path, rng)), FAST, [2], seed=5)
     (row,) = document["out_of_sample"]["real_to_sim_by_mode"]
-    assert row["n_test"] == {"rotation@rotation": 20, "translation@rotation": 20, "rotation@translation": 20,
-                             "translation@translation": 20}
+    assert row["n_test"] == {"rotation@rotation": 20, "translation@rotation": 20, "rotation@translation": 20, "translation@translation": 20}
     assert row["recall"]["rotation@rotation"] < 0.2
     assert min(row["recall"][k] for k in ("translation@rotation", "rotation@translation", "translation@translation")) > 0.9
     rows = {r[0]: r for r in validation_table(document).rows}
@@ -428,8 +546,12 @@ def test_the_window_level_is_compared_without_its_sign(tmp_path):
         w[:, :, 1] += np.where(np.arange(n) % 2 == 0, 3.0, -3.0)[:, None]
         return w
 
-    windows = {(c, i, s): two_directions(n) for c in ("rotation", "translation") for i in ("rotation", "translation")
-               for s, n in (("train", 30), ("test", 10))}
+    windows = {
+        (c, i, s): two_directions(n)
+        for c in ("rotation", "translation")
+        for i in ("rotation", "translation")
+        for s, n in (("train", 30), ("test", 10))
+    }
     sim = read_sequences(write_sequences(tmp_path / "sim.parquet", windows))
     real_windows = {("rottra", i, s): two_directions(n) for i in ("rotation", "translation") for s, n in (("train", 31), ("test", 10))}
     document = validate(sim, read_sequences(write_sequences(tmp_path / "real.parquet", real_windows)), FAST, [2], seed=5)
@@ -447,8 +569,7 @@ def test_the_sampling_note_gives_the_wilson_interval_of_each_cross_recognition_r
     assert wilson_half_width(0.85, 200) == pytest.approx(4.946, abs=0.001)
     assert wilson_half_width(0.85, 800) < wilson_half_width(0.85, 200) / 1.9  # about 1/sqrt(n)
     rng = np.random.default_rng(10)
-    document = validate(read_sequences(simulated(tmp_path, rng, smooth=True)), read_sequences(real(tmp_path, rng)),
-                        FAST, [2], seed=5)
+    document = validate(read_sequences(simulated(tmp_path, rng, smooth=True)), read_sequences(real(tmp_path, rng)), FAST, [2], seed=5)
     (note,) = [n for n in validation_table(document).notes if n.startswith("Sampling:")]
     real_to_sim = document["out_of_sample"]["real_to_sim"][0]
     n = sum(real_to_sim["n_test"].values())

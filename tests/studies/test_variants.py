@@ -44,11 +44,19 @@ def synthetic(seed: int = 5, recordings: int = 9) -> SequenceSet:
                 noise[t] = 0.8 * noise[t - 1] + 0.6 * noise[t]
             recording = noise * np.array([0.5, 0.4, 3.0]) + offset * np.array([1.0, -1.0, 4.0])
             for shift in (0, 10, 20):
-                arrays.append(recording[shift:shift + 25])
-                rows.append({"seq_id": len(rows), "trial_id": f"{intent}_{r}_{shift}", "condition": "rottra",
-                             "intent": intent, "split": "test" if r % 3 == 2 else "train"})
-    return SequenceSet(np.array(arrays), pl.DataFrame(rows), ("ty", "tz", "fx"), 25, "synthetic split by recording",
-                       Path("synthetic.parquet"))
+                arrays.append(recording[shift : shift + 25])
+                rows.append(
+                    {
+                        "seq_id": len(rows),
+                        "trial_id": f"{intent}_{r}_{shift}",
+                        "condition": "rottra",
+                        "intent": intent,
+                        "split": "test" if r % 3 == 2 else "train",
+                    }
+                )
+    return SequenceSet(
+        np.array(arrays), pl.DataFrame(rows), ("ty", "tz", "fx"), 25, "synthetic split by recording", Path("synthetic.parquet")
+    )
 
 
 def poisoned(data: SequenceSet, seed: int = 11) -> SequenceSet:
@@ -78,7 +86,7 @@ def test_cross_validation_sees_train_rows_only(data, monkeypatch):
 
     monkeypatch.setattr(variants, "cross_validate", recording)
     run_variants(data, FAST, grid=GRID[:1], n_folds=3)
-    (train, folds), = seen
+    ((train, folds),) = seen
     split = data.frame["split"].to_numpy()
     test_ids = set(data.frame["seq_id"].to_numpy()[split == "test"].tolist())
     assert test_ids and not test_ids & set(train.seq_ids.tolist())
@@ -140,8 +148,11 @@ def test_decisions_are_fitted_on_what_they_are_given():
 
 def test_table_columns_and_one_selected_row(document, tmp_path):
     table = variants_table(document)
-    assert table.header == TABLE_COLUMNS == ("variant", "features", "covariance", "states", "window", "cv_accuracy",
-                                             "test_accuracy", "selected")
+    assert (
+        table.header
+        == TABLE_COLUMNS
+        == ("variant", "features", "covariance", "states", "window", "cv_accuracy", "test_accuracy", "selected")
+    )
     assert len(table.rows) == len(document["variants"]) == 2 * 2 * 2 + 2
     assert [row[-1] for row in table.rows].count("yes") == 1
     assert any("95.8 %" in note for note in table.notes) and any("Held out" in note for note in table.notes)
@@ -164,8 +175,21 @@ def test_selection_ties_go_to_the_simpler_variant():
 
 
 def test_bad_input_is_one_line(tmp_path, capsys):
-    args = ["select-variants", "--sequences", str(tmp_path / "missing.parquet"), "--output", str(tmp_path / "v.json"),
-            "--table-stem", str(tmp_path / "t"), "--figure-stem", str(tmp_path / "f"), "--hmm-config", "{}", "--seed", "1"]
+    args = [
+        "select-variants",
+        "--sequences",
+        str(tmp_path / "missing.parquet"),
+        "--output",
+        str(tmp_path / "v.json"),
+        "--table-stem",
+        str(tmp_path / "t"),
+        "--figure-stem",
+        str(tmp_path / "f"),
+        "--hmm-config",
+        "{}",
+        "--seed",
+        "1",
+    ]
     assert main(args) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("error: ") and "\n" not in err
@@ -188,8 +212,15 @@ def real_sequences(tmp_path: Path) -> Path:
         pytest.skip(f"real 2016 recordings not found at {KUKA2016} (a clone without ../shared)")
     from pipeline.io.kuka2016 import run_jahmm
 
-    cfg = DatasetConfig.from_dict("kuka2016", {"path": str(KUKA2016), "max_gap_ms": 600, "frame": "x_base_z_down",
-                                               "sequences": {"rotation": "dataTrainRot.txt", "translation": "dataTrainTra.txt"}})
+    cfg = DatasetConfig.from_dict(
+        "kuka2016",
+        {
+            "path": str(KUKA2016),
+            "max_gap_ms": 600,
+            "frame": "x_base_z_down",
+            "sequences": {"rotation": "dataTrainRot.txt", "translation": "dataTrainTra.txt"},
+        },
+    )
     path = tmp_path / "sequences.parquet"
     run_jahmm(cfg, SegmentConfig(seed=2016), path)
     return path
@@ -209,7 +240,7 @@ def test_real_windows_grouped_cv_and_untouched_test_split(tmp_path):
     trial_of = dict(zip(data.frame["seq_id"].to_list(), data.frame["trial_id"].to_list()))
     test_trials = set(data.frame.filter(pl.col("split") == "test")["trial_id"].to_list())
     fold_groups = [{groups[trial_of[s]] for s in fold["seq_ids"]} for fold in document["folds"]]
-    assert all(not a & b for i, a in enumerate(fold_groups) for b in fold_groups[i + 1:])
+    assert all(not a & b for i, a in enumerate(fold_groups) for b in fold_groups[i + 1 :])
     assert not {trial_of[s] for fold in document["folds"] for s in fold["seq_ids"]} & test_trials
     for row in document["variants"]:
         assert 0.75 <= row["cv_accuracy"] <= 1 and 0.75 <= row["test_accuracy"] <= 1, row
@@ -238,9 +269,12 @@ def test_folded_models_decide_as_the_standardised_pair(data, decision):
     x_raw = variant_family.FEATURE_SETS["z_diff"].windows(data.arrays[test], 12)
     shift = 12 * np.sum(np.log(pair.scaler.sd))
     for intent in variant_family.INTENTS:
-        np.testing.assert_allclose(score_sequences(trained.models[intent].params, x_raw),
-                                   score_sequences(pair.models[intent], pair.features(data.arrays[test])) - shift,
-                                   rtol=1e-9, atol=1e-6)
+        np.testing.assert_allclose(
+            score_sequences(trained.models[intent].params, x_raw),
+            score_sequences(pair.models[intent], pair.features(data.arrays[test])) - shift,
+            rtol=1e-9,
+            atol=1e-6,
+        )
     assert trained.models["rotation"].features == ("ty", "tz", "fx", "d_ty", "d_tz", "d_fx")
     assert trained.test_accuracy == float(variant_family.balanced_accuracy_of_decisions(data.frame["intent"].to_numpy()[test], expected))
 
@@ -263,8 +297,24 @@ def test_train_variant_on_the_real_windows_gives_the_selection_s_test_accuracy_a
     document = run_variants(data, config, grid=(GridBlock(("z_diff",), ("full",), (3,), (20,), ("ll",)),), n_folds=3)
     (tmp_path / "variants.json").write_text(json.dumps(document))
     out = tmp_path / "models"
-    assert main(["train-variant", "--variants", str(tmp_path / "variants.json"), "--sequences", str(sequences),
-                 "--out-dir", str(out), "--hmm-config", "{}", "--seed", "2016"]) == 0
+    assert (
+        main(
+            [
+                "train-variant",
+                "--variants",
+                str(tmp_path / "variants.json"),
+                "--sequences",
+                str(sequences),
+                "--out-dir",
+                str(out),
+                "--hmm-config",
+                "{}",
+                "--seed",
+                "2016",
+            ]
+        )
+        == 0
+    )
     summary = json.loads((out / "selection.json").read_text())
     assert summary["variant"] == "z_diff/full/S3/L20/ll" and summary["method"] == "2HMMs_CV"
     assert summary["test_accuracy"] == document["selected"]["test_accuracy"]
@@ -282,8 +332,24 @@ def test_train_variant_on_the_real_windows_gives_the_selection_s_test_accuracy_a
     document["variants"] = [dict(r, selected=False) for r in document["variants"]]
     (tmp_path / "none.json").write_text(json.dumps(document))
     capsys.readouterr()
-    assert main(["train-variant", "--variants", str(tmp_path / "none.json"), "--sequences", str(sequences),
-                 "--out-dir", str(tmp_path / "other"), "--hmm-config", "{}", "--seed", "2016"]) == 2
+    assert (
+        main(
+            [
+                "train-variant",
+                "--variants",
+                str(tmp_path / "none.json"),
+                "--sequences",
+                str(sequences),
+                "--out-dir",
+                str(tmp_path / "other"),
+                "--hmm-config",
+                "{}",
+                "--seed",
+                "2016",
+            ]
+        )
+        == 2
+    )
     err = capsys.readouterr().err.strip()
     assert "none.json: variants: expected exactly one selected variant, got 0" in err and "\n" not in err
     assert not (tmp_path / "other").exists() or not any((tmp_path / "other").iterdir())
@@ -308,6 +374,7 @@ def test_a_variant_fit_whose_restarts_all_degenerate_gets_further_seeded_restart
             if len(calls) <= failures:
                 raise ValueError("transmat_ rows must sum to 1 (got [0.0])")
             return real_fit(self, *args, **kwargs)
+
         return fit
 
     monkeypatch.setattr(GaussianHMM, "fit", failing_first(2))  # restart 0: both implementations
