@@ -24,6 +24,16 @@ BOARD_MASS_KG = 2.0
 # README: Fx_cal = Fx − 3.6, Fy_cal = Fy + 3, Fz_cal = Fz − 14.5).
 CALIBRATION_2016_N = {"fx": -3.6, "fy": 3.0, "fz": -14.5}
 
+# The person's behaviour the simulated person is held against: Table 21's speeds (lines 867–868; the
+# translation ones in m/s) and section 4.5's |F| = sqrt(fx² + fy²) over the interaction data (line 807).
+THESIS_SPEEDS = {  # (task, setting): (mean, sd) in rad/s or m/s
+    ("ROTATION", "self_selected"): (0.34, 0.05),
+    ("TRANSLATION", "self_selected"): (0.1583, 0.0173),
+    ("ROTATION", "fast"): (0.76, 0.04),
+    ("TRANSLATION", "slow"): (0.0742, 0.0058),
+}
+THESIS_FORCE = (9.13, 5.33)  # mu, sigma (N)
+
 # Unit of a registered value → unit of a difference between two such values.
 UNITS: dict[str, str] = {
     "%": "percentage points",

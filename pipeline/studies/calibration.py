@@ -28,7 +28,7 @@ from pipeline.core.atomic import write_bytes_atomic
 from pipeline.core.catalog import TICK_S
 from pipeline.core.config import AXES, DatasetConfig, SegmentConfig
 from pipeline.core.errors import PipelineError
-from pipeline.report.eval_tables import THESIS_FORCE
+from pipeline.core.thesis import THESIS_FORCE
 from pipeline.studies.identify_estimators import smooth_autocorrelation
 from pipeline.studies.identify_resim import SIM_DATASET
 from pipeline.studies.identify_results import RESIDUAL_AXES

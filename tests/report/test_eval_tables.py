@@ -6,6 +6,7 @@ import numpy as np
 import polars as pl
 import pytest
 
+from pipeline.report import behaviour_tables as bt
 from pipeline.report import eval_tables as et
 from pipeline.evaluation.stats import completed_only, pairwise_tests
 
@@ -71,7 +72,7 @@ def test_a_timed_out_trial_is_not_counted_completed_anywhere():
     stopped = next(note for note in summary.notes if note.startswith("Trials that stopped short"))
     assert "timed out: 1 (2HMMs_RotTra COMBINED c1; caps 82.44 s)" in stopped
     assert "abandoned: 4 (4HMMs COMBINED c2, SwitchFunc COMBINED c0" in stopped
-    behaviour = et.behaviour_table(
+    behaviour = bt.behaviour_table(
         pl.DataFrame({"task": ["ROTATION"], "setting": ["self_selected"], "ended": ["completed"], "speed": [0.3]}), metrics, None
     )
     assert _row(behaviour, "Closed-loop trials completed, 2HMMs_RotTra")[1:] == ("COMBINED 2/3 (1 timed out)", "all", "67 %")
@@ -106,7 +107,7 @@ def test_speeds_table_states_n_runs():
             "speed": [0.10, 0.02, 0.12, 0.11, 0.7, 0.72],
         }
     )
-    table = et.speeds_table(speeds)
+    table = bt.speeds_table(speeds)
     translation = _row(table, "Translation (cm/s)")
     assert translation[1:4] == (f"{np.mean([10, 2, 12, 11]):.2f}", f"{np.std([10, 2, 12, 11], ddof=1):.2f}", "4")
     assert _row(table, "Rotation (rad/s)")[4:7] == ("0.71", f"{np.std([0.7, 0.72], ddof=1):.2f}", "2")
@@ -122,7 +123,7 @@ def test_behaviour_table_holds_speeds_force_and_completions_against_the_thesis()
             "speed": [0.10, 0.12, 0.14, 0.7, 0.72],
         }
     )
-    table = et.behaviour_table(speeds, _metrics(), (10.0, 5.0))
+    table = bt.behaviour_table(speeds, _metrics(), (10.0, 5.0))
     translation = _row(table, "Self-selected translation speed (cm/s)")
     assert translation[1] == f"12.00 ± {np.std([10, 12, 14], ddof=1):.2f} (n = 3)"
     assert translation[2] == "15.83 ± 1.73" and translation[3] == f"{100 * (12 / 15.83 - 1):+.0f} %"
@@ -130,9 +131,9 @@ def test_behaviour_table_holds_speeds_force_and_completions_against_the_thesis()
     assert _row(table, "|F| mu, training campaigns (N)")[1:] == ("10.00", "9.13", "+10 %")
     assert _row(table, "Closed-loop trials completed, 4HMMs")[1:] == ("COMBINED 2/3 (1 abandoned)", "all", "67 %")
     assert _row(table, "Closed-loop trials completed, SwitchFunc")[3] == "0 %"
-    assert not any(row[0].startswith("|F|") for row in et.behaviour_table(speeds, _metrics(), None).rows)
+    assert not any(row[0].startswith("|F|") for row in bt.behaviour_table(speeds, _metrics(), None).rows)
     # Each method's own runs: where a pooled speed falls short comes out.
-    by_method = et.behaviour_table(
+    by_method = bt.behaviour_table(
         speeds.with_columns(recognizer=pl.Series(["4HMMs", "4HMMs", "SwitchFunc", None, None])), _metrics(), None
     )
     assert _row(by_method, "Self-selected translation speed, 4HMMs's runs (cm/s)")[1] == f"11.00 ± {np.std([10, 12], ddof=1):.2f} (n = 2)"
@@ -143,15 +144,15 @@ def test_behaviour_table_holds_speeds_force_and_completions_against_the_thesis()
 def test_behaviour_table_counts_the_learned_force_ceilings_per_method():
     speeds = pl.DataFrame({"task": ["ROTATION"] * 2, "setting": ["self_selected"] * 2, "ended": ["completed"] * 2, "speed": [0.3, 0.32]})
     metrics = _metrics()
-    assert not any("force ceiling" in row[0] for row in et.behaviour_table(speeds, metrics, None).rows)  # older metrics
+    assert not any("force ceiling" in row[0] for row in bt.behaviour_table(speeds, metrics, None).rows)  # older metrics
     ceilings = [
         "rotation:11.067" if m == "SwitchFunc" and k < 2 else ("rotation:4.2" if m == "SwitchFunc" else "")
         for m, k in zip(metrics["method"], [0, 1, 2] * (metrics.height // 3))
     ]
-    table = et.behaviour_table(speeds, metrics.with_columns(force_ceiling=pl.Series(ceilings)), None)
+    table = bt.behaviour_table(speeds, metrics.with_columns(force_ceiling=pl.Series(ceilings)), None)
     assert _row(table, "Closed-loop trials with a learned force ceiling, SwitchFunc")[1:] == ("COMBINED 3/3 (4.20–11.07 N)", "x", "100 %")
     assert _row(table, "Closed-loop trials with a learned force ceiling, 4HMMs")[1:] == ("COMBINED 0/3 (none)", "x", "0 %")
-    one = et.behaviour_table(
+    one = bt.behaviour_table(
         speeds,
         metrics.with_columns(
             force_ceiling=pl.Series(
