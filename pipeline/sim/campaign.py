@@ -31,7 +31,8 @@ from pipeline.core.errors import ConfigError
 from pipeline.core.trial import JointSeries, LabelSeries, PoseSeries, TrialData, WrenchSeries
 from pipeline.sim.config import SimConfig
 from pipeline.sim.controller import MODES, AdmittanceController
-from pipeline.sim.person import Attempt, Person, draw_subject, seed_sequence, trial_variant
+from pipeline.sim.path import Attempt
+from pipeline.sim.person import Person, draw_subject, seed_sequence, trial_variant
 from pipeline.sim.scene import Scene, build_scene
 from pipeline.sim.sensor import SensorModel, joint7
 

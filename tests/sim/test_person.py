@@ -15,7 +15,8 @@ import pytest
 
 from pipeline.sim import SimConfig, fixed_mode, simulate_trial, trial_spec
 from pipeline.sim.campaign import TICK_HZ
-from pipeline.sim.person import Attempt, Person, draw_subject, min_jerk, min_jerk_inverse
+from pipeline.sim.path import Attempt, min_jerk, min_jerk_inverse
+from pipeline.sim.person import Person, draw_subject
 
 SEED = 20161216
 

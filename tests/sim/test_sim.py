@@ -12,7 +12,8 @@ import pytest
 from pipeline.core.errors import ConfigError
 from pipeline.sim import CAMPAIGNS, SimConfig, campaign_trial_ids, fixed_mode, run_loop, sim_config_from_dict, simulate_trial, trial_spec
 from pipeline.sim.controller import AdmittanceController, dead_zone
-from pipeline.sim.person import IntendedPath, min_jerk, stable_hash
+from pipeline.sim.path import IntendedPath, min_jerk
+from pipeline.sim.person import stable_hash
 from pipeline.sim.scene import build_scene
 from pipeline.sim.sensor import ty_bias
 from pipeline.core.trial import METADATA_KEYS
