@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
-from pipeline.core.catalog import METHOD_ORDER, PER_TRIAL_TABLES, TASKS
+from pipeline.core.catalog import CAMPAIGNS, FIXED_CAMPAIGNS, METHOD_ORDER, PER_TRIAL_TABLES, TASKS
 from pipeline.evaluation.stats import COMPLETED, OVERALL, completed_only, summarize
 from pipeline.core.tables import Table, table_stem, write_table
 from pipeline.report.behaviour_tables import behaviour_table, speeds_table
@@ -253,7 +253,7 @@ def fast_slow_trials_table(metrics: pl.DataFrame, task: str, extra_notes: Sequen
         body.append(
             (f"Duration of Prediction Error (second): {method}", *[_f(v) for v in errors], _f(float(np.mean(errors)) if errors else np.nan))
         )
-    slug = "fast_rotation" if task == "ROTATION" else "slow_translation"
+    slug = next(name for name in FIXED_CAMPAIGNS if CAMPAIGNS[name].task == task)  # its campaign's name
     note = (
         "The same simulated trials (robot held in the matching mode) replayed offline through every method.",
         RUN_NOTE,

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from pipeline.core.trial import LABELLED_INTENTS
 from pipeline.core.atomic import write_bytes_atomic
 from pipeline.core.catalog import CV_METHOD  # the fifth method: the 2-HMM recognizer chosen by cross-validation on real windows
 from pipeline.core.errors import PipelineError
@@ -34,7 +35,6 @@ from pipeline.studies.variant_family import (
     COVARIANCES,
     DECISIONS,
     FEATURE_SETS,
-    INTENTS,
     RAW_FEATURES,
     VARIANT_TRAINING,
     HmmKey,
@@ -113,7 +113,7 @@ class TrainedVariant:
     def decide(self, raw: np.ndarray) -> np.ndarray:
         """(n, L_raw, 3) raw windows → rotation?, as the recognizer decides them (folded models, raw features)."""
         x = FEATURE_SETS[self.variant.hmm.features].windows(raw, self.variant.hmm.window)
-        ll = np.stack([score_sequences(self.models[i].params, x) for i in INTENTS], axis=1) / self.variant.hmm.window
+        ll = np.stack([score_sequences(self.models[i].params, x) for i in LABELLED_INTENTS], axis=1) / self.variant.hmm.window
         return self.rule.rotation(ll)
 
 
@@ -126,7 +126,7 @@ def train_selected(variant: Variant, data: SequenceSet, config: HmmTrainingConfi
     split = data.frame["split"].to_numpy()
     intents = data.frame["intent"].to_numpy()
     in_family = data.frame["condition"].is_in(list(conditions)).to_numpy()
-    counts = {s: {i: int(np.sum(in_family & (split == s) & (intents == i))) for i in INTENTS} for s in ("train", "test")}
+    counts = {s: {i: int(np.sum(in_family & (split == s) & (intents == i))) for i in LABELLED_INTENTS} for s in ("train", "test")}
     if min(counts["train"].values()) < 1:
         raise PipelineError(
             data.source, "condition", f"expected train windows of both intents in conditions {list(CV_CONDITIONS)}, got {counts['train']}"
@@ -143,7 +143,7 @@ def train_selected(variant: Variant, data: SequenceSet, config: HmmTrainingConfi
         "note": "models trained on z = (x - mean) / sd, stored for x",
     }
     models = {}
-    for intent in INTENTS:
+    for intent in LABELLED_INTENTS:
         record = pair.records[intent]
         settings = {**record.config, "variant": variant.name, "standardisation": standardisation}
         models[intent] = HmmModel(

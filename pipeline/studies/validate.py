@@ -49,6 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline.core.trial import LABELLED_INTENTS
 from pipeline.core.atomic import write_bytes_atomic
 from pipeline.core.errors import PipelineError
 from pipeline.core.tables import write_table
@@ -58,7 +59,6 @@ from pipeline.models.hmm import HmmTrainingConfig, train_hmm
 from pipeline.models.scoring import score_sequences
 from pipeline.studies.validate_tables import format_counts, statistics_table, validation_figure, validation_table, verdict_table
 from pipeline.studies.validate_windows import (
-    INTENTS,
     SIM_CONDITIONS,
     TARGETS,
     Windows,
@@ -95,7 +95,7 @@ class CrossResult:
 
 def train_pair(train: Windows, n_states: int, config: HmmTrainingConfig, label: str) -> dict:
     """One HMM per intent on ``train``."""
-    return {intent: train_hmm(train.by_intent[intent], n_states, config, label=f"{label}: {intent}").params for intent in INTENTS}
+    return {intent: train_hmm(train.by_intent[intent], n_states, config, label=f"{label}: {intent}").params for intent in LABELLED_INTENTS}
 
 
 def cross_recognition(
@@ -105,7 +105,7 @@ def cross_recognition(
     by the larger log-likelihood."""
     models = models or train_pair(train, n_states, config, label)
     recall, n_test, correct = {}, {}, 0
-    for intent in INTENTS:
+    for intent in LABELLED_INTENTS:
         windows = test.by_intent[intent]
         rotation = score_sequences(models["rotation"], windows) > score_sequences(models["translation"], windows)
         hits = int(np.sum(rotation if intent == "rotation" else ~rotation))
@@ -251,11 +251,11 @@ def _recall_by_mode(models: dict, sim: SequenceSet, n_states: int, config: HmmTr
     intent when the two agree (rotation intent in rotation mode) and is held where they differ."""
     recall, n_test = {}, {}
     for mode in SIM_CONDITIONS:
-        test = Windows({intent: sim.select(conditions=[mode], split="test", intent=intent) for intent in INTENTS})
+        test = Windows({intent: sim.select(conditions=[mode], split="test", intent=intent) for intent in LABELLED_INTENTS})
         if min(test.counts().values()) == 0:  # a small configuration may have none
             continue
         result = cross_recognition(test, test, n_states, config, "", models)
-        for intent in INTENTS:
+        for intent in LABELLED_INTENTS:
             recall[f"{intent}@{mode}"], n_test[f"{intent}@{mode}"] = result.recall[intent], result.n_test[intent]
     return {"n_states": n_states, "recall": recall, "n_test": n_test}
 
@@ -268,7 +268,7 @@ def _two_sample_all(sim: Windows, real: Windows, seed: int) -> dict:
             "mean_sd_range_steps": two_sample_accuracy(sim.all(), real.all(), seed, with_steps=True),
         }
     }
-    for intent in INTENTS:
+    for intent in LABELLED_INTENTS:
         out[intent] = {
             "mean_sd_range": two_sample_accuracy(sim.by_intent[intent], real.by_intent[intent], seed),
             "mean_sd_range_steps": two_sample_accuracy(sim.by_intent[intent], real.by_intent[intent], seed, with_steps=True),
@@ -367,7 +367,7 @@ def verdict(document: Mapping) -> dict:
                 "state_counts_passing": int(passing),
             }
         )
-    for intent in INTENTS:
+    for intent in LABELLED_INTENTS:
         value = _percent(oos["two_sample"][intent]["mean_sd_range"])
         target = targets["two_sample"]
         checks.append(
@@ -425,7 +425,7 @@ def _sentence(checks: Sequence[Mapping], passed: int) -> str:
 
 def _statistics(sim: Windows, real: Windows, features: Sequence[str]) -> dict:
     out = {}
-    for intent in INTENTS:
+    for intent in LABELLED_INTENTS:
         for source, windows in (("sim", sim.by_intent[intent]), ("real", real.by_intent[intent])):
             # |mean| beside the mean: a feature that flips sign with the direction (tz) has a two-humped mean
             means = windows.mean(axis=1)

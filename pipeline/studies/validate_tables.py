@@ -13,15 +13,16 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from pipeline.core.trial import LABELLED_INTENTS
 from pipeline.core.tables import Table
-from pipeline.studies.validate_windows import INTENTS, SIM_CONDITIONS, TARGETS, Windows, lag1_autocorrelation
+from pipeline.studies.validate_windows import SIM_CONDITIONS, TARGETS, Windows, lag1_autocorrelation
 
 UNITS = {"fx": "N", "fy": "N", "fz": "N", "tx": "N·m", "ty": "N·m", "tz": "N·m"}
 
 
 def format_counts(counts: Mapping[str, int]) -> str:
     """Counts by intent as "rotation / translation"."""
-    return " / ".join(str(counts[i]) for i in INTENTS)
+    return " / ".join(str(counts[i]) for i in LABELLED_INTENTS)
 
 
 def verdict_table(document: Mapping) -> Table:
@@ -93,7 +94,7 @@ def _sampling_note(document: dict) -> str:
         n = sum(rows[0]["n_test"].values())
         accuracy = float(np.median([r["accuracy"] for r in rows]))
         parts.append(f"{name} ±{wilson_half_width(accuracy, n):.1f} points ({n} windows at {100 * accuracy:.1f} %)")
-    for intent in INTENTS:
+    for intent in LABELLED_INTENTS:
         n = 2 * min(document["windows"]["real_test"][intent], document["windows"]["sim_train"][intent])
         accuracy = oos["two_sample"][intent]["mean_sd_range"]
         parts.append(f"two-sample, {intent} ±{wilson_half_width(accuracy, n):.1f} points ({n} windows at {100 * accuracy:.1f} %)")
@@ -136,7 +137,7 @@ def _reference_note(document: dict) -> str:
     )
 
 
-def _two_sample_cells(two: Mapping, parts: Sequence[str] = ("pooled", *INTENTS)) -> str:
+def _two_sample_cells(two: Mapping, parts: Sequence[str] = ("pooled", *LABELLED_INTENTS)) -> str:
     """ "a / b; c / d; …": mean, sd, range / plus steps, for each part."""
     return "; ".join(f"{_pct(two[k]['mean_sd_range'])} / {_pct(two[k]['mean_sd_range_steps'])}" for k in parts)
 
@@ -146,7 +147,7 @@ def validation_table(document: dict) -> Table:
     states = [row["n_states"] for row in oos["sim_to_real"]]
     header = ("Check", *[f"{n} states" for n in states], "Target")
     blank = [""] * (len(states) - 1)
-    counts = {k: " / ".join(str(v[i]) for i in INTENTS) for k, v in document["windows"].items()}
+    counts = {k: " / ".join(str(v[i]) for i in LABELLED_INTENTS) for k, v in document["windows"].items()}
     real_test = f"the real test split ({counts['real_test']})"
 
     def accuracy(rows: Sequence[Mapping], key: str = "accuracy") -> list[str]:
@@ -168,7 +169,7 @@ def validation_table(document: dict) -> Table:
         ("  balanced accuracy (%)", *accuracy(oos["real_to_sim"], "balanced_accuracy"), ""),
     ]
     for mode in SIM_CONDITIONS:
-        for intent in INTENTS:
+        for intent in LABELLED_INTENTS:
             key = f"{intent}@{mode}"
             by_mode = oos.get("real_to_sim_by_mode") or []
             if by_mode and all(key in r["recall"] for r in by_mode):
@@ -208,7 +209,7 @@ def validation_table(document: dict) -> Table:
         ),
     ]
     two = oos["two_sample"]
-    for intent in INTENTS:
+    for intent in LABELLED_INTENTS:
         body.append(
             (
                 f"Two-sample classifier, {intent} windows, the real test split ({document['windows']['real_test'][intent]} "
@@ -227,7 +228,7 @@ def validation_table(document: dict) -> Table:
         ),
         (
             "  plus mean |tick-to-tick change|: rotation; translation; pooled (%)",
-            "; ".join(_pct(two[k]["mean_sd_range_steps"]) for k in (*INTENTS, "pooled")),
+            "; ".join(_pct(two[k]["mean_sd_range_steps"]) for k in (*LABELLED_INTENTS, "pooled")),
             *blank,
             "",
         ),
@@ -294,7 +295,7 @@ def validation_table(document: dict) -> Table:
                 *blank,
                 "",
             )
-            for part in (*INTENTS, "pooled")
+            for part in (*LABELLED_INTENTS, "pooled")
         ]
         body += [
             (f"  the real train split, {IN_SAMPLE}: sim→real (%)", *[_spread([q["sim_to_real"][k] for q in ins]) for k in k_states], ""),
@@ -316,7 +317,7 @@ def validation_table(document: dict) -> Table:
                 *blank,
                 "",
             )
-            for part in ("pooled", *INTENTS)
+            for part in ("pooled", *LABELLED_INTENTS)
         ]
     every_note = f"; every real window: {counts['real_all']}" if "real_all" in counts else ""
     notes = (
@@ -341,7 +342,7 @@ def validation_table(document: dict) -> Table:
     )
     if cut:
         kept = " and ".join(
-            f"{part} {' / '.join(str(cut['windows'][key][i]) for i in INTENTS)}"
+            f"{part} {' / '.join(str(cut['windows'][key][i]) for i in LABELLED_INTENTS)}"
             for part, key in (("train", "sim_train"), ("test", "sim_test"))
         )
         notes += (
@@ -427,7 +428,7 @@ def validation_figure(sim: Windows, real: Windows, features: Sequence[str]):
         for c, feature in enumerate(features):
             ax = axes[r][c]
             data, positions, face = [], [], []
-            for i, intent in enumerate(INTENTS):
+            for i, intent in enumerate(LABELLED_INTENTS):
                 for j, source in enumerate(("sim", "real")):
                     values = fn((sim if source == "sim" else real).by_intent[intent])[:, c]
                     data.append(values[np.isfinite(values)])
@@ -437,7 +438,7 @@ def validation_figure(sim: Windows, real: Windows, features: Sequence[str]):
             for patch, colour in zip(boxes["boxes"], face):
                 patch.set_facecolor(colour)
                 patch.set_alpha(0.55)
-            ax.set_xticks([0.5, 3.5], list(INTENTS))
+            ax.set_xticks([0.5, 3.5], list(LABELLED_INTENTS))
             unit = "" if name.startswith("lag") else f" ({UNITS.get(feature, '')})"
             ax.set_title(f"{feature}: {name}{unit}", fontsize=9)
             ax.grid(axis="y", alpha=0.3)

@@ -17,10 +17,10 @@ from dataclasses import dataclass, replace
 import numpy as np
 import polars as pl
 
+from pipeline.core.trial import LABELLED_INTENTS
 from pipeline.io.segment import stable_rng
 from pipeline.io.sequences import SequenceSet
 
-INTENTS = ("rotation", "translation")
 SIM_CONDITIONS = ("rotation", "translation")  # the rotation- and translation-mode training campaigns
 # The project's acceptance levels for the simulation (%), printed beside each check: at least, at least, at most.
 TARGETS = {"sim_to_real": 90.0, "real_to_sim": 85.0, "two_sample": 70.0}
@@ -33,15 +33,18 @@ class Windows:
     by_intent: Mapping[str, np.ndarray]
 
     def all(self) -> np.ndarray:
-        return np.concatenate([self.by_intent[i] for i in INTENTS])
+        return np.concatenate([self.by_intent[i] for i in LABELLED_INTENTS])
 
     def counts(self) -> dict[str, int]:
-        return {i: int(len(self.by_intent[i])) for i in INTENTS}
+        return {i: int(len(self.by_intent[i])) for i in LABELLED_INTENTS}
 
 
 def windows_of(data: SequenceSet, conditions: Sequence[str], splits: Sequence[str]) -> Windows:
     return Windows(
-        {intent: np.concatenate([data.select(conditions=conditions, split=s, intent=intent) for s in splits]) for intent in INTENTS}
+        {
+            intent: np.concatenate([data.select(conditions=conditions, split=s, intent=intent) for s in splits])
+            for intent in LABELLED_INTENTS
+        }
     )
 
 
@@ -52,7 +55,7 @@ def balanced_windows(data: SequenceSet, conditions: Sequence[str], splits: Seque
     3.3.2); a simulated mode whose attempts last longer must not outweigh the other.
     """
     by_intent = {}
-    for intent in INTENTS:
+    for intent in LABELLED_INTENTS:
         parts = [np.concatenate([data.select(conditions=[c], split=s, intent=intent) for s in splits]) for c in conditions]
         n = min(len(p) for p in parts)
         drawn = []

@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from pipeline.core.trial import LABELLED_INTENTS
 from pipeline.core.errors import PipelineError
 from pipeline.io.segment import stable_rng
 from pipeline.models.hmm import (
@@ -56,7 +57,6 @@ from pipeline.models.grid import mean_recall
 
 log = logging.getLogger(__name__)
 
-INTENTS = ("rotation", "translation")
 COVARIANCES = ("full", "diag", "tied")
 DECISIONS = ("ll", "threshold", "logistic")
 
@@ -304,7 +304,7 @@ class HmmPair:
     def log_likelihoods(self, raw: np.ndarray) -> np.ndarray:
         """(n, 2): LL under the rotation and the translation model, per tick (divided by L)."""
         x = self.features(raw)
-        return np.stack([score_sequences(self.models[i], x) for i in INTENTS], axis=1) / self.key.window
+        return np.stack([score_sequences(self.models[i], x) for i in LABELLED_INTENTS], axis=1) / self.key.window
 
 
 def fit_pair(key: HmmKey, raw: np.ndarray, intents: np.ndarray, config: HmmTrainingConfig, label: str = "variant") -> HmmPair:
@@ -314,7 +314,7 @@ def fit_pair(key: HmmKey, raw: np.ndarray, intents: np.ndarray, config: HmmTrain
     scaler = Scaler.fit(derived, fs.standardise)
     x = scaler.apply(derived)
     models, records = {}, {}
-    for intent in INTENTS:
+    for intent in LABELLED_INTENTS:
         train = x[intents == intent]
         name = f"{label}: {key.features}/{key.covariance}/S{key.states}/L{key.window}: {intent}"
         if key.covariance == "full":
@@ -333,7 +333,7 @@ def balanced_accuracy_of_decisions(truth: np.ndarray, rotation: np.ndarray) -> F
     windows' intents."""
     return mean_recall(
         (int((rotation[truth == intent] if intent == "rotation" else ~rotation[truth == intent]).sum()), int((truth == intent).sum()))
-        for intent in INTENTS
+        for intent in LABELLED_INTENTS
     )
 
 

@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline.core.trial import LABELLED_INTENTS
 from pipeline.core.catalog import TICK_MS
 from pipeline.core.atomic import write_bytes_atomic
 from pipeline.core.errors import PipelineError
@@ -45,7 +46,6 @@ from pipeline.studies.variant_family import (
     DECISIONS,
     DEFAULT_GRID,
     FEATURE_SETS,
-    INTENTS,
     RAW_FEATURES,
     VARIANT_TRAINING,
     GridBlock,
@@ -113,7 +113,7 @@ def grouped_folds(train: TrainWindows, n_folds: int, seed: int) -> list[np.ndarr
     """Fold index arrays (held-out positions in ``train``); stratified by intent, grouped, seeded."""
     from sklearn.model_selection import StratifiedGroupKFold
 
-    n_groups = {i: len(np.unique(train.groups[train.intents == i])) for i in INTENTS}
+    n_groups = {i: len(np.unique(train.groups[train.intents == i])) for i in LABELLED_INTENTS}
     if min(n_groups.values()) < n_folds:
         raise PipelineError("variants", "folds", f"expected at least {n_folds} groups of train windows per intent, got {n_groups}")
     splitter = StratifiedGroupKFold(
@@ -195,7 +195,7 @@ def run_variants(
     split = data.frame["split"].to_numpy()
     intents = data.frame["intent"].to_numpy()
     for s in ("train", "test"):
-        for i in INTENTS:
+        for i in LABELLED_INTENTS:
             if not np.any((split == s) & (intents == i)):
                 raise PipelineError(data.source, "split", f"expected {s} windows of intent {i!r}, got none")
     variants = expand_grid(grid, data.window)
@@ -243,13 +243,13 @@ def run_variants(
         "folds": [
             {
                 "seq_ids": train.seq_ids[held].tolist(),
-                "n": {i: int(np.sum(train.intents[held] == i)) for i in INTENTS},
+                "n": {i: int(np.sum(train.intents[held] == i)) for i in LABELLED_INTENTS},
                 "groups": int(len(np.unique(train.groups[held]))),
             }
             for held in folds
         ],
-        "windows": {s: {i: int(np.sum((split == s) & (intents == i))) for i in INTENTS} for s in ("train", "test")},
-        "train_groups": {i: int(len(np.unique(train.groups[train.intents == i]))) for i in INTENTS},
+        "windows": {s: {i: int(np.sum((split == s) & (intents == i))) for i in LABELLED_INTENTS} for s in ("train", "test")},
+        "train_groups": {i: int(len(np.unique(train.groups[train.intents == i]))) for i in LABELLED_INTENTS},
         "seed": seed,
         "config": config.to_json_dict(),
         "variants": rows,
@@ -260,7 +260,7 @@ def run_variants(
             "window": selected.hmm.window,
             "scaler": chosen["scaler"],
             "decision": chosen["decision"],
-            "models": {i: _params_json(chosen["pair"].models[i]) for i in INTENTS},
+            "models": {i: _params_json(chosen["pair"].models[i]) for i in LABELLED_INTENTS},
         },
         "thesis": {"accuracy_percent": THESIS_ACCURACY, "states": THESIS_STATES, "window": THESIS_WINDOW, "table": 8},
     }

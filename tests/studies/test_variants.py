@@ -268,7 +268,7 @@ def test_folded_models_decide_as_the_standardised_pair(data, decision):
     # Each window's LL differs by −L · Σ log sd, the same for both models.
     x_raw = variant_family.FEATURE_SETS["z_diff"].windows(data.arrays[test], 12)
     shift = 12 * np.sum(np.log(pair.scaler.sd))
-    for intent in variant_family.INTENTS:
+    for intent in variant_family.LABELLED_INTENTS:
         np.testing.assert_allclose(
             score_sequences(trained.models[intent].params, x_raw),
             score_sequences(pair.models[intent], pair.features(data.arrays[test])) - shift,
@@ -282,7 +282,7 @@ def test_folded_models_decide_as_the_standardised_pair(data, decision):
 def test_the_test_split_does_not_train_the_fifth_method(data):
     variant = variant_family.Variant(HmmKey("z_diff", "full", 2, 12), "threshold")
     clean, dirty = train_variant.train_selected(variant, data, FAST, 3), train_variant.train_selected(variant, poisoned(data), FAST, 3)
-    for intent in variant_family.INTENTS:
+    for intent in variant_family.LABELLED_INTENTS:
         assert model_to_bytes(clean.models[intent]) == model_to_bytes(dirty.models[intent])
     assert clean.rule == dirty.rule and clean.test_accuracy != dirty.test_accuracy
 
