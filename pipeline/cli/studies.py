@@ -204,7 +204,7 @@ def _fit_lift_args(p):
 )
 def _fit_lift(args):
     from pipeline.sim.config import sim_config_from_dict
-    from pipeline.studies.calibration import lift_fit_subjects, lift_fit_summary, run_lift_fit
+    from pipeline.studies.lift_fit import lift_fit_subjects, lift_fit_summary, run_lift_fit
 
     if args.subjects < 1 or args.trials_per_intent < 1:
         raise ConfigError(

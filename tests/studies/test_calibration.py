@@ -233,7 +233,7 @@ def _level_windows(path, levels: dict[str, float]) -> None:
 def test_the_lift_fit_recovers_the_lifts_of_a_simulated_level(tmp_path):
     """Real windows at the Ty level the simulation itself gives with known lifts (moving 0.8 N, translating
     1.6 N): the fit, started from the values in use, finds those lifts again and reaches the level."""
-    from pipeline.studies.calibration import _with_lifts, fit_lift, simulated_ty_levels
+    from pipeline.studies.lift_fit import _with_lifts, fit_lift, simulated_ty_levels
 
     base = SimConfig()
     cfg = dataclasses.replace(
@@ -278,7 +278,7 @@ def test_a_lift_fit_that_leaves_the_valid_range_is_said_and_stops_nothing(tmp_pa
     """Real windows whose translation Ty sits 2 N·m above what the simulation gives: the fit would need a
     translation lift below 0 N. It records that range and "outside", simulates no check with it, and the
     verb and the calibration table go on, saying so (the fit is a diagnostic: nothing feeds it back)."""
-    from pipeline.studies.calibration import _with_lifts, simulated_ty_levels
+    from pipeline.studies.lift_fit import _with_lifts, simulated_ty_levels
 
     base = SimConfig()
     cfg = dataclasses.replace(
