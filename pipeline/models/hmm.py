@@ -60,6 +60,7 @@ import logging
 import math
 import warnings
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 import scipy
@@ -456,3 +457,88 @@ def train_hmm(sequences: np.ndarray, n_states: int, config: HmmTrainingConfig, *
         floor_events=tuple(all_events),
     )
     return TrainedHmm(params=params, record=record)
+
+
+# --- diagonal and tied covariances (the recognizer variants, pipeline.studies.variants) ---------------
+
+
+def train_hmm_with_covariance(
+    sequences: np.ndarray, n_states: int, covariance: str, config: HmmTrainingConfig, *, label: str = "hmm"
+) -> tuple[HmmParams, TrainingRecord]:
+    """One Gaussian HMM with ``covariance`` "full" (:func:`train_hmm`), "diag" or "tied" (hmmlearn's
+    GaussianHMM from the same k-means start, restarts and seeds; its covariances floored and stored full)."""
+    if covariance == "full":
+        trained = train_hmm(sequences, n_states, config, label=label)
+        return trained.params, trained.record
+    if covariance not in ("diag", "tied"):
+        raise ConfigError(label, "covariance", f"expected full, diag or tied, got {covariance!r}")
+    return _train_diag_or_tied(sequences, n_states, covariance, config, label)
+
+
+def _train_diag_or_tied(
+    windows: np.ndarray, n_states: int, covariance: str, config: HmmTrainingConfig, label: str
+) -> tuple[HmmParams, TrainingRecord]:
+    """hmmlearn's GaussianHMM (diag or tied) from the thesis' k-means initialisation; best restart by LL."""
+    from hmmlearn.hmm import GaussianHMM
+    from threadpoolctl import threadpool_limits
+
+    n_seq, length, n_features = windows.shape
+    best: tuple[float, HmmParams, int, int, bool] | None = None
+    for restart in range(config.n_restarts + EXTRA_RESTARTS):
+        if restarts_done(restart, config.n_restarts, best is not None, label, f"{covariance} fit with {n_states} states"):
+            break
+        rng = np.random.default_rng(np.random.SeedSequence([config.seed, restart]))
+        try:
+            initial, labels, _ = kmeans_initial_params(windows, n_states, rng, config.covariance_floor, config.kmeans_iter)
+        except (ValueError, np.linalg.LinAlgError) as exc:
+            log.warning("%s: restart %d: k-means initialisation failed (%s)", label, restart, exc)
+            continue
+        floor = config.covariance_floor
+        if covariance == "diag":
+            covars = np.array([np.diag(c) for c in initial.covars])
+            prior: Any = floor
+        else:
+            weights = np.bincount(labels.ravel(), minlength=n_states).astype(float)
+            covars = np.tensordot(weights / weights.sum(), np.asarray(initial.covars), axes=1)
+            prior = floor * np.eye(n_features)
+        for implementation in ("scaling", "log"):
+            model = GaussianHMM(
+                n_components=n_states,
+                covariance_type=covariance,
+                n_iter=config.n_iter,
+                tol=config.tol,
+                init_params="",
+                params="stmc",
+                implementation=implementation,
+                min_covar=floor,
+                covars_prior=prior,
+                random_state=int(rng.integers(2**31 - 1)),
+            )
+            model.n_features = n_features
+            model.startprob_, model.transmat_ = np.array(initial.startprob), np.array(initial.transmat)
+            model.means_, model.covars_ = np.array(initial.means), covars
+            try:
+                with threadpool_limits(limits=1, user_api="blas"), warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    model.fit(windows.reshape(-1, n_features), np.full(n_seq, length))
+                full = np.array([floor_covariance(c, floor)[0] for c in np.asarray(model.covars_)])
+                params = HmmParams(model.startprob_, model.transmat_, model.means_, full)
+                ll = float(np.sum(score_sequences(params, windows)))
+            except (ValueError, np.linalg.LinAlgError, FloatingPointError) as exc:
+                log.warning("%s: restart %d (%s): degenerate fit (%s)", label, restart, implementation, exc)
+                continue
+            if math.isfinite(ll):
+                break
+        else:
+            continue
+        if best is None or ll > best[0] + TIE_RTOL * abs(best[0]):
+            best = (ll, params, restart, int(model.monitor_.iter), bool(model.monitor_.converged))
+    if best is None:
+        raise PipelineError(
+            label,
+            "covariance_floor",
+            f"every one of {config.n_restarts + EXTRA_RESTARTS} restarts gave a degenerate {covariance} fit with {n_states} states",
+        )
+    ll, params, restart, n_iter, converged = best
+    settings = {**config.to_json_dict(), "covariance_type": covariance, "library": "hmmlearn"}
+    return params, TrainingRecord(array_sha256(windows), int(n_seq), ll, restart, n_iter, converged, settings, json_sha256(settings))

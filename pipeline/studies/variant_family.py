@@ -29,31 +29,20 @@ The grid of variants (:data:`DEFAULT_GRID`) is cross-validated and one is select
 from __future__ import annotations
 
 import logging
-import math
-import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import Any
 
 import numpy as np
 
 from pipeline.core.trial import LABELLED_INTENTS
 from pipeline.core.errors import PipelineError
 from pipeline.io.segment import stable_rng
-from pipeline.models.hmm import (
-    EXTRA_RESTARTS,
-    TIE_RTOL,
-    HmmTrainingConfig,
-    floor_covariance,
-    kmeans_initial_params,
-    restarts_done,
-    train_hmm,
-)
-from pipeline.models.model_file import HmmParams, TrainingRecord, array_sha256, json_sha256
+from pipeline.models.model_file import HmmParams, TrainingRecord
 from pipeline.models.scoring import score_sequences
 from pipeline.recognize.recognizers import DIFF_PREFIX, TORQUE_NORM, LikelihoodRule
 from pipeline.models.grid import mean_recall
+from pipeline.models.hmm import HmmTrainingConfig, train_hmm_with_covariance
 
 log = logging.getLogger(__name__)
 
@@ -220,75 +209,6 @@ def expand_grid(blocks: Sequence[GridBlock], raw_window: int) -> list[Variant]:
 # --- one HMM pair ------------------------------------------------------------------------------------
 
 
-def _train_hmmlearn(
-    windows: np.ndarray, n_states: int, covariance: str, config: HmmTrainingConfig, label: str
-) -> tuple[HmmParams, TrainingRecord]:
-    """hmmlearn's GaussianHMM (diag or tied) from the thesis' k-means initialisation; best restart by LL."""
-    from hmmlearn.hmm import GaussianHMM
-    from threadpoolctl import threadpool_limits
-
-    n_seq, length, n_features = windows.shape
-    best: tuple[float, HmmParams, int, int, bool] | None = None
-    for restart in range(config.n_restarts + EXTRA_RESTARTS):
-        if restarts_done(restart, config.n_restarts, best is not None, label, f"{covariance} fit with {n_states} states"):
-            break
-        rng = np.random.default_rng(np.random.SeedSequence([config.seed, restart]))
-        try:
-            initial, labels, _ = kmeans_initial_params(windows, n_states, rng, config.covariance_floor, config.kmeans_iter)
-        except (ValueError, np.linalg.LinAlgError) as exc:
-            log.warning("%s: restart %d: k-means initialisation failed (%s)", label, restart, exc)
-            continue
-        floor = config.covariance_floor
-        if covariance == "diag":
-            covars = np.array([np.diag(c) for c in initial.covars])
-            prior: Any = floor
-        else:
-            weights = np.bincount(labels.ravel(), minlength=n_states).astype(float)
-            covars = np.tensordot(weights / weights.sum(), np.asarray(initial.covars), axes=1)
-            prior = floor * np.eye(n_features)
-        for implementation in ("scaling", "log"):
-            model = GaussianHMM(
-                n_components=n_states,
-                covariance_type=covariance,
-                n_iter=config.n_iter,
-                tol=config.tol,
-                init_params="",
-                params="stmc",
-                implementation=implementation,
-                min_covar=floor,
-                covars_prior=prior,
-                random_state=int(rng.integers(2**31 - 1)),
-            )
-            model.n_features = n_features
-            model.startprob_, model.transmat_ = np.array(initial.startprob), np.array(initial.transmat)
-            model.means_, model.covars_ = np.array(initial.means), covars
-            try:
-                with threadpool_limits(limits=1, user_api="blas"), warnings.catch_warnings():
-                    warnings.simplefilter("ignore")
-                    model.fit(windows.reshape(-1, n_features), np.full(n_seq, length))
-                full = np.array([floor_covariance(c, floor)[0] for c in np.asarray(model.covars_)])
-                params = HmmParams(model.startprob_, model.transmat_, model.means_, full)
-                ll = float(np.sum(score_sequences(params, windows)))
-            except (ValueError, np.linalg.LinAlgError, FloatingPointError) as exc:
-                log.warning("%s: restart %d (%s): degenerate fit (%s)", label, restart, implementation, exc)
-                continue
-            if math.isfinite(ll):
-                break
-        else:
-            continue
-        if best is None or ll > best[0] + TIE_RTOL * abs(best[0]):
-            best = (ll, params, restart, int(model.monitor_.iter), bool(model.monitor_.converged))
-    if best is None:
-        raise PipelineError(
-            label,
-            "covariance_floor",
-            f"every one of {config.n_restarts + EXTRA_RESTARTS} restarts gave a degenerate {covariance} fit with {n_states} states",
-        )
-    ll, params, restart, n_iter, converged = best
-    settings = {**config.to_json_dict(), "covariance_type": covariance, "library": "hmmlearn"}
-    return params, TrainingRecord(array_sha256(windows), int(n_seq), ll, restart, n_iter, converged, settings, json_sha256(settings))
-
-
 @dataclass(frozen=True, eq=False)
 class HmmPair:
     """Standardisation and one model per intent, fitted on one set of training windows."""
@@ -317,11 +237,7 @@ def fit_pair(key: HmmKey, raw: np.ndarray, intents: np.ndarray, config: HmmTrain
     for intent in LABELLED_INTENTS:
         train = x[intents == intent]
         name = f"{label}: {key.features}/{key.covariance}/S{key.states}/L{key.window}: {intent}"
-        if key.covariance == "full":
-            trained = train_hmm(train, key.states, config, label=name)
-            models[intent], records[intent] = trained.params, trained.record
-        else:
-            models[intent], records[intent] = _train_hmmlearn(train, key.states, key.covariance, config, name)
+        models[intent], records[intent] = train_hmm_with_covariance(train, key.states, key.covariance, config, label=name)
     return HmmPair(key, scaler, models, records)
 
 

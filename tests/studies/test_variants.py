@@ -14,7 +14,7 @@ from pipeline.studies import train_variant, variant_family, variants
 from pipeline.cli import main
 from pipeline.core.config import DatasetConfig, SegmentConfig
 from pipeline.core.errors import PipelineError
-from pipeline.models.hmm import HmmTrainingConfig
+from pipeline.models.hmm import HmmTrainingConfig, train_hmm_with_covariance
 from pipeline.models.model_file import model_to_bytes
 from pipeline.models.scoring import score_sequences
 from pipeline.io.sequences import SequenceSet, read_sequences
@@ -378,11 +378,11 @@ def test_a_variant_fit_whose_restarts_all_degenerate_gets_further_seeded_restart
         return fit
 
     monkeypatch.setattr(GaussianHMM, "fit", failing_first(2))  # restart 0: both implementations
-    params, record = variant_family._train_hmmlearn(windows, 2, "diag", config, "cell")
+    params, record = train_hmm_with_covariance(windows, 2, "diag", config, label="cell")
     assert record.restart == 1 and len(calls) == 3
     assert np.allclose(np.asarray(params.transmat).sum(axis=1), 1.0)
     calls.clear()
     monkeypatch.setattr(GaussianHMM, "fit", failing_first(10**6))
     with pytest.raises(PipelineError, match="every one of 3 restarts"):
-        variant_family._train_hmmlearn(windows, 2, "diag", config, "cell")
+        train_hmm_with_covariance(windows, 2, "diag", config, label="cell")
     assert len(calls) == 6
