@@ -38,4 +38,5 @@ rule all:
         rules.evaluate_cross_subject.output,
         rules.validate_sim.output if kuka2016_enabled() else [],
         rules.select_variants.output if kuka2016_enabled() else [],
+        rules.select_families.output if kuka2016_enabled() else [],
     default_target: True

@@ -249,3 +249,34 @@ def _select_variants(args):
         f"{args.output}: {len(document['variants'])} variants; selected {chosen['variant']} (cv "
         f"{100 * chosen['cv_accuracy']:.1f} %, test {100 * chosen['test_accuracy']:.1f} %)"
     )
+
+
+def _select_families_args(p):
+    p.add_argument("--sequences", required=True, help="processed/kuka2016/sequences.parquet")
+    p.add_argument("--output", required=True, help="every family and window with its cv and test accuracy, as JSON")
+    p.add_argument("--table-stem", required=True, help="reports/tables/table_families_<dataset>")
+    p.add_argument("--figure-stem", required=True, help="<stem>.png and <stem>.svg")
+    p.add_argument("--dataset", default="kuka2016", help="names the table (table_families_<dataset>)")
+    p.add_argument("--folds", type=int, default=3, help="grouped cross-validation folds on the train split")
+    p.add_argument("--hmm-config", required=True, help="the hmm: config section as JSON")
+    p.add_argument("--seed", type=int, required=True, help="the config seed")
+
+
+@verb(
+    "select-families",
+    "classifier families beyond the HMM pair (window statistics with logistic regression or boosted trees, HMM "
+    "posteriors, MiniRocket) at L = 5…25 ticks, chosen by grouped cross-validation on the train split, scored once on "
+    "the test split → table_families_<dataset>",
+    _select_families_args,
+)
+def _select_families(args):
+    from pipeline.studies.families import run
+
+    document = run(
+        args.sequences, args.output, args.table_stem, args.figure_stem, hmm_config(args), n_folds=args.folds, dataset=args.dataset
+    )
+    chosen = document["chosen"]
+    print(
+        f"{args.output}: {len(document['rows'])} family × window rows; chosen {chosen['family']} at L = {chosen['window']} "
+        f"(cv {100 * chosen['cv_accuracy']:.1f} %, test {100 * chosen['test_accuracy']:.1f} %)"
+    )

@@ -243,6 +243,22 @@ def real_items(name: str | None) -> tuple[ReportItem, ...]:
             "(grouped cross-validation on the train split) and the test accuracy of that variant, the thesis' "
             "setting, and the thesis' 95.8 % (Table 8, 5 states, L = 25).",
         ),
+        ReportItem(
+            "table",
+            f"table_families_{name}",
+            f"Classifier families on the {name} windows (beyond the thesis; thesis Table 8: 95.8 %)",
+            "real",
+            "Beyond the thesis: classifier families",
+        ),
+        ReportItem(
+            "figure",
+            f"figure_families_window_{name}",
+            f"Classifier families against window length ({name})",
+            "real",
+            "Beyond the thesis: classifier families",
+            caption=f"Balanced accuracy against window length L on the {name} windows for every family: test (solid) and "
+            "cv (dashed, grouped cross-validation on the train split), and the thesis' 95.8 % (Table 8, L = 25).",
+        ),
     )
 
 

@@ -238,7 +238,8 @@ def reference_products():
             + [f"reports/tables/{s}.md" for s in ("table_sim_validation", "table_sim_validation_verdict",
                                                   "table_sim_validation_statistics", "table_sim_calibration")]
             + ["reports/figures/figure_sim_validation.png"]
-            + [f"reports/tables/table_variants_{REAL}.md", f"reports/figures/figure_variants_window_{REAL}.png"])
+            + [f"reports/tables/table_variants_{REAL}.md", f"reports/figures/figure_variants_window_{REAL}.png"]
+            + [f"reports/tables/table_families_{REAL}.md", f"reports/figures/figure_families_window_{REAL}.png"])
 
 
 def rerun_dirs():

@@ -25,6 +25,30 @@ rule select_variants:
         " --dataset {params.name} --hmm-config {params.hmm:q} --seed {params.seed} > {log:q} 2>&1"
 
 
+# Beyond the HMM pair on the same real windows: other classifier families (pipeline.studies.families),
+# chosen by the variants' grouped cross-validation on the train split, scored once on the test split.
+rule select_families:
+    input:
+        f"processed/{REAL}/sequences.parquet",
+    output:
+        json=f"processed/{REAL}/families.json",
+        table=multiext(f"reports/tables/table_families_{REAL}", ".md", ".tex", ".csv"),
+        figure=multiext(f"reports/figures/figure_families_window_{REAL}", ".png", ".svg"),
+    log:
+        f"logs/variants/families_{REAL}.log",
+    params:
+        name=REAL,
+        hmm=lambda w: hmm_json(),
+        seed=config["seed"],
+        version=PIPELINE_VERSION,
+    conda:
+        ENV
+    shell:
+        "pipeline select-families --sequences {input:q} --output {output.json:q}"
+        " --table-stem reports/tables/table_families_{params.name} --figure-stem reports/figures/figure_families_window_{params.name}"
+        " --dataset {params.name} --hmm-config {params.hmm:q} --seed {params.seed} > {log:q} 2>&1"
+
+
 # The selected variant as the fifth method: fitted on each dataset's train
 # split of rotation- and translation-mode windows, as 2HMMs_RotTra is.
 
