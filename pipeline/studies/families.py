@@ -192,7 +192,9 @@ def cross_validate_family(
     return _accuracy(train.intents, decided), per_fold
 
 
-def run_families(data: SequenceSet, config: HmmTrainingConfig, *, n_folds: int = 3, seed: int | None = None) -> dict:
+def run_families(
+    data: SequenceSet, config: HmmTrainingConfig, *, n_folds: int = 3, seed: int | None = None, windows: Sequence[int] = WINDOWS
+) -> dict:
     """Cross-validate every (family, window) on the train split, choose, then score each on the test split once."""
     seed = config.seed if seed is None else seed
     if data.features != RAW_FEATURES:
@@ -207,7 +209,7 @@ def run_families(data: SequenceSet, config: HmmTrainingConfig, *, n_folds: int =
     test_raw, test_intents = data.arrays[split == "test"], intents[split == "test"]
     rows = []
     for family in FAMILIES:
-        for window in (w for w in WINDOWS if family.min_window <= w <= data.window):
+        for window in (w for w in windows if family.min_window <= w <= data.window):
             cv, per_fold = cross_validate_family(family, window, train, folds, config, seed)
             decide = family.build(seed, config)(train.raw[:, -window:], train.intents == "rotation")
             test = _accuracy(test_intents, decide(test_raw[:, -window:]))

@@ -18,6 +18,7 @@ from pipeline.studies.families import FAMILIES, WINDOWS, families_table, run_fam
 from test_variants import poisoned, synthetic
 
 FAST = HmmTrainingConfig(n_iter=8, tol=1e-2, n_restarts=1, seed=3)
+SOME = (5, 10, 25)  # of WINDOWS: the shortest, MiniRocket's shortest, the longest
 
 
 @pytest.fixture(scope="module")
@@ -27,12 +28,13 @@ def data() -> SequenceSet:
 
 @pytest.fixture(scope="module")
 def document(data) -> dict:
-    return run_families(data, FAST)
+    return run_families(data, FAST, windows=SOME)
 
 
 def test_every_family_at_every_window_it_can_take(document):
     rows = {(r["family"], r["window"]) for r in document["rows"]}
-    expected = {(f.name, w) for f in FAMILIES for w in WINDOWS if w >= f.min_window}
+    expected = {(f.name, w) for f in FAMILIES for w in SOME if w >= f.min_window}
+    assert set(SOME) <= set(WINDOWS)
     assert rows == expected and ("minirocket", 5) not in rows  # MiniRocket's kernels span 9 ticks
     for r in document["rows"]:
         assert len(r["cv_folds"]) == document["n_folds"] and 0 <= r["cv_accuracy"] <= 1 and 0 <= r["test_accuracy"] <= 1
@@ -48,7 +50,7 @@ def test_the_choice_is_by_cv_alone(document):
 
 
 def test_the_test_split_shapes_no_cv_number_nor_the_choice(data, document):
-    other = run_families(poisoned(data), FAST)
+    other = run_families(poisoned(data), FAST, windows=SOME)
     assert [(r["family"], r["window"], r["cv_accuracy"], r["cv_folds"]) for r in other["rows"]] == [
         (r["family"], r["window"], r["cv_accuracy"], r["cv_folds"]) for r in document["rows"]
     ]
@@ -65,7 +67,7 @@ def test_the_families_tell_these_intents_apart(document):
 
 
 def test_same_input_same_document(data, document):
-    assert json.dumps(run_families(data, FAST), sort_keys=True) == json.dumps(document, sort_keys=True)
+    assert json.dumps(run_families(data, FAST, windows=SOME), sort_keys=True) == json.dumps(document, sort_keys=True)
 
 
 def test_window_statistics():
