@@ -265,7 +265,7 @@ def _select_families_args(p):
 @verb(
     "select-families",
     "classifier families beyond the HMM pair (window statistics with logistic regression or boosted trees, HMM "
-    "posteriors, MiniRocket) at L = 5…25 ticks, chosen by grouped cross-validation on the train split, scored once on "
+    "posteriors) at L = 5…25 ticks, chosen by grouped cross-validation on the train split, scored once on "
     "the test split → table_families_<dataset>",
     _select_families_args,
 )

@@ -11,8 +11,9 @@ L = 5…25 ticks of a window:
 - ``hmm_posteriors``: an HMM pair (3 states, full covariance, the features standardised) trained
   on the fit windows; each window becomes its two per-tick log-likelihoods and the two models'
   mean state posteriors, into a logistic regression (a discriminative step on generative models);
-- ``minirocket``: random convolution kernels (MiniRocket, from ``aeon``) with a ridge classifier;
-  it needs at least 9 ticks, so it runs at L ≥ 10.
+
+(A random-convolution-kernel family, MiniRocket, is not among them: aeon's numba needs numpy < 2.4,
+which the SLURM executor plugin's numpy ≥ 2.4.5 excludes from one environment.)
 
 **Honest selection**, the variants' own (:mod:`pipeline.studies.variants`): the same train windows,
 groups and grouped stratified folds; ``cv_accuracy`` is the balanced accuracy of the pooled
@@ -51,7 +52,6 @@ log = logging.getLogger(__name__)
 
 FAMILIES_FORMAT = "pipeline.families/1"
 WINDOWS = (5, 10, 15, 20, 25)
-MINIROCKET_MIN_TICKS = 9  # MiniRocket's kernels span 9 ticks
 HMM_STATES = 3
 
 
@@ -133,25 +133,6 @@ def _hmm_posteriors(seed: int, config: HmmTrainingConfig):
     return fit
 
 
-def _minirocket(seed: int):
-    from aeon.transformations.collection.convolution_based import MiniRocket
-    from sklearn.linear_model import RidgeClassifierCV
-
-    def fit(windows: np.ndarray, rotation: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
-        rocket = MiniRocket(random_state=int(stable_rng(seed, "families-minirocket").integers(2**31 - 1)), n_jobs=1)
-        x = np.ascontiguousarray(windows.transpose(0, 2, 1))  # aeon: (n, channels, length)
-        features = rocket.fit_transform(x)
-        mean, sd = _standardise(features)
-        model = RidgeClassifierCV(alphas=np.logspace(-3, 3, 10)).fit((features - mean) / sd, rotation)
-
-        def decide(w: np.ndarray) -> np.ndarray:
-            return model.predict((rocket.transform(np.ascontiguousarray(w.transpose(0, 2, 1))) - mean) / sd).astype(bool)
-
-        return decide
-
-    return fit
-
-
 @dataclass(frozen=True)
 class Family:
     name: str
@@ -164,7 +145,6 @@ FAMILIES: tuple[Family, ...] = (
     Family("stats_logistic", "window statistics, logistic regression", 2, lambda seed, cfg: _stats_logistic(seed)),
     Family("stats_boosting", "window statistics, gradient-boosted trees", 2, lambda seed, cfg: _stats_boosting(seed)),
     Family("hmm_posteriors", f"HMM pair ({HMM_STATES} states) log-likelihoods and posteriors, logistic regression", 2, _hmm_posteriors),
-    Family("minirocket", "MiniRocket kernels, ridge classifier", MINIROCKET_MIN_TICKS + 1, lambda seed, cfg: _minirocket(seed)),
 )
 
 

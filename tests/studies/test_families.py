@@ -18,7 +18,7 @@ from pipeline.studies.families import FAMILIES, WINDOWS, families_table, run_fam
 from test_variants import poisoned, synthetic
 
 FAST = HmmTrainingConfig(n_iter=8, tol=1e-2, n_restarts=1, seed=3)
-SOME = (5, 10, 25)  # of WINDOWS: the shortest, MiniRocket's shortest, the longest
+SOME = (5, 25)  # of WINDOWS: the shortest and the longest
 
 
 @pytest.fixture(scope="module")
@@ -35,7 +35,7 @@ def test_every_family_at_every_window_it_can_take(document):
     rows = {(r["family"], r["window"]) for r in document["rows"]}
     expected = {(f.name, w) for f in FAMILIES for w in SOME if w >= f.min_window}
     assert set(SOME) <= set(WINDOWS)
-    assert rows == expected and ("minirocket", 5) not in rows  # MiniRocket's kernels span 9 ticks
+    assert rows == expected
     for r in document["rows"]:
         assert len(r["cv_folds"]) == document["n_folds"] and 0 <= r["cv_accuracy"] <= 1 and 0 <= r["test_accuracy"] <= 1
 
