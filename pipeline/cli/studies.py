@@ -221,15 +221,20 @@ def _fit_lift(args):
     print(f"{args.output}: {lift_fit_summary(fit)}")
 
 
-def _select_variants_args(p):
+def _cv_study_args(p, output: str, table: str):
+    """The options of a study selected by grouped cross-validation on a dataset's windows (variants, families)."""
     p.add_argument("--sequences", required=True, help="processed/kuka2016/sequences.parquet")
-    p.add_argument("--output", required=True, help="the variants, folds and selection as JSON")
-    p.add_argument("--table-stem", required=True, help="reports/tables/table_variants_<dataset>")
+    p.add_argument("--output", required=True, help=output)
+    p.add_argument("--table-stem", required=True, help=f"reports/tables/{table}_<dataset>")
     p.add_argument("--figure-stem", required=True, help="<stem>.png and <stem>.svg")
-    p.add_argument("--dataset", default="kuka2016", help="names the table (table_variants_<dataset>)")
+    p.add_argument("--dataset", default="kuka2016", help=f"names the table ({table}_<dataset>)")
     p.add_argument("--folds", type=int, default=3, help="grouped cross-validation folds on the train split")
     p.add_argument("--hmm-config", required=True, help="the hmm: config section as JSON")
     p.add_argument("--seed", type=int, required=True, help="the config seed")
+
+
+def _select_variants_args(p):
+    _cv_study_args(p, "the variants, folds and selection as JSON", "table_variants")
 
 
 @verb(
@@ -252,14 +257,7 @@ def _select_variants(args):
 
 
 def _select_families_args(p):
-    p.add_argument("--sequences", required=True, help="processed/kuka2016/sequences.parquet")
-    p.add_argument("--output", required=True, help="every family and window with its cv and test accuracy, as JSON")
-    p.add_argument("--table-stem", required=True, help="reports/tables/table_families_<dataset>")
-    p.add_argument("--figure-stem", required=True, help="<stem>.png and <stem>.svg")
-    p.add_argument("--dataset", default="kuka2016", help="names the table (table_families_<dataset>)")
-    p.add_argument("--folds", type=int, default=3, help="grouped cross-validation folds on the train split")
-    p.add_argument("--hmm-config", required=True, help="the hmm: config section as JSON")
-    p.add_argument("--seed", type=int, required=True, help="the config seed")
+    _cv_study_args(p, "every family and window with its cv and test accuracy, as JSON", "table_families")
 
 
 @verb(

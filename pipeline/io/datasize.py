@@ -26,7 +26,7 @@ import polars as pl
 from pipeline.core.catalog import GRID_METHODS, METHODS
 from pipeline.core.config import DatasetConfig, SegmentConfig
 from pipeline.core.trial import LABELLED_INTENTS
-from pipeline.io.segment import split_trials, window_counts
+from pipeline.io.segment import assign_trial_split, window_counts
 
 CACHE_FORMAT = "pipeline.census/1"
 MODES = ("impedance", "rotation", "translation")
@@ -171,19 +171,20 @@ def _read_cache(path: Path, key: str) -> pl.DataFrame | None:
 
 
 def dataset_counts(
-    name: str,
+    cfg: DatasetConfig,
     section: Mapping,
     seg: SegmentConfig,
     raw_root: Path = Path("raw"),
     cache_dir: Path | None = Path(".snakemake", "pipeline_census"),
 ) -> pl.DataFrame | None:
     """Window counts of a recorded dataset's trials (``trial_id, condition, intent, n_windows``), read
-    through the ingest; None when ``raw/<name>/`` holds no trial yet. Raises the ingest's own errors."""
+    through the ingest; None when ``raw/<name>/`` holds no trial yet. Raises the ingest's own errors.
+    ``section`` is ``cfg``'s config section as written (part of the cache key)."""
     from pipeline.core.atomic import write_bytes_atomic
     from pipeline.io.ingest import ingest
     from pipeline.io.recorded import discover_trials
 
-    cfg = DatasetConfig.from_dict(name, dict(section))
+    name = cfg.name
     folder = raw_root / name
     paths = discover_trials(folder, cfg.exclude) if folder.is_dir() else []
     if not paths:
@@ -212,14 +213,14 @@ def census_at_start(name: str, section: Mapping, seg: SegmentConfig, **where) ->
     what was built from it (pipeline.failures)."""
     from pipeline.core.errors import PipelineError
 
+    cfg = DatasetConfig.from_dict(name, dict(section))
     try:
-        counts = dataset_counts(name, section, seg, **where)
+        counts = dataset_counts(cfg, section, seg, **where)
     except PipelineError:
         return [], []
     if counts is None:
         return [], []
-    cfg = DatasetConfig.from_dict(name, dict(section))
-    split = split_trials(counts, seg, cfg.test_trials, source=f"config datasets.{name}")
+    split = assign_trial_split(counts, seg, cfg.test_trials, source=f"config datasets.{name}")
     lines = census_lines(name, counts, split, cfg.test_trials is not None)
     needs = study_needs(section.get("study") or {})
     problems = study_problems(counts, split, needs)

@@ -109,7 +109,7 @@ def trial_strata(pairs: pl.DataFrame) -> pl.DataFrame:
     )
 
 
-def split_trials(
+def assign_trial_split(
     pairs: pl.DataFrame, cfg: SegmentConfig, test_trials: Sequence[str] | None = None, source: str = "segment"
 ) -> dict[str, str]:
     """``trial_id → "train"/"test"`` for the trials of ``pairs`` (rows ``trial_id, condition, intent``):
@@ -187,7 +187,7 @@ def assign_group_split(units: pl.DataFrame, test_fraction: float, seed: int) -> 
 def segment(frames: pl.DataFrame, cfg: SegmentConfig, test_trials: Sequence[str] | None = None) -> pl.DataFrame:
     """Frames of one or more trials → labelled sequences with a per-trial split."""
     cut = windows(frames, cfg)
-    split = split_trials(cut.filter(pl.col("k") == 0), cfg, test_trials)
+    split = assign_trial_split(cut.filter(pl.col("k") == 0), cfg, test_trials)
     for part in ("train", "test"):
         if split and part not in split.values():
             log.warning(

@@ -25,7 +25,6 @@ decided once: no choice reads it.
 
 from __future__ import annotations
 
-import json
 import logging
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
@@ -34,19 +33,17 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.core.atomic import write_bytes_atomic
 from pipeline.core.catalog import TICK_MS
 from pipeline.core.errors import PipelineError
-from pipeline.core.tables import Table, write_table
+from pipeline.core.tables import Table
 from pipeline.core.trial import LABELLED_INTENTS
 from pipeline.io.segment import stable_rng
 from pipeline.io.sequences import SequenceSet, read_sequences
-from pipeline.models.grid import mean_recall
-from pipeline.models.hmm import HmmTrainingConfig, train_hmm
+from pipeline.models.hmm import HmmTrainingConfig, to_hmmlearn, train_hmm
 from pipeline.models.scoring import score_sequences
 from pipeline.models.variant_file import THESIS_ACCURACY, pct
-from pipeline.studies.variant_family import RAW_FEATURES, VARIANT_TRAINING
-from pipeline.studies.variants import TrainWindows, grouped_folds, train_windows
+from pipeline.studies.variant_family import RAW_FEATURES, VARIANT_TRAINING, Scaler, balanced_accuracy_of_decisions
+from pipeline.studies.variants import TrainWindows, check_study_arguments, grouped_folds, train_windows, write_study_outputs
 
 log = logging.getLogger(__name__)
 
@@ -58,31 +55,32 @@ HMM_STATES = 3
 # --- the families: fit on windows (n, L, F) and intents, then decide "rotation?" -------------------------------
 
 
-def window_statistics(windows: np.ndarray) -> np.ndarray:
+def summary_features(windows: np.ndarray) -> np.ndarray:
     """Per feature the mean, sd, minimum, maximum and last − first of each window: shape (n, 5·F)."""
     parts = (windows.mean(axis=1), windows.std(axis=1), windows.min(axis=1), windows.max(axis=1), windows[:, -1] - windows[:, 0])
     return np.concatenate(parts, axis=1)
 
 
 def _standardise(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Column means and sds of a feature matrix (n, k); a constant column keeps sd 1."""
     mean = x.mean(axis=0)
     sd = x.std(axis=0)
     return mean, np.where(sd > 0, sd, 1.0)
 
 
-def _stats_logistic(seed: int):
+def _stats_logistic(seed: int, config: HmmTrainingConfig):
     from sklearn.linear_model import LogisticRegression
 
     def fit(windows: np.ndarray, rotation: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
-        x = window_statistics(windows)
+        x = summary_features(windows)
         mean, sd = _standardise(x)
         model = LogisticRegression(max_iter=2000).fit((x - mean) / sd, rotation)
-        return lambda w: model.predict((window_statistics(w) - mean) / sd).astype(bool)
+        return lambda w: model.predict((summary_features(w) - mean) / sd).astype(bool)
 
     return fit
 
 
-def _stats_boosting(seed: int):
+def _stats_boosting(seed: int, config: HmmTrainingConfig):
     from sklearn.ensemble import HistGradientBoostingClassifier
 
     def fit(windows: np.ndarray, rotation: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
@@ -90,19 +88,15 @@ def _stats_boosting(seed: int):
         model = HistGradientBoostingClassifier(
             min_samples_leaf=5, random_state=int(stable_rng(seed, "families-boosting").integers(2**31 - 1))
         )
-        model.fit(window_statistics(windows), rotation)
-        return lambda w: model.predict(window_statistics(w)).astype(bool)
+        model.fit(summary_features(windows), rotation)
+        return lambda w: model.predict(summary_features(w)).astype(bool)
 
     return fit
 
 
 def _posterior_features(params, x: np.ndarray) -> np.ndarray:
     """Per window: the per-tick log-likelihood under the model and its mean state posteriors."""
-    from hmmlearn.hmm import GaussianHMM
-
-    model = GaussianHMM(n_components=len(params.startprob), covariance_type="full", init_params="", params="")
-    model.startprob_, model.transmat_ = np.asarray(params.startprob), np.asarray(params.transmat)
-    model.means_, model.covars_ = np.asarray(params.means), np.asarray(params.covars)
+    model = to_hmmlearn(params, params="")
     n, length, n_features = x.shape
     posteriors = model.predict_proba(x.reshape(-1, n_features), np.full(n, length)).reshape(n, length, -1).mean(axis=1)
     ll = score_sequences(params, x) / length
@@ -113,16 +107,15 @@ def _hmm_posteriors(seed: int, config: HmmTrainingConfig):
     from sklearn.linear_model import LogisticRegression
 
     def fit(windows: np.ndarray, rotation: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
-        flat = windows.reshape(-1, windows.shape[2])
-        mean, sd = _standardise(flat)
-        x = (windows - mean) / sd
+        scaler = Scaler.fit(windows, standardise=True)
+        x = scaler.apply(windows)
         pair = {
             intent: train_hmm(x[rotation == (intent == "rotation")], HMM_STATES, config, label=f"families: {intent}").params
             for intent in LABELLED_INTENTS
         }
 
         def features(w: np.ndarray) -> np.ndarray:
-            z = (w - mean) / sd
+            z = scaler.apply(w)
             return np.column_stack([_posterior_features(pair[i], z) for i in LABELLED_INTENTS])
 
         train_features = features(windows)
@@ -137,23 +130,17 @@ def _hmm_posteriors(seed: int, config: HmmTrainingConfig):
 class Family:
     name: str
     about: str
-    min_window: int
-    build: Callable[[int, HmmTrainingConfig], Callable]
+    build: Callable[[int, HmmTrainingConfig], Callable]  # (seed, config) → fit(windows, rotation?) → decide
 
 
 FAMILIES: tuple[Family, ...] = (
-    Family("stats_logistic", "window statistics, logistic regression", 2, lambda seed, cfg: _stats_logistic(seed)),
-    Family("stats_boosting", "window statistics, gradient-boosted trees", 2, lambda seed, cfg: _stats_boosting(seed)),
-    Family("hmm_posteriors", f"HMM pair ({HMM_STATES} states) log-likelihoods and posteriors, logistic regression", 2, _hmm_posteriors),
+    Family("stats_logistic", "window statistics, logistic regression", _stats_logistic),
+    Family("stats_boosting", "window statistics, gradient-boosted trees", _stats_boosting),
+    Family("hmm_posteriors", f"HMM pair ({HMM_STATES} states) log-likelihoods and posteriors, logistic regression", _hmm_posteriors),
 )
 
 
 # --- selection on the train split, then the test split once ----------------------------------------------------
-
-
-def _accuracy(intents: np.ndarray, rotation: np.ndarray) -> Fraction:
-    truth = intents == "rotation"
-    return mean_recall((int(np.sum(rotation[truth == t] == t)), int(np.sum(truth == t))) for t in (True, False))
 
 
 def cross_validate_family(
@@ -168,8 +155,8 @@ def cross_validate_family(
         fit = np.setdiff1d(np.arange(len(rotation)), held)
         decide = family.build(seed, config)(x[fit], rotation[fit])
         decided[held] = decide(x[held])
-        per_fold.append(float(_accuracy(train.intents[held], decided[held])))
-    return _accuracy(train.intents, decided), per_fold
+        per_fold.append(float(balanced_accuracy_of_decisions(train.intents[held], decided[held])))
+    return balanced_accuracy_of_decisions(train.intents, decided), per_fold
 
 
 def run_families(
@@ -189,10 +176,10 @@ def run_families(
     test_raw, test_intents = data.arrays[split == "test"], intents[split == "test"]
     rows = []
     for family in FAMILIES:
-        for window in (w for w in windows if family.min_window <= w <= data.window):
+        for window in (w for w in windows if w <= data.window):
             cv, per_fold = cross_validate_family(family, window, train, folds, config, seed)
             decide = family.build(seed, config)(train.raw[:, -window:], train.intents == "rotation")
-            test = _accuracy(test_intents, decide(test_raw[:, -window:]))
+            test = balanced_accuracy_of_decisions(test_intents, decide(test_raw[:, -window:]))
             rows.append(
                 {
                     "family": family.name,
@@ -295,18 +282,9 @@ def run(
     dataset: str = "kuka2016",
 ) -> dict:
     """Read the sequences, run :func:`run_families`, write the JSON, the table and the figure."""
-    from pipeline.report.figure_style import save_figure
-
-    if n_folds < 2:
-        raise PipelineError("command line", "--folds", f"expected at least 2, got {n_folds}")
+    check_study_arguments(dataset, n_folds)
     data = read_sequences(sequences)
     document = run_families(data, replace(config, **VARIANT_TRAINING), n_folds=n_folds)
     document["source"] = Path(sequences).as_posix()
-    write_table(families_table(document, dataset), table_stem)
-    fig = families_figure(document)
-    try:
-        save_figure(fig, figure_stem)
-    finally:
-        fig.clear()
-    write_bytes_atomic(Path(out_json), (json.dumps(document, indent=1, sort_keys=True) + "\n").encode("utf-8"))
+    write_study_outputs(document, families_table(document, dataset), families_figure(document), table_stem, figure_stem, out_json)
     return document

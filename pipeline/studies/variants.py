@@ -383,6 +383,28 @@ def variants_figure(document: dict):
     return fig
 
 
+def check_study_arguments(dataset: str, n_folds: int) -> None:
+    """The arguments of a study selected by grouped CV (variants, families): a file-name-safe dataset, 2+ folds."""
+    import re
+
+    if not re.fullmatch(r"[a-z0-9_]+", dataset):
+        raise PipelineError("command line", "--dataset", f"expected a name of [a-z0-9_], got {dataset!r}")
+    if n_folds < 2:
+        raise PipelineError("command line", "--folds", f"expected at least 2, got {n_folds}")
+
+
+def write_study_outputs(document: dict, table: Table, fig, table_stem: str | Path, figure_stem: str | Path, out_json: str | Path) -> None:
+    """A study's table, figure (PNG + SVG) and JSON document (keys sorted: the same input, the same bytes)."""
+    from pipeline.report.figure_style import save_figure
+
+    write_table(table, table_stem)
+    try:
+        save_figure(fig, figure_stem)
+    finally:
+        fig.clear()
+    write_bytes_atomic(Path(out_json), (json.dumps(document, indent=1, sort_keys=True) + "\n").encode("utf-8"))
+
+
 def run(
     sequences: str | Path,
     out_json: str | Path,
@@ -394,27 +416,14 @@ def run(
     dataset: str = "kuka2016",
 ) -> dict:
     """Read the sequences, run :func:`run_variants`, write the JSON, the table and the figure."""
-    from pipeline.report.figure_style import save_figure
-
-    import re
-
-    if not re.fullmatch(r"[a-z0-9_]+", dataset):
-        raise PipelineError("command line", "--dataset", f"expected a name of [a-z0-9_], got {dataset!r}")
+    check_study_arguments(dataset, n_folds)
     data = read_sequences(sequences)
-    if n_folds < 2:
-        raise PipelineError("command line", "--folds", f"expected at least 2, got {n_folds}")
     config = replace(config, **VARIANT_TRAINING)
     started = time.perf_counter()
     document = run_variants(data, config, n_folds=n_folds)
     log.info("variants: %d cross-validated and tested in %.1f s", len(document["variants"]), time.perf_counter() - started)
     document["source"] = Path(sequences).as_posix()
-    write_table(variants_table(document, dataset), table_stem)
-    fig = variants_figure(document)
-    try:
-        save_figure(fig, figure_stem)
-    finally:
-        fig.clear()
-    write_bytes_atomic(Path(out_json), (json.dumps(document, indent=1, sort_keys=True) + "\n").encode("utf-8"))
+    write_study_outputs(document, variants_table(document, dataset), variants_figure(document), table_stem, figure_stem, out_json)
     return document
 
 

@@ -13,7 +13,7 @@ from pipeline.core.fileio import write_parquet
 from pipeline.io.sequences import SequenceSet
 from pipeline.models.hmm import HmmTrainingConfig
 from pipeline.studies import families
-from pipeline.studies.families import FAMILIES, WINDOWS, families_table, run_families, window_statistics
+from pipeline.studies.families import FAMILIES, WINDOWS, families_table, run_families, summary_features
 
 from test_variants import poisoned, synthetic
 
@@ -33,7 +33,7 @@ def document(data) -> dict:
 
 def test_every_family_at_every_window_it_can_take(document):
     rows = {(r["family"], r["window"]) for r in document["rows"]}
-    expected = {(f.name, w) for f in FAMILIES for w in SOME if w >= f.min_window}
+    expected = {(f.name, w) for f in FAMILIES for w in SOME}
     assert set(SOME) <= set(WINDOWS)
     assert rows == expected
     for r in document["rows"]:
@@ -70,9 +70,9 @@ def test_same_input_same_document(data, document):
     assert json.dumps(run_families(data, FAST, windows=SOME), sort_keys=True) == json.dumps(document, sort_keys=True)
 
 
-def test_window_statistics():
+def test_summary_features():
     w = np.arange(2 * 4 * 3, dtype=float).reshape(2, 4, 3)
-    s = window_statistics(w)
+    s = summary_features(w)
     assert s.shape == (2, 15)
     assert np.allclose(s[0, :3], w[0].mean(axis=0)) and np.allclose(s[0, 12:], w[0, -1] - w[0, 0])
 
